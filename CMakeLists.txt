@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.25)
+project(optrack VERSION 0.1.0 LANGUAGES CXX)
+
+option(OPTRACK_WERROR "Treat warnings as errors (on in CI)" OFF)
+option(OPTRACK_BUILD_TESTS "Build the tests" ON)
+option(OPTRACK_BUILD_BENCH "Build the benchmarks" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(PkgConfig REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
+# cpp-httplib: Debian's build defines OPENSSL/ZLIB/BROTLI support; the .pc flags keep our
+# view of httplib::Request the same size as the library's (notes/api.md §2.3, ABI).
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+# Per-target warnings, applied by optrack_target_defaults().
+function(optrack_target_defaults target)
+  target_compile_features(${target} PUBLIC cxx_std_20)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+    -Wno-sign-conversion $<$<BOOL:${OPTRACK_WERROR}>:-Werror>)
+endfunction()
+
+add_subdirectory(engine)
+add_subdirectory(sim)
+add_subdirectory(api)
+add_subdirectory(server)
+add_subdirectory(cli)
+
+if(OPTRACK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(OPTRACK_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,37 @@
+#pragma once
+// Path constraints as rows  lower_k <= a_k u + b_k x + d_k sqrt(x) <= upper_k,
+// u = sddot, x = sdot^2, evaluated at any s. d_k is non-zero only for torque rows with
+// viscous friction (the non-convex term). Torque rows come first (one per joint), then
+// velocity rows, then acceleration rows, for the limits that are present.
+#include <Eigen/Core>
+#include <vector>
+
+#include "optrack/engine/problem.hpp"
+
+namespace optrack::engine {
+
+struct ConstraintRows {
+  Eigen::VectorXd a, b, d, lower, upper;  // size rows()
+};
+
+class PathConstraints {
+ public:
+  /// problem must outlive this object. Throws std::invalid_argument on inconsistent sizes.
+  explicit PathConstraints(const Problem& problem);
+  int rows() const { return static_cast<int>(kind_.size()); }
+  RowKind kind(int row) const { return kind_[row]; }
+  int joint(int row) const { return joint_[row]; }
+  /// Fills rows at path coordinate s (allocation-free after the first call on `out`).
+  void evaluate(double s, ConstraintRows& out) const;
+  /// Joint torques tau(s) for given x = sdot^2 and u = sddot (needs a model).
+  void torque(double s, double x, double u, Eigen::VectorXd& tau) const;
+  bool has_viscous() const { return has_viscous_; }
+
+ private:
+  const Problem& problem_;
+  std::vector<RowKind> kind_;
+  std::vector<int> joint_;
+  bool has_viscous_ = false;
+};
+
+}  // namespace optrack::engine

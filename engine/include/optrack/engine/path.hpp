@@ -1,0 +1,47 @@
+#pragma once
+// Joint-space path q = f(s), s in [0, 1], fitted to joint samples by a C^4 quintic spline
+// (interpolating, or smoothing for noisy measured paths). f, f', f'', f''' are analytic.
+#include <Eigen/Core>
+#include <vector>
+
+namespace optrack::engine {
+
+struct PathFitOptions {
+  /// 0 = interpolating spline. > 0 = smoothing: penalty weight on roughness; samples are
+  /// approximated in the least-squares sense (see path.cpp for the exact functional).
+  double smoothing = 0.0;
+};
+
+/// Evaluated path point. All vectors have dof() entries.
+struct PathPoint {
+  Eigen::VectorXd q;    ///< f(s)      [rad]
+  Eigen::VectorXd d1;   ///< f'(s)     [rad]
+  Eigen::VectorXd d2;   ///< f''(s)    [rad]
+  Eigen::VectorXd d3;   ///< f'''(s)   [rad]
+};
+
+class JointPath {
+ public:
+  /// samples: one row per sample, one column per joint (>= 4 rows). s: empty (uniform) or
+  /// strictly increasing, same length as rows; it is rescaled to [0, 1].
+  /// Throws std::invalid_argument naming the offending argument.
+  static JointPath fit(const std::vector<double>& s, const Eigen::MatrixXd& samples,
+                       const PathFitOptions& options = {});
+
+  int dof() const;
+  /// Evaluates f and its derivatives at s (clamped to [0, 1]).
+  void evaluate(double s, PathPoint& out) const;
+  PathPoint evaluate(double s) const;
+  /// The (rescaled) sample abscissae the spline was fitted on.
+  const std::vector<double>& knots() const { return knots_; }
+
+ private:
+  JointPath() = default;
+  std::vector<double> knots_;            // breakpoints in [0, 1]
+  // Piecewise polynomial coefficients: coeffs_[seg] is (order+1) x dof, power basis in
+  // (s - knots_[seg]).
+  std::vector<Eigen::MatrixXd> coeffs_;
+  int dof_ = 0;
+};
+
+}  // namespace optrack::engine

@@ -1,0 +1,27 @@
+#include "optrack/engine/problem.hpp"
+
+namespace optrack::engine {
+
+// The one place where solver outcomes get their wire names.
+const char* to_string(SolveStatus status) {
+  switch (status) {
+    case SolveStatus::kOptimal: return "optimal";
+    case SolveStatus::kInfeasible: return "infeasible";
+    case SolveStatus::kIterationLimit: return "iteration_limit";
+    case SolveStatus::kTimeLimit: return "time_limit";
+    case SolveStatus::kCancelled: return "cancelled";
+    case SolveStatus::kNumericalError: return "numerical_error";
+  }
+  return "numerical_error";
+}
+
+const char* to_string(Method method) {
+  switch (method) {
+    case Method::kAuto: return "auto";
+    case Method::kReachability: return "reachability";
+    case Method::kCollocation: return "collocation";
+  }
+  return "auto";
+}
+
+}  // namespace optrack::engine

@@ -1,0 +1,30 @@
+#pragma once
+// Problem files (FORMATS.md) and solve results <-> JSON.
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "optrack/engine/problem.hpp"
+#include "optrack/engine/solve.hpp"
+
+namespace optrack::api {
+
+/// One validation error: a JSON pointer into the request and a message.
+struct FieldError {
+  std::string pointer;
+  std::string message;
+};
+
+/// Thrown by the parsers with every error found (never for valid input).
+class ValidationError : public std::exception {
+ public:
+  explicit ValidationError(std::vector<FieldError> errors);
+  const char* what() const noexcept override { return what_.c_str(); }
+  const std::vector<FieldError>& errors() const { return errors_; }
+
+ private:
+  std::vector<FieldError> errors_;
+  std::string what_;
+};
+
+}  // namespace optrack::api

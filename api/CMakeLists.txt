@@ -1,8 +1,15 @@
 # optrack_api: the wire contract — JSON codecs, validation, problem+json. No httplib, no SQL.
-# The built-in robot descriptions are embedded from models/ at build time (one copy of the
-# numbers: models/irb140.json).
+# openapi.yaml (the source of truth) and the built-in robot descriptions from models/ are
+# embedded at build time (one copy of the numbers: models/irb140.json).
+optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
+  optrack::api::internal embedded_api_files
+  ${CMAKE_CURRENT_SOURCE_DIR}/openapi.yaml)
 add_library(optrack_api
   src/problem_json.cpp
+  src/problem_details.cpp
+  src/path_json.cpp
+  src/json_util.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
 )
 target_include_directories(optrack_api PUBLIC include PRIVATE src ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(optrack_api PUBLIC optrack_engine nlohmann_json::nlohmann_json)

@@ -1,1 +1,46 @@
-# server
+# server/storage: the only code that talks SQLite. Migrations are compiled in.
+optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp
+  optrack::server::storage::internal embedded_migrations
+  ${PROJECT_SOURCE_DIR}/migrations/0001_init.sql)
+add_library(optrack_storage
+  storage/database.cpp
+  storage/migrations.cpp
+  storage/job_repository.cpp
+  storage/path_repository.cpp
+  storage/idempotency_repository.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp)
+target_include_directories(optrack_storage PUBLIC storage)
+target_link_libraries(optrack_storage PRIVATE SQLite::SQLite3)
+optrack_target_defaults(optrack_storage)
+
+# server/jobs: durable queue, workers, job runners.
+add_library(optrack_jobs
+  jobs/job_queue.cpp
+  jobs/runners.cpp)
+target_include_directories(optrack_jobs PUBLIC jobs)
+target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
+optrack_target_defaults(optrack_jobs)
+
+# server/http: the only code that includes httplib.
+add_library(optrack_http
+  http/http_server.cpp
+  http/metrics.cpp
+  http/http_common.cpp
+  http/job_json.cpp
+  http/routes_jobs.cpp
+  http/routes_paths.cpp
+  http/routes_optimisations.cpp)
+target_include_directories(optrack_http PUBLIC http)
+target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
+  PRIVATE PkgConfig::HTTPLIB)
+optrack_target_defaults(optrack_http)
+
+# server/app: composition root.
+add_library(optrack_app app/config.cpp app/app.cpp)
+target_include_directories(optrack_app PUBLIC app)
+target_link_libraries(optrack_app PUBLIC optrack_http optrack_jobs optrack_storage)
+optrack_target_defaults(optrack_app)
+
+add_executable(optrackd app/main.cpp)
+target_link_libraries(optrackd PRIVATE optrack_app)
+optrack_target_defaults(optrackd)

@@ -1,0 +1,36 @@
+#pragma once
+// Path samples (FORMATS.md "Path samples"): JSON {"name", "q": [[...]], "t"|"s", "source"} or
+// CSV with a header (t,q1..qn | s,q1..qn | q1..qn).
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "optrack/api/problem_json.hpp"
+
+namespace optrack::api {
+
+constexpr int kMaxDof = 12;
+constexpr int kMaxSamples = 200000;
+
+struct PathSamples {
+  std::string name;
+  std::string source;               ///< free text: "upload", "identification:<id>", ...
+  std::vector<double> s;            ///< optional path coordinate (strictly increasing)
+  std::vector<double> t;            ///< optional time stamps [s] (strictly increasing)
+  Eigen::MatrixXd q;                ///< samples x dof [rad]
+  int dof() const { return static_cast<int>(q.cols()); }
+  int count() const { return static_cast<int>(q.rows()); }
+  /// The abscissa the spline is fitted on: s if given, else t, else empty (uniform).
+  const std::vector<double>& abscissa() const { return !s.empty() ? s : t; }
+};
+
+/// Validates and converts; errors carry JSON pointers under `base` (e.g. "" or "/path").
+/// Throws ValidationError.
+PathSamples parse_path_json(const nlohmann::json& j, const std::string& base = "");
+PathSamples parse_path_csv(const std::string& text);
+nlohmann::json path_to_json(const PathSamples& p);
+std::string path_to_csv(const PathSamples& p);
+
+}  // namespace optrack::api

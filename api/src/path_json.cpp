@@ -1,0 +1,148 @@
+#include "optrack/api/path_json.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "json_util.hpp"
+
+namespace optrack::api {
+
+namespace {
+
+void check_increasing(const std::vector<double>& v, const std::string& ptr, int rows,
+                      std::vector<FieldError>& errors) {
+  if (v.empty()) return;
+  if (static_cast<int>(v.size()) != rows) {
+    errors.push_back({ptr, "must have one entry per sample (" + std::to_string(rows) + ")"});
+    return;
+  }
+  for (size_t i = 1; i < v.size(); ++i) {
+    if (!(v[i] > v[i - 1])) {
+      errors.push_back({ptr + "/" + std::to_string(i), "must be strictly increasing"});
+      return;
+    }
+  }
+}
+
+}  // namespace
+
+PathSamples parse_path_json(const nlohmann::json& j, const std::string& base) {
+  std::vector<FieldError> errors;
+  PathSamples p;
+  if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{base.empty() ? "/" : base, "must be an object"}});
+  p.name = internal::optional_string(j, "name", base, errors).value_or("unnamed");
+  p.source = internal::optional_string(j, "source", base, errors).value_or("upload");
+  p.q = internal::required_matrix(j, "q", base, errors, kMaxSamples, kMaxDof);
+  if (errors.empty() && p.q.rows() < 4) errors.push_back({base + "/q", "needs at least 4 samples"});
+  p.s = internal::optional_vector(j, "s", base, errors, kMaxSamples);
+  p.t = internal::optional_vector(j, "t", base, errors, kMaxSamples);
+  if (errors.empty()) {
+    check_increasing(p.s, base + "/s", p.count(), errors);
+    check_increasing(p.t, base + "/t", p.count(), errors);
+  }
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+  return p;
+}
+
+PathSamples parse_path_csv(const std::string& text) {
+  std::istringstream in(text);
+  std::string line;
+  std::vector<FieldError> errors;
+  PathSamples p;
+  p.name = "csv upload";
+  p.source = "upload";
+  if (!std::getline(in, line)) throw ValidationError(std::vector<FieldError>{{"/", "empty CSV body"}});
+  std::vector<std::string> header;
+  {
+    std::stringstream hs(line);
+    std::string cell;
+    while (std::getline(hs, cell, ',')) {
+      while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
+      while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
+      header.push_back(cell);
+    }
+  }
+  const bool has_t = !header.empty() && header[0] == "t";
+  const bool has_s = !header.empty() && header[0] == "s";
+  const size_t first_q = (has_t || has_s) ? 1 : 0;
+  const int dof = static_cast<int>(header.size() - first_q);
+  for (size_t i = first_q; i < header.size(); ++i) {
+    if (header[i] != "q" + std::to_string(i - first_q + 1)) {
+      throw ValidationError(std::vector<FieldError>{{"/header", "expected columns t|s,q1..qn or q1..qn; got '" + header[i] + "'"}});
+    }
+  }
+  if (dof < 1 || dof > kMaxDof) throw ValidationError(std::vector<FieldError>{{"/header", "1 to 12 joint columns"}});
+  std::vector<std::vector<double>> rows;
+  int line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line == "\r") continue;
+    std::vector<double> row;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) {
+      char* end = nullptr;
+      const double v = std::strtod(cell.c_str(), &end);
+      while (end && (*end == ' ' || *end == '\r')) ++end;
+      if (cell.empty() || *end != '\0' || !std::isfinite(v)) {
+        throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no), "not a finite number: '" + cell + "'"}});
+      }
+      row.push_back(v);
+    }
+    if (row.size() != header.size()) {
+      throw ValidationError({{"/line/" + std::to_string(line_no),
+                              "expected " + std::to_string(header.size()) + " columns"}});
+    }
+    rows.push_back(std::move(row));
+    if (static_cast<int>(rows.size()) > kMaxSamples) throw ValidationError(std::vector<FieldError>{{"/", "too many samples"}});
+  }
+  if (rows.size() < 4) throw ValidationError(std::vector<FieldError>{{"/", "needs at least 4 samples"}});
+  p.q.resize(static_cast<Eigen::Index>(rows.size()), dof);
+  for (size_t r = 0; r < rows.size(); ++r) {
+    if (has_t) p.t.push_back(rows[r][0]);
+    if (has_s) p.s.push_back(rows[r][0]);
+    for (int c = 0; c < dof; ++c) p.q(static_cast<Eigen::Index>(r), c) = rows[r][first_q + static_cast<size_t>(c)];
+  }
+  check_increasing(p.s, "/s", p.count(), errors);
+  check_increasing(p.t, "/t", p.count(), errors);
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+  return p;
+}
+
+nlohmann::json path_to_json(const PathSamples& p) {
+  nlohmann::json j{{"name", p.name}, {"source", p.source}};
+  nlohmann::json q = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < p.q.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < p.q.cols(); ++c) row.push_back(p.q(r, c));
+    q.push_back(std::move(row));
+  }
+  j["q"] = std::move(q);
+  if (!p.s.empty()) j["s"] = p.s;
+  if (!p.t.empty()) j["t"] = p.t;
+  return j;
+}
+
+std::string path_to_csv(const PathSamples& p) {
+  std::string out;
+  const auto& x = p.abscissa();
+  const char* xname = !p.s.empty() ? "s" : (!p.t.empty() ? "t" : nullptr);
+  if (xname) out += xname;
+  for (int c = 0; c < p.dof(); ++c) out += std::string((xname || c) ? "," : "") + "q" + std::to_string(c + 1);
+  out += "\n";
+  char buf[32];
+  for (Eigen::Index r = 0; r < p.q.rows(); ++r) {
+    if (xname) {
+      std::snprintf(buf, sizeof buf, "%.17g", x[static_cast<size_t>(r)]);
+      out += buf;
+    }
+    for (Eigen::Index c = 0; c < p.q.cols(); ++c) {
+      std::snprintf(buf, sizeof buf, "%s%.17g", (xname || c) ? "," : "", p.q(r, c));
+      out += buf;
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+}  // namespace optrack::api

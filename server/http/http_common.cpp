@@ -1,0 +1,118 @@
+#include <cstdlib>
+#include <string>
+
+#include "database.hpp"
+#include "http_internal.hpp"
+#include "job_queue.hpp"
+#include "job_repository.hpp"
+
+namespace optrack::server::http::internal {
+
+void write_problem(httplib::Response& res, const api::ProblemDetails& problem) {
+  res.status = problem.status;
+  res.set_content(problem.to_json().dump(), "application/problem+json");
+}
+
+void write_json(httplib::Response& res, int status, const nlohmann::json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void invoke(const Handler& handler, const httplib::Request& req, httplib::Response& res) {
+  try {
+    handler(req, res);
+  } catch (const api::ApiError& e) {
+    write_problem(res, e.problem());
+  } catch (const api::ValidationError& e) {
+    write_problem(res, api::validation_problem(e.errors()));
+  } catch (const nlohmann::json::exception& e) {
+    // A JSON type/shape error that slipped past validation is still the client's input.
+    write_problem(res, {422, "validation_failed", "The request is not valid", e.what(), {}});
+  } catch (const storage::StorageError&) {
+    res.set_header("Retry-After", "1");
+    write_problem(res, {503, "storage_unavailable", "Storage temporarily unavailable",
+                        "try again shortly", {}});
+  } catch (const std::exception&) {
+    write_problem(res, {500, "internal_error", "Internal error", {}, {}});
+  }
+}
+
+nlohmann::json parse_json_body(const httplib::Request& req) {
+  if (req.body.empty()) return nlohmann::json::object();
+  const std::string type = req.get_header_value("Content-Type");
+  if (!type.empty() && type.find("json") == std::string::npos &&
+      type.find("application/x-www-form-urlencoded") == std::string::npos) {
+    // curl -d sends form-urlencoded by default; we accept it as JSON text.
+    throw api::ApiError(415, "unsupported_media_type", "Unsupported media type",
+                        "send application/json");
+  }
+  // Depth limit: deeply nested input is never valid here and can exhaust the stack.
+  int depth = 0;
+  try {
+    return nlohmann::json::parse(req.body, [&depth](int d, nlohmann::json::parse_event_t, nlohmann::json&) {
+      depth = d;
+      if (d > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
+      return true;
+    });
+  } catch (const nlohmann::json::parse_error& e) {
+    throw api::ApiError(400, "malformed_json", "Malformed JSON", e.what());
+  }
+}
+
+bool wants_csv(const httplib::Request& req) {
+  if (req.has_param("format")) return req.get_param_value("format") == "csv";
+  return req.get_header_value("Accept").find("text/csv") != std::string::npos;
+}
+
+int page_size(const httplib::Request& req) {
+  if (!req.has_param("page_size")) return 50;
+  const std::string v = req.get_param_value("page_size");
+  char* end = nullptr;
+  const long n = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || n < 1) {
+    throw api::ApiError(api::ProblemDetails{400, "invalid_page_size", "Invalid page_size",
+                                            "page_size must be a positive integer",
+                                            {{"/page_size", "must be a positive integer"}}});
+  }
+  return static_cast<int>(std::min<long>(n, 500));
+}
+
+void render_job_metrics(Services& services, std::string& out) {
+  storage::JobRepository jobs(services.db);
+  out += "# HELP optrack_jobs Jobs by state.\n# TYPE optrack_jobs gauge\n";
+  const auto counts = jobs.count_by_state();
+  for (const char* state : {"queued", "running", "canceling", "succeeded", "failed", "canceled"}) {
+    int64_t n = 0;
+    for (const auto& [s, count] : counts) {
+      if (s == state) n = count;
+    }
+    out += "optrack_jobs{state=\"" + std::string(state) + "\"} " + std::to_string(n) + "\n";
+  }
+  const auto& st = services.queue.stats();
+  out += "# HELP optrack_job_outcomes_total Job attempts finished in this process.\n"
+         "# TYPE optrack_job_outcomes_total counter\n";
+  out += "optrack_job_outcomes_total{outcome=\"succeeded\"} " + std::to_string(st.succeeded.load()) + "\n";
+  out += "optrack_job_outcomes_total{outcome=\"failed\"} " + std::to_string(st.failed.load()) + "\n";
+  out += "optrack_job_outcomes_total{outcome=\"canceled\"} " + std::to_string(st.canceled.load()) + "\n";
+  out += "optrack_job_outcomes_total{outcome=\"retried\"} " + std::to_string(st.retried.load()) + "\n";
+  out += "optrack_job_outcomes_total{outcome=\"released\"} " + std::to_string(st.released.load()) + "\n";
+  out += "# HELP optrack_job_run_seconds Time a worker spent running one job attempt.\n"
+         "# TYPE optrack_job_run_seconds histogram\n";
+  for (size_t i = 0; i < std::size(jobs::QueueStats::kBuckets); ++i) {
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "optrack_job_run_seconds_bucket{le=\"%g\"} %lld\n",
+                  jobs::QueueStats::kBuckets[i], static_cast<long long>(st.bucket_counts[i].load()));
+    out += buf;
+  }
+  out += "optrack_job_run_seconds_bucket{le=\"+Inf\"} " + std::to_string(st.run_count.load()) + "\n";
+  out += "optrack_job_run_seconds_sum " + std::to_string(static_cast<double>(st.run_sum_us.load()) * 1e-6) + "\n";
+  out += "optrack_job_run_seconds_count " + std::to_string(st.run_count.load()) + "\n";
+}
+
+void add_resource_routes(Router& router, Context ctx) {
+  add_job_routes(router, ctx);
+  add_path_routes(router, ctx);
+  add_optimisation_routes(router, ctx);
+}
+
+}  // namespace optrack::server::http::internal

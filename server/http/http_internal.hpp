@@ -1,0 +1,56 @@
+#pragma once
+// Shared pieces of the HTTP layer (not installed, not seen outside server/http).
+// Eigen before httplib: httplib pulls in <resolv.h>, whose `_res` macro breaks Eigen's
+// product kernels (they name a parameter `_res`).
+#include <Eigen/Core>
+#include <httplib.h>
+
+#include <atomic>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "http_server.hpp"
+#include "optrack/api/problem_details.hpp"
+
+namespace optrack::server::http::internal {
+
+using Handler = std::function<void(const httplib::Request&, httplib::Response&)>;
+
+struct Context {
+  Services& services;
+  const HttpOptions& options;
+  std::atomic<bool>& draining;
+  std::atomic<int>& sse_streams;
+};
+
+class Router {
+ public:
+  virtual ~Router() = default;
+  /// pattern: httplib regex; label: the route template for metrics and 405 detection.
+  virtual void add(const std::string& method, const std::string& pattern,
+                   const std::string& label, Handler handler) = 0;
+};
+
+/// Runs a handler, mapping exceptions to problem+json in one place: ApiError → its problem,
+/// ValidationError → 422, JSON parse errors → 400, anything else → 500 (no internals leaked).
+void invoke(const Handler& handler, const httplib::Request& req, httplib::Response& res);
+void write_problem(httplib::Response& res, const api::ProblemDetails& problem);
+void write_json(httplib::Response& res, int status, const nlohmann::json& body);
+
+/// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415.
+nlohmann::json parse_json_body(const httplib::Request& req);
+/// True if the client asked for CSV (?format=csv or Accept: text/csv).
+bool wants_csv(const httplib::Request& req);
+/// page_size (default 50, max 500; invalid → 400).
+int page_size(const httplib::Request& req);
+
+void render_job_metrics(Services& services, std::string& out);
+/// Registers /v1 resource routes (jobs, paths, optimisations, ...).
+void add_resource_routes(Router& router, Context ctx);
+void add_job_routes(Router& router, Context ctx);
+void add_path_routes(Router& router, Context ctx);
+void add_optimisation_routes(Router& router, Context ctx);
+
+}  // namespace optrack::server::http::internal

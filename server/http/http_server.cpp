@@ -1,0 +1,198 @@
+#include "http_server.hpp"
+
+#include "http_internal.hpp"  // first: includes Eigen before httplib
+
+#include <httplib.h>
+
+#include <chrono>
+#include <regex>
+#include <set>
+#include <stdexcept>
+#include <vector>
+
+#include "database.hpp"
+#include "http_internal.hpp"
+#include "job_queue.hpp"
+#include "metrics.hpp"
+#include "optrack/api/problem_details.hpp"
+
+namespace optrack::server::http {
+
+using internal::Handler;
+
+namespace {
+
+bool constant_time_equals(const std::string& a, const std::string& b) {
+  // Compares every byte of the longer string; no early exit, no length shortcut.
+  const size_t n = std::max(a.size(), b.size());
+  unsigned diff = static_cast<unsigned>(a.size() ^ b.size());
+  for (size_t i = 0; i < n; ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff |= static_cast<unsigned>(x ^ y);
+  }
+  return diff == 0;
+}
+
+}  // namespace
+
+struct HttpServer::Impl : internal::Router {
+  HttpOptions options;
+  Services services;
+  httplib::Server server;
+  Metrics metrics;
+  int unmatched_slot = -1;
+  std::atomic<bool> draining{false};
+  std::atomic<int> sse_streams{0};
+  struct Route {
+    std::regex pattern;
+    std::string method;
+  };
+  std::vector<Route> routes;
+
+  Impl(HttpOptions o, Services s) : options(std::move(o)), services(std::move(s)) {}
+
+  internal::Context context() {
+    return internal::Context{services, options, draining, sse_streams};
+  }
+
+  void add(const std::string& method, const std::string& pattern, const std::string& label,
+           Handler handler) override {
+    const int slot = metrics.add_route(label, method);
+    routes.push_back({std::regex(pattern), method});
+    auto wrapped = [this, slot, handler = std::move(handler)](const httplib::Request& req,
+                                                              httplib::Response& res) {
+      const auto t0 = std::chrono::steady_clock::now();
+      internal::invoke(handler, req, res);
+      metrics.observe(slot, res.status,
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    };
+    if (method == "GET") server.Get(pattern, wrapped);
+    else if (method == "POST") server.Post(pattern, wrapped);
+    else if (method == "DELETE") server.Delete(pattern, wrapped);
+    else if (method == "PUT") server.Put(pattern, wrapped);
+    else throw std::logic_error("unsupported method " + method);
+  }
+
+  std::set<std::string> allowed_methods(const std::string& path) const {
+    std::set<std::string> out;
+    for (const auto& r : routes) {
+      if (std::regex_match(path, r.pattern)) out.insert(r.method);
+    }
+    if (out.count("GET")) out.insert("HEAD");
+    return out;
+  }
+
+  void configure() {
+    server.new_task_queue = [n = options.threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
+    server.set_tcp_nodelay(true);  // 540 → 20 000 req/s here (notes/api.md §2.3)
+    server.set_payload_max_length(options.max_body_bytes);
+    server.set_read_timeout(options.read_timeout_s, 0);
+    server.set_write_timeout(options.write_timeout_s, 0);
+    server.set_keep_alive_timeout(options.keepalive_timeout_s);
+    server.set_keep_alive_max_count(static_cast<size_t>(options.keepalive_max_count));
+    unmatched_slot = metrics.add_route("unmatched", "any");
+
+    server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0) {
+        return httplib::Server::HandlerResponse::Unhandled;
+      }
+      const std::string header = req.get_header_value("Authorization");
+      const std::string prefix = "Bearer ";
+      const bool ok = header.rfind(prefix, 0) == 0 &&
+                      constant_time_equals(header.substr(prefix.size()), options.api_token);
+      if (ok) return httplib::Server::HandlerResponse::Unhandled;
+      res.set_header("WWW-Authenticate", "Bearer realm=\"optrack\"");
+      internal::write_problem(res, api::ProblemDetails{401, "unauthorized", "Missing or invalid API token",
+                                                       "send Authorization: Bearer <token>", {}});
+      return httplib::Server::HandlerResponse::Handled;
+    });
+
+    server.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
+      // Handlers write their own problem bodies; this shapes everything httplib produced
+      // itself (404 for unknown routes, 413, 400 for unreadable requests).
+      if (!res.body.empty()) return;
+      api::ProblemDetails p;
+      if (res.status == 404) {
+        const auto allowed = allowed_methods(req.path);
+        if (!allowed.empty()) {
+          std::string allow;
+          for (const auto& m : allowed) allow += (allow.empty() ? "" : ", ") + m;
+          res.status = 405;
+          res.set_header("Allow", allow);
+          p = {405, "method_not_allowed", "Method not allowed",
+               req.method + " is not supported on " + req.path + "; allowed: " + allow, {}};
+        } else {
+          p = {404, "route_not_found", "No such resource", "no route for " + req.path, {}};
+        }
+      } else if (res.status == 413) {
+        p = {413, "payload_too_large", "Request body too large",
+             "the limit is " + std::to_string(options.max_body_bytes) + " bytes", {}};
+      } else if (res.status == 400) {
+        p = {400, "bad_request", "Malformed request",
+             "the request could not be read (a bare `curl -X POST` sends no Content-Length: "
+             "use -d '{}' or --json '{}')", {}};
+      } else {
+        p = api::ProblemDetails{res.status, "http_" + std::to_string(res.status), "HTTP error", {}, {}};
+      }
+      internal::write_problem(res, p);
+      metrics.observe(unmatched_slot, res.status, 0.0);
+    });
+
+    server.set_exception_handler([](const httplib::Request&, httplib::Response& res,
+                                    std::exception_ptr) {
+      // Only reached if a handler escaped internal::invoke; never leak internals.
+      internal::write_problem(res, api::ProblemDetails{500, "internal_error", "Internal error", {}, {}});
+    });
+
+    add("GET", "/livez", "/livez", [](const httplib::Request&, httplib::Response& res) {
+      res.set_content("{\"status\":\"alive\"}", "application/json");
+    });
+    add("GET", "/readyz", "/readyz", [this](const httplib::Request&, httplib::Response& res) {
+      const bool ok = !draining.load() && services.ready();
+      res.status = ok ? 200 : 503;
+      nlohmann::json j{{"status", ok ? "ready" : (draining.load() ? "draining" : "not_ready")}};
+      if (!ok) res.set_header("Retry-After", "1");
+      res.set_content(j.dump(), "application/json");
+    });
+    add("GET", "/metrics", "/metrics", [this](const httplib::Request&, httplib::Response& res) {
+      std::string out;
+      metrics.render(out);
+      internal::render_job_metrics(services, out);
+      res.set_content(out, "text/plain; version=0.0.4");
+    });
+    add("GET", "/v1/openapi.yaml", "/v1/openapi.yaml",
+        [](const httplib::Request&, httplib::Response& res) {
+          res.set_content(api::openapi_yaml(), "application/yaml");
+        });
+    internal::add_resource_routes(*this, context());
+  }
+};
+
+HttpServer::HttpServer(HttpOptions options, Services services)
+    : impl_(std::make_unique<Impl>(std::move(options), std::move(services))) {
+  impl_->configure();
+}
+
+HttpServer::~HttpServer() = default;
+
+int HttpServer::bind() {
+  if (impl_->options.port == 0) {
+    const int port = impl_->server.bind_to_any_port(impl_->options.host);
+    if (port < 0) throw std::runtime_error("cannot bind " + impl_->options.host);
+    return port;
+  }
+  if (!impl_->server.bind_to_port(impl_->options.host, impl_->options.port)) {
+    throw std::runtime_error("cannot bind " + impl_->options.host + ":" +
+                             std::to_string(impl_->options.port));
+  }
+  return impl_->options.port;
+}
+
+void HttpServer::run() { impl_->server.listen_after_bind(); }
+
+void HttpServer::stop() { impl_->server.stop(); }
+
+void HttpServer::set_draining(bool draining) { impl_->draining = draining; }
+
+}  // namespace optrack::server::http

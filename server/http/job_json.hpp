@@ -1,0 +1,27 @@
+#pragma once
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "http_internal.hpp"
+#include "job_repository.hpp"
+
+namespace optrack::server::http::internal {
+
+/// The generic job view (API.md): state, attempt, progress, timestamps, error, links.
+nlohmann::json job_to_json(const storage::JobRecord& job);
+/// The collection a job kind's specific view lives in ("optimisation" → "/v1/optimisations").
+std::string kind_collection(const std::string& kind);
+std::string rfc3339(int64_t ms);
+/// Opaque page tokens: base-36 of the cursor with a prefix so that junk is rejected.
+std::string encode_page_token(int64_t cursor);
+int64_t decode_page_token(const std::string& token);
+/// ?wait=SECONDS (0..max); invalid → 400.
+double parse_wait(const httplib::Request& req, int max_wait_s);
+/// SSE stream: a snapshot event first, then state/progress events with increasing ids;
+/// ends after the terminal state. `extra` may add fields to each event's data.
+void serve_job_events(Context ctx, const httplib::Request& req, httplib::Response& res,
+                      const std::string& id,
+                      std::function<void(const storage::JobRecord&, nlohmann::json&)> extra);
+
+}  // namespace optrack::server::http::internal

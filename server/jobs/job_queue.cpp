@@ -1,0 +1,245 @@
+#include "job_queue.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+
+#include <nlohmann/json.hpp>
+
+namespace optrack::server::jobs {
+
+namespace {
+std::string internal_problem(const std::string& detail) {
+  return nlohmann::json{{"type", "about:blank"}, {"title", "Internal error"}, {"status", 500},
+                        {"code", "internal_error"}, {"detail", detail}}
+      .dump();
+}
+}  // namespace
+
+class JobQueue::Context final : public JobContext {
+ public:
+  Context(JobQueue& q, const storage::ClaimedJob& job, std::shared_ptr<std::atomic<bool>> cancel)
+      : q_(q), job_(job), cancel_(std::move(cancel)) {}
+  const std::string& id() const override { return job_.id; }
+  int attempt() const override { return job_.attempt; }
+  const std::string& request_json() const override { return job_.request_json; }
+  bool should_stop() const override {
+    return cancel_->load() || lease_lost_.load() || q_.stopping_.load();
+  }
+  bool progress(double fraction, const std::string& phase, int iteration) override {
+    const int64_t now = storage::now_ms();
+    const bool phase_changed = phase != last_phase_;
+    if (phase_changed || now - last_write_ms_ >= q_.options_.progress_interval_ms) {
+      last_write_ms_ = now;
+      last_phase_ = phase;
+      const std::string p = nlohmann::json{{"fraction", std::clamp(fraction, 0.0, 1.0)},
+                                           {"phase", phase},
+                                           {"iteration", iteration}}
+                                .dump();
+      if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
+      q_.signal_change();
+    }
+    return !should_stop();
+  }
+  bool cancel_requested() const { return cancel_->load(); }
+  bool lease_lost() const { return lease_lost_.load(); }
+
+ private:
+  JobQueue& q_;
+  const storage::ClaimedJob& job_;
+  std::shared_ptr<std::atomic<bool>> cancel_;
+  std::atomic<bool> lease_lost_{false};
+  int64_t last_write_ms_ = 0;
+  std::string last_phase_;
+};
+
+JobQueue::JobQueue(storage::Database& db, QueueOptions options,
+                   std::map<std::string, std::unique_ptr<JobRunner>> runners)
+    : db_(db), jobs_(db), options_(options), runners_(std::move(runners)),
+      owner_("optrackd-" + storage::new_id()) {
+  for (const auto& [kind, runner] : runners_) kinds_.push_back(kind);
+}
+
+JobQueue::~JobQueue() { stop(); }
+
+void JobQueue::start() {
+  if (running_.exchange(true)) return;
+  stopping_ = false;
+  // Single-process deployment: leases held by an earlier (killed) process are dead now.
+  jobs_.expire_foreign_leases(owner_);
+  for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
+  maintenance_ = std::thread([this] { maintenance_loop(); });
+}
+
+void JobQueue::stop() {
+  if (!running_.load()) return;
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  for (auto& t : workers_) t.join();
+  workers_.clear();
+  if (maintenance_.joinable()) maintenance_.join();
+  running_ = false;
+  signal_change();
+}
+
+std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
+                                                   const std::string& request_json,
+                                                   const std::optional<std::string>& path_id) {
+  auto rec = jobs_.create(kind, request_json, path_id, options_.max_attempts, options_.max_active);
+  if (rec) {
+    wake_.notify_one();
+    signal_change();
+  }
+  return rec;
+}
+
+storage::CancelOutcome JobQueue::cancel(const std::string& id) {
+  const auto outcome = jobs_.request_cancel(id);
+  if (outcome == storage::CancelOutcome::kCanceling) {
+    std::lock_guard lock(cancel_mutex_);
+    if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
+  }
+  signal_change();
+  return outcome;
+}
+
+void JobQueue::notify() {
+  wake_.notify_all();
+  signal_change();
+}
+
+void JobQueue::signal_change() {
+  {
+    std::lock_guard lock(change_mutex_);
+    ++change_seq_;
+  }
+  change_cv_.notify_all();
+}
+
+uint64_t JobQueue::wait_for_change(uint64_t seen, int64_t timeout_ms) {
+  std::unique_lock lock(change_mutex_);
+  change_cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
+                      [&] { return change_seq_ != seen || stopping_.load(); });
+  return change_seq_;
+}
+
+void JobQueue::worker_loop(int /*index*/) {
+  while (!stopping_.load()) {
+    std::optional<storage::ClaimedJob> job;
+    try {
+      job = jobs_.claim(owner_, kinds_, options_.lease_ms);
+    } catch (const std::exception&) {
+      job.reset();  // storage busy/failing: back off below and try again
+    }
+    if (kinds_.empty()) job.reset();
+    if (job) {
+      signal_change();
+      run_one(*job);
+      continue;
+    }
+    std::unique_lock lock(mutex_);
+    wake_.wait_for(lock, std::chrono::milliseconds(options_.poll_ms),
+                   [&] { return stopping_.load(); });
+  }
+}
+
+void JobQueue::record_run_time(double seconds) {
+  for (size_t i = 0; i < std::size(QueueStats::kBuckets); ++i) {
+    if (seconds <= QueueStats::kBuckets[i]) stats_.bucket_counts[i]++;
+  }
+  stats_.run_count++;
+  stats_.run_sum_us += static_cast<int64_t>(seconds * 1e6);
+}
+
+void JobQueue::run_one(const storage::ClaimedJob& job) {
+  auto cancel = std::make_shared<std::atomic<bool>>(false);
+  {
+    std::lock_guard lock(cancel_mutex_);
+    cancel_flags_[job.id] = cancel;
+  }
+  // A cancel requested before we claimed is honoured at once.
+  if (auto rec = jobs_.get(job.id); rec && rec->cancel_requested) *cancel = true;
+  Context ctx(*this, job, cancel);
+  JobOutcome outcome;
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    outcome = runners_.at(job.kind)->run(ctx);
+  } catch (const std::exception& e) {
+    // A runner that throws has hit a fault, not a user error: retry (bounded).
+    outcome.kind = JobOutcome::Kind::kRetry;
+    outcome.error_json = internal_problem(e.what());
+  }
+  record_run_time(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  try {
+    if (ctx.cancel_requested() && outcome.kind != JobOutcome::Kind::kSucceeded) {
+      if (jobs_.cancelled(job.id, owner_, job.attempt)) stats_.canceled++;
+    } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
+      if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json)) {
+        stats_.succeeded++;
+      }
+    } else if (outcome.kind == JobOutcome::Kind::kFailed) {
+      if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json)) stats_.failed++;
+    } else if (outcome.kind == JobOutcome::Kind::kStopped || stopping_.load()) {
+      // Shutting down (or lease lost): hand the job back without counting the attempt.
+      if (jobs_.release(job.id, owner_, job.attempt)) stats_.released++;
+    } else {
+      const double p = std::pow(static_cast<double>(job.attempt), 4.0);
+      const int64_t delay = std::min<int64_t>(
+          options_.retry_cap_ms, static_cast<int64_t>(static_cast<double>(options_.retry_base_ms) * p));
+      if (jobs_.retry(job.id, owner_, job.attempt, outcome.error_json, delay)) stats_.retried++;
+    }
+  } catch (const std::exception&) {
+    // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
+  }
+  {
+    std::lock_guard lock(cancel_mutex_);
+    cancel_flags_.erase(job.id);
+  }
+  signal_change();
+}
+
+void JobQueue::maintenance_loop() {
+  int64_t last_rescue = 0;
+  int64_t last_purge = 0;
+  while (true) {
+    {
+      std::unique_lock lock(mutex_);
+      wake_.wait_for(lock, std::chrono::milliseconds(options_.heartbeat_ms),
+                     [&] { return stopping_.load(); });
+    }
+    if (stopping_.load()) {
+      // Cancel flags make runners stop promptly; their workers release the leases.
+      std::lock_guard lock(cancel_mutex_);
+      return;
+    }
+    try {
+      const auto cancel_ids = jobs_.heartbeat(owner_, options_.lease_ms);
+      if (!cancel_ids.empty()) {
+        std::lock_guard lock(cancel_mutex_);
+        for (const auto& id : cancel_ids) {
+          if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
+        }
+      }
+      const int64_t now = storage::now_ms();
+      if (now - last_rescue >= options_.lease_ms / 2) {
+        last_rescue = now;
+        if (jobs_.rescue_expired() > 0) {
+          wake_.notify_all();
+          signal_change();
+        }
+      }
+      if (now - last_purge >= 60000) {
+        last_purge = now;
+        jobs_.purge_finished(now - options_.retention_ms);
+      }
+    } catch (const std::exception&) {
+      // Storage hiccup: try again at the next beat.
+    }
+  }
+}
+
+}  // namespace optrack::server::jobs

@@ -1,0 +1,134 @@
+#pragma once
+// The durable job queue: N worker threads owned and joined here, claiming jobs from SQLite
+// with a lease; one maintenance thread heartbeats the leases, notices cancellations, rescues
+// expired leases and purges old finished jobs. Job kinds are pluggable runners.
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "database.hpp"
+#include "job_repository.hpp"
+
+namespace optrack::server::jobs {
+
+/// What a runner sees while it runs.
+class JobContext {
+ public:
+  virtual ~JobContext() = default;
+  virtual const std::string& id() const = 0;
+  virtual int attempt() const = 0;
+  virtual const std::string& request_json() const = 0;
+  /// Reports progress (written to the job row, rate-limited). Returns false when the job
+  /// should stop: cancellation requested, lease lost, or the server is shutting down.
+  virtual bool progress(double fraction, const std::string& phase, int iteration) = 0;
+  /// True when the job should stop (same conditions as progress() returning false).
+  virtual bool should_stop() const = 0;
+};
+
+struct JobOutcome {
+  enum class Kind {
+    kSucceeded,  ///< summary + result stored
+    kFailed,     ///< terminal failure (e.g. infeasible problem); error is a problem+json
+    kRetry,      ///< infrastructure fault: retry with backoff (bounded attempts)
+    kStopped,    ///< the runner stopped because should_stop() said so
+  };
+  Kind kind = Kind::kFailed;
+  std::string summary_json;  ///< small: stored on the job row
+  std::string result_json;   ///< large: stored in job_results
+  std::string error_json;    ///< RFC 9457 problem for kFailed / kRetry
+};
+
+class JobRunner {
+ public:
+  virtual ~JobRunner() = default;
+  virtual JobOutcome run(JobContext& context) = 0;
+};
+
+struct QueueOptions {
+  int workers = 2;
+  int64_t lease_ms = 15000;
+  int64_t heartbeat_ms = 2000;
+  int64_t poll_ms = 1000;          ///< idle workers re-check for due retries this often
+  int max_active = 10000;          ///< queued + running bound; beyond it submit() refuses
+  int max_attempts = 3;
+  int64_t retry_base_ms = 1000;    ///< backoff = base * attempt^4, capped
+  int64_t retry_cap_ms = 60000;
+  int64_t retention_ms = 7LL * 24 * 3600 * 1000;  ///< finished jobs kept this long
+  int64_t progress_interval_ms = 200;             ///< progress writes at most this often
+};
+
+struct QueueStats {
+  std::atomic<int64_t> succeeded{0}, failed{0}, canceled{0}, retried{0}, released{0};
+  // Solve/run time histogram (seconds), cumulative buckets for Prometheus.
+  static constexpr double kBuckets[] = {0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60};
+  std::atomic<int64_t> bucket_counts[std::size(kBuckets)]{};
+  std::atomic<int64_t> run_count{0};
+  std::atomic<int64_t> run_sum_us{0};
+};
+
+class JobQueue {
+ public:
+  JobQueue(storage::Database& db, QueueOptions options,
+           std::map<std::string, std::unique_ptr<JobRunner>> runners);
+  ~JobQueue();  ///< stops and joins
+
+  /// Recovers leases left by a previous process and starts the threads.
+  void start();
+  /// Stops claiming, asks running jobs to stop, releases their leases (not counted as an
+  /// attempt), and joins every thread.
+  void stop();
+  bool running() const { return running_.load(); }
+
+  /// Inserts a queued job (nullopt if the queue is full) and wakes a worker.
+  std::optional<storage::JobRecord> submit(const std::string& kind, const std::string& request_json,
+                                           const std::optional<std::string>& path_id);
+  /// Requests cancellation: queued → canceled at once; running → canceling, and the runner
+  /// in this process is told immediately (not only at the next heartbeat).
+  storage::CancelOutcome cancel(const std::string& id);
+  /// Wakes workers.
+  void notify();
+  bool has_kind(const std::string& kind) const { return runners_.count(kind) != 0; }
+  const std::string& owner() const { return owner_; }
+  const QueueStats& stats() const { return stats_; }
+  const QueueOptions& options() const { return options_; }
+  /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
+  uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
+  void signal_change();
+
+ private:
+  class Context;
+  void worker_loop(int index);
+  void maintenance_loop();
+  void run_one(const storage::ClaimedJob& job);
+  void record_run_time(double seconds);
+
+  storage::Database& db_;
+  storage::JobRepository jobs_;
+  QueueOptions options_;
+  std::map<std::string, std::unique_ptr<JobRunner>> runners_;
+  std::vector<std::string> kinds_;
+  std::string owner_;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> stopping_{false};
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::vector<std::thread> workers_;
+  std::thread maintenance_;
+  // Cancellation flags of jobs running in this process, set by the maintenance thread.
+  std::mutex cancel_mutex_;
+  std::map<std::string, std::shared_ptr<std::atomic<bool>>> cancel_flags_;
+  QueueStats stats_;
+  std::mutex change_mutex_;
+  std::condition_variable change_cv_;
+  uint64_t change_seq_ = 0;
+};
+
+}  // namespace optrack::server::jobs

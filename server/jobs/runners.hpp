@@ -1,0 +1,19 @@
+#pragma once
+// The job kinds this server runs, one runner each.
+#include <map>
+#include <memory>
+#include <string>
+
+#include "database.hpp"
+#include "job_queue.hpp"
+
+namespace optrack::server::jobs {
+
+struct RunnerOptions {
+  std::string solver_path;  ///< optrack-solver executable (crash-isolated Ipopt solves)
+};
+
+std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
+                                                               const RunnerOptions& options);
+
+}  // namespace optrack::server::jobs

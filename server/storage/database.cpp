@@ -1,0 +1,207 @@
+#include "database.hpp"
+
+#include <sqlite3.h>
+
+#include <chrono>
+
+namespace optrack::server::storage {
+
+namespace {
+[[noreturn]] void fail(sqlite3* db, const std::string& what) {
+  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : "no connection"));
+}
+}  // namespace
+
+int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+Connection::Connection(const std::string& path, int busy_timeout_ms) {
+  const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
+  if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+    std::string msg = "open " + path;
+    const std::string err = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw StorageError(msg + ": " + err);
+  }
+  sqlite3_busy_timeout(db_, busy_timeout_ms);
+  exec("PRAGMA journal_mode=WAL");
+  exec("PRAGMA foreign_keys=ON");
+  exec("PRAGMA synchronous=FULL");
+}
+
+Connection::~Connection() {
+  cache_.clear();  // finalize statements before closing
+  sqlite3_close(db_);
+}
+
+void Connection::exec(const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    std::string msg = err ? err : "unknown error";
+    sqlite3_free(err);
+    throw StorageError(std::string("exec: ") + msg);
+  }
+}
+
+Statement& Connection::prepare(std::string_view sql) {
+  for (auto& [text, stmt] : cache_) {
+    if (text == sql) return stmt->reset();
+  }
+  cache_.emplace_back(std::string(sql), std::make_unique<Statement>(db_, sql));
+  return *cache_.back().second;
+}
+
+void Connection::write_transaction(const std::function<void()>& fn) {
+  exec("BEGIN IMMEDIATE");
+  try {
+    fn();
+    exec("COMMIT");
+  } catch (...) {
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+int64_t Connection::changes() const { return sqlite3_changes(db_); }
+
+Statement::Statement(sqlite3* db, std::string_view sql) : db_(db) {
+  if (sqlite3_prepare_v2(db, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr) !=
+      SQLITE_OK) {
+    fail(db, "prepare " + std::string(sql));
+  }
+}
+
+Statement::~Statement() { sqlite3_finalize(stmt_); }
+
+Statement& Statement::reset() {
+  sqlite3_reset(stmt_);
+  sqlite3_clear_bindings(stmt_);
+  return *this;
+}
+
+Statement& Statement::bind(int index, int64_t value) {
+  if (sqlite3_bind_int64(stmt_, index, value) != SQLITE_OK) fail(db_, "bind");
+  return *this;
+}
+Statement& Statement::bind(int index, double value) {
+  if (sqlite3_bind_double(stmt_, index, value) != SQLITE_OK) fail(db_, "bind");
+  return *this;
+}
+Statement& Statement::bind(int index, std::string_view value) {
+  if (sqlite3_bind_text(stmt_, index, value.data(), static_cast<int>(value.size()),
+                        SQLITE_TRANSIENT) != SQLITE_OK) {
+    fail(db_, "bind");
+  }
+  return *this;
+}
+Statement& Statement::bind_null(int index) {
+  if (sqlite3_bind_null(stmt_, index) != SQLITE_OK) fail(db_, "bind");
+  return *this;
+}
+Statement& Statement::bind(int index, const std::optional<std::string>& value) {
+  return value ? bind(index, std::string_view(*value)) : bind_null(index);
+}
+
+bool Statement::step() {
+  const int rc = sqlite3_step(stmt_);
+  if (rc == SQLITE_ROW) return true;
+  if (rc == SQLITE_DONE) return false;
+  fail(db_, "step");
+}
+
+void Statement::run() {
+  while (step()) {
+  }
+}
+
+int64_t Statement::column_int(int col) const { return sqlite3_column_int64(stmt_, col); }
+double Statement::column_double(int col) const { return sqlite3_column_double(stmt_, col); }
+std::string Statement::column_text(int col) const {
+  const auto* p = sqlite3_column_text(stmt_, col);
+  return p ? std::string(reinterpret_cast<const char*>(p),
+                         static_cast<size_t>(sqlite3_column_bytes(stmt_, col)))
+           : std::string();
+}
+bool Statement::column_is_null(int col) const {
+  return sqlite3_column_type(stmt_, col) == SQLITE_NULL;
+}
+std::optional<std::string> Statement::column_optional_text(int col) const {
+  if (column_is_null(col)) return std::nullopt;
+  return column_text(col);
+}
+std::optional<int64_t> Statement::column_optional_int(int col) const {
+  if (column_is_null(col)) return std::nullopt;
+  return column_int(col);
+}
+
+Database::Database(DatabaseOptions options) : options_(std::move(options)) {
+  // Open one connection eagerly so that a bad path fails at start-up, not at first use.
+  idle_.push_back(std::make_unique<Connection>(options_.path, options_.busy_timeout_ms));
+}
+
+Database::~Database() = default;
+
+Database::Lease::~Lease() {
+  if (c_) db_->release(std::move(c_));
+}
+
+Database::Lease Database::acquire() {
+  {
+    std::lock_guard lock(mutex_);
+    if (!idle_.empty()) {
+      auto c = std::move(idle_.back());
+      idle_.pop_back();
+      return Lease(*this, std::move(c));
+    }
+  }
+  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms));
+}
+
+void Database::release(std::unique_ptr<Connection> c) {
+  std::lock_guard lock(mutex_);
+  if (static_cast<int>(idle_.size()) < options_.pool_size) idle_.push_back(std::move(c));
+}
+
+int Database::schema_version() {
+  auto c = acquire();
+  auto& st = c->prepare("PRAGMA user_version");
+  st.step();
+  return static_cast<int>(st.column_int(0));
+}
+
+int Database::migrate(const std::vector<Migration>& migrations) {
+  const int newest = migrations.empty() ? 0 : migrations.back().version;
+  auto c = acquire();
+  int current = 0;
+  {
+    auto& st = c->prepare("PRAGMA user_version");
+    st.step();
+    current = static_cast<int>(st.column_int(0));
+    st.reset();
+  }
+  if (current > newest) {
+    throw SchemaTooNew("database schema version " + std::to_string(current) +
+                       " is newer than this binary's " + std::to_string(newest));
+  }
+  for (const auto& m : migrations) {
+    if (m.version <= current) continue;
+    c->write_transaction([&] {
+      // Re-check inside the write lock: another process may have migrated meanwhile.
+      auto& st = c->prepare("PRAGMA user_version");
+      st.step();
+      const int now_version = static_cast<int>(st.column_int(0));
+      st.reset();
+      if (now_version >= m.version) return;
+      c->exec(m.sql.c_str());
+      c->exec(("PRAGMA user_version=" + std::to_string(m.version)).c_str());
+    });
+    current = m.version;
+  }
+  return current;
+}
+
+}  // namespace optrack::server::storage

@@ -1,0 +1,79 @@
+#include "idempotency_repository.hpp"
+
+namespace optrack::server::storage {
+
+IdempotencyRepository::Begin IdempotencyRepository::begin(const std::string& client,
+                                                          const std::string& key,
+                                                          const std::string& body_sha,
+                                                          int64_t ttl_ms) {
+  auto c = db_.acquire();
+  Begin out{BeginOutcome::kReserved, std::nullopt};
+  c->write_transaction([&] {
+    const int64_t now = now_ms();
+    auto& sel = c->prepare(
+        "SELECT body_sha256, state, status, headers_json, response FROM idempotency_keys "
+        "WHERE client = ?1 AND key = ?2 AND expires_ms > ?3");
+    sel.bind(1, std::string_view(client)).bind(2, std::string_view(key)).bind(3, now);
+    if (sel.step()) {
+      const std::string sha = sel.column_text(0);
+      const std::string state = sel.column_text(1);
+      if (sha != body_sha) {
+        out.outcome = BeginOutcome::kMismatch;
+      } else if (state == "in_flight") {
+        out.outcome = BeginOutcome::kInFlight;
+      } else {
+        out.outcome = BeginOutcome::kReplay;
+        out.response = StoredResponse{static_cast<int>(sel.column_int(2)), sel.column_text(3),
+                                      sel.column_text(4)};
+      }
+      sel.reset();
+      return;
+    }
+    sel.reset();
+    auto& ins = c->prepare(
+        "INSERT OR REPLACE INTO idempotency_keys(client, key, body_sha256, state, expires_ms) "
+        "VALUES (?1, ?2, ?3, 'in_flight', ?4)");
+    ins.bind(1, std::string_view(client)).bind(2, std::string_view(key))
+        .bind(3, std::string_view(body_sha)).bind(4, now + ttl_ms);
+    ins.run();
+  });
+  return out;
+}
+
+void IdempotencyRepository::complete(const std::string& client, const std::string& key,
+                                     const StoredResponse& r) {
+  auto c = db_.acquire();
+  c->write_transaction([&] {
+    auto& st = c->prepare(
+        "UPDATE idempotency_keys SET state = 'done', status = ?3, headers_json = ?4, response = ?5 "
+        "WHERE client = ?1 AND key = ?2");
+    st.bind(1, std::string_view(client)).bind(2, std::string_view(key))
+        .bind(3, static_cast<int64_t>(r.status)).bind(4, std::string_view(r.headers_json))
+        .bind(5, std::string_view(r.body));
+    st.run();
+  });
+}
+
+void IdempotencyRepository::abandon(const std::string& client, const std::string& key) {
+  auto c = db_.acquire();
+  c->write_transaction([&] {
+    auto& st = c->prepare(
+        "DELETE FROM idempotency_keys WHERE client = ?1 AND key = ?2 AND state = 'in_flight'");
+    st.bind(1, std::string_view(client)).bind(2, std::string_view(key));
+    st.run();
+  });
+}
+
+int IdempotencyRepository::purge_expired() {
+  auto c = db_.acquire();
+  int n = 0;
+  c->write_transaction([&] {
+    auto& st = c->prepare("DELETE FROM idempotency_keys WHERE expires_ms <= ?1");
+    st.bind(1, now_ms());
+    st.run();
+    n = static_cast<int>(c->changes());
+  });
+  return n;
+}
+
+}  // namespace optrack::server::storage

@@ -1,0 +1,380 @@
+#include "job_repository.hpp"
+
+#include <random>
+
+namespace optrack::server::storage {
+
+namespace {
+
+constexpr const char* kJobColumns =
+    "id, seq, kind, state, attempt, max_attempts, run_after_ms, cancel_requested, path_id, "
+    "request_json, progress_json, summary_json, error_json, created_ms, started_ms, "
+    "finished_ms, updated_ms";
+
+JobRecord read_job(Statement& st) {
+  JobRecord r;
+  r.id = st.column_text(0);
+  r.seq = st.column_int(1);
+  r.kind = st.column_text(2);
+  r.state = st.column_text(3);
+  r.attempt = static_cast<int>(st.column_int(4));
+  r.max_attempts = static_cast<int>(st.column_int(5));
+  r.run_after_ms = st.column_int(6);
+  r.cancel_requested = st.column_int(7) != 0;
+  r.path_id = st.column_optional_text(8);
+  r.request_json = st.column_text(9);
+  r.progress_json = st.column_optional_text(10);
+  r.summary_json = st.column_optional_text(11);
+  r.error_json = st.column_optional_text(12);
+  r.created_ms = st.column_int(13);
+  r.started_ms = st.column_optional_int(14);
+  r.finished_ms = st.column_optional_int(15);
+  r.updated_ms = st.column_int(16);
+  return r;
+}
+
+// Backoff for infrastructure faults: attempt^4 seconds capped at 60 s (River's shape),
+// with ±10 % jitter so that a burst of crashed jobs does not retry in lockstep.
+int64_t jitter(int64_t ms) {
+  thread_local std::mt19937_64 rng{std::random_device{}()};
+  std::uniform_real_distribution<double> d(0.9, 1.1);
+  return static_cast<int64_t>(static_cast<double>(ms) * d(rng));
+}
+
+}  // namespace
+
+std::string new_id() {
+  thread_local std::mt19937_64 rng{std::random_device{}() ^
+                                   (static_cast<uint64_t>(now_ms()) << 20)};
+  const uint64_t hi = (rng() & 0xFFFFFFFFFFFF0FFFull) | 0x0000000000004000ull;
+  const uint64_t lo = (rng() & 0x3FFFFFFFFFFFFFFFull) | 0x8000000000000000ull;
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%08x-%04x-%04x-%04x-%012llx",
+                static_cast<unsigned>(hi >> 32), static_cast<unsigned>((hi >> 16) & 0xFFFF),
+                static_cast<unsigned>(hi & 0xFFFF), static_cast<unsigned>(lo >> 48),
+                static_cast<unsigned long long>(lo & 0xFFFFFFFFFFFFull));
+  return buf;
+}
+
+std::optional<JobRecord> JobRepository::create(const std::string& kind,
+                                               const std::string& request_json,
+                                               const std::optional<std::string>& path_id,
+                                               int max_attempts, int max_active) {
+  const std::string id = new_id();
+  bool inserted = false;
+  {
+    auto c = db_.acquire();
+    c->write_transaction([&] {
+      auto& count = c->prepare(
+          "SELECT count(*) FROM jobs WHERE state IN ('queued','running','canceling')");
+      count.step();
+      const int64_t active = count.column_int(0);
+      count.reset();
+      if (active >= max_active) return;
+      const int64_t now = now_ms();
+      auto& ins = c->prepare(
+          "INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
+          "request_json, created_ms, updated_ms) VALUES (?1, (SELECT coalesce(max(seq), 0) + 1 "
+          "FROM jobs), ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
+      ins.bind(1, std::string_view(id)).bind(2, std::string_view(kind))
+          .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
+          .bind(6, std::string_view(request_json));
+      ins.run();
+      inserted = true;
+    });
+  }
+  if (!inserted) return std::nullopt;
+  return get(id);
+}
+
+std::optional<JobRecord> JobRepository::get(const std::string& id) {
+  auto c = db_.acquire();
+  auto& st = c->prepare(std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?1");
+  st.bind(1, std::string_view(id));
+  std::optional<JobRecord> r;
+  if (st.step()) r = read_job(st);
+  st.reset();
+  return r;
+}
+
+std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
+  auto c = db_.acquire();
+  auto& st = c->prepare(std::string("SELECT ") + kJobColumns +
+                        " FROM jobs WHERE seq > ?1 AND (?2 IS NULL OR kind = ?2) AND "
+                        "(?3 IS NULL OR state = ?3) ORDER BY seq LIMIT ?4");
+  st.bind(1, q.after_seq).bind(2, q.kind).bind(3, q.state).bind(4, static_cast<int64_t>(q.limit));
+  std::vector<JobRecord> out;
+  while (st.step()) out.push_back(read_job(st));
+  st.reset();
+  return out;
+}
+
+std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
+                                               const std::vector<std::string>& kinds,
+                                               int64_t lease_ms) {
+  auto c = db_.acquire();
+  std::optional<ClaimedJob> out;
+  std::string in_list;
+  for (size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 4);
+  const std::string sql =
+      "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
+      "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
+      "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
+      "IN (" + in_list + ") ORDER BY seq LIMIT 1) "
+      "RETURNING id, kind, attempt, max_attempts, request_json";
+  c->write_transaction([&] {
+    auto& st = c->prepare(sql);
+    const int64_t now = now_ms();
+    st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
+    for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
+    if (st.step()) {
+      out = ClaimedJob{st.column_text(0), st.column_text(1), static_cast<int>(st.column_int(2)),
+                       static_cast<int>(st.column_int(3)), st.column_text(4)};
+    }
+    st.reset();
+  });
+  return out;
+}
+
+std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int64_t lease_ms) {
+  auto c = db_.acquire();
+  std::vector<std::string> cancel;
+  c->write_transaction([&] {
+    auto& st = c->prepare(
+        "UPDATE jobs SET lease_expires_ms = ?2 + ?3 WHERE lease_owner = ?1 AND state IN "
+        "('running','canceling') AND lease_expires_ms >= ?2 RETURNING id, cancel_requested");
+    st.bind(1, std::string_view(owner)).bind(2, now_ms()).bind(3, lease_ms);
+    while (st.step()) {
+      if (st.column_int(1) != 0) cancel.push_back(st.column_text(0));
+    }
+    st.reset();
+  });
+  return cancel;
+}
+
+namespace {
+// Every worker write carries (id, owner, attempt): a worker whose lease was taken over
+// cannot overwrite the newer attempt (fencing).
+constexpr const char* kFence =
+    " WHERE id = ?1 AND lease_owner = ?2 AND attempt = ?3 AND state IN ('running','canceling')";
+}
+
+bool JobRepository::set_progress(const std::string& id, const std::string& owner, int attempt,
+                                 const std::string& progress_json) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    auto& st = c->prepare(std::string("UPDATE jobs SET progress_json = ?4, updated_ms = ?5") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(progress_json))
+        .bind(5, now_ms());
+    st.run();
+    ok = c->changes() == 1;
+  });
+  return ok;
+}
+
+bool JobRepository::succeed(const std::string& id, const std::string& owner, int attempt,
+                            const std::string& summary_json, const std::string& result_json) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    const int64_t now = now_ms();
+    auto& st = c->prepare(std::string(
+        "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
+        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(summary_json)).bind(5, now);
+    st.run();
+    ok = c->changes() == 1;
+    if (!ok) return;
+    auto& ins = c->prepare(
+        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
+    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
+        .bind(3, std::string_view(result_json)).bind(4, now);
+    ins.run();
+  });
+  return ok;
+}
+
+bool JobRepository::fail(const std::string& id, const std::string& owner, int attempt,
+                         const std::string& error_json) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    auto& st = c->prepare(std::string(
+        "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
+        "lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now_ms());
+    st.run();
+    ok = c->changes() == 1;
+  });
+  return ok;
+}
+
+bool JobRepository::retry(const std::string& id, const std::string& owner, int attempt,
+                          const std::string& error_json, int64_t delay_ms) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    const int64_t now = now_ms();
+    auto& st = c->prepare(std::string(
+        "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
+        "max_attempts THEN 'failed' ELSE 'queued' END, error_json = ?4, run_after_ms = ?5 + ?6, "
+        "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?5 END, "
+        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
+        .bind(6, jitter(delay_ms));
+    st.run();
+    ok = c->changes() == 1;
+  });
+  return ok;
+}
+
+bool JobRepository::cancelled(const std::string& id, const std::string& owner, int attempt) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    auto& st = c->prepare(std::string(
+        "UPDATE jobs SET state = 'canceled', finished_ms = ?4, updated_ms = ?4, lease_owner = "
+        "NULL, lease_expires_ms = NULL") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, now_ms());
+    st.run();
+    ok = c->changes() == 1;
+  });
+  return ok;
+}
+
+bool JobRepository::release(const std::string& id, const std::string& owner, int attempt) {
+  auto c = db_.acquire();
+  bool ok = false;
+  c->write_transaction([&] {
+    const int64_t now = now_ms();
+    auto& st = c->prepare(std::string(
+        "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' ELSE 'queued' "
+        "END, attempt = CASE WHEN cancel_requested = 1 THEN attempt ELSE attempt - 1 END, "
+        "finished_ms = CASE WHEN cancel_requested = 1 THEN ?4 END, updated_ms = ?4, "
+        "lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+    st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
+    st.run();
+    ok = c->changes() == 1;
+  });
+  return ok;
+}
+
+CancelOutcome JobRepository::request_cancel(const std::string& id) {
+  auto c = db_.acquire();
+  CancelOutcome out = CancelOutcome::kNotFound;
+  c->write_transaction([&] {
+    auto& sel = c->prepare("SELECT state FROM jobs WHERE id = ?1");
+    sel.bind(1, std::string_view(id));
+    if (!sel.step()) {
+      sel.reset();
+      return;
+    }
+    const std::string state = sel.column_text(0);
+    sel.reset();
+    const int64_t now = now_ms();
+    if (state == "queued") {
+      auto& st = c->prepare(
+          "UPDATE jobs SET state = 'canceled', cancel_requested = 1, finished_ms = ?2, "
+          "updated_ms = ?2 WHERE id = ?1");
+      st.bind(1, std::string_view(id)).bind(2, now);
+      st.run();
+      out = CancelOutcome::kCanceled;
+    } else if (state == "running" || state == "canceling") {
+      auto& st = c->prepare(
+          "UPDATE jobs SET state = 'canceling', cancel_requested = 1, updated_ms = ?2 WHERE id = ?1");
+      st.bind(1, std::string_view(id)).bind(2, now);
+      st.run();
+      out = CancelOutcome::kCanceling;
+    } else {
+      out = CancelOutcome::kAlreadyTerminal;
+    }
+  });
+  return out;
+}
+
+int JobRepository::rescue_expired() {
+  auto c = db_.acquire();
+  int n = 0;
+  c->write_transaction([&] {
+    const int64_t now = now_ms();
+    auto& st = c->prepare(
+        "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
+        "max_attempts THEN 'failed' ELSE 'queued' END, "
+        "error_json = CASE WHEN cancel_requested = 0 AND attempt >= max_attempts THEN "
+        "'{\"type\":\"about:blank\",\"title\":\"Worker lost\",\"status\":500,\"code\":"
+        "\"attempts_exhausted\",\"detail\":\"the worker running this job stopped (crash or "
+        "kill) on every attempt\"}' ELSE error_json END, "
+        "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?1 END, "
+        "run_after_ms = ?1, updated_ms = ?1, lease_owner = NULL, lease_expires_ms = NULL "
+        "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1");
+    st.bind(1, now);
+    st.run();
+    n = static_cast<int>(c->changes());
+  });
+  return n;
+}
+
+int JobRepository::expire_foreign_leases(const std::string& owner) {
+  {
+    auto c = db_.acquire();
+    c->write_transaction([&] {
+      auto& st = c->prepare(
+          "UPDATE jobs SET lease_expires_ms = 0 WHERE state IN ('running','canceling') AND "
+          "(lease_owner IS NULL OR lease_owner <> ?1)");
+      st.bind(1, std::string_view(owner));
+      st.run();
+    });
+  }
+  return rescue_expired();
+}
+
+int JobRepository::purge_finished(int64_t before_ms) {
+  auto c = db_.acquire();
+  int n = 0;
+  c->write_transaction([&] {
+    auto& st = c->prepare(
+        "DELETE FROM jobs WHERE state IN ('succeeded','failed','canceled') AND finished_ms < ?1");
+    st.bind(1, before_ms);
+    st.run();
+    n = static_cast<int>(c->changes());
+  });
+  return n;
+}
+
+std::optional<std::string> JobRepository::result(const std::string& id) {
+  auto c = db_.acquire();
+  auto& st = c->prepare("SELECT result_json FROM job_results WHERE job_id = ?1");
+  st.bind(1, std::string_view(id));
+  std::optional<std::string> out;
+  if (st.step()) out = st.column_text(0);
+  st.reset();
+  return out;
+}
+
+std::vector<std::pair<std::string, int64_t>> JobRepository::count_by_state() {
+  auto c = db_.acquire();
+  auto& st = c->prepare("SELECT state, count(*) FROM jobs GROUP BY state");
+  std::vector<std::pair<std::string, int64_t>> out;
+  while (st.step()) out.emplace_back(st.column_text(0), st.column_int(1));
+  st.reset();
+  return out;
+}
+
+bool JobRepository::path_in_use(const std::string& path_id) {
+  auto c = db_.acquire();
+  auto& st = c->prepare(
+      "SELECT 1 FROM jobs WHERE path_id = ?1 AND state IN ('queued','running','canceling') LIMIT 1");
+  st.bind(1, std::string_view(path_id));
+  const bool used = st.step();
+  st.reset();
+  return used;
+}
+
+}  // namespace optrack::server::storage

@@ -1,0 +1,109 @@
+#pragma once
+// Durable job rows (notes/api.md §3.3): claim with a lease, heartbeat, fencing attempt
+// counter on every worker write, rescue of expired leases, result rows written in the same
+// transaction as the terminal state.
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "database.hpp"
+
+namespace optrack::server::storage {
+
+struct JobRecord {
+  std::string id;
+  int64_t seq = 0;
+  std::string kind;
+  std::string state;  ///< queued | running | canceling | succeeded | failed | canceled
+  int attempt = 0;
+  int max_attempts = 0;
+  int64_t run_after_ms = 0;
+  bool cancel_requested = false;
+  std::optional<std::string> path_id;
+  std::string request_json;
+  std::optional<std::string> progress_json;
+  std::optional<std::string> summary_json;
+  std::optional<std::string> error_json;
+  int64_t created_ms = 0;
+  std::optional<int64_t> started_ms;
+  std::optional<int64_t> finished_ms;
+  int64_t updated_ms = 0;
+  bool terminal() const { return state == "succeeded" || state == "failed" || state == "canceled"; }
+};
+
+struct ClaimedJob {
+  std::string id;
+  std::string kind;
+  int attempt = 0;
+  int max_attempts = 0;
+  std::string request_json;
+};
+
+enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };
+
+struct JobListQuery {
+  std::optional<std::string> kind;
+  std::optional<std::string> state;
+  int64_t after_seq = 0;  ///< pagination cursor (exclusive)
+  int limit = 50;
+};
+
+class JobRepository {
+ public:
+  explicit JobRepository(Database& db) : db_(db) {}
+
+  /// Inserts a queued job unless `max_active` queued/running jobs already exist (returns
+  /// nullopt then: the queue is full). One IMMEDIATE transaction.
+  std::optional<JobRecord> create(const std::string& kind, const std::string& request_json,
+                                  const std::optional<std::string>& path_id, int max_attempts,
+                                  int max_active);
+  std::optional<JobRecord> get(const std::string& id);
+  std::vector<JobRecord> list(const JobListQuery& query);
+
+  /// Claims the oldest runnable queued job of one of `kinds` for `owner`.
+  std::optional<ClaimedJob> claim(const std::string& owner, const std::vector<std::string>& kinds,
+                                  int64_t lease_ms);
+  /// Extends the leases of all of owner's running jobs; returns the ids whose cancellation
+  /// was requested. Rows whose lease was lost are not touched.
+  std::vector<std::string> heartbeat(const std::string& owner, int64_t lease_ms);
+  /// Fenced progress write; false if the lease was lost.
+  bool set_progress(const std::string& id, const std::string& owner, int attempt,
+                    const std::string& progress_json);
+  /// Fenced completion with result row, in one transaction; false if the lease was lost.
+  bool succeed(const std::string& id, const std::string& owner, int attempt,
+               const std::string& summary_json, const std::string& result_json);
+  /// Fenced terminal failure.
+  bool fail(const std::string& id, const std::string& owner, int attempt,
+            const std::string& error_json);
+  /// Fenced retry: back to queued after `delay_ms`, or failed when attempts are used up.
+  bool retry(const std::string& id, const std::string& owner, int attempt,
+             const std::string& error_json, int64_t delay_ms);
+  /// Fenced acknowledgement of a cancellation.
+  bool cancelled(const std::string& id, const std::string& owner, int attempt);
+  /// Fenced release without counting the attempt (graceful shutdown): back to queued.
+  bool release(const std::string& id, const std::string& owner, int attempt);
+
+  CancelOutcome request_cancel(const std::string& id);
+  /// Rescuer: running/canceling rows whose lease expired → queued (or failed / canceled).
+  int rescue_expired();
+  /// Start-up recovery for the single-process deployment: every lease not held by `owner`
+  /// is expired at once (the previous process is gone), then rescued.
+  int expire_foreign_leases(const std::string& owner);
+  /// Deletes terminal jobs finished before `before_ms` (with their results).
+  int purge_finished(int64_t before_ms);
+
+  std::optional<std::string> result(const std::string& id);
+  /// Count of jobs per state (for /metrics).
+  std::vector<std::pair<std::string, int64_t>> count_by_state();
+  /// True if a queued/running/canceling job references the path.
+  bool path_in_use(const std::string& path_id);
+
+ private:
+  Database& db_;
+};
+
+/// A random 128-bit identifier in UUID v4 text form.
+std::string new_id();
+
+}  // namespace optrack::server::storage

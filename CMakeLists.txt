@@ -21,19 +21,24 @@ pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
 # cpp-httplib: Debian's build defines OPENSSL/ZLIB/BROTLI support; the .pc flags keep our
 # view of httplib::Request the same size as the library's (notes/api.md §2.3, ABI).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(OPENSSL REQUIRED IMPORTED_TARGET openssl)  # SHA-256 of idempotent request bodies
 
 # Per-target warnings, applied by optrack_target_defaults().
 function(optrack_target_defaults target)
   target_compile_features(${target} PUBLIC cxx_std_20)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-    -Wno-sign-conversion $<$<BOOL:${OPTRACK_WERROR}>:-Werror>)
+    -Wno-sign-conversion
+    # GCC 12 at -O2/-O3 reports false -Wrestrict positives inside std::string operator+
+    # (GCC bug 105329); the warning is off rather than the code contorted around it.
+    -Wno-restrict
+    $<$<BOOL:${OPTRACK_WERROR}>:-Werror>)
 endfunction()
 
 add_subdirectory(engine)
 add_subdirectory(sim)
 add_subdirectory(api)
-add_subdirectory(server)
 add_subdirectory(cli)
+add_subdirectory(server)
 
 if(OPTRACK_BUILD_TESTS)
   enable_testing()

@@ -1,2 +1,9 @@
 # Command-line tools: optrack (engine and simulation without the server) and optrack-solver
 # (the crash-isolated Ipopt child process the server's workers spawn).
+add_executable(optrack optrack.cpp)
+target_link_libraries(optrack PRIVATE optrack_api)
+optrack_target_defaults(optrack)
+
+add_executable(optrack-solver optrack_solver.cpp)
+target_link_libraries(optrack-solver PRIVATE optrack_api Threads::Threads)
+optrack_target_defaults(optrack-solver)

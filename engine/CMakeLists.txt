@@ -3,8 +3,15 @@ add_library(optrack_engine
   src/problem.cpp
   src/torque_model.cpp
   # path / constraints / reachability / trajectory sampling (engine-core)
+  src/path.cpp
+  src/constraints.cpp
+  src/reachability.cpp
+  src/solve.cpp
   # robot model (rigid body, kinematics)
+  src/robot.cpp
   # collocation (solver/, Ipopt)
+  solver/radau_transcription.cpp
+  solver/collocation.cpp
 )
 target_include_directories(optrack_engine PUBLIC include PRIVATE src)
 target_link_libraries(optrack_engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT)

@@ -16,6 +16,8 @@ optrack_target_defaults(optrack_storage)
 # server/jobs: durable queue, workers, job runners.
 add_library(optrack_jobs
   jobs/job_queue.cpp
+  jobs/optimisation.cpp
+  jobs/solver_process.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
@@ -29,10 +31,11 @@ add_library(optrack_http
   http/job_json.cpp
   http/routes_jobs.cpp
   http/routes_paths.cpp
-  http/routes_optimisations.cpp)
+  http/routes_optimisations.cpp
+  http/idempotency.cpp)
 target_include_directories(optrack_http PUBLIC http)
 target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
-  PRIVATE PkgConfig::HTTPLIB)
+  PRIVATE PkgConfig::HTTPLIB PkgConfig::OPENSSL)
 optrack_target_defaults(optrack_http)
 
 # server/app: composition root.

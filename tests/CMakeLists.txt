@@ -16,3 +16,40 @@ endfunction()
 
 # --- engine ---
 optrack_add_test(engine_torque_model_test SOURCES engine/torque_model_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_collocation_test SOURCES engine/collocation_test.cpp
+  LIBS optrack_engine nlohmann_json::nlohmann_json Threads::Threads)
+# The transcription's exact derivatives are checked directly (engine/solver is private).
+target_include_directories(engine_collocation_test PRIVATE ${PROJECT_SOURCE_DIR}/engine/solver)
+
+# --- api ---
+optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
+
+# --- layering and contract ---
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME layering_include_rules
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_layering.py ${PROJECT_SOURCE_DIR})
+add_test(NAME openapi_document_valid
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/validate_openapi.py
+          ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+
+# --- server ---
+# Tests that talk to the real optrackd get its path; httplib's client needs its .pc flags.
+function(optrack_add_server_test name)
+  optrack_add_test(${name} ${ARGN})
+  target_compile_definitions(${name} PRIVATE OPTRACKD_PATH="$<TARGET_FILE:optrackd>"
+    OPTRACK_CLI_PATH="$<TARGET_FILE:optrack>")
+  target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+  add_dependencies(${name} optrackd optrack optrack-solver)
+endfunction()
+optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.cpp)
+optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
+optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
+optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
+add_test(NAME e2e_quickstart
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/quickstart.sh $<TARGET_FILE:optrackd>
+          ${PROJECT_SOURCE_DIR}/../shared/reference)
+set_tests_properties(e2e_quickstart PROPERTIES TIMEOUT 300)
+add_test(NAME openapi_responses_match
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py
+          $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)

@@ -57,9 +57,10 @@ PathSamples parse_path_csv(const std::string& text) {
     std::stringstream hs(line);
     std::string cell;
     while (std::getline(hs, cell, ',')) {
-      while (!cell.empty() && (cell.back() == '\r' || cell.back() == ' ')) cell.pop_back();
-      while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
-      header.push_back(cell);
+      // Trim spaces and the CR of CRLF files.
+      const auto first = cell.find_first_not_of(" \r");
+      const auto last = cell.find_last_not_of(" \r");
+      header.push_back(first == std::string::npos ? std::string() : cell.substr(first, last - first + 1));
     }
   }
   const bool has_t = !header.empty() && header[0] == "t";
@@ -67,7 +68,10 @@ PathSamples parse_path_csv(const std::string& text) {
   const size_t first_q = (has_t || has_s) ? 1 : 0;
   const int dof = static_cast<int>(header.size() - first_q);
   for (size_t i = first_q; i < header.size(); ++i) {
-    if (header[i] != "q" + std::to_string(i - first_q + 1)) {
+    // (built with += : GCC 12 flags `"q" + std::to_string(...)` with a false -Wrestrict)
+    std::string expected = "q";
+    expected += std::to_string(i - first_q + 1);
+    if (header[i] != expected) {
       throw ValidationError(std::vector<FieldError>{{"/header", "expected columns t|s,q1..qn or q1..qn; got '" + header[i] + "'"}});
     }
   }

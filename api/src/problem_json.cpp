@@ -1,10 +1,395 @@
 #include "optrack/api/problem_json.hpp"
 
+#include <cmath>
+#include <limits>
+
+#include "json_util.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/engine/robot.hpp"
+
 namespace optrack::api {
 
 ValidationError::ValidationError(std::vector<FieldError> errors) : errors_(std::move(errors)) {
   what_ = "invalid input";
   for (const auto& e : errors_) what_ += "; " + e.pointer + ": " + e.message;
+}
+
+namespace {
+
+using internal::optional_int;
+using internal::optional_matrix;
+using internal::optional_number;
+using internal::optional_string;
+using internal::optional_vector;
+
+std::optional<Eigen::VectorXd> limit_vector(const nlohmann::json& limits, const char* key, int dof,
+                                            bool positive, std::vector<FieldError>& errors) {
+  auto v = optional_vector(limits, key, "/limits", errors, 64);
+  if (v.empty()) return std::nullopt;
+  const std::string ptr = std::string("/limits/") + key;
+  if (static_cast<int>(v.size()) != dof) {
+    errors.push_back({ptr, "must have one entry per joint (" + std::to_string(dof) + ")"});
+    return std::nullopt;
+  }
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (positive && !(v[i] > 0)) {
+      errors.push_back({ptr + "/" + std::to_string(i), "must be > 0"});
+      return std::nullopt;
+    }
+  }
+  return Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+engine::Method parse_method(const std::string& m, std::vector<FieldError>& errors) {
+  if (m == "auto") return engine::Method::kAuto;
+  if (m == "reachability") return engine::Method::kReachability;
+  if (m == "collocation") return engine::Method::kCollocation;
+  errors.push_back({"/options/method", "must be auto, reachability or collocation"});
+  return engine::Method::kAuto;
+}
+
+nlohmann::json matrix_rows(const Eigen::MatrixXd& m) {
+  nlohmann::json out = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    out.push_back(std::move(row));
+  }
+  return out;
+}
+
+const char* kind_name(int kind) {
+  switch (kind) {
+    case static_cast<int>(engine::RowKind::kTorque): return "torque";
+    case static_cast<int>(engine::RowKind::kVelocity): return "velocity";
+    case static_cast<int>(engine::RowKind::kAcceleration): return "acceleration";
+    default: return "none";
+  }
+}
+
+}  // namespace
+
+ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples) {
+  if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
+  std::vector<FieldError> errors;
+  ProblemRequest out;
+  out.name = optional_string(j, "name", "", errors).value_or("unnamed");
+  if (samples) {
+    out.samples = *samples;
+  } else {
+    try {
+      out.samples = parse_path_json(j, "");
+    } catch (const ValidationError& e) {
+      errors.insert(errors.end(), e.errors().begin(), e.errors().end());
+    }
+  }
+
+  // --- model ---
+  const auto model_it = j.find("model");
+  const auto limits_it = j.find("limits");
+  const bool has_limits = limits_it != j.end() && limits_it->is_object() &&
+                          std::any_of(limits_it->begin(), limits_it->end(),
+                                      [](const nlohmann::json& v) { return !v.is_null(); });
+  nlohmann::json model = model_it != j.end() ? *model_it : nlohmann::json();
+  if (!model.is_null() && !model.is_object()) {
+    errors.push_back({"/model", "must be an object or null"});
+    model = nlohmann::json();
+  }
+  const bool has_inertia = model.is_object() && model.contains("inertia") && !model["inertia"].is_null();
+  const bool has_robot = model.is_object() && model.contains("robot") && !model["robot"].is_null();
+  if (!has_inertia && !has_robot && !has_limits) {
+    // An identified path with nothing else: the built-in robot with its own limits.
+    model = nlohmann::json{{"robot", "irb140"}};
+  }
+  std::optional<engine::RobotDescription> robot;
+  if (has_inertia && model.contains("robot") && !model["robot"].is_null()) {
+    errors.push_back({"/model", "give either inertia/viscous (constant model) or robot, not both"});
+  } else if (model.is_object() && model.contains("robot") && !model["robot"].is_null()) {
+    try {
+      robot = resolve_robot_json(model["robot"], "/model/robot");
+      engine::Payload payload;
+      if (model.contains("payload") && !model["payload"].is_null()) {
+        payload = parse_payload_json(model["payload"], "/model/payload");
+      }
+      out.problem.model = std::make_unique<engine::RigidBodyModel>(*robot, payload);
+      out.model_kind = "rigid_body";
+      out.robot_name = robot->name;
+    } catch (const ValidationError& e) {
+      errors.insert(errors.end(), e.errors().begin(), e.errors().end());
+    } catch (const std::invalid_argument& e) {
+      errors.push_back({"/model", e.what()});
+    }
+  } else if (has_inertia) {
+    const Eigen::MatrixXd m = optional_matrix(model, "inertia", "/model", errors, 64, 64);
+    const Eigen::MatrixXd d = optional_matrix(model, "viscous", "/model", errors, 64, 64);
+    if (errors.empty()) {
+      try {
+        out.problem.model = std::make_unique<engine::ConstantModel>(m, d);
+        out.model_kind = "constant";
+      } catch (const std::invalid_argument& e) {
+        const std::string msg = e.what();
+        errors.push_back({msg.rfind("viscous", 0) == 0 ? "/model/viscous" : "/model/inertia", msg});
+      }
+    }
+  } else {
+    out.model_kind = "none";
+  }
+  const int dof = out.samples.dof();
+  if (out.problem.model && dof > 0 && out.problem.model->dof() != dof) {
+    errors.push_back({"/model", "has " + std::to_string(out.problem.model->dof()) +
+                                    " joints but the path has " + std::to_string(dof)});
+  }
+
+  // --- limits ---
+  auto& lim = out.problem.limits;
+  if (limits_it != j.end() && !limits_it->is_null() && !limits_it->is_object()) {
+    errors.push_back({"/limits", "must be an object"});
+  } else if (has_limits && dof > 0) {
+    lim.velocity = limit_vector(*limits_it, "velocity", dof, true, errors);
+    lim.acceleration = limit_vector(*limits_it, "acceleration", dof, true, errors);
+    lim.torque_min = limit_vector(*limits_it, "torque_min", dof, false, errors);
+    lim.torque_max = limit_vector(*limits_it, "torque_max", dof, false, errors);
+    if (auto v = optional_number(*limits_it, "velocity_scale", "/limits", errors)) {
+      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/velocity_scale", "must be in (0, 1]"});
+      lim.velocity_scale = *v;
+    }
+    if (auto v = optional_number(*limits_it, "acceleration_scale", "/limits", errors)) {
+      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/acceleration_scale", "must be in (0, 1]"});
+      lim.acceleration_scale = *v;
+    }
+  } else if (robot && robot->dof() == dof) {
+    // The robot's own limits.
+    Eigen::VectorXd v(dof), tmin(dof), tmax(dof), acc(dof);
+    bool all_acc = true;
+    for (int i = 0; i < dof; ++i) {
+      const auto& l = robot->joints[static_cast<size_t>(i)].limits;
+      v[i] = l.velocity;
+      tmin[i] = l.torque_min;
+      tmax[i] = l.torque_max;
+      all_acc = all_acc && l.acceleration.has_value();
+      acc[i] = l.acceleration.value_or(0.0);
+    }
+    if (v.allFinite()) lim.velocity = v;
+    if (tmin.allFinite() && tmax.allFinite()) {
+      lim.torque_min = tmin;
+      lim.torque_max = tmax;
+    }
+    if (all_acc) lim.acceleration = acc;
+  }
+  if (lim.torque_min.has_value() != lim.torque_max.has_value()) {
+    errors.push_back({lim.torque_min ? "/limits/torque_max" : "/limits/torque_min",
+                      "torque_min and torque_max go together"});
+  } else if (lim.torque_min && lim.torque_max) {
+    for (int i = 0; i < dof; ++i) {
+      if ((*lim.torque_min)[i] > (*lim.torque_max)[i]) {
+        errors.push_back({"/limits/torque_min/" + std::to_string(i), "is greater than torque_max"});
+      }
+    }
+    if (!out.problem.model) errors.push_back({"/model", "torque limits need a model"});
+  }
+  if (errors.empty() && !lim.velocity && !lim.acceleration && !lim.torque_max) {
+    errors.push_back({"/limits", "no limits at all: the time-optimal motion would be instantaneous"});
+  }
+
+  // --- boundary ---
+  if (auto b = j.find("boundary"); b != j.end() && !b->is_null()) {
+    if (!b->is_object()) {
+      errors.push_back({"/boundary", "must be an object"});
+    } else {
+      out.problem.sdot_start = optional_number(*b, "sdot_start", "/boundary", errors).value_or(0.0);
+      out.problem.sdot_end = optional_number(*b, "sdot_end", "/boundary", errors).value_or(0.0);
+      if (out.problem.sdot_start < 0) errors.push_back({"/boundary/sdot_start", "must be >= 0"});
+      if (out.problem.sdot_end < 0) errors.push_back({"/boundary/sdot_end", "must be >= 0"});
+    }
+  }
+
+  // --- options ---
+  if (auto o = j.find("options"); o != j.end() && !o->is_null()) {
+    if (!o->is_object()) {
+      errors.push_back({"/options", "must be an object"});
+    } else {
+      if (auto m = optional_string(*o, "method", "/options", errors)) out.options.method = parse_method(*m, errors);
+      if (auto g = optional_int(*o, "grid_points", "/options", errors, 10, 100000)) out.options.grid_points = *g;
+      if (auto w = optional_number(*o, "derivative_weight", "/options", errors)) {
+        if (*w < 0) errors.push_back({"/options/derivative_weight", "must be >= 0"});
+        out.options.derivative_weight = *w;
+      }
+      if (auto dt = optional_number(*o, "sample_period_s", "/options", errors)) {
+        if (!(*dt > 0 && *dt <= 1)) errors.push_back({"/options/sample_period_s", "must be in (0, 1]"});
+        out.sample_period_s = *dt;
+      }
+      if (auto it = optional_int(*o, "max_iterations", "/options", errors, 1, 100000)) out.options.max_iterations = *it;
+      if (auto t = optional_number(*o, "max_cpu_time_s", "/options", errors)) {
+        if (!(*t > 0)) errors.push_back({"/options/max_cpu_time_s", "must be > 0"});
+        out.options.max_cpu_time_s = *t;
+      }
+      if (auto t = optional_number(*o, "tolerance", "/options", errors)) {
+        if (!(*t > 0 && *t < 1)) errors.push_back({"/options/tolerance", "must be in (0, 1)"});
+        out.options.tolerance = *t;
+      }
+      if (auto sm = optional_number(*o, "path_smoothing", "/options", errors)) {
+        if (*sm < 0) errors.push_back({"/options/path_smoothing", "must be >= 0"});
+        out.path_smoothing = *sm;
+      }
+    }
+  }
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+
+  try {
+    out.problem.path = engine::JointPath::fit(out.samples.abscissa(), out.samples.q,
+                                              engine::PathFitOptions{out.path_smoothing});
+  } catch (const std::invalid_argument& e) {
+    throw ValidationError(std::vector<FieldError>{{"/q", e.what()}});
+  }
+  return out;
+}
+
+nlohmann::json summary_json(const engine::SolveResult& r, double solve_time_s) {
+  nlohmann::json j{{"status", engine::to_string(r.status)},
+                   {"method", engine::to_string(r.method)},
+                   {"traverse_time_s", r.traverse_time_s},
+                   {"solve_time_s", solve_time_s},
+                   {"grid_points", r.stats.grid_points},
+                   {"iterations", r.stats.iterations}};
+  if (r.pure_time_s) j["pure_time_s"] = *r.pure_time_s;
+  if (!r.message.empty()) j["message"] = r.message;
+  if (!r.stats.detail.empty()) j["solver_detail"] = r.stats.detail;
+  return j;
+}
+
+nlohmann::json profile_json(const engine::SolveResult& r) {
+  const auto& p = r.profile;
+  std::vector<double> sdot(p.x.size());
+  for (size_t i = 0; i < p.x.size(); ++i) sdot[i] = std::sqrt(std::max(0.0, p.x[i]));
+  nlohmann::json j{{"s", p.s}, {"x", p.x}, {"sdot", sdot}, {"sddot", p.u}, {"t", p.t}};
+  if (p.tau.size() > 0) j["tau"] = matrix_rows(p.tau);
+  nlohmann::json active = nlohmann::json::array();
+  for (size_t i = 0; i < p.active_kind.size(); ++i) {
+    if (p.active_kind[i] < 0) {
+      active.push_back(nullptr);
+    } else {
+      active.push_back({{"kind", kind_name(p.active_kind[i])}, {"joint", p.active_joint[i]}});
+    }
+  }
+  j["active"] = std::move(active);
+  return j;
+}
+
+std::string profile_csv(const engine::SolveResult& r) {
+  const auto& p = r.profile;
+  const auto dof = p.tau.cols();
+  std::string out = "s,x,sdot,sddot,t";
+  for (Eigen::Index c = 0; c < dof; ++c) out += ",tau" + std::to_string(c + 1);
+  out += ",active_kind,active_joint\n";
+  char buf[160];
+  for (size_t i = 0; i < p.s.size(); ++i) {
+    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g,%.17g,%.17g", p.s[i], p.x[i],
+                  std::sqrt(std::max(0.0, p.x[i])), p.u[i], p.t[i]);
+    out += buf;
+    for (Eigen::Index c = 0; c < dof; ++c) {
+      std::snprintf(buf, sizeof buf, ",%.17g", p.tau(static_cast<Eigen::Index>(i), c));
+      out += buf;
+    }
+    const int kind = i < p.active_kind.size() ? p.active_kind[i] : -1;
+    out += std::string(",") + kind_name(kind) + "," +
+           (kind >= 0 ? std::to_string(p.active_joint[i] + 1) : std::string()) + "\n";
+  }
+  return out;
+}
+
+nlohmann::json trajectory_json(const engine::Trajectory& tr, double dt) {
+  nlohmann::json j{{"dt", dt}, {"t", tr.t}, {"q", matrix_rows(tr.q)}, {"qd", matrix_rows(tr.qd)},
+                   {"qdd", matrix_rows(tr.qdd)}};
+  if (tr.tau.size() > 0) j["tau"] = matrix_rows(tr.tau);
+  return j;
+}
+
+std::string trajectory_csv(const engine::Trajectory& tr) {
+  const auto n = tr.q.cols();
+  std::string out = "t";
+  for (const char* group : {"q", "qd", "qdd", "tau"}) {
+    if (std::string(group) == "tau" && tr.tau.size() == 0) continue;
+    for (Eigen::Index c = 0; c < n; ++c) out += std::string(",") + group + std::to_string(c + 1);
+  }
+  out += "\n";
+  char buf[32];
+  for (size_t i = 0; i < tr.t.size(); ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    std::snprintf(buf, sizeof buf, "%.9g", tr.t[i]);
+    out += buf;
+    for (const Eigen::MatrixXd* m : {&tr.q, &tr.qd, &tr.qdd, &tr.tau}) {
+      if (m->size() == 0) continue;
+      for (Eigen::Index c = 0; c < n; ++c) {
+        std::snprintf(buf, sizeof buf, ",%.12g", (*m)(r, c));
+        out += buf;
+      }
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
+                                const engine::SolveResult& result, double solve_time_s) {
+  nlohmann::json problem = request;
+  // The problem as solved: samples always inline, defaults made explicit.
+  const auto samples = path_to_json(parsed.samples);
+  for (const char* k : {"q", "s", "t"}) {
+    problem.erase(k);
+    if (samples.contains(k)) problem[k] = samples[k];
+  }
+  problem.erase("path_id");
+  if (!problem.contains("model") || problem["model"].is_null()) {
+    if (parsed.model_kind == "rigid_body") problem["model"] = {{"robot", parsed.robot_name}};
+  }
+  const auto& lim = parsed.problem.limits;
+  auto vec = [](const std::optional<Eigen::VectorXd>& v) {
+    return v ? nlohmann::json(std::vector<double>(v->data(), v->data() + v->size())) : nlohmann::json(nullptr);
+  };
+  problem["limits"] = {{"velocity", vec(lim.velocity)}, {"acceleration", vec(lim.acceleration)},
+                       {"torque_min", vec(lim.torque_min)}, {"torque_max", vec(lim.torque_max)},
+                       {"velocity_scale", lim.velocity_scale},
+                       {"acceleration_scale", lim.acceleration_scale}};
+  nlohmann::json solution = summary_json(result, solve_time_s);
+  solution["profile"] = profile_json(result);
+  return {{"problem", problem}, {"solution", solution}};
+}
+
+engine::SolveResult solution_from_json(const nlohmann::json& s) {
+  engine::SolveResult r;
+  const std::string status = s.at("status").get<std::string>();
+  for (auto st : {engine::SolveStatus::kOptimal, engine::SolveStatus::kInfeasible,
+                  engine::SolveStatus::kIterationLimit, engine::SolveStatus::kTimeLimit,
+                  engine::SolveStatus::kCancelled, engine::SolveStatus::kNumericalError}) {
+    if (status == engine::to_string(st)) r.status = st;
+  }
+  const std::string method = s.at("method").get<std::string>();
+  for (auto m : {engine::Method::kAuto, engine::Method::kReachability, engine::Method::kCollocation}) {
+    if (method == engine::to_string(m)) r.method = m;
+  }
+  r.traverse_time_s = s.at("traverse_time_s").get<double>();
+  if (s.contains("pure_time_s")) r.pure_time_s = s["pure_time_s"].get<double>();
+  r.message = s.value("message", "");
+  r.stats.grid_points = s.value("grid_points", 0);
+  r.stats.iterations = s.value("iterations", 0);
+  r.stats.detail = s.value("solver_detail", "");
+  const auto& p = s.at("profile");
+  r.profile.s = p.at("s").get<std::vector<double>>();
+  r.profile.x = p.at("x").get<std::vector<double>>();
+  r.profile.u = p.at("sddot").get<std::vector<double>>();
+  r.profile.t = p.at("t").get<std::vector<double>>();
+  if (p.contains("tau")) {
+    const auto& rows = p["tau"];
+    if (!rows.empty()) {
+      r.profile.tau.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
+      for (size_t i = 0; i < rows.size(); ++i) {
+        for (size_t c = 0; c < rows[i].size(); ++c) {
+          r.profile.tau(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(c)) = rows[i][c].get<double>();
+        }
+      }
+    }
+  }
+  return r;
 }
 
 }  // namespace optrack::api

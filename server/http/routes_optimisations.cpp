@@ -1,8 +1,79 @@
 // /v1/optimisations: submit time-optimal optimisation jobs, read results.
+#include <cstdlib>
+
+#include "database.hpp"
 #include "http_internal.hpp"
+#include "idempotency.hpp"
+#include "job_json.hpp"
+#include "job_queue.hpp"
+#include "job_repository.hpp"
+#include "optimisation.hpp"
 
 namespace optrack::server::http::internal {
 
-void add_optimisation_routes(Router& /*router*/, Context /*ctx*/) {}
+namespace {
+
+double parse_dt(const httplib::Request& req, double fallback) {
+  if (!req.has_param("dt")) return fallback;
+  const std::string v = req.get_param_value("dt");
+  char* end = nullptr;
+  const double dt = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end != '\0' || !(dt > 0 && dt <= 1)) {
+    throw api::ApiError(api::ProblemDetails{400, "invalid_dt", "Invalid dt", "dt is a period in (0, 1] s",
+                                            {{"/dt", "must be a number in (0, 1]"}}});
+  }
+  return dt;
+}
+
+}  // namespace
+
+void add_optimisation_routes(Router& router, Context ctx) {
+  router.add("POST", "/v1/optimisations", "/v1/optimisations",
+             idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
+               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+               const auto rec = svc.submit(parse_json_body(req));
+               res.set_header("Location", "/v1/jobs/" + rec.id);
+               res.set_header("Retry-After", "1");
+               write_json(res, 202, job_to_json(rec));
+             }));
+
+  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+))", "/v1/optimisations/{id}",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+               nlohmann::json body = svc.describe(req.matches[1]);
+               storage::JobRepository jobs(ctx.services.db);
+               const auto rec = jobs.get(req.matches[1]);
+               body["job"] = job_to_json(*rec);
+               body["links"] = {{"job", "/v1/jobs/" + rec->id},
+                                {"profile", "/v1/optimisations/" + rec->id + "/profile"},
+                                {"trajectory", "/v1/optimisations/" + rec->id + "/trajectory"}};
+               if (!rec->terminal()) res.set_header("Retry-After", "1");
+               write_json(res, 200, body);
+             });
+
+  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+)/profile)", "/v1/optimisations/{id}/profile",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+               const auto sol = svc.solution(req.matches[1]);
+               if (wants_csv(req)) {
+                 res.set_content(api::profile_csv(sol), "text/csv");
+               } else {
+                 write_json(res, 200, api::profile_json(sol));
+               }
+             });
+
+  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+)/trajectory)", "/v1/optimisations/{id}/trajectory",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+               const std::string id = req.matches[1];
+               const double dt = parse_dt(req, svc.default_dt(id));
+               const auto tr = svc.trajectory(id, dt);
+               if (wants_csv(req)) {
+                 res.set_content(api::trajectory_csv(tr), "text/csv");
+               } else {
+                 write_json(res, 200, api::trajectory_json(tr, dt));
+               }
+             });
+}
 
 }  // namespace optrack::server::http::internal

@@ -3,6 +3,7 @@
 
 #include "database.hpp"
 #include "http_internal.hpp"
+#include "idempotency.hpp"
 #include "job_json.hpp"
 #include "job_repository.hpp"
 #include "optrack/api/path_json.hpp"
@@ -39,7 +40,7 @@ api::PathSamples stored_samples(storage::PathRepository& repo, const std::string
 }  // namespace
 
 void add_path_routes(Router& router, Context ctx) {
-  router.add("POST", "/v1/paths", "/v1/paths", [ctx](const httplib::Request& req, httplib::Response& res) {
+  router.add("POST", "/v1/paths", "/v1/paths", idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
     const std::string type = req.get_header_value("Content-Type");
     api::PathSamples p = type.find("text/csv") != std::string::npos
                              ? api::parse_path_csv(req.body)
@@ -49,7 +50,7 @@ void add_path_routes(Router& router, Context ctx) {
     res.set_header("Location", "/v1/paths/" + rec.id);
     res.set_header("ETag", rec.etag);
     write_json(res, 201, path_meta(rec));
-  });
+  }));
 
   router.add("GET", "/v1/paths", "/v1/paths", [ctx](const httplib::Request& req, httplib::Response& res) {
     const int limit = page_size(req);

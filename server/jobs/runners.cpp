@@ -1,10 +1,13 @@
 #include "runners.hpp"
 
+#include "optimisation.hpp"
+
 namespace optrack::server::jobs {
 
-std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& /*db*/,
-                                                               const RunnerOptions& /*options*/) {
+std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
+                                                               const RunnerOptions& options) {
   std::map<std::string, std::unique_ptr<JobRunner>> runners;
+  runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path});
   return runners;
 }
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "optrack/api/problem_json.hpp"
+#include "optrack/api/validation.hpp"
 
 namespace optrack::api {
 

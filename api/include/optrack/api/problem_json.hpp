@@ -4,27 +4,45 @@
 #include <string>
 #include <vector>
 
+#include "optrack/api/path_json.hpp"
+#include "optrack/api/validation.hpp"
 #include "optrack/engine/problem.hpp"
 #include "optrack/engine/solve.hpp"
 
+
 namespace optrack::api {
 
-/// One validation error: a JSON pointer into the request and a message.
-struct FieldError {
-  std::string pointer;
-  std::string message;
+/// A validated problem file / optimisation request, ready for the engine.
+struct ProblemRequest {
+  std::string name;
+  PathSamples samples;
+  engine::Problem problem;
+  engine::SolveOptions options;
+  double sample_period_s = 0.004;  ///< trajectory sample period [s]
+  double path_smoothing = 0.0;     ///< spline smoothing weight (0 = interpolating)
+  std::string model_kind;          ///< "none" | "constant" | "rigid_body"
+  std::string robot_name;          ///< for rigid_body
 };
 
-/// Thrown by the parsers with every error found (never for valid input).
-class ValidationError : public std::exception {
- public:
-  explicit ValidationError(std::vector<FieldError> errors);
-  const char* what() const noexcept override { return what_.c_str(); }
-  const std::vector<FieldError>& errors() const { return errors_; }
+/// Parses and validates a problem file (FORMATS.md) or a POST /v1/optimisations body. When
+/// `samples` is given (a stored path), the body's own q/s/t are not required. A body with no
+/// model and no limits is solved for the built-in IRB140 with its own limits; a rigid-body
+/// model without limits uses the robot's limits. Throws ValidationError listing every problem
+/// with a JSON pointer (e.g. "/limits/torque_max/3").
+ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples = nullptr);
 
- private:
-  std::vector<FieldError> errors_;
-  std::string what_;
-};
+/// Small result summary (also stored on the job row).
+nlohmann::json summary_json(const engine::SolveResult& result, double solve_time_s);
+/// s-domain profile: s, x, sdot, sddot, t, tau (per node), active constraint.
+nlohmann::json profile_json(const engine::SolveResult& result);
+std::string profile_csv(const engine::SolveResult& result);
+nlohmann::json trajectory_json(const engine::Trajectory& trajectory, double dt);
+std::string trajectory_csv(const engine::Trajectory& trajectory);
+/// The complete result: the problem as solved (the request with its samples, model, limits,
+/// options) and the solution, so that later steps need nothing else.
+nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
+                                const engine::SolveResult& result, double solve_time_s);
+/// Reads back the solution part of full_result_json (for downloads and tracking).
+engine::SolveResult solution_from_json(const nlohmann::json& solution);
 
 }  // namespace optrack::api

@@ -12,6 +12,12 @@ namespace optrack::engine {
 
 struct ConstraintRows {
   Eigen::VectorXd a, b, d, lower, upper;  // size rows()
+  /// The path point f, f', f'', f''' at the last evaluated s (also the scratch space that
+  /// keeps evaluate() allocation-free; owned here so that PathConstraints stays const and
+  /// usable from several threads, each with its own ConstraintRows).
+  PathPoint point;
+  /// Torque-model path coefficients at the last evaluated s (empty without torque rows).
+  TorqueCoefficients torque;
 };
 
 class PathConstraints {
@@ -31,6 +37,10 @@ class PathConstraints {
   const Problem& problem_;
   std::vector<RowKind> kind_;
   std::vector<int> joint_;
+  // Constant part of each row's bounds: torque rows store torque_min/max (c(s) is
+  // subtracted in evaluate()), velocity rows (v * scale)^2, acceleration rows +-a * scale.
+  std::vector<double> limit_lower_, limit_upper_;
+  int torque_rows_ = 0;
   bool has_viscous_ = false;
 };
 

@@ -22,6 +22,8 @@ struct PathPoint {
 
 class JointPath {
  public:
+  /// An empty path (dof() == 0); fit() makes a usable one.
+  JointPath() = default;
   /// samples: one row per sample, one column per joint (>= 4 rows). s: empty (uniform) or
   /// strictly increasing, same length as rows; it is rescaled to [0, 1].
   /// Throws std::invalid_argument naming the offending argument.
@@ -36,11 +38,12 @@ class JointPath {
   const std::vector<double>& knots() const { return knots_; }
 
  private:
-  JointPath() = default;
   std::vector<double> knots_;            // breakpoints in [0, 1]
-  // Piecewise polynomial coefficients: coeffs_[seg] is (order+1) x dof, power basis in
-  // (s - knots_[seg]).
-  std::vector<Eigen::MatrixXd> coeffs_;
+  // Piecewise polynomial coefficients in the power basis of (s - knots_[seg]), one
+  // contiguous array so that evaluate() touches one cache-friendly block:
+  // coeffs_[(seg * kOrder + r) * dof_ + joint] multiplies (s - knots_[seg])^r, r = 0..5.
+  static constexpr int kOrder = 6;
+  std::vector<double> coeffs_;
   int dof_ = 0;
 };
 

@@ -1,0 +1,128 @@
+// optrack: the engine (and later the simulation) without the server.
+//   optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]
+//                    [--method auto|reachability|collocation] [--grid N] [--dt S]
+//                    [--trajectory-csv FILE]
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "optrack/api/problem_json.hpp"
+#include "optrack/api/solve_request.hpp"
+
+namespace {
+
+const char* kUsage =
+    "usage: optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]\n"
+    "                        [--method auto|reachability|collocation] [--grid N]\n"
+    "                        [--dt SECONDS] [--trajectory-csv FILE]\n"
+    "Prints one JSON object: status, traverse_time_s, method, solve_time_s, grid_points\n"
+    "(and pure_time_s with derivative weighting). --out writes the complete result.\n";
+
+int fail(const std::string& msg, int code = 2) {
+  std::cerr << "optrack: " << msg << "\n";
+  return code;
+}
+
+bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
+                 std::string& error) {
+  for (int i = first; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.rfind("--", 0) != 0) {
+      error = "unexpected argument '" + a + "'";
+      return false;
+    }
+    const auto eq = a.find('=');
+    if (eq != std::string::npos) {
+      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
+    } else if (i + 1 < argc) {
+      flags[a.substr(2)] = argv[++i];
+    } else {
+      error = a + " needs a value";
+      return false;
+    }
+  }
+  return true;
+}
+
+int optimise(int argc, char** argv) {
+  std::map<std::string, std::string> flags;
+  std::string error;
+  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kUsage);
+  for (const auto& [k, v] : flags) {
+    static const std::vector<std::string> known = {"problem", "out", "derivative-weight", "method",
+                                                   "grid", "dt", "trajectory-csv"};
+    if (std::find(known.begin(), known.end(), k) == known.end()) return fail("unknown option --" + k + "\n" + kUsage);
+  }
+  if (!flags.count("problem")) return fail(std::string("--problem is required\n") + kUsage);
+  std::ifstream in(flags["problem"]);
+  if (!in) return fail("cannot read " + flags["problem"]);
+  nlohmann::json request;
+  try {
+    request = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    return fail(flags["problem"] + ": not valid JSON: " + e.what());
+  }
+  if (!request.is_object()) return fail(flags["problem"] + ": must be a JSON object");
+  // Command-line options override the file's "options" (same validation path).
+  auto& opts = request["options"];
+  if (opts.is_null()) opts = nlohmann::json::object();
+  auto number = [&](const std::string& flag, const char* key) -> bool {
+    if (!flags.count(flag)) return true;
+    char* end = nullptr;
+    const double v = std::strtod(flags[flag].c_str(), &end);
+    if (flags[flag].empty() || *end != '\0') return false;
+    opts[key] = v;
+    return true;
+  };
+  if (!number("derivative-weight", "derivative_weight")) return fail("--derivative-weight: not a number");
+  if (!number("grid", "grid_points")) return fail("--grid: not a number");
+  if (!number("dt", "sample_period_s")) return fail("--dt: not a number");
+  if (flags.count("method")) opts["method"] = flags["method"];
+
+  optrack::api::ProblemRequest parsed;
+  try {
+    parsed = optrack::api::parse_problem(request);
+  } catch (const optrack::api::ValidationError& e) {
+    std::cerr << "optrack: " << flags["problem"] << " is not a valid problem:\n";
+    for (const auto& f : e.errors()) std::cerr << "  " << f.pointer << ": " << f.message << "\n";
+    return 2;
+  }
+  const auto out = optrack::api::solve_request(request, parsed);
+  nlohmann::json summary = optrack::api::summary_json(out.result, out.solve_time_s);
+  summary.erase("iterations");
+  summary["iterations"] = out.result.stats.iterations;
+  std::cout << summary.dump() << std::endl;
+  if (flags.count("out")) {
+    std::ofstream o(flags["out"]);
+    if (!o) return fail("cannot write " + flags["out"], 1);
+    o << out.full.dump() << "\n";
+  }
+  if (flags.count("trajectory-csv") && out.result.status == optrack::engine::SolveStatus::kOptimal) {
+    std::ofstream o(flags["trajectory-csv"]);
+    if (!o) return fail("cannot write " + flags["trajectory-csv"], 1);
+    o << optrack::api::trajectory_csv(
+        optrack::engine::sample_trajectory(parsed.problem, out.result.profile, parsed.sample_period_s));
+  }
+  return out.result.status == optrack::engine::SolveStatus::kOptimal ? 0 : 3;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+      std::cout << kUsage;
+      return argc < 2 ? 2 : 0;
+    }
+    const std::string cmd = argv[1];
+    if (cmd == "optimise" || cmd == "optimize") return optimise(argc, argv);
+    return fail("unknown command '" + cmd + "'\n" + kUsage);
+  } catch (const std::exception& e) {
+    return fail(std::string("error: ") + e.what(), 1);
+  }
+}

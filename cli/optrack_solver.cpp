@@ -1,0 +1,57 @@
+// optrack-solver: runs one solve in its own process, so that Ipopt/MUMPS (not thread-safe,
+// and able to abort its process) can never take the server down.
+//
+// Protocol (line-oriented JSON over stdin/stdout):
+//   parent → child: one line, the problem JSON (a problem file / optimisation request with
+//                   the samples inline); later the line "cancel" (or EOF) stops the solve.
+//   child → parent: zero or more {"progress": {"fraction", "iteration"}} lines, then exactly
+//                   one {"result": <full result>} or {"error": <problem details>} line.
+// Exit code 0 whenever a result or error line was written.
+#include <atomic>
+#include <iostream>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "optrack/api/problem_details.hpp"
+#include "optrack/api/problem_json.hpp"
+#include "optrack/api/solve_request.hpp"
+
+int main() {
+  std::ios::sync_with_stdio(false);
+  std::string line;
+  if (!std::getline(std::cin, line)) return 2;
+  std::atomic<bool> cancel{false};
+  // Watches stdin for "cancel" or EOF (the parent died or gave up) for the whole solve.
+  // Detached on purpose? No: joined below after the solve; it ends at EOF, which the parent
+  // sends by closing the pipe once it has read the result.
+  std::thread watcher([&cancel] {
+    std::string cmd;
+    while (std::getline(std::cin, cmd)) {
+      if (cmd == "cancel") break;
+    }
+    cancel = true;
+  });
+  std::mutex out_mutex;
+  auto emit = [&out_mutex](const nlohmann::json& j) {
+    std::lock_guard lock(out_mutex);
+    std::cout << j.dump() << '\n' << std::flush;
+  };
+  int code = 0;
+  try {
+    const auto request = nlohmann::json::parse(line);
+    const auto parsed = optrack::api::parse_problem(request);
+    const auto out = optrack::api::solve_request(request, parsed, [&](double fraction, int iteration) {
+      emit({{"progress", {{"fraction", fraction}, {"iteration", iteration}}}});
+      return !cancel.load();
+    });
+    emit({{"result", out.full}});
+  } catch (const optrack::api::ValidationError& e) {
+    emit({{"error", optrack::api::validation_problem(e.errors()).to_json()}});
+  } catch (const std::exception& e) {
+    emit({{"error", optrack::api::ProblemDetails{500, "solver_error", "Solver error", e.what(), {}}.to_json()}});
+    code = 0;
+  }
+  watcher.join();
+  return code;
+}

@@ -1,0 +1,33 @@
+# optrack — multi-stage image on Debian bookworm.
+# Build stage: -dev packages and the toolchain. Runtime stage: only the shared libraries,
+# a non-root user, a data volume, and a HEALTHCHECK on /readyz (keep it with
+# `podman build --format docker`; the OCI format drops HEALTHCHECK).
+ARG BASE=debian:bookworm-slim
+
+FROM ${BASE} AS build
+RUN apt-get update && apt-get install -y --no-install-recommends \
+      build-essential cmake ninja-build pkg-config \
+      libeigen3-dev coinor-libipopt-dev libbullet-dev libcpp-httplib-dev nlohmann-json3-dev \
+      libsqlite3-dev libssl-dev \
+    && rm -rf /var/lib/apt/lists/*
+WORKDIR /src
+COPY . .
+RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TESTS=OFF \
+      -DOPTRACK_BUILD_BENCH=OFF \
+    && cmake --build /build --target optrackd optrack optrack-solver
+
+FROM ${BASE} AS runtime
+RUN apt-get update && apt-get install -y --no-install-recommends \
+      libcpp-httplib0.11 libsqlite3-0 coinor-libipopt1v5 libbullet3.24 libssl3 curl ca-certificates \
+    && rm -rf /var/lib/apt/lists/* \
+    && useradd --system --uid 10001 --home-dir /var/lib/optrack --create-home optrack
+COPY --from=build /build/server/optrackd /build/cli/optrack /build/cli/optrack-solver /usr/local/bin/
+USER 10001
+VOLUME ["/var/lib/optrack"]
+ENV OPTRACK_HOST=0.0.0.0 OPTRACK_PORT=8080 OPTRACK_DB=/var/lib/optrack/optrack.db
+EXPOSE 8080
+HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
+  CMD curl -fsS http://127.0.0.1:8080/readyz || exit 1
+# Inside a container the server binds 0.0.0.0; it refuses to do so without an API token
+# unless told explicitly (OPTRACK_API_TOKEN or OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN=true).
+ENTRYPOINT ["/usr/local/bin/optrackd"]

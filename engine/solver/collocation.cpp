@@ -1,0 +1,605 @@
+// Radau IIA direct collocation of the time-optimal path-parameterisation problem, solved by
+// Ipopt 3.11 (METHODS.md §2, notes/theory.md §2). The transcription and its exact
+// derivatives live in radau_transcription.cpp; this file adapts it to Ipopt, builds the warm
+// start, serialises Ipopt lifecycles and turns the result into a SolveResult.
+//
+// Choices (why):
+// - Grid: options.grid_points element boundaries (elements = grid_points - 1); default
+//   kDefaultGridPoints, see there.
+// - Objective: the exact time of the piecewise-linear x through all 3N+1 state nodes,
+//   sum 2 ds/(sqrt(x_a) + sqrt(x_b)), with x(0), x(1) as constants (theory §2.3 remedy 1):
+//   Radau quadrature of 1/sqrt(x) would evaluate 1/sqrt(0) at s = 1.
+// - Viscous friction: exact, through w = sqrt(x) (see radau_transcription.hpp).
+// - Derivative weighting (paper §6.2): theory §2.5 option (b),
+//   rho * sum (u_{k+1} - u_k)^2 / ds_k over consecutive collocation points, across element
+//   boundaries; u is defined only at collocation points in Radau collocation, so this is
+//   the natural discrete rate, and it tends to rho * int u'^2 ds on any mesh.
+//   pure_time_s (rho > 0 only): reachability's time when reachability solved this very
+//   problem (no viscous friction; its midpoint rule is as accurate as the collocation, see
+//   kDefaultGridPoints, and it saves one Ipopt solve); otherwise the pure collocation
+//   problem is solved first on the same grid, and its solution warm-starts the weighted one.
+// - Warm start: reachability's profile interpolated onto the nodes; for viscous friction
+//   reachability of the same problem with d = 0; if it fails, a slow smooth profile.
+// - Reported times are always recomputed from the solution nodes with the segment formula,
+//   never read from Ipopt's objective (which also contains the weighting).
+// - Only an optimal solve (Solve_Succeeded / Solved_To_Acceptable_Level) fills the profile;
+//   every other outcome returns its status, Ipopt's text in stats.detail and an empty
+//   profile, because a non-converged interior-point iterate violates the torque limits.
+#include <IpIpoptApplication.hpp>
+#include <IpSolveStatistics.hpp>
+#include <IpTNLP.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "ipopt_guard.hpp"
+#include "optrack/engine/constraints.hpp"
+#include "optrack/engine/solve.hpp"
+#include "radau_transcription.hpp"
+
+namespace optrack::engine {
+
+namespace internal {
+std::mutex& ipopt_lifecycle_mutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+}  // namespace internal
+
+namespace {
+
+using internal::RadauTranscription;
+
+// Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements)
+// = 601 state nodes. Measured (tests/engine/collocation_test.cpp,
+// bench/collocation_bench.cpp): the analytic cases of theory §4.1 are within 3e-6 relative
+// of their exact times (pendulum 3.0e-6, the worst; viscous friction 7.9e-7), R2 within
+// 7.1e-6 and R1 within 3.6e-5 of T_ref (requirements 1e-5 / 1e-4), and the weighted R2
+// solve takes ~210 ms of one core (target 300 ms). At 101 the pendulum misses 1e-5
+// (1.1e-5); cost grows linearly with the grid.
+constexpr int kDefaultGridPoints = 201;
+constexpr int kMaxGradingDepth = 8;
+
+// Element boundaries: uniform, except that the `depth` elements nearest each end halve in
+// length towards it (h/2, h/4, ..., h/2^depth). Near a rest end x = a t + b t^2 (t: distance
+// to the end), and with viscous friction x = a t + b t^{3/2} (x' = 2(tau - d sqrt(x))/a);
+// 1/sqrt(x) amplifies the chord error of the segment time there, to O(h^1.5) and O(h)
+// respectively instead of O(h^2). Measured on the viscous case of theory §4.1 with 200
+// elements: 6.2e-5 uniform, 7.9e-7 graded; R2: 3.9e-5 uniform, 7.1e-6 graded. The graded
+// elements cost 2*depth extra elements (depth = elements/16, at most 8).
+std::vector<double> graded_mesh(int elements, int depth) {
+  depth = std::clamp(depth, 0, (elements - 1) / 2);
+  std::vector<double> size(elements, 1.0);
+  for (int i = 0; i < depth; ++i) {
+    size[i] = size[elements - 1 - i] = std::ldexp(1.0, -(depth - i));
+  }
+  double total = 0.0;
+  for (double v : size) total += v;
+  std::vector<double> b(elements + 1, 0.0);
+  for (int e = 0; e < elements; ++e) b[e + 1] = b[e] + size[e] / total;
+  b[elements] = 1.0;
+  return b;
+}
+
+// A row counts as active when its slack is within this fraction of its limit (theory §4.2
+// uses |tau|/tau_lim >= 0.999).
+constexpr double kActiveTolerance = 1e-3;
+
+// --- status mapping: the one place Ipopt's return codes become SolveStatus -------------
+
+SolveStatus map_status(Ipopt::ApplicationReturnStatus status) {
+  switch (status) {
+    case Ipopt::Solve_Succeeded:
+    case Ipopt::Solved_To_Acceptable_Level: return SolveStatus::kOptimal;
+    case Ipopt::Infeasible_Problem_Detected: return SolveStatus::kInfeasible;
+    case Ipopt::Maximum_Iterations_Exceeded: return SolveStatus::kIterationLimit;
+    case Ipopt::Maximum_CpuTime_Exceeded: return SolveStatus::kTimeLimit;
+    case Ipopt::User_Requested_Stop: return SolveStatus::kCancelled;
+    default: return SolveStatus::kNumericalError;
+  }
+}
+
+const char* ipopt_status_name(Ipopt::ApplicationReturnStatus status) {
+  switch (status) {
+    case Ipopt::Solve_Succeeded: return "Solve_Succeeded";
+    case Ipopt::Solved_To_Acceptable_Level: return "Solved_To_Acceptable_Level";
+    case Ipopt::Infeasible_Problem_Detected: return "Infeasible_Problem_Detected";
+    case Ipopt::Search_Direction_Becomes_Too_Small: return "Search_Direction_Becomes_Too_Small";
+    case Ipopt::Diverging_Iterates: return "Diverging_Iterates";
+    case Ipopt::User_Requested_Stop: return "User_Requested_Stop";
+    case Ipopt::Feasible_Point_Found: return "Feasible_Point_Found";
+    case Ipopt::Maximum_Iterations_Exceeded: return "Maximum_Iterations_Exceeded";
+    case Ipopt::Restoration_Failed: return "Restoration_Failed";
+    case Ipopt::Error_In_Step_Computation: return "Error_In_Step_Computation";
+    case Ipopt::Maximum_CpuTime_Exceeded: return "Maximum_CpuTime_Exceeded";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "Not_Enough_Degrees_Of_Freedom";
+    case Ipopt::Invalid_Problem_Definition: return "Invalid_Problem_Definition";
+    case Ipopt::Invalid_Option: return "Invalid_Option";
+    case Ipopt::Invalid_Number_Detected: return "Invalid_Number_Detected";
+    case Ipopt::Unrecoverable_Exception: return "Unrecoverable_Exception";
+    case Ipopt::NonIpopt_Exception_Thrown: return "NonIpopt_Exception_Thrown";
+    case Ipopt::Insufficient_Memory: return "Insufficient_Memory";
+    case Ipopt::Internal_Error: return "Internal_Error";
+  }
+  return "Unknown_Ipopt_Status";
+}
+
+// --- progress ---------------------------------------------------------------------------
+
+// Maps one solve's barrier parameter onto [lo, hi] of the caller's progress: mu falls from
+// mu_init towards tol over an interior-point solve, so log(mu_init/mu)/log(mu_init/tol) is a
+// usable, cheap progress estimate. It is kept monotone because the adaptive mu strategy may
+// raise mu again.
+struct ProgressWindow {
+  const ProgressFn* fn = nullptr;
+  double lo = 0.0;
+  double hi = 1.0;
+  int iteration_offset = 0;
+};
+
+constexpr double kMuInit = 0.1;  // Ipopt's default mu_init
+
+// --- one Ipopt solve ----------------------------------------------------------------------
+
+struct NlpRun {
+  Ipopt::ApplicationReturnStatus status = Ipopt::Internal_Error;
+  int iterations = 0;
+  double cpu_time_s = 0.0;
+  std::vector<double> z;  // final iterate from finalize_solution (empty if never called)
+};
+
+class CollocationTnlp final : public Ipopt::TNLP {
+ public:
+  CollocationTnlp(const RadauTranscription& tr, const std::vector<double>& z0, double x_scale,
+                  double obj_scale, double tol, const ProgressWindow& window, NlpRun& run)
+      : tr_(tr),
+        z0_(z0),
+        x_scale_(x_scale),
+        obj_scale_(obj_scale),
+        tol_(tol),
+        window_(window),
+        run_(run) {}
+
+  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g,
+                    Ipopt::Index& nnz_h_lag, IndexStyleEnum& index_style) override {
+    n = tr_.num_variables();
+    m = tr_.num_constraints();
+    nnz_jac_g = static_cast<Ipopt::Index>(tr_.jacobian_structure().size());
+    nnz_h_lag = static_cast<Ipopt::Index>(tr_.hessian_structure().size());
+    index_style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Ipopt::Index, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index,
+                       Ipopt::Number* g_l, Ipopt::Number* g_u) override {
+    tr_.bounds(x_l, x_u, g_l, g_u);
+    return true;
+  }
+
+  bool get_scaling_parameters(Ipopt::Number& obj_scaling, bool& use_x_scaling, Ipopt::Index,
+                              Ipopt::Number* x_scaling, bool& use_g_scaling, Ipopt::Index,
+                              Ipopt::Number* g_scaling) override {
+    obj_scaling = obj_scale_;
+    use_x_scaling = true;
+    use_g_scaling = true;
+    tr_.scaling(x_scale_, x_scaling, g_scaling);
+    return true;
+  }
+
+  bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z,
+                          Ipopt::Number*, Ipopt::Number*, Ipopt::Index, bool init_lambda,
+                          Ipopt::Number*) override {
+    // Primal warm start only: passing the pure solve's multipliers to the weighted solve
+    // (warm_start_init_point) saved 3 of 33 iterations on R2, not worth the state.
+    if (!init_x || init_z || init_lambda) return false;
+    std::copy(z0_.begin(), z0_.begin() + n, x);
+    return true;
+  }
+
+  bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& obj_value) override {
+    return tr_.objective(x, obj_value);
+  }
+  bool eval_grad_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number* grad) override {
+    return tr_.gradient(x, grad);
+  }
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index,
+              Ipopt::Number* g) override {
+    tr_.constraints(x, g);
+    return true;
+  }
+  bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index,
+                  Ipopt::Index* i_row, Ipopt::Index* j_col, Ipopt::Number* values) override {
+    if (values == nullptr) {
+      const auto& s = tr_.jacobian_structure();
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        i_row[k] = s[k].row;
+        j_col[k] = s[k].col;
+      }
+    } else {
+      tr_.jacobian(x, values);
+    }
+    return true;
+  }
+  bool eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number obj_factor,
+              Ipopt::Index, const Ipopt::Number* lambda, bool, Ipopt::Index,
+              Ipopt::Index* i_row, Ipopt::Index* j_col, Ipopt::Number* values) override {
+    if (values == nullptr) {
+      const auto& s = tr_.hessian_structure();
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        i_row[k] = s[k].row;
+        j_col[k] = s[k].col;
+      }
+      return true;
+    }
+    return tr_.hessian(x, obj_factor, lambda, values);
+  }
+
+  void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
+                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index,
+                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Number,
+                         const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    run_.z.assign(x, x + n);
+  }
+
+  // Progress and cancellation (API.md: cancellation through the progress callback):
+  // returning false makes Ipopt stop with User_Requested_Stop.
+  bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number mu, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
+                             const Ipopt::IpoptData*,
+                             Ipopt::IpoptCalculatedQuantities*) override {
+    if (window_.fn == nullptr || !*window_.fn) return true;
+    const double done = std::log(kMuInit / mu) / std::log(kMuInit / tol_);
+    fraction_ = std::max(fraction_, std::clamp(done, 0.0, 1.0));
+    return (*window_.fn)(window_.lo + (window_.hi - window_.lo) * fraction_,
+                         window_.iteration_offset + iter);
+  }
+
+ private:
+  const RadauTranscription& tr_;
+  const std::vector<double>& z0_;
+  double x_scale_;
+  double obj_scale_;
+  double tol_;
+  ProgressWindow window_;
+  NlpRun& run_;
+  double fraction_ = 0.0;
+};
+
+// Runs one complete Ipopt lifecycle under the process-wide lock (ipopt_guard.hpp). The
+// progress callback therefore also runs under the lock: it must not start a solve itself.
+NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, double x_scale,
+                 double obj_scale, const SolveOptions& options, double cpu_budget_s,
+                 const ProgressWindow& window) {
+  NlpRun run;
+  std::lock_guard<std::mutex> lock(internal::ipopt_lifecycle_mutex());
+  {
+    // No console journal at all: the library never prints, whatever an options file or
+    // Ipopt's banner (J_INSUPPRESSIBLE) would do. print_level 0 and sb=yes on top.
+    Ipopt::SmartPtr<Ipopt::IpoptApplication> app =
+        new Ipopt::IpoptApplication(/*create_console_out=*/false);
+    Ipopt::SmartPtr<Ipopt::TNLP> nlp =
+        new CollocationTnlp(tr, z0, x_scale, obj_scale, options.tolerance, window, run);
+    Ipopt::OptionsList& o = *app->Options();
+    o.SetIntegerValue("print_level", 0);
+    o.SetStringValue("sb", "yes");
+    o.SetNumericValue("tol", options.tolerance);
+    o.SetIntegerValue("max_iter", options.max_iterations);
+    o.SetNumericValue("max_cpu_time", cpu_budget_s);
+    // bound_relax_factor = 0: Ipopt would otherwise relax x >= 0 to x >= -1e-8 and sqrt(x)
+    // becomes NaN (theory §2.3, Ipopt discussion #440).
+    o.SetNumericValue("bound_relax_factor", 0.0);
+    o.SetStringValue("mu_strategy", "adaptive");
+    o.SetStringValue("nlp_scaling_method", "user-scaling");
+    o.SetStringValue("hessian_approximation", "exact");
+    // AMD ordering: measured 1.5x faster per iteration than the automatic choice (7) on R2
+    // with 200 elements (the KKT matrix is banded along s).
+    o.SetIntegerValue("mumps_pivot_order", 0);
+    if (!tr.has_w()) {
+      // Without viscous friction every constraint is linear (theory §2.2).
+      o.SetStringValue("jac_c_constant", "yes");
+      o.SetStringValue("jac_d_constant", "yes");
+    }
+    // "" skips reading ./ipopt.opt: the options are exactly the ones above.
+    run.status = app->Initialize(std::string());
+    if (run.status == Ipopt::Solve_Succeeded) {
+      run.status = app->OptimizeTNLP(nlp);
+      const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
+      if (Ipopt::IsValid(stats)) {
+        run.iterations = stats->IterationCount();
+        run.cpu_time_s = stats->TotalCPUTime();
+      }
+    }
+    // Release in this scope, still under the lock: the application holds the TNLP.
+    app = nullptr;
+    nlp = nullptr;
+  }
+  return run;
+}
+
+// --- warm start ---------------------------------------------------------------------------
+
+// The problem's model with d = 0: reachability cannot take the non-convex d*sqrt(x) term
+// (solve.hpp), so the warm start for a viscous problem is the friction-free optimum.
+// Only path_coefficients is affected; reachability works from the path rows.
+class WithoutViscousFriction final : public TorqueModel {
+ public:
+  explicit WithoutViscousFriction(std::unique_ptr<TorqueModel> inner) : inner_(std::move(inner)) {}
+  int dof() const override { return inner_->dof(); }
+  Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                   const Eigen::VectorXd& qdd) const override {
+    return inner_->inverse_dynamics(q, qd, qdd);
+  }
+  void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
+                         const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override {
+    inner_->path_coefficients(q, fp, fpp, out);
+    out.d.setZero();
+  }
+  std::unique_ptr<TorqueModel> clone() const override {
+    return std::make_unique<WithoutViscousFriction>(inner_->clone());
+  }
+
+ private:
+  std::unique_ptr<TorqueModel> inner_;
+};
+
+struct WarmStart {
+  std::vector<double> s, x, u;  // a profile to interpolate (empty: use the slow fallback)
+  SolveStatus reachability_status = SolveStatus::kNumericalError;
+  double reachability_time_s = 0.0;
+  bool reachability_exact = false;  // reachability solved this very problem (no viscous term)
+};
+
+WarmStart reachability_warm_start(const Problem& problem, bool viscous,
+                                  const SolveOptions& options) {
+  SolveOptions ro = options;
+  ro.method = Method::kReachability;
+  ro.grid_points = 0;  // reachability's own default grid; it is O(N m) and cheap
+  ro.derivative_weight = 0.0;
+  WarmStart ws;
+  SolveResult r;
+  if (viscous) {
+    const Problem dry{problem.path,
+                      std::make_unique<WithoutViscousFriction>(problem.model->clone()),
+                      problem.limits, problem.sdot_start, problem.sdot_end};
+    r = solve_reachability(dry, ro);
+  } else {
+    r = solve_reachability(problem, ro);
+    ws.reachability_exact = true;
+  }
+  ws.reachability_status = r.status;
+  ws.reachability_time_s = r.traverse_time_s;
+  if (r.status == SolveStatus::kOptimal && r.profile.s.size() >= 2 &&
+      r.profile.x.size() == r.profile.s.size() && r.profile.u.size() == r.profile.s.size()) {
+    ws.s = std::move(r.profile.s);
+    ws.x = std::move(r.profile.x);
+    ws.u = std::move(r.profile.u);
+  }
+  return ws;
+}
+
+double interpolate(const std::vector<double>& s, const std::vector<double>& v, double at) {
+  if (at <= s.front()) return v.front();
+  if (at >= s.back()) return v.back();
+  const auto it = std::upper_bound(s.begin(), s.end(), at);
+  const auto i = static_cast<std::size_t>(it - s.begin());
+  const double t = (at - s[i - 1]) / (s[i] - s[i - 1]);
+  return v[i - 1] + t * (v[i] - v[i - 1]);
+}
+
+// Initial point on the collocation nodes. Without a reachability profile: the slow, smooth
+// profile of theory §2.4, x = 0.05 + 0.8 s (1 - s) [1/s^2], u = x'/2.
+std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart& ws) {
+  std::vector<double> z(tr.num_variables(), 0.0);
+  const int nodes = tr.num_nodes();
+  for (int n = 1; n < nodes - 1; ++n) {
+    const double s = tr.node_s(n);
+    const double x =
+        ws.s.empty() ? 0.05 + 0.8 * s * (1.0 - s) : std::max(0.0, interpolate(ws.s, ws.x, s));
+    z[tr.x_index(n)] = x;
+    if (tr.has_w()) z[tr.w_index(n)] = std::sqrt(x);
+  }
+  for (int k = 0; k < nodes - 1; ++k) {
+    const double s = tr.node_s(k + 1);
+    z[tr.u_index(k)] = ws.s.empty() ? 0.4 * (1.0 - 2.0 * s) : interpolate(ws.s, ws.u, s);
+  }
+  return z;
+}
+
+// Scales for Ipopt's user-scaling (theory §2.4): x and u by the largest x of the start point,
+// the objective by its time, so that Ipopt sees O(1) numbers.
+void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, double& x_scale,
+                  double& obj_scale) {
+  x_scale = 0.0;
+  for (int n = 1; n < tr.num_nodes() - 1; ++n) x_scale = std::max(x_scale, z0[tr.x_index(n)]);
+  if (!(x_scale > 0.0) || !std::isfinite(x_scale)) x_scale = 1.0;
+  const double t = tr.segment_time(z0.data());
+  obj_scale = (t > 0.0 && std::isfinite(t)) ? 1.0 / t : 1.0;
+}
+
+// --- result -------------------------------------------------------------------------------
+
+// Profile on all state nodes; x(0), x(1) are the fixed constants, so they are exact.
+void fill_profile(const Problem& problem, const PathConstraints& constraints,
+                  const RadauTranscription& tr, const std::vector<double>& z, Profile& p) {
+  const int nodes = tr.num_nodes();
+  p.s.resize(nodes);
+  p.x.resize(nodes);
+  p.u.resize(nodes);
+  p.t.resize(nodes);
+  p.active_joint.assign(nodes, -1);
+  p.active_kind.assign(nodes, -1);
+  for (int n = 0; n < nodes; ++n) {
+    p.s[n] = tr.node_s(n);
+    // honor_original_bounds (3.11 default) keeps x >= 0; the max only guards a -0.0.
+    p.x[n] = std::max(0.0, tr.node_x(z.data(), n));
+    p.u[n] = n == 0 ? tr.start_u(z.data()) : z[tr.u_index(n - 1)];
+  }
+  p.t[0] = 0.0;
+  for (int n = 1; n < nodes; ++n) {
+    p.t[n] = p.t[n - 1] + internal::segment_duration(p.s[n] - p.s[n - 1], p.x[n - 1], p.x[n]);
+  }
+  if (problem.model) {
+    p.tau.resize(nodes, problem.model->dof());
+    Eigen::VectorXd tau;
+    for (int n = 0; n < nodes; ++n) {
+      constraints.torque(p.s[n], p.x[n], p.u[n], tau);
+      p.tau.row(n) = tau.transpose();
+    }
+  } else {
+    p.tau.resize(0, 0);
+  }
+  ConstraintRows rows;
+  for (int n = 0; n < nodes; ++n) {
+    constraints.evaluate(p.s[n], rows);
+    const double w = std::sqrt(p.x[n]);
+    double best = kActiveTolerance;
+    for (int r = 0; r < constraints.rows(); ++r) {
+      const double v = rows.a[r] * p.u[n] + rows.b[r] * p.x[n] + rows.d[r] * w;
+      const double lo = rows.lower[r], up = rows.upper[r];
+      const bool has_lo = std::isfinite(lo) && std::abs(lo) < 1e19;
+      const bool has_up = std::isfinite(up) && std::abs(up) < 1e19;
+      double scale = std::max(has_lo ? std::abs(lo) : 0.0, has_up ? std::abs(up) : 0.0);
+      if (!(scale > 0.0)) scale = 1.0;
+      double slack = std::numeric_limits<double>::infinity();
+      if (has_lo) slack = std::min(slack, (v - lo) / scale);
+      if (has_up) slack = std::min(slack, (up - v) / scale);
+      if (slack <= best) {
+        best = slack;
+        p.active_joint[n] = constraints.joint(r);
+        p.active_kind[n] = static_cast<int>(constraints.kind(r));
+      }
+    }
+  }
+}
+
+void validate(const Problem& problem, const SolveOptions& options) {
+  if (options.grid_points != 0 && options.grid_points < 2) {
+    throw std::invalid_argument("options.grid_points: must be 0 (default) or >= 2");
+  }
+  if (!(options.derivative_weight >= 0.0) || !std::isfinite(options.derivative_weight)) {
+    throw std::invalid_argument("options.derivative_weight: must be finite and >= 0");
+  }
+  if (!(options.tolerance > 0.0) || !std::isfinite(options.tolerance)) {
+    throw std::invalid_argument("options.tolerance: must be finite and > 0");
+  }
+  if (options.max_iterations < 0) {
+    throw std::invalid_argument("options.max_iterations: must be >= 0");
+  }
+  if (!(options.max_cpu_time_s > 0.0)) {
+    throw std::invalid_argument("options.max_cpu_time_s: must be > 0");
+  }
+  if (!(problem.sdot_start >= 0.0) || !std::isfinite(problem.sdot_start)) {
+    throw std::invalid_argument("problem.sdot_start: must be finite and >= 0");
+  }
+  if (!(problem.sdot_end >= 0.0) || !std::isfinite(problem.sdot_end)) {
+    throw std::invalid_argument("problem.sdot_end: must be finite and >= 0");
+  }
+}
+
+std::string describe(const NlpRun& run) {
+  return std::string(ipopt_status_name(run.status)) + " after " +
+         std::to_string(run.iterations) + " iterations";
+}
+
+}  // namespace
+
+SolveResult solve_collocation(const Problem& problem, const SolveOptions& options,
+                              const ProgressFn& progress) {
+  validate(problem, options);
+  const PathConstraints constraints(problem);
+  const int grid_points = options.grid_points > 0 ? options.grid_points : kDefaultGridPoints;
+
+  SolveResult result;
+  result.method = Method::kCollocation;
+  result.stats.grid_points = grid_points;
+
+  internal::TranscriptionSpec spec;
+  spec.elements = grid_points - 1;
+  spec.x_start = problem.sdot_start * problem.sdot_start;
+  spec.x_end = problem.sdot_end * problem.sdot_end;
+  spec.derivative_weight = 0.0;
+  const int depth = std::min(kMaxGradingDepth, spec.elements / 16);
+  spec.boundaries = graded_mesh(spec.elements, depth);
+  const RadauTranscription pure(constraints, spec);
+  if (pure.trivially_infeasible()) {
+    result.status = SolveStatus::kInfeasible;
+    result.message = "a velocity-type path constraint excludes every speed at some point";
+    result.stats.detail = "not solved";
+    return result;
+  }
+
+  const WarmStart ws = reachability_warm_start(problem, constraints.has_viscous(), options);
+  const bool weighted = options.derivative_weight > 0.0;
+  const bool reachability_pure =
+      ws.reachability_exact && ws.reachability_status == SolveStatus::kOptimal;
+  // Where pure_time_s comes from: see the top of this file.
+  const bool pure_solve = !weighted || !reachability_pure;
+
+  std::vector<double> z0 = initial_point(pure, ws);
+  double x_scale = 1.0, obj_scale = 1.0;
+  start_scales(pure, z0, x_scale, obj_scale);
+  NlpRun first;
+  if (pure_solve) {
+    const ProgressWindow window{&progress, 0.0, weighted ? 0.5 : 1.0, 0};
+    first = run_ipopt(pure, z0, x_scale, obj_scale, options, options.max_cpu_time_s, window);
+    result.stats.iterations = first.iterations;
+  }
+  const RadauTranscription* final_tr = &pure;
+  const NlpRun* final_run = &first;
+  std::optional<RadauTranscription> weighted_tr;
+  NlpRun second;
+  if (weighted) {
+    const SolveStatus first_status =
+        first.z.empty() ? SolveStatus::kNumericalError : map_status(first.status);
+    if (pure_solve && first_status == SolveStatus::kOptimal) {
+      result.pure_time_s = pure.segment_time(first.z.data());
+      z0 = first.z;
+    } else if (reachability_pure) {
+      result.pure_time_s = ws.reachability_time_s;
+    }
+    const double budget = options.max_cpu_time_s - first.cpu_time_s;
+    // A cancelled or timed-out pure solve ends here; any other failure of it still leaves
+    // the weighted problem worth a try (its u is smooth, which conditions it better).
+    if (pure_solve && (first_status == SolveStatus::kCancelled || budget <= 0.0 ||
+                       first_status == SolveStatus::kTimeLimit)) {
+      result.stats.detail = ipopt_status_name(first.status);
+      result.status = first_status == SolveStatus::kCancelled ? SolveStatus::kCancelled
+                                                              : SolveStatus::kTimeLimit;
+      result.message = "collocation (Ipopt), pure solve: " + describe(first);
+      return result;
+    }
+    spec.derivative_weight = options.derivative_weight;
+    weighted_tr.emplace(constraints, spec);
+    start_scales(*weighted_tr, z0, x_scale, obj_scale);
+    const ProgressWindow window{&progress, pure_solve ? 0.5 : 0.0, 1.0, first.iterations};
+    second = run_ipopt(*weighted_tr, z0, x_scale, obj_scale, options, budget, window);
+    result.stats.iterations += second.iterations;
+    final_tr = &*weighted_tr;
+    final_run = &second;
+  }
+
+  result.stats.detail = ipopt_status_name(final_run->status);
+  if (weighted && pure_solve) {
+    result.stats.detail += std::string("; pure solve: ") + describe(first);
+  }
+  result.status =
+      final_run->z.empty() ? SolveStatus::kNumericalError : map_status(final_run->status);
+  if (result.status != SolveStatus::kOptimal) {
+    result.message = "collocation (Ipopt): " + describe(*final_run);
+    return result;
+  }
+  double objective = 0.0;
+  final_tr->objective(final_run->z.data(), objective);
+  result.stats.objective = objective;
+  fill_profile(problem, constraints, *final_tr, final_run->z, result.profile);
+  result.traverse_time_s = result.profile.t.back();
+  return result;
+}
+
+}  // namespace optrack::engine

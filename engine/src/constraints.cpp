@@ -1,0 +1,169 @@
+// Path constraints as rows  lower <= a u + b x + d sqrt(x) <= upper  (METHODS.md §2,
+// theory.md §0 and §2.1). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
+//   torque:       tau = a u + b x + c + d sdot, a = M f', b = M f'' + C f', d = F_v f'
+//                 (from the model), bounds tau_min - c <= a u + b x + d sqrt(x) <= tau_max - c;
+//   velocity:     qd_i^2 = f_i'^2 x <= (v_i * velocity_scale)^2  (a = 0, b = f'^2);
+//   acceleration: -A_i <= f_i' u + f_i'' x <= A_i,  A_i = amax_i * acceleration_scale.
+#include "optrack/engine/constraints.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace optrack::engine {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+void check_size(const Eigen::VectorXd& v, int dof, const char* name) {
+  if (v.size() != dof) {
+    throw std::invalid_argument(std::string("limits.") + name + ": has " +
+                                std::to_string(v.size()) + " entries, the path has " +
+                                std::to_string(dof) + " joints");
+  }
+}
+
+std::string entry(const char* name, int i) {
+  return std::string("limits.") + name + "[" + std::to_string(i) + "]";
+}
+
+void check_scale(double scale, const char* name) {
+  if (!(scale > 0.0 && scale <= 1.0)) {
+    throw std::invalid_argument(std::string("limits.") + name + ": must be in (0, 1]");
+  }
+}
+
+}  // namespace
+
+PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
+  const int dof = problem.path.dof();
+  const Limits& lim = problem.limits;
+  check_scale(lim.velocity_scale, "velocity_scale");
+  check_scale(lim.acceleration_scale, "acceleration_scale");
+
+  const bool has_torque = lim.torque_min.has_value() || lim.torque_max.has_value();
+  if (has_torque) {
+    if (!problem.model) {
+      throw std::invalid_argument("model: torque limits are given but there is no torque model");
+    }
+    if (problem.model->dof() != dof) {
+      throw std::invalid_argument("model: has " + std::to_string(problem.model->dof()) +
+                                  " joints, the path has " + std::to_string(dof));
+    }
+    if (lim.torque_min) check_size(*lim.torque_min, dof, "torque_min");
+    if (lim.torque_max) check_size(*lim.torque_max, dof, "torque_max");
+    for (int j = 0; j < dof; ++j) {
+      // An absent side is unbounded; +-inf entries are allowed, NaN is not.
+      const double lo = lim.torque_min ? (*lim.torque_min)[j] : -kInf;
+      const double hi = lim.torque_max ? (*lim.torque_max)[j] : kInf;
+      if (std::isnan(lo)) throw std::invalid_argument(entry("torque_min", j) + ": is NaN");
+      if (std::isnan(hi)) throw std::invalid_argument(entry("torque_max", j) + ": is NaN");
+      if (lo > hi) {
+        throw std::invalid_argument(entry("torque_min", j) + ": is greater than torque_max");
+      }
+      kind_.push_back(RowKind::kTorque);
+      joint_.push_back(j);
+      limit_lower_.push_back(lo);
+      limit_upper_.push_back(hi);
+    }
+    torque_rows_ = dof;
+  }
+  if (lim.velocity) {
+    check_size(*lim.velocity, dof, "velocity");
+    for (int j = 0; j < dof; ++j) {
+      const double v = (*lim.velocity)[j];
+      if (!(v > 0.0)) throw std::invalid_argument(entry("velocity", j) + ": must be > 0");
+      const double vs = v * lim.velocity_scale;
+      kind_.push_back(RowKind::kVelocity);
+      joint_.push_back(j);
+      limit_lower_.push_back(-kInf);  // f'^2 x >= 0 always
+      limit_upper_.push_back(vs * vs);
+    }
+  }
+  if (lim.acceleration) {
+    check_size(*lim.acceleration, dof, "acceleration");
+    for (int j = 0; j < dof; ++j) {
+      const double a = (*lim.acceleration)[j];
+      if (!(a > 0.0)) throw std::invalid_argument(entry("acceleration", j) + ": must be > 0");
+      const double as = a * lim.acceleration_scale;
+      kind_.push_back(RowKind::kAcceleration);
+      joint_.push_back(j);
+      limit_lower_.push_back(-as);
+      limit_upper_.push_back(as);
+    }
+  }
+
+  // Viscous friction makes the torque rows non-linear in x (d sqrt(x), theory.md §3.1).
+  // The model is a black box, so probe it at every path knot; solvers also check d at
+  // every point they evaluate, so a model whose d vanishes exactly at the knots only is
+  // still caught there.
+  if (torque_rows_ > 0) {
+    ConstraintRows rows;
+    for (const double s : problem.path.knots()) {
+      evaluate(s, rows);
+      if (rows.d.head(torque_rows_).cwiseAbs().maxCoeff() > 0.0) {
+        has_viscous_ = true;
+        break;
+      }
+    }
+  }
+}
+
+void PathConstraints::evaluate(double s, ConstraintRows& out) const {
+  const int n = rows();
+  if (out.a.size() != n) {
+    out.a.resize(n);
+    out.b.resize(n);
+    out.d.resize(n);
+    out.lower.resize(n);
+    out.upper.resize(n);
+  }
+  problem_.path.evaluate(s, out.point);
+  const Eigen::VectorXd& fp = out.point.d1;
+  const Eigen::VectorXd& fpp = out.point.d2;
+  if (torque_rows_ > 0) {
+    problem_.model->path_coefficients(out.point.q, fp, fpp, out.torque);
+  }
+  for (int r = 0; r < n; ++r) {
+    const int j = joint_[r];
+    switch (kind_[r]) {
+      case RowKind::kTorque:
+        out.a[r] = out.torque.a[j];
+        out.b[r] = out.torque.b[j];
+        out.d[r] = out.torque.d[j];
+        // -inf - c stays -inf: an absent side stays absent.
+        out.lower[r] = limit_lower_[r] - out.torque.c[j];
+        out.upper[r] = limit_upper_[r] - out.torque.c[j];
+        break;
+      case RowKind::kVelocity:
+        out.a[r] = 0.0;
+        out.b[r] = fp[j] * fp[j];
+        out.d[r] = 0.0;
+        out.lower[r] = limit_lower_[r];
+        out.upper[r] = limit_upper_[r];
+        break;
+      case RowKind::kAcceleration:
+        out.a[r] = fp[j];
+        out.b[r] = fpp[j];
+        out.d[r] = 0.0;
+        out.lower[r] = limit_lower_[r];
+        out.upper[r] = limit_upper_[r];
+        break;
+    }
+  }
+}
+
+void PathConstraints::torque(double s, double x, double u, Eigen::VectorXd& tau) const {
+  if (!problem_.model) {
+    throw std::logic_error("PathConstraints::torque: the problem has no torque model");
+  }
+  const PathPoint p = problem_.path.evaluate(s);
+  TorqueCoefficients c;
+  problem_.model->path_coefficients(p.q, p.d1, p.d2, c);
+  const double sdot = std::sqrt(std::max(x, 0.0));
+  tau = c.a * u + c.b * x + c.c + c.d * sdot;
+}
+
+}  // namespace optrack::engine

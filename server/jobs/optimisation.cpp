@@ -1,0 +1,204 @@
+#include "optimisation.hpp"
+
+#include <chrono>
+
+#include "job_repository.hpp"
+#include "optrack/api/problem_details.hpp"
+#include "path_repository.hpp"
+#include "optrack/api/solve_request.hpp"
+#include "solver_process.hpp"
+
+namespace optrack::server::jobs {
+
+namespace {
+
+std::string problem_text(int status, const std::string& code, const std::string& title,
+                         const std::string& detail) {
+  return api::ProblemDetails{status, code, title, detail, {}}.to_json().dump();
+}
+
+// The one mapping from an engine outcome to a job outcome.
+JobOutcome outcome_from_solution(const nlohmann::json& full) {
+  JobOutcome o;
+  const auto& sol = full.at("solution");
+  const std::string status = sol.at("status").get<std::string>();
+  nlohmann::json summary = sol;
+  summary.erase("profile");
+  if (status == "optimal") {
+    o.kind = JobOutcome::Kind::kSucceeded;
+    o.summary_json = summary.dump();
+    o.result_json = full.dump();
+    return o;
+  }
+  if (status == "cancelled") {
+    o.kind = JobOutcome::Kind::kStopped;
+    return o;
+  }
+  o.kind = JobOutcome::Kind::kFailed;
+  o.summary_json = summary.dump();
+  const std::string msg = sol.value("message", sol.value("solver_detail", std::string()));
+  if (status == "infeasible") {
+    o.error_json = problem_text(422, "infeasible", "No feasible speed profile", msg);
+  } else if (status == "iteration_limit" || status == "time_limit") {
+    o.error_json = problem_text(422, status, "Solver limit reached", msg);
+  } else {
+    o.error_json = problem_text(422, "solver_failed", "The solver did not converge", msg);
+  }
+  return o;
+}
+
+class OptimisationRunner final : public JobRunner {
+ public:
+  OptimisationRunner(storage::Database& db, OptimisationRunnerOptions options)
+      : db_(db), options_(std::move(options)) {}
+
+  JobOutcome run(JobContext& ctx) override {
+    const auto request = nlohmann::json::parse(ctx.request_json());
+    nlohmann::json inline_request;
+    api::ProblemRequest parsed;
+    try {
+      parsed = load_problem(db_, request, &inline_request);
+    } catch (const api::ValidationError& e) {
+      return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
+    } catch (const api::ApiError& e) {
+      return {JobOutcome::Kind::kFailed, {}, {}, e.problem().to_json().dump()};
+    }
+    const engine::Method method = api::resolved_method(parsed);
+    ctx.progress(0.0, "solving", 0);
+    if (method == engine::Method::kReachability) {
+      // Reachability is pure Eigen code: safe on any thread, milliseconds, no child needed.
+      const auto out = api::solve_request(inline_request, parsed, [&](double f, int it) {
+        return ctx.progress(f, "solving", it);
+      });
+      return outcome_from_solution(out.full);
+    }
+    const auto r = run_solver_process(options_.solver_path, inline_request, [&](double f, int it) {
+      if (f < 0) return !ctx.should_stop();
+      return ctx.progress(f, "solving", it);
+    });
+    switch (r.kind) {
+      case SolverProcessResult::Kind::kResult:
+        return outcome_from_solution(r.body);
+      case SolverProcessResult::Kind::kError:
+        return {JobOutcome::Kind::kFailed, {}, {}, r.body.dump()};
+      case SolverProcessResult::Kind::kCancelled:
+        return {JobOutcome::Kind::kStopped, {}, {}, {}};
+      case SolverProcessResult::Kind::kCrashed:
+        break;
+    }
+    // A crashed solver is an infrastructure fault: retried with backoff, bounded.
+    return {JobOutcome::Kind::kRetry, {}, {},
+            problem_text(500, "solver_crashed", "The solver process crashed", r.detail)};
+  }
+
+ private:
+  storage::Database& db_;
+  OptimisationRunnerOptions options_;
+};
+
+}  // namespace
+
+api::ProblemRequest load_problem(storage::Database& db, const nlohmann::json& request,
+                                 nlohmann::json* request_with_samples) {
+  if (request.is_object() && request.contains("path_id")) {
+    if (!request["path_id"].is_string()) {
+      throw api::ValidationError(std::vector<api::FieldError>{{"/path_id", "must be a string"}});
+    }
+    if (request.contains("q")) {
+      throw api::ValidationError(std::vector<api::FieldError>{{"/q", "give either path_id or inline samples, not both"}});
+    }
+    const std::string id = request["path_id"].get<std::string>();
+    storage::PathRepository paths(db);
+    const auto text = paths.samples(id);
+    if (!text) throw api::ApiError(404, "path_not_found", "No such path", "no path " + id);
+    const auto samples = api::parse_path_json(nlohmann::json::parse(*text));
+    auto parsed = api::parse_problem(request, &samples);
+    if (request_with_samples) {
+      *request_with_samples = request;
+      const auto sj = api::path_to_json(samples);
+      for (const char* k : {"q", "s", "t"}) {
+        if (sj.contains(k)) (*request_with_samples)[k] = sj[k];
+      }
+      request_with_samples->erase("path_id");
+    }
+    return parsed;
+  }
+  if (request_with_samples) *request_with_samples = request;
+  return api::parse_problem(request);
+}
+
+storage::JobRecord OptimisationService::submit(const nlohmann::json& request) {
+  // Validate now: bad input is answered with 4xx and changes nothing.
+  const auto parsed = load_problem(db_, request);
+  std::optional<std::string> path_id;
+  if (request.contains("path_id")) path_id = request["path_id"].get<std::string>();
+  auto rec = queue_.submit(kOptimisationKind, request.dump(), path_id);
+  if (!rec) {
+    throw api::ApiError(503, "queue_full", "The job queue is full",
+                        "at most " + std::to_string(queue_.options().max_active) +
+                            " jobs may be queued or running; retry later");
+  }
+  return *rec;
+}
+
+nlohmann::json OptimisationService::describe(const std::string& id) {
+  storage::JobRepository jobs(db_);
+  const auto rec = jobs.get(id);
+  if (!rec || rec->kind != kOptimisationKind) {
+    throw api::ApiError(404, "optimisation_not_found", "No such optimisation", "no optimisation " + id);
+  }
+  nlohmann::json request = nlohmann::json::parse(rec->request_json);
+  if (request.contains("q")) {
+    // Keep the view small: inline samples are summarised, not echoed.
+    request["q"] = {{"samples", request["q"].size()}};
+    request.erase("s");
+    request.erase("t");
+  }
+  nlohmann::json out{{"id", rec->id}, {"request", request}};
+  if (rec->summary_json) out["result"] = nlohmann::json::parse(*rec->summary_json);
+  return out;
+}
+
+nlohmann::json OptimisationService::full_result(const std::string& id) {
+  storage::JobRepository jobs(db_);
+  const auto rec = jobs.get(id);
+  if (!rec || rec->kind != kOptimisationKind) {
+    throw api::ApiError(404, "optimisation_not_found", "No such optimisation", "no optimisation " + id);
+  }
+  if (rec->state != "succeeded") {
+    throw api::ApiError(409, "result_not_ready", "No result", "optimisation " + id + " is " + rec->state);
+  }
+  const auto text = jobs.result(id);
+  if (!text) throw api::ApiError(409, "result_not_ready", "No result", "no stored result for " + id);
+  return nlohmann::json::parse(*text);
+}
+
+engine::SolveResult OptimisationService::solution(const std::string& id) {
+  return api::solution_from_json(full_result(id).at("solution"));
+}
+
+engine::Trajectory OptimisationService::trajectory(const std::string& id, double dt) {
+  const auto full = full_result(id);
+  const auto parsed = api::parse_problem(full.at("problem"));
+  const auto sol = api::solution_from_json(full.at("solution"));
+  return engine::sample_trajectory(parsed.problem, sol.profile, dt);
+}
+
+double OptimisationService::default_dt(const std::string& id) {
+  storage::JobRepository jobs(db_);
+  const auto rec = jobs.get(id);
+  if (!rec) return 0.004;
+  const auto req = nlohmann::json::parse(rec->request_json);
+  if (req.contains("options") && req["options"].is_object() && req["options"].contains("sample_period_s") &&
+      req["options"]["sample_period_s"].is_number()) {
+    return req["options"]["sample_period_s"].get<double>();
+  }
+  return 0.004;
+}
+
+std::unique_ptr<JobRunner> make_optimisation_runner(storage::Database& db,
+                                                    OptimisationRunnerOptions options) {
+  return std::make_unique<OptimisationRunner>(db, std::move(options));
+}
+
+}  // namespace optrack::server::jobs

@@ -1,0 +1,574 @@
+// Radau collocation (engine/solver/collocation.cpp) against the analytic cases of
+// notes/theory.md §4.1, the reference problem R2, reachability, and the properties of §4.2.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "optrack/engine/constraints.hpp"
+#include "optrack/engine/solve.hpp"
+#include "radau_transcription.hpp"
+#include "reference_problem.hpp"
+
+namespace {
+
+using namespace optrack::engine;
+
+constexpr double kPi = 3.14159265358979323846;
+
+// One joint, q = length * s (exact for the spline: it reproduces polynomials).
+JointPath line_path(double length) {
+  Eigen::MatrixXd q(11, 1);
+  for (int i = 0; i < 11; ++i) q(i, 0) = length * i / 10.0;
+  return JointPath::fit({}, q);
+}
+
+Limits torque_limits(double lo, double hi) {
+  Limits l;
+  l.torque_min = Eigen::VectorXd::Constant(1, lo);
+  l.torque_max = Eigen::VectorXd::Constant(1, hi);
+  return l;
+}
+
+Problem constant_model_problem(double inertia, double viscous, double tau_lo, double tau_hi) {
+  return Problem{line_path(1.0),
+                 std::make_unique<ConstantModel>(Eigen::MatrixXd::Constant(1, 1, inertia),
+                                                 Eigen::MatrixXd::Constant(1, 1, viscous)),
+                 torque_limits(tau_lo, tau_hi), 0.0, 0.0};
+}
+
+// tau = J qdd + beta qd|qd| + mgl sin(q): quadratic drag (theory §4.1 case 4, standing in for
+// Coriolis terms) and gravity (case 6), as a test-local model.
+class DragPendulumModel final : public TorqueModel {
+ public:
+  DragPendulumModel(double inertia, double drag, double mgl)
+      : inertia_(inertia), drag_(drag), mgl_(mgl) {}
+  int dof() const override { return 1; }
+  Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                   const Eigen::VectorXd& qdd) const override {
+    return inertia_ * qdd + drag_ * qd.cwiseProduct(qd.cwiseAbs()) +
+           mgl_ * q.array().sin().matrix();
+  }
+  void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
+                         const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override {
+    out.a = inertia_ * fp;
+    out.b = inertia_ * fpp + drag_ * fp.cwiseProduct(fp.cwiseAbs());  // sdot > 0
+    out.c = mgl_ * q.array().sin().matrix();
+    out.d = Eigen::VectorXd::Zero(1);
+  }
+  std::unique_ptr<TorqueModel> clone() const override {
+    return std::make_unique<DragPendulumModel>(*this);
+  }
+
+ private:
+  double inertia_, drag_, mgl_;
+};
+
+Problem drag_problem() {
+  return Problem{line_path(1.0), std::make_unique<DragPendulumModel>(1.0, 0.5, 0.0),
+                 torque_limits(-1.0, 1.0), 0.0, 0.0};
+}
+
+Problem pendulum_problem(double mgl) {
+  return Problem{line_path(kPi / 2.0), std::make_unique<DragPendulumModel>(1.0, 0.0, mgl),
+                 torque_limits(-1.0, 1.0), 0.0, 0.0};
+}
+
+// A reference problem file (FORMATS.md) via the shared test loader; viscous replaces the
+// file's (zero) D when given.
+optrack::test::ReferenceProblem load_r2(const Eigen::MatrixXd* viscous = nullptr) {
+  optrack::test::ReferenceProblem ref = optrack::test::load_reference("R2");
+  if (viscous != nullptr) {
+    const auto& dry = dynamic_cast<const ConstantModel&>(*ref.problem.model);
+    ref.problem.model = std::make_unique<ConstantModel>(dry.inertia(), *viscous);
+  }
+  return ref;
+}
+
+// Basic invariants of every optimal result (theory §4.2).
+void expect_consistent(const SolveResult& r, const Problem& problem) {
+  ASSERT_EQ(r.status, SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
+  EXPECT_EQ(r.method, Method::kCollocation);
+  const Profile& p = r.profile;
+  ASSERT_GE(p.s.size(), 4u);
+  EXPECT_EQ(p.s.front(), 0.0);
+  EXPECT_EQ(p.s.back(), 1.0);
+  EXPECT_EQ(p.x.front(), problem.sdot_start * problem.sdot_start);  // fixed, not bounded
+  EXPECT_EQ(p.x.back(), problem.sdot_end * problem.sdot_end);
+  for (double x : p.x) EXPECT_GE(x, 0.0);
+  ASSERT_EQ(p.t.size(), p.s.size());
+  EXPECT_EQ(p.t.front(), 0.0);
+  EXPECT_DOUBLE_EQ(p.t.back(), r.traverse_time_s);
+  // The reported time is the segment formula over the profile nodes, not the objective.
+  double t = 0.0;
+  for (std::size_t n = 1; n < p.s.size(); ++n) {
+    t += 2.0 * (p.s[n] - p.s[n - 1]) / (std::sqrt(p.x[n - 1]) + std::sqrt(p.x[n]));
+  }
+  EXPECT_NEAR(t, r.traverse_time_s, 1e-12 * t);
+  EXPECT_EQ(r.stats.grid_points, static_cast<int>(p.s.size() - 1) / 3 + 1);
+  EXPECT_GT(r.stats.iterations, 0);
+  if (problem.model) {
+    EXPECT_EQ(p.tau.rows(), static_cast<Eigen::Index>(p.s.size()));
+  }
+}
+
+double relative_error(double value, double exact) { return std::abs(value - exact) / exact; }
+
+// --- analytic cases, theory §4.1, with the default grid -------------------------------------
+
+void check_analytic(const Problem& problem, double exact, double tolerance) {
+  const SolveResult r = solve_collocation(problem, SolveOptions{});
+  expect_consistent(r, problem);
+  const double err = relative_error(r.traverse_time_s, exact);
+  std::printf("    T = %.10f  exact %.10f  rel.err %.2e  iterations %d\n", r.traverse_time_s,
+              exact, err, r.stats.iterations);
+  EXPECT_LE(err, tolerance);
+}
+
+TEST(CollocationAnalytic, BangBangSymmetric) {
+  // Case 1: tau = s'', |tau| <= 1, L = 1: T = 2 (the switch s = 1/2 is an element boundary).
+  check_analytic(constant_model_problem(1.0, 0.0, -1.0, 1.0), 2.0, 1e-5);
+}
+
+TEST(CollocationAnalytic, BangBangAsymmetric) {
+  // Case 2: a1 = 2 (accelerate), a2 = 1 (brake): T = sqrt(2 L (a1 + a2)/(a1 a2)) = sqrt(3).
+  check_analytic(constant_model_problem(1.0, 0.0, -1.0, 2.0), std::sqrt(3.0), 1e-5);
+}
+
+TEST(CollocationAnalytic, SpeedLimitedTrapezoid) {
+  // Case 3: |s''| <= 1, s' <= 0.5 as joint acceleration / velocity limits: T = L/v + v/a.
+  Limits l;
+  l.velocity = Eigen::VectorXd::Constant(1, 0.5);
+  l.acceleration = Eigen::VectorXd::Constant(1, 1.0);
+  check_analytic(Problem{line_path(1.0), nullptr, l, 0.0, 0.0}, 2.5, 1e-5);
+}
+
+TEST(CollocationAnalytic, QuadraticDrag) {
+  // Case 4: tau = s'' + 0.5 s'^2, |tau| <= 1: T = 2.0163314430.
+  check_analytic(drag_problem(), 2.0163314430, 1e-5);
+}
+
+TEST(CollocationAnalytic, ViscousFriction) {
+  // Case 5, the non-convex one: tau = s'' + 0.5 s', |tau| <= 1: T = 2.0419153820.
+  check_analytic(constant_model_problem(1.0, 0.5, -1.0, 1.0), 2.0419153820, 1e-5);
+}
+
+TEST(CollocationAnalytic, Pendulum) {
+  // Case 6: tau = q'' + 0.5 sin q, q = (pi/2) s, |tau| <= 1: T = 2.3527123653.
+  check_analytic(pendulum_problem(0.5), 2.3527123653, 1e-5);
+}
+
+TEST(CollocationAnalytic, ConvergesUnderGridRefinement) {
+  // theory §4.2: T(N) converges to the exact value; the error is O(h^2).
+  double previous = 1.0;
+  for (int grid : {26, 51, 101, 201}) {
+    SolveOptions o;
+    o.grid_points = grid;
+    const SolveResult r = solve_collocation(drag_problem(), o);
+    ASSERT_EQ(r.status, SolveStatus::kOptimal);
+    const double err = relative_error(r.traverse_time_s, 2.0163314430);
+    std::printf("    grid %4d: T = %.10f  rel.err %.2e\n", grid, r.traverse_time_s, err);
+    EXPECT_LT(err, previous);
+    previous = err;
+  }
+}
+
+TEST(CollocationAnalytic, NonZeroBoundarySpeeds) {
+  // Case 1 entered and left at sdot = 0.5: x = x0 + 2s (accelerate) and x0 + 2(1 - s)
+  // (brake) meet at s = 1/2; each half takes (sqrt(x0 + 1) - sqrt(x0)) s.
+  Problem p = constant_model_problem(1.0, 0.0, -1.0, 1.0);
+  p.sdot_start = 0.5;
+  p.sdot_end = 0.5;
+  const SolveResult r = solve_collocation(p, SolveOptions{});
+  expect_consistent(r, p);
+  const double exact = 2.0 * (std::sqrt(1.25) - 0.5);
+  EXPECT_LE(relative_error(r.traverse_time_s, exact), 1e-6);
+}
+
+// Largest torque-limit violation, relative to the limit, on a grid 10x finer than the state
+// nodes. collocation_polynomial = false evaluates the profile as downstream code reads it
+// (x and u linear between nodes); true evaluates each element's Radau polynomial x(s) with
+// u = x'/2, including the element start where the polynomial extrapolates. Between nodes
+// the limits hold only up to the discretisation error (theory §4.2).
+double max_violation_between_nodes(const Problem& problem, const Profile& p,
+                                   bool collocation_polynomial) {
+  const auto& tau_nodes = optrack::engine::internal::radau_nodes();
+  const PathConstraints constraints(problem);
+  const Eigen::VectorXd lo = *problem.limits.torque_min, hi = *problem.limits.torque_max;
+  double worst = 0.0;
+  Eigen::VectorXd tau;
+  auto check = [&](double s, double x, double u) {
+    constraints.torque(s, std::max(x, 0.0), u, tau);
+    for (Eigen::Index j = 0; j < tau.size(); ++j) {
+      worst = std::max({worst, (tau[j] - hi[j]) / hi[j], (lo[j] - tau[j]) / -lo[j]});
+    }
+  };
+  if (!collocation_polynomial) {
+    for (std::size_t n = 0; n + 1 < p.s.size(); ++n) {
+      for (int sub = 0; sub <= 10; ++sub) {
+        const double t = sub / 10.0;
+        check(p.s[n] + t * (p.s[n + 1] - p.s[n]), p.x[n] + t * (p.x[n + 1] - p.x[n]),
+              p.u[n] + t * (p.u[n + 1] - p.u[n]));
+      }
+    }
+    return worst;
+  }
+  const auto elements = static_cast<int>(p.s.size() - 1) / 3;
+  for (int e = 0; e < elements; ++e) {
+    const double s0 = p.s[3 * e], h = p.s[3 * e + 3] - s0;
+    for (int sub = 0; sub <= 10; ++sub) {
+      const double t = sub / 10.0;
+      double x = 0.0, dx = 0.0;  // Lagrange interpolation through the element's 4 nodes
+      for (int j = 0; j < 4; ++j) {
+        double l = 1.0, dl = 0.0;
+        for (int m = 0; m < 4; ++m) {
+          if (m == j) continue;
+          double term = 1.0 / (tau_nodes[j] - tau_nodes[m]);
+          for (int k = 0; k < 4; ++k) {
+            if (k != j && k != m) term *= (t - tau_nodes[k]) / (tau_nodes[j] - tau_nodes[k]);
+          }
+          dl += term;
+          l *= (t - tau_nodes[m]) / (tau_nodes[j] - tau_nodes[m]);
+        }
+        x += l * p.x[3 * e + j];
+        dx += dl * p.x[3 * e + j];
+      }
+      check(s0 + t * h, x, dx / (2.0 * h));
+    }
+  }
+  return worst;
+}
+
+void expect_node_torques_within_limits(const Problem& problem, const Profile& p) {
+  const Eigen::VectorXd lo = *problem.limits.torque_min, hi = *problem.limits.torque_max;
+  for (Eigen::Index n = 0; n < p.tau.rows(); ++n) {
+    for (Eigen::Index j = 0; j < p.tau.cols(); ++j) {
+      EXPECT_LE(p.tau(n, j), hi[j] * (1 + 1e-6)) << "node " << n << " joint " << j;
+      EXPECT_GE(p.tau(n, j), lo[j] * (1 + 1e-6)) << "node " << n << " joint " << j;
+    }
+  }
+}
+
+// --- reference problem R2 ---------------------------------------------------------------
+
+TEST(CollocationReference, R2MatchesReferenceAndReachability) {
+  const auto ref = load_r2();
+  const SolveResult r = solve_collocation(ref.problem, SolveOptions{});
+  expect_consistent(r, ref.problem);
+  const double err = relative_error(r.traverse_time_s, ref.traverse_time_s);
+  std::printf("    R2: T = %.8f  T_ref %.8f  rel.err %.2e  iterations %d\n", r.traverse_time_s,
+              ref.traverse_time_s, err, r.stats.iterations);
+  EXPECT_LE(err, 1e-4);
+
+  // Independent check (METHODS.md §2): reachability (midpoint rule, O(1/N^2)) and
+  // collocation (O(h^2)) must agree to their discretisation errors (both ~1e-5 here).
+  SolveOptions ro;
+  ro.method = Method::kReachability;
+  const SolveResult reach = solve_reachability(ref.problem, ro);
+  ASSERT_EQ(reach.status, SolveStatus::kOptimal);
+  std::printf("    reachability: T = %.8f  (difference %.2e)\n", reach.traverse_time_s,
+              relative_error(r.traverse_time_s, reach.traverse_time_s));
+  EXPECT_LE(relative_error(r.traverse_time_s, reach.traverse_time_s), 1e-4);
+
+  // Unregularised optimum: some limit is active almost everywhere (theory §4.2,
+  // Chen & Desrochers); nodes without an active row are O(1/N) and sit at switches.
+  int inactive = 0;
+  for (int k : r.profile.active_kind) inactive += k < 0 ? 1 : 0;
+  EXPECT_LE(inactive, static_cast<int>(r.profile.s.size()) / 20);
+  // And the torques stay within the limits at the nodes.
+  expect_node_torques_within_limits(ref.problem, r.profile);
+}
+
+TEST(CollocationReference, R1VelocityAndAccelerationLimits) {
+  // No torque model: velocity rows (a = 0, handled as bounds on x) and acceleration rows.
+  const auto ref = optrack::test::load_reference("R1");
+  const SolveResult r = solve_collocation(ref.problem, SolveOptions{});
+  expect_consistent(r, ref.problem);
+  EXPECT_EQ(r.profile.tau.size(), 0);
+  SolveOptions ro;
+  ro.method = Method::kReachability;
+  const SolveResult reach = solve_reachability(ref.problem, ro);
+  ASSERT_EQ(reach.status, SolveStatus::kOptimal);
+  std::printf("    R1: T = %.8f  T_ref %.8f  rel.err %.2e  iterations %d; reachability %.8f\n",
+              r.traverse_time_s, ref.traverse_time_s,
+              relative_error(r.traverse_time_s, ref.traverse_time_s), r.stats.iterations,
+              reach.traverse_time_s);
+  EXPECT_LE(relative_error(r.traverse_time_s, ref.traverse_time_s), 1e-4);
+  EXPECT_LE(relative_error(r.traverse_time_s, reach.traverse_time_s), 1e-4);
+  // The velocity limits hold at every node (they are bounds, honoured exactly).
+  const Eigen::VectorXd vmax = *ref.problem.limits.velocity;
+  for (std::size_t n = 0; n < r.profile.s.size(); ++n) {
+    const PathPoint pp = ref.problem.path.evaluate(r.profile.s[n]);
+    for (Eigen::Index j = 0; j < vmax.size(); ++j) {
+      EXPECT_LE(std::abs(pp.d1[j]) * std::sqrt(r.profile.x[n]), vmax[j] * (1 + 1e-9));
+    }
+  }
+}
+
+TEST(CollocationReference, R2WithViscousFriction) {
+  Eigen::VectorXd dv(6);
+  dv << 2.0, 2.0, 1.0, 0.3, 0.2, 0.1;
+  const Eigen::MatrixXd viscous = dv.asDiagonal();
+  const auto ref = load_r2(&viscous);
+  const SolveResult r = solve_collocation(ref.problem, SolveOptions{});
+  expect_consistent(r, ref.problem);
+  // The node torques, computed with the d sqrt(x) term, respect the limits: the viscous term
+  // is in the constraints, not dropped.
+  expect_node_torques_within_limits(ref.problem, r.profile);
+  const double between = max_violation_between_nodes(ref.problem, r.profile, false);
+  std::printf("    R2 viscous: T = %.8f (dry T_ref %.8f), iterations %d, max violation on the "
+              "10x grid %.2e\n",
+              r.traverse_time_s, ref.traverse_time_s, r.stats.iterations, between);
+  EXPECT_LE(between, 1e-2);
+  // On this path friction is a net drag against the torque limits.
+  EXPECT_GT(r.traverse_time_s, ref.traverse_time_s);
+
+  // Weighted (paper §6.2): two solves, the pure one first; its time is pure_time_s.
+  SolveOptions o;
+  o.derivative_weight = 1e-3;
+  const SolveResult w = solve_collocation(ref.problem, o);
+  expect_consistent(w, ref.problem);
+  ASSERT_TRUE(w.pure_time_s.has_value());
+  EXPECT_NEAR(*w.pure_time_s, r.traverse_time_s, 1e-12 * r.traverse_time_s);
+  EXPECT_GT(w.traverse_time_s, *w.pure_time_s);
+  expect_node_torques_within_limits(ref.problem, w.profile);
+  // With weighting u is smooth, so even the collocation polynomials stay inside the limits
+  // between the nodes (theory §2.4); without it they oscillate at bang-bang switches.
+  const double poly = max_violation_between_nodes(ref.problem, w.profile, true);
+  std::printf("    weighted rho 1e-3: T = %.8f (+%.2f %%), iterations %d, polynomial violation "
+              "on the 10x grid %.2e\n",
+              w.traverse_time_s, 100.0 * (w.traverse_time_s / *w.pure_time_s - 1.0),
+              w.stats.iterations, poly);
+  EXPECT_LE(poly, 1e-3);
+}
+
+// --- derivative weighting (paper §6.2, theory §2.5 (b)) --------------------------------------
+
+TEST(CollocationWeighting, TimeRisesWithWeightAndTendsToPure) {
+  const Problem problem = pendulum_problem(0.5);
+  SolveOptions o;
+  o.grid_points = 101;
+  const SolveResult pure = solve_collocation(problem, o);
+  ASSERT_EQ(pure.status, SolveStatus::kOptimal);
+  EXPECT_FALSE(pure.pure_time_s.has_value());
+  double previous = pure.traverse_time_s;
+  for (double rho : {1e-7, 1e-6, 1e-5, 1e-4, 1e-3}) {
+    o.derivative_weight = rho;
+    const SolveResult r = solve_collocation(problem, o);
+    expect_consistent(r, problem);
+    ASSERT_TRUE(r.pure_time_s.has_value());
+    // Without viscous friction the pure time is reachability's (exact for this problem, on
+    // its own grid): it agrees with the pure collocation to discretisation error.
+    EXPECT_LE(relative_error(*r.pure_time_s, pure.traverse_time_s), 2e-5);
+    std::printf("    rho %.0e: T = %.10f  (+%.3e relative)\n", rho, r.traverse_time_s,
+                r.traverse_time_s / pure.traverse_time_s - 1.0);
+    EXPECT_GT(r.traverse_time_s, previous);
+    previous = r.traverse_time_s;
+    if (rho == 1e-7) {
+      EXPECT_LE(relative_error(r.traverse_time_s, pure.traverse_time_s), 1e-4);
+    }
+  }
+}
+
+TEST(CollocationWeighting, R2Weighted) {
+  const auto ref = load_r2();
+  SolveOptions o;
+  o.derivative_weight = 1e-3;
+  const SolveResult r = solve_collocation(ref.problem, o);
+  expect_consistent(r, ref.problem);
+  ASSERT_TRUE(r.pure_time_s.has_value());
+  std::printf("    R2 rho 1e-3: T = %.8f, pure %.8f (+%.2f %%), iterations %d\n",
+              r.traverse_time_s, *r.pure_time_s,
+              100.0 * (r.traverse_time_s / *r.pure_time_s - 1.0), r.stats.iterations);
+  EXPECT_GT(r.traverse_time_s, *r.pure_time_s);
+  EXPECT_LE(relative_error(*r.pure_time_s, ref.traverse_time_s), 1e-4);
+}
+
+// --- outcomes that are not optimal ------------------------------------------------------------
+
+TEST(CollocationOutcome, CancelledThroughProgressCallback) {
+  const auto ref = load_r2();
+  int calls = 0;
+  double last_fraction = -1.0;
+  bool monotone = true;
+  const ProgressFn progress = [&](double fraction, int iteration) {
+    ++calls;
+    monotone = monotone && fraction >= last_fraction && fraction >= 0.0 && fraction <= 1.0;
+    last_fraction = fraction;
+    return iteration < 3;
+  };
+  const SolveResult r = solve_collocation(ref.problem, SolveOptions{}, progress);
+  EXPECT_EQ(r.status, SolveStatus::kCancelled);
+  EXPECT_EQ(r.stats.detail, "User_Requested_Stop");
+  EXPECT_EQ(calls, 4);  // iterations 0..3; the fourth call returned false
+  EXPECT_TRUE(monotone);
+  EXPECT_FALSE(r.message.empty());
+}
+
+TEST(CollocationOutcome, ProgressReachesTheEnd) {
+  double last_fraction = 0.0;
+  const ProgressFn progress = [&](double fraction, int) {
+    last_fraction = fraction;
+    return true;
+  };
+  const SolveResult r =
+      solve_collocation(constant_model_problem(1.0, 0.0, -1.0, 1.0), SolveOptions{}, progress);
+  ASSERT_EQ(r.status, SolveStatus::kOptimal);
+  EXPECT_GT(last_fraction, 0.9);
+}
+
+TEST(CollocationOutcome, GravityAboveTorqueLimitIsNotOptimal) {
+  // mgl = 2 > tau_max = 1: the pendulum cannot be held at q = pi/2, no profile exists.
+  const SolveResult r = solve_collocation(pendulum_problem(2.0), SolveOptions{});
+  EXPECT_NE(r.status, SolveStatus::kOptimal);
+  EXPECT_FALSE(r.message.empty());
+  EXPECT_FALSE(r.stats.detail.empty());
+  std::printf("    status %s: %s\n", to_string(r.status), r.message.c_str());
+}
+
+TEST(CollocationOutcome, IterationLimit) {
+  SolveOptions o;
+  o.max_iterations = 2;
+  const SolveResult r = solve_collocation(drag_problem(), o);
+  EXPECT_EQ(r.status, SolveStatus::kIterationLimit);
+  EXPECT_EQ(r.stats.detail, "Maximum_Iterations_Exceeded");
+}
+
+TEST(CollocationOutcome, RejectsBadOptions) {
+  SolveOptions o;
+  o.grid_points = 1;
+  EXPECT_THROW(solve_collocation(drag_problem(), o), std::invalid_argument);
+  o = SolveOptions{};
+  o.derivative_weight = -1.0;
+  EXPECT_THROW(solve_collocation(drag_problem(), o), std::invalid_argument);
+}
+
+TEST(CollocationOutcome, ConcurrentSolvesAreSerialisedAndIdentical) {
+  // Debian's Ipopt 3.11 + MUMPS crashes on overlapping lifecycles (theory §2.3); the
+  // process-wide lock in collocation.cpp must make concurrent callers safe.
+  SolveOptions o;
+  o.grid_points = 41;
+  const SolveResult serial = solve_collocation(drag_problem(), o);
+  ASSERT_EQ(serial.status, SolveStatus::kOptimal);
+  std::atomic<int> mismatches{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&] {
+      for (int i = 0; i < 5; ++i) {
+        const SolveResult r = solve_collocation(drag_problem(), o);
+        if (r.status != SolveStatus::kOptimal || r.traverse_time_s != serial.traverse_time_s) {
+          ++mismatches;
+        }
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(mismatches.load(), 0);
+}
+
+// --- exact derivatives of the transcription ------------------------------------------------
+
+// Central differences of the objective, constraints and Lagrangian gradient at a random
+// interior point, against the analytic gradient, Jacobian and Hessian.
+void check_derivatives(const Problem& problem, double weight) {
+  using optrack::engine::internal::RadauTranscription;
+  const PathConstraints constraints(problem);
+  optrack::engine::internal::TranscriptionSpec spec;
+  spec.elements = 5;
+  spec.derivative_weight = weight;
+  spec.x_start = 0.04;
+  const RadauTranscription tr(constraints, spec);
+  const int n = tr.num_variables(), m = tr.num_constraints();
+  std::vector<double> z(n), lambda(m);
+  std::uint32_t seed = 12345;  // deterministic LCG (STYLE.md: seeded local RNGs only)
+  auto next = [&seed] {
+    seed = seed * 1664525u + 1013904223u;
+    return (seed >> 8) / 16777216.0;
+  };
+  for (int node = 1; node < tr.num_nodes() - 1; ++node) {
+    z[tr.x_index(node)] = 0.2 + next();
+    if (tr.has_w()) z[tr.w_index(node)] = 0.3 + next();
+  }
+  for (int k = 0; k < tr.num_nodes() - 1; ++k) z[tr.u_index(k)] = next() - 0.5;
+  for (double& l : lambda) l = next() - 0.5;
+
+  std::vector<double> grad(n), g0(m), g1(m), jac(tr.jacobian_structure().size());
+  ASSERT_TRUE(tr.gradient(z.data(), grad.data()));
+  tr.jacobian(z.data(), jac.data());
+  Eigen::MatrixXd jac_dense = Eigen::MatrixXd::Zero(m, n);
+  for (std::size_t k = 0; k < jac.size(); ++k) {
+    jac_dense(tr.jacobian_structure()[k].row, tr.jacobian_structure()[k].col) += jac[k];
+  }
+  std::vector<double> hv(tr.hessian_structure().size());
+  const double obj_factor = 0.7;
+  ASSERT_TRUE(tr.hessian(z.data(), obj_factor, lambda.data(), hv.data()));
+  Eigen::MatrixXd hess = Eigen::MatrixXd::Zero(n, n);
+  for (std::size_t k = 0; k < hv.size(); ++k) {
+    const auto [r, c] = tr.hessian_structure()[k];
+    ASSERT_GE(r, c);
+    hess(r, c) += hv[k];
+    if (r != c) hess(c, r) += hv[k];
+  }
+  // Lagrangian gradient obj_factor * grad f + J^T lambda, for the Hessian check.
+  auto lagrangian_gradient = [&](const std::vector<double>& at) {
+    std::vector<double> gr(n), jv(jac.size());
+    EXPECT_TRUE(tr.gradient(at.data(), gr.data()));
+    tr.jacobian(at.data(), jv.data());
+    Eigen::VectorXd out = obj_factor * Eigen::Map<Eigen::VectorXd>(gr.data(), n);
+    for (std::size_t k = 0; k < jv.size(); ++k) {
+      out[tr.jacobian_structure()[k].col] += jv[k] * lambda[tr.jacobian_structure()[k].row];
+    }
+    return out;
+  };
+  const double eps = 1e-6;
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> zp = z, zm = z;
+    zp[i] += eps;
+    zm[i] -= eps;
+    double fp = 0.0, fm = 0.0;
+    ASSERT_TRUE(tr.objective(zp.data(), fp));
+    ASSERT_TRUE(tr.objective(zm.data(), fm));
+    EXPECT_NEAR((fp - fm) / (2 * eps), grad[i], 1e-6 * (1.0 + std::abs(grad[i]))) << "var " << i;
+    tr.constraints(zp.data(), g1.data());
+    tr.constraints(zm.data(), g0.data());
+    for (int r = 0; r < m; ++r) {
+      EXPECT_NEAR((g1[r] - g0[r]) / (2 * eps), jac_dense(r, i),
+                  1e-6 * (1.0 + std::abs(jac_dense(r, i))))
+          << "row " << r << " var " << i;
+    }
+    const Eigen::VectorXd dl = (lagrangian_gradient(zp) - lagrangian_gradient(zm)) / (2 * eps);
+    for (int r = 0; r < n; ++r) {
+      EXPECT_NEAR(dl[r], hess(r, i), 1e-5 * (1.0 + std::abs(hess(r, i))))
+          << "hessian " << r << "," << i;
+    }
+  }
+}
+
+TEST(CollocationTranscription, ExactDerivativesWithoutFriction) {
+  check_derivatives(drag_problem(), 1e-2);
+}
+
+TEST(CollocationTranscription, ExactDerivativesWithViscousFriction) {
+  check_derivatives(constant_model_problem(1.0, 0.5, -1.0, 1.0), 1e-2);
+}
+
+TEST(CollocationTranscription, RadauDerivativeMatrixIsExactForCubics) {
+  // D applied to a cubic's node values gives its derivative at the nodes.
+  const auto& t = optrack::engine::internal::radau_nodes();
+  const auto& d = optrack::engine::internal::radau_derivative_matrix();
+  for (int k = 0; k < 4; ++k) {
+    double v = 0.0;
+    for (int j = 0; j < 4; ++j) v += d[k][j] * (t[j] * t[j] * t[j] - 2.0 * t[j]);
+    EXPECT_NEAR(v, 3.0 * t[k] * t[k] - 2.0, 1e-13);
+  }
+  EXPECT_NEAR(t[1], 0.1550510257, 1e-10);
+  EXPECT_NEAR(t[2], 0.6449489743, 1e-10);
+}
+
+}  // namespace

@@ -1,0 +1,333 @@
+// The /v1 resources over real HTTP: status codes, headers, bodies, errors.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <thread>
+
+#include "api_helpers.hpp"
+
+using namespace optrack::testing;
+
+namespace {
+
+class Api : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::filesystem::path(temp_dir("api"));
+    server_ = new ServerProcess((*dir_ / "t.db").string(), {"--workers", "2"});
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    std::filesystem::remove_all(*dir_);
+    delete dir_;
+  }
+  httplib::Client client() { return server_->client(); }
+  std::string post_path(const nlohmann::json& p) {
+    auto c = client();
+    auto r = c.Post("/v1/paths", p.dump(), "application/json");
+    EXPECT_EQ(r->status, 201) << r->body;
+    return body(r)["id"];
+  }
+  static inline ServerProcess* server_ = nullptr;
+  static inline std::filesystem::path* dir_ = nullptr;
+};
+
+TEST_F(Api, PathLifecycleJsonAndCsv) {
+  auto c = client();
+  const auto problem = small_problem();
+  auto r = c.Post("/v1/paths", nlohmann::json{{"name", "p1"}, {"q", problem["q"]}}.dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 201) << r->body;
+  const auto created = body(r);
+  EXPECT_EQ(r->get_header_value("Location"), "/v1/paths/" + created["id"].get<std::string>());
+  EXPECT_EQ(r->get_header_value("ETag"), created["etag"]);
+  EXPECT_EQ(created["dof"], 2);
+  EXPECT_EQ(created["sample_count"], 60);
+  const std::string id = created["id"];
+
+  auto meta = c.Get("/v1/paths/" + id);
+  ASSERT_EQ(meta->status, 200);
+  EXPECT_FALSE(body(meta).contains("samples"));
+  auto not_modified = c.Get("/v1/paths/" + id, {{"If-None-Match", created["etag"].get<std::string>()}});
+  EXPECT_EQ(not_modified->status, 304);
+  auto with = c.Get("/v1/paths/" + id + "?include=samples");
+  ASSERT_EQ(with->status, 200);
+  EXPECT_EQ(body(with)["samples"]["q"].size(), 60u);
+  auto csv = c.Get("/v1/paths/" + id + "/samples?format=csv");
+  ASSERT_EQ(csv->status, 200);
+  EXPECT_EQ(csv->get_header_value("Content-Type"), "text/csv");
+  EXPECT_EQ(csv->body.substr(0, 6), "q1,q2\n");
+  auto accept_csv = c.Get("/v1/paths/" + id + "/samples", {{"Accept", "text/csv"}});
+  EXPECT_EQ(accept_csv->body, csv->body);
+
+  // CSV upload round trip.
+  auto up = c.Post("/v1/paths", "t,q1,q2\n0,0,0\n0.1,0.1,0.2\n0.2,0.3,0.3\n0.3,0.4,0.5\n", "text/csv");
+  ASSERT_EQ(up->status, 201) << up->body;
+  EXPECT_EQ(body(up)["sample_count"], 4);
+
+  auto del = c.Delete("/v1/paths/" + id);
+  EXPECT_EQ(del->status, 204);
+  auto gone = c.Get("/v1/paths/" + id);
+  EXPECT_EQ(gone->status, 404);
+  EXPECT_EQ(body(gone)["code"], "path_not_found");
+  EXPECT_EQ(c.Delete("/v1/paths/" + id)->status, 404);
+}
+
+TEST_F(Api, PathValidationNamesTheField) {
+  auto c = client();
+  auto r = c.Post("/v1/paths", R"({"q": [[0, 1], [0.1, 1], [0.2], [0.3, 1]]})", "application/json");
+  ASSERT_EQ(r->status, 422);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+  const auto p = body(r);
+  EXPECT_EQ(p["code"], "validation_failed");
+  EXPECT_EQ(p["errors"][0]["pointer"], "/q/2");
+  auto few = c.Post("/v1/paths", R"({"q": [[0], [1]]})", "application/json");
+  EXPECT_EQ(few->status, 422);
+  auto s_bad = c.Post("/v1/paths", R"({"q": [[0],[1],[2],[3]], "s": [0, 0.5, 0.4, 1]})", "application/json");
+  ASSERT_EQ(s_bad->status, 422);
+  EXPECT_EQ(body(s_bad)["errors"][0]["pointer"], "/s/2");
+  auto csv_bad = c.Post("/v1/paths", "q1,q2\n0,1\n0,x\n", "text/csv");
+  EXPECT_EQ(csv_bad->status, 422);
+  // Nothing was stored by the failed requests.
+  auto list = c.Get("/v1/paths?page_size=500");
+  for (const auto& item : body(list)["paths"]) EXPECT_NE(item["sample_count"], 2);
+}
+
+TEST_F(Api, PathsPaginate) {
+  auto c = client();
+  std::set<std::string> created;
+  for (int i = 0; i < 5; ++i) created.insert(post_path({{"name", "page" + std::to_string(i)}, {"q", small_problem(4)["q"]}}));
+  std::set<std::string> seen;
+  std::string token;
+  int pages = 0;
+  do {
+    auto r = c.Get("/v1/paths?page_size=2" + (token.empty() ? "" : "&page_token=" + token));
+    ASSERT_EQ(r->status, 200);
+    const auto b = body(r);
+    EXPECT_LE(b["paths"].size(), 2u);
+    for (const auto& p : b["paths"]) EXPECT_TRUE(seen.insert(p["id"].get<std::string>()).second);
+    token = b["next_page_token"];
+    ++pages;
+  } while (!token.empty() && pages < 100);
+  for (const auto& id : created) EXPECT_TRUE(seen.count(id));
+  EXPECT_EQ(c.Get("/v1/paths?page_size=0")->status, 400);
+  EXPECT_EQ(c.Get("/v1/paths?page_token=garbage")->status, 400);
+}
+
+TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
+  auto c = client();
+  auto r = c.Post("/v1/optimisations", small_problem().dump(), "application/json");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const auto job = body(r);
+  const std::string id = job["id"];
+  EXPECT_EQ(r->get_header_value("Location"), "/v1/jobs/" + id);
+  EXPECT_FALSE(r->get_header_value("Retry-After").empty());
+  EXPECT_EQ(job["kind"], "optimisation");
+  EXPECT_EQ(job["links"]["resource"], "/v1/optimisations/" + id);
+
+  const auto done = wait_job(c, id);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  EXPECT_EQ(done["progress"]["fraction"], 1.0);
+  EXPECT_GT(done["summary"]["traverse_time_s"].get<double>(), 0.0);
+
+  auto opt = c.Get("/v1/optimisations/" + id);
+  ASSERT_EQ(opt->status, 200);
+  const auto ob = body(opt);
+  EXPECT_EQ(ob["result"]["status"], "optimal");
+  EXPECT_EQ(ob["result"]["method"], "reachability");
+  const double T = ob["result"]["traverse_time_s"];
+
+  auto prof = c.Get("/v1/optimisations/" + id + "/profile");
+  ASSERT_EQ(prof->status, 200);
+  const auto pb = body(prof);
+  EXPECT_EQ(pb["x"].front(), 0.0);
+  EXPECT_EQ(pb["x"].back(), 0.0);
+  EXPECT_NEAR(pb["t"].back().get<double>(), T, 1e-12);
+
+  auto tr = c.Get("/v1/optimisations/" + id + "/trajectory?dt=0.01");
+  ASSERT_EQ(tr->status, 200);
+  const auto tb = body(tr);
+  EXPECT_EQ(tb["dt"], 0.01);
+  EXPECT_NEAR(tb["t"].back().get<double>(), T, 1e-9);
+  EXPECT_EQ(tb["q"][0].size(), 2u);
+  auto trc = c.Get("/v1/optimisations/" + id + "/trajectory?format=csv");
+  ASSERT_EQ(trc->status, 200);
+  EXPECT_EQ(trc->body.rfind("t,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2\n", 0), 0u);
+  EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/trajectory?dt=-1")->status, 400);
+
+  // The generic view lists it.
+  auto list = c.Get("/v1/jobs?kind=optimisation&state=succeeded&page_size=500");
+  bool found = false;
+  for (const auto& j : body(list)["jobs"]) found = found || j["id"] == id;
+  EXPECT_TRUE(found);
+}
+
+TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
+  auto c = client();
+  auto problem = small_problem(60, 1e-3);  // weighted → collocation in the solver process
+  const std::string path_id = post_path({{"q", problem["q"]}});
+  problem.erase("q");
+  problem["path_id"] = path_id;
+  auto r = c.Post("/v1/optimisations", problem.dump(), "application/json");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const std::string id = body(r)["id"];
+  // While the job is queued or running the path cannot go.
+  auto del = c.Delete("/v1/paths/" + path_id);
+  if (del->status == 409) EXPECT_EQ(body(del)["code"], "path_in_use");
+  const auto done = wait_job(c, id);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const auto res = body(c.Get("/v1/optimisations/" + id));
+  EXPECT_EQ(res["result"]["method"], "collocation");
+  EXPECT_GT(res["result"]["traverse_time_s"].get<double>(), res["result"]["pure_time_s"].get<double>());
+  EXPECT_EQ(c.Delete("/v1/paths/" + path_id)->status, 204);
+}
+
+TEST_F(Api, OptimisationValidationAndUnknownPath) {
+  auto c = client();
+  auto bad = small_problem();
+  bad["limits"]["torque_max"] = {2.0, 1.0, 3.0};
+  bad["limits"]["torque_min"][1] = 5.0;
+  auto r = c.Post("/v1/optimisations", bad.dump(), "application/json");
+  ASSERT_EQ(r->status, 422);
+  const auto p = body(r);
+  EXPECT_EQ(p["code"], "validation_failed");
+  EXPECT_EQ(p["errors"][0]["pointer"], "/limits/torque_max");
+  auto missing = c.Post("/v1/optimisations", R"({"path_id": "00000000-0000-4000-8000-000000000000"})", "application/json");
+  EXPECT_EQ(missing->status, 404);
+  EXPECT_EQ(body(missing)["code"], "path_not_found");
+  EXPECT_EQ(c.Post("/v1/optimisations", "[1,2", "application/json")->status, 400);
+  EXPECT_EQ(c.Post("/v1/optimisations", "{}", "application/json")->status, 422);
+  EXPECT_EQ(c.Get("/v1/optimisations/00000000-0000-4000-8000-000000000000")->status, 404);
+}
+
+TEST_F(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
+  auto c = client();
+  // Gravity-like constant load bigger than the torque limit: no speed profile exists.
+  auto p = small_problem();
+  p["limits"]["torque_min"] = {0.5, -1.0};  // the joint can never be at rest (needs tau = 0)
+  auto r = c.Post("/v1/optimisations", p.dump(), "application/json");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const auto done = wait_job(c, body(r)["id"]);
+  EXPECT_EQ(done["state"], "failed");
+  EXPECT_EQ(done["attempt"], 1);  // not retried
+  EXPECT_EQ(done["error"]["code"], "infeasible");
+  auto dl = c.Get("/v1/optimisations/" + done["id"].get<std::string>() + "/trajectory");
+  EXPECT_EQ(dl->status, 409);
+}
+
+TEST_F(Api, CancelQueuedRunningAndTerminal) {
+  auto c = client();
+  // A heavy weighted solve keeps the workers busy for a moment; cancel it while it runs.
+  auto heavy = small_problem(400, 1e-2, true);
+  heavy["options"]["grid_points"] = 3000;
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) {
+    auto r = c.Post("/v1/optimisations", heavy.dump(), "application/json");
+    ASSERT_EQ(r->status, 202) << r->body;
+    ids.push_back(body(r)["id"]);
+  }
+  for (const auto& id : ids) {
+    auto r = c.Post("/v1/jobs/" + id + ":cancel", "{}", "application/json");
+    ASSERT_TRUE(r->status == 202 || r->status == 409) << r->body;
+    if (r->status == 202) {
+      const std::string st = body(r)["state"];
+      EXPECT_TRUE(st == "canceled" || st == "canceling") << st;
+    }
+  }
+  for (const auto& id : ids) {
+    const auto done = wait_job(c, id);
+    EXPECT_TRUE(done["done"].get<bool>());
+    EXPECT_TRUE(done["state"] == "canceled" || done["state"] == "succeeded") << done.dump();
+  }
+  auto again = c.Post("/v1/jobs/" + ids[0] + ":cancel", "{}", "application/json");
+  EXPECT_EQ(again->status, 409);
+  EXPECT_EQ(body(again)["code"], "job_terminal");
+  EXPECT_EQ(c.Post("/v1/jobs/00000000-0000-4000-8000-000000000000:cancel", "{}", "application/json")->status, 404);
+}
+
+TEST_F(Api, IdempotencyKey) {
+  auto c = client();
+  const auto p = small_problem().dump();
+  httplib::Headers h = {{"Idempotency-Key", "key-0001-abcdef"}};
+  auto first = c.Post("/v1/optimisations", h, p, "application/json");
+  ASSERT_EQ(first->status, 202);
+  auto second = c.Post("/v1/optimisations", h, p, "application/json");
+  ASSERT_EQ(second->status, 202);
+  EXPECT_EQ(second->get_header_value("Idempotent-Replayed"), "true");
+  EXPECT_EQ(body(second)["id"], body(first)["id"]);
+  EXPECT_EQ(second->get_header_value("Location"), first->get_header_value("Location"));
+  auto other = c.Post("/v1/optimisations", h, small_problem(50).dump(), "application/json");
+  EXPECT_EQ(other->status, 422);
+  EXPECT_EQ(body(other)["code"], "idempotency_key_reused");
+  EXPECT_EQ(c.Post("/v1/optimisations", {{"Idempotency-Key", "short"}}, p, "application/json")->status, 400);
+}
+
+TEST_F(Api, JobsListFiltersAndErrors) {
+  auto c = client();
+  EXPECT_EQ(c.Get("/v1/jobs?state=bogus")->status, 400);
+  EXPECT_EQ(c.Get("/v1/jobs/00000000-0000-4000-8000-000000000000")->status, 404);
+  EXPECT_EQ(c.Get("/v1/jobs/abc?wait=-3")->status, 400);
+  auto r = c.Get("/v1/jobs?kind=optimisation&page_size=1");
+  ASSERT_EQ(r->status, 200);
+  EXPECT_LE(body(r)["jobs"].size(), 1u);
+}
+
+TEST_F(Api, JobEventsStreamSnapshotThenEnd) {
+  auto c = client();
+  auto r = c.Post("/v1/optimisations", small_problem(60, 1e-3).dump(), "application/json");
+  ASSERT_EQ(r->status, 202);
+  const std::string id = body(r)["id"];
+  std::string stream;
+  auto ev = c.Get("/v1/jobs/" + id + "/events", [&](const char* data, size_t n) {
+    stream.append(data, n);
+    return true;
+  });
+  ASSERT_TRUE(ev);
+  EXPECT_EQ(ev->status, 200);
+  EXPECT_EQ(ev->get_header_value("Content-Type"), "text/event-stream");
+  const auto first = stream.find("event: snapshot");
+  ASSERT_NE(first, std::string::npos) << stream;
+  EXPECT_EQ(stream.find("id: 1\n"), 0u);
+  const auto end = stream.find("event: end");
+  ASSERT_NE(end, std::string::npos);
+  EXPECT_NE(stream.find("\"state\":\"succeeded\"", end), std::string::npos);
+  EXPECT_EQ(c.Get("/v1/jobs/00000000-0000-4000-8000-000000000000/events")->status, 404);
+}
+
+TEST_F(Api, BarePostWithoutBodyIsExplained) {
+  // curl -X POST without -d sends no Content-Length; httplib answers 400 — make it readable.
+  httplib::Client c("127.0.0.1", server_->port());
+  auto r = c.Post("/v1/jobs/00000000-0000-4000-8000-000000000000:cancel");
+  ASSERT_TRUE(r);
+  EXPECT_TRUE(r->status == 404 || r->status == 400);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+}
+
+TEST(ApiQueue, FullQueueAnswers503WithRetryAfter) {
+  const auto dir = temp_dir("full");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "1", "--queue-max", "2"});
+  auto c = server.client();
+  auto heavy = small_problem(400, 1e-2, true);
+  heavy["options"]["grid_points"] = 3000;
+  int accepted = 0, refused = 0;
+  for (int i = 0; i < 6; ++i) {
+    auto r = c.Post("/v1/optimisations", heavy.dump(), "application/json");
+    ASSERT_TRUE(r);
+    if (r->status == 202) ++accepted;
+    if (r->status == 503) {
+      ++refused;
+      EXPECT_FALSE(r->get_header_value("Retry-After").empty());
+      EXPECT_EQ(body(r)["code"], "queue_full");
+    }
+  }
+  EXPECT_LE(accepted, 3);  // 2 active at most, +1 if one finished meanwhile
+  EXPECT_GE(refused, 3);
+  // Every accepted job is still there and finishes.
+  auto list = body(c.Get("/v1/jobs?page_size=500"));
+  EXPECT_EQ(static_cast<int>(list["jobs"].size()), accepted);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace

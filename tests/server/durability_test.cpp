@@ -1,0 +1,88 @@
+// kill -9 the server while jobs are queued and running, restart on the same database, and
+// check that every accepted job reaches a terminal state exactly once with a stored result:
+// none lost, none duplicated (notes/api.md §4.2).
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "api_helpers.hpp"
+#include "database.hpp"
+
+using namespace optrack::testing;
+
+TEST(Durability, KillNineWhileQueuedAndRunningLosesNothing) {
+  const auto dir = temp_dir("kill9");
+  const std::string db = (dir / "t.db").string();
+  const std::vector<std::string> args = {"--workers", "2", "--max-attempts", "10", "--lease-s", "2"};
+  auto server = std::make_unique<ServerProcess>(db, args);
+  std::vector<std::string> accepted;
+  // A mix: fast reachability jobs and weighted collocation jobs in solver processes.
+  auto submit_batch = [&](int n) {
+    auto c = server->client();
+    for (int i = 0; i < n; ++i) {
+      const auto p = (i % 3 == 0) ? small_problem(300, 1e-2, true) : small_problem(40 + i % 7);
+      auto r = c.Post("/v1/optimisations", p.dump(), "application/json");
+      ASSERT_TRUE(r);
+      ASSERT_EQ(r->status, 202) << r->body;
+      accepted.push_back(body(r)["id"]);
+    }
+  };
+  int kills_with_running = 0;
+  for (int round = 0; round < 3; ++round) {
+    submit_batch(12);
+    // Kill only once something is running (polled, no sleeps), so that both queued and
+    // running jobs are caught by the kill.
+    auto c = server->client();
+    for (int i = 0; i < 2000; ++i) {
+      auto r = c.Get("/v1/jobs?state=running&page_size=1");
+      if (r && r->status == 200 && !body(r)["jobs"].empty()) {
+        ++kills_with_running;
+        break;
+      }
+    }
+    server->stop(SIGKILL);
+    server = std::make_unique<ServerProcess>(db, args);
+  }
+  EXPECT_GE(kills_with_running, 1);
+
+  auto c = server->client();
+  std::map<std::string, nlohmann::json> final_state;
+  for (const auto& id : accepted) {
+    const auto j = wait_job(c, id, 40);
+    ASSERT_TRUE(j.contains("done")) << id;
+    ASSERT_TRUE(j["done"].get<bool>()) << j.dump();
+    final_state[id] = j;
+  }
+  // None lost, none duplicated: the server knows exactly the accepted ids.
+  std::set<std::string> listed;
+  std::string token;
+  do {
+    auto r = c.Get("/v1/jobs?page_size=500" + (token.empty() ? "" : "&page_token=" + token));
+    ASSERT_EQ(r->status, 200);
+    const auto b = body(r);
+    for (const auto& j : b["jobs"]) EXPECT_TRUE(listed.insert(j["id"].get<std::string>()).second);
+    token = b["next_page_token"];
+  } while (!token.empty());
+  EXPECT_EQ(listed, std::set<std::string>(accepted.begin(), accepted.end()));
+  int succeeded = 0;
+  for (const auto& [id, j] : final_state) {
+    EXPECT_EQ(j["state"], "succeeded") << j.dump();
+    if (j["state"] == "succeeded") {
+      ++succeeded;
+      auto prof = c.Get("/v1/optimisations/" + id + "/profile");
+      EXPECT_EQ(prof->status, 200);
+    }
+  }
+  server->stop(SIGTERM);
+  // Exactly one result row per succeeded job (results are written in the same transaction as
+  // the terminal state and fenced by the attempt counter).
+  optrack::server::storage::Database database({db});
+  auto conn = database.acquire();
+  auto& st = conn->prepare("SELECT count(*), count(DISTINCT job_id) FROM job_results");
+  ASSERT_TRUE(st.step());
+  EXPECT_EQ(st.column_int(0), succeeded);
+  EXPECT_EQ(st.column_int(1), succeeded);
+  st.reset();
+  std::filesystem::remove_all(dir);
+}

@@ -12,3 +12,16 @@ if(OPTRACK_BUILD_TESTS)
   add_test(NAME bench_collocation_smoke COMMAND optrack_collocation_bench --repeat 1)
   set_tests_properties(bench_collocation_smoke PROPERTIES TIMEOUT 300)
 endif()
+
+# --- engine core (path, reachability): Google Benchmark; errors and allocations as counters ---
+find_package(benchmark REQUIRED)
+add_executable(engine_bench engine_bench.cpp)
+target_link_libraries(engine_bench PRIVATE optrack_engine benchmark::benchmark
+  nlohmann_json::nlohmann_json)
+target_include_directories(engine_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
+target_compile_definitions(engine_bench PRIVATE OPTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+optrack_target_defaults(engine_bench)
+if(OPTRACK_BUILD_TESTS)
+  add_test(NAME bench_engine_smoke COMMAND engine_bench --benchmark_min_time=0.001)
+  set_tests_properties(bench_engine_smoke PROPERTIES TIMEOUT 300)
+endif()

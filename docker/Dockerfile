@@ -21,7 +21,7 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
       libcpp-httplib0.11 libsqlite3-0 coinor-libipopt1v5 libbullet3.24 libssl3 curl ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /var/lib/optrack --create-home optrack
-COPY --from=build /build/server/optrackd /build/cli/optrack /build/cli/optrack-solver /usr/local/bin/
+COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver /usr/local/bin/
 USER 10001
 VOLUME ["/var/lib/optrack"]
 ENV OPTRACK_HOST=0.0.0.0 OPTRACK_PORT=8080 OPTRACK_DB=/var/lib/optrack/optrack.db

@@ -9,6 +9,10 @@ add_library(optrack_engine
   src/solve.cpp
   # robot model (rigid body, kinematics)
   src/robot.cpp
+  # path velocity control, reference plant, tracking run (PVC, issue P5)
+  src/pvc.cpp
+  src/plant.cpp
+  src/tracking.cpp
   # collocation (solver/, Ipopt)
   solver/radau_transcription.cpp
   solver/collocation.cpp

@@ -9,4 +9,4 @@ cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_
       -DOPTRACK_BUILD_BENCH=OFF >/dev/null
 cmake --build build/release --target optrackd optrack optrack-solver
 mkdir -p data
-exec build/release/server/optrackd --db data/optrack.db "$@"
+exec build/release/bin/optrackd --db data/optrack.db "$@"

@@ -16,6 +16,12 @@ endfunction()
 
 # --- engine ---
 optrack_add_test(engine_torque_model_test SOURCES engine/torque_model_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_path_test SOURCES engine/path_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_constraints_test SOURCES engine/constraints_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_reachability_test SOURCES engine/reachability_test.cpp
+  LIBS optrack_engine nlohmann_json::nlohmann_json)
+optrack_add_test(engine_solve_test SOURCES engine/solve_test.cpp
+  LIBS optrack_engine nlohmann_json::nlohmann_json)
 optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_collocation_test SOURCES engine/collocation_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json Threads::Threads)

@@ -233,6 +233,9 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       }
     }
   }
+  if (out.options.method == engine::Method::kReachability && out.options.derivative_weight > 0) {
+    errors.push_back({"/options/method", "reachability cannot weight control derivatives; use collocation or auto"});
+  }
   if (!errors.empty()) throw ValidationError(std::move(errors));
 
   try {
@@ -315,7 +318,7 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   char buf[32];
   for (size_t i = 0; i < tr.t.size(); ++i) {
     const auto r = static_cast<Eigen::Index>(i);
-    std::snprintf(buf, sizeof buf, "%.9g", tr.t[i]);
+    std::snprintf(buf, sizeof buf, "%.17g", tr.t[i]);
     out += buf;
     for (const Eigen::MatrixXd* m : {&tr.q, &tr.qd, &tr.qdd, &tr.tau}) {
       if (m->size() == 0) continue;

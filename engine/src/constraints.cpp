@@ -44,6 +44,11 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
   check_scale(lim.acceleration_scale, "acceleration_scale");
 
   const bool has_torque = lim.torque_min.has_value() || lim.torque_max.has_value();
+  const std::size_t max_rows = 3 * static_cast<std::size_t>(dof);
+  kind_.reserve(max_rows);
+  joint_.reserve(max_rows);
+  limit_lower_.reserve(max_rows);
+  limit_upper_.reserve(max_rows);
   if (has_torque) {
     if (!problem.model) {
       throw std::invalid_argument("model: torque limits are given but there is no torque model");

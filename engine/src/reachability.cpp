@@ -1,16 +1,17 @@
 // Reachability analysis (TOPP-RA, Pham & Pham, IEEE T-RO 34(3), 2018; theory.md §3.2) with
 // the constraints placed at interval midpoints (Verscheure et al. 2009; theory.md §3.1).
 //
-// Discretisation. Grid s_0 = 0 < ... < s_N = 1 (graded towards both ends, see graded()), h_i = s_{i+1} - s_i, u_i constant
-// on interval i, so x is piecewise linear:
+// Discretisation. Grid s_0 = 0 < ... < s_N = 1 (graded towards both ends, see graded()),
+// h_i = s_{i+1} - s_i, u_i constant on interval i, so x is piecewise linear:
 //     x_{i+1} = x_i + 2 h_i u_i                                   (x' = 2u, theory.md §0)
-// and every constraint row is imposed once per interval at its midpoint, where
+// and every torque and acceleration row is imposed once per interval at its midpoint, where
 //     x_mid = (x_i + x_{i+1}) / 2 = x_i + h_i u_i,
 // i.e.  lower_k <= a_k u_i + b_k x_mid = (a_k + h_i b_k) u_i + b_k x_i <= upper_k
 // with a, b, lower, upper evaluated at the midpoint. Placing the row at the midpoint makes the
 // discretisation error O(1/N^2) instead of the O(1/N) of TOPP-RA's collocation (optimistic)
-// or interpolation (conservative) placements (theory.md §3.2, table). The traverse time is
-// the exact integral of x^(-1/2) for the piecewise-linear x:
+// or interpolation (conservative) placements (theory.md §3.2, table). Velocity rows (no u)
+// are state bounds and are imposed at the nodes instead (see "Velocity rows at the nodes").
+// The traverse time is the exact integral of x^(-1/2) for the piecewise-linear x:
 //     T = sum_i 2 h_i / (sqrt(x_i) + sqrt(x_{i+1}))               (METHODS.md §2)
 //
 // Algorithm. Backward pass: controllable sets K_N = {x_end},
@@ -27,6 +28,18 @@
 // there is no iterative LP solver whose tolerances could fail erratically on fine grids
 // (TOPP-RA's Seidel/qpOASES failures near 5000 points, R2.json). Cost: O(m^2) per stage for
 // m rows, a few hundred flops for 6-joint problems.
+//
+// Known limitation (measured, not fixed): at zero-inertia points (a_k(s) = 0 for an active
+// row) u chatters from interval to interval, as in TOPP-RA, and the row can be exceeded
+// between nodes by O(h) (reachability_test: up to ~30 h of the limit on R1). At path stops
+// (f' = 0 for every joint, which theory.md §2.6 says to avoid) all rows are singular at once
+// and T converges only like 1/N (random 1-DOF paths with a reversal: T error ~1e-3 at 2000
+// points, halving per doubling of N).
+//
+// Memory: all work arrays are sized once per solve (O(N m) doubles) and the per-point
+// path/model evaluations reuse one ConstraintRows, so the number of heap allocations per
+// solve does not depend on N (bench/engine_bench.cpp counts them: 31 on R1, 57 on R2 at
+// every grid size -- work arrays, the result's vectors and strings, scratch sizing).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -59,8 +72,8 @@ constexpr int kMaxGridPoints = 10'000'000;
 // int h(s)^2 s^-1.5 ds then converges) and restores O(N^-2) (pendulum ratio ~4 per
 // doubling). The map is s = phi(xi), xi uniform: phi' rises linearly from 0 to c on
 // [0, w], is c in the middle, and is mirrored at the other end; c = 1/(1-w) keeps phi(1)=1.
-// w = 0.1 enlarges the interior spacing by 11 %. Measured at 2000 points (bench): R1
-// 5.1e-7, R2 2.0e-6 relative error, against 1.3e-5 and 9.6e-6 on the uniform grid.
+// w = 0.1 enlarges the interior spacing by 11 %. Measured at 2000 points: R1 7.4e-8, R2
+// 2.0e-6 relative error, against -1.4e-5 and 9.6e-6 on the uniform grid.
 constexpr double kGradedWidth = 0.1;
 
 double graded(double xi) {  // phi(xi) for xi in [0, 1/2]
@@ -259,23 +272,47 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
   }
   s[n] = 1.0;
 
-  // --- Stage rows at the interval midpoints (velocity rows at the nodes) ----------------
-  // Velocity rows f'^2 x <= v^2 do not involve u (a = 0). At the midpoint they bound only
-  // the average (x_i + x_{i+1}) / 2, and where nothing else bounds u the greedy forward
-  // pass then alternates x between 0 and twice the limit from node to node (odd-even
-  // decoupling; measured on velocity-only problems: T off by up to 21 % and jumping
-  // between grids). Imposed at the nodes, x_i <= v^2 / f'(s_i)^2, they bound the state
-  // itself; x between the nodes is the chord, so the excess there is O(h^2) and T keeps
-  // its O(N^-2) convergence.
-  bool has_velocity_rows = false;
-  for (int k = 0; k < m; ++k) has_velocity_rows |= constraints.kind(k) == RowKind::kVelocity;
+  const double x_start = problem.sdot_start * problem.sdot_start;
+  const double x_end = problem.sdot_end * problem.sdot_end;
+  std::vector<HalfPlane> planes, lower, upper;
+  planes.reserve(2 * static_cast<std::size_t>(m) + 4);
+  lower.reserve(planes.capacity());
+  upper.reserve(planes.capacity());
   std::vector<StageRow> rows(static_cast<std::size_t>(n) * m);
   ConstraintRows ev;
-  PathPoint node;
+
+  // --- Velocity rows at the nodes ------------------------------------------------------
+  // Velocity rows f'^2 x <= v^2 do not involve u (a = 0). At the midpoint they would bound
+  // only the average (x_i + x_{i+1}) / 2, and where nothing else bounds u the greedy
+  // forward pass then zig-zags x between 0 and twice the limit from node to node
+  // (odd-even decoupling; measured on velocity-only problems: T off by up to 21 % and
+  // jumping between grids). Imposed at the nodes, x_i <= v^2 / f'(s_i)^2, they bound the
+  // state itself; x between the nodes is the chord, so the excess there is O(h^2) and T
+  // keeps its O(N^-2) convergence. Node N bounds the end speed.
+  bool has_velocity_rows = false;
+  for (int k = 0; k < m; ++k) has_velocity_rows |= constraints.kind(k) == RowKind::kVelocity;
+  if (has_velocity_rows) {
+    for (int i = 0; i <= n; ++i) {
+      constraints.evaluate(s[i], ev);
+      for (int k = 0; k < m; ++k) {
+        if (constraints.kind(k) != RowKind::kVelocity) continue;
+        if (i < n) {
+          rows[static_cast<std::size_t>(i) * m + k] = {0.0, ev.b[k], ev.lower[k], ev.upper[k]};
+        } else if (ev.b[k] * x_end > ev.upper[k] * (1.0 + 1e-12)) {
+          result.status = SolveStatus::kInfeasible;
+          result.message = "infeasible: sdot_end = " + format_double(problem.sdot_end) +
+                           " exceeds the velocity limit of joint " +
+                           std::to_string(constraints.joint(k)) + " (0-based) at s = 1";
+          return result;
+        }
+      }
+    }
+  }
+
+  // --- Stage rows at the interval midpoints ------------------------------------------------
   for (int i = 0; i < n; ++i) {
     const double h = s[i + 1] - s[i];
     const double sm = 0.5 * (s[i] + s[i + 1]);
-    if (has_velocity_rows) problem.path.evaluate(s[i], node);
     constraints.evaluate(sm, ev);
     for (int k = 0; k < m; ++k) {
       if (ev.d[k] != 0.0) {
@@ -291,42 +328,16 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
                          kind_name(constraints.kind(k)) + " row) at s = " + format_double(sm);
         return result;
       }
-      if (constraints.kind(k) == RowKind::kVelocity) {
-        const double fp = node.d1[constraints.joint(k)];
-        rows[static_cast<std::size_t>(i) * m + k] = {0.0, fp * fp, ev.lower[k], ev.upper[k]};
-      } else {
+      if (constraints.kind(k) != RowKind::kVelocity) {
         rows[static_cast<std::size_t>(i) * m + k] = {ev.a[k] + h * ev.b[k], ev.b[k],
                                                      ev.lower[k], ev.upper[k]};
       }
     }
   }
-  // The velocity rows at the last node bound the end speed (x_N = x_end is fixed).
-  if (has_velocity_rows) {
-    problem.path.evaluate(1.0, node);
-    constraints.evaluate(1.0, ev);
-    const double x_end = problem.sdot_end * problem.sdot_end;
-    for (int k = 0; k < m; ++k) {
-      if (constraints.kind(k) != RowKind::kVelocity) continue;
-      const double fp = node.d1[constraints.joint(k)];
-      if (fp * fp * x_end > ev.upper[k] * (1.0 + 1e-12)) {
-        result.status = SolveStatus::kInfeasible;
-        result.message = "infeasible: sdot_end = " + format_double(problem.sdot_end) +
-                         " exceeds the velocity limit of joint " +
-                         std::to_string(constraints.joint(k)) + " (0-based) at s = 1";
-        return result;
-      }
-    }
-  }
 
   // --- Backward pass: controllable sets K_i = [k_lo[i], k_hi[i]] ------------------------
-  const double x_start = problem.sdot_start * problem.sdot_start;
-  const double x_end = problem.sdot_end * problem.sdot_end;
   std::vector<double> k_lo(static_cast<std::size_t>(n) + 1), k_hi(k_lo.size());
   k_lo[n] = k_hi[n] = x_end;
-  std::vector<HalfPlane> planes, lower, upper;
-  planes.reserve(2 * static_cast<std::size_t>(m) + 4);
-  lower.reserve(planes.capacity());
-  upper.reserve(planes.capacity());
   // Scale of x for the absolute part of the emptiness tolerance.
   double x_scale = std::max(x_start, x_end);
   for (int i = n - 1; i >= 0; --i) {

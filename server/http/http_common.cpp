@@ -10,6 +10,8 @@ namespace optrack::server::http::internal {
 
 void write_problem(httplib::Response& res, const api::ProblemDetails& problem) {
   res.status = problem.status;
+  // Every 503 (queue full, too many streams, storage busy) says when to come back.
+  if (problem.status == 503 && !res.has_header("Retry-After")) res.set_header("Retry-After", "2");
   res.set_content(problem.to_json().dump(), "application/problem+json");
 }
 

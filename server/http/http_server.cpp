@@ -64,7 +64,8 @@ struct HttpServer::Impl : internal::Router {
                                                               httplib::Response& res) {
       const auto t0 = std::chrono::steady_clock::now();
       internal::invoke(handler, req, res);
-      metrics.observe(slot, res.status,
+      // httplib fills in 200 after the handler when it left the status unset (-1).
+      metrics.observe(slot, res.status == -1 ? 200 : res.status,
                       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     };
     if (method == "GET") server.Get(pattern, wrapped);
@@ -85,7 +86,13 @@ struct HttpServer::Impl : internal::Router {
 
   void configure() {
     server.new_task_queue = [n = options.threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
-    server.set_tcp_nodelay(true);  // 540 → 20 000 req/s here (notes/api.md §2.3)
+    server.set_tcp_nodelay(true);
+    // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which let a second optrackd
+    // bind the same port and silently share its traffic (seen here). One server per port.
+    server.set_socket_options([](int sock) {
+      int yes = 1;
+      setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });  // 540 → 20 000 req/s here (notes/api.md §2.3)
     server.set_payload_max_length(options.max_body_bytes);
     server.set_read_timeout(options.read_timeout_s, 0);
     server.set_write_timeout(options.write_timeout_s, 0);

@@ -45,7 +45,9 @@ Handler idempotent(Context ctx, Handler handler) {
     switch (begin.outcome) {
       case storage::IdempotencyRepository::BeginOutcome::kReplay: {
         const auto& r = *begin.response;
-        for (const auto& [k, v] : nlohmann::json::parse(r.headers_json).items()) {
+        // (a named object: a range-for over items() of a temporary would dangle)
+        const auto stored_headers = nlohmann::json::parse(r.headers_json);
+        for (const auto& [k, v] : stored_headers.items()) {
           res.set_header(k, v.get<std::string>());
         }
         res.set_header("Idempotent-Replayed", "true");

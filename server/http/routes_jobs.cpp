@@ -68,11 +68,9 @@ void add_job_routes(Router& router, Context ctx) {
   router.add("GET", R"(/v1/jobs/([0-9a-f-]+))", "/v1/jobs/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) mutable {
                storage::JobRepository jobs(ctx.services.db);
+               const double w = req.has_param("wait") ? parse_wait(req, ctx.options.max_wait_s) : 0.0;
                auto rec = require_job(jobs, req.matches[1]);
-               if (req.has_param("wait")) {
-                 const double w = parse_wait(req, ctx.options.max_wait_s);
-                 rec = wait_terminal(ctx, jobs, rec, w);
-               }
+               if (w > 0) rec = wait_terminal(ctx, jobs, rec, w);
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, job_to_json(rec));
              });

@@ -91,7 +91,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
                                                    const std::optional<std::string>& path_id) {
   auto rec = jobs_.create(kind, request_json, path_id, options_.max_attempts, options_.max_active);
   if (rec) {
-    wake_.notify_one();
+    wake_workers(false);
     signal_change();
   }
   return rec;
@@ -107,8 +107,20 @@ storage::CancelOutcome JobQueue::cancel(const std::string& id) {
   return outcome;
 }
 
+void JobQueue::wake_workers(bool all) {
+  {
+    std::lock_guard lock(mutex_);
+    ++work_seq_;
+  }
+  if (all) {
+    wake_.notify_all();
+  } else {
+    wake_.notify_one();
+  }
+}
+
 void JobQueue::notify() {
-  wake_.notify_all();
+  wake_workers(true);
   signal_change();
 }
 
@@ -129,6 +141,11 @@ uint64_t JobQueue::wait_for_change(uint64_t seen, int64_t timeout_ms) {
 
 void JobQueue::worker_loop(int /*index*/) {
   while (!stopping_.load()) {
+    uint64_t seen = 0;
+    {
+      std::lock_guard lock(mutex_);
+      seen = work_seq_;
+    }
     std::optional<storage::ClaimedJob> job;
     try {
       job = jobs_.claim(owner_, kinds_, options_.lease_ms);
@@ -143,7 +160,7 @@ void JobQueue::worker_loop(int /*index*/) {
     }
     std::unique_lock lock(mutex_);
     wake_.wait_for(lock, std::chrono::milliseconds(options_.poll_ms),
-                   [&] { return stopping_.load(); });
+                   [&] { return stopping_.load() || work_seq_ != seen; });
   }
 }
 
@@ -228,7 +245,7 @@ void JobQueue::maintenance_loop() {
       if (now - last_rescue >= options_.lease_ms / 2) {
         last_rescue = now;
         if (jobs_.rescue_expired() > 0) {
-          wake_.notify_all();
+          wake_workers(true);
           signal_change();
         }
       }

@@ -109,6 +109,7 @@ class JobQueue {
   void maintenance_loop();
   void run_one(const storage::ClaimedJob& job);
   void record_run_time(double seconds);
+  void wake_workers(bool all);
 
   storage::Database& db_;
   storage::JobRepository jobs_;
@@ -120,6 +121,7 @@ class JobQueue {
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
   std::condition_variable wake_;
+  uint64_t work_seq_ = 0;  ///< bumped under mutex_ whenever there may be new work (no lost wake-ups)
   std::vector<std::thread> workers_;
   std::thread maintenance_;
   // Cancellation flags of jobs running in this process, set by the maintenance thread.

@@ -49,7 +49,7 @@ t_last = float(rows[-1][0])
 err = abs(T / Tref - 1)
 print(f"quickstart: traverse_time_s={T:.7f} reference={Tref} rel_err={err:.2e} samples={len(rows)} t_end={t_last:.6f}")
 assert err <= 1e-4, err
-assert abs(t_last - T) < 1e-9, (t_last, T)
+assert abs(t_last - T) < 1e-12, (t_last, T)
 assert len(rows) == int(T / 0.004) + 2 or len(rows) == int(T / 0.004) + 1
 PY
 echo "1 passed, 0 failed"

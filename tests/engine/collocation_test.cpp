@@ -2,11 +2,12 @@
 // notes/theory.md §4.1, the reference problem R2, reachability, and the properties of §4.2.
 #include <gtest/gtest.h>
 
-#include <array>
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>

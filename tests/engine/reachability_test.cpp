@@ -68,16 +68,26 @@ double max_violation_between_nodes(const eng::Problem& problem, const eng::Profi
   return worst;
 }
 
-double max_violation_at_midpoints(const eng::Problem& problem, const eng::Profile& prof) {
+// Where the solver imposes the rows: torque/acceleration rows at interval midpoints,
+// velocity rows (pure state bounds) at the nodes.
+double max_violation_where_imposed(const eng::Problem& problem, const eng::Profile& prof) {
   const eng::PathConstraints constraints(problem);
   eng::ConstraintRows rows;
   double worst = 0.0;
+  for (std::size_t i = 0; i < prof.s.size(); ++i) {
+    constraints.evaluate(prof.s[i], rows);
+    for (int r = 0; r < constraints.rows(); ++r) {
+      if (constraints.kind(r) != eng::RowKind::kVelocity) continue;
+      worst = std::max(worst, (rows.b[r] * prof.x[i] - rows.upper[r]) / rows.upper[r]);
+    }
+  }
   for (std::size_t i = 0; i + 1 < prof.s.size(); ++i) {
     const double sm = 0.5 * (prof.s[i] + prof.s[i + 1]);
     const double u = (prof.x[i + 1] - prof.x[i]) / (2.0 * (prof.s[i + 1] - prof.s[i]));
     const double x = 0.5 * (prof.x[i] + prof.x[i + 1]);
     constraints.evaluate(sm, rows);
     for (int r = 0; r < constraints.rows(); ++r) {
+      if (constraints.kind(r) == eng::RowKind::kVelocity) continue;
       const double v = rows.a[r] * u + rows.b[r] * x;
       const double scale = std::isfinite(rows.lower[r]) ? 0.5 * (rows.upper[r] - rows.lower[r])
                                                         : std::abs(rows.upper[r]);
@@ -157,7 +167,7 @@ TEST(Reachability, NonZeroBoundarySpeed) {
 // --- reference problems --------------------------------------------------------------------
 
 TEST(Reachability, ReferenceProblemsAtDefaultGrid) {
-  // Requirement |T/T_ref - 1| <= 1e-4; measured 5.1e-7 (R1) and 2.0e-6 (R2).
+  // Requirement |T/T_ref - 1| <= 1e-4; measured 7.4e-8 (R1) and 2.0e-6 (R2).
   for (const auto* ref : {&r1(), &r2()}) {
     const eng::SolveResult r = solve_on(ref->problem, 0);
     ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
@@ -223,22 +233,23 @@ TEST(Reachability, ProfileProperties) {
 }
 
 TEST(Reachability, RowsHoldAtMidpointsAndBetweenNodesUpToOrderH) {
-  // The rows are imposed at the interval midpoints, where they hold to rounding. Between
-  // them (checked on a 10x finer grid, exact constant-u kinematics) they can be exceeded
-  // by O(h): the row value a u + b x drifts with s at fixed u. The largest excess sits at
+  // Torque and acceleration rows are imposed at the interval midpoints, velocity rows at
+  // the nodes; there they hold to rounding. Between them (checked on a 10x finer grid,
+  // exact constant-u kinematics) they can be exceeded by O(h): the row value a u + b x
+  // drifts with s at fixed u (velocity rows: O(h^2), x is the chord). The largest excess sits at
   // the zero-inertia points of the acceleration/torque rows (f_i' = 0), where u chatters
   // between intervals (the known TOPP-RA behaviour at dynamic singularities, theory.md
   // §3.3) and |u| is large. Measured max excess / limit over the path, with h = the
   // interior spacing 1/(0.9 (N - 1)):
   //   R1 (acceleration row of joint 3): 1.7e-2 at 2000 points, 3.3e-3 at 8000 (~31 h, ~26 h)
   //   R2 (torque row of joint 4):       7.2e-3 at 2000 points, 2.0e-3 at 8000 (~13 h, ~15 h)
-  // Stated tolerance: 40 h (first order); at the midpoints 1e-9.
+  // Stated tolerance: 40 h (first order); where imposed 1e-9.
   for (const auto* ref : {&r1(), &r2()}) {
     for (int points : {2000, 8000}) {
       const eng::Profile prof = solve_on(ref->problem, points).profile;
       const double h = 1.0 / (0.9 * (points - 1));
       EXPECT_LT(max_violation_between_nodes(ref->problem, prof, 10), 40.0 * h) << points;
-      EXPECT_LT(max_violation_at_midpoints(ref->problem, prof), 1e-9) << points;
+      EXPECT_LT(max_violation_where_imposed(ref->problem, prof), 1e-9) << points;
     }
   }
 }

@@ -91,8 +91,8 @@ TEST_F(Api, PathValidationNamesTheField) {
   auto csv_bad = c.Post("/v1/paths", "q1,q2\n0,1\n0,x\n", "text/csv");
   EXPECT_EQ(csv_bad->status, 422);
   // Nothing was stored by the failed requests.
-  auto list = c.Get("/v1/paths?page_size=500");
-  for (const auto& item : body(list)["paths"]) EXPECT_NE(item["sample_count"], 2);
+  const auto list = body(c.Get("/v1/paths?page_size=500"));
+  for (const auto& item : list["paths"]) EXPECT_NE(item["sample_count"], 2);
 }
 
 TEST_F(Api, PathsPaginate) {
@@ -160,8 +160,9 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   // The generic view lists it.
   auto list = c.Get("/v1/jobs?kind=optimisation&state=succeeded&page_size=500");
   bool found = false;
-  for (const auto& j : body(list)["jobs"]) found = found || j["id"] == id;
-  EXPECT_TRUE(found);
+  const auto listed = body(list);
+  for (const auto& j : listed["jobs"]) found = found || j["id"] == id;
+  EXPECT_TRUE(found) << list->body;
 }
 
 TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
@@ -175,7 +176,9 @@ TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
   const std::string id = body(r)["id"];
   // While the job is queued or running the path cannot go.
   auto del = c.Delete("/v1/paths/" + path_id);
-  if (del->status == 409) EXPECT_EQ(body(del)["code"], "path_in_use");
+  if (del->status == 409) {
+    EXPECT_EQ(body(del)["code"], "path_in_use");
+  }
   const auto done = wait_job(c, id);
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
   const auto res = body(c.Get("/v1/optimisations/" + id));

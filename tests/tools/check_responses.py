@@ -42,6 +42,9 @@ def check(path_template, method, url, status, data=None, ctype="application/json
     assert code == status, f"{method} {url}: {code} != {status}: {body[:300]}"
     declared = spec["paths"][path_template][method]["responses"]
     assert str(code) in declared, f"{method} {path_template}: {code} not documented"
+    if code == 204:
+        checked += 1
+        return None
     mt = rtype.split(";")[0]
     schema = schema_for(path_template, method, code, mt)
     if mt.endswith("json"):

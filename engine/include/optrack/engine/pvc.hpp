@@ -1,0 +1,307 @@
+#pragma once
+// Path Velocity Control (Dahl & Nielsen 1989/1990; the paper's §5, eqs. 15-18; METHODS.md §3;
+// notes/theory.md §1). One call of PathVelocityController::step() is one control period h:
+// from the measured joint state it picks the path acceleration sigma_ddot inside the
+// torque-feasible interval, integrates the path coordinate sigma and returns the torque to
+// apply for the next h together with everything a control engineer wants to plot.
+//
+// Pure numerics: no I/O, clocks, threads or printing. step() does not allocate once the
+// controller is constructed (all scratch vectors are members), so it can run in a real-time
+// loop. One controller instance serves one tracking run; it is not thread-safe.
+#include <Eigen/Core>
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include "optrack/engine/path.hpp"
+#include "optrack/engine/problem.hpp"
+#include "optrack/engine/torque_model.hpp"
+
+namespace optrack::engine {
+
+class RigidBodyModel;
+
+/// The nominal (planned) speed profile stored against path position (theory §1.3): x0(s) =
+/// sdot^2 piecewise linear through the nodes, u0(s) = sddot piecewise constant on each
+/// interval with u0 = x0'/2 *exactly* (u is recomputed from x, never taken from a solver's
+/// collocation values: an inconsistent pair sets feed-forward against feedback and gives a
+/// steady speed offset, theory §1.3). t0(s) is the exact time of the piecewise-linear x0,
+/// t_{k+1} = t_k + 2 ds / (sqrt(x_k) + sqrt(x_{k+1})) (METHODS.md §2).
+class NominalProfile {
+ public:
+  NominalProfile() = default;
+  /// s: strictly increasing from 0 to 1 (>= 2 nodes); x: same size, finite, >= 0, and no
+  /// interval with x = 0 at both ends (the time would be infinite). Throws
+  /// std::invalid_argument naming the argument.
+  NominalProfile(std::vector<double> s, std::vector<double> x);
+  /// From a solver profile (only its s and x are used, see above).
+  static NominalProfile from_profile(const Profile& profile);
+
+  struct Point {
+    double x = 0.0;  ///< x0(s) = sdot^2 [1/s^2]
+    double u = 0.0;  ///< u0(s) = sddot on the interval holding s [1/s^2]
+    double t = 0.0;  ///< t0(s), planned time at s [s]
+  };
+  /// Evaluates at s (clamped to [0, 1]). `hint` caches the interval index between calls (s
+  /// usually moves forward by less than one interval); any value is accepted. A node belongs
+  /// to the interval that starts there (the last node to the last interval).
+  Point at(double s, std::size_t& hint) const;
+  Point at(double s) const;
+
+  double traverse_time_s() const { return t_.empty() ? 0.0 : t_.back(); }
+  double x_max() const { return x_max_; }
+  bool empty() const { return s_.empty(); }
+  const std::vector<double>& s() const { return s_; }
+  const std::vector<double>& x() const { return x_; }
+  const std::vector<double>& u() const { return u_; }  ///< per interval (size nodes - 1)
+  const std::vector<double>& t() const { return t_; }
+
+ private:
+  std::size_t locate(double s, std::size_t hint) const;
+  std::vector<double> s_, x_, u_, t_;
+  double x_max_ = 0.0;
+};
+
+/// Internal tracking controller, written as tau = beta1 sigma_ddot + beta2 (paper §5, step 1;
+/// theory §1.2 step 2). Both forms contain the full model feed-forward (inertia, Coriolis,
+/// gravity, friction) and PID on the joint errors e = q_ref - q, e_dot = qd_ref - qd.
+enum class InnerLoop {
+  /// Computed torque (the default): beta1 = M(q) f'(sigma),
+  /// beta2 = M(q) (f'' sigma_dot^2 + kp e + kv e_dot + ki int e) + C(q, qd) qd + g(q) + F(qd),
+  /// all at the *measured* state. With an exact model the joint errors obey
+  /// e'' + kv e' + kp e + ki int e = 0, independent of the configuration.
+  kComputedTorque,
+  /// PD + feed-forward: beta1 = M(q_ref) f', beta2 = ID(q_ref, qd_ref, f'' sigma_dot^2) +
+  /// Kp e + Kv e_dot + Ki int e with per-joint gains in torque units. Closer to an industrial
+  /// servo (the feed-forward depends on the reference only).
+  kPdFeedForward,
+};
+
+/// Adaptive path-velocity scaling lambda in [lambda_min, 1] (theory §1.6; Dahl & Nielsen's
+/// exact law is not available to us, see theory §1.1). The reference is x_r = lambda x0,
+/// u_r = lambda u0 (a local time scaling by 1/sqrt(lambda), Hollerbach 1984).
+enum class LambdaLaw {
+  kNone,  ///< lambda = 1 always
+  /// "ratio" law (recommended, theory §1.6): while the *upper* sigma_ddot bound clips the
+  /// command and x0(sigma) >= min_x_fraction * max x0, set
+  ///   lambda <- min(lambda, max(lambda_min, sigma_dot^2 / x0(sigma))),
+  /// i.e. pull the reference down to the speed actually reached. Otherwise, while no bound
+  /// clips, recover lambda <- lambda + h recovery_rate (1 - lambda). Idempotent while the
+  /// reference tracks the nominal (sigma_dot^2 / x0 = 1 on a time-optimal nominal that is
+  /// clipped at its upper bound almost all the time), so lambda stays 1 with an exact model.
+  kRatio,
+  /// "rate" law: lambda_dot = -cut_rate while the upper bound clips, recovery as above.
+  /// Ratchets lambda down on a time-optimal nominal (theory §1.6); kept for comparison.
+  kRate,
+};
+
+struct LambdaOptions {
+  LambdaLaw law = LambdaLaw::kRatio;
+  double lambda_min = 0.2;           ///< floor of lambda, in (0, 1]
+  /// Recovery gamma_up [1/s]: lambda -> 1 with time constant 1/gamma_up while unsaturated.
+  /// Slow on purpose (theory §1.6 rule 3): 0.5/s is a 2 s time constant, about a third of
+  /// the paper's 6.5 s path.
+  double recovery_rate_per_s = 0.5;
+  double cut_rate_per_s = 0.5;       ///< gamma_dn [1/s] of the rate law
+  /// The ratio sigma_dot^2 / x0 is ill-conditioned where x0 -> 0 (start and end of the path,
+  /// theory §1.6 rule 4): cuts only where x0 >= min_x_fraction * max x0.
+  double min_x_fraction = 0.02;
+  /// lambda is frozen (no cut, no recovery) for sigma > 1 - freeze_distance (rule 4).
+  double freeze_distance = 0.02;
+  /// Recover also where the nominal brakes (u0 < 0). Off by default: raising lambda while
+  /// braking raises the braking curve lambda x0 under the reference and demands more
+  /// deceleration than the nominal has (rule 2 of theory §1.6).
+  bool recover_while_braking = false;
+};
+
+/// End-of-path handling (theory §1.4, an easy-to-miss stall). All three remedies are on by
+/// default; each can be switched off to reproduce the stall (regression tests).
+struct EndOptions {
+  /// Where the nominal brakes (u0 < 0) and the reference is below its braking curve
+  /// (sigma_dot^2 < lambda x0), weight the braking feed-forward by sigma_dot^2 / (lambda x0):
+  ///   v = lambda u0 * min(1, sigma_dot^2 / (lambda x0)) + (alpha/2) (lambda x0 - sigma_dot^2).
+  /// The speed error then decays at least as fast in path length as with the plain law
+  /// (de_x/dsigma = -(alpha + 2|u0|/x0) e_x instead of -alpha e_x, theory §1.3), and a
+  /// reference that has come to rest short of the end gets v = (alpha/2) lambda x0 > 0
+  /// instead of the negative lambda u0 (1 - alpha (1 - sigma)) that stalls it (theory §1.4).
+  /// Unchanged on and above the braking curve, and never applied while accelerating.
+  bool weight_braking_feedforward = true;
+  /// Remedy (ii): while sigma < 1 and sigma_dot < creep_speed, sigma_ddot >= creep_accel
+  /// (still clipped to the torque bound). Safety net for what the weighting cannot reach
+  /// (e.g. lambda x0 rounding to 0 just before the end). 0 disables it.
+  double creep_speed_per_s = 1e-3;    ///< [1/s]
+  double creep_accel_per_s2 = 0.05;   ///< [1/s^2]
+  /// Remedy (i): snap to sigma = 1, sigma_dot = 0 once 1 - sigma < snap_distance and
+  /// sigma_dot < creep_speed. The reference then jumps by at most |f'(1)| snap_distance.
+  double snap_distance = 1e-5;
+};
+
+struct PvcOptions {
+  double period_s = 0.004;  ///< control period h [s] (ABB external control: 4 ms)
+  /// alpha of eq. (18) [1 per unit path length]: the squared-speed error decays as
+  /// exp(-alpha * distance) (theory §1.3). Keep alpha * max(sigma_dot) * h <~ 0.2.
+  double alpha = 20.0;
+  /// Hard joint torque limits [N m] (dof entries, min < max; +-inf allowed).
+  Eigen::VectorXd torque_min, torque_max;
+  /// Torque reserve as a fraction of each joint's half range, in [0, 1): the sigma_ddot
+  /// bounds use tau~ = mid +- (1 - reserve) half_range (paper eqs. 15-17, theory §1.2 step 3).
+  /// With the computed-torque inner loop the commanded torque *is* the model prediction
+  /// beta1 sigma_ddot + beta2, so it is inside tau~ by construction and the reserve is not
+  /// needed for that; it buys margin for what happens between samples and for a black-box
+  /// inner controller (theory §1.2 notes). A time-optimal plan made with the full limits is
+  /// then not trackable at full speed (lambda adapts); plan with tau~ to avoid that.
+  double torque_reserve = 0.0;
+  InnerLoop inner_loop = InnerLoop::kComputedTorque;
+  /// Computed-torque gains, the same for every joint [1/s^2], [1/s], [1/s^3]. Default: a
+  /// triple pole at -20 rad/s of s^3 + kv s^2 + kp s + ki (kv = 3w, kp = 3w^2, ki = w^3),
+  /// i.e. w h = 0.08 at 4 ms and 0.24 at 12 ms. The integral removes the static error of an
+  /// unmodelled payload's gravity.
+  double kp = 1200.0;
+  double kv = 60.0;
+  double ki = 8000.0;
+  /// |ki * int e| is limited to this per joint [rad/s^2] (anti-windup, together with freezing
+  /// the integral while the torque is clamped or the bounds cross).
+  double integral_limit_rad_s2 = 50.0;
+  /// PD + feed-forward gains per joint [N m/rad], [N m s/rad], [N m/(rad s)] (kPdFeedForward
+  /// only; sizes dof, ki may be empty = 0).
+  Eigen::VectorXd pd_kp, pd_kv, pd_ki;
+  LambdaOptions lambda;
+  EndOptions end;
+  /// Start from rest: sigma is held at 0 (sigma_ddot = 0) until every |e_i| < start_tolerance
+  /// and |e_dot_i| < start_velocity_tolerance (theory §1.4: a robot that does not start on
+  /// f(0) makes the bounds cross). The hold ends for good once the path has started.
+  double start_tolerance_rad = 1e-3;
+  double start_velocity_tolerance_rad_s = 1e-2;
+  /// |beta1_i| <= beta1_epsilon * (half range of joint i) counts as "sigma_ddot does not
+  /// act on joint i" (theory §1.2 step 3).
+  double beta1_epsilon = 1e-9;
+
+  /// Throws std::invalid_argument naming the field. dof = expected vector size.
+  void validate(int dof) const;
+};
+
+/// What happened in one step (all false on a plain unsaturated step).
+struct PvcFlags {
+  bool clipped_upper = false;     ///< the upper bound reduced the command (accelerating side)
+  bool clipped_lower = false;     ///< the lower bound raised the command (braking side)
+  bool crossed = false;           ///< torque bounds crossed: min-max choice (theory §1.5)
+  bool torque_clamped = false;    ///< tau clamped to the hard limits (safety net, counted)
+  bool guard_overridden = false;  ///< torque needs sigma_ddot < -sigma_dot/h: sigma stops within h
+  bool singular_out_of_range = false;  ///< a joint with beta1 ~ 0 has beta2 outside tau~
+  bool creeping = false;          ///< end remedy (ii) raised the command
+  bool start_hold = false;        ///< held at sigma = 0 until on the path
+  bool stopping = false;          ///< controlled stop requested
+  bool end_reached = false;       ///< sigma reached 1 during this step
+  bool end_snap = false;          ///< ... by the snap of remedy (i), or arriving with speed
+  bool finished = false;          ///< at the end (or stopped) before the step: holding
+};
+
+/// Counts of the flags over a run (one per step in which the flag was set).
+struct PvcCounters {
+  long steps = 0;
+  long clipped_upper = 0, clipped_lower = 0, crossed = 0, torque_clamped = 0;
+  long guard_overridden = 0, singular_out_of_range = 0, creeping = 0, start_hold = 0;
+  long lambda_cuts = 0;  ///< steps in which lambda was lowered
+};
+
+/// The record of one step. Vectors have dof entries.
+struct PvcStep {
+  double sigma = 0.0;          ///< path coordinate at the start of the step [-]
+  double sigma_dot = 0.0;      ///< [1/s]
+  double sigma_ddot = 0.0;     ///< chosen sigma_ddot, held for the period [1/s^2]
+  double command = 0.0;        ///< v of eq. (18) before saturation [1/s^2]
+  double bound_min = 0.0;      ///< sigma_ddot bounds used (guard applied; widened if crossed)
+  double bound_max = 0.0;
+  double torque_bound_min = 0.0;  ///< raw torque bounds (eqs. 15-17); may be crossed
+  double torque_bound_max = 0.0;
+  /// If crossed: the smallest normalised excess w (fraction of half range) of the chosen
+  /// torque over tau~ (the min-max choice of theory §1.5); 0 otherwise.
+  double crossing_excess = 0.0;
+  double lambda = 1.0;         ///< lambda used in this step
+  double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]
+  double u_ref = 0.0;          ///< lambda u0(sigma) [1/s^2]
+  double t_nominal = 0.0;      ///< t0(sigma) [s]
+  int upper_joint = -1;        ///< joint whose torque bound is the upper bound (-1: none)
+  int lower_joint = -1;        ///< joint whose torque bound is the lower bound (-1: none/guard)
+  Eigen::VectorXd q_ref, qd_ref, qdd_ref;  ///< f(sigma), f' sigma_dot, f' sigma_ddot + f'' sigma_dot^2
+  Eigen::VectorXd error;       ///< q_ref - q at the start of the step [rad]
+  Eigen::VectorXd tau;         ///< commanded torque for this period [N m]
+  Eigen::VectorXd beta1, beta2;  ///< [N m s^2], [N m]
+  /// Per joint: +1 commanded at its upper reserve-reduced limit tau~max, -1 at tau~min
+  /// (within 1e-6 of the half range), 0 otherwise.
+  Eigen::VectorXi at_limit;
+  PvcFlags flags;
+  /// When flags.end_reached: time into the period at which sigma reached 1 [s], and the
+  /// path speed it arrived with [1/s] (0 for a smooth arrival).
+  double end_time_in_period_s = 0.0;
+  double end_speed = 0.0;
+};
+
+class PathVelocityController {
+ public:
+  /// The controller keeps its own copies of the path, the nominal and a clone of `model`
+  /// (no state is shared with the caller's objects, nor with any plant). Throws
+  /// std::invalid_argument on inconsistent sizes or invalid options.
+  PathVelocityController(JointPath path, NominalProfile nominal, const TorqueModel& model,
+                         PvcOptions options);
+
+  /// Back to sigma = 0, sigma_dot = 0, lambda = 1, counters and integrators cleared.
+  void reset();
+  /// One control period: q, qd measured at the start of the period [rad], [rad/s]. Returns
+  /// the step record (valid until the next call); apply record.tau for the period.
+  const PvcStep& step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                      const Eigen::Ref<const Eigen::VectorXd>& qd);
+  /// Controlled stop along the path: from the next step sigma_ddot is the largest
+  /// deceleration the torque bounds allow until sigma_dot = 0, then sigma is held.
+  void request_stop() { stop_requested_ = true; }
+
+  double sigma() const { return sigma_; }
+  double sigma_dot() const { return sigma_dot_; }
+  double lambda() const { return lambda_; }
+  bool reached_end() const { return at_end_; }
+  /// At the end, or stopped after request_stop(): the controller holds f(sigma).
+  bool finished() const { return at_end_ || (stop_requested_ && sigma_dot_ == 0.0); }
+  /// Joint that caused the last lambda cut (-1 if lambda was never cut).
+  int lambda_joint() const { return lambda_joint_; }
+  const PvcCounters& counters() const { return counters_; }
+  const PvcOptions& options() const { return options_; }
+  const NominalProfile& nominal() const { return nominal_; }
+  const JointPath& path() const { return path_; }
+  int dof() const { return n_; }
+  /// Reserve-reduced limits tau~ [N m].
+  const Eigen::VectorXd& reduced_torque_min() const { return tau_lo_; }
+  const Eigen::VectorXd& reduced_torque_max() const { return tau_hi_; }
+
+ private:
+  void inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                        const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const;
+  void compute_betas(const Eigen::Ref<const Eigen::VectorXd>& q,
+                     const Eigen::Ref<const Eigen::VectorXd>& qd);
+  void torque_bounds(double& lo, double& hi, int& lo_joint, int& hi_joint);
+  double min_max_excess(double& lo, double& hi, int& lo_joint, int& hi_joint) const;
+  void update_lambda(double x0, double u0);
+  void integrate();
+
+  JointPath path_;
+  NominalProfile nominal_;
+  std::unique_ptr<TorqueModel> model_;
+  const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (allocation-free ID)
+  PvcOptions options_;
+  int n_ = 0;
+
+  // State.
+  double sigma_ = 0.0, sigma_dot_ = 0.0, lambda_ = 1.0;
+  bool started_ = false, at_end_ = false, stop_requested_ = false;
+  int lambda_joint_ = -1;
+  std::size_t hint_ = 0;
+  Eigen::VectorXd integral_;  // int e dt per joint [rad s]
+  PvcCounters counters_;
+
+  // Derived constants and scratch (sized once; step() does not allocate).
+  Eigen::VectorXd tau_min_, tau_max_, tau_lo_, tau_hi_, half_range_;
+  PathPoint point_;
+  Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
+  PvcStep step_;
+};
+
+}  // namespace optrack::engine

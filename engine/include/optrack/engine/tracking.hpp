@@ -1,0 +1,198 @@
+#pragma once
+// A tracking run: the PVC (pvc.hpp) at its control period against a Plant (plant.hpp) at the
+// plant's step, from the start of the path to the end (METHODS.md §3; the paper's §5 and its
+// Figs. 7-10 as numbers). Plant-agnostic: the engine's RigidBodyPlant or the simulation's
+// Bullet robot. Pure numerics: no I/O, clocks or threads; wall time (real-time factor) and
+// pacing are the caller's business.
+#include <Eigen/Core>
+#include <cstddef>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "optrack/engine/path.hpp"
+#include "optrack/engine/plant.hpp"
+#include "optrack/engine/problem.hpp"
+#include "optrack/engine/pvc.hpp"
+#include "optrack/engine/robot.hpp"
+
+namespace optrack::engine {
+
+/// What to track: the path and its planned speed profile.
+struct TrackingPlan {
+  JointPath path;
+  NominalProfile nominal;
+  /// The plan's traverse time [s] (what the run is compared against; with derivative
+  /// weighting the weighted time). 0 = nominal.traverse_time_s().
+  double planned_time_s = 0.0;
+  /// Pure time-optimal time of the same path with the controller's model [s], if known.
+  std::optional<double> pure_time_s;
+  /// Time-optimal time computed with the *true* robot (mismatch runs), if known [s].
+  std::optional<double> true_model_time_s;
+};
+
+/// Plan from a problem and its solution (path copied, nominal from the solution's s and x,
+/// planned time = result.traverse_time_s, pure time = result.pure_time_s).
+TrackingPlan make_tracking_plan(const Problem& problem, const SolveResult& result);
+
+/// The TCP path of a joint path as a dense polyline, for perpendicular distances in Cartesian
+/// space (the chord error of N samples is L^2 kappa / (8 N^2), far below a micrometre for
+/// N = 4000 on the paper's path).
+class TcpPath {
+ public:
+  /// samples >= 2 points at uniform s. `kinematics` is only used here (not kept).
+  TcpPath(const JointPath& path, const RigidBodyModel& kinematics, int samples);
+  /// Distance [m] from p to the polyline, the closest point's path coordinate in *s_closest.
+  /// `hint` caches the segment between calls (start with kNoHint: global search); the local
+  /// search walks outwards from it while the distance keeps falling.
+  static constexpr std::size_t kNoHint = static_cast<std::size_t>(-1);
+  double distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest = nullptr) const;
+  const std::vector<Eigen::Vector3d>& points() const { return points_; }
+
+ private:
+  double segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac) const;
+  std::vector<Eigen::Vector3d> points_;
+};
+
+struct TrackingOptions {
+  PvcOptions pvc;  ///< control period, alpha, gains, lambda law, torque limits and reserve
+  /// Give up after this simulated time [s]; 0 = 3 * planned time + 2 s.
+  double max_time_s = 0.0;
+  /// After sigma reached 1 the run goes on until the robot has settled (every
+  /// |q - f(1)| < settle_position_tol and |qd| < settle_velocity_tol) or for this long [s].
+  double settle_timeout_s = 1.0;
+  double settle_position_tol_rad = 1e-3;
+  double settle_velocity_tol_rad_s = 1e-2;
+  /// Cartesian figures (computed when the controller model is a RigidBodyModel: its
+  /// kinematics applied to the measured joint angles, as on the real robot).
+  int path_samples = 4000;
+  /// Ring check of the paper (§6.3): a ring of this inner radius [m] around the bar, carried
+  /// by the tool; the clearance is ring_inner_radius - bar_radius - deviation.
+  double ring_inner_radius_m = 0.005;
+  double bar_radius_m = 0.0;
+  /// A joint counts as "at its torque limit" within this fraction of its half range of the
+  /// reserve-reduced limit tau~ (the saturation share of the paper's Fig. 9).
+  double at_limit_tolerance = 0.01;
+  bool keep_log = true;           ///< keep the per-period log (TrackingResult::log)
+  std::size_t max_events = 200;   ///< events beyond this are counted, not kept
+};
+
+/// One control period of the log (what a control engineer plots).
+struct TrackingSample {
+  double t_s = 0.0;            ///< start of the period [s]
+  double sigma = 0.0, sigma_dot = 0.0, sigma_ddot = 0.0;  ///< [-], [1/s], [1/s^2]
+  double bound_min = 0.0, bound_max = 0.0;  ///< sigma_ddot bounds [1/s^2]
+  double command = 0.0;        ///< eq. (18) before saturation [1/s^2]
+  double lambda = 1.0;
+  double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]
+  double t_nominal = 0.0;      ///< planned time at sigma [s]
+  Eigen::VectorXd q, qd;       ///< measured [rad], [rad/s]
+  Eigen::VectorXd q_ref, qd_ref;
+  Eigen::VectorXd tau;         ///< commanded for this period [N m]
+  Eigen::VectorXi at_limit;    ///< +1 / -1 at tau~max / tau~min, 0 otherwise
+  int upper_joint = -1, lower_joint = -1;  ///< joints whose torque bounds are active
+  PvcFlags flags;
+  Eigen::Vector3d tcp_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  double deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< TCP to the TCP path
+};
+
+enum class TrackingStatus {
+  kReachedEnd,  ///< sigma reached 1 (the robot may or may not have settled, see settle_time_s)
+  kStopped,     ///< the observer asked for a controlled stop, and the robot stopped
+  kTimeout,     ///< max_time_s elapsed first
+  kDiverged,    ///< the plant state became non-finite
+};
+const char* to_string(TrackingStatus status);
+
+/// Why time was lost against the plan in a period (first matching, in this order).
+enum class SlowdownReason {
+  kStartHold,        ///< held at the start until on the path
+  kCrossedBounds,    ///< no torque-feasible sigma_ddot (theory §1.5)
+  kEndCreep,         ///< end-of-path remedy
+  kTorqueLimit,      ///< the upper sigma_ddot bound clipped (a joint at its limit)
+  kBrakingLimit,     ///< the lower bound clipped (braking side)
+  kScaledReference,  ///< lambda < 1 (attributed to the joint of the last cut)
+  kOther,            ///< unsaturated (discretisation, catching up: may be negative)
+};
+const char* to_string(SlowdownReason reason);
+
+struct Slowdown {
+  SlowdownReason reason = SlowdownReason::kOther;
+  int joint = -1;              ///< 0-based, -1 if none
+  double sigma_begin = 0.0, sigma_end = 0.0;
+  double t_begin_s = 0.0, t_end_s = 0.0;
+  double time_lost_s = 0.0;    ///< run time minus planned time over the stretch
+};
+
+enum class TrackingEventKind {
+  kCrossedBounds, kTorqueClamped, kGuardOverridden, kSingularOutOfRange, kStartHold,
+  kCreep, kEndSnap, kLambdaCut, kTorqueViolation,
+};
+const char* to_string(TrackingEventKind kind);
+
+/// A flag's rising edge (or a lambda cut, a limit violation) with where and when.
+struct TrackingEvent {
+  double t_s = 0.0;
+  double sigma = 0.0;
+  TrackingEventKind kind = TrackingEventKind::kCrossedBounds;
+  int joint = -1;
+  double value = 0.0;  ///< kind-specific: excess w, new lambda, end speed, torque [N m]
+};
+
+struct TrackingResult {
+  TrackingStatus status = TrackingStatus::kTimeout;
+  std::string message;
+  bool reached_end = false;
+  /// Time at which sigma reached 1, interpolated inside the period [s] (NaN if never).
+  double traverse_time_s = std::numeric_limits<double>::quiet_NaN();
+  std::optional<double> settle_time_s;  ///< robot settled at f(1) [s]
+  double planned_time_s = 0.0;
+  std::optional<double> pure_time_s;
+  std::optional<double> true_model_time_s;
+  double run_time_s = 0.0;     ///< simulated time of the whole run [s]
+
+  bool has_tcp = false;        ///< Cartesian figures below are valid
+  double max_deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< at the plant rate
+  double rms_deviation_m = std::numeric_limits<double>::quiet_NaN();
+  double max_deviation_t_s = 0.0, max_deviation_sigma = 0.0;  ///< where
+  double ring_min_clearance_m = std::numeric_limits<double>::quiet_NaN();
+
+  /// Share of the control periods until sigma reached 1 with at least one joint at its
+  /// (reserve-reduced) torque limit.
+  double saturation_fraction = 0.0;
+  Eigen::VectorXd max_tracking_error_rad;  ///< per joint, max |q_ref - q| at the samples
+  double lambda_min = 1.0;
+  double lambda_final = 1.0;
+  /// Periods with a commanded torque beyond the hard limits (independent check of the PVC's
+  /// output; must be 0).
+  long torque_violations = 0;
+  long reserve_excursions = 0;  ///< periods with a torque beyond tau~ (within the hard limits)
+  /// max over the run and joints of |tau - mid| / half range (1 = at a hard limit).
+  double max_torque_ratio = 0.0;
+  PvcCounters counters;
+
+  Eigen::VectorXd time_lost_per_joint_s;  ///< time lost attributed to each joint [s]
+  std::vector<Slowdown> slowdowns;        ///< the biggest losses first (at most 10)
+  std::string slowdown_summary;           ///< one line in words: which joint, where, how much
+
+  std::vector<TrackingEvent> events;
+  long events_dropped = 0;
+  std::vector<TrackingSample> log;
+};
+
+/// Called after every control period with that period's sample; return false to request a
+/// controlled stop (the run ends with kStopped once sigma_dot = 0). Telemetry, e-stop and
+/// pacing hooks of the callers (sim, jobs) go here.
+using TrackingObserver = std::function<bool(const TrackingSample&)>;
+
+/// Runs the PVC against `plant` from the plant's current state (normally at rest on f(0)).
+/// The control period must be a whole multiple of plant.step_s(). `controller_model` is the
+/// model the controller believes in (cloned into the controller; it must not be the plant's
+/// own object). Throws std::invalid_argument on inconsistent arguments.
+TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& controller_model,
+                            Plant& plant, const TrackingOptions& options,
+                            const TrackingObserver& observer = {});
+
+}  // namespace optrack::engine

@@ -1,0 +1,582 @@
+// Path Velocity Control, one step per control period (paper §5, eqs. 15-18; theory.md §1.2
+// gives the step list this file follows, §1.3-§1.6 the reasons for each choice).
+#include "optrack/engine/pvc.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "optrack/engine/robot.hpp"
+
+namespace optrack::engine {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+[[noreturn]] void fail(const std::string& field, const std::string& message) {
+  throw std::invalid_argument(field + ": " + message);
+}
+
+void check_nonneg(double v, const char* field) {
+  if (!std::isfinite(v) || v < 0.0) fail(field, "must be finite and >= 0");
+}
+
+void check_gain_vector(const Eigen::VectorXd& v, int dof, const char* field, bool optional) {
+  if (optional && v.size() == 0) return;
+  if (v.size() != dof) {
+    fail(field, "expected " + std::to_string(dof) + " entries, got " + std::to_string(v.size()));
+  }
+  for (int i = 0; i < dof; ++i) {
+    if (!std::isfinite(v[i]) || v[i] < 0.0) {
+      fail(std::string(field) + "[" + std::to_string(i) + "]", "must be finite and >= 0");
+    }
+  }
+}
+
+}  // namespace
+
+// --- NominalProfile ----------------------------------------------------------------------
+
+NominalProfile::NominalProfile(std::vector<double> s, std::vector<double> x)
+    : s_(std::move(s)), x_(std::move(x)) {
+  const std::size_t n = s_.size();
+  if (n < 2) fail("s", "at least 2 nodes are required");
+  if (x_.size() != n) fail("x", "must have the same size as s");
+  if (std::abs(s_.front()) > 1e-12 || std::abs(s_.back() - 1.0) > 1e-12) {
+    fail("s", "must run from 0 to 1");
+  }
+  s_.front() = 0.0;
+  s_.back() = 1.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!std::isfinite(s_[k])) fail("s[" + std::to_string(k) + "]", "must be finite");
+    if (k > 0 && !(s_[k] > s_[k - 1])) {
+      fail("s[" + std::to_string(k) + "]", "must be strictly increasing");
+    }
+    // A solver may return -1e-12 for a bound x >= 0; anything clearly negative is an error.
+    if (!std::isfinite(x_[k]) || x_[k] < -1e-12) {
+      fail("x[" + std::to_string(k) + "]", "must be finite and >= 0");
+    }
+    x_[k] = std::max(x_[k], 0.0);
+    x_max_ = std::max(x_max_, x_[k]);
+  }
+  u_.resize(n - 1);
+  t_.resize(n);
+  t_[0] = 0.0;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const double ds = s_[k + 1] - s_[k];
+    // u = x'/2 exactly for the piecewise-linear x (theory §1.3, consistent storage).
+    u_[k] = (x_[k + 1] - x_[k]) / (2.0 * ds);
+    const double denom = std::sqrt(x_[k]) + std::sqrt(x_[k + 1]);
+    if (!(denom > 0.0)) {
+      fail("x", "zero speed on the whole interval [" + std::to_string(s_[k]) + ", " +
+                    std::to_string(s_[k + 1]) + "]: the traverse time is infinite");
+    }
+    t_[k + 1] = t_[k] + 2.0 * ds / denom;
+  }
+}
+
+NominalProfile NominalProfile::from_profile(const Profile& profile) {
+  return NominalProfile(profile.s, profile.x);
+}
+
+std::size_t NominalProfile::locate(double s, std::size_t hint) const {
+  const std::size_t last = u_.size() - 1;  // last interval
+  if (hint > last) hint = 0;
+  // Fast path: the same or one of the next few intervals (sigma moves forward slowly).
+  for (std::size_t k = hint; k <= last && k < hint + 4; ++k) {
+    if (s >= s_[k] && (s < s_[k + 1] || k == last)) return k;
+  }
+  const auto it = std::upper_bound(s_.begin(), s_.end(), s);
+  const std::size_t k = it == s_.begin() ? 0 : static_cast<std::size_t>(it - s_.begin()) - 1;
+  return std::min(k, last);
+}
+
+NominalProfile::Point NominalProfile::at(double s, std::size_t& hint) const {
+  Point p;
+  if (s_.empty()) return p;
+  s = std::clamp(s, 0.0, 1.0);
+  const std::size_t k = locate(s, hint);
+  hint = k;
+  const double d = s - s_[k];
+  p.u = u_[k];
+  p.x = std::max(x_[k] + 2.0 * u_[k] * d, 0.0);
+  // Exact time of the linear-x segment: dt = 2 d / (sqrt(x_k) + sqrt(x(s))).
+  const double denom = std::sqrt(x_[k]) + std::sqrt(p.x);
+  p.t = t_[k] + (d > 0.0 && denom > 0.0 ? 2.0 * d / denom : 0.0);
+  return p;
+}
+
+NominalProfile::Point NominalProfile::at(double s) const {
+  std::size_t hint = 0;
+  return at(s, hint);
+}
+
+// --- PvcOptions --------------------------------------------------------------------------
+
+void PvcOptions::validate(int dof) const {
+  if (!std::isfinite(period_s) || !(period_s > 0.0)) fail("period_s", "must be finite and > 0");
+  check_nonneg(alpha, "alpha");
+  if (torque_min.size() != dof || torque_max.size() != dof) {
+    fail("torque_min/torque_max", "expected " + std::to_string(dof) + " entries each");
+  }
+  for (int i = 0; i < dof; ++i) {
+    if (std::isnan(torque_min[i]) || std::isnan(torque_max[i]) || !(torque_min[i] < torque_max[i])) {
+      fail("torque_min/torque_max[" + std::to_string(i) + "]", "need torque_min < torque_max");
+    }
+  }
+  if (!std::isfinite(torque_reserve) || torque_reserve < 0.0 || torque_reserve >= 1.0) {
+    fail("torque_reserve", "must be in [0, 1)");
+  }
+  check_nonneg(kp, "kp");
+  check_nonneg(kv, "kv");
+  check_nonneg(ki, "ki");
+  check_nonneg(integral_limit_rad_s2, "integral_limit_rad_s2");
+  if (inner_loop == InnerLoop::kPdFeedForward) {
+    check_gain_vector(pd_kp, dof, "pd_kp", false);
+    check_gain_vector(pd_kv, dof, "pd_kv", false);
+    check_gain_vector(pd_ki, dof, "pd_ki", true);
+  }
+  if (!std::isfinite(lambda.lambda_min) || !(lambda.lambda_min > 0.0) || lambda.lambda_min > 1.0) {
+    fail("lambda.lambda_min", "must be in (0, 1]");
+  }
+  check_nonneg(lambda.recovery_rate_per_s, "lambda.recovery_rate_per_s");
+  check_nonneg(lambda.cut_rate_per_s, "lambda.cut_rate_per_s");
+  if (!(lambda.min_x_fraction >= 0.0 && lambda.min_x_fraction <= 1.0)) {
+    fail("lambda.min_x_fraction", "must be in [0, 1]");
+  }
+  if (!(lambda.freeze_distance >= 0.0 && lambda.freeze_distance <= 1.0)) {
+    fail("lambda.freeze_distance", "must be in [0, 1]");
+  }
+  check_nonneg(end.creep_speed_per_s, "end.creep_speed_per_s");
+  check_nonneg(end.creep_accel_per_s2, "end.creep_accel_per_s2");
+  check_nonneg(end.snap_distance, "end.snap_distance");
+  if (!std::isfinite(start_tolerance_rad) || !(start_tolerance_rad > 0.0)) {
+    fail("start_tolerance_rad", "must be finite and > 0");
+  }
+  if (!std::isfinite(start_velocity_tolerance_rad_s) || !(start_velocity_tolerance_rad_s > 0.0)) {
+    fail("start_velocity_tolerance_rad_s", "must be finite and > 0");
+  }
+  check_nonneg(beta1_epsilon, "beta1_epsilon");
+}
+
+// --- PathVelocityController --------------------------------------------------------------
+
+PathVelocityController::PathVelocityController(JointPath path, NominalProfile nominal,
+                                               const TorqueModel& model, PvcOptions options)
+    : path_(std::move(path)),
+      nominal_(std::move(nominal)),
+      model_(model.clone()),
+      options_(std::move(options)),
+      n_(path_.dof()) {
+  if (n_ <= 0) fail("path", "empty path");
+  if (model_->dof() != n_) {
+    fail("model", "has " + std::to_string(model_->dof()) + " joints, the path " +
+                      std::to_string(n_));
+  }
+  if (nominal_.empty()) fail("nominal", "empty profile");
+  options_.validate(n_);
+  rigid_ = dynamic_cast<const RigidBodyModel*>(model_.get());
+
+  tau_min_ = options_.torque_min;
+  tau_max_ = options_.torque_max;
+  tau_lo_.resize(n_);
+  tau_hi_.resize(n_);
+  half_range_.resize(n_);
+  for (int i = 0; i < n_; ++i) {
+    const double hr = 0.5 * (tau_max_[i] - tau_min_[i]);
+    half_range_[i] = hr;
+    if (std::isfinite(hr)) {
+      // Reserve taken symmetrically about the middle of the range, so that it stays a
+      // fraction of the available swing also for asymmetric limits (eqs. 15-17 with tau~).
+      const double mid = 0.5 * (tau_max_[i] + tau_min_[i]);
+      tau_lo_[i] = mid - (1.0 - options_.torque_reserve) * hr;
+      tau_hi_[i] = mid + (1.0 - options_.torque_reserve) * hr;
+    } else {
+      tau_lo_[i] = tau_min_[i];
+      tau_hi_[i] = tau_max_[i];
+    }
+  }
+  point_ = path_.evaluate(0.0);
+  e_dot_.setZero(n_);
+  accel_.setZero(n_);
+  accel2_.setZero(n_);
+  tmp_.setZero(n_);
+  tmp2_.setZero(n_);
+  qd_zero_.setZero(n_);
+  integral_.setZero(n_);
+  step_.q_ref.setZero(n_);
+  step_.qd_ref.setZero(n_);
+  step_.qdd_ref.setZero(n_);
+  step_.error.setZero(n_);
+  step_.tau.setZero(n_);
+  step_.beta1.setZero(n_);
+  step_.beta2.setZero(n_);
+  step_.at_limit.setZero(n_);
+  reset();
+}
+
+void PathVelocityController::reset() {
+  sigma_ = 0.0;
+  sigma_dot_ = 0.0;
+  lambda_ = 1.0;
+  started_ = false;
+  at_end_ = false;
+  stop_requested_ = false;
+  lambda_joint_ = -1;
+  hint_ = 0;
+  integral_.setZero();
+  counters_ = PvcCounters{};
+}
+
+void PathVelocityController::inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                              const Eigen::VectorXd& qdd,
+                                              Eigen::VectorXd& tau) const {
+  if (rigid_ != nullptr) {
+    rigid_->inverse_dynamics(q, qd, qdd, tau);  // allocation-free overload
+  } else {
+    tau = model_->inverse_dynamics(q, qd, qdd);
+  }
+}
+
+// beta1, beta2 of tau = beta1 sigma_ddot + beta2 (theory §1.2 step 2). Inverse dynamics is
+// affine in qdd, ID(q, qd, a) = M(q) a + n(q, qd), so two ID calls give both terms exactly:
+// beta2 = ID(q, qd, w) with w the sigma_ddot-free part of the commanded acceleration, and
+// beta1 = ID(q, qd, w + f') - beta2 = M(q) f'. Two Newton-Euler passes instead of forming M.
+void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                           const Eigen::Ref<const Eigen::VectorXd>& qd) {
+  const double sd2 = sigma_dot_ * sigma_dot_;
+  PvcStep& r = step_;
+  if (options_.inner_loop == InnerLoop::kComputedTorque) {
+    const double z_max =
+        options_.ki > 0.0 ? options_.integral_limit_rad_s2 / options_.ki : 0.0;
+    for (int i = 0; i < n_; ++i) {
+      const double z = std::clamp(integral_[i], -z_max, z_max);
+      accel_[i] = point_.d2[i] * sd2 + options_.kp * r.error[i] + options_.kv * e_dot_[i] +
+                  options_.ki * z;
+      accel2_[i] = accel_[i] + point_.d1[i];
+    }
+    tmp_ = q;
+    tmp2_ = qd;
+    inverse_dynamics(tmp_, tmp2_, accel_, r.beta2);
+    inverse_dynamics(tmp_, tmp2_, accel2_, r.beta1);
+    r.beta1 -= r.beta2;
+  } else {
+    for (int i = 0; i < n_; ++i) {
+      accel_[i] = point_.d2[i] * sd2;
+      accel2_[i] = accel_[i] + point_.d1[i];
+    }
+    inverse_dynamics(r.q_ref, r.qd_ref, accel_, r.beta2);
+    inverse_dynamics(r.q_ref, r.qd_ref, accel2_, r.beta1);
+    r.beta1 -= r.beta2;
+    for (int i = 0; i < n_; ++i) {
+      double integral_torque = 0.0;
+      if (options_.pd_ki.size() == n_ && options_.pd_ki[i] > 0.0) {
+        // Same anti-windup idea as above, the limit being 10 % of the joint's half range.
+        const double lim = std::isfinite(half_range_[i]) ? 0.1 * half_range_[i] : kInf;
+        integral_torque = std::clamp(options_.pd_ki[i] * integral_[i], -lim, lim);
+      }
+      r.beta2[i] += options_.pd_kp[i] * r.error[i] + options_.pd_kv[i] * e_dot_[i] +
+                    integral_torque;
+    }
+  }
+}
+
+// Paper eqs. (15)-(17): per joint the sigma_ddot interval that keeps beta1 sigma_ddot + beta2
+// inside [tau~min, tau~max]; intersected over the joints. A joint with beta1 ~ 0 does not
+// constrain sigma_ddot (theory §1.2 step 3); if its beta2 is outside the range anyway, no
+// sigma_ddot can help it, which is flagged.
+void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint, int& hi_joint) {
+  lo = -kInf;
+  hi = kInf;
+  lo_joint = hi_joint = -1;
+  const PvcStep& r = step_;
+  for (int i = 0; i < n_; ++i) {
+    const double b1 = r.beta1[i], b2 = r.beta2[i];
+    const double hr = half_range_[i];
+    if (!std::isfinite(hr)) {
+      // A one-sided or absent limit: still a bound, but no meaningful "~0" test scale.
+      if (b1 == 0.0) continue;
+    } else if (std::abs(b1) <= options_.beta1_epsilon * hr) {
+      if (b2 > tau_hi_[i] || b2 < tau_lo_[i]) step_.flags.singular_out_of_range = true;
+      continue;
+    }
+    double l = (tau_lo_[i] - b2) / b1;
+    double u = (tau_hi_[i] - b2) / b1;
+    if (b1 < 0.0) std::swap(l, u);
+    if (l > lo) {
+      lo = l;
+      lo_joint = i;
+    }
+    if (u < hi) {
+      hi = u;
+      hi_joint = i;
+    }
+  }
+}
+
+// Crossed bounds (theory §1.5): the sigma_ddot that minimises the largest normalised excess
+// max_i excess_i / half_range_i over tau~. Widening every joint's tau~ by w half_range_i moves
+// its bounds outward by w c_i, c_i = half_range_i / |beta1_i|, so the smallest w that makes
+// all the intervals intersect is max over pairs (i, j) of (lo_i - hi_j) / (c_i + c_j): exact,
+// O(n^2), no iteration. On return lo <= hi is the (usually one-point) optimal interval.
+double PathVelocityController::min_max_excess(double& lo, double& hi, int& lo_joint,
+                                              int& hi_joint) const {
+  const PvcStep& r = step_;
+  double w = 0.0;
+  // Per joint bounds at w = 0 and their widening rate; joints that do not constrain are skipped.
+  auto joint_bounds = [&](int i, double& l, double& u, double& c) {
+    const double b1 = r.beta1[i];
+    const double hr = half_range_[i];
+    if (!std::isfinite(hr) || std::abs(b1) <= options_.beta1_epsilon * hr) return false;
+    l = (tau_lo_[i] - r.beta2[i]) / b1;
+    u = (tau_hi_[i] - r.beta2[i]) / b1;
+    if (b1 < 0.0) std::swap(l, u);
+    c = hr / std::abs(b1);
+    return true;
+  };
+  for (int i = 0; i < n_; ++i) {
+    double li, ui, ci;
+    if (!joint_bounds(i, li, ui, ci)) continue;
+    for (int j = 0; j < n_; ++j) {
+      double lj, uj, cj;
+      if (j == i || !joint_bounds(j, lj, uj, cj)) continue;
+      w = std::max(w, (li - uj) / (ci + cj));
+    }
+  }
+  lo = -kInf;
+  hi = kInf;
+  lo_joint = hi_joint = -1;
+  for (int i = 0; i < n_; ++i) {
+    double li, ui, ci;
+    if (!joint_bounds(i, li, ui, ci)) continue;
+    if (li - ci * w > lo) {
+      lo = li - ci * w;
+      lo_joint = i;
+    }
+    if (ui + ci * w < hi) {
+      hi = ui + ci * w;
+      hi_joint = i;
+    }
+  }
+  if (lo > hi) lo = hi = 0.5 * (lo + hi);  // rounding at the optimal vertex
+  return w;
+}
+
+// Adaptive scaling (theory §1.6 and LambdaLaw). Design rules observed: cut only on
+// accelerating-side saturation (1); the ratio law never sets lambda x0 below the speed already
+// reached, so a cut never demands more deceleration than exists (2); recover slowly and only
+// while unsaturated (3); freeze near the end where sigma_dot^2 / x0 is ill-conditioned (4).
+void PathVelocityController::update_lambda(double x0, double u0) {
+  const LambdaOptions& lo = options_.lambda;
+  const PvcFlags& f = step_.flags;
+  if (lo.law == LambdaLaw::kNone || f.start_hold || f.stopping || f.finished) return;
+  if (sigma_ > 1.0 - lo.freeze_distance) return;
+  const double h = options_.period_s;
+  if (f.clipped_upper && !f.crossed) {
+    if (lo.law == LambdaLaw::kRatio) {
+      if (x0 >= lo.min_x_fraction * nominal_.x_max() && x0 > 0.0) {
+        const double cand = std::max(lo.lambda_min, sigma_dot_ * sigma_dot_ / x0);
+        if (cand < lambda_) {
+          lambda_ = cand;
+          lambda_joint_ = step_.upper_joint;
+          ++counters_.lambda_cuts;
+        }
+      }
+    } else {
+      const double next = std::max(lo.lambda_min, lambda_ - h * lo.cut_rate_per_s);
+      if (next < lambda_) {
+        lambda_ = next;
+        lambda_joint_ = step_.upper_joint;
+        ++counters_.lambda_cuts;
+      }
+    }
+  } else if (!f.clipped_upper && !f.clipped_lower && !f.crossed &&
+             (u0 >= 0.0 || lo.recover_while_braking)) {
+    lambda_ = std::min(1.0, lambda_ + h * lo.recovery_rate_per_s * (1.0 - lambda_));
+  }
+}
+
+// Exact integration of the held sigma_ddot over one period (theory §1.2 step 8), with
+// sigma_dot >= 0 (a braking command stops sigma inside the period instead of reversing) and
+// the end of the path (cap at 1, snap, theory §1.4).
+void PathVelocityController::integrate() {
+  PvcStep& r = step_;
+  const double h = options_.period_s;
+  const double a = r.sigma_ddot;
+  const double s0 = sigma_, v0 = sigma_dot_;
+  double s1, v1;
+  if (v0 + h * a < 0.0) {
+    const double t_stop = -v0 / a;  // a < 0 here
+    s1 = s0 + 0.5 * v0 * t_stop;
+    v1 = 0.0;
+  } else {
+    s1 = s0 + h * v0 + 0.5 * h * h * a;
+    v1 = v0 + h * a;
+  }
+  const EndOptions& e = options_.end;
+  if (s1 >= 1.0) {
+    // First time in [0, h] with s0 + v0 t + a t^2 / 2 = 1, in the cancellation-free form.
+    const double d = 1.0 - s0;
+    const double disc = std::max(v0 * v0 + 2.0 * a * d, 0.0);
+    const double denom = v0 + std::sqrt(disc);
+    const double t = denom > 0.0 ? std::min(2.0 * d / denom, h) : h;
+    r.flags.end_reached = true;
+    r.end_time_in_period_s = t;
+    r.end_speed = std::max(v0 + a * t, 0.0);
+    r.flags.end_snap = r.end_speed > e.creep_speed_per_s;
+    s1 = 1.0;
+    v1 = 0.0;
+    at_end_ = true;
+  } else if (1.0 - s1 < e.snap_distance && v1 < e.creep_speed_per_s) {
+    r.flags.end_reached = true;
+    r.flags.end_snap = true;
+    r.end_time_in_period_s = h;
+    r.end_speed = v1;
+    s1 = 1.0;
+    v1 = 0.0;
+    at_end_ = true;
+  }
+  sigma_ = std::clamp(s1, 0.0, 1.0);
+  sigma_dot_ = std::max(v1, 0.0);
+}
+
+const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                            const Eigen::Ref<const Eigen::VectorXd>& qd) {
+  if (q.size() != n_ || qd.size() != n_) {
+    fail("q/qd", "expected " + std::to_string(n_) + " entries");
+  }
+  PvcStep& r = step_;
+  r.flags = PvcFlags{};
+  r.flags.finished = finished();
+  r.flags.stopping = stop_requested_ && !r.flags.finished;
+  r.end_time_in_period_s = 0.0;
+  r.end_speed = 0.0;
+  r.crossing_excess = 0.0;
+  r.sigma = sigma_;
+  r.sigma_dot = sigma_dot_;
+  r.lambda = lambda_;
+  const double h = options_.period_s;
+
+  // 1. Path data and references at sigma (theory §1.2 steps 1, 9).
+  path_.evaluate(sigma_, point_);
+  r.q_ref = point_.q;
+  r.qd_ref = point_.d1 * sigma_dot_;
+  r.error = r.q_ref - q;
+  e_dot_ = r.qd_ref - qd;
+  const NominalProfile::Point nom = nominal_.at(sigma_, hint_);
+  r.x_ref = lambda_ * nom.x;
+  r.u_ref = lambda_ * nom.u;
+  r.t_nominal = nom.t;
+
+  if (!started_ && !r.flags.finished) {
+    started_ = r.error.cwiseAbs().maxCoeff() < options_.start_tolerance_rad &&
+               e_dot_.cwiseAbs().maxCoeff() < options_.start_velocity_tolerance_rad_s;
+    r.flags.start_hold = !started_;
+  }
+
+  // 2. Internal controller tau = beta1 sigma_ddot + beta2.
+  compute_betas(q, qd);
+
+  // 3. Bounds (eqs. 15-17), crossed bounds (theory §1.5).
+  double lo, hi;
+  torque_bounds(lo, hi, r.lower_joint, r.upper_joint);
+  r.torque_bound_min = lo;
+  r.torque_bound_max = hi;
+  if (lo > hi) {
+    r.flags.crossed = true;
+    r.crossing_excess = min_max_excess(lo, hi, r.lower_joint, r.upper_joint);
+  }
+  // Never reverse along the path: sigma_ddot >= -sigma_dot / h, unless the torque limits need
+  // more braking than that (they win: sigma then stops inside the period, see integrate()).
+  const double guard = -sigma_dot_ / h;
+  if (guard > hi) {
+    r.flags.guard_overridden = true;
+    lo = hi;
+  } else if (guard > lo) {
+    lo = guard;
+    r.lower_joint = -1;
+  }
+  r.bound_min = lo;
+  r.bound_max = hi;
+
+  // 4.-6. Reference, PVC law (eq. 18), saturation.
+  double v;
+  if (r.flags.finished) {
+    v = 0.0;
+  } else if (r.flags.start_hold) {
+    v = 0.0;
+  } else if (r.flags.stopping) {
+    v = -kInf;  // the largest deceleration the bounds allow
+  } else {
+    const double sd2 = sigma_dot_ * sigma_dot_;
+    double ff = r.u_ref;
+    if (options_.end.weight_braking_feedforward && nom.u < 0.0 && sd2 < r.x_ref) {
+      ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;
+    }
+    v = ff + 0.5 * options_.alpha * (r.x_ref - sd2);
+    const EndOptions& e = options_.end;
+    if (e.creep_speed_per_s > 0.0 && sigma_ < 1.0 && sigma_dot_ < e.creep_speed_per_s &&
+        v < e.creep_accel_per_s2) {
+      v = e.creep_accel_per_s2;
+      r.flags.creeping = true;
+    }
+  }
+  r.command = v;
+  double a;
+  if (r.flags.finished) {
+    a = 0.0;  // holding f(sigma): the torque is beta2, clamped below if it must be
+  } else {
+    a = std::clamp(v, lo, hi);
+    // A controlled stop brakes at the bound on purpose: not counted as saturation.
+    r.flags.clipped_upper = !r.flags.stopping && v > hi;
+    r.flags.clipped_lower = !r.flags.stopping && v < lo;
+  }
+  r.sigma_ddot = a;
+  r.qdd_ref = point_.d1 * a + point_.d2 * (sigma_dot_ * sigma_dot_);
+
+  // Torque, and the safety net: never command beyond the hard limits (theory §1.5).
+  r.tau = r.beta1 * a + r.beta2;
+  for (int i = 0; i < n_; ++i) {
+    if (r.tau[i] > tau_max_[i] || r.tau[i] < tau_min_[i]) {
+      r.tau[i] = std::clamp(r.tau[i], tau_min_[i], tau_max_[i]);
+      r.flags.torque_clamped = true;
+    }
+    const double tol = std::isfinite(half_range_[i]) ? 1e-6 * half_range_[i] : 0.0;
+    r.at_limit[i] = r.tau[i] >= tau_hi_[i] - tol ? 1 : (r.tau[i] <= tau_lo_[i] + tol ? -1 : 0);
+  }
+
+  // Integral of the joint errors, frozen while the torque cannot follow (anti-windup).
+  const bool integrate_errors =
+      !r.flags.torque_clamped && !r.flags.crossed &&
+      (options_.inner_loop == InnerLoop::kComputedTorque ? options_.ki > 0.0
+                                                         : options_.pd_ki.size() == n_);
+  if (integrate_errors) {
+    const double z_max = options_.inner_loop == InnerLoop::kComputedTorque
+                             ? options_.integral_limit_rad_s2 / options_.ki
+                             : kInf;
+    for (int i = 0; i < n_; ++i) {
+      integral_[i] = std::clamp(integral_[i] + h * r.error[i], -z_max, z_max);
+    }
+  }
+
+  // 7. lambda, 8. integration and the end of the path.
+  update_lambda(nom.x, nom.u);
+  if (!r.flags.finished) integrate();
+
+  ++counters_.steps;
+  counters_.clipped_upper += r.flags.clipped_upper;
+  counters_.clipped_lower += r.flags.clipped_lower;
+  counters_.crossed += r.flags.crossed;
+  counters_.torque_clamped += r.flags.torque_clamped;
+  counters_.guard_overridden += r.flags.guard_overridden;
+  counters_.singular_out_of_range += r.flags.singular_out_of_range;
+  counters_.creeping += r.flags.creeping;
+  counters_.start_hold += r.flags.start_hold;
+  return r;
+}
+
+}  // namespace optrack::engine

@@ -1,0 +1,110 @@
+// solve() dispatch and sample_trajectory().
+#include "optrack/engine/solve.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "analytic_cases.hpp"
+#include "reference_problem.hpp"
+
+namespace eng = optrack::engine;
+using optrack::test::torque_problem;
+
+TEST(Solve, AutoUsesReachabilityForLinearRows) {
+  const auto ref = optrack::test::load_reference("R2");
+  const eng::SolveResult r = eng::solve(ref.problem, eng::SolveOptions{});
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+  EXPECT_EQ(r.method, eng::Method::kReachability);
+  EXPECT_LT(std::abs(r.traverse_time_s / ref.traverse_time_s - 1.0), 1e-4);
+}
+
+TEST(Solve, AutoUsesCollocationForViscousFriction) {
+  // Case 5 of theory.md §4.1 (tau = J sddot + d sdot): not linear in (u, x).
+  const auto p = torque_problem(
+      1.0,
+      std::make_unique<eng::ConstantModel>(Eigen::MatrixXd::Identity(1, 1),
+                                           Eigen::MatrixXd::Constant(1, 1, 0.5)),
+      -1.0, 1.0);
+  eng::SolveOptions options;
+  options.grid_points = 50;
+  const eng::SolveResult r = eng::solve(p, options);
+  EXPECT_EQ(r.method, eng::Method::kCollocation);
+}
+
+TEST(SampleTrajectory, BangBangMatchesClosedForm) {
+  // Case 1 on an even number of intervals: the discrete profile is exact, so the sampled
+  // trajectory is q = t^2/2 (t <= 1), 1 - (2 - t)^2 / 2 (t >= 1), tau = qdd = +-1.
+  const auto p = torque_problem(1.0, optrack::test::unit_inertia(), -1.0, 1.0);
+  eng::SolveOptions options;
+  options.grid_points = 1001;
+  const eng::SolveResult r = eng::solve(p, options);
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
+  const eng::Trajectory traj = eng::sample_trajectory(p, r.profile, 0.01);
+  ASSERT_EQ(traj.t.size(), 201u);
+  EXPECT_EQ(traj.t.back(), r.traverse_time_s);  // last sample exactly at the end
+  ASSERT_EQ(traj.q.rows(), 201);
+  ASSERT_EQ(traj.tau.rows(), 201);
+  for (std::size_t k = 0; k < traj.t.size(); ++k) {
+    const double t = traj.t[k];
+    const auto i = static_cast<Eigen::Index>(k);
+    const bool acc = t < 1.0;
+    EXPECT_NEAR(traj.q(i, 0), acc ? 0.5 * t * t : 1.0 - 0.5 * (2.0 - t) * (2.0 - t), 1e-9) << t;
+    EXPECT_NEAR(traj.qd(i, 0), acc ? t : 2.0 - t, 1e-9) << t;
+    if (std::abs(t - 1.0) > 1e-6) {
+      EXPECT_NEAR(traj.qdd(i, 0), acc ? 1.0 : -1.0, 1e-9) << t;
+      EXPECT_NEAR(traj.tau(i, 0), acc ? 1.0 : -1.0, 1e-9) << t;
+    }
+  }
+  EXPECT_EQ(traj.q(200, 0), 1.0);
+  EXPECT_EQ(traj.qd(200, 0), 0.0);
+}
+
+TEST(SampleTrajectory, ReferenceProblemsStayOnPathAndNearLimits) {
+  for (const char* name : {"R1", "R2"}) {
+    const auto ref = optrack::test::load_reference(name);
+    const eng::SolveResult r = eng::solve(ref.problem, eng::SolveOptions{});
+    ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
+    const double dt = 0.004;  // the controller period (METHODS.md §1)
+    const eng::Trajectory traj = eng::sample_trajectory(ref.problem, r.profile, dt);
+    const auto n = static_cast<Eigen::Index>(traj.t.size());
+    EXPECT_EQ(n, static_cast<Eigen::Index>(std::ceil(r.traverse_time_s / dt)) + 1);
+    EXPECT_EQ(traj.t.back(), r.traverse_time_s);
+    for (Eigen::Index k = 1; k < n; ++k) EXPECT_GT(traj.t[k], traj.t[k - 1]);
+    EXPECT_LT((traj.q.row(n - 1) - ref.problem.path.evaluate(1.0).q.transpose()).norm(), 1e-12);
+    EXPECT_LT(traj.qd.row(n - 1).norm(), 1e-12);
+    EXPECT_LT((traj.q.row(0) - ref.problem.path.evaluate(0.0).q.transpose()).norm(), 1e-12);
+    const auto& lim = ref.problem.limits;
+    // Samples fall between the nodes, where the rows can be exceeded by O(h) (see
+    // reachability_test: at most 40 h ~ 2.2e-2 of the limit at the default grid).
+    const double tol = 2.2e-2;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      for (int j = 0; j < 6; ++j) {
+        if (lim.velocity) {
+          EXPECT_LE(std::abs(traj.qd(k, j)), (*lim.velocity)[j] * (1 + tol));
+        }
+        if (lim.acceleration) {
+          EXPECT_LE(std::abs(traj.qdd(k, j)), (*lim.acceleration)[j] * (1 + tol));
+        }
+        if (lim.torque_max) {
+          EXPECT_LE(traj.tau(k, j), (*lim.torque_max)[j] * (1 + tol));
+          EXPECT_GE(traj.tau(k, j), (*lim.torque_min)[j] * (1 + tol));
+        }
+      }
+    }
+    if (ref.problem.model) {
+      EXPECT_EQ(traj.tau.rows(), n);
+    } else {
+      EXPECT_EQ(traj.tau.size(), 0);
+    }
+  }
+}
+
+TEST(SampleTrajectory, RejectsBadArguments) {
+  const auto p = torque_problem(1.0, optrack::test::unit_inertia(), -1.0, 1.0);
+  const eng::SolveResult r = eng::solve(p, eng::SolveOptions{});
+  EXPECT_THROW(eng::sample_trajectory(p, r.profile, 0.0), std::invalid_argument);
+  EXPECT_THROW(eng::sample_trajectory(p, r.profile, NAN), std::invalid_argument);
+  EXPECT_THROW(eng::sample_trajectory(p, eng::Profile{}, 0.01), std::invalid_argument);
+}

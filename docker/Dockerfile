@@ -8,7 +8,7 @@ FROM ${BASE} AS build
 RUN apt-get update && apt-get install -y --no-install-recommends \
       build-essential cmake ninja-build pkg-config \
       libeigen3-dev coinor-libipopt-dev libbullet-dev libcpp-httplib-dev nlohmann-json3-dev \
-      libsqlite3-dev libssl-dev \
+      libsqlite3-dev libssl-dev liblapack-dev libblas-dev \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
@@ -18,7 +18,7 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TES
 
 FROM ${BASE} AS runtime
 RUN apt-get update && apt-get install -y --no-install-recommends \
-      libcpp-httplib0.11 libsqlite3-0 coinor-libipopt1v5 libbullet3.24 libssl3 curl ca-certificates \
+      libcpp-httplib0.11 libsqlite3-0 coinor-libipopt1v5 liblapack3 libblas3 libbullet3.24 libssl3 curl ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /var/lib/optrack --create-home optrack
 COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver /usr/local/bin/

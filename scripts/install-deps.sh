@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev coinor-libipopt-dev libbullet-dev libcpp-httplib-dev nlohmann-json3-dev
-  libsqlite3-dev libgtest-dev libbenchmark-dev liborocos-kdl-dev
+  libsqlite3-dev libgtest-dev libbenchmark-dev libssl-dev liblapack-dev libblas-dev
   curl python3
 )
 missing=()

@@ -1,5 +1,13 @@
-# optrack_sim: the Bullet world (double precision via bullet-float64). Bullet headers only here.
-add_library(optrack_sim src/world.cpp)
+# optrack_sim: the Bullet world (double precision via bullet-float64). Bullet headers only here,
+# and only in src/scene.cpp (the public headers are plain C++).
+add_library(optrack_sim
+  src/scene.cpp
+  src/servo.cpp
+  src/jr3.cpp
+  src/probe.cpp
+  src/bar.cpp
+  src/bullet_plant.cpp
+)
 target_include_directories(optrack_sim PUBLIC include PRIVATE src)
 target_link_libraries(optrack_sim PUBLIC optrack_engine PRIVATE PkgConfig::BULLET)
 optrack_target_defaults(optrack_sim)

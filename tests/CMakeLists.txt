@@ -23,10 +23,15 @@ optrack_add_test(engine_reachability_test SOURCES engine/reachability_test.cpp
 optrack_add_test(engine_solve_test SOURCES engine/solve_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
 optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_pvc_test SOURCES engine/pvc_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_collocation_test SOURCES engine/collocation_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json Threads::Threads)
 # The transcription's exact derivatives are checked directly (engine/solver is private).
 target_include_directories(engine_collocation_test PRIVATE ${PROJECT_SOURCE_DIR}/engine/solver)
+
+# --- sim (Bullet IRB140, JR3, identification; issue 5) ---
+optrack_add_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS optrack_sim optrack_api)
+optrack_add_test(sim_jr3_test SOURCES sim/jr3_test.cpp LIBS optrack_sim optrack_api)
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
@@ -59,3 +64,4 @@ set_tests_properties(e2e_quickstart PROPERTIES TIMEOUT 300)
 add_test(NAME openapi_responses_match
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py
           $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+optrack_add_server_test(server_config_test SOURCES server/config_test.cpp LIBS optrack_app)

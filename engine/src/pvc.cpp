@@ -115,6 +115,36 @@ NominalProfile::Point NominalProfile::at(double s) const {
   return at(s, hint);
 }
 
+// Held sddot a over [0, h]: distance D(a) = h sdot + h^2 a / 2, end speed^2 X(a) = sdot^2 +
+// 2 a D(a). On interval j the curve is lambda (x_j + 2 u_j (sigma - s_j)) + offset, so landing
+// on it, X(a) = curve(s + D(a)), reads (a - b) D(a) = K / 2 with b = lambda u_j and
+// K = lambda (x_j + 2 u_j (s - s_j)) + offset - sdot^2 (interval j's line extended to s): a
+// quadratic, A a^2 + B a + C = 0 with A = h^2/2, B = h sdot - b h^2/2, C = -(b h sdot + K/2).
+// X - curve is increasing in a while the end speed is positive, so the root found on interval
+// j is the answer iff it ends inside interval j; otherwise it ends further on: walk forward.
+double NominalProfile::landing_acceleration(double s, double sdot, double h, double lambda,
+                                            double offset, std::size_t hint) const {
+  if (s_.empty()) return -kInf;
+  s = std::clamp(s, 0.0, 1.0);
+  const std::size_t last = u_.size() - 1;
+  for (std::size_t j = locate(s, hint); j <= last; ++j) {
+    const double b = lambda * u_[j];
+    const double k = lambda * (x_[j] + 2.0 * u_[j] * (s - s_[j])) + offset - sdot * sdot;
+    const double qa = 0.5 * h * h;
+    const double qb = h * sdot - 0.5 * b * h * h;
+    const double qc = -(b * h * sdot + 0.5 * k);
+    const double disc = qb * qb - 4.0 * qa * qc;
+    if (disc < 0.0) return -kInf;
+    const double root = std::sqrt(disc);
+    // Larger root, in the cancellation-free form when qb > 0.
+    const double a = qb > 0.0 ? (-2.0 * qc) / (qb + root) : (-qb + root) / (2.0 * qa);
+    if (sdot + h * a < 0.0) return -kInf;
+    const double end = s + h * sdot + 0.5 * h * h * a;
+    if (end <= s_[j + 1] || j == last) return a;
+  }
+  return -kInf;
+}
+
 // --- PvcOptions --------------------------------------------------------------------------
 
 void PvcOptions::validate(int dof) const {
@@ -219,12 +249,17 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   reset();
 }
 
-void PathVelocityController::reset() {
-  sigma_ = 0.0;
-  sigma_dot_ = 0.0;
-  lambda_ = 1.0;
-  started_ = false;
-  at_end_ = false;
+void PathVelocityController::reset(double sigma, double sigma_dot, double lambda) {
+  if (!(sigma >= 0.0 && sigma <= 1.0)) fail("sigma", "must be in [0, 1]");
+  if (!std::isfinite(sigma_dot) || sigma_dot < 0.0) fail("sigma_dot", "must be finite and >= 0");
+  if (!(lambda >= options_.lambda.lambda_min && lambda <= 1.0)) {
+    fail("lambda", "must be in [lambda.lambda_min, 1]");
+  }
+  sigma_ = sigma;
+  sigma_dot_ = sigma_dot;
+  lambda_ = lambda;
+  started_ = sigma > 0.0 || sigma_dot > 0.0;
+  at_end_ = sigma == 1.0 && sigma_dot == 0.0;
   stop_requested_ = false;
   lambda_joint_ = -1;
   hint_ = 0;
@@ -518,6 +553,17 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;
     }
     v = ff + 0.5 * options_.alpha * (r.x_ref - sd2);
+    // Landing cap. Eq. (18) assumes the reference curve is linear over the period; where it
+    // bends down inside the period (an accelerate -> brake switch of a time-optimal nominal)
+    // a held sigma_ddot overshoots the braking curve by up to 4 a h sigma_dot in x, and a
+    // reference above the braking curve of a time-optimal nominal can never get back under
+    // it: it then reaches the end with speed (measured without the cap: 1-DOF bang-bang 6 %
+    // "faster" than the optimum, arriving at sigma_dot = 0.13 and overshooting the end by
+    // 8 mrad). The command is therefore capped by the sigma_ddot that ends the period no
+    // further above the curve than the reference is now (on it, from on or below it). On
+    // linear stretches the cap is inactive: eq. (18) gives e_{k+1} = e_k (1 - alpha dsigma).
+    const double above = std::max(sd2 - r.x_ref, 0.0);
+    v = std::min(v, nominal_.landing_acceleration(sigma_, sigma_dot_, h, lambda_, above, hint_));
     const EndOptions& e = options_.end;
     if (e.creep_speed_per_s > 0.0 && sigma_ < 1.0 && sigma_dot_ < e.creep_speed_per_s &&
         v < e.creep_accel_per_s2) {
@@ -527,7 +573,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   }
   r.command = v;
   double a;
-  if (r.flags.finished) {
+  if (r.flags.finished || r.flags.start_hold) {
     a = 0.0;  // holding f(sigma): the torque is beta2, clamped below if it must be
   } else {
     a = std::clamp(v, lo, hi);
@@ -541,10 +587,13 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   // Torque, and the safety net: never command beyond the hard limits (theory §1.5).
   r.tau = r.beta1 * a + r.beta2;
   for (int i = 0; i < n_; ++i) {
-    if (r.tau[i] > tau_max_[i] || r.tau[i] < tau_min_[i]) {
-      r.tau[i] = std::clamp(r.tau[i], tau_min_[i], tau_max_[i]);
+    // Rounding of beta1 * bound + beta2 lands within ~1e-15 of the limit: clamp it silently,
+    // count only real excesses.
+    const double tol_clamp = std::isfinite(half_range_[i]) ? 1e-9 * half_range_[i] : 0.0;
+    if (r.tau[i] > tau_max_[i] + tol_clamp || r.tau[i] < tau_min_[i] - tol_clamp) {
       r.flags.torque_clamped = true;
     }
+    r.tau[i] = std::clamp(r.tau[i], tau_min_[i], tau_max_[i]);
     const double tol = std::isfinite(half_range_[i]) ? 1e-6 * half_range_[i] : 0.0;
     r.at_limit[i] = r.tau[i] >= tau_hi_[i] - tol ? 1 : (r.tau[i] <= tau_lo_[i] + tol ? -1 : 0);
   }
@@ -565,7 +614,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
 
   // 7. lambda, 8. integration and the end of the path.
   update_lambda(nom.x, nom.u);
-  if (!r.flags.finished) integrate();
+  if (!r.flags.finished && !r.flags.start_hold) integrate();
 
   ++counters_.steps;
   counters_.clipped_upper += r.flags.clipped_upper;

@@ -432,7 +432,9 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   res.lambda_final = pvc.lambda();
   res.counters = pvc.counters();
   res.saturation_fraction =
-      periods_before_end > 0 ? static_cast<double>(saturated_periods) / periods_before_end : 0.0;
+      periods_before_end > 0
+          ? static_cast<double>(saturated_periods) / static_cast<double>(periods_before_end)
+          : 0.0;
   if (res.has_tcp && dev_count > 0) {
     res.max_deviation_m = dev_max;
     res.rms_deviation_m = std::sqrt(dev_sq / static_cast<double>(dev_count));

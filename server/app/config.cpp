@@ -57,7 +57,7 @@ const std::vector<Setting>& settings() {
       {"--allow-remote-without-token", "OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN", "allow_remote_without_token",
        "allow a non-loopback host without an API token (true/false)",
        [](Config& c, const std::string& v) { c.allow_remote_without_token = to_bool("allow-remote-without-token", v); }},
-      {"--http-threads", "OPTRACK_HTTP_THREADS", "http_threads", "HTTP worker pool size (default 8)",
+      {"--http-threads", "OPTRACK_HTTP_THREADS", "http_threads", "HTTP worker pool size; httplib serves one connection per thread (default 64)",
        [](Config& c, const std::string& v) { c.http_threads = to_int("http-threads", v, 2, 256); }},
       {"--max-body-bytes", "OPTRACK_MAX_BODY_BYTES", "max_body_bytes", "request body limit (default 8 MiB)",
        [](Config& c, const std::string& v) { c.max_body_bytes = to_int("max-body-bytes", v, 1024, 1 << 30); }},

@@ -13,7 +13,7 @@ struct Config {
   int workers = 2;                   ///< OPTRACK_WORKERS / --workers
   std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token
   bool allow_remote_without_token = false;  ///< OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN
-  int http_threads = 8;              ///< OPTRACK_HTTP_THREADS
+  int http_threads = 64;             ///< OPTRACK_HTTP_THREADS (thread per connection: >= expected clients)
   long max_body_bytes = 8L << 20;    ///< OPTRACK_MAX_BODY_BYTES
   int read_timeout_s = 5;            ///< OPTRACK_READ_TIMEOUT_S
   int write_timeout_s = 5;           ///< OPTRACK_WRITE_TIMEOUT_S

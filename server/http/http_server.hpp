@@ -18,7 +18,7 @@ namespace optrack::server::http {
 struct HttpOptions {
   std::string host = "127.0.0.1";
   int port = 8080;                      ///< 0 = any free port
-  int threads = 8;                      ///< httplib worker pool
+  int threads = 64;                     ///< httplib worker pool (one connection per thread)
   size_t max_body_bytes = 8u << 20;     ///< larger bodies get 413
   int read_timeout_s = 5;
   int write_timeout_s = 5;

@@ -48,6 +48,14 @@ class NominalProfile {
   Point at(double s, std::size_t& hint) const;
   Point at(double s) const;
 
+  /// The constant sddot that, held for a period h from (s, sdot), ends the period exactly at
+  /// sdot(h)^2 = lambda x0(s(h)) + offset (kinks of x0 inside the period included; beyond
+  /// s = 1 the last interval is extended). -inf if no such sddot exists with sdot(h) >= 0.
+  /// Used by the PVC so that the reference never moves further above the curve inside a
+  /// period than it already is (pvc.cpp, "landing cap").
+  double landing_acceleration(double s, double sdot, double h, double lambda, double offset,
+                              std::size_t hint) const;
+
   double traverse_time_s() const { return t_.empty() ? 0.0 : t_.back(); }
   double x_max() const { return x_max_; }
   bool empty() const { return s_.empty(); }
@@ -189,7 +197,9 @@ struct PvcFlags {
   bool guard_overridden = false;  ///< torque needs sigma_ddot < -sigma_dot/h: sigma stops within h
   bool singular_out_of_range = false;  ///< a joint with beta1 ~ 0 has beta2 outside tau~
   bool creeping = false;          ///< end remedy (ii) raised the command
-  bool start_hold = false;        ///< held at sigma = 0 until on the path
+  /// Held at sigma = 0 until on the path: sigma_ddot = 0 and tau = beta2 (the inner loop
+  /// regulates to f(0)), clamped to the hard limits if it must be (then torque_clamped too).
+  bool start_hold = false;
   bool stopping = false;          ///< controlled stop requested
   bool end_reached = false;       ///< sigma reached 1 during this step
   bool end_snap = false;          ///< ... by the snap of remedy (i), or arriving with speed
@@ -246,7 +256,11 @@ class PathVelocityController {
                          PvcOptions options);
 
   /// Back to sigma = 0, sigma_dot = 0, lambda = 1, counters and integrators cleared.
-  void reset();
+  void reset() { reset(0.0, 0.0, 1.0); }
+  /// Restart at a given path state (e.g. resuming mid-path, or a test starting off the
+  /// nominal speed): sigma in [0, 1], sigma_dot >= 0 [1/s], lambda in [lambda_min, 1].
+  /// Anywhere but at rest on sigma = 0 the start hold is skipped. Throws on invalid values.
+  void reset(double sigma, double sigma_dot, double lambda);
   /// One control period: q, qd measured at the start of the period [rad], [rad/s]. Returns
   /// the step record (valid until the next call); apply record.tau for the period.
   const PvcStep& step(const Eigen::Ref<const Eigen::VectorXd>& q,

@@ -1,0 +1,37 @@
+#pragma once
+// The simulated IRB140 as an engine::Plant (engine/plant.hpp): the tracking loop (PVC,
+// issue 6) drives the Bullet robot through the same interface as the engine's rigid-body
+// plant. Raw-torque mode: the loop's torques go to the drives (saturated to the torque
+// limits), the robot's own servo is bypassed. Joint friction, armature approximation, limits
+// and contacts are those of the Scene (scene.hpp).
+#include <Eigen/Core>
+
+#include "optrack/engine/plant.hpp"
+#include "optrack/sim/scene.hpp"
+
+namespace optrack::sim {
+
+class BulletPlant final : public engine::Plant {
+ public:
+  /// Builds the scene (std::invalid_argument on bad options); initial state from
+  /// options.initial_q at rest.
+  explicit BulletPlant(SceneOptions options);
+
+  int dof() const override { return scene_.dof(); }
+  double step_s() const override { return scene_.options().step_s; }
+  double time_s() const override { return scene_.time_s(); }
+  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) override;
+  void step() override;
+  const Eigen::VectorXd& q() const override { return q_; }
+  const Eigen::VectorXd& qd() const override { return qd_; }
+
+  /// The scene, e.g. for the tool pose, contacts or the sensor.
+  Scene& scene() { return scene_; }
+  const Scene& scene() const { return scene_; }
+
+ private:
+  Scene scene_;
+  Eigen::VectorXd q_, qd_, tau_;
+};
+
+}  // namespace optrack::sim

@@ -1,0 +1,27 @@
+#include "optrack/sim/bullet_plant.hpp"
+
+#include <stdexcept>
+#include <utility>
+
+namespace optrack::sim {
+
+BulletPlant::BulletPlant(SceneOptions options) : scene_(std::move(options)) {
+  q_ = scene_.q();
+  qd_ = scene_.qd();
+  tau_ = Eigen::VectorXd::Zero(scene_.dof());
+  scene_.set_torques(tau_);
+}
+
+void BulletPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) {
+  if (tau_nm.size() != dof()) throw std::invalid_argument("BulletPlant::apply_torque: tau must have dof entries");
+  tau_ = tau_nm;
+  scene_.set_torques(tau_);
+}
+
+void BulletPlant::step() {
+  scene_.step();
+  q_ = scene_.q();
+  qd_ = scene_.qd();
+}
+
+}  // namespace optrack::sim

@@ -13,6 +13,8 @@ add_library(optrack_engine
   src/pvc.cpp
   src/plant.cpp
   src/tracking.cpp
+  # contact-force path identification controller (issue P4)
+  src/identification.cpp
   # collocation (solver/, Ipopt)
   solver/radau_transcription.cpp
   solver/collocation.cpp

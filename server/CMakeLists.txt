@@ -18,6 +18,7 @@ add_library(optrack_jobs
   jobs/job_queue.cpp
   jobs/optimisation.cpp
   jobs/solver_process.cpp
+  jobs/robot_service.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
@@ -32,7 +33,8 @@ add_library(optrack_http
   http/routes_jobs.cpp
   http/routes_paths.cpp
   http/routes_optimisations.cpp
-  http/idempotency.cpp)
+  http/idempotency.cpp
+  http/routes_robot.cpp)
 target_include_directories(optrack_http PUBLIC http)
 target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
   PRIVATE PkgConfig::HTTPLIB PkgConfig::OPENSSL)

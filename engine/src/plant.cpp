@@ -46,9 +46,22 @@ RobotDescription RigidBodyPlant::apply_mismatch(RobotDescription d,
   return d;
 }
 
+Eigen::VectorXd RigidBodyPlant::coulomb_of(const RobotDescription& d,
+                                           const RigidBodyPlantOptions& o) {
+  Eigen::VectorXd fc(d.dof());
+  for (int i = 0; i < d.dof(); ++i) fc[i] = d.joints[i].friction.coulomb * o.friction_scale;
+  return fc;
+}
+
+RobotDescription RigidBodyPlant::without_coulomb(RobotDescription d) {
+  for (JointDescription& j : d.joints) j.friction.coulomb = 0.0;
+  return d;
+}
+
 RigidBodyPlant::RigidBodyPlant(RobotDescription truth, RigidBodyPlantOptions options)
     : options_(std::move(options)),
-      model_(apply_mismatch(std::move(truth), options_), options_.payload) {
+      model_(without_coulomb(apply_mismatch(truth, options_)), options_.payload),
+      coulomb_(coulomb_of(truth, options_)) {
   const int n = model_.dof();
   for (Eigen::VectorXd* v : {&q_, &qd_, &tau_, &total_, &bias_, &k1q_, &k1v_, &k2q_, &k2v_,
                              &k3q_, &k3v_, &k4q_, &k4v_, &qs_, &vs_, &zero_}) {
@@ -91,7 +104,7 @@ void RigidBodyPlant::disturbance(double t, Eigen::VectorXd& out) const {
 
 void RigidBodyPlant::forward_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                       const Eigen::VectorXd& tau, Eigen::VectorXd& qdd) {
-  // ID(q, qd, 0) = C(q, qd) qd + g(q) + F(qd); M(q) qdd = tau - that.
+  // ID(q, qd, 0) = C(q, qd) qd + g(q) + Fv qd (Coulomb is in tau); M(q) qdd = tau - that.
   model_.inverse_dynamics(q, qd, zero_, bias_);
   model_.mass_matrix(q, mass_);
   llt_.compute(mass_);
@@ -104,6 +117,18 @@ void RigidBodyPlant::step() {
   // The disturbance is sampled once per step (at its start), like the held motor torque.
   disturbance(time_s_, total_);
   total_ += tau_;
+  // Coulomb friction with stiction, decided once per step (see plant.hpp): the free
+  // acceleration at the step start, the velocity it would give, and per joint the torque that
+  // stops the joint within the step if friction can supply it.
+  if (coulomb_.size() > 0 && coulomb_.maxCoeff() > 0.0) {
+    forward_dynamics(q_, qd_, total_, k1v_);  // also leaves M(q) in mass_
+    for (int i = 0; i < model_.dof(); ++i) {
+      if (!(coulomb_[i] > 0.0)) continue;
+      const double v = qd_[i] + h * k1v_[i];
+      const double stop = mass_(i, i) * v / h;
+      total_[i] -= std::abs(stop) <= coulomb_[i] ? stop : std::copysign(coulomb_[i], v);
+    }
+  }
   if (options_.integrator == PlantIntegrator::kSemiImplicitEuler) {
     forward_dynamics(q_, qd_, total_, k1v_);
     qd_ += h * k1v_;

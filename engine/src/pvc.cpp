@@ -165,6 +165,9 @@ void PvcOptions::validate(int dof) const {
   check_nonneg(kv, "kv");
   check_nonneg(ki, "ki");
   check_nonneg(integral_limit_rad_s2, "integral_limit_rad_s2");
+  check_gain_vector(joint_kp, dof, "joint_kp", true);
+  check_gain_vector(joint_kv, dof, "joint_kv", true);
+  check_gain_vector(joint_ki, dof, "joint_ki", true);
   if (inner_loop == InnerLoop::kPdFeedForward) {
     check_gain_vector(pd_kp, dof, "pd_kp", false);
     check_gain_vector(pd_kv, dof, "pd_kv", false);
@@ -175,6 +178,7 @@ void PvcOptions::validate(int dof) const {
   }
   check_nonneg(lambda.recovery_rate_per_s, "lambda.recovery_rate_per_s");
   check_nonneg(lambda.cut_rate_per_s, "lambda.cut_rate_per_s");
+  if (!(lambda.margin >= 0.0 && lambda.margin < 0.5)) fail("lambda.margin", "must be in [0, 0.5)");
   if (!(lambda.min_x_fraction >= 0.0 && lambda.min_x_fraction <= 1.0)) {
     fail("lambda.min_x_fraction", "must be in [0, 1]");
   }
@@ -191,6 +195,14 @@ void PvcOptions::validate(int dof) const {
     fail("start_velocity_tolerance_rad_s", "must be finite and > 0");
   }
   check_nonneg(beta1_epsilon, "beta1_epsilon");
+  for (const auto* v : {&velocity_limit, &acceleration_limit}) {
+    const char* field = v == &velocity_limit ? "velocity_limit" : "acceleration_limit";
+    if (v->size() == 0) continue;
+    if (v->size() != dof) fail(field, "expected " + std::to_string(dof) + " entries or none");
+    for (int i = 0; i < dof; ++i) {
+      if (!((*v)[i] > 0.0)) fail(std::string(field) + "[" + std::to_string(i) + "]", "must be > 0");
+    }
+  }
 }
 
 // --- PathVelocityController --------------------------------------------------------------
@@ -210,6 +222,32 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   if (nominal_.empty()) fail("nominal", "empty profile");
   options_.validate(n_);
   rigid_ = dynamic_cast<const RigidBodyModel*>(model_.get());
+  auto gains = [this](const Eigen::VectorXd& per_joint, double all) {
+    return per_joint.size() == n_ ? per_joint : Eigen::VectorXd::Constant(n_, all);
+  };
+  if (options_.inner_loop == InnerLoop::kComputedTorque) {
+    kp_ = gains(options_.joint_kp, options_.kp);
+    kv_ = gains(options_.joint_kv, options_.kv);
+    ki_ = gains(options_.joint_ki, options_.ki);
+    z_max_.resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      z_max_[i] = ki_[i] > 0.0 ? options_.integral_limit_rad_s2 / ki_[i] : 0.0;
+    }
+  } else {
+    kp_ = options_.pd_kp;
+    kv_ = options_.pd_kv;
+    ki_ = options_.pd_ki.size() == n_ ? options_.pd_ki : Eigen::VectorXd::Zero(n_);
+    // Same anti-windup idea in torque units: the integral torque within 10 % of the range.
+    z_max_.resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      const double hr = 0.5 * (options_.torque_max[i] - options_.torque_min[i]);
+      z_max_[i] = ki_[i] > 0.0 && std::isfinite(hr) ? 0.1 * hr / ki_[i] : kInf;
+    }
+  }
+  coulomb_.setZero(n_);
+  if (rigid_ != nullptr) {
+    for (int i = 0; i < n_; ++i) coulomb_[i] = rigid_->description().joints[i].friction.coulomb;
+  }
 
   tau_min_ = options_.torque_min;
   tau_max_ = options_.torque_max;
@@ -286,12 +324,9 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
   const double sd2 = sigma_dot_ * sigma_dot_;
   PvcStep& r = step_;
   if (options_.inner_loop == InnerLoop::kComputedTorque) {
-    const double z_max =
-        options_.ki > 0.0 ? options_.integral_limit_rad_s2 / options_.ki : 0.0;
     for (int i = 0; i < n_; ++i) {
-      const double z = std::clamp(integral_[i], -z_max, z_max);
-      accel_[i] = point_.d2[i] * sd2 + options_.kp * r.error[i] + options_.kv * e_dot_[i] +
-                  options_.ki * z;
+      accel_[i] = point_.d2[i] * sd2 + kp_[i] * r.error[i] + kv_[i] * e_dot_[i] +
+                  ki_[i] * integral_[i];
       accel2_[i] = accel_[i] + point_.d1[i];
     }
     tmp_ = q;
@@ -299,6 +334,14 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     inverse_dynamics(tmp_, tmp2_, accel_, r.beta2);
     inverse_dynamics(tmp_, tmp2_, accel2_, r.beta1);
     r.beta1 -= r.beta2;
+    // Coulomb feed-forward with the sign of the *reference* velocity, as industrial drives do:
+    // with the measured sign it flips with every sign change of a joint that is reversing or
+    // at rest, and the inner loop chatters (measured on the IRB140 wrist at the end of the
+    // path: no settling within 1 s). Known exactly only for the rigid-body model.
+    for (int i = 0; i < n_ && rigid_ != nullptr; ++i) {
+      auto sgn = [](double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); };
+      r.beta2[i] += coulomb_[i] * (sgn(r.qd_ref[i]) - sgn(qd[i]));
+    }
   } else {
     for (int i = 0; i < n_; ++i) {
       accel_[i] = point_.d2[i] * sd2;
@@ -308,14 +351,7 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     inverse_dynamics(r.q_ref, r.qd_ref, accel2_, r.beta1);
     r.beta1 -= r.beta2;
     for (int i = 0; i < n_; ++i) {
-      double integral_torque = 0.0;
-      if (options_.pd_ki.size() == n_ && options_.pd_ki[i] > 0.0) {
-        // Same anti-windup idea as above, the limit being 10 % of the joint's half range.
-        const double lim = std::isfinite(half_range_[i]) ? 0.1 * half_range_[i] : kInf;
-        integral_torque = std::clamp(options_.pd_ki[i] * integral_[i], -lim, lim);
-      }
-      r.beta2[i] += options_.pd_kp[i] * r.error[i] + options_.pd_kv[i] * e_dot_[i] +
-                    integral_torque;
+      r.beta2[i] += kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i];
     }
   }
 }
@@ -350,6 +386,48 @@ void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint
       hi = u;
       hi_joint = i;
     }
+  }
+}
+
+// Optional joint velocity and acceleration limits of the reference (METHODS.md §2 adds them to
+// the off-line problem; the nominal respects them, but the reference can exceed them while it
+// catches up with the nominal, v > u0). Acceleration: |f' sigma_ddot + f'' sigma_dot^2| <= A
+// per joint gives an interval like a torque row; velocity: sigma_dot at the end of the period
+// <= min_i v_i / |f'_i(sigma)|, i.e. sigma_ddot <= (that - sigma_dot) / h. Only the *upper*
+// ends are used: they stop the reference from going faster than the plan allowed, and never
+// restrict braking. (With the lower ends too, the IRB140 run on R1, whose plan brakes into the
+// end at the acceleration limits, arrived with speed: 0.75 mm overshoot instead of 0.05 mm.)
+// They rank below the torque limits: if they leave no torque-feasible sigma_ddot they are
+// dropped for the step and flagged.
+void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
+  const bool has_acc = options_.acceleration_limit.size() == n_;
+  const bool has_vel = options_.velocity_limit.size() == n_;
+  if (!has_acc && !has_vel) return;
+  double khi = kInf;
+  const double sd2 = sigma_dot_ * sigma_dot_;
+  double sd_max = kInf;
+  for (int i = 0; i < n_; ++i) {
+    const double fp = point_.d1[i];
+    if (std::abs(fp) <= 1e-12) continue;
+    if (has_acc) {
+      const double a = options_.acceleration_limit[i];
+      double l = (-a - point_.d2[i] * sd2) / fp;
+      double u = (a - point_.d2[i] * sd2) / fp;
+      if (fp < 0.0) std::swap(l, u);
+      khi = std::min(khi, u);
+    }
+    if (has_vel) sd_max = std::min(sd_max, options_.velocity_limit[i] / std::abs(fp));
+  }
+  if (has_vel && std::isfinite(sd_max)) {
+    khi = std::min(khi, (sd_max - sigma_dot_) / options_.period_s);
+  }
+  if (khi >= lo) {
+    if (khi < hi) {
+      hi = khi;
+      step_.upper_joint = -2;  // -2: a kinematic limit
+    }
+  } else {
+    step_.flags.kinematic_conflict = true;
   }
 }
 
@@ -414,8 +492,9 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   if (f.clipped_upper && !f.crossed) {
     if (lo.law == LambdaLaw::kRatio) {
       if (x0 >= lo.min_x_fraction * nominal_.x_max() && x0 > 0.0) {
-        const double cand = std::max(lo.lambda_min, sigma_dot_ * sigma_dot_ / x0);
-        if (cand < lambda_) {
+        const double ratio = sigma_dot_ * sigma_dot_ / x0;
+        const double cand = std::max(lo.lambda_min, ratio * (1.0 - lo.margin));
+        if (ratio < lambda_ * (1.0 - lo.margin) && cand < lambda_) {
           lambda_ = cand;
           lambda_joint_ = step_.upper_joint;
           ++counters_.lambda_cuts;
@@ -431,7 +510,10 @@ void PathVelocityController::update_lambda(double x0, double u0) {
     }
   } else if (!f.clipped_upper && !f.clipped_lower && !f.crossed &&
              (u0 >= 0.0 || lo.recover_while_braking)) {
-    lambda_ = std::min(1.0, lambda_ + h * lo.recovery_rate_per_s * (1.0 - lambda_));
+    const double headroom = step_.bound_max - step_.command;
+    if (lo.law != LambdaLaw::kRatio || headroom >= lo.margin * std::abs(step_.u_ref)) {
+      lambda_ = std::min(1.0, lambda_ + h * lo.recovery_rate_per_s * (1.0 - lambda_));
+    }
   }
 }
 
@@ -525,6 +607,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     r.flags.crossed = true;
     r.crossing_excess = min_max_excess(lo, hi, r.lower_joint, r.upper_joint);
   }
+  kinematic_bounds(lo, hi);
   // Never reverse along the path: sigma_ddot >= -sigma_dot / h, unless the torque limits need
   // more braking than that (they win: sigma then stops inside the period, see integrate()).
   const double guard = -sigma_dot_ / h;
@@ -599,16 +682,11 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   }
 
   // Integral of the joint errors, frozen while the torque cannot follow (anti-windup).
-  const bool integrate_errors =
-      !r.flags.torque_clamped && !r.flags.crossed &&
-      (options_.inner_loop == InnerLoop::kComputedTorque ? options_.ki > 0.0
-                                                         : options_.pd_ki.size() == n_);
-  if (integrate_errors) {
-    const double z_max = options_.inner_loop == InnerLoop::kComputedTorque
-                             ? options_.integral_limit_rad_s2 / options_.ki
-                             : kInf;
+  if (!r.flags.torque_clamped && !r.flags.crossed) {
     for (int i = 0; i < n_; ++i) {
-      integral_[i] = std::clamp(integral_[i] + h * r.error[i], -z_max, z_max);
+      if (ki_[i] > 0.0) {
+        integral_[i] = std::clamp(integral_[i] + h * r.error[i], -z_max_[i], z_max_[i]);
+      }
     }
   }
 
@@ -625,6 +703,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   counters_.singular_out_of_range += r.flags.singular_out_of_range;
   counters_.creeping += r.flags.creeping;
   counters_.start_hold += r.flags.start_hold;
+  counters_.kinematic_conflict += r.flags.kinematic_conflict;
   return r;
 }
 

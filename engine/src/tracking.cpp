@@ -51,6 +51,7 @@ const char* to_string(SlowdownReason reason) {
     case SlowdownReason::kEndCreep: return "end_creep";
     case SlowdownReason::kTorqueLimit: return "torque_limit";
     case SlowdownReason::kBrakingLimit: return "braking_limit";
+    case SlowdownReason::kKinematicLimit: return "kinematic_limit";
     case SlowdownReason::kScaledReference: return "scaled_reference";
     case SlowdownReason::kOther: return "other";
   }
@@ -293,6 +294,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       saturated_periods += at_limit;
     }
     res.lambda_min = std::min(res.lambda_min, st.lambda);
+    res.max_crossing_excess = std::max(res.max_crossing_excess, st.crossing_excess);
 
     // Events on rising edges.
     const PvcFlags& f = st.flags;
@@ -342,14 +344,16 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       } else if (f.creeping) {
         reason = SlowdownReason::kEndCreep;
       } else if (f.clipped_upper) {
-        reason = SlowdownReason::kTorqueLimit;
-        joint = st.upper_joint;
+        reason = st.upper_joint == -2 ? SlowdownReason::kKinematicLimit
+                                      : SlowdownReason::kTorqueLimit;
+        joint = std::max(st.upper_joint, -1);
       } else if (f.clipped_lower) {
-        reason = SlowdownReason::kBrakingLimit;
-        joint = st.lower_joint;
+        reason = st.lower_joint == -2 ? SlowdownReason::kKinematicLimit
+                                      : SlowdownReason::kBrakingLimit;
+        joint = std::max(st.lower_joint, -1);
       } else if (st.lambda < 1.0 - 1e-9) {
         reason = SlowdownReason::kScaledReference;
-        joint = pvc.lambda_joint();
+        joint = std::max(pvc.lambda_joint(), -1);
       } else {
         reason = SlowdownReason::kOther;
       }

@@ -11,6 +11,7 @@
 #include "database.hpp"
 #include "http_server.hpp"
 #include "job_queue.hpp"
+#include "robot_service.hpp"
 #include "runners.hpp"
 
 namespace optrack::server::app {
@@ -53,7 +54,8 @@ int run_server(const Config& config, const std::string& executable_dir) {
   const std::string solver = !config.solver.empty()
                                  ? config.solver
                                  : (std::filesystem::path(executable_dir) / "optrack-solver").string();
-  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver}));
+  jobs::RobotService robot;
+  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver}, robot));
 
   http::HttpOptions ho;
   ho.host = config.host;
@@ -65,7 +67,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   ho.keepalive_timeout_s = config.keepalive_timeout_s;
   ho.max_sse_streams = config.max_sse_streams;
   ho.api_token = config.api_token;
-  http::HttpServer server(ho, http::Services{db, queue, [&queue] { return queue.running(); }});
+  http::HttpServer server(ho, http::Services{db, queue, robot, [&queue] { return queue.running(); }});
   const int port = server.bind();
   queue.start();
 

@@ -68,7 +68,7 @@ const std::vector<Setting>& settings() {
       {"--keepalive-timeout-s", "OPTRACK_KEEPALIVE_TIMEOUT_S", "keepalive_timeout_s",
        "idle keep-alive timeout (default 2)",
        [](Config& c, const std::string& v) { c.keepalive_timeout_s = to_int("keepalive-timeout-s", v, 1, 600); }},
-      {"--max-sse-streams", "OPTRACK_MAX_SSE_STREAMS", "max_sse_streams", "concurrent SSE streams (default 4)",
+      {"--max-sse-streams", "OPTRACK_MAX_SSE_STREAMS", "max_sse_streams", "concurrent SSE streams, each holding an HTTP thread (default 16)",
        [](Config& c, const std::string& v) { c.max_sse_streams = to_int("max-sse-streams", v, 1, 1024); }},
       {"--queue-max", "OPTRACK_QUEUE_MAX", "queue_max", "max queued+running jobs; 503 beyond (default 10000)",
        [](Config& c, const std::string& v) { c.queue_max = to_int("queue-max", v, 1, 10000000); }},

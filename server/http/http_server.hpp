@@ -11,6 +11,7 @@ class Database;
 }
 namespace optrack::server::jobs {
 class JobQueue;
+class RobotService;
 }
 
 namespace optrack::server::http {
@@ -32,6 +33,7 @@ struct HttpOptions {
 struct Services {
   storage::Database& db;
   jobs::JobQueue& queue;
+  jobs::RobotService& robot;
   /// True when the database is open and migrated and the workers run.
   std::function<bool()> ready;
 };

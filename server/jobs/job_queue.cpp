@@ -148,11 +148,18 @@ void JobQueue::worker_loop(int /*index*/) {
     }
     std::optional<storage::ClaimedJob> job;
     try {
-      job = jobs_.claim(owner_, kinds_, options_.lease_ms);
+      // Claims are serialised in this process so that the resource check and the claim are
+      // one step: two workers can never both take a job needing the robot.
+      std::lock_guard claim_lock(claim_mutex_);
+      const auto kinds = eligible_kinds();
+      if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
+      if (job) {
+        const auto res = runners_.at(job->kind)->resource();
+        if (!res.empty()) resource_holders_[res] = job->id;
+      }
     } catch (const std::exception&) {
       job.reset();  // storage busy/failing: back off below and try again
     }
-    if (kinds_.empty()) job.reset();
     if (job) {
       signal_change();
       run_one(*job);
@@ -216,7 +223,31 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     std::lock_guard lock(cancel_mutex_);
     cancel_flags_.erase(job.id);
   }
+  const auto res = runners_.at(job.kind)->resource();
+  if (!res.empty()) {
+    {
+      std::lock_guard claim_lock(claim_mutex_);
+      resource_holders_.erase(res);
+    }
+    wake_workers(true);  // a job waiting for the resource may run now
+  }
   signal_change();
+}
+
+std::vector<std::string> JobQueue::eligible_kinds() {
+  std::vector<std::string> out;
+  for (const auto& [kind, runner] : runners_) {
+    const auto res = runner->resource();
+    if (runner->can_start() && (res.empty() || !resource_holders_.count(res))) out.push_back(kind);
+  }
+  return out;
+}
+
+std::optional<std::string> JobQueue::resource_holder(const std::string& resource) const {
+  std::lock_guard lock(claim_mutex_);
+  const auto it = resource_holders_.find(resource);
+  if (it == resource_holders_.end()) return std::nullopt;
+  return it->second;
 }
 
 void JobQueue::maintenance_loop() {

@@ -50,6 +50,13 @@ class JobRunner {
  public:
   virtual ~JobRunner() = default;
   virtual JobOutcome run(JobContext& context) = 0;
+  /// An exclusive resource the job needs while it runs (e.g. "robot": one identification or
+  /// tracking session on the simulated robot at a time). Jobs of such kinds stay queued
+  /// while another job holds the resource. Empty = none.
+  virtual std::string resource() const { return {}; }
+  /// False while jobs of this kind must not start (e.g. the robot's e-stop is latched); they
+  /// stay queued and are claimed once it turns true (after JobQueue::notify()).
+  virtual bool can_start() const { return true; }
 };
 
 struct QueueOptions {
@@ -99,6 +106,8 @@ class JobQueue {
   const std::string& owner() const { return owner_; }
   const QueueStats& stats() const { return stats_; }
   const QueueOptions& options() const { return options_; }
+  /// Id of the job holding `resource` in this process, if any.
+  std::optional<std::string> resource_holder(const std::string& resource) const;
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
   void signal_change();
@@ -116,6 +125,9 @@ class JobQueue {
   QueueOptions options_;
   std::map<std::string, std::unique_ptr<JobRunner>> runners_;
   std::vector<std::string> kinds_;
+  std::vector<std::string> eligible_kinds();  // kinds whose resource is free (claim_mutex_ held)
+  mutable std::mutex claim_mutex_;            // claims and resource bookkeeping
+  std::map<std::string, std::string> resource_holders_;  // resource -> job id
   std::string owner_;
   std::atomic<bool> running_{false};
   std::atomic<bool> stopping_{false};

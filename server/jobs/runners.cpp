@@ -5,7 +5,8 @@
 namespace optrack::server::jobs {
 
 std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
-                                                               const RunnerOptions& options) {
+                                                               const RunnerOptions& options,
+                                                               RobotService& /*robot*/) {
   std::map<std::string, std::unique_ptr<JobRunner>> runners;
   runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path});
   return runners;

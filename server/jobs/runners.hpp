@@ -6,6 +6,7 @@
 
 #include "database.hpp"
 #include "job_queue.hpp"
+#include "robot_service.hpp"
 
 namespace optrack::server::jobs {
 
@@ -14,6 +15,7 @@ struct RunnerOptions {
 };
 
 std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
-                                                               const RunnerOptions& options);
+                                                               const RunnerOptions& options,
+                                                               RobotService& robot);
 
 }  // namespace optrack::server::jobs

@@ -2,10 +2,12 @@
 # End-to-end: what the README's curl quick start shows, against a fresh optrackd on an
 # ephemeral port — upload R2's path, optimise it with R2's model and limits, poll, download
 # the trajectory as CSV, check the traverse time against the reference.
-# usage: quickstart.sh OPTRACKD REFERENCE_DIR
+# It also checks that the API and `optrack optimise` give the same traverse time.
+# usage: quickstart.sh OPTRACKD REFERENCE_DIR OPTRACK_CLI
 set -euo pipefail
 optrackd=$1
 ref=$2/R2.json
+cli=$3
 work=$(mktemp -d)
 trap 'kill "$pid" 2>/dev/null || true; wait "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
 
@@ -39,9 +41,12 @@ job_id=$(basename "$location")
 curl -sf -o "$work/traj.csv" "$base/v1/optimisations/$job_id/trajectory?format=csv&dt=0.004"
 head -1 "$work/traj.csv" | grep -q '^t,q1,q2,q3,q4,q5,q6,qd1'
 curl -sf -o "$work/opt.json" "$base/v1/optimisations/$job_id"
-python3 - "$work/opt.json" "$work/traj.csv" "$ref" <<'PY'
+"$cli" optimise --problem "$ref" > "$work/cli.json"
+python3 - "$work/opt.json" "$work/traj.csv" "$ref" "$work/cli.json" <<'PY'
 import csv, json, sys
 opt = json.load(open(sys.argv[1]))
+cli = json.load(open(sys.argv[4]))
+assert cli["traverse_time_s"] == opt["result"]["traverse_time_s"], (cli, opt["result"])
 T = opt["result"]["traverse_time_s"]
 Tref = json.load(open(sys.argv[3]))["reference"]["traverse_time_s"]
 rows = list(csv.reader(open(sys.argv[2])))[1:]

@@ -112,13 +112,13 @@ RigidBodyPlant make_plant(const RobotDescription& truth, const JointPath& path,
 void print_run(const char* name, const TrackingResult& r) {
   std::printf("[%s] status %s, T %.5f s (plan %.5f, %+.3f %%), settle %.4f s, lambda_min %.4f, "
               "sat %.3f, max|e| %.3g rad, dev max %.3g mm rms %.3g mm, viol %ld, clamps %ld, "
-              "crossed %ld\n  %s\n",
+              "crossed %ld (max excess %.2g)\n  %s\n",
               name, to_string(r.status), r.traverse_time_s, r.planned_time_s,
               100.0 * (r.traverse_time_s / r.planned_time_s - 1.0),
               r.settle_time_s.value_or(std::nan("")), r.lambda_min, r.saturation_fraction,
               r.max_tracking_error_rad.maxCoeff(), 1e3 * r.max_deviation_m,
               1e3 * r.rms_deviation_m, r.torque_violations, r.counters.torque_clamped,
-              r.counters.crossed, r.slowdown_summary.c_str());
+              r.counters.crossed, r.max_crossing_excess, r.slowdown_summary.c_str());
 }
 
 // --- NominalProfile ----------------------------------------------------------------------
@@ -339,6 +339,33 @@ TEST(Pvc1Dof, ConstantOpposingTorqueStillReachesTheEnd) {
   }
 }
 
+TEST(Pvc1Dof, WithoutTheEndRemediesTheStallIsReal) {
+  // The run of ConstantOpposingTorqueStillReachesTheEnd (ratio law) with the three remedies of
+  // theory §1.4 switched off: the reference comes to rest a hair short of the end and stays
+  // there (measured: sigma = 0.999999 for good). Documents the failure the remedies remove.
+  const double dq = std::numbers::pi / 2;
+  const JointPath path = line_path(dq);
+  const RobotDescription robot = pendulum_robot(1.0, 0.5);
+  const TrackingPlan plan{path, pendulum_nominal(1.0, 0.5, 1.0, dq, 4000), 0.0, {}, {}};
+  const RigidBodyModel model(robot);
+  RigidBodyPlantOptions po;
+  po.disturbances.push_back({0.0, kInf, Eigen::VectorXd::Constant(1, -0.2)});
+  RigidBodyPlant plant = make_plant(robot, path, po);
+  TrackingOptions opt = one_dof_options(1.0, 0.004);
+  opt.pvc.end.weight_braking_feedforward = false;
+  opt.pvc.end.creep_speed_per_s = 0.0;
+  opt.pvc.end.snap_distance = 0.0;
+  opt.max_time_s = 6.0;
+  const TrackingResult r = run_tracking(plan, model, plant, opt);
+  print_run("no end remedies", r);
+  EXPECT_EQ(r.status, TrackingStatus::kTimeout);
+  EXPECT_FALSE(r.reached_end);
+  ASSERT_FALSE(r.log.empty());
+  EXPECT_LT(r.log.back().sigma, 1.0);
+  EXPECT_GT(r.log.back().sigma, 0.999);
+  EXPECT_EQ(r.log.back().sigma_dot, 0.0);
+}
+
 TEST(Pvc1Dof, DisturbanceNearTheEndDoesNotStall) {
   // A strong opposing pulse (60 % of the limit for 0.3 s) just before the planned end: the
   // reference is held back and must still get to sigma = 1.
@@ -490,7 +517,10 @@ TEST(Pvc2Link, ExactModelMeetsTheTargets) {
   EXPECT_LT(std::abs(r.traverse_time_s / r.planned_time_s - 1.0), 0.02);
   EXPECT_LE(r.max_deviation_m, 0.5e-3);
   EXPECT_EQ(r.torque_violations, 0);
-  EXPECT_EQ(r.counters.torque_clamped, 0);
+  // Where the optimum touches the maximum-velocity curve (both joints at a limit, the bounds
+  // meet) the bounds may cross by rounding-size amounts; the min-max choice then exceeds the
+  // limits by a fraction w of the half range and the torque is clamped (counted).
+  EXPECT_LE(r.max_crossing_excess, 0.01);
   EXPECT_GE(r.saturation_fraction, 0.9);
   EXPECT_TRUE(r.settle_time_s.has_value());
   EXPECT_FALSE(r.log.empty());

@@ -118,14 +118,22 @@ struct IdentificationOptions {
   double vertical_force_N = 5.0;   ///< under the bar
   double speed_m_s = 0.02;         ///< sliding speed
   // --- phases ---
-  double search_speed_m_s = 0.01;
-  double vertical_search_speed_m_s = 0.004;
-  double contact_threshold_N = 1.5;           ///< |f_p| that ends the search
-  double vertical_contact_threshold_N = 1.0;  ///< F_V that ends the vertical search
+  double search_speed_m_s = 0.005;
+  double vertical_search_speed_m_s = 0.002;
+  double contact_threshold_N = 2.0;           ///< |f_p| that ends the search
+  double vertical_contact_threshold_N = 0.5;  ///< F_V that ends the vertical search
+  /// F_V held while searching sideways: light, so that the foot's friction (mu times this)
+  /// cannot reach contact_threshold_N.
+  double search_vertical_force_N = 1.0;
   double max_search_distance_m = 0.06;
+  double max_vertical_search_m = 0.015;
+  double settle_ramp_s = 0.2;  ///< the vertical reference ramps up over this time in settle
   double load_settle_s = 0.1;   ///< wait before measuring the tool load
   double load_measure_s = 0.4;  ///< averaging time of the load measurement
-  double settle_time_s = 0.3;   ///< forces within 10 % this long before sliding
+  /// Forces within settle_tolerance this long before sliding; 0 = slide at once (default:
+  /// at rest the contacts' static friction makes the force loops hunt, sliding settles them).
+  double settle_time_s = 0.0;
+  double settle_tolerance = 0.3;  ///< relative force error accepted as settled
   double settle_timeout_s = 4.0;
   double speed_ramp_s = 0.5;
   double retract_s = 0.3;
@@ -133,8 +141,13 @@ struct IdentificationOptions {
   double max_time_s = 600.0;
   // --- control ---
   double period_s = 0.004;
-  PiGains normal{2.0e-4, 1.0e-3};       ///< [(m/s)/N], [(m/s)/(N s)]
-  PiGains vertical{2.0e-4, 1.0e-3};
+  /// PI gains [(m/s)/N], [(m/s)/(N s)]. Crossover ~ k kp with k the stiffness the probe sees
+  /// in that direction: sideways mostly the wrist servo (joint 5 bending the stick, ~15 kN/m
+  /// with the default servo), vertically much stiffer (~1e5 N/m, joints 2, 3, 5 at short
+  /// lever arms). Both put the crossover near 10-15 rad/s, below what the ~25 ms of loop
+  /// delay (sensor sample, filter, servo lag) allows.
+  PiGains normal{8.0e-4, 3.0e-3};
+  PiGains vertical{1.2e-4, 4.0e-4};
   PiGains rotation{8.0, 16.0};          ///< on the angle phi: [1/s], [1/s^2]
   double tilt_gain_1_s = 4.0;           ///< keeps the sensor axis where it was at rest
   double max_correction_speed_m_s = 0.02;  ///< bound on each PI's velocity output
@@ -154,7 +167,10 @@ struct IdentificationOptions {
   void validate() const;
 };
 
-enum class IdentificationPhase { kMeasureLoad, kSearch, kSettle, kSlide, kRetract, kDone };
+/// Phases in order: hold and measure the tool load; rise until the foot touches the bar's
+/// underside; move along the search direction (foot touching lightly) until the stick
+/// touches the bar's side; settle the forces and the orientation; slide; retract.
+enum class IdentificationPhase { kMeasureLoad, kSearchUp, kSearch, kSettle, kSlide, kRetract, kDone };
 enum class IdentificationStatus {
   kRunning,
   kCompleted,        ///< slid to the end of the bar
@@ -162,6 +178,7 @@ enum class IdentificationStatus {
   kSettleTimeout,    ///< forces did not settle after contact
   kSlideLimit,       ///< max_slide_length_m or max_time_s reached before the end
   kSensorSaturated,
+  kStartUnreachable, ///< no joint configuration reaches the approach start (set by the run)
 };
 const char* to_string(IdentificationPhase phase);
 const char* to_string(IdentificationStatus status);
@@ -231,15 +248,17 @@ class IdentificationController {
   Eigen::Vector3d search_start_ = Eigen::Vector3d::Zero();
   // controllers
   double int_n_ = 0.0, int_v_ = 0.0, int_r_ = 0.0;
-  bool vertical_contact_ = false;
   double settled_for_ = 0.0;
   double slide_sign_ = 1.0;
   Eigen::Vector3d n_hat_ = Eigen::Vector3d::Zero();
+  Eigen::VectorXd q_next_;  // position reference of the next period
   Eigen::VectorXd q_prev_;
   Eigen::VectorXd qd_filt_;
   bool have_prev_ = false;
   Eigen::Vector3d last_p_contact_ = Eigen::Vector3d::Zero();
   int end_count_ = 0;
+  int armed_count_ = 0;
+  double contact_t0_ = 0.0;
   int end_trim_ = 0;
   Eigen::Vector3d retract_dir_ = Eigen::Vector3d::Zero();
   Jacobian jac_;

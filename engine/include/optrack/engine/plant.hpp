@@ -65,8 +65,16 @@ struct RigidBodyPlantOptions {
 };
 
 /// Forward dynamics of a RigidBodyModel, qdd = M(q)^-1 (tau + tau_dist - C(q, qd) qd - g(q)
-/// - F(qd)), integrated with a fixed step. Friction is Coulomb with sign(0) = 0, as in the
-/// model (no stiction). Allocation-free per step.
+/// - Fv qd - tau_c), integrated with a fixed step; the torques are held over the step.
+///
+/// Coulomb friction tau_c is decided once per step with stiction, not as Fc sign(qd) inside
+/// the integrator: with sign(qd) an explicit integrator chatters wherever a joint reverses or
+/// comes to rest (measured on the IRB140 wrist, Fc = 2.3 N m on 0.02 kg m^2: the velocity
+/// flipped sign every 1 ms step and the robot never settled). Per joint, with the velocity
+/// v = qd + h qdd_free the step would reach without Coulomb friction, the friction that stops
+/// the joint within the step is M_ii v / h (diagonal approximation of M); if that is within
+/// +-Fc the joint sticks (tau_c = M_ii v / h), otherwise it slides (tau_c = Fc sign(v)).
+/// Allocation-free per step.
 class RigidBodyPlant final : public Plant {
  public:
   /// `truth` is the *true* robot before the mismatch of `options` is applied. Throws
@@ -83,8 +91,11 @@ class RigidBodyPlant final : public Plant {
 
   /// Back to time 0 at the given state (empty = zeros); the held torque is set to zero.
   void reset(const Eigen::VectorXd& q0, const Eigen::VectorXd& qd0);
-  /// The true robot's model (mismatch applied).
+  /// The true robot's model (mismatch applied) without its Coulomb friction, which the plant
+  /// applies itself (see above; coulomb_nm()).
   const RigidBodyModel& model() const { return model_; }
+  /// The true Coulomb friction coefficients Fc [N m] (mismatch applied).
+  const Eigen::VectorXd& coulomb_nm() const { return coulomb_; }
   /// Motor torque currently held [N m].
   const Eigen::VectorXd& applied_torque() const { return tau_; }
   /// Disturbance torque at time t [N m] (sum of the active pulses).
@@ -92,6 +103,8 @@ class RigidBodyPlant final : public Plant {
 
  private:
   static RobotDescription apply_mismatch(RobotDescription d, const RigidBodyPlantOptions& o);
+  static Eigen::VectorXd coulomb_of(const RobotDescription& d, const RigidBodyPlantOptions& o);
+  static RobotDescription without_coulomb(RobotDescription d);
   void forward_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                         const Eigen::VectorXd& tau, Eigen::VectorXd& qdd);
 
@@ -99,6 +112,7 @@ class RigidBodyPlant final : public Plant {
   RigidBodyModel model_;
   double time_s_ = 0.0;
   long steps_ = 0;
+  Eigen::VectorXd coulomb_;
   Eigen::VectorXd q_, qd_, tau_;
   // Scratch for the integrator (sized once).
   Eigen::VectorXd total_, bias_, k1q_, k1v_, k2q_, k2v_, k3q_, k3v_, k4q_, k4v_, qs_, vs_, zero_;

@@ -75,9 +75,10 @@ class NominalProfile {
 /// gravity, friction) and PID on the joint errors e = q_ref - q, e_dot = qd_ref - qd.
 enum class InnerLoop {
   /// Computed torque (the default): beta1 = M(q) f'(sigma),
-  /// beta2 = M(q) (f'' sigma_dot^2 + kp e + kv e_dot + ki int e) + C(q, qd) qd + g(q) + F(qd),
-  /// all at the *measured* state. With an exact model the joint errors obey
-  /// e'' + kv e' + kp e + ki int e = 0, independent of the configuration.
+  /// beta2 = M(q) (f'' sigma_dot^2 + kp e + kv e_dot + ki int e) + C(q, qd) qd + g(q) + F,
+  /// at the *measured* state, except that Coulomb friction is compensated with the sign of
+  /// the reference velocity (F = Fv qd + Fc sign(qd_ref), rigid-body models). With an exact
+  /// model the joint errors obey e'' + kv e' + kp e + ki int e = 0, whatever the configuration.
   kComputedTorque,
   /// PD + feed-forward: beta1 = M(q_ref) f', beta2 = ID(q_ref, qd_ref, f'' sigma_dot^2) +
   /// Kp e + Kv e_dot + Ki int e with per-joint gains in torque units. Closer to an industrial
@@ -90,16 +91,23 @@ enum class InnerLoop {
 /// u_r = lambda u0 (a local time scaling by 1/sqrt(lambda), Hollerbach 1984).
 enum class LambdaLaw {
   kNone,  ///< lambda = 1 always
-  /// "ratio" law (recommended, theory §1.6): while the *upper* sigma_ddot bound clips the
-  /// command and x0(sigma) >= min_x_fraction * max x0, set
-  ///   lambda <- min(lambda, max(lambda_min, sigma_dot^2 / x0(sigma))),
-  /// i.e. pull the reference down to the speed actually reached. Otherwise, while no bound
-  /// clips, recover lambda <- lambda + h recovery_rate (1 - lambda). Idempotent while the
-  /// reference tracks the nominal (sigma_dot^2 / x0 = 1 on a time-optimal nominal that is
-  /// clipped at its upper bound almost all the time), so lambda stays 1 with an exact model.
+  /// "ratio" law (recommended, theory §1.6) with a margin m = LambdaOptions::margin. With
+  /// r = sigma_dot^2 / x0(sigma), the squared speed reached relative to the nominal's:
+  ///  - cut: while the *upper* sigma_ddot bound clips the command, x0(sigma) >= min_x_fraction
+  ///    * max x0 and r < lambda (1 - m):  lambda <- max(lambda_min, r (1 - m));
+  ///  - recover: while no bound clips, the command has a headroom of at least m |u_ref| to the
+  ///    upper bound and the nominal does not brake:  lambda <- lambda + h gamma_up (1 - lambda).
+  /// Without the margin (theory's plain law, m = 0) lambda settles at the reachable ratio,
+  /// e.g. 1/k for a k times heavier robot, and the lambda-scaled braking curves then need
+  /// *exactly* the true braking capability: the inner loop's feedback has no torque left, the
+  /// reference rises above the braking curve and arrives at the end with speed (measured,
+  /// 1-DOF +20 % inertia: sigma_dot = 0.07/s at the end, 3 mrad overshoot). With the margin,
+  /// lambda settles between r/(1+m) and r (1-m), which leaves about m of the dynamic torque
+  /// for feedback while braking; an exact model (r within m of 1) never cuts, so lambda stays 1.
   kRatio,
-  /// "rate" law: lambda_dot = -cut_rate while the upper bound clips, recovery as above.
-  /// Ratchets lambda down on a time-optimal nominal (theory §1.6); kept for comparison.
+  /// "rate" law: lambda_dot = -cut_rate while the upper bound clips, recovery as for kRatio
+  /// (without the headroom condition). Ratchets lambda down on a time-optimal nominal
+  /// (theory §1.6); kept for comparison.
   kRate,
 };
 
@@ -111,6 +119,10 @@ struct LambdaOptions {
   /// the paper's 6.5 s path.
   double recovery_rate_per_s = 0.5;
   double cut_rate_per_s = 0.5;       ///< gamma_dn [1/s] of the rate law
+  /// Margin m of the ratio law, in [0, 0.5): dead band of the cut and braking reserve (see
+  /// kRatio). 0.03 leaves 3 % of the dynamic torque for feedback after a cut, at about 1.5 %
+  /// more time in runs with model error, and none in runs without.
+  double margin = 0.03;
   /// The ratio sigma_dot^2 / x0 is ill-conditioned where x0 -> 0 (start and end of the path,
   /// theory §1.6 rule 4): cuts only where x0 >= min_x_fraction * max x0.
   double min_x_fraction = 0.02;
@@ -160,19 +172,32 @@ struct PvcOptions {
   /// then not trackable at full speed (lambda adapts); plan with tau~ to avoid that.
   double torque_reserve = 0.0;
   InnerLoop inner_loop = InnerLoop::kComputedTorque;
-  /// Computed-torque gains, the same for every joint [1/s^2], [1/s], [1/s^3]. Default: a
-  /// triple pole at -20 rad/s of s^3 + kv s^2 + kp s + ki (kv = 3w, kp = 3w^2, ki = w^3),
-  /// i.e. w h = 0.08 at 4 ms and 0.24 at 12 ms. The integral removes the static error of an
+  /// Computed-torque gains [1/s^2], [1/s], [1/s^3], the same for every joint unless
+  /// joint_kp/kv/ki are given. Default: a triple pole at -30 rad/s of s^3 + kv s^2 + kp s +
+  /// ki (kv = 3w, kp = 3w^2, ki = w^3): w h = 0.12 at 4 ms, 0.36 at 12 ms (measured on the
+  /// 2-link test arm: max TCP deviation 0.025 mm against 0.05 mm with w = 20, and 0.11 mm
+  /// against 0.24 mm with +20 % inertia). The integral removes the static error of an
   /// unmodelled payload's gravity.
-  double kp = 1200.0;
-  double kv = 60.0;
-  double ki = 8000.0;
+  double kp = 2700.0;
+  double kv = 90.0;
+  double ki = 27000.0;
+  /// Per-joint computed-torque gains (dof entries each, or empty = kp/kv/ki for all). Useful
+  /// where friction is large against the joint's inertia (a robot's wrist): the gains act in
+  /// acceleration units, so their torque is M_ii times smaller there.
+  Eigen::VectorXd joint_kp, joint_kv, joint_ki;
   /// |ki * int e| is limited to this per joint [rad/s^2] (anti-windup, together with freezing
   /// the integral while the torque is clamped or the bounds cross).
   double integral_limit_rad_s2 = 50.0;
   /// PD + feed-forward gains per joint [N m/rad], [N m s/rad], [N m/(rad s)] (kPdFeedForward
-  /// only; sizes dof, ki may be empty = 0).
+  /// only; sizes dof, ki may be empty = 0). The integral torque is limited to 10 % of the
+  /// joint's half range.
   Eigen::VectorXd pd_kp, pd_kv, pd_ki;
+  /// Optional joint velocity [rad/s] and acceleration [rad/s^2] limits of the reference
+  /// (dof entries each, or empty = none; +inf entries allowed). They only cap sigma_ddot from
+  /// above (the reference never goes faster than the plan allowed; braking is never limited
+  /// by them), and rank below the torque limits: dropped for a step (and flagged) if they
+  /// leave no torque-feasible sigma_ddot.
+  Eigen::VectorXd velocity_limit, acceleration_limit;
   LambdaOptions lambda;
   EndOptions end;
   /// Start from rest: sigma is held at 0 (sigma_ddot = 0) until every |e_i| < start_tolerance
@@ -196,6 +221,7 @@ struct PvcFlags {
   bool torque_clamped = false;    ///< tau clamped to the hard limits (safety net, counted)
   bool guard_overridden = false;  ///< torque needs sigma_ddot < -sigma_dot/h: sigma stops within h
   bool singular_out_of_range = false;  ///< a joint with beta1 ~ 0 has beta2 outside tau~
+  bool kinematic_conflict = false;  ///< velocity/acceleration limits dropped for this step
   bool creeping = false;          ///< end remedy (ii) raised the command
   /// Held at sigma = 0 until on the path: sigma_ddot = 0 and tau = beta2 (the inner loop
   /// regulates to f(0)), clamped to the hard limits if it must be (then torque_clamped too).
@@ -211,6 +237,7 @@ struct PvcCounters {
   long steps = 0;
   long clipped_upper = 0, clipped_lower = 0, crossed = 0, torque_clamped = 0;
   long guard_overridden = 0, singular_out_of_range = 0, creeping = 0, start_hold = 0;
+  long kinematic_conflict = 0;
   long lambda_cuts = 0;  ///< steps in which lambda was lowered
 };
 
@@ -231,8 +258,10 @@ struct PvcStep {
   double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]
   double u_ref = 0.0;          ///< lambda u0(sigma) [1/s^2]
   double t_nominal = 0.0;      ///< t0(sigma) [s]
-  int upper_joint = -1;        ///< joint whose torque bound is the upper bound (-1: none)
-  int lower_joint = -1;        ///< joint whose torque bound is the lower bound (-1: none/guard)
+  /// Joint whose torque bound is the upper / lower bound; -1: none (or the no-reverse guard),
+  /// -2: a velocity or acceleration limit.
+  int upper_joint = -1;
+  int lower_joint = -1;
   Eigen::VectorXd q_ref, qd_ref, qdd_ref;  ///< f(sigma), f' sigma_dot, f' sigma_ddot + f'' sigma_dot^2
   Eigen::VectorXd error;       ///< q_ref - q at the start of the step [rad]
   Eigen::VectorXd tau;         ///< commanded torque for this period [N m]
@@ -293,6 +322,7 @@ class PathVelocityController {
                      const Eigen::Ref<const Eigen::VectorXd>& qd);
   void torque_bounds(double& lo, double& hi, int& lo_joint, int& hi_joint);
   double min_max_excess(double& lo, double& hi, int& lo_joint, int& hi_joint) const;
+  void kinematic_bounds(double& lo, double& hi);
   void update_lambda(double x0, double u0);
   void integrate();
 
@@ -313,6 +343,8 @@ class PathVelocityController {
 
   // Derived constants and scratch (sized once; step() does not allocate).
   Eigen::VectorXd tau_min_, tau_max_, tau_lo_, tau_hi_, half_range_;
+  Eigen::VectorXd coulomb_;  // Fc of the rigid-body model (zeros for other models) [N m]
+  Eigen::VectorXd kp_, kv_, ki_, z_max_;  // per-joint inner-loop gains and integral limits
   PathPoint point_;
   Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
   PvcStep step_;

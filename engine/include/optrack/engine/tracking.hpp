@@ -113,6 +113,7 @@ enum class SlowdownReason {
   kEndCreep,         ///< end-of-path remedy
   kTorqueLimit,      ///< the upper sigma_ddot bound clipped (a joint at its limit)
   kBrakingLimit,     ///< the lower bound clipped (braking side)
+  kKinematicLimit,   ///< a joint velocity or acceleration limit of the reference clipped
   kScaledReference,  ///< lambda < 1 (attributed to the joint of the last cut)
   kOther,            ///< unsaturated (discretisation, catching up: may be negative)
 };
@@ -169,6 +170,10 @@ struct TrackingResult {
   /// output; must be 0).
   long torque_violations = 0;
   long reserve_excursions = 0;  ///< periods with a torque beyond tau~ (within the hard limits)
+  /// Largest normalised excess w over tau~ of a crossed-bounds step (theory §1.5; a fraction
+  /// of the half range; 0 if the bounds never crossed). A time-optimal nominal touching the
+  /// maximum-velocity curve gives w of a few 1e-3 there (both bounds meet).
+  double max_crossing_excess = 0.0;
   /// max over the run and joints of |tau - mid| / half range (1 = at a hard limit).
   double max_torque_ratio = 0.0;
   PvcCounters counters;

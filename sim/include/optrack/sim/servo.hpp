@@ -34,7 +34,9 @@ struct ServoOptions {
   double bandwidth_hz = 20.0;
   double damping_ratio = 1.0;  ///< zeta of the PD [-]
   /// Corner frequency of the integral action [Hz] (Ki = Kp * 2 pi integral_hz); 0 = PD only.
-  double integral_hz = 2.0;
+  /// Kept well below the bandwidth: an integrator makes the arm infinitely stiff at low
+  /// frequency, which a force loop closed around the servo sees as a second integrator.
+  double integral_hz = 0.5;
   /// The integral term is clamped to this fraction of the joint's torque range [-].
   double integral_limit_fraction = 0.2;
   bool gravity_feedforward = true;   ///< add g(q) from the robot's model

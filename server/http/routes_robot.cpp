@@ -1,0 +1,54 @@
+// /v1/robot: the simulated IRB140, its state, and the latched e-stop.
+#include "http_internal.hpp"
+#include "job_queue.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "robot_service.hpp"
+
+namespace optrack::server::http::internal {
+
+namespace {
+
+nlohmann::json state_json(const jobs::RobotService::Snapshot& s) {
+  nlohmann::json j{{"mode", s.mode}, {"estop_latched", s.estop_latched}, {"sim_time_s", s.sim_time_s},
+                   {"q", s.q}, {"qd", s.qd}};
+  j["session"] = s.session_id ? nlohmann::json{{"id", *s.session_id}, {"kind", *s.session_kind},
+                                               {"job", "/v1/jobs/" + *s.session_id}}
+                              : nlohmann::json(nullptr);
+  return j;
+}
+
+}  // namespace
+
+void add_robot_routes(Router& router, Context ctx) {
+  router.add("GET", "/v1/robot", "/v1/robot", [](const httplib::Request&, httplib::Response& res) {
+    const auto robot = api::builtin_robot("irb140");
+    write_json(res, 200,
+               {{"robot", api::robot_to_json(robot)},
+                {"control_period_s", 0.004},
+                {"servo_period_s", 0.001},
+                {"sensor", {{"model", "JR3 100M40A"}, {"sample_rate_hz", 250}}},
+                {"simulation", "Bullet 3.24 btMultiBody, double precision, 1 kHz"}});
+  });
+  router.add("GET", "/v1/robot/state", "/v1/robot/state", [ctx](const httplib::Request&, httplib::Response& res) {
+    write_json(res, 200, state_json(ctx.services.robot.snapshot()));
+  });
+  router.add("POST", "/v1/robot/state:estop", "/v1/robot/state:estop",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               (void)parse_json_body(req);
+               ctx.services.robot.estop();
+               ctx.services.queue.notify();
+               write_json(res, 200, state_json(ctx.services.robot.snapshot()));
+             });
+  router.add("POST", "/v1/robot/state:reset", "/v1/robot/state:reset",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               (void)parse_json_body(req);
+               if (!ctx.services.robot.reset()) {
+                 throw api::ApiError(409, "estop_not_latched", "No e-stop to reset",
+                                     "the robot is not in e-stop");
+               }
+               ctx.services.queue.notify();
+               write_json(res, 200, state_json(ctx.services.robot.snapshot()));
+             });
+}
+
+}  // namespace optrack::server::http::internal

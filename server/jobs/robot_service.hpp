@@ -1,0 +1,48 @@
+#pragma once
+// The simulated robot as a shared resource: who uses it (one identification or tracking
+// session at a time, enforced by the queue's "robot" resource), the latched e-stop, and the
+// last joint state a session reported. Thread-safe; owned by the composition root.
+#include <atomic>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace optrack::server::jobs {
+
+inline constexpr const char* kRobotResource = "robot";
+
+class RobotService {
+ public:
+  struct Snapshot {
+    std::string mode;  ///< "idle" | "busy" | "estop"
+    std::optional<std::string> session_id;
+    std::optional<std::string> session_kind;
+    bool estop_latched = false;
+    std::vector<double> q;   ///< last reported joint positions [rad] (empty before any session)
+    std::vector<double> qd;  ///< [rad/s]
+    double sim_time_s = 0.0;
+  };
+
+  Snapshot snapshot() const;
+  /// Latches the e-stop: the running session stops within one control period (its control
+  /// loop polls estopped()), and no session starts until reset().
+  void estop();
+  /// Clears a latched e-stop; false if it was not latched. Never restarts motion.
+  bool reset();
+  bool estopped() const { return estop_.load(); }
+
+  /// Called by session runners.
+  void begin_session(const std::string& id, const std::string& kind);
+  void end_session(const std::string& id);
+  void report_state(const std::vector<double>& q, const std::vector<double>& qd, double sim_time_s);
+
+ private:
+  mutable std::mutex mutex_;
+  std::atomic<bool> estop_{false};
+  std::optional<std::string> session_id_, session_kind_;
+  std::vector<double> q_, qd_;
+  double sim_time_s_ = 0.0;
+};
+
+}  // namespace optrack::server::jobs

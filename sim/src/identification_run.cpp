@@ -1,0 +1,286 @@
+#include "optrack/sim/identification_run.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <utility>
+
+namespace optrack::sim {
+
+namespace {
+
+Eigen::Vector3d horizontal(const Eigen::Vector3d& v, const Eigen::Vector3d& up) { return v - v.dot(up) * up; }
+
+double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const double na = a.norm(), nb = b.norm();
+  if (na == 0.0 || nb == 0.0) return 0.0;
+  return std::atan2(a.cross(b).norm(), a.dot(b));
+}
+
+// Ground truth of one TCP pose against the simulated bar.
+struct Truth {
+  double lateral = 0.0, vertical = 0.0, orientation = 0.0, s = 0.0;
+};
+
+Truth truth_of(const BarGeometry& bar, const Eigen::Isometry3d& tcp, const Eigen::Vector3d& up,
+               double stick_radius, double nominal_radius) {
+  Truth t;
+  const BarClosest c = bar.closest(tcp.translation());
+  const Eigen::Vector3d d = tcp.translation() - c.point;
+  const double vert = d.dot(up);
+  const Eigen::Vector3d d_lat = d - vert * up;
+  const double lat = d_lat.norm();
+  t.lateral = lat - (bar.radius_m() + stick_radius);
+  t.vertical = vert - (nominal_radius - bar.radius_m());
+  t.s = c.s_m;
+  const Eigen::Vector3d arm = horizontal(tcp.linear().col(0), up);
+  if (lat > 0.0 && arm.norm() > 0.0) {
+    const Eigen::Vector3d inward = -d_lat / lat;
+    const Eigen::Vector3d a = arm.normalized();
+    t.orientation = std::atan2(a.cross(inward).dot(up), a.dot(inward));
+  }
+  return t;
+}
+
+// Seeds for the start pose: elbow up, flange down, the probe's arm along the search direction.
+std::vector<Eigen::VectorXd> ik_seeds(const Eigen::Vector3d& p, int dof) {
+  std::vector<Eigen::VectorXd> seeds;
+  const double q1 = std::atan2(p.y(), p.x());
+  for (const double q6 : {std::numbers::pi, -std::numbers::pi, 0.0}) {
+    for (const double q23 : {0.3, 0.0, 0.6}) {
+      Eigen::VectorXd s = Eigen::VectorXd::Zero(dof);
+      if (dof >= 6) {
+        s << q1, q23, q23, 0.0, std::numbers::pi / 2 - 2.0 * q23, q6;
+      }
+      seeds.push_back(s);
+    }
+  }
+  return seeds;
+}
+
+}  // namespace
+
+IdentificationResult run_identification(const engine::RobotDescription& robot, const IdentificationRunOptions& opt) {
+  robot.validate();
+  if (!(opt.normal_force_N > 0.0) || !(opt.vertical_force_N > 0.0) || !(opt.speed_m_s > 0.0)) {
+    throw std::invalid_argument("IdentificationRunOptions: forces and speed must be > 0");
+  }
+  if (!(opt.path_period_s > 0.0) || !(opt.path_smoothing_s >= 0.0) || !(opt.max_sim_time_s > 0.0)) {
+    throw std::invalid_argument("IdentificationRunOptions: path_period_s > 0, path_smoothing_s >= 0, max_sim_time_s > 0");
+  }
+  IdentificationResult result;
+  const ProbeTool probe = make_probe_tool(opt.probe);
+  const BarGeometry bar(opt.bar, opt.bar_geometry);
+  const Eigen::Vector3d up = -robot.gravity_m_s2.normalized();
+  const double r_stick = probe.geometry.stick_radius_m;
+  const double r_nominal = probe.geometry.nominal_bar_radius_m;
+  result.approach = opt.bar.approach ? *opt.bar.approach : derived_approach(bar, r_stick, r_nominal);
+  const BarApproach& approach = result.approach;
+
+  // --- start pose by inverse kinematics ---
+  const engine::RigidBodyModel model(robot, probe.total);
+  Eigen::Vector3d x = horizontal(approach.search_direction, up);
+  if (x.norm() < 1e-9) throw std::invalid_argument("approach/search_direction: must not be vertical");
+  x.normalize();
+  const Eigen::Vector3d z = -up;
+  Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
+  target.linear().col(0) = x;
+  target.linear().col(1) = z.cross(x);
+  target.linear().col(2) = z;
+  target.translation() = approach.start_m;
+  bool found = false;
+  for (const Eigen::VectorXd& seed : ik_seeds(approach.start_m, robot.dof())) {
+    const engine::IkResult ik = engine::inverse_kinematics(model, probe.tcp, target, seed);
+    if (ik.converged) {
+      result.start_q = ik.q;
+      found = true;
+      break;
+    }
+  }
+  if (!found) {
+    result.status = engine::IdentificationStatus::kStartUnreachable;
+    result.message = "no joint configuration reaches the approach start";
+    return result;
+  }
+
+  // --- the scene ---
+  SceneOptions so;
+  so.robot = robot;
+  so.initial_q = result.start_q;
+  Jr3Options jr3 = opt.sensor;
+  jr3.seed = opt.seed;
+  so.tool = probe_tool_options(probe, jr3);
+  so.bar = opt.bar;
+  so.bar_geometry = opt.bar_geometry;
+  so.servo = opt.servo;
+  so.contact = opt.contact;
+  so.joint_friction = opt.joint_friction;
+  Scene scene(so);
+  const BarGeometry& truth_bar = *scene.bar();
+
+  // --- the controller ---
+  engine::IdentificationOptions co = opt.controller;
+  co.sensor_in_tool = probe.sensor_frame;
+  co.tcp_in_tool = probe.tcp;
+  co.stick_radius_m = r_stick;
+  co.search_direction = approach.search_direction;
+  co.up = up;
+  co.slide_direction = approach.slide_direction;
+  co.normal_force_N = opt.normal_force_N;
+  co.vertical_force_N = opt.vertical_force_N;
+  co.speed_m_s = opt.speed_m_s;
+  co.period_s = so.step_s * so.control_period_steps;
+  engine::IdentificationController ctl(model, co);
+
+  // --- the loop ---
+  std::vector<IdentificationSample> samples;
+  double acc_normal = 0.0, acc_vertical = 0.0;
+  Eigen::Vector3d acc_dir = Eigen::Vector3d::Zero();
+  int acc_n = 0;
+  double slide_start = -1.0, slide_end = -1.0;
+  const auto wall0 = std::chrono::steady_clock::now();
+  while (!ctl.done() && scene.time_s() < opt.max_sim_time_s) {
+    const Eigen::VectorXd q = scene.q();
+    const Jr3Sample& s = scene.sensor_sample();
+    const engine::IdentificationCommand& cmd = ctl.update(q, s.wrench, s.any_saturated());
+    const engine::IdentificationTelemetry& tel = ctl.telemetry();
+    if (tel.log_sample) {
+      if (slide_start < 0.0) slide_start = scene.time_s();
+      slide_end = scene.time_s();
+      IdentificationSample smp;
+      smp.t_s = scene.time_s();
+      smp.q = q;
+      smp.tcp_m = tel.tcp.translation();
+      smp.tcp_rotation = Eigen::Quaterniond(tel.tcp.linear());
+      smp.measured_force_N = tel.force_N;
+      smp.measured_normal_N = tel.normal_force_N;
+      smp.measured_vertical_N = tel.vertical_force_N;
+      if (acc_n > 0) {
+        smp.true_normal_N = acc_normal / acc_n;
+        smp.true_vertical_N = acc_vertical / acc_n;
+      }
+      const Truth tr = truth_of(truth_bar, tel.tcp, up, r_stick, r_nominal);
+      smp.lateral_deviation_m = tr.lateral;
+      smp.vertical_deviation_m = tr.vertical;
+      smp.orientation_error_rad = tr.orientation;
+      smp.s_on_bar_m = tr.s;
+      const Eigen::Vector3d true_dir = horizontal(acc_dir, up);
+      smp.measured_normal_angle_rad = angle_between(tel.planar_force_N, true_dir);
+      smp.corrected_normal_angle_rad = angle_between(tel.normal_dir, true_dir);
+      samples.push_back(std::move(smp));
+    }
+    scene.set_references({cmd.q_ref, cmd.qd_ref, {}});
+    acc_normal = acc_vertical = 0.0;
+    acc_dir.setZero();
+    acc_n = 0;
+    for (int k = 0; k < so.control_period_steps; ++k) {
+      scene.step();
+      for (const ProbeContact& c : scene.probe_contacts()) {
+        if (c.part == 0) {
+          acc_normal += c.normal_force_N;
+          acc_dir += c.normal_force_N * c.normal;
+        } else if (c.part == 1) {
+          acc_vertical += c.normal_force_N;
+        }
+      }
+      ++acc_n;
+    }
+    if (opt.observer) opt.observer(scene, tel);
+  }
+  const auto wall1 = std::chrono::steady_clock::now();
+  result.status = ctl.done() ? ctl.status() : engine::IdentificationStatus::kSlideLimit;
+  if (!ctl.done()) result.message = "max_sim_time_s reached";
+  if (result.status == engine::IdentificationStatus::kCompleted) {
+    // Drop the samples taken while the end was being detected (the probe was leaving).
+    const auto trim = static_cast<std::size_t>(std::min<std::size_t>(ctl.end_trim_samples(), samples.size()));
+    samples.resize(samples.size() - trim);
+  }
+
+  // --- figures ---
+  IdentificationFigures& fig = result.figures;
+  fig.sim_time_s = scene.time_s();
+  fig.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
+  fig.realtime_factor = fig.wall_time_s > 0.0 ? fig.sim_time_s / fig.wall_time_s : 0.0;
+  fig.slide_time_s = slide_start >= 0.0 ? slide_end - slide_start : 0.0;
+  fig.bar_length_m = truth_bar.length_m();
+  fig.samples = static_cast<int>(samples.size());
+  if (!samples.empty()) {
+    double sum_lat2 = 0.0, sum_v2 = 0.0, sum_en2 = 0.0, sum_ev2 = 0.0, sum_o2 = 0.0;
+    double sum_fa = 0.0, sum_ca = 0.0;
+    int within = 0, within_meas = 0, within_v = 0;
+    for (const IdentificationSample& s : samples) {
+      sum_lat2 += s.lateral_deviation_m * s.lateral_deviation_m;
+      fig.raw_max_deviation_m = std::max(fig.raw_max_deviation_m, std::abs(s.lateral_deviation_m));
+      sum_v2 += s.vertical_deviation_m * s.vertical_deviation_m;
+      const double en = s.true_normal_N - opt.normal_force_N;
+      const double ev = s.true_vertical_N - opt.vertical_force_N;
+      sum_en2 += en * en;
+      sum_ev2 += ev * ev;
+      within += std::abs(en) <= 0.1 * opt.normal_force_N ? 1 : 0;
+      within_v += std::abs(ev) <= 0.1 * opt.vertical_force_N ? 1 : 0;
+      within_meas += std::abs(s.measured_normal_N - opt.normal_force_N) <= 0.1 * opt.normal_force_N ? 1 : 0;
+      fig.orientation_max_error_rad = std::max(fig.orientation_max_error_rad, std::abs(s.orientation_error_rad));
+      sum_o2 += s.orientation_error_rad * s.orientation_error_rad;
+      sum_fa += s.measured_normal_angle_rad;
+      sum_ca += s.corrected_normal_angle_rad;
+      fig.friction_angle_max_rad = std::max(fig.friction_angle_max_rad, s.measured_normal_angle_rad);
+      fig.corrected_angle_max_rad = std::max(fig.corrected_angle_max_rad, s.corrected_normal_angle_rad);
+    }
+    const double n = static_cast<double>(samples.size());
+    fig.raw_rms_deviation_m = std::sqrt(sum_lat2 / n);
+    fig.vertical_rms_deviation_m = std::sqrt(sum_v2 / n);
+    fig.normal_force_rms_error_N = std::sqrt(sum_en2 / n);
+    fig.vertical_force_rms_error_N = std::sqrt(sum_ev2 / n);
+    fig.force_within_10pct_fraction = within / n;
+    fig.measured_force_within_10pct_fraction = within_meas / n;
+    fig.vertical_force_within_10pct_fraction = within_v / n;
+    fig.orientation_rms_error_rad = std::sqrt(sum_o2 / n);
+    fig.friction_angle_mean_rad = sum_fa / n;
+    fig.corrected_angle_mean_rad = sum_ca / n;
+  }
+
+  // --- the identified path: smoothed, decimated joint samples ---
+  result.path.name = opt.name;
+  result.path.source = "identification:" + opt.bar.name;
+  if (samples.size() >= 4) {
+    const int dof = robot.dof();
+    const double period = co.period_s;
+    Eigen::MatrixXd raw(static_cast<Eigen::Index>(samples.size()), dof);
+    for (std::size_t i = 0; i < samples.size(); ++i) raw.row(static_cast<Eigen::Index>(i)) = samples[i].q.transpose();
+    const int half = static_cast<int>(std::lround(opt.path_smoothing_s / period));
+    const Eigen::MatrixXd smooth = engine::smooth_samples(raw, half);
+    const int every = std::max(1, static_cast<int>(std::lround(opt.path_period_s / period)));
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = 0; i < smooth.rows(); i += every) rows.push_back(i);
+    if (rows.back() != smooth.rows() - 1) rows.push_back(smooth.rows() - 1);
+    result.path.q.resize(static_cast<Eigen::Index>(rows.size()), dof);
+    double sum2 = 0.0, smin = truth_bar.length_m(), smax = 0.0;
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      result.path.q.row(static_cast<Eigen::Index>(k)) = smooth.row(rows[k]);
+      result.path.t.push_back(samples[static_cast<std::size_t>(rows[k])].t_s - samples.front().t_s);
+      const Eigen::Isometry3d tcp = model.tool_pose(smooth.row(rows[k]).transpose()) * probe.tcp;
+      const Truth tr = truth_of(truth_bar, tcp, up, r_stick, r_nominal);
+      sum2 += tr.lateral * tr.lateral;
+      fig.max_deviation_m = std::max(fig.max_deviation_m, std::abs(tr.lateral));
+      smin = std::min(smin, tr.s);
+      smax = std::max(smax, tr.s);
+    }
+    fig.rms_deviation_m = std::sqrt(sum2 / static_cast<double>(rows.size()));
+    fig.path_samples = static_cast<int>(rows.size());
+    fig.covered_from_m = smin;
+    fig.covered_to_m = smax;
+    fig.coverage = std::max(0.0, smax - smin) / truth_bar.length_m();
+  } else if (result.status == engine::IdentificationStatus::kCompleted) {
+    result.status = engine::IdentificationStatus::kSlideLimit;
+    result.message = "the slide produced fewer than 4 samples";
+  }
+  if (opt.keep_samples) result.samples = std::move(samples);
+  if (result.message.empty() && result.status != engine::IdentificationStatus::kCompleted) {
+    result.message = std::string("identification ended with status ") + engine::to_string(result.status);
+  }
+  return result;
+}
+
+}  // namespace optrack::sim

@@ -15,9 +15,10 @@ add_library(optrack_api
   src/json_util.cpp
   src/robot_json.cpp
   src/solve_request.cpp
+  src/identification_json.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/robot_models_embedded.cpp
 )
 target_include_directories(optrack_api PUBLIC include PRIVATE src ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(optrack_api PUBLIC optrack_engine nlohmann_json::nlohmann_json)
+target_link_libraries(optrack_api PUBLIC optrack_engine optrack_sim nlohmann_json::nlohmann_json)
 optrack_target_defaults(optrack_api)

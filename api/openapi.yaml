@@ -19,6 +19,8 @@ tags:
   - name: paths
   - name: optimisations
   - name: jobs
+  - name: robot
+  - name: identifications
 paths:
   /livez:
     get:
@@ -263,6 +265,115 @@ paths:
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
+  /v1/robot:
+    get:
+      tags: [robot]
+      summary: The simulated robot (description, limits, model parameters, sensor, rates).
+      responses:
+        "200":
+          description: The robot.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [robot, control_period_s]
+                properties:
+                  robot: {type: object, description: "Robot description (docs/robot-format.md)."}
+                  control_period_s: {type: number}
+                  servo_period_s: {type: number}
+                  sensor: {type: object}
+                  simulation: {type: string}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+  /v1/robot/state:
+    get:
+      tags: [robot]
+      summary: "idle | busy (a session) | estop (latched), and the last joint state."
+      responses:
+        "200":
+          description: The state.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/RobotState"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+  /v1/robot/state:estop:
+    post:
+      tags: [robot]
+      summary: Stop any running session within one control period; latched until reset.
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema: {type: object}
+      responses:
+        "200":
+          description: Latched; the body is the state.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/RobotState"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+  /v1/robot/state:reset:
+    post:
+      tags: [robot]
+      summary: Clear a latched e-stop (never restarts motion).
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema: {type: object}
+      responses:
+        "200":
+          description: Cleared; the body is the state.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/RobotState"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "409": {$ref: "#/components/responses/Conflict"}
+  /v1/identifications:
+    post:
+      tags: [identifications]
+      summary: Identify a path by contact-force control along a bar (a job on the robot).
+      parameters:
+        - {$ref: "#/components/parameters/IdempotencyKey"}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: "#/components/schemas/IdentificationRequest"}
+      responses:
+        "202":
+          description: Accepted; the body is the job.
+          headers:
+            Location: {$ref: "#/components/headers/Location"}
+            Retry-After: {$ref: "#/components/headers/RetryAfter"}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "409": {$ref: "#/components/responses/Conflict"}
+        "422": {$ref: "#/components/responses/Invalid"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/identifications/{id}:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      tags: [identifications]
+      summary: Request, figures against the true bar, and the identified path's link.
+      responses:
+        "200":
+          description: The identification.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [id, job, request]
+                properties:
+                  id: {type: string}
+                  job: {$ref: "#/components/schemas/Job"}
+                  request: {type: object}
+                  result: {type: object}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
   /v1/jobs:
     get:
       tags: [jobs]
@@ -432,6 +543,39 @@ components:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
   schemas:
+    RobotState:
+      type: object
+      required: [mode, estop_latched, session]
+      properties:
+        mode: {type: string, enum: [idle, busy, estop]}
+        estop_latched: {type: boolean}
+        session: {type: [object, "null"]}
+        q: {type: array, items: {type: number}}
+        qd: {type: array, items: {type: number}}
+        sim_time_s: {type: number}
+    IdentificationRequest:
+      type: object
+      properties:
+        name: {type: string}
+        bar:
+          oneOf:
+            - {type: string, description: "preset:paper | preset:straight | preset:s-curve | preset:arc"}
+            - type: object
+              required: [centerline_m]
+              properties:
+                name: {type: string}
+                centerline_m: {type: array, items: {type: array, items: {type: number}, minItems: 3, maxItems: 3}}
+                radius_m: {type: number}
+                friction: {type: number}
+                approach:
+                  type: object
+                  properties:
+                    start_m: {type: array, items: {type: number}}
+                    search_direction: {type: array, items: {type: number}}
+        force_N: {type: number, exclusiveMinimum: 0}
+        vertical_force_N: {type: number, exclusiveMinimum: 0}
+        speed_m_s: {type: number, exclusiveMinimum: 0}
+        seed: {type: integer, minimum: 0}
     Readiness:
       type: object
       required: [status]

@@ -6,13 +6,15 @@
 // tracking run is timed once per repetition, best wall time reported. `--repeat 1` is the
 // smoke run registered with CTest.
 //
-// Path: the 6-joint analytic path of shared/reference/R1.json (q_j = c_j + A_j sin(...)) with
-// its joint velocity and acceleration limits, robot: the built-in IRB140 (models/irb140.json,
-// placeholder torque limits, friction and armature), plan: engine::solve with the torque and
-// the kinematic limits; the model has viscous friction, so that is the Radau collocation
-// (Ipopt, run here in the bench's own single thread). The PVC gets the same limits, and
-// stiffer gains on the wrist (w = 60 rad/s for axes 4-6, 30 for 1-3): the gains act in
-// acceleration units, and the wrist's Coulomb friction is large against its inertia.
+// Path: the 6-joint analytic path of shared/reference/R1.json (q_j = c_j + A_j sin(...)),
+// robot: the built-in IRB140 (models/irb140.json, placeholder torque limits, friction and
+// armature). Two plans by engine::solve (viscous friction: Radau collocation, Ipopt, run here
+// in the bench's own single thread): "kinematic" with the torque limits and R1's joint
+// velocity and acceleration limits (R1's own case; the torques stay below their limits), and
+// "torque" with the torque and velocity limits only, where a joint is at a torque limit most
+// of the time, as in the paper. The PVC gets the same limits, and stiffer gains on the wrist
+// (w = 60 rad/s for axes 4-6, 30 for 1-3): the gains act in acceleration units, and the
+// wrist's Coulomb friction is large against its inertia.
 //
 // Usage: optrack_pvc_bench [--repeat N]
 #include <algorithm>
@@ -54,7 +56,7 @@ struct Setup {
   SolveResult plan;
 };
 
-Setup make_setup() {
+Setup make_setup(bool acceleration_limits) {
   Setup s;
   s.robot = optrack::api::builtin_robot("irb140");
   optrack::test::ReferenceProblem r1 = optrack::test::load_reference("R1");
@@ -72,7 +74,11 @@ Setup make_setup() {
   p.limits.torque_min = s.tau_min;
   p.limits.torque_max = s.tau_max;
   p.limits.velocity = s.velocity;
-  p.limits.acceleration = s.acceleration;
+  if (acceleration_limits) {
+    p.limits.acceleration = s.acceleration;
+  } else {
+    s.acceleration.resize(0);
+  }
   s.plan = solve(p, {});
   return s;
 }
@@ -106,13 +112,17 @@ int bench_step(const Setup& s, int repeat) {
   long steps = 0;
   for (int r = 0; r < repeat; ++r) {
     PathVelocityController pvc(s.path, nominal, model, options_for(s).pvc);
-    Eigen::VectorXd q = s.path.evaluate(0.0).q, qd = Eigen::VectorXd::Zero(s.robot.dof());
+    PathPoint p = s.path.evaluate(0.0);
+    Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(s.robot.dof());
     steps = 0;
     const auto t0 = Clock::now();
     while (!pvc.finished() && steps < 100000) {
-      const PvcStep& st = pvc.step(q, qd);
-      q = st.q_ref;
-      qd = st.qd_ref;
+      pvc.step(q, qd);
+      // Perfect tracking: the "measurement" is the reference at the new path state (one
+      // more path evaluation per step, included in the timing: ~0.05 us).
+      s.path.evaluate(pvc.sigma(), p);
+      q = p.q;
+      qd = p.d1 * pvc.sigma_dot();
       ++steps;
     }
     per_step_us.push_back(1e6 * seconds_since(t0) / static_cast<double>(steps));
@@ -149,12 +159,14 @@ int bench_run(const Setup& s, const RunCase& c, int repeat) {
     r = run_tracking(plan, model, plant, o);
     best_wall = std::min(best_wall, seconds_since(t0));
   }
-  std::printf("%-26s %-11s T %.4f s (plan %.4f, %+.2f %%) dev max %.3f mm rms %.3f mm "
-              "sat %.2f lambda_min %.3f viol %ld | run %.3f s sim in %.1f ms: RT factor %.0fx\n",
+  std::printf("%-24s %-11s T %.4f s (plan %.4f, %+.2f %%) dev max %.3f mm rms %.3f mm, "
+              "end overshoot %.3f mm, sat %.2f, lambda_min %.3f, viol %ld, settled %s | run "
+              "%.3f s simulated in %.1f ms: RT factor %.0fx\n",
               c.name, to_string(r.status), r.traverse_time_s, r.planned_time_s,
               100.0 * (r.traverse_time_s / r.planned_time_s - 1.0), 1e3 * r.max_deviation_m,
-              1e3 * r.rms_deviation_m, r.saturation_fraction, r.lambda_min, r.torque_violations,
-              r.run_time_s, 1e3 * best_wall, r.run_time_s / best_wall);
+              1e3 * r.rms_deviation_m, 1e3 * r.max_end_overshoot_m, r.saturation_fraction,
+              r.lambda_min, r.torque_violations, r.settle_time_s ? "yes" : "no", r.run_time_s,
+              1e3 * best_wall, r.run_time_s / best_wall);
   std::printf("%28s %s\n", "", r.slowdown_summary.c_str());
   return r.reached_end && r.torque_violations == 0 ? 0 : 1;
 }
@@ -171,22 +183,26 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const Setup s = make_setup();
-  if (s.plan.status != SolveStatus::kOptimal) {
-    std::fprintf(stderr, "plan failed: %s\n", s.plan.message.c_str());
-    return 1;
-  }
-  std::printf("IRB140 on the R1 path, torque + R1 velocity/acceleration limits: planned %.4f s "
-              "(%s, %d points, %d profile nodes)\n",
-              s.plan.traverse_time_s, to_string(s.plan.method), s.plan.stats.grid_points,
-              static_cast<int>(s.plan.profile.s.size()));
-  int failures = bench_step(s, repeat);
   const RunCase cases[] = {
       {"exact model", 1.0, 0.0, 0.004},
       {"exact model, h = 12 ms", 1.0, 0.0, 0.012},
       {"+20 % inertia", 1.2, 0.0, 0.004},
       {"1 kg payload", 1.0, 1.0, 0.004},
   };
-  for (const RunCase& c : cases) failures += bench_run(s, c, repeat);
+  int failures = 0;
+  for (const bool kinematic : {true, false}) {
+    const Setup s = make_setup(kinematic);
+    if (s.plan.status != SolveStatus::kOptimal) {
+      std::fprintf(stderr, "plan failed: %s\n", s.plan.message.c_str());
+      return 1;
+    }
+    std::printf("\nIRB140 on the R1 path, %s plan: %.4f s (%s, %d points, %d profile nodes)\n",
+                kinematic ? "kinematic (torque + velocity + acceleration limits)"
+                          : "torque (torque + velocity limits)",
+                s.plan.traverse_time_s, to_string(s.plan.method), s.plan.stats.grid_points,
+                static_cast<int>(s.plan.profile.s.size()));
+    failures += bench_step(s, repeat);
+    for (const RunCase& c : cases) failures += bench_run(s, c, repeat);
+  }
   return failures == 0 ? 0 : 1;
 }

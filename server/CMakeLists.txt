@@ -19,6 +19,7 @@ add_library(optrack_jobs
   jobs/optimisation.cpp
   jobs/solver_process.cpp
   jobs/robot_service.cpp
+  jobs/identification.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
@@ -34,7 +35,8 @@ add_library(optrack_http
   http/routes_paths.cpp
   http/routes_optimisations.cpp
   http/idempotency.cpp
-  http/routes_robot.cpp)
+  http/routes_robot.cpp
+  http/routes_identifications.cpp)
 target_include_directories(optrack_http PUBLIC http)
 target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
   PRIVATE PkgConfig::HTTPLIB PkgConfig::OPENSSL)

@@ -8,6 +8,7 @@ add_library(optrack_sim
   src/bar.cpp
   src/bullet_plant.cpp
   src/identification_run.cpp
+  src/tracking_run.cpp
 )
 target_include_directories(optrack_sim PUBLIC include PRIVATE src)
 target_link_libraries(optrack_sim PUBLIC optrack_engine PRIVATE PkgConfig::BULLET)

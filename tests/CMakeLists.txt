@@ -32,6 +32,7 @@ target_include_directories(engine_collocation_test PRIVATE ${PROJECT_SOURCE_DIR}
 # --- sim (Bullet IRB140, JR3, identification; issue 5) ---
 optrack_add_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_jr3_test SOURCES sim/jr3_test.cpp LIBS optrack_sim optrack_api)
+optrack_add_test(sim_tracking_run_test SOURCES sim/tracking_run_test.cpp LIBS optrack_sim optrack_api)
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
@@ -65,3 +66,4 @@ add_test(NAME openapi_responses_match
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py
           $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
 optrack_add_server_test(server_config_test SOURCES server/config_test.cpp LIBS optrack_app)
+optrack_add_server_test(server_robot_api_test SOURCES server/robot_api_test.cpp)

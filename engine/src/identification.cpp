@@ -155,10 +155,14 @@ void IdentificationOptions::validate() const {
   positive(max_correction_speed_m_s, "max_correction_speed_m_s");
   positive(max_rotation_speed_rad_s, "max_rotation_speed_rad_s");
   positive(velocity_filter_hz, "velocity_filter_hz");
+  positive(normal_filter_hz, "normal_filter_hz");
   if (!(min_sliding_fraction > 0.0 && min_sliding_fraction < 1.0)) fail("min_sliding_fraction", "must be in (0, 1)");
   if (!(end_force_fraction > 0.0 && end_force_fraction < 1.0)) fail("end_force_fraction", "must be in (0, 1)");
   if (end_samples < 1) fail("end_samples", "must be >= 1");
   if (latency_samples < 0) fail("latency_samples", "must be >= 0");
+  if (!(end_keep_fraction > end_force_fraction && end_keep_fraction <= 1.0)) {
+    fail("end_keep_fraction", "must be in (end_force_fraction, 1]");
+  }
 }
 
 const char* to_string(IdentificationPhase p) {
@@ -278,14 +282,25 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
     Eigen::Vector3d p_c = p_tcp - o.stick_radius_m * n_hat_;
     const Eigen::Vector3d v_c = horizontal(v_tcp + w_tcp.cross(p_c - p_tcp), up);
     Eigen::Vector3d f_n = f_p;
-    if (o.friction_compensation && phase_ == IdentificationPhase::kSlide &&
-        v_c.norm() > o.min_sliding_fraction * o.speed_m_s) {
+    const bool sliding = phase_ == IdentificationPhase::kSlide && v_c.norm() > o.min_sliding_fraction * o.speed_m_s;
+    if (o.friction_compensation && sliding) {
       // Coulomb friction acts along the sliding direction: what is left is the normal force.
       const Eigen::Vector3d t_m = v_c.normalized();
       f_n = f_p - f_p.dot(t_m) * t_m;
     }
     const double f_normal = f_n.norm();
-    if (f_normal > 0.2 * o.contact_threshold_N) n_hat_ = f_n / f_normal;
+    // The normal direction. At first touch (the probe moving into the bar, nothing sliding
+    // along it) the force is normal; from then until the probe slides, static friction can
+    // point anywhere along the bar, and following it is positive feedback: a tilted n_hat
+    // makes the normal loop push the probe along the bar, static friction pushes back, n_hat
+    // tilts further. So n_hat is held at its first-touch value until the probe slides, then
+    // follows the friction-corrected force through a low-pass.
+    if (phase_ == IdentificationPhase::kSearch || phase_ == IdentificationPhase::kSearchUp) {
+      if (f_normal > 0.2 * o.contact_threshold_N) n_hat_ = f_n / f_normal;
+    } else if (sliding && f_normal > 0.2 * o.contact_threshold_N) {
+      const double b = 1.0 - std::exp(-2.0 * std::numbers::pi * o.normal_filter_hz * dt);
+      n_hat_ = (n_hat_ + b * (f_n / f_normal - n_hat_)).normalized();
+    }
     p_c = p_tcp - o.stick_radius_m * n_hat_;
     // Normal force's torque about the sensor z-axis, as an angle (see header).
     const Eigen::Vector3d lever = p_c - o_s;
@@ -354,7 +369,10 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
       // Reorientation PI about the sensor axis — while sliding only: at rest the contacts'
       // static friction can point anywhere (up to mu times the normal loads), so the force
       // direction says nothing reliable about the bar's normal until the probe slides.
-      if (phase_ == IdentificationPhase::kSlide) {
+      // Also not before the probe slides fast enough for the friction correction: until then
+      // n_hat is the first-touch direction, which carries the sensor's cross-talk (about a
+      // degree with 1 % cross-talk); the approach orientation is held instead.
+      if (sliding) {
         const double wmax = o.max_rotation_speed_rad_s;
         const double ur_raw = o.rotation.kp * phi + o.rotation.ki * (int_r_ + phi * dt);
         if (std::abs(ur_raw) < wmax) int_r_ += phi * dt;
@@ -375,6 +393,8 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
           slide_sign_ = o.slide_direction && t_dir.dot(*o.slide_direction) < 0.0 ? -1.0 : 1.0;
           end_count_ = 0;
           armed_count_ = 0;
+          slide_samples_ = 0;
+          last_good_sample_ = 0;
           tel_.slid_m = 0.0;
           last_p_contact_ = p_c;
           begin_phase(IdentificationPhase::kSlide);
@@ -396,8 +416,15 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
         const bool low = f_vertical < o.end_force_fraction * o.vertical_force_N ||
                          f_normal < o.end_force_fraction * o.normal_force_N;
         end_count_ = armed && low ? end_count_ + 1 : 0;
+        // Where the forces were last fully established: the foot leaves the bar's end over
+        // some tenths of a millimetre (its soft contact unloads), the stick then rides the
+        // end cap. Samples from the start of that decline on are not on the bar's side.
+        ++slide_samples_;
+        if (f_vertical >= o.end_keep_fraction * o.vertical_force_N && f_normal >= o.end_keep_fraction * o.normal_force_N) {
+          last_good_sample_ = slide_samples_;
+        }
         if (end_count_ >= o.end_samples) {
-          end_trim_ = end_count_ + o.latency_samples;
+          end_trim_ = slide_samples_ - last_good_sample_ + o.latency_samples;
           retract_dir_ = n_hat_;
           begin_phase(IdentificationPhase::kRetract);
         } else if (tel_.slid_m > o.max_slide_length_m || t_ > o.max_time_s) {

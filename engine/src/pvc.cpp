@@ -115,6 +115,19 @@ NominalProfile::Point NominalProfile::at(double s) const {
   return at(s, hint);
 }
 
+NominalProfile NominalProfile::with_braking_margin(double m) const {
+  if (!(m >= 0.0 && m < 1.0)) fail("m", "must be in [0, 1)");
+  if (s_.empty() || m == 0.0) return *this;
+  std::vector<double> x = x_;
+  const std::size_t n = s_.size();
+  double d = 0.0;  // deceleration carried backwards [1/s^2], >= 0
+  for (std::size_t k = n - 1; k-- > 0;) {
+    if (u_[k] < 0.0) d = (1.0 - m) * -u_[k];
+    x[k] = std::min(x_[k], x[k + 1] + 2.0 * d * (s_[k + 1] - s_[k]));
+  }
+  return NominalProfile(s_, x);
+}
+
 // Held sddot a over [0, h]: distance D(a) = h sdot + h^2 a / 2, end speed^2 X(a) = sdot^2 +
 // 2 a D(a). On interval j the curve is lambda (x_j + 2 u_j (sigma - s_j)) + offset, so landing
 // on it, X(a) = curve(s + D(a)), reads (a - b) D(a) = K / 2 with b = lambda u_j and
@@ -182,6 +195,9 @@ void PvcOptions::validate(int dof) const {
   if (!(lambda.min_x_fraction >= 0.0 && lambda.min_x_fraction <= 1.0)) {
     fail("lambda.min_x_fraction", "must be in [0, 1]");
   }
+  if (!(lambda.recovery_band >= 0.0 && lambda.recovery_band <= 1.0)) {
+    fail("lambda.recovery_band", "must be in [0, 1]");
+  }
   if (!(lambda.freeze_distance >= 0.0 && lambda.freeze_distance <= 1.0)) {
     fail("lambda.freeze_distance", "must be in [0, 1]");
   }
@@ -195,6 +211,7 @@ void PvcOptions::validate(int dof) const {
     fail("start_velocity_tolerance_rad_s", "must be finite and > 0");
   }
   check_nonneg(beta1_epsilon, "beta1_epsilon");
+  if (!(braking_margin >= 0.0 && braking_margin < 0.5)) fail("braking_margin", "must be in [0, 0.5)");
   for (const auto* v : {&velocity_limit, &acceleration_limit}) {
     const char* field = v == &velocity_limit ? "velocity_limit" : "acceleration_limit";
     if (v->size() == 0) continue;
@@ -221,6 +238,7 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   }
   if (nominal_.empty()) fail("nominal", "empty profile");
   options_.validate(n_);
+  braked_ = nominal_.with_braking_margin(options_.braking_margin);
   rigid_ = dynamic_cast<const RigidBodyModel*>(model_.get());
   auto gains = [this](const Eigen::VectorXd& per_joint, double all) {
     return per_joint.size() == n_ ? per_joint : Eigen::VectorXd::Constant(n_, all);
@@ -284,6 +302,33 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   step_.beta1.setZero(n_);
   step_.beta2.setZero(n_);
   step_.at_limit.setZero(n_);
+
+  // Torque usage of the nominal per interval (LambdaOptions::recovery_band), at the midpoint
+  // where the planners impose their constraints (reachability.cpp).
+  const std::vector<double>& ns = nominal_.s();
+  const std::vector<double>& nx = nominal_.x();
+  const std::vector<double>& nu = nominal_.u();
+  nominal_usage_.resize(nu.size());
+  for (std::size_t k = 0; k < nu.size(); ++k) {
+    const double sm = 0.5 * (ns[k] + ns[k + 1]);
+    const double xm = 0.5 * (nx[k] + nx[k + 1]);
+    path_.evaluate(sm, point_);
+    tmp2_ = point_.d1 * std::sqrt(xm);
+    accel_ = point_.d1 * nu[k] + point_.d2 * xm;
+    inverse_dynamics(point_.q, tmp2_, accel_, tmp_);
+    double usage = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      const double hr = 0.5 * (tau_hi_[i] - tau_lo_[i]);
+      if (std::isfinite(hr) && hr > 0.0) {
+        usage = std::max(usage, std::abs(tmp_[i] - 0.5 * (tau_hi_[i] + tau_lo_[i])) / hr);
+      }
+    }
+    nominal_usage_[k] = static_cast<float>(usage);
+  }
+  path_.evaluate(0.0, point_);
+  accel_.setZero();
+  tmp_.setZero();
+  tmp2_.setZero();
   reset();
 }
 
@@ -296,6 +341,7 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   sigma_ = sigma;
   sigma_dot_ = sigma_dot;
   lambda_ = lambda;
+  margin_active_ = false;
   started_ = sigma > 0.0 || sigma_dot > 0.0;
   at_end_ = sigma == 1.0 && sigma_dot == 0.0;
   stop_requested_ = false;
@@ -489,9 +535,11 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   if (lo.law == LambdaLaw::kNone || f.start_hold || f.stopping || f.finished) return;
   if (sigma_ > 1.0 - lo.freeze_distance) return;
   const double h = options_.period_s;
-  if (f.clipped_upper && !f.crossed) {
+  // Only a *torque* bound clipping is evidence about the dynamics: a velocity or acceleration
+  // cap (upper_joint == -2) clips a reference that is exactly where the plan put it.
+  if (f.clipped_upper && !f.crossed && step_.upper_joint >= 0) {
     if (lo.law == LambdaLaw::kRatio) {
-      if (x0 >= lo.min_x_fraction * nominal_.x_max() && x0 > 0.0) {
+      if (x0 >= lo.min_x_fraction * active().x_max() && x0 > 0.0) {
         const double ratio = sigma_dot_ * sigma_dot_ / x0;
         const double cand = std::max(lo.lambda_min, ratio * (1.0 - lo.margin));
         if (ratio < lambda_ * (1.0 - lo.margin) && cand < lambda_) {
@@ -509,7 +557,9 @@ void PathVelocityController::update_lambda(double x0, double u0) {
       }
     }
   } else if (!f.clipped_upper && !f.clipped_lower && !f.crossed &&
-             (u0 >= 0.0 || lo.recover_while_braking)) {
+             (u0 >= 0.0 || lo.recover_while_braking) &&
+             nominal_usage_[std::min(hint_, nominal_usage_.size() - 1)] >=
+                 1.0 - lo.recovery_band) {
     const double headroom = step_.bound_max - step_.command;
     if (lo.law != LambdaLaw::kRatio || headroom >= lo.margin * std::abs(step_.u_ref)) {
       lambda_ = std::min(1.0, lambda_ + h * lo.recovery_rate_per_s * (1.0 - lambda_));
@@ -584,7 +634,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   r.qd_ref = point_.d1 * sigma_dot_;
   r.error = r.q_ref - q;
   e_dot_ = r.qd_ref - qd;
-  const NominalProfile::Point nom = nominal_.at(sigma_, hint_);
+  const NominalProfile::Point nom = active().at(sigma_, hint_);
   r.x_ref = lambda_ * nom.x;
   r.u_ref = lambda_ * nom.u;
   r.t_nominal = nom.t;
@@ -646,7 +696,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     // further above the curve than the reference is now (on it, from on or below it). On
     // linear stretches the cap is inactive: eq. (18) gives e_{k+1} = e_k (1 - alpha dsigma).
     const double above = std::max(sd2 - r.x_ref, 0.0);
-    v = std::min(v, nominal_.landing_acceleration(sigma_, sigma_dot_, h, lambda_, above, hint_));
+    v = std::min(v, active().landing_acceleration(sigma_, sigma_dot_, h, lambda_, above, hint_));
     const EndOptions& e = options_.end;
     if (e.creep_speed_per_s > 0.0 && sigma_ < 1.0 && sigma_dot_ < e.creep_speed_per_s &&
         v < e.creep_accel_per_s2) {
@@ -693,6 +743,14 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   // 7. lambda, 8. integration and the end of the path.
   update_lambda(nom.x, nom.u);
   if (!r.flags.finished && !r.flags.start_hold) integrate();
+  // Braking margin (PvcOptions::braking_margin): armed by the first lambda cut, switched in
+  // as soon as the reference is not above the lowered curve, so that the switch itself never
+  // asks for more deceleration (theory §1.6 rule 2).
+  if (!margin_active_ && options_.braking_margin > 0.0 &&
+      (options_.braking_margin_always || counters_.lambda_cuts > 0)) {
+    std::size_t k = hint_;
+    if (sigma_dot_ * sigma_dot_ <= lambda_ * braked_.at(sigma_, k).x) margin_active_ = true;
+  }
 
   ++counters_.steps;
   counters_.clipped_upper += r.flags.clipped_upper;

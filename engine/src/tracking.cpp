@@ -52,6 +52,7 @@ const char* to_string(SlowdownReason reason) {
     case SlowdownReason::kTorqueLimit: return "torque_limit";
     case SlowdownReason::kBrakingLimit: return "braking_limit";
     case SlowdownReason::kKinematicLimit: return "kinematic_limit";
+    case SlowdownReason::kBrakingMargin: return "braking_margin";
     case SlowdownReason::kScaledReference: return "scaled_reference";
     case SlowdownReason::kOther: return "other";
   }
@@ -95,15 +96,28 @@ TcpPath::TcpPath(const JointPath& path, const RigidBodyModel& kinematics, int sa
   }
 }
 
-double TcpPath::segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac) const {
+double TcpPath::segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac,
+                                 double* beyond) const {
   const Eigen::Vector3d& a = points_[k];
   const Eigen::Vector3d d = points_[k + 1] - a;
   const double len2 = d.squaredNorm();
-  frac = len2 > 0.0 ? std::clamp((p - a).dot(d) / len2, 0.0, 1.0) : 0.0;
-  return (a + frac * d - p).norm();
+  const double raw = len2 > 0.0 ? (p - a).dot(d) / len2 : 0.0;
+  // With `beyond`, the first and last segments extend beyond the path's ends (end tangents).
+  const bool first = beyond != nullptr && k == 0;
+  const bool last = beyond != nullptr && k + 2 == points_.size();
+  const double lo = first ? -std::numeric_limits<double>::infinity() : 0.0;
+  const double hi = last ? std::numeric_limits<double>::infinity() : 1.0;
+  const double f = std::clamp(raw, lo, hi);
+  if (beyond != nullptr) {
+    const double len = std::sqrt(len2);
+    *beyond = f < 0.0 ? -f * len : (f > 1.0 ? (f - 1.0) * len : 0.0);
+  }
+  frac = std::clamp(f, 0.0, 1.0);
+  return (a + f * d - p).norm();
 }
 
-double TcpPath::distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest) const {
+double TcpPath::distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest,
+                         double* beyond_end) const {
   const std::size_t segments = points_.size() - 1;
   double best = std::numeric_limits<double>::infinity(), best_frac = 0.0, frac = 0.0;
   std::size_t best_k = 0;
@@ -142,6 +156,11 @@ double TcpPath::distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_
     }
   }
   hint = best_k;
+  // The search uses the plain polyline distance (an end tangent's extension may pass close to
+  // other parts of a curved path); only the closest segment is then taken as extended.
+  double beyond = 0.0;
+  best = segment_distance(best_k, p, best_frac, &beyond);
+  if (beyond_end != nullptr) *beyond_end = beyond;
   if (s_closest != nullptr) {
     *s_closest = (static_cast<double>(best_k) + best_frac) / static_cast<double>(segments);
   }
@@ -189,12 +208,14 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     res.has_tcp = true;
   }
   std::size_t tcp_hint = TcpPath::kNoHint;
-  double dev_max = 0.0, dev_sq = 0.0;
+  double dev_max = 0.0, dev_sq = 0.0, overshoot_max = 0.0;
   long dev_count = 0;
   double sigma_now = 0.0, t_now = 0.0;
   auto measure_tcp = [&](const Eigen::VectorXd& q, Eigen::Vector3d* tcp_out) {
     const Eigen::Vector3d p = kin->tool_pose(q).translation();
-    const double d = tcp_path->distance(p, tcp_hint);
+    double beyond = 0.0;
+    const double d = tcp_path->distance(p, tcp_hint, nullptr, &beyond);
+    overshoot_max = std::max(overshoot_max, beyond);
     if (d > dev_max) {
       dev_max = d;
       res.max_deviation_t_s = t_now;
@@ -335,7 +356,9 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       const double dt_run = f.end_reached ? st.end_time_in_period_s : h;
       const double t_next =
           f.end_reached ? plan.nominal.traverse_time_s() : plan.nominal.at(pvc.sigma()).t;
-      const double lost = dt_run - (t_next - st.t_nominal);
+      // Both ends on the plan's own time scale (the controller's nominal may be the
+      // braking-margin version, whose t differs).
+      const double lost = dt_run - (t_next - plan.nominal.at(st.sigma).t);
       SlowdownReason reason;
       int joint = -1;
       if (f.crossed) {
@@ -354,6 +377,8 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       } else if (st.lambda < 1.0 - 1e-9) {
         reason = SlowdownReason::kScaledReference;
         joint = std::max(pvc.lambda_joint(), -1);
+      } else if (pvc.nominal().at(st.sigma).x < (1.0 - 1e-9) * plan.nominal.at(st.sigma).x) {
+        reason = SlowdownReason::kBrakingMargin;
       } else {
         reason = SlowdownReason::kOther;
       }
@@ -379,6 +404,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       res.reached_end = true;
       res.status = TrackingStatus::kReachedEnd;
       res.traverse_time_s = t_now + st.end_time_in_period_s;
+      res.end_speed = st.end_speed;
     }
 
     // Log sample (also what the observer sees).
@@ -443,6 +469,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     res.max_deviation_m = dev_max;
     res.rms_deviation_m = std::sqrt(dev_sq / static_cast<double>(dev_count));
     res.ring_min_clearance_m = options.ring_inner_radius_m - options.bar_radius_m - dev_max;
+    res.max_end_overshoot_m = overshoot_max;
   }
 
   // Slowdowns: merge nearby stretches of the same cause, biggest losses first.

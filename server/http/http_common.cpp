@@ -116,6 +116,7 @@ void add_resource_routes(Router& router, Context ctx) {
   add_path_routes(router, ctx);
   add_optimisation_routes(router, ctx);
   add_robot_routes(router, ctx);
+  add_identification_routes(router, ctx);
 }
 
 }  // namespace optrack::server::http::internal

@@ -53,5 +53,6 @@ void add_job_routes(Router& router, Context ctx);
 void add_path_routes(Router& router, Context ctx);
 void add_optimisation_routes(Router& router, Context ctx);
 void add_robot_routes(Router& router, Context ctx);
+void add_identification_routes(Router& router, Context ctx);
 
 }  // namespace optrack::server::http::internal

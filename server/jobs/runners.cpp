@@ -1,14 +1,16 @@
 #include "runners.hpp"
 
+#include "identification.hpp"
 #include "optimisation.hpp"
 
 namespace optrack::server::jobs {
 
 std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
                                                                const RunnerOptions& options,
-                                                               RobotService& /*robot*/) {
+                                                               RobotService& robot) {
   std::map<std::string, std::unique_ptr<JobRunner>> runners;
   runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path});
+  runners[kIdentificationKind] = make_identification_runner(db, robot);
   return runners;
 }
 

@@ -33,17 +33,25 @@ std::string etag_of(const std::string& text) {
 
 PathRecord PathRepository::create(const std::string& name, const std::string& source, int dof,
                                   int sample_count, const std::string& samples_json) {
-  PathRecord r{new_id(), name, source, dof, sample_count, etag_of(samples_json), now_ms()};
+  return create_with_id(new_id(), name, source, dof, sample_count, samples_json);
+}
+
+PathRecord PathRepository::create_with_id(const std::string& id, const std::string& name,
+                                          const std::string& source, int dof, int sample_count,
+                                          const std::string& samples_json) {
+  if (auto existing = get(id)) return *existing;
+  PathRecord r{id, name, source, dof, sample_count, etag_of(samples_json), now_ms()};
   auto c = db_.acquire();
   c->write_transaction([&] {
     auto& st = c->prepare(
-        "INSERT INTO paths(id, name, source, dof, sample_count, etag, created_ms) VALUES "
+        "INSERT OR IGNORE INTO paths(id, name, source, dof, sample_count, etag, created_ms) VALUES "
         "(?1, ?2, ?3, ?4, ?5, ?6, ?7)");
     st.bind(1, std::string_view(r.id)).bind(2, std::string_view(r.name))
         .bind(3, std::string_view(r.source)).bind(4, static_cast<int64_t>(dof))
         .bind(5, static_cast<int64_t>(sample_count)).bind(6, std::string_view(r.etag))
         .bind(7, r.created_ms);
     st.run();
+    if (c->changes() == 0) return;  // stored meanwhile by an earlier attempt
     auto& s2 = c->prepare("INSERT INTO path_samples(path_id, samples_json) VALUES (?1, ?2)");
     s2.bind(1, std::string_view(r.id)).bind(2, std::string_view(samples_json));
     s2.run();

@@ -24,6 +24,11 @@ class PathRepository {
   explicit PathRepository(Database& db) : db_(db) {}
   PathRecord create(const std::string& name, const std::string& source, int dof,
                     int sample_count, const std::string& samples_json);
+  /// Stores the path under a given id unless one exists (then returns the stored one):
+  /// identification jobs store their path under the job's id, so a retried attempt after
+  /// a crash cannot create a second copy.
+  PathRecord create_with_id(const std::string& id, const std::string& name, const std::string& source,
+                            int dof, int sample_count, const std::string& samples_json);
   std::optional<PathRecord> get(const std::string& id);
   std::optional<std::string> samples(const std::string& id);
   /// Ordered by creation; `after_created_ms`/`after_id` form the cursor (exclusive).

@@ -166,6 +166,19 @@ Eigen::Vector3d BarGeometry::tangent_at(double s) const {
   return (chain_[k + 1] - chain_[k]).normalized();
 }
 
+Eigen::Vector3d BarGeometry::smooth_tangent_at(double s) const {
+  s = std::clamp(s, 0.0, length_m());
+  const auto it = std::upper_bound(s_.begin(), s_.end(), s);
+  std::size_t k = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, it - s_.begin() - 1));
+  k = std::min(k, chain_.size() - 2);
+  const auto seg = [&](std::size_t i) { return (chain_[i + 1] - chain_[i]).normalized(); };
+  const Eigen::Vector3d here = seg(k);
+  const Eigen::Vector3d t0 = k > 0 ? (seg(k - 1) + here).normalized() : here;
+  const Eigen::Vector3d t1 = k + 2 < chain_.size() ? (here + seg(k + 1)).normalized() : here;
+  const double w = (s - s_[k]) / (s_[k + 1] - s_[k]);
+  return ((1.0 - w) * t0 + w * t1).normalized();
+}
+
 BarClosest BarGeometry::closest(const Eigen::Vector3d& p) const {
   BarClosest best;
   best.distance_m = std::numeric_limits<double>::infinity();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -12,6 +13,13 @@ namespace optrack::sim {
 namespace {
 
 Eigen::Vector3d horizontal(const Eigen::Vector3d& v, const Eigen::Vector3d& up) { return v - v.dot(up) * up; }
+
+// CPU time of the calling thread [s] (POSIX; the simulation runs on one thread).
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double na = a.norm(), nb = b.norm();
@@ -36,8 +44,12 @@ Truth truth_of(const BarGeometry& bar, const Eigen::Isometry3d& tcp, const Eigen
   t.vertical = vert - (nominal_radius - bar.radius_m());
   t.s = c.s_m;
   const Eigen::Vector3d arm = horizontal(tcp.linear().col(0), up);
-  if (lat > 0.0 && arm.norm() > 0.0) {
-    const Eigen::Vector3d inward = -d_lat / lat;
+  Eigen::Vector3d inward = horizontal(up.cross(bar.smooth_tangent_at(c.s_m)), up);
+  if (lat > 0.0 && arm.norm() > 0.0 && inward.norm() > 0.0) {
+    // The smooth curve's inward normal (the chain's own turns by a segment angle at each
+    // joint), on the side where the probe is.
+    inward.normalize();
+    if (inward.dot(-d_lat) < 0.0) inward = -inward;
     const Eigen::Vector3d a = arm.normalized();
     t.orientation = std::atan2(a.cross(inward).dot(up), a.dot(inward));
   }
@@ -141,6 +153,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   int acc_n = 0;
   double slide_start = -1.0, slide_end = -1.0;
   const auto wall0 = std::chrono::steady_clock::now();
+  const double cpu0 = thread_cpu_s();
   while (!ctl.done() && scene.time_s() < opt.max_sim_time_s) {
     const Eigen::VectorXd q = scene.q();
     const Jr3Sample& s = scene.sensor_sample();
@@ -190,6 +203,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     if (opt.observer) opt.observer(scene, tel);
   }
   const auto wall1 = std::chrono::steady_clock::now();
+  const double cpu1 = thread_cpu_s();
   result.status = ctl.done() ? ctl.status() : engine::IdentificationStatus::kSlideLimit;
   if (!ctl.done()) result.message = "max_sim_time_s reached";
   if (result.status == engine::IdentificationStatus::kCompleted) {
@@ -203,6 +217,8 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   fig.sim_time_s = scene.time_s();
   fig.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
   fig.realtime_factor = fig.wall_time_s > 0.0 ? fig.sim_time_s / fig.wall_time_s : 0.0;
+  fig.cpu_time_s = cpu1 - cpu0;
+  fig.cpu_realtime_factor = fig.cpu_time_s > 0.0 ? fig.sim_time_s / fig.cpu_time_s : 0.0;
   fig.slide_time_s = slide_start >= 0.0 ? slide_end - slide_start : 0.0;
   fig.bar_length_m = truth_bar.length_m();
   fig.samples = static_cast<int>(samples.size());

@@ -14,6 +14,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cstdlib>
+#include <functional>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -31,9 +32,10 @@ namespace {
 constexpr int kRobotGroup = 1;
 constexpr int kProbeGroup = 2;
 constexpr int kBarGroup = 4;
-// Velocity target of the torque-applying motors: never reached, so the motor always applies
-// its full (bounded) impulse = |tau| dt (notes/bullet.md §4, option 2).
-constexpr double kDriveVelocity = 1e4;
+// Joint-limit constraints are in the solver only near a limit (two rows per joint and
+// iteration otherwise, for nothing): within this margin [rad], with hysteresis. A joint moves
+// at most v_max dt = 8 mrad per step.
+constexpr double kLimitMargin = 0.1;
 
 btVector3 bt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
 Eigen::Vector3d eig(const btVector3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
@@ -89,6 +91,18 @@ double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, cons
   return (p - (a + w * e)).norm();
 }
 
+// The multibody world with one hook: a callback between collision detection and the
+// constraint solver (used to clean up the bar's contacts, see Scene::Impl::filter_bar_contacts).
+class SceneWorld final : public btMultiBodyDynamicsWorld {
+ public:
+  using btMultiBodyDynamicsWorld::btMultiBodyDynamicsWorld;
+  std::function<void()> before_solve;
+  void solveConstraints(btContactSolverInfo& info) override {
+    if (before_solve) before_solve();
+    btMultiBodyDynamicsWorld::solveConstraints(info);
+  }
+};
+
 }  // namespace
 
 ToolOptions probe_tool_options(const ProbeTool& probe, const Jr3Options& jr3) {
@@ -108,6 +122,9 @@ struct Scene::Impl {
       : model(std::move(m)), servo(model, servo_options, step_s) {}
   ~Impl() {
     for (auto& c : constraints) world.removeMultiBodyConstraint(c.get());
+    for (std::size_t i = 0; i < limits.size(); ++i) {
+      if (limit_active[i]) world.removeMultiBodyConstraint(limits[i].get());
+    }
     for (auto& c : colliders) world.removeCollisionObject(c.get());
     if (bar_object) world.removeCollisionObject(bar_object.get());
     if (mb) world.removeMultiBody(mb.get());
@@ -117,16 +134,81 @@ struct Scene::Impl {
   btCollisionDispatcher dispatcher{&config};
   btDbvtBroadphase broadphase;
   btMultiBodyConstraintSolver solver;
-  btMultiBodyDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+  SceneWorld world{&dispatcher, &broadphase, &solver, &config};
 
   std::vector<std::unique_ptr<btCollisionShape>> shapes;  // owned, children included
   std::unique_ptr<btMultiBody> mb;
   std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders;
   std::vector<std::unique_ptr<btMultiBodyConstraint>> constraints;
-  std::vector<btMultiBodyJointMotor*> drives;  // per joint (owned by constraints)
+  // Joint limits (null for unlimited joints) and whether each is in the world now.
+  std::vector<std::unique_ptr<btMultiBodyJointLimitConstraint>> limits;
+  std::vector<bool> limit_active;
   std::vector<btMultiBodyJointMotor*> frictions;  // per joint, null if Fc = 0
-  btMultiBodyLinkCollider* probe_collider = nullptr;
+  // Probe parts: one zero-mass fixed link per capsule, framed on the capsule so that its
+  // collider is the plain capsule. A single capsule against the bar's compound is Bullet's
+  // compound-vs-convex path, which visits only the bar capsules near that part; a compound
+  // probe took the compound-compound path over the union of both parts' bounding boxes,
+  // 20-30 % of the step.
+  std::vector<btMultiBodyLinkCollider*> probe_colliders;
+  int probe_part(const btCollisionObject* o) const {
+    for (std::size_t k = 0; k < probe_colliders.size(); ++k) {
+      if (probe_colliders[k] == o) return static_cast<int>(k);
+    }
+    return -1;
+  }
   std::unique_ptr<btCollisionObject> bar_object;
+
+  // One contact per probe part and contact region. Capsules of a chain overlap at every
+  // joint (each cap reaches a bar radius past its segment end, and on the inside of a bend
+  // neighbouring cylinders overlap too), so near a joint the probe touches two or three
+  // capsules whose soft contacts add up: the contact there is several times stiffer than
+  // elsewhere and, from a cap, pushes along the bar. With k = 3e5 N/m that was a 10 %
+  // force ripple at the segment period. Keeping only the deepest point of each cluster
+  // (points of one probe part within kClusterRadius on the bar) leaves the contact with the
+  // union's surface: the penetration into a union of overlapping solids is the largest
+  // penetration into any of them. The same holds for the older points a persistent
+  // manifold keeps: capsule-capsule contact is a point, one point per part suffices (and
+  // each extra point costs solver rows).
+  static constexpr double kClusterRadius = 0.002;
+  struct BarPoint {
+    btPersistentManifold* manifold;
+    int index;
+    int part;
+    Eigen::Vector3d position;
+    double distance;
+    bool keep;
+  };
+  std::vector<BarPoint> bar_points;
+  void filter_bar_contacts() {
+    if (!bar_object || probe_colliders.empty()) return;
+    bar_points.clear();
+    const int manifolds = dispatcher.getNumManifolds();
+    for (int k = 0; k < manifolds; ++k) {
+      btPersistentManifold* pm = dispatcher.getManifoldByIndexInternal(k);
+      const bool bar0 = pm->getBody0() == bar_object.get();
+      if (!bar0 && pm->getBody1() != bar_object.get()) continue;
+      for (int p = 0; p < pm->getNumContacts(); ++p) {
+        const btManifoldPoint& pt = pm->getContactPoint(p);
+        const int part = probe_part(bar0 ? pm->getBody1() : pm->getBody0());
+        const Eigen::Vector3d x = bar0 ? eig(pt.getPositionWorldOnA()) : eig(pt.getPositionWorldOnB());
+        bar_points.push_back({pm, p, part, x, pt.getDistance(), true});
+      }
+    }
+    for (std::size_t i = 0; i < bar_points.size(); ++i) {
+      for (std::size_t j = i + 1; j < bar_points.size(); ++j) {
+        BarPoint& a = bar_points[i];
+        BarPoint& b = bar_points[j];
+        if (!a.keep || !b.keep || a.part != b.part) continue;
+        if ((a.position - b.position).squaredNorm() > kClusterRadius * kClusterRadius) continue;
+        // Deepest wins; ties (identical geometry) keep the first, deterministically.
+        (b.distance < a.distance ? a : b).keep = false;
+      }
+    }
+    // Remove from the back of each manifold so indices stay valid.
+    for (auto it = bar_points.rbegin(); it != bar_points.rend(); ++it) {
+      if (!it->keep) it->manifold->removeContactPoint(it->index);
+    }
+  }
 
   engine::RigidBodyModel model;
   JointServo servo;
@@ -187,9 +269,11 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     m.fc[i] = options_.joint_friction ? joints[i].friction.coulomb : 0.0;
   }
   m.has_tool_link = options_.tool && (tool_mass.mass_kg > 0.0 || !options_.tool->colliders.empty());
-  const int links = n + (m.has_tool_link ? 1 : 0);
+  const int parts = options_.tool ? static_cast<int>(options_.tool->colliders.size()) : 0;
+  const int links = n + (m.has_tool_link ? 1 + parts : 0);
 
   m.world.setGravity(bt(options_.robot.gravity_m_s2));
+  m.world.before_solve = [&m] { m.filter_bar_contacts(); };
   btContactSolverInfo& info = m.world.getSolverInfo();
   info.m_numIterations = co.solver_iterations;
   info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
@@ -240,6 +324,15 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     in_link.d = pt.d;
     m.frames.push_back(in_link);
     m.coms.push_back(com_in_link);
+    // The probe parts, massless, on the tool link (see probe_colliders).
+    for (int k = 0; k < parts; ++k) {
+      const CapsuleSpec& cs = options_.tool->colliders[k];
+      const Eigen::Vector3d axis = cs.b_m - cs.a_m;
+      const Eigen::Matrix3d r = axis.norm() > 0.0 ? rotation_y_to(axis.normalized()) : Eigen::Matrix3d::Identity();
+      const Eigen::Vector3d mid = 0.5 * (cs.a_m + cs.b_m);
+      m.mb->setupFixed(n + 1 + k, 0.0, btVector3(0, 0, 0), n, bt_quat((pt.p.transpose() * r).transpose()),
+                       bt(pt.p.transpose() * (mid - tool_mass.com_m)), btVector3(0, 0, 0));
+    }
   }
   m.mb->finalizeMultiDof();
   m.mb->setLinearDamping(0.0);
@@ -260,44 +353,32 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     m.colliders.push_back(std::move(c));
   }
   if (m.has_tool_link) {
-    auto compound = std::make_unique<btCompoundShape>();
-    const Eigen::Isometry3d tool_mass_frame = [&] {
-      // tool frame <- tool link (Bullet) frame: rotation P_t, origin com.
-      Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
-      f.linear() = principal_axes(tool_mass.inertia_kg_m2).p;
-      f.translation() = tool_mass.com_m;
-      return f;
-    }();
-    const Eigen::Isometry3d link_from_tool = tool_mass_frame.inverse();
-    for (const CapsuleSpec& cs : options_.tool->colliders) {
-      const Eigen::Vector3d a = link_from_tool * cs.a_m, b = link_from_tool * cs.b_m;
-      const double len = (b - a).norm();
-      auto cap = std::make_unique<btCapsuleShape>(cs.radius_m, len);
-      Eigen::Isometry3d child = Eigen::Isometry3d::Identity();
-      child.linear() = len > 0.0 ? rotation_y_to((b - a) / len) : Eigen::Matrix3d::Identity();
-      child.translation() = 0.5 * (a + b);
-      compound->addChildShape(bt(child), cap.get());
+    auto c = std::make_unique<btMultiBodyLinkCollider>(m.mb.get(), n);
+    c->setCollisionShape(link_shape);
+    m.world.addCollisionObject(c.get(), kRobotGroup, 0);
+    m.mb->getLink(n).m_collider = c.get();
+    m.colliders.push_back(std::move(c));
+    for (int k = 0; k < parts; ++k) {
+      const CapsuleSpec& cs = options_.tool->colliders[k];
+      auto cap = std::make_unique<btCapsuleShape>(cs.radius_m, (cs.b_m - cs.a_m).norm());
+      auto pc = std::make_unique<btMultiBodyLinkCollider>(m.mb.get(), n + 1 + k);
+      pc->setCollisionShape(cap.get());
+      pc->setFriction(co.probe_friction);
+      pc->setRestitution(0.0);
+      pc->setContactStiffnessAndDamping(co.stiffness_N_m, co.damping_N_s_m);
+      m.world.addCollisionObject(pc.get(), kProbeGroup, kBarGroup);
+      m.mb->getLink(n + 1 + k).m_collider = pc.get();
+      m.probe_colliders.push_back(pc.get());
+      m.colliders.push_back(std::move(pc));
       m.shapes.push_back(std::move(cap));
     }
-    auto c = std::make_unique<btMultiBodyLinkCollider>(m.mb.get(), n);
-    c->setCollisionShape(compound.get());
-    c->setFriction(co.probe_friction);
-    c->setRestitution(0.0);
-    c->setContactStiffnessAndDamping(co.stiffness_N_m, co.damping_N_s_m);
-    const int mask = options_.tool->colliders.empty() ? 0 : kBarGroup;
-    m.world.addCollisionObject(c.get(), kProbeGroup, mask);
-    m.mb->getLink(n).m_collider = c.get();
-    if (!options_.tool->colliders.empty()) m.probe_collider = c.get();
-    m.colliders.push_back(std::move(c));
-    m.shapes.push_back(std::move(compound));
   }
 
-  // --- drives, friction, limits -------------------------------------------------------------
+  // --- friction, limits --------------------------------------------------------------------
+  // The drives apply their torque with addJointTorque (Bullet clears it after every step).
+  // In 3.24 that corrupts Bullet's joint feedback (notes/bullet.md §5); the sensor does not
+  // use joint feedback, and this saves a solver row per joint over velocity motors.
   for (int i = 0; i < n; ++i) {
-    auto drive = std::make_unique<btMultiBodyJointMotor>(m.mb.get(), i, 0.0, 0.0);
-    m.drives.push_back(drive.get());
-    m.world.addMultiBodyConstraint(drive.get());
-    m.constraints.push_back(std::move(drive));
     m.frictions.push_back(nullptr);
     if (m.fc[i] > 0.0) {
       // Coulomb friction: a motor driving the joint to rest, its impulse bound set each step
@@ -308,12 +389,12 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
       m.constraints.push_back(std::move(fr));
     }
     const auto& l = joints[i].limits;
+    m.limits.emplace_back();
+    m.limit_active.push_back(false);
     if (std::isfinite(l.lower) || std::isfinite(l.upper)) {
       const double lo = std::isfinite(l.lower) ? l.lower : -1e9;
       const double hi = std::isfinite(l.upper) ? l.upper : 1e9;
-      auto lim = std::make_unique<btMultiBodyJointLimitConstraint>(m.mb.get(), i, lo, hi);
-      m.world.addMultiBodyConstraint(lim.get());
-      m.constraints.push_back(std::move(lim));
+      m.limits.back() = std::make_unique<btMultiBodyJointLimitConstraint>(m.mb.get(), i, lo, hi);
     }
   }
 
@@ -446,7 +527,8 @@ Eigen::Isometry3d Scene::tool_pose() const { return impl_->model.tool_pose(q());
 
 std::vector<Eigen::Isometry3d> Scene::bullet_link_frames() const {
   std::vector<Eigen::Isometry3d> out;
-  for (const auto& c : impl_->colliders) out.push_back(eig(c->getWorldTransform()));
+  const std::size_t count = static_cast<std::size_t>(dof()) + (impl_->has_tool_link ? 1 : 0);
+  for (std::size_t i = 0; i < count; ++i) out.push_back(eig(impl_->colliders[i]->getWorldTransform()));
   return out;
 }
 
@@ -465,9 +547,18 @@ void Scene::step() {
   }
   const double dt = options_.step_s;
   for (int i = 0; i < n; ++i) {
-    const double tau = applied_tau_[i] - m.fv[i] * qdn[i];  // viscous friction, explicit
-    m.drives[i]->setVelocityTarget(tau >= 0.0 ? kDriveVelocity : -kDriveVelocity, 1.0);
-    m.drives[i]->setMaxAppliedImpulse(std::abs(tau) * dt);
+    m.mb->addJointTorque(i, applied_tau_[i] - m.fv[i] * qdn[i]);  // viscous friction, explicit
+    if (m.limits[i]) {
+      const auto& l = options_.robot.joints[i].limits;
+      const double room = std::min(qn[i] - l.lower, l.upper - qn[i]);
+      if (!m.limit_active[i] && room < kLimitMargin) {
+        m.world.addMultiBodyConstraint(m.limits[i].get());
+        m.limit_active[i] = true;
+      } else if (m.limit_active[i] && room > 2.0 * kLimitMargin) {
+        m.world.removeMultiBodyConstraint(m.limits[i].get());
+        m.limit_active[i] = false;
+      }
+    }
     if (m.frictions[i] != nullptr) {
       // |tau_f| <= Fc tanh(|qd| / v_s): the smooth Coulomb law of irb140.json, with the bound
       // taken at the step's start velocity (explicit) and the direction implicit.
@@ -490,17 +581,18 @@ void Scene::compute_contacts_and_sensor() {
   Impl& m = *impl_;
   const double dt = options_.step_s;
   contacts_.clear();
-  const bool need_pose = m.probe_collider != nullptr || m.jr3.has_value();
+  const bool need_pose = !m.probe_colliders.empty() || m.jr3.has_value();
   if (!need_pose) return;
   const Eigen::VectorXd qn = q();
   const Eigen::Isometry3d tool = m.model.tool_pose(qn);
-  if (m.probe_collider) {
-    const auto& parts = options_.tool->colliders;
+  if (!m.probe_colliders.empty()) {
     const int manifolds = m.dispatcher.getNumManifolds();
     for (int k = 0; k < manifolds; ++k) {
       const btPersistentManifold* pm = m.dispatcher.getManifoldByIndexInternal(k);
-      const double sign = pm->getBody0() == m.probe_collider ? 1.0 : (pm->getBody1() == m.probe_collider ? -1.0 : 0.0);
-      if (sign == 0.0) continue;
+      const int part0 = m.probe_part(pm->getBody0());
+      const int part1 = part0 >= 0 ? -1 : m.probe_part(pm->getBody1());
+      if (part0 < 0 && part1 < 0) continue;
+      const double sign = part0 >= 0 ? 1.0 : -1.0;
       for (int p = 0; p < pm->getNumContacts(); ++p) {
         const btManifoldPoint& pt = pm->getContactPoint(p);
         // m_normalWorldOnB points from B to A; the solver's impulses push A along it
@@ -510,21 +602,12 @@ void Scene::compute_contacts_and_sensor() {
             (nrm * pt.m_appliedImpulse + eig(pt.m_lateralFrictionDir1) * pt.m_appliedImpulseLateral1 +
              eig(pt.m_lateralFrictionDir2) * pt.m_appliedImpulseLateral2) / dt;
         ProbeContact c;
+        c.part = part0 >= 0 ? part0 : part1;
         c.point_m = sign > 0.0 ? eig(pt.getPositionWorldOnA()) : eig(pt.getPositionWorldOnB());
         c.normal = sign * nrm;
         c.force_N = f;
         c.normal_force_N = pt.m_appliedImpulse / dt;
         c.penetration_m = -pt.getDistance();
-        // Which probe part: the capsule whose surface the point lies on.
-        double best = std::numeric_limits<double>::infinity();
-        for (std::size_t q = 0; q < parts.size(); ++q) {
-          const double d = std::abs(segment_distance(c.point_m, tool * parts[q].a_m, tool * parts[q].b_m) -
-                                    parts[q].radius_m);
-          if (d < best) {
-            best = d;
-            c.part = static_cast<int>(q);
-          }
-        }
         if (c.normal_force_N > 0.0 || f.squaredNorm() > 0.0) contacts_.push_back(c);
       }
     }

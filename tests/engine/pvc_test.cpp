@@ -6,9 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <new>
 #include <numbers>
 #include <vector>
 
@@ -17,6 +20,25 @@
 #include "optrack/engine/robot.hpp"
 #include "optrack/engine/solve.hpp"
 #include "optrack/engine/tracking.hpp"
+
+// Counts heap allocations of this test program (the replaceable global operator new), so that
+// the PVC step's "no allocation" promise is checked, not assumed.
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+// GCC 12 flags free() in a replaced operator delete as mismatched once new is inlined into a
+// caller (a false positive: both sides of the replacement use malloc/free).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace {
 
@@ -341,8 +363,9 @@ TEST(Pvc1Dof, ConstantOpposingTorqueStillReachesTheEnd) {
 
 TEST(Pvc1Dof, WithoutTheEndRemediesTheStallIsReal) {
   // The run of ConstantOpposingTorqueStillReachesTheEnd (ratio law) with the three remedies of
-  // theory §1.4 switched off: the reference comes to rest a hair short of the end and stays
-  // there (measured: sigma = 0.999999 for good). Documents the failure the remedies remove.
+  // theory §1.4 and the braking margin switched off: the reference comes to rest a hair short
+  // of the end and stays there (measured: sigma = 0.999999 for good). Documents the failure
+  // the remedies remove.
   const double dq = std::numbers::pi / 2;
   const JointPath path = line_path(dq);
   const RobotDescription robot = pendulum_robot(1.0, 0.5);
@@ -355,6 +378,7 @@ TEST(Pvc1Dof, WithoutTheEndRemediesTheStallIsReal) {
   opt.pvc.end.weight_braking_feedforward = false;
   opt.pvc.end.creep_speed_per_s = 0.0;
   opt.pvc.end.snap_distance = 0.0;
+  opt.pvc.braking_margin = 0.0;  // its earlier, gentler final braking also avoids the stall
   opt.max_time_s = 6.0;
   const TrackingResult r = run_tracking(plan, model, plant, opt);
   print_run("no end remedies", r);
@@ -516,6 +540,7 @@ TEST(Pvc2Link, ExactModelMeetsTheTargets) {
   ASSERT_TRUE(r.reached_end) << r.message;
   EXPECT_LT(std::abs(r.traverse_time_s / r.planned_time_s - 1.0), 0.02);
   EXPECT_LE(r.max_deviation_m, 0.5e-3);
+  EXPECT_LE(r.max_end_overshoot_m, 0.5e-3);
   EXPECT_EQ(r.torque_violations, 0);
   // Where the optimum touches the maximum-velocity curve (both joints at a limit, the bounds
   // meet) the bounds may cross by rounding-size amounts; the min-max choice then exceeds the
@@ -531,13 +556,15 @@ struct MismatchCase {
   const char* name;
   double inertia_scale;
   double payload_kg;
+  bool weak_elbow;
+  double period_s;
 };
 
 class Pvc2LinkMismatch : public ::testing::TestWithParam<MismatchCase> {};
 
 TEST_P(Pvc2LinkMismatch, EndReachedWithinTolerances) {
   const MismatchCase& m = GetParam();
-  const TwoLinkCase c = standard_arm();
+  const TwoLinkCase c = m.weak_elbow ? weak_elbow_arm() : standard_arm();
   const SolveResult plan_result = two_link_plan(c, c.robot);
   Problem prob{c.path, nullptr, {}, 0.0, 0.0};
   TrackingPlan plan = make_tracking_plan(prob, plan_result);
@@ -557,24 +584,50 @@ TEST_P(Pvc2LinkMismatch, EndReachedWithinTolerances) {
   po.payload = payload;
   RigidBodyPlant plant = make_plant(c.robot, c.path, po);
   const RigidBodyModel model(c.robot);
-  const TrackingResult r = run_tracking(plan, model, plant, two_link_options(c));
+  TrackingOptions o = two_link_options(c);
+  o.pvc.period_s = m.period_s;
+  const TrackingResult r = run_tracking(plan, model, plant, o);
   print_run(m.name, r);
-  std::printf("  true-model optimum %.4f s: tracked %+.2f %%\n", *plan.true_model_time_s,
-              100.0 * (r.traverse_time_s / *plan.true_model_time_s - 1.0));
+  std::printf("  true-model optimum %.4f s: tracked %+.2f %%, end overshoot %.3f mm\n",
+              *plan.true_model_time_s,
+              100.0 * (r.traverse_time_s / *plan.true_model_time_s - 1.0),
+              1e3 * r.max_end_overshoot_m);
   ASSERT_TRUE(r.reached_end) << r.message;
   EXPECT_LE(r.max_deviation_m, 1e-3);
+  EXPECT_LE(r.max_end_overshoot_m, 1e-3);  // the robot does not run past the end either
   EXPECT_EQ(r.torque_violations, 0);
   EXPECT_EQ(r.counters.torque_clamped, 0);
   EXPECT_LT(r.traverse_time_s, 1.10 * *plan.true_model_time_s);
 }
 
-INSTANTIATE_TEST_SUITE_P(Targets, Pvc2LinkMismatch,
-                         ::testing::Values(MismatchCase{"2-link +20% inertia", 1.2, 0.0},
-                                           MismatchCase{"2-link 1 kg payload", 1.0, 1.0}),
-                         [](const ::testing::TestParamInfo<MismatchCase>& tp) {
-                           return std::string(tp.param.payload_kg > 0 ? "Payload1kg"
-                                                                        : "Inertia20pct");
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Targets, Pvc2LinkMismatch,
+    ::testing::Values(MismatchCase{"Inertia20pct", 1.2, 0.0, false, 0.004},
+                      MismatchCase{"Payload1kg", 1.0, 1.0, false, 0.004},
+                      MismatchCase{"WeakElbowPayload1kg", 1.0, 1.0, true, 0.004},
+                      MismatchCase{"Inertia20pct12ms", 1.2, 0.0, false, 0.012},
+                      MismatchCase{"Payload1kg12ms", 1.0, 1.0, false, 0.012}),
+    [](const ::testing::TestParamInfo<MismatchCase>& tp) { return std::string(tp.param.name); });
+
+TEST(Pvc2Link, TwelveMillisecondPeriodExactModel) {
+  // alpha sigma_dot_max h = 20 * 1.53 * 0.012 = 0.37, above the 0.2 of theory §1.3; the
+  // optimum touches the maximum-velocity curve near sigma = 0.57 and with 12 ms steps the
+  // reference gets over it (crossed bounds, one lambda cut): slower, not less accurate.
+  const TwoLinkCase c = standard_arm();
+  const SolveResult plan_result = two_link_plan(c, c.robot);
+  const TrackingPlan plan = make_tracking_plan(Problem{c.path, nullptr, {}, 0.0, 0.0}, plan_result);
+  RigidBodyPlant plant = make_plant(c.robot, c.path);
+  const RigidBodyModel model(c.robot);
+  TrackingOptions o = two_link_options(c);
+  o.pvc.period_s = 0.012;
+  const TrackingResult r = run_tracking(plan, model, plant, o);
+  print_run("2-link exact h=12ms", r);
+  ASSERT_TRUE(r.reached_end) << r.message;
+  EXPECT_LE(r.max_deviation_m, 0.5e-3);
+  EXPECT_LE(r.max_end_overshoot_m, 0.5e-3);
+  EXPECT_EQ(r.torque_violations, 0);
+  EXPECT_LT(r.traverse_time_s / r.planned_time_s - 1.0, 0.05);
+}
 
 TEST(Pvc2Link, StartOffThePathNeverCommandsAnInfeasibleTorque) {
   const TwoLinkCase c = standard_arm();
@@ -639,6 +692,28 @@ TEST(Pvc2Link, PdFeedForwardVariantTracks) {
   EXPECT_EQ(r.torque_violations, 0);
   EXPECT_LT(std::abs(r.traverse_time_s / r.planned_time_s - 1.0), 0.02);
   EXPECT_LE(r.max_deviation_m, 1e-3);
+}
+
+TEST(Pvc, StepDoesNotAllocateWithARigidBodyModel) {
+  const TwoLinkCase c = standard_arm();
+  const SolveResult plan_result = two_link_plan(c, c.robot);
+  const RigidBodyModel model(c.robot);
+  PathVelocityController pvc(c.path, NominalProfile::from_profile(plan_result.profile), model,
+                             two_link_options(c).pvc);
+  // Perfect tracking: the "measurement" is the reference at the new path state.
+  PathPoint p = c.path.evaluate(0.0);
+  Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(2);
+  const long before = g_allocations.load();
+  long steps = 0;
+  while (!pvc.finished() && steps < 10000) {
+    pvc.step(q, qd);
+    c.path.evaluate(pvc.sigma(), p);
+    q = p.q;
+    qd = p.d1 * pvc.sigma_dot();
+    ++steps;
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0) << "over " << steps << " steps";
+  EXPECT_TRUE(pvc.reached_end());
 }
 
 TEST(Pvc, RejectsInconsistentArguments) {

@@ -99,13 +99,15 @@ TEST(SimScene, ServoHoldsPoseAndIsStableOnTheWrist) {
   target[3] += 0.05;
   target[5] += 0.05;
   scene.set_references({target, Eigen::VectorXd::Zero(6), {}});
+  // The PD part settles in ~0.1 s; the wrist's Coulomb friction (2-4 N m) then leaves
+  // milliradians that the slow integral (0.5 Hz) removes within ~1.5 s, without oscillating.
   double max_speed_late = 0.0;
-  for (int k = 0; k < 1000; ++k) {
+  for (int k = 0; k < 2500; ++k) {
     scene.step();
-    if (k > 700) max_speed_late = std::max(max_speed_late, scene.qd().cwiseAbs().maxCoeff());
+    if (k > 1500) max_speed_late = std::max(max_speed_late, scene.qd().cwiseAbs().maxCoeff());
   }
-  EXPECT_LT((scene.q() - target).cwiseAbs().maxCoeff(), 2e-4);
-  EXPECT_LT(max_speed_late, 1e-2);
+  EXPECT_LT((scene.q() - target).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_LT(max_speed_late, 2e-3);
 }
 
 // Raw-torque mode through the engine's Plant interface: holding g(q) keeps the robot still.

@@ -154,11 +154,15 @@ struct IdentificationOptions {
   double max_rotation_speed_rad_s = 1.0;
   bool friction_compensation = true;
   double velocity_filter_hz = 8.0;      ///< low-pass on the measured contact-point velocity
+  double normal_filter_hz = 20.0;       ///< low-pass on the normal direction while sliding
   /// Sliding direction is taken from the measured motion above this fraction of the speed.
   double min_sliding_fraction = 0.3;
   // --- end of the bar ---
   double end_force_fraction = 0.3;  ///< a force below this fraction of its reference ...
   int end_samples = 3;              ///< ... for this many periods ends the slide
+  /// At the end, the logged slide is cut back to the last sample where both forces were at
+  /// least this fraction of their references (the start of the unloading at the bar's end).
+  double end_keep_fraction = 0.7;
   /// Periods of measurement latency (sensor sample delay + filter): trimmed with the
   /// end-detection samples from the end of the logged slide.
   int latency_samples = 2;
@@ -258,6 +262,8 @@ class IdentificationController {
   Eigen::Vector3d last_p_contact_ = Eigen::Vector3d::Zero();
   int end_count_ = 0;
   int armed_count_ = 0;
+  int slide_samples_ = 0;
+  int last_good_sample_ = 0;
   double contact_t0_ = 0.0;
   int end_trim_ = 0;
   Eigen::Vector3d retract_dir_ = Eigen::Vector3d::Zero();

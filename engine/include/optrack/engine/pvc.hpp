@@ -5,9 +5,10 @@
 // torque-feasible interval, integrates the path coordinate sigma and returns the torque to
 // apply for the next h together with everything a control engineer wants to plot.
 //
-// Pure numerics: no I/O, clocks, threads or printing. step() does not allocate once the
-// controller is constructed (all scratch vectors are members), so it can run in a real-time
-// loop. One controller instance serves one tracking run; it is not thread-safe.
+// Pure numerics: no I/O, clocks, threads or printing. With a RigidBodyModel, step() does not
+// allocate once the controller is constructed (all scratch vectors are members; checked by
+// pvc_test), so it can run in a real-time loop; other TorqueModels allocate in their
+// inverse_dynamics. One controller instance serves one tracking run; it is not thread-safe.
 #include <Eigen/Core>
 #include <cstddef>
 #include <memory>
@@ -56,6 +57,15 @@ class NominalProfile {
   double landing_acceleration(double s, double sdot, double h, double lambda, double offset,
                               std::size_t hint) const;
 
+  /// The same profile with a braking margin m in [0, 1): every braking stretch (u0 < 0) is
+  /// replaced by one that decelerates at (1 - m) of the nominal's rate into the same end
+  /// state, and is entered earlier along a line of that deceleration, so that
+  /// x(s) = min(x0(s), x(s + ds) + 2 d ds) backwards from s = 1, with d = (1 - m)|u0| on
+  /// braking intervals and the d of the next braking interval elsewhere. The result is
+  /// <= x0, continuous, consistent (u = x'/2), and leaves m of the dynamic torque of every
+  /// braking phase to the inner loop's feedback (PvcOptions::braking_margin).
+  NominalProfile with_braking_margin(double m) const;
+
   double traverse_time_s() const { return t_.empty() ? 0.0 : t_.back(); }
   double x_max() const { return x_max_; }
   bool empty() const { return s_.empty(); }
@@ -93,10 +103,12 @@ enum class LambdaLaw {
   kNone,  ///< lambda = 1 always
   /// "ratio" law (recommended, theory §1.6) with a margin m = LambdaOptions::margin. With
   /// r = sigma_dot^2 / x0(sigma), the squared speed reached relative to the nominal's:
-  ///  - cut: while the *upper* sigma_ddot bound clips the command, x0(sigma) >= min_x_fraction
-  ///    * max x0 and r < lambda (1 - m):  lambda <- max(lambda_min, r (1 - m));
+  ///  - cut: while a *torque* bound is the upper sigma_ddot bound and clips the command (a
+  ///    velocity or acceleration cap says nothing about the dynamics), x0(sigma) >=
+  ///    min_x_fraction * max x0 and r < lambda (1 - m):  lambda <- max(lambda_min, r (1 - m));
   ///  - recover: while no bound clips, the command has a headroom of at least m |u_ref| to the
-  ///    upper bound and the nominal does not brake:  lambda <- lambda + h gamma_up (1 - lambda).
+  ///    upper bound, the nominal does not brake and is itself torque-limited there
+  ///    (LambdaOptions::recovery_band):  lambda <- lambda + h gamma_up (1 - lambda).
   /// Without the margin (theory's plain law, m = 0) lambda settles at the reachable ratio,
   /// e.g. 1/k for a k times heavier robot, and the lambda-scaled braking curves then need
   /// *exactly* the true braking capability: the inner loop's feedback has no torque left, the
@@ -132,6 +144,15 @@ struct LambdaOptions {
   /// braking raises the braking curve lambda x0 under the reference and demands more
   /// deceleration than the nominal has (rule 2 of theory §1.6).
   bool recover_while_braking = false;
+  /// Recover only where the nominal itself is torque-limited: its torque on the interval (the
+  /// controller's model at the interval midpoint) within this fraction of the half range of
+  /// tau~. Elsewhere (velocity- or acceleration-limited stretches, cruise) running unclipped
+  /// is no evidence that the robot could follow a faster reference, and recovering there
+  /// erases what the cuts learned before the next torque-limited braking (measured: IRB140,
+  /// +20 % inertia, R1 path with velocity limits: lambda crept from 0.81 to 0.87 over the
+  /// velocity-limited middle, the final braking was 5 % short of torque and the reference
+  /// reached the end at sigma_dot = 0.2/s, 8.6 mm overshoot). 1 = recover anywhere.
+  double recovery_band = 0.1;
 };
 
 /// End-of-path handling (theory §1.4, an easy-to-miss stall). All three remedies are on by
@@ -208,6 +229,23 @@ struct PvcOptions {
   /// |beta1_i| <= beta1_epsilon * (half range of joint i) counts as "sigma_ddot does not
   /// act on joint i" (theory §1.2 step 3).
   double beta1_epsilon = 1e-9;
+
+  /// Braking margin m of the nominal (NominalProfile::with_braking_margin), in [0, 0.5):
+  /// the braking phases of the nominal are slowed to (1 - m) of their deceleration. A
+  /// time-optimal nominal brakes at a torque limit, so a reference on it leaves nothing for
+  /// feedback: with model error the robot cannot follow, the reference rises above the
+  /// braking curve and reaches the end with speed (measured on the IRB140, +20 % inertia,
+  /// torque- and velocity-limited R1 plan: without the margin sigma_dot = 0.08/s at the end
+  /// and the TCP 4.7 mm past the end of the path; with m = 0.05, 0.016/s and 3.5 mm).
+  /// lambda alone does not cover this: the ratio law sets lambda to what the *accelerating*
+  /// side reached, which leaves about `lambda.margin` for braking transients. The margin is
+  /// armed by the first lambda cut (the evidence of a model error), so a run with an exact
+  /// model keeps braking at the limit (about m/2 of the braking time would be lost, and the
+  /// joints would no longer be at their limits while braking), and switched in once the
+  /// reference is not above the lowered curve (no extra deceleration demanded).
+  double braking_margin = 0.05;
+  /// Use the braking margin from the start, not only after a lambda cut.
+  bool braking_margin_always = false;
 
   /// Throws std::invalid_argument naming the field. dof = expected vector size.
   void validate(int dof) const;
@@ -308,7 +346,9 @@ class PathVelocityController {
   int lambda_joint() const { return lambda_joint_; }
   const PvcCounters& counters() const { return counters_; }
   const PvcOptions& options() const { return options_; }
-  const NominalProfile& nominal() const { return nominal_; }
+  /// The nominal in use: the given one, or its braking-margin version once switched in.
+  const NominalProfile& nominal() const { return active(); }
+  bool braking_margin_active() const { return margin_active_; }
   const JointPath& path() const { return path_; }
   int dof() const { return n_; }
   /// Reserve-reduced limits tau~ [N m].
@@ -326,8 +366,11 @@ class PathVelocityController {
   void update_lambda(double x0, double u0);
   void integrate();
 
+  const NominalProfile& active() const { return margin_active_ ? braked_ : nominal_; }
+
   JointPath path_;
   NominalProfile nominal_;
+  NominalProfile braked_;  // nominal_ with the braking margin (same nodes: hints are shared)
   std::unique_ptr<TorqueModel> model_;
   const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (allocation-free ID)
   PvcOptions options_;
@@ -335,7 +378,7 @@ class PathVelocityController {
 
   // State.
   double sigma_ = 0.0, sigma_dot_ = 0.0, lambda_ = 1.0;
-  bool started_ = false, at_end_ = false, stop_requested_ = false;
+  bool started_ = false, at_end_ = false, stop_requested_ = false, margin_active_ = false;
   int lambda_joint_ = -1;
   std::size_t hint_ = 0;
   Eigen::VectorXd integral_;  // int e dt per joint [rad s]
@@ -345,6 +388,9 @@ class PathVelocityController {
   Eigen::VectorXd tau_min_, tau_max_, tau_lo_, tau_hi_, half_range_;
   Eigen::VectorXd coulomb_;  // Fc of the rigid-body model (zeros for other models) [N m]
   Eigen::VectorXd kp_, kv_, ki_, z_max_;  // per-joint inner-loop gains and integral limits
+  // Per nominal interval: max over joints of |tau - mid| / half range of tau~ of the nominal
+  // itself (LambdaOptions::recovery_band).
+  std::vector<float> nominal_usage_;
   PathPoint point_;
   Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
   PvcStep step_;

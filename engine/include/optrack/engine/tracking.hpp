@@ -44,15 +44,20 @@ class TcpPath {
  public:
   /// samples >= 2 points at uniform s. `kinematics` is only used here (not kept).
   TcpPath(const JointPath& path, const RigidBodyModel& kinematics, int samples);
-  /// Distance [m] from p to the polyline, the closest point's path coordinate in *s_closest.
-  /// `hint` caches the segment between calls (start with kNoHint: global search); the local
-  /// search walks outwards from it while the distance keeps falling.
+  /// Perpendicular distance [m] from p to the path, the closest point's path coordinate in
+  /// *s_closest. The path is extended along its end tangents, so that a TCP that overshoots
+  /// an end along the path is not counted as off the path; how far beyond the end (or before
+  /// the start) it is goes to *beyond_end [m] (0 inside). `hint` caches the segment between
+  /// calls (start with kNoHint: global search); the local search walks outwards from it while
+  /// the distance keeps falling.
   static constexpr std::size_t kNoHint = static_cast<std::size_t>(-1);
-  double distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest = nullptr) const;
+  double distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest = nullptr,
+                  double* beyond_end = nullptr) const;
   const std::vector<Eigen::Vector3d>& points() const { return points_; }
 
  private:
-  double segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac) const;
+  double segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac,
+                          double* beyond = nullptr) const;
   std::vector<Eigen::Vector3d> points_;
 };
 
@@ -115,6 +120,7 @@ enum class SlowdownReason {
   kBrakingLimit,     ///< the lower bound clipped (braking side)
   kKinematicLimit,   ///< a joint velocity or acceleration limit of the reference clipped
   kScaledReference,  ///< lambda < 1 (attributed to the joint of the last cut)
+  kBrakingMargin,    ///< on the braking-margin part of the nominal (PvcOptions::braking_margin)
   kOther,            ///< unsaturated (discretisation, catching up: may be negative)
 };
 const char* to_string(SlowdownReason reason);
@@ -149,15 +155,23 @@ struct TrackingResult {
   /// Time at which sigma reached 1, interpolated inside the period [s] (NaN if never).
   double traverse_time_s = std::numeric_limits<double>::quiet_NaN();
   std::optional<double> settle_time_s;  ///< robot settled at f(1) [s]
+  /// Path speed the reference arrived at sigma = 1 with, before the end snap [1/s] (0 for a
+  /// smooth arrival; > 0 means the reference could not brake in time and the robot overruns).
+  double end_speed = 0.0;
   double planned_time_s = 0.0;
   std::optional<double> pure_time_s;
   std::optional<double> true_model_time_s;
   double run_time_s = 0.0;     ///< simulated time of the whole run [s]
 
   bool has_tcp = false;        ///< Cartesian figures below are valid
-  double max_deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< at the plant rate
+  /// TCP deviation from the path: perpendicular distance of the measured TCP to the TCP path
+  /// (TcpPath, ends extended along their tangents), sampled at every plant step [m].
+  double max_deviation_m = std::numeric_limits<double>::quiet_NaN();
   double rms_deviation_m = std::numeric_limits<double>::quiet_NaN();
   double max_deviation_t_s = 0.0, max_deviation_sigma = 0.0;  ///< where
+  /// How far the TCP went beyond the end of the path along its end tangent (robot braking
+  /// later than the reference) or before its start [m]; not part of the deviation.
+  double max_end_overshoot_m = std::numeric_limits<double>::quiet_NaN();
   double ring_min_clearance_m = std::numeric_limits<double>::quiet_NaN();
 
   /// Share of the control periods until sigma reached 1 with at least one joint at its

@@ -67,6 +67,11 @@ class BarGeometry {
   /// Point and unit tangent at arc length s (clamped to [0, length]).
   Eigen::Vector3d point_at(double s_m) const;
   Eigen::Vector3d tangent_at(double s_m) const;
+  /// Tangent of the smooth centre-line at s: the chain's segment directions blended
+  /// linearly between vertex tangents (mean of the two segments meeting there), so it turns
+  /// continuously instead of by a segment's angle at each joint. The reference for the
+  /// orientation figure.
+  Eigen::Vector3d smooth_tangent_at(double s_m) const;
   BarClosest closest(const Eigen::Vector3d& p) const;
 
  private:

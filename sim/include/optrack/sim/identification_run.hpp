@@ -105,6 +105,10 @@ struct IdentificationFigures {
   double slide_time_s = 0.0;
   double wall_time_s = 0.0;       ///< wall-clock time of the simulation loop
   double realtime_factor = 0.0;   ///< sim_time / wall_time
+  /// CPU time of the simulating thread and sim_time / cpu_time: the cost on one core,
+  /// independent of what else the machine runs (wall time is not, on a shared machine).
+  double cpu_time_s = 0.0;
+  double cpu_realtime_factor = 0.0;
   int samples = 0;                ///< 250 Hz slide samples kept (after trimming)
   int path_samples = 0;
 };

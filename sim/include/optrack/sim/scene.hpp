@@ -80,11 +80,11 @@ struct ContactOptions {
   /// Steel on steel is stiffer; the robot's own compliance is not modelled, so k is a
   /// tuning parameter (notes/bullet.md §6: 2e5-5e5 N/m combined, 2e3 N s/m, stable at 1 kHz).
   double stiffness_N_m = 6e5;
-  double damping_N_s_m = 1e3;
+  double damping_N_s_m = 100.0;
   /// The probe's friction coefficient. Bullet multiplies the two bodies' coefficients, so
   /// with 1.0 here the bar's own coefficient is the effective one.
   double probe_friction = 1.0;
-  int solver_iterations = 20;
+  int solver_iterations = 10;
 };
 
 struct SceneOptions {

@@ -1,0 +1,148 @@
+#include "optrack/api/identification_json.hpp"
+
+#include <cmath>
+
+#include "json_util.hpp"
+
+namespace optrack::api {
+
+namespace {
+
+std::optional<Eigen::Vector3d> vec3(const nlohmann::json& j, const char* key, const std::string& base,
+                                    std::vector<FieldError>& errors, bool required) {
+  const auto v = internal::optional_vector(j, key, base, errors, 3);
+  if (v.empty()) {
+    if (required && (!j.contains(key) || j[key].is_null())) errors.push_back({base + "/" + key, "is required"});
+    return std::nullopt;
+  }
+  if (v.size() != 3) {
+    errors.push_back({base + "/" + key, "must be [x, y, z]"});
+    return std::nullopt;
+  }
+  return Eigen::Vector3d(v[0], v[1], v[2]);
+}
+
+}  // namespace
+
+sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
+  if (j.is_string()) {
+    const std::string s = j.get<std::string>();
+    const std::string prefix = "preset:";
+    const std::string name = s.rfind(prefix, 0) == 0 ? s.substr(prefix.size()) : s;
+    try {
+      return sim::preset_bar(name);
+    } catch (const std::invalid_argument& e) {
+      throw ValidationError(std::vector<FieldError>{{ptr, e.what()}});
+    }
+  }
+  if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{ptr, "must be \"preset:NAME\" or a bar object"}});
+  std::vector<FieldError> errors;
+  sim::BarSpec bar;
+  bar.name = internal::optional_string(j, "name", ptr, errors).value_or("bar");
+  const Eigen::MatrixXd c = internal::required_matrix(j, "centerline_m", ptr, errors, 10000, 3);
+  if (errors.empty() && (c.cols() != 3 || c.rows() < 2)) {
+    errors.push_back({ptr + "/centerline_m", "needs at least 2 points [x, y, z]"});
+  }
+  if (errors.empty()) {
+    for (Eigen::Index r = 0; r < c.rows(); ++r) bar.centerline_m.emplace_back(c(r, 0), c(r, 1), c(r, 2));
+  }
+  if (auto r = internal::optional_number(j, "radius_m", ptr, errors)) {
+    if (!(*r > 0 && *r < 0.2)) errors.push_back({ptr + "/radius_m", "must be in (0, 0.2) m"});
+    bar.radius_m = *r;
+  }
+  if (auto f = internal::optional_number(j, "friction", ptr, errors)) {
+    if (!(*f >= 0 && *f <= 2)) errors.push_back({ptr + "/friction", "must be in [0, 2]"});
+    bar.friction = *f;
+  }
+  if (j.contains("approach") && !j["approach"].is_null()) {
+    const auto& a = j["approach"];
+    const std::string aptr = ptr + "/approach";
+    if (!a.is_object()) {
+      errors.push_back({aptr, "must be an object"});
+    } else {
+      sim::BarApproach ap;
+      auto start = vec3(a, "start_m", aptr, errors, true);
+      auto dir = vec3(a, "search_direction", aptr, errors, true);
+      auto slide = vec3(a, "slide_direction", aptr, errors, false);
+      if (dir && dir->norm() < 1e-9) errors.push_back({aptr + "/search_direction", "must not be zero"});
+      if (start && dir) {
+        ap.start_m = *start;
+        ap.search_direction = dir->normalized();
+        if (slide) ap.slide_direction = *slide;
+        bar.approach = ap;
+      }
+    }
+  }
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+  try {
+    sim::BarGeometry check(bar);  // the simulation's own validation (coincident points, ...)
+  } catch (const std::invalid_argument& e) {
+    throw ValidationError(std::vector<FieldError>{{ptr, e.what()}});
+  }
+  return bar;
+}
+
+sim::IdentificationRunOptions parse_identification_request(const nlohmann::json& j) {
+  if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
+  std::vector<FieldError> errors;
+  sim::IdentificationRunOptions o;
+  try {
+    o.bar = parse_bar_json(j.contains("bar") && !j["bar"].is_null() ? j["bar"] : nlohmann::json("preset:paper"));
+  } catch (const ValidationError& e) {
+    errors.insert(errors.end(), e.errors().begin(), e.errors().end());
+  }
+  auto positive = [&](const char* key, double lo, double hi, double& out) {
+    if (auto v = internal::optional_number(j, key, "", errors)) {
+      if (!(*v > lo && *v <= hi)) {
+        errors.push_back({std::string("/") + key, "must be in (" + std::to_string(lo) + ", " + std::to_string(hi) + "]"});
+      }
+      out = *v;
+    }
+  };
+  positive("force_N", 0.0, 100.0, o.normal_force_N);
+  positive("vertical_force_N", 0.0, 100.0, o.vertical_force_N);
+  positive("speed_m_s", 0.0, 0.2, o.speed_m_s);
+  if (auto s = internal::optional_int(j, "seed", "", errors, 0, 2000000000)) o.seed = static_cast<std::uint64_t>(*s);
+  if (auto n = internal::optional_string(j, "name", "", errors)) o.name = *n;
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+  return o;
+}
+
+nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) {
+  return {{"rms_deviation_m", f.rms_deviation_m},
+          {"max_deviation_m", f.max_deviation_m},
+          {"raw_rms_deviation_m", f.raw_rms_deviation_m},
+          {"raw_max_deviation_m", f.raw_max_deviation_m},
+          {"vertical_rms_deviation_m", f.vertical_rms_deviation_m},
+          {"force_within_10pct_fraction", f.force_within_10pct_fraction},
+          {"measured_force_within_10pct_fraction", f.measured_force_within_10pct_fraction},
+          {"vertical_force_within_10pct_fraction", f.vertical_force_within_10pct_fraction},
+          {"normal_force_rms_error_N", f.normal_force_rms_error_N},
+          {"vertical_force_rms_error_N", f.vertical_force_rms_error_N},
+          {"orientation_max_error_rad", f.orientation_max_error_rad},
+          {"orientation_rms_error_rad", f.orientation_rms_error_rad},
+          {"coverage", f.coverage},
+          {"bar_length_m", f.bar_length_m},
+          {"friction_angle_mean_rad", f.friction_angle_mean_rad},
+          {"friction_angle_max_rad", f.friction_angle_max_rad},
+          {"corrected_angle_mean_rad", f.corrected_angle_mean_rad},
+          {"corrected_angle_max_rad", f.corrected_angle_max_rad},
+          {"sim_time_s", f.sim_time_s},
+          {"slide_time_s", f.slide_time_s},
+          {"wall_time_s", f.wall_time_s},
+          {"realtime_factor", f.realtime_factor},
+          {"samples", f.samples},
+          {"path_samples", f.path_samples}};
+}
+
+nlohmann::json identified_path_json(const sim::IdentifiedPath& p) {
+  nlohmann::json q = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < p.q.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < p.q.cols(); ++c) row.push_back(p.q(r, c));
+    q.push_back(std::move(row));
+  }
+  return {{"name", p.name}, {"source", p.source}, {"t", p.t}, {"q", q}};
+}
+
+}  // namespace optrack::api

@@ -1,0 +1,221 @@
+#include "pipeline_command.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "optrack/api/identification_json.hpp"
+#include "optrack/api/problem_json.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/api/solve_request.hpp"
+#include "optrack/api/validation.hpp"
+#include "optrack/sim/identification_run.hpp"
+#include "optrack/sim/tracking_run.hpp"
+#include "track_command.hpp"
+
+namespace optrack::cli {
+namespace {
+
+const char* kPipelineUsage =
+    "usage: optrack pipeline [--bar FILE|preset:NAME] [--derivative-weight W] [--out DIR]\n"
+    "                        [--seed N] [--payload-kg M] [--inertia-error F]\n"
+    "Identification of the bar on the simulated IRB140 -> pure and weighted time-optimal\n"
+    "plans of the identified path -> PVC tracking of the weighted plan. Prints a table next\n"
+    "to the paper's numbers; writes path.json, result_pure.json, result_weighted.json,\n"
+    "tracking.json and tracking_log.csv to DIR (default: pipeline-out).\n";
+
+// The paper's figures (Olofsson et al. 2011, §6): pure optimum, with derivative weighting,
+// and the PVC-tracked time of the weighted plan.
+constexpr double kPaperPure = 6.30, kPaperWeighted = 6.49, kPaperTracked = 6.62;
+
+int fail(const std::string& msg, int code = 2) {
+  std::cerr << "optrack pipeline: " << msg << "\n";
+  return code;
+}
+
+bool write_file(const std::filesystem::path& p, const std::string& text) {
+  std::ofstream o(p);
+  if (!o) return false;
+  o << text;
+  return static_cast<bool>(o);
+}
+
+std::string fmt(const char* f, double v) {
+  if (!std::isfinite(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+void print_validation(const std::string& what, const api::ValidationError& e) {
+  std::cerr << "optrack pipeline: " << what << ":\n";
+  for (const auto& f : e.errors()) std::cerr << "  " << f.pointer << ": " << f.message << "\n";
+}
+
+}  // namespace
+
+int run_pipeline(int argc, char** argv) {
+  std::map<std::string, std::string> flags;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a.rfind("--", 0) != 0) return fail("unexpected argument '" + a + "'\n" + kPipelineUsage);
+    const auto eq = a.find('=');
+    if (eq != std::string::npos) {
+      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
+    } else if (i + 1 < argc) {
+      flags[a.substr(2)] = argv[++i];
+    } else {
+      return fail(a + " needs a value\n" + kPipelineUsage);
+    }
+  }
+  static const std::vector<std::string> known = {"bar", "derivative-weight", "out", "seed",
+                                                 "payload-kg", "inertia-error"};
+  for (const auto& [k, v] : flags) {
+    if (std::find(known.begin(), known.end(), k) == known.end()) {
+      return fail("unknown option --" + k + "\n" + kPipelineUsage);
+    }
+  }
+  auto number = [&](const std::string& key, double def, double& out) {
+    out = def;
+    if (!flags.count(key)) return true;
+    char* end = nullptr;
+    out = std::strtod(flags[key].c_str(), &end);
+    return !flags[key].empty() && *end == '\0' && std::isfinite(out);
+  };
+  // 1e-3: the weight the engine's weighting tests use (collocation_test).
+  double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0;
+  if (!number("derivative-weight", 1e-3, weight) || weight < 0.0) {
+    return fail("--derivative-weight: must be a number >= 0");
+  }
+  if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {
+    return fail("--seed: must be a non-negative integer");
+  }
+  if (!number("payload-kg", 0.0, payload_kg) || payload_kg < 0.0) return fail("--payload-kg: must be >= 0");
+  if (!number("inertia-error", 0.0, inertia_error) || inertia_error <= -1.0) {
+    return fail("--inertia-error: must be > -1");
+  }
+  const std::filesystem::path dir = flags.count("out") ? flags["out"] : "pipeline-out";
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return fail("--out: cannot create " + dir.string() + ": " + ec.message());
+
+  // --- the bar ---
+  const std::string bar_arg = flags.count("bar") ? flags["bar"] : "preset:paper";
+  nlohmann::json bar_json;
+  if (bar_arg.rfind("preset:", 0) == 0) {
+    bar_json = bar_arg;
+  } else {
+    std::ifstream in(bar_arg);
+    if (!in) return fail("--bar: cannot read " + bar_arg);
+    try {
+      bar_json = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+      return fail("--bar: " + bar_arg + ": not valid JSON: " + e.what());
+    }
+  }
+  sim::IdentificationRunOptions id_opt;
+  try {
+    id_opt.bar = api::parse_bar_json(bar_json, "/bar");
+  } catch (const api::ValidationError& e) {
+    print_validation("--bar " + bar_arg + " is not a valid bar", e);
+    return 2;
+  }
+  id_opt.seed = static_cast<std::uint64_t>(seed);
+  id_opt.keep_samples = false;
+
+  const auto wall0 = std::chrono::steady_clock::now();
+  const engine::RobotDescription irb140 = api::builtin_robot("irb140");
+
+  // --- 1. identification ---
+  std::cerr << "optrack pipeline: identification (" << bar_arg << ") ...\n";
+  const sim::IdentificationResult id = sim::run_identification(irb140, id_opt);
+  const auto& fig = id.figures;
+  if (id.status != engine::IdentificationStatus::kCompleted) {
+    return fail(std::string("identification: ") + engine::to_string(id.status) + ": " + id.message, 3);
+  }
+  nlohmann::json path_body = api::identified_path_json(id.path);
+  if (!write_file(dir / "path.json", path_body.dump() + "\n")) return fail("cannot write path.json", 1);
+
+  // --- 2. optimisation, pure and weighted, for the IRB140 with its own limits ---
+  nlohmann::json request = {{"name", path_body.value("name", "identified path")},
+                            {"q", path_body["q"]},
+                            {"t", path_body["t"]},
+                            {"model", {{"robot", "irb140"}}}};
+  auto optimise = [&](double w, const char* file, api::SolveOutput& out, api::ProblemRequest& parsed) {
+    nlohmann::json r = request;
+    r["options"] = {{"derivative_weight", w}};
+    try {
+      parsed = api::parse_problem(r);
+    } catch (const api::ValidationError& e) {
+      print_validation("the identified path is not a valid problem", e);
+      return false;
+    }
+    std::cerr << "optrack pipeline: optimisation (derivative weight " << w << ") ...\n";
+    out = api::solve_request(r, parsed);
+    write_file(dir / file, out.full.dump() + "\n");
+    if (out.result.status != engine::SolveStatus::kOptimal) {
+      std::cerr << "optrack pipeline: optimisation " << file << ": "
+                << engine::to_string(out.result.status) << ": " << out.result.message << "\n";
+      return false;
+    }
+    return true;
+  };
+  api::SolveOutput pure, weighted;
+  api::ProblemRequest parsed_pure, parsed_weighted;
+  if (!optimise(0.0, "result_pure.json", pure, parsed_pure)) return 3;
+  if (!optimise(weight, "result_weighted.json", weighted, parsed_weighted)) return 3;
+  // The tracked plan's pure time is the pure run's (weighted.pure_time_s if the solver set it).
+  if (!weighted.result.pure_time_s) weighted.result.pure_time_s = pure.result.traverse_time_s;
+
+  // --- 3. tracking of the weighted plan ---
+  std::cerr << "optrack pipeline: tracking ...\n";
+  const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(parsed_weighted.problem.model.get());
+  if (rb == nullptr) return fail("internal: the weighted problem has no rigid-body model", 1);
+  sim::TrackingRunOptions to;
+  to.inertia_scale = 1.0 + inertia_error;
+  to.payload.mass_kg = payload_kg;
+  to.controller_payload = rb->payload();
+  to.bar_radius_m = id_opt.bar.radius_m;
+  const sim::TrackingRunResult tr = sim::run_tracking_session(
+      rb->description(), rb->description(), parsed_weighted.problem, weighted.result, to);
+  nlohmann::json tj = tracking_summary_json(tr);
+  write_file(dir / "tracking.json", tj.dump(2) + "\n");
+  write_file(dir / "tracking_log.csv", tracking_log_csv(tr.tracking));
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+
+  // --- the table ---
+  const double tp = pure.result.traverse_time_s, tw = weighted.result.traverse_time_s;
+  const double tt = tr.tracking.traverse_time_s;
+  std::printf("%-38s %10s %12s\n", "", "paper", "optrack");
+  std::printf("%-38s %10s %12s\n", "pure time-optimal [s]", "6.30", fmt("%.3f", tp).c_str());
+  std::printf("%-38s %10s %12s\n", "with derivative weighting [s]", "6.49", fmt("%.3f", tw).c_str());
+  std::printf("%-38s %10s %12s\n", "tracked with PVC [s]", "6.62", fmt("%.3f", tt).c_str());
+  std::printf("%-38s %10s %12s\n", "tracked vs weighted", fmt("%+.1f %%", 100 * (kPaperTracked / kPaperWeighted - 1)).c_str(),
+              fmt("%+.1f %%", 100 * (tt / tw - 1)).c_str());
+  std::printf("%-38s %10s %12s\n", "tracked vs pure", fmt("%+.1f %%", 100 * (kPaperTracked / kPaperPure - 1)).c_str(),
+              fmt("%+.1f %%", 100 * (tt / tp - 1)).c_str());
+  std::printf("%-38s %10s %12s\n", "identification deviation rms/max [mm]", "-",
+              (fmt("%.2f", 1e3 * fig.rms_deviation_m) + "/" + fmt("%.2f", 1e3 * fig.max_deviation_m)).c_str());
+  std::printf("%-38s %10s %12s\n", "tracking deviation rms/max [mm]", "-",
+              (fmt("%.3f", 1e3 * tr.tracking.rms_deviation_m) + "/" + fmt("%.3f", 1e3 * tr.tracking.max_deviation_m)).c_str());
+  std::printf("%-38s %10s %12s\n", "ring min clearance [mm]", "-", fmt("%.2f", 1e3 * tr.tracking.ring_min_clearance_m).c_str());
+  std::printf("%-38s %10s %12s\n", "torque saturation share", "-", fmt("%.3f", tr.tracking.saturation_fraction).c_str());
+  std::printf("%-38s %10s %12s\n", "lambda_min / torque violations", "-",
+              (fmt("%.3f", tr.tracking.lambda_min) + " / " + std::to_string(tr.tracking.torque_violations)).c_str());
+  std::printf("%-38s %10s %12s\n", "real-time factor (identif./tracking)", "-",
+              (fmt("%.1f", fig.realtime_factor) + "/" + fmt("%.1f", tr.realtime_factor)).c_str());
+  std::printf("%-38s %10s %12s\n", "pipeline wall time [s]", "-", fmt("%.1f", wall).c_str());
+  std::printf("tracking: %s; %s\nartefacts in %s\n", sim::to_string(tr.status),
+              tr.tracking.slowdown_summary.c_str(), dir.string().c_str());
+  return tr.tracking.reached_end ? 0 : 3;
+}
+
+}  // namespace optrack::cli

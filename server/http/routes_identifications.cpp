@@ -1,0 +1,31 @@
+// /v1/identifications: contact-force path identification sessions on the simulated robot.
+#include "database.hpp"
+#include "http_internal.hpp"
+#include "identification.hpp"
+#include "idempotency.hpp"
+#include "job_json.hpp"
+#include "job_queue.hpp"
+#include "job_repository.hpp"
+
+namespace optrack::server::http::internal {
+
+void add_identification_routes(Router& router, Context ctx) {
+  router.add("POST", "/v1/identifications", "/v1/identifications",
+             idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
+               const auto rec = jobs::submit_identification(ctx.services.queue, parse_json_body(req));
+               res.set_header("Location", "/v1/jobs/" + rec.id);
+               res.set_header("Retry-After", "2");
+               write_json(res, 202, job_to_json(rec));
+             }));
+  router.add("GET", R"(/v1/identifications/([0-9a-f-]+))", "/v1/identifications/{id}",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               nlohmann::json body = jobs::describe_identification(ctx.services.db, req.matches[1]);
+               storage::JobRepository jobs(ctx.services.db);
+               const auto rec = jobs.get(req.matches[1]);
+               body["job"] = job_to_json(*rec);
+               if (!rec->terminal()) res.set_header("Retry-After", "2");
+               write_json(res, 200, body);
+             });
+}
+
+}  // namespace optrack::server::http::internal

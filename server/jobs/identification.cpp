@@ -1,0 +1,111 @@
+#include "identification.hpp"
+
+#include "job_repository.hpp"
+#include "optrack/api/identification_json.hpp"
+#include "optrack/api/problem_details.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "path_repository.hpp"
+
+namespace optrack::server::jobs {
+
+namespace {
+
+// Thrown from the run's observer to end the simulation loop early (cancel, shutdown,
+// e-stop); the loop holds no resources that RAII does not release.
+struct StopRun {
+  bool estop;
+};
+
+class IdentificationRunner final : public JobRunner {
+ public:
+  IdentificationRunner(storage::Database& db, RobotService& robot) : db_(db), robot_(robot) {}
+  std::string resource() const override { return kRobotResource; }
+  bool can_start() const override { return !robot_.estopped(); }
+
+  JobOutcome run(JobContext& ctx) override {
+    const auto request = nlohmann::json::parse(ctx.request_json());
+    sim::IdentificationRunOptions options;
+    try {
+      options = api::parse_identification_request(request);
+    } catch (const api::ValidationError& e) {
+      return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
+    }
+    options.keep_samples = false;
+    const auto robot = api::builtin_robot("irb140");
+    robot_.begin_session(ctx.id(), kIdentificationKind);
+    long long period = 0;
+    options.observer = [&](const sim::Scene& scene, const engine::IdentificationTelemetry& tel) {
+      if (robot_.estopped()) throw StopRun{true};
+      if (++period % 25 != 0) return;  // 10 Hz bookkeeping
+      const auto q = scene.q(), qd = scene.qd();
+      robot_.report_state({q.data(), q.data() + q.size()}, {qd.data(), qd.data() + qd.size()}, scene.time_s());
+      if (!ctx.progress(std::min(0.99, scene.time_s() / 60.0), engine::to_string(tel.phase), static_cast<int>(period))) {
+        throw StopRun{false};
+      }
+    };
+    sim::IdentificationResult result;
+    try {
+      result = sim::run_identification(robot, options);
+    } catch (const StopRun& stop) {
+      robot_.end_session(ctx.id());
+      if (stop.estop) {
+        return {JobOutcome::Kind::kFailed, {}, {},
+                api::ProblemDetails{409, "estop", "Stopped by e-stop",
+                                    "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
+      }
+      return {JobOutcome::Kind::kStopped, {}, {}, {}};
+    }
+    robot_.end_session(ctx.id());
+    nlohmann::json summary{{"status", engine::to_string(result.status)},
+                           {"figures", api::identification_figures_json(result.figures)}};
+    if (!result.message.empty()) summary["message"] = result.message;
+    if (result.status != engine::IdentificationStatus::kCompleted) {
+      return {JobOutcome::Kind::kFailed, summary.dump(), {},
+              api::ProblemDetails{422, "identification_failed", "Identification did not complete",
+                                  std::string(engine::to_string(result.status)) + ": " + result.message, {}}
+                  .to_json()
+                  .dump()};
+    }
+    auto path = api::identified_path_json(result.path);
+    path["source"] = "identification:" + ctx.id();
+    storage::PathRepository paths(db_);
+    const auto rec = paths.create_with_id(ctx.id(), result.path.name, path["source"],
+                                          static_cast<int>(result.path.q.cols()),
+                                          static_cast<int>(result.path.q.rows()), path.dump());
+    summary["path_id"] = rec.id;
+    summary["links"] = {{"path", "/v1/paths/" + rec.id}, {"samples", "/v1/paths/" + rec.id + "/samples"}};
+    return {JobOutcome::Kind::kSucceeded, summary.dump(), summary.dump(), {}};
+  }
+
+ private:
+  storage::Database& db_;
+  RobotService& robot_;
+};
+
+}  // namespace
+
+storage::JobRecord submit_identification(JobQueue& queue, const nlohmann::json& request) {
+  (void)api::parse_identification_request(request);  // 422 now, not at run time
+  auto rec = queue.submit(kIdentificationKind, request.dump(), std::nullopt);
+  if (!rec) {
+    throw api::ApiError(503, "queue_full", "The job queue is full", "retry later");
+  }
+  return *rec;
+}
+
+nlohmann::json describe_identification(storage::Database& db, const std::string& id) {
+  storage::JobRepository jobs(db);
+  const auto rec = jobs.get(id);
+  if (!rec || rec->kind != kIdentificationKind) {
+    throw api::ApiError(404, "identification_not_found", "No such identification", "no identification " + id);
+  }
+  nlohmann::json out{{"id", rec->id}, {"request", nlohmann::json::parse(rec->request_json)}};
+  if (rec->summary_json) out["result"] = nlohmann::json::parse(*rec->summary_json);
+  return out;
+}
+
+std::unique_ptr<JobRunner> make_identification_runner(storage::Database& db, RobotService& robot) {
+  return std::make_unique<IdentificationRunner>(db, robot);
+}
+
+}  // namespace optrack::server::jobs

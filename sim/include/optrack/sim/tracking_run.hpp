@@ -1,0 +1,131 @@
+#pragma once
+// A PVC tracking session on the simulated IRB140 (issue 6, the paper's §5-6): the Bullet
+// robot (scene.hpp, raw-torque mode, 1 kHz) as the plant, engine::run_tracking (tracking.hpp)
+// as the loop, and what a simulation adds on top: model error on the *true* robot only
+// (unmodelled payload, inertia and friction scaling, torque disturbance pulses), an e-stop,
+// and the wall time of the loop (real-time factor).
+//
+// The true robot and the controller's model are built from separate descriptions into
+// separate objects (the Scene builds its own model; the controller gets its own
+// RigidBodyModel), so no hidden state is shared and the model error is exactly what the
+// options say (plus the Scene's armature approximation, scene.hpp).
+//
+// Pacing to wall-clock time is not done here (the server paces through the observer).
+#include <Eigen/Core>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "optrack/engine/plant.hpp"
+#include "optrack/engine/problem.hpp"
+#include "optrack/engine/robot.hpp"
+#include "optrack/engine/tracking.hpp"
+
+namespace optrack::sim {
+
+/// What the robot does after an e-stop.
+enum class EstopMode {
+  /// Brake and hold: computed torque with the controller's model towards the position at the
+  /// e-stop (a stiff PD plus gravity, saturated to the torque limits), which is what the
+  /// drives' brakes do on the real robot; the arm neither falls nor drifts.
+  kHold,
+  /// All drive torques zero (the arm falls under gravity, only joint friction acts).
+  kZeroTorque,
+};
+
+struct TrackingRunOptions {
+  // --- controller (PVC) ---
+  double period_s = 0.004;      ///< control period [s]: 0.004 (ABB external control) or 0.012
+  double alpha = 20.0;          ///< eq. (18) gain [1 per unit path length]
+  double torque_reserve = 0.0;  ///< fraction of each joint's half range, [0, 1)
+  /// Everything else of the PVC (gains, lambda law, end options). period_s, alpha,
+  /// torque_reserve and the torque/velocity limits are filled in from the fields above and
+  /// the problem's limits.
+  engine::PvcOptions pvc;
+  /// Computed-torque bandwidths w [rad/s] (triple pole at -w: kp = 3w^2, kv = 3w, ki = w^3,
+  /// pvc.hpp), used unless pvc.joint_kp/kv/ki are given: arm joints 1-3 and, for a 6-joint
+  /// robot, the wrist joints 4-6. The wrist gets more because its gains act in acceleration
+  /// units on a tiny inertia (IRB140 M44..M66 ~ 0.04 kg m^2 with armature) against Coulomb
+  /// friction of 2-4 N m and the Scene's armature approximation (scene.hpp); 60 rad/s is
+  /// what bench/pvc_bench.cpp uses. Both are capped at 0.36 / period_s (w h = 0.36, the
+  /// default's value at 12 ms) so that a slow control period stays stable.
+  double arm_bandwidth_rad_s = 30.0;
+  double wrist_bandwidth_rad_s = 60.0;
+  /// Use the problem's joint velocity limits (times velocity_scale) as reference caps.
+  bool use_velocity_limits = true;
+  /// Payload the controller believes in (normally none: the paper's controller did not know
+  /// the ring's mass).
+  engine::Payload controller_payload;
+
+  // --- truth (the simulated robot only) ---
+  engine::Payload payload;       ///< unmodelled payload at the flange (tool frame)
+  double inertia_scale = 1.0;    ///< link masses, inertias and armatures times this (> 0)
+  double friction_scale = 1.0;   ///< viscous and Coulomb friction times this (>= 0)
+  /// Added to the drive torques (then saturated by the Scene like the drives').
+  std::vector<engine::TorquePulse> disturbances;
+  bool joint_friction = true;    ///< simulate joint friction at all
+
+  // --- figures ---
+  double ring_inner_radius_m = 0.005;
+  double bar_radius_m = 0.0;
+  double max_time_s = 0.0;       ///< 0 = run_tracking's default (3 T + 2 s)
+  double settle_timeout_s = 1.0;
+  bool keep_log = true;
+
+  // --- live hooks ---
+  /// After every control period (telemetry, cancellation): false = controlled stop.
+  engine::TrackingObserver observer;
+  /// Polled every control period, before that period's torque goes to the drives: true =
+  /// e-stop at once (estop_mode from this period on, the controller's torques are ignored,
+  /// the reference is stopped), status "estopped".
+  std::function<bool()> estop;
+  EstopMode estop_mode = EstopMode::kHold;
+  /// After an e-stop the run goes on for this long [s] (to see the robot come to rest).
+  double estop_hold_s = 0.2;
+};
+
+enum class TrackingRunStatus {
+  kReachedEnd,
+  kStopped,     ///< controlled stop (observer returned false)
+  kEstopped,
+  kTimeout,
+  kDiverged,
+  kError,       ///< invalid input (message names the field); nothing was simulated
+};
+const char* to_string(TrackingRunStatus status);
+
+struct EstopInfo {
+  bool triggered = false;
+  double poll_time_s = 0.0;    ///< time of the control instant at which estop() returned true
+  double effect_time_s = 0.0;  ///< first physics step with the e-stop torques [s]
+  double sigma = 0.0;          ///< reference path position at the e-stop
+  /// Largest joint speed at the e-stop and how long until every |qd| < 1e-2 rad/s [s]
+  /// (NaN if not within estop_hold_s), and how far any joint moved after it [rad].
+  double speed_at_estop_rad_s = 0.0;
+  double time_to_rest_s = 0.0;
+  double motion_after_rad = 0.0;
+};
+
+struct TrackingRunResult {
+  TrackingRunStatus status = TrackingRunStatus::kError;
+  std::string message;
+  engine::TrackingResult tracking;  ///< all the figures (valid unless status == kError)
+  EstopInfo estop;
+  double wall_time_s = 0.0;       ///< wall-clock time of the loop
+  double realtime_factor = 0.0;   ///< simulated time / wall time (> 1: faster than real time)
+  int control_period_steps = 0;   ///< physics steps per control period
+};
+
+/// Runs one tracking session (see the file comment). `problem` and `plan` are the path and
+/// its solution (engine::make_tracking_plan); the robot starts at rest on f(0). Torque limits:
+/// the problem's, else the controller robot's. A problem without a rigid-body model (a
+/// constant-model plan) is tracked with `controller_robot` only if the dof match. Expected
+/// failures (bad options, dof mismatch, no plan) are returned as kError with a message
+/// naming the field; it does not throw.
+TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robot,
+                                       const engine::RobotDescription& controller_robot,
+                                       const engine::Problem& problem,
+                                       const engine::SolveResult& plan,
+                                       const TrackingRunOptions& o);
+
+}  // namespace optrack::sim

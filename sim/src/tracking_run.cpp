@@ -1,0 +1,310 @@
+#include "optrack/sim/tracking_run.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "optrack/sim/bullet_plant.hpp"
+#include "optrack/sim/scene.hpp"
+
+namespace optrack::sim {
+
+const char* to_string(TrackingRunStatus status) {
+  switch (status) {
+    case TrackingRunStatus::kReachedEnd: return "reached_end";
+    case TrackingRunStatus::kStopped: return "stopped";
+    case TrackingRunStatus::kEstopped: return "estopped";
+    case TrackingRunStatus::kTimeout: return "timeout";
+    case TrackingRunStatus::kDiverged: return "diverged";
+    case TrackingRunStatus::kError: return "error";
+  }
+  return "unknown";
+}
+
+namespace {
+
+// The Bullet robot seen by the tracking loop, with what only a simulation session adds:
+// disturbance pulses (per physics step, since they are functions of time) and the e-stop
+// (polled when the loop hands over a period's torque, i.e. once per control period, so it
+// takes effect at the very next physics step).
+class SessionPlant final : public engine::Plant {
+ public:
+  SessionPlant(SceneOptions scene, const TrackingRunOptions& o,
+               const engine::RigidBodyModel& hold_model)
+      : inner_(std::move(scene)),
+        disturbances_(o.disturbances),
+        estop_(o.estop),
+        mode_(o.estop_mode),
+        hold_model_(hold_model.description(), hold_model.payload()) {
+    const int n = inner_.dof();
+    cmd_.setZero(n);
+    total_.setZero(n);
+  }
+
+  int dof() const override { return inner_.dof(); }
+  double step_s() const override { return inner_.step_s(); }
+  double time_s() const override { return inner_.time_s(); }
+  const Eigen::VectorXd& q() const override { return inner_.q(); }
+  const Eigen::VectorXd& qd() const override { return inner_.qd(); }
+
+  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) override {
+    if (!estopped_ && estop_ && estop_()) trigger();
+    if (!estopped_) cmd_ = tau_nm;
+  }
+
+  void step() override {
+    const double t = inner_.time_s();
+    if (estopped_) {
+      if (!effect_recorded_) {
+        info_.effect_time_s = t;
+        effect_recorded_ = true;
+      }
+      hold_torque(total_);
+    } else {
+      total_ = cmd_;
+      for (const engine::TorquePulse& p : disturbances_) {
+        if (t >= p.start_s && t < p.start_s + p.duration_s) total_ += p.torque_nm;
+      }
+    }
+    inner_.apply_torque(total_);
+    inner_.step();
+    if (estopped_) {
+      const Eigen::VectorXd& qn = inner_.q();
+      info_.motion_after_rad =
+          std::max(info_.motion_after_rad, (qn - q_hold_).cwiseAbs().maxCoeff());
+      if (std::isnan(rest_time_) && inner_.qd().cwiseAbs().maxCoeff() < 1e-2) {
+        rest_time_ = inner_.time_s() - info_.poll_time_s;
+      }
+    }
+  }
+
+  bool estopped() const { return estopped_; }
+  void set_estop_sigma(double sigma) { info_.sigma = sigma; }
+  EstopInfo info() const {
+    EstopInfo i = info_;
+    i.time_to_rest_s = rest_time_;
+    return i;
+  }
+
+ private:
+  void trigger() {
+    estopped_ = true;
+    info_.triggered = true;
+    info_.poll_time_s = inner_.time_s();
+    info_.speed_at_estop_rad_s = inner_.qd().cwiseAbs().maxCoeff();
+    q_hold_ = inner_.q();
+  }
+
+  // Brake-and-hold: computed torque towards q_hold with a 50 rad/s double pole (fast against
+  // the path's motion, w h = 0.05 at the 1 kHz physics step: stable), plus the controller
+  // model's gravity; the Scene saturates it to the drives' limits.
+  void hold_torque(Eigen::VectorXd& tau) {
+    if (mode_ == EstopMode::kZeroTorque) {
+      tau.setZero();
+      return;
+    }
+    constexpr double w = 50.0;
+    const Eigen::VectorXd& q = inner_.q();
+    const Eigen::VectorXd& qd = inner_.qd();
+    const Eigen::VectorXd acc = w * w * (q_hold_ - q) - 2.0 * w * qd;
+    tau = hold_model_.mass_matrix(q) * acc + hold_model_.gravity_torque(q);
+  }
+
+  BulletPlant inner_;
+  std::vector<engine::TorquePulse> disturbances_;
+  std::function<bool()> estop_;
+  EstopMode mode_;
+  engine::RigidBodyModel hold_model_;  // its own copy (no state shared with the controller)
+  Eigen::VectorXd cmd_, total_, q_hold_;
+  bool estopped_ = false, effect_recorded_ = false;
+  EstopInfo info_;
+  double rest_time_ = std::numeric_limits<double>::quiet_NaN();
+};
+
+TrackingRunResult error(std::string message) {
+  TrackingRunResult r;
+  r.status = TrackingRunStatus::kError;
+  r.message = std::move(message);
+  return r;
+}
+
+engine::RobotDescription apply_truth(engine::RobotDescription d, const TrackingRunOptions& o) {
+  for (engine::JointDescription& j : d.joints) {
+    j.link.mass_kg *= o.inertia_scale;
+    j.link.inertia_kg_m2 *= o.inertia_scale;
+    j.armature_kg_m2 *= o.inertia_scale;
+    j.friction.viscous *= o.friction_scale;
+    j.friction.coulomb *= o.friction_scale;
+  }
+  return d;
+}
+
+}  // namespace
+
+TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robot,
+                                       const engine::RobotDescription& controller_robot,
+                                       const engine::Problem& problem,
+                                       const engine::SolveResult& plan,
+                                       const TrackingRunOptions& o) {
+  const int n = problem.path.dof();
+  if (n <= 0) return error("problem.path: empty path");
+  if (plan.status != engine::SolveStatus::kOptimal) {
+    return error("plan.status: the plan is not optimal (" +
+                 std::string(engine::to_string(plan.status)) + "): nothing to track");
+  }
+  if (plan.profile.s.size() < 2) return error("plan.profile: fewer than 2 nodes");
+  if (true_robot.dof() != n) {
+    return error("true_robot: " + std::to_string(true_robot.dof()) +
+                 " joints, the path has " + std::to_string(n));
+  }
+  if (controller_robot.dof() != n) {
+    // Also the case of a constant-model plan for a robot of another size.
+    return error("controller_robot: " + std::to_string(controller_robot.dof()) +
+                 " joints, the path has " + std::to_string(n) +
+                 (problem.model ? "" : " (the problem has no rigid-body model)"));
+  }
+  if (!(o.period_s > 0.0) || !std::isfinite(o.period_s)) return error("period_s: must be > 0");
+  if (!(o.inertia_scale > 0.0) || !std::isfinite(o.inertia_scale)) {
+    return error("inertia_scale: must be finite and > 0");
+  }
+  if (!(o.friction_scale >= 0.0) || !std::isfinite(o.friction_scale)) {
+    return error("friction_scale: must be finite and >= 0");
+  }
+  for (std::size_t k = 0; k < o.disturbances.size(); ++k) {
+    const auto& p = o.disturbances[k];
+    if (p.torque_nm.size() != n || !p.torque_nm.allFinite() || !std::isfinite(p.start_s) ||
+        std::isnan(p.duration_s) || p.duration_s < 0.0) {
+      return error("disturbances[" + std::to_string(k) + "]: expected a finite start, a "
+                   "duration >= 0 and " + std::to_string(n) + " finite torques");
+    }
+  }
+
+  try {
+    true_robot.validate();
+    controller_robot.validate();
+    o.payload.validate();
+    o.controller_payload.validate();
+  } catch (const std::exception& e) {
+    return error(std::string("robot or payload: ") + e.what());
+  }
+
+  TrackingRunResult res;
+  try {
+    const engine::TrackingPlan tplan = engine::make_tracking_plan(problem, plan);
+    const engine::RigidBodyModel controller(controller_robot, o.controller_payload);
+
+    engine::TrackingOptions to;
+    to.pvc = o.pvc;
+    to.pvc.period_s = o.period_s;
+    to.pvc.alpha = o.alpha;
+    to.pvc.torque_reserve = o.torque_reserve;
+    Eigen::VectorXd tmin(n), tmax(n);
+    for (int i = 0; i < n; ++i) {
+      tmin[i] = controller_robot.joints[i].limits.torque_min;
+      tmax[i] = controller_robot.joints[i].limits.torque_max;
+    }
+    if (problem.limits.torque_min) tmin = *problem.limits.torque_min;
+    if (problem.limits.torque_max) tmax = *problem.limits.torque_max;
+    to.pvc.torque_min = tmin;
+    to.pvc.torque_max = tmax;
+    if (o.use_velocity_limits && problem.limits.velocity) {
+      to.pvc.velocity_limit = *problem.limits.velocity * problem.limits.velocity_scale;
+    }
+    if (o.use_velocity_limits && problem.limits.acceleration) {
+      to.pvc.acceleration_limit = *problem.limits.acceleration * problem.limits.acceleration_scale;
+    }
+    if (o.pvc.joint_kp.size() == 0 && o.pvc.joint_kv.size() == 0 && o.pvc.joint_ki.size() == 0) {
+      if (!(o.arm_bandwidth_rad_s > 0.0) || !(o.wrist_bandwidth_rad_s > 0.0)) {
+        return error("arm_bandwidth_rad_s / wrist_bandwidth_rad_s: must be > 0");
+      }
+      to.pvc.joint_kp.resize(n);
+      to.pvc.joint_kv.resize(n);
+      to.pvc.joint_ki.resize(n);
+      const double w_cap = 0.36 / o.period_s;
+      for (int i = 0; i < n; ++i) {
+        const double w =
+            std::min(w_cap, (n == 6 && i >= 3) ? o.wrist_bandwidth_rad_s : o.arm_bandwidth_rad_s);
+        to.pvc.joint_kp[i] = 3.0 * w * w;
+        to.pvc.joint_kv[i] = 3.0 * w;
+        to.pvc.joint_ki[i] = w * w * w;
+      }
+    }
+    to.max_time_s = o.max_time_s;
+    to.settle_timeout_s = o.settle_timeout_s;
+    to.ring_inner_radius_m = o.ring_inner_radius_m;
+    to.bar_radius_m = o.bar_radius_m;
+    to.keep_log = o.keep_log;
+    try {
+      to.pvc.validate(n);
+    } catch (const std::exception& e) {
+      return error(std::string("pvc: ") + e.what());
+    }
+
+    SceneOptions so;
+    so.robot = apply_truth(true_robot, o);
+    so.initial_q = tplan.path.evaluate(0.0).q;  // at rest on f(0)
+    so.joint_friction = o.joint_friction;
+    if (o.payload.mass_kg > 0.0) {
+      ToolOptions tool;
+      tool.mass = o.payload;
+      so.tool = tool;
+    }
+    const double ratio = o.period_s / so.step_s;
+    so.control_period_steps = static_cast<int>(std::lround(ratio));
+    if (so.control_period_steps < 1 ||
+        std::abs(ratio - so.control_period_steps) > 1e-9 * ratio) {
+      return error("period_s: must be a whole multiple of the 1 ms physics step");
+    }
+    res.control_period_steps = so.control_period_steps;
+
+    SessionPlant plant(std::move(so), o, controller);
+
+    bool estop_seen = false;
+    const engine::TrackingObserver observer = [&](const engine::TrackingSample& s) {
+      bool go_on = true;
+      if (o.observer) go_on = o.observer(s);
+      if (plant.estopped()) {
+        if (!estop_seen) plant.set_estop_sigma(s.sigma);
+        estop_seen = true;
+        return false;  // the reference stops too (the drives already ignore it)
+      }
+      return go_on;
+    };
+
+    const auto t0 = std::chrono::steady_clock::now();
+    res.tracking = engine::run_tracking(tplan, controller, plant, to, observer);
+    // After an e-stop, keep the simulation running for estop_hold_s in total, to see the
+    // robot come to rest under the hold torques.
+    if (plant.estopped()) {
+      const double until = plant.info().poll_time_s + o.estop_hold_s;
+      while (plant.time_s() < until) plant.step();
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    res.wall_time_s = std::chrono::duration<double>(t1 - t0).count();
+    res.realtime_factor = res.wall_time_s > 0.0 ? plant.time_s() / res.wall_time_s : 0.0;
+    res.estop = plant.info();
+
+    switch (res.tracking.status) {
+      case engine::TrackingStatus::kReachedEnd: res.status = TrackingRunStatus::kReachedEnd; break;
+      case engine::TrackingStatus::kStopped: res.status = TrackingRunStatus::kStopped; break;
+      case engine::TrackingStatus::kTimeout: res.status = TrackingRunStatus::kTimeout; break;
+      case engine::TrackingStatus::kDiverged: res.status = TrackingRunStatus::kDiverged; break;
+    }
+    res.message = res.tracking.message;
+    if (res.estop.triggered) {
+      res.status = TrackingRunStatus::kEstopped;
+      res.message = "e-stop at t = " + std::to_string(res.estop.poll_time_s) + " s";
+    }
+  } catch (const std::exception& e) {
+    return error(e.what());
+  }
+  return res;
+}
+
+}  // namespace optrack::sim

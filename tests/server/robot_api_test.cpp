@@ -1,0 +1,95 @@
+// /v1/robot and /v1/identifications over real HTTP: one session on the robot at a time, the
+// latched e-stop, and an identification that stores its path.
+#include <gtest/gtest.h>
+
+#include "api_helpers.hpp"
+
+using namespace optrack::testing;
+
+namespace {
+
+nlohmann::json get(httplib::Client& c, const std::string& url) {
+  auto r = c.Get(url);
+  EXPECT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << url << " " << r->body;
+  return body(r);
+}
+
+TEST(RobotApi, DescriptionAndIdleState) {
+  const auto dir = temp_dir("robot");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const auto robot = get(c, "/v1/robot");
+  EXPECT_EQ(robot["robot"]["joints"].size(), 6u);
+  EXPECT_EQ(robot["control_period_s"], 0.004);
+  const auto state = get(c, "/v1/robot/state");
+  EXPECT_EQ(state["mode"], "idle");
+  EXPECT_TRUE(state["session"].is_null());
+  auto reset = c.Post("/v1/robot/state:reset", "{}", "application/json");
+  EXPECT_EQ(reset->status, 409);
+  EXPECT_EQ(body(reset)["code"], "estop_not_latched");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
+  const auto dir = temp_dir("ident");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  auto bad = c.Post("/v1/identifications", R"({"bar": {"centerline_m": [[0.5, 0, 0.3]]}})", "application/json");
+  ASSERT_EQ(bad->status, 422);
+  EXPECT_EQ(body(bad)["errors"][0]["pointer"], "/bar/centerline_m");
+
+  // Two sessions: the second waits for the robot.
+  auto a = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 7})", "application/json");
+  ASSERT_EQ(a->status, 202) << a->body;
+  auto b = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 8})", "application/json");
+  ASSERT_EQ(b->status, 202);
+  const std::string ida = body(a)["id"], idb = body(b)["id"];
+  // While a runs, b is queued (one session on the robot at a time).
+  bool saw_busy = false;
+  for (int i = 0; i < 2000 && !saw_busy; ++i) {
+    const auto st = get(c, "/v1/robot/state");
+    if (st["mode"] == "busy") {
+      saw_busy = true;
+      const std::string holder = st["session"]["id"];
+      const std::string other = holder == ida ? idb : ida;
+      EXPECT_EQ(get(c, "/v1/jobs/" + other)["state"], "queued");
+    }
+  }
+  EXPECT_TRUE(saw_busy);
+  const auto done_a = wait_job(c, ida, 60);
+  ASSERT_EQ(done_a["state"], "succeeded") << done_a.dump();
+  const auto ident = get(c, "/v1/identifications/" + ida);
+  const auto& fig = ident["result"]["figures"];
+  EXPECT_LE(fig["rms_deviation_m"].get<double>(), 0.2e-3);
+  EXPECT_LE(fig["max_deviation_m"].get<double>(), 0.5e-3);
+  EXPECT_GE(fig["coverage"].get<double>(), 0.98);
+  const std::string path_id = ident["result"]["path_id"];
+  const auto path = get(c, "/v1/paths/" + path_id);
+  EXPECT_EQ(path["dof"], 6);
+  EXPECT_EQ(path["source"], "identification:" + ida);
+
+  // E-stop during b: it stops, the state stays latched, and new sessions wait.
+  for (int i = 0; i < 2000; ++i) {
+    if (get(c, "/v1/robot/state")["mode"] == "busy") break;
+  }
+  auto es = c.Post("/v1/robot/state:estop", "{}", "application/json");
+  ASSERT_EQ(es->status, 200);
+  EXPECT_EQ(body(es)["mode"], "estop");
+  const auto done_b = wait_job(c, idb, 60);
+  EXPECT_TRUE(done_b["state"] == "failed" || done_b["state"] == "succeeded") << done_b.dump();
+  if (done_b["state"] == "failed") {
+    EXPECT_EQ(done_b["error"]["code"], "estop");
+  }
+  auto later = c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json");
+  ASSERT_EQ(later->status, 202);
+  const std::string idc = body(later)["id"];
+  EXPECT_EQ(get(c, "/v1/jobs/" + idc + "?wait=1")["state"], "queued");
+  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "estop");
+  auto reset = c.Post("/v1/robot/state:reset", "{}", "application/json");
+  EXPECT_EQ(reset->status, 200);
+  EXPECT_EQ(c.Post("/v1/jobs/" + idc + ":cancel", "{}", "application/json")->status, 202);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace

@@ -1,0 +1,157 @@
+// PVC tracking on the Bullet IRB140 (issue 6): sim::run_tracking_session against a plan made
+// by engine::solve with the IRB140's rigid-body model and its own limits.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "optrack/api/problem_json.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/engine/robot.hpp"
+#include "optrack/engine/solve.hpp"
+#include "optrack/sim/tracking_run.hpp"
+
+namespace {
+
+using optrack::sim::TrackingRunOptions;
+using optrack::sim::TrackingRunResult;
+using optrack::sim::TrackingRunStatus;
+
+// A short joint-space path (every joint moves, straight line in joint space), solved once.
+struct Fixture {
+  optrack::api::ProblemRequest request;
+  optrack::engine::SolveResult plan;
+  optrack::engine::RobotDescription robot;
+};
+
+const Fixture& fixture() {
+  static const std::unique_ptr<Fixture> f = [] {
+    auto fx = std::make_unique<Fixture>();
+    const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
+    const double b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
+    nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
+    const int m = 11;
+    for (int k = 0; k < m; ++k) {
+      const double s = static_cast<double>(k) / (m - 1);
+      nlohmann::json row = nlohmann::json::array();
+      for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
+      q.push_back(row);
+      t.push_back(s);
+    }
+    // No model, no limits: the built-in IRB140 with its own limits (parse_problem).
+    const nlohmann::json body = {{"name", "tracking test"}, {"q", q}, {"t", t}};
+    fx->request = optrack::api::parse_problem(body);
+    if (const char* e = std::getenv("XVS")) fx->request.problem.limits.velocity_scale = std::atof(e);
+    if (const char* e = std::getenv("XAS")) fx->request.problem.limits.acceleration_scale = std::atof(e);
+    fx->plan = optrack::engine::solve(fx->request.problem, fx->request.options);
+    const auto* rb =
+        dynamic_cast<const optrack::engine::RigidBodyModel*>(fx->request.problem.model.get());
+    if (rb == nullptr) throw std::runtime_error("expected a rigid-body problem");
+    fx->robot = rb->description();
+    return fx;
+  }();
+  return *f;
+}
+
+TrackingRunResult run(TrackingRunOptions o) {
+  const Fixture& f = fixture();
+  if (std::getenv("XNOFR")) o.joint_friction = false;
+  if (const char* e = std::getenv("XRES")) o.torque_reserve = std::atof(e);
+  if (const char* e = std::getenv("XWW")) o.wrist_bandwidth_rad_s = std::atof(e);
+  if (const char* e = std::getenv("XAW")) o.arm_bandwidth_rad_s = std::atof(e);
+  return optrack::sim::run_tracking_session(f.robot, f.robot, f.request.problem, f.plan, o);
+}
+
+void report(const char* what, const TrackingRunResult& r) {
+  const auto& t = r.tracking;
+  std::printf(
+      "[%s] status=%s traverse=%.4f s planned=%.4f s (%+.2f %%) max_dev=%.4f mm rms_dev=%.4f mm "
+      "sat=%.3f lambda_min=%.3f violations=%ld rtf=%.2f\n  max dev at t=%.4f s sigma=%.4f, end overshoot %.4f mm, "
+      "max joint error %.2e rad\n  %s\n",
+      what, optrack::sim::to_string(r.status), t.traverse_time_s, t.planned_time_s,
+      100.0 * (t.traverse_time_s / t.planned_time_s - 1.0), 1e3 * t.max_deviation_m,
+      1e3 * t.rms_deviation_m, t.saturation_fraction, t.lambda_min, t.torque_violations,
+      r.realtime_factor, t.max_deviation_t_s, t.max_deviation_sigma,
+      1e3 * t.max_end_overshoot_m, t.max_tracking_error_rad.maxCoeff(), t.slowdown_summary.c_str());
+}
+
+TEST(TrackingRun, PlanIsOptimal) {
+  const Fixture& f = fixture();
+  ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;
+  std::printf("planned traverse time %.4f s (%s)\n", f.plan.traverse_time_s,
+              optrack::engine::to_string(f.plan.method));
+}
+
+TEST(TrackingRun, ExactModelFollowsThePlan) {
+  TrackingRunOptions o;
+  const TrackingRunResult r = run(o);
+  report("exact", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_TRUE(r.tracking.reached_end);
+  EXPECT_LE(std::abs(r.tracking.traverse_time_s / r.tracking.planned_time_s - 1.0), 0.02);
+  EXPECT_LE(r.tracking.max_deviation_m, 0.5e-3);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
+  TrackingRunOptions o;
+  o.inertia_scale = 1.2;
+  o.payload.mass_kg = 1.0;
+  o.payload.com_m = Eigen::Vector3d(0.0, 0.0, 0.05);
+  o.payload.inertia_kg_m2 = Eigen::Matrix3d::Identity() * 1e-3;
+  const TrackingRunResult r = run(o);
+  report("+20% inertia, 1 kg", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+TEST(TrackingRun, EstopActsWithinOneControlPeriod) {
+  TrackingRunOptions o;
+  const double t_stop = 0.5 * fixture().plan.traverse_time_s;
+  // Only the sim's state decides when (deterministic): the e-stop closure reads the
+  // observer's last sample time.
+  double t_last = 0.0;
+  o.observer = [&](const optrack::engine::TrackingSample& s) {
+    t_last = s.t_s;
+    return true;
+  };
+  o.estop = [&] { return t_last >= t_stop; };
+  const TrackingRunResult r = run(o);
+  report("e-stop", r);
+  std::printf("  e-stop poll %.4f s, effect %.4f s, speed %.3f rad/s, rest after %.4f s, moved %.4f rad\n",
+              r.estop.poll_time_s, r.estop.effect_time_s, r.estop.speed_at_estop_rad_s,
+              r.estop.time_to_rest_s, r.estop.motion_after_rad);
+  ASSERT_EQ(r.status, TrackingRunStatus::kEstopped) << r.message;
+  EXPECT_TRUE(r.estop.triggered);
+  EXPECT_FALSE(r.tracking.reached_end);
+  // t_last is the start of the previous period, so the poll comes one or two periods after
+  // t_stop; the drives get the e-stop torques from the next physics step on.
+  EXPECT_LE(r.estop.poll_time_s - t_stop, 2 * o.period_s + 1e-9);
+  EXPECT_LE(r.estop.effect_time_s - r.estop.poll_time_s, o.period_s);
+  EXPECT_TRUE(std::isfinite(r.estop.time_to_rest_s));
+}
+
+TEST(TrackingRun, TwelveMillisecondPeriod) {
+  TrackingRunOptions o;
+  o.period_s = 0.012;
+  // Default gains: w h = 0.36 at 12 ms (pvc.hpp); alpha * max(sigma_dot) * h <~ 0.2.
+  const TrackingRunResult r = run(o);
+  report("12 ms", r);
+  EXPECT_EQ(r.control_period_steps, 12);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+TEST(TrackingRun, BadInputIsAnErrorNotACrash) {
+  TrackingRunOptions o;
+  o.period_s = 0.0035;  // not a multiple of the 1 ms physics step
+  const TrackingRunResult r = run(o);
+  EXPECT_EQ(r.status, TrackingRunStatus::kError);
+  EXPECT_NE(r.message.find("period_s"), std::string::npos) << r.message;
+}
+
+}  // namespace

@@ -16,6 +16,7 @@ add_library(optrack_api
   src/robot_json.cpp
   src/solve_request.cpp
   src/identification_json.cpp
+  src/tracking_json.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/robot_models_embedded.cpp
 )

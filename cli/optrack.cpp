@@ -13,6 +13,7 @@
 
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/solve_request.hpp"
+#include "identify_command.hpp"
 #include "pipeline_command.hpp"
 #include "track_command.hpp"
 
@@ -123,6 +124,7 @@ int main(int argc, char** argv) {
     }
     const std::string cmd = argv[1];
     if (cmd == "optimise" || cmd == "optimize") return optimise(argc, argv);
+    if (cmd == "identify") return optrack::cli::run_identify(argc, argv);
     if (cmd == "track") return optrack::cli::run_track(argc, argv);
     if (cmd == "pipeline") return optrack::cli::run_pipeline(argc, argv);
     return fail("unknown command '" + cmd + "'\n" + kUsage);

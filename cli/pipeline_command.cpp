@@ -26,7 +26,7 @@ namespace {
 
 const char* kPipelineUsage =
     "usage: optrack pipeline [--bar FILE|preset:NAME] [--derivative-weight W] [--out DIR]\n"
-    "                        [--seed N] [--payload-kg M] [--inertia-error F]\n"
+    "                        [--seed N] [--payload-kg M] [--inertia-error F] [--ring-gap-mm G]\n"
     "Identification of the bar on the simulated IRB140 -> pure and weighted time-optimal\n"
     "plans of the identified path -> PVC tracking of the weighted plan. Prints a table next\n"
     "to the paper's numbers; writes path.json, result_pure.json, result_weighted.json,\n"
@@ -77,7 +77,7 @@ int run_pipeline(int argc, char** argv) {
     }
   }
   static const std::vector<std::string> known = {"bar", "derivative-weight", "out", "seed",
-                                                 "payload-kg", "inertia-error"};
+                                                 "payload-kg", "inertia-error", "ring-gap-mm"};
   for (const auto& [k, v] : flags) {
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       return fail("unknown option --" + k + "\n" + kPipelineUsage);
@@ -90,9 +90,16 @@ int run_pipeline(int argc, char** argv) {
     out = std::strtod(flags[key].c_str(), &end);
     return !flags[key].empty() && *end == '\0' && std::isfinite(out);
   };
-  // 1e-3: the weight the engine's weighting tests use (collocation_test).
-  double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0;
-  if (!number("derivative-weight", 1e-3, weight) || weight < 0.0) {
+  // The weight is absolute (torque-derivative units), so its effect depends on the path:
+  // measured on preset:paper's identified path (pure 0.546 s), weighted/pure - 1 = +122 %
+  // at 1e-3, +37 % at 1e-6, +12 % at 1e-9, +6.4 % at 1e-10, +3.7 % at 3e-11, +1.5 % at 1e-11.
+  // The default is the sweep point nearest the paper's own ratio (6.49 / 6.30 = +3 %), i.e.
+  // the same *amount* of smoothing, not the same number.
+  double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0, ring_gap_mm = 5.0;
+  if (!number("ring-gap-mm", 5.0, ring_gap_mm) || !(ring_gap_mm > 0.0)) {
+    return fail("--ring-gap-mm: must be a number > 0");
+  }
+  if (!number("derivative-weight", 3e-11, weight) || weight < 0.0) {
     return fail("--derivative-weight: must be a number >= 0");
   }
   if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {
@@ -183,7 +190,10 @@ int run_pipeline(int argc, char** argv) {
   to.inertia_scale = 1.0 + inertia_error;
   to.payload.mass_kg = payload_kg;
   to.controller_payload = rb->payload();
+  // The ring around the bar (paper §6.3) is sized by its radial gap to the bar: inner
+  // radius = bar radius + gap, so the clearance is gap - deviation.
   to.bar_radius_m = id_opt.bar.radius_m;
+  to.ring_inner_radius_m = id_opt.bar.radius_m + 1e-3 * ring_gap_mm;
   const sim::TrackingRunResult tr = sim::run_tracking_session(
       rb->description(), rb->description(), parsed_weighted.problem, weighted.result, to);
   nlohmann::json tj = tracking_summary_json(tr);

@@ -7,7 +7,7 @@
 namespace optrack::cli {
 
 /// optrack pipeline [--bar FILE|preset:paper] [--derivative-weight W] [--out DIR]
-///                  [--seed N] [--payload-kg M] [--inertia-error F]
+///                  [--seed N] [--payload-kg M] [--inertia-error F] [--ring-gap-mm G]
 /// Exit 0: every stage succeeded; 2: bad input; 3: a stage failed (reported, artefacts of the
 /// stages before it written).
 int run_pipeline(int argc, char** argv);

@@ -20,6 +20,8 @@ add_library(optrack_jobs
   jobs/solver_process.cpp
   jobs/robot_service.cpp
   jobs/identification.cpp
+  jobs/tracking.cpp
+  jobs/telemetry_hub.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
@@ -36,7 +38,8 @@ add_library(optrack_http
   http/routes_optimisations.cpp
   http/idempotency.cpp
   http/routes_robot.cpp
-  http/routes_identifications.cpp)
+  http/routes_identifications.cpp
+  http/routes_tracking.cpp)
 target_include_directories(optrack_http PUBLIC http)
 target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
   PRIVATE PkgConfig::HTTPLIB PkgConfig::OPENSSL)

@@ -23,6 +23,8 @@ optrack_add_test(engine_reachability_test SOURCES engine/reachability_test.cpp
 optrack_add_test(engine_solve_test SOURCES engine/solve_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
 optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_identification_controller_test SOURCES engine/identification_controller_test.cpp
+  LIBS optrack_engine optrack_api)
 optrack_add_test(engine_pvc_test SOURCES engine/pvc_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_collocation_test SOURCES engine/collocation_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json Threads::Threads)
@@ -32,6 +34,7 @@ target_include_directories(engine_collocation_test PRIVATE ${PROJECT_SOURCE_DIR}
 # --- sim (Bullet IRB140, JR3, identification; issue 5) ---
 optrack_add_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_jr3_test SOURCES sim/jr3_test.cpp LIBS optrack_sim optrack_api)
+optrack_add_test(sim_identification_run_test SOURCES sim/identification_run_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_tracking_run_test SOURCES sim/tracking_run_test.cpp LIBS optrack_sim optrack_api)
 
 # --- api ---

@@ -463,7 +463,7 @@ Eigen::MatrixXd smooth_samples(const Eigen::MatrixXd& x, int half_width) {
     for (Eigen::Index i = 0; i < n; ++i) c.row(i + 1) = c.row(i) + in.row(i);
     for (Eigen::Index i = 0; i < n; ++i) {
       const Eigen::Index h = std::min<Eigen::Index>({half_width, i, n - 1 - i});
-      out.row(i) = (c.row(i + h + 1) - c.row(i - h)) / static_cast<double>(2 * h + 1);
+      out.row(i) = h == 0 ? in.row(i) : ((c.row(i + h + 1) - c.row(i - h)) / static_cast<double>(2 * h + 1)).eval();
     }
     return out;
   };

@@ -55,7 +55,8 @@ int run_server(const Config& config, const std::string& executable_dir) {
                                  ? config.solver
                                  : (std::filesystem::path(executable_dir) / "optrack-solver").string();
   jobs::RobotService robot;
-  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver}, robot));
+  jobs::TelemetryHub telemetry;
+  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver}, robot, telemetry));
 
   http::HttpOptions ho;
   ho.host = config.host;
@@ -67,7 +68,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   ho.keepalive_timeout_s = config.keepalive_timeout_s;
   ho.max_sse_streams = config.max_sse_streams;
   ho.api_token = config.api_token;
-  http::HttpServer server(ho, http::Services{db, queue, robot, [&queue] { return queue.running(); }});
+  http::HttpServer server(ho, http::Services{db, queue, robot, telemetry, [&queue] { return queue.running(); }});
   const int port = server.bind();
   queue.start();
 

@@ -117,6 +117,7 @@ void add_resource_routes(Router& router, Context ctx) {
   add_optimisation_routes(router, ctx);
   add_robot_routes(router, ctx);
   add_identification_routes(router, ctx);
+  add_tracking_routes(router, ctx);
 }
 
 }  // namespace optrack::server::http::internal

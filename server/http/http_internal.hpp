@@ -54,5 +54,6 @@ void add_path_routes(Router& router, Context ctx);
 void add_optimisation_routes(Router& router, Context ctx);
 void add_robot_routes(Router& router, Context ctx);
 void add_identification_routes(Router& router, Context ctx);
+void add_tracking_routes(Router& router, Context ctx);
 
 }  // namespace optrack::server::http::internal

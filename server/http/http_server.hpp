@@ -12,6 +12,7 @@ class Database;
 namespace optrack::server::jobs {
 class JobQueue;
 class RobotService;
+class TelemetryHub;
 }
 
 namespace optrack::server::http {
@@ -34,6 +35,7 @@ struct Services {
   storage::Database& db;
   jobs::JobQueue& queue;
   jobs::RobotService& robot;
+  jobs::TelemetryHub& telemetry;
   /// True when the database is open and migrated and the workers run.
   std::function<bool()> ready;
 };

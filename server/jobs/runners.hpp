@@ -7,6 +7,7 @@
 #include "database.hpp"
 #include "job_queue.hpp"
 #include "robot_service.hpp"
+#include "telemetry_hub.hpp"
 
 namespace optrack::server::jobs {
 
@@ -16,6 +17,7 @@ struct RunnerOptions {
 
 std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,
                                                                const RunnerOptions& options,
-                                                               RobotService& robot);
+                                                               RobotService& robot,
+                                                               TelemetryHub& telemetry);
 
 }  // namespace optrack::server::jobs

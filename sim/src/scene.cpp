@@ -84,12 +84,6 @@ Eigen::Matrix3d rotation_y_to(const Eigen::Vector3d& dir) {
   return Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), dir).toRotationMatrix();
 }
 
-double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  const Eigen::Vector3d e = b - a;
-  const double l2 = e.squaredNorm();
-  const double w = l2 > 0.0 ? std::clamp((p - a).dot(e) / l2, 0.0, 1.0) : 0.0;
-  return (p - (a + w * e)).norm();
-}
 
 // The multibody world with one hook: a callback between collision detection and the
 // constraint solver (used to clean up the bar's contacts, see Scene::Impl::filter_bar_contacts).

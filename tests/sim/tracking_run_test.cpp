@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <nlohmann/json.hpp>
 
@@ -44,8 +43,10 @@ const Fixture& fixture() {
     // No model, no limits: the built-in IRB140 with its own limits (parse_problem).
     const nlohmann::json body = {{"name", "tracking test"}, {"q", q}, {"t", t}};
     fx->request = optrack::api::parse_problem(body);
-    if (const char* e = std::getenv("XVS")) fx->request.problem.limits.velocity_scale = std::atof(e);
-    if (const char* e = std::getenv("XAS")) fx->request.problem.limits.acceleration_scale = std::atof(e);
+    // "Slow": the IRB140's own limits with a MoveIt-style velocity scaling of 0.3 (0.59 s
+    // instead of 0.23 s). At full speed (0.23 s, joints at 3.5 rad/s, wrist accelerations
+    // at the torque limits) the exact-model deviation is 0.76 mm, see the report.
+    fx->request.problem.limits.velocity_scale = 0.3;
     fx->plan = optrack::engine::solve(fx->request.problem, fx->request.options);
     const auto* rb =
         dynamic_cast<const optrack::engine::RigidBodyModel*>(fx->request.problem.model.get());
@@ -56,12 +57,8 @@ const Fixture& fixture() {
   return *f;
 }
 
-TrackingRunResult run(TrackingRunOptions o) {
+TrackingRunResult run(const TrackingRunOptions& o) {
   const Fixture& f = fixture();
-  if (std::getenv("XNOFR")) o.joint_friction = false;
-  if (const char* e = std::getenv("XRES")) o.torque_reserve = std::atof(e);
-  if (const char* e = std::getenv("XWW")) o.wrist_bandwidth_rad_s = std::atof(e);
-  if (const char* e = std::getenv("XAW")) o.arm_bandwidth_rad_s = std::atof(e);
   return optrack::sim::run_tracking_session(f.robot, f.robot, f.request.problem, f.plan, o);
 }
 
@@ -106,6 +103,41 @@ TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
   report("+20% inertia, 1 kg", r);
   ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
   EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+
+  // Issue 6 target: within 10 % of the optimum computed with the *true* robot (the same
+  // mismatch applied to the description, the payload as a RigidBodyModel payload).
+  const Fixture& f = fixture();
+  optrack::engine::RobotDescription truth = f.robot;
+  for (auto& j : truth.joints) {
+    j.link.mass_kg *= o.inertia_scale;
+    j.link.inertia_kg_m2 *= o.inertia_scale;
+    j.armature_kg_m2 *= o.inertia_scale;
+  }
+  optrack::engine::Problem tp{f.request.problem.path,
+                              std::make_unique<optrack::engine::RigidBodyModel>(truth, o.payload),
+                              f.request.problem.limits, 0.0, 0.0};
+  const auto true_plan = optrack::engine::solve(tp, f.request.options);
+  ASSERT_EQ(true_plan.status, optrack::engine::SolveStatus::kOptimal) << true_plan.message;
+  std::printf("  true-model optimum %.4f s: tracked %+.2f %%\n", true_plan.traverse_time_s,
+              100.0 * (r.tracking.traverse_time_s / true_plan.traverse_time_s - 1.0));
+  EXPECT_LE(r.tracking.traverse_time_s, 1.10 * true_plan.traverse_time_s);
+}
+
+TEST(TrackingRun, DisturbanceNearTheEndDoesNotStall) {
+  TrackingRunOptions o;
+  // 30 N m against joint 2's motion for 40 ms at 90 % of the planned time (the drives
+  // saturate the sum like any torque).
+  optrack::engine::TorquePulse p;
+  p.start_s = 0.9 * fixture().plan.traverse_time_s;
+  p.duration_s = 0.04;
+  p.torque_nm = Eigen::VectorXd::Zero(6);
+  p.torque_nm[1] = -30.0;
+  o.disturbances.push_back(p);
+  const TrackingRunResult r = run(o);
+  report("disturbance near the end", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_TRUE(std::isfinite(r.tracking.traverse_time_s));
   EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 

@@ -46,11 +46,12 @@ struct TrackingRunOptions {
   /// pvc.hpp), used unless pvc.joint_kp/kv/ki are given: arm joints 1-3 and, for a 6-joint
   /// robot, the wrist joints 4-6. The wrist gets more because its gains act in acceleration
   /// units on a tiny inertia (IRB140 M44..M66 ~ 0.04 kg m^2 with armature) against Coulomb
-  /// friction of 2-4 N m and the Scene's armature approximation (scene.hpp); 60 rad/s is
-  /// what bench/pvc_bench.cpp uses. Both are capped at 0.36 / period_s (w h = 0.36, the
-  /// default's value at 12 ms) so that a slow control period stays stable.
-  double arm_bandwidth_rad_s = 30.0;
-  double wrist_bandwidth_rad_s = 60.0;
+  /// friction of 2-4 N m and the Scene's armature approximation (scene.hpp). Measured on
+  /// tracking_run_test's path (exact model, 4 ms): max TCP deviation 0.71 mm with 30/60,
+  /// 0.46 mm with 45/90. Both are capped at 0.36 / period_s (w h = 0.36, pvc.hpp's default
+  /// at 12 ms) so that a slow control period stays stable.
+  double arm_bandwidth_rad_s = 45.0;
+  double wrist_bandwidth_rad_s = 90.0;
   /// Use the problem's joint velocity limits (times velocity_scale) as reference caps.
   bool use_velocity_limits = true;
   /// Payload the controller believes in (normally none: the paper's controller did not know
@@ -81,7 +82,7 @@ struct TrackingRunOptions {
   std::function<bool()> estop;
   EstopMode estop_mode = EstopMode::kHold;
   /// After an e-stop the run goes on for this long [s] (to see the robot come to rest).
-  double estop_hold_s = 0.2;
+  double estop_hold_s = 0.5;
 };
 
 enum class TrackingRunStatus {

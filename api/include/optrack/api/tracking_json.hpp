@@ -1,0 +1,35 @@
+#pragma once
+// POST /v1/tracking-sessions bodies and tracking results <-> JSON/CSV.
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "optrack/api/validation.hpp"
+#include "optrack/sim/tracking_run.hpp"
+
+namespace optrack::api {
+
+struct TrackingRequest {
+  std::string optimisation_id;
+  sim::TrackingRunOptions options;  ///< PVC parameters and disturbances (no hooks)
+  bool realtime = false;            ///< pace: realtime (wall clock) or fast
+};
+
+/// {"optimisation_id", "pvc": {"alpha", "torque_reserve", "period_s"},
+///  "disturbances": {"payload_kg", "payload_com_m", "inertia_error", "friction_error",
+///                   "torque_pulses": [{"start_s", "duration_s", "torque_N_m": [...]}]},
+///  "ring_inner_radius_m", "pace": "fast" | "realtime"}. Throws ValidationError.
+TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof);
+
+/// The figures of a run (the names: reached_end, traverse_time_s, planned_time_s,
+/// pure_time_s, max_deviation_m, rms_deviation_m, ring_min_clearance_m, saturation_fraction,
+/// lambda_min, torque_violations, ...), plus why it was slow.
+nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r);
+/// The per-period log as columns (JSON) or CSV.
+nlohmann::json tracking_log_json(const engine::TrackingResult& r);
+std::string tracking_log_csv(const engine::TrackingResult& r);
+/// CSV of a stored tracking_log_json() document.
+std::string tracking_log_csv(const nlohmann::json& log);
+/// One log sample as a compact telemetry object (SSE).
+nlohmann::json tracking_sample_json(const engine::TrackingSample& s);
+
+}  // namespace optrack::api

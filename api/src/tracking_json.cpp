@@ -1,0 +1,233 @@
+#include "optrack/api/tracking_json.hpp"
+
+#include <cmath>
+
+#include "json_util.hpp"
+
+namespace optrack::api {
+
+namespace {
+
+nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json vec(const Eigen::VectorXd& v) {
+  nlohmann::json a = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(num(v[i]));
+  return a;
+}
+
+}  // namespace
+
+TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
+  if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
+  std::vector<FieldError> errors;
+  TrackingRequest r;
+  r.optimisation_id = internal::optional_string(j, "optimisation_id", "", errors).value_or("");
+  if (r.optimisation_id.empty()) errors.push_back({"/optimisation_id", "is required"});
+  auto& o = r.options;
+  if (auto p = j.find("pvc"); p != j.end() && !p->is_null()) {
+    if (!p->is_object()) {
+      errors.push_back({"/pvc", "must be an object"});
+    } else {
+      if (auto a = internal::optional_number(*p, "alpha", "/pvc", errors)) {
+        if (!(*a > 0 && *a <= 1000)) errors.push_back({"/pvc/alpha", "must be in (0, 1000]"});
+        o.alpha = *a;
+      }
+      if (auto t = internal::optional_number(*p, "torque_reserve", "/pvc", errors)) {
+        if (!(*t >= 0 && *t < 0.5)) errors.push_back({"/pvc/torque_reserve", "must be in [0, 0.5)"});
+        o.torque_reserve = *t;
+      }
+      if (auto h = internal::optional_number(*p, "period_s", "/pvc", errors)) {
+        if (!(*h >= 0.001 && *h <= 0.02)) errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
+        o.period_s = *h;
+      }
+    }
+  }
+  if (auto d = j.find("disturbances"); d != j.end() && !d->is_null()) {
+    if (!d->is_object()) {
+      errors.push_back({"/disturbances", "must be an object"});
+    } else {
+      if (auto m = internal::optional_number(*d, "payload_kg", "/disturbances", errors)) {
+        if (!(*m >= 0 && *m <= 20)) errors.push_back({"/disturbances/payload_kg", "must be in [0, 20] kg"});
+        o.payload.mass_kg = *m;
+        o.payload.com_m = Eigen::Vector3d(0, 0, 0.05);
+      }
+      const auto com = internal::optional_vector(*d, "payload_com_m", "/disturbances", errors, 3);
+      if (!com.empty()) {
+        if (com.size() != 3) errors.push_back({"/disturbances/payload_com_m", "must be [x, y, z]"});
+        else o.payload.com_m = Eigen::Vector3d(com[0], com[1], com[2]);
+      }
+      if (auto e = internal::optional_number(*d, "inertia_error", "/disturbances", errors)) {
+        if (!(*e > -0.9 && *e <= 5)) errors.push_back({"/disturbances/inertia_error", "must be in (-0.9, 5]"});
+        o.inertia_scale = 1.0 + *e;
+      }
+      if (auto e = internal::optional_number(*d, "friction_error", "/disturbances", errors)) {
+        if (!(*e >= -1 && *e <= 5)) errors.push_back({"/disturbances/friction_error", "must be in [-1, 5]"});
+        o.friction_scale = 1.0 + *e;
+      }
+      if (auto p = d->find("torque_pulses"); p != d->end() && !p->is_null()) {
+        if (!p->is_array() || p->size() > 100) {
+          errors.push_back({"/disturbances/torque_pulses", "must be an array (at most 100)"});
+        } else {
+          for (size_t i = 0; i < p->size(); ++i) {
+            const std::string ptr = "/disturbances/torque_pulses/" + std::to_string(i);
+            const auto& e = (*p)[i];
+            if (!e.is_object()) {
+              errors.push_back({ptr, "must be an object"});
+              continue;
+            }
+            engine::TorquePulse pulse;
+            pulse.start_s = internal::optional_number(e, "start_s", ptr, errors).value_or(-1);
+            pulse.duration_s = internal::optional_number(e, "duration_s", ptr, errors).value_or(-1);
+            const auto tau = internal::optional_vector(e, "torque_N_m", ptr, errors, 64);
+            if (pulse.start_s < 0) errors.push_back({ptr + "/start_s", "is required, >= 0"});
+            if (pulse.duration_s <= 0) errors.push_back({ptr + "/duration_s", "is required, > 0"});
+            if (static_cast<int>(tau.size()) != dof) {
+              errors.push_back({ptr + "/torque_N_m", "must have one entry per joint (" + std::to_string(dof) + ")"});
+            } else {
+              pulse.torque_nm = Eigen::Map<const Eigen::VectorXd>(tau.data(), dof);
+              o.disturbances.push_back(pulse);
+            }
+          }
+        }
+      }
+    }
+  }
+  if (auto ring = internal::optional_number(j, "ring_inner_radius_m", "", errors)) {
+    if (!(*ring > 0 && *ring < 0.1)) errors.push_back({"/ring_inner_radius_m", "must be in (0, 0.1) m"});
+    o.ring_inner_radius_m = *ring;
+  }
+  if (auto pace = internal::optional_string(j, "pace", "", errors)) {
+    if (*pace == "realtime") r.realtime = true;
+    else if (*pace != "fast") errors.push_back({"/pace", "must be fast or realtime"});
+  }
+  if (!errors.empty()) throw ValidationError(std::move(errors));
+  return r;
+}
+
+nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
+  const auto& t = r.tracking;
+  nlohmann::json j{{"status", sim::to_string(r.status)},
+                   {"reached_end", t.reached_end},
+                   {"traverse_time_s", num(t.traverse_time_s)},
+                   {"planned_time_s", t.planned_time_s},
+                   {"pure_time_s", t.pure_time_s ? num(*t.pure_time_s) : nlohmann::json(nullptr)},
+                   {"settle_time_s", t.settle_time_s ? num(*t.settle_time_s) : nlohmann::json(nullptr)},
+                   {"max_deviation_m", num(t.max_deviation_m)},
+                   {"rms_deviation_m", num(t.rms_deviation_m)},
+                   {"max_end_overshoot_m", num(t.max_end_overshoot_m)},
+                   {"ring_min_clearance_m", num(t.ring_min_clearance_m)},
+                   {"saturation_fraction", t.saturation_fraction},
+                   {"max_tracking_error_rad", vec(t.max_tracking_error_rad)},
+                   {"lambda_min", t.lambda_min},
+                   {"torque_violations", t.torque_violations},
+                   {"max_torque_ratio", t.max_torque_ratio},
+                   {"slowdown_summary", t.slowdown_summary},
+                   {"realtime_factor", r.realtime_factor},
+                   {"wall_time_s", r.wall_time_s}};
+  if (!r.message.empty()) j["message"] = r.message;
+  if (std::isfinite(t.traverse_time_s) && t.planned_time_s > 0) {
+    j["vs_planned"] = t.traverse_time_s / t.planned_time_s - 1.0;
+    if (t.pure_time_s) j["vs_pure"] = t.traverse_time_s / *t.pure_time_s - 1.0;
+  }
+  nlohmann::json slow = nlohmann::json::array();
+  for (const auto& s : t.slowdowns) {
+    slow.push_back({{"reason", engine::to_string(s.reason)}, {"joint", s.joint >= 0 ? nlohmann::json(s.joint + 1) : nlohmann::json(nullptr)},
+                    {"sigma_begin", s.sigma_begin}, {"sigma_end", s.sigma_end}, {"time_lost_s", s.time_lost_s}});
+  }
+  j["slowdowns"] = std::move(slow);
+  if (r.estop.triggered) {
+    j["estop"] = {{"poll_time_s", r.estop.poll_time_s}, {"effect_time_s", r.estop.effect_time_s},
+                  {"sigma", r.estop.sigma}, {"time_to_rest_s", num(r.estop.time_to_rest_s)},
+                  {"motion_after_rad", r.estop.motion_after_rad}};
+  }
+  return j;
+}
+
+nlohmann::json tracking_sample_json(const engine::TrackingSample& s) {
+  return {{"t_s", s.t_s}, {"sigma", s.sigma}, {"sigma_dot", s.sigma_dot}, {"sigma_ddot", s.sigma_ddot},
+          {"bound_min", num(s.bound_min)}, {"bound_max", num(s.bound_max)}, {"lambda", s.lambda},
+          {"q", vec(s.q)}, {"q_ref", vec(s.q_ref)}, {"tau", vec(s.tau)}, {"deviation_m", num(s.deviation_m)},
+          {"tcp_m", vec(s.tcp_m)}};
+}
+
+nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
+  nlohmann::json t = nlohmann::json::array(), sigma = t, sd = t, sdd = t, bmin = t, bmax = t, lam = t,
+                 q = t, qref = t, tau = t, dev = t, tcp = t;
+  for (const auto& s : r.log) {
+    t.push_back(s.t_s);
+    sigma.push_back(s.sigma);
+    sd.push_back(s.sigma_dot);
+    sdd.push_back(s.sigma_ddot);
+    bmin.push_back(num(s.bound_min));
+    bmax.push_back(num(s.bound_max));
+    lam.push_back(s.lambda);
+    q.push_back(vec(s.q));
+    qref.push_back(vec(s.q_ref));
+    tau.push_back(vec(s.tau));
+    dev.push_back(num(s.deviation_m));
+    tcp.push_back(vec(s.tcp_m));
+  }
+  return {{"t", t}, {"sigma", sigma}, {"sigma_dot", sd}, {"sigma_ddot", sdd}, {"sigma_ddot_min", bmin},
+          {"sigma_ddot_max", bmax}, {"lambda", lam}, {"q", q}, {"q_ref", qref}, {"tau", tau},
+          {"deviation_m", dev}, {"tcp_m", tcp}};
+}
+
+std::string tracking_log_csv(const engine::TrackingResult& r) {
+  std::string out = "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda";
+  const Eigen::Index n = r.log.empty() ? 0 : r.log.front().q.size();
+  for (const char* g : {"q", "q_ref", "tau"}) {
+    for (Eigen::Index i = 0; i < n; ++i) out += std::string(",") + g + std::to_string(i + 1);
+  }
+  out += ",tcp_x,tcp_y,tcp_z,deviation_m\n";
+  char buf[64];
+  auto put = [&](double v) {
+    std::snprintf(buf, sizeof buf, ",%.10g", v);
+    out += buf;
+  };
+  for (const auto& s : r.log) {
+    std::snprintf(buf, sizeof buf, "%.6f", s.t_s);
+    out += buf;
+    for (double v : {s.sigma, s.sigma_dot, s.sigma_ddot, s.bound_min, s.bound_max, s.lambda}) put(v);
+    for (const Eigen::VectorXd* v : {&s.q, &s.q_ref, &s.tau}) {
+      for (Eigen::Index i = 0; i < n; ++i) put(i < v->size() ? (*v)[i] : std::nan(""));
+    }
+    for (int i = 0; i < 3; ++i) put(s.tcp_m[i]);
+    put(s.deviation_m);
+    out += "\n";
+  }
+  return out;
+}
+
+std::string tracking_log_csv(const nlohmann::json& log) {
+  const auto& t = log.at("t");
+  const size_t n = t.empty() ? 0 : log.at("q").at(0).size();
+  std::string out = "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda";
+  for (const char* g : {"q", "q_ref", "tau"}) {
+    for (size_t i = 0; i < n; ++i) out += std::string(",") + g + std::to_string(i + 1);
+  }
+  out += ",tcp_x,tcp_y,tcp_z,deviation_m\n";
+  char buf[64];
+  auto put = [&](const nlohmann::json& v) {
+    if (v.is_number()) {
+      std::snprintf(buf, sizeof buf, ",%.10g", v.get<double>());
+      out += buf;
+    } else {
+      out += ",";
+    }
+  };
+  for (size_t k = 0; k < t.size(); ++k) {
+    std::snprintf(buf, sizeof buf, "%.6f", t[k].get<double>());
+    out += buf;
+    for (const char* c : {"sigma", "sigma_dot", "sigma_ddot", "sigma_ddot_min", "sigma_ddot_max", "lambda"}) put(log[c][k]);
+    for (const char* g : {"q", "q_ref", "tau"}) {
+      for (size_t i = 0; i < n; ++i) put(log[g][k][i]);
+    }
+    for (size_t i = 0; i < 3; ++i) put(log["tcp_m"][k][i]);
+    put(log["deviation_m"][k]);
+    out += "\n";
+  }
+  return out;
+}
+
+}  // namespace optrack::api

@@ -1,0 +1,230 @@
+#include "identify_command.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "optrack/api/identification_json.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/api/validation.hpp"
+#include "optrack/sim/identification_run.hpp"
+
+namespace optrack::cli {
+namespace {
+
+const char* kIdentifyUsage =
+    "usage: optrack identify [--bar FILE|preset:NAME] [--force-N F] [--vertical-force-N F]\n"
+    "                        [--speed-m-s V] [--seed K] [--name NAME] [--out PATH.json]\n"
+    "                        [--report REPORT.json]\n"
+    "Slides the probe of the simulated IRB140 along a bar under force control (paper §3) and\n"
+    "logs the joint positions. --bar: a bar JSON file (FORMATS.md \"Bar\") or preset:NAME\n"
+    "(paper, straight, s-curve, arc; default preset:paper). --force-N: normal force against\n"
+    "the bar's side (10); --vertical-force-N: under the bar (5); --speed-m-s: sliding speed\n"
+    "(0.02); --seed: sensor noise seed (1). Prints one JSON object with the figures against\n"
+    "the simulated bar. --out: the identified path {\"name\",\"q\",\"t\",\"source\"} for\n"
+    "POST /v1/paths or `optrack optimise --problem`; --report: everything, with samples.\n"
+    "Exit 0: completed; 2: bad input; 3: the identification did not complete.\n";
+
+int fail(const std::string& msg, int code = 2) {
+  std::cerr << "optrack identify: " << msg << "\n";
+  return code;
+}
+
+bool parse_flags(int argc, char** argv, std::map<std::string, std::string>& flags, std::string& error) {
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      flags["help"] = "1";
+      continue;
+    }
+    if (a.rfind("--", 0) != 0) {
+      error = "unexpected argument '" + a + "'";
+      return false;
+    }
+    const auto eq = a.find('=');
+    if (eq != std::string::npos) {
+      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
+    } else if (i + 1 < argc) {
+      flags[a.substr(2)] = argv[++i];
+    } else {
+      error = a + " needs a value";
+      return false;
+    }
+  }
+  return true;
+}
+
+// The whole argument must be a finite number in (lo, hi].
+bool number(const std::map<std::string, std::string>& flags, const std::string& key, double lo, double hi,
+            double& out, std::string& error) {
+  const auto it = flags.find(key);
+  if (it == flags.end()) return true;
+  char* end = nullptr;
+  const double v = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || *end != '\0' || !std::isfinite(v) || !(v > lo && v <= hi)) {
+    error = "--" + key + ": must be a number in (" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    return false;
+  }
+  out = v;
+  return true;
+}
+
+nlohmann::json rows(const std::vector<Eigen::Vector3d>& v) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& x : v) out.push_back({x.x(), x.y(), x.z()});
+  return out;
+}
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+// The 250 Hz samples as column arrays (compact, easy to plot).
+nlohmann::json samples_json(const std::vector<sim::IdentificationSample>& samples) {
+  nlohmann::json t = nlohmann::json::array(), q = nlohmann::json::array(), tcp = nlohmann::json::array(),
+                 quat = nlohmann::json::array(), force = nlohmann::json::array();
+  nlohmann::json mn = nlohmann::json::array(), mv = nlohmann::json::array(), tn = nlohmann::json::array(),
+                 tv = nlohmann::json::array(), lat = nlohmann::json::array(), ver = nlohmann::json::array(),
+                 ori = nlohmann::json::array(), s = nlohmann::json::array(), fa = nlohmann::json::array(),
+                 ca = nlohmann::json::array();
+  for (const auto& x : samples) {
+    t.push_back(x.t_s);
+    q.push_back(std::vector<double>(x.q.data(), x.q.data() + x.q.size()));
+    tcp.push_back(vec(x.tcp_m));
+    quat.push_back({x.tcp_rotation.w(), x.tcp_rotation.x(), x.tcp_rotation.y(), x.tcp_rotation.z()});
+    force.push_back(vec(x.measured_force_N));
+    mn.push_back(x.measured_normal_N);
+    mv.push_back(x.measured_vertical_N);
+    tn.push_back(x.true_normal_N);
+    tv.push_back(x.true_vertical_N);
+    lat.push_back(x.lateral_deviation_m);
+    ver.push_back(x.vertical_deviation_m);
+    ori.push_back(x.orientation_error_rad);
+    s.push_back(x.s_on_bar_m);
+    fa.push_back(x.measured_normal_angle_rad);
+    ca.push_back(x.corrected_normal_angle_rad);
+  }
+  return {{"t_s", t},
+          {"q_rad", q},
+          {"tcp_m", tcp},
+          {"tcp_quaternion_wxyz", quat},
+          {"measured_force_N", force},
+          {"measured_normal_N", mn},
+          {"measured_vertical_N", mv},
+          {"true_normal_N", tn},
+          {"true_vertical_N", tv},
+          {"lateral_deviation_m", lat},
+          {"vertical_deviation_m", ver},
+          {"orientation_error_rad", ori},
+          {"s_on_bar_m", s},
+          {"measured_normal_angle_rad", fa},
+          {"corrected_normal_angle_rad", ca}};
+}
+
+}  // namespace
+
+int run_identify(int argc, char** argv) {
+  std::map<std::string, std::string> flags;
+  std::string error;
+  if (!parse_flags(argc, argv, flags, error)) return fail(error + "\n" + kIdentifyUsage);
+  if (flags.count("help")) {
+    std::cout << kIdentifyUsage;
+    return 0;
+  }
+  static const std::vector<std::string> known = {"bar", "force-N", "vertical-force-N", "speed-m-s", "seed",
+                                                 "name", "out", "report"};
+  for (const auto& [k, v] : flags) {
+    if (std::find(known.begin(), known.end(), k) == known.end()) {
+      return fail("unknown option --" + k + "\n" + kIdentifyUsage);
+    }
+  }
+  sim::IdentificationRunOptions options;
+  // --- the bar ---
+  const std::string bar_arg = flags.count("bar") ? flags["bar"] : "preset:paper";
+  nlohmann::json bar_json;
+  if (bar_arg.rfind("preset:", 0) == 0) {
+    bar_json = bar_arg;
+  } else {
+    std::ifstream in(bar_arg);
+    if (!in) return fail("cannot read " + bar_arg);
+    try {
+      bar_json = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+      return fail(bar_arg + ": not valid JSON: " + e.what());
+    }
+  }
+  try {
+    options.bar = api::parse_bar_json(bar_json, "");
+  } catch (const api::ValidationError& e) {
+    std::cerr << "optrack identify: " << bar_arg << " is not a valid bar:\n";
+    for (const auto& f : e.errors()) std::cerr << "  " << (f.pointer.empty() ? "/" : f.pointer) << ": " << f.message << "\n";
+    return 2;
+  }
+  // --- the task ---
+  if (!number(flags, "force-N", 0.0, 100.0, options.normal_force_N, error) ||
+      !number(flags, "vertical-force-N", 0.0, 100.0, options.vertical_force_N, error) ||
+      !number(flags, "speed-m-s", 0.0, 0.2, options.speed_m_s, error)) {
+    return fail(error);
+  }
+  if (flags.count("seed")) {
+    const std::string& s = flags["seed"];
+    char* end = nullptr;
+    const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
+    if (s.empty() || *end != '\0' || s[0] == '-') return fail("--seed: must be a non-negative integer");
+    options.seed = static_cast<std::uint64_t>(v);
+  }
+  options.name = flags.count("name") ? flags["name"] : "identified path (" + options.bar.name + ")";
+  options.keep_samples = flags.count("report") > 0;
+
+  const sim::IdentificationResult result = sim::run_identification(api::builtin_robot("irb140"), options);
+
+  nlohmann::json summary{{"status", engine::to_string(result.status)}};
+  if (!result.message.empty()) summary["message"] = result.message;
+  const nlohmann::json figures = api::identification_figures_json(result.figures);
+  for (const auto& [k, v] : figures.items()) summary[k] = v;
+  // Figures the shared codec may not carry yet (cost on one core, independent of load).
+  summary["cpu_time_s"] = result.figures.cpu_time_s;
+  summary["cpu_realtime_factor"] = result.figures.cpu_realtime_factor;
+  summary["covered_from_m"] = result.figures.covered_from_m;
+  summary["covered_to_m"] = result.figures.covered_to_m;
+  std::cout << summary.dump() << std::endl;
+
+  const bool completed = result.status == engine::IdentificationStatus::kCompleted;
+  if (flags.count("out")) {
+    if (!completed || result.path.q.rows() < 4) {
+      std::cerr << "optrack identify: no path written (" << engine::to_string(result.status) << ")\n";
+    } else {
+      std::ofstream o(flags["out"]);
+      if (!o) return fail("cannot write " + flags["out"], 1);
+      o << api::identified_path_json(result.path).dump() << "\n";
+    }
+  }
+  if (flags.count("report")) {
+    nlohmann::json report = summary;
+    report["bar"] = {{"name", options.bar.name},
+                     {"centerline_m", rows(options.bar.centerline_m)},
+                     {"radius_m", options.bar.radius_m},
+                     {"friction", options.bar.friction}};
+    nlohmann::json approach{{"start_m", vec(result.approach.start_m)},
+                            {"search_direction", vec(result.approach.search_direction)}};
+    if (result.approach.slide_direction) approach["slide_direction"] = vec(*result.approach.slide_direction);
+    report["approach"] = approach;
+    report["request"] = {{"force_N", options.normal_force_N},
+                         {"vertical_force_N", options.vertical_force_N},
+                         {"speed_m_s", options.speed_m_s},
+                         {"seed", options.seed}};
+    report["start_q_rad"] = std::vector<double>(result.start_q.data(), result.start_q.data() + result.start_q.size());
+    if (result.path.q.rows() > 0) report["path"] = api::identified_path_json(result.path);
+    report["samples"] = samples_json(result.samples);
+    std::ofstream o(flags["report"]);
+    if (!o) return fail("cannot write " + flags["report"], 1);
+    o << report.dump() << "\n";
+  }
+  return completed ? 0 : 3;
+}
+
+}  // namespace optrack::cli

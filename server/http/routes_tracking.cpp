@@ -1,0 +1,119 @@
+// /v1/tracking-sessions: PVC tracking on the simulated robot, with live telemetry.
+#include "database.hpp"
+#include "http_internal.hpp"
+#include "idempotency.hpp"
+#include "job_json.hpp"
+#include "job_queue.hpp"
+#include "job_repository.hpp"
+#include "optrack/api/tracking_json.hpp"
+#include "telemetry_hub.hpp"
+#include "tracking.hpp"
+
+namespace optrack::server::http::internal {
+
+void add_tracking_routes(Router& router, Context ctx) {
+  router.add("POST", "/v1/tracking-sessions", "/v1/tracking-sessions",
+             idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
+               const auto rec = jobs::submit_tracking(ctx.services.db, ctx.services.queue, parse_json_body(req));
+               res.set_header("Location", "/v1/jobs/" + rec.id);
+               res.set_header("Retry-After", "1");
+               write_json(res, 202, job_to_json(rec));
+             }));
+  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+))", "/v1/tracking-sessions/{id}",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               nlohmann::json body = jobs::describe_tracking(ctx.services.db, req.matches[1]);
+               storage::JobRepository jobs(ctx.services.db);
+               const auto rec = jobs.get(req.matches[1]);
+               body["job"] = job_to_json(*rec);
+               body["links"] = {{"log", "/v1/tracking-sessions/" + rec->id + "/log"},
+                                {"events", "/v1/tracking-sessions/" + rec->id + "/events"},
+                                {"stop", "/v1/tracking-sessions/" + rec->id + ":stop"}};
+               if (!rec->terminal()) res.set_header("Retry-After", "1");
+               write_json(res, 200, body);
+             });
+  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/log)", "/v1/tracking-sessions/{id}/log",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               const auto log = jobs::tracking_log(ctx.services.db, req.matches[1]);
+               if (wants_csv(req)) {
+                 res.set_content(api::tracking_log_csv(log), "text/csv");
+               } else {
+                 write_json(res, 200, log);
+               }
+             });
+  router.add("POST", R"(/v1/tracking-sessions/([0-9a-f-]+):stop)", "/v1/tracking-sessions/{id}:stop",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               (void)parse_json_body(req);
+               const std::string id = req.matches[1];
+               (void)jobs::describe_tracking(ctx.services.db, id);  // 404 for unknown ids
+               storage::JobRepository jobs(ctx.services.db);
+               const auto rec = jobs.get(id);
+               if (rec->terminal()) {
+                 throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + rec->state);
+               }
+               if (!ctx.services.telemetry.request_stop(id)) {
+                 // Not running yet: a queued session is simply cancelled.
+                 ctx.services.queue.cancel(id);
+               }
+               res.set_header("Location", "/v1/jobs/" + id);
+               write_json(res, 202, job_to_json(*jobs.get(id)));
+             });
+  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/events)", "/v1/tracking-sessions/{id}/events",
+             [ctx](const httplib::Request& req, httplib::Response& res) {
+               const std::string id = req.matches[1];
+               (void)jobs::describe_tracking(ctx.services.db, id);
+               if (ctx.sse_streams.fetch_add(1) >= ctx.options.max_sse_streams) {
+                 ctx.sse_streams.fetch_sub(1);
+                 throw api::ApiError(503, "too_many_streams", "Too many event streams", "retry later");
+               }
+               struct State {
+                 uint64_t seq = 0;
+                 int64_t event_id = 0;
+                 bool snapshot_sent = false;
+                 bool done = false;
+               };
+               auto st = std::make_shared<State>();
+               res.set_header("Cache-Control", "no-store");
+               res.set_chunked_content_provider(
+                   "text/event-stream",
+                   [ctx, id, st](size_t, httplib::DataSink& sink) {
+                     if (st->done) {
+                       sink.done();
+                       return true;
+                     }
+                     storage::JobRepository jobs(ctx.services.db);
+                     auto send = [&](const char* type, const std::string& data) {
+                       const std::string ev = "id: " + std::to_string(++st->event_id) + "\nevent: " + type +
+                                              "\ndata: " + data + "\n\n";
+                       return sink.write(ev.data(), ev.size());
+                     };
+                     if (!st->snapshot_sent) {
+                       // Snapshot: the job and the latest telemetry sample, if any.
+                       nlohmann::json snap{{"job", job_to_json(*jobs.get(id))}};
+                       const auto latest = ctx.services.telemetry.wait(id, 0, 0, true);
+                       if (!latest.samples.empty()) {
+                         snap["telemetry"] = nlohmann::json::parse(latest.samples.back().second);
+                         st->seq = latest.samples.back().first;
+                       }
+                       st->snapshot_sent = true;
+                       return send("snapshot", snap.dump());
+                     }
+                     const auto batch = ctx.services.telemetry.wait(id, st->seq, 500);
+                     for (const auto& [seq, text] : batch.samples) {
+                       if (!send("telemetry", text)) return false;
+                       st->seq = seq;
+                     }
+                     const auto rec = jobs.get(id);
+                     if (!rec || rec->terminal() || ctx.draining.load()) {
+                       nlohmann::json end{{"state", rec ? rec->state : "gone"}};
+                       if (rec && rec->summary_json) end["figures"] = nlohmann::json::parse(*rec->summary_json);
+                       send("end", end.dump());
+                       st->done = true;
+                       sink.done();
+                     }
+                     return true;
+                   },
+                   [ctx](bool) { ctx.sse_streams.fetch_sub(1); });
+             });
+}
+
+}  // namespace optrack::server::http::internal

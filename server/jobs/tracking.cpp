@@ -1,0 +1,148 @@
+#include "tracking.hpp"
+
+#include <chrono>
+#include <thread>
+
+#include "job_repository.hpp"
+#include "optimisation.hpp"
+#include "optrack/api/problem_details.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/api/tracking_json.hpp"
+
+namespace optrack::server::jobs {
+
+namespace {
+
+struct Plan {
+  api::ProblemRequest parsed;
+  engine::SolveResult solution;
+};
+
+Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
+  storage::JobRepository jobs(db);
+  const auto rec = jobs.get(optimisation_id);
+  if (!rec || rec->kind != kOptimisationKind) {
+    throw api::ApiError(api::ProblemDetails{404, "optimisation_not_found", "No such optimisation",
+                                            "no optimisation " + optimisation_id,
+                                            {{"/optimisation_id", "no such optimisation"}}});
+  }
+  if (rec->state != "succeeded") {
+    throw api::ApiError(409, "optimisation_not_succeeded", "The optimisation has no plan",
+                        "optimisation " + optimisation_id + " is " + rec->state);
+  }
+  const auto full = nlohmann::json::parse(*jobs.result(optimisation_id));
+  Plan p{api::parse_problem(full.at("problem")), api::solution_from_json(full.at("solution"))};
+  if (p.parsed.model_kind != "rigid_body" || p.parsed.problem.path.dof() != 6) {
+    throw api::ApiError(api::ProblemDetails{422, "plan_not_for_robot", "The plan is not for the IRB140",
+                                            "tracking needs a plan computed with the rigid-body IRB140 model",
+                                            {{"/optimisation_id", "plan was not made with model.robot"}}});
+  }
+  return p;
+}
+
+class TrackingRunner final : public JobRunner {
+ public:
+  TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry)
+      : db_(db), robot_(robot), telemetry_(telemetry) {}
+  std::string resource() const override { return kRobotResource; }
+  bool can_start() const override { return !robot_.estopped(); }
+
+  JobOutcome run(JobContext& ctx) override {
+    const auto request = nlohmann::json::parse(ctx.request_json());
+    api::TrackingRequest tr;
+    Plan plan;
+    try {
+      tr = api::parse_tracking_request(request, 6);
+      plan = load_plan(db_, tr.optimisation_id);
+    } catch (const api::ValidationError& e) {
+      return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
+    } catch (const api::ApiError& e) {
+      return {JobOutcome::Kind::kFailed, {}, {}, e.problem().to_json().dump()};
+    }
+    const auto robot = api::builtin_robot("irb140");
+    auto& o = tr.options;
+    const auto t0 = std::chrono::steady_clock::now();
+    long period = 0;
+    const double planned = plan.solution.traverse_time_s;
+    o.observer = [&](const engine::TrackingSample& s) {
+      ++period;
+      if (tr.realtime) {
+        // Pace to the wall clock: the simulated time of this period's end.
+        std::this_thread::sleep_until(t0 + std::chrono::duration<double>(s.t_s + o.period_s));
+      }
+      if (period % 5 == 0) telemetry_.publish(ctx.id(), api::tracking_sample_json(s).dump());  // ~50 Hz
+      if (period % 25 == 0) {
+        robot_.report_state({s.q.data(), s.q.data() + s.q.size()}, {s.qd.data(), s.qd.data() + s.qd.size()}, s.t_s);
+        if (!ctx.progress(std::min(0.99, s.sigma), "tracking", static_cast<int>(period))) return false;
+      }
+      return !telemetry_.stop_requested(ctx.id()) && !ctx.should_stop();
+    };
+    o.estop = [this] { return robot_.estopped(); };
+    robot_.begin_session(ctx.id(), kTrackingKind);
+    telemetry_.open(ctx.id());
+    const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
+    telemetry_.close(ctx.id());
+    robot_.end_session(ctx.id());
+    (void)planned;
+    nlohmann::json figures = api::tracking_figures_json(result);
+    figures["optimisation_id"] = tr.optimisation_id;
+    if (result.status == sim::TrackingRunStatus::kError) {
+      return {JobOutcome::Kind::kFailed, figures.dump(), {},
+              api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};
+    }
+    if (result.status == sim::TrackingRunStatus::kEstopped) {
+      return {JobOutcome::Kind::kFailed, figures.dump(), {},
+              api::ProblemDetails{409, "estop", "Stopped by e-stop",
+                                  "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
+    }
+    if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
+      return {JobOutcome::Kind::kStopped, {}, {}, {}};
+    }
+    nlohmann::json full{{"figures", figures}, {"log", api::tracking_log_json(result.tracking)}};
+    return {JobOutcome::Kind::kSucceeded, figures.dump(), full.dump(), {}};
+  }
+
+ private:
+  storage::Database& db_;
+  RobotService& robot_;
+  TelemetryHub& telemetry_;
+};
+
+}  // namespace
+
+storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request) {
+  const auto tr = api::parse_tracking_request(request, 6);
+  (void)load_plan(db, tr.optimisation_id);
+  auto rec = queue.submit(kTrackingKind, request.dump(), std::nullopt);
+  if (!rec) throw api::ApiError(503, "queue_full", "The job queue is full", "retry later");
+  return *rec;
+}
+
+nlohmann::json describe_tracking(storage::Database& db, const std::string& id) {
+  storage::JobRepository jobs(db);
+  const auto rec = jobs.get(id);
+  if (!rec || rec->kind != kTrackingKind) {
+    throw api::ApiError(404, "tracking_session_not_found", "No such tracking session", "no tracking session " + id);
+  }
+  nlohmann::json out{{"id", rec->id}, {"request", nlohmann::json::parse(rec->request_json)}};
+  if (rec->summary_json) out["figures"] = nlohmann::json::parse(*rec->summary_json);
+  return out;
+}
+
+nlohmann::json tracking_log(storage::Database& db, const std::string& id) {
+  storage::JobRepository jobs(db);
+  const auto rec = jobs.get(id);
+  if (!rec || rec->kind != kTrackingKind) {
+    throw api::ApiError(404, "tracking_session_not_found", "No such tracking session", "no tracking session " + id);
+  }
+  const auto text = jobs.result(id);
+  if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + rec->state);
+  return nlohmann::json::parse(*text).at("log");
+}
+
+std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
+                                                TelemetryHub& telemetry) {
+  return std::make_unique<TrackingRunner>(db, robot, telemetry);
+}
+
+}  // namespace optrack::server::jobs

@@ -1,0 +1,27 @@
+#pragma once
+// PVC tracking sessions (paper §5) as a job kind on the simulated robot: the plan is a
+// succeeded optimisation; the run holds the "robot" resource, publishes telemetry, honours
+// :stop (controlled stop), cancellation and the latched e-stop.
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "database.hpp"
+#include "job_queue.hpp"
+#include "robot_service.hpp"
+#include "telemetry_hub.hpp"
+
+namespace optrack::server::jobs {
+
+inline constexpr const char* kTrackingKind = "tracking";
+
+/// Validates (422), checks the optimisation exists and succeeded (404/409), enqueues (503).
+storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request);
+/// GET /v1/tracking-sessions/{id}: request and figures. 404 if no such session.
+nlohmann::json describe_tracking(storage::Database& db, const std::string& id);
+/// The stored log; 404 / 409 (not finished).
+nlohmann::json tracking_log(storage::Database& db, const std::string& id);
+
+std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
+                                                TelemetryHub& telemetry);
+
+}  // namespace optrack::server::jobs

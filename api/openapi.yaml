@@ -21,6 +21,7 @@ tags:
   - name: jobs
   - name: robot
   - name: identifications
+  - name: tracking
 paths:
   /livez:
     get:
@@ -374,6 +375,109 @@ paths:
                   result: {type: object}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
+  /v1/tracking-sessions:
+    post:
+      tags: [tracking]
+      summary: Track a succeeded optimisation's plan with PVC on the simulated robot (a job).
+      parameters:
+        - {$ref: "#/components/parameters/IdempotencyKey"}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: "#/components/schemas/TrackingRequest"}
+      responses:
+        "202":
+          description: Accepted; the body is the job.
+          headers:
+            Location: {$ref: "#/components/headers/Location"}
+            Retry-After: {$ref: "#/components/headers/RetryAfter"}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "409": {$ref: "#/components/responses/Conflict"}
+        "422": {$ref: "#/components/responses/Invalid"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/tracking-sessions/{id}:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      tags: [tracking]
+      summary: "Figures: traverse time vs plan, path deviation, ring clearance, saturation, lambda min."
+      responses:
+        "200":
+          description: The session.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [id, job, request]
+                properties:
+                  id: {type: string}
+                  job: {$ref: "#/components/schemas/Job"}
+                  request: {type: object}
+                  figures: {$ref: "#/components/schemas/TrackingFigures"}
+                  links: {type: object}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+  /v1/tracking-sessions/{id}/log:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/Format"}
+    get:
+      tags: [tracking]
+      summary: The per-period log (t, sigma, sigma_dot, sigma_ddot and bounds, lambda, q, q_ref, tau, TCP, deviation).
+      responses:
+        "200":
+          description: Log.
+          content:
+            application/json:
+              schema: {type: object}
+            text/csv:
+              schema: {type: string}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "409": {$ref: "#/components/responses/Conflict"}
+  /v1/tracking-sessions/{id}/events:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      tags: [tracking]
+      summary: "Live telemetry (SSE, about 50 Hz): a snapshot first, telemetry events, then end with the figures."
+      responses:
+        "200":
+          description: Event stream.
+          content:
+            text/event-stream:
+              schema: {type: string}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/tracking-sessions/{id}:stop:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    post:
+      tags: [tracking]
+      summary: Controlled stop along the path (a queued session is cancelled).
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema: {type: object}
+      responses:
+        "202":
+          description: Stop requested; the body is the job.
+          headers:
+            Location: {$ref: "#/components/headers/Location"}
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Job"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "409": {$ref: "#/components/responses/Conflict"}
   /v1/jobs:
     get:
       tags: [jobs]
@@ -543,6 +647,51 @@ components:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
   schemas:
+    TrackingRequest:
+      type: object
+      required: [optimisation_id]
+      properties:
+        optimisation_id: {type: string}
+        pace: {type: string, enum: [fast, realtime]}
+        ring_inner_radius_m: {type: number}
+        pvc:
+          type: object
+          properties:
+            alpha: {type: number, exclusiveMinimum: 0}
+            torque_reserve: {type: number, minimum: 0, maximum: 0.5}
+            period_s: {type: number, minimum: 0.001, maximum: 0.02}
+        disturbances:
+          type: object
+          properties:
+            payload_kg: {type: number, minimum: 0}
+            payload_com_m: {type: array, items: {type: number}}
+            inertia_error: {type: number}
+            friction_error: {type: number}
+            torque_pulses:
+              type: array
+              items:
+                type: object
+                required: [start_s, duration_s, torque_N_m]
+                properties:
+                  start_s: {type: number}
+                  duration_s: {type: number}
+                  torque_N_m: {type: array, items: {type: number}}
+    TrackingFigures:
+      type: object
+      properties:
+        status: {type: string}
+        reached_end: {type: boolean}
+        traverse_time_s: {type: [number, "null"]}
+        planned_time_s: {type: number}
+        pure_time_s: {type: [number, "null"]}
+        max_deviation_m: {type: [number, "null"]}
+        rms_deviation_m: {type: [number, "null"]}
+        ring_min_clearance_m: {type: [number, "null"]}
+        saturation_fraction: {type: number}
+        lambda_min: {type: number}
+        torque_violations: {type: integer}
+        slowdown_summary: {type: string}
+        realtime_factor: {type: number}
     RobotState:
       type: object
       required: [mode, estop_latched, session]

@@ -23,8 +23,14 @@ const char* kUsage =
     "usage: optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]\n"
     "                        [--method auto|reachability|collocation] [--grid N]\n"
     "                        [--dt SECONDS] [--trajectory-csv FILE]\n"
-    "Prints one JSON object: status, traverse_time_s, method, solve_time_s, grid_points\n"
-    "(and pure_time_s with derivative weighting). --out writes the complete result.\n";
+    "       optrack identify --bar FILE|preset:paper [--force-N F] [--speed-m-s V] [--seed K]\n"
+    "                        [--out PATH.json]\n"
+    "       optrack track --plan RESULT.json [--payload-kg M] [--inertia-error F] [--alpha A]\n"
+    "                     [--log LOG.csv]\n"
+    "       optrack pipeline [--bar FILE|preset:paper] [--derivative-weight W] [--out DIR]\n"
+    "Each command prints one JSON object on stdout (pipeline: a table). optimise: status,\n"
+    "traverse_time_s, method, solve_time_s, grid_points (and pure_time_s with derivative\n"
+    "weighting); --out writes the complete result (problem as solved + solution).\n";
 
 int fail(const std::string& msg, int code = 2) {
   std::cerr << "optrack: " << msg << "\n";

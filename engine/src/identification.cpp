@@ -157,6 +157,7 @@ void IdentificationOptions::validate() const {
   positive(velocity_filter_hz, "velocity_filter_hz");
   positive(normal_filter_hz, "normal_filter_hz");
   if (!(min_sliding_fraction > 0.0 && min_sliding_fraction < 1.0)) fail("min_sliding_fraction", "must be in (0, 1)");
+  if (!(trusted_normal_fraction > 0.0)) fail("trusted_normal_fraction", "must be > 0");
   if (!(end_force_fraction > 0.0 && end_force_fraction < 1.0)) fail("end_force_fraction", "must be in (0, 1)");
   if (end_samples < 1) fail("end_samples", "must be >= 1");
   if (latency_samples < 0) fail("latency_samples", "must be >= 0");
@@ -283,12 +284,18 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
     const Eigen::Vector3d v_c = horizontal(v_tcp + w_tcp.cross(p_c - p_tcp), up);
     Eigen::Vector3d f_n = f_p;
     const bool sliding = phase_ == IdentificationPhase::kSlide && v_c.norm() > o.min_sliding_fraction * o.speed_m_s;
-    if (o.friction_compensation && sliding) {
+    // The measured motion is the sliding direction only while the normal loop is not moving
+    // the probe into or out of the bar: a commanded normal velocity u_n tilts it by
+    // atan(u_n / v), and a normal estimated perpendicular to it would follow (and the
+    // tangent command with it: neutral feedback).
+    const bool trusted = sliding && std::abs(last_u_n_) < o.trusted_normal_fraction * v_c.norm();
+    if (o.friction_compensation && trusted) {
       // Coulomb friction acts along the sliding direction: what is left is the normal force.
       const Eigen::Vector3d t_m = v_c.normalized();
       f_n = f_p - f_p.dot(t_m) * t_m;
     }
-    const double f_normal = f_n.norm();
+    // Untrusted while sliding: the force along the current normal estimate.
+    const double f_normal = o.friction_compensation && sliding && !trusted ? std::max(0.0, f_p.dot(n_hat_)) : f_n.norm();
     // The normal direction. At first touch (the probe moving into the bar, nothing sliding
     // along it) the force is normal; from then until the probe slides, static friction can
     // point anywhere along the bar, and following it is positive feedback: a tilted n_hat
@@ -297,7 +304,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
     // follows the friction-corrected force through a low-pass.
     if (phase_ == IdentificationPhase::kSearch || phase_ == IdentificationPhase::kSearchUp) {
       if (f_normal > 0.2 * o.contact_threshold_N) n_hat_ = f_n / f_normal;
-    } else if (sliding && f_normal > 0.2 * o.contact_threshold_N) {
+    } else if ((o.friction_compensation ? trusted : sliding) && f_normal > 0.2 * o.contact_threshold_N) {
       const double b = 1.0 - std::exp(-2.0 * std::numbers::pi * o.normal_filter_hz * dt);
       n_hat_ = (n_hat_ + b * (f_n / f_normal - n_hat_)).normalized();
     }
@@ -360,6 +367,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
       const double un_raw = o.normal.kp * e_n + o.normal.ki * (int_n_ + e_n * dt);
       if (std::abs(un_raw) < vmax) int_n_ += e_n * dt;
       const double u_n = std::clamp(o.normal.kp * e_n + o.normal.ki * int_n_, -vmax, vmax);
+      last_u_n_ = u_n;
       v_contact += -u_n * n_hat_;
       // Vertical reference ramps from the light search touch to its value.
       const double ramp_v = o.settle_ramp_s > 0.0 ? std::min(1.0, (t_ - contact_t0_) / o.settle_ramp_s) : 1.0;

@@ -93,3 +93,59 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
 }
 
 }  // namespace
+
+namespace {
+
+// The paper's pipeline over the API: identify → optimise the identified path (built-in IRB140,
+// its own limits) → track it with PVC on the simulated robot, with telemetry and the log.
+TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
+  const auto dir = temp_dir("pipeline");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  auto id = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 3})", "application/json");
+  ASSERT_EQ(id->status, 202);
+  const auto ident = wait_job(c, body(id)["id"], 60);
+  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
+  const std::string path_id = ident["summary"]["path_id"];
+
+  auto opt = c.Post("/v1/optimisations", nlohmann::json{{"path_id", path_id}}.dump(), "application/json");
+  ASSERT_EQ(opt->status, 202) << opt->body;
+  const auto done = wait_job(c, body(opt)["id"], 60);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const std::string opt_id = done["id"];
+
+  auto bad = c.Post("/v1/tracking-sessions", R"({"optimisation_id": "00000000-0000-4000-8000-000000000000"})",
+                    "application/json");
+  EXPECT_EQ(bad->status, 404);
+  auto bad_pvc = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt_id}, {"pvc", {{"alpha", -1}}}}.dump(),
+                        "application/json");
+  ASSERT_EQ(bad_pvc->status, 422);
+  EXPECT_EQ(body(bad_pvc)["errors"][0]["pointer"], "/pvc/alpha");
+
+  auto tr = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt_id}, {"pace", "fast"}}.dump(),
+                   "application/json");
+  ASSERT_EQ(tr->status, 202) << tr->body;
+  const std::string tid = body(tr)["id"];
+  std::string stream;
+  auto ev = c.Get("/v1/tracking-sessions/" + tid + "/events", [&](const char* d, size_t n) {
+    stream.append(d, n);
+    return true;
+  });
+  ASSERT_TRUE(ev);
+  EXPECT_EQ(stream.find("event: snapshot"), stream.find("event: "));  // snapshot first
+  EXPECT_NE(stream.find("event: end"), std::string::npos);
+  const auto tdone = wait_job(c, tid, 60);
+  ASSERT_EQ(tdone["state"], "succeeded") << tdone.dump();
+  const auto session = get(c, "/v1/tracking-sessions/" + tid);
+  const auto& f = session["figures"];
+  EXPECT_TRUE(f["reached_end"].get<bool>());
+  EXPECT_EQ(f["torque_violations"], 0);
+  EXPECT_GT(f["traverse_time_s"].get<double>(), 0.0);
+  auto log = c.Get("/v1/tracking-sessions/" + tid + "/log?format=csv");
+  ASSERT_EQ(log->status, 200);
+  EXPECT_EQ(log->body.rfind("t,sigma,sigma_dot,sigma_ddot", 0), 0u);
+  EXPECT_EQ(c.Post("/v1/tracking-sessions/" + tid + ":stop", "{}", "application/json")->status, 409);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace

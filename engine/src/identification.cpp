@@ -157,7 +157,8 @@ void IdentificationOptions::validate() const {
   positive(velocity_filter_hz, "velocity_filter_hz");
   positive(normal_filter_hz, "normal_filter_hz");
   if (!(min_sliding_fraction > 0.0 && min_sliding_fraction < 1.0)) fail("min_sliding_fraction", "must be in (0, 1)");
-  if (!(trusted_normal_fraction > 0.0)) fail("trusted_normal_fraction", "must be > 0");
+  if (!(trusted_force_fraction > 0.0)) fail("trusted_force_fraction", "must be > 0");
+
   if (!(end_force_fraction > 0.0 && end_force_fraction < 1.0)) fail("end_force_fraction", "must be in (0, 1)");
   if (end_samples < 1) fail("end_samples", "must be >= 1");
   if (latency_samples < 0) fail("latency_samples", "must be >= 0");
@@ -282,37 +283,53 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
     const Eigen::Vector3d w_tcp = jac_.bottomRows<3>() * qd_filt_;
     Eigen::Vector3d p_c = p_tcp - o.stick_radius_m * n_hat_;
     const Eigen::Vector3d v_c = horizontal(v_tcp + w_tcp.cross(p_c - p_tcp), up);
-    Eigen::Vector3d f_n = f_p;
     const bool sliding = phase_ == IdentificationPhase::kSlide && v_c.norm() > o.min_sliding_fraction * o.speed_m_s;
-    // The measured motion is the sliding direction only while the normal loop is not moving
-    // the probe into or out of the bar: a commanded normal velocity u_n tilts it by
-    // atan(u_n / v), and a normal estimated perpendicular to it would follow (and the
-    // tangent command with it: neutral feedback).
-    const bool trusted = sliding && std::abs(last_u_n_) < o.trusted_normal_fraction * v_c.norm();
+    // Friction (METHODS.md §1: it bends the measured force away from the normal): Coulomb
+    // friction at both contacts acts along the sliding direction, so while the probe slides
+    // the normal force is the planar force minus its component along the measured motion of
+    // the contact point. The measured motion is the sliding direction only while the
+    // contact is not being compressed or relieved (during a force transient the probe also
+    // moves into or out of the bar, which tilts the measured motion, and a normal taken
+    // perpendicular to it would follow, and the tangent command with it). So the correction
+    // is trusted only while the normal force is within trusted_force_fraction of its
+    // reference; otherwise the normal is held and the force taken along it. (Gating on the
+    // normal loop's output instead deadlocks: with a tilted estimate the loop must keep
+    // pushing to hold the force, and the estimate would never be trusted again.)
+    const double f_along = std::max(0.0, f_p.dot(n_hat_));
+    const bool trusted =
+        sliding && std::abs(f_along - o.normal_force_N) < o.trusted_force_fraction * o.normal_force_N;
+    Eigen::Vector3d f_n = f_p;
     if (o.friction_compensation && trusted) {
-      // Coulomb friction acts along the sliding direction: what is left is the normal force.
       const Eigen::Vector3d t_m = v_c.normalized();
       f_n = f_p - f_p.dot(t_m) * t_m;
+      // The apparent friction coefficient, for the telemetry: tangential over normal loads.
+      const double load = f_n.norm() + std::max(0.0, f_vertical);
+      if (load > o.contact_threshold_N) {
+        const double b = 1.0 - std::exp(-dt / 0.5);
+        mu_hat_ += b * (std::abs(f_p.dot(t_m)) / load - mu_hat_);
+      }
     }
-    // Untrusted while sliding: the force along the current normal estimate.
-    const double f_normal = o.friction_compensation && sliding && !trusted ? std::max(0.0, f_p.dot(n_hat_)) : f_n.norm();
+    const double f_normal = o.friction_compensation && sliding && !trusted ? f_along : f_n.norm();
     // The normal direction. At first touch (the probe moving into the bar, nothing sliding
     // along it) the force is normal; from then until the probe slides, static friction can
     // point anywhere along the bar, and following it is positive feedback: a tilted n_hat
     // makes the normal loop push the probe along the bar, static friction pushes back, n_hat
     // tilts further. So n_hat is held at its first-touch value until the probe slides, then
     // follows the friction-corrected force through a low-pass.
+    const bool update_normal = o.friction_compensation ? trusted : sliding;
     if (phase_ == IdentificationPhase::kSearch || phase_ == IdentificationPhase::kSearchUp) {
       if (f_normal > 0.2 * o.contact_threshold_N) n_hat_ = f_n / f_normal;
-    } else if ((o.friction_compensation ? trusted : sliding) && f_normal > 0.2 * o.contact_threshold_N) {
+    } else if (update_normal && f_normal > 0.2 * o.contact_threshold_N) {
       const double b = 1.0 - std::exp(-2.0 * std::numbers::pi * o.normal_filter_hz * dt);
       n_hat_ = (n_hat_ + b * (f_n / f_normal - n_hat_)).normalized();
     }
-    p_c = p_tcp - o.stick_radius_m * n_hat_;
+    tel_.friction_estimate = mu_hat_;
+    const Eigen::Vector3d& n_ctl = n_hat_;
+    p_c = p_tcp - o.stick_radius_m * n_ctl;
     // Normal force's torque about the sensor z-axis, as an angle (see header).
     const Eigen::Vector3d lever = p_c - o_s;
     const double l = (lever - lever.dot(z_s) * z_s).norm();
-    const double tau_n = o.friction_compensation ? z_s.dot(lever.cross(f_normal * n_hat_)) : z_s.dot(m);
+    const double tau_n = o.friction_compensation ? z_s.dot(lever.cross(f_normal * n_ctl)) : z_s.dot(m);
     double phi = 0.0;
     if (f_normal > o.contact_threshold_N && l > 1e-3) phi = std::clamp(tau_n / (f_normal * l), -0.3, 0.3);
     tel_.force_N = f;
@@ -367,8 +384,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
       const double un_raw = o.normal.kp * e_n + o.normal.ki * (int_n_ + e_n * dt);
       if (std::abs(un_raw) < vmax) int_n_ += e_n * dt;
       const double u_n = std::clamp(o.normal.kp * e_n + o.normal.ki * int_n_, -vmax, vmax);
-      last_u_n_ = u_n;
-      v_contact += -u_n * n_hat_;
+      v_contact += -u_n * n_ctl;
       // Vertical reference ramps from the light search touch to its value.
       const double ramp_v = o.settle_ramp_s > 0.0 ? std::min(1.0, (t_ - contact_t0_) / o.settle_ramp_s) : 1.0;
       const double v_ref = o.search_vertical_force_N + ramp_v * (o.vertical_force_N - o.search_vertical_force_N);
@@ -411,7 +427,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
         }
       } else {
         const double ramp = o.speed_ramp_s > 0.0 ? std::min(1.0, (t_ - phase_t0_) / o.speed_ramp_s) : 1.0;
-        v_contact += slide_sign_ * o.speed_m_s * ramp * up.cross(n_hat_);
+        v_contact += slide_sign_ * o.speed_m_s * ramp * up.cross(n_ctl);
         tel_.log_sample = true;
         tel_.slid_m += (p_c - last_p_contact_).norm();
         last_p_contact_ = p_c;

@@ -131,10 +131,15 @@ struct RigidBodyModel::Rotations {
   std::array<Eigen::Matrix3d, kMaxJoints> r;
 };
 
-RigidBodyModel::RigidBodyModel(RobotDescription robot, Payload payload)
-    : robot_(std::move(robot)), payload_(std::move(payload)) {
+RigidBodyModel::RigidBodyModel(RobotDescription robot, Payload payload,
+                               RigidBodyModelOptions options)
+    : robot_(std::move(robot)), payload_(std::move(payload)), options_(options) {
   robot_.validate();
   payload_.validate();
+  if (options_.armature != ArmatureModel::kReflectedRotor &&
+      options_.armature != ArmatureModel::kLinkInertia) {
+    throw std::invalid_argument("options.armature: unknown ArmatureModel");
+  }
   n_ = robot_.dof();
   tool_ = to_isometry(robot_.tool);
   gravity_ = robot_.gravity_m_s2;
@@ -152,6 +157,13 @@ RigidBodyModel::RigidBodyModel(RobotDescription robot, Payload payload)
     j.com = d.link.com_m;
     j.inertia = d.link.inertia_kg_m2;
     j.armature = d.armature_kg_m2;
+    if (options_.armature == ArmatureModel::kLinkInertia) {
+      // A massless rotor of inertia J_m about the joint axis, fixed to the link (sim/scene.cpp
+      // does the same). With no mass it shifts to the com unchanged, and the payload merge
+      // below only moves mass terms, so adding it here is exact.
+      j.inertia += d.armature_kg_m2 * j.axis * j.axis.transpose();
+      j.armature = 0.0;
+    }
     j.fv = d.friction.viscous;
     j.fc = d.friction.coulomb;
   }

@@ -203,7 +203,8 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   std::unique_ptr<RigidBodyModel> kin;
   std::unique_ptr<TcpPath> tcp_path;
   if (kin_src != nullptr) {
-    kin = std::make_unique<RigidBodyModel>(kin_src->description(), kin_src->payload());
+    kin = std::make_unique<RigidBodyModel>(kin_src->description(), kin_src->payload(),
+                                           kin_src->options());
     tcp_path = std::make_unique<TcpPath>(plan.path, *kin, options.path_samples);
     res.has_tcp = true;
   }

@@ -41,7 +41,7 @@ class SessionPlant final : public engine::Plant {
         disturbances_(o.disturbances),
         estop_(o.estop),
         mode_(o.estop_mode),
-        hold_model_(hold_model.description(), hold_model.payload()) {
+        hold_model_(hold_model.description(), hold_model.payload(), hold_model.options()) {
     const int n = inner_.dof();
     cmd_.setZero(n);
     total_.setZero(n);
@@ -197,7 +197,12 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
   TrackingRunResult res;
   try {
     const engine::TrackingPlan tplan = engine::make_tracking_plan(problem, plan);
-    const engine::RigidBodyModel controller(controller_robot, o.controller_payload);
+    // The exact model of the Bullet plant has the armature as link inertia (see
+    // TrackingRunOptions::controller_armature); mismatch options act on the truth only.
+    engine::RigidBodyModelOptions controller_options;
+    controller_options.armature = o.controller_armature;
+    const engine::RigidBodyModel controller(controller_robot, o.controller_payload,
+                                            controller_options);
 
     engine::TrackingOptions to;
     to.pvc = o.pvc;

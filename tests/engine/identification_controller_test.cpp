@@ -6,8 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <numbers>
 #include <random>
 
@@ -145,6 +143,10 @@ SyntheticRun run_synthetic(const SyntheticBar& bar, double slide_sign) {
   // would be too slow here, so scale the gains to the same crossover (k kp ~ 12 /s).
   o.normal = {8e-4, 3e-3};
   o.vertical = {4e-4, 1.5e-3};
+  // This plant has no static friction, so the forces can settle before the slide (the
+  // default slides at once: in the simulation static friction makes them hunt at rest).
+  o.settle_time_s = 0.3;
+  o.settle_tolerance = 0.05;
   // Start: TCP 8 mm from touching, foot 2 mm under the bar, arm along +x, flange down.
   Eigen::Isometry3d start = Eigen::Isometry3d::Identity();
   start.linear() << 1, 0, 0, 0, -1, 0, 0, 0, -1;
@@ -165,12 +167,6 @@ SyntheticRun run_synthetic(const SyntheticBar& bar, double slide_sign) {
   SyntheticRun out;
   for (int k = 0; k < 40000 && !ctl.done(); ++k) {
     const IdentificationCommand& cmd = ctl.update(q, reading, false);
-    if (std::getenv("OPTRACK_DEBUG_SYNTH") && k % 50 == 0) {
-      const auto& t = ctl.telemetry();
-      std::printf("%.3f %s N=%.2f V=%.2f phi=%.4f arm=%.4f %.4f n=%.3f %.3f w=%.3f\n", t.time_s, to_string(t.phase),
-                  t.normal_force_N, t.vertical_force_N, t.angle_estimate_rad, t.tcp.linear()(0, 0), t.tcp.linear()(1, 0),
-                  t.normal_dir.x(), t.normal_dir.y(), t.twist[5]);
-    }
     if (ctl.telemetry().log_sample) {
       ++out.slide_samples;
       const Eigen::Vector3d arm = ctl.telemetry().tcp.linear().col(0);
@@ -201,7 +197,10 @@ SyntheticRun run_synthetic(const SyntheticBar& bar, double slide_sign) {
     const auto friction = [&](const Eigen::Vector3d& at, const Eigen::Vector3d& normal, double load) {
       Eigen::Vector3d slip = v + w.cross(at - p);
       slip -= slip.dot(normal) * normal;
-      return slip.norm() > 1e-6 ? Eigen::Vector3d(-bar.mu * load * slip.normalized()) : Eigen::Vector3d::Zero();
+      // Regularised below 1 mm/s: the kinematic plant never sticks, and sign-only Coulomb
+      // friction would add a full mu N to the reading for any creep of the force loops.
+      const double sl = slip.norm();
+      return sl > 1e-9 ? Eigen::Vector3d(-bar.mu * load * std::tanh(sl / 1e-3) * slip / sl) : Eigen::Vector3d::Zero();
     };
     const Eigen::Vector3d f_side = -n_side * Eigen::Vector3d::UnitX() + friction(p_side, Eigen::Vector3d::UnitX(), n_side);
     const Eigen::Vector3d f_under = -n_under * Eigen::Vector3d::UnitZ() + friction(p_under, Eigen::Vector3d::UnitZ(), n_under);

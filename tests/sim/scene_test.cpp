@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "optrack/api/robot_json.hpp"
@@ -82,6 +84,72 @@ TEST(SimScene, StaticGravityTorquesAgreeWithEngineModel) {
     // Holding exactly g(q) leaves the robot at rest (residual acceleration ~ round-off).
     EXPECT_LT(response(g).cwiseAbs().maxCoeff(), 1e-9);
   }
+}
+
+// Bullet's inertia is the engine model's with ArmatureModel::kLinkInertia: J_m as link
+// inertia about the joint axis (scene.hpp, "Armature"). M_sim is measured like g_sim above
+// (unit-torque responses from rest, one step: M_sim^-1 = (qd1(e_k) - qd1(0)) / dt); a known
+// torque then accelerates the robot by M^-1 (tau - g) of the kLinkInertia model. The default
+// kReflectedRotor model (J_m on the diagonal only) disagrees by the coupling terms, which are
+// large on the light wrist.
+TEST(SimScene, MassMatrixAgreesWithLinkInertiaArmatureModel) {
+  using optrack::engine::ArmatureModel;
+  using optrack::engine::RigidBodyModel;
+  SceneOptions o = irb140_with_probe();
+  o.joint_friction = false;
+  Scene scene(o);
+  const RigidBodyModel link_inertia(o.robot, o.tool->mass, {ArmatureModel::kLinkInertia});
+  const RigidBodyModel reflected(o.robot, o.tool->mass, {ArmatureModel::kReflectedRotor});
+  std::mt19937 rng(13);
+  const double dt = o.step_s;
+  double worst_link = 0.0, worst_reflected_wrist = 0.0, worst_acc = 0.0, worst_acc_reflected = 0.0;
+  for (int trial = 0; trial < 6; ++trial) {
+    const Eigen::VectorXd q = random_q(rng, o.robot);
+    const auto response = [&](const Eigen::VectorXd& tau) {
+      scene.reset(q);
+      scene.set_torques(tau);
+      scene.step();
+      return Eigen::VectorXd(scene.qd() / dt);
+    };
+    const Eigen::VectorXd a0 = response(Eigen::VectorXd::Zero(6));
+    Eigen::MatrixXd m_inv(6, 6);
+    for (int k = 0; k < 6; ++k) m_inv.col(k) = response(Eigen::VectorXd::Unit(6, k)) - a0;
+    const Eigen::MatrixXd m_sim = m_inv.inverse();
+    const Eigen::MatrixXd m_link = link_inertia.mass_matrix(q);
+    const Eigen::MatrixXd m_refl = reflected.mass_matrix(q);
+    const double err_link = (m_sim - m_link).cwiseAbs().maxCoeff();
+    EXPECT_LT(err_link, 1e-9) << "q = " << q.transpose() << "\nsim\n" << m_sim << "\nengine\n" << m_link;
+    worst_link = std::max(worst_link, err_link);
+    worst_reflected_wrist = std::max(
+        worst_reflected_wrist, (m_sim - m_refl).bottomRightCorner(3, 3).cwiseAbs().maxCoeff());
+    // Gravity is the same in both armature models.
+    EXPECT_LT((link_inertia.gravity_torque(q) - reflected.gravity_torque(q)).cwiseAbs().maxCoeff(),
+              1e-12);
+
+    // Inverse dynamics: a torque of a few N m per joint on top of gravity.
+    const Eigen::VectorXd g = link_inertia.gravity_torque(q);
+    const Eigen::VectorXd tau = g + (Eigen::VectorXd(6) << 20.0, -15.0, 10.0, 2.0, -2.0, 1.5).finished();
+    const Eigen::VectorXd qdd_sim = response(tau);
+    const Eigen::VectorXd qdd_link = m_link.ldlt().solve(tau - g);
+    const Eigen::VectorXd qdd_refl = m_refl.ldlt().solve(tau - g);
+    worst_acc = std::max(worst_acc, (qdd_sim - qdd_link).cwiseAbs().maxCoeff() /
+                                        qdd_sim.cwiseAbs().maxCoeff());
+    worst_acc_reflected = std::max(worst_acc_reflected, (qdd_sim - qdd_refl).cwiseAbs().maxCoeff() /
+                                                            qdd_sim.cwiseAbs().maxCoeff());
+    // And the other way round: the kLinkInertia model's inverse dynamics at the measured
+    // acceleration (from rest, so no Coriolis terms) gives back the applied torque.
+    const Eigen::VectorXd tau_id =
+        link_inertia.inverse_dynamics(q, Eigen::VectorXd::Zero(6), qdd_sim);
+    EXPECT_LT((tau_id - tau).cwiseAbs().maxCoeff(), 1e-4) << "q = " << q.transpose();
+  }
+  std::printf("max |M_sim - M| kLinkInertia %.3e, kReflectedRotor wrist block %.3e kg m^2; "
+              "relative qdd error %.3e vs %.3e\n",
+              worst_link, worst_reflected_wrist, worst_acc, worst_acc_reflected);
+  EXPECT_LT(worst_acc, 1e-9);
+  // The reflected-rotor model misses the coupling terms: on the wrist they are a sizeable
+  // fraction of M44..M66 ~ 0.04 kg m^2 (J_m4..6 are the same order, irb140.json).
+  EXPECT_GT(worst_reflected_wrist, 5e-3);
+  EXPECT_GT(worst_acc_reflected, 0.1);
 }
 
 // The servo holds a pose against gravity and friction, and a step on the light wrist joint

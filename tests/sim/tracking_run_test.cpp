@@ -106,7 +106,8 @@ TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
   EXPECT_EQ(r.tracking.torque_violations, 0);
 
   // Issue 6 target: within 10 % of the optimum computed with the *true* robot (the same
-  // mismatch applied to the description, the payload as a RigidBodyModel payload).
+  // mismatch applied to the description, the payload as a RigidBodyModel payload, and the
+  // armature as link inertia, which is how the Bullet robot has it: scene.hpp "Armature").
   const Fixture& f = fixture();
   optrack::engine::RobotDescription truth = f.robot;
   for (auto& j : truth.joints) {
@@ -114,12 +115,19 @@ TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
     j.link.inertia_kg_m2 *= o.inertia_scale;
     j.armature_kg_m2 *= o.inertia_scale;
   }
-  optrack::engine::Problem tp{f.request.problem.path,
-                              std::make_unique<optrack::engine::RigidBodyModel>(truth, o.payload),
-                              f.request.problem.limits, 0.0, 0.0};
-  const auto true_plan = optrack::engine::solve(tp, f.request.options);
+  const auto true_optimum = [&](optrack::engine::ArmatureModel armature) {
+    optrack::engine::Problem tp{
+        f.request.problem.path,
+        std::make_unique<optrack::engine::RigidBodyModel>(
+            truth, o.payload, optrack::engine::RigidBodyModelOptions{armature}),
+        f.request.problem.limits, 0.0, 0.0};
+    return optrack::engine::solve(tp, f.request.options);
+  };
+  const auto true_plan = true_optimum(optrack::engine::ArmatureModel::kLinkInertia);
   ASSERT_EQ(true_plan.status, optrack::engine::SolveStatus::kOptimal) << true_plan.message;
-  std::printf("  true-model optimum %.4f s: tracked %+.2f %%\n", true_plan.traverse_time_s,
+  const auto reflected_plan = true_optimum(optrack::engine::ArmatureModel::kReflectedRotor);
+  std::printf("  true-model optimum %.4f s (armature as reflected rotor: %.4f s): tracked %+.2f %%\n",
+              true_plan.traverse_time_s, reflected_plan.traverse_time_s,
               100.0 * (r.tracking.traverse_time_s / true_plan.traverse_time_s - 1.0));
   EXPECT_LE(r.tracking.traverse_time_s, 1.10 * true_plan.traverse_time_s);
 }

@@ -157,8 +157,8 @@ struct IdentificationOptions {
   double normal_filter_hz = 20.0;       ///< low-pass on the normal direction while sliding
   /// Sliding direction is taken from the measured motion above this fraction of the speed.
   double min_sliding_fraction = 0.3;
-  /// ... and while the normal loop's velocity is below this fraction of the sliding speed.
-  double trusted_normal_fraction = 0.05;
+  /// ... and while the normal force is within this fraction of its reference (no transient).
+  double trusted_force_fraction = 0.1;
   // --- end of the bar ---
   double end_force_fraction = 0.3;  ///< a force below this fraction of its reference ...
   int end_samples = 3;              ///< ... for this many periods ends the slide
@@ -205,6 +205,7 @@ struct IdentificationTelemetry {
   Eigen::Vector3d contact_velocity_m_s = Eigen::Vector3d::Zero();
   Twist twist = Twist::Zero();
   double slid_m = 0.0;  ///< path length slid so far
+  double friction_estimate = 0.0;  ///< apparent Coulomb coefficient, tangential / (F_N + F_V) [-]
 };
 
 struct IdentificationCommand {
@@ -262,7 +263,7 @@ class IdentificationController {
   Eigen::VectorXd qd_filt_;
   bool have_prev_ = false;
   Eigen::Vector3d last_p_contact_ = Eigen::Vector3d::Zero();
-  double last_u_n_ = 0.0;  // normal loop output of the last period [m/s]
+  double mu_hat_ = 0.0;  // apparent friction coefficient (telemetry)
   int end_count_ = 0;
   int armed_count_ = 0;
   int slide_samples_ = 0;

@@ -69,8 +69,9 @@ struct JointDescription {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
   JointLimits limits;
   JointFriction friction;
-  /// Reflected motor (rotor) inertia J_m about the joint axis [kg m^2], >= 0; adds J_m qdd
-  /// to this joint's torque only (no gyroscopic coupling of the rotor is modelled).
+  /// Reflected motor (rotor) inertia J_m about the joint axis [kg m^2], >= 0. How it enters
+  /// the dynamics is a model option (RigidBodyModelOptions::armature); by default it adds
+  /// J_m qdd to this joint's torque only (no gyroscopic coupling of the rotor is modelled).
   double armature_kg_m2 = 0.0;
   /// The link this joint moves, in that link's frame.
   Inertial link;
@@ -105,12 +106,36 @@ struct Payload {
   void validate() const;
 };
 
+/// How a joint's armature J_m (JointDescription::armature_kg_m2) enters the dynamics.
+enum class ArmatureModel {
+  /// The physical reflected-rotor model: the rotor spins at the gear ratio times qd_i, so
+  /// after reflection through the gearbox it adds J_m qdd_i to joint i's own torque only,
+  /// i.e. J_m on the diagonal of M(q) and nothing in C(q, qd) or g(q) (the rotor's
+  /// gyroscopic terms are neglected, as is usual for high gear ratios).
+  kReflectedRotor,
+  /// J_m added to link i's inertia tensor about joint i's axis a_i (I_link += J_m a_i a_i^T,
+  /// no mass). This is what the Bullet simulation does (sim/scene.hpp, "Armature":
+  /// btMultiBody has no rotor inertia): the extra inertia then also reacts to the motion of
+  /// the joints *before* i, so M(q) gains off-diagonal terms of the size of J_m wherever an
+  /// earlier joint's axis has a component along a_i (IRB140: +J_m3 on M22 and M23), plus the
+  /// matching Coriolis terms. Identical to kReflectedRotor for joints whose links no earlier
+  /// joint turns about a_i (IRB140 joints 1 and 2). Gravity torques are the same in both.
+  kLinkInertia,
+};
+
+/// Modelling choices of RigidBodyModel that are not properties of the robot itself.
+struct RigidBodyModelOptions {
+  ArmatureModel armature = ArmatureModel::kReflectedRotor;
+};
+
 /// Geometric Jacobian: rows 0-2 linear velocity of the tool point, rows 3-5 angular velocity,
 /// both in the base frame; one column per joint.
 using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 
 /// Rigid-body model tau = M(q) qdd + C(q, qd) qd + g(q) + Fv qd + Fc sign(qd) + J_m qdd, by
-/// recursive Newton-Euler (Luh-Walker-Paul) in link frames.
+/// recursive Newton-Euler (Luh-Walker-Paul) in link frames. The J_m qdd term is that of
+/// ArmatureModel::kReflectedRotor (the default); with kLinkInertia J_m is part of the link
+/// inertias inside M(q) and C(q, qd) instead (see ArmatureModel).
 ///
 /// All methods are const and use only stack storage: one model may be shared by any number
 /// of threads, and the out-parameter overloads never allocate once their outputs are sized.
@@ -119,7 +144,8 @@ class RigidBodyModel final : public TorqueModel {
  public:
   /// Validates both arguments (std::invalid_argument naming the field). The payload is merged
   /// into the last link's inertial.
-  explicit RigidBodyModel(RobotDescription robot, Payload payload = {});
+  explicit RigidBodyModel(RobotDescription robot, Payload payload = {},
+                          RigidBodyModelOptions options = {});
 
   int dof() const override { return n_; }
 
@@ -165,6 +191,7 @@ class RigidBodyModel final : public TorqueModel {
 
   const RobotDescription& description() const { return robot_; }
   const Payload& payload() const { return payload_; }
+  const RigidBodyModelOptions& options() const { return options_; }
 
  private:
   // Per-joint data after merging the payload, in the form the recursions use.
@@ -176,8 +203,8 @@ class RigidBodyModel final : public TorqueModel {
     Eigen::Vector3d axis;     // unit axis in the link frame
     double mass;              // link mass (payload merged into the last link) [kg]
     Eigen::Vector3d com;      // in the link frame [m]
-    Eigen::Matrix3d inertia;  // about the com [kg m^2]
-    double armature;          // [kg m^2]
+    Eigen::Matrix3d inertia;  // about the com [kg m^2] (+ J_m a a^T with kLinkInertia)
+    double armature;          // reflected-rotor J_m on the diagonal [kg m^2] (0 with kLinkInertia)
     double fv, fc;            // friction [N m s/rad], [N m]
   };
 
@@ -191,6 +218,7 @@ class RigidBodyModel final : public TorqueModel {
 
   RobotDescription robot_;
   Payload payload_;
+  RigidBodyModelOptions options_;
   int n_ = 0;
   std::vector<JointData> joints_;
   Eigen::Isometry3d tool_ = Eigen::Isometry3d::Identity();  // last link <- tool

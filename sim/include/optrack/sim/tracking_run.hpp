@@ -8,7 +8,9 @@
 // The true robot and the controller's model are built from separate descriptions into
 // separate objects (the Scene builds its own model; the controller gets its own
 // RigidBodyModel), so no hidden state is shared and the model error is exactly what the
-// options say (plus the Scene's armature approximation, scene.hpp).
+// options say. The armature is the one exception to "separate descriptions": the Scene can
+// only simulate it as link inertia about the joint axis (scene.hpp, "Armature"), so the
+// controller's model uses the same armature model by default (controller_armature).
 //
 // Pacing to wall-clock time is not done here (the server paces through the observer).
 #include <Eigen/Core>
@@ -46,9 +48,9 @@ struct TrackingRunOptions {
   /// pvc.hpp), used unless pvc.joint_kp/kv/ki are given: arm joints 1-3 and, for a 6-joint
   /// robot, the wrist joints 4-6. The wrist gets more because its gains act in acceleration
   /// units on a tiny inertia (IRB140 M44..M66 ~ 0.04 kg m^2 with armature) against Coulomb
-  /// friction of 2-4 N m and the Scene's armature approximation (scene.hpp). Measured on
-  /// tracking_run_test's path (exact model, 4 ms): max TCP deviation 0.71 mm with 30/60,
-  /// 0.46 mm with 45/90. Both are capped at 0.36 / period_s (w h = 0.36, pvc.hpp's default
+  /// friction of 2-4 N m. Measured on tracking_run_test's path (exact model, 4 ms, before
+  /// controller_armature existed, i.e. with the reflected-rotor mismatch): max TCP deviation
+  /// 0.71 mm with 30/60, 0.46 mm with 45/90. Both are capped at 0.36 / period_s (w h = 0.36, pvc.hpp's default
   /// at 12 ms) so that a slow control period stays stable.
   double arm_bandwidth_rad_s = 45.0;
   double wrist_bandwidth_rad_s = 90.0;
@@ -57,6 +59,14 @@ struct TrackingRunOptions {
   /// Payload the controller believes in (normally none: the paper's controller did not know
   /// the ring's mass).
   engine::Payload controller_payload;
+  /// How the controller's RigidBodyModel puts the armature into M(q) and C(q, qd). The
+  /// simulated plant *is* the link-inertia approximation (scene.hpp: btMultiBody has no rotor
+  /// inertia, so J_m is added to each link's inertia about its joint axis), so with the same
+  /// description for truth and controller kLinkInertia makes the controller's model exact.
+  /// kReflectedRotor (the engine's default, the physical model the plan is usually made with)
+  /// leaves a coupling mismatch of the size of J_m (IRB140: +J_m3 on M22, M23; the light
+  /// wrist saturates): use it to study that mismatch on purpose.
+  engine::ArmatureModel controller_armature = engine::ArmatureModel::kLinkInertia;
 
   // --- truth (the simulated robot only) ---
   engine::Payload payload;       ///< unmodelled payload at the flange (tool frame)

@@ -131,6 +131,10 @@ nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) 
           {"slide_time_s", f.slide_time_s},
           {"wall_time_s", f.wall_time_s},
           {"realtime_factor", f.realtime_factor},
+          {"cpu_time_s", f.cpu_time_s},
+          {"cpu_realtime_factor", f.cpu_realtime_factor},
+          {"covered_from_m", f.covered_from_m},
+          {"covered_to_m", f.covered_to_m},
           {"samples", f.samples},
           {"path_samples", f.path_samples}};
 }

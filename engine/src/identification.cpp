@@ -161,6 +161,7 @@ void IdentificationOptions::validate() const {
 
   if (!(end_force_fraction > 0.0 && end_force_fraction < 1.0)) fail("end_force_fraction", "must be in (0, 1)");
   if (end_samples < 1) fail("end_samples", "must be >= 1");
+  if (arm_samples < 1) fail("arm_samples", "must be >= 1");
   if (latency_samples < 0) fail("latency_samples", "must be >= 0");
   if (!(end_keep_fraction > end_force_fraction && end_keep_fraction <= 1.0)) {
     fail("end_keep_fraction", "must be in (end_force_fraction, 1]");
@@ -436,7 +437,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
         const bool both = ramp_v >= 1.0 && f_vertical > (1.0 - o.settle_tolerance) * o.vertical_force_N &&
                           f_normal > (1.0 - o.settle_tolerance) * o.normal_force_N;
         armed_count_ = both ? armed_count_ + 1 : armed_count_;
-        const bool armed = armed_count_ >= o.end_samples;
+        const bool armed = armed_count_ >= o.arm_samples;
         const bool low = f_vertical < o.end_force_fraction * o.vertical_force_N ||
                          f_normal < o.end_force_fraction * o.normal_force_N;
         end_count_ = armed && low ? end_count_ + 1 : 0;

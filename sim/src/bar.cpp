@@ -130,20 +130,23 @@ BarGeometry::BarGeometry(BarSpec spec, BarGeometryOptions options) : spec_(std::
     if (n1 > 0.0) max_kappa = std::max(max_kappa, d1.cross(d2).norm() / (n1 * n1 * n1));
   }
   min_radius_m_ = max_kappa > 0.0 ? 1.0 / max_kappa : std::numeric_limits<double>::infinity();
-  const double length = ds.back();
-  const double h = std::min(options.max_segment_m, options.max_segment_turn_rad * min_radius_m_);
-  const int segments = std::max(1, static_cast<int>(std::ceil(length / h)));
-  chain_.reserve(segments + 1);
-  s_.reserve(segments + 1);
-  std::size_t j = 0;
-  for (int i = 0; i <= segments; ++i) {
-    const double target = length * i / segments;
-    while (j + 1 < ds.size() && ds[j + 1] < target) ++j;
-    const std::size_t j1 = std::min(j + 1, ds.size() - 1);
-    const double span = ds[j1] - ds[j];
-    const double w = span > 0.0 ? (target - ds[j]) / span : 0.0;
-    chain_.push_back(spline.eval(du[j] + w * (du[j1] - du[j])));
+  // Vertices where the spline has turned by max_segment_turn_rad since the previous one, or
+  // after max_segment_m of arc length (so segments are short only where the bar is curved).
+  std::vector<Eigen::Vector3d> tangent(du.size());
+  for (std::size_t i = 0; i < du.size(); ++i) tangent[i] = spline.eval(du[i], 1).normalized();
+  std::vector<std::size_t> vertex{0};
+  for (std::size_t i = 1; i < du.size(); ++i) {
+    const std::size_t v = vertex.back();
+    const double turned = std::acos(std::clamp(tangent[v].dot(tangent[i]), -1.0, 1.0));
+    if (ds[i] - ds[v] > options.max_segment_m || turned > options.max_segment_turn_rad) {
+      // The previous dense point still satisfied both bounds.
+      vertex.push_back(i - 1 > v ? i - 1 : i);
+    }
   }
+  if (vertex.back() != du.size() - 1) vertex.push_back(du.size() - 1);
+  chain_.reserve(vertex.size());
+  s_.reserve(vertex.size());
+  for (const std::size_t v : vertex) chain_.push_back(spline.eval(du[v]));
   // Exact arc length of the chain itself (the simulated axis).
   s_.push_back(0.0);
   for (std::size_t i = 1; i < chain_.size(); ++i) s_.push_back(s_.back() + (chain_[i] - chain_[i - 1]).norm());

@@ -13,7 +13,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
-#include <cstdlib>
 #include <functional>
 #include <cmath>
 #include <limits>
@@ -271,15 +270,6 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
   btContactSolverInfo& info = m.world.getSolverInfo();
   info.m_numIterations = co.solver_iterations;
   info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
-  if (const char* e = std::getenv("OPTRACK_DBG_SOLVER")) {  // TEMP debug
-    const int v = std::atoi(e);
-    if (v & 1) info.m_solverMode &= ~SOLVER_USE_2_FRICTION_DIRECTIONS;
-    if (v & 2) info.m_numIterations = 100;
-    if (v & 4) info.m_solverMode |= SOLVER_ENABLE_FRICTION_DIRECTION_CACHING;
-    if (v & 8) info.m_solverMode &= ~SOLVER_USE_WARMSTARTING;
-    if (v & 16) info.m_frictionERP = 0.0;
-    if (v & 32) info.m_solverMode |= SOLVER_DISABLE_VELOCITY_DEPENDENT_FRICTION_DIRECTION;
-  }
 
   // --- the multibody (notes/bullet.md §3) -------------------------------------------------
   m.mb = std::make_unique<btMultiBody>(links, 1.0, btVector3(1.0, 1.0, 1.0), /*fixedBase=*/true,

@@ -13,10 +13,12 @@
 
 namespace {
 
+using optrack::engine::ArmatureModel;
 using optrack::engine::Jacobian;
 using optrack::engine::JointDescription;
 using optrack::engine::Payload;
 using optrack::engine::RigidBodyModel;
+using optrack::engine::RigidBodyModelOptions;
 using optrack::engine::RobotDescription;
 using optrack::engine::TorqueCoefficients;
 
@@ -186,6 +188,34 @@ TEST_P(PlanarArm, FrictionAndArmatureAddedPerJoint) {
   }
 }
 
+// ArmatureModel::kLinkInertia: J_m as link inertia about the joint axis. On the planar arm
+// (parallel axes) the rotor of joint 2 also turns with joint 1, so M = M_cf +
+// [[J1 + J2, J2], [J2, J2]], and C qd is unchanged (w stays parallel to the axes: no
+// gyroscopic term). Gravity is the same as with kReflectedRotor.
+TEST_P(PlanarArm, ArmatureAsLinkInertiaCouplesParallelJoints) {
+  std::mt19937 rng(9);
+  const PlanarClosedForm cf{0.7, 0.5, 3.0, 2.0};
+  RobotDescription d = planar_arm(cf.l1, cf.l2, cf.m1, cf.m2, GetParam());
+  const Eigen::Vector2d jm(0.3, 0.1);
+  for (int i = 0; i < 2; ++i) d.joints[i].armature_kg_m2 = jm[i];
+  const RigidBodyModel link(d, {}, RigidBodyModelOptions{ArmatureModel::kLinkInertia});
+  const RigidBodyModel reflected(d);
+  EXPECT_EQ(reflected.options().armature, ArmatureModel::kReflectedRotor);
+  EXPECT_EQ(link.options().armature, ArmatureModel::kLinkInertia);
+  Eigen::Matrix2d extra;
+  extra << jm[0] + jm[1], jm[1], jm[1], jm[1];
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Vector2d q = random_vector(rng, 2, -3.0, 3.0);
+    const Eigen::Vector2d qd = random_vector(rng, 2, -3.0, 3.0);
+    const Eigen::Vector2d qdd = random_vector(rng, 2, -10.0, 10.0);
+    const Eigen::Matrix2d m = cf.mass(q) + extra;
+    EXPECT_LT((link.mass_matrix(q) - m).cwiseAbs().maxCoeff(), 1e-10);
+    const Eigen::Vector2d expected = m * qdd + cf.coriolis(q, qd) + cf.gravity(q);
+    EXPECT_LT((link.inverse_dynamics(q, qd, qdd) - expected).cwiseAbs().maxCoeff(), 1e-10);
+    EXPECT_LT((link.gravity_torque(q) - reflected.gravity_torque(q)).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(FlatAndTilted, PlanarArm, ::testing::Values(false, true));
 
 // --- (b) path coefficients consistent with inverse dynamics ------------------------------
@@ -199,7 +229,10 @@ TEST(RigidBodyModel, PathCoefficientsReproduceInverseDynamics) {
     payload.mass_kg = uniform(rng, 0.0, 5.0);
     payload.com_m = Eigen::Vector3d(0.01, -0.03, 0.08);
     payload.inertia_kg_m2 = random_inertia(rng, payload.mass_kg);
-    const RigidBodyModel model(random_robot(rng, n), payload);
+    // Both armature models (odd trials: J_m as link inertia, with its gyroscopic terms).
+    const RigidBodyModel model(random_robot(rng, n), payload,
+                               RigidBodyModelOptions{trial % 2 == 1 ? ArmatureModel::kLinkInertia
+                                                                    : ArmatureModel::kReflectedRotor});
     const Eigen::VectorXd f = random_vector(rng, n, -3.0, 3.0);
     Eigen::VectorXd fp = random_vector(rng, n, -2.0, 2.0);
     if (trial % 3 == 0) fp[trial % n] = 0.0;  // a joint at rest along the path

@@ -45,7 +45,8 @@ const Fixture& fixture() {
     fx->request = optrack::api::parse_problem(body);
     // "Slow": the IRB140's own limits with a MoveIt-style velocity scaling of 0.3 (0.59 s
     // instead of 0.23 s). At full speed (0.23 s, joints at 3.5 rad/s, wrist accelerations
-    // at the torque limits) the exact-model deviation is 0.76 mm, see the report.
+    // at the torque limits) the exact-model deviation is 0.08 mm (`optrack track` on that
+    // plan; 0.76 mm before the controller's armature model matched the simulation's).
     fx->request.problem.limits.velocity_scale = 0.3;
     fx->plan = optrack::engine::solve(fx->request.problem, fx->request.options);
     const auto* rb =
@@ -89,7 +90,9 @@ TEST(TrackingRun, ExactModelFollowsThePlan) {
   ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
   EXPECT_TRUE(r.tracking.reached_end);
   EXPECT_LE(std::abs(r.tracking.traverse_time_s / r.tracking.planned_time_s - 1.0), 0.02);
-  EXPECT_LE(r.tracking.max_deviation_m, 0.5e-3);
+  // 0.044 mm measured since the controller's armature model matches the Bullet robot's
+  // (TrackingRunOptions::controller_armature); 0.46 mm before, with the reflected-rotor mismatch.
+  EXPECT_LE(r.tracking.max_deviation_m, 0.1e-3);
   EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 

@@ -24,13 +24,29 @@
 //                     the probe off the bar),
 //   - the sum as a TCP twist, mapped to joint velocities by damped least squares.
 //
+// Why the torque loop works on the normal force rather than the measured M_z: M_z also holds
+// the friction torques of both contacts (stick and foot, different lever arms); with
+// friction_compensation = false the controller uses the measured M_z, like the paper.
+//
 // Friction (the paper neglects it, we measure it and compensate it by default): Coulomb
 // friction at both contacts acts against the sliding direction and bends the measured planar
-// force away from the surface normal by about atan(mu (1 + F_V / F_N)). While sliding, the
-// controller takes the sliding direction from the measured motion of the contact point
-// (joint positions through the Jacobian) and removes the force component along it; the rest
-// is the normal force. With friction_compensation = false it behaves like the paper (raw
-// planar force, measured M_z for the torque loop).
+// force away from the surface normal by about atan(mu (1 + F_V / F_N)) (16-17 deg with
+// mu = 0.2). While sliding, the controller takes the sliding direction from the measured
+// motion of the contact point (joint positions through the Jacobian) and removes the force
+// component along it; the rest is the normal force. That motion is the sliding direction
+// only while the contact is steady, so the correction (and the update of n_hat) runs only
+// while the normal force is within trusted_force_fraction of its reference; otherwise n_hat
+// is held. Before the probe slides, n_hat is its first-touch direction (static friction can
+// point anywhere along the bar; following it is positive feedback), and the orientation loop
+// waits for the slide.
+//
+// Phases: hold and measure the tool load; rise until the foot touches the bar's underside
+// (no lateral contact yet, so no friction can fake a vertical force); search sideways with
+// the foot touching lightly (its friction stays below the contact threshold); on contact
+// switch the force loops on and slide at once (at rest the two contacts' static friction
+// makes the loops hunt; sliding turns it kinetic), the speed and the vertical reference
+// ramping up; end when a contact force stays low (the bar's end), cut the logged slide back
+// to where the forces were last established, retract.
 //
 // Tool weight: the sensor reads the probe's weight. It is measured at rest before the search
 // and removed with a point-load model (ToolLoadCompensation), so it stays correct when the
@@ -161,7 +177,10 @@ struct IdentificationOptions {
   double trusted_force_fraction = 0.1;
   // --- end of the bar ---
   double end_force_fraction = 0.3;  ///< a force below this fraction of its reference ...
-  int end_samples = 3;              ///< ... for this many periods ends the slide
+  int end_samples = 3;              ///< ... for this many periods ends the slide,
+  /// once both forces have been above (1 - settle_tolerance) of their references for this
+  /// many periods (0.2 s): a contact that bounces while it is being established is not an end.
+  int arm_samples = 50;
   /// At the end, the logged slide is cut back to the last sample where both forces were at
   /// least this fraction of their references (the start of the unloading at the bar's end).
   double end_keep_fraction = 0.7;

@@ -3,13 +3,15 @@
 // cross-section along a smoothed centre-line, in the robot base frame.
 //
 // The centre-line polyline is interpolated by a natural cubic spline in chord length (C^2),
-// then resampled into a chain of short segments; the simulated bar is the compound of one
-// capsule per segment (capsule-capsule contact is exact, and the union of capsules is the
-// tube swept by a sphere along the chain, so normals are smooth on the outside of bends and
-// step by the segment's turning angle on the inside; notes/bullet.md §6). Segments are at
-// most max_segment_m long and turn at most max_segment_turn_rad, so the chain's sag from the
-// spline (R dtheta^2 / 8) is below a micrometre for the presets. The ground-truth figures are
-// measured against this chain — the surface that was really simulated.
+// then resampled into a chain of segments; the simulated bar is the compound of one capsule
+// per segment (capsule-capsule contact is exact, and the union of capsules is the tube swept
+// by a sphere along the chain, so normals are smooth on the outside of bends and step by the
+// segment's turning angle on the inside; notes/bullet.md §6). A new vertex is placed where
+// the spline has turned by max_segment_turn_rad or after max_segment_m, so segments are
+// short only where the bar is curved; the chain's sag from the spline, R dtheta^2 / 8, is
+// 2 um at R = 0.2 m with the default 0.5 deg. The ground-truth figures are
+// measured against this chain — the surface that was really simulated — except orientation,
+// which uses the smoothed tangent (smooth_tangent_at).
 #include <Eigen/Core>
 #include <optional>
 #include <string>

@@ -22,16 +22,26 @@
 // Physics: 1 kHz fixed step, one Bullet substep per step. Units SI; joint vectors have dof()
 // entries. Built per notes/bullet.md: link frames on the principal axes of each link's
 // inertia (the tensors are diagonalised and the frames offset), a (non-colliding) collider on
-// every link so that Bullet hands the joint motors and limits to its solver, zero link
-// damping, no sleeping, no self-collision. Joint torques are applied through saturated
-// velocity motors (exact torque; keeps Bullet's constraint pass consistent). Joint friction
-// follows irb140.json's model tau_f = Fc tanh(qd / v_s) + Fv qd with the description's Fc,
-// Fv: the Coulomb part as a velocity motor driving the joint towards rest with an impulse
-// bounded by Fc tanh(|qd| / v_s) dt (dissipative, it can stop a joint but never reverse it,
-// so it is stable for any Fc / inertia ratio, unlike an explicit tanh with slope Fc / v_s on
-// the wrist), the viscous part explicitly. No stiction: below v_s the joint creeps. Torque
-// limits are enforced by our code (Bullet 3.24 ignores m_jointMaxForce), position limits by
-// joint-limit constraints plus reference clamping in the servo.
+// every link so that Bullet hands the joint constraints to its solver, zero link damping, no
+// sleeping, no self-collision. Drive torques go in with addJointTorque (exact; Bullet's
+// joint feedback, which that corrupts in 3.24, is not used: the sensor wrench is computed
+// from the contacts). Joint friction follows irb140.json's model
+// tau_f = Fc tanh(qd / v_s) + Fv qd with the description's Fc, Fv: the Coulomb part as a
+// velocity motor driving the joint towards rest with an impulse bounded by
+// Fc tanh(|qd| / v_s) dt (dissipative, it can stop a joint but never reverse it, so it is
+// stable for any Fc / inertia ratio, unlike an explicit tanh of slope Fc / v_s on the
+// wrist), the viscous part explicitly. No stiction: below v_s the joint creeps. Torque
+// limits are enforced by our code (Bullet 3.24 ignores m_jointMaxForce); position limits by
+// joint-limit constraints (in the solver only within 0.1 rad of a limit) plus reference
+// clamping in the servo.
+//
+// Tool and contacts: the tool's mass is one fixed link on the flange; each probe capsule is
+// a further, massless fixed link framed on the capsule, whose collider is the plain capsule
+// (capsule against the bar's compound is Bullet's cheap compound-vs-convex path). The bar is
+// a static compound of capsules (bar.hpp). Between collision detection and the solver, the
+// bar contacts are reduced to the deepest point per probe part and contact region: chained
+// capsules overlap at every joint, and their soft contacts would otherwise add up there
+// (scene.cpp, filter_bar_contacts). Contact stiffness and damping are ContactOptions.
 //
 // Armature: btMultiBody has no rotor inertia. The description's armature J_m of joint i is
 // added to link i's inertia about its joint axis (irb140.json placeholders; they are what
@@ -39,7 +49,9 @@
 // for joints 1 and 2 (no other joint moving those links has an axis component along theirs)
 // and an approximation for joints 3-6: the simulated M(q) gains off-diagonal terms of the
 // size of J_m (e.g. +J_m3 on M22 and M23, joints 2 and 3 being parallel) which the engine
-// model, with J_m on the diagonal only, does not have. Gravity torques are unaffected.
+// model's default engine::ArmatureModel::kReflectedRotor, with J_m on the diagonal only, does
+// not have; engine::ArmatureModel::kLinkInertia is this model exactly (scene_test compares the
+// mass matrices). Gravity torques are unaffected. model() below uses the default.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <memory>

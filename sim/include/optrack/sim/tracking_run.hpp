@@ -48,12 +48,16 @@ struct TrackingRunOptions {
   /// pvc.hpp), used unless pvc.joint_kp/kv/ki are given: arm joints 1-3 and, for a 6-joint
   /// robot, the wrist joints 4-6. The wrist gets more because its gains act in acceleration
   /// units on a tiny inertia (IRB140 M44..M66 ~ 0.04 kg m^2 with armature) against Coulomb
-  /// friction of 2-4 N m. Measured on tracking_run_test's path (exact model, 4 ms, before
-  /// controller_armature existed, i.e. with the reflected-rotor mismatch): max TCP deviation
-  /// 0.71 mm with 30/60, 0.46 mm with 45/90. Both are capped at 0.36 / period_s (w h = 0.36, pvc.hpp's default
-  /// at 12 ms) so that a slow control period stays stable.
-  double arm_bandwidth_rad_s = 45.0;
-  double wrist_bandwidth_rad_s = 90.0;
+  /// friction of 2-4 N m. Measured on tracking_run_test's path (4 ms): with the old
+  /// reflected-rotor controller model (armature mismatch) the exact-model max TCP deviation
+  /// was 0.71 mm with 30/60 and 0.46 mm with 45/90, hence 45/90 then. With the matching
+  /// armature model (controller_armature) it is 0.044 mm with 30/60 and 0.037 mm with 45/90,
+  /// while under model error (+20 % inertia, 1 kg unmodelled) the higher gains cost speed
+  /// (traverse +5.0 % over the true optimum with 30/60, +10.2 % with 45/90: the feedback
+  /// eats torque headroom), so 30/60. Both are capped at 0.36 / period_s (w h = 0.36,
+  /// pvc.hpp's default at 12 ms) so that a slow control period stays stable.
+  double arm_bandwidth_rad_s = 30.0;
+  double wrist_bandwidth_rad_s = 60.0;
   /// Use the problem's joint velocity limits (times velocity_scale) as reference caps.
   bool use_velocity_limits = true;
   /// Payload the controller believes in (normally none: the paper's controller did not know

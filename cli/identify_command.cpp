@@ -1,3 +1,4 @@
+#include "cli_common.hpp"
 #include "identify_command.hpp"
 
 #include <algorithm>
@@ -30,35 +31,6 @@ const char* kIdentifyUsage =
     "the simulated bar. --out: the identified path {\"name\",\"q\",\"t\",\"source\"} for\n"
     "POST /v1/paths or `optrack optimise --problem`; --report: everything, with samples.\n"
     "Exit 0: completed; 2: bad input; 3: the identification did not complete.\n";
-
-int fail(const std::string& msg, int code = 2) {
-  std::cerr << "optrack identify: " << msg << "\n";
-  return code;
-}
-
-bool parse_flags(int argc, char** argv, std::map<std::string, std::string>& flags, std::string& error) {
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      flags["help"] = "1";
-      continue;
-    }
-    if (a.rfind("--", 0) != 0) {
-      error = "unexpected argument '" + a + "'";
-      return false;
-    }
-    const auto eq = a.find('=');
-    if (eq != std::string::npos) {
-      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
-    } else if (i + 1 < argc) {
-      flags[a.substr(2)] = argv[++i];
-    } else {
-      error = a + " needs a value";
-      return false;
-    }
-  }
-  return true;
-}
 
 // The whole argument must be a finite number in (lo, hi].
 bool number(const std::map<std::string, std::string>& flags, const std::string& key, double lo, double hi,
@@ -130,7 +102,7 @@ nlohmann::json samples_json(const std::vector<sim::IdentificationSample>& sample
 int run_identify(int argc, char** argv) {
   std::map<std::string, std::string> flags;
   std::string error;
-  if (!parse_flags(argc, argv, flags, error)) return fail(error + "\n" + kIdentifyUsage);
+  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kIdentifyUsage);
   if (flags.count("help")) {
     std::cout << kIdentifyUsage;
     return 0;
@@ -145,18 +117,10 @@ int run_identify(int argc, char** argv) {
   sim::IdentificationRunOptions options;
   // --- the bar ---
   const std::string bar_arg = flags.count("bar") ? flags["bar"] : "preset:paper";
-  nlohmann::json bar_json;
-  if (bar_arg.rfind("preset:", 0) == 0) {
-    bar_json = bar_arg;
-  } else {
-    std::ifstream in(bar_arg);
-    if (!in) return fail("cannot read " + bar_arg);
-    try {
-      bar_json = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception& e) {
-      return fail(bar_arg + ": not valid JSON: " + e.what());
-    }
-  }
+  std::string bar_error;
+  const auto bar_json_opt = read_bar_argument(bar_arg, bar_error);
+  if (!bar_json_opt) return fail(bar_error);
+  const nlohmann::json& bar_json = *bar_json_opt;
   try {
     options.bar = api::parse_bar_json(bar_json, "");
   } catch (const api::ValidationError& e) {

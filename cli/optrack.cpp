@@ -2,6 +2,7 @@
 //   optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]
 //                    [--method auto|reachability|collocation] [--grid N] [--dt S]
 //                    [--trajectory-csv FILE]
+#include "cli_common.hpp"
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -19,6 +20,9 @@
 
 namespace {
 
+using optrack::cli::fail;
+using optrack::cli::parse_flags;
+
 const char* kUsage =
     "usage: optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]\n"
     "                        [--method auto|reachability|collocation] [--grid N]\n"
@@ -32,36 +36,14 @@ const char* kUsage =
     "traverse_time_s, method, solve_time_s, grid_points (and pure_time_s with derivative\n"
     "weighting); --out writes the complete result (problem as solved + solution).\n";
 
-int fail(const std::string& msg, int code = 2) {
-  std::cerr << "optrack: " << msg << "\n";
-  return code;
-}
-
-bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
-                 std::string& error) {
-  for (int i = first; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) {
-      error = "unexpected argument '" + a + "'";
-      return false;
-    }
-    const auto eq = a.find('=');
-    if (eq != std::string::npos) {
-      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
-    } else if (i + 1 < argc) {
-      flags[a.substr(2)] = argv[++i];
-    } else {
-      error = a + " needs a value";
-      return false;
-    }
-  }
-  return true;
-}
-
 int optimise(int argc, char** argv) {
   std::map<std::string, std::string> flags;
   std::string error;
   if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kUsage);
+  if (flags.count("help")) {
+    std::cout << kUsage;
+    return 0;
+  }
   for (const auto& [k, v] : flags) {
     static const std::vector<std::string> known = {"problem", "out", "derivative-weight", "method",
                                                    "grid", "dt", "trajectory-csv"};

@@ -1,4 +1,7 @@
+#include "cli_common.hpp"
 #include "pipeline_command.hpp"
+
+#include "optrack/api/tracking_json.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -36,11 +39,6 @@ const char* kPipelineUsage =
 // and the PVC-tracked time of the weighted plan.
 constexpr double kPaperPure = 6.30, kPaperWeighted = 6.49, kPaperTracked = 6.62;
 
-int fail(const std::string& msg, int code = 2) {
-  std::cerr << "optrack pipeline: " << msg << "\n";
-  return code;
-}
-
 bool write_file(const std::filesystem::path& p, const std::string& text) {
   std::ofstream o(p);
   if (!o) return false;
@@ -64,17 +62,11 @@ void print_validation(const std::string& what, const api::ValidationError& e) {
 
 int run_pipeline(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) return fail("unexpected argument '" + a + "'\n" + kPipelineUsage);
-    const auto eq = a.find('=');
-    if (eq != std::string::npos) {
-      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
-    } else if (i + 1 < argc) {
-      flags[a.substr(2)] = argv[++i];
-    } else {
-      return fail(a + " needs a value\n" + kPipelineUsage);
-    }
+  std::string flag_error;
+  if (!parse_flags(argc, argv, 2, flags, flag_error)) return fail(flag_error + "\n" + kPipelineUsage);
+  if (flags.count("help")) {
+    std::cout << kPipelineUsage;
+    return 0;
   }
   static const std::vector<std::string> known = {"bar", "derivative-weight", "out", "seed",
                                                  "payload-kg", "inertia-error", "ring-gap-mm"};
@@ -116,18 +108,10 @@ int run_pipeline(int argc, char** argv) {
 
   // --- the bar ---
   const std::string bar_arg = flags.count("bar") ? flags["bar"] : "preset:paper";
-  nlohmann::json bar_json;
-  if (bar_arg.rfind("preset:", 0) == 0) {
-    bar_json = bar_arg;
-  } else {
-    std::ifstream in(bar_arg);
-    if (!in) return fail("--bar: cannot read " + bar_arg);
-    try {
-      bar_json = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception& e) {
-      return fail("--bar: " + bar_arg + ": not valid JSON: " + e.what());
-    }
-  }
+  std::string bar_error;
+  const auto bar_json_opt = read_bar_argument(bar_arg, bar_error);
+  if (!bar_json_opt) return fail(bar_error);
+  const nlohmann::json& bar_json = *bar_json_opt;
   sim::IdentificationRunOptions id_opt;
   try {
     id_opt.bar = api::parse_bar_json(bar_json, "/bar");
@@ -196,9 +180,9 @@ int run_pipeline(int argc, char** argv) {
   to.ring_inner_radius_m = id_opt.bar.radius_m + 1e-3 * ring_gap_mm;
   const sim::TrackingRunResult tr = sim::run_tracking_session(
       rb->description(), rb->description(), parsed_weighted.problem, weighted.result, to);
-  nlohmann::json tj = tracking_summary_json(tr);
+  nlohmann::json tj = api::tracking_figures_json(tr);
   write_file(dir / "tracking.json", tj.dump(2) + "\n");
-  write_file(dir / "tracking_log.csv", tracking_log_csv(tr.tracking));
+  write_file(dir / "tracking_log.csv", api::tracking_log_csv(tr.tracking));
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
   // --- the table ---

@@ -1,4 +1,7 @@
+#include "cli_common.hpp"
 #include "track_command.hpp"
+
+#include "optrack/api/tracking_json.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -26,32 +29,6 @@ const char* kTrackUsage =
     "TCP; --inertia-error 0.2 = the true robot 20 % heavier than the controller's model.\n"
     "Prints one JSON object. Exit 0: end reached; 2: bad input; 3: end not reached.\n";
 
-int fail(const std::string& msg, int code = 2) {
-  std::cerr << "optrack track: " << msg << "\n";
-  return code;
-}
-
-bool parse_flags(int argc, char** argv, std::map<std::string, std::string>& flags,
-                 std::string& error) {
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) {
-      error = "unexpected argument '" + a + "'";
-      return false;
-    }
-    const auto eq = a.find('=');
-    if (eq != std::string::npos) {
-      flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
-    } else if (i + 1 < argc) {
-      flags[a.substr(2)] = argv[++i];
-    } else {
-      error = a + " needs a value";
-      return false;
-    }
-  }
-  return true;
-}
-
 // Strict number parsing: the whole argument must be a finite number.
 bool number(const std::map<std::string, std::string>& flags, const std::string& key, double& out,
             std::string& error) {
@@ -67,79 +44,17 @@ bool number(const std::map<std::string, std::string>& flags, const std::string& 
   return true;
 }
 
-nlohmann::json opt_number(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
-}
 
 }  // namespace
-
-nlohmann::json tracking_summary_json(const sim::TrackingRunResult& r) {
-  const engine::TrackingResult& t = r.tracking;
-  nlohmann::json j;
-  j["status"] = sim::to_string(r.status);
-  j["message"] = r.message;
-  if (r.status == sim::TrackingRunStatus::kError) return j;
-  j["reached_end"] = t.reached_end;
-  j["traverse_time_s"] = opt_number(t.traverse_time_s);
-  j["planned_time_s"] = t.planned_time_s;
-  j["pure_time_s"] = t.pure_time_s ? nlohmann::json(*t.pure_time_s) : nlohmann::json();
-  j["time_vs_planned"] =
-      t.planned_time_s > 0.0 ? opt_number(t.traverse_time_s / t.planned_time_s - 1.0) : nlohmann::json();
-  j["settle_time_s"] = t.settle_time_s ? nlohmann::json(*t.settle_time_s) : nlohmann::json();
-  j["end_speed"] = t.end_speed;
-  j["max_deviation_m"] = opt_number(t.max_deviation_m);
-  j["rms_deviation_m"] = opt_number(t.rms_deviation_m);
-  j["max_end_overshoot_m"] = opt_number(t.max_end_overshoot_m);
-  j["ring_min_clearance_m"] = opt_number(t.ring_min_clearance_m);
-  j["saturation_fraction"] = t.saturation_fraction;
-  j["lambda_min"] = t.lambda_min;
-  j["torque_violations"] = t.torque_violations;
-  j["max_torque_ratio"] = t.max_torque_ratio;
-  j["realtime_factor"] = r.realtime_factor;
-  j["wall_time_s"] = r.wall_time_s;
-  j["sim_time_s"] = t.run_time_s;
-  j["slowdown_summary"] = t.slowdown_summary;
-  nlohmann::json lost = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < t.time_lost_per_joint_s.size(); ++i) lost.push_back(t.time_lost_per_joint_s[i]);
-  j["time_lost_per_joint_s"] = lost;
-  if (r.estop.triggered) {
-    j["estop"] = {{"poll_time_s", r.estop.poll_time_s},
-                  {"effect_time_s", r.estop.effect_time_s},
-                  {"sigma", r.estop.sigma},
-                  {"speed_at_estop_rad_s", r.estop.speed_at_estop_rad_s},
-                  {"time_to_rest_s", opt_number(r.estop.time_to_rest_s)},
-                  {"motion_after_rad", r.estop.motion_after_rad}};
-  }
-  return j;
-}
-
-std::string tracking_log_csv(const engine::TrackingResult& r) {
-  std::ostringstream o;
-  o.precision(10);
-  const int n = r.log.empty() ? 0 : static_cast<int>(r.log.front().q.size());
-  o << "t,sigma,sigma_dot,sigma_ddot,bound_min,bound_max,command,lambda,x_ref,t_nominal";
-  for (const char* v : {"q", "q_ref", "tau", "at_limit"}) {
-    for (int i = 1; i <= n; ++i) o << "," << v << i;
-  }
-  o << ",tcp_x,tcp_y,tcp_z,deviation_m\n";
-  for (const engine::TrackingSample& s : r.log) {
-    o << s.t_s << "," << s.sigma << "," << s.sigma_dot << "," << s.sigma_ddot << ","
-      << s.bound_min << "," << s.bound_max << "," << s.command << "," << s.lambda << ","
-      << s.x_ref << "," << s.t_nominal;
-    for (const Eigen::VectorXd* v : {&s.q, &s.q_ref, &s.tau}) {
-      for (int i = 0; i < n; ++i) o << "," << (i < v->size() ? (*v)[i] : NAN);
-    }
-    for (int i = 0; i < n; ++i) o << "," << (i < s.at_limit.size() ? s.at_limit[i] : 0);
-    o << "," << s.tcp_m.x() << "," << s.tcp_m.y() << "," << s.tcp_m.z() << "," << s.deviation_m
-      << "\n";
-  }
-  return o.str();
-}
 
 int run_track(int argc, char** argv) {
   std::map<std::string, std::string> flags;
   std::string error;
-  if (!parse_flags(argc, argv, flags, error)) return fail(error + "\n" + kTrackUsage);
+  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kTrackUsage);
+  if (flags.count("help")) {
+    std::cout << kTrackUsage;
+    return 0;
+  }
   static const std::vector<std::string> known = {"plan",  "payload-kg", "inertia-error",
                                                  "friction-error", "alpha", "period-s",
                                                  "reserve", "log"};
@@ -217,12 +132,12 @@ int run_track(int argc, char** argv) {
   // believes the problem's model (separate copies, see tracking_run.hpp).
   const sim::TrackingRunResult r =
       sim::run_tracking_session(rb->description(), rb->description(), parsed.problem, solution, o);
-  std::cout << tracking_summary_json(r).dump() << std::endl;
+  std::cout << api::tracking_figures_json(r).dump() << std::endl;
   if (r.status == sim::TrackingRunStatus::kError) return 2;
   if (flags.count("log")) {
     std::ofstream log(flags["log"]);
     if (!log) return fail("cannot write " + flags["log"], 1);
-    log << tracking_log_csv(r.tracking);
+    log << api::tracking_log_csv(r.tracking);
   }
   return r.tracking.reached_end ? 0 : 3;
 }

@@ -11,14 +11,8 @@ namespace optrack::cli {
 
 /// optrack track --plan RESULT.json [--payload-kg M] [--inertia-error F] [--friction-error F]
 ///               [--alpha A] [--period-s H] [--reserve R] [--log LOG.csv]
-/// Prints one JSON object (tracking_summary_json). Exit 0 reached the end, 2 bad input,
+/// Prints one JSON object (api::tracking_figures_json). Exit 0 reached the end, 2 bad input,
 /// 3 the run did not reach the end.
 int run_track(int argc, char** argv);
-
-/// The figures of a run as one JSON object (what `track` prints, pipeline's tracking.json).
-nlohmann::json tracking_summary_json(const sim::TrackingRunResult& r);
-/// One row per control period: t, sigma, sigma_dot, sigma_ddot, bounds, lambda, q, q_ref,
-/// tau, limits (at_limit flags), tcp, deviation.
-std::string tracking_log_csv(const engine::TrackingResult& r);
 
 }  // namespace optrack::cli

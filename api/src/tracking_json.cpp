@@ -1,6 +1,7 @@
 #include "optrack/api/tracking_json.hpp"
 
 #include <cmath>
+#include <sstream>
 
 #include "json_util.hpp"
 
@@ -106,39 +107,46 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
 }
 
 nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
-  const auto& t = r.tracking;
-  nlohmann::json j{{"status", sim::to_string(r.status)},
-                   {"reached_end", t.reached_end},
-                   {"traverse_time_s", num(t.traverse_time_s)},
-                   {"planned_time_s", t.planned_time_s},
-                   {"pure_time_s", t.pure_time_s ? num(*t.pure_time_s) : nlohmann::json(nullptr)},
-                   {"settle_time_s", t.settle_time_s ? num(*t.settle_time_s) : nlohmann::json(nullptr)},
-                   {"max_deviation_m", num(t.max_deviation_m)},
-                   {"rms_deviation_m", num(t.rms_deviation_m)},
-                   {"max_end_overshoot_m", num(t.max_end_overshoot_m)},
-                   {"ring_min_clearance_m", num(t.ring_min_clearance_m)},
-                   {"saturation_fraction", t.saturation_fraction},
-                   {"max_tracking_error_rad", vec(t.max_tracking_error_rad)},
-                   {"lambda_min", t.lambda_min},
-                   {"torque_violations", t.torque_violations},
-                   {"max_torque_ratio", t.max_torque_ratio},
-                   {"slowdown_summary", t.slowdown_summary},
-                   {"realtime_factor", r.realtime_factor},
-                   {"wall_time_s", r.wall_time_s}};
-  if (!r.message.empty()) j["message"] = r.message;
-  if (std::isfinite(t.traverse_time_s) && t.planned_time_s > 0) {
-    j["vs_planned"] = t.traverse_time_s / t.planned_time_s - 1.0;
-    if (t.pure_time_s) j["vs_pure"] = t.traverse_time_s / *t.pure_time_s - 1.0;
-  }
+  const engine::TrackingResult& t = r.tracking;
+  nlohmann::json j;
+  j["status"] = sim::to_string(r.status);
+  j["message"] = r.message;
+  if (r.status == sim::TrackingRunStatus::kError) return j;
+  j["reached_end"] = t.reached_end;
+  j["traverse_time_s"] = num(t.traverse_time_s);
+  j["planned_time_s"] = t.planned_time_s;
+  j["pure_time_s"] = t.pure_time_s ? num(*t.pure_time_s) : nlohmann::json(nullptr);
+  j["time_vs_planned"] = t.planned_time_s > 0.0 ? num(t.traverse_time_s / t.planned_time_s - 1.0) : nlohmann::json(nullptr);
+  j["time_vs_pure"] = t.pure_time_s ? num(t.traverse_time_s / *t.pure_time_s - 1.0) : nlohmann::json(nullptr);
+  j["settle_time_s"] = t.settle_time_s ? num(*t.settle_time_s) : nlohmann::json(nullptr);
+  j["end_speed"] = t.end_speed;
+  j["max_deviation_m"] = num(t.max_deviation_m);
+  j["rms_deviation_m"] = num(t.rms_deviation_m);
+  j["max_end_overshoot_m"] = num(t.max_end_overshoot_m);
+  j["ring_min_clearance_m"] = num(t.ring_min_clearance_m);
+  j["saturation_fraction"] = t.saturation_fraction;
+  j["max_tracking_error_rad"] = vec(t.max_tracking_error_rad);
+  j["lambda_min"] = t.lambda_min;
+  j["torque_violations"] = t.torque_violations;
+  j["max_torque_ratio"] = t.max_torque_ratio;
+  j["realtime_factor"] = r.realtime_factor;
+  j["wall_time_s"] = r.wall_time_s;
+  j["sim_time_s"] = t.run_time_s;
+  j["slowdown_summary"] = t.slowdown_summary;
+  j["time_lost_per_joint_s"] = vec(t.time_lost_per_joint_s);
   nlohmann::json slow = nlohmann::json::array();
   for (const auto& s : t.slowdowns) {
-    slow.push_back({{"reason", engine::to_string(s.reason)}, {"joint", s.joint >= 0 ? nlohmann::json(s.joint + 1) : nlohmann::json(nullptr)},
+    slow.push_back({{"reason", engine::to_string(s.reason)},
+                    {"joint", s.joint >= 0 ? nlohmann::json(s.joint + 1) : nlohmann::json(nullptr)},
                     {"sigma_begin", s.sigma_begin}, {"sigma_end", s.sigma_end}, {"time_lost_s", s.time_lost_s}});
   }
   j["slowdowns"] = std::move(slow);
   if (r.estop.triggered) {
-    j["estop"] = {{"poll_time_s", r.estop.poll_time_s}, {"effect_time_s", r.estop.effect_time_s},
-                  {"sigma", r.estop.sigma}, {"time_to_rest_s", num(r.estop.time_to_rest_s)},
+    j["estop"] = {{"poll_time_s", r.estop.poll_time_s},
+                  {"effect_time_s", r.estop.effect_time_s},
+                  {"sigma", r.estop.sigma},
+                  {"speed_at_estop_rad_s", r.estop.speed_at_estop_rad_s},
+                  {"time_to_rest_s", num(r.estop.time_to_rest_s)},
                   {"motion_after_rad", r.estop.motion_after_rad}};
   }
   return j;
@@ -153,7 +161,7 @@ nlohmann::json tracking_sample_json(const engine::TrackingSample& s) {
 
 nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
   nlohmann::json t = nlohmann::json::array(), sigma = t, sd = t, sdd = t, bmin = t, bmax = t, lam = t,
-                 q = t, qref = t, tau = t, dev = t, tcp = t;
+                 q = t, qref = t, tau = t, dev = t, tcp = t, cmd = t, xref = t, tnom = t, lim = t;
   for (const auto& s : r.log) {
     t.push_back(s.t_s);
     sigma.push_back(s.sigma);
@@ -167,67 +175,38 @@ nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
     tau.push_back(vec(s.tau));
     dev.push_back(num(s.deviation_m));
     tcp.push_back(vec(s.tcp_m));
+    cmd.push_back(num(s.command));
+    xref.push_back(num(s.x_ref));
+    tnom.push_back(num(s.t_nominal));
+    nlohmann::json l = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < s.at_limit.size(); ++i) l.push_back(s.at_limit[i]);
+    lim.push_back(std::move(l));
   }
   return {{"t", t}, {"sigma", sigma}, {"sigma_dot", sd}, {"sigma_ddot", sdd}, {"sigma_ddot_min", bmin},
           {"sigma_ddot_max", bmax}, {"lambda", lam}, {"q", q}, {"q_ref", qref}, {"tau", tau},
-          {"deviation_m", dev}, {"tcp_m", tcp}};
+          {"deviation_m", dev}, {"tcp_m", tcp}, {"command", cmd}, {"x_ref", xref}, {"t_nominal", tnom},
+          {"at_limit", lim}};
 }
 
 std::string tracking_log_csv(const engine::TrackingResult& r) {
-  std::string out = "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda";
-  const Eigen::Index n = r.log.empty() ? 0 : r.log.front().q.size();
-  for (const char* g : {"q", "q_ref", "tau"}) {
-    for (Eigen::Index i = 0; i < n; ++i) out += std::string(",") + g + std::to_string(i + 1);
+  std::ostringstream o;
+  o.precision(10);
+  const int n = r.log.empty() ? 0 : static_cast<int>(r.log.front().q.size());
+  o << "t,sigma,sigma_dot,sigma_ddot,bound_min,bound_max,command,lambda,x_ref,t_nominal";
+  for (const char* v : {"q", "q_ref", "tau", "at_limit"}) {
+    for (int i = 1; i <= n; ++i) o << "," << v << i;
   }
-  out += ",tcp_x,tcp_y,tcp_z,deviation_m\n";
-  char buf[64];
-  auto put = [&](double v) {
-    std::snprintf(buf, sizeof buf, ",%.10g", v);
-    out += buf;
-  };
-  for (const auto& s : r.log) {
-    std::snprintf(buf, sizeof buf, "%.6f", s.t_s);
-    out += buf;
-    for (double v : {s.sigma, s.sigma_dot, s.sigma_ddot, s.bound_min, s.bound_max, s.lambda}) put(v);
+  o << ",tcp_x,tcp_y,tcp_z,deviation_m\n";
+  for (const engine::TrackingSample& s : r.log) {
+    o << s.t_s << "," << s.sigma << "," << s.sigma_dot << "," << s.sigma_ddot << "," << s.bound_min << ","
+      << s.bound_max << "," << s.command << "," << s.lambda << "," << s.x_ref << "," << s.t_nominal;
     for (const Eigen::VectorXd* v : {&s.q, &s.q_ref, &s.tau}) {
-      for (Eigen::Index i = 0; i < n; ++i) put(i < v->size() ? (*v)[i] : std::nan(""));
+      for (int i = 0; i < n; ++i) o << "," << (i < v->size() ? (*v)[i] : NAN);
     }
-    for (int i = 0; i < 3; ++i) put(s.tcp_m[i]);
-    put(s.deviation_m);
-    out += "\n";
+    for (int i = 0; i < n; ++i) o << "," << (i < s.at_limit.size() ? s.at_limit[i] : 0);
+    o << "," << s.tcp_m.x() << "," << s.tcp_m.y() << "," << s.tcp_m.z() << "," << s.deviation_m << "\n";
   }
-  return out;
-}
-
-std::string tracking_log_csv(const nlohmann::json& log) {
-  const auto& t = log.at("t");
-  const size_t n = t.empty() ? 0 : log.at("q").at(0).size();
-  std::string out = "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda";
-  for (const char* g : {"q", "q_ref", "tau"}) {
-    for (size_t i = 0; i < n; ++i) out += std::string(",") + g + std::to_string(i + 1);
-  }
-  out += ",tcp_x,tcp_y,tcp_z,deviation_m\n";
-  char buf[64];
-  auto put = [&](const nlohmann::json& v) {
-    if (v.is_number()) {
-      std::snprintf(buf, sizeof buf, ",%.10g", v.get<double>());
-      out += buf;
-    } else {
-      out += ",";
-    }
-  };
-  for (size_t k = 0; k < t.size(); ++k) {
-    std::snprintf(buf, sizeof buf, "%.6f", t[k].get<double>());
-    out += buf;
-    for (const char* c : {"sigma", "sigma_dot", "sigma_ddot", "sigma_ddot_min", "sigma_ddot_max", "lambda"}) put(log[c][k]);
-    for (const char* g : {"q", "q_ref", "tau"}) {
-      for (size_t i = 0; i < n; ++i) put(log[g][k][i]);
-    }
-    for (size_t i = 0; i < 3; ++i) put(log["tcp_m"][k][i]);
-    put(log["deviation_m"][k]);
-    out += "\n";
-  }
-  return out;
+  return o.str();
 }
 
 }  // namespace optrack::api

@@ -33,11 +33,11 @@ void add_tracking_routes(Router& router, Context ctx) {
              });
   router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/log)", "/v1/tracking-sessions/{id}/log",
              [ctx](const httplib::Request& req, httplib::Response& res) {
-               const auto log = jobs::tracking_log(ctx.services.db, req.matches[1]);
+               const auto result = jobs::tracking_result(ctx.services.db, req.matches[1]);
                if (wants_csv(req)) {
-                 res.set_content(api::tracking_log_csv(log), "text/csv");
+                 res.set_content(result.at("log_csv").get<std::string>(), "text/csv");
                } else {
-                 write_json(res, 200, log);
+                 write_json(res, 200, result.at("log"));
                }
              });
   router.add("POST", R"(/v1/tracking-sessions/([0-9a-f-]+):stop)", "/v1/tracking-sessions/{id}:stop",

@@ -98,7 +98,9 @@ class TrackingRunner final : public JobRunner {
     if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
       return {JobOutcome::Kind::kStopped, {}, {}, {}};
     }
-    nlohmann::json full{{"figures", figures}, {"log", api::tracking_log_json(result.tracking)}};
+    nlohmann::json full{{"figures", figures},
+                        {"log", api::tracking_log_json(result.tracking)},
+                        {"log_csv", api::tracking_log_csv(result.tracking)}};
     return {JobOutcome::Kind::kSucceeded, figures.dump(), full.dump(), {}};
   }
 
@@ -129,7 +131,7 @@ nlohmann::json describe_tracking(storage::Database& db, const std::string& id) {
   return out;
 }
 
-nlohmann::json tracking_log(storage::Database& db, const std::string& id) {
+nlohmann::json tracking_result(storage::Database& db, const std::string& id) {
   storage::JobRepository jobs(db);
   const auto rec = jobs.get(id);
   if (!rec || rec->kind != kTrackingKind) {
@@ -137,7 +139,7 @@ nlohmann::json tracking_log(storage::Database& db, const std::string& id) {
   }
   const auto text = jobs.result(id);
   if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + rec->state);
-  return nlohmann::json::parse(*text).at("log");
+  return nlohmann::json::parse(*text);
 }
 
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,

@@ -18,8 +18,8 @@ inline constexpr const char* kTrackingKind = "tracking";
 storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request);
 /// GET /v1/tracking-sessions/{id}: request and figures. 404 if no such session.
 nlohmann::json describe_tracking(storage::Database& db, const std::string& id);
-/// The stored log; 404 / 409 (not finished).
-nlohmann::json tracking_log(storage::Database& db, const std::string& id);
+/// The stored result {"figures", "log" (columns), "log_csv"}; 404 / 409 (not finished).
+nlohmann::json tracking_result(storage::Database& db, const std::string& id);
 
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
                                                 TelemetryHub& telemetry);

@@ -26,9 +26,9 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof);
 nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r);
 /// The per-period log as columns (JSON) or CSV.
 nlohmann::json tracking_log_json(const engine::TrackingResult& r);
+/// One row per control period: t, sigma, sigma_dot, sigma_ddot, bounds, command, lambda,
+/// x_ref, t_nominal, q, q_ref, tau, at_limit flags, tcp, deviation.
 std::string tracking_log_csv(const engine::TrackingResult& r);
-/// CSV of a stored tracking_log_json() document.
-std::string tracking_log_csv(const nlohmann::json& log);
 /// One log sample as a compact telemetry object (SSE).
 nlohmann::json tracking_sample_json(const engine::TrackingSample& s);
 

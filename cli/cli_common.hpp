@@ -1,0 +1,22 @@
+#pragma once
+// What every optrack subcommand shares: --flag VALUE / --flag=VALUE parsing, error exits,
+// and reading a --bar argument (preset name or JSON file).
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+namespace optrack::cli {
+
+/// Prints "optrack: MSG" on stderr and returns `code` (2 = bad input).
+int fail(const std::string& msg, int code = 2);
+
+/// argv[first..]: --name VALUE or --name=VALUE into flags["name"]; --help/-h sets
+/// flags["help"]. False with `error` set on a stray argument or a missing value.
+bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
+                 std::string& error);
+
+/// "preset:NAME" as a JSON string, or the parsed JSON file; nullopt with `error` otherwise.
+std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::string& error);
+
+}  // namespace optrack::cli

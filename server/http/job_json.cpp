@@ -101,6 +101,7 @@ void serve_job_events(Context ctx, const httplib::Request& req, httplib::Respons
     int64_t event_id = 0;
     std::string last;
     bool done = false;
+    int idle_rounds = 0;
   };
   auto state = std::make_shared<State>();
   res.set_chunked_content_provider(
@@ -121,7 +122,13 @@ void serve_job_events(Context ctx, const httplib::Request& req, httplib::Respons
         nlohmann::json data = job_to_json(*rec);
         if (extra) extra(*rec, data);
         const std::string text = data.dump();
+        if (text == state->last && ++state->idle_rounds >= 15) {
+          // SSE comment as keep-alive (~15 s), so proxies and clients see a live stream.
+          state->idle_rounds = 0;
+          if (!sink.write(": keep-alive\n\n", 14)) return false;
+        }
         if (text != state->last) {
+          state->idle_rounds = 0;
           const char* type = state->event_id == 0 ? "snapshot" : "update";
           const std::string ev = "id: " + std::to_string(++state->event_id) + "\nevent: " + type +
                                  "\ndata: " + text + "\n\n";

@@ -318,7 +318,7 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   char buf[32];
   for (size_t i = 0; i < tr.t.size(); ++i) {
     const auto r = static_cast<Eigen::Index>(i);
-    std::snprintf(buf, sizeof buf, "%.17g", tr.t[i]);
+    std::snprintf(buf, sizeof buf, "%.15g", tr.t[i]);
     out += buf;
     for (const Eigen::MatrixXd* m : {&tr.q, &tr.qd, &tr.qdd, &tr.tau}) {
       if (m->size() == 0) continue;

@@ -102,7 +102,12 @@ void add_tracking_routes(Router& router, Context ctx) {
                        if (!send("telemetry", text)) return false;
                        st->seq = seq;
                      }
-                     const auto rec = jobs.get(id);
+                     auto rec = jobs.get(id);
+                     if (rec && !rec->terminal() && !batch.open && batch.samples.empty()) {
+                       // Publishing ended but the job row is not final yet: wait for it.
+                       ctx.services.queue.wait_for_change(ctx.services.queue.wait_for_change(0, 0), 200);
+                       rec = jobs.get(id);
+                     }
                      if (!rec || rec->terminal() || ctx.draining.load()) {
                        nlohmann::json end{{"state", rec ? rec->state : "gone"}};
                        if (rec && rec->summary_json) end["figures"] = nlohmann::json::parse(*rec->summary_json);

@@ -35,9 +35,11 @@ void TelemetryHub::publish(const std::string& id, std::string sample_json) {
 TelemetryHub::Batch TelemetryHub::wait(const std::string& id, uint64_t after_seq, int64_t timeout_ms,
                                        bool latest_only) {
   std::unique_lock lock(mutex_);
+  // A session not (yet) published here — queued, or finished long ago — waits the whole
+  // timeout instead of returning at once, so a subscriber never spins.
   auto ready = [&] {
     auto it = sessions_.find(id);
-    return it == sessions_.end() || !it->second.open || it->second.seq > after_seq;
+    return it != sessions_.end() && (!it->second.open || it->second.seq > after_seq);
   };
   cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms), ready);
   Batch b;

@@ -17,6 +17,7 @@ add_library(optrack_api
   src/solve_request.cpp
   src/identification_json.cpp
   src/tracking_json.cpp
+  src/robot_info.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/robot_models_embedded.cpp
 )

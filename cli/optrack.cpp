@@ -84,10 +84,7 @@ int optimise(int argc, char** argv) {
     return 2;
   }
   const auto out = optrack::api::solve_request(request, parsed);
-  nlohmann::json summary = optrack::api::summary_json(out.result, out.solve_time_s);
-  summary.erase("iterations");
-  summary["iterations"] = out.result.stats.iterations;
-  std::cout << summary.dump() << std::endl;
+  std::cout << optrack::api::summary_json(out.result, out.solve_time_s).dump() << std::endl;
   if (flags.count("out")) {
     std::ofstream o(flags["out"]);
     if (!o) return fail("cannot write " + flags["out"], 1);

@@ -23,8 +23,8 @@ int main() {
   if (!std::getline(std::cin, line)) return 2;
   std::atomic<bool> cancel{false};
   // Watches stdin for "cancel" or EOF (the parent died or gave up) for the whole solve.
-  // Detached on purpose? No: joined below after the solve; it ends at EOF, which the parent
-  // sends by closing the pipe once it has read the result.
+  // Joined after the solve: it ends at EOF, which the parent sends by closing the pipe once
+  // it has read the result line.
   std::thread watcher([&cancel] {
     std::string cmd;
     while (std::getline(std::cin, cmd)) {
@@ -37,7 +37,6 @@ int main() {
     std::lock_guard lock(out_mutex);
     std::cout << j.dump() << '\n' << std::flush;
   };
-  int code = 0;
   try {
     const auto request = nlohmann::json::parse(line);
     const auto parsed = optrack::api::parse_problem(request);
@@ -50,8 +49,7 @@ int main() {
     emit({{"error", optrack::api::validation_problem(e.errors()).to_json()}});
   } catch (const std::exception& e) {
     emit({{"error", optrack::api::ProblemDetails{500, "solver_error", "Solver error", e.what(), {}}.to_json()}});
-    code = 0;
   }
   watcher.join();
-  return code;
+  return 0;
 }

@@ -22,6 +22,7 @@ add_library(optrack_jobs
   jobs/identification.cpp
   jobs/tracking.cpp
   jobs/telemetry_hub.cpp
+  jobs/job_lookup.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)

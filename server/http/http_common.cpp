@@ -49,10 +49,8 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
                         "send application/json");
   }
   // Depth limit: deeply nested input is never valid here and can exhaust the stack.
-  int depth = 0;
   try {
-    return nlohmann::json::parse(req.body, [&depth](int d, nlohmann::json::parse_event_t, nlohmann::json&) {
-      depth = d;
+    return nlohmann::json::parse(req.body, [](int d, nlohmann::json::parse_event_t, nlohmann::json&) {
       if (d > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
       return true;
     });

@@ -61,12 +61,14 @@ std::string encode_page_token(int64_t cursor) { return "c" + std::to_string(curs
 int64_t decode_page_token(const std::string& token) {
   char* end = nullptr;
   const long long v = token.size() > 1 && token[0] == 'c' ? std::strtoll(token.c_str() + 1, &end, 10) : -1;
-  if (v < 0 || end == nullptr || *end != '\0') {
-    throw api::ApiError(api::ProblemDetails{400, "invalid_page_token", "Invalid page_token",
-                                            "use the next_page_token of a previous page",
-                                            {{"/page_token", "not a token this server issued"}}});
-  }
+  if (v < 0 || end == nullptr || *end != '\0') throw_invalid_page_token();
   return v;
+}
+
+void throw_invalid_page_token() {
+  throw api::ApiError(api::ProblemDetails{400, "invalid_page_token", "Invalid page_token",
+                                          "use the next_page_token of a previous page",
+                                          {{"/page_token", "not a token this server issued"}}});
 }
 
 double parse_wait(const httplib::Request& req, int max_wait_s) {

@@ -16,6 +16,8 @@ std::string rfc3339(int64_t ms);
 /// Opaque page tokens: base-36 of the cursor with a prefix so that junk is rejected.
 std::string encode_page_token(int64_t cursor);
 int64_t decode_page_token(const std::string& token);
+/// The 400 problem for a page_token this server did not issue.
+[[noreturn]] void throw_invalid_page_token();
 /// ?wait=SECONDS (0..max); invalid → 400.
 double parse_wait(const httplib::Request& req, int max_wait_s);
 /// SSE stream: a snapshot event first, then state/progress events with increasing ids;

@@ -5,7 +5,7 @@
 #include "idempotency.hpp"
 #include "job_json.hpp"
 #include "job_queue.hpp"
-#include "job_repository.hpp"
+#include "job_lookup.hpp"
 
 namespace optrack::server::http::internal {
 
@@ -19,11 +19,12 @@ void add_identification_routes(Router& router, Context ctx) {
              }));
   router.add("GET", R"(/v1/identifications/([0-9a-f-]+))", "/v1/identifications/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
-               nlohmann::json body = jobs::describe_identification(ctx.services.db, req.matches[1]);
-               storage::JobRepository jobs(ctx.services.db);
-               const auto rec = jobs.get(req.matches[1]);
-               body["job"] = job_to_json(*rec);
-               if (!rec->terminal()) res.set_header("Retry-After", "2");
+               const auto rec = jobs::require_job_of_kind(ctx.services.db, req.matches[1],
+                                                          jobs::kIdentificationKind,
+                                                          "identification_not_found");
+               nlohmann::json body = jobs::describe_identification(rec);
+               body["job"] = job_to_json(rec);
+               if (!rec.terminal()) res.set_header("Retry-After", "2");
                write_json(res, 200, body);
              });
 }

@@ -6,15 +6,14 @@
 #include "idempotency.hpp"
 #include "job_json.hpp"
 #include "job_queue.hpp"
-#include "job_repository.hpp"
 #include "optimisation.hpp"
 
 namespace optrack::server::http::internal {
 
 namespace {
 
-double parse_dt(const httplib::Request& req, double fallback) {
-  if (!req.has_param("dt")) return fallback;
+std::optional<double> parse_dt(const httplib::Request& req) {
+  if (!req.has_param("dt")) return std::nullopt;
   const std::string v = req.get_param_value("dt");
   char* end = nullptr;
   const double dt = std::strtod(v.c_str(), &end);
@@ -40,14 +39,13 @@ void add_optimisation_routes(Router& router, Context ctx) {
   router.add("GET", R"(/v1/optimisations/([0-9a-f-]+))", "/v1/optimisations/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
-               nlohmann::json body = svc.describe(req.matches[1]);
-               storage::JobRepository jobs(ctx.services.db);
-               const auto rec = jobs.get(req.matches[1]);
-               body["job"] = job_to_json(*rec);
-               body["links"] = {{"job", "/v1/jobs/" + rec->id},
-                                {"profile", "/v1/optimisations/" + rec->id + "/profile"},
-                                {"trajectory", "/v1/optimisations/" + rec->id + "/trajectory"}};
-               if (!rec->terminal()) res.set_header("Retry-After", "1");
+               const auto rec = svc.get(req.matches[1]);
+               nlohmann::json body = svc.describe(rec);
+               body["job"] = job_to_json(rec);
+               body["links"] = {{"job", "/v1/jobs/" + rec.id},
+                                {"profile", "/v1/optimisations/" + rec.id + "/profile"},
+                                {"trajectory", "/v1/optimisations/" + rec.id + "/trajectory"}};
+               if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });
 
@@ -65,13 +63,11 @@ void add_optimisation_routes(Router& router, Context ctx) {
   router.add("GET", R"(/v1/optimisations/([0-9a-f-]+)/trajectory)", "/v1/optimisations/{id}/trajectory",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
-               const std::string id = req.matches[1];
-               const double dt = parse_dt(req, svc.default_dt(id));
-               const auto tr = svc.trajectory(id, dt);
+               const auto sampled = svc.trajectory(req.matches[1], parse_dt(req));
                if (wants_csv(req)) {
-                 res.set_content(api::trajectory_csv(tr), "text/csv");
+                 res.set_content(api::trajectory_csv(sampled.trajectory), "text/csv");
                } else {
-                 write_json(res, 200, api::trajectory_json(tr, dt));
+                 write_json(res, 200, api::trajectory_json(sampled.trajectory, sampled.dt));
                }
              });
 }

@@ -60,7 +60,7 @@ void add_path_routes(Router& router, Context ctx) {
       // Token = "c<created_ms>" + "~" + id; decoded by the shared helper for the number.
       const std::string tok = req.get_param_value("page_token");
       const auto sep = tok.find('~');
-      if (sep == std::string::npos) decode_page_token("x");
+      if (sep == std::string::npos) throw_invalid_page_token();
       after_ms = decode_page_token(tok.substr(0, sep));
       after_id = tok.substr(sep + 1);
     }

@@ -1,7 +1,7 @@
 // /v1/robot: the simulated IRB140, its state, and the latched e-stop.
 #include "http_internal.hpp"
 #include "job_queue.hpp"
-#include "optrack/api/robot_json.hpp"
+#include "optrack/api/robot_info.hpp"
 #include "robot_service.hpp"
 
 namespace optrack::server::http::internal {
@@ -21,13 +21,7 @@ nlohmann::json state_json(const jobs::RobotService::Snapshot& s) {
 
 void add_robot_routes(Router& router, Context ctx) {
   router.add("GET", "/v1/robot", "/v1/robot", [](const httplib::Request&, httplib::Response& res) {
-    const auto robot = api::builtin_robot("irb140");
-    write_json(res, 200,
-               {{"robot", api::robot_to_json(robot)},
-                {"control_period_s", 0.004},
-                {"servo_period_s", 0.001},
-                {"sensor", {{"model", "JR3 100M40A"}, {"sample_rate_hz", 250}}},
-                {"simulation", "Bullet 3.24 btMultiBody, double precision, 1 kHz"}});
+    write_json(res, 200, api::robot_info_json());
   });
   router.add("GET", "/v1/robot/state", "/v1/robot/state", [ctx](const httplib::Request&, httplib::Response& res) {
     write_json(res, 200, state_json(ctx.services.robot.snapshot()));

@@ -4,12 +4,19 @@
 #include "idempotency.hpp"
 #include "job_json.hpp"
 #include "job_queue.hpp"
+#include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optrack/api/tracking_json.hpp"
 #include "telemetry_hub.hpp"
 #include "tracking.hpp"
 
 namespace optrack::server::http::internal {
+
+namespace {
+storage::JobRecord require_session(const Context& ctx, const std::string& id) {
+  return jobs::require_job_of_kind(ctx.services.db, id, jobs::kTrackingKind, "tracking_session_not_found");
+}
+}  // namespace
 
 void add_tracking_routes(Router& router, Context ctx) {
   router.add("POST", "/v1/tracking-sessions", "/v1/tracking-sessions",
@@ -21,14 +28,13 @@ void add_tracking_routes(Router& router, Context ctx) {
              }));
   router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+))", "/v1/tracking-sessions/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
-               nlohmann::json body = jobs::describe_tracking(ctx.services.db, req.matches[1]);
-               storage::JobRepository jobs(ctx.services.db);
-               const auto rec = jobs.get(req.matches[1]);
-               body["job"] = job_to_json(*rec);
-               body["links"] = {{"log", "/v1/tracking-sessions/" + rec->id + "/log"},
-                                {"events", "/v1/tracking-sessions/" + rec->id + "/events"},
-                                {"stop", "/v1/tracking-sessions/" + rec->id + ":stop"}};
-               if (!rec->terminal()) res.set_header("Retry-After", "1");
+               const auto rec = require_session(ctx, req.matches[1]);
+               nlohmann::json body = jobs::describe_tracking(rec);
+               body["job"] = job_to_json(rec);
+               body["links"] = {{"log", "/v1/tracking-sessions/" + rec.id + "/log"},
+                                {"events", "/v1/tracking-sessions/" + rec.id + "/events"},
+                                {"stop", "/v1/tracking-sessions/" + rec.id + ":stop"}};
+               if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });
   router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/log)", "/v1/tracking-sessions/{id}/log",
@@ -44,23 +50,21 @@ void add_tracking_routes(Router& router, Context ctx) {
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);
                const std::string id = req.matches[1];
-               (void)jobs::describe_tracking(ctx.services.db, id);  // 404 for unknown ids
-               storage::JobRepository jobs(ctx.services.db);
-               const auto rec = jobs.get(id);
-               if (rec->terminal()) {
-                 throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + rec->state);
+               const auto rec = require_session(ctx, id);
+               if (rec.terminal()) {
+                 throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + rec.state);
                }
                if (!ctx.services.telemetry.request_stop(id)) {
                  // Not running yet: a queued session is simply cancelled.
                  ctx.services.queue.cancel(id);
                }
                res.set_header("Location", "/v1/jobs/" + id);
-               write_json(res, 202, job_to_json(*jobs.get(id)));
+               write_json(res, 202, job_to_json(require_session(ctx, id)));
              });
   router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/events)", "/v1/tracking-sessions/{id}/events",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const std::string id = req.matches[1];
-               (void)jobs::describe_tracking(ctx.services.db, id);
+               (void)require_session(ctx, id);
                if (ctx.sse_streams.fetch_add(1) >= ctx.options.max_sse_streams) {
                  ctx.sse_streams.fetch_sub(1);
                  throw api::ApiError(503, "too_many_streams", "Too many event streams", "retry later");

@@ -39,7 +39,10 @@ class IdentificationRunner final : public JobRunner {
       if (++period % 25 != 0) return;  // 10 Hz bookkeeping
       const auto q = scene.q(), qd = scene.qd();
       robot_.report_state({q.data(), q.data() + q.size()}, {qd.data(), qd.data() + qd.size()}, scene.time_s());
-      if (!ctx.progress(std::min(0.99, scene.time_s() / 60.0), engine::to_string(tel.phase), static_cast<int>(period))) {
+      // Progress = share of the bar slid so far (the simulation knows the bar's length).
+      const double length = scene.bar() ? scene.bar()->length_m() : 0.0;
+      const double fraction = length > 0 ? std::min(0.99, tel.slid_m / length) : 0.0;
+      if (!ctx.progress(fraction, engine::to_string(tel.phase), static_cast<int>(period))) {
         throw StopRun{false};
       }
     };
@@ -93,14 +96,9 @@ storage::JobRecord submit_identification(JobQueue& queue, const nlohmann::json& 
   return *rec;
 }
 
-nlohmann::json describe_identification(storage::Database& db, const std::string& id) {
-  storage::JobRepository jobs(db);
-  const auto rec = jobs.get(id);
-  if (!rec || rec->kind != kIdentificationKind) {
-    throw api::ApiError(404, "identification_not_found", "No such identification", "no identification " + id);
-  }
-  nlohmann::json out{{"id", rec->id}, {"request", nlohmann::json::parse(rec->request_json)}};
-  if (rec->summary_json) out["result"] = nlohmann::json::parse(*rec->summary_json);
+nlohmann::json describe_identification(const storage::JobRecord& rec) {
+  nlohmann::json out{{"id", rec.id}, {"request", nlohmann::json::parse(rec.request_json)}};
+  if (rec.summary_json) out["result"] = nlohmann::json::parse(*rec.summary_json);
   return out;
 }
 

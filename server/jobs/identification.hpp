@@ -7,6 +7,7 @@
 
 #include "database.hpp"
 #include "job_queue.hpp"
+#include "job_repository.hpp"
 #include "robot_service.hpp"
 
 namespace optrack::server::jobs {
@@ -15,8 +16,8 @@ inline constexpr const char* kIdentificationKind = "identification";
 
 /// Validates (422) and enqueues (503 when full). Returns the job.
 storage::JobRecord submit_identification(JobQueue& queue, const nlohmann::json& request);
-/// GET /v1/identifications/{id}: request, figures, path link. 404 if no such job.
-nlohmann::json describe_identification(storage::Database& db, const std::string& id);
+/// GET /v1/identifications/{id}: request, figures, path link of the job.
+nlohmann::json describe_identification(const storage::JobRecord& job);
 
 std::unique_ptr<JobRunner> make_identification_runner(storage::Database& db, RobotService& robot);
 

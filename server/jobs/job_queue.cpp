@@ -185,7 +185,8 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     std::lock_guard lock(cancel_mutex_);
     cancel_flags_[job.id] = cancel;
   }
-  // A cancel requested before we claimed is honoured at once.
+  // A cancel that arrived between the claim and the flag's registration above found no flag
+  // to set; it is in the row, so honour it now rather than at the next heartbeat.
   if (auto rec = jobs_.get(job.id); rec && rec->cancel_requested) *cancel = true;
   Context ctx(*this, job, cancel);
   JobOutcome outcome;

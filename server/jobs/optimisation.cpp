@@ -2,6 +2,7 @@
 
 #include <chrono>
 
+#include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optrack/api/problem_details.hpp"
 #include "path_repository.hpp"
@@ -141,34 +142,29 @@ storage::JobRecord OptimisationService::submit(const nlohmann::json& request) {
   return *rec;
 }
 
-nlohmann::json OptimisationService::describe(const std::string& id) {
-  storage::JobRepository jobs(db_);
-  const auto rec = jobs.get(id);
-  if (!rec || rec->kind != kOptimisationKind) {
-    throw api::ApiError(404, "optimisation_not_found", "No such optimisation", "no optimisation " + id);
-  }
-  nlohmann::json request = nlohmann::json::parse(rec->request_json);
+storage::JobRecord OptimisationService::get(const std::string& id) {
+  return require_job_of_kind(db_, id, kOptimisationKind, "optimisation_not_found");
+}
+
+nlohmann::json OptimisationService::describe(const storage::JobRecord& rec) {
+  nlohmann::json request = nlohmann::json::parse(rec.request_json);
   if (request.contains("q")) {
     // Keep the view small: inline samples are summarised, not echoed.
     request["q"] = {{"samples", request["q"].size()}};
     request.erase("s");
     request.erase("t");
   }
-  nlohmann::json out{{"id", rec->id}, {"request", request}};
-  if (rec->summary_json) out["result"] = nlohmann::json::parse(*rec->summary_json);
+  nlohmann::json out{{"id", rec.id}, {"request", request}};
+  if (rec.summary_json) out["result"] = nlohmann::json::parse(*rec.summary_json);
   return out;
 }
 
 nlohmann::json OptimisationService::full_result(const std::string& id) {
-  storage::JobRepository jobs(db_);
-  const auto rec = jobs.get(id);
-  if (!rec || rec->kind != kOptimisationKind) {
-    throw api::ApiError(404, "optimisation_not_found", "No such optimisation", "no optimisation " + id);
+  const auto rec = get(id);
+  if (rec.state != "succeeded") {
+    throw api::ApiError(409, "result_not_ready", "No result", "optimisation " + id + " is " + rec.state);
   }
-  if (rec->state != "succeeded") {
-    throw api::ApiError(409, "result_not_ready", "No result", "optimisation " + id + " is " + rec->state);
-  }
-  const auto text = jobs.result(id);
+  const auto text = storage::JobRepository(db_).result(id);
   if (!text) throw api::ApiError(409, "result_not_ready", "No result", "no stored result for " + id);
   return nlohmann::json::parse(*text);
 }
@@ -177,23 +173,14 @@ engine::SolveResult OptimisationService::solution(const std::string& id) {
   return api::solution_from_json(full_result(id).at("solution"));
 }
 
-engine::Trajectory OptimisationService::trajectory(const std::string& id, double dt) {
+OptimisationService::SampledTrajectory OptimisationService::trajectory(const std::string& id,
+                                                                       std::optional<double> dt) {
   const auto full = full_result(id);
   const auto parsed = api::parse_problem(full.at("problem"));
   const auto sol = api::solution_from_json(full.at("solution"));
-  return engine::sample_trajectory(parsed.problem, sol.profile, dt);
-}
-
-double OptimisationService::default_dt(const std::string& id) {
-  storage::JobRepository jobs(db_);
-  const auto rec = jobs.get(id);
-  if (!rec) return 0.004;
-  const auto req = nlohmann::json::parse(rec->request_json);
-  if (req.contains("options") && req["options"].is_object() && req["options"].contains("sample_period_s") &&
-      req["options"]["sample_period_s"].is_number()) {
-    return req["options"]["sample_period_s"].get<double>();
-  }
-  return 0.004;
+  // Without ?dt= the period the request asked for (options.sample_period_s, default 4 ms).
+  const double period = dt.value_or(parsed.sample_period_s);
+  return {engine::sample_trajectory(parsed.problem, sol.profile, period), period};
 }
 
 std::unique_ptr<JobRunner> make_optimisation_runner(storage::Database& db,

@@ -25,15 +25,19 @@ class OptimisationService {
   OptimisationService(storage::Database& db, JobQueue& queue) : db_(db), queue_(queue) {}
   /// Validates (422 with pointers), checks path_id (404), enqueues (503 queue_full).
   storage::JobRecord submit(const nlohmann::json& request);
-  /// GET /v1/optimisations/{id}: job, request and result summary. 404 if no such job.
-  nlohmann::json describe(const std::string& id);
+  /// The optimisation job (404 optimisation_not_found if none).
+  storage::JobRecord get(const std::string& id);
+  /// GET /v1/optimisations/{id}: request and result summary of the job.
+  nlohmann::json describe(const storage::JobRecord& job);
   /// The stored full result (problem + solution); 404 / 409 (not finished) otherwise.
   nlohmann::json full_result(const std::string& id);
   engine::SolveResult solution(const std::string& id);
-  /// Time-sampled trajectory at dt (> 0).
-  engine::Trajectory trajectory(const std::string& id, double dt);
-  /// The sample period the request asked for (default 4 ms).
-  double default_dt(const std::string& id);
+  struct SampledTrajectory {
+    engine::Trajectory trajectory;
+    double dt = 0.0;  ///< the period used [s]
+  };
+  /// Time-sampled trajectory at dt (> 0), or at the request's sample_period_s.
+  SampledTrajectory trajectory(const std::string& id, std::optional<double> dt);
 
  private:
   storage::Database& db_;

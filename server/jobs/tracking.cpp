@@ -3,6 +3,7 @@
 #include <chrono>
 #include <thread>
 
+#include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optimisation.hpp"
 #include "optrack/api/problem_details.hpp"
@@ -63,7 +64,6 @@ class TrackingRunner final : public JobRunner {
     auto& o = tr.options;
     const auto t0 = std::chrono::steady_clock::now();
     long period = 0;
-    const double planned = plan.solution.traverse_time_s;
     o.observer = [&](const engine::TrackingSample& s) {
       ++period;
       if (tr.realtime) {
@@ -83,7 +83,6 @@ class TrackingRunner final : public JobRunner {
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
     telemetry_.close(ctx.id());
     robot_.end_session(ctx.id());
-    (void)planned;
     nlohmann::json figures = api::tracking_figures_json(result);
     figures["optimisation_id"] = tr.optimisation_id;
     if (result.status == sim::TrackingRunStatus::kError) {
@@ -120,25 +119,16 @@ storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const
   return *rec;
 }
 
-nlohmann::json describe_tracking(storage::Database& db, const std::string& id) {
-  storage::JobRepository jobs(db);
-  const auto rec = jobs.get(id);
-  if (!rec || rec->kind != kTrackingKind) {
-    throw api::ApiError(404, "tracking_session_not_found", "No such tracking session", "no tracking session " + id);
-  }
-  nlohmann::json out{{"id", rec->id}, {"request", nlohmann::json::parse(rec->request_json)}};
-  if (rec->summary_json) out["figures"] = nlohmann::json::parse(*rec->summary_json);
+nlohmann::json describe_tracking(const storage::JobRecord& rec) {
+  nlohmann::json out{{"id", rec.id}, {"request", nlohmann::json::parse(rec.request_json)}};
+  if (rec.summary_json) out["figures"] = nlohmann::json::parse(*rec.summary_json);
   return out;
 }
 
 nlohmann::json tracking_result(storage::Database& db, const std::string& id) {
-  storage::JobRepository jobs(db);
-  const auto rec = jobs.get(id);
-  if (!rec || rec->kind != kTrackingKind) {
-    throw api::ApiError(404, "tracking_session_not_found", "No such tracking session", "no tracking session " + id);
-  }
-  const auto text = jobs.result(id);
-  if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + rec->state);
+  const auto rec = require_job_of_kind(db, id, kTrackingKind, "tracking_session_not_found");
+  const auto text = storage::JobRepository(db).result(id);
+  if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + rec.state);
   return nlohmann::json::parse(*text);
 }
 

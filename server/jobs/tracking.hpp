@@ -7,6 +7,7 @@
 
 #include "database.hpp"
 #include "job_queue.hpp"
+#include "job_repository.hpp"
 #include "robot_service.hpp"
 #include "telemetry_hub.hpp"
 
@@ -16,8 +17,8 @@ inline constexpr const char* kTrackingKind = "tracking";
 
 /// Validates (422), checks the optimisation exists and succeeded (404/409), enqueues (503).
 storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request);
-/// GET /v1/tracking-sessions/{id}: request and figures. 404 if no such session.
-nlohmann::json describe_tracking(storage::Database& db, const std::string& id);
+/// GET /v1/tracking-sessions/{id}: request and figures of the job.
+nlohmann::json describe_tracking(const storage::JobRecord& job);
 /// The stored result {"figures", "log" (columns), "log_csv"}; 404 / 409 (not finished).
 nlohmann::json tracking_result(storage::Database& db, const std::string& id);
 

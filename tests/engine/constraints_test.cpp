@@ -1,3 +1,4 @@
+#include "../common/expect_invalid.hpp"
 #include "optrack/engine/constraints.hpp"
 
 #include <gtest/gtest.h>
@@ -39,15 +40,7 @@ eng::Problem full_problem(Eigen::MatrixXd viscous = Eigen::MatrixXd()) {
   return p;
 }
 
-template <typename Fn>
-void expect_invalid(Fn&& fn, const std::string& fragment) {
-  try {
-    fn();
-    ADD_FAILURE() << "no exception; expected one mentioning '" << fragment << "'";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using optrack::testing::expect_invalid;
 
 }  // namespace
 

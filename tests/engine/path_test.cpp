@@ -1,3 +1,4 @@
+#include "../common/expect_invalid.hpp"
 #include "optrack/engine/path.hpp"
 
 #include <gtest/gtest.h>
@@ -56,15 +57,7 @@ double max_error(const JointPath& path, int der) {
   return err;
 }
 
-template <typename Fn>
-void expect_invalid(Fn&& fn, const std::string& fragment) {
-  try {
-    fn();
-    ADD_FAILURE() << "no exception; expected one mentioning '" << fragment << "'";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using optrack::testing::expect_invalid;
 
 }  // namespace
 

@@ -55,6 +55,23 @@ TEST(SimScene, LinkFramesMatchEngineKinematics) {
   }
 }
 
+// Bullet's own dynamics from rest at q: one semi-implicit Euler step gives
+// qd1 / dt = M_sim^-1 (tau - g_sim).
+Eigen::VectorXd step_acceleration(Scene& scene, const Eigen::VectorXd& q, const Eigen::VectorXd& tau) {
+  scene.reset(q);
+  scene.set_torques(tau);
+  scene.step();
+  return Eigen::VectorXd(scene.qd() / scene.options().step_s);
+}
+
+// M_sim^-1 column by column from unit-torque responses; a0 = the response to tau = 0.
+Eigen::MatrixXd measured_inverse_mass(Scene& scene, const Eigen::VectorXd& q, const Eigen::VectorXd& a0) {
+  const auto n = a0.size();
+  Eigen::MatrixXd m_inv(n, n);
+  for (Eigen::Index k = 0; k < n; ++k) m_inv.col(k) = step_acceleration(scene, q, Eigen::VectorXd::Unit(n, k)) - a0;
+  return m_inv;
+}
+
 // Static gravity torques of the simulated robot agree with RigidBodyModel to 1e-6 N m. They
 // are measured on Bullet's own dynamics: from rest, one semi-implicit Euler step gives
 // qd1 = dt M_sim^-1 (tau - g_sim); probing with tau = 0 and unit torques yields M_sim^-1 and
@@ -65,18 +82,11 @@ TEST(SimScene, StaticGravityTorquesAgreeWithEngineModel) {
   o.joint_friction = false;
   Scene scene(o);
   std::mt19937 rng(11);
-  const double dt = o.step_s;
   for (int trial = 0; trial < 6; ++trial) {
     const Eigen::VectorXd q = random_q(rng, o.robot);
-    const auto response = [&](const Eigen::VectorXd& tau) {
-      scene.reset(q);
-      scene.set_torques(tau);
-      scene.step();
-      return Eigen::VectorXd(scene.qd() / dt);
-    };
+    const auto response = [&](const Eigen::VectorXd& tau) { return step_acceleration(scene, q, tau); };
     const Eigen::VectorXd a0 = response(Eigen::VectorXd::Zero(6));
-    Eigen::MatrixXd m_inv(6, 6);
-    for (int k = 0; k < 6; ++k) m_inv.col(k) = response(Eigen::VectorXd::Unit(6, k)) - a0;
+    const Eigen::MatrixXd m_inv = measured_inverse_mass(scene, q, a0);
     const Eigen::VectorXd g_sim = -m_inv.inverse() * a0;
     const Eigen::VectorXd g = scene.model().gravity_torque(q);
     EXPECT_LT((g_sim - g).cwiseAbs().maxCoeff(), 1e-6) << "q = " << q.transpose() << "\nsim " << g_sim.transpose()
@@ -101,19 +111,12 @@ TEST(SimScene, MassMatrixAgreesWithLinkInertiaArmatureModel) {
   const RigidBodyModel link_inertia(o.robot, o.tool->mass, {ArmatureModel::kLinkInertia});
   const RigidBodyModel reflected(o.robot, o.tool->mass, {ArmatureModel::kReflectedRotor});
   std::mt19937 rng(13);
-  const double dt = o.step_s;
   double worst_link = 0.0, worst_reflected_wrist = 0.0, worst_acc = 0.0, worst_acc_reflected = 0.0;
   for (int trial = 0; trial < 6; ++trial) {
     const Eigen::VectorXd q = random_q(rng, o.robot);
-    const auto response = [&](const Eigen::VectorXd& tau) {
-      scene.reset(q);
-      scene.set_torques(tau);
-      scene.step();
-      return Eigen::VectorXd(scene.qd() / dt);
-    };
+    const auto response = [&](const Eigen::VectorXd& tau) { return step_acceleration(scene, q, tau); };
     const Eigen::VectorXd a0 = response(Eigen::VectorXd::Zero(6));
-    Eigen::MatrixXd m_inv(6, 6);
-    for (int k = 0; k < 6; ++k) m_inv.col(k) = response(Eigen::VectorXd::Unit(6, k)) - a0;
+    const Eigen::MatrixXd m_inv = measured_inverse_mass(scene, q, a0);
     const Eigen::MatrixXd m_sim = m_inv.inverse();
     const Eigen::MatrixXd m_link = link_inertia.mass_matrix(q);
     const Eigen::MatrixXd m_refl = reflected.mass_matrix(q);

@@ -684,10 +684,17 @@ components:
         traverse_time_s: {type: [number, "null"]}
         planned_time_s: {type: number}
         pure_time_s: {type: [number, "null"]}
+        true_model_time_s:
+          type: [number, "null"]
+          description: time-optimal traverse time of the true (mismatched) robot, when computed (optrack track / pipeline); null otherwise
+        time_vs_true_model: {type: [number, "null"]}
         max_deviation_m: {type: [number, "null"]}
         rms_deviation_m: {type: [number, "null"]}
         ring_min_clearance_m: {type: [number, "null"]}
         saturation_fraction: {type: number}
+        limit_fraction:
+          type: number
+          description: share of the periods before the end with a joint at its torque limit or the reference at a joint velocity limit
         lambda_min: {type: number}
         torque_violations: {type: integer}
         slowdown_summary: {type: string}

@@ -118,6 +118,9 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["pure_time_s"] = t.pure_time_s ? num(*t.pure_time_s) : nlohmann::json(nullptr);
   j["time_vs_planned"] = t.planned_time_s > 0.0 ? num(t.traverse_time_s / t.planned_time_s - 1.0) : nlohmann::json(nullptr);
   j["time_vs_pure"] = t.pure_time_s ? num(t.traverse_time_s / *t.pure_time_s - 1.0) : nlohmann::json(nullptr);
+  j["true_model_time_s"] = t.true_model_time_s ? num(*t.true_model_time_s) : nlohmann::json(nullptr);
+  j["time_vs_true_model"] =
+      t.true_model_time_s ? num(t.traverse_time_s / *t.true_model_time_s - 1.0) : nlohmann::json(nullptr);
   j["settle_time_s"] = t.settle_time_s ? num(*t.settle_time_s) : nlohmann::json(nullptr);
   j["end_speed"] = t.end_speed;
   j["max_deviation_m"] = num(t.max_deviation_m);
@@ -125,6 +128,7 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["max_end_overshoot_m"] = num(t.max_end_overshoot_m);
   j["ring_min_clearance_m"] = num(t.ring_min_clearance_m);
   j["saturation_fraction"] = t.saturation_fraction;
+  j["limit_fraction"] = t.limit_fraction;
   j["max_tracking_error_rad"] = vec(t.max_tracking_error_rad);
   j["lambda_min"] = t.lambda_min;
   j["torque_violations"] = t.torque_violations;
@@ -161,7 +165,7 @@ nlohmann::json tracking_sample_json(const engine::TrackingSample& s) {
 
 nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
   nlohmann::json t = nlohmann::json::array(), sigma = t, sd = t, sdd = t, bmin = t, bmax = t, lam = t,
-                 q = t, qref = t, tau = t, dev = t, tcp = t, cmd = t, xref = t, tnom = t, lim = t;
+                 q = t, qref = t, tau = t, dev = t, tcp = t, cmd = t, xref = t, tnom = t, lim = t, resid = t;
   for (const auto& s : r.log) {
     t.push_back(s.t_s);
     sigma.push_back(s.sigma);
@@ -178,6 +182,7 @@ nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
     cmd.push_back(num(s.command));
     xref.push_back(num(s.x_ref));
     tnom.push_back(num(s.t_nominal));
+    resid.push_back(num(s.model_residual));
     nlohmann::json l = nlohmann::json::array();
     for (Eigen::Index i = 0; i < s.at_limit.size(); ++i) l.push_back(s.at_limit[i]);
     lim.push_back(std::move(l));
@@ -185,7 +190,7 @@ nlohmann::json tracking_log_json(const engine::TrackingResult& r) {
   return {{"t", t}, {"sigma", sigma}, {"sigma_dot", sd}, {"sigma_ddot", sdd}, {"sigma_ddot_min", bmin},
           {"sigma_ddot_max", bmax}, {"lambda", lam}, {"q", q}, {"q_ref", qref}, {"tau", tau},
           {"deviation_m", dev}, {"tcp_m", tcp}, {"command", cmd}, {"x_ref", xref}, {"t_nominal", tnom},
-          {"at_limit", lim}};
+          {"at_limit", lim}, {"model_residual", resid}};
 }
 
 std::string tracking_log_csv(const engine::TrackingResult& r) {
@@ -196,7 +201,7 @@ std::string tracking_log_csv(const engine::TrackingResult& r) {
   for (const char* v : {"q", "q_ref", "tau", "at_limit"}) {
     for (int i = 1; i <= n; ++i) o << "," << v << i;
   }
-  o << ",tcp_x,tcp_y,tcp_z,deviation_m\n";
+  o << ",tcp_x,tcp_y,tcp_z,deviation_m,model_residual\n";
   for (const engine::TrackingSample& s : r.log) {
     o << s.t_s << "," << s.sigma << "," << s.sigma_dot << "," << s.sigma_ddot << "," << s.bound_min << ","
       << s.bound_max << "," << s.command << "," << s.lambda << "," << s.x_ref << "," << s.t_nominal;
@@ -204,7 +209,7 @@ std::string tracking_log_csv(const engine::TrackingResult& r) {
       for (int i = 0; i < n; ++i) o << "," << (i < v->size() ? (*v)[i] : NAN);
     }
     for (int i = 0; i < n; ++i) o << "," << (i < s.at_limit.size() ? s.at_limit[i] : 0);
-    o << "," << s.tcp_m.x() << "," << s.tcp_m.y() << "," << s.tcp_m.z() << "," << s.deviation_m << "\n";
+    o << "," << s.tcp_m.x() << "," << s.tcp_m.y() << "," << s.tcp_m.z() << "," << s.deviation_m << "," << s.model_residual << "\n";
   }
   return o.str();
 }

@@ -198,6 +198,7 @@ void PvcOptions::validate(int dof) const {
   if (!(lambda.recovery_band >= 0.0 && lambda.recovery_band <= 1.0)) {
     fail("lambda.recovery_band", "must be in [0, 1]");
   }
+  if (lambda.cut_after_periods < 1) fail("lambda.cut_after_periods", "must be >= 1");
   if (!(lambda.freeze_distance >= 0.0 && lambda.freeze_distance <= 1.0)) {
     fail("lambda.freeze_distance", "must be in [0, 1]");
   }
@@ -302,6 +303,10 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   step_.beta1.setZero(n_);
   step_.beta2.setZero(n_);
   step_.at_limit.setZero(n_);
+  q_prev_.setZero(n_);
+  qd_prev_.setZero(n_);
+  tau_prev_.setZero(n_);
+  resid_tau_.setZero(n_);
 
   // Torque usage of the nominal per interval (LambdaOptions::recovery_band), at the midpoint
   // where the planners impose their constraints (reachability.cpp).
@@ -346,6 +351,9 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   at_end_ = sigma == 1.0 && sigma_dot == 0.0;
   stop_requested_ = false;
   lambda_joint_ = -1;
+  clip_streak_ = 0;
+  streak_evidence_ = false;
+  have_prev_ = false;
   hint_ = 0;
   integral_.setZero();
   counters_ = PvcCounters{};
@@ -537,9 +545,17 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   const double h = options_.period_s;
   // Only a *torque* bound clipping is evidence about the dynamics: a velocity or acceleration
   // cap (upper_joint == -2) clips a reference that is exactly where the plan put it.
-  if (f.clipped_upper && !f.crossed && step_.upper_joint >= 0) {
+  const bool torque_clip = f.clipped_upper && !f.crossed && step_.upper_joint >= 0;
+  clip_streak_ = torque_clip ? clip_streak_ + 1 : 0;
+  // Evidence on the clipping joint itself: a joint whose Coulomb friction flips inside a
+  // period shows a residual of up to 2 Fc / half range (IRB140 wrist: 0.3) with an exact model.
+  streak_evidence_ =
+      torque_clip && (streak_evidence_ || lo.model_error_threshold <= 0.0 ||
+                      resid_tau_[step_.upper_joint] > lo.model_error_threshold);
+  if (torque_clip) {
     if (lo.law == LambdaLaw::kRatio) {
-      if (x0 >= lo.min_x_fraction * active().x_max() && x0 > 0.0) {
+      if (clip_streak_ >= lo.cut_after_periods && streak_evidence_ &&
+          x0 >= lo.min_x_fraction * active().x_max() && x0 > 0.0) {
         const double ratio = sigma_dot_ * sigma_dot_ / x0;
         const double cand = std::max(lo.lambda_min, ratio * (1.0 - lo.margin));
         if (ratio < lambda_ * (1.0 - lo.margin) && cand < lambda_) {
@@ -627,6 +643,24 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   r.sigma_dot = sigma_dot_;
   r.lambda = lambda_;
   const double h = options_.period_s;
+  r.model_residual = 0.0;
+  if (have_prev_) {
+    // What the model says the held torque should have done, against what the robot did:
+    // the model's torque for the measured mean acceleration at the period's mean state.
+    for (int i = 0; i < n_; ++i) {
+      tmp_[i] = 0.5 * (q_prev_[i] + q[i]);
+      tmp2_[i] = 0.5 * (qd_prev_[i] + qd[i]);
+      accel_[i] = (qd[i] - qd_prev_[i]) / h;
+    }
+    inverse_dynamics(tmp_, tmp2_, accel_, resid_tau_);
+    for (int i = 0; i < n_; ++i) {
+      const bool scaled = std::isfinite(half_range_[i]) && half_range_[i] > 0.0;
+      resid_tau_[i] = scaled ? std::abs(tau_prev_[i] - resid_tau_[i]) / half_range_[i] : 0.0;
+      r.model_residual = std::max(r.model_residual, resid_tau_[i]);
+    }
+  } else {
+    resid_tau_.setZero();
+  }
 
   // 1. Path data and references at sigma (theory §1.2 steps 1, 9).
   path_.evaluate(sigma_, point_);
@@ -739,6 +773,11 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       }
     }
   }
+
+  q_prev_ = q;
+  qd_prev_ = qd;
+  tau_prev_ = r.tau;
+  have_prev_ = true;
 
   // 7. lambda, 8. integration and the end of the path.
   update_lambda(nom.x, nom.u);

@@ -249,7 +249,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   std::vector<Stretch> stretches;
 
   const double t_start = plant.time_s();
-  long periods_before_end = 0, saturated_periods = 0;
+  long periods_before_end = 0, saturated_periods = 0, limited_periods = 0;
   PvcFlags prev_flags;
   double prev_lambda = 1.0;
   Eigen::VectorXd q(n), qd(n), q_end = plan.path.evaluate(1.0).q;
@@ -311,9 +311,17 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     }
     res.torque_violations += violation;
     res.reserve_excursions += excursion;
+    bool at_velocity_limit = false;
+    const Eigen::VectorXd& vlim = options.pvc.velocity_limit;
+    for (Eigen::Index i = 0; i < vlim.size() && i < st.qd_ref.size(); ++i) {
+      if (std::isfinite(vlim[i]) && std::abs(st.qd_ref[i]) >= (1.0 - options.at_limit_tolerance) * vlim[i]) {
+        at_velocity_limit = true;
+      }
+    }
     if (!was_at_end) {
       ++periods_before_end;
       saturated_periods += at_limit;
+      limited_periods += at_limit || at_velocity_limit;
     }
     res.lambda_min = std::min(res.lambda_min, st.lambda);
     res.max_crossing_excess = std::max(res.max_crossing_excess, st.crossing_excess);
@@ -421,6 +429,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       sample.command = st.command;
       sample.lambda = st.lambda;
       sample.x_ref = st.x_ref;
+      sample.model_residual = st.model_residual;
       sample.t_nominal = st.t_nominal;
       sample.q = q;
       sample.qd = qd;
@@ -465,6 +474,10 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   res.saturation_fraction =
       periods_before_end > 0
           ? static_cast<double>(saturated_periods) / static_cast<double>(periods_before_end)
+          : 0.0;
+  res.limit_fraction =
+      periods_before_end > 0
+          ? static_cast<double>(limited_periods) / static_cast<double>(periods_before_end)
           : 0.0;
   if (res.has_tcp && dev_count > 0) {
     res.max_deviation_m = dev_max;

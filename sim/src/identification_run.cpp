@@ -1,5 +1,7 @@
 #include "optrack/sim/identification_run.hpp"
 
+#include "optrack/engine/path.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <ctime>
@@ -79,8 +81,11 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   if (!(opt.normal_force_N > 0.0) || !(opt.vertical_force_N > 0.0) || !(opt.speed_m_s > 0.0)) {
     throw std::invalid_argument("IdentificationRunOptions: forces and speed must be > 0");
   }
-  if (!(opt.path_period_s > 0.0) || !(opt.path_smoothing_s >= 0.0) || !(opt.max_sim_time_s > 0.0)) {
-    throw std::invalid_argument("IdentificationRunOptions: path_period_s > 0, path_smoothing_s >= 0, max_sim_time_s > 0");
+  if (!(opt.path_period_s > 0.0) || !(opt.path_smoothing_s >= 0.0) || !(opt.max_sim_time_s > 0.0) ||
+      !(opt.path_fit_smoothing >= 0.0) || opt.path_samples < 0) {
+    throw std::invalid_argument(
+        "IdentificationRunOptions: path_period_s > 0, path_smoothing_s >= 0, max_sim_time_s > 0, "
+        "path_fit_smoothing >= 0, path_samples >= 0");
   }
   IdentificationResult result;
   const ProbeTool probe = make_probe_tool(opt.probe);
@@ -271,20 +276,47 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     std::vector<Eigen::Index> rows;
     for (Eigen::Index i = 0; i < smooth.rows(); i += every) rows.push_back(i);
     if (rows.back() != smooth.rows() - 1) rows.push_back(smooth.rows() - 1);
-    result.path.q.resize(static_cast<Eigen::Index>(rows.size()), dof);
-    double sum2 = 0.0, smin = truth_bar.length_m(), smax = 0.0;
+    const double t0 = samples.front().t_s;
+    std::vector<double> t_dec;
+    Eigen::MatrixXd q_dec(static_cast<Eigen::Index>(rows.size()), dof);
     for (std::size_t k = 0; k < rows.size(); ++k) {
-      result.path.q.row(static_cast<Eigen::Index>(k)) = smooth.row(rows[k]);
-      result.path.t.push_back(samples[static_cast<std::size_t>(rows[k])].t_s - samples.front().t_s);
-      const Eigen::Isometry3d tcp = model.tool_pose(smooth.row(rows[k]).transpose()) * probe.tcp;
+      q_dec.row(static_cast<Eigen::Index>(k)) = smooth.row(rows[k]);
+      t_dec.push_back(samples[static_cast<std::size_t>(rows[k])].t_s - t0);
+    }
+    if (opt.path_fit_smoothing > 0.0 && rows.size() >= 4) {
+      // Measured joint samples carry noise of a few µrad; an interpolating spline through
+      // them turns that into f'' noise of order noise / ds^2, far above the path's own
+      // curvature, and the time-optimal profile then follows the noise (a jagged maximum-
+      // velocity curve, a plan no controller can track). A smoothing spline removes it; the
+      // path is stored as samples of that spline, so every consumer fits the same curve.
+      const engine::JointPath fitted =
+          engine::JointPath::fit(t_dec, q_dec, engine::PathFitOptions{opt.path_fit_smoothing});
+      const int n_out = opt.path_samples > 0 ? std::max(4, opt.path_samples) : static_cast<int>(rows.size());
+      const double duration = t_dec.back();
+      result.path.q.resize(n_out, dof);
+      engine::PathPoint pp;
+      for (int k = 0; k < n_out; ++k) {
+        const double sk = static_cast<double>(k) / (n_out - 1);
+        fitted.evaluate(sk, pp);
+        result.path.q.row(k) = pp.q.transpose();
+        result.path.t.push_back(sk * duration);
+      }
+    } else {
+      result.path.q = q_dec;
+      result.path.t = t_dec;
+    }
+    const auto n_path = static_cast<std::size_t>(result.path.q.rows());
+    double sum2 = 0.0, smin = truth_bar.length_m(), smax = 0.0;
+    for (std::size_t k = 0; k < n_path; ++k) {
+      const Eigen::Isometry3d tcp = model.tool_pose(result.path.q.row(static_cast<Eigen::Index>(k)).transpose()) * probe.tcp;
       const Truth tr = truth_of(truth_bar, tcp, up, r_stick, r_nominal);
       sum2 += tr.lateral * tr.lateral;
       fig.max_deviation_m = std::max(fig.max_deviation_m, std::abs(tr.lateral));
       smin = std::min(smin, tr.s);
       smax = std::max(smax, tr.s);
     }
-    fig.rms_deviation_m = std::sqrt(sum2 / static_cast<double>(rows.size()));
-    fig.path_samples = static_cast<int>(rows.size());
+    fig.rms_deviation_m = std::sqrt(sum2 / static_cast<double>(n_path));
+    fig.path_samples = static_cast<int>(n_path);
     fig.covered_from_m = smin;
     fig.covered_to_m = smax;
     fig.coverage = std::max(0.0, smax - smin) / truth_bar.length_m();

@@ -134,7 +134,9 @@ TrackingRunResult error(std::string message) {
   return r;
 }
 
-engine::RobotDescription apply_truth(engine::RobotDescription d, const TrackingRunOptions& o) {
+}  // namespace
+
+engine::RobotDescription true_robot_description(engine::RobotDescription d, const TrackingRunOptions& o) {
   for (engine::JointDescription& j : d.joints) {
     j.link.mass_kg *= o.inertia_scale;
     j.link.inertia_kg_m2 *= o.inertia_scale;
@@ -145,7 +147,37 @@ engine::RobotDescription apply_truth(engine::RobotDescription d, const TrackingR
   return d;
 }
 
-}  // namespace
+engine::Problem true_model_problem(const engine::Problem& problem, const TrackingRunOptions& o) {
+  const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
+  if (rb == nullptr) throw std::invalid_argument("problem.model: a rigid-body model is needed");
+  engine::Payload payload = rb->payload();
+  if (o.payload.mass_kg > 0.0) {
+    if (payload.mass_kg > 0.0) {
+      // Two rigid bodies in the tool frame: one body at the common centre of mass
+      // (parallel-axis theorem for each part's inertia about it).
+      const double m = payload.mass_kg + o.payload.mass_kg;
+      const Eigen::Vector3d c = (payload.mass_kg * payload.com_m + o.payload.mass_kg * o.payload.com_m) / m;
+      auto shifted = [&c](const engine::Payload& p) {
+        const Eigen::Vector3d d = p.com_m - c;
+        return Eigen::Matrix3d(p.inertia_kg_m2 +
+                               p.mass_kg * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
+      };
+      engine::Payload sum;
+      sum.mass_kg = m;
+      sum.com_m = c;
+      sum.inertia_kg_m2 = shifted(payload) + shifted(o.payload);
+      payload = sum;
+    } else {
+      payload = o.payload;
+    }
+  }
+  engine::RigidBodyModelOptions mo;
+  mo.armature = engine::ArmatureModel::kLinkInertia;  // as the simulated plant has it
+  return engine::Problem{problem.path,
+                         std::make_unique<engine::RigidBodyModel>(true_robot_description(rb->description(), o),
+                                                                  payload, mo),
+                         problem.limits, problem.sdot_start, problem.sdot_end};
+}
 
 TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robot,
                                        const engine::RobotDescription& controller_robot,
@@ -196,7 +228,8 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
 
   TrackingRunResult res;
   try {
-    const engine::TrackingPlan tplan = engine::make_tracking_plan(problem, plan);
+    engine::TrackingPlan tplan = engine::make_tracking_plan(problem, plan);
+    tplan.true_model_time_s = o.true_model_time_s;
     // The exact model of the Bullet plant has the armature as link inertia (see
     // TrackingRunOptions::controller_armature); mismatch options act on the truth only.
     engine::RigidBodyModelOptions controller_options;
@@ -252,7 +285,7 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     }
 
     SceneOptions so;
-    so.robot = apply_truth(true_robot, o);
+    so.robot = true_robot_description(true_robot, o);
     so.initial_q = tplan.path.evaluate(0.0).q;  // at rest on f(0)
     so.joint_friction = o.joint_friction;
     if (o.payload.mass_kg > 0.0) {

@@ -93,6 +93,7 @@ struct TrackingSample {
   double lambda = 1.0;
   double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]
   double t_nominal = 0.0;      ///< planned time at sigma [s]
+  double model_residual = 0.0; ///< PvcStep::model_residual (previous period) [-]
   Eigen::VectorXd q, qd;       ///< measured [rad], [rad/s]
   Eigen::VectorXd q_ref, qd_ref;
   Eigen::VectorXd tau;         ///< commanded for this period [N m]
@@ -177,6 +178,12 @@ struct TrackingResult {
   /// Share of the control periods until sigma reached 1 with at least one joint at its
   /// (reserve-reduced) torque limit.
   double saturation_fraction = 0.0;
+  /// Share of the same periods with a joint at its torque limit *or* the reference at a
+  /// joint velocity limit (within at_limit_tolerance of PvcOptions::velocity_limit): the time
+  /// spent on some limit, which is what a time-optimal run does all the time. On a
+  /// velocity-limited plan (the IRB140 with its datasheet speeds) the torque share alone is
+  /// small by construction.
+  double limit_fraction = 0.0;
   Eigen::VectorXd max_tracking_error_rad;  ///< per joint, max |q_ref - q| at the samples
   double lambda_min = 1.0;
   double lambda_final = 1.0;

@@ -49,6 +49,13 @@ struct IdentificationRunOptions {
   /// Identified path: zero-phase smoothing half-width [s] and output sample period [s].
   double path_smoothing_s = 0.02;
   double path_period_s = 0.02;
+  /// Smoothing-spline weight on the decimated samples (engine::PathFitOptions::smoothing, s
+  /// normalised to [0, 1]; bandwidth about weight^(1/6) of the path, 1e-12 ~ 1 %); 0 keeps the
+  /// decimated samples as they are.
+  double path_fit_smoothing = 1e-12;
+  /// Samples of the smoothing spline in the identified path (uniform in time); 0 = as many as
+  /// the decimated samples.
+  int path_samples = 251;
   std::string name = "identified path";
   /// Keep the per-period samples in the result (figures are computed either way).
   bool keep_samples = true;

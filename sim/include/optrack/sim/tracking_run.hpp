@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 #include <functional>
 #include <string>
+#include <optional>
 #include <vector>
 
 #include "optrack/engine/plant.hpp"
@@ -78,6 +79,9 @@ struct TrackingRunOptions {
   double friction_scale = 1.0;   ///< viscous and Coulomb friction times this (>= 0)
   /// Added to the drive torques (then saturated by the Scene like the drives').
   std::vector<engine::TorquePulse> disturbances;
+  /// Time-optimal traverse time of the true robot [s] (true_model_problem solved by the
+  /// caller), reported next to the planned time; empty = not computed.
+  std::optional<double> true_model_time_s;
   bool joint_friction = true;    ///< simulate joint friction at all
 
   // --- figures ---
@@ -142,5 +146,17 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
                                        const engine::Problem& problem,
                                        const engine::SolveResult& plan,
                                        const TrackingRunOptions& o);
+
+/// The simulated robot of a session: `robot` with the options' inertia and friction errors
+/// (the payload is separate: TrackingRunOptions::payload, carried at the tool).
+engine::RobotDescription true_robot_description(engine::RobotDescription robot,
+                                                const TrackingRunOptions& o);
+
+/// The time-optimal problem of the *true* robot of a session: the same path and limits, the
+/// model with the options' inertia/friction errors, the unmodelled payload (added to the
+/// problem's own, which it replaces when the problem has none) and the armature as the
+/// simulation puts it (link inertia). What a mismatch run's traverse time is judged against.
+/// `problem` must have a RigidBodyModel (throws std::invalid_argument otherwise).
+engine::Problem true_model_problem(const engine::Problem& problem, const TrackingRunOptions& o);
 
 }  // namespace optrack::sim

@@ -1,5 +1,7 @@
 #include "cli_common.hpp"
 
+#include "optrack/engine/solve.hpp"
+
 #include <fstream>
 #include <iostream>
 
@@ -48,6 +50,17 @@ std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::str
     error = "--bar: " + arg + ": not valid JSON: " + e.what();
     return std::nullopt;
   }
+}
+
+std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, const sim::TrackingRunOptions& o) {
+  if (o.inertia_scale == 1.0 && o.friction_scale == 1.0 && !(o.payload.mass_kg > 0.0)) return std::nullopt;
+  engine::SolveOptions so = parsed.options;
+  so.derivative_weight = 0.0;
+  const engine::SolveResult truth = engine::solve(sim::true_model_problem(parsed.problem, o), so);
+  if (truth.status == engine::SolveStatus::kOptimal) return truth.traverse_time_s;
+  std::cerr << "optrack: the true robot's optimum was not found (" << engine::to_string(truth.status)
+            << "); true_model_time_s is null\n";
+  return std::nullopt;
 }
 
 }  // namespace optrack::cli

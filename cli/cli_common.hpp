@@ -1,10 +1,13 @@
 #pragma once
 // What every optrack subcommand shares: --flag VALUE / --flag=VALUE parsing, error exits,
-// and reading a --bar argument (preset name or JSON file).
+// reading a --bar argument (preset name or JSON file), the true-model optimum of a mismatch run.
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+
+#include "optrack/api/problem_json.hpp"
+#include "optrack/sim/tracking_run.hpp"
 
 namespace optrack::cli {
 
@@ -18,5 +21,10 @@ bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::st
 
 /// "preset:NAME" as a JSON string, or the parsed JSON file; nullopt with `error` otherwise.
 std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::string& error);
+
+/// The yardstick of a mismatch run: the pure time optimum of the *true* robot of the
+/// session (sim::true_model_problem), solved in-process; nullopt (with a note on stderr)
+/// when the options have no mismatch or the solve fails.
+std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, const sim::TrackingRunOptions& o);
 
 }  // namespace optrack::cli

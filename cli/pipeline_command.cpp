@@ -83,15 +83,15 @@ int run_pipeline(int argc, char** argv) {
     return !flags[key].empty() && *end == '\0' && std::isfinite(out);
   };
   // The weight is absolute (torque-derivative units), so its effect depends on the path:
-  // measured on preset:paper's identified path (pure 0.546 s), weighted/pure - 1 = +122 %
-  // at 1e-3, +37 % at 1e-6, +12 % at 1e-9, +6.4 % at 1e-10, +3.7 % at 3e-11, +1.5 % at 1e-11.
+  // measured on preset:paper's identified path (pure 0.302 s), weighted/pure - 1 = +16 % at
+  // 1e-6, +7.3 % at 1e-7, +2.7 % at 1e-8, +0.5 % at 1e-9, +0.04 % at 1e-10.
   // The default is the sweep point nearest the paper's own ratio (6.49 / 6.30 = +3 %), i.e.
   // the same *amount* of smoothing, not the same number.
   double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0, ring_gap_mm = 5.0;
   if (!number("ring-gap-mm", 5.0, ring_gap_mm) || !(ring_gap_mm > 0.0)) {
     return fail("--ring-gap-mm: must be a number > 0");
   }
-  if (!number("derivative-weight", 3e-11, weight) || weight < 0.0) {
+  if (!number("derivative-weight", 1e-8, weight) || weight < 0.0) {
     return fail("--derivative-weight: must be a number >= 0");
   }
   if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {
@@ -178,6 +178,7 @@ int run_pipeline(int argc, char** argv) {
   // radius = bar radius + gap, so the clearance is gap - deviation.
   to.bar_radius_m = id_opt.bar.radius_m;
   to.ring_inner_radius_m = id_opt.bar.radius_m + 1e-3 * ring_gap_mm;
+  to.true_model_time_s = true_model_optimum(parsed_weighted, to);
   const sim::TrackingRunResult tr = sim::run_tracking_session(
       rb->description(), rb->description(), parsed_weighted.problem, weighted.result, to);
   nlohmann::json tj = api::tracking_figures_json(tr);
@@ -201,7 +202,13 @@ int run_pipeline(int argc, char** argv) {
   std::printf("%-38s %10s %12s\n", "tracking deviation rms/max [mm]", "-",
               (fmt("%.3f", 1e3 * tr.tracking.rms_deviation_m) + "/" + fmt("%.3f", 1e3 * tr.tracking.max_deviation_m)).c_str());
   std::printf("%-38s %10s %12s\n", "ring min clearance [mm]", "-", fmt("%.2f", 1e3 * tr.tracking.ring_min_clearance_m).c_str());
+  if (tr.tracking.true_model_time_s) {
+    std::printf("%-38s %10s %12s\n", "true robot's optimum / tracked vs it", "-",
+                (fmt("%.3f", *tr.tracking.true_model_time_s) + " / " +
+                 fmt("%+.1f %%", 100 * (tt / *tr.tracking.true_model_time_s - 1))).c_str());
+  }
   std::printf("%-38s %10s %12s\n", "torque saturation share", "-", fmt("%.3f", tr.tracking.saturation_fraction).c_str());
+  std::printf("%-38s %10s %12s\n", "share on a torque or velocity limit", "~1", fmt("%.3f", tr.tracking.limit_fraction).c_str());
   std::printf("%-38s %10s %12s\n", "lambda_min / torque violations", "-",
               (fmt("%.3f", tr.tracking.lambda_min) + " / " + std::to_string(tr.tracking.torque_violations)).c_str());
   std::printf("%-38s %10s %12s\n", "real-time factor (identif./tracking)", "-",

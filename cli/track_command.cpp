@@ -16,7 +16,6 @@
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/validation.hpp"
 #include "optrack/engine/robot.hpp"
-#include "optrack/engine/solve.hpp"
 
 namespace optrack::cli {
 namespace {
@@ -128,18 +127,7 @@ int run_track(int argc, char** argv) {
   }
   o.controller_payload = rb->payload();
   o.keep_log = flags.count("log") > 0;
-  if (o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0) {
-    // The yardstick of a mismatch run: the pure time optimum of the true robot.
-    engine::SolveOptions so = parsed.options;
-    so.derivative_weight = 0.0;
-    const engine::SolveResult truth = engine::solve(sim::true_model_problem(parsed.problem, o), so);
-    if (truth.status == engine::SolveStatus::kOptimal) {
-      o.true_model_time_s = truth.traverse_time_s;
-    } else {
-      std::cerr << "optrack track: the true robot's optimum was not found ("
-                << engine::to_string(truth.status) << "); true_model_time_s is null\n";
-    }
-  }
+  o.true_model_time_s = true_model_optimum(parsed, o);
 
   // The true robot is the problem's robot with the mismatch of the options; the controller
   // believes the problem's model (separate copies, see tracking_run.hpp).

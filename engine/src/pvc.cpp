@@ -128,6 +128,29 @@ NominalProfile NominalProfile::with_braking_margin(double m) const {
   return NominalProfile(s_, x);
 }
 
+void NominalProfile::assign_scaled(const NominalProfile& base, const std::vector<double>& kappa) {
+  const std::size_t n = base.s_.size();
+  if (kappa.size() != n) fail("kappa", "needs one entry per node");
+  if (s_.size() != n) *this = base;  // sizes the buffers (once)
+  s_ = base.s_;                      // same size: no allocation
+  for (std::size_t k = 0; k < n; ++k) x_[k] = base.x_[k] * kappa[k];
+  double d = 0.0;  // deceleration carried backwards [1/s^2], >= 0
+  for (std::size_t k = n - 1; k-- > 0;) {
+    if (base.u_[k] < 0.0) d = std::min(kappa[k], kappa[k + 1]) * -base.u_[k];
+    x_[k] = std::min(x_[k], x_[k + 1] + 2.0 * d * (s_[k + 1] - s_[k]));
+  }
+  x_max_ = 0.0;
+  t_[0] = 0.0;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const double ds = s_[k + 1] - s_[k];
+    u_[k] = (x_[k + 1] - x_[k]) / (2.0 * ds);
+    const double denom = std::sqrt(x_[k]) + std::sqrt(x_[k + 1]);
+    t_[k + 1] = t_[k] + (denom > 0.0 ? 2.0 * ds / denom : kInf);
+    x_max_ = std::max(x_max_, x_[k]);
+  }
+  x_max_ = std::max(x_max_, x_[n - 1]);
+}
+
 // Held sddot a over [0, h]: distance D(a) = h sdot + h^2 a / 2, end speed^2 X(a) = sdot^2 +
 // 2 a D(a). On interval j the curve is lambda (x_j + 2 u_j (sigma - s_j)) + offset, so landing
 // on it, X(a) = curve(s + D(a)), reads (a - b) D(a) = K / 2 with b = lambda u_j and
@@ -240,6 +263,8 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   if (nominal_.empty()) fail("nominal", "empty profile");
   options_.validate(n_);
   braked_ = nominal_.with_braking_margin(options_.braking_margin);
+  reference_ = nominal_;
+  trial_ = nominal_;
   rigid_ = dynamic_cast<const RigidBodyModel*>(model_.get());
   auto gains = [this](const Eigen::VectorXd& per_joint, double all) {
     return per_joint.size() == n_ ? per_joint : Eigen::VectorXd::Constant(n_, all);
@@ -288,6 +313,7 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
     }
   }
   point_ = path_.evaluate(0.0);
+  point_ahead_ = point_;
   e_dot_.setZero(n_);
   accel_.setZero(n_);
   accel2_.setZero(n_);
@@ -307,6 +333,7 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   qd_prev_.setZero(n_);
   tau_prev_.setZero(n_);
   resid_tau_.setZero(n_);
+  offset_.setZero(n_);
 
   // Torque usage of the nominal per interval (LambdaOptions::recovery_band), at the midpoint
   // where the planners impose their constraints (reachability.cpp).
@@ -330,11 +357,78 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
     }
     nominal_usage_[k] = static_cast<float>(usage);
   }
+  // Gravity and dynamic torque per interval midpoint (update_kappa), for nominal_ and braked_.
+  const std::size_t intervals = nu.size();
+  int_static_.resize(intervals * n_);
+  int_dynamic_.resize(intervals * n_);
+  int_dynamic_braked_.resize(intervals * n_);
+  kappa_.assign(intervals + 1, 1.0);
+  for (int which = 0; which < 2; ++which) {
+    const NominalProfile& prof = which == 0 ? nominal_ : braked_;
+    std::vector<double>& dyn = which == 0 ? int_dynamic_ : int_dynamic_braked_;
+    for (std::size_t k = 0; k < intervals; ++k) {
+      const double sm = 0.5 * (ns[k] + ns[k + 1]);
+      const double xm = 0.5 * (prof.x()[k] + prof.x()[k + 1]);
+      path_.evaluate(sm, point_);
+      accel_.setZero();
+      tmp2_.setZero();
+      inverse_dynamics(point_.q, tmp2_, accel_, tmp_);
+      tmp2_ = point_.d1 * std::sqrt(xm);
+      accel_ = point_.d1 * prof.u()[k] + point_.d2 * xm;
+      Eigen::VectorXd full(n_);
+      inverse_dynamics(point_.q, tmp2_, accel_, full);
+      for (int i = 0; i < n_; ++i) {
+        int_static_[k * n_ + i] = tmp_[i];
+        dyn[k * n_ + i] = full[i] - tmp_[i];
+      }
+    }
+  }
   path_.evaluate(0.0, point_);
   accel_.setZero();
   tmp_.setZero();
   tmp2_.setZero();
   reset();
+}
+
+// kappa_k = min(1, min_i lambda (tau~lim_i - tau_s,i) / tau_d,i) over the joints the nominal
+// loads at node k (the limit on the side tau_d points to): the largest scale of x0 at which a
+// robot whose dynamic torque is 1/lambda times the model's (the ratio law's estimate,
+// Hollerbach time scaling: tau_d scales with x) still fits the limits there. kappa = lambda
+// where the nominal is at a torque limit, up to 1 where it has slack (a velocity-limited
+// cruise, a stretch the derivative weighting slowed): a model error slows only what the
+// dynamics limit (measured on the identified paper path, +20 % inertia, 1e-8 plan: a uniform
+// lambda x0 lost 0.041 s on the middle of the path, +13.6 % over the true optimum).
+void PathVelocityController::update_kappa(bool braked) {
+  const std::vector<double>& dyn = braked ? int_dynamic_braked_ : int_dynamic_;
+  const std::size_t intervals = kappa_.size() - 1;
+  double prev = 1.0;  // kappa of the interval before node k
+  for (std::size_t k = 0; k <= intervals; ++k) {
+    double kap = 1.0;
+    if (k < intervals) {
+      for (int i = 0; i < n_; ++i) {
+        const double ts = int_static_[k * n_ + i], td = dyn[k * n_ + i], off = std::abs(offset_[i]);
+        if (td > 0.0) {
+          kap = std::min(kap, lambda_ * std::max(tau_hi_[i] - ts - off, 0.0) / td);
+        } else if (td < 0.0) {
+          kap = std::min(kap, lambda_ * std::min(tau_lo_[i] - ts + off, 0.0) / td);
+        }
+      }
+      kap = std::clamp(kap, lambda_, 1.0);
+    }
+    kappa_[k] = std::min(prev, kap);
+    prev = kap;
+  }
+}
+
+void PathVelocityController::refresh_reference(bool follow_offsets) {
+  // Rebuilt when lambda or the nominal changed, and, if follow_offsets, every step while
+  // lambda < 1 (the residual offsets move); with lambda = 1 the reference is the nominal.
+  const bool changed = reference_lambda_ != lambda_ || reference_margin_ != margin_active_;
+  if (!changed && !(follow_offsets && lambda_ < 1.0)) return;
+  update_kappa(margin_active_);
+  reference_.assign_scaled(active(), kappa_);
+  reference_lambda_ = lambda_;
+  reference_margin_ = margin_active_;
 }
 
 void PathVelocityController::reset(double sigma, double sigma_dot, double lambda) {
@@ -353,6 +447,9 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   lambda_joint_ = -1;
   clip_streak_ = 0;
   streak_evidence_ = false;
+  offset_.setZero();
+  reference_lambda_ = -1.0;  // forces the rebuild
+  refresh_reference(false);
   have_prev_ = false;
   hint_ = 0;
   integral_.setZero();
@@ -470,7 +567,17 @@ void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
       if (fp < 0.0) std::swap(l, u);
       khi = std::min(khi, u);
     }
-    if (has_vel) sd_max = std::min(sd_max, options_.velocity_limit[i] / std::abs(fp));
+  }
+  if (has_vel) {
+    // The speed cap is for the end of the period, so it is taken where the reference will
+    // be then (sigma + sigma_dot h). Taken at the current sigma it lags a rising limit curve
+    // by a period (measured on the identified paper path: the reference 3-5 % under the
+    // velocity limit over a fifth of the path) and overshoots a falling one.
+    path_.evaluate(std::min(1.0, sigma_ + sigma_dot_ * options_.period_s), point_ahead_);
+    for (int i = 0; i < n_; ++i) {
+      const double fp = point_ahead_.d1[i];
+      if (std::abs(fp) > 1e-12) sd_max = std::min(sd_max, options_.velocity_limit[i] / std::abs(fp));
+    }
   }
   if (has_vel && std::isfinite(sd_max)) {
     khi = std::min(khi, (sd_max - sigma_dot_) / options_.period_s);
@@ -653,9 +760,12 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       accel_[i] = (qd[i] - qd_prev_[i]) / h;
     }
     inverse_dynamics(tmp_, tmp2_, accel_, resid_tau_);
+    const double a = std::min(1.0, h / std::max(options_.lambda.residual_filter_s, h));
     for (int i = 0; i < n_; ++i) {
       const bool scaled = std::isfinite(half_range_[i]) && half_range_[i] > 0.0;
-      resid_tau_[i] = scaled ? std::abs(tau_prev_[i] - resid_tau_[i]) / half_range_[i] : 0.0;
+      const double res = tau_prev_[i] - resid_tau_[i];
+      offset_[i] += a * (res - offset_[i]);
+      resid_tau_[i] = scaled ? std::abs(res) / half_range_[i] : 0.0;
       r.model_residual = std::max(r.model_residual, resid_tau_[i]);
     }
   } else {
@@ -669,8 +779,15 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   r.error = r.q_ref - q;
   e_dot_ = r.qd_ref - qd;
   const NominalProfile::Point nom = active().at(sigma_, hint_);
-  r.x_ref = lambda_ * nom.x;
-  r.u_ref = lambda_ * nom.u;
+  // The residual offsets only move the reference outside braking stretches (and before the
+  // frozen end): lowering the braking curve under a reference that is braking on it asks for
+  // more deceleration than there is (theory §1.6 rule 2; measured on the identified paper
+  // path, +20 % inertia: the reference rose above its curve and reached the end at 0.3/s).
+  refresh_reference(nom.u >= 0.0 && sigma_ <= 1.0 - options_.lambda.freeze_distance);
+  std::size_t ref_hint = hint_;  // same nodes
+  const NominalProfile::Point ref = reference_.at(sigma_, ref_hint);
+  r.x_ref = ref.x;
+  r.u_ref = ref.u;
   r.t_nominal = nom.t;
 
   if (!started_ && !r.flags.finished) {
@@ -716,7 +833,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   } else {
     const double sd2 = sigma_dot_ * sigma_dot_;
     double ff = r.u_ref;
-    if (options_.end.weight_braking_feedforward && nom.u < 0.0 && sd2 < r.x_ref) {
+    if (options_.end.weight_braking_feedforward && ref.u < 0.0 && sd2 < r.x_ref) {
       ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;
     }
     v = ff + 0.5 * options_.alpha * (r.x_ref - sd2);
@@ -730,7 +847,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     // further above the curve than the reference is now (on it, from on or below it). On
     // linear stretches the cap is inactive: eq. (18) gives e_{k+1} = e_k (1 - alpha dsigma).
     const double above = std::max(sd2 - r.x_ref, 0.0);
-    v = std::min(v, active().landing_acceleration(sigma_, sigma_dot_, h, lambda_, above, hint_));
+    v = std::min(v, reference_.landing_acceleration(sigma_, sigma_dot_, h, 1.0, above, hint_));
     const EndOptions& e = options_.end;
     if (e.creep_speed_per_s > 0.0 && sigma_ < 1.0 && sigma_dot_ < e.creep_speed_per_s &&
         v < e.creep_accel_per_s2) {
@@ -787,8 +904,15 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   // asks for more deceleration (theory §1.6 rule 2).
   if (!margin_active_ && options_.braking_margin > 0.0 &&
       (options_.braking_margin_always || counters_.lambda_cuts > 0)) {
+    update_kappa(true);
+    trial_.assign_scaled(braked_, kappa_);
     std::size_t k = hint_;
-    if (sigma_dot_ * sigma_dot_ <= lambda_ * braked_.at(sigma_, k).x) margin_active_ = true;
+    if (sigma_dot_ * sigma_dot_ <= trial_.at(sigma_, k).x) {
+      margin_active_ = true;
+      std::swap(reference_, trial_);  // built for braked_ and lambda_: no rebuild needed
+      reference_lambda_ = lambda_;
+      reference_margin_ = true;
+    }
   }
 
   ++counters_.steps;

@@ -66,6 +66,14 @@ class NominalProfile {
   /// braking phase to the inner loop's feedback (PvcOptions::braking_margin).
   NominalProfile with_braking_margin(double m) const;
 
+  /// Rebuilds this profile in place as the PVC's reference (no allocation once it has
+  /// base's size): x_A = kappa_k x0 at node k (kappa in (0, 1], one per node), then
+  /// x(s) = min(x_A(s), x(s + ds) + 2 d ds) backwards from s = 1, with d the deceleration of
+  /// the next braking interval (u0 < 0) carried backwards, min(kappa_k, kappa_k+1) |u0|, so
+  /// that every braking stretch is entered in time to decelerate at its scaled rate. With
+  /// kappa = lambda everywhere the result is lambda x0 exactly.
+  void assign_scaled(const NominalProfile& base, const std::vector<double>& kappa);
+
   double traverse_time_s() const { return t_.empty() ? 0.0 : t_.back(); }
   double x_max() const { return x_max_; }
   bool empty() const { return s_.empty(); }
@@ -171,6 +179,12 @@ struct LambdaOptions {
   /// model: residual <= 0.6 % while the start clips, lambda cut to 0.90 with the gate off,
   /// +6.4 % time; +20 % inertia: about 15 %). 0 = no gate (the plain ratio law).
   double model_error_threshold = 0.03;
+  /// Time constant [s] of the low-pass filtered, signed model-residual torque per joint
+  /// (the torque the model does not explain: an unmodelled payload's gravity, friction
+  /// error). Its magnitude is taken off both sides of each joint's budget when the reference
+  /// is scaled (PathVelocityController::update_kappa), so that a static error on a joint that
+  /// did not cause the cut still finds its torque.
+  double residual_filter_s = 0.05;
 };
 
 /// End-of-path handling (theory §1.4, an easy-to-miss stall). All three remedies are on by
@@ -393,6 +407,17 @@ class PathVelocityController {
   JointPath path_;
   NominalProfile nominal_;
   NominalProfile braked_;  // nominal_ with the braking margin (same nodes: hints are shared)
+  // The reference lambda-scaled from active() (NominalProfile::assign_scaled), the lambda and
+  // nominal it was built for, and a scratch copy for the braking-margin switch-in test.
+  NominalProfile reference_, trial_;
+  double reference_lambda_ = 1.0;
+  bool reference_margin_ = false;
+  // Per interval of the nominal, at its midpoint (interval-major, dof each): the gravity
+  // torque tau_s = ID(q, 0, 0) and the rest of the torque of nominal_ / braked_ there; and the
+  // per-node scales kappa of the reference (update_kappa).
+  std::vector<double> int_static_, int_dynamic_, int_dynamic_braked_, kappa_;
+  void update_kappa(bool braked);
+  void refresh_reference(bool follow_offsets);
   std::unique_ptr<TorqueModel> model_;
   const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (allocation-free ID)
   PvcOptions options_;
@@ -407,6 +432,7 @@ class PathVelocityController {
   bool have_prev_ = false;        // q_prev_/qd_prev_/tau_prev_ hold the last period
   Eigen::VectorXd q_prev_, qd_prev_, tau_prev_;
   Eigen::VectorXd resid_tau_;  // per joint: model residual of the last period / half range
+  Eigen::VectorXd offset_;     // per joint: low-pass filtered signed residual torque [N m]
   std::size_t hint_ = 0;
   Eigen::VectorXd integral_;  // int e dt per joint [rad s]
   PvcCounters counters_;
@@ -419,6 +445,7 @@ class PathVelocityController {
   // itself (LambdaOptions::recovery_band).
   std::vector<float> nominal_usage_;
   PathPoint point_;
+  PathPoint point_ahead_;  // f' one period ahead (velocity cap of kinematic_bounds)
   Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
   PvcStep step_;
 };

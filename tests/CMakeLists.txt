@@ -36,6 +36,7 @@ optrack_add_test(sim_scene_test SOURCES sim/scene_test.cpp LIBS optrack_sim optr
 optrack_add_test(sim_jr3_test SOURCES sim/jr3_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_identification_run_test SOURCES sim/identification_run_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_tracking_run_test SOURCES sim/tracking_run_test.cpp LIBS optrack_sim optrack_api)
+optrack_add_test(sim_identified_path_tracking_test SOURCES sim/identified_path_tracking_test.cpp LIBS optrack_sim optrack_api)
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)

@@ -1,0 +1,166 @@
+// Issue 6 targets on the paper's own pipeline: the path identified on preset:paper by the
+// contact-force slide (sim::run_identification), optimised for the IRB140 with its model and
+// limits and the pipeline's derivative weight, tracked with PVC on the Bullet IRB140.
+// Regression for the failure measured in session 1: an identified path fitted through its
+// noisy samples made the optimum follow f'' noise (a jagged plan, the PVC 88 % slower).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "optrack/api/identification_json.hpp"
+#include "optrack/api/problem_json.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/engine/robot.hpp"
+#include "optrack/engine/solve.hpp"
+#include "optrack/sim/bar.hpp"
+#include "optrack/sim/identification_run.hpp"
+#include "optrack/sim/tracking_run.hpp"
+
+namespace {
+
+using optrack::sim::TrackingRunOptions;
+using optrack::sim::TrackingRunResult;
+using optrack::sim::TrackingRunStatus;
+
+constexpr double kPipelineWeight = 1e-8;  // optrack pipeline's default (+2.7 % over pure)
+
+struct Fixture {
+  optrack::api::ProblemRequest request;
+  optrack::engine::SolveResult plan;
+  optrack::engine::RobotDescription robot;
+  double pure_time_s = 0.0;
+};
+
+const Fixture& fixture() {
+  static const std::unique_ptr<Fixture> f = [] {
+    auto fx = std::make_unique<Fixture>();
+    optrack::sim::IdentificationRunOptions id;
+    id.bar = optrack::sim::preset_bar("paper");
+    id.keep_samples = false;
+    const optrack::engine::RobotDescription irb140 = optrack::api::builtin_robot("irb140");
+    const optrack::sim::IdentificationResult ir = optrack::sim::run_identification(irb140, id);
+    if (ir.status != optrack::engine::IdentificationStatus::kCompleted) {
+      throw std::runtime_error("identification failed: " + ir.message);
+    }
+    const nlohmann::json path = optrack::api::identified_path_json(ir.path);
+    const nlohmann::json body = {{"name", "identified"},
+                                 {"q", path["q"]},
+                                 {"t", path["t"]},
+                                 {"model", {{"robot", "irb140"}}},
+                                 {"options", {{"derivative_weight", kPipelineWeight}}}};
+    fx->request = optrack::api::parse_problem(body);
+    fx->plan = optrack::engine::solve(fx->request.problem, fx->request.options);
+    fx->pure_time_s = fx->plan.pure_time_s.value_or(0.0);
+    fx->robot = dynamic_cast<const optrack::engine::RigidBodyModel&>(*fx->request.problem.model).description();
+    return fx;
+  }();
+  return *f;
+}
+
+TrackingRunResult run(const TrackingRunOptions& o) {
+  const Fixture& f = fixture();
+  return optrack::sim::run_tracking_session(f.robot, f.robot, f.request.problem, f.plan, o);
+}
+
+void report(const char* what, const TrackingRunResult& r) {
+  const auto& t = r.tracking;
+  std::printf(
+      "[%s] %s: traverse %.4f s, planned %.4f s (%+.2f %%)%s, max dev %.3f mm, rms %.3f mm, torque sat "
+      "%.3f, on a limit %.3f, lambda_min %.3f, violations %ld, end overshoot %.3f mm\n  %s\n",
+      what, optrack::sim::to_string(r.status), t.traverse_time_s, t.planned_time_s,
+      100.0 * (t.traverse_time_s / t.planned_time_s - 1.0),
+      t.true_model_time_s ? (", true optimum " + std::to_string(*t.true_model_time_s) + " s (" +
+                             std::to_string(100.0 * (t.traverse_time_s / *t.true_model_time_s - 1.0)) + " %)")
+                                .c_str()
+                          : "",
+      1e3 * t.max_deviation_m, 1e3 * t.rms_deviation_m, t.saturation_fraction, t.limit_fraction,
+      t.lambda_min, t.torque_violations, 1e3 * t.max_end_overshoot_m, t.slowdown_summary.c_str());
+}
+
+TEST(IdentifiedPathTracking, PlanIsSmooth) {
+  const Fixture& f = fixture();
+  ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;
+  // The noise-following plan of session 1 changed the sign of sddot 165 times in 600
+  // intervals and took 0.656 s; the smoothed path's plan is a few bang-bang arcs.
+  const auto& u = f.plan.profile.u;
+  int flips = 0;
+  for (std::size_t k = 1; k < u.size(); ++k) flips += (u[k] > 0.0) != (u[k - 1] > 0.0);
+  std::printf("plan: %.4f s (pure %.4f s), %zu nodes, %d sign changes of sddot\n",
+              f.plan.traverse_time_s, f.pure_time_s, u.size(), flips);
+  EXPECT_LT(flips, 40);
+  EXPECT_LT(f.pure_time_s, 0.5);
+}
+
+TEST(IdentifiedPathTracking, ExactModelMeetsTheTargets) {
+  const TrackingRunResult r = run(TrackingRunOptions{});
+  report("exact", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_LE(std::abs(r.tracking.traverse_time_s / r.tracking.planned_time_s - 1.0), 0.02);
+  EXPECT_LE(r.tracking.max_deviation_m, 0.5e-3);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+  // With the exact model the sampling lag at the start is no evidence of a slow robot.
+  EXPECT_EQ(r.tracking.lambda_min, 1.0);
+}
+
+class IdentifiedPathMismatch : public ::testing::TestWithParam<int> {};
+
+TEST_P(IdentifiedPathMismatch, EndReachedWithinTolerances) {
+  TrackingRunOptions o;
+  if (GetParam() == 0) {
+    o.inertia_scale = 1.2;
+  } else {
+    o.payload.mass_kg = 1.0;
+  }
+  const Fixture& f = fixture();
+  optrack::engine::SolveOptions so = f.request.options;
+  so.derivative_weight = 0.0;
+  const optrack::engine::SolveResult truth =
+      optrack::engine::solve(optrack::sim::true_model_problem(f.request.problem, o), so);
+  ASSERT_EQ(truth.status, optrack::engine::SolveStatus::kOptimal) << truth.message;
+  o.true_model_time_s = truth.traverse_time_s;
+  const TrackingRunResult r = run(o);
+  report(GetParam() == 0 ? "+20 % inertia" : "1 kg payload", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+  EXPECT_LE(r.tracking.traverse_time_s, 1.10 * truth.traverse_time_s);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Targets, IdentifiedPathMismatch, ::testing::Values(0, 1),
+                         [](const ::testing::TestParamInfo<int>& i) {
+                           return i.param == 0 ? std::string("Inertia20pct") : std::string("Payload1kg");
+                         });
+
+TEST(IdentifiedPathTracking, DisturbanceNearTheEndDoesNotStall) {
+  TrackingRunOptions o;
+  // 50 N m against joint 1's motion (it turns positive and brakes at -250 N m into the end)
+  // for 20 ms at 90 % of the planned time: the path must not stall short of the end
+  // (theory §1.4). (The same pulse *with* the motion cannot be braked out, the drive being at
+  // its limit already: the TCP then runs 3.6 mm past the end.)
+  optrack::engine::TorquePulse p;
+  p.start_s = 0.9 * fixture().plan.traverse_time_s;
+  p.duration_s = 0.02;
+  p.torque_nm = Eigen::VectorXd::Zero(6);
+  p.torque_nm[0] = -50.0;
+  o.disturbances.push_back(p);
+  const TrackingRunResult r = run(o);
+  report("disturbance near the end", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_TRUE(r.tracking.reached_end);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+TEST(IdentifiedPathTracking, TwelveMillisecondPeriod) {
+  TrackingRunOptions o;
+  o.period_s = 0.012;
+  const TrackingRunResult r = run(o);
+  report("12 ms", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+  EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+}
+
+}  // namespace

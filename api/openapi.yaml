@@ -695,6 +695,9 @@ components:
         limit_fraction:
           type: number
           description: share of the periods before the end with a joint at its torque limit or the reference at a joint velocity limit
+        planned_limit_fraction:
+          type: number
+          description: the plan's own share of time on a torque or velocity limit (derivative weighting lowers it on purpose)
         lambda_min: {type: number}
         torque_violations: {type: integer}
         slowdown_summary: {type: string}

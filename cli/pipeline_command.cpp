@@ -208,7 +208,8 @@ int run_pipeline(int argc, char** argv) {
                  fmt("%+.1f %%", 100 * (tt / *tr.tracking.true_model_time_s - 1))).c_str());
   }
   std::printf("%-38s %10s %12s\n", "torque saturation share", "-", fmt("%.3f", tr.tracking.saturation_fraction).c_str());
-  std::printf("%-38s %10s %12s\n", "share on a torque or velocity limit", "~1", fmt("%.3f", tr.tracking.limit_fraction).c_str());
+  std::printf("%-38s %10s %12s\n", "share on a limit: plan / tracked", "-",
+              (fmt("%.2f", tr.tracking.planned_limit_fraction) + " / " + fmt("%.2f", tr.tracking.limit_fraction)).c_str());
   std::printf("%-38s %10s %12s\n", "lambda_min / torque violations", "-",
               (fmt("%.3f", tr.tracking.lambda_min) + " / " + std::to_string(tr.tracking.torque_violations)).c_str());
   std::printf("%-38s %10s %12s\n", "real-time factor (identif./tracking)", "-",

@@ -129,6 +129,7 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["ring_min_clearance_m"] = num(t.ring_min_clearance_m);
   j["saturation_fraction"] = t.saturation_fraction;
   j["limit_fraction"] = t.limit_fraction;
+  j["planned_limit_fraction"] = t.planned_limit_fraction;
   j["max_tracking_error_rad"] = vec(t.max_tracking_error_rad);
   j["lambda_min"] = t.lambda_min;
   j["torque_violations"] = t.torque_violations;

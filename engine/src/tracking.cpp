@@ -232,6 +232,36 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   const Eigen::VectorXd& tmax = options.pvc.torque_max;
   const Eigen::VectorXd& rlo = pvc.reduced_torque_min();
   const Eigen::VectorXd& rhi = pvc.reduced_torque_max();
+  {
+    // The plan's own share of time on a limit (same test as limit_fraction, at each
+    // interval's midpoint with the controller's model): what the tracked share compares to.
+    const std::vector<double>& ns = plan.nominal.s();
+    const std::vector<double>& nx = plan.nominal.x();
+    const std::vector<double>& nu = plan.nominal.u();
+    const std::vector<double>& nt = plan.nominal.t();
+    const Eigen::VectorXd& vlim = options.pvc.velocity_limit;
+    double on = 0.0;
+    for (std::size_t k = 0; k + 1 < ns.size(); ++k) {
+      const double xm = 0.5 * (nx[k] + nx[k + 1]);
+      const PathPoint pp = plan.path.evaluate(0.5 * (ns[k] + ns[k + 1]));
+      const Eigen::VectorXd qd = pp.d1 * std::sqrt(xm);
+      const Eigen::VectorXd tau = controller_model.inverse_dynamics(pp.q, qd, pp.d1 * nu[k] + pp.d2 * xm);
+      bool lim = false;
+      for (int i = 0; i < n && !lim; ++i) {
+        const double hr = 0.5 * (rhi[i] - rlo[i]);
+        if (std::isfinite(hr) && (tau[i] >= rhi[i] - options.at_limit_tolerance * hr ||
+                                  tau[i] <= rlo[i] + options.at_limit_tolerance * hr)) {
+          lim = true;
+        }
+        if (i < vlim.size() && std::isfinite(vlim[i]) &&
+            std::abs(qd[i]) >= (1.0 - options.at_limit_tolerance) * vlim[i]) {
+          lim = true;
+        }
+      }
+      if (lim) on += nt[k + 1] - nt[k];
+    }
+    res.planned_limit_fraction = nt.back() > 0.0 ? on / nt.back() : 0.0;
+  }
 
   auto add_event = [&](double t, double sigma, TrackingEventKind kind, int joint, double value) {
     if (res.events.size() < options.max_events) {

@@ -184,6 +184,10 @@ struct TrackingResult {
   /// velocity-limited plan (the IRB140 with its datasheet speeds) the torque share alone is
   /// small by construction.
   double limit_fraction = 0.0;
+  /// The same share for the plan itself (its time on a torque or velocity limit, judged at
+  /// each interval's midpoint with the controller's model): derivative weighting takes a plan
+  /// off its limits on purpose, so limit_fraction is to be read against this.
+  double planned_limit_fraction = 0.0;
   Eigen::VectorXd max_tracking_error_rad;  ///< per joint, max |q_ref - q| at the samples
   double lambda_min = 1.0;
   double lambda_final = 1.0;

@@ -798,6 +798,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
 
   // 2. Internal controller tau = beta1 sigma_ddot + beta2.
   compute_betas(q, qd);
+  if (options_.disturbance_compensation) r.beta2 += offset_;
 
   // 3. Bounds (eqs. 15-17), crossed bounds (theory §1.5).
   double lo, hi;

@@ -553,7 +553,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     const Slowdown& s = res.slowdowns[k];
     sum += k == 0 ? "; biggest losses: " : ", ";
     sum += fmt("%.4f", s.time_lost_s) + " s " + to_string(s.reason);
-    if (s.joint >= 0) sum += " joint " + std::to_string(s.joint) + " (0-based)";
+    if (s.joint >= 0) sum += " joint " + std::to_string(s.joint + 1);  // axis number, as in the JSON
     sum += " on sigma [" + fmt("%.3f", s.sigma_begin) + ", " + fmt("%.3f", s.sigma_end) + "]";
   }
   if (res.message.empty()) res.message = sum;

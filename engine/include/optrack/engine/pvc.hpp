@@ -278,6 +278,11 @@ struct PvcOptions {
   double braking_margin = 0.05;
   /// Use the braking margin from the start, not only after a lambda cut.
   bool braking_margin_always = false;
+  /// Add the filtered model residual (LambdaOptions::residual_filter_s) to beta2: a
+  /// disturbance observer that feeds the torque the model does not explain forward, inside
+  /// the torque bounds (the sigma_ddot interval is computed with it, so the commanded torque
+  /// still never leaves the limits).
+  bool disturbance_compensation = true;
 
   /// Throws std::invalid_argument naming the field. dof = expected vector size.
   void validate(int dof) const;

@@ -446,7 +446,6 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   stop_requested_ = false;
   lambda_joint_ = -1;
   clip_streak_ = 0;
-  streak_evidence_ = false;
   offset_.setZero();
   reference_lambda_ = -1.0;  // forces the rebuild
   refresh_reference(false);
@@ -653,15 +652,16 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   // Only a *torque* bound clipping is evidence about the dynamics: a velocity or acceleration
   // cap (upper_joint == -2) clips a reference that is exactly where the plan put it.
   const bool torque_clip = f.clipped_upper && !f.crossed && step_.upper_joint >= 0;
-  clip_streak_ = torque_clip ? clip_streak_ + 1 : 0;
-  // Evidence on the clipping joint itself: a joint whose Coulomb friction flips inside a
-  // period shows a residual of up to 2 Fc / half range (IRB140 wrist: 0.3) with an exact model.
-  streak_evidence_ =
-      torque_clip && (streak_evidence_ || lo.model_error_threshold <= 0.0 ||
-                      resid_tau_[step_.upper_joint] > lo.model_error_threshold);
+  // Evidence on the clipping joint itself, in every period of the streak: a joint whose
+  // Coulomb friction flips inside a period shows a residual of up to 2 Fc / half range with
+  // an exact model (IRB140 wrist: 0.3; at 12 ms it alternates 0.01 / 0.15), which must not
+  // cut lambda for a clip of another joint.
+  const bool evidence = torque_clip && (lo.model_error_threshold <= 0.0 ||
+                                        resid_tau_[step_.upper_joint] > lo.model_error_threshold);
+  clip_streak_ = evidence ? clip_streak_ + 1 : 0;
   if (torque_clip) {
     if (lo.law == LambdaLaw::kRatio) {
-      if (clip_streak_ >= lo.cut_after_periods && streak_evidence_ &&
+      if (clip_streak_ >= lo.cut_after_periods &&
           x0 >= lo.min_x_fraction * active().x_max() && x0 > 0.0) {
         const double ratio = sigma_dot_ * sigma_dot_ / x0;
         const double cand = std::max(lo.lambda_min, ratio * (1.0 - lo.margin));
@@ -834,6 +834,15 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   } else {
     const double sd2 = sigma_dot_ * sigma_dot_;
     double ff = r.u_ref;
+    if (ref.u >= 0.0) {
+      // Where the reference's acceleration grows inside the period (a convex x_r: the plan
+      // speeding up along a rising velocity cap, or out of a cruise) u at the start of the
+      // period lags; its value half a period ahead is the period's mean to first order
+      // (measured on the identified paper path: the reference 1-3 % under x_r in x over a
+      // fifth of the path). Where it falls (accelerate -> brake) the landing cap below acts.
+      std::size_t mid_hint = ref_hint;
+      ff = std::max(ff, reference_.at(sigma_ + 0.5 * sigma_dot_ * h, mid_hint).u);
+    }
     if (options_.end.weight_braking_feedforward && ref.u < 0.0 && sd2 < r.x_ref) {
       ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;
     }

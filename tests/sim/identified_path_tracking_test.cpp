@@ -161,6 +161,9 @@ TEST(IdentifiedPathTracking, TwelveMillisecondPeriod) {
   ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
   EXPECT_EQ(r.tracking.torque_violations, 0);
   EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+  // Exact model: the wrist's friction flips at 12 ms are no evidence of a model error.
+  EXPECT_EQ(r.tracking.lambda_min, 1.0);
+  EXPECT_LE(r.tracking.traverse_time_s, 1.02 * r.tracking.planned_time_s);
 }
 
 }  // namespace

@@ -161,23 +161,21 @@ struct LambdaOptions {
   /// velocity-limited middle, the final braking was 5 % short of torque and the reference
   /// reached the end at sigma_dot = 0.2/s, 8.6 mm overshoot). 1 = recover anywhere.
   double recovery_band = 0.1;
-  /// Ratio law: cut only once a torque bound has clipped the command in this many
-  /// consecutive periods (>= 1). A model error is persistent; a lag that the sampling alone
-  /// makes (sigma_ddot held over a period while the torque-limited optimum changes inside
-  /// it, largest when a short plan accelerates from rest in a few periods) clears within a
-  /// period or two. Measured on the identified paper path (exact model, 0.30 s plan, 4 ms):
-  /// with 1 the start transient cut lambda to 0.91 for the rest of the path (+5.7 % time);
-  /// the clip there lasts 3 periods. A real error (+20 % inertia) clips for the whole
-  /// accelerating phase and is cut 3 periods later, deeper by what the lag added meanwhile.
+  /// Ratio law: cut only after this many consecutive periods (>= 1) in which a torque bound
+  /// clipped the command *and* the clipping joint showed a model error (its model residual,
+  /// PvcStep::model_residual per joint: the held torque minus the model's inverse dynamics of
+  /// the measured mean acceleration at the period's mean state, as a fraction of the joint's
+  /// half range, above model_error_threshold). A model error is persistent and shows in the
+  /// residual; the lag that the sampling alone makes (sigma_ddot held over a period while the
+  /// torque-limited optimum changes inside it, largest when a short plan accelerates from
+  /// rest in a few periods) does not, and a wrist joint whose Coulomb friction flips inside a
+  /// period shows a residual of up to 2 Fc / half range for one period. Measured on the
+  /// identified paper path: exact model, plain ratio law: lambda cut to 0.91 by the start
+  /// transient (+5.7 % time), residual there <= 0.6 %; +20 % inertia: about 15 % on joint 1
+  /// through the whole acceleration; exact model at 12 ms: wrist residual alternating 0.01 /
+  /// 0.15 (a one-period evidence rule cut lambda to 0.74 there).
   int cut_after_periods = 2;
-  /// Ratio law: cut only with evidence of a model error, i.e. while the last period's motion
-  /// is not what the model predicts: the model-residual torque (PvcStep::model_residual,
-  /// the held torque minus the model's inverse dynamics of the measured mean acceleration at
-  /// the period's mean state, as a fraction of the joint's half range) of the clipping joint
-  /// above this in a period of the current clipping streak. Without it the sampling lag of
-  /// an exact model is read as a slow robot (measured on the identified paper path, exact
-  /// model: residual <= 0.6 % while the start clips, lambda cut to 0.90 with the gate off,
-  /// +6.4 % time; +20 % inertia: about 15 %). 0 = no gate (the plain ratio law).
+  /// 0 = no evidence needed (the plain ratio law).
   double model_error_threshold = 0.03;
   /// Time constant [s] of the low-pass filtered, signed model-residual torque per joint
   /// (the torque the model does not explain: an unmodelled payload's gravity, friction
@@ -432,8 +430,7 @@ class PathVelocityController {
   double sigma_ = 0.0, sigma_dot_ = 0.0, lambda_ = 1.0;
   bool started_ = false, at_end_ = false, stop_requested_ = false, margin_active_ = false;
   int lambda_joint_ = -1;
-  int clip_streak_ = 0;  // consecutive periods with a torque bound clipping from above
-  bool streak_evidence_ = false;  // a model residual above the threshold during the streak
+  int clip_streak_ = 0;  // consecutive periods of a torque clip with model-error evidence
   bool have_prev_ = false;        // q_prev_/qd_prev_/tau_prev_ hold the last period
   Eigen::VectorXd q_prev_, qd_prev_, tau_prev_;
   Eigen::VectorXd resid_tau_;  // per joint: model residual of the last period / half range

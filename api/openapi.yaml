@@ -660,6 +660,14 @@ components:
             alpha: {type: number, exclusiveMinimum: 0}
             torque_reserve: {type: number, minimum: 0, maximum: 0.5}
             period_s: {type: number, minimum: 0.001, maximum: 0.02}
+            lambda_law:
+              type: string
+              enum: [ratio, rate, none]
+              description: adaptive path-velocity scaling (engine/include/optrack/engine/pvc.hpp, LambdaLaw); default ratio
+            lambda_min: {type: number, exclusiveMinimum: 0, maximum: 1}
+            disturbance_compensation:
+              type: boolean
+              description: feed the filtered model-residual torque forward inside the torque bounds (default true)
         disturbances:
           type: object
           properties:

@@ -23,6 +23,7 @@ namespace {
 const char* kTrackUsage =
     "usage: optrack track --plan RESULT.json [--payload-kg M] [--inertia-error F]\n"
     "                     [--friction-error F] [--alpha A] [--period-s H] [--reserve R]\n"
+    "                     [--lambda-law ratio|rate|none] [--disturbance-compensation on|off]\n"
     "                     [--log LOG.csv]\n"
     "Tracks the plan of `optrack optimise --out RESULT.json` (a rigid-body IRB140 problem)\n"
     "with Path Velocity Control on the simulated robot. --payload-kg: unmodelled mass at the\n"
@@ -57,7 +58,8 @@ int run_track(int argc, char** argv) {
   }
   static const std::vector<std::string> known = {"plan",  "payload-kg", "inertia-error",
                                                  "friction-error", "alpha", "period-s",
-                                                 "reserve", "log"};
+                                                 "reserve", "log", "lambda-law",
+                                                 "disturbance-compensation"};
   for (const auto& [k, v] : flags) {
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       return fail("unknown option --" + k + "\n" + kTrackUsage);
@@ -80,6 +82,23 @@ int run_track(int argc, char** argv) {
   if (!(o.alpha > 0.0)) return fail("--alpha: must be > 0");
   if (!(o.period_s > 0.0)) return fail("--period-s: must be > 0");
   if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");
+  if (flags.count("lambda-law")) {
+    const std::string& law = flags["lambda-law"];
+    if (law == "ratio") {
+      o.pvc.lambda.law = engine::LambdaLaw::kRatio;
+    } else if (law == "rate") {
+      o.pvc.lambda.law = engine::LambdaLaw::kRate;
+    } else if (law == "none") {
+      o.pvc.lambda.law = engine::LambdaLaw::kNone;
+    } else {
+      return fail("--lambda-law: must be ratio, rate or none");
+    }
+  }
+  if (flags.count("disturbance-compensation")) {
+    const std::string& dc = flags["disturbance-compensation"];
+    if (dc != "on" && dc != "off") return fail("--disturbance-compensation: must be on or off");
+    o.pvc.disturbance_compensation = dc == "on";
+  }
   o.inertia_scale = 1.0 + inertia_error;
   o.friction_scale = 1.0 + friction_error;
   // The unmodelled load as a point-like mass at the TCP (the paper's ring is carried there).

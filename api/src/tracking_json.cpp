@@ -42,6 +42,28 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         if (!(*h >= 0.001 && *h <= 0.02)) errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
         o.period_s = *h;
       }
+      if (auto law = internal::optional_string(*p, "lambda_law", "/pvc", errors)) {
+        if (*law == "ratio") {
+          o.pvc.lambda.law = engine::LambdaLaw::kRatio;
+        } else if (*law == "rate") {
+          o.pvc.lambda.law = engine::LambdaLaw::kRate;
+        } else if (*law == "none") {
+          o.pvc.lambda.law = engine::LambdaLaw::kNone;
+        } else {
+          errors.push_back({"/pvc/lambda_law", "must be one of ratio, rate, none"});
+        }
+      }
+      if (auto lm = internal::optional_number(*p, "lambda_min", "/pvc", errors)) {
+        if (!(*lm > 0 && *lm <= 1)) errors.push_back({"/pvc/lambda_min", "must be in (0, 1]"});
+        o.pvc.lambda.lambda_min = *lm;
+      }
+      if (auto dc = p->find("disturbance_compensation"); dc != p->end() && !dc->is_null()) {
+        if (!dc->is_boolean()) {
+          errors.push_back({"/pvc/disturbance_compensation", "must be true or false"});
+        } else {
+          o.pvc.disturbance_compensation = dc->get<bool>();
+        }
+      }
     }
   }
   if (auto d = j.find("disturbances"); d != j.end() && !d->is_null()) {

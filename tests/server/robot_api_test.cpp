@@ -121,6 +121,15 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
                         "application/json");
   ASSERT_EQ(bad_pvc->status, 422);
   EXPECT_EQ(body(bad_pvc)["errors"][0]["pointer"], "/pvc/alpha");
+  auto bad_law = c.Post("/v1/tracking-sessions",
+                        nlohmann::json{{"optimisation_id", opt_id},
+                                       {"pvc", {{"lambda_law", "fast"}, {"disturbance_compensation", "yes"}}}}
+                            .dump(),
+                        "application/json");
+  ASSERT_EQ(bad_law->status, 422);
+  EXPECT_EQ(body(bad_law)["errors"].size(), 2u) << bad_law->body;
+  EXPECT_EQ(body(bad_law)["errors"][0]["pointer"], "/pvc/lambda_law");
+  EXPECT_EQ(body(bad_law)["errors"][1]["pointer"], "/pvc/disturbance_compensation");
 
   auto tr = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt_id}, {"pace", "fast"}}.dump(),
                    "application/json");

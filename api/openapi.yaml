@@ -804,7 +804,7 @@ components:
         acceleration_scale: {type: number, exclusiveMinimum: 0, maximum: 1}
     Model:
       type: [object, "null"]
-      description: Constant model (inertia, viscous) or rigid-body model (robot, payload).
+      description: Constant model (inertia, viscous) or rigid-body model (robot, payload, armature).
       properties:
         inertia: {type: [array, "null"], items: {type: array, items: {type: number}}}
         viscous: {type: [array, "null"], items: {type: array, items: {type: number}}}
@@ -814,6 +814,10 @@ components:
           properties:
             mass_kg: {type: number, minimum: 0}
             com_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+        armature:
+          type: string
+          enum: [link_inertia, reflected_rotor]
+          description: how the joints' armature enters M(q); default link_inertia, the simulated robot's (docs/robot-format.md)
     Options:
       type: object
       properties:

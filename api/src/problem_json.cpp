@@ -111,7 +111,22 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       if (model.contains("payload") && !model["payload"].is_null()) {
         payload = parse_payload_json(model["payload"], "/model/payload");
       }
-      out.problem.model = std::make_unique<engine::RigidBodyModel>(*robot, payload);
+      // Default: the armature as link inertia, which is how the simulated robot (Bullet, the
+      // robot optrack tracks on) has it, so that a plan is exact for it; "reflected_rotor" is
+      // the physical model of a real geared drive (docs/robot-format.md, "Armature").
+      engine::RigidBodyModelOptions mo;
+      mo.armature = engine::ArmatureModel::kLinkInertia;
+      if (model.contains("armature") && !model["armature"].is_null()) {
+        const auto& a = model["armature"];
+        if (a == "reflected_rotor") {
+          mo.armature = engine::ArmatureModel::kReflectedRotor;
+        } else if (a == "link_inertia") {
+          mo.armature = engine::ArmatureModel::kLinkInertia;
+        } else {
+          errors.push_back({"/model/armature", "must be \"reflected_rotor\" or \"link_inertia\""});
+        }
+      }
+      out.problem.model = std::make_unique<engine::RigidBodyModel>(*robot, payload, mo);
       out.model_kind = "rigid_body";
       out.robot_name = robot->name;
     } catch (const ValidationError& e) {
@@ -332,6 +347,10 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   return out;
 }
 
+const char* armature_name(engine::ArmatureModel a) {
+  return a == engine::ArmatureModel::kLinkInertia ? "link_inertia" : "reflected_rotor";
+}
+
 nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
                                 const engine::SolveResult& result, double solve_time_s) {
   nlohmann::json problem = request;
@@ -344,6 +363,9 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
   problem.erase("path_id");
   if (!problem.contains("model") || problem["model"].is_null()) {
     if (parsed.model_kind == "rigid_body") problem["model"] = {{"robot", parsed.robot_name}};
+  }
+  if (const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(parsed.problem.model.get())) {
+    problem["model"]["armature"] = armature_name(rb->options().armature);
   }
   const auto& lim = parsed.problem.limits;
   auto vec = [](const std::optional<Eigen::VectorXd>& v) {

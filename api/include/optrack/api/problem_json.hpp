@@ -7,6 +7,7 @@
 #include "optrack/api/path_json.hpp"
 #include "optrack/api/validation.hpp"
 #include "optrack/engine/problem.hpp"
+#include "optrack/engine/robot.hpp"
 #include "optrack/engine/solve.hpp"
 
 
@@ -30,6 +31,10 @@ struct ProblemRequest {
 /// model without limits uses the robot's limits. Throws ValidationError listing every problem
 /// with a JSON pointer (e.g. "/limits/torque_max/3").
 ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples = nullptr);
+
+/// "reflected_rotor" | "link_inertia": the JSON name of a rigid-body model's armature option
+/// (problem "model": {"armature": ...}; the Bullet robot has the armature as link inertia).
+const char* armature_name(engine::ArmatureModel a);
 
 /// Small result summary (also stored on the job row).
 nlohmann::json summary_json(const engine::SolveResult& result, double solve_time_s);

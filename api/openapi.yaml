@@ -694,7 +694,7 @@ components:
         pure_time_s: {type: [number, "null"]}
         true_model_time_s:
           type: [number, "null"]
-          description: time-optimal traverse time of the true (mismatched) robot, when computed (optrack track / pipeline); null otherwise
+          description: time-optimal traverse time of the true (mismatched) robot of a session with disturbances (inertia, friction, payload), solved before the session starts; null without a mismatch or if that solve failed
         time_vs_true_model: {type: [number, "null"]}
         max_deviation_m: {type: [number, "null"]}
         rms_deviation_m: {type: [number, "null"]}

@@ -13,7 +13,7 @@ std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database
   std::map<std::string, std::unique_ptr<JobRunner>> runners;
   runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path});
   runners[kIdentificationKind] = make_identification_runner(db, robot);
-  runners[kTrackingKind] = make_tracking_runner(db, robot, telemetry);
+  runners[kTrackingKind] = make_tracking_runner(db, robot, telemetry, options.solver_path);
   return runners;
 }
 

@@ -6,6 +6,7 @@
 #include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optimisation.hpp"
+#include "solver_process.hpp"
 #include "optrack/api/problem_details.hpp"
 #include "optrack/api/robot_json.hpp"
 #include "optrack/api/tracking_json.hpp"
@@ -17,6 +18,7 @@ namespace {
 struct Plan {
   api::ProblemRequest parsed;
   engine::SolveResult solution;
+  nlohmann::json problem_json;  // the problem as solved (the optimisation's stored result)
 };
 
 Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
@@ -32,7 +34,7 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
                         "optimisation " + optimisation_id + " is " + rec->state);
   }
   const auto full = nlohmann::json::parse(*jobs.result(optimisation_id));
-  Plan p{api::parse_problem(full.at("problem")), api::solution_from_json(full.at("solution"))};
+  Plan p{api::parse_problem(full.at("problem")), api::solution_from_json(full.at("solution")), full.at("problem")};
   if (p.parsed.model_kind != "rigid_body" || p.parsed.problem.path.dof() != 6) {
     throw api::ApiError(api::ProblemDetails{422, "plan_not_for_robot", "The plan is not for the IRB140",
                                             "tracking needs a plan computed with the rigid-body IRB140 model",
@@ -41,10 +43,25 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
   return p;
 }
 
+// The pure time optimum of the session's *true* robot (sim::true_model_problem) as a
+// problem JSON for the solver child: the mismatched description, the combined payload, the
+// armature as the simulation has it. What a mismatch run is judged against.
+nlohmann::json true_model_request(const Plan& plan, const sim::TrackingRunOptions& o) {
+  const engine::Problem truth = sim::true_model_problem(plan.parsed.problem, o);
+  const auto& rb = dynamic_cast<const engine::RigidBodyModel&>(*truth.model);
+  nlohmann::json request = plan.problem_json;
+  request["name"] = request.value("name", std::string("plan")) + " (true robot)";
+  request["model"] = {{"robot", api::robot_to_json(rb.description())},
+                      {"payload", api::payload_to_json(rb.payload())},
+                      {"armature", api::armature_name(rb.options().armature)}};
+  request["options"]["derivative_weight"] = 0.0;
+  return request;
+}
+
 class TrackingRunner final : public JobRunner {
  public:
-  TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry)
-      : db_(db), robot_(robot), telemetry_(telemetry) {}
+  TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry, std::string solver_path)
+      : db_(db), robot_(robot), telemetry_(telemetry), solver_path_(std::move(solver_path)) {}
   std::string resource() const override { return kRobotResource; }
   bool can_start() const override { return !robot_.estopped(); }
 
@@ -62,6 +79,17 @@ class TrackingRunner final : public JobRunner {
     }
     const auto robot = api::builtin_robot("irb140");
     auto& o = tr.options;
+    if (o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0) {
+      // Before the robot is taken: a solve in the child process, cancelled with the job.
+      ctx.progress(0.0, "true-model optimum", 0);
+      const auto r = run_solver_process(solver_path_, true_model_request(plan, o),
+                                        [&](double, int) { return !ctx.should_stop(); });
+      if (r.kind == SolverProcessResult::Kind::kCancelled) return {JobOutcome::Kind::kStopped, {}, {}, {}};
+      if (r.kind == SolverProcessResult::Kind::kResult && r.body.contains("solution") &&
+          r.body["solution"].value("status", std::string()) == "optimal") {
+        o.true_model_time_s = r.body["solution"].value("traverse_time_s", 0.0);
+      }  // otherwise the figure stays null: the session itself does not depend on it
+    }
     const auto t0 = std::chrono::steady_clock::now();
     long period = 0;
     o.observer = [&](const engine::TrackingSample& s) {
@@ -107,6 +135,7 @@ class TrackingRunner final : public JobRunner {
   storage::Database& db_;
   RobotService& robot_;
   TelemetryHub& telemetry_;
+  std::string solver_path_;
 };
 
 }  // namespace
@@ -133,8 +162,8 @@ nlohmann::json tracking_result(storage::Database& db, const std::string& id) {
 }
 
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
-                                                TelemetryHub& telemetry) {
-  return std::make_unique<TrackingRunner>(db, robot, telemetry);
+                                                TelemetryHub& telemetry, const std::string& solver_path) {
+  return std::make_unique<TrackingRunner>(db, robot, telemetry, solver_path);
 }
 
 }  // namespace optrack::server::jobs

@@ -22,7 +22,9 @@ nlohmann::json describe_tracking(const storage::JobRecord& job);
 /// The stored result {"figures", "log" (columns), "log_csv"}; 404 / 409 (not finished).
 nlohmann::json tracking_result(storage::Database& db, const std::string& id);
 
+/// `solver_path`: the optrack-solver executable, for the true robot's optimum of a mismatch
+/// session (figures.true_model_time_s).
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
-                                                TelemetryHub& telemetry);
+                                                TelemetryHub& telemetry, const std::string& solver_path);
 
 }  // namespace optrack::server::jobs

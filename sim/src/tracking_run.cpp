@@ -339,6 +339,15 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
       res.status = TrackingRunStatus::kEstopped;
       res.message = "e-stop at t = " + std::to_string(res.estop.poll_time_s) + " s";
     }
+    const auto* plan_model = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
+    if (plan_model != nullptr && plan_model->options().armature != o.controller_armature) {
+      // Say why a plan may run above its braking curves or short of torque (robot-format.md).
+      res.message += "; note: the plan's armature model (" +
+                     std::string(plan_model->options().armature == engine::ArmatureModel::kLinkInertia
+                                     ? "link inertia"
+                                     : "reflected rotor") +
+                     ") is not the simulated robot's, so the plan is not exact for it";
+    }
   } catch (const std::exception& e) {
     return error(e.what());
   }

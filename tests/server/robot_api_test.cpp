@@ -154,6 +154,21 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   ASSERT_EQ(log->status, 200);
   EXPECT_EQ(log->body.rfind("t,sigma,sigma_dot,sigma_ddot", 0), 0u);
   EXPECT_EQ(c.Post("/v1/tracking-sessions/" + tid + ":stop", "{}", "application/json")->status, 409);
+  EXPECT_TRUE(f["true_model_time_s"].is_null());  // no mismatch: nothing to compare with
+
+  // A mismatch session is judged against the true robot's optimum (solved in the child).
+  auto heavy = c.Post("/v1/tracking-sessions",
+                      nlohmann::json{{"optimisation_id", opt_id}, {"disturbances", {{"inertia_error", 0.2}}}}.dump(),
+                      "application/json");
+  ASSERT_EQ(heavy->status, 202) << heavy->body;
+  const auto hdone = wait_job(c, body(heavy)["id"], 60);
+  ASSERT_EQ(hdone["state"], "succeeded") << hdone.dump();
+  const auto hf = get(c, "/v1/tracking-sessions/" + hdone["id"].get<std::string>())["figures"];
+  ASSERT_TRUE(hf["true_model_time_s"].is_number()) << hf.dump();
+  // 20 % more inertia cannot be faster than the nominal optimum.
+  EXPECT_GE(hf["true_model_time_s"].get<double>(), hf["planned_time_s"].get<double>() * (1.0 - 1e-6));
+  EXPECT_LE(hf["traverse_time_s"].get<double>(), 1.10 * hf["true_model_time_s"].get<double>());
+  EXPECT_EQ(hf["torque_violations"], 0);
   std::filesystem::remove_all(dir);
 }
 

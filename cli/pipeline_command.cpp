@@ -30,6 +30,8 @@ namespace {
 const char* kPipelineUsage =
     "usage: optrack pipeline [--bar FILE|preset:NAME] [--derivative-weight W] [--out DIR]\n"
     "                        [--seed N] [--payload-kg M] [--inertia-error F] [--ring-gap-mm G]\n"
+    "--derivative-weight: absolute weight on the torque derivatives (default 1e-8, about +3 %\n"
+    "over the pure optimum on preset:paper, the paper's ratio).\n"
     "Identification of the bar on the simulated IRB140 -> pure and weighted time-optimal\n"
     "plans of the identified path -> PVC tracking of the weighted plan. Prints a table next\n"
     "to the paper's numbers; writes path.json, result_pure.json, result_weighted.json,\n"

@@ -87,9 +87,14 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   // --- model ---
   const auto model_it = j.find("model");
   const auto limits_it = j.find("limits");
-  const bool has_limits = limits_it != j.end() && limits_it->is_object() &&
-                          std::any_of(limits_it->begin(), limits_it->end(),
-                                      [](const nlohmann::json& v) { return !v.is_null(); });
+  // Limit vectors given; a limits object with only the scales means the robot's own limits,
+  // scaled (e.g. {"velocity_scale": 0.3}: MoveIt-style "30 % speed").
+  const bool has_limits = limits_it != j.end() && limits_it->is_object() && [&] {
+                            for (const char* k : {"velocity", "acceleration", "torque_min", "torque_max"}) {
+                              if (limits_it->contains(k) && !(*limits_it)[k].is_null()) return true;
+                            }
+                            return false;
+                          }();
   nlohmann::json model = model_it != j.end() ? *model_it : nlohmann::json();
   if (!model.is_null() && !model.is_object()) {
     errors.push_back({"/model", "must be an object or null"});
@@ -164,14 +169,6 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     lim.acceleration = limit_vector(*limits_it, "acceleration", dof, true, errors);
     lim.torque_min = limit_vector(*limits_it, "torque_min", dof, false, errors);
     lim.torque_max = limit_vector(*limits_it, "torque_max", dof, false, errors);
-    if (auto v = optional_number(*limits_it, "velocity_scale", "/limits", errors)) {
-      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/velocity_scale", "must be in (0, 1]"});
-      lim.velocity_scale = *v;
-    }
-    if (auto v = optional_number(*limits_it, "acceleration_scale", "/limits", errors)) {
-      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/acceleration_scale", "must be in (0, 1]"});
-      lim.acceleration_scale = *v;
-    }
   } else if (robot && robot->dof() == dof) {
     // The robot's own limits.
     Eigen::VectorXd v(dof), tmin(dof), tmax(dof), acc(dof);
@@ -190,6 +187,16 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       lim.torque_max = tmax;
     }
     if (all_acc) lim.acceleration = acc;
+  }
+  if (limits_it != j.end() && limits_it->is_object()) {
+    if (auto v = optional_number(*limits_it, "velocity_scale", "/limits", errors)) {
+      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/velocity_scale", "must be in (0, 1]"});
+      lim.velocity_scale = *v;
+    }
+    if (auto v = optional_number(*limits_it, "acceleration_scale", "/limits", errors)) {
+      if (!(*v > 0 && *v <= 1)) errors.push_back({"/limits/acceleration_scale", "must be in (0, 1]"});
+      lim.acceleration_scale = *v;
+    }
   }
   if (lim.torque_min.has_value() != lim.torque_max.has_value()) {
     errors.push_back({lim.torque_min ? "/limits/torque_max" : "/limits/torque_min",

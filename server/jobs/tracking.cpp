@@ -79,6 +79,9 @@ class TrackingRunner final : public JobRunner {
     }
     const auto robot = api::builtin_robot("irb140");
     auto& o = tr.options;
+    // The controller knows what the plan knows: the problem's payload (the robot carries it
+    // too, with the session's unmodelled one).
+    o.controller_payload = dynamic_cast<const engine::RigidBodyModel&>(*plan.parsed.problem.model).payload();
     if (o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0) {
       // Before the robot is taken: a solve in the child process, cancelled with the job.
       ctx.progress(0.0, "true-model optimum", 0);

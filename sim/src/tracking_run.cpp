@@ -147,30 +147,29 @@ engine::RobotDescription true_robot_description(engine::RobotDescription d, cons
   return d;
 }
 
+engine::Payload carried_payload(const engine::Payload& known, const engine::Payload& unmodelled) {
+  if (!(unmodelled.mass_kg > 0.0)) return known;
+  if (!(known.mass_kg > 0.0)) return unmodelled;
+  // Two rigid bodies in the tool frame: one body at the common centre of mass (parallel-axis
+  // theorem for each part's inertia about it).
+  const double m = known.mass_kg + unmodelled.mass_kg;
+  const Eigen::Vector3d c = (known.mass_kg * known.com_m + unmodelled.mass_kg * unmodelled.com_m) / m;
+  auto shifted = [&c](const engine::Payload& p) {
+    const Eigen::Vector3d d = p.com_m - c;
+    return Eigen::Matrix3d(p.inertia_kg_m2 +
+                           p.mass_kg * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
+  };
+  engine::Payload sum;
+  sum.mass_kg = m;
+  sum.com_m = c;
+  sum.inertia_kg_m2 = shifted(known) + shifted(unmodelled);
+  return sum;
+}
+
 engine::Problem true_model_problem(const engine::Problem& problem, const TrackingRunOptions& o) {
   const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
   if (rb == nullptr) throw std::invalid_argument("problem.model: a rigid-body model is needed");
-  engine::Payload payload = rb->payload();
-  if (o.payload.mass_kg > 0.0) {
-    if (payload.mass_kg > 0.0) {
-      // Two rigid bodies in the tool frame: one body at the common centre of mass
-      // (parallel-axis theorem for each part's inertia about it).
-      const double m = payload.mass_kg + o.payload.mass_kg;
-      const Eigen::Vector3d c = (payload.mass_kg * payload.com_m + o.payload.mass_kg * o.payload.com_m) / m;
-      auto shifted = [&c](const engine::Payload& p) {
-        const Eigen::Vector3d d = p.com_m - c;
-        return Eigen::Matrix3d(p.inertia_kg_m2 +
-                               p.mass_kg * (d.squaredNorm() * Eigen::Matrix3d::Identity() - d * d.transpose()));
-      };
-      engine::Payload sum;
-      sum.mass_kg = m;
-      sum.com_m = c;
-      sum.inertia_kg_m2 = shifted(payload) + shifted(o.payload);
-      payload = sum;
-    } else {
-      payload = o.payload;
-    }
-  }
+  const engine::Payload payload = carried_payload(rb->payload(), o.payload);
   engine::RigidBodyModelOptions mo;
   mo.armature = engine::ArmatureModel::kLinkInertia;  // as the simulated plant has it
   return engine::Problem{problem.path,
@@ -288,9 +287,12 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     so.robot = true_robot_description(true_robot, o);
     so.initial_q = tplan.path.evaluate(0.0).q;  // at rest on f(0)
     so.joint_friction = o.joint_friction;
-    if (o.payload.mass_kg > 0.0) {
+    // The robot carries what the controller knows of (the problem's payload) and what it
+    // does not (the options' payload).
+    const engine::Payload carried = carried_payload(o.controller_payload, o.payload);
+    if (carried.mass_kg > 0.0) {
       ToolOptions tool;
-      tool.mass = o.payload;
+      tool.mass = carried;
       so.tool = tool;
     }
     const double ratio = o.period_s / so.step_s;

@@ -1,4 +1,5 @@
 #include "optrack/api/robot_json.hpp"
+#include "optrack/api/problem_json.hpp"
 
 #include <gtest/gtest.h>
 
@@ -634,3 +635,52 @@ TEST(BuiltinIrb140, PayloadAddsItsStaticMoment) {
 }
 
 }  // namespace
+
+// --- the problem's rigid-body model options (problem_json.cpp) ---
+namespace problem_model {
+
+using optrack::api::ValidationError;
+using optrack::engine::RigidBodyModel;
+using optrack::engine::RobotDescription;
+
+nlohmann::json irb140_body() {
+  nlohmann::json q = nlohmann::json::array();
+  for (int k = 0; k < 5; ++k) q.push_back({0.1 * k, 0.3, 0.2, 0.0, 0.8, 0.0});
+  return {{"q", q}, {"model", {{"robot", "irb140"}}}};
+}
+
+TEST(ProblemModel, ArmatureDefaultsToTheSimulatedRobotsLinkInertia) {
+  const auto p = optrack::api::parse_problem(irb140_body());
+  const auto& rb = dynamic_cast<const RigidBodyModel&>(*p.problem.model);
+  EXPECT_EQ(rb.options().armature, optrack::engine::ArmatureModel::kLinkInertia);
+  auto body = irb140_body();
+  body["model"]["armature"] = "reflected_rotor";
+  const auto r = optrack::api::parse_problem(body);
+  EXPECT_EQ(dynamic_cast<const RigidBodyModel&>(*r.problem.model).options().armature,
+            optrack::engine::ArmatureModel::kReflectedRotor);
+  body["model"]["armature"] = "motor";
+  try {
+    (void)optrack::api::parse_problem(body);
+    FAIL() << "accepted armature 'motor'";
+  } catch (const ValidationError& e) {
+    ASSERT_EQ(e.errors().size(), 1u);
+    EXPECT_EQ(e.errors()[0].pointer, "/model/armature");
+  }
+}
+
+TEST(ProblemModel, ScalesAloneMeanTheRobotsOwnLimitsScaled) {
+  auto body = irb140_body();
+  body["limits"] = {{"velocity_scale", 0.3}};
+  const auto p = optrack::api::parse_problem(body);
+  const RobotDescription irb = optrack::api::builtin_robot("irb140");
+  ASSERT_TRUE(p.problem.limits.velocity.has_value());
+  ASSERT_TRUE(p.problem.limits.torque_max.has_value());
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_EQ((*p.problem.limits.velocity)[i], irb.joints[static_cast<std::size_t>(i)].limits.velocity);
+  }
+  EXPECT_EQ(p.problem.limits.velocity_scale, 0.3);
+  body["limits"] = {{"velocity_scale", 1.5}};
+  EXPECT_THROW((void)optrack::api::parse_problem(body), ValidationError);
+}
+
+}  // namespace problem_model

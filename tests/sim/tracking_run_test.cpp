@@ -19,29 +19,34 @@ using optrack::sim::TrackingRunOptions;
 using optrack::sim::TrackingRunResult;
 using optrack::sim::TrackingRunStatus;
 
-// A short joint-space path (every joint moves, straight line in joint space), solved once.
+// The short path below, solved once.
 struct Fixture {
   optrack::api::ProblemRequest request;
   optrack::engine::SolveResult plan;
   optrack::engine::RobotDescription robot;
 };
 
+// A short joint-space path: every joint moves, straight line in joint space.
+nlohmann::json short_path_body() {
+  const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
+  const double b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
+  nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
+  const int m = 11;
+  for (int k = 0; k < m; ++k) {
+    const double s = static_cast<double>(k) / (m - 1);
+    nlohmann::json row = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
+    q.push_back(row);
+    t.push_back(s);
+  }
+  return {{"name", "tracking test"}, {"q", q}, {"t", t}};
+}
+
 const Fixture& fixture() {
   static const std::unique_ptr<Fixture> f = [] {
     auto fx = std::make_unique<Fixture>();
-    const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
-    const double b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
-    nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
-    const int m = 11;
-    for (int k = 0; k < m; ++k) {
-      const double s = static_cast<double>(k) / (m - 1);
-      nlohmann::json row = nlohmann::json::array();
-      for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
-      q.push_back(row);
-      t.push_back(s);
-    }
     // No model, no limits: the built-in IRB140 with its own limits (parse_problem).
-    const nlohmann::json body = {{"name", "tracking test"}, {"q", q}, {"t", t}};
+    const nlohmann::json body = short_path_body();
     fx->request = optrack::api::parse_problem(body);
     // "Slow": the IRB140's own limits with a MoveIt-style velocity scaling of 0.3 (0.59 s
     // instead of 0.23 s). At full speed (0.23 s, joints at 3.5 rad/s, wrist accelerations
@@ -133,6 +138,26 @@ TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
               true_plan.traverse_time_s, reflected_plan.traverse_time_s,
               100.0 * (r.tracking.traverse_time_s / true_plan.traverse_time_s - 1.0));
   EXPECT_LE(r.tracking.traverse_time_s, 1.10 * true_plan.traverse_time_s);
+}
+
+TEST(TrackingRun, KnownPayloadIsCarriedAndModelled) {
+  // A plan made for the robot with a 2 kg tool: the simulated robot carries it, the
+  // controller models it, so the run is exact (no lambda cut, the exact run's deviation).
+  const Fixture& f = fixture();
+  nlohmann::json body = short_path_body();
+  body["model"] = {{"robot", "irb140"}, {"payload", {{"mass_kg", 2.0}, {"com_m", {0.0, 0.0, 0.08}}}}};
+  body["limits"] = {{"velocity_scale", 0.3}};  // the robot's own limits at 30 % speed, as the fixture
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const auto plan = optrack::engine::solve(req.problem, req.options);
+  ASSERT_EQ(plan.status, optrack::engine::SolveStatus::kOptimal) << plan.message;
+  TrackingRunOptions o;
+  o.controller_payload = dynamic_cast<const optrack::engine::RigidBodyModel&>(*req.problem.model).payload();
+  const TrackingRunResult r = optrack::sim::run_tracking_session(f.robot, f.robot, req.problem, plan, o);
+  report("known 2 kg tool", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_EQ(r.tracking.lambda_min, 1.0);
+  EXPECT_LE(std::abs(r.tracking.traverse_time_s / r.tracking.planned_time_s - 1.0), 0.02);
+  EXPECT_LE(r.tracking.max_deviation_m, 0.1e-3);
 }
 
 TEST(TrackingRun, DisturbanceNearTheEndDoesNotStall) {

@@ -152,6 +152,10 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
 engine::RobotDescription true_robot_description(engine::RobotDescription robot,
                                                 const TrackingRunOptions& o);
 
+/// One rigid body for two payloads in the tool frame (the known one of the problem and an
+/// unmodelled one): summed mass, common centre of mass, inertias by the parallel-axis theorem.
+engine::Payload carried_payload(const engine::Payload& known, const engine::Payload& unmodelled);
+
 /// The time-optimal problem of the *true* robot of a session: the same path and limits, the
 /// model with the options' inertia/friction errors, the unmodelled payload (added to the
 /// problem's own, which it replaces when the problem has none) and the armature as the

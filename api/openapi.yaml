@@ -794,7 +794,7 @@ components:
         samples: {$ref: "#/components/schemas/PathSamples"}
     Limits:
       type: object
-      description: Each entry an array of one number per joint, or null/absent for no limit.
+      description: Each entry an array of one number per joint, or null/absent for no limit. Without any of the four arrays (absent, or only the scales given) a rigid-body robot's own limits are used, times the scales.
       properties:
         velocity: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0}}
         acceleration: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0}}

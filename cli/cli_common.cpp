@@ -56,7 +56,8 @@ std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, cons
   if (o.inertia_scale == 1.0 && o.friction_scale == 1.0 && !(o.payload.mass_kg > 0.0)) return std::nullopt;
   engine::SolveOptions so = parsed.options;
   so.derivative_weight = 0.0;
-  const engine::SolveResult truth = engine::solve(sim::true_model_problem(parsed.problem, o), so);
+  const auto& rb = dynamic_cast<const engine::RigidBodyModel&>(*parsed.problem.model);
+  const engine::SolveResult truth = engine::solve(sim::true_model_problem(parsed.problem, rb.description(), o), so);
   if (truth.status == engine::SolveStatus::kOptimal) return truth.traverse_time_s;
   std::cerr << "optrack: the true robot's optimum was not found (" << engine::to_string(truth.status)
             << "); true_model_time_s is null\n";

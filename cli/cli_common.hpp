@@ -23,8 +23,9 @@ bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::st
 std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::string& error);
 
 /// The yardstick of a mismatch run: the pure time optimum of the *true* robot of the
-/// session (sim::true_model_problem), solved in-process; nullopt (with a note on stderr)
-/// when the options have no mismatch or the solve fails.
+/// session (sim::true_model_problem with the problem's robot, which the CLI simulates),
+/// solved in-process; nullopt (with a note on stderr) when the options have no mismatch or
+/// the solve fails. `parsed` must have a rigid-body model.
 std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, const sim::TrackingRunOptions& o);
 
 }  // namespace optrack::cli

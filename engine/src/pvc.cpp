@@ -222,6 +222,12 @@ void PvcOptions::validate(int dof) const {
     fail("lambda.recovery_band", "must be in [0, 1]");
   }
   if (lambda.cut_after_periods < 1) fail("lambda.cut_after_periods", "must be >= 1");
+  if (!std::isfinite(lambda.model_error_threshold) || lambda.model_error_threshold < 0.0) {
+    fail("lambda.model_error_threshold", "must be finite and >= 0");
+  }
+  if (!std::isfinite(lambda.residual_filter_s) || !(lambda.residual_filter_s > 0.0)) {
+    fail("lambda.residual_filter_s", "must be finite and > 0");
+  }
   if (!(lambda.freeze_distance >= 0.0 && lambda.freeze_distance <= 1.0)) {
     fail("lambda.freeze_distance", "must be in [0, 1]");
   }
@@ -420,11 +426,14 @@ void PathVelocityController::update_kappa(bool braked) {
   }
 }
 
-void PathVelocityController::refresh_reference(bool follow_offsets) {
-  // Rebuilt when lambda or the nominal changed, and, if follow_offsets, every step while
-  // lambda < 1 (the residual offsets move); with lambda = 1 the reference is the nominal.
+void PathVelocityController::refresh_reference(bool may_rebuild) {
+  // Rebuilt when lambda or the nominal changed, and every step while lambda < 1 (the residual
+  // offsets move); with lambda = 1 the reference is the nominal. Never while the reference
+  // or the nominal brakes, nor in the frozen end (may_rebuild false): a change then waits
+  // for the braking stretch to end (theory §1.6 rule 2). reset() forces the first build.
+  const bool forced = reference_lambda_ < 0.0;
   const bool changed = reference_lambda_ != lambda_ || reference_margin_ != margin_active_;
-  if (!changed && !(follow_offsets && lambda_ < 1.0)) return;
+  if (!forced && (!may_rebuild || (!changed && lambda_ == 1.0))) return;
   update_kappa(margin_active_);
   reference_.assign_scaled(active(), kappa_);
   reference_lambda_ = lambda_;
@@ -448,7 +457,7 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   clip_streak_ = 0;
   offset_.setZero();
   reference_lambda_ = -1.0;  // forces the rebuild
-  refresh_reference(false);
+  refresh_reference(true);
   have_prev_ = false;
   hint_ = 0;
   integral_.setZero();
@@ -764,6 +773,10 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     for (int i = 0; i < n_; ++i) {
       const bool scaled = std::isfinite(half_range_[i]) && half_range_[i] > 0.0;
       const double res = tau_prev_[i] - resid_tau_[i];
+      if (!std::isfinite(res)) {  // a bad sample must not poison the filter for good
+        resid_tau_[i] = 0.0;
+        continue;
+      }
       offset_[i] += a * (res - offset_[i]);
       resid_tau_[i] = scaled ? std::abs(res) / half_range_[i] : 0.0;
       r.model_residual = std::max(r.model_residual, resid_tau_[i]);
@@ -779,11 +792,14 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   r.error = r.q_ref - q;
   e_dot_ = r.qd_ref - qd;
   const NominalProfile::Point nom = active().at(sigma_, hint_);
-  // The residual offsets only move the reference outside braking stretches (and before the
-  // frozen end): lowering the braking curve under a reference that is braking on it asks for
-  // more deceleration than there is (theory §1.6 rule 2; measured on the identified paper
-  // path, +20 % inertia: the reference rose above its curve and reached the end at 0.3/s).
-  refresh_reference(nom.u >= 0.0 && sigma_ <= 1.0 - options_.lambda.freeze_distance);
+  // The reference is only rebuilt outside braking stretches (and before the frozen end):
+  // lowering the braking curve under a reference that is braking on it asks for more
+  // deceleration than there is (theory §1.6 rule 2; measured on the identified paper path,
+  // +20 % inertia, with the offsets moving it every step: the reference rose above its curve
+  // and reached the end at 0.3/s).
+  std::size_t brake_hint = hint_;
+  const bool ref_brakes = reference_.at(sigma_, brake_hint).u < 0.0;  // before any rebuild
+  refresh_reference(nom.u >= 0.0 && !ref_brakes && sigma_ <= 1.0 - options_.lambda.freeze_distance);
   std::size_t ref_hint = hint_;  // same nodes
   const NominalProfile::Point ref = reference_.at(sigma_, ref_hint);
   r.x_ref = ref.x;

@@ -46,11 +46,14 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
 // The pure time optimum of the session's *true* robot (sim::true_model_problem) as a
 // problem JSON for the solver child: the mismatched description, the combined payload, the
 // armature as the simulation has it. What a mismatch run is judged against.
-nlohmann::json true_model_request(const Plan& plan, const sim::TrackingRunOptions& o) {
-  const engine::Problem truth = sim::true_model_problem(plan.parsed.problem, o);
+nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescription& simulated,
+                                  const sim::TrackingRunOptions& o) {
+  const engine::Problem truth = sim::true_model_problem(plan.parsed.problem, simulated, o);
   const auto& rb = dynamic_cast<const engine::RigidBodyModel&>(*truth.model);
   nlohmann::json request = plan.problem_json;
-  request["name"] = request.value("name", std::string("plan")) + " (true robot)";
+  const auto name = request.find("name");
+  request["name"] = (name != request.end() && name->is_string() ? name->get<std::string>() : std::string("plan")) +
+                    " (true robot)";
   request["model"] = {{"robot", api::robot_to_json(rb.description())},
                       {"payload", api::payload_to_json(rb.payload())},
                       {"armature", api::armature_name(rb.options().armature)}};
@@ -83,15 +86,26 @@ class TrackingRunner final : public JobRunner {
     // too, with the session's unmodelled one).
     o.controller_payload = dynamic_cast<const engine::RigidBodyModel&>(*plan.parsed.problem.model).payload();
     if (o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0) {
-      // Before the robot is taken: a solve in the child process, cancelled with the job.
+      // A solve in the child process before the session (the job holds the robot meanwhile),
+      // cancelled with the job. The session does not depend on it: any failure leaves the
+      // figure null.
       ctx.progress(0.0, "true-model optimum", 0);
-      const auto r = run_solver_process(solver_path_, true_model_request(plan, o),
-                                        [&](double, int) { return !ctx.should_stop(); });
-      if (r.kind == SolverProcessResult::Kind::kCancelled) return {JobOutcome::Kind::kStopped, {}, {}, {}};
-      if (r.kind == SolverProcessResult::Kind::kResult && r.body.contains("solution") &&
-          r.body["solution"].value("status", std::string()) == "optimal") {
-        o.true_model_time_s = r.body["solution"].value("traverse_time_s", 0.0);
-      }  // otherwise the figure stays null: the session itself does not depend on it
+      try {
+        const auto r = run_solver_process(solver_path_, true_model_request(plan, robot, o),
+                                          [&](double, int) { return !ctx.should_stop(); });
+        if (r.kind == SolverProcessResult::Kind::kCancelled) return {JobOutcome::Kind::kStopped, {}, {}, {}};
+        if (r.kind == SolverProcessResult::Kind::kResult && r.body.is_object() && r.body.contains("solution")) {
+          const auto& sol = r.body["solution"];
+          const auto status = sol.find("status");
+          const auto time = sol.find("traverse_time_s");
+          if (status != sol.end() && *status == "optimal" && time != sol.end() && time->is_number() &&
+              time->get<double>() > 0.0) {
+            o.true_model_time_s = time->get<double>();
+          }
+        }
+      } catch (const std::exception&) {
+        o.true_model_time_s.reset();
+      }
     }
     const auto t0 = std::chrono::steady_clock::now();
     long period = 0;

@@ -82,7 +82,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     throw std::invalid_argument("IdentificationRunOptions: forces and speed must be > 0");
   }
   if (!(opt.path_period_s > 0.0) || !(opt.path_smoothing_s >= 0.0) || !(opt.max_sim_time_s > 0.0) ||
-      !(opt.path_fit_smoothing >= 0.0) || opt.path_samples < 0) {
+      !(std::isfinite(opt.path_fit_smoothing) && opt.path_fit_smoothing >= 0.0) || opt.path_samples < 0) {
     throw std::invalid_argument(
         "IdentificationRunOptions: path_period_s > 0, path_smoothing_s >= 0, max_sim_time_s > 0, "
         "path_fit_smoothing >= 0, path_samples >= 0");
@@ -272,7 +272,9 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     for (std::size_t i = 0; i < samples.size(); ++i) raw.row(static_cast<Eigen::Index>(i)) = samples[i].q.transpose();
     const int half = static_cast<int>(std::lround(opt.path_smoothing_s / period));
     const Eigen::MatrixXd smooth = engine::smooth_samples(raw, half);
-    const int every = std::max(1, static_cast<int>(std::lround(opt.path_period_s / period)));
+    int every = std::max(1, static_cast<int>(std::lround(opt.path_period_s / period)));
+    // A short slide keeps at least 4 rows (a path needs 4 samples): a finer spacing then.
+    every = std::min<int>(every, std::max<int>(1, static_cast<int>((smooth.rows() - 1) / 3)));
     std::vector<Eigen::Index> rows;
     for (Eigen::Index i = 0; i < smooth.rows(); i += every) rows.push_back(i);
     if (rows.back() != smooth.rows() - 1) rows.push_back(smooth.rows() - 1);

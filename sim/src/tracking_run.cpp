@@ -166,14 +166,15 @@ engine::Payload carried_payload(const engine::Payload& known, const engine::Payl
   return sum;
 }
 
-engine::Problem true_model_problem(const engine::Problem& problem, const TrackingRunOptions& o) {
+engine::Problem true_model_problem(const engine::Problem& problem, const engine::RobotDescription& simulated_robot,
+                                   const TrackingRunOptions& o) {
   const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
   if (rb == nullptr) throw std::invalid_argument("problem.model: a rigid-body model is needed");
   const engine::Payload payload = carried_payload(rb->payload(), o.payload);
   engine::RigidBodyModelOptions mo;
   mo.armature = engine::ArmatureModel::kLinkInertia;  // as the simulated plant has it
   return engine::Problem{problem.path,
-                         std::make_unique<engine::RigidBodyModel>(true_robot_description(rb->description(), o),
+                         std::make_unique<engine::RigidBodyModel>(true_robot_description(simulated_robot, o),
                                                                   payload, mo),
                          problem.limits, problem.sdot_start, problem.sdot_end};
 }

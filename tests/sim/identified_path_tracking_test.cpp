@@ -118,7 +118,7 @@ TEST_P(IdentifiedPathMismatch, EndReachedWithinTolerances) {
   optrack::engine::SolveOptions so = f.request.options;
   so.derivative_weight = 0.0;
   const optrack::engine::SolveResult truth =
-      optrack::engine::solve(optrack::sim::true_model_problem(f.request.problem, o), so);
+      optrack::engine::solve(optrack::sim::true_model_problem(f.request.problem, f.robot, o), so);
   ASSERT_EQ(truth.status, optrack::engine::SolveStatus::kOptimal) << truth.message;
   o.true_model_time_s = truth.traverse_time_s;
   const TrackingRunResult r = run(o);

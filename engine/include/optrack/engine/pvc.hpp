@@ -420,7 +420,7 @@ class PathVelocityController {
   // per-node scales kappa of the reference (update_kappa).
   std::vector<double> int_static_, int_dynamic_, int_dynamic_braked_, kappa_;
   void update_kappa(bool braked);
-  void refresh_reference(bool follow_offsets);
+  void refresh_reference(bool may_rebuild);
   std::unique_ptr<TorqueModel> model_;
   const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (allocation-free ID)
   PvcOptions options_;

@@ -156,11 +156,13 @@ engine::RobotDescription true_robot_description(engine::RobotDescription robot,
 /// unmodelled one): summed mass, common centre of mass, inertias by the parallel-axis theorem.
 engine::Payload carried_payload(const engine::Payload& known, const engine::Payload& unmodelled);
 
-/// The time-optimal problem of the *true* robot of a session: the same path and limits, the
-/// model with the options' inertia/friction errors, the unmodelled payload (added to the
-/// problem's own, which it replaces when the problem has none) and the armature as the
-/// simulation puts it (link inertia). What a mismatch run's traverse time is judged against.
-/// `problem` must have a RigidBodyModel (throws std::invalid_argument otherwise).
-engine::Problem true_model_problem(const engine::Problem& problem, const TrackingRunOptions& o);
+/// The time-optimal problem of the *true* robot of a session: the same path and limits,
+/// `simulated_robot` (the description the session simulates, before the mismatch) with the
+/// options' inertia/friction errors, the problem's payload plus the unmodelled one
+/// (carried_payload), and the armature as the simulation puts it (link inertia). What a
+/// mismatch run's traverse time is judged against. `problem` must have a RigidBodyModel
+/// (throws std::invalid_argument otherwise).
+engine::Problem true_model_problem(const engine::Problem& problem, const engine::RobotDescription& simulated_robot,
+                                   const TrackingRunOptions& o);
 
 }  // namespace optrack::sim

@@ -850,12 +850,13 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   } else {
     const double sd2 = sigma_dot_ * sigma_dot_;
     double ff = r.u_ref;
-    if (ref.u >= 0.0) {
-      // Where the reference's acceleration grows inside the period (a convex x_r: the plan
-      // speeding up along a rising velocity cap, or out of a cruise) u at the start of the
-      // period lags; its value half a period ahead is the period's mean to first order
-      // (measured on the identified paper path: the reference 1-3 % under x_r in x over a
-      // fifth of the path). Where it falls (accelerate -> brake) the landing cap below acts.
+    {
+      // Where the reference's acceleration grows inside the period (a convex x_r: a brake ->
+      // accelerate switch, the plan speeding up along a rising velocity cap or out of a
+      // cruise) u at the start of the period lags; its value half a period ahead is the
+      // period's mean to first order. Measured on the identified paper path, pure plan, exact
+      // model: time +0.76 % -> +0.13 % over the plan, share on a limit 0.80 -> 0.86. Where it
+      // falls (accelerate -> brake) the landing cap below acts.
       std::size_t mid_hint = ref_hint;
       ff = std::max(ff, reference_.at(sigma_ + 0.5 * sigma_dot_ * h, mid_hint).u);
     }

@@ -854,11 +854,15 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       // Where the reference's acceleration grows inside the period (a convex x_r: a brake ->
       // accelerate switch, the plan speeding up along a rising velocity cap or out of a
       // cruise) u at the start of the period lags; its value half a period ahead is the
-      // period's mean to first order. Measured on the identified paper path, pure plan, exact
-      // model: time +0.76 % -> +0.13 % over the plan, share on a limit 0.80 -> 0.86. Where it
-      // falls (accelerate -> brake) the landing cap below acts.
+      // period's mean to first order. Where it falls (accelerate -> brake) the landing cap
+      // below acts. Not inside a braking stretch, only out of one: a braking rate that eases
+      // would be under-braked (measured on the identified paper path, pure plan, exact model:
+      // taken everywhere, +0.13 % instead of +0.76 % over the plan, but the reference rose
+      // above its braking curves, the weighted plan ran 0.1 % *faster* than planned, and the
+      // reference reached the end at 0.15/s instead of 0.03/s).
       std::size_t mid_hint = ref_hint;
-      ff = std::max(ff, reference_.at(sigma_ + 0.5 * sigma_dot_ * h, mid_hint).u);
+      const double u_mid = reference_.at(sigma_ + 0.5 * sigma_dot_ * h, mid_hint).u;
+      if (ref.u >= 0.0 || u_mid >= 0.0) ff = std::max(ff, u_mid);
     }
     if (options_.end.weight_braking_feedforward && ref.u < 0.0 && sd2 < r.x_ref) {
       ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;

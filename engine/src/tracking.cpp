@@ -232,33 +232,40 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   const Eigen::VectorXd& tmax = options.pvc.torque_max;
   const Eigen::VectorXd& rlo = pvc.reduced_torque_min();
   const Eigen::VectorXd& rhi = pvc.reduced_torque_max();
+  // "On a limit" (TrackingResult::limit_fraction): a torque within at_limit_tolerance of its
+  // half range from the reserve-reduced limit, or a joint speed within that fraction of its
+  // velocity limit. The same test for the plan and for every period of the run.
+  const Eigen::VectorXd& vlim = options.pvc.velocity_limit;
+  const auto on_torque_limit = [&](const Eigen::VectorXd& tau) {
+    for (int i = 0; i < n; ++i) {
+      const double hr = 0.5 * (rhi[i] - rlo[i]);
+      const double band = options.at_limit_tolerance * hr;
+      if (std::isfinite(hr) && (tau[i] >= rhi[i] - band || tau[i] <= rlo[i] + band)) return true;
+    }
+    return false;
+  };
+  const auto on_velocity_limit = [&](const Eigen::VectorXd& qd) {
+    for (Eigen::Index i = 0; i < vlim.size() && i < qd.size(); ++i) {
+      if (std::isfinite(vlim[i]) && std::abs(qd[i]) >= (1.0 - options.at_limit_tolerance) * vlim[i]) return true;
+    }
+    return false;
+  };
   {
-    // The plan's own share of time on a limit (same test as limit_fraction, at each
-    // interval's midpoint with the controller's model): what the tracked share compares to.
+    // The plan's own share of time on a limit, at each interval's midpoint with the
+    // controller's model: what the tracked share compares to.
     const std::vector<double>& ns = plan.nominal.s();
     const std::vector<double>& nx = plan.nominal.x();
     const std::vector<double>& nu = plan.nominal.u();
     const std::vector<double>& nt = plan.nominal.t();
-    const Eigen::VectorXd& vlim = options.pvc.velocity_limit;
     double on = 0.0;
     for (std::size_t k = 0; k + 1 < ns.size(); ++k) {
       const double xm = 0.5 * (nx[k] + nx[k + 1]);
       const PathPoint pp = plan.path.evaluate(0.5 * (ns[k] + ns[k + 1]));
       const Eigen::VectorXd qd = pp.d1 * std::sqrt(xm);
-      const Eigen::VectorXd tau = controller_model.inverse_dynamics(pp.q, qd, pp.d1 * nu[k] + pp.d2 * xm);
-      bool lim = false;
-      for (int i = 0; i < n && !lim; ++i) {
-        const double hr = 0.5 * (rhi[i] - rlo[i]);
-        if (std::isfinite(hr) && (tau[i] >= rhi[i] - options.at_limit_tolerance * hr ||
-                                  tau[i] <= rlo[i] + options.at_limit_tolerance * hr)) {
-          lim = true;
-        }
-        if (i < vlim.size() && std::isfinite(vlim[i]) &&
-            std::abs(qd[i]) >= (1.0 - options.at_limit_tolerance) * vlim[i]) {
-          lim = true;
-        }
+      if (on_velocity_limit(qd) ||
+          on_torque_limit(controller_model.inverse_dynamics(pp.q, qd, pp.d1 * nu[k] + pp.d2 * xm))) {
+        on += nt[k + 1] - nt[k];
       }
-      if (lim) on += nt[k + 1] - nt[k];
     }
     res.planned_limit_fraction = nt.back() > 0.0 ? on / nt.back() : 0.0;
   }
@@ -320,7 +327,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     const PvcStep& st = pvc.step(q, qd);
 
     // Independent checks of the commanded torque against the limits.
-    bool violation = false, excursion = false, at_limit = false;
+    bool violation = false, excursion = false;
     for (int i = 0; i < n; ++i) {
       const double tau = st.tau[i];
       const double hr = 0.5 * (tmax[i] - tmin[i]);
@@ -333,25 +340,17 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       if (std::isfinite(hr)) {
         const double mid = 0.5 * (tmax[i] + tmin[i]);
         res.max_torque_ratio = std::max(res.max_torque_ratio, std::abs(tau - mid) / hr);
-        const double band = options.at_limit_tolerance * hr;
-        if (tau >= rhi[i] - band || tau <= rlo[i] + band) at_limit = true;
       }
       res.max_tracking_error_rad[i] =
           std::max(res.max_tracking_error_rad[i], std::abs(st.error[i]));
     }
     res.torque_violations += violation;
     res.reserve_excursions += excursion;
-    bool at_velocity_limit = false;
-    const Eigen::VectorXd& vlim = options.pvc.velocity_limit;
-    for (Eigen::Index i = 0; i < vlim.size() && i < st.qd_ref.size(); ++i) {
-      if (std::isfinite(vlim[i]) && std::abs(st.qd_ref[i]) >= (1.0 - options.at_limit_tolerance) * vlim[i]) {
-        at_velocity_limit = true;
-      }
-    }
+    const bool at_limit = on_torque_limit(st.tau);
     if (!was_at_end) {
       ++periods_before_end;
       saturated_periods += at_limit;
-      limited_periods += at_limit || at_velocity_limit;
+      limited_periods += at_limit || on_velocity_limit(st.qd_ref);
     }
     res.lambda_min = std::min(res.lambda_min, st.lambda);
     res.max_crossing_excess = std::max(res.max_crossing_excess, st.crossing_excess);

@@ -2,6 +2,9 @@
 
 #include "optrack/engine/solve.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 
@@ -12,6 +15,10 @@ int fail(const std::string& msg, int code) {
   return code;
 }
 
+namespace {
+
+// argv[first..] into flags; --help/-h sets flags["help"]; false (error set) on a stray
+// argument or a missing value.
 bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
                  std::string& error) {
   for (int i = first; i < argc; ++i) {
@@ -37,6 +44,8 @@ bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::st
   return true;
 }
 
+}  // namespace
+
 std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::string& error) {
   if (arg.rfind("preset:", 0) == 0) return nlohmann::json(arg);
   std::ifstream in(arg);
@@ -52,8 +61,41 @@ std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::str
   }
 }
 
+int read_command_flags(int argc, char** argv, const std::string& usage,
+                       const std::vector<std::string>& known, std::map<std::string, std::string>& flags) {
+  std::string error;
+  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + usage);
+  if (flags.count("help")) {
+    std::cout << usage;
+    return 0;
+  }
+  for (const auto& [k, v] : flags) {
+    if (std::find(known.begin(), known.end(), k) == known.end()) return fail("unknown option --" + k + "\n" + usage);
+  }
+  return -1;
+}
+
+bool number_flag(const std::map<std::string, std::string>& flags, const std::string& key, double& out) {
+  const auto it = flags.find(key);
+  if (it == flags.end()) return true;
+  char* end = nullptr;
+  const double v = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || *end != '\0' || !std::isfinite(v)) return false;
+  out = v;
+  return true;
+}
+
+void print_validation(const std::string& command, const std::string& what, const api::ValidationError& e,
+                      const std::string& pointer_prefix) {
+  std::cerr << "optrack " << command << ": " << what << ":\n";
+  for (const auto& f : e.errors()) {
+    const std::string ptr = pointer_prefix + f.pointer;
+    std::cerr << "  " << (ptr.empty() ? "/" : ptr) << ": " << f.message << "\n";
+  }
+}
+
 std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, const sim::TrackingRunOptions& o) {
-  if (o.inertia_scale == 1.0 && o.friction_scale == 1.0 && !(o.payload.mass_kg > 0.0)) return std::nullopt;
+  if (!sim::has_mismatch(o)) return std::nullopt;
   engine::SolveOptions so = parsed.options;
   so.derivative_weight = 0.0;
   const auto& rb = dynamic_cast<const engine::RigidBodyModel&>(*parsed.problem.model);

@@ -5,8 +5,10 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "optrack/api/problem_json.hpp"
+#include "optrack/api/validation.hpp"
 #include "optrack/sim/tracking_run.hpp"
 
 namespace optrack::cli {
@@ -14,10 +16,19 @@ namespace optrack::cli {
 /// Prints "optrack: MSG" on stderr and returns `code` (2 = bad input).
 int fail(const std::string& msg, int code = 2);
 
-/// argv[first..]: --name VALUE or --name=VALUE into flags["name"]; --help/-h sets
-/// flags["help"]. False with `error` set on a stray argument or a missing value.
-bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
-                 std::string& error);
+
+/// argv[2..] as --name VALUE or --name=VALUE into flags["name"], then: --help prints `usage` (returns 0), a stray argument or an
+/// option not in `known` prints the error and `usage` (returns 2). Returns -1 to go on.
+int read_command_flags(int argc, char** argv, const std::string& usage,
+                       const std::vector<std::string>& known, std::map<std::string, std::string>& flags);
+
+/// flags[key], if given, as a finite number into `out` (the whole argument must be one);
+/// false if it is not. `out` is untouched when the flag is absent.
+bool number_flag(const std::map<std::string, std::string>& flags, const std::string& key, double& out);
+
+/// "optrack COMMAND: WHAT:" on stderr, then "  PREFIX/POINTER: MESSAGE" per field error.
+void print_validation(const std::string& command, const std::string& what, const api::ValidationError& e,
+                      const std::string& pointer_prefix = "");
 
 /// "preset:NAME" as a JSON string, or the parsed JSON file; nullopt with `error` otherwise.
 std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::string& error);

@@ -35,11 +35,8 @@ const char* kIdentifyUsage =
 // The whole argument must be a finite number in (lo, hi].
 bool number(const std::map<std::string, std::string>& flags, const std::string& key, double lo, double hi,
             double& out, std::string& error) {
-  const auto it = flags.find(key);
-  if (it == flags.end()) return true;
-  char* end = nullptr;
-  const double v = std::strtod(it->second.c_str(), &end);
-  if (it->second.empty() || *end != '\0' || !std::isfinite(v) || !(v > lo && v <= hi)) {
+  double v = out;
+  if (!number_flag(flags, key, v) || !(v > lo && v <= hi)) {
     error = "--" + key + ": must be a number in (" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
     return false;
   }
@@ -101,19 +98,14 @@ nlohmann::json samples_json(const std::vector<sim::IdentificationSample>& sample
 
 int run_identify(int argc, char** argv) {
   std::map<std::string, std::string> flags;
+  if (const int rc = read_command_flags(argc, argv, kIdentifyUsage,
+                                        {"bar", "force-N", "vertical-force-N", "speed-m-s", "seed", "name", "out",
+                                         "report"},
+                                        flags);
+      rc >= 0) {
+    return rc;
+  }
   std::string error;
-  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kIdentifyUsage);
-  if (flags.count("help")) {
-    std::cout << kIdentifyUsage;
-    return 0;
-  }
-  static const std::vector<std::string> known = {"bar", "force-N", "vertical-force-N", "speed-m-s", "seed",
-                                                 "name", "out", "report"};
-  for (const auto& [k, v] : flags) {
-    if (std::find(known.begin(), known.end(), k) == known.end()) {
-      return fail("unknown option --" + k + "\n" + kIdentifyUsage);
-    }
-  }
   sim::IdentificationRunOptions options;
   // --- the bar ---
   const std::string bar_arg = flags.count("bar") ? flags["bar"] : "preset:paper";
@@ -124,8 +116,7 @@ int run_identify(int argc, char** argv) {
   try {
     options.bar = api::parse_bar_json(bar_json, "");
   } catch (const api::ValidationError& e) {
-    std::cerr << "optrack identify: " << bar_arg << " is not a valid bar:\n";
-    for (const auto& f : e.errors()) std::cerr << "  " << (f.pointer.empty() ? "/" : f.pointer) << ": " << f.message << "\n";
+    print_validation("identify", bar_arg + " is not a valid bar", e);
     return 2;
   }
   // --- the task ---

@@ -21,7 +21,9 @@
 namespace {
 
 using optrack::cli::fail;
-using optrack::cli::parse_flags;
+using optrack::cli::number_flag;
+using optrack::cli::print_validation;
+using optrack::cli::read_command_flags;
 
 const char* kUsage =
     "usage: optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]\n"
@@ -38,16 +40,10 @@ const char* kUsage =
 
 int optimise(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  std::string error;
-  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kUsage);
-  if (flags.count("help")) {
-    std::cout << kUsage;
-    return 0;
-  }
-  for (const auto& [k, v] : flags) {
-    static const std::vector<std::string> known = {"problem", "out", "derivative-weight", "method",
-                                                   "grid", "dt", "trajectory-csv"};
-    if (std::find(known.begin(), known.end(), k) == known.end()) return fail("unknown option --" + k + "\n" + kUsage);
+  if (const int rc = read_command_flags(
+          argc, argv, kUsage, {"problem", "out", "derivative-weight", "method", "grid", "dt", "trajectory-csv"}, flags);
+      rc >= 0) {
+    return rc;
   }
   if (!flags.count("problem")) return fail(std::string("--problem is required\n") + kUsage);
   std::ifstream in(flags["problem"]);
@@ -63,10 +59,9 @@ int optimise(int argc, char** argv) {
   auto& opts = request["options"];
   if (opts.is_null()) opts = nlohmann::json::object();
   auto number = [&](const std::string& flag, const char* key) -> bool {
+    double v = 0.0;
     if (!flags.count(flag)) return true;
-    char* end = nullptr;
-    const double v = std::strtod(flags[flag].c_str(), &end);
-    if (flags[flag].empty() || *end != '\0') return false;
+    if (!number_flag(flags, flag, v)) return false;
     opts[key] = v;
     return true;
   };
@@ -79,8 +74,7 @@ int optimise(int argc, char** argv) {
   try {
     parsed = optrack::api::parse_problem(request);
   } catch (const optrack::api::ValidationError& e) {
-    std::cerr << "optrack: " << flags["problem"] << " is not a valid problem:\n";
-    for (const auto& f : e.errors()) std::cerr << "  " << f.pointer << ": " << f.message << "\n";
+    print_validation("optimise", flags["problem"] + " is not a valid problem", e);
     return 2;
   }
   const auto out = optrack::api::solve_request(request, parsed);

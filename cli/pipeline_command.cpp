@@ -55,34 +55,21 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
-void print_validation(const std::string& what, const api::ValidationError& e) {
-  std::cerr << "optrack pipeline: " << what << ":\n";
-  for (const auto& f : e.errors()) std::cerr << "  " << f.pointer << ": " << f.message << "\n";
-}
 
 }  // namespace
 
 int run_pipeline(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  std::string flag_error;
-  if (!parse_flags(argc, argv, 2, flags, flag_error)) return fail(flag_error + "\n" + kPipelineUsage);
-  if (flags.count("help")) {
-    std::cout << kPipelineUsage;
-    return 0;
-  }
-  static const std::vector<std::string> known = {"bar", "derivative-weight", "out", "seed",
-                                                 "payload-kg", "inertia-error", "ring-gap-mm"};
-  for (const auto& [k, v] : flags) {
-    if (std::find(known.begin(), known.end(), k) == known.end()) {
-      return fail("unknown option --" + k + "\n" + kPipelineUsage);
-    }
+  if (const int rc = read_command_flags(argc, argv, kPipelineUsage,
+                                        {"bar", "derivative-weight", "out", "seed", "payload-kg", "inertia-error",
+                                         "ring-gap-mm"},
+                                        flags);
+      rc >= 0) {
+    return rc;
   }
   auto number = [&](const std::string& key, double def, double& out) {
     out = def;
-    if (!flags.count(key)) return true;
-    char* end = nullptr;
-    out = std::strtod(flags[key].c_str(), &end);
-    return !flags[key].empty() && *end == '\0' && std::isfinite(out);
+    return number_flag(flags, key, out);
   };
   // The weight is absolute (torque-derivative units), so its effect depends on the path:
   // measured on preset:paper's identified path (pure 0.302 s), weighted/pure - 1 = +16 % at
@@ -118,7 +105,7 @@ int run_pipeline(int argc, char** argv) {
   try {
     id_opt.bar = api::parse_bar_json(bar_json, "/bar");
   } catch (const api::ValidationError& e) {
-    print_validation("--bar " + bar_arg + " is not a valid bar", e);
+    print_validation("pipeline", "--bar " + bar_arg + " is not a valid bar", e);
     return 2;
   }
   id_opt.seed = static_cast<std::uint64_t>(seed);
@@ -148,7 +135,7 @@ int run_pipeline(int argc, char** argv) {
     try {
       parsed = api::parse_problem(r);
     } catch (const api::ValidationError& e) {
-      print_validation("the identified path is not a valid problem", e);
+      print_validation("pipeline", "the identified path is not a valid problem", e);
       return false;
     }
     std::cerr << "optrack pipeline: optimisation (derivative weight " << w << ") ...\n";

@@ -30,51 +30,27 @@ const char* kTrackUsage =
     "TCP; --inertia-error 0.2 = the true robot 20 % heavier than the controller's model.\n"
     "Prints one JSON object. Exit 0: end reached; 2: bad input; 3: end not reached.\n";
 
-// Strict number parsing: the whole argument must be a finite number.
-bool number(const std::map<std::string, std::string>& flags, const std::string& key, double& out,
-            std::string& error) {
-  const auto it = flags.find(key);
-  if (it == flags.end()) return true;
-  char* end = nullptr;
-  const double v = std::strtod(it->second.c_str(), &end);
-  if (it->second.empty() || *end != '\0' || !std::isfinite(v)) {
-    error = "--" + key + ": '" + it->second + "' is not a number";
-    return false;
-  }
-  out = v;
-  return true;
-}
 
 
 }  // namespace
 
 int run_track(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  std::string error;
-  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + kTrackUsage);
-  if (flags.count("help")) {
-    std::cout << kTrackUsage;
-    return 0;
-  }
-  static const std::vector<std::string> known = {"plan",  "payload-kg", "inertia-error",
-                                                 "friction-error", "alpha", "period-s",
-                                                 "reserve", "log", "lambda-law",
-                                                 "disturbance-compensation"};
-  for (const auto& [k, v] : flags) {
-    if (std::find(known.begin(), known.end(), k) == known.end()) {
-      return fail("unknown option --" + k + "\n" + kTrackUsage);
-    }
+  if (const int rc = read_command_flags(argc, argv, kTrackUsage,
+                                        {"plan", "payload-kg", "inertia-error", "friction-error", "alpha",
+                                         "period-s", "reserve", "log", "lambda-law", "disturbance-compensation"},
+                                        flags);
+      rc >= 0) {
+    return rc;
   }
   if (!flags.count("plan")) return fail(std::string("--plan is required\n") + kTrackUsage);
 
   sim::TrackingRunOptions o;
   double payload_kg = 0.0, inertia_error = 0.0, friction_error = 0.0;
-  if (!number(flags, "payload-kg", payload_kg, error) ||
-      !number(flags, "inertia-error", inertia_error, error) ||
-      !number(flags, "friction-error", friction_error, error) ||
-      !number(flags, "alpha", o.alpha, error) || !number(flags, "period-s", o.period_s, error) ||
-      !number(flags, "reserve", o.torque_reserve, error)) {
-    return fail(error);
+  for (const auto& [key, out] : std::initializer_list<std::pair<const char*, double*>>{
+           {"payload-kg", &payload_kg}, {"inertia-error", &inertia_error}, {"friction-error", &friction_error},
+           {"alpha", &o.alpha}, {"period-s", &o.period_s}, {"reserve", &o.torque_reserve}}) {
+    if (!number_flag(flags, key, *out)) return fail(std::string("--") + key + ": '" + flags[key] + "' is not a number");
   }
   if (payload_kg < 0.0) return fail("--payload-kg: must be >= 0");
   if (inertia_error <= -1.0) return fail("--inertia-error: must be > -1 (0.2 = +20 %)");
@@ -83,16 +59,9 @@ int run_track(int argc, char** argv) {
   if (!(o.period_s > 0.0)) return fail("--period-s: must be > 0");
   if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");
   if (flags.count("lambda-law")) {
-    const std::string& law = flags["lambda-law"];
-    if (law == "ratio") {
-      o.pvc.lambda.law = engine::LambdaLaw::kRatio;
-    } else if (law == "rate") {
-      o.pvc.lambda.law = engine::LambdaLaw::kRate;
-    } else if (law == "none") {
-      o.pvc.lambda.law = engine::LambdaLaw::kNone;
-    } else {
-      return fail("--lambda-law: must be ratio, rate or none");
-    }
+    const auto law = api::lambda_law_from_string(flags["lambda-law"]);
+    if (!law) return fail("--lambda-law: must be ratio, rate or none");
+    o.pvc.lambda.law = *law;
   }
   if (flags.count("disturbance-compensation")) {
     const std::string& dc = flags["disturbance-compensation"];
@@ -124,8 +93,7 @@ int run_track(int argc, char** argv) {
   try {
     parsed = api::parse_problem(doc["problem"]);
   } catch (const api::ValidationError& e) {
-    std::cerr << "optrack track: " << file << ": /problem is not a valid problem:\n";
-    for (const auto& f : e.errors()) std::cerr << "  /problem" << f.pointer << ": " << f.message << "\n";
+    print_validation("track", file + ": /problem is not a valid problem", e, "/problem");
     return 2;
   }
   const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(parsed.problem.model.get());
@@ -138,8 +106,7 @@ int run_track(int argc, char** argv) {
   try {
     solution = api::solution_from_json(doc["solution"]);
   } catch (const api::ValidationError& e) {
-    std::cerr << "optrack track: " << file << ": /solution is not valid:\n";
-    for (const auto& f : e.errors()) std::cerr << "  /solution" << f.pointer << ": " << f.message << "\n";
+    print_validation("track", file + ": /solution is not valid", e, "/solution");
     return 2;
   } catch (const std::exception& e) {
     return fail(file + ": /solution is not valid: " + e.what());

@@ -123,9 +123,9 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       mo.armature = engine::ArmatureModel::kLinkInertia;
       if (model.contains("armature") && !model["armature"].is_null()) {
         const auto& a = model["armature"];
-        if (a == "reflected_rotor") {
+        if (a == engine::to_string(engine::ArmatureModel::kReflectedRotor)) {
           mo.armature = engine::ArmatureModel::kReflectedRotor;
-        } else if (a == "link_inertia") {
+        } else if (a == engine::to_string(engine::ArmatureModel::kLinkInertia)) {
           mo.armature = engine::ArmatureModel::kLinkInertia;
         } else {
           errors.push_back({"/model/armature", "must be \"reflected_rotor\" or \"link_inertia\""});
@@ -354,10 +354,6 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   return out;
 }
 
-const char* armature_name(engine::ArmatureModel a) {
-  return a == engine::ArmatureModel::kLinkInertia ? "link_inertia" : "reflected_rotor";
-}
-
 nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
                                 const engine::SolveResult& result, double solve_time_s) {
   nlohmann::json problem = request;
@@ -372,7 +368,7 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
     if (parsed.model_kind == "rigid_body") problem["model"] = {{"robot", parsed.robot_name}};
   }
   if (const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(parsed.problem.model.get())) {
-    problem["model"]["armature"] = armature_name(rb->options().armature);
+    problem["model"]["armature"] = engine::to_string(rb->options().armature);
   }
   const auto& lim = parsed.problem.limits;
   auto vec = [](const std::optional<Eigen::VectorXd>& v) {

@@ -19,6 +19,13 @@ nlohmann::json vec(const Eigen::VectorXd& v) {
 
 }  // namespace
 
+std::optional<engine::LambdaLaw> lambda_law_from_string(const std::string& name) {
+  for (const auto law : {engine::LambdaLaw::kRatio, engine::LambdaLaw::kRate, engine::LambdaLaw::kNone}) {
+    if (name == engine::to_string(law)) return law;
+  }
+  return std::nullopt;
+}
+
 TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
   if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
   std::vector<FieldError> errors;
@@ -42,13 +49,9 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         if (!(*h >= 0.001 && *h <= 0.02)) errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
         o.period_s = *h;
       }
-      if (auto law = internal::optional_string(*p, "lambda_law", "/pvc", errors)) {
-        if (*law == "ratio") {
-          o.pvc.lambda.law = engine::LambdaLaw::kRatio;
-        } else if (*law == "rate") {
-          o.pvc.lambda.law = engine::LambdaLaw::kRate;
-        } else if (*law == "none") {
-          o.pvc.lambda.law = engine::LambdaLaw::kNone;
+      if (auto name = internal::optional_string(*p, "lambda_law", "/pvc", errors)) {
+        if (const auto law = lambda_law_from_string(*name)) {
+          o.pvc.lambda.law = *law;
         } else {
           errors.push_back({"/pvc/lambda_law", "must be one of ratio, rate, none"});
         }

@@ -181,6 +181,15 @@ double NominalProfile::landing_acceleration(double s, double sdot, double h, dou
   return -kInf;
 }
 
+const char* to_string(LambdaLaw law) {
+  switch (law) {
+    case LambdaLaw::kRatio: return "ratio";
+    case LambdaLaw::kRate: return "rate";
+    case LambdaLaw::kNone: return "none";
+  }
+  return "?";
+}
+
 // --- PvcOptions --------------------------------------------------------------------------
 
 void PvcOptions::validate(int dof) const {
@@ -341,53 +350,41 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   resid_tau_.setZero(n_);
   offset_.setZero(n_);
 
-  // Torque usage of the nominal per interval (LambdaOptions::recovery_band), at the midpoint
-  // where the planners impose their constraints (reachability.cpp).
+  // Per interval midpoint (where the planners impose their constraints, reachability.cpp):
+  // the gravity torque and the rest of the torque of nominal_ and braked_ (update_kappa),
+  // and the nominal's torque usage (LambdaOptions::recovery_band) from their sum.
   const std::vector<double>& ns = nominal_.s();
-  const std::vector<double>& nx = nominal_.x();
-  const std::vector<double>& nu = nominal_.u();
-  nominal_usage_.resize(nu.size());
-  for (std::size_t k = 0; k < nu.size(); ++k) {
-    const double sm = 0.5 * (ns[k] + ns[k + 1]);
-    const double xm = 0.5 * (nx[k] + nx[k + 1]);
-    path_.evaluate(sm, point_);
-    tmp2_ = point_.d1 * std::sqrt(xm);
-    accel_ = point_.d1 * nu[k] + point_.d2 * xm;
-    inverse_dynamics(point_.q, tmp2_, accel_, tmp_);
-    double usage = 0.0;
-    for (int i = 0; i < n_; ++i) {
-      const double hr = 0.5 * (tau_hi_[i] - tau_lo_[i]);
-      if (std::isfinite(hr) && hr > 0.0) {
-        usage = std::max(usage, std::abs(tmp_[i] - 0.5 * (tau_hi_[i] + tau_lo_[i])) / hr);
-      }
-    }
-    nominal_usage_[k] = static_cast<float>(usage);
-  }
-  // Gravity and dynamic torque per interval midpoint (update_kappa), for nominal_ and braked_.
-  const std::size_t intervals = nu.size();
+  const std::size_t intervals = nominal_.u().size();
   int_static_.resize(intervals * n_);
   int_dynamic_.resize(intervals * n_);
   int_dynamic_braked_.resize(intervals * n_);
   kappa_.assign(intervals + 1, 1.0);
-  for (int which = 0; which < 2; ++which) {
-    const NominalProfile& prof = which == 0 ? nominal_ : braked_;
-    std::vector<double>& dyn = which == 0 ? int_dynamic_ : int_dynamic_braked_;
-    for (std::size_t k = 0; k < intervals; ++k) {
-      const double sm = 0.5 * (ns[k] + ns[k + 1]);
+  Eigen::VectorXd full(n_);
+  for (std::size_t k = 0; k < intervals; ++k) {
+    path_.evaluate(0.5 * (ns[k] + ns[k + 1]), point_);
+    accel_.setZero();
+    tmp2_.setZero();
+    inverse_dynamics(point_.q, tmp2_, accel_, tmp_);
+    for (int i = 0; i < n_; ++i) int_static_[k * n_ + i] = tmp_[i];
+    for (int which = 0; which < 2; ++which) {
+      const NominalProfile& prof = which == 0 ? nominal_ : braked_;
+      std::vector<double>& dyn = which == 0 ? int_dynamic_ : int_dynamic_braked_;
       const double xm = 0.5 * (prof.x()[k] + prof.x()[k + 1]);
-      path_.evaluate(sm, point_);
-      accel_.setZero();
-      tmp2_.setZero();
-      inverse_dynamics(point_.q, tmp2_, accel_, tmp_);
       tmp2_ = point_.d1 * std::sqrt(xm);
       accel_ = point_.d1 * prof.u()[k] + point_.d2 * xm;
-      Eigen::VectorXd full(n_);
       inverse_dynamics(point_.q, tmp2_, accel_, full);
-      for (int i = 0; i < n_; ++i) {
-        int_static_[k * n_ + i] = tmp_[i];
-        dyn[k * n_ + i] = full[i] - tmp_[i];
-      }
+      for (int i = 0; i < n_; ++i) dyn[k * n_ + i] = full[i] - tmp_[i];
     }
+  }
+  nominal_usage_.resize(intervals);
+  for (std::size_t k = 0; k < intervals; ++k) {
+    double usage = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      const double hr = 0.5 * (tau_hi_[i] - tau_lo_[i]);
+      const double tau = int_static_[k * n_ + i] + int_dynamic_[k * n_ + i];
+      if (std::isfinite(hr) && hr > 0.0) usage = std::max(usage, std::abs(tau - 0.5 * (tau_hi_[i] + tau_lo_[i])) / hr);
+    }
+    nominal_usage_[k] = static_cast<float>(usage);
   }
   path_.evaluate(0.0, point_);
   accel_.setZero();

@@ -432,4 +432,12 @@ void RigidBodyModel::jacobian(const Eigen::Ref<const Eigen::VectorXd>& q, Jacobi
   }
 }
 
+const char* to_string(ArmatureModel armature) {
+  switch (armature) {
+    case ArmatureModel::kReflectedRotor: return "reflected_rotor";
+    case ArmatureModel::kLinkInertia: return "link_inertia";
+  }
+  return "?";
+}
+
 }  // namespace optrack::engine

@@ -56,7 +56,7 @@ nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescripti
                     " (true robot)";
   request["model"] = {{"robot", api::robot_to_json(rb.description())},
                       {"payload", api::payload_to_json(rb.payload())},
-                      {"armature", api::armature_name(rb.options().armature)}};
+                      {"armature", engine::to_string(rb.options().armature)}};
   request["options"]["derivative_weight"] = 0.0;
   return request;
 }
@@ -85,7 +85,7 @@ class TrackingRunner final : public JobRunner {
     // The controller knows what the plan knows: the problem's payload (the robot carries it
     // too, with the session's unmodelled one).
     o.controller_payload = dynamic_cast<const engine::RigidBodyModel&>(*plan.parsed.problem.model).payload();
-    if (o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0) {
+    if (sim::has_mismatch(o)) {
       // A solve in the child process before the session (the job holds the robot meanwhile),
       // cancelled with the job. The session does not depend on it: any failure leaves the
       // figure null.

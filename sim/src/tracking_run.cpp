@@ -136,6 +136,10 @@ TrackingRunResult error(std::string message) {
 
 }  // namespace
 
+bool has_mismatch(const TrackingRunOptions& o) {
+  return o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0;
+}
+
 engine::RobotDescription true_robot_description(engine::RobotDescription d, const TrackingRunOptions& o) {
   for (engine::JointDescription& j : d.joints) {
     j.link.mass_kg *= o.inertia_scale;
@@ -345,10 +349,8 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     const auto* plan_model = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
     if (plan_model != nullptr && plan_model->options().armature != o.controller_armature) {
       // Say why a plan may run above its braking curves or short of torque (robot-format.md).
-      res.message += "; note: the plan's armature model (" +
-                     std::string(plan_model->options().armature == engine::ArmatureModel::kLinkInertia
-                                     ? "link inertia"
-                                     : "reflected rotor") +
+      res.message += std::string("; note: the plan's armature model (") +
+                     engine::to_string(plan_model->options().armature) +
                      ") is not the simulated robot's, so the plan is not exact for it";
     }
   } catch (const std::exception& e) {

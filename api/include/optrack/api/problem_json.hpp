@@ -32,10 +32,6 @@ struct ProblemRequest {
 /// with a JSON pointer (e.g. "/limits/torque_max/3").
 ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples = nullptr);
 
-/// "reflected_rotor" | "link_inertia": the JSON name of a rigid-body model's armature option
-/// (problem "model": {"armature": ...}; the Bullet robot has the armature as link inertia).
-const char* armature_name(engine::ArmatureModel a);
-
 /// Small result summary (also stored on the job row).
 nlohmann::json summary_json(const engine::SolveResult& result, double solve_time_s);
 /// s-domain profile: s, x, sdot, sddot, t, tau (per node), active constraint.

@@ -1,6 +1,7 @@
 #pragma once
 // POST /v1/tracking-sessions bodies and tracking results <-> JSON/CSV.
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "optrack/api/validation.hpp"
@@ -23,6 +24,9 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof);
 /// The figures of a run (the names: reached_end, traverse_time_s, planned_time_s,
 /// pure_time_s, max_deviation_m, rms_deviation_m, ring_min_clearance_m, saturation_fraction,
 /// lambda_min, torque_violations, ...), plus why it was slow.
+/// The law named `name` (engine::to_string(LambdaLaw)), or nullopt.
+std::optional<engine::LambdaLaw> lambda_law_from_string(const std::string& name);
+
 nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r);
 /// The per-period log as columns (JSON) or CSV.
 nlohmann::json tracking_log_json(const engine::TrackingResult& r);

@@ -131,6 +131,9 @@ enum class LambdaLaw {
   kRate,
 };
 
+/// "ratio" | "rate" | "none".
+const char* to_string(LambdaLaw law);
+
 struct LambdaOptions {
   LambdaLaw law = LambdaLaw::kRatio;
   double lambda_min = 0.2;           ///< floor of lambda, in (0, 1]

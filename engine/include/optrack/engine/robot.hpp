@@ -122,6 +122,8 @@ enum class ArmatureModel {
   /// joint turns about a_i (IRB140 joints 1 and 2). Gravity torques are the same in both.
   kLinkInertia,
 };
+/// "reflected_rotor" | "link_inertia" (the problem JSON's "armature" names).
+const char* to_string(ArmatureModel armature);
 
 /// Modelling choices of RigidBodyModel that are not properties of the robot itself.
 struct RigidBodyModelOptions {

@@ -147,6 +147,9 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
                                        const engine::SolveResult& plan,
                                        const TrackingRunOptions& o);
 
+/// True if the simulated robot differs from the plan's (inertia, friction, unmodelled payload).
+bool has_mismatch(const TrackingRunOptions& o);
+
 /// The simulated robot of a session: `robot` with the options' inertia and friction errors
 /// (the payload is separate: TrackingRunOptions::payload, carried at the tool).
 engine::RobotDescription true_robot_description(engine::RobotDescription robot,

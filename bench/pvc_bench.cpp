@@ -6,7 +6,7 @@
 // tracking run is timed once per repetition, best wall time reported. `--repeat 1` is the
 // smoke run registered with CTest.
 //
-// Path: the 6-joint analytic path of shared/reference/R1.json (q_j = c_j + A_j sin(...)),
+// Path: the 6-joint analytic path of reference/R1.json (q_j = c_j + A_j sin(...)),
 // robot: the built-in IRB140 (models/irb140.json, placeholder torque limits, friction and
 // armature). Two plans by engine::solve (viscous friction: Radau collocation, Ipopt, run here
 // in the bench's own single thread): "kinematic" with the torque limits and R1's joint

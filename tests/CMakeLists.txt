@@ -64,7 +64,7 @@ optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
 add_test(NAME e2e_quickstart
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/quickstart.sh $<TARGET_FILE:optrackd>
-          ${PROJECT_SOURCE_DIR}/../shared/reference $<TARGET_FILE:optrack>)
+          ${PROJECT_SOURCE_DIR}/reference $<TARGET_FILE:optrack>)
 set_tests_properties(e2e_quickstart PROPERTIES TIMEOUT 300)
 add_test(NAME openapi_responses_match
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py

@@ -1,6 +1,6 @@
 #pragma once
-// Test/bench-local loader for the reference problems in shared/reference (FORMATS.md,
-// problem file). Deliberately minimal: only the fields R1/R2 use; the product's loader
+// Test/bench-local loader for the reference problems shipped in reference/ (problem file
+// format: docs/formats.md). Deliberately minimal: only the fields R1/R2 use; the product's loader
 // lives in the api layer.
 #include <nlohmann/json.hpp>
 
@@ -19,7 +19,7 @@ struct ReferenceProblem {
   double traverse_time_s = 0.0;  ///< reference["traverse_time_s"]
 };
 
-inline std::string reference_dir() { return OPTRACK_SOURCE_DIR "/../shared/reference"; }
+inline std::string reference_dir() { return OPTRACK_SOURCE_DIR "/reference"; }
 
 inline Eigen::MatrixXd json_matrix(const nlohmann::json& j) {
   Eigen::MatrixXd m(static_cast<Eigen::Index>(j.size()),

@@ -1,16 +1,16 @@
 #!/usr/bin/env python3
 """Starts optrackd on an ephemeral port and checks that real responses of the main routes
-match the schemas api/openapi.yaml declares for them (status code, content type, body)."""
+match the schemas api/openapi.yaml declares for them (status code, content type, body).
+Debian's own python3-yaml and python3-jsonschema only."""
 import json, os, subprocess, sys, tempfile, urllib.request, urllib.error, math
 
 import yaml
-from jsonschema import Draft202012Validator
-from referencing import Registry, Resource
+from jsonschema import Draft202012Validator, RefResolver
 
 optrackd, spec_path = sys.argv[1], sys.argv[2]
 spec = yaml.safe_load(open(spec_path))
-resource = Resource.from_contents(spec, default_specification=__import__('referencing').jsonschema.DRAFT202012)
-registry = Registry().with_resource("urn:optrack", resource)
+# Local '#/components/...' refs inside a response schema resolve against the whole document.
+resolver = RefResolver.from_schema(spec)
 
 def schema_for(path, method, status, ctype):
     op = spec["paths"][path][method]
@@ -18,15 +18,6 @@ def schema_for(path, method, status, ctype):
     if "$ref" in resp:
         resp = spec["components"]["responses"][resp["$ref"].split("/")[-1]]
     return resp["content"][ctype]["schema"]
-
-def absolute_refs(node):
-    """Rewrites local '#/components/...' refs so they resolve against the whole document."""
-    if isinstance(node, dict):
-        return {k: ("urn:optrack" + v if k == "$ref" and v.startswith("#") else absolute_refs(v))
-                for k, v in node.items()}
-    if isinstance(node, list):
-        return [absolute_refs(x) for x in node]
-    return node
 
 checked = 0
 def check(path_template, method, url, status, data=None, ctype="application/json", headers=None):
@@ -49,7 +40,7 @@ def check(path_template, method, url, status, data=None, ctype="application/json
     schema = schema_for(path_template, method, code, mt)
     if mt.endswith("json"):
         doc = json.loads(body)
-        v = Draft202012Validator(absolute_refs(schema), registry=registry)
+        v = Draft202012Validator(schema, resolver=resolver)
         errors = list(v.iter_errors(doc))
         assert not errors, f"{method} {url}: {errors[0].message} at {list(errors[0].absolute_path)}"
     checked += 1

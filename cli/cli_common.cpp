@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 namespace optrack::cli {
 
@@ -61,16 +63,39 @@ std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::str
   }
 }
 
-int read_command_flags(int argc, char** argv, const std::string& usage,
-                       const std::vector<std::string>& known, std::map<std::string, std::string>& flags) {
+std::string default_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+std::string usage(const CliCommand& cmd) {
+  std::ostringstream o;
+  o << "usage: optrack " << cmd.name << " " << cmd.synopsis << "\n\n" << cmd.description << "\n\noptions:\n";
+  for (const auto& opt : cmd.options) {
+    std::string head = "  --" + opt.name + (opt.value.empty() ? "" : " " + opt.value);
+    o << head << "\n";
+    std::string help = opt.help;
+    if (!opt.default_value.empty()) help += " (default: " + opt.default_value + ")";
+    std::istringstream lines(help);
+    for (std::string line; std::getline(lines, line);) o << "      " << line << "\n";
+  }
+  o << "  -h, --help\n      this help\n";
+  if (!cmd.footer.empty()) o << "\n" << cmd.footer << "\n";
+  return o.str();
+}
+
+int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<std::string, std::string>& flags) {
   std::string error;
-  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + usage);
+  const std::string text = usage(cmd);
+  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + text);
   if (flags.count("help")) {
-    std::cout << usage;
+    std::cout << text;
     return 0;
   }
   for (const auto& [k, v] : flags) {
-    if (std::find(known.begin(), known.end(), k) == known.end()) return fail("unknown option --" + k + "\n" + usage);
+    const bool known = std::any_of(cmd.options.begin(), cmd.options.end(), [&](const CliOption& o) { return o.name == k; });
+    if (!known) return fail("unknown option --" + k + " (optrack " + cmd.name + " --help lists them)");
   }
   return -1;
 }

@@ -17,10 +17,35 @@ namespace optrack::cli {
 int fail(const std::string& msg, int code = 2);
 
 
-/// argv[2..] as --name VALUE or --name=VALUE into flags["name"], then: --help prints `usage` (returns 0), a stray argument or an
-/// option not in `known` prints the error and `usage` (returns 2). Returns -1 to go on.
-int read_command_flags(int argc, char** argv, const std::string& usage,
-                       const std::vector<std::string>& known, std::map<std::string, std::string>& flags);
+/// One --name VALUE option of a command, as its help shows it.
+struct CliOption {
+  std::string name;           ///< without the leading "--"
+  std::string value;          ///< placeholder of the value, e.g. "FILE"
+  std::string help;           ///< what it does (may contain newlines)
+  std::string default_value;  ///< shown as "(default: ...)"; empty = none
+};
+
+/// A subcommand: its synopsis, what it does and every option it takes. The help text and
+/// the list of accepted options both come from here, so they cannot drift apart.
+struct CliCommand {
+  std::string name;                ///< "optimise"
+  std::string synopsis;            ///< after "optrack NAME ", e.g. "--problem FILE [options]"
+  std::string summary;             ///< one line for `optrack --help`
+  std::string description;         ///< paragraphs before the options
+  std::vector<CliOption> options;  ///< every option, in the order shown
+  std::string footer;              ///< output and exit codes
+};
+
+/// The command's --help text: usage, description, one block per option with its default.
+std::string usage(const CliCommand& cmd);
+
+/// A number as a default is shown ("%g").
+std::string default_text(double v);
+
+/// argv[2..] as --name VALUE or --name=VALUE into flags["name"], then: --help prints the
+/// command's usage (returns 0), a stray argument or an option the command does not list
+/// prints the error and the usage (returns 2). Returns -1 to go on.
+int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<std::string, std::string>& flags);
 
 /// flags[key], if given, as a finite number into `out` (the whole argument must be one);
 /// false if it is not. `out` is untouched when the flag is absent.

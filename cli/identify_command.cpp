@@ -17,20 +17,41 @@
 #include "optrack/sim/identification_run.hpp"
 
 namespace optrack::cli {
-namespace {
+const CliCommand& identify_spec() {
+  static const CliCommand cmd = [] {
+    const sim::IdentificationRunOptions d;
+    return CliCommand{
+        "identify",
+        "[options]",
+        "identify a path: slide the JR3 probe of the simulated IRB140 along a bar",
+        "Slides the probe of the simulated IRB140 along a bar under contact-force control\n"
+        "(paper §3, docs/method.md) and logs the joint positions; the smoothed joint\n"
+        "positions become the identified path.",
+        {{"bar", "FILE|preset:NAME",
+          "the bar: a bar JSON file (docs/formats.md, \"Bar\") or a preset: paper, straight,\n"
+          "s-curve, arc",
+          "preset:paper"},
+         {"force-N", "F", "normal force against the bar's side [N], in (0, 100]", default_text(d.normal_force_N)},
+         {"vertical-force-N", "F", "force against the bar from below [N], in (0, 100]",
+          default_text(d.vertical_force_N)},
+         {"speed-m-s", "V", "sliding speed along the bar [m/s], in (0, 0.2]", default_text(d.speed_m_s)},
+         {"seed", "K", "seed of the sensor's noise, bias, drift and cross-talk (non-negative integer)",
+          std::to_string(d.seed)},
+         {"name", "NAME", "name of the identified path", "\"identified path (BAR NAME)\""},
+         {"out", "PATH.json",
+          "write the identified path {\"name\", \"q\", \"t\", \"source\"}: a body for POST /v1/paths\n"
+          "and a problem for `optrack optimise --problem` (only when the identification completed)",
+          ""},
+         {"report", "REPORT.json",
+          "write everything: figures, the bar, the approach, the request and the 250 Hz samples", ""}},
+        "Prints one JSON object on stdout: status, message (if any) and the figures against the\n"
+        "simulated bar (rms/max deviation, force share within 10 %, coverage, real-time factor, ...).\n"
+        "Exit status: 0 completed, 2 bad input, 3 the identification did not complete."};
+  }();
+  return cmd;
+}
 
-const char* kIdentifyUsage =
-    "usage: optrack identify [--bar FILE|preset:NAME] [--force-N F] [--vertical-force-N F]\n"
-    "                        [--speed-m-s V] [--seed K] [--name NAME] [--out PATH.json]\n"
-    "                        [--report REPORT.json]\n"
-    "Slides the probe of the simulated IRB140 along a bar under force control (paper §3) and\n"
-    "logs the joint positions. --bar: a bar JSON file (FORMATS.md \"Bar\") or preset:NAME\n"
-    "(paper, straight, s-curve, arc; default preset:paper). --force-N: normal force against\n"
-    "the bar's side (10); --vertical-force-N: under the bar (5); --speed-m-s: sliding speed\n"
-    "(0.02); --seed: sensor noise seed (1). Prints one JSON object with the figures against\n"
-    "the simulated bar. --out: the identified path {\"name\",\"q\",\"t\",\"source\"} for\n"
-    "POST /v1/paths or `optrack optimise --problem`; --report: everything, with samples.\n"
-    "Exit 0: completed; 2: bad input; 3: the identification did not complete.\n";
+namespace {
 
 // The whole argument must be a finite number in (lo, hi].
 bool number(const std::map<std::string, std::string>& flags, const std::string& key, double lo, double hi,
@@ -98,11 +119,7 @@ nlohmann::json samples_json(const std::vector<sim::IdentificationSample>& sample
 
 int run_identify(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  if (const int rc = read_command_flags(argc, argv, kIdentifyUsage,
-                                        {"bar", "force-N", "vertical-force-N", "speed-m-s", "seed", "name", "out",
-                                         "report"},
-                                        flags);
-      rc >= 0) {
+  if (const int rc = read_command_flags(argc, argv, identify_spec(), flags); rc >= 0) {
     return rc;
   }
   std::string error;

@@ -1,7 +1,6 @@
-// optrack: the engine (and later the simulation) without the server.
-//   optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]
-//                    [--method auto|reachability|collocation] [--grid N] [--dt S]
-//                    [--trajectory-csv FILE]
+// optrack: the engine and the simulation without the server. One subcommand per job of the
+// paper (optimise, identify, track) and the whole pipeline; `optrack --help` lists them and
+// `optrack CMD --help` gives each one's options with their defaults.
 #include "cli_common.hpp"
 #include <cstdio>
 #include <cstdlib>
@@ -20,32 +19,47 @@
 
 namespace {
 
+using optrack::cli::CliCommand;
 using optrack::cli::fail;
 using optrack::cli::number_flag;
 using optrack::cli::print_validation;
 using optrack::cli::read_command_flags;
 
-const char* kUsage =
-    "usage: optrack optimise --problem FILE [--out RESULT.json] [--derivative-weight W]\n"
-    "                        [--method auto|reachability|collocation] [--grid N]\n"
-    "                        [--dt SECONDS] [--trajectory-csv FILE]\n"
-    "       optrack identify --bar FILE|preset:paper [--force-N F] [--speed-m-s V] [--seed K]\n"
-    "                        [--out PATH.json]\n"
-    "       optrack track --plan RESULT.json [--payload-kg M] [--inertia-error F] [--alpha A]\n"
-    "                     [--log LOG.csv]\n"
-    "       optrack pipeline [--bar FILE|preset:paper] [--derivative-weight W] [--out DIR]\n"
-    "Each command prints one JSON object on stdout (pipeline: a table). optimise: status,\n"
-    "traverse_time_s, method, solve_time_s, grid_points (and pure_time_s with derivative\n"
-    "weighting); --out writes the complete result (problem as solved + solution).\n";
+const CliCommand& optimise_spec() {
+  static const CliCommand cmd = [] {
+    const optrack::api::ProblemRequest d;
+    return CliCommand{
+        "optimise",
+        "--problem FILE [options]",
+        "compute the time-optimal speed profile along a path (a problem file)",
+        "Computes the time-optimal speed profile along the problem's path under its limits\n"
+        "(docs/method.md): reachability analysis, or Radau collocation on Ipopt when the problem\n"
+        "needs it (viscous friction, derivative weighting). The options below override the\n"
+        "problem file's \"options\" and are validated the same way. (`optimize` works too.)",
+        {{"problem", "FILE", "the problem file (docs/formats.md, \"Problem file\"); required", ""},
+         {"out", "RESULT.json", "write the complete result: the problem as solved and the solution", ""},
+         {"derivative-weight", "W",
+          "paper §6.2 weighting of the control-signal derivatives, >= 0 (0 = pure time-optimal)",
+          "the file's options.derivative_weight, else 0"},
+         {"method", "auto|reachability|collocation",
+          "solver; auto = reachability unless the problem needs collocation", "auto"},
+         {"grid", "N", "grid points (intervals + 1), in [10, 100000]", "2000 reachability, 201 collocation"},
+         {"dt", "SECONDS", "sample period of --trajectory-csv, in (0, 1]", optrack::cli::default_text(d.sample_period_s)},
+         {"trajectory-csv", "FILE", "write the trajectory sampled every --dt (docs/formats.md, \"Trajectory\")",
+          ""}},
+        "Prints one JSON object on stdout: status, traverse_time_s, method, solve_time_s,\n"
+        "grid_points (and pure_time_s with derivative weighting).\n"
+        "Exit status: 0 optimal, 2 bad input, 3 not solved (the status says why)."};
+  }();
+  return cmd;
+}
 
 int optimise(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  if (const int rc = read_command_flags(
-          argc, argv, kUsage, {"problem", "out", "derivative-weight", "method", "grid", "dt", "trajectory-csv"}, flags);
-      rc >= 0) {
+  if (const int rc = read_command_flags(argc, argv, optimise_spec(), flags); rc >= 0) {
     return rc;
   }
-  if (!flags.count("problem")) return fail(std::string("--problem is required\n") + kUsage);
+  if (!flags.count("problem")) return fail("--problem is required (optrack optimise --help)");
   std::ifstream in(flags["problem"]);
   if (!in) return fail("cannot read " + flags["problem"]);
   nlohmann::json request;
@@ -93,12 +107,27 @@ int optimise(int argc, char** argv) {
   return out.result.status == optrack::engine::SolveStatus::kOptimal ? 0 : 3;
 }
 
+// `optrack --help`: every command with its one-line summary.
+std::string top_usage() {
+  std::string out =
+      "usage: optrack COMMAND [options]\n\n"
+      "optrack runs optrack's engine and simulated robot without the server (optrackd).\n\ncommands:\n";
+  for (const CliCommand* c : {&optimise_spec(), &optrack::cli::identify_spec(), &optrack::cli::track_spec(),
+                              &optrack::cli::pipeline_spec()}) {
+    std::string name = "  " + c->name;
+    name.resize(12, ' ');
+    out += name + c->summary + "\n";
+  }
+  out += "\n`optrack COMMAND --help` lists a command's options with their defaults.\n";
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
     if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
-      std::cout << kUsage;
+      (argc < 2 ? std::cerr : std::cout) << top_usage();
       return argc < 2 ? 2 : 0;
     }
     const std::string cmd = argv[1];
@@ -106,7 +135,7 @@ int main(int argc, char** argv) {
     if (cmd == "identify") return optrack::cli::run_identify(argc, argv);
     if (cmd == "track") return optrack::cli::run_track(argc, argv);
     if (cmd == "pipeline") return optrack::cli::run_pipeline(argc, argv);
-    return fail("unknown command '" + cmd + "'\n" + kUsage);
+    return fail("unknown command '" + cmd + "'\n" + top_usage());
   } catch (const std::exception& e) {
     return fail(std::string("error: ") + e.what(), 1);
   }

@@ -17,7 +17,31 @@
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/solve_request.hpp"
 
-int main() {
+namespace {
+
+const char* kHelp =
+    "usage: optrack-solver < REQUEST\n\n"
+    "Runs one optimisation in its own process; optrackd starts it for every optimisation job,\n"
+    "so that the solver (Ipopt/MUMPS, not thread-safe, able to abort its process) can never take\n"
+    "the server down. Not meant to be run by hand, but it can be:\n\n"
+    "  stdin:  one line, the problem as JSON (a problem file, docs/formats.md, with the samples\n"
+    "          inline); later the line \"cancel\" (or end of input) stops the solve.\n"
+    "  stdout: zero or more {\"progress\": {\"fraction\", \"iteration\"}} lines, then exactly one\n"
+    "          {\"result\": RESULT} or {\"error\": PROBLEM_DETAILS} line.\n\n"
+    "Exit status: 0 when a result or error line was written, 2 no input.\n"
+    "Example (stdin kept open for the solve, since end of input cancels it):\n"
+    "  (jq -c . reference/R2.json; sleep 3) | build/release/bin/optrack-solver | tail -1 |\n"
+    "    jq .result.solution.traverse_time_s\n";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc > 1) {
+    const std::string a = argv[1];
+    const bool help = a == "--help" || a == "-h";
+    (help ? std::cout : std::cerr) << kHelp;
+    return help ? 0 : 2;
+  }
   std::ios::sync_with_stdio(false);
   std::string line;
   if (!std::getline(std::cin, line)) return 2;

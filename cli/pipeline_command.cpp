@@ -25,17 +25,43 @@
 #include "track_command.hpp"
 
 namespace optrack::cli {
-namespace {
 
-const char* kPipelineUsage =
-    "usage: optrack pipeline [--bar FILE|preset:NAME] [--derivative-weight W] [--out DIR]\n"
-    "                        [--seed N] [--payload-kg M] [--inertia-error F] [--ring-gap-mm G]\n"
-    "--derivative-weight: absolute weight on the torque derivatives (default 1e-8, about +3 %\n"
-    "over the pure optimum on preset:paper, the paper's ratio).\n"
-    "Identification of the bar on the simulated IRB140 -> pure and weighted time-optimal\n"
-    "plans of the identified path -> PVC tracking of the weighted plan. Prints a table next\n"
-    "to the paper's numbers; writes path.json, result_pure.json, result_weighted.json,\n"
-    "tracking.json and tracking_log.csv to DIR (default: pipeline-out).\n";
+// The weight is absolute (torque-derivative units), so its effect depends on the path:
+// measured on preset:paper's identified path (pure 0.302 s), weighted/pure - 1 = +16 % at
+// 1e-6, +7.3 % at 1e-7, +2.7 % at 1e-8, +0.5 % at 1e-9, +0.04 % at 1e-10. The default is the
+// sweep point nearest the paper's own ratio (6.49 / 6.30 = +3 %), i.e. the same *amount* of
+// smoothing, not the same number.
+constexpr double kDefaultWeight = 1e-8;
+constexpr double kDefaultRingGapMm = 5.0;
+
+const CliCommand& pipeline_spec() {
+  static const CliCommand cmd{
+      "pipeline",
+      "[options]",
+      "the paper end to end: identify a bar, optimise the path, track the plan",
+      "The paper end to end on the simulated cell: identification of the bar on the simulated\n"
+      "IRB140 -> pure and derivative-weighted time-optimal plans of the identified path for the\n"
+      "IRB140 with its own limits -> Path Velocity Control tracking of the weighted plan.\n"
+      "Prints a table next to the paper's numbers and writes path.json, result_pure.json,\n"
+      "result_weighted.json, tracking.json and tracking_log.csv (docs/formats.md) to --out.",
+      {{"bar", "FILE|preset:NAME", "the bar: a bar JSON file or a preset (paper, straight, s-curve, arc)",
+        "preset:paper"},
+       {"derivative-weight", "W",
+        "absolute weight on the torque derivatives of the weighted plan, >= 0; 1e-8 is about\n"
+        "+3 % over the pure optimum on preset:paper, the paper's ratio",
+        default_text(kDefaultWeight)},
+       {"out", "DIR", "folder for the artefacts (created)", "pipeline-out"},
+       {"seed", "N", "seed of the force sensor's noise (non-negative integer)", "1"},
+       {"payload-kg", "M", "unmodelled mass at the TCP while tracking [kg], >= 0", "0"},
+       {"inertia-error", "F", "the tracked robot's inertias are (1 + F) times the model's, > -1", "0"},
+       {"ring-gap-mm", "G", "radial gap between the ring carried along the bar and the bar [mm], > 0",
+        default_text(kDefaultRingGapMm)}},
+      "Exit status: 0 every stage succeeded, 2 bad input, 3 a stage failed (reported; the\n"
+      "artefacts of the stages before it are written)."};
+  return cmd;
+}
+
+namespace {
 
 // The paper's figures (Olofsson et al. 2011, §6): pure optimum, with derivative weighting,
 // and the PVC-tracked time of the weighted plan.
@@ -60,27 +86,18 @@ std::string fmt(const char* f, double v) {
 
 int run_pipeline(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  if (const int rc = read_command_flags(argc, argv, kPipelineUsage,
-                                        {"bar", "derivative-weight", "out", "seed", "payload-kg", "inertia-error",
-                                         "ring-gap-mm"},
-                                        flags);
-      rc >= 0) {
+  if (const int rc = read_command_flags(argc, argv, pipeline_spec(), flags); rc >= 0) {
     return rc;
   }
   auto number = [&](const std::string& key, double def, double& out) {
     out = def;
     return number_flag(flags, key, out);
   };
-  // The weight is absolute (torque-derivative units), so its effect depends on the path:
-  // measured on preset:paper's identified path (pure 0.302 s), weighted/pure - 1 = +16 % at
-  // 1e-6, +7.3 % at 1e-7, +2.7 % at 1e-8, +0.5 % at 1e-9, +0.04 % at 1e-10.
-  // The default is the sweep point nearest the paper's own ratio (6.49 / 6.30 = +3 %), i.e.
-  // the same *amount* of smoothing, not the same number.
-  double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0, ring_gap_mm = 5.0;
-  if (!number("ring-gap-mm", 5.0, ring_gap_mm) || !(ring_gap_mm > 0.0)) {
+  double weight = 0.0, seed = 1.0, payload_kg = 0.0, inertia_error = 0.0, ring_gap_mm = kDefaultRingGapMm;
+  if (!number("ring-gap-mm", kDefaultRingGapMm, ring_gap_mm) || !(ring_gap_mm > 0.0)) {
     return fail("--ring-gap-mm: must be a number > 0");
   }
-  if (!number("derivative-weight", 1e-8, weight) || weight < 0.0) {
+  if (!number("derivative-weight", kDefaultWeight, weight) || weight < 0.0) {
     return fail("--derivative-weight: must be a number >= 0");
   }
   if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {

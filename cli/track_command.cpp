@@ -18,32 +18,47 @@
 #include "optrack/engine/robot.hpp"
 
 namespace optrack::cli {
-namespace {
-
-const char* kTrackUsage =
-    "usage: optrack track --plan RESULT.json [--payload-kg M] [--inertia-error F]\n"
-    "                     [--friction-error F] [--alpha A] [--period-s H] [--reserve R]\n"
-    "                     [--lambda-law ratio|rate|none] [--disturbance-compensation on|off]\n"
-    "                     [--log LOG.csv]\n"
-    "Tracks the plan of `optrack optimise --out RESULT.json` (a rigid-body IRB140 problem)\n"
-    "with Path Velocity Control on the simulated robot. --payload-kg: unmodelled mass at the\n"
-    "TCP; --inertia-error 0.2 = the true robot 20 % heavier than the controller's model.\n"
-    "Prints one JSON object. Exit 0: end reached; 2: bad input; 3: end not reached.\n";
-
-
-
-}  // namespace
+const CliCommand& track_spec() {
+  static const CliCommand cmd = [] {
+    const sim::TrackingRunOptions d;
+    return CliCommand{
+        "track",
+        "--plan RESULT.json [options]",
+        "track an optimised plan with Path Velocity Control on the simulated IRB140",
+        "Tracks the plan written by `optrack optimise --out RESULT.json` (a rigid-body robot\n"
+        "problem, e.g. \"model\": {\"robot\": \"irb140\"}) with Path Velocity Control (paper §5,\n"
+        "docs/tracking.md) on the simulated robot. The mismatch options make the simulated robot\n"
+        "differ from the model the controller was planned with.",
+        {{"plan", "RESULT.json", "the plan: the output of `optrack optimise --out` (required)", ""},
+         {"payload-kg", "M", "unmodelled mass carried at the TCP [kg], >= 0", "0"},
+         {"inertia-error", "F",
+          "the simulated robot's link masses and inertias are (1 + F) times the model's;\n"
+          "0.2 = 20 % heavier, > -1",
+          "0"},
+         {"friction-error", "F", "the simulated robot's friction is (1 + F) times the model's, >= -1", "0"},
+         {"alpha", "A", "PVC gain of eq. 18 [1 per unit path length], > 0", default_text(d.alpha)},
+         {"period-s", "H", "control period [s], > 0 (ABB's external control runs at 0.004)",
+          default_text(d.period_s)},
+         {"reserve", "R", "share of each joint's half torque range kept out of the plan's use, in [0, 1)",
+          default_text(d.torque_reserve)},
+         {"lambda-law", "ratio|rate|none", "how the path-velocity scaling lambda adapts (docs/tracking.md)",
+          "ratio"},
+         {"lambda-min", "L", "floor of lambda, in (0, 1]", default_text(d.pvc.lambda.lambda_min)},
+         {"disturbance-compensation", "on|off", "feed the filtered model residual forward",
+          d.pvc.disturbance_compensation ? "on" : "off"},
+         {"log", "LOG.csv", "write the per-period log (docs/formats.md, \"Tracking log\")", ""}},
+        "Prints one JSON object on stdout: the tracking figures (docs/formats.md).\n"
+        "Exit status: 0 the end of the path was reached, 2 bad input, 3 the end was not reached."};
+  }();
+  return cmd;
+}
 
 int run_track(int argc, char** argv) {
   std::map<std::string, std::string> flags;
-  if (const int rc = read_command_flags(argc, argv, kTrackUsage,
-                                        {"plan", "payload-kg", "inertia-error", "friction-error", "alpha",
-                                         "period-s", "reserve", "log", "lambda-law", "disturbance-compensation"},
-                                        flags);
-      rc >= 0) {
+  if (const int rc = read_command_flags(argc, argv, track_spec(), flags); rc >= 0) {
     return rc;
   }
-  if (!flags.count("plan")) return fail(std::string("--plan is required\n") + kTrackUsage);
+  if (!flags.count("plan")) return fail("--plan is required (optrack track --help)");
 
   sim::TrackingRunOptions o;
   double payload_kg = 0.0, inertia_error = 0.0, friction_error = 0.0;
@@ -62,6 +77,13 @@ int run_track(int argc, char** argv) {
     const auto law = api::lambda_law_from_string(flags["lambda-law"]);
     if (!law) return fail("--lambda-law: must be ratio, rate or none");
     o.pvc.lambda.law = *law;
+  }
+  if (flags.count("lambda-min")) {
+    double lm = 0.0;
+    if (!number_flag(flags, "lambda-min", lm) || !(lm > 0.0 && lm <= 1.0)) {
+      return fail("--lambda-min: must be a number in (0, 1]");
+    }
+    o.pvc.lambda.lambda_min = lm;
   }
   if (flags.count("disturbance-compensation")) {
     const std::string& dc = flags["disturbance-compensation"];

@@ -66,6 +66,9 @@ add_test(NAME e2e_quickstart
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/quickstart.sh $<TARGET_FILE:optrackd>
           ${PROJECT_SOURCE_DIR}/reference $<TARGET_FILE:optrack>)
 set_tests_properties(e2e_quickstart PROPERTIES TIMEOUT 300)
+add_test(NAME cli_help
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
+          $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)
 add_test(NAME openapi_responses_match
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py
           $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)

@@ -21,7 +21,8 @@ find_package(Threads REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
 # cpp-httplib: Debian's build defines OPENSSL/ZLIB/BROTLI support; the .pc flags keep our
-# view of httplib::Request the same size as the library's (notes/api.md §2.3, ABI).
+# view of httplib::Request the same size as the library's (without them the two disagree on
+# its layout and the server crashes at run time: an ABI mismatch, not a compile error).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(OPENSSL REQUIRED IMPORTED_TARGET openssl)  # SHA-256 of idempotent request bodies
 

@@ -62,10 +62,13 @@ optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.
 optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
-add_test(NAME e2e_quickstart
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/quickstart.sh $<TARGET_FILE:optrackd>
-          ${PROJECT_SOURCE_DIR}/reference $<TARGET_FILE:optrack>)
-set_tests_properties(e2e_quickstart PROPERTIES TIMEOUT 300)
+# The README's curl blocks, run as they stand against a fresh server (tests/e2e/readme_blocks.py).
+foreach(block quickstart pipeline)
+  add_test(NAME e2e_readme_${block}
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/readme_blocks.py $<TARGET_FILE:optrackd>
+            $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
+  set_tests_properties(e2e_readme_${block} PROPERTIES TIMEOUT 300)
+endforeach()
 add_test(NAME cli_help
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
           $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)

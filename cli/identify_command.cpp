@@ -28,7 +28,7 @@ const CliCommand& identify_spec() {
         "(paper §3, docs/method.md) and logs the joint positions; the smoothed joint\n"
         "positions become the identified path.",
         {{"bar", "FILE|preset:NAME",
-          "the bar: a bar JSON file (docs/formats.md, \"Bar\") or a preset: paper, straight,\n"
+          "the bar: a bar JSON file (docs/formats.md §5.1) or a preset: paper, straight,\n"
           "s-curve, arc",
           "preset:paper"},
          {"force-N", "F", "normal force against the bar's side [N], in (0, 100]", default_text(d.normal_force_N)},

@@ -36,7 +36,7 @@ const CliCommand& optimise_spec() {
         "(docs/method.md): reachability analysis, or Radau collocation on Ipopt when the problem\n"
         "needs it (viscous friction, derivative weighting). The options below override the\n"
         "problem file's \"options\" and are validated the same way. (`optimize` works too.)",
-        {{"problem", "FILE", "the problem file (docs/formats.md, \"Problem file\"); required", ""},
+        {{"problem", "FILE", "the problem file (docs/formats.md §2); required", ""},
          {"out", "RESULT.json", "write the complete result: the problem as solved and the solution", ""},
          {"derivative-weight", "W",
           "paper §6.2 weighting of the control-signal derivatives, >= 0 (0 = pure time-optimal)",
@@ -45,7 +45,7 @@ const CliCommand& optimise_spec() {
           "solver; auto = reachability unless the problem needs collocation", "auto"},
          {"grid", "N", "grid points (intervals + 1), in [10, 100000]", "2000 reachability, 201 collocation"},
          {"dt", "SECONDS", "sample period of --trajectory-csv, in (0, 1]", optrack::cli::default_text(d.sample_period_s)},
-         {"trajectory-csv", "FILE", "write the trajectory sampled every --dt (docs/formats.md, \"Trajectory\")",
+         {"trajectory-csv", "FILE", "write the trajectory sampled every --dt (docs/formats.md §6.4)",
           ""}},
         "Prints one JSON object on stdout: status, traverse_time_s, method, solve_time_s,\n"
         "grid_points (and pure_time_s with derivative weighting).\n"

@@ -24,7 +24,7 @@ const char* kHelp =
     "Runs one optimisation in its own process; optrackd starts it for every optimisation job,\n"
     "so that the solver (Ipopt/MUMPS, not thread-safe, able to abort its process) can never take\n"
     "the server down. Not meant to be run by hand, but it can be:\n\n"
-    "  stdin:  one line, the problem as JSON (a problem file, docs/formats.md, with the samples\n"
+    "  stdin:  one line, the problem as JSON (a problem file, docs/formats.md §2, with the samples\n"
     "          inline); later the line \"cancel\" (or end of input) stops the solve.\n"
     "  stdout: zero or more {\"progress\": {\"fraction\", \"iteration\"}} lines, then exactly one\n"
     "          {\"result\": RESULT} or {\"error\": PROBLEM_DETAILS} line.\n\n"

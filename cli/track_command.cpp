@@ -46,8 +46,8 @@ const CliCommand& track_spec() {
          {"lambda-min", "L", "floor of lambda, in (0, 1]", default_text(d.pvc.lambda.lambda_min)},
          {"disturbance-compensation", "on|off", "feed the filtered model residual forward",
           d.pvc.disturbance_compensation ? "on" : "off"},
-         {"log", "LOG.csv", "write the per-period log (docs/formats.md, \"Tracking log\")", ""}},
-        "Prints one JSON object on stdout: the tracking figures (docs/formats.md).\n"
+         {"log", "LOG.csv", "write the per-period log (docs/formats.md §7.3)", ""}},
+        "Prints one JSON object on stdout: the tracking figures (docs/formats.md §7.2).\n"
         "Exit status: 0 the end of the path was reached, 2 bad input, 3 the end was not reached."};
   }();
   return cmd;

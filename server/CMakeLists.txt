@@ -13,6 +13,12 @@ target_include_directories(optrack_storage PUBLIC storage)
 target_link_libraries(optrack_storage PRIVATE SQLite::SQLite3)
 optrack_target_defaults(optrack_storage)
 
+# server/log: the log lines on stderr (text or JSON); depends on nothing of ours, and nothing
+# below server/jobs uses it.
+add_library(optrack_log log/log.cpp)
+target_include_directories(optrack_log PUBLIC log)
+optrack_target_defaults(optrack_log)
+
 # server/jobs: durable queue, workers, job runners.
 add_library(optrack_jobs
   jobs/job_queue.cpp
@@ -25,7 +31,8 @@ add_library(optrack_jobs
   jobs/job_lookup.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
-target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads)
+target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads
+  PRIVATE optrack_log)
 optrack_target_defaults(optrack_jobs)
 
 # server/http: the only code that includes httplib.
@@ -43,13 +50,13 @@ add_library(optrack_http
   http/routes_tracking.cpp)
 target_include_directories(optrack_http PUBLIC http)
 target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
-  PRIVATE PkgConfig::HTTPLIB PkgConfig::OPENSSL)
+  PRIVATE optrack_log PkgConfig::HTTPLIB PkgConfig::OPENSSL)
 optrack_target_defaults(optrack_http)
 
 # server/app: composition root.
 add_library(optrack_app app/config.cpp app/app.cpp)
 target_include_directories(optrack_app PUBLIC app)
-target_link_libraries(optrack_app PUBLIC optrack_http optrack_jobs optrack_storage)
+target_link_libraries(optrack_app PUBLIC optrack_http optrack_jobs optrack_storage optrack_log)
 optrack_target_defaults(optrack_app)
 
 add_executable(optrackd app/main.cpp)

@@ -4,13 +4,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <map>
 #include <pthread.h>
 #include <thread>
+#include <unistd.h>
 
 #include "database.hpp"
 #include "http_server.hpp"
 #include "job_queue.hpp"
+#include "log.hpp"
 #include "robot_service.hpp"
 #include "runners.hpp"
 
@@ -24,14 +25,31 @@ bool is_loopback(const std::string& host) {
 
 }  // namespace
 
+void configure_log(const Config& config) {
+  // load_config() has validated both names.
+  log::configure({log::parse_level(config.log_level).value_or(log::Level::kInfo),
+                  log::parse_format(config.log_format).value_or(log::Format::kText), 2,
+                  {config.api_token}});
+}
+
 int run_server(const Config& config, const std::string& executable_dir) {
+  if (log::enabled(log::Level::kDebug)) {
+    log::Line line(log::Level::kDebug, "config");
+    for (const auto& key : config_keys()) {
+      const std::string value = config_value(config, key);
+      line.field(key, config_secret(key) ? (value.empty() ? "" : "[set]") : value);
+    }
+  }
   if (!is_loopback(config.host) && config.api_token.empty() && !config.allow_remote_without_token) {
-    std::cerr << "optrackd: refusing to listen on " << config.host
-              << " without an API token; set --api-token or --allow-remote-without-token true\n";
+    log::Line(log::Level::kError, "server")
+        .field("msg", "refusing to listen without an API token; set --api-token, or "
+                      "--allow-remote-without-token true")
+        .field("host", config.host);
     return 2;
   }
   // Block the termination signals in every thread; one thread waits for them (sigwait), so
-  // that PID 1 in a container also stops cleanly (notes/api.md §2.3).
+  // that PID 1 in a container also stops cleanly: as PID 1, a process that installs no
+  // handler ignores SIGTERM.
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
@@ -75,20 +93,23 @@ int run_server(const Config& config, const std::string& executable_dir) {
   std::thread signal_thread([&] {
     int sig = 0;
     sigwait(&signals, &sig);
-    std::cerr << "optrackd: signal " << sig << ", draining\n";
+    log::Line(log::Level::kInfo, "server").field("state", "draining")
+        .field("signal", sig == SIGINT ? "SIGINT" : "SIGTERM");
     server.set_draining(true);
     queue.stop();   // running jobs are asked to stop and handed back to the queue
     server.stop();
   });
-  std::cout << "listening on http://" << config.host << ":" << port << std::endl;
-  std::cerr << "optrackd: schema v" << version << ", db " << config.db << ", " << config.workers
-            << " workers\n";
+  const std::string url = "http://" + config.host + ":" + std::to_string(port);
+  std::cout << "listening on " << url << std::endl;
+  log::Line(log::Level::kInfo, "server").field("state", "listening").field("url", url)
+      .field("schema", version).field("db", config.db).field("workers", config.workers)
+      .field("pid", static_cast<long long>(::getpid()));
   server.run();
   // run() also returns if listening failed; make sure the signal thread ends either way.
   pthread_kill(signal_thread.native_handle(), SIGTERM);
   signal_thread.join();
   queue.stop();
-  std::cerr << "optrackd: stopped\n";
+  log::Line(log::Level::kInfo, "server").field("state", "stopped");
   return 0;
 }
 

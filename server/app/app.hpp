@@ -8,6 +8,9 @@
 
 namespace optrack::server::app {
 
+/// Sets up the log (level, format, the API token as a secret) from `config`.
+void configure_log(const Config& config);
+
 /// Runs optrackd with `config` until a termination signal. Returns the process exit code.
 /// `executable_dir` locates the optrack-solver binary when config.solver is empty.
 int run_server(const Config& config, const std::string& executable_dir);

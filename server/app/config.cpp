@@ -1,9 +1,12 @@
 #include "config.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -11,77 +14,167 @@ namespace optrack::server::app {
 
 namespace {
 
+// One setting. The flag and the environment variable follow from the config-file key:
+// max_body_bytes → --max-body-bytes, OPTRACK_MAX_BODY_BYTES.
 struct Setting {
-  const char* flag;   // --name
-  const char* env;    // OPTRACK_NAME
-  const char* key;    // config-file key
-  const char* help;
+  std::string key, flag, env;
+  std::string placeholder;   // the value's shape in --help: N, HOST, true|false, ...
+  std::string help;
+  std::string default_text;  // shown as the default; empty → the value in Config{}
+  bool secret = false;
   std::function<void(Config&, const std::string&)> set;
+  std::function<std::string(const Config&)> get;
+
+  std::string names() const { return key + " (" + flag + ", " + env + ")"; }
 };
 
-int to_int(const std::string& name, const std::string& v, long lo, long hi) {
-  char* end = nullptr;
-  const long n = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || n < lo || n > hi) {
-    throw ConfigError(name + ": expected an integer in [" + std::to_string(lo) + ", " +
-                      std::to_string(hi) + "], got '" + v + "'");
-  }
-  return static_cast<int>(n);
+Setting make(const char* key, std::string placeholder, std::string help) {
+  Setting s;
+  s.key = key;
+  s.flag = "--" + s.key;
+  s.env = "OPTRACK_" + s.key;
+  for (auto& ch : s.flag) ch = ch == '_' ? '-' : ch;
+  for (auto& ch : s.env) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  s.placeholder = std::move(placeholder);
+  s.help = std::move(help);
+  return s;
 }
 
-double to_double(const std::string& name, const std::string& v, double lo) {
-  char* end = nullptr;
-  const double d = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || !(d >= lo)) throw ConfigError(name + ": expected a number >= " + std::to_string(lo));
-  return d;
+Setting text(const char* key, std::string Config::*field, std::string placeholder, std::string help) {
+  Setting s = make(key, std::move(placeholder), std::move(help));
+  s.set = [field](Config& c, const std::string& v) { c.*field = v; };
+  s.get = [field](const Config& c) { return c.*field; };
+  return s;
 }
 
-bool to_bool(const std::string& name, const std::string& v) {
-  if (v == "1" || v == "true" || v == "yes") return true;
-  if (v == "0" || v == "false" || v == "no" || v.empty()) return false;
-  throw ConfigError(name + ": expected true/false");
+template <class T>
+Setting integer(const char* key, T Config::*field, long lo, long hi, std::string help) {
+  Setting s = make(key, "N", std::move(help));
+  s.set = [field, lo, hi, names = s.names()](Config& c, const std::string& v) {
+    char* end = nullptr;
+    errno = 0;
+    const long n = std::strtol(v.c_str(), &end, 10);
+    if (v.empty() || *end != '\0' || errno != 0 || n < lo || n > hi) {
+      throw ConfigError(names + ": expected an integer in [" + std::to_string(lo) + ", " +
+                        std::to_string(hi) + "], got '" + v + "'");
+    }
+    c.*field = static_cast<T>(n);
+  };
+  s.get = [field](const Config& c) { return std::to_string(c.*field); };
+  return s;
+}
+
+Setting real(const char* key, double Config::*field, double lo, std::string help) {
+  Setting s = make(key, "X", std::move(help));
+  s.set = [field, lo, names = s.names()](Config& c, const std::string& v) {
+    char* end = nullptr;
+    const double d = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !std::isfinite(d) || !(d >= lo)) {
+      std::ostringstream msg;
+      msg << names << ": expected a number >= " << lo << ", got '" << v << "'";
+      throw ConfigError(msg.str());
+    }
+    c.*field = d;
+  };
+  s.get = [field](const Config& c) {
+    std::ostringstream o;
+    o << c.*field;
+    return o.str();
+  };
+  return s;
+}
+
+Setting boolean(const char* key, bool Config::*field, std::string help) {
+  Setting s = make(key, "true|false", std::move(help));
+  s.set = [field, names = s.names()](Config& c, const std::string& v) {
+    if (v == "1" || v == "true" || v == "yes") {
+      c.*field = true;
+    } else if (v == "0" || v == "false" || v == "no" || v.empty()) {
+      c.*field = false;
+    } else {
+      throw ConfigError(names + ": expected true or false, got '" + v + "'");
+    }
+  };
+  s.get = [field](const Config& c) { return std::string(c.*field ? "true" : "false"); };
+  return s;
+}
+
+Setting choice(const char* key, std::string Config::*field, std::vector<std::string> choices,
+               std::string help) {
+  std::string shape;
+  for (const auto& ch : choices) shape += (shape.empty() ? "" : "|") + ch;
+  Setting s = text(key, field, shape, std::move(help));
+  s.set = [field, choices, shape, names = s.names()](Config& c, const std::string& v) {
+    if (std::find(choices.begin(), choices.end(), v) == choices.end()) {
+      throw ConfigError(names + ": expected one of " + shape + ", got '" + v + "'");
+    }
+    c.*field = v;
+  };
+  return s;
+}
+
+Setting with_default(Setting s, std::string default_text) {
+  s.default_text = std::move(default_text);
+  return s;
 }
 
 const std::vector<Setting>& settings() {
-  static const std::vector<Setting> s = {
-      {"--host", "OPTRACK_HOST", "host", "listen address (default 127.0.0.1)",
-       [](Config& c, const std::string& v) { c.host = v; }},
-      {"--port", "OPTRACK_PORT", "port", "listen port, 0 = any free port (default 8080)",
-       [](Config& c, const std::string& v) { c.port = to_int("port", v, 0, 65535); }},
-      {"--db", "OPTRACK_DB", "db", "SQLite database file (default data/optrack.db)",
-       [](Config& c, const std::string& v) { c.db = v; }},
-      {"--workers", "OPTRACK_WORKERS", "workers", "job worker threads (default 2)",
-       [](Config& c, const std::string& v) { c.workers = to_int("workers", v, 1, 64); }},
-      {"--api-token", "OPTRACK_API_TOKEN", "api_token", "require Authorization: Bearer TOKEN on /v1",
-       [](Config& c, const std::string& v) { c.api_token = v; }},
-      {"--allow-remote-without-token", "OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN", "allow_remote_without_token",
-       "allow a non-loopback host without an API token (true/false)",
-       [](Config& c, const std::string& v) { c.allow_remote_without_token = to_bool("allow-remote-without-token", v); }},
-      {"--http-threads", "OPTRACK_HTTP_THREADS", "http_threads", "HTTP worker pool size; httplib serves one connection per thread (default 64)",
-       [](Config& c, const std::string& v) { c.http_threads = to_int("http-threads", v, 2, 256); }},
-      {"--max-body-bytes", "OPTRACK_MAX_BODY_BYTES", "max_body_bytes", "request body limit (default 8 MiB)",
-       [](Config& c, const std::string& v) { c.max_body_bytes = to_int("max-body-bytes", v, 1024, 1 << 30); }},
-      {"--read-timeout-s", "OPTRACK_READ_TIMEOUT_S", "read_timeout_s", "socket read timeout (default 5)",
-       [](Config& c, const std::string& v) { c.read_timeout_s = to_int("read-timeout-s", v, 1, 600); }},
-      {"--write-timeout-s", "OPTRACK_WRITE_TIMEOUT_S", "write_timeout_s", "socket write timeout (default 5)",
-       [](Config& c, const std::string& v) { c.write_timeout_s = to_int("write-timeout-s", v, 1, 600); }},
-      {"--keepalive-timeout-s", "OPTRACK_KEEPALIVE_TIMEOUT_S", "keepalive_timeout_s",
-       "idle keep-alive timeout (default 2)",
-       [](Config& c, const std::string& v) { c.keepalive_timeout_s = to_int("keepalive-timeout-s", v, 1, 600); }},
-      {"--max-sse-streams", "OPTRACK_MAX_SSE_STREAMS", "max_sse_streams", "concurrent SSE streams, each holding an HTTP thread (default 16)",
-       [](Config& c, const std::string& v) { c.max_sse_streams = to_int("max-sse-streams", v, 1, 1024); }},
-      {"--queue-max", "OPTRACK_QUEUE_MAX", "queue_max", "max queued+running jobs; 503 beyond (default 10000)",
-       [](Config& c, const std::string& v) { c.queue_max = to_int("queue-max", v, 1, 10000000); }},
-      {"--lease-s", "OPTRACK_LEASE_S", "lease_s", "job lease, renewed by heartbeat (default 15)",
-       [](Config& c, const std::string& v) { c.lease_s = to_int("lease-s", v, 2, 3600); }},
-      {"--max-attempts", "OPTRACK_MAX_ATTEMPTS", "max_attempts", "attempts per job for infrastructure faults (default 3)",
-       [](Config& c, const std::string& v) { c.max_attempts = to_int("max-attempts", v, 1, 100); }},
-      {"--retention-h", "OPTRACK_RETENTION_H", "retention_h", "hours finished jobs are kept (default 168)",
-       [](Config& c, const std::string& v) { c.retention_h = to_double("retention-h", v, 0.0); }},
-      {"--solver", "OPTRACK_SOLVER", "solver", "path of the optrack-solver executable (default: beside optrackd)",
-       [](Config& c, const std::string& v) { c.solver = v; }},
-  };
+  static const std::vector<Setting> s = [] {
+    std::vector<Setting> v;
+    v.push_back(text("host", &Config::host, "HOST",
+                     "listen address; one that is not loopback (127.x, ::1, localhost) needs an "
+                     "API token or allow_remote_without_token"));
+    v.push_back(integer("port", &Config::port, 0, 65535, "listen port; 0 = any free port"));
+    v.push_back(text("db", &Config::db, "FILE", "SQLite database file (its directory is created)"));
+    v.push_back(integer("workers", &Config::workers, 1, 64, "job worker threads (jobs run at once)"));
+    Setting token = with_default(
+        text("api_token", &Config::api_token, "TOKEN",
+             "when set, every /v1 request needs 'Authorization: Bearer TOKEN' (/livez, /readyz, "
+             "/metrics stay open); never logged"),
+        "none (no authentication)");
+    token.secret = true;
+    v.push_back(std::move(token));
+    v.push_back(boolean("allow_remote_without_token", &Config::allow_remote_without_token,
+                        "allow a host that is not loopback without an API token"));
+    v.push_back(integer("http_threads", &Config::http_threads, 2, 256,
+                        "HTTP threads; one connection holds one (SSE streams and long polls too): "
+                        "at least the expected concurrent clients"));
+    v.push_back(integer("max_body_bytes", &Config::max_body_bytes, 1024, 1L << 30,
+                        "request body limit in bytes; larger bodies get 413"));
+    v.push_back(integer("read_timeout_s", &Config::read_timeout_s, 1, 600, "socket read timeout, seconds"));
+    v.push_back(integer("write_timeout_s", &Config::write_timeout_s, 1, 600, "socket write timeout, seconds"));
+    v.push_back(integer("keepalive_timeout_s", &Config::keepalive_timeout_s, 1, 600,
+                        "an idle keep-alive connection (holding an HTTP thread) is closed after "
+                        "this many seconds"));
+    v.push_back(integer("max_sse_streams", &Config::max_sse_streams, 1, 1024,
+                        "concurrent event streams (each holds an HTTP thread); 503 beyond"));
+    v.push_back(integer("queue_max", &Config::queue_max, 1, 10000000,
+                        "queued + running jobs at most; submissions beyond get 503"));
+    v.push_back(integer("lease_s", &Config::lease_s, 2, 3600,
+                        "job lease, seconds, renewed while the job runs; a job whose lease runs "
+                        "out (worker lost) is queued again"));
+    v.push_back(integer("max_attempts", &Config::max_attempts, 1, 100,
+                        "attempts per job when infrastructure fails (solver crash, lost worker); "
+                        "then the job fails"));
+    v.push_back(real("retention_h", &Config::retention_h, 0.0,
+                     "hours a finished job (and its result) is kept"));
+    v.push_back(with_default(text("solver", &Config::solver, "FILE", "the optrack-solver executable"),
+                             "optrack-solver beside optrackd"));
+    v.push_back(choice("log_level", &Config::log_level, {"debug", "info", "warn", "error"},
+                       "least severe log lines written; debug adds the effective settings at "
+                       "start-up (the API token masked)"));
+    v.push_back(choice("log_format", &Config::log_format, {"text", "json"},
+                       "log lines as key=value text or as one JSON object each"));
+    return v;
+  }();
   return s;
+}
+
+const Setting* find_by(const std::string& name, std::string Setting::*by) {
+  for (const auto& s : settings()) {
+    if (s.*by == name) return &s;
+  }
+  return nullptr;
 }
 
 void apply_file(const std::string& path, Config& c) {
@@ -95,13 +188,28 @@ void apply_file(const std::string& path, Config& c) {
   }
   if (!j.is_object()) throw ConfigError("config " + path + ": must be a JSON object");
   for (const auto& [key, value] : j.items()) {
-    const Setting* found = nullptr;
-    for (const auto& s : settings()) {
-      if (key == s.key) found = &s;
-    }
+    const Setting* found = find_by(key, &Setting::key);
     if (!found) throw ConfigError("config " + path + ": unknown setting '" + key + "'");
+    if (value.is_object() || value.is_array() || value.is_null()) {
+      throw ConfigError("config " + path + ": " + key + " must be a string, number or boolean");
+    }
     found->set(c, value.is_string() ? value.get<std::string>() : value.dump());
   }
+}
+
+// Words of `text` in lines of at most `width` characters, each starting with `indent`.
+std::string wrap(const std::string& text, const std::string& indent, size_t width = 92) {
+  std::istringstream words(text);
+  std::string out, line, word;
+  while (words >> word) {
+    if (!line.empty() && indent.size() + line.size() + 1 + word.size() > width) {
+      out += indent + line + "\n";
+      line.clear();
+    }
+    line += (line.empty() ? "" : " ") + word;
+  }
+  if (!line.empty()) out += indent + line + "\n";
+  return out;
 }
 
 }  // namespace
@@ -109,15 +217,46 @@ void apply_file(const std::string& path, Config& c) {
 std::string config_help() {
   std::ostringstream o;
   o << "optrackd — optrack time-optimal path tracking server\n\n"
-       "usage: optrackd [--config FILE] [--flag VALUE]...\n\n"
-       "Settings are read from defaults, then the config file (JSON object with the keys\n"
-       "below), then the environment, then flags (later wins).\n\n";
-  o << "  --config FILE (OPTRACK_CONFIG)  JSON config file\n";
+       "usage: optrackd [--config FILE] [--SETTING VALUE | --SETTING=VALUE]...\n\n"
+       "Every setting is a flag, an OPTRACK_* environment variable and a key of the JSON\n"
+       "object in the --config file (example: server/app/optrackd.example.json). Later\n"
+       "wins: default, then config file, then environment, then flag.\n\n"
+       "Logs go to stderr: one line per HTTP request (method, route, path, status, ms,\n"
+       "rid; info, 5xx at warn) and one per job state change (state, id, kind, attempt,\n"
+       "error code; retries and lost leases at warn), as text or JSON (--log-format).\n"
+       "Every response carries its request id in X-Request-Id: the client's own\n"
+       "X-Request-Id if it is printable ASCII of at most 128 characters, else a new one.\n"
+       "The API token, the Authorization header and request/response bodies are never\n"
+       "logged. stdout has one line, \"listening on http://HOST:PORT\", once bound.\n\n"
+       "  --config FILE\n"
+       "      env OPTRACK_CONFIG; default none\n"
+       "      JSON config file: an object with the config keys below\n";
+  const Config defaults;
   for (const auto& s : settings()) {
-    o << "  " << s.flag << " (" << s.env << ", key " << s.key << ")\n      " << s.help << "\n";
+    const std::string def = !s.default_text.empty() ? s.default_text : s.get(defaults);
+    o << "  " << s.flag << " " << s.placeholder << "\n      env " << s.env << ", config key \""
+      << s.key << "\", default " << (def.empty() ? "\"\"" : def) << "\n"
+      << wrap(s.help, "      ");
   }
-  o << "  --help  this text\n";
+  o << "  --help, -h\n      print this text and exit\n";
   return o.str();
+}
+
+std::vector<std::string> config_keys() {
+  std::vector<std::string> out;
+  for (const auto& s : settings()) out.push_back(s.key);
+  return out;
+}
+
+std::string config_value(const Config& config, const std::string& key) {
+  const Setting* s = find_by(key, &Setting::key);
+  if (!s) throw ConfigError("unknown setting '" + key + "'");
+  return s->get(config);
+}
+
+bool config_secret(const std::string& key) {
+  const Setting* s = find_by(key, &Setting::key);
+  return s && s->secret;
 }
 
 bool load_config(const std::vector<std::string>& args, Config& c, std::string& help) {
@@ -137,7 +276,7 @@ bool load_config(const std::vector<std::string>& args, Config& c, std::string& h
   }
   if (!c.config_file.empty()) apply_file(c.config_file, c);
   for (const auto& s : settings()) {
-    if (const char* e = std::getenv(s.env)) s.set(c, e);
+    if (const char* e = std::getenv(s.env.c_str())) s.set(c, e);
   }
   for (size_t i = 0; i < args.size(); ++i) {
     std::string name = args[i], value;
@@ -152,10 +291,7 @@ bool load_config(const std::vector<std::string>& args, Config& c, std::string& h
       if (!inline_value) ++i;
       continue;
     }
-    const Setting* found = nullptr;
-    for (const auto& s : settings()) {
-      if (name == s.flag) found = &s;
-    }
+    const Setting* found = find_by(name, &Setting::flag);
     if (!found) throw ConfigError("unknown option '" + args[i] + "' (see --help)");
     if (!inline_value) {
       if (i + 1 >= args.size()) throw ConfigError(name + " needs a value");

@@ -24,7 +24,9 @@ struct Config {
   int max_attempts = 3;              ///< OPTRACK_MAX_ATTEMPTS
   double retention_h = 168;          ///< OPTRACK_RETENTION_H: finished jobs kept
   std::string solver;                ///< OPTRACK_SOLVER: path of optrack-solver (default: beside optrackd)
-  std::string config_file;           ///< OPTRACK_CONFIG / --config
+  std::string log_level = "info";    ///< OPTRACK_LOG_LEVEL: debug | info | warn | error
+  std::string log_format = "text";   ///< OPTRACK_LOG_FORMAT: text | json
+  std::string config_file;           ///< OPTRACK_CONFIG / --config (not a key of the file)
 };
 
 /// Thrown for bad configuration (message names the setting).
@@ -36,6 +38,15 @@ class ConfigError : public std::runtime_error {
 /// Parses args (argv without argv[0]) and the environment. Returns false and fills `help`
 /// for --help.
 bool load_config(const std::vector<std::string>& args, Config& out, std::string& help);
+/// The --help text: every setting with its flag, environment variable, config key, default
+/// and meaning.
 std::string config_help();
+/// Every setting's config-file key, in --help order (each Config field but config_file).
+std::vector<std::string> config_keys();
+/// The value of setting `key` in `config` as text a flag would take ("168", "true", ...).
+/// Throws ConfigError for an unknown key.
+std::string config_value(const Config& config, const std::string& key);
+/// True for a setting whose value is never shown (in logs or anywhere): the API token.
+bool config_secret(const std::string& key);
 
 }  // namespace optrack::server::app

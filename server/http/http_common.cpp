@@ -8,16 +8,24 @@
 
 namespace optrack::server::http::internal {
 
+namespace {
+// Bytes that are not UTF-8 (a request path or a parser message can echo them) become
+// U+FFFD instead of throwing: a throw here, in httplib's error handler, ended the process.
+std::string dump_lenient(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+}  // namespace
+
 void write_problem(httplib::Response& res, const api::ProblemDetails& problem) {
   res.status = problem.status;
   // Every 503 (queue full, too many streams, storage busy) says when to come back.
   if (problem.status == 503 && !res.has_header("Retry-After")) res.set_header("Retry-After", "2");
-  res.set_content(problem.to_json().dump(), "application/problem+json");
+  res.set_content(dump_lenient(problem.to_json()), "application/problem+json");
 }
 
 void write_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(dump_lenient(body), "application/json");
 }
 
 void invoke(const Handler& handler, const httplib::Request& req, httplib::Response& res) {

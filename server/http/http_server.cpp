@@ -5,6 +5,8 @@
 #include <httplib.h>
 
 #include <chrono>
+#include <deque>
+#include <random>
 #include <regex>
 #include <set>
 #include <stdexcept>
@@ -13,6 +15,7 @@
 #include "database.hpp"
 #include "http_internal.hpp"
 #include "job_queue.hpp"
+#include "log.hpp"
 #include "metrics.hpp"
 #include "optrack/api/problem_details.hpp"
 
@@ -34,6 +37,68 @@ bool constant_time_equals(const std::string& a, const std::string& b) {
   return diff == 0;
 }
 
+// The request a pool thread is serving, for its log line. httplib runs the pre-routing
+// hook, the handler, the post-routing hook and the logger of one request on one thread, in
+// that order; requests it rejects before routing (400, 414) skip the pre-routing hook, so
+// the post-routing hook opens the scope then.
+struct RequestScope {
+  std::chrono::steady_clock::time_point t0;
+  std::string rid;
+  const std::string* route = nullptr;  // the matched route's template, if any
+  bool open = false;
+};
+thread_local RequestScope t_scope;
+
+const std::string kNoRoute = "-";
+
+bool sane_request_id(const std::string& v) {
+  if (v.empty() || v.size() > 128) return false;
+  for (const char c : v) {
+    if (c < 0x20 || c > 0x7E) return false;
+  }
+  return true;
+}
+
+void open_scope(const httplib::Request& req) {
+  t_scope.t0 = std::chrono::steady_clock::now();
+  t_scope.route = nullptr;
+  t_scope.open = true;
+  const auto given = req.headers.find("X-Request-Id");
+  if (given != req.headers.end() && sane_request_id(given->second)) {
+    t_scope.rid = given->second;
+  } else {
+    thread_local std::mt19937_64 rng{std::random_device{}()};
+    static constexpr char kHex[] = "0123456789abcdef";
+    uint64_t bits = rng();
+    t_scope.rid.assign(16, '0');
+    for (auto& ch : t_scope.rid) {
+      ch = kHex[bits & 15];
+      bits >>= 4;
+    }
+  }
+  log::set_request_id(t_scope.rid);  // lines logged while serving it (job queued, ...) carry it
+}
+
+/// One line per request, after the response has been written.
+void log_request(const httplib::Request& req, const httplib::Response& res) {
+  if (!t_scope.open) open_scope(req);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_scope.t0).count();
+  {
+    const std::string_view target(req.target);
+    const size_t q = target.find('?');
+    log::Line line(res.status >= 500 ? log::Level::kWarn : log::Level::kInfo, "http");
+    line.field("method", req.method)
+        .field("route", t_scope.route ? *t_scope.route : kNoRoute)
+        .field("path", target.substr(0, q))
+        .field("status", res.status)
+        .field("ms", ms);
+    if (q != std::string_view::npos) line.field("query", target.substr(q + 1));
+  }  // the line carries rid (set_request_id)
+  t_scope.open = false;
+  log::set_request_id({});
+}
+
 }  // namespace
 
 struct HttpServer::Impl : internal::Router {
@@ -49,6 +114,7 @@ struct HttpServer::Impl : internal::Router {
     std::string method;
   };
   std::vector<Route> routes;
+  std::deque<std::string> labels;  // route templates for the log (stable addresses)
 
   Impl(HttpOptions o, Services s) : options(std::move(o)), services(std::move(s)) {}
 
@@ -60,8 +126,10 @@ struct HttpServer::Impl : internal::Router {
            Handler handler) override {
     const int slot = metrics.add_route(label, method);
     routes.push_back({std::regex(pattern), method});
-    auto wrapped = [this, slot, handler = std::move(handler)](const httplib::Request& req,
-                                                              httplib::Response& res) {
+    const std::string* route = &labels.emplace_back(label);
+    auto wrapped = [this, slot, route, handler = std::move(handler)](const httplib::Request& req,
+                                                                     httplib::Response& res) {
+      t_scope.route = route;
       const auto t0 = std::chrono::steady_clock::now();
       internal::invoke(handler, req, res);
       // httplib fills in 200 after the handler when it left the status unset (-1).
@@ -86,13 +154,15 @@ struct HttpServer::Impl : internal::Router {
 
   void configure() {
     server.new_task_queue = [n = options.threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
+    // TCP_NODELAY: httplib writes headers and body separately, and Nagle's algorithm with
+    // delayed ACKs put a 40 ms floor under every keep-alive request (540 → 20 000 req/s here).
     server.set_tcp_nodelay(true);
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which let a second optrackd
     // bind the same port and silently share its traffic (seen here). One server per port.
     server.set_socket_options([](int sock) {
       int yes = 1;
       setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
-    });  // 540 → 20 000 req/s here (notes/api.md §2.3)
+    });
     server.set_payload_max_length(options.max_body_bytes);
     server.set_read_timeout(options.read_timeout_s, 0);
     server.set_write_timeout(options.write_timeout_s, 0);
@@ -101,6 +171,7 @@ struct HttpServer::Impl : internal::Router {
     unmatched_slot = metrics.add_route("unmatched", "any");
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      open_scope(req);
       if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0) {
         return httplib::Server::HandlerResponse::Unhandled;
       }
@@ -114,6 +185,13 @@ struct HttpServer::Impl : internal::Router {
                                                        "send Authorization: Bearer <token>", {}});
       return httplib::Server::HandlerResponse::Handled;
     });
+
+    // Every response, httplib's own error responses included, names its request id.
+    server.set_post_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+      if (!t_scope.open) open_scope(req);
+      res.set_header("X-Request-Id", t_scope.rid);
+    });
+    server.set_logger(log_request);
 
     server.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
       // Handlers write their own problem bodies; this shapes everything httplib produced

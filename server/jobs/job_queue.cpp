@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "log.hpp"
+
 namespace optrack::server::jobs {
 
 namespace {
@@ -14,6 +16,33 @@ std::string internal_problem(const std::string& detail) {
   return nlohmann::json{{"type", "about:blank"}, {"title", "Internal error"}, {"status", 500},
                         {"code", "internal_error"}, {"detail", detail}}
       .dump();
+}
+
+/// The `code` member of a problem+json text ("" if there is none).
+std::string problem_code(const std::string& problem_json) {
+  const auto j = nlohmann::json::parse(problem_json, nullptr, false);
+  if (!j.is_object()) return {};
+  const auto it = j.find("code");
+  return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
+}
+
+/// One line per job transition: `state` is the state the job has now.
+void log_transition(log::Level level, const std::string& id, const std::string& kind,
+                    std::string_view state, const std::function<void(log::Line&)>& more = {}) {
+  if (!log::enabled(level)) return;
+  log::Line line(level, "job");
+  line.field("state", state).field("id", id).field("kind", kind);
+  if (more) more(line);
+}
+
+/// A job a dead lease was taken from: back to queued, or failed/canceled (see RescuedJob).
+void log_rescued(const std::vector<storage::RescuedJob>& rescued, std::string_view reason) {
+  for (const auto& r : rescued) {
+    log_transition(log::Level::kWarn, r.id, r.kind, r.state, [&](log::Line& l) {
+      l.field("attempt", r.attempt).field("reason", reason);
+      if (r.state == "failed") l.field("code", "attempts_exhausted");
+    });
+  }
 }
 }  // namespace
 
@@ -67,7 +96,7 @@ void JobQueue::start() {
   if (running_.exchange(true)) return;
   stopping_ = false;
   // Single-process deployment: leases held by an earlier (killed) process are dead now.
-  jobs_.expire_foreign_leases(owner_);
+  log_rescued(jobs_.expire_foreign_leases(owner_), "previous_process");
   for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
   maintenance_ = std::thread([this] { maintenance_loop(); });
 }
@@ -91,6 +120,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
                                                    const std::optional<std::string>& path_id) {
   auto rec = jobs_.create(kind, request_json, path_id, options_.max_attempts, options_.max_active);
   if (rec) {
+    log_transition(log::Level::kInfo, rec->id, kind, "queued");
     wake_workers(false);
     signal_change();
   }
@@ -98,8 +128,12 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
 }
 
 storage::CancelOutcome JobQueue::cancel(const std::string& id) {
-  const auto outcome = jobs_.request_cancel(id);
-  if (outcome == storage::CancelOutcome::kCanceling) {
+  std::string kind;
+  const auto outcome = jobs_.request_cancel(id, &kind);
+  if (outcome == storage::CancelOutcome::kCanceled) {
+    log_transition(log::Level::kInfo, id, kind, "canceled");
+  } else if (outcome == storage::CancelOutcome::kCanceling) {
+    log_transition(log::Level::kInfo, id, kind, "canceling");
     std::lock_guard lock(cancel_mutex_);
     if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
   }
@@ -157,10 +191,14 @@ void JobQueue::worker_loop(int /*index*/) {
         const auto res = runners_.at(job->kind)->resource();
         if (!res.empty()) resource_holders_[res] = job->id;
       }
-    } catch (const std::exception&) {
+    } catch (const std::exception& e) {
       job.reset();  // storage busy/failing: back off below and try again
+      log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
     }
     if (job) {
+      log_transition(log::Level::kInfo, job->id, job->kind, "running", [&](log::Line& l) {
+        l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
+      });
       signal_change();
       run_one(*job);
       continue;
@@ -198,27 +236,71 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     outcome.kind = JobOutcome::Kind::kRetry;
     outcome.error_json = internal_problem(e.what());
   }
-  record_run_time(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  record_run_time(seconds);
+  // The line for the state the job lands in; a fenced write that changed nothing means the
+  // lease was taken over (the job is another attempt's now), which is logged instead.
+  const auto logged = [&](log::Level level, std::string_view state, std::string_view reason = {},
+                          const std::function<void(log::Line&)>& more = {}) {
+    log_transition(level, job.id, job.kind, state, [&](log::Line& l) {
+      l.field("attempt", job.attempt).field("ms", seconds * 1e3);
+      if (!reason.empty()) l.field("reason", reason);
+      if (more) more(l);
+    });
+  };
+  const auto lease_lost = [&] {
+    log::Line(log::Level::kWarn, "job").field("msg", "lease lost, outcome discarded").field("id", job.id)
+        .field("kind", job.kind).field("attempt", job.attempt).field("ms", seconds * 1e3);
+  };
   try {
     if (ctx.cancel_requested() && outcome.kind != JobOutcome::Kind::kSucceeded) {
-      if (jobs_.cancelled(job.id, owner_, job.attempt)) stats_.canceled++;
+      if (jobs_.cancelled(job.id, owner_, job.attempt)) {
+        stats_.canceled++;
+        logged(log::Level::kInfo, "canceled");
+      } else {
+        lease_lost();
+      }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
       if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json)) {
         stats_.succeeded++;
+        logged(log::Level::kInfo, "succeeded");
+      } else {
+        lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
-      if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json)) stats_.failed++;
+      if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json)) {
+        stats_.failed++;
+        logged(log::Level::kInfo, "failed", {},
+               [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
+      } else {
+        lease_lost();
+      }
     } else if (outcome.kind == JobOutcome::Kind::kStopped || stopping_.load()) {
       // Shutting down (or lease lost): hand the job back without counting the attempt.
-      if (jobs_.release(job.id, owner_, job.attempt)) stats_.released++;
+      if (const auto state = jobs_.release(job.id, owner_, job.attempt)) {
+        stats_.released++;
+        logged(log::Level::kInfo, *state, "shutdown");
+      } else {
+        lease_lost();
+      }
     } else {
       const double p = std::pow(static_cast<double>(job.attempt), 4.0);
       const int64_t delay = std::min<int64_t>(
           options_.retry_cap_ms, static_cast<int64_t>(static_cast<double>(options_.retry_base_ms) * p));
-      if (jobs_.retry(job.id, owner_, job.attempt, outcome.error_json, delay)) stats_.retried++;
+      if (const auto state = jobs_.retry(job.id, owner_, job.attempt, outcome.error_json, delay)) {
+        stats_.retried++;
+        logged(log::Level::kWarn, *state, "retry", [&](log::Line& l) {
+          l.field("code", problem_code(outcome.error_json));
+          if (*state == "queued") l.field("retry_in_ms", delay);
+        });
+      } else {
+        lease_lost();
+      }
     }
-  } catch (const std::exception&) {
+  } catch (const std::exception& e) {
     // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
+    log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
+        .field("kind", job.kind).field("attempt", job.attempt).field("error", e.what());
   }
   {
     std::lock_guard lock(cancel_mutex_);
@@ -276,17 +358,21 @@ void JobQueue::maintenance_loop() {
       const int64_t now = storage::now_ms();
       if (now - last_rescue >= options_.lease_ms / 2) {
         last_rescue = now;
-        if (jobs_.rescue_expired() > 0) {
+        const auto rescued = jobs_.rescue_expired();
+        log_rescued(rescued, "lease_expired");
+        if (!rescued.empty()) {
           wake_workers(true);
           signal_change();
         }
       }
       if (now - last_purge >= 60000) {
         last_purge = now;
-        jobs_.purge_finished(now - options_.retention_ms);
+        const int purged = jobs_.purge_finished(now - options_.retention_ms);
+        if (purged > 0) log::Line(log::Level::kDebug, "job").field("msg", "purged finished jobs").field("count", purged);
       }
-    } catch (const std::exception&) {
+    } catch (const std::exception& e) {
       // Storage hiccup: try again at the next beat.
+      log::Line(log::Level::kWarn, "job").field("msg", "maintenance failed").field("error", e.what());
     }
   }
 }

@@ -213,24 +213,26 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
   return ok;
 }
 
-bool JobRepository::retry(const std::string& id, const std::string& owner, int attempt,
-                          const std::string& error_json, int64_t delay_ms) {
+std::optional<std::string> JobRepository::retry(const std::string& id, const std::string& owner,
+                                                int attempt, const std::string& error_json,
+                                                int64_t delay_ms) {
   auto c = db_.acquire();
-  bool ok = false;
+  std::optional<std::string> state;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, error_json = ?4, run_after_ms = ?5 + ?6, "
         "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?5 END, "
-        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL") + kFence +
+        " RETURNING state");
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
         .bind(6, jitter(delay_ms));
-    st.run();
-    ok = c->changes() == 1;
+    while (st.step()) state = st.column_text(0);
+    st.reset();
   });
-  return ok;
+  return state;
 }
 
 bool JobRepository::cancelled(const std::string& id, const std::string& owner, int attempt) {
@@ -248,35 +250,37 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
   return ok;
 }
 
-bool JobRepository::release(const std::string& id, const std::string& owner, int attempt) {
+std::optional<std::string> JobRepository::release(const std::string& id, const std::string& owner,
+                                                  int attempt) {
   auto c = db_.acquire();
-  bool ok = false;
+  std::optional<std::string> state;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' ELSE 'queued' "
         "END, attempt = CASE WHEN cancel_requested = 1 THEN attempt ELSE attempt - 1 END, "
         "finished_ms = CASE WHEN cancel_requested = 1 THEN ?4 END, updated_ms = ?4, "
-        "lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+        "lease_owner = NULL, lease_expires_ms = NULL") + kFence + " RETURNING state");
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
-    st.run();
-    ok = c->changes() == 1;
+    while (st.step()) state = st.column_text(0);
+    st.reset();
   });
-  return ok;
+  return state;
 }
 
-CancelOutcome JobRepository::request_cancel(const std::string& id) {
+CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* kind) {
   auto c = db_.acquire();
   CancelOutcome out = CancelOutcome::kNotFound;
   c->write_transaction([&] {
-    auto& sel = c->prepare("SELECT state FROM jobs WHERE id = ?1");
+    auto& sel = c->prepare("SELECT state, kind FROM jobs WHERE id = ?1");
     sel.bind(1, std::string_view(id));
     if (!sel.step()) {
       sel.reset();
       return;
     }
     const std::string state = sel.column_text(0);
+    if (kind) *kind = sel.column_text(1);
     sel.reset();
     const int64_t now = now_ms();
     if (state == "queued") {
@@ -299,10 +303,11 @@ CancelOutcome JobRepository::request_cancel(const std::string& id) {
   return out;
 }
 
-int JobRepository::rescue_expired() {
+std::vector<RescuedJob> JobRepository::rescue_expired() {
   auto c = db_.acquire();
-  int n = 0;
+  std::vector<RescuedJob> out;
   c->write_transaction([&] {
+    out.clear();  // a retried transaction starts again
     const int64_t now = now_ms();
     auto& st = c->prepare(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
@@ -313,15 +318,19 @@ int JobRepository::rescue_expired() {
         "kill) on every attempt\"}' ELSE error_json END, "
         "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?1 END, "
         "run_after_ms = ?1, updated_ms = ?1, lease_owner = NULL, lease_expires_ms = NULL "
-        "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1");
+        "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1 "
+        "RETURNING id, kind, state, attempt");
     st.bind(1, now);
-    st.run();
-    n = static_cast<int>(c->changes());
+    while (st.step()) {
+      out.push_back({st.column_text(0), st.column_text(1), st.column_text(2),
+                     static_cast<int>(st.column_int(3))});
+    }
+    st.reset();
   });
-  return n;
+  return out;
 }
 
-int JobRepository::expire_foreign_leases(const std::string& owner) {
+std::vector<RescuedJob> JobRepository::expire_foreign_leases(const std::string& owner) {
   {
     auto c = db_.acquire();
     c->write_transaction([&] {

@@ -1,7 +1,7 @@
 #pragma once
-// Durable job rows (notes/api.md §3.3): claim with a lease, heartbeat, fencing attempt
-// counter on every worker write, rescue of expired leases, result rows written in the same
-// transaction as the terminal state.
+// Durable job rows (the job queue in docs/architecture.md): claim with a lease, heartbeat,
+// fencing attempt counter on every worker write, rescue of expired leases, result rows
+// written in the same transaction as the terminal state.
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -42,6 +42,15 @@ struct ClaimedJob {
 
 enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };
 
+/// A job the rescuer took back from a lost worker, with the state it has now (queued,
+/// failed when its attempts are used up, canceled if cancellation was requested).
+struct RescuedJob {
+  std::string id;
+  std::string kind;
+  std::string state;
+  int attempt = 0;
+};
+
 struct JobListQuery {
   std::optional<std::string> kind;
   std::optional<std::string> state;
@@ -76,20 +85,23 @@ class JobRepository {
   /// Fenced terminal failure.
   bool fail(const std::string& id, const std::string& owner, int attempt,
             const std::string& error_json);
-  /// Fenced retry: back to queued after `delay_ms`, or failed when attempts are used up.
-  bool retry(const std::string& id, const std::string& owner, int attempt,
-             const std::string& error_json, int64_t delay_ms);
+  /// Fenced retry: back to queued after `delay_ms`, failed when attempts are used up, or
+  /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
+  std::optional<std::string> retry(const std::string& id, const std::string& owner, int attempt,
+                                   const std::string& error_json, int64_t delay_ms);
   /// Fenced acknowledgement of a cancellation.
   bool cancelled(const std::string& id, const std::string& owner, int attempt);
-  /// Fenced release without counting the attempt (graceful shutdown): back to queued.
-  bool release(const std::string& id, const std::string& owner, int attempt);
+  /// Fenced release without counting the attempt (graceful shutdown): back to queued, or
+  /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
+  std::optional<std::string> release(const std::string& id, const std::string& owner, int attempt);
 
-  CancelOutcome request_cancel(const std::string& id);
+  /// Queued → canceled at once; running → canceling. `kind` (if given) receives the job's kind.
+  CancelOutcome request_cancel(const std::string& id, std::string* kind = nullptr);
   /// Rescuer: running/canceling rows whose lease expired → queued (or failed / canceled).
-  int rescue_expired();
+  std::vector<RescuedJob> rescue_expired();
   /// Start-up recovery for the single-process deployment: every lease not held by `owner`
   /// is expired at once (the previous process is gone), then rescued.
-  int expire_foreign_leases(const std::string& owner);
+  std::vector<RescuedJob> expire_foreign_leases(const std::string& owner);
   /// Deletes terminal jobs finished before `before_ms` (with their results).
   int purge_finished(int64_t before_ms);
 

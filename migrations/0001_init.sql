@@ -1,6 +1,6 @@
 -- optrack schema v1: stored paths, durable jobs, job results, idempotency keys.
--- Times are integer UTC milliseconds. Large payloads live in their own tables so that
--- job-row scans stay small (notes/api.md §3.3).
+-- Times are integer UTC milliseconds. Large payloads (path samples, job results) live in
+-- their own tables so that the queue's scans of job rows (claim, heartbeat, rescue) stay small.
 
 CREATE TABLE paths (
   id            TEXT PRIMARY KEY,

@@ -8,12 +8,15 @@
 
 namespace optrack::server::http::internal {
 
-/// The generic job view (API.md): state, attempt, progress, timestamps, error, links.
+/// The generic job view (schema Job in api/openapi.yaml): state, attempt, progress,
+/// timestamps, error, links.
 nlohmann::json job_to_json(const storage::JobRecord& job);
 /// The collection a job kind's specific view lives in ("optimisation" → "/v1/optimisations").
 std::string kind_collection(const std::string& kind);
 std::string rfc3339(int64_t ms);
-/// Opaque page tokens: base-36 of the cursor with a prefix so that junk is rejected.
+/// Page tokens: "c" and the cursor in decimal (a job's seq; the path list appends "~" and
+/// the path id). Opaque to clients but not secret; the prefix lets junk be rejected. (Ids
+/// themselves are UUID v4 text: storage::new_id.)
 std::string encode_page_token(int64_t cursor);
 int64_t decode_page_token(const std::string& token);
 /// The 400 problem for a page_token this server did not issue.

@@ -1,7 +1,9 @@
 #pragma once
 // The only code that talks SQLite (with its siblings in server/storage).
-// A Database owns a small pool of connections to one file, each configured with WAL,
-// foreign_keys=ON, busy_timeout and synchronous=FULL (notes/api.md §3.2).
+// A Database owns a small pool of connections to one file, each configured with WAL (readers
+// never wait for the one writer), foreign_keys=ON, busy_timeout (a writer waits for the lock
+// instead of failing) and synchronous=FULL (a committed job transition survives a power
+// loss); docs/architecture.md describes the storage.
 #include <cstdint>
 #include <functional>
 #include <memory>

@@ -1,6 +1,6 @@
 // kill -9 the server while jobs are queued and running, restart on the same database, and
 // check that every accepted job reaches a terminal state exactly once with a stored result:
-// none lost, none duplicated (notes/api.md §4.2).
+// none lost, none duplicated (at-least-once execution, exactly-once recorded result).
 #include <gtest/gtest.h>
 
 #include <map>

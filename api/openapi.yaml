@@ -184,7 +184,7 @@ paths:
       tags: [optimisations]
       summary: Submit a time-optimal optimisation job.
       description: |
-        The body has the field names of the problem file (FORMATS.md) with either
+        The body has the field names of the problem file (docs/formats.md §2) with either
         `path_id` (a stored path) or the samples inline (`q`, optional `s`/`t`), so a
         problem file is itself a valid body. Without `model` and `limits` the built-in
         IRB140 and its own limits are used.

@@ -9,11 +9,11 @@ add_library(optrack_engine
   src/solve.cpp
   # robot model (rigid body, kinematics)
   src/robot.cpp
-  # path velocity control, reference plant, tracking run (PVC, issue P5)
+  # path velocity control, reference plant, tracking run (docs/method.md §5)
   src/pvc.cpp
   src/plant.cpp
   src/tracking.cpp
-  # contact-force path identification controller (issue P4)
+  # contact-force path identification controller (docs/method.md §4)
   src/identification.cpp
   # collocation (solver/, Ipopt)
   solver/radau_transcription.cpp

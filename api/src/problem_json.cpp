@@ -118,7 +118,8 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       }
       // Default: the armature as link inertia, which is how the simulated robot (Bullet, the
       // robot optrack tracks on) has it, so that a plan is exact for it; "reflected_rotor" is
-      // the physical model of a real geared drive (docs/robot-format.md, "Armature").
+      // the physical model of a real geared drive (docs/robot-format.md, "Dynamics
+      // conventions"; docs/formats.md §2.2).
       engine::RigidBodyModelOptions mo;
       mo.armature = engine::ArmatureModel::kLinkInertia;
       if (model.contains("armature") && !model["armature"].is_null()) {

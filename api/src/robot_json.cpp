@@ -324,16 +324,16 @@ engine::RobotDescription irb140_from_model_file(const std::string& text) {
   const json& dynamics = need(file, "dynamics", "");
   const json& links = need(dynamics, "links", "/dynamics");
   const std::vector<double> torque =
-      value_or_placeholder(need(dynamics, "joint_torque_limits_Nm", "/dynamics"), "value",
-                           "placeholder", "/dynamics/joint_torque_limits_Nm", n);
+      value_or_placeholder(need(dynamics, "joint_torque_limits_N_m", "/dynamics"), "value",
+                           "placeholder", "/dynamics/joint_torque_limits_N_m", n);
   const std::vector<double> armature = value_or_placeholder(
       need(dynamics, "armature_reflected_motor_inertia_kg_m2", "/dynamics"), "value", "placeholder",
       "/dynamics/armature_reflected_motor_inertia_kg_m2", n);
   const json& friction = need(dynamics, "friction", "/dynamics");
   const std::vector<double> fc =
-      value_or_placeholder(friction, "Fc_Nm", "placeholder_Fc_Nm", "/dynamics/friction", n);
+      value_or_placeholder(friction, "Fc_N_m", "placeholder_Fc_N_m", "/dynamics/friction", n);
   const std::vector<double> fv = value_or_placeholder(
-      friction, "Fv_Nm_s_rad", "placeholder_Fv_Nm_s_rad", "/dynamics/friction", n);
+      friction, "Fv_N_m_s_rad", "placeholder_Fv_N_m_s_rad", "/dynamics/friction", n);
   for (std::size_t i = 0; i < n; ++i) {
     const json& jj = joints[i];
     const std::string where = "/kinematics/joint_chain_cad_frames/joints/" + std::to_string(i);

@@ -111,7 +111,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
             if (static_cast<int>(tau.size()) != dof) {
               errors.push_back({ptr + "/torque_N_m", "must have one entry per joint (" + std::to_string(dof) + ")"});
             } else {
-              pulse.torque_nm = Eigen::Map<const Eigen::VectorXd>(tau.data(), dof);
+              pulse.torque_N_m = Eigen::Map<const Eigen::VectorXd>(tau.data(), dof);
               o.disturbances.push_back(pulse);
             }
           }

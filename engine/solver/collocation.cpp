@@ -1,5 +1,5 @@
 // Radau IIA direct collocation of the time-optimal path-parameterisation problem, solved by
-// Ipopt 3.11 (METHODS.md §2, notes/theory.md §2). The transcription and its exact
+// Ipopt 3.11 (docs/method.md §2.3-§2.5). The transcription and its exact
 // derivatives live in radau_transcription.cpp; this file adapts it to Ipopt, builds the warm
 // start, serialises Ipopt lifecycles and turns the result into a SolveResult.
 //
@@ -7,10 +7,10 @@
 // - Grid: options.grid_points element boundaries (elements = grid_points - 1); default
 //   kDefaultGridPoints, see there.
 // - Objective: the exact time of the piecewise-linear x through all 3N+1 state nodes,
-//   sum 2 ds/(sqrt(x_a) + sqrt(x_b)), with x(0), x(1) as constants (theory §2.3 remedy 1):
+//   sum 2 ds/(sqrt(x_a) + sqrt(x_b)), with x(0), x(1) as constants (docs/method.md §2.3):
 //   Radau quadrature of 1/sqrt(x) would evaluate 1/sqrt(0) at s = 1.
 // - Viscous friction: exact, through w = sqrt(x) (see radau_transcription.hpp).
-// - Derivative weighting (paper §6.2): theory §2.5 option (b),
+// - Derivative weighting (paper §6.2, docs/method.md §2.5):
 //   rho * sum (u_{k+1} - u_k)^2 / ds_k over consecutive collocation points, across element
 //   boundaries; u is defined only at collocation points in Radau collocation, so this is
 //   the natural discrete rate, and it tends to rho * int u'^2 ds on any mesh.
@@ -56,12 +56,8 @@ namespace {
 using internal::RadauTranscription;
 
 // Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements)
-// = 601 state nodes. Measured (tests/engine/collocation_test.cpp,
-// bench/collocation_bench.cpp): the analytic cases of theory §4.1 are within 3e-6 relative
-// of their exact times (pendulum 3.0e-6, the worst; viscous friction 7.9e-7), R2 within
-// 7.1e-6 and R1 within 3.6e-5 of T_ref (requirements 1e-5 / 1e-4), and the weighted R2
-// solve takes ~210 ms of one core (target 300 ms). At 101 the pendulum misses 1e-5
-// (1.1e-5); cost grows linearly with the grid.
+// = 601 state nodes: the analytic cases within 1e-5 of their exact times, R1 and R2 within
+// 1e-4, a weighted R2 solve within 300 ms of one core (measured: docs/method.md §3.5, §6.2).
 constexpr int kDefaultGridPoints = 201;
 constexpr int kMaxGradingDepth = 8;
 
@@ -69,8 +65,7 @@ constexpr int kMaxGradingDepth = 8;
 // length towards it (h/2, h/4, ..., h/2^depth). Near a rest end x = a t + b t^2 (t: distance
 // to the end), and with viscous friction x = a t + b t^{3/2} (x' = 2(tau - d sqrt(x))/a);
 // 1/sqrt(x) amplifies the chord error of the segment time there, to O(h^1.5) and O(h)
-// respectively instead of O(h^2). Measured on the viscous case of theory §4.1 with 200
-// elements: 6.2e-5 uniform, 7.9e-7 graded; R2: 3.9e-5 uniform, 7.1e-6 graded. The graded
+// respectively instead of O(h^2) (docs/method.md §2.4, measured in §6.2). The graded
 // elements cost 2*depth extra elements (depth = elements/16, at most 8).
 std::vector<double> graded_mesh(int elements, int depth) {
   depth = std::clamp(depth, 0, (elements - 1) / 2);
@@ -86,8 +81,8 @@ std::vector<double> graded_mesh(int elements, int depth) {
   return b;
 }
 
-// A row counts as active when its slack is within this fraction of its limit (theory §4.2
-// uses |tau|/tau_lim >= 0.999).
+// A row counts as active when its slack is within this fraction of its limit
+// (|tau|/tau_lim >= 0.999; docs/method.md §3.2).
 constexpr double kActiveTolerance = 1e-3;
 
 // --- status mapping: the one place Ipopt's return codes become SolveStatus -------------
@@ -195,7 +190,7 @@ class CollocationTnlp final : public Ipopt::TNLP {
                           Ipopt::Number*, Ipopt::Number*, Ipopt::Index, bool init_lambda,
                           Ipopt::Number*) override {
     // Primal warm start only: passing the pure solve's multipliers to the weighted solve
-    // (warm_start_init_point) saved 3 of 33 iterations on R2, not worth the state.
+    // (warm_start_init_point) is not worth the state (docs/method.md §6.2).
     if (!init_x || init_z || init_lambda) return false;
     std::copy(z0_.begin(), z0_.begin() + n, x);
     return true;
@@ -246,8 +241,8 @@ class CollocationTnlp final : public Ipopt::TNLP {
     run_.z.assign(x, x + n);
   }
 
-  // Progress and cancellation (API.md: cancellation through the progress callback):
-  // returning false makes Ipopt stop with User_Requested_Stop.
+  // Progress and cancellation (docs/method.md §2.8: cancellation through the progress
+  // callback): returning false makes Ipopt stop with User_Requested_Stop.
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number mu, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
@@ -292,16 +287,16 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
     o.SetIntegerValue("max_iter", options.max_iterations);
     o.SetNumericValue("max_cpu_time", cpu_budget_s);
     // bound_relax_factor = 0: Ipopt would otherwise relax x >= 0 to x >= -1e-8 and sqrt(x)
-    // becomes NaN (theory §2.3, Ipopt discussion #440).
+    // becomes NaN (docs/method.md §2.3, Ipopt discussion #440).
     o.SetNumericValue("bound_relax_factor", 0.0);
     o.SetStringValue("mu_strategy", "adaptive");
     o.SetStringValue("nlp_scaling_method", "user-scaling");
     o.SetStringValue("hessian_approximation", "exact");
-    // AMD ordering: measured 1.5x faster per iteration than the automatic choice (7) on R2
-    // with 200 elements (the KKT matrix is banded along s).
+    // AMD ordering: faster per iteration than the automatic choice (7), the KKT matrix being
+    // banded along s (docs/method.md §6.2).
     o.SetIntegerValue("mumps_pivot_order", 0);
     if (!tr.has_w()) {
-      // Without viscous friction every constraint is linear (theory §2.2).
+      // Without viscous friction every constraint is linear (docs/method.md §2.3).
       o.SetStringValue("jac_c_constant", "yes");
       o.SetStringValue("jac_d_constant", "yes");
     }
@@ -393,7 +388,7 @@ double interpolate(const std::vector<double>& s, const std::vector<double>& v, d
 }
 
 // Initial point on the collocation nodes. Without a reachability profile: the slow, smooth
-// profile of theory §2.4, x = 0.05 + 0.8 s (1 - s) [1/s^2], u = x'/2.
+// profile of docs/method.md §2.4, x = 0.05 + 0.8 s (1 - s) [1/s^2], u = x'/2.
 std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart& ws) {
   std::vector<double> z(tr.num_variables(), 0.0);
   const int nodes = tr.num_nodes();
@@ -411,8 +406,8 @@ std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart&
   return z;
 }
 
-// Scales for Ipopt's user-scaling (theory §2.4): x and u by the largest x of the start point,
-// the objective by its time, so that Ipopt sees O(1) numbers.
+// Scales for Ipopt's user-scaling (docs/method.md §2.4): x and u by the largest x of the start
+// point, the objective by its time, so that Ipopt sees O(1) numbers.
 void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, double& x_scale,
                   double& obj_scale) {
   x_scale = 0.0;

@@ -134,7 +134,7 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
   num_cons_ = w_row_offset_ + (has_w_ ? n_free : 0);
 
   // Jacobian. Collocation row (e, k): sum_j D_kj x_{3e+j} / (2h) - u_{3e+k-1} = 0, i.e.
-  // x' = 2u at tau_k (theory §2.2), divided by 2h so that it is O(u).
+  // x' = 2u at tau_k (docs/method.md §2.3), divided by 2h so that it is O(u).
   const auto& dm = radau_derivative_matrix();
   for (int e = 0; e < elements_; ++e) {
     for (int k = 1; k <= 3; ++k) {
@@ -175,7 +175,7 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
   }
 
   // Hessian of the Lagrangian (lower triangle): the segment objective couples neighbouring
-  // nodes (a 2x2 block per segment, theory §2.3), the weighting consecutive controls, and
+  // nodes (a 2x2 block per segment, docs/method.md §2.3), the weighting consecutive controls, and
   // each w row contributes 2 lambda on its w.
   h_xx_.assign(n_nodes, -1);
   h_xprev_.assign(n_nodes, -1);
@@ -283,7 +283,7 @@ bool RadauTranscription::gradient(const double* z, double* grad) const {
     const double xa = node_x(z, n - 1), xb = node_x(z, n);
     const double ra = std::sqrt(xa), rb = std::sqrt(xb), sum = ra + rb;
     const double ds = node_s_[n] - node_s_[n - 1];
-    // d/dx_a [2 ds / (sqrt(x_a) + sqrt(x_b))] = -ds / (S^2 sqrt(x_a))   (theory §2.3)
+    // d/dx_a [2 ds / (sqrt(x_a) + sqrt(x_b))] = -ds / (S^2 sqrt(x_a))   (docs/method.md §2.3)
     if (const int ia = x_index(n - 1); ia >= 0) {
       if (!(ra > 0.0)) return false;
       grad[ia] -= ds / (sum * sum * ra);
@@ -348,7 +348,7 @@ bool RadauTranscription::hessian(const double* z, double obj_factor, const doubl
     const double ra = std::sqrt(xa), rb = std::sqrt(xb), sum = ra + rb;
     const double ds = obj_factor * (node_s_[n] - node_s_[n - 1]);
     const int ia = x_index(n - 1), ib = x_index(n);
-    // With S = sqrt(x_a) + sqrt(x_b) (theory §2.3):
+    // With S = sqrt(x_a) + sqrt(x_b) (docs/method.md §2.3):
     //   d2/dx_a2 = ds/(S^3 x_a) + ds/(2 S^2 x_a^{3/2}),  d2/dx_a dx_b = ds/(S^3 sqrt(x_a x_b)).
     if (ia >= 0) {
       if (!(ra > 0.0)) return false;

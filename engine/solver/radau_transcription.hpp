@@ -1,27 +1,27 @@
 #pragma once
 // Radau IIA (3 points per element) transcription of the s-domain time-optimal problem
-// (METHODS.md §2, notes/theory.md §2.2) as plain data plus exact first and second
+// (docs/method.md §2.3) as plain data plus exact first and second
 // derivatives. It knows nothing about Ipopt, so that its derivatives can be checked by
 // finite differences in a unit test; collocation.cpp adapts it to Ipopt::TNLP.
 //
 // Layout (N elements [s_e, s_e + h_e] covering s in [0, 1]):
 //   state nodes n = 0..3N, node 3e + j at s = s_e + tau_j h_e with tau = (0, c1, c2), node 3N
 //   at s = 1; the element end (tau = 1) of element e is node 3e + 3, shared with element
-//   e + 1, so no continuity rows are needed (theory §2.2).
+//   e + 1, so no continuity rows are needed.
 //   collocation point k = 0..3N-1 is state node k + 1 (Radau IIA includes the element end,
 //   not its start).
 //   Variables z: [ x_1 .. x_{3N-1} | u_0 .. u_{3N-1} | w_1 .. w_{3N-1} (viscous only) ].
 //   x_0 = sdot_start^2 and x_{3N} = sdot_end^2 are constants, not variables, so no
-//   derivative is ever taken at x = 0 (theory §2.3 remedy 1).
+//   derivative is ever taken at x = 0 (docs/method.md §2.3).
 //   Constraints g: [ 3N collocation rows | path rows | 3N-1 rows w^2 - x = 0 (viscous) ].
 //   Path rows in x alone (velocity limits) become bounds on x instead (see the constructor).
 //
-// Viscous friction: the rows' d*sqrt(x) term (theory §3.1) is kept exactly by the
+// Viscous friction: the rows' d*sqrt(x) term (docs/method.md §1.4) is kept exactly by the
 // substitution w = sqrt(x): w >= 0 is a variable, w^2 - x = 0 an equality, and every path
 // row becomes linear, a u + b x + d w. Unlike sqrt(x) with x >= eps, this has bounded
 // derivatives down to x = 0 (d sqrt(x)/dx = 1/(2 sqrt(x)) is unbounded) and does not
 // change the problem by an eps. Without viscous friction no w exists and every constraint
-// is linear (the NLP is then convex, theory §3.1).
+// is linear (the NLP is then convex, docs/method.md §1.4).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -33,7 +33,7 @@
 namespace optrack::engine::internal {
 
 /// Radau IIA abscissae with the element start prepended: {0, c1, c2, 1},
-/// c1,2 = (4 -+ sqrt(6))/10 (theory §2.2).
+/// c1,2 = (4 -+ sqrt(6))/10 (docs/method.md §2.3).
 const std::array<double, 4>& radau_nodes();
 
 /// D[k][j] = l_j'(tau_k): derivative of the j-th Lagrange basis polynomial through the four
@@ -45,14 +45,14 @@ struct TranscriptionSpec {
   /// Element boundaries 0 = s_0 < s_1 < ... < s_elements = 1; empty = uniform.
   std::vector<double> boundaries;
   /// rho in  rho * sum_k (u_{k+1} - u_k)^2 / (s_{k+1} - s_k)  over consecutive collocation
-  /// points, across element boundaries (theory §2.5 option (b); paper §6.2).
+  /// points, across element boundaries (paper §6.2; docs/method.md §2.5).
   double derivative_weight = 0.0;
   double x_start = 0.0;  ///< sdot_start^2 [1/s^2]
   double x_end = 0.0;    ///< sdot_end^2   [1/s^2]
 };
 
 /// Exact time to traverse ds with x linear from x_a to x_b: 2 ds/(sqrt(x_a) + sqrt(x_b))
-/// (theory §2.3, §3.1); +inf if both are 0.
+/// (docs/method.md §1.2); +inf if both are 0.
 inline double segment_duration(double ds, double x_a, double x_b) {
   const double sum = std::sqrt(std::max(x_a, 0.0)) + std::sqrt(std::max(x_b, 0.0));
   return sum > 0.0 ? 2.0 * ds / sum : std::numeric_limits<double>::infinity();
@@ -90,11 +90,11 @@ class RadauTranscription {
 
   void bounds(double* z_lower, double* z_upper, double* g_lower, double* g_upper) const;
   /// Scaling factors (Ipopt "user-scaling"): variables by 1/x_scale (w by 1/sqrt(x_scale)),
-  /// collocation and w rows by 1/x_scale, path rows by 1/(their limit) (theory §2.4).
+  /// collocation and w rows by 1/x_scale, path rows by 1/(their limit) (docs/method.md §2.4).
   void scaling(double x_scale, double* z_scale, double* g_scale) const;
 
   /// Objective  sum over all consecutive state nodes of 2 ds/(sqrt(x_a) + sqrt(x_b))
-  /// (theory §2.3 remedy 1) plus the derivative weighting. False if some x is <= 0 where the
+  /// (docs/method.md §2.3) plus the derivative weighting. False if some x is <= 0 where the
   /// formula or its derivatives are undefined (Ipopt then shortens the step).
   bool objective(const double* z, double& f) const;
   /// The segment time alone (the objective without the weighting) [s].

@@ -1,5 +1,5 @@
-// Path constraints as rows  lower <= a u + b x + d sqrt(x) <= upper  (METHODS.md §2,
-// theory.md §0 and §2.1). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
+// Path constraints as rows  lower <= a u + b x + d sqrt(x) <= upper  (docs/method.md §1.3,
+// §1.4). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
 //   torque:       tau = a u + b x + c + d sdot, a = M f', b = M f'' + C f', d = F_v f'
 //                 (from the model), bounds tau_min - c <= a u + b x + d sqrt(x) <= tau_max - c;
 //   velocity:     qd_i^2 = f_i'^2 x <= (v_i * velocity_scale)^2  (a = 0, b = f'^2);
@@ -100,7 +100,7 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
     }
   }
 
-  // Viscous friction makes the torque rows non-linear in x (d sqrt(x), theory.md §3.1).
+  // Viscous friction makes the torque rows non-linear in x (d sqrt(x), docs/method.md §1.4).
   // The model is a black box, so probe it at every path knot; solvers also check d at
   // every point they evaluate, so a model whose d vanishes exactly at the knots only is
   // still caught there.

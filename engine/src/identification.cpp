@@ -285,7 +285,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
     Eigen::Vector3d p_c = p_tcp - o.stick_radius_m * n_hat_;
     const Eigen::Vector3d v_c = horizontal(v_tcp + w_tcp.cross(p_c - p_tcp), up);
     const bool sliding = phase_ == IdentificationPhase::kSlide && v_c.norm() > o.min_sliding_fraction * o.speed_m_s;
-    // Friction (METHODS.md §1: it bends the measured force away from the normal): Coulomb
+    // Friction (docs/method.md §4.3: it bends the measured force away from the normal): Coulomb
     // friction at both contacts acts along the sliding direction, so while the probe slides
     // the normal force is the planar force minus its component along the measured motion of
     // the contact point. The measured motion is the sliding direction only while the

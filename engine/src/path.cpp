@@ -1,10 +1,10 @@
-// Quintic spline path q = f(s) (METHODS.md §2 "The path itself", theory.md §2.6).
+// Quintic spline path q = f(s) (docs/method.md §1.5).
 //
-// Why quintic: f'' enters the torque coefficient b = M f'' + C f' (theory.md §0), and
-// torque-rate weighting needs f''' (theory.md §2.5 (c)), so f must be at least C^3; a
+// Why quintic: f'' enters the torque coefficient b = M f'' + C f' (docs/method.md §1.3), and
+// a torque-rate weighting would need f''' (docs/method.md §2.5), so f must be at least C^3; a
 // degree-5 spline with simple knots is C^4 and has an O(h^6) interpolation error, which is
 // what lets a spline through the 1001 reference samples reproduce the analytic path's
-// traverse time to ~1e-6 (FORMATS.md, problem file).
+// traverse time to ~1e-6 (reference/README.md).
 //
 // Both variants are computed as B-splines (well-conditioned banded systems) and converted
 // once to a piecewise power basis on every sample interval, so that evaluate() is a binary

@@ -39,8 +39,8 @@ RobotDescription RigidBodyPlant::apply_mismatch(RobotDescription d,
     const std::string field = "disturbances[" + std::to_string(k) + "]";
     if (!std::isfinite(p.start_s)) fail(field + ".start_s", "must be finite");
     if (std::isnan(p.duration_s) || p.duration_s < 0.0) fail(field + ".duration_s", "must be >= 0");
-    if (p.torque_nm.size() != d.dof() || !p.torque_nm.allFinite()) {
-      fail(field + ".torque_nm", "expected " + std::to_string(d.dof()) + " finite entries");
+    if (p.torque_N_m.size() != d.dof() || !p.torque_N_m.allFinite()) {
+      fail(field + ".torque_N_m", "expected " + std::to_string(d.dof()) + " finite entries");
     }
   }
   return d;
@@ -87,18 +87,18 @@ void RigidBodyPlant::reset(const Eigen::VectorXd& q0, const Eigen::VectorXd& qd0
   steps_ = 0;
 }
 
-void RigidBodyPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) {
-  if (tau_nm.size() != model_.dof()) {
-    fail("tau_nm", "expected " + std::to_string(model_.dof()) + " entries");
+void RigidBodyPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) {
+  if (tau_N_m.size() != model_.dof()) {
+    fail("tau_N_m", "expected " + std::to_string(model_.dof()) + " entries");
   }
-  if (!tau_nm.allFinite()) fail("tau_nm", "non-finite torque");
-  tau_ = tau_nm;
+  if (!tau_N_m.allFinite()) fail("tau_N_m", "non-finite torque");
+  tau_ = tau_N_m;
 }
 
 void RigidBodyPlant::disturbance(double t, Eigen::VectorXd& out) const {
   out.setZero(model_.dof());
   for (const TorquePulse& p : options_.disturbances) {
-    if (t >= p.start_s && t - p.start_s < p.duration_s) out += p.torque_nm;
+    if (t >= p.start_s && t - p.start_s < p.duration_s) out += p.torque_N_m;
   }
 }
 

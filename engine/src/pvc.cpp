@@ -1,5 +1,5 @@
-// Path Velocity Control, one step per control period (paper §5, eqs. 15-18; theory.md §1.2
-// gives the step list this file follows, §1.3-§1.6 the reasons for each choice).
+// Path Velocity Control, one step per control period (paper §5, eqs. 15-18; docs/method.md
+// §5.1 gives the step list this file follows, §5.2-§5.7 the reasons for each choice).
 #include "optrack/engine/pvc.hpp"
 
 #include <algorithm>
@@ -68,7 +68,7 @@ NominalProfile::NominalProfile(std::vector<double> s, std::vector<double> x)
   t_[0] = 0.0;
   for (std::size_t k = 0; k + 1 < n; ++k) {
     const double ds = s_[k + 1] - s_[k];
-    // u = x'/2 exactly for the piecewise-linear x (theory §1.3, consistent storage).
+    // u = x'/2 exactly for the piecewise-linear x (consistent storage, docs/method.md §5.1).
     u_[k] = (x_[k + 1] - x_[k]) / (2.0 * ds);
     const double denom = std::sqrt(x_[k]) + std::sqrt(x_[k + 1]);
     if (!(denom > 0.0)) {
@@ -399,8 +399,7 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
 // Hollerbach time scaling: tau_d scales with x) still fits the limits there. kappa = lambda
 // where the nominal is at a torque limit, up to 1 where it has slack (a velocity-limited
 // cruise, a stretch the derivative weighting slowed): a model error slows only what the
-// dynamics limit (measured on the identified paper path, +20 % inertia, 1e-8 plan: a uniform
-// lambda x0 lost 0.041 s on the middle of the path, +13.6 % over the true optimum).
+// dynamics limit (docs/method.md §5.5, measured in §6.3).
 void PathVelocityController::update_kappa(bool braked) {
   const std::vector<double>& dyn = braked ? int_dynamic_braked_ : int_dynamic_;
   const std::size_t intervals = kappa_.size() - 1;
@@ -427,7 +426,8 @@ void PathVelocityController::refresh_reference(bool may_rebuild) {
   // Rebuilt when lambda or the nominal changed, and every step while lambda < 1 (the residual
   // offsets move); with lambda = 1 the reference is the nominal. Never while the reference
   // or the nominal brakes, nor in the frozen end (may_rebuild false): a change then waits
-  // for the braking stretch to end (theory §1.6 rule 2). reset() forces the first build.
+  // for the braking stretch to end (docs/method.md §5.5, rule 2). reset() forces the first
+  // build.
   const bool forced = reference_lambda_ < 0.0;
   const bool changed = reference_lambda_ != lambda_ || reference_margin_ != margin_active_;
   if (!forced && (!may_rebuild || (!changed && lambda_ == 1.0))) return;
@@ -471,7 +471,7 @@ void PathVelocityController::inverse_dynamics(const Eigen::VectorXd& q, const Ei
   }
 }
 
-// beta1, beta2 of tau = beta1 sigma_ddot + beta2 (theory §1.2 step 2). Inverse dynamics is
+// beta1, beta2 of tau = beta1 sigma_ddot + beta2 (docs/method.md §5.2). Inverse dynamics is
 // affine in qdd, ID(q, qd, a) = M(q) a + n(q, qd), so two ID calls give both terms exactly:
 // beta2 = ID(q, qd, w) with w the sigma_ddot-free part of the commanded acceleration, and
 // beta1 = ID(q, qd, w + f') - beta2 = M(q) f'. Two Newton-Euler passes instead of forming M.
@@ -492,8 +492,8 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     r.beta1 -= r.beta2;
     // Coulomb feed-forward with the sign of the *reference* velocity, as industrial drives do:
     // with the measured sign it flips with every sign change of a joint that is reversing or
-    // at rest, and the inner loop chatters (measured on the IRB140 wrist at the end of the
-    // path: no settling within 1 s). Known exactly only for the rigid-body model.
+    // at rest, and the inner loop chatters (docs/method.md §6.3). Known exactly only for the
+    // rigid-body model.
     for (int i = 0; i < n_ && rigid_ != nullptr; ++i) {
       auto sgn = [](double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); };
       r.beta2[i] += coulomb_[i] * (sgn(r.qd_ref[i]) - sgn(qd[i]));
@@ -514,7 +514,7 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
 
 // Paper eqs. (15)-(17): per joint the sigma_ddot interval that keeps beta1 sigma_ddot + beta2
 // inside [tau~min, tau~max]; intersected over the joints. A joint with beta1 ~ 0 does not
-// constrain sigma_ddot (theory §1.2 step 3); if its beta2 is outside the range anyway, no
+// constrain sigma_ddot (docs/method.md §5.4); if its beta2 is outside the range anyway, no
 // sigma_ddot can help it, which is flagged.
 void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint, int& hi_joint) {
   lo = -kInf;
@@ -545,16 +545,15 @@ void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint
   }
 }
 
-// Optional joint velocity and acceleration limits of the reference (METHODS.md §2 adds them to
-// the off-line problem; the nominal respects them, but the reference can exceed them while it
-// catches up with the nominal, v > u0). Acceleration: |f' sigma_ddot + f'' sigma_dot^2| <= A
-// per joint gives an interval like a torque row; velocity: sigma_dot at the end of the period
+// Optional joint velocity and acceleration limits of the reference (docs/method.md §5.7; the
+// nominal respects them, but the reference can exceed them while it catches up with the
+// nominal, v > u0). Acceleration: |f' sigma_ddot + f'' sigma_dot^2| <= A per joint gives an
+// interval like a torque row; velocity: sigma_dot at the end of the period
 // <= min_i v_i / |f'_i(sigma)|, i.e. sigma_ddot <= (that - sigma_dot) / h. Only the *upper*
 // ends are used: they stop the reference from going faster than the plan allowed, and never
-// restrict braking. (With the lower ends too, the IRB140 run on R1, whose plan brakes into the
-// end at the acceleration limits, arrived with speed: 0.75 mm overshoot instead of 0.05 mm.)
-// They rank below the torque limits: if they leave no torque-feasible sigma_ddot they are
-// dropped for the step and flagged.
+// restrict braking (with the lower ends too, a plan braking into the end at its acceleration
+// limits overshot: docs/method.md §6.3). They rank below the torque limits: if they leave no
+// torque-feasible sigma_ddot they are dropped for the step and flagged.
 void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
   const bool has_acc = options_.acceleration_limit.size() == n_;
   const bool has_vel = options_.velocity_limit.size() == n_;
@@ -576,8 +575,7 @@ void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
   if (has_vel) {
     // The speed cap is for the end of the period, so it is taken where the reference will
     // be then (sigma + sigma_dot h). Taken at the current sigma it lags a rising limit curve
-    // by a period (measured on the identified paper path: the reference 3-5 % under the
-    // velocity limit over a fifth of the path) and overshoots a falling one.
+    // by a period and overshoots a falling one (docs/method.md §6.3).
     path_.evaluate(std::min(1.0, sigma_ + sigma_dot_ * options_.period_s), point_ahead_);
     for (int i = 0; i < n_; ++i) {
       const double fp = point_ahead_.d1[i];
@@ -597,11 +595,12 @@ void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
   }
 }
 
-// Crossed bounds (theory §1.5): the sigma_ddot that minimises the largest normalised excess
-// max_i excess_i / half_range_i over tau~. Widening every joint's tau~ by w half_range_i moves
-// its bounds outward by w c_i, c_i = half_range_i / |beta1_i|, so the smallest w that makes
-// all the intervals intersect is max over pairs (i, j) of (lo_i - hi_j) / (c_i + c_j): exact,
-// O(n^2), no iteration. On return lo <= hi is the (usually one-point) optimal interval.
+// Crossed bounds (docs/method.md §5.4): the sigma_ddot that minimises the largest normalised
+// excess max_i excess_i / half_range_i over tau~. Widening every joint's tau~ by
+// w half_range_i moves its bounds outward by w c_i, c_i = half_range_i / |beta1_i|, so the
+// smallest w that makes all the intervals intersect is max over pairs (i, j) of
+// (lo_i - hi_j) / (c_i + c_j): exact, O(n^2), no iteration. On return lo <= hi is the
+// (usually one-point) optimal interval.
 double PathVelocityController::min_max_excess(double& lo, double& hi, int& lo_joint,
                                               int& hi_joint) const {
   const PvcStep& r = step_;
@@ -645,7 +644,7 @@ double PathVelocityController::min_max_excess(double& lo, double& hi, int& lo_jo
   return w;
 }
 
-// Adaptive scaling (theory §1.6 and LambdaLaw). Design rules observed: cut only on
+// Adaptive scaling (docs/method.md §5.5 and LambdaLaw). Design rules observed: cut only on
 // accelerating-side saturation (1); the ratio law never sets lambda x0 below the speed already
 // reached, so a cut never demands more deceleration than exists (2); recover slowly and only
 // while unsaturated (3); freeze near the end where sigma_dot^2 / x0 is ill-conditioned (4).
@@ -660,8 +659,8 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   const bool torque_clip = f.clipped_upper && !f.crossed && step_.upper_joint >= 0;
   // Evidence on the clipping joint itself, in every period of the streak: a joint whose
   // Coulomb friction flips inside a period shows a residual of up to 2 Fc / half range with
-  // an exact model (IRB140 wrist: 0.3; at 12 ms it alternates 0.01 / 0.15), which must not
-  // cut lambda for a clip of another joint.
+  // an exact model (docs/method.md §6.3), which must not cut lambda for a clip of another
+  // joint.
   const bool evidence = torque_clip && (lo.model_error_threshold <= 0.0 ||
                                         resid_tau_[step_.upper_joint] > lo.model_error_threshold);
   clip_streak_ = evidence ? clip_streak_ + 1 : 0;
@@ -696,9 +695,9 @@ void PathVelocityController::update_lambda(double x0, double u0) {
   }
 }
 
-// Exact integration of the held sigma_ddot over one period (theory §1.2 step 8), with
+// Exact integration of the held sigma_ddot over one period (docs/method.md §5.1, step 8), with
 // sigma_dot >= 0 (a braking command stops sigma inside the period instead of reversing) and
-// the end of the path (cap at 1, snap, theory §1.4).
+// the end of the path (cap at 1, snap; docs/method.md §5.6).
 void PathVelocityController::integrate() {
   PvcStep& r = step_;
   const double h = options_.period_s;
@@ -782,7 +781,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     resid_tau_.setZero();
   }
 
-  // 1. Path data and references at sigma (theory §1.2 steps 1, 9).
+  // 1. Path data and references at sigma (docs/method.md §5.1, steps 1 and 9).
   path_.evaluate(sigma_, point_);
   r.q_ref = point_.q;
   r.qd_ref = point_.d1 * sigma_dot_;
@@ -791,9 +790,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   const NominalProfile::Point nom = active().at(sigma_, hint_);
   // The reference is only rebuilt outside braking stretches (and before the frozen end):
   // lowering the braking curve under a reference that is braking on it asks for more
-  // deceleration than there is (theory §1.6 rule 2; measured on the identified paper path,
-  // +20 % inertia, with the offsets moving it every step: the reference rose above its curve
-  // and reached the end at 0.3/s).
+  // deceleration than there is (docs/method.md §5.5, rule 2; measured in §6.3).
   std::size_t brake_hint = hint_;
   const bool ref_brakes = reference_.at(sigma_, brake_hint).u < 0.0;  // before any rebuild
   refresh_reference(nom.u >= 0.0 && !ref_brakes && sigma_ <= 1.0 - options_.lambda.freeze_distance);
@@ -813,7 +810,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   compute_betas(q, qd);
   if (options_.disturbance_compensation) r.beta2 += offset_;
 
-  // 3. Bounds (eqs. 15-17), crossed bounds (theory §1.5).
+  // 3. Bounds (paper eqs. 15-17), crossed bounds (docs/method.md §5.4).
   double lo, hi;
   torque_bounds(lo, hi, r.lower_joint, r.upper_joint);
   r.torque_bound_min = lo;
@@ -853,10 +850,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       // cruise) u at the start of the period lags; its value half a period ahead is the
       // period's mean to first order. Where it falls (accelerate -> brake) the landing cap
       // below acts. Not inside a braking stretch, only out of one: a braking rate that eases
-      // would be under-braked (measured on the identified paper path, pure plan, exact model:
-      // taken everywhere, +0.13 % instead of +0.76 % over the plan, but the reference rose
-      // above its braking curves, the weighted plan ran 0.1 % *faster* than planned, and the
-      // reference reached the end at 0.15/s instead of 0.03/s).
+      // would be under-braked (docs/method.md §5.7, measured in §6.3).
       std::size_t mid_hint = ref_hint;
       const double u_mid = reference_.at(sigma_ + 0.5 * sigma_dot_ * h, mid_hint).u;
       if (ref.u >= 0.0 || u_mid >= 0.0) ff = std::max(ff, u_mid);
@@ -865,15 +859,14 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
       ff = r.x_ref > 0.0 ? r.u_ref * (sd2 / r.x_ref) : 0.0;
     }
     v = ff + 0.5 * options_.alpha * (r.x_ref - sd2);
-    // Landing cap. Eq. (18) assumes the reference curve is linear over the period; where it
-    // bends down inside the period (an accelerate -> brake switch of a time-optimal nominal)
-    // a held sigma_ddot overshoots the braking curve by up to 4 a h sigma_dot in x, and a
-    // reference above the braking curve of a time-optimal nominal can never get back under
-    // it: it then reaches the end with speed (measured without the cap: 1-DOF bang-bang 6 %
-    // "faster" than the optimum, arriving at sigma_dot = 0.13 and overshooting the end by
-    // 8 mrad). The command is therefore capped by the sigma_ddot that ends the period no
-    // further above the curve than the reference is now (on it, from on or below it). On
-    // linear stretches the cap is inactive: eq. (18) gives e_{k+1} = e_k (1 - alpha dsigma).
+    // Landing cap (docs/method.md §5.7, measured in §6.3). Eq. (18) assumes the reference
+    // curve is linear over the period; where it bends down inside the period (an accelerate
+    // -> brake switch of a time-optimal nominal) a held sigma_ddot overshoots the braking
+    // curve by up to 4 a h sigma_dot in x, and a reference above the braking curve of a
+    // time-optimal nominal can never get back under it. The command is therefore capped by
+    // the sigma_ddot that ends the period no further above the curve than the reference is
+    // now (on it, from on or below it). On linear stretches the cap is inactive: eq. (18)
+    // gives e_{k+1} = e_k (1 - alpha dsigma).
     const double above = std::max(sd2 - r.x_ref, 0.0);
     v = std::min(v, reference_.landing_acceleration(sigma_, sigma_dot_, h, 1.0, above, hint_));
     const EndOptions& e = options_.end;
@@ -896,7 +889,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   r.sigma_ddot = a;
   r.qdd_ref = point_.d1 * a + point_.d2 * (sigma_dot_ * sigma_dot_);
 
-  // Torque, and the safety net: never command beyond the hard limits (theory §1.5).
+  // Torque, and the safety net: never command beyond the hard limits (docs/method.md §5.4).
   r.tau = r.beta1 * a + r.beta2;
   for (int i = 0; i < n_; ++i) {
     // Rounding of beta1 * bound + beta2 lands within ~1e-15 of the limit: clamp it silently,
@@ -929,7 +922,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   if (!r.flags.finished && !r.flags.start_hold) integrate();
   // Braking margin (PvcOptions::braking_margin): armed by the first lambda cut, switched in
   // as soon as the reference is not above the lowered curve, so that the switch itself never
-  // asks for more deceleration (theory §1.6 rule 2).
+  // asks for more deceleration (docs/method.md §5.5, rule 2).
   if (!margin_active_ && options_.braking_margin > 0.0 &&
       (options_.braking_margin_always || counters_.lambda_cuts > 0)) {
     update_kappa(true);

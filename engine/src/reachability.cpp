@@ -1,18 +1,18 @@
-// Reachability analysis (TOPP-RA, Pham & Pham, IEEE T-RO 34(3), 2018; theory.md §3.2) with
-// the constraints placed at interval midpoints (Verscheure et al. 2009; theory.md §3.1).
+// Reachability analysis (TOPP-RA, Pham & Pham, IEEE T-RO 34(3), 2018) with the constraints
+// placed at interval midpoints (Verscheure et al. 2009); docs/method.md §2.2.
 //
 // Discretisation. Grid s_0 = 0 < ... < s_N = 1 (graded towards both ends, see graded()),
 // h_i = s_{i+1} - s_i, u_i constant on interval i, so x is piecewise linear:
-//     x_{i+1} = x_i + 2 h_i u_i                                   (x' = 2u, theory.md §0)
+//     x_{i+1} = x_i + 2 h_i u_i                          (x' = 2u, docs/method.md §1.2)
 // and every torque and acceleration row is imposed once per interval at its midpoint, where
 //     x_mid = (x_i + x_{i+1}) / 2 = x_i + h_i u_i,
 // i.e.  lower_k <= a_k u_i + b_k x_mid = (a_k + h_i b_k) u_i + b_k x_i <= upper_k
 // with a, b, lower, upper evaluated at the midpoint. Placing the row at the midpoint makes the
 // discretisation error O(1/N^2) instead of the O(1/N) of TOPP-RA's collocation (optimistic)
-// or interpolation (conservative) placements (theory.md §3.2, table). Velocity rows (no u)
-// are state bounds and are imposed at the nodes instead (see "Velocity rows at the nodes").
+// or interpolation (conservative) placements (docs/method.md §2.2, table). Velocity rows (no
+// u) are state bounds and are imposed at the nodes instead (see "Velocity rows at the nodes").
 // The traverse time is the exact integral of x^(-1/2) for the piecewise-linear x:
-//     T = sum_i 2 h_i / (sqrt(x_i) + sqrt(x_{i+1}))               (METHODS.md §2)
+//     T = sum_i 2 h_i / (sqrt(x_i) + sqrt(x_{i+1}))      (docs/method.md §1.2)
 //
 // Algorithm. Backward pass: controllable sets K_N = {x_end},
 //     K_i = { x : exists u, (u, x) in P_i, x + 2 h_i u in K_{i+1} }
@@ -24,22 +24,19 @@
 // The 2-variable LPs of the backward pass are solved exactly by Fourier-Motzkin elimination
 // of u: every pair (lower bound on u, upper bound on u) gives one linear inequality in x,
 // obtained by a positive combination of the two half-planes -- no division by a row's u
-// coefficient, so rows with a ~ 0 (zero-inertia points, theory.md §3.3) are harmless, and
-// there is no iterative LP solver whose tolerances could fail erratically on fine grids
-// (TOPP-RA's Seidel/qpOASES failures near 5000 points, R2.json). Cost: O(m^2) per stage for
-// m rows, a few hundred flops for 6-joint problems.
+// coefficient, so rows with a ~ 0 (zero-inertia points) are harmless, and there is no
+// iterative LP solver whose tolerances could fail erratically on fine grids (TOPP-RA's LP
+// failure on R2 at 5000 points, reference/README.md). Cost: O(m^2) per stage for m rows, a
+// few hundred flops for 6-joint problems.
 //
-// Known limitation (measured, not fixed): at zero-inertia points (a_k(s) = 0 for an active
-// row) u chatters from interval to interval, as in TOPP-RA, and the row can be exceeded
-// between nodes by O(h) (reachability_test: up to ~30 h of the limit on R1). At path stops
-// (f' = 0 for every joint, which theory.md §2.6 says to avoid) all rows are singular at once
-// and T converges only like 1/N (random 1-DOF paths with a reversal: T error ~1e-3 at 2000
-// points, halving per doubling of N).
+// Known limitation (measured, not fixed; docs/method.md §2.7, §6.1): at zero-inertia points
+// (a_k(s) = 0 for an active row) u chatters from interval to interval, as in TOPP-RA, and the
+// row can be exceeded between nodes by O(h). At path stops (f' = 0 for every joint, to be
+// avoided, docs/method.md §1.5) all rows are singular at once and T converges only like 1/N.
 //
 // Memory: all work arrays are sized once per solve (O(N m) doubles) and the per-point
 // path/model evaluations reuse one ConstraintRows, so the number of heap allocations per
-// solve does not depend on N (bench/engine_bench.cpp counts them: 31 on R1, 57 on R2 at
-// every grid size -- work arrays, the result's vectors and strings, scratch sizing).
+// solve does not depend on N (bench/engine_bench.cpp counts them; docs/method.md §6.1).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -56,9 +53,9 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Default grid (points = intervals + 1). Measured (bench/engine_bench.cpp): R1 and R2 reach
-// |T/T_ref - 1| <= 2e-6 at this size (requirement 1e-4) in about 1 ms on one core (budget
-// 5 ms), leaving room for costlier torque models.
+// Default grid (points = intervals + 1): R1 and R2 well within the 1e-4 requirement in about
+// 1 ms of one core (budget 5 ms), leaving room for costlier torque models (docs/method.md
+// §6.1).
 constexpr int kDefaultGridPoints = 2000;
 constexpr int kMaxGridPoints = 10'000'000;
 
@@ -66,14 +63,11 @@ constexpr int kMaxGridPoints = 10'000'000;
 // x -> 0 (rest at s = 0 and s = 1) the true x is curved, x = a t + b t^2 (t = distance to
 // the end), and 1/sqrt(x) amplifies the interpolation error b t (h - t): on a uniform grid
 // the intervals near each end contribute ~ b h^1.5 / a^1.5 to T, so T converges only like
-// N^-1.5 (measured: pendulum case of theory.md §4.1, error ratio 2.8 per doubling of N;
-// theory.md §3.2's own midpoint numbers show the same). Grading the grid towards both ends
-// with h(s) ~ h sqrt(s / w) removes that term (the boundary-layer error integral
-// int h(s)^2 s^-1.5 ds then converges) and restores O(N^-2) (pendulum ratio ~4 per
-// doubling). The map is s = phi(xi), xi uniform: phi' rises linearly from 0 to c on
-// [0, w], is c in the middle, and is mirrored at the other end; c = 1/(1-w) keeps phi(1)=1.
-// w = 0.1 enlarges the interior spacing by 11 %. Measured at 2000 points: R1 7.4e-8, R2
-// 2.0e-6 relative error, against -1.4e-5 and 9.6e-6 on the uniform grid.
+// N^-1.5. Grading the grid towards both ends with h(s) ~ h sqrt(s / w) removes that term
+// (the boundary-layer error integral int h(s)^2 s^-1.5 ds then converges) and restores
+// O(N^-2) (docs/method.md §2.2, measured in §6.1). The map is s = phi(xi), xi uniform: phi'
+// rises linearly from 0 to c on [0, w], is c in the middle, and is mirrored at the other
+// end; c = 1/(1-w) keeps phi(1)=1. w = 0.1 enlarges the interior spacing by 11 %.
 constexpr double kGradedWidth = 0.1;
 
 double graded(double xi) {  // phi(xi) for xi in [0, 1/2]
@@ -285,10 +279,10 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
   // Velocity rows f'^2 x <= v^2 do not involve u (a = 0). At the midpoint they would bound
   // only the average (x_i + x_{i+1}) / 2, and where nothing else bounds u the greedy
   // forward pass then zig-zags x between 0 and twice the limit from node to node
-  // (odd-even decoupling; measured on velocity-only problems: T off by up to 21 % and
-  // jumping between grids). Imposed at the nodes, x_i <= v^2 / f'(s_i)^2, they bound the
-  // state itself; x between the nodes is the chord, so the excess there is O(h^2) and T
-  // keeps its O(N^-2) convergence. Node N bounds the end speed.
+  // (odd-even decoupling, docs/method.md §6.1). Imposed at the nodes,
+  // x_i <= v^2 / f'(s_i)^2, they bound the state itself; x between the nodes is the chord, so
+  // the excess there is O(h^2) and T keeps its O(N^-2) convergence. Node N bounds the end
+  // speed.
   bool has_velocity_rows = false;
   for (int k = 0; k < m; ++k) has_velocity_rows |= constraints.kind(k) == RowKind::kVelocity;
   if (has_velocity_rows) {

@@ -289,7 +289,7 @@ void RigidBodyModel::path_coefficients(const Eigen::VectorXd& q, const Eigen::Ve
   out.d.resize(n_);
   Rotations rot;
   rotations(q.data(), rot);
-  // Three rigid-body passes without friction (notes/theory.md §0): with gravity and no
+  // Three rigid-body passes without friction (docs/method.md §1.3): with gravity and no
   // motion gives c; without gravity, ID(f, 0, f') = M f' = a and ID(f, f', f'') =
   // M f'' + C(f, f') f' = b, which equals "ID with gravity minus c" exactly.
   rnea(rot, nullptr, nullptr, -gravity_, out.c.data());

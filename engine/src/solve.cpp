@@ -1,4 +1,4 @@
-// Solver dispatch and time sampling of a speed profile (METHODS.md §2, "Result").
+// Solver dispatch and time sampling of a speed profile (docs/method.md §2.6).
 #include "optrack/engine/solve.hpp"
 
 #include <algorithm>
@@ -15,7 +15,7 @@ SolveResult solve(const Problem& problem, const SolveOptions& options,
   Method method = options.method;
   if (method == Method::kAuto) {
     // Reachability is exact (to O(1/N^2)) only for rows linear in (u, x): viscous friction
-    // (d sqrt(x), non-convex, theory.md §3.1) and derivative weighting (paper §6.2) need
+    // (d sqrt(x), non-convex, docs/method.md §1.4) and derivative weighting (paper §6.2) need
     // the NLP.
     const bool viscous = PathConstraints(problem).has_viscous();
     method = (viscous || options.derivative_weight > 0.0) ? Method::kCollocation

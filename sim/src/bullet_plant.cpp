@@ -12,9 +12,9 @@ BulletPlant::BulletPlant(SceneOptions options) : scene_(std::move(options)) {
   scene_.set_torques(tau_);
 }
 
-void BulletPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) {
-  if (tau_nm.size() != dof()) throw std::invalid_argument("BulletPlant::apply_torque: tau must have dof entries");
-  tau_ = tau_nm;
+void BulletPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) {
+  if (tau_N_m.size() != dof()) throw std::invalid_argument("BulletPlant::apply_torque: tau must have dof entries");
+  tau_ = tau_N_m;
   scene_.set_torques(tau_);
 }
 

@@ -27,7 +27,7 @@ namespace optrack::sim {
 namespace {
 
 // Collision groups: robot links collide with nothing (their colliders exist only so that
-// Bullet solves their motors and limits, notes/bullet.md §3); the probe only with the bar.
+// Bullet solves their motors and limits, docs/simulation.md §2); the probe only with the bar.
 constexpr int kRobotGroup = 1;
 constexpr int kProbeGroup = 2;
 constexpr int kBarGroup = 4;
@@ -232,7 +232,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     throw std::invalid_argument("SceneOptions.control_period_steps: must be >= 1");
   }
   const ContactOptions& co = options_.contact;
-  if (!(co.stiffness_N_m > 0.0) || !(co.damping_N_s_m >= 0.0) || !(co.probe_friction >= 0.0) ||
+  if (!(co.stiffness_N_per_m > 0.0) || !(co.damping_N_s_per_m >= 0.0) || !(co.probe_friction >= 0.0) ||
       co.solver_iterations < 1) {
     throw std::invalid_argument("SceneOptions.contact: stiffness > 0, damping >= 0, friction >= 0, iterations >= 1");
   }
@@ -271,7 +271,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
   info.m_numIterations = co.solver_iterations;
   info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
 
-  // --- the multibody (notes/bullet.md §3) -------------------------------------------------
+  // --- the multibody (docs/simulation.md §2) ----------------------------------------------
   m.mb = std::make_unique<btMultiBody>(links, 1.0, btVector3(1.0, 1.0, 1.0), /*fixedBase=*/true,
                                        /*canSleep=*/false);
   m.mb->setBaseWorldTransform(btTransform::getIdentity());
@@ -349,7 +349,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
       pc->setCollisionShape(cap.get());
       pc->setFriction(co.probe_friction);
       pc->setRestitution(0.0);
-      pc->setContactStiffnessAndDamping(co.stiffness_N_m, co.damping_N_s_m);
+      pc->setContactStiffnessAndDamping(co.stiffness_N_per_m, co.damping_N_s_per_m);
       m.world.addCollisionObject(pc.get(), kProbeGroup, kBarGroup);
       m.mb->getLink(n + 1 + k).m_collider = pc.get();
       m.probe_colliders.push_back(pc.get());
@@ -360,7 +360,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
 
   // --- friction, limits --------------------------------------------------------------------
   // The drives apply their torque with addJointTorque (Bullet clears it after every step).
-  // In 3.24 that corrupts Bullet's joint feedback (notes/bullet.md §5); the sensor does not
+  // In 3.24 that corrupts Bullet's joint feedback (docs/simulation.md §5); the sensor does not
   // use joint feedback, and this saves a solver row per joint over velocity motors.
   for (int i = 0; i < n; ++i) {
     m.frictions.push_back(nullptr);
@@ -404,7 +404,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     m.bar_object->setCollisionFlags(m.bar_object->getCollisionFlags() | btCollisionObject::CF_STATIC_OBJECT);
     m.bar_object->setFriction(m.bar->friction());
     m.bar_object->setRestitution(0.0);
-    m.bar_object->setContactStiffnessAndDamping(co.stiffness_N_m, co.damping_N_s_m);
+    m.bar_object->setContactStiffnessAndDamping(co.stiffness_N_per_m, co.damping_N_s_per_m);
     m.world.addCollisionObject(m.bar_object.get(), kBarGroup, kProbeGroup);
     m.shapes.push_back(std::move(compound));
   }
@@ -448,7 +448,7 @@ void Scene::reset(const Eigen::VectorXd& q, const Eigen::VectorXd& qd_in) {
   }
   m.mb->clearForcesAndTorques();
   m.mb->clearConstraintForces();
-  // Collider poses are only valid after forward kinematics (notes/bullet.md §3).
+  // Collider poses are only valid after forward kinematics (docs/simulation.md §2).
   btAlignedObjectArray<btQuaternion> world_to_local;
   btAlignedObjectArray<btVector3> local_origin;
   world_to_local.resize(m.mb->getNumLinks() + 1);
@@ -580,7 +580,7 @@ void Scene::compute_contacts_and_sensor() {
       for (int p = 0; p < pm->getNumContacts(); ++p) {
         const btManifoldPoint& pt = pm->getContactPoint(p);
         // m_normalWorldOnB points from B to A; the solver's impulses push A along it
-        // (notes/bullet.md §6).
+        // (docs/simulation.md §6).
         const Eigen::Vector3d nrm = eig(pt.m_normalWorldOnB);
         const Eigen::Vector3d f = sign *
             (nrm * pt.m_appliedImpulse + eig(pt.m_lateralFrictionDir1) * pt.m_appliedImpulseLateral1 +
@@ -597,7 +597,7 @@ void Scene::compute_contacts_and_sensor() {
     }
   }
   if (!m.jr3) return;
-  // True wrench on the sensor: Newton-Euler of the tool-side body (notes/bullet.md §5),
+  // True wrench on the sensor: Newton-Euler of the tool-side body (docs/simulation.md §5),
   // never Bullet's joint feedback. The load the tool side puts on the sensor equals the
   // external forces on it (contacts, gravity) minus its rate of change of momentum.
   const SensorMount& mount = *options_.tool->sensor;

@@ -53,9 +53,9 @@ class SessionPlant final : public engine::Plant {
   const Eigen::VectorXd& q() const override { return inner_.q(); }
   const Eigen::VectorXd& qd() const override { return inner_.qd(); }
 
-  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) override {
+  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) override {
     if (!estopped_ && estop_ && estop_()) trigger();
-    if (!estopped_) cmd_ = tau_nm;
+    if (!estopped_) cmd_ = tau_N_m;
   }
 
   void step() override {
@@ -69,7 +69,7 @@ class SessionPlant final : public engine::Plant {
     } else {
       total_ = cmd_;
       for (const engine::TorquePulse& p : disturbances_) {
-        if (t >= p.start_s && t < p.start_s + p.duration_s) total_ += p.torque_nm;
+        if (t >= p.start_s && t < p.start_s + p.duration_s) total_ += p.torque_N_m;
       }
     }
     inner_.apply_torque(total_);
@@ -214,7 +214,7 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
   }
   for (std::size_t k = 0; k < o.disturbances.size(); ++k) {
     const auto& p = o.disturbances[k];
-    if (p.torque_nm.size() != n || !p.torque_nm.allFinite() || !std::isfinite(p.start_s) ||
+    if (p.torque_N_m.size() != n || !p.torque_N_m.allFinite() || !std::isfinite(p.start_s) ||
         std::isnan(p.duration_s) || p.duration_s < 0.0) {
       return error("disturbances[" + std::to_string(k) + "]: expected a finite start, a "
                    "duration >= 0 and " + std::to_string(n) + " finite torques");
@@ -348,7 +348,8 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     }
     const auto* plan_model = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get());
     if (plan_model != nullptr && plan_model->options().armature != o.controller_armature) {
-      // Say why a plan may run above its braking curves or short of torque (robot-format.md).
+      // Say why a plan may run above its braking curves or short of torque
+      // (docs/robot-format.md, "Dynamics conventions"; docs/method.md §6.4).
       res.message += std::string("; note: the plan's armature model (") +
                      engine::to_string(plan_model->options().armature) +
                      ") is not the simulated robot's, so the plan is not exact for it";

@@ -117,11 +117,11 @@ TEST(BuiltinIrb140, UsesTheFileGroups) {
     EXPECT_DOUBLE_EQ(j.limits.velocity, lim["velocity_deg_s"]["IRB140"][i].get<double>() * kDeg);
     // The file's rounded rad/s copy agrees to its 4 decimals.
     EXPECT_NEAR(j.limits.velocity, lim["velocity_deg_s"]["IRB140_rad_s"][i].get<double>(), 5e-5);
-    EXPECT_EQ(j.limits.torque_max, dyn["joint_torque_limits_Nm"]["placeholder"][i].get<double>());
+    EXPECT_EQ(j.limits.torque_max, dyn["joint_torque_limits_N_m"]["placeholder"][i].get<double>());
     EXPECT_EQ(j.limits.torque_min, -j.limits.torque_max);
     EXPECT_FALSE(j.limits.acceleration.has_value());
-    EXPECT_EQ(j.friction.coulomb, dyn["friction"]["placeholder_Fc_Nm"][i].get<double>());
-    EXPECT_EQ(j.friction.viscous, dyn["friction"]["placeholder_Fv_Nm_s_rad"][i].get<double>());
+    EXPECT_EQ(j.friction.coulomb, dyn["friction"]["placeholder_Fc_N_m"][i].get<double>());
+    EXPECT_EQ(j.friction.viscous, dyn["friction"]["placeholder_Fv_N_m_s_rad"][i].get<double>());
     EXPECT_EQ(j.armature_kg_m2,
               dyn["armature_reflected_motor_inertia_kg_m2"]["placeholder"][i].get<double>());
     const json& link = dyn["links"]["link_" + std::to_string(i + 1)];
@@ -194,11 +194,11 @@ TEST(BuiltinIrb140, KinematicsMatchRosiChainAndStandardDh) {
 }
 
 TEST(BuiltinIrb140, GravityAtZeroMatchesDerivedChecks) {
-  // The entry is named "..._no_tool_Nm" but its text says "with a 0.75 kg tool at 45 mm on
+  // The entry is named "..._no_tool_N_m" but its text says "with a 0.75 kg tool at 45 mm on
   // the flange"; the numbers are the with-tool ones (without: g5 = -0.02, not -0.83).
   const json f = model_file();
   const std::vector<Printed> printed = printed_numbers(
-      f["dynamics"]["derived_checks"]["gravity_holding_torque_q0_no_tool_Nm"].get<std::string>());
+      f["dynamics"]["derived_checks"]["gravity_holding_torque_q0_no_tool_N_m"].get<std::string>());
   ASSERT_EQ(printed.size(), 6u);
   const RigidBodyModel m(optrack::api::builtin_robot("irb140"), check_tool());
   const Eigen::VectorXd g = m.gravity_torque(Eigen::VectorXd::Zero(6));
@@ -284,7 +284,7 @@ double max_static_torque(const RigidBodyModel& m, int joint) {
 
 TEST(BuiltinIrb140, MaxStaticGravityTorquesMatchDerivedChecks) {
   const json f = model_file();
-  const json& checks = f["dynamics"]["derived_checks"]["max_static_gravity_torque_Nm"];
+  const json& checks = f["dynamics"]["derived_checks"]["max_static_gravity_torque_N_m"];
   const RobotDescription r = optrack::api::builtin_robot("irb140");
   Payload six;  // "6 kg payload 0.1 m beyond flange": along the flange normal (tool0 z)
   six.mass_kg = 6.0;

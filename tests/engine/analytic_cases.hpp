@@ -1,5 +1,5 @@
 #pragma once
-// The 1-DOF validation cases of theory.md §4.1 with their exact traverse times, and the
+// The 1-DOF validation cases of docs/method.md §3.1 with their exact traverse times, and the
 // test-local torque models they need (q = dq * s, |tau| <= tau_m).
 #include <cmath>
 #include <memory>
@@ -91,7 +91,7 @@ inline std::unique_ptr<engine::TorqueModel> unit_inertia() {
                                                  Eigen::MatrixXd());
 }
 
-/// Cases 1, 2, 3, 4 and 6 of theory.md §4.1 (case 5, viscous friction, is not linear).
+/// Cases 1, 2, 3, 4 and 6 of docs/method.md §3.1 (case 5, viscous friction, is not linear).
 inline std::vector<AnalyticCase> analytic_cases() {
   std::vector<AnalyticCase> cases;
   // 1. pure inertia, |tau| <= 1, L = a = 1: T = 2 sqrt(L / a).

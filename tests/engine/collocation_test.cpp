@@ -1,5 +1,5 @@
 // Radau collocation (engine/solver/collocation.cpp) against the analytic cases of
-// notes/theory.md §4.1, the reference problem R2, reachability, and the properties of §4.2.
+// docs/method.md §3.1, the reference problems R1/R2, reachability, and the properties of §3.2.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -44,8 +44,8 @@ Problem constant_model_problem(double inertia, double viscous, double tau_lo, do
                  torque_limits(tau_lo, tau_hi), 0.0, 0.0};
 }
 
-// tau = J qdd + beta qd|qd| + mgl sin(q): quadratic drag (theory §4.1 case 4, standing in for
-// Coriolis terms) and gravity (case 6), as a test-local model.
+// tau = J qdd + beta qd|qd| + mgl sin(q): quadratic drag (docs/method.md §3.1 case 4, standing
+// in for Coriolis terms) and gravity (case 6), as a test-local model.
 class DragPendulumModel final : public TorqueModel {
  public:
   DragPendulumModel(double inertia, double drag, double mgl)
@@ -81,7 +81,7 @@ Problem pendulum_problem(double mgl) {
                  torque_limits(-1.0, 1.0), 0.0, 0.0};
 }
 
-// A reference problem file (FORMATS.md) via the shared test loader; viscous replaces the
+// A reference problem file (docs/formats.md §2) via the shared test loader; viscous replaces the
 // file's (zero) D when given.
 optrack::test::ReferenceProblem load_r2(const Eigen::MatrixXd* viscous = nullptr) {
   optrack::test::ReferenceProblem ref = optrack::test::load_reference("R2");
@@ -92,7 +92,7 @@ optrack::test::ReferenceProblem load_r2(const Eigen::MatrixXd* viscous = nullptr
   return ref;
 }
 
-// Basic invariants of every optimal result (theory §4.2).
+// Basic invariants of every optimal result (docs/method.md §3.2).
 void expect_consistent(const SolveResult& r, const Problem& problem) {
   ASSERT_EQ(r.status, SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
   EXPECT_EQ(r.method, Method::kCollocation);
@@ -121,7 +121,7 @@ void expect_consistent(const SolveResult& r, const Problem& problem) {
 
 double relative_error(double value, double exact) { return std::abs(value - exact) / exact; }
 
-// --- analytic cases, theory §4.1, with the default grid -------------------------------------
+// --- analytic cases, docs/method.md §3.1, with the default grid -----------------------------
 
 void check_analytic(const Problem& problem, double exact, double tolerance) {
   const SolveResult r = solve_collocation(problem, SolveOptions{});
@@ -166,7 +166,7 @@ TEST(CollocationAnalytic, Pendulum) {
 }
 
 TEST(CollocationAnalytic, ConvergesUnderGridRefinement) {
-  // theory §4.2: T(N) converges to the exact value; the error is O(h^2).
+  // docs/method.md §3.2: T(N) converges to the exact value; the error is O(h^2).
   double previous = 1.0;
   for (int grid : {26, 51, 101, 201}) {
     SolveOptions o;
@@ -196,7 +196,7 @@ TEST(CollocationAnalytic, NonZeroBoundarySpeeds) {
 // nodes. collocation_polynomial = false evaluates the profile as downstream code reads it
 // (x and u linear between nodes); true evaluates each element's Radau polynomial x(s) with
 // u = x'/2, including the element start where the polynomial extrapolates. Between nodes
-// the limits hold only up to the discretisation error (theory §4.2).
+// the limits hold only up to the discretisation error (docs/method.md §2.7).
 double max_violation_between_nodes(const Problem& problem, const Profile& p,
                                    bool collocation_polynomial) {
   const auto& tau_nodes = optrack::engine::internal::radau_nodes();
@@ -267,7 +267,7 @@ TEST(CollocationReference, R2MatchesReferenceAndReachability) {
               ref.traverse_time_s, err, r.stats.iterations);
   EXPECT_LE(err, 1e-4);
 
-  // Independent check (METHODS.md §2): reachability (midpoint rule, O(1/N^2)) and
+  // Independent check (docs/method.md §3.3): reachability (midpoint rule, O(1/N^2)) and
   // collocation (O(h^2)) must agree to their discretisation errors (both ~1e-5 here).
   SolveOptions ro;
   ro.method = Method::kReachability;
@@ -277,7 +277,7 @@ TEST(CollocationReference, R2MatchesReferenceAndReachability) {
               relative_error(r.traverse_time_s, reach.traverse_time_s));
   EXPECT_LE(relative_error(r.traverse_time_s, reach.traverse_time_s), 1e-4);
 
-  // Unregularised optimum: some limit is active almost everywhere (theory §4.2,
+  // Unregularised optimum: some limit is active almost everywhere (docs/method.md §3.2,
   // Chen & Desrochers); nodes without an active row are O(1/N) and sit at switches.
   int inactive = 0;
   for (int k : r.profile.active_kind) inactive += k < 0 ? 1 : 0;
@@ -340,7 +340,7 @@ TEST(CollocationReference, R2WithViscousFriction) {
   EXPECT_GT(w.traverse_time_s, *w.pure_time_s);
   expect_node_torques_within_limits(ref.problem, w.profile);
   // With weighting u is smooth, so even the collocation polynomials stay inside the limits
-  // between the nodes (theory §2.4); without it they oscillate at bang-bang switches.
+  // between the nodes (docs/method.md §2.4); without it they oscillate at bang-bang switches.
   const double poly = max_violation_between_nodes(ref.problem, w.profile, true);
   std::printf("    weighted rho 1e-3: T = %.8f (+%.2f %%), iterations %d, polynomial violation "
               "on the 10x grid %.2e\n",
@@ -349,7 +349,7 @@ TEST(CollocationReference, R2WithViscousFriction) {
   EXPECT_LE(poly, 1e-3);
 }
 
-// --- derivative weighting (paper §6.2, theory §2.5 (b)) --------------------------------------
+// --- derivative weighting (paper §6.2, docs/method.md §2.5) ---------------------------------
 
 TEST(CollocationWeighting, TimeRisesWithWeightAndTendsToPure) {
   const Problem problem = pendulum_problem(0.5);
@@ -451,7 +451,7 @@ TEST(CollocationOutcome, RejectsBadOptions) {
 }
 
 TEST(CollocationOutcome, ConcurrentSolvesAreSerialisedAndIdentical) {
-  // Debian's Ipopt 3.11 + MUMPS crashes on overlapping lifecycles (theory §2.3); the
+  // Debian's Ipopt 3.11 + MUMPS crashes on overlapping lifecycles (docs/method.md §2.8); the
   // process-wide lock in collocation.cpp must make concurrent callers safe.
   SolveOptions o;
   o.grid_points = 41;
@@ -487,7 +487,7 @@ void check_derivatives(const Problem& problem, double weight) {
   const RadauTranscription tr(constraints, spec);
   const int n = tr.num_variables(), m = tr.num_constraints();
   std::vector<double> z(n), lambda(m);
-  std::uint32_t seed = 12345;  // deterministic LCG (STYLE.md: seeded local RNGs only)
+  std::uint32_t seed = 12345;  // deterministic LCG (docs/architecture.md §8: seeded local RNGs)
   auto next = [&seed] {
     seed = seed * 1664525u + 1013904223u;
     return (seed >> 8) / 16777216.0;

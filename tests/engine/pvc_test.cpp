@@ -1,5 +1,5 @@
 // Path Velocity Control and tracking runs (engine/pvc, engine/plant, engine/tracking):
-// the PVC tests of notes/theory.md §4.3 on the 1-DOF cases of §4.1 with closed-form nominal
+// the PVC tests of docs/method.md §3.4 on the 1-DOF cases of §3.1 with closed-form nominal
 // profiles, and the targets on a 2-link arm with a reachability plan.
 #include "optrack/engine/pvc.hpp"
 
@@ -47,7 +47,7 @@ using optrack::test::line_path;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// --- 1-DOF robots (theory §4.1) ------------------------------------------------------------
+// --- 1-DOF robots (docs/method.md §3.1) ----------------------------------------------------
 
 // One joint about the vertical axis (gravity along it: no gravity torque), inertia J about
 // the axis: tau = J qdd, the bang-bang case 1.
@@ -92,7 +92,7 @@ NominalProfile bang_bang_nominal(double a, int intervals) {
   return NominalProfile(s, x);
 }
 
-// Pendulum nominal (theory §4.1 case 6): x_acc = 2/(J dq) (tau s - mgl G(s)) up to the
+// Pendulum nominal (docs/method.md §3.1 case 6): x_acc = 2/(J dq) (tau s - mgl G(s)) up to the
 // switch s*, x_dec = 2/(J dq) (tau (1 - s) + mgl (G(1) - G(s))) after, G(s) = (1 - cos(dq s))
 // / dq, sampled on a uniform grid with s* inserted as a node.
 constexpr double kPendulumTime = 2.3527123653;
@@ -199,7 +199,7 @@ TEST(RigidBodyPlant, IntegratesAndAppliesMismatch) {
   EXPECT_THROW(plant.apply_torque(Eigen::VectorXd::Zero(2)), std::invalid_argument);
 }
 
-// --- 1-DOF: exact model (theory §4.3 test 1) -----------------------------------------------
+// --- 1-DOF: exact model (docs/method.md §3.4 test 1) ---------------------------------------
 
 TEST(Pvc1Dof, BangBangExactModelMatchesClosedForm) {
   const JointPath path = line_path(1.0);
@@ -231,7 +231,8 @@ TEST(Pvc1Dof, PendulumExactModelMatchesClosedForm) {
   const TrackingPlan plan{path, pendulum_nominal(1.0, 0.5, 1.0, dq, 4000), 0.0, {}, {}};
   const RigidBodyModel model(robot);
   for (const double h : {0.004, 0.012}) {
-    // theory §4.3 test 6: h = 4 and 12 ms (alpha sigma_dot_max h = 20 * 0.8 * 0.012 = 0.19).
+    // docs/method.md §3.4 test 6: h = 4 and 12 ms
+    // (alpha sigma_dot_max h = 20 * 0.8 * 0.012 = 0.19).
     RigidBodyPlant plant = make_plant(robot, path);
     const TrackingOptions opt = one_dof_options(1.0, h);
     const TrackingResult r = run_tracking(plan, model, plant, opt);
@@ -247,7 +248,7 @@ TEST(Pvc1Dof, PendulumExactModelMatchesClosedForm) {
   }
 }
 
-// --- 1-DOF: convergence in distance (theory §4.3 test 2, §1.3) -------------------------------
+// --- 1-DOF: convergence in distance (docs/method.md §3.4 test 2, §5.3) ---------------------
 
 TEST(Pvc1Dof, SpeedErrorDecaysExponentiallyInPathLength) {
   // Nominal with a = 0.5 (x0 = s while accelerating), limits +-1: the command stays inside
@@ -309,7 +310,7 @@ TEST(Pvc1Dof, SpeedErrorDecaysExponentiallyInPathLength) {
   }
 }
 
-// --- 1-DOF: +20 % inertia (theory §4.3 test 3, §1.8 table) ---------------------------------
+// --- 1-DOF: +20 % inertia (docs/method.md §3.4 test 3, §5.9 table) -------------------------
 
 TEST(Pvc1Dof, InertiaErrorScalesLambdaToInverseRatio) {
   const JointPath path = line_path(1.0);
@@ -324,7 +325,7 @@ TEST(Pvc1Dof, InertiaErrorScalesLambdaToInverseRatio) {
   ASSERT_TRUE(r.reached_end);
   EXPECT_EQ(r.torque_violations, 0);
   EXPECT_EQ(r.counters.torque_clamped, 0);
-  EXPECT_LT(r.max_tracking_error_rad[0], 0.01);  // bounded (theory §1.8: 0.0057 with ratio)
+  EXPECT_LT(r.max_tracking_error_rad[0], 0.01);  // bounded (docs/method.md §5.9: 0.0057, ratio)
   // lambda on the inertia-limited accelerating part settles near 1 / 1.2.
   double lambda_mid = 0.0;
   for (const TrackingSample& s : r.log) {
@@ -339,7 +340,7 @@ TEST(Pvc1Dof, InertiaErrorScalesLambdaToInverseRatio) {
   EXPECT_TRUE(r.settle_time_s.has_value());
 }
 
-// --- 1-DOF: the end-of-path stall (theory §4.3 test 4, §1.4) --------------------------------
+// --- 1-DOF: the end-of-path stall (docs/method.md §3.4 test 4, §5.6) -----------------------
 
 TEST(Pvc1Dof, ConstantOpposingTorqueStillReachesTheEnd) {
   const double dq = std::numbers::pi / 2;
@@ -363,9 +364,9 @@ TEST(Pvc1Dof, ConstantOpposingTorqueStillReachesTheEnd) {
 
 TEST(Pvc1Dof, WithoutTheEndRemediesTheStallIsReal) {
   // The run of ConstantOpposingTorqueStillReachesTheEnd (ratio law) with the three remedies of
-  // theory §1.4 and the braking margin switched off: the reference comes to rest a hair short
-  // of the end and stays there (measured: sigma = 0.999999 for good). Documents the failure
-  // the remedies remove.
+  // docs/method.md §5.6 and the braking margin switched off: the reference comes to rest a
+  // hair short of the end and stays there (measured: sigma = 0.999999 for good). Documents the
+  // failure the remedies remove.
   const double dq = std::numbers::pi / 2;
   const JointPath path = line_path(dq);
   const RobotDescription robot = pendulum_robot(1.0, 0.5);
@@ -408,7 +409,7 @@ TEST(Pvc1Dof, DisturbanceNearTheEndDoesNotStall) {
   EXPECT_TRUE(r.settle_time_s.has_value());
 }
 
-// --- 1-DOF: off the path at the start (theory §4.3 test 5, §1.4-§1.5) -----------------------
+// --- 1-DOF: off the path at the start (docs/method.md §3.4 test 5, §5.4, §5.6) -------------
 
 TEST(Pvc1Dof, StartOffThePathHoldsThenTracks) {
   const JointPath path = line_path(1.0);
@@ -440,7 +441,7 @@ constexpr double kL1 = 0.5, kL2 = 0.4;
 // Joint 1 rolled by +90 deg: both axes along base -y, the arm moves in the x-z plane with
 // gravity -z; q = 0 is horizontal along +x, q > 0 lifts. Links as slender rods; geared motors
 // give large reflected inertias (armature), as on an industrial arm, and Coulomb friction,
-// which the planner handles exactly (c(s) = g + Fc sign(f'), theory §0).
+// which the planner handles exactly (c(s) = g + Fc sign(f'), docs/method.md §1.3).
 RobotDescription two_link(double armature1, double armature2) {
   RobotDescription r;
   r.name = "two-link";
@@ -610,7 +611,7 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<MismatchCase>& tp) { return std::string(tp.param.name); });
 
 TEST(Pvc2Link, TwelveMillisecondPeriodExactModel) {
-  // alpha sigma_dot_max h = 20 * 1.53 * 0.012 = 0.37, above the 0.2 of theory §1.3; the
+  // alpha sigma_dot_max h = 20 * 1.53 * 0.012 = 0.37, above the 0.2 of docs/method.md §5.3; the
   // optimum touches the maximum-velocity curve near sigma = 0.57 and with 12 ms steps the
   // reference gets over it (crossed bounds, one lambda cut): slower, not less accurate.
   const TwoLinkCase c = standard_arm();

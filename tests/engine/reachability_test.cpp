@@ -1,5 +1,5 @@
-// Reachability solver against the exact times of theory.md §4.1, the reference problems
-// R1/R2 (shared/reference), and the solution properties of theory.md §4.2.
+// Reachability solver against the exact times of docs/method.md §3.1, the reference problems
+// R1/R2 (reference/, docs/method.md §3.3), and the solution properties of docs/method.md §3.2.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -99,7 +99,7 @@ double max_violation_where_imposed(const eng::Problem& problem, const eng::Profi
 
 }  // namespace
 
-// --- theory.md §4.1: exact times -----------------------------------------------------------
+// --- docs/method.md §3.1: exact times ------------------------------------------------------
 
 TEST(Reachability, AnalyticCasesAtDefaultGrid) {
   // Measured at the default grid (2000 points): bang-bang 3.9e-8, asymmetric 4.0e-8,
@@ -124,7 +124,7 @@ TEST(Reachability, PiecewiseLinearXIsExactWhenSwitchIsANode) {
 }
 
 TEST(Reachability, ConvergesLikeOneOverNSquared) {
-  // Pendulum (case 6): midpoint rows + graded grid give O(N^-2) (theory.md §3.2; without
+  // Pendulum (case 6): midpoint rows + graded grid give O(N^-2) (docs/method.md §2.2; without
   // the grading the x -> 0 ends limit it to N^-1.5, measured 1.5). Measured errors at
   // 201/401/801/1601 points: 9.7e-6, 2.3e-6, 6.2e-7, 1.3e-7 (order 2.07).
   const auto cases = analytic_cases();
@@ -189,7 +189,7 @@ TEST(Reachability, ReferenceProblemsOnGridsUpTo20000) {
   }
 }
 
-// --- theory.md §4.2: properties -----------------------------------------------------------
+// --- docs/method.md §3.2: properties -------------------------------------------------------
 
 TEST(Reachability, ProfileProperties) {
   for (const auto* ref : {&r1(), &r2()}) {
@@ -220,7 +220,7 @@ TEST(Reachability, ProfileProperties) {
       }
       if (p.active_kind[i] < 0) ++inactive;
     }
-    // At least one row active almost everywhere (Chen & Desrochers; theory.md §4.2: the
+    // At least one row active almost everywhere (Chen & Desrochers; docs/method.md §3.2: the
     // exceptions are O(1/N), next to switches). Measured 4 (R1) and 5 (R2) of 2000.
     EXPECT_LE(inactive, 10);
     if (ref->problem.model) {
@@ -238,8 +238,8 @@ TEST(Reachability, RowsHoldAtMidpointsAndBetweenNodesUpToOrderH) {
   // exact constant-u kinematics) they can be exceeded by O(h): the row value a u + b x
   // drifts with s at fixed u (velocity rows: O(h^2), x is the chord). The largest excess sits at
   // the zero-inertia points of the acceleration/torque rows (f_i' = 0), where u chatters
-  // between intervals (the known TOPP-RA behaviour at dynamic singularities, theory.md
-  // §3.3) and |u| is large. Measured max excess / limit over the path, with h = the
+  // between intervals (the known TOPP-RA behaviour at dynamic singularities, docs/method.md
+  // §2.2) and |u| is large. Measured max excess / limit over the path, with h = the
   // interior spacing 1/(0.9 (N - 1)):
   //   R1 (acceleration row of joint 3): 1.7e-2 at 2000 points, 3.3e-3 at 8000 (~31 h, ~26 h)
   //   R2 (torque row of joint 4):       7.2e-3 at 2000 points, 2.0e-3 at 8000 (~13 h, ~15 h)

@@ -21,7 +21,7 @@ TEST(Solve, AutoUsesReachabilityForLinearRows) {
 }
 
 TEST(Solve, AutoUsesCollocationForViscousFriction) {
-  // Case 5 of theory.md §4.1 (tau = J sddot + d sdot): not linear in (u, x).
+  // Case 5 of docs/method.md §3.1 (tau = J sddot + d sdot): not linear in (u, x).
   const auto p = torque_problem(
       1.0,
       std::make_unique<eng::ConstantModel>(Eigen::MatrixXd::Identity(1, 1),
@@ -66,7 +66,7 @@ TEST(SampleTrajectory, ReferenceProblemsStayOnPathAndNearLimits) {
     const auto ref = optrack::test::load_reference(name);
     const eng::SolveResult r = eng::solve(ref.problem, eng::SolveOptions{});
     ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
-    const double dt = 0.004;  // the controller period (METHODS.md §1)
+    const double dt = 0.004;  // the controller period (docs/method.md §4.1)
     const eng::Trajectory traj = eng::sample_trajectory(ref.problem, r.profile, dt);
     const auto n = static_cast<Eigen::Index>(traj.t.size());
     EXPECT_EQ(n, static_cast<Eigen::Index>(std::ceil(r.traverse_time_s / dt)) + 1);

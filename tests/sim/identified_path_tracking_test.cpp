@@ -138,13 +138,13 @@ TEST(IdentifiedPathTracking, DisturbanceNearTheEndDoesNotStall) {
   TrackingRunOptions o;
   // 50 N m against joint 1's motion (it turns positive and brakes at -250 N m into the end)
   // for 20 ms at 90 % of the planned time: the path must not stall short of the end
-  // (theory §1.4). (The same pulse *with* the motion cannot be braked out, the drive being at
-  // its limit already: the TCP then runs 3.6 mm past the end.)
+  // (docs/method.md §5.6). (The same pulse *with* the motion cannot be braked out, the drive
+  // being at its limit already: the TCP then runs 3.6 mm past the end.)
   optrack::engine::TorquePulse p;
   p.start_s = 0.9 * fixture().plan.traverse_time_s;
   p.duration_s = 0.02;
-  p.torque_nm = Eigen::VectorXd::Zero(6);
-  p.torque_nm[0] = -50.0;
+  p.torque_N_m = Eigen::VectorXd::Zero(6);
+  p.torque_N_m[0] = -50.0;
   o.disturbances.push_back(p);
   const TrackingRunResult r = run(o);
   report("disturbance near the end", r);

@@ -167,8 +167,8 @@ TEST(TrackingRun, DisturbanceNearTheEndDoesNotStall) {
   optrack::engine::TorquePulse p;
   p.start_s = 0.9 * fixture().plan.traverse_time_s;
   p.duration_s = 0.04;
-  p.torque_nm = Eigen::VectorXd::Zero(6);
-  p.torque_nm[1] = -30.0;
+  p.torque_N_m = Eigen::VectorXd::Zero(6);
+  p.torque_N_m[1] = -30.0;
   o.disturbances.push_back(p);
   const TrackingRunResult r = run(o);
   report("disturbance near the end", r);

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Checks the include rules of ARCHITECTURE.md: third-party headers only in their layer,
-and each layer includes only the layers below it."""
+"""Checks the include rules of docs/architecture.md §2: third-party headers only in their
+layer, and each layer includes only the layers below it."""
 import pathlib, re, sys
 
 root = pathlib.Path(sys.argv[1])

@@ -9,15 +9,16 @@
 namespace optrack::api {
 
 /// A bar: "preset:NAME" or {"centerline_m": [[x,y,z],...], "radius_m", "friction",
-/// "approach": {"start_m", "search_direction"}} (FORMATS.md "Bar"). Throws ValidationError.
+/// "approach": {"start_m", "search_direction", "slide_direction"}} (docs/formats.md §5.1).
+/// Throws ValidationError.
 sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& pointer = "/bar");
 
-/// {"bar", "force_N", "vertical_force_N", "speed_m_s", "seed", "name"}; defaults are the
-/// run's (10 N, 5 N, 0.02 m/s, seed 1, preset:paper). Throws ValidationError.
+/// {"bar", "force_N", "vertical_force_N", "speed_m_s", "seed", "name"} (docs/formats.md §5.2);
+/// defaults are the run's (10 N, 5 N, 0.02 m/s, seed 1, preset:paper). Throws ValidationError.
 sim::IdentificationRunOptions parse_identification_request(const nlohmann::json& j);
 
-/// Figures (the names: rms_deviation_m, max_deviation_m, force_within_10pct_fraction,
-/// orientation_max_error_rad, coverage, realtime_factor, samples, ...).
+/// Figures against the simulated bar (docs/formats.md §5.3: rms_deviation_m, max_deviation_m,
+/// force_within_10pct_fraction, orientation_max_error_rad, coverage, realtime_factor, ...).
 nlohmann::json identification_figures_json(const sim::IdentificationFigures& f);
 /// The identified path as a path body {"name", "q", "t", "source"}.
 nlohmann::json identified_path_json(const sim::IdentifiedPath& p);

@@ -1,6 +1,6 @@
 #pragma once
-// Path samples (FORMATS.md "Path samples"): JSON {"name", "q": [[...]], "t"|"s", "source"} or
-// CSV with a header (t,q1..qn | s,q1..qn | q1..qn).
+// Path samples (docs/formats.md §4): JSON {"name", "q": [[...]], "t"|"s", "source"} or CSV
+// with a header (t,q1..qn | s,q1..qn | q1..qn).
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <optional>

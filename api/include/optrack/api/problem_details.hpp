@@ -1,5 +1,5 @@
 #pragma once
-// RFC 9457 problem details with our stable `code` member (API.md "Errors").
+// RFC 9457 problem details with our stable `code` member (docs/formats.md §8).
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>

@@ -1,5 +1,5 @@
 #pragma once
-// Problem files (FORMATS.md) and solve results <-> JSON.
+// Problem files (docs/formats.md §2) and solve results (docs/formats.md §6) <-> JSON.
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -25,14 +25,14 @@ struct ProblemRequest {
   std::string robot_name;          ///< for rigid_body
 };
 
-/// Parses and validates a problem file (FORMATS.md) or a POST /v1/optimisations body. When
-/// `samples` is given (a stored path), the body's own q/s/t are not required. A body with no
-/// model and no limits is solved for the built-in IRB140 with its own limits; a rigid-body
-/// model without limits uses the robot's limits. Throws ValidationError listing every problem
-/// with a JSON pointer (e.g. "/limits/torque_max/3").
+/// Parses and validates a problem file or a POST /v1/optimisations body (docs/formats.md §2).
+/// When `samples` is given (a stored path), the body's own q/s/t are not required. A body with
+/// no model and no limits is solved for the built-in IRB140 with its own limits; a rigid-body
+/// model without limit vectors uses the robot's limits (times the scales). Throws
+/// ValidationError listing every problem with a JSON pointer (e.g. "/limits/torque_max/3").
 ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples = nullptr);
 
-/// Small result summary (also stored on the job row).
+/// Small result summary (also stored on the job row; docs/formats.md §6.2).
 nlohmann::json summary_json(const engine::SolveResult& result, double solve_time_s);
 /// s-domain profile: s, x, sdot, sddot, t, tau (per node), active constraint.
 nlohmann::json profile_json(const engine::SolveResult& result);

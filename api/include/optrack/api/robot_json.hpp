@@ -1,6 +1,6 @@
 #pragma once
-// Robot descriptions and payloads <-> JSON (FORMATS.md "Robot description"; the field-by-field
-// format is in docs/robot-format.md), and the built-in robots embedded from models/.
+// Robot descriptions and payloads <-> JSON (the format: docs/robot-format.md), and the
+// built-in robots embedded from models/.
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>

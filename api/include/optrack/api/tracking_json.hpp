@@ -15,23 +15,25 @@ struct TrackingRequest {
   bool realtime = false;            ///< pace: realtime (wall clock) or fast
 };
 
-/// {"optimisation_id", "pvc": {"alpha", "torque_reserve", "period_s"},
+/// {"optimisation_id", "pvc": {"alpha", "torque_reserve", "period_s", "lambda_law",
+///  "lambda_min", "disturbance_compensation"},
 ///  "disturbances": {"payload_kg", "payload_com_m", "inertia_error", "friction_error",
 ///                   "torque_pulses": [{"start_s", "duration_s", "torque_N_m": [...]}]},
-///  "ring_inner_radius_m", "pace": "fast" | "realtime"}. Throws ValidationError.
+///  "ring_inner_radius_m", "pace": "fast" | "realtime"} (docs/formats.md §7.1). Throws
+/// ValidationError.
 TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof);
 
-/// The figures of a run (the names: reached_end, traverse_time_s, planned_time_s,
-/// pure_time_s, max_deviation_m, rms_deviation_m, ring_min_clearance_m, saturation_fraction,
-/// lambda_min, torque_violations, ...), plus why it was slow.
 /// The law named `name` (engine::to_string(LambdaLaw)), or nullopt.
 std::optional<engine::LambdaLaw> lambda_law_from_string(const std::string& name);
 
+/// The figures of a run (docs/formats.md §7.2: reached_end, traverse_time_s, planned_time_s,
+/// pure_time_s, max_deviation_m, rms_deviation_m, ring_min_clearance_m, saturation_fraction,
+/// lambda_min, torque_violations, ...), plus why it was slow.
 nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r);
-/// The per-period log as columns (JSON) or CSV.
+/// The per-period log as columns (JSON) or CSV (docs/formats.md §7.3).
 nlohmann::json tracking_log_json(const engine::TrackingResult& r);
 /// One row per control period: t, sigma, sigma_dot, sigma_ddot, bounds, command, lambda,
-/// x_ref, t_nominal, q, q_ref, tau, at_limit flags, tcp, deviation.
+/// x_ref, t_nominal, q, q_ref, tau, at_limit flags, tcp, deviation, model residual.
 std::string tracking_log_csv(const engine::TrackingResult& r);
 /// One log sample as a compact telemetry object (SSE).
 nlohmann::json tracking_sample_json(const engine::TrackingSample& s);

@@ -1,5 +1,5 @@
 #pragma once
-// Path identification by contact-force control (paper §3, METHODS.md §1): a probe on a
+// Path identification by contact-force control (paper §3, docs/method.md §4): a probe on a
 // force/torque sensor is pressed against a bar of unknown shape and slid along it; the joint
 // positions become the path.
 //
@@ -7,7 +7,7 @@
 // force sensor's output, every control period (4 ms). It knows its own tool (sensor frame,
 // TCP, stick radius) and the robot's kinematics — never the bar.
 //
-// Each period (METHODS.md §1), with n the plane normal ("up") and f the measured contact
+// Each period (docs/method.md §4.2), with n the plane normal ("up") and f the measured contact
 // force in the base frame after tool-weight compensation:
 //   - vertical force  F_V = -f.n  (the bar pushes the probe's foot down),
 //   - planar force    f_p = f - (f.n) n,

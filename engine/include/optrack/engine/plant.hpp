@@ -1,9 +1,10 @@
 #pragma once
-// The plant a tracking run drives: anything that takes joint torques and moves (METHODS.md §3).
+// The plant a tracking run drives: anything that takes joint torques and moves
+// (docs/method.md §5).
 // `Plant` is the small interface the tracking loop (tracking.hpp) is written against; the
 // engine's reference implementation `RigidBodyPlant` integrates the rigid-body forward
-// dynamics, and the simulation layer adds a Bullet plant of the IRB140 implementing the same
-// interface (sim/, issue 5).
+// dynamics, and the simulation layer's sim::BulletPlant (sim/bullet_plant.hpp) drives the
+// Bullet IRB140 through the same interface.
 //
 // The controller's model and a plant never share state: a plant is built from its own
 // robot description (the "true" robot), a controller from another one (the model it knows).
@@ -26,7 +27,7 @@ class Plant {
   /// Time since the plant's start [s].
   virtual double time_s() const = 0;
   /// Sets the motor torques [N m] (dof entries) held from now on.
-  virtual void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) = 0;
+  virtual void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) = 0;
   /// Advances by step_s().
   virtual void step() = 0;
   /// Measured joint positions [rad] and velocities [rad/s] at time_s().
@@ -40,7 +41,7 @@ class Plant {
 struct TorquePulse {
   double start_s = 0.0;
   double duration_s = 0.0;
-  Eigen::VectorXd torque_nm;
+  Eigen::VectorXd torque_N_m;
 };
 
 enum class PlantIntegrator {
@@ -84,7 +85,7 @@ class RigidBodyPlant final : public Plant {
   int dof() const override { return model_.dof(); }
   double step_s() const override { return options_.step_s; }
   double time_s() const override { return time_s_; }
-  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) override;
+  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) override;
   void step() override;
   const Eigen::VectorXd& q() const override { return q_; }
   const Eigen::VectorXd& qd() const override { return qd_; }
@@ -92,10 +93,10 @@ class RigidBodyPlant final : public Plant {
   /// Back to time 0 at the given state (empty = zeros); the held torque is set to zero.
   void reset(const Eigen::VectorXd& q0, const Eigen::VectorXd& qd0);
   /// The true robot's model (mismatch applied) without its Coulomb friction, which the plant
-  /// applies itself (see above; coulomb_nm()).
+  /// applies itself (see above; coulomb_N_m()).
   const RigidBodyModel& model() const { return model_; }
   /// The true Coulomb friction coefficients Fc [N m] (mismatch applied).
-  const Eigen::VectorXd& coulomb_nm() const { return coulomb_; }
+  const Eigen::VectorXd& coulomb_N_m() const { return coulomb_; }
   /// Motor torque currently held [N m].
   const Eigen::VectorXd& applied_torque() const { return tau_; }
   /// Disturbance torque at time t [N m] (sum of the active pulses).

@@ -1,5 +1,5 @@
 #pragma once
-// The time-optimal path-parameterisation problem and its solution (METHODS.md §2).
+// The time-optimal path-parameterisation problem and its solution (docs/method.md §2).
 #include <Eigen/Core>
 #include <functional>
 #include <memory>

@@ -1,6 +1,6 @@
 #pragma once
-// Path Velocity Control (Dahl & Nielsen 1989/1990; the paper's §5, eqs. 15-18; METHODS.md §3;
-// notes/theory.md §1). One call of PathVelocityController::step() is one control period h:
+// Path Velocity Control (Dahl & Nielsen 1989/1990; paper §5, eqs. 15-18; docs/method.md §5).
+// One call of PathVelocityController::step() is one control period h:
 // from the measured joint state it picks the path acceleration sigma_ddot inside the
 // torque-feasible interval, integrates the path coordinate sigma and returns the torque to
 // apply for the next h together with everything a control engineer wants to plot.
@@ -22,12 +22,12 @@ namespace optrack::engine {
 
 class RigidBodyModel;
 
-/// The nominal (planned) speed profile stored against path position (theory §1.3): x0(s) =
-/// sdot^2 piecewise linear through the nodes, u0(s) = sddot piecewise constant on each
+/// The nominal (planned) speed profile stored against path position (docs/method.md §5.1):
+/// x0(s) = sdot^2 piecewise linear through the nodes, u0(s) = sddot piecewise constant on each
 /// interval with u0 = x0'/2 *exactly* (u is recomputed from x, never taken from a solver's
 /// collocation values: an inconsistent pair sets feed-forward against feedback and gives a
-/// steady speed offset, theory §1.3). t0(s) is the exact time of the piecewise-linear x0,
-/// t_{k+1} = t_k + 2 ds / (sqrt(x_k) + sqrt(x_{k+1})) (METHODS.md §2).
+/// steady speed offset). t0(s) is the exact time of the piecewise-linear x0,
+/// t_{k+1} = t_k + 2 ds / (sqrt(x_k) + sqrt(x_{k+1})) (docs/method.md §1.2).
 class NominalProfile {
  public:
   NominalProfile() = default;
@@ -88,8 +88,8 @@ class NominalProfile {
   double x_max_ = 0.0;
 };
 
-/// Internal tracking controller, written as tau = beta1 sigma_ddot + beta2 (paper §5, step 1;
-/// theory §1.2 step 2). Both forms contain the full model feed-forward (inertia, Coriolis,
+/// Internal tracking controller, written as tau = beta1 sigma_ddot + beta2 (paper §5;
+/// docs/method.md §5.2). Both forms contain the full model feed-forward (inertia, Coriolis,
 /// gravity, friction) and PID on the joint errors e = q_ref - q, e_dot = qd_ref - qd.
 enum class InnerLoop {
   /// Computed torque (the default): beta1 = M(q) f'(sigma),
@@ -104,12 +104,12 @@ enum class InnerLoop {
   kPdFeedForward,
 };
 
-/// Adaptive path-velocity scaling lambda in [lambda_min, 1] (theory §1.6; Dahl & Nielsen's
-/// exact law is not available to us, see theory §1.1). The reference is x_r = lambda x0,
+/// Adaptive path-velocity scaling lambda in [lambda_min, 1] (docs/method.md §5.5; Dahl &
+/// Nielsen's exact law is not available to us). The reference is x_r = lambda x0,
 /// u_r = lambda u0 (a local time scaling by 1/sqrt(lambda), Hollerbach 1984).
 enum class LambdaLaw {
   kNone,  ///< lambda = 1 always
-  /// "ratio" law (recommended, theory §1.6) with a margin m = LambdaOptions::margin. With
+  /// "ratio" law (recommended, docs/method.md §5.5) with a margin m = LambdaOptions::margin. With
   /// r = sigma_dot^2 / x0(sigma), the squared speed reached relative to the nominal's:
   ///  - cut: while a *torque* bound is the upper sigma_ddot bound and clips the command (a
   ///    velocity or acceleration cap says nothing about the dynamics), x0(sigma) >=
@@ -117,17 +117,16 @@ enum class LambdaLaw {
   ///  - recover: while no bound clips, the command has a headroom of at least m |u_ref| to the
   ///    upper bound, the nominal does not brake and is itself torque-limited there
   ///    (LambdaOptions::recovery_band):  lambda <- lambda + h gamma_up (1 - lambda).
-  /// Without the margin (theory's plain law, m = 0) lambda settles at the reachable ratio,
-  /// e.g. 1/k for a k times heavier robot, and the lambda-scaled braking curves then need
-  /// *exactly* the true braking capability: the inner loop's feedback has no torque left, the
-  /// reference rises above the braking curve and arrives at the end with speed (measured,
-  /// 1-DOF +20 % inertia: sigma_dot = 0.07/s at the end, 3 mrad overshoot). With the margin,
-  /// lambda settles between r/(1+m) and r (1-m), which leaves about m of the dynamic torque
-  /// for feedback while braking; an exact model (r within m of 1) never cuts, so lambda stays 1.
+  /// Without the margin (the plain law, m = 0) lambda settles at the reachable ratio, e.g.
+  /// 1/k for a k times heavier robot, and the lambda-scaled braking curves then need *exactly*
+  /// the true braking capability: the reference rises above the braking curve and arrives at
+  /// the end with speed (docs/method.md §6.3). With the margin, lambda settles between
+  /// r/(1+m) and r (1-m), which leaves about m of the dynamic torque for feedback while
+  /// braking; an exact model (r within m of 1) never cuts, so lambda stays 1.
   kRatio,
   /// "rate" law: lambda_dot = -cut_rate while the upper bound clips, recovery as for kRatio
   /// (without the headroom condition). Ratchets lambda down on a time-optimal nominal
-  /// (theory §1.6); kept for comparison.
+  /// (docs/method.md §5.5); kept for comparison.
   kRate,
 };
 
@@ -138,45 +137,30 @@ struct LambdaOptions {
   LambdaLaw law = LambdaLaw::kRatio;
   double lambda_min = 0.2;           ///< floor of lambda, in (0, 1]
   /// Recovery gamma_up [1/s]: lambda -> 1 with time constant 1/gamma_up while unsaturated.
-  /// Slow on purpose (theory §1.6 rule 3): 0.5/s is a 2 s time constant, about a third of
-  /// the paper's 6.5 s path.
+  /// Slow on purpose (docs/method.md §5.5, rule 3): 0.5/s is a 2 s time constant, about a
+  /// third of the paper's 6.5 s path.
   double recovery_rate_per_s = 0.5;
   double cut_rate_per_s = 0.5;       ///< gamma_dn [1/s] of the rate law
   /// Margin m of the ratio law, in [0, 0.5): dead band of the cut and braking reserve (see
-  /// kRatio). 0.03 leaves 3 % of the dynamic torque for feedback after a cut, at about 1.5 %
-  /// more time in runs with model error, and none in runs without.
+  /// kRatio). 0.03 leaves 3 % of the dynamic torque for feedback after a cut
+  /// (docs/method.md §6.3).
   double margin = 0.03;
   /// The ratio sigma_dot^2 / x0 is ill-conditioned where x0 -> 0 (start and end of the path,
-  /// theory §1.6 rule 4): cuts only where x0 >= min_x_fraction * max x0.
+  /// docs/method.md §5.5, rule 4): cuts only where x0 >= min_x_fraction * max x0.
   double min_x_fraction = 0.02;
   /// lambda is frozen (no cut, no recovery) for sigma > 1 - freeze_distance (rule 4).
   double freeze_distance = 0.02;
   /// Recover also where the nominal brakes (u0 < 0). Off by default: raising lambda while
   /// braking raises the braking curve lambda x0 under the reference and demands more
-  /// deceleration than the nominal has (rule 2 of theory §1.6).
+  /// deceleration than the nominal has (docs/method.md §5.5, rule 2).
   bool recover_while_braking = false;
   /// Recover only where the nominal itself is torque-limited: its torque on the interval (the
   /// controller's model at the interval midpoint) within this fraction of the half range of
-  /// tau~. Elsewhere (velocity- or acceleration-limited stretches, cruise) running unclipped
-  /// is no evidence that the robot could follow a faster reference, and recovering there
-  /// erases what the cuts learned before the next torque-limited braking (measured: IRB140,
-  /// +20 % inertia, R1 path with velocity limits: lambda crept from 0.81 to 0.87 over the
-  /// velocity-limited middle, the final braking was 5 % short of torque and the reference
-  /// reached the end at sigma_dot = 0.2/s, 8.6 mm overshoot). 1 = recover anywhere.
+  /// tau~; 1 = recover anywhere (why: docs/method.md §5.5, measured in §6.3).
   double recovery_band = 0.1;
   /// Ratio law: cut only after this many consecutive periods (>= 1) in which a torque bound
-  /// clipped the command *and* the clipping joint showed a model error (its model residual,
-  /// PvcStep::model_residual per joint: the held torque minus the model's inverse dynamics of
-  /// the measured mean acceleration at the period's mean state, as a fraction of the joint's
-  /// half range, above model_error_threshold). A model error is persistent and shows in the
-  /// residual; the lag that the sampling alone makes (sigma_ddot held over a period while the
-  /// torque-limited optimum changes inside it, largest when a short plan accelerates from
-  /// rest in a few periods) does not, and a wrist joint whose Coulomb friction flips inside a
-  /// period shows a residual of up to 2 Fc / half range for one period. Measured on the
-  /// identified paper path: exact model, plain ratio law: lambda cut to 0.91 by the start
-  /// transient (+5.7 % time), residual there <= 0.6 %; +20 % inertia: about 15 % on joint 1
-  /// through the whole acceleration; exact model at 12 ms: wrist residual alternating 0.01 /
-  /// 0.15 (a one-period evidence rule cut lambda to 0.74 there).
+  /// clipped the command *and* the clipping joint's model residual (PvcStep::model_residual,
+  /// per joint) exceeded model_error_threshold (docs/method.md §5.5, measured in §6.3).
   int cut_after_periods = 2;
   /// 0 = no evidence needed (the plain ratio law).
   double model_error_threshold = 0.03;
@@ -188,16 +172,16 @@ struct LambdaOptions {
   double residual_filter_s = 0.05;
 };
 
-/// End-of-path handling (theory §1.4, an easy-to-miss stall). All three remedies are on by
-/// default; each can be switched off to reproduce the stall (regression tests).
+/// End-of-path handling (docs/method.md §5.6, an easy-to-miss stall). All three remedies are
+/// on by default; each can be switched off to reproduce the stall (regression tests).
 struct EndOptions {
   /// Where the nominal brakes (u0 < 0) and the reference is below its braking curve
   /// (sigma_dot^2 < lambda x0), weight the braking feed-forward by sigma_dot^2 / (lambda x0):
   ///   v = lambda u0 * min(1, sigma_dot^2 / (lambda x0)) + (alpha/2) (lambda x0 - sigma_dot^2).
   /// The speed error then decays at least as fast in path length as with the plain law
-  /// (de_x/dsigma = -(alpha + 2|u0|/x0) e_x instead of -alpha e_x, theory §1.3), and a
+  /// (de_x/dsigma = -(alpha + 2|u0|/x0) e_x instead of -alpha e_x, docs/method.md §5.3), and a
   /// reference that has come to rest short of the end gets v = (alpha/2) lambda x0 > 0
-  /// instead of the negative lambda u0 (1 - alpha (1 - sigma)) that stalls it (theory §1.4).
+  /// instead of the negative lambda u0 (1 - alpha (1 - sigma)) that stalls it.
   /// Unchanged on and above the braking curve, and never applied while accelerating.
   bool weight_braking_feedforward = true;
   /// Remedy (ii): while sigma < 1 and sigma_dot < creep_speed, sigma_ddot >= creep_accel
@@ -213,25 +197,22 @@ struct EndOptions {
 struct PvcOptions {
   double period_s = 0.004;  ///< control period h [s] (ABB external control: 4 ms)
   /// alpha of eq. (18) [1 per unit path length]: the squared-speed error decays as
-  /// exp(-alpha * distance) (theory §1.3). Keep alpha * max(sigma_dot) * h <~ 0.2.
+  /// exp(-alpha * distance) (docs/method.md §5.3). Keep alpha * max(sigma_dot) * h <~ 0.2.
   double alpha = 20.0;
   /// Hard joint torque limits [N m] (dof entries, min < max; +-inf allowed).
   Eigen::VectorXd torque_min, torque_max;
   /// Torque reserve as a fraction of each joint's half range, in [0, 1): the sigma_ddot
-  /// bounds use tau~ = mid +- (1 - reserve) half_range (paper eqs. 15-17, theory §1.2 step 3).
-  /// With the computed-torque inner loop the commanded torque *is* the model prediction
-  /// beta1 sigma_ddot + beta2, so it is inside tau~ by construction and the reserve is not
-  /// needed for that; it buys margin for what happens between samples and for a black-box
-  /// inner controller (theory §1.2 notes). A time-optimal plan made with the full limits is
-  /// then not trackable at full speed (lambda adapts); plan with tau~ to avoid that.
+  /// bounds use tau~ = mid +- (1 - reserve) half_range (paper eqs. 15-17). With the
+  /// computed-torque inner loop the commanded torque is inside tau~ by construction; the
+  /// reserve buys margin for what happens between samples and for a black-box inner
+  /// controller, at the price of speed (docs/method.md §5.8).
   double torque_reserve = 0.0;
   InnerLoop inner_loop = InnerLoop::kComputedTorque;
   /// Computed-torque gains [1/s^2], [1/s], [1/s^3], the same for every joint unless
   /// joint_kp/kv/ki are given. Default: a triple pole at -30 rad/s of s^3 + kv s^2 + kp s +
-  /// ki (kv = 3w, kp = 3w^2, ki = w^3): w h = 0.12 at 4 ms, 0.36 at 12 ms (measured on the
-  /// 2-link test arm: max TCP deviation 0.025 mm against 0.05 mm with w = 20, and 0.11 mm
-  /// against 0.24 mm with +20 % inertia). The integral removes the static error of an
-  /// unmodelled payload's gravity.
+  /// ki (kv = 3w, kp = 3w^2, ki = w^3): w h = 0.12 at 4 ms, 0.36 at 12 ms (docs/method.md
+  /// §5.2, measured in §6.3). The integral removes the static error of an unmodelled
+  /// payload's gravity.
   double kp = 2700.0;
   double kv = 90.0;
   double ki = 27000.0;
@@ -255,27 +236,18 @@ struct PvcOptions {
   LambdaOptions lambda;
   EndOptions end;
   /// Start from rest: sigma is held at 0 (sigma_ddot = 0) until every |e_i| < start_tolerance
-  /// and |e_dot_i| < start_velocity_tolerance (theory §1.4: a robot that does not start on
-  /// f(0) makes the bounds cross). The hold ends for good once the path has started.
+  /// and |e_dot_i| < start_velocity_tolerance (docs/method.md §5.6: a robot that does not start
+  /// on f(0) makes the bounds cross). The hold ends for good once the path has started.
   double start_tolerance_rad = 1e-3;
   double start_velocity_tolerance_rad_s = 1e-2;
   /// |beta1_i| <= beta1_epsilon * (half range of joint i) counts as "sigma_ddot does not
-  /// act on joint i" (theory §1.2 step 3).
+  /// act on joint i" (docs/method.md §5.4).
   double beta1_epsilon = 1e-9;
 
   /// Braking margin m of the nominal (NominalProfile::with_braking_margin), in [0, 0.5):
-  /// the braking phases of the nominal are slowed to (1 - m) of their deceleration. A
-  /// time-optimal nominal brakes at a torque limit, so a reference on it leaves nothing for
-  /// feedback: with model error the robot cannot follow, the reference rises above the
-  /// braking curve and reaches the end with speed (measured on the IRB140, +20 % inertia,
-  /// torque- and velocity-limited R1 plan: without the margin sigma_dot = 0.08/s at the end
-  /// and the TCP 4.7 mm past the end of the path; with m = 0.05, 0.016/s and 3.5 mm).
-  /// lambda alone does not cover this: the ratio law sets lambda to what the *accelerating*
-  /// side reached, which leaves about `lambda.margin` for braking transients. The margin is
-  /// armed by the first lambda cut (the evidence of a model error), so a run with an exact
-  /// model keeps braking at the limit (about m/2 of the braking time would be lost, and the
-  /// joints would no longer be at their limits while braking), and switched in once the
-  /// reference is not above the lowered curve (no extra deceleration demanded).
+  /// the braking phases of the nominal are slowed to (1 - m) of their deceleration, armed by
+  /// the first lambda cut and switched in once the reference is not above the lowered curve
+  /// (docs/method.md §5.7, measured in §6.3).
   double braking_margin = 0.05;
   /// Use the braking margin from the start, not only after a lambda cut.
   bool braking_margin_always = false;
@@ -293,7 +265,7 @@ struct PvcOptions {
 struct PvcFlags {
   bool clipped_upper = false;     ///< the upper bound reduced the command (accelerating side)
   bool clipped_lower = false;     ///< the lower bound raised the command (braking side)
-  bool crossed = false;           ///< torque bounds crossed: min-max choice (theory §1.5)
+  bool crossed = false;           ///< torque bounds crossed: min-max choice (docs/method.md §5.4)
   bool torque_clamped = false;    ///< tau clamped to the hard limits (safety net, counted)
   bool guard_overridden = false;  ///< torque needs sigma_ddot < -sigma_dot/h: sigma stops within h
   bool singular_out_of_range = false;  ///< a joint with beta1 ~ 0 has beta2 outside tau~
@@ -328,7 +300,7 @@ struct PvcStep {
   double torque_bound_min = 0.0;  ///< raw torque bounds (eqs. 15-17); may be crossed
   double torque_bound_max = 0.0;
   /// If crossed: the smallest normalised excess w (fraction of half range) of the chosen
-  /// torque over tau~ (the min-max choice of theory §1.5); 0 otherwise.
+  /// torque over tau~ (the min-max choice of docs/method.md §5.4); 0 otherwise.
   double crossing_excess = 0.0;
   double lambda = 1.0;         ///< lambda used in this step
   double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]

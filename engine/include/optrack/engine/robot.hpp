@@ -1,7 +1,6 @@
 #pragma once
-// Serial revolute robots: the plain-data description (FORMATS.md "Robot description",
-// docs/robot-format.md) and the rigid-body torque model built from it (METHODS.md §2,
-// notes/theory.md §0).
+// Serial revolute robots: the plain-data description (docs/robot-format.md) and the
+// rigid-body torque model built from it (docs/method.md §1.3).
 //
 // Frame conventions (URDF): frame 0 is the base (world) frame. Joint i's frame sits at
 // `origin` in the frame of link i-1 (link 0 = base); link i's frame is joint i's frame rotated
@@ -161,7 +160,7 @@ class RigidBodyModel final : public TorqueModel {
                         Eigen::Ref<Eigen::VectorXd> tau) const;
 
   /// tau_i = a_i sddot + b_i sdot^2 + c_i + d_i sdot along q = f(s), for sdot > 0
-  /// (notes/theory.md §0, the inverse-dynamics trick with friction added by hand):
+  /// (docs/method.md §1.3, the inverse-dynamics trick with friction added by hand):
   ///   a = M(f) f' (armature included),  b = M(f) f'' + C(f, f') f',
   ///   c = g(f) + Fc sign(f'),           d = Fv f'.
   /// Implemented as c = ID(f, 0, 0), a = ID(f, 0, f') - g, b = ID(f, f', f'') - g on the

@@ -1,6 +1,7 @@
 #pragma once
-// Solver entry points. Reachability runs anywhere; collocation (Ipopt) must run inside the
-// solver child process or under the process-wide Ipopt guard (see solver/ipopt_guard).
+// Solver entry points (docs/method.md §2). Reachability is plain Eigen code; collocation
+// holds the process-wide Ipopt lifecycle guard (solver/ipopt_guard.hpp, docs/method.md §2.8),
+// and the server runs it in a child process (docs/architecture.md §6).
 #include "optrack/engine/problem.hpp"
 
 namespace optrack::engine {

@@ -1,6 +1,6 @@
 #pragma once
 // A tracking run: the PVC (pvc.hpp) at its control period against a Plant (plant.hpp) at the
-// plant's step, from the start of the path to the end (METHODS.md §3; the paper's §5 and its
+// plant's step, from the start of the path to the end (docs/method.md §5; the paper's §5 and its
 // Figs. 7-10 as numbers). Plant-agnostic: the engine's RigidBodyPlant or the simulation's
 // Bullet robot. Pure numerics: no I/O, clocks or threads; wall time (real-time factor) and
 // pacing are the caller's business.
@@ -115,7 +115,7 @@ const char* to_string(TrackingStatus status);
 /// Why time was lost against the plan in a period (first matching, in this order).
 enum class SlowdownReason {
   kStartHold,        ///< held at the start until on the path
-  kCrossedBounds,    ///< no torque-feasible sigma_ddot (theory §1.5)
+  kCrossedBounds,    ///< no torque-feasible sigma_ddot (docs/method.md §5.4)
   kEndCreep,         ///< end-of-path remedy
   kTorqueLimit,      ///< the upper sigma_ddot bound clipped (a joint at its limit)
   kBrakingLimit,     ///< the lower bound clipped (braking side)
@@ -195,9 +195,9 @@ struct TrackingResult {
   /// output; must be 0).
   long torque_violations = 0;
   long reserve_excursions = 0;  ///< periods with a torque beyond tau~ (within the hard limits)
-  /// Largest normalised excess w over tau~ of a crossed-bounds step (theory §1.5; a fraction
-  /// of the half range; 0 if the bounds never crossed). A time-optimal nominal touching the
-  /// maximum-velocity curve gives w of a few 1e-3 there (both bounds meet).
+  /// Largest normalised excess w over tau~ of a crossed-bounds step (docs/method.md §5.4; a
+  /// fraction of the half range; 0 if the bounds never crossed). A time-optimal nominal
+  /// touching the maximum-velocity curve gives w of a few 1e-3 there (both bounds meet).
   double max_crossing_excess = 0.0;
   /// max over the run and joints of |tau - mid| / half range (1 = at a hard limit).
   double max_torque_ratio = 0.0;

@@ -1,12 +1,12 @@
 #pragma once
-// The bar of the identification experiment (FORMATS.md "Bar"): a tube of circular
+// The bar of the identification experiment (docs/formats.md §5.1): a tube of circular
 // cross-section along a smoothed centre-line, in the robot base frame.
 //
 // The centre-line polyline is interpolated by a natural cubic spline in chord length (C^2),
 // then resampled into a chain of segments; the simulated bar is the compound of one capsule
 // per segment (capsule-capsule contact is exact, and the union of capsules is the tube swept
 // by a sphere along the chain, so normals are smooth on the outside of bends and step by the
-// segment's turning angle on the inside; notes/bullet.md §6). A new vertex is placed where
+// segment's turning angle on the inside; docs/simulation.md §6). A new vertex is placed where
 // the spline has turned by max_segment_turn_rad or after max_segment_m, so segments are
 // short only where the bar is curved; the chain's sag from the spline, R dtheta^2 / 8, is
 // 2 um at R = 0.2 m with the default 0.5 deg. The ground-truth figures are
@@ -20,7 +20,7 @@
 
 namespace optrack::sim {
 
-/// What an operator gives the robot, not knowledge of the bar (FORMATS.md "Bar").
+/// What an operator gives the robot, not knowledge of the bar (docs/formats.md §5.1).
 struct BarApproach {
   Eigen::Vector3d start_m = Eigen::Vector3d::Zero();  ///< TCP start position, base frame [m]
   Eigen::Vector3d search_direction = Eigen::Vector3d::UnitX();  ///< direction to search for contact
@@ -94,8 +94,8 @@ std::vector<std::string> preset_bar_names();
 ///  - arc: a circular arc of radius 0.25 m about the base axis (the probe on its inside).
 BarSpec preset_bar(std::string_view name);
 
-/// The approach an operator would set up for this bar if none is given (FORMATS.md: "a few
-/// centimetres off the bar, searching towards it"): the TCP 1 mm along the bar from its first
+/// The approach an operator would set up for this bar if none is given (docs/formats.md §5.1:
+/// close to the bar's start, searching towards it): the TCP 1 mm along the bar from its first
 /// centre-line point, on the robot's side, 8 mm from touching, with the top of the probe's
 /// foot 2 mm below the bar's underside; search horizontally towards the bar; slide towards
 /// the rest of the bar. Only the bar's first point, tangent and radius are used — what an

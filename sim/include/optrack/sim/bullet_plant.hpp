@@ -1,7 +1,7 @@
 #pragma once
 // The simulated IRB140 as an engine::Plant (engine/plant.hpp): the tracking loop (PVC,
-// issue 6) drives the Bullet robot through the same interface as the engine's rigid-body
-// plant. Raw-torque mode: the loop's torques go to the drives (saturated to the torque
+// docs/method.md §5) drives the Bullet robot through the same interface as the engine's
+// rigid-body plant. Raw-torque mode: the loop's torques go to the drives (saturated to the torque
 // limits), the robot's own servo is bypassed. Joint friction, armature approximation, limits
 // and contacts are those of the Scene (scene.hpp).
 #include <Eigen/Core>
@@ -20,7 +20,7 @@ class BulletPlant final : public engine::Plant {
   int dof() const override { return scene_.dof(); }
   double step_s() const override { return scene_.options().step_s; }
   double time_s() const override { return scene_.time_s(); }
-  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_nm) override;
+  void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) override;
   void step() override;
   const Eigen::VectorXd& q() const override { return q_; }
   const Eigen::VectorXd& qd() const override { return qd_; }

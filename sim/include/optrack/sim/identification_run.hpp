@@ -1,5 +1,5 @@
 #pragma once
-// The identification scenario (paper §3, METHODS.md §1): the simulated IRB140 with the JR3
+// The identification scenario (paper §3, docs/method.md §4): the simulated IRB140 with the JR3
 // and the probe, a bar, and the engine's IdentificationController in the 250 Hz loop — and,
 // because this is a simulation, the figures against the ground truth that the paper could
 // not measure.
@@ -11,7 +11,8 @@
 //
 // Output: the joint samples of the slide at 250 Hz (with TCP poses and forces), and the
 // identified path: those samples smoothed (zero-phase) and decimated, in the form of a path
-// body {"name", "q", "t", "source"} that `optrack optimise` and POST /v1/paths accept.
+// body {"name", "q", "t", "source"} that `optrack optimise` and POST /v1/paths accept
+// (docs/formats.md §4, §5.3).
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>

@@ -4,7 +4,7 @@
 //
 //   1. true wrench at the sensor origin (computed by the Scene from the contact forces and
 //      the tool side's weight and inertia — never from Bullet's joint feedback, which is
-//      wrong in Bullet 3.24, notes/bullet.md §5)
+//      wrong in Bullet 3.24, docs/simulation.md §5)
 //   2. rigid sensor (no compliance: JR3 stiffness unknown, resonance well above 1 kHz)
 //   3. calibration error  W1 = (I + E) W  (cross-talk, in full-scale-normalised units)
 //   4. + bias (residual after zeroing) + linear drift + white noise at the 8 kHz DSP rate

@@ -19,8 +19,8 @@
 // its contact with the bar's underside is exact capsule-capsule geometry with a vertical
 // normal wherever it crosses. The lever arm between the sensor axis and the stick is what
 // makes the normal force produce a torque about the sensor z-axis when the tool is turned
-// relative to the bar — the signal of the paper's reorientation loop (METHODS.md §1) — and
-// why that rotation must be about the contact point, not the sensor axis.
+// relative to the bar — the signal of the paper's reorientation loop (docs/method.md §4.2) —
+// and why that rotation must be about the contact point, not the sensor axis.
 //
 // TCP: on the stick axis, at the height where a bar of nominal radius has its axis when the
 // foot touches it; z along the stick, x along the arm. Masses are placeholders (jr3.json

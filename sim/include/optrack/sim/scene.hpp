@@ -20,10 +20,10 @@
 //   }
 //
 // Physics: 1 kHz fixed step, one Bullet substep per step. Units SI; joint vectors have dof()
-// entries. Built per notes/bullet.md: link frames on the principal axes of each link's
-// inertia (the tensors are diagonalised and the frames offset), a (non-colliding) collider on
-// every link so that Bullet hands the joint constraints to its solver, zero link damping, no
-// sleeping, no self-collision. Drive torques go in with addJointTorque (exact; Bullet's
+// entries. Built as docs/simulation.md §2-§3 describe: link frames on the principal axes of
+// each link's inertia (the tensors are diagonalised and the frames offset), a (non-colliding)
+// collider on every link so that Bullet hands the joint constraints to its solver, zero link
+// damping, no sleeping, no self-collision. Drive torques go in with addJointTorque (exact; Bullet's
 // joint feedback, which that corrupts in 3.24, is not used: the sensor wrench is computed
 // from the contacts). Joint friction follows irb140.json's model
 // tau_f = Fc tanh(qd / v_s) + Fv qd with the description's Fc, Fv: the Coulomb part as a
@@ -90,9 +90,9 @@ struct ContactOptions {
   /// Contact stiffness and damping given to each of the two bodies; Bullet combines
   /// stiffness in series and damping as a sum, so the probe-bar contact has k/2 and 2c.
   /// Steel on steel is stiffer; the robot's own compliance is not modelled, so k is a
-  /// tuning parameter (notes/bullet.md §6: 2e5-5e5 N/m combined, 2e3 N s/m, stable at 1 kHz).
-  double stiffness_N_m = 6e5;
-  double damping_N_s_m = 100.0;
+  /// tuning parameter (docs/simulation.md §6: 2e5-5e5 N/m combined were stable at 1 kHz).
+  double stiffness_N_per_m = 6e5;
+  double damping_N_s_per_m = 100.0;
   /// The probe's friction coefficient. Bullet multiplies the two bodies' coefficients, so
   /// with 1.0 here the bar's own coefficient is the effective one.
   double probe_friction = 1.0;

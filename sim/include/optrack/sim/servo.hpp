@@ -1,6 +1,6 @@
 #pragma once
 // The simulated robot's own joint servo: what the IRC5 does with the references an external
-// controller sends it (notes/bullet.md §4, irb140.json "control_interface").
+// controller sends it (docs/simulation.md §3, irb140.json "control_interface").
 //
 // The external controller sends, every control period (4 ms), joint position and velocity
 // references plus an optional torque feed-forward. The servo runs at the physics rate
@@ -18,7 +18,7 @@
 // Gains are scheduled on the joint-space inertia: Kp_i = J_i w^2, Kd_i = 2 zeta J_i w,
 // Ki_i = Kp_i w_i, with J_i = M_ii(q_r) (armature included) and w = 2 pi bandwidth_hz. An
 // explicit PD at 1 kHz is stable only while Kd_i dt / J_i stays well below 1
-// (notes/bullet.md §4): that holds for the wrist only because the armature placeholders of
+// (docs/simulation.md §3): that holds for the wrist only because the armature placeholders of
 // irb140.json (reflected motor inertia, 0.02-0.03 kg m^2) dominate its link inertias
 // (M66 = 3.5e-4 kg m^2 without them).
 #include <Eigen/Core>

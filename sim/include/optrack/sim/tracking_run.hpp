@@ -1,5 +1,5 @@
 #pragma once
-// A PVC tracking session on the simulated IRB140 (issue 6, the paper's §5-6): the Bullet
+// A PVC tracking session on the simulated IRB140 (paper §5-6, docs/tracking.md): the Bullet
 // robot (scene.hpp, raw-torque mode, 1 kHz) as the plant, engine::run_tracking (tracking.hpp)
 // as the loop, and what a simulation adds on top: model error on the *true* robot only
 // (unmodelled payload, inertia and friction scaling, torque disturbance pulses), an e-stop,
@@ -49,14 +49,9 @@ struct TrackingRunOptions {
   /// pvc.hpp), used unless pvc.joint_kp/kv/ki are given: arm joints 1-3 and, for a 6-joint
   /// robot, the wrist joints 4-6. The wrist gets more because its gains act in acceleration
   /// units on a tiny inertia (IRB140 M44..M66 ~ 0.04 kg m^2 with armature) against Coulomb
-  /// friction of 2-4 N m. Measured on tracking_run_test's path (4 ms): with the old
-  /// reflected-rotor controller model (armature mismatch) the exact-model max TCP deviation
-  /// was 0.71 mm with 30/60 and 0.46 mm with 45/90, hence 45/90 then. With the matching
-  /// armature model (controller_armature) it is 0.044 mm with 30/60 and 0.037 mm with 45/90,
-  /// while under model error (+20 % inertia, 1 kg unmodelled) the higher gains cost speed
-  /// (traverse +5.0 % over the true optimum with 30/60, +10.2 % with 45/90: the feedback
-  /// eats torque headroom), so 30/60. Both are capped at 0.36 / period_s (w h = 0.36,
-  /// pvc.hpp's default at 12 ms) so that a slow control period stays stable.
+  /// friction of 2-4 N m; higher gains cost speed under model error (docs/method.md §6.4).
+  /// Both are capped at 0.36 / period_s (w h = 0.36, pvc.hpp's default at 12 ms) so that a
+  /// slow control period stays stable.
   double arm_bandwidth_rad_s = 30.0;
   double wrist_bandwidth_rad_s = 60.0;
   /// Use the problem's joint velocity limits (times velocity_scale) as reference caps.
@@ -68,9 +63,9 @@ struct TrackingRunOptions {
   /// simulated plant *is* the link-inertia approximation (scene.hpp: btMultiBody has no rotor
   /// inertia, so J_m is added to each link's inertia about its joint axis), so with the same
   /// description for truth and controller kLinkInertia makes the controller's model exact.
-  /// kReflectedRotor (the engine's default, the physical model the plan is usually made with)
-  /// leaves a coupling mismatch of the size of J_m (IRB140: +J_m3 on M22, M23; the light
-  /// wrist saturates): use it to study that mismatch on purpose.
+  /// kReflectedRotor (the engine's default, the physics of a real geared drive; a problem's
+  /// "armature": "reflected_rotor") leaves a coupling mismatch of the size of J_m (IRB140:
+  /// +J_m3 on M22, M23; the light wrist saturates): use it to study that mismatch on purpose.
   engine::ArmatureModel controller_armature = engine::ArmatureModel::kLinkInertia;
 
   // --- truth (the simulated robot only) ---

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -79,9 +80,18 @@ size_t utf8_length(std::string_view s, size_t i) {
   return n;
 }
 
-void append_json_string(std::string& out, std::string_view v) {
+// A quoted string: \" \\ \n \t \r, other control bytes as \u00XX (JSON) or \xNN (text).
+// JSON keeps UTF-8 and turns bytes that are not UTF-8 into U+FFFD; text escapes every byte
+// outside printable ASCII, so that a text line is ASCII.
+void append_quoted(std::string& out, std::string_view v, bool json_string) {
   out += '"';
+  const auto plain = [](unsigned char c) { return c >= 0x20 && c < 0x7F && c != '"' && c != '\\'; };
   for (size_t i = 0; i < v.size(); ++i) {
+    size_t end = i;  // a run of bytes that need no escape, appended at once
+    while (end < v.size() && plain(static_cast<unsigned char>(v[end]))) ++end;
+    out.append(v.substr(i, end - i));
+    if (end == v.size()) break;
+    i = end;
     const unsigned char c = static_cast<unsigned char>(v[i]);
     if (c == '"' || c == '\\') {
       out += '\\';
@@ -92,11 +102,11 @@ void append_json_string(std::string& out, std::string_view v) {
       out += "\\t";
     } else if (c == '\r') {
       out += "\\r";
-    } else if (c < 0x20 || c == 0x7F) {
-      const char esc[] = {'\\', 'u', '0', '0', kHex[c >> 4], kHex[c & 15]};
-      out.append(esc, sizeof esc);
-    } else if (c < 0x80) {
-      out += static_cast<char>(c);
+    } else if (!json_string || c < 0x80) {
+      const char json_esc[] = {'\\', 'u', '0', '0', kHex[c >> 4], kHex[c & 15]};
+      const char text_esc[] = {'\\', 'x', kHex[c >> 4], kHex[c & 15]};
+      if (json_string) out.append(json_esc, sizeof json_esc);
+      else out.append(text_esc, sizeof text_esc);
     } else if (const size_t n = utf8_length(v, i); n > 0) {
       out.append(v.substr(i, n));
       i += n - 1;
@@ -106,6 +116,8 @@ void append_json_string(std::string& out, std::string_view v) {
   }
   out += '"';
 }
+
+void append_json_string(std::string& out, std::string_view v) { append_quoted(out, v, true); }
 
 bool needs_quotes(std::string_view v) {
   if (v.empty()) return true;
@@ -117,30 +129,8 @@ bool needs_quotes(std::string_view v) {
 }
 
 void append_text_value(std::string& out, std::string_view v) {
-  if (!needs_quotes(v)) {
-    out.append(v);
-    return;
-  }
-  out += '"';
-  for (const char ch : v) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += ch;
-    } else if (c == '\n') {
-      out += "\\n";
-    } else if (c == '\t') {
-      out += "\\t";
-    } else if (c == '\r') {
-      out += "\\r";
-    } else if (c < 0x20 || c >= 0x7F) {
-      const char esc[] = {'\\', 'x', kHex[c >> 4], kHex[c & 15]};
-      out.append(esc, sizeof esc);
-    } else {
-      out += ch;
-    }
-  }
-  out += '"';
+  if (needs_quotes(v)) append_quoted(out, v, false);
+  else out.append(v);
 }
 
 void write_all(int fd, const char* data, size_t size) {
@@ -271,9 +261,10 @@ Line& Line::field(std::string_view k, double value) {
     raw_value(json() ? "null" : "nan");
     return *this;
   }
-  char num[32];
-  const int n = std::snprintf(num, sizeof num, "%.3f", value);
-  raw_value(std::string_view(num, static_cast<size_t>(n)));
+  char num[64];
+  auto r = std::to_chars(num, num + sizeof num, value, std::chars_format::fixed, 3);
+  if (r.ec != std::errc()) r = std::to_chars(num, num + sizeof num, value);  // |value| >= 1e60
+  raw_value(std::string_view(num, static_cast<size_t>(r.ptr - num)));
   return *this;
 }
 
@@ -281,8 +272,8 @@ Line& Line::integer(std::string_view k, long long value) {
   if (!buf_) return *this;
   key(k);
   char num[24];
-  const int n = std::snprintf(num, sizeof num, "%lld", value);
-  raw_value(std::string_view(num, static_cast<size_t>(n)));
+  const auto r = std::to_chars(num, num + sizeof num, value);
+  raw_value(std::string_view(num, static_cast<size_t>(r.ptr - num)));
   return *this;
 }
 

@@ -74,7 +74,7 @@ TEST(Log, JsonLinesParseBackToTheValues) {
   Capture cap(log::Level::kDebug, log::Format::kJson);
   const std::string awkward = "tab\t \"q\" \\ \x01 caf\xc3\xa9 \xe2\x82\xac";
   log::Line(log::Level::kDebug, "job").field("s", awkward).field("n", -7).field("x", 1.5)
-      .field("b", false).field("nan", std::nan(""));
+      .field("b", false).field("nan", std::nan("")).field("big", -1e300);
   log::Line(log::Level::kWarn, "job").field("bad_utf8", std::string("a\xff\xc3z", 4));
   const auto lines = cap.lines();
   ASSERT_EQ(lines.size(), 2u);
@@ -87,6 +87,7 @@ TEST(Log, JsonLinesParseBackToTheValues) {
   EXPECT_EQ(j["x"], 1.5);
   EXPECT_EQ(j["b"], false);
   EXPECT_TRUE(j["nan"].is_null());
+  EXPECT_EQ(j["big"], -1e300);
   const auto k = nlohmann::json::parse(lines[1]);  // bytes that are not UTF-8 do not break it
   EXPECT_EQ(k["level"], "warn");
   EXPECT_EQ(k["bad_utf8"], "a\xef\xbf\xbd\xef\xbf\xbdz");

@@ -136,6 +136,19 @@ TEST_F(TextLog, OneLinePerJobTransitionQueuedRunningSucceeded) {
   EXPECT_EQ(transitions[1].find("rid="), std::string::npos);
 }
 
+TEST_F(TextLog, FailedJobNamesItsErrorCode) {
+  auto c = server_->client();
+  c.set_default_headers(kAuth);
+  auto p = small_problem();
+  p["limits"]["torque_min"] = {0.5, -1.0};  // no speed profile exists: fails, not retried
+  auto r = c.Post("/v1/optimisations", p.dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  const std::string id = body(r)["id"];
+  const auto line = server_->wait_for_log(has({"INFO job state=failed id=" + id + " kind=optimisation"}));
+  EXPECT_TRUE(std::regex_search(line, std::regex(R"( attempt=1 ms=\d+\.\d{3} code=infeasible$)"))) << line;
+}
+
 TEST_F(TextLog, CanceledQueuedJobIsLogged) {
   auto c = server_->client();
   c.set_default_headers(kAuth);

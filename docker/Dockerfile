@@ -1,7 +1,7 @@
 # optrack — multi-stage image on Debian bookworm.
 # Build stage: -dev packages and the toolchain. Runtime stage: only the shared libraries,
 # a non-root user, a data volume, and a HEALTHCHECK on /readyz (keep it with
-# `podman build --format docker`; the OCI format drops HEALTHCHECK).
+# `podman build --format docker`; the OCI format drops HEALTHCHECK). See docker/README.md.
 ARG BASE=debian:bookworm-slim
 
 FROM ${BASE} AS build
@@ -14,15 +14,20 @@ WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TESTS=OFF \
       -DOPTRACK_BUILD_BENCH=OFF \
-    && cmake --build /build --target optrackd optrack optrack-solver
+    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver
 
 FROM ${BASE} AS runtime
 RUN apt-get update && apt-get install -y --no-install-recommends \
       libcpp-httplib0.11 libsqlite3-0 coinor-libipopt1v5 liblapack3 libblas3 libbullet3.24 libssl3 curl ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
-    && useradd --system --uid 10001 --home-dir /var/lib/optrack --create-home optrack
+    && groupadd --system --gid 10001 optrack \
+    && useradd --system --uid 10001 --gid optrack --home-dir /nonexistent --no-create-home \
+         --shell /usr/sbin/nologin optrack \
+    && install -d -o optrack -g optrack -m 0750 /var/lib/optrack
 COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver /usr/local/bin/
 USER 10001
+# The volume holds the SQLite database (and its -wal/-shm files) only: the user's HOME is
+# elsewhere (/nonexistent, nothing is written there).
 VOLUME ["/var/lib/optrack"]
 ENV OPTRACK_HOST=0.0.0.0 OPTRACK_PORT=8080 OPTRACK_DB=/var/lib/optrack/optrack.db
 EXPOSE 8080

@@ -69,6 +69,18 @@ TEST_F(HttpBasics, UnknownRouteIs404Problem) {
   EXPECT_EQ(problem(r)["code"], "route_not_found");
 }
 
+TEST_F(HttpBasics, PathThatIsNotUtf8IsAnOrdinary404) {
+  // The problem's detail echoes the path; bytes that are not UTF-8 once ended the process.
+  auto c = server_->client();
+  auto r = c.Get("/no/such/%FF%C3thing");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  EXPECT_EQ(problem(r)["code"], "route_not_found");
+  auto live = c.Get("/livez");
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->status, 200);
+}
+
 TEST_F(HttpBasics, WrongMethodIs405WithAllow) {
   auto r = server_->client().Delete("/livez");
   ASSERT_TRUE(r);

@@ -300,11 +300,17 @@ paths:
     post:
       tags: [robot]
       summary: Stop any running session within one control period; latched until reset.
+      description: >-
+        Latches whatever the request carries: no body, any content type, malformed JSON (the body
+        is ignored). Queued robot sessions are canceled; while latched, new ones are refused with
+        409 `estop_latched`.
       requestBody:
         required: false
         content:
           application/json:
             schema: {type: object}
+          text/plain:
+            schema: {type: string}
       responses:
         "200":
           description: Latched; the body is the state.
@@ -720,6 +726,9 @@ components:
         q: {type: array, items: {type: number}}
         qd: {type: array, items: {type: number}}
         sim_time_s: {type: number}
+        canceled_queued_jobs:
+          type: integer
+          description: "(`:estop` only) queued robot sessions the latch canceled: none may start after a reset."
     IdentificationRequest:
       type: object
       properties:

@@ -77,6 +77,7 @@ add_test(NAME openapi_responses_match
           $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
 optrack_add_server_test(server_config_test SOURCES server/config_test.cpp LIBS optrack_app)
 optrack_add_server_test(server_robot_api_test SOURCES server/robot_api_test.cpp)
+optrack_add_server_test(server_robot_safety_test SOURCES server/robot_safety_test.cpp)
 # --- server log (issue P6): the logger on its own, and optrackd's log over real HTTP ---
 optrack_add_test(server_log_test SOURCES server/log_test.cpp LIBS optrack_log nlohmann_json::nlohmann_json)
 optrack_add_server_test(server_logging_test SOURCES server/logging_test.cpp)

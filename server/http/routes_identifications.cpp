@@ -12,7 +12,8 @@ namespace optrack::server::http::internal {
 void add_identification_routes(Router& router, Context ctx) {
   router.add("POST", "/v1/identifications", "/v1/identifications",
              idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
-               const auto rec = jobs::submit_identification(ctx.services.queue, parse_json_body(req));
+               const auto rec = jobs::submit_identification(ctx.services.queue, ctx.services.robot,
+                                                           parse_json_body(req));
                res.set_header("Location", "/v1/jobs/" + rec.id);
                res.set_header("Retry-After", "2");
                write_json(res, 202, job_to_json(rec));

@@ -21,7 +21,8 @@ storage::JobRecord require_session(const Context& ctx, const std::string& id) {
 void add_tracking_routes(Router& router, Context ctx) {
   router.add("POST", "/v1/tracking-sessions", "/v1/tracking-sessions",
              idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
-               const auto rec = jobs::submit_tracking(ctx.services.db, ctx.services.queue, parse_json_body(req));
+               const auto rec = jobs::submit_tracking(ctx.services.db, ctx.services.queue, ctx.services.robot,
+                                                     parse_json_body(req));
                res.set_header("Location", "/v1/jobs/" + rec.id);
                res.set_header("Retry-After", "1");
                write_json(res, 202, job_to_json(rec));

@@ -21,6 +21,7 @@ class IdentificationRunner final : public JobRunner {
   IdentificationRunner(storage::Database& db, RobotService& robot) : db_(db), robot_(robot) {}
   std::string resource() const override { return kRobotResource; }
   bool can_start() const override { return !robot_.estopped(); }
+  bool rerunnable() const override { return false; }
 
   JobOutcome run(JobContext& ctx) override {
     const auto request = nlohmann::json::parse(ctx.request_json());
@@ -87,13 +88,9 @@ class IdentificationRunner final : public JobRunner {
 
 }  // namespace
 
-storage::JobRecord submit_identification(JobQueue& queue, const nlohmann::json& request) {
+storage::JobRecord submit_identification(JobQueue& queue, RobotService& robot, const nlohmann::json& request) {
   (void)api::parse_identification_request(request);  // 422 now, not at run time
-  auto rec = queue.submit(kIdentificationKind, request.dump(), std::nullopt);
-  if (!rec) {
-    throw api::ApiError(503, "queue_full", "The job queue is full", "retry later");
-  }
-  return *rec;
+  return submit_robot_session(queue, robot, kIdentificationKind, request.dump());
 }
 
 nlohmann::json describe_identification(const storage::JobRecord& rec) {

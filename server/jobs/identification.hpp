@@ -15,7 +15,7 @@ namespace optrack::server::jobs {
 inline constexpr const char* kIdentificationKind = "identification";
 
 /// Validates (422) and enqueues (503 when full). Returns the job.
-storage::JobRecord submit_identification(JobQueue& queue, const nlohmann::json& request);
+storage::JobRecord submit_identification(JobQueue& queue, RobotService& robot, const nlohmann::json& request);
 /// GET /v1/identifications/{id}: request, figures, path link of the job.
 nlohmann::json describe_identification(const storage::JobRecord& job);
 

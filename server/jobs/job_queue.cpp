@@ -18,6 +18,19 @@ std::string internal_problem(const std::string& detail) {
       .dump();
 }
 
+std::string interrupted_problem(bool shutdown) {
+  return nlohmann::json{{"type", "about:blank"}, {"title", "Interrupted"}, {"status", 500},
+                        {"code", "interrupted"},
+                        {"detail", std::string(shutdown ? "the server shut down" : "the run lost its lease") +
+                                       " during this job; a job with one attempt (a robot session) is never "
+                                       "run again"}}
+      .dump();
+}
+
+std::optional<std::string> non_empty(const std::string& s) {
+  return s.empty() ? std::nullopt : std::optional<std::string>(s);
+}
+
 /// The `code` member of a problem+json text ("" if there is none).
 std::string problem_code(const std::string& problem_json) {
   const auto j = nlohmann::json::parse(problem_json, nullptr, false);
@@ -118,13 +131,33 @@ void JobQueue::stop() {
 std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
                                                    const std::string& request_json,
                                                    const std::optional<std::string>& path_id) {
-  auto rec = jobs_.create(kind, request_json, path_id, options_.max_attempts, options_.max_active);
+  const auto runner = runners_.find(kind);
+  const int attempts = runner != runners_.end() && !runner->second->rerunnable() ? 1 : options_.max_attempts;
+  auto rec = jobs_.create(kind, request_json, path_id, attempts, options_.max_active);
   if (rec) {
     log_transition(log::Level::kInfo, rec->id, kind, "queued");
     wake_workers(false);
     signal_change();
   }
   return rec;
+}
+
+int JobQueue::cancel_queued_needing(const std::string& resource) {
+  int n = 0;
+  for (const auto& [kind, runner] : runners_) {
+    if (runner->resource() != resource) continue;
+    storage::JobListQuery q;
+    q.kind = kind;
+    q.state = "queued";
+    q.limit = 500;
+    for (auto page = jobs_.list(q); !page.empty(); page = jobs_.list(q)) {
+      for (const auto& rec : page) {
+        if (cancel(rec.id) == storage::CancelOutcome::kCanceled) ++n;
+      }
+      q.after_seq = page.back().seq;
+    }
+  }
+  return n;
 }
 
 storage::CancelOutcome JobQueue::cancel(const std::string& id) {
@@ -268,10 +301,21 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
-      if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json)) {
+      if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
+                     non_empty(outcome.result_json))) {
         stats_.failed++;
         logged(log::Level::kInfo, "failed", {},
                [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
+      } else {
+        lease_lost();
+      }
+    } else if ((outcome.kind == JobOutcome::Kind::kStopped || stopping_.load()) &&
+               !runners_.at(job.kind)->rerunnable()) {
+      // Never queued again: it ends here, with what the run had to show.
+      if (jobs_.fail(job.id, owner_, job.attempt, interrupted_problem(stopping_.load()),
+                     non_empty(outcome.summary_json), non_empty(outcome.result_json))) {
+        stats_.failed++;
+        logged(log::Level::kWarn, "failed", "interrupted", [](log::Line& l) { l.field("code", "interrupted"); });
       } else {
         lease_lost();
       }

@@ -36,9 +36,11 @@ class JobContext {
 struct JobOutcome {
   enum class Kind {
     kSucceeded,  ///< summary + result stored
-    kFailed,     ///< terminal failure (e.g. infeasible problem); error is a problem+json
+    kFailed,     ///< terminal failure (e.g. infeasible problem); error is a problem+json;
+               ///< summary and result, when given, are stored with it
     kRetry,      ///< infrastructure fault: retry with backoff (bounded attempts)
-    kStopped,    ///< the runner stopped because should_stop() said so
+    kStopped,    ///< the runner stopped because should_stop() said so (summary and result,
+                 ///< when given, are kept if the job ends interrupted)
   };
   Kind kind = Kind::kFailed;
   std::string summary_json;  ///< small: stored on the job row
@@ -57,6 +59,11 @@ class JobRunner {
   /// False while jobs of this kind must not start (e.g. the robot's e-stop is latched); they
   /// stay queued and are claimed once it turns true (after JobQueue::notify()).
   virtual bool can_start() const { return true; }
+  /// False for jobs that must never run again once started (robot sessions: motion starts
+  /// only when a request asked for it just then). They get one attempt; a run cut short by a
+  /// shutdown, a crash or a lost lease ends failed with code `interrupted` instead of being
+  /// queued again, keeping the summary and result the runner returned.
+  virtual bool rerunnable() const { return true; }
 };
 
 struct QueueOptions {
@@ -97,6 +104,9 @@ class JobQueue {
   /// Inserts a queued job (nullopt if the queue is full) and wakes a worker.
   std::optional<storage::JobRecord> submit(const std::string& kind, const std::string& request_json,
                                            const std::optional<std::string>& path_id);
+  /// Cancels every queued job whose kind needs `resource` (the e-stop's latch: nothing queued
+  /// for the robot may start after a reset). Returns how many were canceled.
+  int cancel_queued_needing(const std::string& resource);
   /// Requests cancellation: queued → canceled at once; running → canceling, and the runner
   /// in this process is told immediately (not only at the next heartbeat).
   storage::CancelOutcome cancel(const std::string& id);

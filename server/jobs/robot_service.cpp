@@ -1,5 +1,8 @@
 #include "robot_service.hpp"
 
+#include "job_queue.hpp"
+#include "optrack/api/problem_details.hpp"
+
 namespace optrack::server::jobs {
 
 RobotService::Snapshot RobotService::snapshot() const {
@@ -17,12 +20,48 @@ RobotService::Snapshot RobotService::snapshot() const {
 
 void RobotService::estop() { estop_ = true; }
 
+namespace {
+[[noreturn]] void refuse_latched() {
+  throw api::ApiError(409, "estop_latched", "The e-stop is latched",
+                      "no robot session is accepted until POST /v1/robot/state:reset");
+}
+}  // namespace
+
+storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, const std::string& kind,
+                                        const std::string& request_json) {
+  if (robot.estopped()) refuse_latched();
+  auto rec = queue.submit(kind, request_json, std::nullopt);
+  if (!rec) throw api::ApiError(503, "queue_full", "The job queue is full", "retry later");
+  if (robot.estopped()) {  // latched meanwhile; its sweep may have run before our insert
+    queue.cancel(rec->id);
+    refuse_latched();
+  }
+  return *rec;
+}
+
+int latch_estop(JobQueue& queue, RobotService& robot) {
+  robot.estop();
+  int canceled = 0;
+  try {
+    canceled = queue.cancel_queued_needing(kRobotResource);
+  } catch (const std::exception&) {
+    // Storage trouble must not undo the latch; the queued jobs cannot start while latched,
+    // and the next e-stop (or reset, which refuses while any is queued) sweeps again.
+  }
+  queue.notify();
+  return canceled;
+}
+
 bool RobotService::reset() { return estop_.exchange(false); }
 
 void RobotService::begin_session(const std::string& id, const std::string& kind) {
   std::lock_guard lock(mutex_);
   session_id_ = id;
   session_kind_ = kind;
+  // The previous session's last state is not this one's: nothing until it reports.
+  q_.clear();
+  qd_.clear();
+  sim_time_s_ = 0.0;
 }
 
 void RobotService::end_session(const std::string& id) {

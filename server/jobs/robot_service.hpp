@@ -8,7 +8,11 @@
 #include <string>
 #include <vector>
 
+#include "job_repository.hpp"
+
 namespace optrack::server::jobs {
+
+class JobQueue;
 
 inline constexpr const char* kRobotResource = "robot";
 
@@ -32,7 +36,8 @@ class RobotService {
   bool reset();
   bool estopped() const { return estop_.load(); }
 
-  /// Called by session runners.
+  /// Called by session runners. begin_session() clears the reported state (a new session's
+  /// joints are unknown until it reports; runners report at ~50 Hz of robot time).
   void begin_session(const std::string& id, const std::string& kind);
   void end_session(const std::string& id);
   void report_state(const std::vector<double>& q, const std::vector<double>& qd, double sim_time_s);
@@ -44,5 +49,16 @@ class RobotService {
   std::vector<double> q_, qd_;
   double sim_time_s_ = 0.0;
 };
+
+/// Queues a robot session (identification or tracking) unless the e-stop is latched: 409
+/// `estop_latched` then, and also when the latch came between the check and the insert (the
+/// job is canceled at once), so no session queued while latched can start after a reset.
+/// 503 `queue_full` when the queue refuses it.
+storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, const std::string& kind,
+                                        const std::string& request_json);
+
+/// The e-stop as the API gives it: latch first (whatever else fails), then cancel every
+/// queued robot job, then wake the queue. Returns how many queued jobs were canceled.
+int latch_estop(JobQueue& queue, RobotService& robot);
 
 }  // namespace optrack::server::jobs

@@ -1,6 +1,7 @@
 #include "tracking.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <thread>
 
 #include "job_lookup.hpp"
@@ -61,12 +62,17 @@ nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescripti
   return request;
 }
 
+// The session watchdog: aborted past kOverrunFactor x planned + kOverrunMargin_s.
+constexpr double kOverrunFactor = 1.1;
+constexpr double kOverrunMargin_s = 0.5;
+
 class TrackingRunner final : public JobRunner {
  public:
   TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry, std::string solver_path)
       : db_(db), robot_(robot), telemetry_(telemetry), solver_path_(std::move(solver_path)) {}
   std::string resource() const override { return kRobotResource; }
   bool can_start() const override { return !robot_.estopped(); }
+  bool rerunnable() const override { return false; }
 
   JobOutcome run(JobContext& ctx) override {
     const auto request = nlohmann::json::parse(ctx.request_json());
@@ -109,43 +115,68 @@ class TrackingRunner final : public JobRunner {
     }
     const auto t0 = std::chrono::steady_clock::now();
     long period = 0;
+    // Watchdog: a session that takes much longer than its plan is not tracking it any more
+    // (a stall at the end of the path, a robot far off its model): it is aborted.
+    const double deadline_s = kOverrunFactor * plan.solution.traverse_time_s + kOverrunMargin_s;
+    bool overrun = false;
+    const auto report = [&](const engine::TrackingSample& s) {
+      robot_.report_state({s.q.data(), s.q.data() + s.q.size()}, {s.qd.data(), s.qd.data() + s.qd.size()}, s.t_s);
+    };
     o.observer = [&](const engine::TrackingSample& s) {
       ++period;
       if (tr.realtime) {
         // Pace to the wall clock: the simulated time of this period's end.
         std::this_thread::sleep_until(t0 + std::chrono::duration<double>(s.t_s + o.period_s));
       }
-      if (period % 5 == 0) telemetry_.publish(ctx.id(), api::tracking_sample_json(s).dump());  // ~50 Hz
-      if (period % 25 == 0) {
-        robot_.report_state({s.q.data(), s.q.data() + s.q.size()}, {s.qd.data(), s.qd.data() + s.qd.size()}, s.t_s);
-        if (!ctx.progress(std::min(0.99, s.sigma), "tracking", static_cast<int>(period))) return false;
+      if (period == 1 || period % 5 == 0) {  // ~50 Hz: telemetry and the robot's live state
+        telemetry_.publish(ctx.id(), api::tracking_sample_json(s).dump());
+        report(s);
+      }
+      if (period % 25 == 0 && !ctx.progress(std::min(0.99, s.sigma), "tracking", static_cast<int>(period))) {
+        return false;
+      }
+      if (s.t_s > deadline_s) {
+        overrun = true;
+        return false;
       }
       return !telemetry_.stop_requested(ctx.id()) && !ctx.should_stop();
     };
     o.estop = [this] { return robot_.estopped(); };
+    o.keep_log = true;
     robot_.begin_session(ctx.id(), kTrackingKind);
     telemetry_.open(ctx.id());
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
+    if (!result.tracking.log.empty()) report(result.tracking.log.back());
     telemetry_.close(ctx.id());
     robot_.end_session(ctx.id());
     nlohmann::json figures = api::tracking_figures_json(result);
     figures["optimisation_id"] = tr.optimisation_id;
+    // Every session that moved keeps its figures and log, however it ended.
+    const std::string full = nlohmann::json{{"figures", figures},
+                                            {"log", api::tracking_log_json(result.tracking)},
+                                            {"log_csv", api::tracking_log_csv(result.tracking)}}
+                                 .dump();
     if (result.status == sim::TrackingRunStatus::kError) {
       return {JobOutcome::Kind::kFailed, figures.dump(), {},
               api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};
     }
     if (result.status == sim::TrackingRunStatus::kEstopped) {
-      return {JobOutcome::Kind::kFailed, figures.dump(), {},
+      return {JobOutcome::Kind::kFailed, figures.dump(), full,
               api::ProblemDetails{409, "estop", "Stopped by e-stop",
                                   "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
     }
-    if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
-      return {JobOutcome::Kind::kStopped, {}, {}, {}};
+    if (overrun) {
+      char detail[160];
+      std::snprintf(detail, sizeof detail,
+                    "the session ran past %.3f s (%.1f x the planned %.3f s + %.1f s) and was aborted", deadline_s,
+                    kOverrunFactor, plan.solution.traverse_time_s, kOverrunMargin_s);
+      return {JobOutcome::Kind::kFailed, figures.dump(), full,
+              api::ProblemDetails{500, "session_overrun", "Session aborted by its watchdog", detail, {}}.to_json().dump()};
     }
-    nlohmann::json full{{"figures", figures},
-                        {"log", api::tracking_log_json(result.tracking)},
-                        {"log_csv", api::tracking_log_csv(result.tracking)}};
-    return {JobOutcome::Kind::kSucceeded, figures.dump(), full.dump(), {}};
+    if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
+      return {JobOutcome::Kind::kStopped, figures.dump(), full, {}};
+    }
+    return {JobOutcome::Kind::kSucceeded, figures.dump(), full, {}};
   }
 
  private:
@@ -157,12 +188,11 @@ class TrackingRunner final : public JobRunner {
 
 }  // namespace
 
-storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request) {
+storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, RobotService& robot,
+                                   const nlohmann::json& request) {
   const auto tr = api::parse_tracking_request(request, 6);
   (void)load_plan(db, tr.optimisation_id);
-  auto rec = queue.submit(kTrackingKind, request.dump(), std::nullopt);
-  if (!rec) throw api::ApiError(503, "queue_full", "The job queue is full", "retry later");
-  return *rec;
+  return submit_robot_session(queue, robot, kTrackingKind, request.dump());
 }
 
 nlohmann::json describe_tracking(const storage::JobRecord& rec) {

@@ -16,7 +16,8 @@ namespace optrack::server::jobs {
 inline constexpr const char* kTrackingKind = "tracking";
 
 /// Validates (422), checks the optimisation exists and succeeded (404/409), enqueues (503).
-storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, const nlohmann::json& request);
+storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, RobotService& robot,
+                                   const nlohmann::json& request);
 /// GET /v1/tracking-sessions/{id}: request and figures of the job.
 nlohmann::json describe_tracking(const storage::JobRecord& job);
 /// The stored result {"figures", "log" (columns), "log_csv"}; 404 / 409 (not finished).

@@ -198,17 +198,27 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
 }
 
 bool JobRepository::fail(const std::string& id, const std::string& owner, int attempt,
-                         const std::string& error_json) {
+                         const std::string& error_json, const std::optional<std::string>& summary_json,
+                         const std::optional<std::string>& result_json) {
   auto c = db_.acquire();
   bool ok = false;
   c->write_transaction([&] {
+    const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
-        "lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+        "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
-        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now_ms());
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
+        .bind(6, summary_json);
     st.run();
     ok = c->changes() == 1;
+    if (!ok || !result_json) return;
+    // What a failed run still has to show (a robot session's partial figures and log).
+    auto& ins = c->prepare(
+        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
+    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
+        .bind(3, std::string_view(*result_json)).bind(4, now);
+    ins.run();
   });
   return ok;
 }
@@ -312,10 +322,14 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
     auto& st = c->prepare(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, "
-        "error_json = CASE WHEN cancel_requested = 0 AND attempt >= max_attempts THEN "
+        "error_json = CASE WHEN cancel_requested = 1 OR attempt < max_attempts THEN error_json "
+        "WHEN max_attempts = 1 THEN "
+        "'{\"type\":\"about:blank\",\"title\":\"Interrupted\",\"status\":500,\"code\":"
+        "\"interrupted\",\"detail\":\"the server stopped while this job ran (crash or kill); "
+        "a job with one attempt (a robot session) is never run again\"}' ELSE "
         "'{\"type\":\"about:blank\",\"title\":\"Worker lost\",\"status\":500,\"code\":"
         "\"attempts_exhausted\",\"detail\":\"the worker running this job stopped (crash or "
-        "kill) on every attempt\"}' ELSE error_json END, "
+        "kill) on every attempt\"}' END, "
         "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?1 END, "
         "run_after_ms = ?1, updated_ms = ?1, lease_owner = NULL, lease_expires_ms = NULL "
         "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1 "

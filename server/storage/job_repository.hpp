@@ -82,9 +82,11 @@ class JobRepository {
   /// Fenced completion with result row, in one transaction; false if the lease was lost.
   bool succeed(const std::string& id, const std::string& owner, int attempt,
                const std::string& summary_json, const std::string& result_json);
-  /// Fenced terminal failure.
-  bool fail(const std::string& id, const std::string& owner, int attempt,
-            const std::string& error_json);
+  /// Fenced terminal failure; a summary and a result row (what the run still has to show,
+  /// e.g. an e-stopped session's figures and log) are stored with it when given.
+  bool fail(const std::string& id, const std::string& owner, int attempt, const std::string& error_json,
+            const std::optional<std::string>& summary_json = std::nullopt,
+            const std::optional<std::string>& result_json = std::nullopt);
   /// Fenced retry: back to queued after `delay_ms`, failed when attempts are used up, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
   std::optional<std::string> retry(const std::string& id, const std::string& owner, int attempt,
@@ -97,7 +99,8 @@ class JobRepository {
 
   /// Queued → canceled at once; running → canceling. `kind` (if given) receives the job's kind.
   CancelOutcome request_cancel(const std::string& id, std::string* kind = nullptr);
-  /// Rescuer: running/canceling rows whose lease expired → queued (or failed / canceled).
+  /// Rescuer: running/canceling rows whose lease expired → queued (or failed / canceled). A
+  /// row with max_attempts = 1 (a robot session) fails with code `interrupted`.
   std::vector<RescuedJob> rescue_expired();
   /// Start-up recovery for the single-process deployment: every lease not held by `owner`
   /// is expired at once (the previous process is gone), then rescued.

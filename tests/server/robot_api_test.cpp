@@ -69,7 +69,7 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   EXPECT_EQ(path["dof"], 6);
   EXPECT_EQ(path["source"], "identification:" + ida);
 
-  // E-stop during b: it stops, the state stays latched, and new sessions wait.
+  // E-stop during b: it stops and the state stays latched.
   for (int i = 0; i < 2000; ++i) {
     if (get(c, "/v1/robot/state")["mode"] == "busy") break;
   }
@@ -81,14 +81,14 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   if (done_b["state"] == "failed") {
     EXPECT_EQ(done_b["error"]["code"], "estop");
   }
+  // While latched a new session is refused (nothing may start at the reset).
   auto later = c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json");
-  ASSERT_EQ(later->status, 202);
-  const std::string idc = body(later)["id"];
-  EXPECT_EQ(get(c, "/v1/jobs/" + idc + "?wait=1")["state"], "queued");
+  ASSERT_EQ(later->status, 409) << later->body;
+  EXPECT_EQ(body(later)["code"], "estop_latched");
   EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "estop");
   auto reset = c.Post("/v1/robot/state:reset", "{}", "application/json");
   EXPECT_EQ(reset->status, 200);
-  EXPECT_EQ(c.Post("/v1/jobs/" + idc + ":cancel", "{}", "application/json")->status, 202);
+  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
   std::filesystem::remove_all(dir);
 }
 

@@ -1,0 +1,188 @@
+// The robot comes first, over real HTTP on a real optrackd: an e-stop latches whatever its
+// request looks like; while latched no robot session is accepted and none queued survives the
+// latch (a reset never starts motion); a session cut short by a crash or a shutdown ends
+// `interrupted`, is never run again, and a stopped session keeps its figures and log.
+#include <gtest/gtest.h>
+
+#include "api_helpers.hpp"
+
+using namespace optrack::testing;
+
+namespace {
+
+// A slow slide (0.005 m/s along the paper's 0.5 m bar: ~100 s of robot time, a few seconds
+// of wall time) so that a test can act while it runs.
+const char* kSlowIdentification = R"({"bar": "preset:paper", "speed_m_s": 0.005})";
+
+nlohmann::json get(httplib::Client& c, const std::string& url) {
+  auto r = c.Get(url);
+  EXPECT_TRUE(r) << url;
+  if (!r) return {};
+  EXPECT_EQ(r->status, 200) << url << " " << r->body;
+  return body(r);
+}
+
+std::string post_id(httplib::Client& c, const std::string& url, const std::string& json) {
+  auto r = c.Post(url, json, "application/json");
+  EXPECT_TRUE(r);
+  if (!r) return {};
+  EXPECT_EQ(r->status, 202) << r->body;
+  return body(r).value("id", "");
+}
+
+// Polls /v1/robot/state until the robot runs session `id` (bounded).
+bool wait_busy(httplib::Client& c, const std::string& id) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto st = get(c, "/v1/robot/state");
+    if (st["mode"] == "busy" && st["session"]["id"] == id) return true;
+  }
+  return false;
+}
+
+void reset(httplib::Client& c) {
+  auto r = c.Post("/v1/robot/state:reset", "{}", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+}
+
+TEST(RobotSafety, EstopLatchesWhateverTheRequestCarries) {
+  const auto dir = temp_dir("estop-any");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  struct Case {
+    const char* what;
+    std::string body, type;
+  };
+  const std::vector<Case> cases = {{"no body, no content type", "", ""},
+                                   {"text", "stop", "text/plain"},
+                                   {"malformed JSON", "{oops", "application/json"},
+                                   {"JSON that is not an object", "[1, 2]", "application/json"},
+                                   {"binary", std::string("\xff\xfe\x00\x01", 4), "application/octet-stream"},
+                                   {"an empty object", "{}", "application/json"}};
+  for (const auto& k : cases) {
+    httplib::Result r = k.type.empty() ? c.Post("/v1/robot/state:estop")
+                                       : c.Post("/v1/robot/state:estop", k.body, k.type.c_str());
+    ASSERT_TRUE(r) << k.what;
+    EXPECT_EQ(r->status, 200) << k.what << ": " << r->body;
+    EXPECT_TRUE(get(c, "/v1/robot/state")["estop_latched"].get<bool>()) << k.what;
+    // A second e-stop while latched is fine too (idempotent), then reset for the next case.
+    EXPECT_EQ(c.Post("/v1/robot/state:estop")->status, 200) << k.what;
+    reset(c);
+    EXPECT_FALSE(get(c, "/v1/robot/state")["estop_latched"].get<bool>()) << k.what;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
+  const auto dir = temp_dir("estop-queue");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
+  ASSERT_TRUE(wait_busy(c, a));
+  // b waits for the robot behind a.
+  const std::string b = post_id(c, "/v1/identifications", R"({"bar": "preset:straight"})");
+  ASSERT_EQ(get(c, "/v1/jobs/" + b)["state"], "queued");
+
+  auto es = c.Post("/v1/robot/state:estop");
+  ASSERT_EQ(es->status, 200) << es->body;
+  EXPECT_EQ(body(es)["canceled_queued_jobs"], 1);
+  EXPECT_EQ(get(c, "/v1/jobs/" + b)["state"], "canceled");
+  const auto done_a = wait_job(c, a, 60);
+  EXPECT_EQ(done_a["state"], "failed") << done_a.dump();
+  EXPECT_EQ(done_a["error"]["code"], "estop");
+
+  // While latched: refused, nothing queued.
+  for (const auto& [url, json] : std::vector<std::pair<std::string, std::string>>{
+           {"/v1/identifications", R"({"bar": "preset:straight"})"},
+           {"/v1/tracking-sessions", R"({"optimisation_id": "00000000-0000-4000-8000-000000000000"})"}}) {
+    auto r = c.Post(url, json, "application/json");
+    ASSERT_TRUE(r);
+    if (url == "/v1/identifications") {
+      EXPECT_EQ(r->status, 409) << r->body;
+      EXPECT_EQ(body(r)["code"], "estop_latched");
+    } else {
+      EXPECT_TRUE(r->status == 404 || r->status == 409) << r->body;  // the plan is checked too
+    }
+  }
+  const auto queued = get(c, "/v1/jobs?state=queued");
+  EXPECT_TRUE(queued["jobs"].empty()) << queued.dump();
+
+  // The reset starts nothing: the robot stays idle and no job moves.
+  reset(c);
+  const auto st = get(c, "/v1/robot/state");
+  EXPECT_EQ(st["mode"], "idle");
+  EXPECT_EQ(get(c, "/v1/jobs/" + b + "?wait=1")["state"], "canceled");
+  const auto running = get(c, "/v1/jobs?state=running");
+  EXPECT_TRUE(running["jobs"].empty()) << running.dump();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotSafety, SessionKilledWithTheServerEndsInterruptedAndNeverRunsAgain) {
+  const auto dir = temp_dir("estop-crash");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
+  ASSERT_TRUE(wait_busy(c, a));
+  server.stop(SIGKILL);
+  server.start();
+  auto c2 = server.client();
+  const auto job = get(c2, "/v1/jobs/" + a);
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_EQ(job["error"]["code"], "interrupted") << job.dump();
+  EXPECT_EQ(job["attempt"], 1);
+  EXPECT_EQ(job["max_attempts"], 1);
+  EXPECT_EQ(get(c2, "/v1/robot/state")["mode"], "idle");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotSafety, SessionCutByShutdownEndsInterruptedAndNeverRunsAgain) {
+  const auto dir = temp_dir("estop-term");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
+  ASSERT_TRUE(wait_busy(c, a));
+  EXPECT_EQ(server.stop(SIGTERM), 0);
+  server.start();
+  auto c2 = server.client();
+  const auto job = get(c2, "/v1/jobs/" + a + "?wait=2");
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_EQ(job["error"]["code"], "interrupted") << job.dump();
+  EXPECT_EQ(get(c2, "/v1/robot/state")["mode"], "idle");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
+  const auto dir = temp_dir("estop-track");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
+  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
+  const auto opt = wait_job(
+      c, post_id(c, "/v1/optimisations", nlohmann::json{{"path_id", ident["summary"]["path_id"]}}.dump()), 60);
+  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
+  const std::string t = post_id(c, "/v1/tracking-sessions",
+                                nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
+  ASSERT_TRUE(wait_busy(c, t));
+  // Live state: the joints move while the session runs (reported at ~50 Hz).
+  const auto s1 = get(c, "/v1/robot/state");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  nlohmann::json s2 = s1;
+  while (std::chrono::steady_clock::now() < deadline && s2["sim_time_s"] == s1["sim_time_s"]) {
+    s2 = get(c, "/v1/robot/state");
+  }
+  EXPECT_GT(s2["sim_time_s"].get<double>(), s1["sim_time_s"].get<double>());
+  ASSERT_EQ(c.Post("/v1/robot/state:estop")->status, 200);
+  const auto done = wait_job(c, t, 60);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "estop");
+  const auto session = get(c, "/v1/tracking-sessions/" + t);
+  EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
+  auto log = c.Get("/v1/tracking-sessions/" + t + "/log?format=csv");
+  ASSERT_EQ(log->status, 200) << log->body;
+  EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);
+  reset(c);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace

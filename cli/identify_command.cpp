@@ -158,11 +158,6 @@ int run_identify(int argc, char** argv) {
   if (!result.message.empty()) summary["message"] = result.message;
   const nlohmann::json figures = api::identification_figures_json(result.figures);
   for (const auto& [k, v] : figures.items()) summary[k] = v;
-  // Figures the shared codec may not carry yet (cost on one core, independent of load).
-  summary["cpu_time_s"] = result.figures.cpu_time_s;
-  summary["cpu_realtime_factor"] = result.figures.cpu_realtime_factor;
-  summary["covered_from_m"] = result.figures.covered_from_m;
-  summary["covered_to_m"] = result.figures.covered_to_m;
   std::cout << summary.dump() << std::endl;
 
   const bool completed = result.status == engine::IdentificationStatus::kCompleted;

@@ -26,7 +26,7 @@
 
 namespace optrack::cli {
 
-// The weight is absolute (torque-derivative units), so its effect depends on the path:
+// The weight is absolute (units of the s-ddot rate), so its effect depends on the path:
 // measured on preset:paper's identified path (pure 0.302 s), weighted/pure - 1 = +16 % at
 // 1e-6, +7.3 % at 1e-7, +2.7 % at 1e-8, +0.5 % at 1e-9, +0.04 % at 1e-10. The default is the
 // sweep point nearest the paper's own ratio (6.49 / 6.30 = +3 %), i.e. the same *amount* of
@@ -47,8 +47,9 @@ const CliCommand& pipeline_spec() {
       {{"bar", "FILE|preset:NAME", "the bar: a bar JSON file or a preset (paper, straight, s-curve, arc)",
         "preset:paper"},
        {"derivative-weight", "W",
-        "absolute weight on the torque derivatives of the weighted plan, >= 0; 1e-8 is about\n"
-        "+3 % over the pure optimum on preset:paper, the paper's ratio",
+        "derivative weight of the weighted plan (paper §6.2: the rate of change of s-ddot\n"
+        "along the path, docs/method.md §2.5), >= 0, absolute; 1e-8 is about +3 % over the\n"
+        "pure optimum on preset:paper, the paper's ratio",
         default_text(kDefaultWeight)},
        {"out", "DIR", "folder for the artefacts (created)", "pipeline-out"},
        {"seed", "N", "seed of the force sensor's noise (non-negative integer)", "1"},

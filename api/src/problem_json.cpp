@@ -365,8 +365,12 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
     if (samples.contains(k)) problem[k] = samples[k];
   }
   problem.erase("path_id");
-  if (!problem.contains("model") || problem["model"].is_null()) {
-    if (parsed.model_kind == "rigid_body") problem["model"] = {{"robot", parsed.robot_name}};
+  // A rigid-body model given by default ("model" absent, null or {}) names its robot, so
+  // that the problem as solved parses to the same model again (optrack track --plan).
+  if (parsed.model_kind == "rigid_body") {
+    auto& model = problem["model"];
+    if (!model.is_object()) model = nlohmann::json::object();
+    if (!model.contains("robot") || model["robot"].is_null()) model["robot"] = parsed.robot_name;
   }
   if (const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(parsed.problem.model.get())) {
     problem["model"]["armature"] = engine::to_string(rb->options().armature);

@@ -1,5 +1,6 @@
 #include "optrack/api/robot_json.hpp"
 #include "optrack/api/problem_json.hpp"
+#include "optrack/api/solve_request.hpp"
 
 #include <gtest/gtest.h>
 
@@ -684,3 +685,31 @@ TEST(ProblemModel, ScalesAloneMeanTheRobotsOwnLimitsScaled) {
 }
 
 }  // namespace problem_model
+
+namespace {
+
+// The problem as solved re-parses to the same model: a body with "model": {} (the built-in
+// IRB140 by default) must come back naming its robot, or `optrack track --plan` and tracking
+// sessions could not read the plan (regression).
+TEST(ProblemJson, SolvedProblemWithDefaultModelParsesAgain) {
+  for (const nlohmann::json& model : {nlohmann::json::object(), nlohmann::json(nullptr)}) {
+    nlohmann::json q = nlohmann::json::array();
+    for (int i = 0; i < 20; ++i) {
+      const double s = i / 19.0;
+      q.push_back({0.2 * s, 0.1 * s, -0.1 * s, 0.3 * s, 0.2 * s, 0.4 * s});
+    }
+    nlohmann::json request{{"name", "default model"}, {"q", q}};
+    if (!model.is_null()) request["model"] = model;
+    const auto parsed = optrack::api::parse_problem(request);
+    ASSERT_EQ(parsed.model_kind, "rigid_body");
+    const auto out = optrack::api::solve_request(request, parsed);
+    ASSERT_EQ(out.result.status, optrack::engine::SolveStatus::kOptimal) << out.result.message;
+    const nlohmann::json& solved = out.full.at("problem");
+    EXPECT_EQ(solved["model"]["robot"], parsed.robot_name) << solved["model"].dump();
+    const auto again = optrack::api::parse_problem(solved);
+    EXPECT_EQ(again.model_kind, "rigid_body");
+    EXPECT_EQ(again.robot_name, parsed.robot_name);
+  }
+}
+
+}  // namespace

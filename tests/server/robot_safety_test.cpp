@@ -118,16 +118,21 @@ TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
   std::filesystem::remove_all(dir);
 }
 
-TEST(RobotSafety, SessionKilledWithTheServerEndsInterruptedAndNeverRunsAgain) {
-  const auto dir = temp_dir("estop-crash");
+// The server ends (signal `sig`) during a session and starts again: the session is failed
+// with code `interrupted`, had its one attempt, and the robot is idle (nothing re-runs).
+void expect_interrupted_after(int sig, const std::string& tag) {
+  const auto dir = temp_dir(tag);
   ServerProcess server((dir / "t.db").string());
   auto c = server.client();
   const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
   ASSERT_TRUE(wait_busy(c, a));
-  server.stop(SIGKILL);
+  const int status = server.stop(sig);
+  if (sig == SIGTERM) {
+    EXPECT_EQ(status, 0);  // drains: the session is ended, not left running
+  }
   server.start();
   auto c2 = server.client();
-  const auto job = get(c2, "/v1/jobs/" + a);
+  const auto job = get(c2, "/v1/jobs/" + a + "?wait=2");
   EXPECT_EQ(job["state"], "failed") << job.dump();
   EXPECT_EQ(job["error"]["code"], "interrupted") << job.dump();
   EXPECT_EQ(job["attempt"], 1);
@@ -136,20 +141,12 @@ TEST(RobotSafety, SessionKilledWithTheServerEndsInterruptedAndNeverRunsAgain) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(RobotSafety, SessionKilledWithTheServerEndsInterruptedAndNeverRunsAgain) {
+  expect_interrupted_after(SIGKILL, "estop-crash");
+}
+
 TEST(RobotSafety, SessionCutByShutdownEndsInterruptedAndNeverRunsAgain) {
-  const auto dir = temp_dir("estop-term");
-  ServerProcess server((dir / "t.db").string());
-  auto c = server.client();
-  const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
-  ASSERT_TRUE(wait_busy(c, a));
-  EXPECT_EQ(server.stop(SIGTERM), 0);
-  server.start();
-  auto c2 = server.client();
-  const auto job = get(c2, "/v1/jobs/" + a + "?wait=2");
-  EXPECT_EQ(job["state"], "failed") << job.dump();
-  EXPECT_EQ(job["error"]["code"], "interrupted") << job.dump();
-  EXPECT_EQ(get(c2, "/v1/robot/state")["mode"], "idle");
-  std::filesystem::remove_all(dir);
+  expect_interrupted_after(SIGTERM, "estop-term");
 }
 
 TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {

@@ -266,6 +266,11 @@ paths:
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
+        "422":
+          description: "`too_many_samples`: dt is so small that the download would exceed 100,000 samples (the detail gives the smallest dt that fits)."
+          content:
+            application/problem+json:
+              schema: {$ref: "#/components/schemas/Problem"}
   /v1/robot:
     get:
       tags: [robot]

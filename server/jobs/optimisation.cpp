@@ -1,5 +1,7 @@
 #include "optimisation.hpp"
 
+#include <cstdio>
+
 #include <chrono>
 
 #include "job_lookup.hpp"
@@ -180,6 +182,19 @@ OptimisationService::SampledTrajectory OptimisationService::trajectory(const std
   const auto sol = api::solution_from_json(full.at("solution"));
   // Without ?dt= the period the request asked for (options.sample_period_s, default 4 ms).
   const double period = dt.value_or(parsed.sample_period_s);
+  // A download is bounded: T / dt + 2 samples at most kMaxTrajectorySamples (a 1e-300 s period
+  // would otherwise ask for an infinite body, a 1e-6 s one for hundreds of megabytes).
+  const double samples = sol.traverse_time_s / period + 2.0;
+  if (!(samples <= static_cast<double>(kMaxTrajectorySamples))) {
+    char detail[200];
+    std::snprintf(detail, sizeof detail,
+                  "dt = %g s gives %.3g samples for the %.6g s traverse; at most %d per download "
+                  "(dt >= %.3g s)",
+                  period, samples, sol.traverse_time_s, kMaxTrajectorySamples,
+                  sol.traverse_time_s / (kMaxTrajectorySamples - 2));
+    throw api::ApiError(api::ProblemDetails{422, "too_many_samples", "Too many trajectory samples", detail,
+                                            {{"/dt", "too small for this trajectory"}}});
+  }
   return {engine::sample_trajectory(parsed.problem, sol.profile, period), period};
 }
 

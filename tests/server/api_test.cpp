@@ -156,6 +156,13 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   ASSERT_EQ(trc->status, 200);
   EXPECT_EQ(trc->body.rfind("t,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2\n", 0), 0u);
   EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/trajectory?dt=-1")->status, 400);
+  // A download is bounded (it once answered 500 at 1e-300 and hundreds of MB at 1e-6).
+  for (const char* dt : {"1e-300", "1e-9"}) {
+    auto tiny = c.Get("/v1/optimisations/" + id + "/trajectory?dt=" + dt);
+    ASSERT_TRUE(tiny);
+    EXPECT_EQ(tiny->status, 422) << dt << " " << tiny->body;
+    EXPECT_EQ(body(tiny)["code"], "too_many_samples") << dt;
+  }
 
   // The generic view lists it.
   auto list = c.Get("/v1/jobs?kind=optimisation&state=succeeded&page_size=500");

@@ -183,6 +183,7 @@ step() {
   dt=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { print b - a }')
   if [ "$rc" -eq 0 ]; then res=PASS; else res=FAIL; failed=1; fi
   local nt=""; [ -f "$logs/.note" ] && nt=$(cat "$logs/.note")
+  if [ "$res" = FAIL ] && [ -z "$nt" ]; then nt=$(grep -v '^\s*$' "$log" | tail -n1 | cut -c1-100 || true); fi
   step_names+=("$sname"); step_results+=("$res"); step_times+=("$(fmt_time "$dt")"); step_notes+=("$nt")
   printf '    %s  %s  %s  (log: %s)\n' "$res" "$(fmt_time "$dt")" "$nt" "$log"
   if [ "$res" = FAIL ]; then
@@ -276,7 +277,7 @@ rm -f /etc/apt/sources.list.d/*
 [ -z "$PROXY" ] || echo "Acquire::http::Proxy \"$PROXY\";" > /etc/apt/apt.conf.d/01proxy
 echo "--- /etc/apt/sources.list"; cat /etc/apt/sources.list
 export DEBIAN_FRONTEND=noninteractive
-apt-get update
+apt-get update --error-on=any
 apt-get install -y --no-install-recommends git
 git --version
 SH

@@ -152,8 +152,13 @@ TEST_F(TextLog, FailedJobNamesItsErrorCode) {
 TEST_F(TextLog, CanceledQueuedJobIsLogged) {
   auto c = server_->client();
   c.set_default_headers(kAuth);
-  // A job of a kind whose runner waits for the robot: e-stop latched, it stays queued.
-  ASSERT_EQ(c.Post("/v1/robot/state:estop", "{}", "application/json")->status, 200);
+  // A job that waits for the robot: a slow identification holds it (0.005 m/s along the
+  // paper's bar, seconds of wall time), the second one stays queued behind it.
+  auto first = c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.005})", "application/json");
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 202) << first->body;
+  ASSERT_FALSE(server_->wait_for_log(has({"INFO job state=running id=" + body(first)["id"].get<std::string>()}))
+                   .empty());
   auto r = c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 202) << r->body;
@@ -161,6 +166,8 @@ TEST_F(TextLog, CanceledQueuedJobIsLogged) {
   auto cancel = c.Post("/v1/jobs/" + id + ":cancel", "{}", "application/json");
   ASSERT_TRUE(cancel);
   EXPECT_FALSE(server_->wait_for_log(has({"INFO job state=canceled id=" + id + " kind=identification"})).empty());
+  // The e-stop ends the slow one; reset for the next test.
+  c.Post("/v1/robot/state:estop", "{}", "application/json");
   c.Post("/v1/robot/state:reset", "{}", "application/json");
 }
 
@@ -238,10 +245,11 @@ TEST(LogLevel, WarnSuppressesInfoLines) {
   ASSERT_EQ(c.Get("/livez")->status, 200);
   ASSERT_EQ(c.Get("/no/such/route")->status, 404);
   run_small_job(server, "rid-warn");
-  // A 5xx is logged at warn: the queue (max 1) is full while an identification waits for
-  // the latched e-stop.
-  ASSERT_EQ(c.Post("/v1/robot/state:estop", "{}", "application/json")->status, 200);
-  ASSERT_EQ(c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json")->status, 202);
+  // A 5xx is logged at warn: the queue (max 1) is full while a slow identification runs
+  // (0.005 m/s along the paper's bar: seconds of wall time).
+  ASSERT_EQ(c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.005})", "application/json")
+                ->status,
+            202);
   auto full = c.Post("/v1/identifications", {{"X-Request-Id", "rid-full"}}, R"({"bar": "preset:straight"})",
                      "application/json");
   ASSERT_TRUE(full);

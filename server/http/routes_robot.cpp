@@ -38,11 +38,10 @@ void add_robot_routes(Router& router, Context ctx) {
   router.add("POST", "/v1/robot/state:reset", "/v1/robot/state:reset",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);
-               if (!ctx.services.robot.reset()) {
+               if (!jobs::reset_estop(ctx.services.queue, ctx.services.robot)) {
                  throw api::ApiError(409, "estop_not_latched", "No e-stop to reset",
                                      "the robot is not in e-stop");
                }
-               ctx.services.queue.notify();
                write_json(res, 200, state_json(ctx.services.robot.snapshot()));
              });
 }

@@ -46,10 +46,19 @@ int latch_estop(JobQueue& queue, RobotService& robot) {
     canceled = queue.cancel_queued_needing(kRobotResource);
   } catch (const std::exception&) {
     // Storage trouble must not undo the latch; the queued jobs cannot start while latched,
-    // and the next e-stop (or reset, which refuses while any is queued) sweeps again.
+    // and reset_estop() sweeps again before it clears the latch.
   }
   queue.notify();
   return canceled;
+}
+
+bool reset_estop(JobQueue& queue, RobotService& robot) {
+  if (!robot.estopped()) return false;
+  // Throws (and the latch stays) if the sweep cannot be made: nothing queued may start.
+  (void)queue.cancel_queued_needing(kRobotResource);
+  const bool was = robot.reset();
+  queue.notify();
+  return was;
 }
 
 bool RobotService::reset() { return estop_.exchange(false); }

@@ -61,4 +61,8 @@ storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, co
 /// queued robot job, then wake the queue. Returns how many queued jobs were canceled.
 int latch_estop(JobQueue& queue, RobotService& robot);
 
+/// Clears a latched e-stop after sweeping the queue once more (a sweep the latch could not make
+/// for a storage fault); throws, leaving the latch, if that sweep fails. False if not latched.
+bool reset_estop(JobQueue& queue, RobotService& robot);
+
 }  // namespace optrack::server::jobs

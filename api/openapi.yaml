@@ -883,13 +883,33 @@ components:
     ResultSummary:
       type: object
       properties:
-        status: {type: string, enum: [optimal, infeasible, iteration_limit, time_limit, cancelled, numerical_error]}
-        method: {type: string}
+        status: {type: string, enum: [optimal, infeasible, iteration_limit, time_limit, cancelled, numerical_error, unsupported]}
+        method: {type: string, enum: [reachability, collocation]}
         traverse_time_s: {type: number}
         pure_time_s: {type: number}
+        pure_time_method: {type: string, enum: [reachability, collocation], description: "the method that computed pure_time_s"}
         solve_time_s: {type: number}
         grid_points: {type: integer}
+        profile_nodes: {type: integer, description: "nodes of the served profile (the grid, zero-inertia points and refinements)"}
         iterations: {type: integer}
+        message: {type: string}
+        solver_detail: {type: string}
+        max_limit_excess: {$ref: "#/components/schemas/LimitExcess"}
+    LimitExcess:
+      type: object
+      description: >-
+        The result's own check (docs/formats.md §6.2): the served profile re-evaluated densely
+        (path, profile and the model's inverse dynamics) against the limits. relative is the worst
+        (value - limit) / |limit|, <= 0 when every limit holds.
+      required: [relative, at_nodes, s, t, kind, joint, points]
+      properties:
+        relative: {type: number}
+        at_nodes: {type: number, description: "the worst relative excess at the profile's nodes alone"}
+        kind: {type: [string, "null"], enum: [torque, velocity, acceleration, null]}
+        joint: {type: [integer, "null"], description: "0-based"}
+        s: {type: number, description: "path coordinate of the worst point"}
+        t: {type: number, description: "time of the worst point [s]"}
+        points: {type: integer, description: "points evaluated"}
     Optimisation:
       type: object
       required: [id, job, request]
@@ -903,6 +923,7 @@ components:
       type: object
       required: [s, x, sdot, sddot, t]
       properties:
+        representation: {type: string, enum: [linear_sddot, linear_x], description: "linear_sddot: sddot linear in s between nodes, x quadratic (every result of this version); linear_x: x linear, sddot the interval's constant (results stored before)"}
         s: {type: array, items: {type: number}}
         x: {type: array, items: {type: number}}
         sdot: {type: array, items: {type: number}}

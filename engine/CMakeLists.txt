@@ -5,7 +5,10 @@ add_library(optrack_engine
   # path / constraints / reachability / trajectory sampling (engine-core)
   src/path.cpp
   src/constraints.cpp
+  src/nodal_reachability.cpp
   src/reachability.cpp
+  src/speed_profile.cpp
+  src/limit_check.cpp
   src/solve.cpp
   # robot model (rigid body, kinematics)
   src/robot.cpp

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <string>
 
 #include "json_util.hpp"
 #include "optrack/api/robot_json.hpp"
@@ -58,13 +60,55 @@ nlohmann::json matrix_rows(const Eigen::MatrixXd& m) {
   return out;
 }
 
-const char* kind_name(int kind) {
-  switch (kind) {
-    case static_cast<int>(engine::RowKind::kTorque): return "torque";
-    case static_cast<int>(engine::RowKind::kVelocity): return "velocity";
-    case static_cast<int>(engine::RowKind::kAcceleration): return "acceleration";
-    default: return "none";
+constexpr engine::SolveStatus kStatuses[] = {
+    engine::SolveStatus::kOptimal,   engine::SolveStatus::kInfeasible,
+    engine::SolveStatus::kIterationLimit, engine::SolveStatus::kTimeLimit,
+    engine::SolveStatus::kCancelled, engine::SolveStatus::kNumericalError,
+    engine::SolveStatus::kUnsupported};
+constexpr engine::Method kMethods[] = {engine::Method::kAuto, engine::Method::kReachability,
+                                       engine::Method::kCollocation};
+constexpr engine::RowKind kRowKinds[] = {engine::RowKind::kTorque, engine::RowKind::kVelocity,
+                                         engine::RowKind::kAcceleration};
+
+// The one reverse lookup of an engine wire name (engine::to_string gives the names).
+template <typename E, std::size_t N>
+std::optional<E> from_name(const E (&values)[N], const std::string& name) {
+  for (E v : values) {
+    if (name == engine::to_string(v)) return v;
   }
+  return std::nullopt;
+}
+
+nlohmann::json binding_json(const std::optional<engine::BindingRow>& row) {
+  if (!row) return nullptr;
+  return {{"kind", engine::to_string(row->kind)}, {"joint", row->joint}};
+}
+
+std::optional<engine::BindingRow> binding_from_json(const nlohmann::json& j) {
+  if (!j.is_object()) return std::nullopt;
+  const auto kind = from_name(kRowKinds, j.value("kind", std::string()));
+  if (!kind) return std::nullopt;
+  return engine::BindingRow{*kind, j.value("joint", 0)};
+}
+
+// The result's own check (docs/formats.md §6.2, max_limit_excess).
+nlohmann::json limit_excess_json(const engine::LimitExcess& e) {
+  nlohmann::json j{{"relative", e.relative}, {"s", e.s},        {"t", e.t},
+                   {"at_nodes", e.at_nodes}, {"points", e.points}};
+  j["kind"] = e.row ? nlohmann::json(engine::to_string(e.row->kind)) : nlohmann::json(nullptr);
+  j["joint"] = e.row ? nlohmann::json(e.row->joint) : nlohmann::json(nullptr);
+  return j;
+}
+
+engine::LimitExcess limit_excess_from_json(const nlohmann::json& j) {
+  engine::LimitExcess e;
+  e.relative = j.value("relative", e.relative);
+  e.s = j.value("s", 0.0);
+  e.t = j.value("t", 0.0);
+  e.at_nodes = j.value("at_nodes", e.at_nodes);
+  e.points = j.value("points", 0);
+  if (j.contains("kind") && j["kind"].is_string()) e.row = binding_from_json(j);
+  return e;
 }
 
 }  // namespace
@@ -276,7 +320,12 @@ nlohmann::json summary_json(const engine::SolveResult& r, double solve_time_s) {
                    {"solve_time_s", solve_time_s},
                    {"grid_points", r.stats.grid_points},
                    {"iterations", r.stats.iterations}};
-  if (r.pure_time_s) j["pure_time_s"] = *r.pure_time_s;
+  if (r.pure_time_s) {
+    j["pure_time_s"] = *r.pure_time_s;
+    j["pure_time_method"] = engine::to_string(r.pure_time_method);
+  }
+  if (r.limit_check) j["max_limit_excess"] = limit_excess_json(*r.limit_check);
+  if (!r.profile.s.empty()) j["profile_nodes"] = r.profile.s.size();
   if (!r.message.empty()) j["message"] = r.message;
   if (!r.stats.detail.empty()) j["solver_detail"] = r.stats.detail;
   return j;
@@ -286,16 +335,11 @@ nlohmann::json profile_json(const engine::SolveResult& r) {
   const auto& p = r.profile;
   std::vector<double> sdot(p.x.size());
   for (size_t i = 0; i < p.x.size(); ++i) sdot[i] = std::sqrt(std::max(0.0, p.x[i]));
-  nlohmann::json j{{"s", p.s}, {"x", p.x}, {"sdot", sdot}, {"sddot", p.u}, {"t", p.t}};
+  nlohmann::json j{{"s", p.s}, {"x", p.x}, {"sdot", sdot}, {"sddot", p.u}, {"t", p.t},
+                   {"representation", p.linear_x ? "linear_x" : "linear_sddot"}};
   if (p.tau.size() > 0) j["tau"] = matrix_rows(p.tau);
   nlohmann::json active = nlohmann::json::array();
-  for (size_t i = 0; i < p.active_kind.size(); ++i) {
-    if (p.active_kind[i] < 0) {
-      active.push_back(nullptr);
-    } else {
-      active.push_back({{"kind", kind_name(p.active_kind[i])}, {"joint", p.active_joint[i]}});
-    }
-  }
+  for (const auto& a : p.active) active.push_back(binding_json(a));
   j["active"] = std::move(active);
   return j;
 }
@@ -315,9 +359,9 @@ std::string profile_csv(const engine::SolveResult& r) {
       std::snprintf(buf, sizeof buf, ",%.17g", p.tau(static_cast<Eigen::Index>(i), c));
       out += buf;
     }
-    const int kind = i < p.active_kind.size() ? p.active_kind[i] : -1;
-    out += std::string(",") + kind_name(kind) + "," +
-           (kind >= 0 ? std::to_string(p.active_joint[i] + 1) : std::string()) + "\n";
+    const auto& a = i < p.active.size() ? p.active[i] : std::nullopt;
+    out += std::string(",") + (a ? engine::to_string(a->kind) : "none") + "," +
+           (a ? std::to_string(a->joint + 1) : std::string()) + "\n";
   }
   return out;
 }
@@ -385,18 +429,16 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
 
 engine::SolveResult solution_from_json(const nlohmann::json& s) {
   engine::SolveResult r;
-  const std::string status = s.at("status").get<std::string>();
-  for (auto st : {engine::SolveStatus::kOptimal, engine::SolveStatus::kInfeasible,
-                  engine::SolveStatus::kIterationLimit, engine::SolveStatus::kTimeLimit,
-                  engine::SolveStatus::kCancelled, engine::SolveStatus::kNumericalError}) {
-    if (status == engine::to_string(st)) r.status = st;
-  }
-  const std::string method = s.at("method").get<std::string>();
-  for (auto m : {engine::Method::kAuto, engine::Method::kReachability, engine::Method::kCollocation}) {
-    if (method == engine::to_string(m)) r.method = m;
-  }
+  r.status = from_name(kStatuses, s.at("status").get<std::string>())
+                 .value_or(engine::SolveStatus::kNumericalError);
+  r.method = from_name(kMethods, s.at("method").get<std::string>()).value_or(engine::Method::kAuto);
   r.traverse_time_s = s.at("traverse_time_s").get<double>();
-  if (s.contains("pure_time_s")) r.pure_time_s = s["pure_time_s"].get<double>();
+  if (s.contains("pure_time_s")) {
+    r.pure_time_s = s["pure_time_s"].get<double>();
+    r.pure_time_method = from_name(kMethods, s.value("pure_time_method", std::string()))
+                             .value_or(engine::Method::kAuto);
+  }
+  if (s.contains("max_limit_excess")) r.limit_check = limit_excess_from_json(s["max_limit_excess"]);
   r.message = s.value("message", "");
   r.stats.grid_points = s.value("grid_points", 0);
   r.stats.iterations = s.value("iterations", 0);
@@ -406,6 +448,12 @@ engine::SolveResult solution_from_json(const nlohmann::json& s) {
   r.profile.x = p.at("x").get<std::vector<double>>();
   r.profile.u = p.at("sddot").get<std::vector<double>>();
   r.profile.t = p.at("t").get<std::vector<double>>();
+  // Results stored before the representation was named have x linear between the nodes
+  // (docs/formats.md §6.3).
+  r.profile.linear_x = p.value("representation", std::string("linear_x")) == "linear_x";
+  if (p.contains("active") && p["active"].is_array()) {
+    for (const auto& a : p["active"]) r.profile.active.push_back(binding_from_json(a));
+  }
   if (p.contains("tau")) {
     const auto& rows = p["tau"];
     if (!rows.empty()) {

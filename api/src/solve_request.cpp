@@ -2,15 +2,12 @@
 
 #include <chrono>
 
-#include "optrack/engine/constraints.hpp"
+#include "optrack/engine/solve.hpp"
 
 namespace optrack::api {
 
 engine::Method resolved_method(const ProblemRequest& parsed) {
-  if (parsed.options.method != engine::Method::kAuto) return parsed.options.method;
-  const engine::PathConstraints rows(parsed.problem);
-  return (rows.has_viscous() || parsed.options.derivative_weight > 0) ? engine::Method::kCollocation
-                                                                     : engine::Method::kReachability;
+  return engine::resolve_method(parsed.problem, parsed.options);
 }
 
 SolveOutput solve_request(const nlohmann::json& request, const ProblemRequest& parsed,

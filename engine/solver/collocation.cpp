@@ -1,27 +1,33 @@
 // Radau IIA direct collocation of the time-optimal path-parameterisation problem, solved by
-// Ipopt 3.11 (METHODS.md §2, notes/theory.md §2). The transcription and its exact
-// derivatives live in radau_transcription.cpp; this file adapts it to Ipopt, builds the warm
-// start, serialises Ipopt lifecycles and turns the result into a SolveResult.
+// Ipopt 3.11 (docs/method.md §2.3-§2.5). The transcription and its exact derivatives live in
+// radau_transcription.cpp; this file adapts it to Ipopt, builds the warm start, serialises
+// Ipopt lifecycles and turns the result into a SolveResult.
 //
 // Choices (why):
 // - Grid: options.grid_points element boundaries (elements = grid_points - 1); default
 //   kDefaultGridPoints, see there.
 // - Objective: the exact time of the piecewise-linear x through all 3N+1 state nodes,
-//   sum 2 ds/(sqrt(x_a) + sqrt(x_b)), with x(0), x(1) as constants (theory §2.3 remedy 1):
+//   sum 2 ds/(sqrt(x_a) + sqrt(x_b)), with x(0), x(1) as constants (docs/method.md §2.3):
 //   Radau quadrature of 1/sqrt(x) would evaluate 1/sqrt(0) at s = 1.
 // - Viscous friction: exact, through w = sqrt(x) (see radau_transcription.hpp).
-// - Derivative weighting (paper §6.2): theory §2.5 option (b),
+// - Derivative weighting (paper §6.2, docs/method.md §2.5):
 //   rho * sum (u_{k+1} - u_k)^2 / ds_k over consecutive collocation points, across element
-//   boundaries; u is defined only at collocation points in Radau collocation, so this is
-//   the natural discrete rate, and it tends to rho * int u'^2 ds on any mesh.
-//   pure_time_s (rho > 0 only): reachability's time when reachability solved this very
-//   problem (no viscous friction; its midpoint rule is as accurate as the collocation, see
-//   kDefaultGridPoints, and it saves one Ipopt solve); otherwise the pure collocation
-//   problem is solved first on the same grid, and its solution warm-starts the weighted one.
-// - Warm start: reachability's profile interpolated onto the nodes; for viscous friction
-//   reachability of the same problem with d = 0; if it fails, a slow smooth profile.
-// - Reported times are always recomputed from the solution nodes with the segment formula,
-//   never read from Ipopt's objective (which also contains the weighting).
+//   boundaries. pure_time_s (rho > 0 only): reachability's time when reachability solved the
+//   problem (it takes every pure problem, and is as accurate; pure_time_method says so);
+//   otherwise the pure collocation problem is solved first on the same grid, and its
+//   solution warm-starts the weighted one.
+// - Warm start: reachability's profile interpolated onto the nodes; if it fails, a slow
+//   smooth profile.
+// - The served profile (docs/method.md §2.3, "Served representation"): the collocation's
+//   rows hold only at its collocation points, and its x is a cubic per element, not the
+//   served representation (u linear between nodes). The solution is converted by the nodal
+//   reachability passes on the collocation's state nodes and reachability's default graded
+//   grid, with x capped by the collocation's own x(s): the largest served profile under the
+//   collocation's that holds every row at every node. Where the collocation holds its rows between the points too, the two agree to
+//   O(h²); where it does not (chattering at bang-bang switches), the served profile is
+//   slower. Then the same dense check and refinement as reachability.
+// - Reported times are always those of the served profile, never Ipopt's objective (which
+//   also contains the weighting).
 // - Only an optimal solve (Solve_Succeeded / Solved_To_Acceptable_Level) fills the profile;
 //   every other outcome returns its status, Ipopt's text in stats.detail and an empty
 //   profile, because a non-converged interior-point iterate violates the torque limits.
@@ -30,6 +36,7 @@
 #include <IpTNLP.hpp>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -38,6 +45,7 @@
 #include <vector>
 
 #include "ipopt_guard.hpp"
+#include "nodal_reachability.hpp"
 #include "optrack/engine/constraints.hpp"
 #include "optrack/engine/solve.hpp"
 #include "radau_transcription.hpp"
@@ -85,10 +93,6 @@ std::vector<double> graded_mesh(int elements, int depth) {
   b[elements] = 1.0;
   return b;
 }
-
-// A row counts as active when its slack is within this fraction of its limit (theory §4.2
-// uses |tau|/tau_lim >= 0.999).
-constexpr double kActiveTolerance = 1e-3;
 
 // --- status mapping: the one place Ipopt's return codes become SolveStatus -------------
 
@@ -305,6 +309,26 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
       o.SetStringValue("jac_c_constant", "yes");
       o.SetStringValue("jac_d_constant", "yes");
     }
+    if (const char* e = std::getenv("OPTRACK_IPOPT_EXP")) {
+      std::string spec = e;
+      std::size_t pos = 0;
+      while (pos < spec.size()) {
+        const std::size_t comma = spec.find(',', pos);
+        const std::string item = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+        const std::size_t eq = item.find('=');
+        const std::string key = item.substr(0, eq), val = item.substr(eq + 1);
+        char* end = nullptr;
+        const double num = std::strtod(val.c_str(), &end);
+        if (end && *end == 0) {
+          if (val.find('.') != std::string::npos || val.find('e') != std::string::npos) o.SetNumericValue(key, num);
+          else o.SetIntegerValue(key, static_cast<int>(num));
+        } else {
+          o.SetStringValue(key, val);
+        }
+        if (comma == std::string::npos) break;
+        pos = comma + 1;
+      }
+    }
     // "" skips reading ./ipopt.opt: the options are exactly the ones above.
     run.status = app->Initialize(std::string());
     if (run.status == Ipopt::Solve_Succeeded) {
@@ -324,58 +348,22 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
 
 // --- warm start ---------------------------------------------------------------------------
 
-// The problem's model with d = 0: reachability cannot take the non-convex d*sqrt(x) term
-// (solve.hpp), so the warm start for a viscous problem is the friction-free optimum.
-// Only path_coefficients is affected; reachability works from the path rows.
-class WithoutViscousFriction final : public TorqueModel {
- public:
-  explicit WithoutViscousFriction(std::unique_ptr<TorqueModel> inner) : inner_(std::move(inner)) {}
-  int dof() const override { return inner_->dof(); }
-  Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                   const Eigen::VectorXd& qdd) const override {
-    return inner_->inverse_dynamics(q, qd, qdd);
-  }
-  void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
-                         const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override {
-    inner_->path_coefficients(q, fp, fpp, out);
-    out.d.setZero();
-  }
-  std::unique_ptr<TorqueModel> clone() const override {
-    return std::make_unique<WithoutViscousFriction>(inner_->clone());
-  }
-
- private:
-  std::unique_ptr<TorqueModel> inner_;
-};
-
 struct WarmStart {
   std::vector<double> s, x, u;  // a profile to interpolate (empty: use the slow fallback)
   SolveStatus reachability_status = SolveStatus::kNumericalError;
   double reachability_time_s = 0.0;
-  bool reachability_exact = false;  // reachability solved this very problem (no viscous term)
 };
 
-WarmStart reachability_warm_start(const Problem& problem, bool viscous,
-                                  const SolveOptions& options) {
+WarmStart reachability_warm_start(const Problem& problem, const SolveOptions& options) {
   SolveOptions ro = options;
   ro.method = Method::kReachability;
-  ro.grid_points = 0;  // reachability's own default grid; it is O(N m) and cheap
+  ro.grid_points = 0;  // reachability's own default grid; it is cheap
   ro.derivative_weight = 0.0;
   WarmStart ws;
-  SolveResult r;
-  if (viscous) {
-    const Problem dry{problem.path,
-                      std::make_unique<WithoutViscousFriction>(problem.model->clone()),
-                      problem.limits, problem.sdot_start, problem.sdot_end};
-    r = solve_reachability(dry, ro);
-  } else {
-    r = solve_reachability(problem, ro);
-    ws.reachability_exact = true;
-  }
+  SolveResult r = solve_reachability(problem, ro);
   ws.reachability_status = r.status;
   ws.reachability_time_s = r.traverse_time_s;
-  if (r.status == SolveStatus::kOptimal && r.profile.s.size() >= 2 &&
-      r.profile.x.size() == r.profile.s.size() && r.profile.u.size() == r.profile.s.size()) {
+  if (r.status == SolveStatus::kOptimal) {
     ws.s = std::move(r.profile.s);
     ws.x = std::move(r.profile.x);
     ws.u = std::move(r.profile.u);
@@ -424,58 +412,116 @@ void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, d
 
 // --- result -------------------------------------------------------------------------------
 
-// Profile on all state nodes; x(0), x(1) are the fixed constants, so they are exact.
-void fill_profile(const Problem& problem, const PathConstraints& constraints,
-                  const RadauTranscription& tr, const std::vector<double>& z, Profile& p) {
-  const int nodes = tr.num_nodes();
-  p.s.resize(nodes);
-  p.x.resize(nodes);
-  p.u.resize(nodes);
-  p.t.resize(nodes);
-  p.active_joint.assign(nodes, -1);
-  p.active_kind.assign(nodes, -1);
-  for (int n = 0; n < nodes; ++n) {
-    p.s[n] = tr.node_s(n);
-    // honor_original_bounds (3.11 default) keeps x >= 0; the max only guards a -0.0.
-    p.x[n] = std::max(0.0, tr.node_x(z.data(), n));
-    p.u[n] = n == 0 ? tr.start_u(z.data()) : z[tr.u_index(n - 1)];
+// The collocation's x(s): per element the cubic through its four state nodes (its start, the
+// two interior Radau points and its end), clamped at 0. The cap of the served profile.
+class CollocationCurve {
+ public:
+  CollocationCurve(const RadauTranscription& tr, const std::vector<double>& z)
+      : boundaries_(tr.elements() + 1), x_(tr.num_nodes()) {
+    for (int e = 0; e <= tr.elements(); ++e) boundaries_[e] = tr.node_s(3 * e);
+    for (int n = 0; n < tr.num_nodes(); ++n) x_[n] = std::max(0.0, tr.node_x(z.data(), n));
   }
-  p.t[0] = 0.0;
-  for (int n = 1; n < nodes; ++n) {
-    p.t[n] = p.t[n - 1] + internal::segment_duration(p.s[n] - p.s[n - 1], p.x[n - 1], p.x[n]);
-  }
-  if (problem.model) {
-    p.tau.resize(nodes, problem.model->dof());
-    Eigen::VectorXd tau;
-    for (int n = 0; n < nodes; ++n) {
-      constraints.torque(p.s[n], p.x[n], p.u[n], tau);
-      p.tau.row(n) = tau.transpose();
-    }
-  } else {
-    p.tau.resize(0, 0);
-  }
-  ConstraintRows rows;
-  for (int n = 0; n < nodes; ++n) {
-    constraints.evaluate(p.s[n], rows);
-    const double w = std::sqrt(p.x[n]);
-    double best = kActiveTolerance;
-    for (int r = 0; r < constraints.rows(); ++r) {
-      const double v = rows.a[r] * p.u[n] + rows.b[r] * p.x[n] + rows.d[r] * w;
-      const double lo = rows.lower[r], up = rows.upper[r];
-      const bool has_lo = std::isfinite(lo) && std::abs(lo) < 1e19;
-      const bool has_up = std::isfinite(up) && std::abs(up) < 1e19;
-      double scale = std::max(has_lo ? std::abs(lo) : 0.0, has_up ? std::abs(up) : 0.0);
-      if (!(scale > 0.0)) scale = 1.0;
-      double slack = std::numeric_limits<double>::infinity();
-      if (has_lo) slack = std::min(slack, (v - lo) / scale);
-      if (has_up) slack = std::min(slack, (up - v) / scale);
-      if (slack <= best) {
-        best = slack;
-        p.active_joint[n] = constraints.joint(r);
-        p.active_kind[n] = static_cast<int>(constraints.kind(r));
+  double operator()(double s) const {
+    const auto it = std::upper_bound(boundaries_.begin(), boundaries_.end(), s);
+    const int e = std::clamp(static_cast<int>(it - boundaries_.begin()) - 1, 0,
+                             static_cast<int>(boundaries_.size()) - 2);
+    const double h = boundaries_[e + 1] - boundaries_[e];
+    const double t = (s - boundaries_[e]) / h;
+    const auto& tau = internal::radau_nodes();
+    double x = 0.0;
+    for (int j = 0; j < 4; ++j) {
+      double l = 1.0;
+      for (int k = 0; k < 4; ++k) {
+        if (k != j) l *= (t - tau[k]) / (tau[j] - tau[k]);
       }
+      x += l * x_[3 * e + j];
+    }
+    return std::max(x, 0.0);
+  }
+  // The served profile's grid: the collocation's state nodes and reachability's default graded
+  // grid (the served representation needs the finer grid for reachability's accuracy).
+  static std::vector<double> serving_grid(const RadauTranscription& tr) {
+    std::vector<double> s = internal::graded_grid(internal::kReachabilityDefaultGrid);
+    for (int n = 0; n < tr.num_nodes(); ++n) s.push_back(tr.node_s(n));
+    std::sort(s.begin(), s.end());
+    std::vector<double> out;
+    out.reserve(s.size());
+    for (double v : s) {
+      if (out.empty() || v - out.back() > 1e-9) out.push_back(v);
+    }
+    out.back() = 1.0;
+    return out;
+  }
+
+ private:
+  std::vector<double> boundaries_;
+  std::vector<double> x_;
+};
+
+// The collocation solution in the served representation (see the top of this file).
+void serve(const Problem& problem, const PathConstraints& constraints,
+           const RadauTranscription& tr, const std::vector<double>& z, SolveResult& result) {
+  const CollocationCurve curve(tr, z);
+  internal::NodalGrid grid(constraints, CollocationCurve::serving_grid(tr),
+                           problem.sdot_start * problem.sdot_start,
+                           problem.sdot_end * problem.sdot_end,
+                           [curve](double s) { return curve(s); });
+  const std::string ipopt = result.stats.detail;
+  internal::solve_and_check(problem, grid, "served on the collocation's nodes", result);
+  const double own = tr.segment_time(z.data());
+  result.stats.detail = ipopt + "; " + result.stats.detail + "; collocation's own time " +
+                        std::to_string(own) + " s";
+}
+
+// Zero-inertia points (docs/method.md §2.4, "Mesh"): where a torque or acceleration row's u
+// coefficient a_k(s) changes sign the row bounds x alone, and a collocation polynomial across
+// such a point dips below the optimum on the element before it (measured on R1: the served
+// profile 1.1e-4 above the exact time with the point an element boundary, 1.7e-4 without).
+// So the nearest interior boundary moves onto each root, and boundaries half an element before
+// and after it are added (R1 3.5e-5, R2 2.2e-5; R1 has 11 such points). Roots are bisected on
+// the rows' own a_k.
+std::vector<double> with_zero_inertia_boundaries(const PathConstraints& c, std::vector<double> b) {
+  ConstraintRows r0, r1, rm;
+  std::vector<double> roots;
+  for (std::size_t e = 0; e + 1 < b.size(); ++e) {
+    c.evaluate(b[e], r0);
+    c.evaluate(b[e + 1], r1);
+    for (int k = 0; k < c.rows(); ++k) {
+      if (c.kind(k) == RowKind::kVelocity || !(r0.a[k] * r1.a[k] < 0.0)) continue;
+      double lo = b[e], hi = b[e + 1], f_lo = r0.a[k];
+      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        c.evaluate(mid, rm);
+        if ((rm.a[k] < 0.0) == (f_lo < 0.0)) {
+          lo = mid;
+          f_lo = rm.a[k];
+        } else {
+          hi = mid;
+        }
+      }
+      roots.push_back(0.5 * (lo + hi));
     }
   }
+  std::vector<double> extra;
+  for (double r : roots) {
+    const auto it = std::lower_bound(b.begin() + 1, b.end() - 1, r);
+    std::size_t i = static_cast<std::size_t>(it - b.begin());
+    if (i > 1 && r - b[i - 1] < b[i] - r) --i;
+    if (i < 1 || i + 1 >= b.size()) continue;
+    const double h = 0.5 * (b[i + 1] - b[i - 1]);
+    b[i] = r;
+    extra.push_back(r - 0.5 * h);
+    extra.push_back(r + 0.5 * h);
+  }
+  for (double e : extra) {
+    if (e > 0.0 && e < 1.0) b.push_back(e);
+  }
+  std::sort(b.begin(), b.end());
+  b.erase(std::unique(b.begin(), b.end(), [](double x, double y) { return y - x < 1e-9; }),
+          b.end());
+  b.front() = 0.0;
+  b.back() = 1.0;
+  return b;
 }
 
 void validate(const Problem& problem, const SolveOptions& options) {
@@ -526,6 +572,8 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   spec.derivative_weight = 0.0;
   const int depth = std::min(kMaxGradingDepth, spec.elements / 16);
   spec.boundaries = graded_mesh(spec.elements, depth);
+  spec.boundaries = with_zero_inertia_boundaries(constraints, spec.boundaries);
+  spec.elements = static_cast<int>(spec.boundaries.size()) - 1;
   const RadauTranscription pure(constraints, spec);
   if (pure.trivially_infeasible()) {
     result.status = SolveStatus::kInfeasible;
@@ -534,10 +582,9 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     return result;
   }
 
-  const WarmStart ws = reachability_warm_start(problem, constraints.has_viscous(), options);
+  const WarmStart ws = reachability_warm_start(problem, options);
   const bool weighted = options.derivative_weight > 0.0;
-  const bool reachability_pure =
-      ws.reachability_exact && ws.reachability_status == SolveStatus::kOptimal;
+  const bool reachability_pure = ws.reachability_status == SolveStatus::kOptimal;
   // Where pure_time_s comes from: see the top of this file.
   const bool pure_solve = !weighted || !reachability_pure;
 
@@ -559,9 +606,11 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
         first.z.empty() ? SolveStatus::kNumericalError : map_status(first.status);
     if (pure_solve && first_status == SolveStatus::kOptimal) {
       result.pure_time_s = pure.segment_time(first.z.data());
+      result.pure_time_method = Method::kCollocation;
       z0 = first.z;
     } else if (reachability_pure) {
       result.pure_time_s = ws.reachability_time_s;
+      result.pure_time_method = Method::kReachability;
     }
     const double budget = options.max_cpu_time_s - first.cpu_time_s;
     // A cancelled or timed-out pure solve ends here; any other failure of it still leaves
@@ -596,9 +645,8 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   }
   double objective = 0.0;
   final_tr->objective(final_run->z.data(), objective);
+  serve(problem, constraints, *final_tr, final_run->z, result);
   result.stats.objective = objective;
-  fill_profile(problem, constraints, *final_tr, final_run->z, result.profile);
-  result.traverse_time_s = result.profile.t.back();
   return result;
 }
 

@@ -1,5 +1,5 @@
-// Path constraints as rows  lower <= a u + b x + d sqrt(x) <= upper  (METHODS.md §2,
-// theory.md §0 and §2.1). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
+// Path constraints as rows  lower <= a u + b x + d sqrt(x) <= upper  (docs/method.md §1.3,
+// §1.4). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
 //   torque:       tau = a u + b x + c + d sdot, a = M f', b = M f'' + C f', d = F_v f'
 //                 (from the model), bounds tau_min - c <= a u + b x + d sqrt(x) <= tau_max - c;
 //   velocity:     qd_i^2 = f_i'^2 x <= (v_i * velocity_scale)^2  (a = 0, b = f'^2);
@@ -100,7 +100,7 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
     }
   }
 
-  // Viscous friction makes the torque rows non-linear in x (d sqrt(x), theory.md §3.1).
+  // Viscous friction makes the torque rows non-linear in x (d sqrt(x), docs/method.md §1.4).
   // The model is a black box, so probe it at every path knot; solvers also check d at
   // every point they evaluate, so a model whose d vanishes exactly at the knots only is
   // still caught there.
@@ -117,6 +117,30 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
 }
 
 void PathConstraints::evaluate(double s, ConstraintRows& out) const {
+  fill(s, out, true);
+}
+
+void PathConstraints::evaluate_kinematic(double s, ConstraintRows& out) const {
+  fill(s, out, false);
+}
+
+void PathConstraints::evaluate_at_rest(double s, ConstraintRows& out) const {
+  fill(s, out, true);
+  if (torque_rows_ == 0) return;
+  const int dof = problem_.path.dof();
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(dof);
+  const Eigen::VectorXd c0 = problem_.model->inverse_dynamics(out.point.q, zero, zero);
+  const Eigen::VectorXd a0 = problem_.model->inverse_dynamics(out.point.q, zero, out.point.d1) - c0;
+  for (int r = 0; r < rows(); ++r) {
+    if (kind_[r] != RowKind::kTorque) continue;
+    const int j = joint_[r];
+    out.a[r] = a0[j];
+    out.lower[r] = limit_lower_[r] - c0[j];
+    out.upper[r] = limit_upper_[r] - c0[j];
+  }
+}
+
+void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) const {
   const int n = rows();
   if (out.a.size() != n) {
     out.a.resize(n);
@@ -128,13 +152,18 @@ void PathConstraints::evaluate(double s, ConstraintRows& out) const {
   problem_.path.evaluate(s, out.point);
   const Eigen::VectorXd& fp = out.point.d1;
   const Eigen::VectorXd& fpp = out.point.d2;
-  if (torque_rows_ > 0) {
+  if (torque_rows_ > 0 && with_torque) {
     problem_.model->path_coefficients(out.point.q, fp, fpp, out.torque);
   }
   for (int r = 0; r < n; ++r) {
     const int j = joint_[r];
     switch (kind_[r]) {
       case RowKind::kTorque:
+        if (!with_torque) {
+          out.a[r] = out.b[r] = out.d[r] = out.lower[r] = out.upper[r] =
+              std::numeric_limits<double>::quiet_NaN();
+          break;
+        }
         out.a[r] = out.torque.a[j];
         out.b[r] = out.torque.b[j];
         out.d[r] = out.torque.d[j];

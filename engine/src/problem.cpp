@@ -11,8 +11,18 @@ const char* to_string(SolveStatus status) {
     case SolveStatus::kTimeLimit: return "time_limit";
     case SolveStatus::kCancelled: return "cancelled";
     case SolveStatus::kNumericalError: return "numerical_error";
+    case SolveStatus::kUnsupported: return "unsupported";
   }
   return "numerical_error";
+}
+
+const char* to_string(RowKind kind) {
+  switch (kind) {
+    case RowKind::kTorque: return "torque";
+    case RowKind::kVelocity: return "velocity";
+    case RowKind::kAcceleration: return "acceleration";
+  }
+  return "torque";
 }
 
 const char* to_string(Method method) {

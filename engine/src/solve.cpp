@@ -1,4 +1,4 @@
-// Solver dispatch and time sampling of a speed profile (METHODS.md §2, "Result").
+// Solver dispatch and time sampling of a speed profile (docs/method.md §2.6).
 #include "optrack/engine/solve.hpp"
 
 #include <algorithm>
@@ -6,22 +6,22 @@
 #include <stdexcept>
 #include <string>
 
-#include "optrack/engine/constraints.hpp"
+#include "optrack/engine/speed_profile.hpp"
 
 namespace optrack::engine {
 
+Method resolve_method(const Problem& /*problem*/, const SolveOptions& options) {
+  if (options.method != Method::kAuto) return options.method;
+  // Reachability takes every row, viscous friction included (§2.2); only derivative weighting
+  // (paper §6.2) needs the NLP.
+  return options.derivative_weight > 0.0 ? Method::kCollocation : Method::kReachability;
+}
+
 SolveResult solve(const Problem& problem, const SolveOptions& options,
                   const ProgressFn& progress) {
-  Method method = options.method;
-  if (method == Method::kAuto) {
-    // Reachability is exact (to O(1/N^2)) only for rows linear in (u, x): viscous friction
-    // (d sqrt(x), non-convex, theory.md §3.1) and derivative weighting (paper §6.2) need
-    // the NLP.
-    const bool viscous = PathConstraints(problem).has_viscous();
-    method = (viscous || options.derivative_weight > 0.0) ? Method::kCollocation
-                                                          : Method::kReachability;
+  if (resolve_method(problem, options) == Method::kReachability) {
+    return solve_reachability(problem, options);
   }
-  if (method == Method::kReachability) return solve_reachability(problem, options);
   return solve_collocation(problem, options, progress);
 }
 
@@ -30,8 +30,9 @@ Trajectory sample_trajectory(const Problem& problem, const Profile& profile, dou
     throw std::invalid_argument("dt: must be finite and > 0");
   }
   const std::size_t nodes = profile.s.size();
-  if (nodes < 2 || profile.x.size() != nodes || profile.t.size() != nodes) {
-    throw std::invalid_argument("profile: s, x and t must have the same size >= 2");
+  if (nodes < 2 || profile.x.size() != nodes || profile.u.size() != nodes ||
+      profile.t.size() != nodes) {
+    throw std::invalid_argument("profile: s, x, u and t must have the same size >= 2");
   }
   const double total = profile.t.back();
   if (!std::isfinite(total) || !(total > 0.0)) {
@@ -58,23 +59,13 @@ Trajectory sample_trajectory(const Problem& problem, const Profile& profile, dou
     traj.t[static_cast<std::size_t>(k)] = t;
     // Segment with t_seg <= t < t_{seg+1}; times increase, so the search moves forward.
     while (seg + 2 < nodes && profile.t[seg + 1] <= t) ++seg;
-    const double s0 = profile.s[seg], s1 = profile.s[seg + 1];
-    const double x0 = std::max(profile.x[seg], 0.0), x1 = std::max(profile.x[seg + 1], 0.0);
-    // Exact kinematics of the segment: x linear in s, i.e. constant u = (x1 - x0) / (2 h)
-    // (x' = 2u), so sdot(tau) = sqrt(x0) + u tau and s(tau) = s0 + sqrt(x0) tau + u tau^2 / 2.
-    const double u = (x1 - x0) / (2.0 * (s1 - s0));
-    const double tau = std::max(t - profile.t[seg], 0.0);
-    double s_t, sdot;
-    if (k + 1 == count) {
-      s_t = profile.s.back();
-      sdot = std::sqrt(std::max(profile.x.back(), 0.0));
-    } else {
-      sdot = std::max(std::sqrt(x0) + u * tau, 0.0);
-      s_t = std::clamp(s0 + std::sqrt(x0) * tau + 0.5 * u * tau * tau, s0, s1);
-    }
-    problem.path.evaluate(s_t, p);
-    qd = p.d1 * sdot;
-    qdd = p.d1 * u + p.d2 * (sdot * sdot);
+    const ProfileSegment segment = segment_of(profile, seg);
+    // The exact motion of the served representation (speed_profile.hpp): s̈ linear in s.
+    const SegmentState st = (k + 1 == count) ? state_at(segment, segment.h)
+                                             : state_after(segment, t - segment.t0);
+    problem.path.evaluate(segment.s0 + st.sigma, p);
+    qd = p.d1 * st.sdot;
+    qdd = p.d1 * st.sddot + p.d2 * (st.sdot * st.sdot);
     traj.q.row(k) = p.q.transpose();
     traj.qd.row(k) = qd.transpose();
     traj.qdd.row(k) = qdd.transpose();

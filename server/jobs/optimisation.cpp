@@ -42,6 +42,8 @@ JobOutcome outcome_from_solution(const nlohmann::json& full) {
     o.error_json = problem_text(422, "infeasible", "No feasible speed profile", msg);
   } else if (status == "iteration_limit" || status == "time_limit") {
     o.error_json = problem_text(422, status, "Solver limit reached", msg);
+  } else if (status == "unsupported") {
+    o.error_json = problem_text(422, "unsupported", "The method cannot take this problem", msg);
   } else {
     o.error_json = problem_text(422, "solver_failed", "The solver did not converge", msg);
   }

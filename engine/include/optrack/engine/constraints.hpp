@@ -2,7 +2,7 @@
 // Path constraints as rows  lower_k <= a_k u + b_k x + d_k sqrt(x) <= upper_k,
 // u = sddot, x = sdot^2, evaluated at any s. d_k is non-zero only for torque rows with
 // viscous friction (the non-convex term). Torque rows come first (one per joint), then
-// velocity rows, then acceleration rows, for the limits that are present.
+// velocity rows, then acceleration rows, for the limits that are present (docs/method.md §1.4).
 #include <Eigen/Core>
 #include <vector>
 
@@ -29,11 +29,19 @@ class PathConstraints {
   int joint(int row) const { return joint_[row]; }
   /// Fills rows at path coordinate s (allocation-free after the first call on `out`).
   void evaluate(double s, ConstraintRows& out) const;
+  /// The rows at rest (ṡ = 0): as evaluate(), but the torque rows take c and a from the
+  /// model's inverse dynamics at zero joint velocity, c = ID(f, 0, 0), a = ID(f, 0, f') - c,
+  /// where Coulomb friction (sign(0) = 0) vanishes. A node at rest is held to both forms
+  /// (docs/method.md §2.2).
+  void evaluate_at_rest(double s, ConstraintRows& out) const;
+  /// Only the velocity and acceleration rows (no model call); torque rows are left unset.
+  void evaluate_kinematic(double s, ConstraintRows& out) const;
   /// Joint torques tau(s) for given x = sdot^2 and u = sddot (needs a model).
   void torque(double s, double x, double u, Eigen::VectorXd& tau) const;
   bool has_viscous() const { return has_viscous_; }
 
  private:
+  void fill(double s, ConstraintRows& out, bool with_torque) const;
   const Problem& problem_;
   std::vector<RowKind> kind_;
   std::vector<int> joint_;

@@ -1,7 +1,8 @@
 #pragma once
-// The time-optimal path-parameterisation problem and its solution (METHODS.md §2).
+// The time-optimal path-parameterisation problem and its solution (docs/method.md §2).
 #include <Eigen/Core>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -50,24 +51,47 @@ enum class SolveStatus {
   kTimeLimit,
   kCancelled,
   kNumericalError,
+  kUnsupported,      ///< the method cannot take this problem (SolveResult::message says why)
 };
 const char* to_string(SolveStatus status);
 const char* to_string(Method method);
 
 /// Kind of constraint row (see constraints.hpp).
 enum class RowKind { kTorque, kVelocity, kAcceleration };
+/// Wire name of a row kind: "torque", "velocity", "acceleration".
+const char* to_string(RowKind kind);
 
-/// The speed profile on the solution grid (state nodes in increasing s).
+/// A limit row of one joint: the row that binds at a node, or the one with the largest excess.
+struct BindingRow {
+  RowKind kind = RowKind::kTorque;
+  int joint = 0;  ///< 0-based
+};
+
+/// The speed profile on the solution grid (nodes in increasing s), in the representation that
+/// is served (docs/method.md §1.2): s̈ = u is linear in s between nodes, so x = ṡ² is quadratic,
+/// x_{i+1} = x_i + h_i (u_i + u_{i+1}); speed_profile.hpp evaluates it.
 struct Profile {
   std::vector<double> s;      ///< path coordinate of each node
   std::vector<double> x;      ///< sdot^2 [1/s^2], >= 0
-  std::vector<double> u;      ///< sddot [1/s^2] at each node (piecewise data interpolated)
+  std::vector<double> u;      ///< sddot [1/s^2] at each node
   std::vector<double> t;      ///< time at each node [s], t[0] = 0
   Eigen::MatrixXd tau;        ///< nodes x dof, joint torque [N m] (empty without a model)
-  /// Per node: index of the most active constraint row (see PathConstraints), -1 if none
-  /// within tolerance. Kind and joint of that row in active_kind / active_joint.
-  std::vector<int> active_joint;
-  std::vector<int> active_kind;  ///< static_cast<int>(RowKind), -1 if none
+  /// Per node: the most active limit row, if one is within the solver's tolerance of its limit.
+  std::vector<std::optional<BindingRow>> active;
+  /// Profiles stored before the representation above (docs/formats.md §6.3): x linear between
+  /// nodes, u the interval's constant. Read back for old results only.
+  bool linear_x = false;
+};
+
+/// The largest limit excess of a profile, found by re-evaluating it densely (limit_check.hpp):
+/// relative to the limit, <= 0 when every limit holds.
+struct LimitExcess {
+  double relative = -std::numeric_limits<double>::infinity();  ///< worst (value - limit) / |limit|
+  std::optional<BindingRow> row;  ///< the limit of the worst point (none without limits)
+  double s = 0.0;                 ///< where: path coordinate
+  double t = 0.0;                 ///< and time [s]
+  double at_nodes = -std::numeric_limits<double>::infinity();  ///< worst excess at the nodes alone
+  int points = 0;                 ///< points evaluated
 };
 
 struct SolverStats {
@@ -83,7 +107,10 @@ struct SolveResult {
   Method method = Method::kAuto;  ///< the method that produced the profile
   double traverse_time_s = 0.0;   ///< recomputed exactly from the profile
   std::optional<double> pure_time_s;  ///< pure time-optimal time when weighting is on
+  Method pure_time_method = Method::kAuto;  ///< the method that computed pure_time_s
   Profile profile;
+  /// The profile's own check (optimal results): the dense re-evaluation of limit_check.hpp.
+  std::optional<LimitExcess> limit_check;
   SolverStats stats;
 };
 

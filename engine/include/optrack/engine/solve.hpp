@@ -5,20 +5,25 @@
 
 namespace optrack::engine {
 
-/// TOPP-RA-style reachability analysis with midpoint constraint placement (O(1/N^2)).
-/// Handles torque (viscous friction excluded: d must be zero), velocity and acceleration rows.
+/// Reachability analysis with every row at the nodes and s̈ linear between them (O(1/N^2),
+/// docs/method.md §2.2). Handles every row, viscous friction included; a derivative weight is
+/// the status kUnsupported. The result carries its dense limit check (limit_check.hpp).
 SolveResult solve_reachability(const Problem& problem, const SolveOptions& options);
 
 /// Radau IIA (3 points) direct collocation on Ipopt, warm-started from reachability.
 SolveResult solve_collocation(const Problem& problem, const SolveOptions& options,
                               const ProgressFn& progress = {});
 
-/// kAuto: reachability when it is exact for the problem (no viscous friction, no weighting),
-/// collocation otherwise.
+/// The method kAuto stands for: reachability unless a derivative weight is given.
+Method resolve_method(const Problem& problem, const SolveOptions& options);
+
+/// Solves with resolve_method(problem, options).
 SolveResult solve(const Problem& problem, const SolveOptions& options,
                   const ProgressFn& progress = {});
 
-/// Time-sampled trajectory at period dt.
+/// Time-sampled trajectory at period dt: samples at k dt and one at the traverse time, each the
+/// exact motion of the served representation (speed_profile.hpp), with q = f(s), q̇ = f' ṡ,
+/// q̈ = f' s̈ + f'' ṡ² and τ = inverse_dynamics(q, q̇, q̈).
 struct Trajectory {
   std::vector<double> t;   ///< [s]
   Eigen::MatrixXd q, qd, qdd, tau;  ///< samples x dof

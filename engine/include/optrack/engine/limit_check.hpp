@@ -1,0 +1,27 @@
+#pragma once
+// The check every result carries (docs/method.md §2.7): a dense re-evaluation of the served
+// profile against the problem's limits, independent of the solvers. At every node and at
+// equally spaced points inside every interval it takes the state (s, ṡ, s̈) from the served
+// representation (speed_profile.hpp), forms q = f(s), q̇ = f'ṡ, q̈ = f'u + f''ṡ² from the path
+// and τ = inverse_dynamics(q, q̇, q̈) from the model, and compares them with problem.limits
+// (scales applied) -- never with a solver's constraint rows.
+#include <vector>
+
+#include "optrack/engine/problem.hpp"
+
+namespace optrack::engine {
+
+struct LimitCheckOptions {
+  /// Evaluation points per interval: its nodes and per_interval - 1 equally spaced inside.
+  int per_interval = 4;
+};
+
+/// The worst relative excess over all limits (LimitExcess). Where the worst sampled value of
+/// an interval lies inside it, the vertex of the parabola through it and its neighbours is
+/// evaluated too. interval_excess (optional) receives each interval's worst excess, nodes
+/// included. Throws std::invalid_argument for a malformed profile.
+LimitExcess check_limits(const Problem& problem, const Profile& profile,
+                         const LimitCheckOptions& options = {},
+                         std::vector<double>* interval_excess = nullptr);
+
+}  // namespace optrack::engine

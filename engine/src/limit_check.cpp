@@ -1,0 +1,154 @@
+// Dense limit check of a served profile (docs/method.md §2.7). Only the path, the model's
+// inverse dynamics and the limits are used, so a solver's rows, tolerances or internal
+// representation cannot hide an excess.
+#include "optrack/engine/limit_check.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "optrack/engine/path.hpp"
+#include "optrack/engine/speed_profile.hpp"
+
+namespace optrack::engine {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Scale a limit's excess is measured in: the limit's magnitude, else the half range.
+double limit_scale(double limit, double other) {
+  if (std::abs(limit) > 0.0) return std::abs(limit);
+  const double half = std::isfinite(other) ? 0.5 * std::abs(limit - other) : 0.0;
+  return half > 0.0 ? half : 1.0;
+}
+
+// The limits of one problem, with the scales applied, and the excess at one state.
+class Evaluator {
+ public:
+  explicit Evaluator(const Problem& problem) : problem_(problem) {
+    const Limits& lim = problem.limits;
+    const int n = problem.path.dof();
+    if (lim.velocity) velocity_ = *lim.velocity * lim.velocity_scale;
+    if (lim.acceleration) acceleration_ = *lim.acceleration * lim.acceleration_scale;
+    if (lim.torque_min || lim.torque_max) {
+      if (!problem.model) throw std::invalid_argument("torque limits without a torque model");
+      tau_lo_ = lim.torque_min ? *lim.torque_min : Eigen::VectorXd::Constant(n, -kInf);
+      tau_hi_ = lim.torque_max ? *lim.torque_max : Eigen::VectorXd::Constant(n, kInf);
+    }
+    qd_.resize(n);
+    qdd_.resize(n);
+  }
+
+  // Worst relative excess at path coordinate s with speed sdot and acceleration sddot.
+  double excess(double s, double sdot, double sddot, BindingRow& row) {
+    problem_.path.evaluate(s, point_);
+    qd_ = point_.d1 * sdot;
+    qdd_ = point_.d1 * sddot + point_.d2 * (sdot * sdot);
+    double worst = -kInf;
+    auto take = [&](double e, RowKind kind, int joint) {
+      if (e > worst) {
+        worst = e;
+        row = {kind, joint};
+      }
+    };
+    for (Eigen::Index j = 0; j < velocity_.size(); ++j) {
+      take(std::abs(qd_[j]) / velocity_[j] - 1.0, RowKind::kVelocity, static_cast<int>(j));
+    }
+    for (Eigen::Index j = 0; j < acceleration_.size(); ++j) {
+      take(std::abs(qdd_[j]) / acceleration_[j] - 1.0, RowKind::kAcceleration,
+           static_cast<int>(j));
+    }
+    if (tau_hi_.size() > 0) {
+      const Eigen::VectorXd tau = problem_.model->inverse_dynamics(point_.q, qd_, qdd_);
+      for (Eigen::Index j = 0; j < tau.size(); ++j) {
+        const int jj = static_cast<int>(j);
+        if (std::isfinite(tau_hi_[j])) {
+          take((tau[j] - tau_hi_[j]) / limit_scale(tau_hi_[j], tau_lo_[j]), RowKind::kTorque, jj);
+        }
+        if (std::isfinite(tau_lo_[j])) {
+          take((tau_lo_[j] - tau[j]) / limit_scale(tau_lo_[j], tau_hi_[j]), RowKind::kTorque, jj);
+        }
+      }
+    }
+    return worst;
+  }
+
+ private:
+  const Problem& problem_;
+  Eigen::VectorXd velocity_, acceleration_, tau_lo_, tau_hi_;
+  PathPoint point_;
+  Eigen::VectorXd qd_, qdd_;
+};
+
+void check_profile(const Profile& p) {
+  const std::size_t n = p.s.size();
+  if (n < 2 || p.x.size() != n || p.u.size() != n) {
+    throw std::invalid_argument("profile: s, x and u must have the same size >= 2");
+  }
+}
+
+}  // namespace
+
+LimitExcess check_limits(const Problem& problem, const Profile& profile,
+                         const LimitCheckOptions& options, std::vector<double>* interval_excess) {
+  check_profile(profile);
+  if (options.per_interval < 1) throw std::invalid_argument("per_interval: must be >= 1");
+  Evaluator eval(problem);
+  const int k_max = options.per_interval;
+  const std::size_t intervals = profile.s.size() - 1;
+  if (interval_excess) interval_excess->assign(intervals, -kInf);
+  LimitExcess out;
+  std::vector<double> value(static_cast<std::size_t>(k_max) + 1);
+  std::vector<double> sigma(value.size());
+  BindingRow row;
+  auto record = [&](double e, const ProfileSegment& seg, double sg, bool node) {
+    ++out.points;
+    if (node) out.at_nodes = std::max(out.at_nodes, e);
+    if (e > out.relative) {
+      out.relative = e;
+      out.row = row;
+      out.s = seg.s0 + sg;
+      out.t = seg.t0 + elapsed_time(seg, sg);
+    }
+  };
+  // Node 0 first; every interval then evaluates its inside points and its end node, and
+  // hands the end node's value on as the next interval's start.
+  {
+    const ProfileSegment seg = segment_of(profile, 0);
+    const SegmentState st = state_at(seg, 0.0);
+    value[0] = eval.excess(seg.s0, st.sdot, st.sddot, row);
+    record(value[0], seg, 0.0, true);
+  }
+  for (std::size_t i = 0; i < intervals; ++i) {
+    const ProfileSegment seg = segment_of(profile, i);
+    if (i > 0) value[0] = value[k_max];
+    int worst_k = 0;
+    for (int k = 1; k <= k_max; ++k) {
+      sigma[k] = seg.h * k / k_max;
+      const SegmentState st = state_at(seg, sigma[k]);
+      value[k] = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
+      record(value[k], seg, st.sigma, k == k_max);
+      if (value[k] > value[worst_k]) worst_k = k;
+    }
+    double worst = value[worst_k];
+    if (worst_k > 0 && worst_k < k_max && worst > -1e-2) {
+      // The parabola through the worst point and its neighbours peaks at
+      // sigma_k + (h/k_max) (v_{k+1} - v_{k-1}) / (2 (2 v_k - v_{k-1} - v_{k+1})).
+      const double vm = value[worst_k - 1], v0 = value[worst_k], vp = value[worst_k + 1];
+      const double curv = 2.0 * v0 - vm - vp;
+      if (curv > 0.0) {
+        const double offset = 0.5 * (vp - vm) / curv * (seg.h / k_max);
+        const SegmentState st = state_at(seg, sigma[worst_k] + offset);
+        const double e = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
+        record(e, seg, st.sigma, false);
+        worst = std::max(worst, e);
+      }
+    }
+    if (interval_excess) (*interval_excess)[i] = worst;
+  }
+  return out;
+}
+
+}  // namespace optrack::engine

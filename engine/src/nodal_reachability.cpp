@@ -1,0 +1,963 @@
+// Reachability analysis with the rows at the nodes and u linear between them (docs/method.md
+// §2.2; after TOPP-RA, Pham & Pham, IEEE T-RO 34(3), 2018, with a different discretisation).
+//
+// Variables. Node i has (x_i, u_i); interval i = [s_i, s_{i+1}] of length h_i has u linear and
+//     x(s_i + τ h_i) = (1-τ)² x_i + 2τ(1-τ) z_i + τ² x_{i+1},    z_i = x_i + h_i u_i,
+// a quadratic Bézier curve, exact for x' = 2u with x_{i+1} = x_i + h_i (u_i + u_{i+1}).
+// Hence x_{i+1} = z_i + h_i u_{i+1} and z_{i+1} = z_i + (h_i + h_{i+1}) u_{i+1}: node i+1's
+// rows are linear in the stage variables (z_i, u_{i+1}), as a u + b (z + h u) = (a + h b) u + b z.
+//
+// Sets. K_i is the set of z_i from which the end x_N = x_end can be reached within the rows;
+// K_{N-1} = x_end - h_{N-1} U_N with U_N the u allowed by node N's rows at x_end, and K_{i-1}
+// the projection onto z of {(u, z) : node i's rows, x_i >= 0, x_i <= cap, z + H u in K_i}
+// (H = h_{i-1} + h_i), a convex polygon, so an interval; Fourier-Motzkin elimination of u
+// computes it exactly (every pair of a lower and an upper bound on u gives one inequality in
+// z, by a positive combination that never divides by a row's u coefficient). Each K_i is
+// also bounded by 0 <= z_i (then x >= 0 on the whole interval) and by z_i <= the control point
+// of the maximum-velocity curve (below).
+//
+// Forward pass. From x_0, z_0 = x_0 + h_0 u_0 as large as node 0's rows and K_0 allow, then at
+// every node the largest u that keeps z in K. x_{i+1} = (h_{i+1} z_i + h_i z_{i+1}) / (h_i +
+// h_{i+1}) and x(s) are non-negative combinations of the z's and the nodal x's, so taking every
+// z as large as possible maximises x everywhere and minimises T = ∫ x^(-1/2) ds.
+//
+// Between nodes: the maximum-velocity curve. A row whose u coefficient vanishes bounds x alone
+// there: everywhere for velocity rows (f'² x <= v²), at zero-inertia points for torque and
+// acceleration rows (a_k(s) = 0). Imposed only at the nodes, such a bound lets the greedy pass
+// reflect z about it from node to node (z_{i+1} = 2 cap - z_i), a zig-zag of u as large as the
+// other rows allow, with x bulging over the bound between the nodes (measured before this
+// cap: 5.7e-3 of an acceleration limit of R1 at a zero-inertia point). So each control point
+// is also bounded by the maximum-velocity curve MVC(s) = max {x : some u meets every row at s}
+// at the interval's ends and midpoint: z_i <= 2 MVC(s_mid) - (MVC(s_i) + MVC(s_{i+1})) / 2, the
+// middle control point of the quadratic through those values (control_point_cap), which keeps
+// x(s) <= MVC(s) to O(h³) where x follows the curve and stops the zig-zag after one node. An
+// external cap (the collocation solution, §2.3) is imposed the same way.
+//
+// Viscous friction. The d sqrt(x) term is linearised at the previous pass's x̄_i,
+//     d sqrt(x) ≈ d (sqrt(x̄)/2 + x / (2 sqrt(x̄))),
+// exact at x = x̄, so at a fixed point the rows hold exactly at the nodes; the first pass drops
+// the term. The error of a pass is quadratic in x - x̄, and passes repeat until the
+// linearisation error of every row is below 1e-13 of its bound.
+//
+// Memory: all work arrays are sized once per solve, the per-point evaluations reuse one
+// ConstraintRows.
+#include "nodal_reachability.hpp"
+
+#include "optrack/engine/limit_check.hpp"
+#include "optrack/engine/speed_profile.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+
+namespace optrack::engine::internal {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Relative slack of the forward pass's u bounds. At z_i = max K_i the stage polygon is a single
+// vertex; rounding can put z a few ulps outside it, and a row with a tiny u coefficient would
+// then turn that rounding into a large spurious bound on u. Relaxing each row by 1e-11 of its
+// magnitude dominates the rounding (~1e-16) and costs at most that much of a violation.
+constexpr double kForwardRelax = 1e-11;
+// Normalised slack below which a row counts as binding (Profile::active).
+constexpr double kActiveTol = 1e-6;
+// Linearisation of d sqrt(x): passes stop when its error is below this fraction of the bound.
+constexpr double kLinearisationTol = 1e-13;
+constexpr int kMaxLinearisationPasses = 40;
+// Intervals next to a zero-inertia point are split into this many pieces (see
+// with_zero_inertia_points).
+constexpr int kZeroInertiaPieces = 8;
+
+// A half-plane p u + q z <= r in the stage variables.
+struct HalfPlane {
+  double p, q, r;
+};
+
+// A row of one stage in the stage variables: lo <= alpha u + beta z <= hi.
+struct StageRow {
+  double alpha, beta, lo, hi;
+};
+
+std::string format_double(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// Projects the polygon { (u, z) : p u + q z <= r for all half-planes } onto z.
+// Returns false if the polygon is empty beyond rounding.
+bool project(const std::vector<HalfPlane>& planes, std::vector<HalfPlane>& lower,
+             std::vector<HalfPlane>& upper, double& z_lo, double& z_hi) {
+  z_lo = -kInf;
+  z_hi = kInf;
+  lower.clear();
+  upper.clear();
+  for (const HalfPlane& h : planes) {
+    if (h.p > 0.0) {
+      upper.push_back(h);
+    } else if (h.p < 0.0) {
+      lower.push_back(h);
+    } else if (h.q > 0.0) {
+      z_hi = std::min(z_hi, h.r / h.q);
+    } else if (h.q < 0.0) {
+      z_lo = std::max(z_lo, h.r / h.q);
+    } else if (h.r < 0.0) {
+      return false;  // 0 <= r < 0 for every (u, z)
+    }
+  }
+  // u >= (r_j - q_j z) / p_j (p_j < 0) and u <= (r_k - q_k z) / p_k (p_k > 0) admit a u iff
+  //   (p_k q_j - p_j q_k) z <= p_k r_j - p_j r_k        (multiply by -p_j p_k > 0).
+  for (const HalfPlane& l : lower) {
+    for (const HalfPlane& g : upper) {
+      const double c = g.p * l.q - l.p * g.q;
+      const double d = g.p * l.r - l.p * g.r;
+      const double c_scale = std::abs(g.p * l.q) + std::abs(l.p * g.q);
+      if (std::abs(c) <= 1e-14 * c_scale) {
+        // Parallel in (u, z): a u-interval of constant width, empty iff d < 0.
+        if (d < -1e-12 * (std::abs(g.p * l.r) + std::abs(l.p * g.r))) return false;
+        continue;
+      }
+      if (c > 0.0) {
+        z_hi = std::min(z_hi, d / c);
+      } else {
+        z_lo = std::max(z_lo, d / c);
+      }
+    }
+  }
+  return true;
+}
+
+// The interval of u allowed by rows at a node whose x is fixed (the boundary nodes).
+bool u_interval(const std::vector<NodeRow>& rows, double x, double& lo, double& hi) {
+  lo = -kInf;
+  hi = kInf;
+  const double w = std::sqrt(x);
+  for (const NodeRow& r : rows) {
+    const double rest = r.b * x + r.d * w;
+    const double mag = std::abs(rest) + std::max(std::isfinite(r.lo) ? std::abs(r.lo) : 0.0,
+                                                 std::isfinite(r.hi) ? std::abs(r.hi) : 0.0);
+    const double slack = 1e-12 * mag;
+    if (r.a > 0.0) {
+      if (r.hi < kInf) hi = std::min(hi, (r.hi - rest + slack) / r.a);
+      if (r.lo > -kInf) lo = std::max(lo, (r.lo - rest - slack) / r.a);
+    } else if (r.a < 0.0) {
+      if (r.hi < kInf) lo = std::max(lo, (r.hi - rest + slack) / r.a);
+      if (r.lo > -kInf) hi = std::min(hi, (r.lo - rest - slack) / r.a);
+    } else if (rest > r.hi + slack || rest < r.lo - slack) {
+      return false;
+    }
+  }
+  return lo <= hi;
+}
+
+// Bound on an interval's control point from a cap's values at its ends and midpoint: the
+// middle control point of the quadratic through them, 2 cm - (c0 + c1) / 2, but never below
+// the smallest of the three. Where the cap is smooth on the scale of h (along a velocity-limited
+// arc) the first is the larger except within O(h²) of the cap's minimum; where it varies a lot
+// within the interval (near a pole of v²/f'² at f' = 0, where the joint is far from its limit)
+// the quadratic would be a poor and needlessly low bound, and the smallest value is taken.
+double control_point_cap(double c0, double cm, double c1) {
+  const double smallest = std::min({c0, cm, c1});
+  if (!std::isfinite(c0) || !std::isfinite(cm) || !std::isfinite(c1)) return smallest;
+  return std::max(2.0 * cm - 0.5 * (c0 + c1), smallest);
+}
+
+// A row with its d sqrt(x) term replaced by the tangent at sqrt(x̄) = w (dropped if w <= 0):
+// lo <= a u + b x <= hi (docs/method.md §2.2, "Viscous friction").
+NodeRow linearised(const NodeRow& r, double w) {
+  NodeRow out = r;
+  out.d = 0.0;
+  if (r.d != 0.0 && w > 0.0) {
+    out.b += r.d / (2.0 * w);
+    out.lo -= 0.5 * r.d * w;
+    out.hi -= 0.5 * r.d * w;
+  }
+  return out;
+}
+
+// The maximum-velocity curve at one point: the largest x >= 0 at which some u meets every row
+// (linear: d sqrt(x) replaced by its tangent at sqrt(x̄) = w, or dropped with w = 0); 0 if
+// none does, +inf if nothing bounds x.
+double max_velocity(const NodeRow* rows, int m, double w, std::vector<HalfPlane>& planes,
+                    std::vector<HalfPlane>& lower, std::vector<HalfPlane>& upper) {
+  planes.clear();
+  for (int k = 0; k < m; ++k) {
+    const NodeRow r = linearised(rows[k], w);
+    if (r.hi < kInf) planes.push_back({r.a, r.b, r.hi});
+    if (r.lo > -kInf) planes.push_back({-r.a, -r.b, -r.lo});
+  }
+  planes.push_back({0.0, -1.0, 0.0});  // x >= 0
+  double lo = 0.0, hi = 0.0;
+  if (!project(planes, lower, upper, lo, hi) || hi < std::max(lo, 0.0)) return 0.0;
+  return hi;
+}
+
+}  // namespace
+
+// --- the graded grid ------------------------------------------------------------------------
+
+// Grid. The segment time is exact for the quadratic x of an interval, but where x -> 0 (rest
+// at s = 0 and s = 1) the true x is curved, x = a t + b t² in the distance t to the end, and
+// 1/sqrt(x) amplifies the interpolation error there: on a uniform grid the intervals near each
+// end limit T to O(N^-1.5). Grading the grid towards both ends with h(s) ~ h sqrt(s / w)
+// restores O(N^-2) (docs/method.md §6.1). The map is s = phi(xi), xi uniform: phi' rises
+// linearly from 0 to c on [0, w], is c in the middle, and is mirrored at the other end;
+// c = 1/(1-w) keeps phi(1) = 1. w = 0.1 enlarges the interior spacing by 11 %.
+namespace {
+constexpr double kGradedWidth = 0.1;
+
+double graded(double xi) {  // phi(xi) for xi in [0, 1/2]
+  constexpr double w = kGradedWidth, c = 1.0 / (1.0 - kGradedWidth);
+  return xi <= w ? c * xi * xi / (2.0 * w) : c * (xi - 0.5 * w);
+}
+}  // namespace
+
+std::vector<double> graded_grid(int points) {
+  const int n = points - 1;
+  std::vector<double> s(static_cast<std::size_t>(n) + 1);
+  for (int i = 0; i <= n; ++i) {
+    const double xi = static_cast<double>(i) / n;
+    s[i] = xi <= 0.5 ? graded(xi) : 1.0 - graded(1.0 - xi);  // symmetric about s = 1/2
+  }
+  s[n] = 1.0;
+  return s;
+}
+
+// --- NodalGrid ------------------------------------------------------------------------------
+
+NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, double x_start,
+                     double x_end, SpeedCap cap)
+    : constraints_(constraints),
+      m_(constraints.rows()),
+      x_start_(x_start),
+      x_end_(x_end),
+      cap_(std::move(cap)) {
+  s_ = std::move(s);
+  rows_.resize(s_.size() * static_cast<std::size_t>(m_));
+  for (std::size_t i = 0; i < s_.size(); ++i) evaluate_node(s_[i], &rows_[i * m_]);
+  given_nodes_ = nodes();
+  rebuild(with_zero_inertia_points(s_));
+  zero_inertia_nodes_ = nodes() - given_nodes_;
+  auto rest = [&](double at, std::vector<NodeRow>& out) {
+    constraints_.evaluate_at_rest(at, scratch_);
+    out.resize(m_);
+    for (int k = 0; k < m_; ++k) {
+      out[k] = {scratch_.a[k], scratch_.b[k], 0.0, scratch_.lower[k], scratch_.upper[k]};
+    }
+  };
+  if (x_start_ == 0.0) rest(s_.front(), rest_start_);
+  if (x_end_ == 0.0) rest(s_.back(), rest_end_);
+}
+
+std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double>& s) {
+  // Zero-inertia points (docs/method.md §2.2, "Zero-inertia points"): where a torque or
+  // acceleration row's u coefficient a_k(s) changes sign, the row bounds x alone. In the stage
+  // variables node j's row has the u coefficient a_k + h_{j-1} b_k; near a root s* of a_k,
+  // a_k ≈ a'(s - s*) with b_k ≈ ρ a' (ρ ≈ 1 for rows of the form a = M f', b = M f'' + ...),
+  // so at a node on the side where (s_j - s*) ρ < 0 the coefficient is
+  //     a_k (1 - ρ h_{j-1} / |s_j - s*|),
+  // which vanishes at |s_j - s*| = ρ h_{j-1}: there the row stops bounding u_j, and the greedy
+  // pass zig-zags u with x over the row's bound between the nodes (measured 5.7e-3 of an
+  // acceleration limit of R1). So the root becomes a node (where the row is an exact bound on
+  // x) and the nodes on that side closer to it than 2 |ρ| h_{j-1} are removed, which keeps
+  // the coefficient at least half of a_k. Roots are found by regula falsi (Illinois).
+  struct Root {
+    double s, rho;
+  };
+  std::vector<Root> roots;
+  const int n = static_cast<int>(s.size());
+  for (int i = 0; i + 1 < n; ++i) {
+    for (int k = 0; k < m_; ++k) {
+      if (constraints_.kind(k) == RowKind::kVelocity) continue;
+      double lo = s[i], hi = s[i + 1];
+      double f_lo = row(i, k).a, f_hi = row(i + 1, k).a;
+      if (!(f_lo * f_hi < 0.0)) continue;
+      const double slope = (f_hi - f_lo) / (hi - lo);
+      int side = 0;
+      double mid = lo, b_mid = 0.5 * (row(i, k).b + row(i + 1, k).b);
+      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        if (constraints_.kind(k) == RowKind::kAcceleration) {
+          constraints_.evaluate_kinematic(mid, scratch_);
+        } else {
+          constraints_.evaluate(mid, scratch_);
+        }
+        const double f = scratch_.a[k];
+        b_mid = scratch_.b[k];
+        if (f == 0.0) break;
+        if ((f < 0.0) == (f_lo < 0.0)) {
+          lo = mid;
+          f_lo = f;
+          if (side == -1) f_hi *= 0.5;
+          side = -1;
+        } else {
+          hi = mid;
+          f_hi = f;
+          if (side == 1) f_lo *= 0.5;
+          side = 1;
+        }
+      }
+      if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, b_mid / slope});
+    }
+  }
+  if (roots.empty()) return s;
+  std::vector<double> out = s;
+  const int pieces = kZeroInertiaPieces;
+  for (const Root& r : roots) {
+    if (!(r.s > s.front() && r.s < s.back())) continue;
+    out.push_back(r.s);
+    const auto it = std::upper_bound(s.begin(), s.end(), r.s);
+    const std::size_t i = static_cast<std::size_t>(it - s.begin()) - 1;  // s[i] <= root < s[i+1]
+    // The interval of the root, split at the root, and its two neighbours into pieces each.
+    const double lo = i > 0 ? s[i - 1] : s[i];
+    const double hi = i + 2 < s.size() ? s[i + 2] : s[i + 1];
+    for (const auto& [a, b] : {std::pair{lo, s[i]}, std::pair{s[i], r.s}, std::pair{r.s, s[i + 1]},
+                               std::pair{s[i + 1], hi}}) {
+      for (int k = 1; k < pieces; ++k) out.push_back(a + (b - a) * k / pieces);
+    }
+  }
+  std::sort(out.begin(), out.end());
+  // Drop points closer than 1e-9 of the path to a neighbour (a root at a node).
+  std::vector<double> merged;
+  merged.reserve(out.size());
+  for (double v : out) {
+    if (merged.empty() || v - merged.back() > 1e-9) merged.push_back(v);
+  }
+  merged.back() = 1.0;
+  return merged;
+}
+
+void NodalGrid::rebuild(const std::vector<double>& s) {
+  // Nodes present before keep their rows, intervals that are unchanged their midpoint data.
+  std::vector<NodeRow> rows;
+  rows.reserve(s.size() * static_cast<std::size_t>(m_));
+  std::vector<int> old_index(s.size(), -1);
+  std::vector<NodeRow> fresh(m_);
+  for (std::size_t i = 0, j = 0; i < s.size(); ++i) {
+    while (j < s_.size() && s_[j] < s[i]) ++j;
+    if (j < s_.size() && s_[j] == s[i]) {
+      old_index[i] = static_cast<int>(j);
+      rows.insert(rows.end(), rows_.begin() + static_cast<std::ptrdiff_t>(j) * m_,
+                  rows_.begin() + static_cast<std::ptrdiff_t>(j + 1) * m_);
+    } else {
+      evaluate_node(s[i], fresh.data());
+      rows.insert(rows.end(), fresh.begin(), fresh.end());
+    }
+  }
+  std::vector<HalfPlane> planes, lower, upper;
+  planes.reserve(2 * static_cast<std::size_t>(m_) + 2);
+  lower.reserve(planes.capacity());
+  upper.reserve(planes.capacity());
+  std::vector<double> mvc_nodes(s.size()), mvc_mids(s.size() - 1);
+  const bool cached = mvc_nodes_.size() == s_.size();
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    mvc_nodes[i] = cached && old_index[i] >= 0 ? mvc_nodes_[old_index[i]]
+                                     : max_velocity(&rows[i * m_], m_, 0.0, planes, lower, upper);
+  }
+  std::vector<NodeRow> mids;
+  if (has_viscous_) mids.reserve((s.size() - 1) * static_cast<std::size_t>(m_));
+  for (std::size_t i = 0; i + 1 < s.size(); ++i) {
+    const int a = old_index[i], b = old_index[i + 1];
+    const bool kept = cached && a >= 0 && b == a + 1 && (!has_viscous_ || !mid_rows_.empty());
+    if (kept) {
+      mvc_mids[i] = mvc_mids_[a];
+      if (has_viscous_) {
+        mids.insert(mids.end(), mid_rows_.begin() + static_cast<std::ptrdiff_t>(a) * m_,
+                    mid_rows_.begin() + static_cast<std::ptrdiff_t>(a + 1) * m_);
+      }
+      continue;
+    }
+    evaluate_node(0.5 * (s[i] + s[i + 1]), fresh.data());
+    mvc_mids[i] = max_velocity(fresh.data(), m_, 0.0, planes, lower, upper);
+    if (has_viscous_) mids.insert(mids.end(), fresh.begin(), fresh.end());
+  }
+  s_ = s;
+  rows_ = std::move(rows);
+  mid_rows_ = std::move(mids);
+  mvc_nodes_ = std::move(mvc_nodes);
+  mvc_mids_ = std::move(mvc_mids);
+  update_caps();
+}
+
+void NodalGrid::evaluate_node(double s, NodeRow* out) {
+  constraints_.evaluate(s, scratch_);
+  for (int k = 0; k < m_; ++k) {
+    out[k] = {scratch_.a[k], scratch_.b[k], scratch_.d[k], scratch_.lower[k], scratch_.upper[k]};
+    has_viscous_ |= scratch_.d[k] != 0.0;
+    if (bad_row_.empty() && (!std::isfinite(scratch_.a[k]) || !std::isfinite(scratch_.b[k]) ||
+                             !std::isfinite(scratch_.d[k]) || std::isnan(scratch_.lower[k]) ||
+                             std::isnan(scratch_.upper[k]))) {
+      bad_row_ = "non-finite constraint coefficient (joint " +
+                 std::to_string(constraints_.joint(k)) + ", " + to_string(constraints_.kind(k)) +
+                 " row) at s = " + format_double(s);
+    }
+  }
+}
+
+void NodalGrid::update_caps() {
+  const int n = nodes();
+  x_cap_.assign(n, kInf);
+  z_cap_.assign(n - 1, kInf);
+  if (!cap_) return;
+  for (int i = 0; i < n; ++i) x_cap_[i] = cap_(s_[i]);
+  for (int i = 0; i + 1 < n; ++i) {
+    z_cap_[i] = control_point_cap(x_cap_[i], cap_(0.5 * (s_[i] + s_[i + 1])), x_cap_[i + 1]);
+  }
+}
+
+void NodalGrid::split(const std::vector<int>& pieces) {
+  std::vector<double> s;
+  s.reserve(2 * s_.size());
+  for (std::size_t i = 0; i < s_.size(); ++i) {
+    s.push_back(s_[i]);
+    if (i + 1 == s_.size()) break;
+    for (int k = 1; k < pieces[i]; ++k) s.push_back(s_[i] + (s_[i + 1] - s_[i]) * k / pieces[i]);
+  }
+  rebuild(s);
+}
+
+// --- the passes -----------------------------------------------------------------------------
+
+namespace {
+
+// Work arrays of the passes on a grid; reused over the refinements of one solve.
+struct Passes {
+  const NodalGrid& g;
+  int n = 0;  // last node index
+  int m = 0;
+  bool linearise = false;
+  std::vector<double> x_bar, w_bar;  // linearisation points of d sqrt(x) per node, their roots
+  std::vector<double> k_lo, k_hi;    // K_i on z_i, i = 0..n-1
+  std::vector<double> z_cap;         // per interval: the grid's cap and the MVC's (this pass)
+  std::vector<double> z, u, x;
+  std::vector<HalfPlane> planes, lower, upper;
+  std::vector<NodeRow> boundary_rows;
+  double u0_lo = 0.0, u0_hi = 0.0, un_lo = 0.0, un_hi = 0.0;
+  int failed_stage = -1;  // node whose stage was empty
+
+  explicit Passes(const NodalGrid& grid) : g(grid) {}
+
+  // Sizes the arrays for the grid as it is now (capacity is kept between refinements).
+  void reset() {
+    n = g.nodes() - 1;
+    m = g.rows();
+    linearise = false;
+    failed_stage = -1;
+    x_bar.assign(n + 1, 0.0);
+    w_bar.assign(n + 1, 0.0);
+    k_lo.resize(n);
+    k_hi.resize(n);
+    z_cap.resize(n);
+    z.resize(n);
+    u.resize(n + 1);
+    x.resize(n + 1);
+    planes.reserve(2 * static_cast<std::size_t>(m) + 6);
+    lower.reserve(planes.capacity());
+    upper.reserve(planes.capacity());
+  }
+
+  double h(int i) const { return g.s()[i + 1] - g.s()[i]; }
+
+  // Row k of node j (1 <= j < n) in the stage variables (u_j, z_{j-1}), with d sqrt(x)
+  // linearised at x_bar (after the first pass).
+  StageRow stage(int j, int k) const {
+    const NodeRow r = linearised(g.row(j, k), linearise ? w_bar[j] : 0.0);
+    return {r.a + h(j - 1) * r.b, r.b, r.lo, r.hi};
+  }
+
+  // Starts a pass: the linearisation points (none without) and, when asked, the control-point
+  // caps of the maximum-velocity curve. With viscous friction the curve is computed from the
+  // rows linearised at x̄, which is exact where it matters (where x̄ is on the curve); it is
+  // computed once per solve on a grid, with the first linearisation.
+  void prepare(bool with_linearisation, bool refresh_caps) {
+    linearise = with_linearisation;
+    for (int j = 0; j <= n; ++j) w_bar[j] = linearise ? std::sqrt(std::max(x_bar[j], 0.0)) : 0.0;
+    if (!refresh_caps) return;
+    if (!linearise) {
+      for (int i = 0; i < n; ++i) {
+        z_cap[i] = std::min(g.z_cap(i), control_point_cap(g.mvc_node(i), g.mvc_mid(i),
+                                                          g.mvc_node(i + 1)));
+      }
+      return;
+    }
+    double left = max_velocity(&g.row(0, 0), m, w_bar[0], planes, lower, upper);
+    for (int i = 0; i < n; ++i) {
+      const double right = max_velocity(&g.row(i + 1, 0), m, w_bar[i + 1], planes, lower, upper);
+      const double w_mid = std::sqrt(0.5 * (x_bar[i] + x_bar[i + 1]));
+      const NodeRow* mid = g.mid_rows(i);
+      const double centre =
+          mid ? max_velocity(mid, m, w_mid, planes, lower, upper) : g.mvc_mid(i);
+      z_cap[i] = std::min(g.z_cap(i), control_point_cap(left, centre, right));
+      left = right;
+    }
+  }
+
+  // Rows of a boundary node at its fixed x (and at rest if it is at rest).
+  bool boundary_u(int node, double xb, double& lo, double& hi) {
+    boundary_rows.assign(&g.row(node, 0), &g.row(node, 0) + m);
+    const auto& rest = g.rest_rows(node == n);
+    boundary_rows.insert(boundary_rows.end(), rest.begin(), rest.end());
+    return u_interval(boundary_rows, xb, lo, hi);
+  }
+
+  // K_{n-1} .. K_0. False if some K_i is empty (failed_stage says where).
+  bool backward() {
+    if (!boundary_u(n, g.x_end(), un_lo, un_hi) || !(g.x_end() <= g.x_cap(n))) {
+      failed_stage = n;
+      return false;
+    }
+    const double hn = h(n - 1);
+    k_lo[n - 1] = std::max(0.0, g.x_end() - hn * un_hi);
+    k_hi[n - 1] = std::min(z_cap[n - 1], g.x_end() - hn * un_lo);
+    if (!(k_lo[n - 1] <= k_hi[n - 1])) {
+      failed_stage = n;
+      return false;
+    }
+    double z_scale = std::max({g.x_end(), g.x_start(), std::isfinite(k_hi[n - 1]) ? k_hi[n - 1] : 0.0});
+    for (int j = n - 1; j >= 1; --j) {
+      const double hj = h(j - 1), big_h = h(j - 1) + h(j);
+      planes.clear();
+      for (int k = 0; k < m; ++k) {
+        const StageRow r = stage(j, k);
+        if (r.hi < kInf) planes.push_back({r.alpha, r.beta, r.hi});
+        if (r.lo > -kInf) planes.push_back({-r.alpha, -r.beta, -r.lo});
+      }
+      planes.push_back({-hj, -1.0, 0.0});                    // x_j >= 0
+      if (g.x_cap(j) < kInf) planes.push_back({hj, 1.0, g.x_cap(j)});
+      if (k_hi[j] < kInf) planes.push_back({big_h, 1.0, k_hi[j]});  // z_j <= max K_j
+      planes.push_back({-big_h, -1.0, -k_lo[j]});            // z_j >= min K_j
+      double lo = 0.0, hi = 0.0;
+      bool ok = project(planes, lower, upper, lo, hi);
+      lo = std::max(lo, 0.0);
+      hi = std::min(hi, z_cap[j - 1]);
+      if (ok && lo > hi) {
+        // Rounding can make a one-point set look empty; accept a gap of ~1e-12 relative.
+        const double tol = 1e-12 * std::max(std::abs(lo), std::abs(hi)) + 1e-15 * z_scale;
+        if (lo - hi <= tol) {
+          lo = hi = std::max(0.5 * (lo + hi), 0.0);
+        } else {
+          ok = false;
+        }
+      }
+      if (!ok) {
+        failed_stage = j;
+        return false;
+      }
+      k_lo[j - 1] = lo;
+      k_hi[j - 1] = hi;
+      if (std::isfinite(hi)) z_scale = std::max(z_scale, hi);
+    }
+    return true;
+  }
+
+  // The greedy pass. Returns false if the start speed is outside what can reach the end
+  // (start_excess > 0: too fast, < 0: too slow), or true with z, u, x filled.
+  bool forward(double& start_excess, bool& unbounded) {
+    unbounded = false;
+    start_excess = 0.0;
+    const double xs = g.x_start();
+    const double h0 = h(0);
+    if (!boundary_u(0, xs, u0_lo, u0_hi)) {
+      start_excess = -1.0;
+      return false;
+    }
+    const double z_lo = std::max(k_lo[0], xs + h0 * u0_lo);
+    double z0 = std::min(k_hi[0], xs + h0 * u0_hi);
+    if (!std::isfinite(z0)) {
+      unbounded = true;
+      return false;
+    }
+    const double tol = 1e-12 * std::max(std::abs(z0), std::abs(z_lo)) + 1e-300;
+    if (z0 < z_lo - tol) {
+      start_excess = xs + h0 * u0_lo > k_hi[0] ? 1.0 : -1.0;
+      return false;
+    }
+    z0 = std::max(z0, z_lo);
+    x[0] = xs;
+    z[0] = z0;
+    u[0] = (z0 - xs) / h0;
+    for (int j = 1; j < n; ++j) {
+      const double hj = h(j - 1), big_h = h(j - 1) + h(j);
+      const double zp = z[j - 1];
+      double u_hi = (k_hi[j] - zp) / big_h;
+      if (g.x_cap(j) < kInf) u_hi = std::min(u_hi, (g.x_cap(j) - zp) / hj);
+      for (int k = 0; k < m; ++k) {
+        const StageRow r = stage(j, k);
+        if (r.alpha > 0.0 && r.hi < kInf) {
+          const double num = r.hi - r.beta * zp;
+          u_hi = std::min(u_hi, (num + kForwardRelax * (std::abs(r.hi) + std::abs(r.beta * zp))) /
+                                    r.alpha);
+        } else if (r.alpha < 0.0 && r.lo > -kInf) {
+          const double num = r.lo - r.beta * zp;
+          u_hi = std::min(u_hi, (num - kForwardRelax * (std::abs(r.lo) + std::abs(r.beta * zp))) /
+                                    r.alpha);
+        }
+      }
+      if (!std::isfinite(u_hi)) {
+        unbounded = true;
+        failed_stage = j;
+        return false;
+      }
+      // z_j in K_j exactly; u follows from z so that the recursion holds exactly.
+      const double zj = std::clamp(zp + big_h * u_hi, k_lo[j], k_hi[j]);
+      u[j] = (zj - zp) / big_h;
+      z[j] = zj;
+      x[j] = std::max(zp + hj * u[j], 0.0);
+    }
+    x[n] = g.x_end();
+    u[n] = (g.x_end() - z[n - 1]) / h(n - 1);
+    return true;
+  }
+
+  // Largest error of the linearised d sqrt(x) against the true term, relative to the bounds.
+  double linearisation_error() const {
+    double worst = 0.0;
+    for (int j = 1; j < n; ++j) {
+      const double w = std::sqrt(x[j]), wb = std::sqrt(std::max(x_bar[j], 0.0));
+      if (!(wb > 0.0)) continue;
+      const double gap = (w - wb) * (w - wb) / (2.0 * wb);  // tangent - sqrt(x) >= 0
+      for (int k = 0; k < m; ++k) {
+        const NodeRow& r = g.row(j, k);
+        if (r.d == 0.0) continue;
+        const double scale = std::max({std::abs(r.lo) < kInf ? std::abs(r.lo) : 0.0,
+                                       std::abs(r.hi) < kInf ? std::abs(r.hi) : 0.0, 1e-300});
+        worst = std::max(worst, std::abs(r.d) * gap / scale);
+      }
+    }
+    return worst;
+  }
+};
+
+// Normalised violation of a row at (u, x): > 0 outside the bounds. slack: normalised distance
+// to the nearest bound (for Profile::active).
+double row_violation(const NodeRow& r, double u, double x, double& slack) {
+  const double v = r.a * u + r.b * x + r.d * std::sqrt(x);
+  const double mag = std::abs(r.a * u) + std::abs(r.b * x) + std::abs(r.d * std::sqrt(x));
+  double scale;
+  if (r.hi < kInf && r.lo > -kInf) {
+    scale = 0.5 * (r.hi - r.lo);
+  } else if (r.hi < kInf) {
+    scale = std::abs(r.hi);
+  } else if (r.lo > -kInf) {
+    scale = std::abs(r.lo);
+  } else {
+    slack = kInf;
+    return -kInf;
+  }
+  if (!(scale > 0.0)) scale = std::max(mag, 1e-300);
+  slack = std::min(r.hi - v, v - r.lo) / scale;
+  return -slack * scale / std::max(scale, mag);
+}
+
+// Excess of the worst row over its limits at rest (u = 0, x = 0) at node i: > 0 means a static
+// torque outside its limits (e.g. gravity above a torque limit). Row index in `row`, or -1.
+double rest_excess(const NodalGrid& g, int i, int& row) {
+  row = -1;
+  double worst = 0.0;
+  for (int k = 0; k < g.rows(); ++k) {
+    const NodeRow& r = g.row(i, k);
+    const double excess = std::max(r.lo, -r.hi);
+    if (excess > worst) {
+      worst = excess;
+      row = k;
+    }
+  }
+  return worst;
+}
+
+// Reason for an infeasibility found at node `from`: no profile gets from there to the end,
+// so the obstacle lies at or after `from`. The usual obstacle is a stretch where rest is not
+// admissible (static torque outside the limits) that cannot be passed with momentum either;
+// name its joint and its extent in s.
+std::string explain_infeasible(const Problem& problem, const NodalGrid& g, int from,
+                               const std::string& fallback) {
+  const PathConstraints& constraints = g.constraints();
+  const int n = g.nodes();
+  const auto& s = g.s();
+  int first = -1, row = -1;
+  for (int i = std::max(from, 0); i < n && first < 0; ++i) {
+    if (rest_excess(g, i, row) > 0.0) first = i;
+  }
+  for (int i = std::min(from, n) - 1; i >= 0 && first < 0; --i) {
+    if (rest_excess(g, i, row) > 0.0) first = i;
+  }
+  if (first < 0) return fallback;
+  const int joint = constraints.joint(row);
+  const RowKind kind = constraints.kind(row);
+  int last = first;
+  for (int i = first + 1; i < n; ++i) {
+    int r = -1;
+    if (rest_excess(g, i, r) <= 0.0 || constraints.joint(r) != joint) break;
+    last = i;
+  }
+  std::string msg = "infeasible: joint " + std::to_string(joint) +
+                    " (0-based) cannot be held at rest within its " + to_string(kind) +
+                    " limits on s in [" + format_double(s[first]) + ", " +
+                    format_double(s[last]) + "]";
+  if (kind == RowKind::kTorque) {
+    double c_worst = 0.0, excess_worst = -1.0;
+    ConstraintRows ev;
+    for (int i = first; i <= last; ++i) {
+      constraints.evaluate(s[i], ev);
+      const double ex = std::max(ev.lower[row], -ev.upper[row]);
+      if (ex > excess_worst) {
+        excess_worst = ex;
+        c_worst = ev.torque.c[joint];
+      }
+    }
+    const auto& lim = problem.limits;
+    msg += " (static torque up to " + format_double(c_worst) + " N m";
+    if (lim.torque_max && c_worst > (*lim.torque_max)[joint]) {
+      msg += ", torque_max " + format_double((*lim.torque_max)[joint]) + " N m)";
+    } else if (lim.torque_min && c_worst < (*lim.torque_min)[joint]) {
+      msg += ", torque_min " + format_double((*lim.torque_min)[joint]) + " N m)";
+    } else {
+      msg += ")";
+    }
+  }
+  msg += ", and no speed profile from the boundary conditions gets through";
+  return msg;
+}
+
+NodalOutcome failure(SolveStatus status, std::string message) {
+  NodalOutcome out;
+  out.status = status;
+  out.message = std::move(message);
+  return out;
+}
+
+// One backward and forward pass; an outcome only if it failed.
+std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
+  const NodalGrid& g = p.g;
+  const auto& s = g.s();
+  if (!p.backward()) {
+    if (p.failed_stage == p.n) {
+      return failure(SolveStatus::kInfeasible,
+                     "infeasible: sdot_end = " + format_double(problem.sdot_end) +
+                         " is outside the limits at s = 1 or cannot be reached from the "
+                         "node before it");
+    }
+    return failure(SolveStatus::kInfeasible,
+                   explain_infeasible(problem, g, p.failed_stage,
+                                      "infeasible: no admissible speed at s = " +
+                                          format_double(s[p.failed_stage]) +
+                                          " that can still reach the end of the path within "
+                                          "the limits"));
+  }
+  double start_excess = 0.0;
+  bool unbounded = false;
+  if (!p.forward(start_excess, unbounded)) {
+    if (unbounded) {
+      return failure(SolveStatus::kNumericalError,
+                     "unbounded: no limit bounds the path speed at s = " +
+                         format_double(s[std::max(p.failed_stage, 0)]));
+    }
+    if (start_excess > 0.0) {
+      return failure(SolveStatus::kInfeasible,
+                     "infeasible: sdot_start = " + format_double(problem.sdot_start) +
+                         " is too fast; at most about " +
+                         format_double(std::sqrt(std::max(p.k_hi[0], 0.0))) +
+                         " can be brought to the end of the path within the limits");
+    }
+    return failure(SolveStatus::kInfeasible,
+                   explain_infeasible(problem, g, 0,
+                                      "infeasible: sdot_start = " +
+                                          format_double(problem.sdot_start) +
+                                          " is too slow or outside the limits at s = 0"));
+  }
+  return std::nullopt;
+}
+
+
+NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm) {
+  const NodalGrid& g = p.g;
+  if (!g.bad_row().empty()) return failure(SolveStatus::kNumericalError, g.bad_row());
+  if (g.nodes() < 3) throw std::invalid_argument("grid: needs at least 3 nodes");
+  p.reset();
+  int passes = 0;
+  // The first pass drops d sqrt(x), unless a profile on a coarser grid gives x̄.
+  bool linearised = false;
+  if (g.has_viscous() && warm != nullptr && warm->s.size() >= 2) {
+    std::size_t seg = 0;
+    for (int j = 0; j <= p.n; ++j) {
+      const double at = g.s()[j];
+      while (seg + 2 < warm->s.size() && warm->s[seg + 1] <= at) ++seg;
+      const ProfileSegment sg = segment_of(*warm, seg);
+      p.x_bar[j] = state_at(sg, at - sg.s0).x;
+    }
+    linearised = true;
+  }
+  p.prepare(linearised, true);
+  bool caps_linearised = linearised;
+  for (;;) {
+    ++passes;
+    if (auto failed = run_passes(problem, p)) return *failed;
+    if (!g.has_viscous()) break;
+    if (linearised && p.linearisation_error() <= kLinearisationTol) break;
+    if (passes >= kMaxLinearisationPasses) {
+      return failure(SolveStatus::kNumericalError,
+                     "reachability: the viscous-friction linearisation did not converge in " +
+                         std::to_string(passes) + " passes (error " +
+                         format_double(p.linearisation_error()) + ")");
+    }
+    p.x_bar = p.x;
+    linearised = true;
+    p.prepare(true, !caps_linearised);
+    caps_linearised = true;
+  }
+
+  NodalOutcome out;
+  out.linearisation_passes = passes;
+  Profile& prof = out.profile;
+  prof.s = g.s();
+  prof.x = p.x;
+  prof.u = p.u;
+  if (!fill_times(prof)) {
+    std::size_t i = 0;
+    while (i + 2 < prof.s.size() && prof.t[i + 1] > 0.0) ++i;
+    return failure(SolveStatus::kInfeasible,
+                   "infeasible: the speed must be zero near s = " + format_double(prof.s[i]) +
+                       ", the traverse time is infinite");
+  }
+  // Violation (true rows, exact sqrt) and binding row at every node.
+  prof.active.assign(prof.s.size(), std::nullopt);
+  const PathConstraints& c = g.constraints();
+  for (int i = 0; i <= p.n; ++i) {
+    double best = kInf;
+    int best_k = -1;
+    auto visit = [&](const NodeRow& r, int k) {
+      double slack = 0.0;
+      out.node_violation = std::max(out.node_violation, row_violation(r, p.u[i], p.x[i], slack));
+      if (slack < best) {
+        best = slack;
+        best_k = k;
+      }
+    };
+    for (int k = 0; k < g.rows(); ++k) visit(g.row(i, k), k);
+    if (i == 0 || i == p.n) {
+      const auto& rest = g.rest_rows(i == p.n);
+      for (int k = 0; k < static_cast<int>(rest.size()); ++k) visit(rest[k], k);
+    }
+    if (best_k >= 0 && best <= kActiveTol) prof.active[i] = BindingRow{c.kind(best_k), c.joint(best_k)};
+  }
+  out.status = SolveStatus::kOptimal;
+  return out;
+}
+
+}  // namespace
+
+NodalOutcome solve_on_grid(const Problem& problem, const NodalGrid& grid) {
+  Passes p(grid);
+  return solve_passes(problem, p, nullptr);
+}
+
+}  // namespace optrack::engine::internal
+
+namespace optrack::engine::internal {
+namespace {
+
+// What a result guarantees (docs/method.md §2.7): the rows at the nodes to 1e-9 of their
+// bounds, and every limit on the dense check to 1e-3 of the limit.
+constexpr double kNodeTolerance = 1e-9;
+constexpr double kSampleTolerance = 1e-3;
+// Intervals whose dense check exceeds this are halved; the margin to kSampleTolerance covers
+// what the check's evaluation points can miss between them.
+constexpr double kRefineExcess = 5e-4;
+constexpr int kMaxRefinements = 8;
+constexpr int kMaxPieces = 64;
+
+std::string excess_text(const LimitExcess& e) {
+  std::string where = e.row ? std::string(to_string(e.row->kind)) + " limit of joint " +
+                                  std::to_string(e.row->joint) + " (0-based)"
+                            : std::string("a limit");
+  return format_double(e.relative) + " of the " + where + " at s = " + format_double(e.s) +
+         ", t = " + format_double(e.t) + " s";
+}
+
+void fill_torques(const Problem& problem, Profile& prof) {
+  if (!problem.model) {
+    prof.tau.resize(0, 0);
+    return;
+  }
+  const auto nodes = static_cast<Eigen::Index>(prof.s.size());
+  prof.tau.resize(nodes, problem.path.dof());
+  PathPoint pt;
+  for (Eigen::Index i = 0; i < nodes; ++i) {
+    problem.path.evaluate(prof.s[i], pt);
+    const double sdot = std::sqrt(std::max(prof.x[i], 0.0));
+    const Eigen::VectorXd qd = pt.d1 * sdot;
+    const Eigen::VectorXd qdd = pt.d1 * prof.u[i] + pt.d2 * (sdot * sdot);
+    prof.tau.row(i) = problem.model->inverse_dynamics(pt.q, qd, qdd).transpose();
+  }
+}
+
+}  // namespace
+
+void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
+                     SolveResult& result) {
+  const int initial = grid.nodes();
+  int refinements = 0;
+  std::vector<double> interval_excess;
+  NodalOutcome out;
+  LimitExcess check;
+  Passes passes(grid);
+  for (;;) {
+    out = solve_passes(problem, passes, out.profile.s.empty() ? nullptr : &out.profile);
+    if (out.status != SolveStatus::kOptimal) {
+      result.status = out.status;
+      result.message = out.message;
+      return;
+    }
+    check = check_limits(problem, out.profile, {}, &interval_excess);
+    if (check.relative <= kRefineExcess || refinements == kMaxRefinements) break;
+    // The excess of an interval is O(h) where it is not O(h²) (bang-bang switches, zero-
+    // inertia points, docs/method.md §2.7): split it into enough pieces to bring it to half
+    // the target at once, its neighbours (where the switch may move) in two.
+    std::vector<int> flags(interval_excess.size(), 1);
+    for (std::size_t i = 0; i < interval_excess.size(); ++i) {
+      if (interval_excess[i] <= kRefineExcess) continue;
+      const double ratio = 2.0 * interval_excess[i] / kRefineExcess;
+      const int pieces = ratio >= kMaxPieces ? kMaxPieces : std::max(2, static_cast<int>(std::ceil(ratio)));
+      flags[i] = std::max(flags[i], pieces);
+      if (i > 0) flags[i - 1] = std::max(flags[i - 1], 2);
+      if (i + 1 < flags.size()) flags[i + 1] = std::max(flags[i + 1], 2);
+    }
+    grid.split(flags);
+    ++refinements;
+  }
+  result.profile = std::move(out.profile);
+  fill_torques(problem, result.profile);
+  result.limit_check = check;
+  result.traverse_time_s = result.profile.t.back();
+  result.stats.objective = result.traverse_time_s;
+  result.stats.detail = label + ", " + std::to_string(grid.nodes()) + " nodes (" +
+                        std::to_string(grid.given_nodes()) + " given, " +
+                        std::to_string(grid.zero_inertia_nodes()) + " at zero-inertia points, " +
+                        std::to_string(grid.nodes() - initial) + " in " +
+                        std::to_string(refinements) + " refinements)";
+  if (out.linearisation_passes > 1) {
+    result.stats.detail +=
+        ", viscous friction in " + std::to_string(out.linearisation_passes) + " passes";
+  }
+  result.stats.detail += "; max limit excess " + format_double(check.relative) + " (nodes " +
+                         format_double(check.at_nodes) + ")";
+  if (out.node_violation > kNodeTolerance || check.at_nodes > kNodeTolerance) {
+    result.status = SolveStatus::kNumericalError;
+    result.message = "the profile's nodes exceed the limits by " + excess_text(check) +
+                     " (row violation " + format_double(out.node_violation) + ")";
+    return;
+  }
+  if (check.relative > kSampleTolerance) {
+    result.status = SolveStatus::kNumericalError;
+    result.message = "between its nodes the profile exceeds the limits by " + excess_text(check) +
+                     " after " + std::to_string(refinements) + " refinements";
+    return;
+  }
+  result.status = SolveStatus::kOptimal;
+}
+
+}  // namespace optrack::engine::internal

@@ -1,0 +1,120 @@
+#pragma once
+// Reachability analysis with every row imposed at the nodes (docs/method.md §2.2): u = s̈
+// linear in s between nodes, x = ṡ² quadratic, rows lower <= a u + b x + d sqrt(x) <= upper
+// at every node on that node's (u_i, x_i). The stage variable is the interval's middle
+// Bézier control point z_i = x_i + h_i u_i (x on [s_i, s_{i+1}] is the quadratic Bézier curve
+// with control points x_i, z_i, x_{i+1}), so that node i+1's rows are linear in
+// (z_i, u_{i+1}) and z_{i+1} = z_i + (h_i + h_{i+1}) u_{i+1}: a one-dimensional reachability
+// problem, solved exactly by Fourier-Motzkin projection per stage.
+//
+// Used by solve_reachability (which chooses and refines the grid) and by the collocation
+// solver, which caps x by its own solution to serve it in this representation (§2.3).
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "optrack/engine/constraints.hpp"
+#include "optrack/engine/problem.hpp"
+
+namespace optrack::engine::internal {
+
+/// Default grid of reachability (points = intervals + 1).
+constexpr int kReachabilityDefaultGrid = 2000;
+
+/// `points` nodes on [0, 1], spacing ∝ sqrt(distance) over the first and last 10 % of the path
+/// (docs/method.md §2.2, "Grid").
+std::vector<double> graded_grid(int points);
+
+/// One row at one node in the node's own variables: lo <= a u + b x + d sqrt(x) <= hi.
+struct NodeRow {
+  double a = 0.0, b = 0.0, d = 0.0, lo = 0.0, hi = 0.0;
+};
+
+/// An upper bound x <= cap(s) on the whole profile (+inf where there is none).
+using SpeedCap = std::function<double(double s)>;
+
+/// The grid and everything the passes need that depends on s only: the rows at every node and
+/// interval midpoint (evaluated once; refining evaluates only the new points), the rest rows
+/// of boundary nodes at rest, and an external cap on x at the nodes and control points.
+class NodalGrid {
+ public:
+  NodalGrid(const PathConstraints& constraints, std::vector<double> s, double x_start,
+            double x_end, SpeedCap cap = {});
+  /// Splits interval i into pieces[i] equal intervals (1: unchanged).
+  void split(const std::vector<int>& pieces);
+
+  const PathConstraints& constraints() const { return constraints_; }
+  const std::vector<double>& s() const { return s_; }
+  int nodes() const { return static_cast<int>(s_.size()); }
+  int rows() const { return m_; }
+  const NodeRow& row(int node, int k) const { return rows_[static_cast<std::size_t>(node) * m_ + k]; }
+  /// The rows at the midpoint of an interval (for the maximum-velocity curve between nodes);
+  /// kept only for rows with viscous friction, whose curve depends on the linearisation.
+  const NodeRow* mid_rows(int interval) const {
+    return mid_rows_.empty() ? nullptr : &mid_rows_[static_cast<std::size_t>(interval) * m_];
+  }
+  /// The maximum-velocity curve without the d sqrt(x) terms, at a node and an interval's
+  /// midpoint (docs/method.md §2.2).
+  double mvc_node(int node) const { return mvc_nodes_[node]; }
+  double mvc_mid(int interval) const { return mvc_mids_[interval]; }
+  /// Rows at rest (ṡ = 0) of the first / last node when its speed is zero, else empty.
+  const std::vector<NodeRow>& rest_rows(bool end) const { return end ? rest_end_ : rest_start_; }
+  double x_cap(int node) const { return x_cap_[node]; }
+  /// Bound on an interval's control point from the external cap (+inf without one).
+  double z_cap(int interval) const { return z_cap_[interval]; }
+  /// Nodes given to the constructor, and nodes it added at zero-inertia points.
+  int given_nodes() const { return given_nodes_; }
+  int zero_inertia_nodes() const { return zero_inertia_nodes_; }
+  double x_start() const { return x_start_; }
+  double x_end() const { return x_end_; }
+  bool has_viscous() const { return has_viscous_; }
+  /// First non-finite row coefficient, as a message (empty if none).
+  const std::string& bad_row() const { return bad_row_; }
+
+ private:
+  void evaluate_node(double s, NodeRow* out);
+  std::vector<double> with_zero_inertia_points(const std::vector<double>& s);
+  /// Moves to the nodes s, evaluating only new points.
+  void rebuild(const std::vector<double>& s);
+  void update_caps();
+
+  const PathConstraints& constraints_;
+  std::vector<double> s_;
+  int m_;
+  double x_start_, x_end_;
+  SpeedCap cap_;
+  std::vector<NodeRow> rows_, mid_rows_;
+  std::vector<double> mvc_nodes_, mvc_mids_;
+  std::vector<NodeRow> rest_start_, rest_end_;
+  std::vector<double> x_cap_, z_cap_;
+  bool has_viscous_ = false;
+  int given_nodes_ = 0, zero_inertia_nodes_ = 0;
+  std::string bad_row_;
+  ConstraintRows scratch_;
+};
+
+struct NodalOutcome {
+  SolveStatus status = SolveStatus::kNumericalError;
+  std::string message;
+  Profile profile;              ///< s, x, u, t and active (no torques) when optimal
+  int linearisation_passes = 0; ///< passes of the viscous-friction linearisation (1 without)
+  double node_violation = 0.0;  ///< largest normalised violation of the true rows at the nodes
+};
+
+/// Backward and forward passes on the grid. Rows with a d sqrt(x) term are linearised at the
+/// previous pass's x (the first pass drops the term) until the nodal rows hold exactly.
+NodalOutcome solve_on_grid(const Problem& problem, const NodalGrid& grid);
+
+}  // namespace optrack::engine::internal
+
+namespace optrack::engine::internal {
+
+/// solve_on_grid, then the profile's own check (limit_check.hpp). Intervals whose dense check
+/// exceeds a quarter of the sample tolerance are split (with their neighbours) and the grid
+/// is solved again, a bounded number of times. Fills result: status (optimal only if the
+/// nodes hold to 1e-9 and the dense check to 1e-3 of the limits), message, profile with the
+/// torques, traverse time, limit_check and a detail line starting with `label`.
+void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
+                     SolveResult& result);
+
+}  // namespace optrack::engine::internal

@@ -26,6 +26,23 @@ if(OPTRACK_BUILD_TESTS)
   set_tests_properties(bench_engine_smoke PROPERTIES TIMEOUT 300)
 endif()
 
+# --- reachability per problem and grid, and the scaling run (250 ... 64 000 points) ---
+add_executable(optrack_scaling_bench scaling_bench.cpp)
+target_link_libraries(optrack_scaling_bench PRIVATE optrack_engine nlohmann_json::nlohmann_json)
+target_include_directories(optrack_scaling_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
+target_compile_definitions(optrack_scaling_bench PRIVATE OPTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+optrack_target_defaults(optrack_scaling_bench)
+# --- the seeded property test's large run (tests/engine/random_problems.hpp) ---
+add_executable(optrack_property_bench property_bench.cpp)
+target_link_libraries(optrack_property_bench PRIVATE optrack_engine)
+target_include_directories(optrack_property_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
+optrack_target_defaults(optrack_property_bench)
+if(OPTRACK_BUILD_TESTS)
+  add_test(NAME bench_scaling_smoke COMMAND optrack_scaling_bench --quick)
+  add_test(NAME bench_property_smoke COMMAND optrack_property_bench --trials 4)
+  set_tests_properties(bench_scaling_smoke bench_property_smoke PROPERTIES TIMEOUT 300)
+endif()
+
 # --- PVC (engine/pvc, engine/tracking): step cost [us] and tracking real-time factor, IRB140 ---
 add_executable(optrack_pvc_bench pvc_bench.cpp)
 target_link_libraries(optrack_pvc_bench PRIVATE optrack_engine optrack_api nlohmann_json::nlohmann_json)

@@ -1,12 +1,14 @@
 // Collocation (Radau IIA + Ipopt) timings on the reference problems: R1 (velocity and
-// acceleration limits), R2 (torque limits), R2 with derivative weighting (target <= 300 ms
-// on one core), and an R2 variant with viscous friction. Hand-timed (ruckig style): each case
-// is solved `--repeat` times (default 5); the best and median process CPU time and the best
-// wall time are reported, with the traverse time, its error against the file's reference
-// time and Ipopt's iteration count. `--repeat 1` is the smoke run registered with CTest.
+// acceleration limits), R2 (torque limits), R2 with derivative weighting, and R2 with viscous
+// friction. Hand-timed (ruckig style): each case is solved `--repeat` times (default 5); the
+// best and median process CPU time and the best wall time are reported, with the served
+// traverse time, its error against the reference time (R2 + friction: its own reference,
+// reference_problem.hpp), the worst excess at 0.5 ms samples (tests/engine/served_check.hpp)
+// and Ipopt's iteration count. `--repeat 1` is the smoke run registered with CTest.
 //
 // Usage: optrack_collocation_bench [--repeat N]
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -18,6 +20,7 @@
 
 #include "optrack/engine/solve.hpp"
 #include "reference_problem.hpp"
+#include "served_check.hpp"
 
 namespace {
 
@@ -31,13 +34,8 @@ struct Case {
 };
 
 int run_case(const Case& c, int repeat) {
-  optrack::test::ReferenceProblem ref = optrack::test::load_reference(c.file);
-  if (c.viscous) {
-    Eigen::VectorXd d(6);
-    d << 2.0, 2.0, 1.0, 0.3, 0.2, 0.1;
-    const auto& dry = dynamic_cast<const ConstantModel&>(*ref.problem.model);
-    ref.problem.model = std::make_unique<ConstantModel>(dry.inertia(), Eigen::MatrixXd(d.asDiagonal()));
-  }
+  optrack::test::ReferenceProblem ref =
+      c.viscous ? optrack::test::r2_with_friction() : optrack::test::load_reference(c.file);
   SolveOptions options;
   options.method = Method::kCollocation;
   options.derivative_weight = c.derivative_weight;
@@ -53,10 +51,14 @@ int run_case(const Case& c, int repeat) {
   }
   std::sort(cpu_ms.begin(), cpu_ms.end());
   const double err = r.traverse_time_s / ref.traverse_time_s - 1.0;
-  std::printf("%-22s %-10s %12.8f %10.2e %12s %6d %8.1f %8.1f %8.1f\n", c.name,
+  const double samples =
+      r.status == SolveStatus::kOptimal
+          ? optrack::test::sample_excess(ref.problem, sample_trajectory(ref.problem, r.profile, 0.0005)).relative
+          : NAN;
+  std::printf("%-22s %-10s %12.8f %10.2e %12s %9.1e %6d %8.1f %8.1f %8.1f\n", c.name,
               to_string(r.status), r.traverse_time_s, err,
-              r.pure_time_s ? std::to_string(*r.pure_time_s).c_str() : "-", r.stats.iterations,
-              cpu_ms.front(), cpu_ms[cpu_ms.size() / 2],
+              r.pure_time_s ? std::to_string(*r.pure_time_s).c_str() : "-", samples,
+              r.stats.iterations, cpu_ms.front(), cpu_ms[cpu_ms.size() / 2],
               *std::min_element(wall_ms.begin(), wall_ms.end()));
   return r.status == SolveStatus::kOptimal ? 0 : 1;
 }
@@ -79,10 +81,9 @@ int main(int argc, char** argv) {
   };
   std::printf("collocation bench: default grid, %d repetitions, hardware threads %u\n", repeat,
               std::thread::hardware_concurrency());
-  std::printf("(error: against the file's reference time, which is the dry time for the viscous "
-              "variant)\n");
-  std::printf("%-22s %-10s %12s %10s %12s %6s %8s %8s %8s\n", "case", "status", "T [s]",
-              "T/Tref-1", "pure T [s]", "iter", "cpu best", "cpu med", "wall best");
+  std::printf("(error: against the reference time; weighted cases: against the pure one)\n");
+  std::printf("%-22s %-10s %12s %10s %12s %9s %6s %8s %8s %8s\n", "case", "status", "T [s]",
+              "T/Tref-1", "pure T [s]", "0.5 ms", "iter", "cpu best", "cpu med", "wall best");
   int failures = 0;
   for (const Case& c : cases) failures += run_case(c, repeat);
   return failures == 0 ? 0 : 1;

@@ -1,32 +1,26 @@
-// Engine core benchmarks (Google Benchmark): reachability on the reference problems R1/R2
-// at several grids, with the relative traverse-time error against T_ref and the number of
-// heap allocations of one solve as counters; path fitting and evaluation.
+// Engine core benchmarks (Google Benchmark): reachability on the reference problems R1, R2 and
+// R2 with viscous friction at several grids, with counters: the relative traverse-time error
+// against the exact time, the result's own check (max_limit_excess), the worst excess at the
+// 0.5 ms trajectory samples (recomputed from the samples, tests/engine/served_check.hpp), the
+// served nodes and the heap allocations of one solve; path fitting and evaluation. The per-grid
+// table and the scaling run with fitted exponents are bench/scaling_bench.cpp.
 //
 // Allocation counting: malloc/calloc/realloc are interposed in this executable (glibc
 // supports replacing them; every allocation of the process, including operator new and
 // Eigen's aligned_malloc, goes through them) and counted around one solve.
 //
-// Measured (Release, one core of this 2-core VM, load from parallel builds; medians of the
-// framework's repetitions, solve time per call):
-//   grid      R1 time  R1 rel. error   R2 time  R2 rel. error
-//   100       0.05 ms  +1.4e-3         0.16 ms  +1.7e-3
-//   500       0.20 ms  +4.5e-5         0.34 ms  +5.1e-5
-//   1000      0.42 ms  +2.9e-6         0.54 ms  +1.2e-5
-//   5000      2.0 ms   +2.9e-7         2.2 ms   +5.1e-7
-//   2000 (default) 0.80 ms +7.4e-8     0.95 ms  +2.0e-6
-// Allocations per solve: 31 (R1) and 57 (R2), the same at every grid size. R2's constant
-// ~0.1 ms extra is PathConstraints probing the model for viscous terms at the 1001 knots.
-//
 //   build-*/bin/engine_bench --benchmark_filter=reachability
 #include <benchmark/benchmark.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstddef>
 #include <map>
 #include <string>
 
 #include "optrack/engine/solve.hpp"
 #include "reference_problem.hpp"
+#include "served_check.hpp"
 
 extern "C" {
 void* __libc_malloc(std::size_t size);
@@ -57,10 +51,14 @@ namespace {
 
 namespace eng = optrack::engine;
 
+// "R1", "R2" or "R2f" (R2 with viscous friction, reference_problem.hpp).
 const optrack::test::ReferenceProblem& reference(const std::string& name) {
   static std::map<std::string, optrack::test::ReferenceProblem> cache;
   auto it = cache.find(name);
-  if (it == cache.end()) it = cache.emplace(name, optrack::test::load_reference(name)).first;
+  if (it == cache.end()) {
+    it = cache.emplace(name, name == "R2f" ? optrack::test::r2_with_friction()
+                                          : optrack::test::load_reference(name)).first;
+  }
   return it->second;
 }
 
@@ -87,8 +85,13 @@ void reachability(benchmark::State& state, const char* name) {
   }
   state.counters["allocs"] = static_cast<double>(g_allocations.load() - before);
   state.counters["grid"] = result.stats.grid_points;
+  state.counters["nodes"] = static_cast<double>(result.profile.s.size());
   state.counters["rel_err"] = result.traverse_time_s / ref.traverse_time_s - 1.0;
   state.counters["T"] = result.traverse_time_s;
+  state.counters["check"] = result.limit_check ? result.limit_check->relative : NAN;
+  state.counters["samples"] =
+      optrack::test::sample_excess(ref.problem, eng::sample_trajectory(ref.problem, result.profile,
+                                                                       0.0005)).relative;
 }
 
 // solve() with kAuto: adds the PathConstraints probe for viscous terms.
@@ -134,8 +137,11 @@ BENCHMARK_CAPTURE(reachability, R1, "R1")
     ->Arg(100)->Arg(500)->Arg(1000)->Arg(5000)->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(reachability, R2, "R2")
     ->Arg(100)->Arg(500)->Arg(1000)->Arg(5000)->Arg(0)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(reachability, R2_friction, "R2f")
+    ->Arg(100)->Arg(500)->Arg(1000)->Arg(5000)->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(solve_auto, R1, "R1")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(solve_auto, R2, "R2")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(solve_auto, R2_friction, "R2f")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(path_fit, interpolating_1001, 0.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(path_fit, smoothing_1001, 1e-10)->Unit(benchmark::kMillisecond);
 BENCHMARK(path_evaluate);

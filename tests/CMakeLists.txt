@@ -22,6 +22,14 @@ optrack_add_test(engine_reachability_test SOURCES engine/reachability_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
 optrack_add_test(engine_solve_test SOURCES engine/solve_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
+# One case table against every solver (typed tests): exact times and the served limits.
+optrack_add_test(engine_solver_cases_test SOURCES engine/solver_cases_test.cpp
+  LIBS optrack_engine nlohmann_json::nlohmann_json)
+# The seeded property test has its own main: `engine_property_test --trials=N`.
+add_executable(engine_property_test engine/property_test.cpp)
+target_link_libraries(engine_property_test PRIVATE optrack_engine GTest::gtest)
+optrack_target_defaults(engine_property_test)
+gtest_discover_tests(engine_property_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_identification_controller_test SOURCES engine/identification_controller_test.cpp
   LIBS optrack_engine optrack_api)
@@ -40,6 +48,8 @@ optrack_add_test(sim_identified_path_tracking_test SOURCES sim/identified_path_t
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
+optrack_add_test(api_served_robot_test SOURCES api/served_robot_test.cpp LIBS optrack_api)
+target_include_directories(api_served_robot_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/engine)
 
 # --- layering and contract ---
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
@@ -69,6 +79,12 @@ foreach(block quickstart pipeline)
             $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
   set_tests_properties(e2e_readme_${block} PROPERTIES TIMEOUT 300)
 endforeach()
+# What `optrack optimise` serves, checked from the trajectory CSV the way a user would
+# (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
+add_test(NAME served_trajectory_limits
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_trajectory.py
+          $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR})
+set_tests_properties(served_trajectory_limits PROPERTIES TIMEOUT 600)
 add_test(NAME cli_help
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
           $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)

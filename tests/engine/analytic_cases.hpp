@@ -1,6 +1,7 @@
 #pragma once
-// The 1-DOF validation cases of theory.md §4.1 with their exact traverse times, and the
-// test-local torque models they need (q = dq * s, |tau| <= tau_m).
+// The 1-DOF validation cases of docs/method.md §3.1 with their exact traverse times, and the
+// test-local torque models they need (q = dq * s, |tau| <= tau_m). One table for every solver
+// (solver_cases_test.cpp runs it against each).
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -91,7 +92,7 @@ inline std::unique_ptr<engine::TorqueModel> unit_inertia() {
                                                  Eigen::MatrixXd());
 }
 
-/// Cases 1, 2, 3, 4 and 6 of theory.md §4.1 (case 5, viscous friction, is not linear).
+/// Cases 1 to 6 of docs/method.md §3.1.
 inline std::vector<AnalyticCase> analytic_cases() {
   std::vector<AnalyticCase> cases;
   // 1. pure inertia, |tau| <= 1, L = a = 1: T = 2 sqrt(L / a).
@@ -106,6 +107,12 @@ inline std::vector<AnalyticCase> analytic_cases() {
   // 4. tau = J sddot + beta sdot^2, J = 1, beta = 0.5, tau_m = 1.
   cases.push_back({"quadratic_drag", 2.0163314430,
                    torque_problem(1.0, std::make_unique<QuadraticDragModel>(1.0, 0.5), -1.0, 1.0)});
+  // 5. viscous friction tau = J sddot + d sdot, J = 1, d = 0.5, tau_m = 1 (the non-convex row).
+  cases.push_back({"viscous_friction", 2.0419153820,
+                   torque_problem(1.0,
+                                  std::make_unique<engine::ConstantModel>(
+                                      Eigen::MatrixXd::Identity(1, 1), Eigen::MatrixXd::Constant(1, 1, 0.5)),
+                                  -1.0, 1.0)});
   // 6. pendulum J = 1, mgl = 0.5, q = (pi/2) s, tau_m = 1.
   cases.push_back({"pendulum", 2.3527123653,
                    torque_problem(std::numbers::pi / 2, std::make_unique<PendulumModel>(1.0, 0.5),

@@ -69,4 +69,20 @@ inline ReferenceProblem load_reference(const std::string& name,
   return ref;
 }
 
+/// R2 with viscous friction D = diag(2, 2, 1, 0.3, 0.2, 0.1) N m s/rad (no file; R2's path and
+/// limits). Its reference time is for the spline through R2's samples (reference/README.md,
+/// "R2 with viscous friction"): reachability at 16000 / 32000 / 64000 points gives 1.7411040670 /
+/// 1.7411040824 / 1.7411040846 s, extrapolated 1.741104085 s; collocation at 801 / 1601
+/// points 1.7411102 / 1.7411069 s, converging to it.
+inline ReferenceProblem r2_with_friction() {
+  ReferenceProblem ref = load_reference("R2");
+  Eigen::VectorXd d(6);
+  d << 2.0, 2.0, 1.0, 0.3, 0.2, 0.1;
+  const auto& dry = dynamic_cast<const engine::ConstantModel&>(*ref.problem.model);
+  ref.problem.model =
+      std::make_unique<engine::ConstantModel>(dry.inertia(), Eigen::MatrixXd(d.asDiagonal()));
+  ref.traverse_time_s = 1.741104085;
+  return ref;
+}
+
 }  // namespace optrack::test

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "analytic_cases.hpp"
+#include "optrack/engine/speed_profile.hpp"
 #include "reference_problem.hpp"
 
 namespace eng = optrack::engine;
@@ -20,8 +21,9 @@ TEST(Solve, AutoUsesReachabilityForLinearRows) {
   EXPECT_LT(std::abs(r.traverse_time_s / ref.traverse_time_s - 1.0), 1e-4);
 }
 
-TEST(Solve, AutoUsesCollocationForViscousFriction) {
-  // Case 5 of theory.md §4.1 (tau = J sddot + d sdot): not linear in (u, x).
+TEST(Solve, AutoUsesReachabilityForViscousFriction) {
+  // Case 5 of docs/method.md §3.1 (tau = J sddot + d sdot): reachability takes the d sqrt(x)
+  // rows (§2.2); only derivative weighting needs collocation.
   const auto p = torque_problem(
       1.0,
       std::make_unique<eng::ConstantModel>(Eigen::MatrixXd::Identity(1, 1),
@@ -29,36 +31,62 @@ TEST(Solve, AutoUsesCollocationForViscousFriction) {
       -1.0, 1.0);
   eng::SolveOptions options;
   options.grid_points = 50;
+  EXPECT_EQ(eng::resolve_method(p, options), eng::Method::kReachability);
   const eng::SolveResult r = eng::solve(p, options);
-  EXPECT_EQ(r.method, eng::Method::kCollocation);
+  EXPECT_EQ(r.method, eng::Method::kReachability);
+  EXPECT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+  options.derivative_weight = 1e-3;
+  EXPECT_EQ(eng::resolve_method(p, options), eng::Method::kCollocation);
 }
 
 TEST(SampleTrajectory, BangBangMatchesClosedForm) {
-  // Case 1 on an even number of intervals: the discrete profile is exact, so the sampled
-  // trajectory is q = t^2/2 (t <= 1), 1 - (2 - t)^2 / 2 (t >= 1), tau = qdd = +-1.
+  // Case 1: q = t^2/2 (t <= 1), 1 - (2 - t)^2 / 2 (t >= 1), tau = qdd = +-1. The served profile
+  // ramps s̈ from +1 to -1 over the interval of the switch (u is continuous), so the samples
+  // follow the closed form to the discretisation error, exactly away from the switch.
   const auto p = torque_problem(1.0, optrack::test::unit_inertia(), -1.0, 1.0);
   eng::SolveOptions options;
   options.grid_points = 1001;
   const eng::SolveResult r = eng::solve(p, options);
   ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
   const eng::Trajectory traj = eng::sample_trajectory(p, r.profile, 0.01);
-  ASSERT_EQ(traj.t.size(), 201u);
   EXPECT_EQ(traj.t.back(), r.traverse_time_s);  // last sample exactly at the end
-  ASSERT_EQ(traj.q.rows(), 201);
-  ASSERT_EQ(traj.tau.rows(), 201);
+  ASSERT_EQ(traj.q.rows(), static_cast<Eigen::Index>(traj.t.size()));
+  ASSERT_EQ(traj.tau.rows(), static_cast<Eigen::Index>(traj.t.size()));
   for (std::size_t k = 0; k < traj.t.size(); ++k) {
-    const double t = traj.t[k];
+    const double t = std::min(traj.t[k], 2.0);
     const auto i = static_cast<Eigen::Index>(k);
     const bool acc = t < 1.0;
-    EXPECT_NEAR(traj.q(i, 0), acc ? 0.5 * t * t : 1.0 - 0.5 * (2.0 - t) * (2.0 - t), 1e-9) << t;
-    EXPECT_NEAR(traj.qd(i, 0), acc ? t : 2.0 - t, 1e-9) << t;
-    if (std::abs(t - 1.0) > 1e-6) {
+    // Within about one interval (h = 1.1e-3) of the switch, q and q̇ are O(h) off.
+    const double tol = std::abs(t - 1.0) > 0.01 ? 1e-6 : 2e-3;
+    EXPECT_NEAR(traj.q(i, 0), acc ? 0.5 * t * t : 1.0 - 0.5 * (2.0 - t) * (2.0 - t), tol) << t;
+    EXPECT_NEAR(traj.qd(i, 0), acc ? t : 2.0 - t, tol) << t;
+    if (std::abs(t - 1.0) > 0.01) {
       EXPECT_NEAR(traj.qdd(i, 0), acc ? 1.0 : -1.0, 1e-9) << t;
       EXPECT_NEAR(traj.tau(i, 0), acc ? 1.0 : -1.0, 1e-9) << t;
     }
+    EXPECT_LE(std::abs(traj.tau(i, 0)), 1.0 + 1e-9) << t;
   }
-  EXPECT_EQ(traj.q(200, 0), 1.0);
-  EXPECT_EQ(traj.qd(200, 0), 0.0);
+  const auto last = static_cast<Eigen::Index>(traj.t.size()) - 1;
+  EXPECT_EQ(traj.q(last, 0), 1.0);
+  EXPECT_EQ(traj.qd(last, 0), 0.0);
+}
+
+TEST(SampleTrajectory, SamplesAreTheExactMotionOfTheProfile) {
+  // The sampler's s(t) (the closed-form solution of s̈ = u(s), speed_profile.hpp) and the
+  // profile's own times (the closed-form segment times) agree: the time of the sampled s is
+  // the sample's time, and ṡ² is the profile's x there.
+  const auto ref = optrack::test::load_reference("R2");
+  const eng::SolveResult r = eng::solve(ref.problem, eng::SolveOptions{});
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
+  const eng::Profile& p = r.profile;
+  std::size_t seg = 0;
+  for (double t = 0.0; t < r.traverse_time_s; t += 0.0007) {
+    while (seg + 2 < p.s.size() && p.t[seg + 1] <= t) ++seg;
+    const eng::ProfileSegment sg = eng::segment_of(p, seg);
+    const eng::SegmentState st = eng::state_after(sg, t - sg.t0);
+    EXPECT_NEAR(sg.t0 + eng::elapsed_time(sg, st.sigma), t, 1e-9) << t;
+    EXPECT_NEAR(st.x, eng::state_at(sg, st.sigma).x, 1e-9) << t;
+  }
 }
 
 TEST(SampleTrajectory, ReferenceProblemsStayOnPathAndNearLimits) {
@@ -76,9 +104,8 @@ TEST(SampleTrajectory, ReferenceProblemsStayOnPathAndNearLimits) {
     EXPECT_LT(traj.qd.row(n - 1).norm(), 1e-12);
     EXPECT_LT((traj.q.row(0) - ref.problem.path.evaluate(0.0).q.transpose()).norm(), 1e-12);
     const auto& lim = ref.problem.limits;
-    // Samples fall between the nodes, where the rows can be exceeded by O(h) (see
-    // reachability_test: at most 40 h ~ 2.2e-2 of the limit at the default grid).
-    const double tol = 2.2e-2;
+    // Every sample holds every limit to 1e-3 (docs/method.md §2.7).
+    const double tol = 1e-3;
     for (Eigen::Index k = 0; k < n; ++k) {
       for (int j = 0; j < 6; ++j) {
         if (lim.velocity) {

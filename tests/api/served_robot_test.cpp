@@ -1,0 +1,78 @@
+// Robots with gravity, friction and their own limits, read as a user writes them (problem
+// JSON through the api layer): the built-in IRB140 on R1's path and the user-described arm of
+// tests/data/arm3_gravity.json. Both solvers; the served nodes must hold every limit to 1e-9
+// and every trajectory sample from 0.5 ms up to 1e-3, recomputed from the served samples with
+// the model's public inverse_dynamics (tests/engine/served_check.hpp).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "optrack/api/problem_json.hpp"
+#include "optrack/engine/solve.hpp"
+#include "served_check.hpp"
+
+namespace eng = optrack::engine;
+
+namespace {
+
+nlohmann::json read_json(const std::string& relative) {
+  std::ifstream in(std::string(OPTRACK_SOURCE_DIR) + "/" + relative);
+  return nlohmann::json::parse(in);
+}
+
+nlohmann::json irb140_on_r1_path() {
+  const nlohmann::json r1 = read_json("reference/R1.json");
+  return {{"name", "IRB140 on R1's path"}, {"s", r1["s"]}, {"q", r1["q"]},
+          {"model", {{"robot", "irb140"}}}};
+}
+
+nlohmann::json user_arm() {
+  nlohmann::json q = nlohmann::json::array();
+  const int n = 41;
+  for (int i = 0; i < n; ++i) {
+    const double s = static_cast<double>(i) / (n - 1);
+    q.push_back({1.2 * s + 0.1 * std::sin(3 * s), -0.3 + 0.9 * s * s, 0.8 - 1.2 * s + 0.2 * std::sin(5 * s)});
+  }
+  return {{"name", "user arm"}, {"q", q}, {"model", {{"robot", read_json("tests/data/arm3_gravity.json")}}}};
+}
+
+void check_served(const nlohmann::json& body, eng::Method method) {
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const eng::Problem& p = req.problem;
+  ASSERT_TRUE(p.model) << body["name"];
+  EXPECT_TRUE(p.limits.torque_max.has_value());
+  eng::SolveOptions o = req.options;
+  o.method = method;
+  const eng::SolveResult r = eng::solve(p, o);
+  const std::string name = body["name"].get<std::string>() + " / " + eng::to_string(method);
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << name << ": " << r.message;
+  const auto nodes = optrack::test::node_excess(p, r.profile);
+  EXPECT_LE(nodes.relative, 1e-9) << name << ": " << nodes.where;
+  for (double dt : {0.0005, 0.004}) {
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
+    EXPECT_LE(samples.relative, 1e-3) << name << " dt " << dt << ": " << samples.where;
+    if (dt == 0.0005) {
+      std::printf("    %-40s T = %.6f  nodes %+.1e  samples %+.2e  own check %+.2e\n", name.c_str(),
+                  r.traverse_time_s, nodes.relative, samples.relative, r.limit_check->relative);
+    }
+  }
+  ASSERT_TRUE(r.limit_check.has_value());
+  EXPECT_LE(r.limit_check->relative, 1e-3) << name;
+}
+
+TEST(ServedRobot, Irb140OnTheR1PathWithItsOwnLimits) {
+  for (auto m : {eng::Method::kReachability, eng::Method::kCollocation}) {
+    check_served(irb140_on_r1_path(), m);
+  }
+}
+
+TEST(ServedRobot, UserDescribedArmWithGravity) {
+  for (auto m : {eng::Method::kReachability, eng::Method::kCollocation}) {
+    check_served(user_arm(), m);
+  }
+}
+
+}  // namespace

@@ -34,8 +34,10 @@ const CliCommand& optimise_spec() {
         "compute the time-optimal speed profile along a path (a problem file)",
         "Computes the time-optimal speed profile along the problem's path under its limits\n"
         "(docs/method.md): reachability analysis, or Radau collocation on Ipopt when the problem\n"
-        "needs it (viscous friction, derivative weighting). The options below override the\n"
-        "problem file's \"options\" and are validated the same way. (`optimize` works too.)",
+        "needs it (derivative weighting). Every result is checked densely against the limits\n"
+        "(max_limit_excess); it is optimal only if every node holds them to 1e-9 and every point\n"
+        "between to 1e-3 (docs/method.md §2.7). The options below override the problem file's\n"
+        "\"options\" and are validated the same way. (`optimize` works too.)",
         {{"problem", "FILE", "the problem file (docs/formats.md, \"Problem file\"); required", ""},
          {"out", "RESULT.json", "write the complete result: the problem as solved and the solution", ""},
          {"derivative-weight", "W",
@@ -48,7 +50,8 @@ const CliCommand& optimise_spec() {
          {"trajectory-csv", "FILE", "write the trajectory sampled every --dt (docs/formats.md, \"Trajectory\")",
           ""}},
         "Prints one JSON object on stdout: status, traverse_time_s, method, solve_time_s,\n"
-        "grid_points (and pure_time_s with derivative weighting).\n"
+        "grid_points, profile_nodes, max_limit_excess (and pure_time_s, pure_time_method with\n"
+        "derivative weighting; docs/formats.md §6.2).\n"
         "Exit status: 0 optimal, 2 bad input, 3 not solved (the status says why)."};
   }();
   return cmd;

@@ -36,7 +36,6 @@
 #include <IpTNLP.hpp>
 
 #include <algorithm>
-#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -63,21 +62,25 @@ namespace {
 
 using internal::RadauTranscription;
 
-// Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements)
-// = 601 state nodes. Measured (tests/engine/collocation_test.cpp,
-// bench/collocation_bench.cpp): the analytic cases of theory §4.1 are within 3e-6 relative
-// of their exact times (pendulum 3.0e-6, the worst; viscous friction 7.9e-7), R2 within
-// 7.1e-6 and R1 within 3.6e-5 of T_ref (requirements 1e-5 / 1e-4), and the weighted R2
-// solve takes ~210 ms of one core (target 300 ms). At 101 the pendulum misses 1e-5
-// (1.1e-5); cost grows linearly with the grid.
+// Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements, and
+// two more per zero-inertia point) = 601+ state nodes. Measured (the served profile,
+// tests/engine/solver_cases_test.cpp, bench/collocation_bench.cpp): the analytic cases of
+// docs/method.md §3.1 within 2.6e-6 of their exact times (trapezoid the worst), R1 3.6e-5, R2
+// 2.1e-5 and R2 with friction 1.5e-5 above (requirements 1e-5 / 1e-4); cost grows linearly
+// with the grid.
 constexpr int kDefaultGridPoints = 201;
+// With derivative weighting u is smooth and the served profile is computed on reachability's
+// fine grid under the collocation's x (see the top of this file), so half the elements do:
+// 101 points. Measured on R2: T moved by -1.9e-5 (rho 1e-4) and +1.9e-5 (rho 1e-3) against
+// 201 points, and the solve took 0.4 times as long.
+constexpr int kWeightedDefaultGridPoints = 101;
 constexpr int kMaxGradingDepth = 8;
 
 // Element boundaries: uniform, except that the `depth` elements nearest each end halve in
 // length towards it (h/2, h/4, ..., h/2^depth). Near a rest end x = a t + b t^2 (t: distance
 // to the end), and with viscous friction x = a t + b t^{3/2} (x' = 2(tau - d sqrt(x))/a);
 // 1/sqrt(x) amplifies the chord error of the segment time there, to O(h^1.5) and O(h)
-// respectively instead of O(h^2). Measured on the viscous case of theory §4.1 with 200
+// respectively instead of O(h^2). Measured on the viscous case of docs/method.md §3.1 with 200
 // elements: 6.2e-5 uniform, 7.9e-7 graded; R2: 3.9e-5 uniform, 7.1e-6 graded. The graded
 // elements cost 2*depth extra elements (depth = elements/16, at most 8).
 std::vector<double> graded_mesh(int elements, int depth) {
@@ -296,7 +299,7 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
     o.SetIntegerValue("max_iter", options.max_iterations);
     o.SetNumericValue("max_cpu_time", cpu_budget_s);
     // bound_relax_factor = 0: Ipopt would otherwise relax x >= 0 to x >= -1e-8 and sqrt(x)
-    // becomes NaN (theory §2.3, Ipopt discussion #440).
+    // becomes NaN (docs/method.md §2.3, Ipopt discussion #440).
     o.SetNumericValue("bound_relax_factor", 0.0);
     o.SetStringValue("mu_strategy", "adaptive");
     o.SetStringValue("nlp_scaling_method", "user-scaling");
@@ -305,29 +308,12 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
     // with 200 elements (the KKT matrix is banded along s).
     o.SetIntegerValue("mumps_pivot_order", 0);
     if (!tr.has_w()) {
-      // Without viscous friction every constraint is linear (theory §2.2).
+      // Without viscous friction every constraint is linear (docs/method.md §2.3).
       o.SetStringValue("jac_c_constant", "yes");
       o.SetStringValue("jac_d_constant", "yes");
-    }
-    if (const char* e = std::getenv("OPTRACK_IPOPT_EXP")) {
-      std::string spec = e;
-      std::size_t pos = 0;
-      while (pos < spec.size()) {
-        const std::size_t comma = spec.find(',', pos);
-        const std::string item = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-        const std::size_t eq = item.find('=');
-        const std::string key = item.substr(0, eq), val = item.substr(eq + 1);
-        char* end = nullptr;
-        const double num = std::strtod(val.c_str(), &end);
-        if (end && *end == 0) {
-          if (val.find('.') != std::string::npos || val.find('e') != std::string::npos) o.SetNumericValue(key, num);
-          else o.SetIntegerValue(key, static_cast<int>(num));
-        } else {
-          o.SetStringValue(key, val);
-        }
-        if (comma == std::string::npos) break;
-        pos = comma + 1;
-      }
+      // A weighted problem without friction is convex and smooth: Mehrotra's predictor-
+      // corrector took 16 instead of 21 iterations on R2 (rho 1e-4), 30 % less time.
+      if (tr.weighted()) o.SetStringValue("mehrotra_algorithm", "yes");
     }
     // "" skips reading ./ipopt.opt: the options are exactly the ones above.
     run.status = app->Initialize(std::string());
@@ -381,7 +367,7 @@ double interpolate(const std::vector<double>& s, const std::vector<double>& v, d
 }
 
 // Initial point on the collocation nodes. Without a reachability profile: the slow, smooth
-// profile of theory §2.4, x = 0.05 + 0.8 s (1 - s) [1/s^2], u = x'/2.
+// profile of docs/method.md §2.4, x = 0.05 + 0.8 s (1 - s) [1/s^2], u = x'/2.
 std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart& ws) {
   std::vector<double> z(tr.num_variables(), 0.0);
   const int nodes = tr.num_nodes();
@@ -399,7 +385,7 @@ std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart&
   return z;
 }
 
-// Scales for Ipopt's user-scaling (theory §2.4): x and u by the largest x of the start point,
+// Scales for Ipopt's user-scaling (docs/method.md §2.4): x and u by the largest x of the start point,
 // the objective by its time, so that Ipopt sees O(1) numbers.
 void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, double& x_scale,
                   double& obj_scale) {
@@ -443,14 +429,7 @@ class CollocationCurve {
   static std::vector<double> serving_grid(const RadauTranscription& tr) {
     std::vector<double> s = internal::graded_grid(internal::kReachabilityDefaultGrid);
     for (int n = 0; n < tr.num_nodes(); ++n) s.push_back(tr.node_s(n));
-    std::sort(s.begin(), s.end());
-    std::vector<double> out;
-    out.reserve(s.size());
-    for (double v : s) {
-      if (out.empty() || v - out.back() > 1e-9) out.push_back(v);
-    }
-    out.back() = 1.0;
-    return out;
+    return internal::merged_grid(std::move(s));
   }
 
  private:
@@ -516,12 +495,7 @@ std::vector<double> with_zero_inertia_boundaries(const PathConstraints& c, std::
   for (double e : extra) {
     if (e > 0.0 && e < 1.0) b.push_back(e);
   }
-  std::sort(b.begin(), b.end());
-  b.erase(std::unique(b.begin(), b.end(), [](double x, double y) { return y - x < 1e-9; }),
-          b.end());
-  b.front() = 0.0;
-  b.back() = 1.0;
-  return b;
+  return internal::merged_grid(std::move(b));
 }
 
 void validate(const Problem& problem, const SolveOptions& options) {
@@ -559,7 +533,10 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
                               const ProgressFn& progress) {
   validate(problem, options);
   const PathConstraints constraints(problem);
-  const int grid_points = options.grid_points > 0 ? options.grid_points : kDefaultGridPoints;
+  const bool weighted = options.derivative_weight > 0.0;
+  const int grid_points = options.grid_points > 0
+                              ? options.grid_points
+                              : (weighted ? kWeightedDefaultGridPoints : kDefaultGridPoints);
 
   SolveResult result;
   result.method = Method::kCollocation;
@@ -583,7 +560,6 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   }
 
   const WarmStart ws = reachability_warm_start(problem, options);
-  const bool weighted = options.derivative_weight > 0.0;
   const bool reachability_pure = ws.reachability_status == SolveStatus::kOptimal;
   // Where pure_time_s comes from: see the top of this file.
   const bool pure_solve = !weighted || !reachability_pure;

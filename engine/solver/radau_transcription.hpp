@@ -74,6 +74,8 @@ class RadauTranscription {
   int num_variables() const { return num_vars_; }
   int num_constraints() const { return num_cons_; }
   bool has_w() const { return has_w_; }
+  /// Whether the objective has the derivative weighting.
+  bool weighted() const { return rho_ > 0.0; }
   /// A path row that no x can meet at some point, found without solving: a row in x alone
   /// (a = d = 0) whose bounds exclude every x >= 0, or the fixed end value.
   bool trivially_infeasible() const { return trivially_infeasible_; }

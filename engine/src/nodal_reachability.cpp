@@ -227,6 +227,17 @@ std::vector<double> graded_grid(int points) {
   return s;
 }
 
+std::vector<double> merged_grid(std::vector<double> points) {
+  std::sort(points.begin(), points.end());
+  std::vector<double> out;
+  out.reserve(points.size());
+  for (double v : points) {
+    if (out.empty() || v - out.back() > 1e-9) out.push_back(v);
+  }
+  out.back() = 1.0;
+  return out;
+}
+
 // --- NodalGrid ------------------------------------------------------------------------------
 
 NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, double x_start,
@@ -320,15 +331,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
       for (int k = 1; k < pieces; ++k) out.push_back(a + (b - a) * k / pieces);
     }
   }
-  std::sort(out.begin(), out.end());
-  // Drop points closer than 1e-9 of the path to a neighbour (a root at a node).
-  std::vector<double> merged;
-  merged.reserve(out.size());
-  for (double v : out) {
-    if (merged.empty() || v - merged.back() > 1e-9) merged.push_back(v);
-  }
-  merged.back() = 1.0;
-  return merged;
+  return merged_grid(std::move(out));  // a root at a node is dropped
 }
 
 void NodalGrid::rebuild(const std::vector<double>& s) {

@@ -25,6 +25,10 @@ constexpr int kReachabilityDefaultGrid = 2000;
 /// (docs/method.md §2.2, "Grid").
 std::vector<double> graded_grid(int points);
 
+/// The points sorted, those within 1e-9 of the one before dropped, the last set to 1: a grid
+/// from a union of grids.
+std::vector<double> merged_grid(std::vector<double> points);
+
 /// One row at one node in the node's own variables: lo <= a u + b x + d sqrt(x) <= hi.
 struct NodeRow {
   double a = 0.0, b = 0.0, d = 0.0, lo = 0.0, hi = 0.0;

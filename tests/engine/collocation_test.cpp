@@ -48,7 +48,7 @@ Problem constant_model_problem(double inertia, double viscous, double tau_lo, do
                  torque_limits(tau_lo, tau_hi), 0.0, 0.0};
 }
 
-// tau = J qdd + beta qd|qd| + mgl sin(q): quadratic drag (theory §4.1 case 4, standing in for
+// tau = J qdd + beta qd|qd| + mgl sin(q): quadratic drag (docs/method.md §3.1 case 4, standing in for
 // Coriolis terms) and gravity (case 6), as a test-local model.
 class DragPendulumModel final : public TorqueModel {
  public:
@@ -85,7 +85,7 @@ Problem pendulum_problem(double mgl) {
                  torque_limits(-1.0, 1.0), 0.0, 0.0};
 }
 
-// A reference problem file (FORMATS.md) via the shared test loader; viscous replaces the
+// A reference problem file (docs/formats.md §2) via the shared test loader; viscous replaces the
 // file's (zero) D when given.
 optrack::test::ReferenceProblem load_r2(const Eigen::MatrixXd* viscous = nullptr) {
   optrack::test::ReferenceProblem ref = optrack::test::load_reference("R2");
@@ -197,7 +197,7 @@ TEST(CollocationReference, WeightedWithViscousFriction) {
               w.stats.iterations, samples.relative);
 }
 
-// --- derivative weighting (paper §6.2, theory §2.5 (b)) --------------------------------------
+// --- derivative weighting (paper §6.2, docs/method.md §2.5) --------------------------------------
 
 TEST(CollocationWeighting, TimeRisesWithWeightAndTendsToPure) {
   const Problem problem = pendulum_problem(0.5);
@@ -299,7 +299,7 @@ TEST(CollocationOutcome, RejectsBadOptions) {
 }
 
 TEST(CollocationOutcome, ConcurrentSolvesAreSerialisedAndIdentical) {
-  // Debian's Ipopt 3.11 + MUMPS crashes on overlapping lifecycles (theory §2.3); the
+  // Debian's Ipopt 3.11 + MUMPS crashes on overlapping lifecycles (docs/method.md §2.8); the
   // process-wide lock in collocation.cpp must make concurrent callers safe.
   SolveOptions o;
   o.grid_points = 41;

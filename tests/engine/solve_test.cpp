@@ -94,7 +94,7 @@ TEST(SampleTrajectory, ReferenceProblemsStayOnPathAndNearLimits) {
     const auto ref = optrack::test::load_reference(name);
     const eng::SolveResult r = eng::solve(ref.problem, eng::SolveOptions{});
     ASSERT_EQ(r.status, eng::SolveStatus::kOptimal);
-    const double dt = 0.004;  // the controller period (METHODS.md §1)
+    const double dt = 0.004;  // the controller period (docs/method.md §5)
     const eng::Trajectory traj = eng::sample_trajectory(ref.problem, r.profile, dt);
     const auto n = static_cast<Eigen::Index>(traj.t.size());
     EXPECT_EQ(n, static_cast<Eigen::Index>(std::ceil(r.traverse_time_s / dt)) + 1);

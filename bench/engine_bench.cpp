@@ -2,7 +2,8 @@
 // R2 with viscous friction at several grids, with counters: the relative traverse-time error
 // against the exact time, the result's own check (max_limit_excess), the worst excess at the
 // 0.5 ms trajectory samples (recomputed from the samples, tests/engine/served_check.hpp), the
-// served nodes and the heap allocations of one solve; path fitting and evaluation. The per-grid
+// served nodes and the heap allocations of one solve (constant without a torque model; with one
+// they grow with N: the check's inverse_dynamics returns a vector); path fitting and evaluation. The per-grid
 // table and the scaling run with fitted exponents are bench/scaling_bench.cpp.
 //
 // Allocation counting: malloc/calloc/realloc are interposed in this executable (glibc

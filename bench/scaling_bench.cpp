@@ -116,16 +116,17 @@ int main(int argc, char** argv) {
       t.push_back(r.ms);
       e.push_back(r.error);
     }
-    // The error exponent over the grids where the error is above the reference's uncertainty
-    // and the spline's offset from the analytic path (~1e-7).
+    // The error exponent over the grids from 500 points on (below, the fixed zero-inertia
+    // nodes are a large share of the nodes) where the error is ten times the references'
+    // uncertainty (about 1e-9 relative, reference/README.md).
     std::vector<double> ne, ee;
     for (std::size_t i = 0; i < n.size(); ++i) {
-      if (std::abs(e[i]) > 3e-7) {
+      if (n[i] >= 500 && std::abs(e[i]) > 1e-8) {
         ne.push_back(n[i]);
         ee.push_back(e[i]);
       }
     }
-    std::printf("  %s: time ~ N^%.2f, error ~ N^%.2f (over %zu grids with |error| > 3e-7)\n", names[k],
+    std::printf("  %s: time ~ N^%.2f, error ~ N^%.2f (over %zu grids >= 500 with |error| > 1e-8)\n", names[k],
                 slope(n, t), ee.size() >= 2 ? slope(ne, ee) : NAN, ee.size());
   }
   return 0;

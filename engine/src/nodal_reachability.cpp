@@ -318,20 +318,40 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   if (roots.empty()) return s;
   std::vector<double> out = s;
   const int pieces = kZeroInertiaPieces;
+  // A root within a quarter interval of a node replaces that node (short intervals cost
+  // digits: u = Δz / H); several roots in one place become one.
+  std::vector<char> moved(s.size(), 0);
+  double last_root = -1.0;
   for (const Root& r : roots) {
-    if (!(r.s > s.front() && r.s < s.back())) continue;
-    out.push_back(r.s);
+    if (!(r.s > s.front() && r.s < s.back()) || r.s - last_root < 1e-9) continue;
+    last_root = r.s;
     const auto it = std::upper_bound(s.begin(), s.end(), r.s);
     const std::size_t i = static_cast<std::size_t>(it - s.begin()) - 1;  // s[i] <= root < s[i+1]
-    // The interval of the root, split at the root, and its two neighbours into pieces each.
-    const double lo = i > 0 ? s[i - 1] : s[i];
-    const double hi = i + 2 < s.size() ? s[i + 2] : s[i + 1];
-    for (const auto& [a, b] : {std::pair{lo, s[i]}, std::pair{s[i], r.s}, std::pair{r.s, s[i + 1]},
-                               std::pair{s[i + 1], hi}}) {
+    const double h = s[i + 1] - s[i];
+    double left = s[i], right = s[i + 1];
+    if (r.s - s[i] < 0.25 * h && i > 0 && !moved[i]) {
+      moved[i] = 1;
+      left = s[i - 1];
+    } else if (s[i + 1] - r.s < 0.25 * h && i + 2 < s.size() && !moved[i + 1]) {
+      moved[i + 1] = 1;
+      right = s[i + 2];
+    }
+    out.push_back(r.s);
+    // The intervals on either side of the root, and their outer neighbours, into pieces.
+    const auto at = [&](std::size_t k) { return s[std::min(k, s.size() - 1)]; };
+    const double lo = left == s[i] ? at(i == 0 ? 0 : i - 1) : at(i < 2 ? 0 : i - 2);
+    const double hi = right == s[i + 1] ? at(i + 2) : at(i + 3);
+    for (const auto& [a, b] : {std::pair{lo, left}, std::pair{left, r.s}, std::pair{r.s, right},
+                               std::pair{right, hi}}) {
       for (int k = 1; k < pieces; ++k) out.push_back(a + (b - a) * k / pieces);
     }
   }
-  return merged_grid(std::move(out));  // a root at a node is dropped
+  std::vector<double> kept;
+  kept.reserve(out.size());
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    if (k >= s.size() || !moved[k]) kept.push_back(out[k]);
+  }
+  return merged_grid(std::move(kept));
 }
 
 void NodalGrid::rebuild(const std::vector<double>& s) {
@@ -605,11 +625,19 @@ struct Passes {
         failed_stage = j;
         return false;
       }
-      // z_j in K_j exactly; u follows from z so that the recursion holds exactly.
-      const double zj = std::clamp(zp + big_h * u_hi, k_lo[j], k_hi[j]);
-      u[j] = (zj - zp) / big_h;
+      // z_j in K_j exactly; where K clamps it, u follows from z so that the recursion holds
+      // exactly -- but never above the rows' u: (z_j - z_{j-1}) / H loses the digits of z
+      // over a short interval (1e-8 of the limit at H = 2.5e-9), and the rows come first.
+      const double z_rows = zp + big_h * u_hi;
+      double zj = std::clamp(z_rows, k_lo[j], k_hi[j]);
+      double uj = zj == z_rows ? u_hi : (zj - zp) / big_h;
+      if (uj > u_hi) {
+        uj = u_hi;
+        zj = z_rows;
+      }
+      u[j] = uj;
       z[j] = zj;
-      x[j] = std::max(zp + hj * u[j], 0.0);
+      x[j] = std::max(zp + hj * uj, 0.0);
     }
     x[n] = g.x_end();
     u[n] = (g.x_end() - z[n - 1]) / h(n - 1);
@@ -898,6 +926,41 @@ void fill_torques(const Problem& problem, Profile& prof) {
   }
 }
 
+// The one way a solve on a grid ends without a profile it can call optimal.
+void fail(SolveResult& result, SolveStatus status, std::string message) {
+  result.status = status;
+  result.message = std::move(message);
+}
+
+// Pieces per interval for the next round (docs/method.md §2.2, "The check and refinement"):
+// the excess is O(h) where it is not O(h²) (bang-bang switches, zero-inertia points), so an
+// interval over the target is split into enough pieces to bring it to half the target at once,
+// its neighbours (where the switch may move) in two.
+std::vector<int> refinement_pieces(const std::vector<double>& interval_excess) {
+  std::vector<int> pieces(interval_excess.size(), 1);
+  for (std::size_t i = 0; i < interval_excess.size(); ++i) {
+    if (interval_excess[i] <= kRefineExcess) continue;
+    const double ratio = 2.0 * interval_excess[i] / kRefineExcess;
+    const int p = ratio >= kMaxPieces ? kMaxPieces : std::max(2, static_cast<int>(std::ceil(ratio)));
+    pieces[i] = std::max(pieces[i], p);
+    if (i > 0) pieces[i - 1] = std::max(pieces[i - 1], 2);
+    if (i + 1 < pieces.size()) pieces[i + 1] = std::max(pieces[i + 1], 2);
+  }
+  return pieces;
+}
+
+std::string detail_line(const std::string& label, const NodalGrid& grid, int initial,
+                        int refinements, int passes, const LimitExcess& check) {
+  std::string d = label + ", " + std::to_string(grid.nodes()) + " nodes (" +
+                  std::to_string(grid.given_nodes()) + " given, " +
+                  std::to_string(grid.zero_inertia_nodes()) + " at zero-inertia points, " +
+                  std::to_string(grid.nodes() - initial) + " in " + std::to_string(refinements) +
+                  " refinements)";
+  if (passes > 1) d += ", viscous friction in " + std::to_string(passes) + " passes";
+  return d + "; max limit excess " + format_double(check.relative) + " (nodes " +
+         format_double(check.at_nodes) + ")";
+}
+
 }  // namespace
 
 void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
@@ -910,26 +973,10 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
   Passes passes(grid);
   for (;;) {
     out = solve_passes(problem, passes, out.profile.s.empty() ? nullptr : &out.profile);
-    if (out.status != SolveStatus::kOptimal) {
-      result.status = out.status;
-      result.message = out.message;
-      return;
-    }
+    if (out.status != SolveStatus::kOptimal) return fail(result, out.status, out.message);
     check = check_limits(problem, out.profile, {}, &interval_excess);
     if (check.relative <= kRefineExcess || refinements == kMaxRefinements) break;
-    // The excess of an interval is O(h) where it is not O(h²) (bang-bang switches, zero-
-    // inertia points, docs/method.md §2.7): split it into enough pieces to bring it to half
-    // the target at once, its neighbours (where the switch may move) in two.
-    std::vector<int> flags(interval_excess.size(), 1);
-    for (std::size_t i = 0; i < interval_excess.size(); ++i) {
-      if (interval_excess[i] <= kRefineExcess) continue;
-      const double ratio = 2.0 * interval_excess[i] / kRefineExcess;
-      const int pieces = ratio >= kMaxPieces ? kMaxPieces : std::max(2, static_cast<int>(std::ceil(ratio)));
-      flags[i] = std::max(flags[i], pieces);
-      if (i > 0) flags[i - 1] = std::max(flags[i - 1], 2);
-      if (i + 1 < flags.size()) flags[i + 1] = std::max(flags[i + 1], 2);
-    }
-    grid.split(flags);
+    grid.split(refinement_pieces(interval_excess));
     ++refinements;
   }
   result.profile = std::move(out.profile);
@@ -937,28 +984,18 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
   result.limit_check = check;
   result.traverse_time_s = result.profile.t.back();
   result.stats.objective = result.traverse_time_s;
-  result.stats.detail = label + ", " + std::to_string(grid.nodes()) + " nodes (" +
-                        std::to_string(grid.given_nodes()) + " given, " +
-                        std::to_string(grid.zero_inertia_nodes()) + " at zero-inertia points, " +
-                        std::to_string(grid.nodes() - initial) + " in " +
-                        std::to_string(refinements) + " refinements)";
-  if (out.linearisation_passes > 1) {
-    result.stats.detail +=
-        ", viscous friction in " + std::to_string(out.linearisation_passes) + " passes";
-  }
-  result.stats.detail += "; max limit excess " + format_double(check.relative) + " (nodes " +
-                         format_double(check.at_nodes) + ")";
+  result.stats.detail =
+      detail_line(label, grid, initial, refinements, out.linearisation_passes, check);
   if (out.node_violation > kNodeTolerance || check.at_nodes > kNodeTolerance) {
-    result.status = SolveStatus::kNumericalError;
-    result.message = "the profile's nodes exceed the limits by " + excess_text(check) +
-                     " (row violation " + format_double(out.node_violation) + ")";
-    return;
+    return fail(result, SolveStatus::kNumericalError,
+                "the profile's nodes exceed the limits by " + format_double(check.at_nodes) +
+                    " of a limit (rows: " + format_double(out.node_violation) +
+                    "); worst anywhere: " + excess_text(check));
   }
   if (check.relative > kSampleTolerance) {
-    result.status = SolveStatus::kNumericalError;
-    result.message = "between its nodes the profile exceeds the limits by " + excess_text(check) +
-                     " after " + std::to_string(refinements) + " refinements";
-    return;
+    return fail(result, SolveStatus::kNumericalError,
+                "between its nodes the profile exceeds the limits by " + excess_text(check) +
+                    " after " + std::to_string(refinements) + " refinements");
   }
   result.status = SolveStatus::kOptimal;
 }

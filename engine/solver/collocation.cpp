@@ -71,8 +71,9 @@ using internal::RadauTranscription;
 constexpr int kDefaultGridPoints = 201;
 // With derivative weighting u is smooth and the served profile is computed on reachability's
 // fine grid under the collocation's x (see the top of this file), so half the elements do:
-// 101 points. Measured on R2: T moved by -1.9e-5 (rho 1e-4) and +1.9e-5 (rho 1e-3) against
-// 201 points, and the solve took 0.4 times as long.
+// 101 points. Measured on R2 (with the zero-inertia boundaries left out, below): T moved by
+// -3.0e-5 (rho 1e-4) and +1.3e-5 (rho 1e-3) against 201 points, and the solve took 0.4 times
+// as long.
 constexpr int kWeightedDefaultGridPoints = 101;
 constexpr int kMaxGradingDepth = 8;
 
@@ -549,7 +550,10 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   spec.derivative_weight = 0.0;
   const int depth = std::min(kMaxGradingDepth, spec.elements / 16);
   spec.boundaries = graded_mesh(spec.elements, depth);
-  spec.boundaries = with_zero_inertia_boundaries(constraints, spec.boundaries);
+  // Zero-inertia boundaries against the dips of a bang-bang solution (see there); a weighted
+  // one is smooth there (R2, rho 1e-4: the served time 1.2e-5 lower without them, and the
+  // solve 10 % faster).
+  if (!weighted) spec.boundaries = with_zero_inertia_boundaries(constraints, spec.boundaries);
   spec.elements = static_cast<int>(spec.boundaries.size()) - 1;
   const RadauTranscription pure(constraints, spec);
   if (pure.trivially_infeasible()) {

@@ -76,3 +76,39 @@ TEST(ServedRobot, UserDescribedArmWithGravity) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ServedProfile, ResultsStoredBeforeTheRepresentationAreReadWithXLinear) {
+  // A result stored before "representation" (docs/formats.md §6.3): x linear between nodes and
+  // sddot the interval's constant. Case 1 (q = s, |s''| <= 1) with the switch at a node is
+  // exact in that form: the samples must be q = t^2 / 2 and 1 - (2 - t)^2 / 2.
+  nlohmann::json s = nlohmann::json::array(), x = s, u = s, t = s;
+  for (int i = 0; i <= 10; ++i) {
+    const double si = i / 10.0;
+    s.push_back(si);
+    x.push_back(2.0 * std::min(si, 1.0 - si));
+    u.push_back(si < 0.5 ? 1.0 : -1.0);
+    t.push_back(si <= 0.5 ? std::sqrt(2.0 * si) : 2.0 - std::sqrt(2.0 * (1.0 - si)));
+  }
+  const nlohmann::json stored{{"status", "optimal"}, {"method", "reachability"},
+                              {"traverse_time_s", 2.0},
+                              {"profile", {{"s", s}, {"x", x}, {"sddot", u}, {"t", t}}}};
+  const eng::SolveResult r = optrack::api::solution_from_json(stored);
+  EXPECT_TRUE(r.profile.linear_x);
+  const nlohmann::json problem{{"q", {{0.0}, {0.25}, {0.5}, {0.75}, {1.0}}},
+                               {"model", {{"inertia", {{1.0}}}}},
+                               {"limits", {{"torque_min", {-1.0}}, {"torque_max", {1.0}}}}};
+  const auto req = optrack::api::parse_problem(problem);
+  const eng::Trajectory traj = eng::sample_trajectory(req.problem, r.profile, 0.05);
+  for (std::size_t k = 0; k < traj.t.size(); ++k) {
+    const double tk = traj.t[k];
+    const double q = tk < 1.0 ? 0.5 * tk * tk : 1.0 - 0.5 * (2.0 - tk) * (2.0 - tk);
+    EXPECT_NEAR(traj.q(static_cast<Eigen::Index>(k), 0), q, 1e-9) << tk;
+  }
+  // A result of this version says which representation it has.
+  const nlohmann::json served = optrack::api::profile_json(eng::solve(req.problem, req.options));
+  EXPECT_EQ(served["representation"], "linear_sddot");
+}
+
+}  // namespace

@@ -138,10 +138,21 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   EXPECT_EQ(ob["result"]["status"], "optimal");
   EXPECT_EQ(ob["result"]["method"], "reachability");
   const double T = ob["result"]["traverse_time_s"];
+  // The result's own check (docs/formats.md §6.2), on the job's summary and the result alike.
+  for (const auto* summary : {&done["summary"], &ob["result"]}) {
+    const auto& check = (*summary)["max_limit_excess"];
+    ASSERT_TRUE(check.is_object()) << summary->dump();
+    EXPECT_LE(check["relative"].get<double>(), 1e-3);
+    EXPECT_LE(check["at_nodes"].get<double>(), 1e-9);
+    EXPECT_TRUE(check["kind"].is_string());
+    EXPECT_GE(check["t"].get<double>(), 0.0);
+    EXPECT_LE(check["t"].get<double>(), T);
+  }
 
   auto prof = c.Get("/v1/optimisations/" + id + "/profile");
   ASSERT_EQ(prof->status, 200);
   const auto pb = body(prof);
+  EXPECT_EQ(pb["representation"], "linear_sddot");
   EXPECT_EQ(pb["x"].front(), 0.0);
   EXPECT_EQ(pb["x"].back(), 0.0);
   EXPECT_NEAR(pb["t"].back().get<double>(), T, 1e-12);

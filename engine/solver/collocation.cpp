@@ -1,7 +1,7 @@
 // Radau IIA direct collocation of the time-optimal path-parameterisation problem, solved by
-// Ipopt 3.11 (docs/method.md §2.3-§2.5). The transcription and its exact
-// derivatives live in radau_transcription.cpp; this file adapts it to Ipopt, builds the warm
-// start, serialises Ipopt lifecycles and turns the result into a SolveResult.
+// Ipopt 3.11 (docs/method.md §2.3-§2.5). The transcription and its exact derivatives live in
+// radau_transcription.cpp; this file adapts it to Ipopt, builds the warm start, serialises
+// Ipopt lifecycles and turns the result into a SolveResult.
 //
 // Choices (why):
 // - Grid: options.grid_points element boundaries (elements = grid_points - 1); default
@@ -12,16 +12,22 @@
 // - Viscous friction: exact, through w = sqrt(x) (see radau_transcription.hpp).
 // - Derivative weighting (paper §6.2, docs/method.md §2.5):
 //   rho * sum (u_{k+1} - u_k)^2 / ds_k over consecutive collocation points, across element
-//   boundaries; u is defined only at collocation points in Radau collocation, so this is
-//   the natural discrete rate, and it tends to rho * int u'^2 ds on any mesh.
-//   pure_time_s (rho > 0 only): reachability's time when reachability solved this very
-//   problem (no viscous friction; its midpoint rule is as accurate as the collocation, see
-//   kDefaultGridPoints, and it saves one Ipopt solve); otherwise the pure collocation
-//   problem is solved first on the same grid, and its solution warm-starts the weighted one.
-// - Warm start: reachability's profile interpolated onto the nodes; for viscous friction
-//   reachability of the same problem with d = 0; if it fails, a slow smooth profile.
-// - Reported times are always recomputed from the solution nodes with the segment formula,
-//   never read from Ipopt's objective (which also contains the weighting).
+//   boundaries. pure_time_s (rho > 0 only): reachability's time when reachability solved the
+//   problem (it takes every pure problem, and is as accurate; pure_time_method says so);
+//   otherwise the pure collocation problem is solved first on the same grid, and its
+//   solution warm-starts the weighted one.
+// - Warm start: reachability's profile interpolated onto the nodes; if it fails, a slow
+//   smooth profile.
+// - The served profile (docs/method.md §2.3, "Served representation"): the collocation's
+//   rows hold only at its collocation points, and its x is a cubic per element, not the
+//   served representation (u linear between nodes). The solution is converted by the nodal
+//   reachability passes on the collocation's state nodes and reachability's default graded
+//   grid, with x capped by the collocation's own x(s): the largest served profile under the
+//   collocation's that holds every row at every node. Where the collocation holds its rows between the points too, the two agree to
+//   O(h²); where it does not (chattering at bang-bang switches), the served profile is
+//   slower. Then the same dense check and refinement as reachability.
+// - Reported times are always those of the served profile, never Ipopt's objective (which
+//   also contains the weighting).
 // - Only an optimal solve (Solve_Succeeded / Solved_To_Acceptable_Level) fills the profile;
 //   every other outcome returns its status, Ipopt's text in stats.detail and an empty
 //   profile, because a non-converged interior-point iterate violates the torque limits.
@@ -38,6 +44,7 @@
 #include <vector>
 
 #include "ipopt_guard.hpp"
+#include "nodal_reachability.hpp"
 #include "optrack/engine/constraints.hpp"
 #include "optrack/engine/solve.hpp"
 #include "radau_transcription.hpp"
@@ -55,17 +62,27 @@ namespace {
 
 using internal::RadauTranscription;
 
-// Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements)
-// = 601 state nodes: the analytic cases within 1e-5 of their exact times, R1 and R2 within
-// 1e-4, a weighted R2 solve within 300 ms of one core (measured: docs/method.md §3.5, §6.2).
+// Default grid: 201 element boundaries = 200 elements (16 of them the graded end elements, and
+// two more per zero-inertia point) = 601+ state nodes. Measured (the served profile,
+// tests/engine/solver_cases_test.cpp, bench/collocation_bench.cpp): the analytic cases of
+// docs/method.md §3.1 within 2.6e-6 of their exact times (trapezoid the worst), R1 3.6e-5, R2
+// 2.1e-5 and R2 with friction 1.5e-5 above (requirements 1e-5 / 1e-4); cost grows linearly
+// with the grid.
 constexpr int kDefaultGridPoints = 201;
+// With derivative weighting u is smooth and the served profile is computed on reachability's
+// fine grid under the collocation's x (see the top of this file), so half the elements do:
+// 101 points. Measured on R2 (with the zero-inertia boundaries left out, below): T moved by
+// -3.0e-5 (rho 1e-4) and +1.3e-5 (rho 1e-3) against 201 points, and the solve took 0.4 times
+// as long.
+constexpr int kWeightedDefaultGridPoints = 101;
 constexpr int kMaxGradingDepth = 8;
 
 // Element boundaries: uniform, except that the `depth` elements nearest each end halve in
 // length towards it (h/2, h/4, ..., h/2^depth). Near a rest end x = a t + b t^2 (t: distance
 // to the end), and with viscous friction x = a t + b t^{3/2} (x' = 2(tau - d sqrt(x))/a);
 // 1/sqrt(x) amplifies the chord error of the segment time there, to O(h^1.5) and O(h)
-// respectively instead of O(h^2) (docs/method.md §2.4, measured in §6.2). The graded
+// respectively instead of O(h^2). Measured on the viscous case of docs/method.md §3.1 with 200
+// elements: 6.2e-5 uniform, 7.9e-7 graded; R2: 3.9e-5 uniform, 7.1e-6 graded. The graded
 // elements cost 2*depth extra elements (depth = elements/16, at most 8).
 std::vector<double> graded_mesh(int elements, int depth) {
   depth = std::clamp(depth, 0, (elements - 1) / 2);
@@ -80,10 +97,6 @@ std::vector<double> graded_mesh(int elements, int depth) {
   b[elements] = 1.0;
   return b;
 }
-
-// A row counts as active when its slack is within this fraction of its limit
-// (|tau|/tau_lim >= 0.999; docs/method.md §3.2).
-constexpr double kActiveTolerance = 1e-3;
 
 // --- status mapping: the one place Ipopt's return codes become SolveStatus -------------
 
@@ -190,7 +203,7 @@ class CollocationTnlp final : public Ipopt::TNLP {
                           Ipopt::Number*, Ipopt::Number*, Ipopt::Index, bool init_lambda,
                           Ipopt::Number*) override {
     // Primal warm start only: passing the pure solve's multipliers to the weighted solve
-    // (warm_start_init_point) is not worth the state (docs/method.md §6.2).
+    // (warm_start_init_point) saved 3 of 33 iterations on R2, not worth the state.
     if (!init_x || init_z || init_lambda) return false;
     std::copy(z0_.begin(), z0_.begin() + n, x);
     return true;
@@ -241,8 +254,8 @@ class CollocationTnlp final : public Ipopt::TNLP {
     run_.z.assign(x, x + n);
   }
 
-  // Progress and cancellation (docs/method.md §2.8: cancellation through the progress
-  // callback): returning false makes Ipopt stop with User_Requested_Stop.
+  // Progress and cancellation (API.md: cancellation through the progress callback):
+  // returning false makes Ipopt stop with User_Requested_Stop.
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number mu, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
@@ -292,13 +305,16 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
     o.SetStringValue("mu_strategy", "adaptive");
     o.SetStringValue("nlp_scaling_method", "user-scaling");
     o.SetStringValue("hessian_approximation", "exact");
-    // AMD ordering: faster per iteration than the automatic choice (7), the KKT matrix being
-    // banded along s (docs/method.md §6.2).
+    // AMD ordering: measured 1.5x faster per iteration than the automatic choice (7) on R2
+    // with 200 elements (the KKT matrix is banded along s).
     o.SetIntegerValue("mumps_pivot_order", 0);
     if (!tr.has_w()) {
       // Without viscous friction every constraint is linear (docs/method.md §2.3).
       o.SetStringValue("jac_c_constant", "yes");
       o.SetStringValue("jac_d_constant", "yes");
+      // A weighted problem without friction is convex and smooth: Mehrotra's predictor-
+      // corrector took 16 instead of 21 iterations on R2 (rho 1e-4), 30 % less time.
+      if (tr.weighted()) o.SetStringValue("mehrotra_algorithm", "yes");
     }
     // "" skips reading ./ipopt.opt: the options are exactly the ones above.
     run.status = app->Initialize(std::string());
@@ -319,58 +335,22 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
 
 // --- warm start ---------------------------------------------------------------------------
 
-// The problem's model with d = 0: reachability cannot take the non-convex d*sqrt(x) term
-// (solve.hpp), so the warm start for a viscous problem is the friction-free optimum.
-// Only path_coefficients is affected; reachability works from the path rows.
-class WithoutViscousFriction final : public TorqueModel {
- public:
-  explicit WithoutViscousFriction(std::unique_ptr<TorqueModel> inner) : inner_(std::move(inner)) {}
-  int dof() const override { return inner_->dof(); }
-  Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                   const Eigen::VectorXd& qdd) const override {
-    return inner_->inverse_dynamics(q, qd, qdd);
-  }
-  void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
-                         const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override {
-    inner_->path_coefficients(q, fp, fpp, out);
-    out.d.setZero();
-  }
-  std::unique_ptr<TorqueModel> clone() const override {
-    return std::make_unique<WithoutViscousFriction>(inner_->clone());
-  }
-
- private:
-  std::unique_ptr<TorqueModel> inner_;
-};
-
 struct WarmStart {
   std::vector<double> s, x, u;  // a profile to interpolate (empty: use the slow fallback)
   SolveStatus reachability_status = SolveStatus::kNumericalError;
   double reachability_time_s = 0.0;
-  bool reachability_exact = false;  // reachability solved this very problem (no viscous term)
 };
 
-WarmStart reachability_warm_start(const Problem& problem, bool viscous,
-                                  const SolveOptions& options) {
+WarmStart reachability_warm_start(const Problem& problem, const SolveOptions& options) {
   SolveOptions ro = options;
   ro.method = Method::kReachability;
-  ro.grid_points = 0;  // reachability's own default grid; it is O(N m) and cheap
+  ro.grid_points = 0;  // reachability's own default grid; it is cheap
   ro.derivative_weight = 0.0;
   WarmStart ws;
-  SolveResult r;
-  if (viscous) {
-    const Problem dry{problem.path,
-                      std::make_unique<WithoutViscousFriction>(problem.model->clone()),
-                      problem.limits, problem.sdot_start, problem.sdot_end};
-    r = solve_reachability(dry, ro);
-  } else {
-    r = solve_reachability(problem, ro);
-    ws.reachability_exact = true;
-  }
+  SolveResult r = solve_reachability(problem, ro);
   ws.reachability_status = r.status;
   ws.reachability_time_s = r.traverse_time_s;
-  if (r.status == SolveStatus::kOptimal && r.profile.s.size() >= 2 &&
-      r.profile.x.size() == r.profile.s.size() && r.profile.u.size() == r.profile.s.size()) {
+  if (r.status == SolveStatus::kOptimal) {
     ws.s = std::move(r.profile.s);
     ws.x = std::move(r.profile.x);
     ws.u = std::move(r.profile.u);
@@ -406,8 +386,8 @@ std::vector<double> initial_point(const RadauTranscription& tr, const WarmStart&
   return z;
 }
 
-// Scales for Ipopt's user-scaling (docs/method.md §2.4): x and u by the largest x of the start
-// point, the objective by its time, so that Ipopt sees O(1) numbers.
+// Scales for Ipopt's user-scaling (docs/method.md §2.4): x and u by the largest x of the start point,
+// the objective by its time, so that Ipopt sees O(1) numbers.
 void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, double& x_scale,
                   double& obj_scale) {
   x_scale = 0.0;
@@ -419,58 +399,104 @@ void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, d
 
 // --- result -------------------------------------------------------------------------------
 
-// Profile on all state nodes; x(0), x(1) are the fixed constants, so they are exact.
-void fill_profile(const Problem& problem, const PathConstraints& constraints,
-                  const RadauTranscription& tr, const std::vector<double>& z, Profile& p) {
-  const int nodes = tr.num_nodes();
-  p.s.resize(nodes);
-  p.x.resize(nodes);
-  p.u.resize(nodes);
-  p.t.resize(nodes);
-  p.active_joint.assign(nodes, -1);
-  p.active_kind.assign(nodes, -1);
-  for (int n = 0; n < nodes; ++n) {
-    p.s[n] = tr.node_s(n);
-    // honor_original_bounds (3.11 default) keeps x >= 0; the max only guards a -0.0.
-    p.x[n] = std::max(0.0, tr.node_x(z.data(), n));
-    p.u[n] = n == 0 ? tr.start_u(z.data()) : z[tr.u_index(n - 1)];
+// The collocation's x(s): per element the cubic through its four state nodes (its start, the
+// two interior Radau points and its end), clamped at 0. The cap of the served profile.
+class CollocationCurve {
+ public:
+  CollocationCurve(const RadauTranscription& tr, const std::vector<double>& z)
+      : boundaries_(tr.elements() + 1), x_(tr.num_nodes()) {
+    for (int e = 0; e <= tr.elements(); ++e) boundaries_[e] = tr.node_s(3 * e);
+    for (int n = 0; n < tr.num_nodes(); ++n) x_[n] = std::max(0.0, tr.node_x(z.data(), n));
   }
-  p.t[0] = 0.0;
-  for (int n = 1; n < nodes; ++n) {
-    p.t[n] = p.t[n - 1] + internal::segment_duration(p.s[n] - p.s[n - 1], p.x[n - 1], p.x[n]);
-  }
-  if (problem.model) {
-    p.tau.resize(nodes, problem.model->dof());
-    Eigen::VectorXd tau;
-    for (int n = 0; n < nodes; ++n) {
-      constraints.torque(p.s[n], p.x[n], p.u[n], tau);
-      p.tau.row(n) = tau.transpose();
-    }
-  } else {
-    p.tau.resize(0, 0);
-  }
-  ConstraintRows rows;
-  for (int n = 0; n < nodes; ++n) {
-    constraints.evaluate(p.s[n], rows);
-    const double w = std::sqrt(p.x[n]);
-    double best = kActiveTolerance;
-    for (int r = 0; r < constraints.rows(); ++r) {
-      const double v = rows.a[r] * p.u[n] + rows.b[r] * p.x[n] + rows.d[r] * w;
-      const double lo = rows.lower[r], up = rows.upper[r];
-      const bool has_lo = std::isfinite(lo) && std::abs(lo) < 1e19;
-      const bool has_up = std::isfinite(up) && std::abs(up) < 1e19;
-      double scale = std::max(has_lo ? std::abs(lo) : 0.0, has_up ? std::abs(up) : 0.0);
-      if (!(scale > 0.0)) scale = 1.0;
-      double slack = std::numeric_limits<double>::infinity();
-      if (has_lo) slack = std::min(slack, (v - lo) / scale);
-      if (has_up) slack = std::min(slack, (up - v) / scale);
-      if (slack <= best) {
-        best = slack;
-        p.active_joint[n] = constraints.joint(r);
-        p.active_kind[n] = static_cast<int>(constraints.kind(r));
+  double operator()(double s) const {
+    const auto it = std::upper_bound(boundaries_.begin(), boundaries_.end(), s);
+    const int e = std::clamp(static_cast<int>(it - boundaries_.begin()) - 1, 0,
+                             static_cast<int>(boundaries_.size()) - 2);
+    const double h = boundaries_[e + 1] - boundaries_[e];
+    const double t = (s - boundaries_[e]) / h;
+    const auto& tau = internal::radau_nodes();
+    double x = 0.0;
+    for (int j = 0; j < 4; ++j) {
+      double l = 1.0;
+      for (int k = 0; k < 4; ++k) {
+        if (k != j) l *= (t - tau[k]) / (tau[j] - tau[k]);
       }
+      x += l * x_[3 * e + j];
+    }
+    return std::max(x, 0.0);
+  }
+  // The served profile's grid: the collocation's state nodes and reachability's default graded
+  // grid (the served representation needs the finer grid for reachability's accuracy).
+  static std::vector<double> serving_grid(const RadauTranscription& tr) {
+    std::vector<double> s = internal::graded_grid(internal::kReachabilityDefaultGrid);
+    for (int n = 0; n < tr.num_nodes(); ++n) s.push_back(tr.node_s(n));
+    return internal::merged_grid(std::move(s));
+  }
+
+ private:
+  std::vector<double> boundaries_;
+  std::vector<double> x_;
+};
+
+// The collocation solution in the served representation (see the top of this file).
+void serve(const Problem& problem, const PathConstraints& constraints,
+           const RadauTranscription& tr, const std::vector<double>& z, SolveResult& result) {
+  const CollocationCurve curve(tr, z);
+  internal::NodalGrid grid(constraints, CollocationCurve::serving_grid(tr),
+                           problem.sdot_start * problem.sdot_start,
+                           problem.sdot_end * problem.sdot_end,
+                           [curve](double s) { return curve(s); });
+  const std::string ipopt = result.stats.detail;
+  internal::solve_and_check(problem, grid, "served on the collocation's nodes", result);
+  const double own = tr.segment_time(z.data());
+  result.stats.detail = ipopt + "; " + result.stats.detail + "; collocation's own time " +
+                        std::to_string(own) + " s";
+}
+
+// Zero-inertia points (docs/method.md §2.4, "Mesh"): where a torque or acceleration row's u
+// coefficient a_k(s) changes sign the row bounds x alone, and a collocation polynomial across
+// such a point dips below the optimum on the element before it (measured on R1: the served
+// profile 1.1e-4 above the exact time with the point an element boundary, 1.7e-4 without).
+// So the nearest interior boundary moves onto each root, and boundaries half an element before
+// and after it are added (R1 3.5e-5, R2 2.2e-5; R1 has 11 such points). Roots are bisected on
+// the rows' own a_k.
+std::vector<double> with_zero_inertia_boundaries(const PathConstraints& c, std::vector<double> b) {
+  ConstraintRows r0, r1, rm;
+  std::vector<double> roots;
+  for (std::size_t e = 0; e + 1 < b.size(); ++e) {
+    c.evaluate(b[e], r0);
+    c.evaluate(b[e + 1], r1);
+    for (int k = 0; k < c.rows(); ++k) {
+      if (c.kind(k) == RowKind::kVelocity || !(r0.a[k] * r1.a[k] < 0.0)) continue;
+      double lo = b[e], hi = b[e + 1], f_lo = r0.a[k];
+      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        c.evaluate(mid, rm);
+        if ((rm.a[k] < 0.0) == (f_lo < 0.0)) {
+          lo = mid;
+          f_lo = rm.a[k];
+        } else {
+          hi = mid;
+        }
+      }
+      roots.push_back(0.5 * (lo + hi));
     }
   }
+  std::vector<double> extra;
+  for (double r : roots) {
+    const auto it = std::lower_bound(b.begin() + 1, b.end() - 1, r);
+    std::size_t i = static_cast<std::size_t>(it - b.begin());
+    if (i > 1 && r - b[i - 1] < b[i] - r) --i;
+    if (i < 1 || i + 1 >= b.size()) continue;
+    const double h = 0.5 * (b[i + 1] - b[i - 1]);
+    b[i] = r;
+    extra.push_back(r - 0.5 * h);
+    extra.push_back(r + 0.5 * h);
+  }
+  for (double e : extra) {
+    if (e > 0.0 && e < 1.0) b.push_back(e);
+  }
+  return internal::merged_grid(std::move(b));
 }
 
 void validate(const Problem& problem, const SolveOptions& options) {
@@ -508,7 +534,10 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
                               const ProgressFn& progress) {
   validate(problem, options);
   const PathConstraints constraints(problem);
-  const int grid_points = options.grid_points > 0 ? options.grid_points : kDefaultGridPoints;
+  const bool weighted = options.derivative_weight > 0.0;
+  const int grid_points = options.grid_points > 0
+                              ? options.grid_points
+                              : (weighted ? kWeightedDefaultGridPoints : kDefaultGridPoints);
 
   SolveResult result;
   result.method = Method::kCollocation;
@@ -521,6 +550,11 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   spec.derivative_weight = 0.0;
   const int depth = std::min(kMaxGradingDepth, spec.elements / 16);
   spec.boundaries = graded_mesh(spec.elements, depth);
+  // Zero-inertia boundaries against the dips of a bang-bang solution (see there); a weighted
+  // one is smooth there (R2, rho 1e-4: the served time 1.2e-5 lower without them, and the
+  // solve 10 % faster).
+  if (!weighted) spec.boundaries = with_zero_inertia_boundaries(constraints, spec.boundaries);
+  spec.elements = static_cast<int>(spec.boundaries.size()) - 1;
   const RadauTranscription pure(constraints, spec);
   if (pure.trivially_infeasible()) {
     result.status = SolveStatus::kInfeasible;
@@ -529,10 +563,8 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     return result;
   }
 
-  const WarmStart ws = reachability_warm_start(problem, constraints.has_viscous(), options);
-  const bool weighted = options.derivative_weight > 0.0;
-  const bool reachability_pure =
-      ws.reachability_exact && ws.reachability_status == SolveStatus::kOptimal;
+  const WarmStart ws = reachability_warm_start(problem, options);
+  const bool reachability_pure = ws.reachability_status == SolveStatus::kOptimal;
   // Where pure_time_s comes from: see the top of this file.
   const bool pure_solve = !weighted || !reachability_pure;
 
@@ -554,9 +586,11 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
         first.z.empty() ? SolveStatus::kNumericalError : map_status(first.status);
     if (pure_solve && first_status == SolveStatus::kOptimal) {
       result.pure_time_s = pure.segment_time(first.z.data());
+      result.pure_time_method = Method::kCollocation;
       z0 = first.z;
     } else if (reachability_pure) {
       result.pure_time_s = ws.reachability_time_s;
+      result.pure_time_method = Method::kReachability;
     }
     const double budget = options.max_cpu_time_s - first.cpu_time_s;
     // A cancelled or timed-out pure solve ends here; any other failure of it still leaves
@@ -591,9 +625,8 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   }
   double objective = 0.0;
   final_tr->objective(final_run->z.data(), objective);
+  serve(problem, constraints, *final_tr, final_run->z, result);
   result.stats.objective = objective;
-  fill_profile(problem, constraints, *final_tr, final_run->z, result.profile);
-  result.traverse_time_s = result.profile.t.back();
   return result;
 }
 

@@ -117,6 +117,30 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
 }
 
 void PathConstraints::evaluate(double s, ConstraintRows& out) const {
+  fill(s, out, true);
+}
+
+void PathConstraints::evaluate_kinematic(double s, ConstraintRows& out) const {
+  fill(s, out, false);
+}
+
+void PathConstraints::evaluate_at_rest(double s, ConstraintRows& out) const {
+  fill(s, out, true);
+  if (torque_rows_ == 0) return;
+  const int dof = problem_.path.dof();
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(dof);
+  const Eigen::VectorXd c0 = problem_.model->inverse_dynamics(out.point.q, zero, zero);
+  const Eigen::VectorXd a0 = problem_.model->inverse_dynamics(out.point.q, zero, out.point.d1) - c0;
+  for (int r = 0; r < rows(); ++r) {
+    if (kind_[r] != RowKind::kTorque) continue;
+    const int j = joint_[r];
+    out.a[r] = a0[j];
+    out.lower[r] = limit_lower_[r] - c0[j];
+    out.upper[r] = limit_upper_[r] - c0[j];
+  }
+}
+
+void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) const {
   const int n = rows();
   if (out.a.size() != n) {
     out.a.resize(n);
@@ -128,13 +152,18 @@ void PathConstraints::evaluate(double s, ConstraintRows& out) const {
   problem_.path.evaluate(s, out.point);
   const Eigen::VectorXd& fp = out.point.d1;
   const Eigen::VectorXd& fpp = out.point.d2;
-  if (torque_rows_ > 0) {
+  if (torque_rows_ > 0 && with_torque) {
     problem_.model->path_coefficients(out.point.q, fp, fpp, out.torque);
   }
   for (int r = 0; r < n; ++r) {
     const int j = joint_[r];
     switch (kind_[r]) {
       case RowKind::kTorque:
+        if (!with_torque) {
+          out.a[r] = out.b[r] = out.d[r] = out.lower[r] = out.upper[r] =
+              std::numeric_limits<double>::quiet_NaN();
+          break;
+        }
         out.a[r] = out.torque.a[j];
         out.b[r] = out.torque.b[j];
         out.d[r] = out.torque.d[j];

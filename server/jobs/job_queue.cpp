@@ -53,7 +53,7 @@ void log_rescued(const std::vector<storage::RescuedJob>& rescued, std::string_vi
   for (const auto& r : rescued) {
     log_transition(log::Level::kWarn, r.id, r.kind, r.state, [&](log::Line& l) {
       l.field("attempt", r.attempt).field("reason", reason);
-      if (r.state == "failed") l.field("code", "attempts_exhausted");
+      if (r.state == "failed") l.field("code", r.max_attempts == 1 ? "interrupted" : "attempts_exhausted");
     });
   }
 }

@@ -142,7 +142,6 @@ class TrackingRunner final : public JobRunner {
       return !telemetry_.stop_requested(ctx.id()) && !ctx.should_stop();
     };
     o.estop = [this] { return robot_.estopped(); };
-    o.keep_log = true;
     robot_.begin_session(ctx.id(), kTrackingKind);
     telemetry_.open(ctx.id());
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
@@ -151,15 +150,15 @@ class TrackingRunner final : public JobRunner {
     robot_.end_session(ctx.id());
     nlohmann::json figures = api::tracking_figures_json(result);
     figures["optimisation_id"] = tr.optimisation_id;
+    if (result.status == sim::TrackingRunStatus::kError) {
+      return {JobOutcome::Kind::kFailed, figures.dump(), {},
+              api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};
+    }
     // Every session that moved keeps its figures and log, however it ended.
     const std::string full = nlohmann::json{{"figures", figures},
                                             {"log", api::tracking_log_json(result.tracking)},
                                             {"log_csv", api::tracking_log_csv(result.tracking)}}
                                  .dump();
-    if (result.status == sim::TrackingRunStatus::kError) {
-      return {JobOutcome::Kind::kFailed, figures.dump(), {},
-              api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};
-    }
     if (result.status == sim::TrackingRunStatus::kEstopped) {
       return {JobOutcome::Kind::kFailed, figures.dump(), full,
               api::ProblemDetails{409, "estop", "Stopped by e-stop",

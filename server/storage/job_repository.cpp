@@ -333,11 +333,11 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?1 END, "
         "run_after_ms = ?1, updated_ms = ?1, lease_owner = NULL, lease_expires_ms = NULL "
         "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1 "
-        "RETURNING id, kind, state, attempt");
+        "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     while (st.step()) {
       out.push_back({st.column_text(0), st.column_text(1), st.column_text(2),
-                     static_cast<int>(st.column_int(3))});
+                     static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
     }
     st.reset();
   });

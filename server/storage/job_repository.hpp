@@ -49,6 +49,7 @@ struct RescuedJob {
   std::string kind;
   std::string state;
   int attempt = 0;
+  int max_attempts = 0;  ///< 1: a job that is never re-run (its failure code is `interrupted`)
 };
 
 struct JobListQuery {

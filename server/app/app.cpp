@@ -42,8 +42,16 @@ int run_server(const Config& config, const std::string& executable_dir) {
   }
   if (!is_loopback(config.host) && config.api_token.empty() && !config.allow_remote_without_token) {
     log::Line(log::Level::kError, "server")
-        .field("msg", "refusing to listen without an API token; set --api-token, or "
+        .field("msg", "refusing to listen without an API token; set --api-token-file, or "
                       "--allow-remote-without-token true")
+        .field("host", config.host);
+    return 2;
+  }
+  if (!is_loopback(config.host) && !config.api_token.empty() &&
+      config.api_token.size() < kMinRemoteTokenLength) {
+    log::Line(log::Level::kError, "server")
+        .field("msg", "refusing to listen beyond loopback with an API token shorter than 16 "
+                      "characters")
         .field("host", config.host);
     return 2;
   }

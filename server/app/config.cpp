@@ -130,10 +130,17 @@ const std::vector<Setting>& settings() {
     Setting token = with_default(
         text("api_token", &Config::api_token, "TOKEN",
              "when set, every /v1 request needs 'Authorization: Bearer TOKEN' (/livez, /readyz, "
-             "/metrics stay open); never logged"),
+             "/metrics stay open); never logged. As a flag it is visible to every local user "
+             "in the process list: prefer api_token_file or the environment variable. At "
+             "least 16 characters when host is not loopback"),
         "none (no authentication)");
     token.secret = true;
     v.push_back(std::move(token));
+    v.push_back(with_default(
+        text("api_token_file", &Config::api_token_file, "FILE",
+             "read the API token from the first line of FILE (trailing whitespace dropped); "
+             "excludes api_token"),
+        "none"));
     v.push_back(boolean("allow_remote_without_token", &Config::allow_remote_without_token,
                         "allow a host that is not loopback without an API token"));
     v.push_back(integer("http_threads", &Config::http_threads, 2, 256,
@@ -212,6 +219,19 @@ std::string wrap(const std::string& text, const std::string& indent, size_t widt
   return out;
 }
 
+// The first line of a token file without trailing whitespace (a file written by `echo` ends
+// in a newline). Empty or unreadable is an error: silently running without the token a user
+// meant to set would open the API.
+std::string read_token_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError("api_token_file: cannot read " + path);
+  std::string line;
+  std::getline(in, line);
+  while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
+  if (line.empty()) throw ConfigError("api_token_file: " + path + " has no token on its first line");
+  return line;
+}
+
 }  // namespace
 
 std::string config_help() {
@@ -278,6 +298,9 @@ bool load_config(const std::vector<std::string>& args, Config& c, std::string& h
   for (const auto& s : settings()) {
     if (const char* e = std::getenv(s.env.c_str())) s.set(c, e);
   }
+  // Read, the token's variables leave the environment: solver children inherit environ.
+  ::unsetenv("OPTRACK_API_TOKEN");
+  ::unsetenv("OPTRACK_API_TOKEN_FILE");
   for (size_t i = 0; i < args.size(); ++i) {
     std::string name = args[i], value;
     const auto eq = name.find('=');
@@ -298,6 +321,12 @@ bool load_config(const std::vector<std::string>& args, Config& c, std::string& h
       value = args[++i];
     }
     found->set(c, value);
+  }
+  if (!c.api_token_file.empty()) {
+    if (!c.api_token.empty()) {
+      throw ConfigError("api_token and api_token_file are both set; give the token once");
+    }
+    c.api_token = read_token_file(c.api_token_file);
   }
   return true;
 }

@@ -1,5 +1,6 @@
 #pragma once
 // The one Config, loaded once: defaults → config file (JSON) → environment → flags.
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -11,7 +12,8 @@ struct Config {
   int port = 8080;                   ///< OPTRACK_PORT / --port (0 = any free port)
   std::string db = "data/optrack.db";///< OPTRACK_DB / --db (parent directory is created)
   int workers = 2;                   ///< OPTRACK_WORKERS / --workers
-  std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token
+  std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token (prefer the file)
+  std::string api_token_file;        ///< OPTRACK_API_TOKEN_FILE / --api-token-file
   bool allow_remote_without_token = false;  ///< OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN
   int http_threads = 64;             ///< OPTRACK_HTTP_THREADS (thread per connection: >= expected clients)
   long max_body_bytes = 8L << 20;    ///< OPTRACK_MAX_BODY_BYTES
@@ -35,8 +37,13 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Shortest API token accepted when listening beyond loopback.
+constexpr std::size_t kMinRemoteTokenLength = 16;
+
 /// Parses args (argv without argv[0]) and the environment. Returns false and fills `help`
-/// for --help.
+/// for --help. The token comes from --api-token-file (its first line), OPTRACK_API_TOKEN or
+/// --api-token, at most one of them; OPTRACK_API_TOKEN and OPTRACK_API_TOKEN_FILE are removed
+/// from the environment once read, so that no child process inherits them.
 bool load_config(const std::vector<std::string>& args, Config& out, std::string& help);
 /// The --help text: every setting with its flag, environment variable, config key, default
 /// and meaning.

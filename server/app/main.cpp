@@ -1,6 +1,7 @@
 // optrackd: the optrack server.
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <vector>
@@ -23,7 +24,27 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
+    // The token's value in argv is overwritten in place, so that /proc/PID/cmdline (ps, top)
+    // no longer shows it once the configuration is read; there is a window before this.
+    bool token_flag = false;
+    for (int i = 1; i < argc; ++i) {
+      char* value = nullptr;
+      if (std::strcmp(argv[i], "--api-token") == 0 && i + 1 < argc) {
+        value = argv[i + 1];
+      } else if (std::strncmp(argv[i], "--api-token=", 12) == 0) {
+        value = argv[i] + 12;
+      }
+      if (value != nullptr) {
+        std::memset(value, 'x', std::strlen(value));
+        token_flag = true;
+      }
+    }
     configure_log(config);
+    if (token_flag) {
+      optrack::server::log::Line(optrack::server::log::Level::kWarn, "server")
+          .field("msg", "--api-token on the command line is visible in the process list until "
+                        "start-up; use --api-token-file or OPTRACK_API_TOKEN");
+    }
     const auto exe_dir = std::filesystem::canonical("/proc/self/exe").parent_path().string();
     return run_server(config, exe_dir);
   } catch (const ConfigError& e) {

@@ -4,6 +4,8 @@
 
 #include <httplib.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <deque>
 #include <random>
@@ -175,10 +177,15 @@ struct HttpServer::Impl : internal::Router {
       if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0) {
         return httplib::Server::HandlerResponse::Unhandled;
       }
+      // RFC 7235 §2.1: the scheme name is case-insensitive ("bearer", "BEARER").
       const std::string header = req.get_header_value("Authorization");
-      const std::string prefix = "Bearer ";
-      const bool ok = header.rfind(prefix, 0) == 0 &&
-                      constant_time_equals(header.substr(prefix.size()), options.api_token);
+      constexpr std::size_t kScheme = 7;  // "Bearer "
+      const bool scheme = header.size() > kScheme && header[kScheme - 1] == ' ' &&
+                          std::equal(header.begin(), header.begin() + kScheme - 1, "bearer",
+                                     [](char a, char b) {
+                                       return std::tolower(static_cast<unsigned char>(a)) == b;
+                                     });
+      const bool ok = scheme && constant_time_equals(header.substr(kScheme), options.api_token);
       if (ok) return httplib::Server::HandlerResponse::Unhandled;
       res.set_header("WWW-Authenticate", "Bearer realm=\"optrack\"");
       internal::write_problem(res, api::ProblemDetails{401, "unauthorized", "Missing or invalid API token",

@@ -1,8 +1,13 @@
 // optrackd over real HTTP: health, metrics, the contract, and the error shapes.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+
+#include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "api_helpers.hpp"
 #include "server_process.hpp"
 
 using optrack::testing::ServerProcess;
@@ -122,6 +127,158 @@ TEST(HttpAuth, TokenRequiredOnV1ButNotOnHealth) {
   ASSERT_TRUE(ok);
   EXPECT_EQ(ok->status, 200);
   EXPECT_EQ(server.stop(SIGTERM), 0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(HttpAuth, BearerSchemeIsCaseInsensitiveTheTokenIsNot) {
+  const auto dir = optrack::testing::temp_dir("authcase");
+  ServerProcess server((dir / "t.db").string(), {"--api-token", "s3cret-token-value"});
+  auto c = server.client();
+  for (const char* scheme : {"Bearer", "bearer", "BEARER", "bEaReR"}) {
+    auto r = c.Get("/v1/jobs", {{"Authorization", std::string(scheme) + " s3cret-token-value"}});
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << scheme;
+  }
+  for (const char* header : {"Bearer S3CRET-TOKEN-VALUE", "Bearers3cret-token-value",
+                             "Basic s3cret-token-value", "Bearer  s3cret-token-value", "Bearer ",
+                             "bearer"}) {
+    auto r = c.Get("/v1/jobs", {{"Authorization", header}});
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 401) << header;
+  }
+  EXPECT_EQ(server.stop(SIGTERM), 0);
+  std::filesystem::remove_all(dir);
+}
+
+// The whole contents of /proc/PID/<file> (NUL-separated for cmdline and environ).
+std::string proc_file(pid_t pid, const char* file) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/" + file, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessList) {
+  const auto dir = optrack::testing::temp_dir("authsecret");
+  const std::string token = "file-token-0123456789";
+  std::ofstream(dir / "token") << token << "\n";  // as `echo` writes it
+  // A solver that records the environment it was given, then runs the real one.
+  const auto real_solver =
+      std::filesystem::path(OPTRACKD_PATH).parent_path() / "optrack-solver";
+  const auto env_file = dir / "solver-env";
+  const auto wrapper = dir / "solver.sh";
+  std::ofstream(wrapper) << "#!/bin/sh\nenv > '" << env_file.string() << "'\nexec '"
+                         << real_solver.string() << "' \"$@\"\n";
+  std::filesystem::permissions(wrapper, std::filesystem::perms::owner_all);
+  {
+    ServerProcess server((dir / "t.db").string(),
+                         {"--api-token-file", (dir / "token").string(), "--solver",
+                          wrapper.string()});
+    auto c = server.client();
+    const httplib::Headers auth = {{"Authorization", "Bearer " + token}};
+    auto denied = c.Get("/v1/jobs");
+    ASSERT_TRUE(denied);
+    EXPECT_EQ(denied->status, 401);
+    // A weighted problem runs in a solver child.
+    auto r = c.Post("/v1/optimisations", auth,
+                    optrack::testing::small_problem(60, 1e-3).dump(), "application/json");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 202) << r->body;
+    const auto id = optrack::testing::body(r)["id"].get<std::string>();
+    nlohmann::json job = nlohmann::json::object();
+    for (int i = 0; i < 20 && !job.value("done", false); ++i) {
+      auto g = c.Get("/v1/jobs/" + id + "?wait=10", auth);
+      if (g && g->status == 200) job = optrack::testing::body(g);
+    }
+    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(server.stop(SIGTERM), 0);
+  }
+  std::ifstream env_in(env_file);
+  const std::string child_env(std::istreambuf_iterator<char>(env_in), {});
+  EXPECT_FALSE(child_env.empty()) << "the solver child did not run";
+  EXPECT_EQ(child_env.find(token), std::string::npos);
+  EXPECT_EQ(child_env.find("OPTRACK_API_TOKEN"), std::string::npos);
+
+  // From the environment: the child does not inherit it either.
+  std::filesystem::remove(env_file);
+  ::setenv("OPTRACK_API_TOKEN", token.c_str(), 1);
+  {
+    ServerProcess server((dir / "t2.db").string(), {"--solver", wrapper.string()});
+    ::unsetenv("OPTRACK_API_TOKEN");
+    auto c = server.client();
+    const httplib::Headers auth = {{"Authorization", "bearer " + token}};
+    auto r = c.Post("/v1/optimisations", auth,
+                    optrack::testing::small_problem(60, 1e-3).dump(), "application/json");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 202) << r->body;
+    const auto id = optrack::testing::body(r)["id"].get<std::string>();
+    nlohmann::json job = nlohmann::json::object();
+    for (int i = 0; i < 20 && !job.value("done", false); ++i) {
+      auto g = c.Get("/v1/jobs/" + id + "?wait=10", auth);
+      if (g && g->status == 200) job = optrack::testing::body(g);
+    }
+    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(server.stop(SIGTERM), 0);
+  }
+  std::ifstream env2(env_file);
+  const std::string child_env2(std::istreambuf_iterator<char>(env2), {});
+  EXPECT_FALSE(child_env2.empty()) << "the solver child did not run";
+  EXPECT_EQ(child_env2.find(token), std::string::npos);
+
+  // On the command line: the value is overwritten in /proc/PID/cmdline once read.
+  {
+    ServerProcess server((dir / "t3.db").string(), {"--api-token", token}, /*capture_log=*/true);
+    const std::string cmdline = proc_file(server.pid(), "cmdline");
+    EXPECT_NE(cmdline.find("--api-token"), std::string::npos);
+    EXPECT_EQ(cmdline.find(token), std::string::npos);
+    EXPECT_FALSE(server.wait_for_log([](const std::string& l) {
+                   return l.find("visible in the process list") != std::string::npos;
+                 }).empty());
+    auto ok = server.client().Get("/v1/jobs", {{"Authorization", "Bearer " + token}});
+    ASSERT_TRUE(ok);
+    EXPECT_EQ(ok->status, 200);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Runs optrackd with `args` to its exit (it must refuse to start); returns the exit code.
+int exit_code_of(const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int null = ::open("/dev/null", O_WRONLY);
+    dup2(null, STDOUT_FILENO);
+    dup2(null, STDERR_FILENO);
+    std::vector<std::string> all = {OPTRACKD_PATH};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(HttpAuth, RefusesAShortTokenBeyondLoopbackAndBadTokenSettings) {
+  const auto dir = optrack::testing::temp_dir("authshort");
+  const std::string db = (dir / "t.db").string();
+  // Refused before anything binds (port 0 all the same, in case it did).
+  EXPECT_EQ(exit_code_of({"--host", "0.0.0.0", "--port", "0", "--db", db, "--api-token",
+                          "short-token-15c"}), 2);
+  std::ofstream(dir / "empty") << "\n";
+  EXPECT_EQ(exit_code_of({"--port", "0", "--db", db, "--api-token-file",
+                          (dir / "empty").string()}), 2);
+  EXPECT_EQ(exit_code_of({"--port", "0", "--db", db, "--api-token-file",
+                          (dir / "missing").string()}), 2);
+  std::ofstream(dir / "token") << "a-token-of-16-ch";
+  EXPECT_EQ(exit_code_of({"--port", "0", "--db", db, "--api-token-file",
+                          (dir / "token").string(), "--api-token", "a-token-of-16-ch"}), 2);
+  // 15 characters are fine on loopback, where nothing else can reach the port.
+  ServerProcess loopback(db, {"--api-token", "short-token-15c"});
+  auto ok = loopback.client().Get("/v1/jobs", {{"Authorization", "Bearer short-token-15c"}});
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200);
+  EXPECT_EQ(loopback.stop(SIGTERM), 0);
   std::filesystem::remove_all(dir);
 }
 

@@ -156,6 +156,20 @@ std::string proc_file(pid_t pid, const char* file) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
+// Submits a weighted problem (it runs in a solver child) and waits for its end.
+nlohmann::json solve_weighted(httplib::Client& c, const httplib::Headers& auth) {
+  auto r = c.Post("/v1/optimisations", auth, optrack::testing::small_problem(60, 1e-3).dump(),
+                  "application/json");
+  if (!r || r->status != 202) return {{"state", r ? r->body : "no response"}};
+  const auto id = optrack::testing::body(r)["id"].get<std::string>();
+  nlohmann::json job = nlohmann::json::object();
+  for (int i = 0; i < 20 && !job.value("done", false); ++i) {
+    auto g = c.Get("/v1/jobs/" + id + "?wait=10", auth);
+    if (g && g->status == 200) job = optrack::testing::body(g);
+  }
+  return job;
+}
+
 TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessList) {
   const auto dir = optrack::testing::temp_dir("authsecret");
   const std::string token = "file-token-0123456789";
@@ -178,17 +192,7 @@ TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessLis
     ASSERT_TRUE(denied);
     EXPECT_EQ(denied->status, 401);
     // A weighted problem runs in a solver child.
-    auto r = c.Post("/v1/optimisations", auth,
-                    optrack::testing::small_problem(60, 1e-3).dump(), "application/json");
-    ASSERT_TRUE(r);
-    ASSERT_EQ(r->status, 202) << r->body;
-    const auto id = optrack::testing::body(r)["id"].get<std::string>();
-    nlohmann::json job = nlohmann::json::object();
-    for (int i = 0; i < 20 && !job.value("done", false); ++i) {
-      auto g = c.Get("/v1/jobs/" + id + "?wait=10", auth);
-      if (g && g->status == 200) job = optrack::testing::body(g);
-    }
-    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(solve_weighted(c, auth)["state"], "succeeded");
     EXPECT_EQ(server.stop(SIGTERM), 0);
   }
   std::ifstream env_in(env_file);
@@ -205,17 +209,7 @@ TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessLis
     ::unsetenv("OPTRACK_API_TOKEN");
     auto c = server.client();
     const httplib::Headers auth = {{"Authorization", "bearer " + token}};
-    auto r = c.Post("/v1/optimisations", auth,
-                    optrack::testing::small_problem(60, 1e-3).dump(), "application/json");
-    ASSERT_TRUE(r);
-    ASSERT_EQ(r->status, 202) << r->body;
-    const auto id = optrack::testing::body(r)["id"].get<std::string>();
-    nlohmann::json job = nlohmann::json::object();
-    for (int i = 0; i < 20 && !job.value("done", false); ++i) {
-      auto g = c.Get("/v1/jobs/" + id + "?wait=10", auth);
-      if (g && g->status == 200) job = optrack::testing::body(g);
-    }
-    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(solve_weighted(c, auth)["state"], "succeeded");
     EXPECT_EQ(server.stop(SIGTERM), 0);
   }
   std::ifstream env2(env_file);

@@ -190,6 +190,7 @@ const char* to_string(IdentificationStatus s) {
     case IdentificationStatus::kSlideLimit: return "slide_limit";
     case IdentificationStatus::kSensorSaturated: return "sensor_saturated";
     case IdentificationStatus::kStartUnreachable: return "start_unreachable";
+    case IdentificationStatus::kStopped: return "stopped";
   }
   return "unknown";
 }

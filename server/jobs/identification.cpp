@@ -1,5 +1,7 @@
 #include "identification.hpp"
 
+#include <chrono>
+
 #include "job_repository.hpp"
 #include "optrack/api/identification_json.hpp"
 #include "optrack/api/problem_details.hpp"
@@ -9,12 +11,6 @@
 namespace optrack::server::jobs {
 
 namespace {
-
-// Thrown from the run's observer to end the simulation loop early (cancel, shutdown,
-// e-stop); the loop holds no resources that RAII does not release.
-struct StopRun {
-  bool estop;
-};
 
 class IdentificationRunner final : public JobRunner {
  public:
@@ -35,34 +31,43 @@ class IdentificationRunner final : public JobRunner {
     const auto robot = api::builtin_robot("irb140");
     robot_.begin_session(ctx.id(), kIdentificationKind);
     long long period = 0;
+    // Why the observer ended the run, and the e-stop's latency: from the latch to the control
+    // instant that saw it (the run ends there: no further reference reaches the robot).
+    enum class Stop { kNone, kEstop, kCancel } stop = Stop::kNone;
+    double estop_latency_ms = 0.0;
     options.observer = [&](const sim::Scene& scene, const engine::IdentificationTelemetry& tel) {
-      if (robot_.estopped()) throw StopRun{true};
-      if (++period % 25 != 0) return;  // 10 Hz bookkeeping
+      if (robot_.estopped()) {
+        estop_latency_ms = std::chrono::duration<double, std::milli>(
+                               std::chrono::steady_clock::now() - robot_.latched_at())
+                               .count();
+        stop = Stop::kEstop;
+        return false;
+      }
+      if (++period % 25 != 0) return true;  // 10 Hz bookkeeping
       const auto q = scene.q(), qd = scene.qd();
       robot_.report_state({q.data(), q.data() + q.size()}, {qd.data(), qd.data() + qd.size()}, scene.time_s());
       // Progress = share of the bar slid so far (the simulation knows the bar's length).
       const double length = scene.bar() ? scene.bar()->length_m() : 0.0;
       const double fraction = length > 0 ? std::min(0.99, tel.slid_m / length) : 0.0;
       if (!ctx.progress(fraction, engine::to_string(tel.phase), static_cast<int>(period))) {
-        throw StopRun{false};
+        stop = Stop::kCancel;
+        return false;
       }
+      return true;
     };
-    sim::IdentificationResult result;
-    try {
-      result = sim::run_identification(robot, options);
-    } catch (const StopRun& stop) {
-      robot_.end_session(ctx.id());
-      if (stop.estop) {
-        return {JobOutcome::Kind::kFailed, {}, {},
-                api::ProblemDetails{409, "estop", "Stopped by e-stop",
-                                    "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
-      }
-      return {JobOutcome::Kind::kStopped, {}, {}, {}};
-    }
+    const sim::IdentificationResult result = sim::run_identification(robot, options);
     robot_.end_session(ctx.id());
     nlohmann::json summary{{"status", engine::to_string(result.status)},
                            {"figures", api::identification_figures_json(result.figures)}};
     if (!result.message.empty()) summary["message"] = result.message;
+    // A session cut short keeps the figures of what it measured (no path is stored).
+    if (stop == Stop::kEstop) {
+      summary["estop"] = {{"latency_ms", estop_latency_ms}};
+      return {JobOutcome::Kind::kFailed, summary.dump(), summary.dump(),
+              api::ProblemDetails{409, "estop", "Stopped by e-stop",
+                                  "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
+    }
+    if (stop == Stop::kCancel) return {JobOutcome::Kind::kStopped, summary.dump(), summary.dump(), {}};
     if (result.status != engine::IdentificationStatus::kCompleted) {
       return {JobOutcome::Kind::kFailed, summary.dump(), {},
               api::ProblemDetails{422, "identification_failed", "Identification did not complete",

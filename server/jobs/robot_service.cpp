@@ -18,7 +18,22 @@ RobotService::Snapshot RobotService::snapshot() const {
   return s;
 }
 
-void RobotService::estop() { estop_ = true; }
+void RobotService::estop() {
+  // The time first, then the latch: a control loop that sees the latch reads a time that is
+  // not later than it. A second e-stop while latched keeps the first time.
+  if (!estop_.load()) latched_at_ = std::chrono::steady_clock::now().time_since_epoch().count();
+  {
+    // Under the sleepers' mutex, so that none checks the flag, misses this and then waits.
+    std::lock_guard lock(latch_mutex_);
+    estop_ = true;
+  }
+  latch_cv_.notify_all();
+}
+
+bool RobotService::sleep_until_estop(std::chrono::steady_clock::time_point deadline) const {
+  std::unique_lock lock(latch_mutex_);
+  return latch_cv_.wait_until(lock, deadline, [this] { return estop_.load(); });
+}
 
 namespace {
 [[noreturn]] void refuse_latched() {

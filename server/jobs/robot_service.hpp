@@ -3,6 +3,8 @@
 // session at a time, enforced by the queue's "robot" resource), the latched e-stop, and the
 // last joint state a session reported. Thread-safe; owned by the composition root.
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -35,6 +37,15 @@ class RobotService {
   /// Clears a latched e-stop; false if it was not latched. Never restarts motion.
   bool reset();
   bool estopped() const { return estop_.load(); }
+  /// Sleeps until `deadline` or the e-stop, whichever comes first (a session pacing itself to
+  /// the wall clock sees the latch at once, not at the end of its period). True if latched.
+  bool sleep_until_estop(std::chrono::steady_clock::time_point deadline) const;
+  /// Wall-clock (steady) time of the latch now in force: the first estop() since the last
+  /// reset(). Meaningful only while estopped().
+  std::chrono::steady_clock::time_point latched_at() const {
+    return std::chrono::steady_clock::time_point(
+        std::chrono::steady_clock::duration(latched_at_.load()));
+  }
 
   /// Called by session runners. begin_session() clears the reported state (a new session's
   /// joints are unknown until it reports; runners report at ~50 Hz of robot time).
@@ -44,7 +55,10 @@ class RobotService {
 
  private:
   mutable std::mutex mutex_;
+  mutable std::mutex latch_mutex_;  // with latch_cv_: wakes sleep_until_estop()
+  mutable std::condition_variable latch_cv_;
   std::atomic<bool> estop_{false};
+  std::atomic<std::chrono::steady_clock::rep> latched_at_{0};
   std::optional<std::string> session_id_, session_kind_;
   std::vector<double> q_, qd_;
   double sim_time_s_ = 0.0;

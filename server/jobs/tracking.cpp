@@ -1,6 +1,7 @@
 #include "tracking.hpp"
 
 #include <chrono>
+#include <optional>
 #include <cstdio>
 #include <thread>
 
@@ -125,8 +126,10 @@ class TrackingRunner final : public JobRunner {
     o.observer = [&](const engine::TrackingSample& s) {
       ++period;
       if (tr.realtime) {
-        // Pace to the wall clock: the simulated time of this period's end.
-        std::this_thread::sleep_until(t0 + std::chrono::duration<double>(s.t_s + o.period_s));
+        // Pace to the wall clock: the simulated time of this period's end, or the e-stop,
+        // which the next period (starting at once) then applies.
+        robot_.sleep_until_estop(t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                          std::chrono::duration<double>(s.t_s + o.period_s)));
       }
       if (period == 1 || period % 5 == 0) {  // ~50 Hz: telemetry and the robot's live state
         telemetry_.publish(ctx.id(), api::tracking_sample_json(s).dump());
@@ -141,7 +144,18 @@ class TrackingRunner final : public JobRunner {
       }
       return !telemetry_.stop_requested(ctx.id()) && !ctx.should_stop();
     };
-    o.estop = [this] { return robot_.estopped(); };
+    // The e-stop's latency: from the latch (RobotService::estop) to the control instant that
+    // saw it, whose period already goes to the drives with the e-stop torques.
+    std::optional<double> estop_latency_ms;
+    o.estop = [this, &estop_latency_ms] {
+      if (!robot_.estopped()) return false;
+      if (!estop_latency_ms) {
+        estop_latency_ms = std::chrono::duration<double, std::milli>(
+                               std::chrono::steady_clock::now() - robot_.latched_at())
+                               .count();
+      }
+      return true;
+    };
     robot_.begin_session(ctx.id(), kTrackingKind);
     telemetry_.open(ctx.id());
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
@@ -150,6 +164,7 @@ class TrackingRunner final : public JobRunner {
     robot_.end_session(ctx.id());
     nlohmann::json figures = api::tracking_figures_json(result);
     figures["optimisation_id"] = tr.optimisation_id;
+    if (estop_latency_ms && figures.contains("estop")) figures["estop"]["latency_ms"] = *estop_latency_ms;
     if (result.status == sim::TrackingRunStatus::kError) {
       return {JobOutcome::Kind::kFailed, figures.dump(), {},
               api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};

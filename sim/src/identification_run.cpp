@@ -159,6 +159,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   double slide_start = -1.0, slide_end = -1.0;
   const auto wall0 = std::chrono::steady_clock::now();
   const double cpu0 = thread_cpu_s();
+  bool stopped = false;
   while (!ctl.done() && scene.time_s() < opt.max_sim_time_s) {
     const Eigen::VectorXd q = scene.q();
     const Jr3Sample& s = scene.sensor_sample();
@@ -205,12 +206,19 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
       }
       ++acc_n;
     }
-    if (opt.observer) opt.observer(scene, tel);
+    if (opt.observer && !opt.observer(scene, tel)) {
+      stopped = true;
+      break;
+    }
   }
   const auto wall1 = std::chrono::steady_clock::now();
   const double cpu1 = thread_cpu_s();
   result.status = ctl.done() ? ctl.status() : engine::IdentificationStatus::kSlideLimit;
   if (!ctl.done()) result.message = "max_sim_time_s reached";
+  if (stopped) {
+    result.status = engine::IdentificationStatus::kStopped;
+    result.message = "stopped by its caller at t = " + std::to_string(scene.time_s()) + " s";
+  }
   if (result.status == engine::IdentificationStatus::kCompleted) {
     // Drop the samples taken while the end was being detected (the probe was leaving).
     const auto trim = static_cast<std::size_t>(std::min<std::size_t>(ctl.end_trim_samples(), samples.size()));
@@ -265,7 +273,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   // --- the identified path: smoothed, decimated joint samples ---
   result.path.name = opt.name;
   result.path.source = "identification:" + opt.bar.name;
-  if (samples.size() >= 4) {
+  if (!stopped && samples.size() >= 4) {
     const int dof = robot.dof();
     const double period = co.period_s;
     Eigen::MatrixXd raw(static_cast<Eigen::Index>(samples.size()), dof);

@@ -91,6 +91,15 @@ TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
   const auto done_a = wait_job(c, a, 60);
   EXPECT_EQ(done_a["state"], "failed") << done_a.dump();
   EXPECT_EQ(done_a["error"]["code"], "estop");
+  // The e-stopped identification keeps the figures of what it measured, stores no path, and
+  // says how long the latch took to reach its control loop (wall clock, ms).
+  const auto ident = get(c, "/v1/identifications/" + a);
+  EXPECT_EQ(ident["result"]["status"], "stopped") << ident.dump();
+  EXPECT_GT(ident["result"]["figures"]["sim_time_s"].get<double>(), 0.0) << ident.dump();
+  EXPECT_FALSE(ident["result"].contains("path_id")) << ident.dump();
+  const double latency = ident["result"]["estop"]["latency_ms"].get<double>();
+  EXPECT_TRUE(latency >= 0.0 && latency < 10000.0) << latency;
+  EXPECT_TRUE(get(c, "/v1/paths")["paths"].empty());
 
   // While latched: refused, nothing queued.
   for (const auto& [url, json] : std::vector<std::pair<std::string, std::string>>{
@@ -175,6 +184,8 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   EXPECT_EQ(done["error"]["code"], "estop");
   const auto session = get(c, "/v1/tracking-sessions/" + t);
   EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
+  const double latency = session["figures"]["estop"]["latency_ms"].get<double>();
+  EXPECT_TRUE(latency >= 0.0 && latency < 10000.0) << latency;  // figures: bench/estop_latency.py
   auto log = c.Get("/v1/tracking-sessions/" + t + "/log?format=csv");
   ASSERT_EQ(log->status, 200) << log->body;
   EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);

@@ -204,6 +204,7 @@ enum class IdentificationStatus {
   kSlideLimit,       ///< max_slide_length_m or max_time_s reached before the end
   kSensorSaturated,
   kStartUnreachable, ///< no joint configuration reaches the approach start (set by the run)
+  kStopped,          ///< stopped by the run's caller before the end (set by the run)
 };
 const char* to_string(IdentificationPhase phase);
 const char* to_string(IdentificationStatus status);

@@ -60,8 +60,10 @@ struct IdentificationRunOptions {
   std::string name = "identified path";
   /// Keep the per-period samples in the result (figures are computed either way).
   bool keep_samples = true;
-  /// Called after every control period (live telemetry, progress, debugging); may be empty.
-  std::function<void(const Scene&, const engine::IdentificationTelemetry&)> observer;
+  /// Called after every control period (live telemetry, progress, e-stop, debugging); may be
+  /// empty. false ends the run at once, before the next period's references go to the robot:
+  /// status kStopped, the figures of the samples so far, no path.
+  std::function<bool(const Scene&, const engine::IdentificationTelemetry&)> observer;
 };
 
 /// One 250 Hz sample of the slide. Ground-truth fields come from the simulation only.

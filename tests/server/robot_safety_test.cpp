@@ -193,4 +193,39 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   std::filesystem::remove_all(dir);
 }
 
+// A robot that cannot follow its plan (a constant -300 N m on joint 1 from t = 0.05 s, and
+// a PVC allowed to slow to 1 % of the plan) is aborted by the watchdog past 1.1 x the planned
+// time + 0.5 s of robot time, with its reason, its figures and its log.
+TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
+  const auto dir = temp_dir("overrun");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
+  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
+  const auto opt = wait_job(
+      c, post_id(c, "/v1/optimisations", nlohmann::json{{"path_id", ident["summary"]["path_id"]}}.dump()), 60);
+  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
+  const double planned = opt["summary"]["traverse_time_s"].get<double>();
+  const nlohmann::json request{
+      {"optimisation_id", opt["id"]},
+      {"pvc", {{"lambda_min", 0.01}}},
+      {"disturbances",
+       {{"torque_pulses", {{{"start_s", 0.05}, {"duration_s", 20.0}, {"torque_N_m", {-300, 0, 0, 0, 0, 0}}}}}}}};
+  const auto done = wait_job(c, post_id(c, "/v1/tracking-sessions", request.dump()), 60);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "session_overrun") << done.dump();
+  EXPECT_NE(done["error"]["detail"].get<std::string>().find("aborted"), std::string::npos);
+  const auto session = get(c, "/v1/tracking-sessions/" + done["id"].get<std::string>());
+  EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
+  auto log = c.Get("/v1/tracking-sessions/" + done["id"].get<std::string>() + "/log?format=csv");
+  ASSERT_EQ(log->status, 200) << log->body;
+  // The log ends at the watchdog's deadline, within a control period.
+  std::string last = log->body.substr(0, log->body.find_last_of('\n'));
+  last = last.substr(last.find_last_of('\n') + 1);
+  const double t_end = std::stod(last.substr(0, last.find(',')));
+  EXPECT_NEAR(t_end, 1.1 * planned + 0.5, 0.01) << last;
+  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace

@@ -82,7 +82,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
                                  : (std::filesystem::path(executable_dir) / "optrack-solver").string();
   jobs::RobotService robot;
   jobs::TelemetryHub telemetry;
-  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver}, robot, telemetry));
+  jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver, config.solver_timeout_s}, robot, telemetry));
 
   http::HttpOptions ho;
   ho.host = config.host;

@@ -167,6 +167,11 @@ const std::vector<Setting>& settings() {
                      "hours a finished job (and its result) is kept"));
     v.push_back(with_default(text("solver", &Config::solver, "FILE", "the optrack-solver executable"),
                              "optrack-solver beside optrackd"));
+    v.push_back(integer("solver_timeout_s", &Config::solver_timeout_s, 1, 86400,
+                        "wall-clock limit of one solver child (weighted or friction collocation "
+                        "solves); a child still running then, hung or stopped, is killed and its "
+                        "job fails with code solver_timeout (Ipopt's own CPU budget, "
+                        "max_cpu_time_s, ends a slow solve first)"));
     v.push_back(choice("log_level", &Config::log_level, {"debug", "info", "warn", "error"},
                        "least severe log lines written; debug adds the effective settings at "
                        "start-up (the API token masked)"));

@@ -26,6 +26,7 @@ struct Config {
   int max_attempts = 3;              ///< OPTRACK_MAX_ATTEMPTS
   double retention_h = 168;          ///< OPTRACK_RETENTION_H: finished jobs kept
   std::string solver;                ///< OPTRACK_SOLVER: path of optrack-solver (default: beside optrackd)
+  int solver_timeout_s = 600;        ///< OPTRACK_SOLVER_TIMEOUT_S: wall-clock limit of one solver child
   std::string log_level = "info";    ///< OPTRACK_LOG_LEVEL: debug | info | warn | error
   std::string log_format = "text";   ///< OPTRACK_LOG_FORMAT: text | json
   std::string config_file;           ///< OPTRACK_CONFIG / --config (not a key of the file)

@@ -77,10 +77,13 @@ class OptimisationRunner final : public JobRunner {
       });
       return outcome_from_solution(out.full);
     }
-    const auto r = run_solver_process(options_.solver_path, inline_request, [&](double f, int it) {
-      if (f < 0) return !ctx.should_stop();
-      return ctx.progress(f, "solving", it);
-    });
+    const auto r = run_solver_process(
+        options_.solver_path, inline_request,
+        [&](double f, int it) {
+          if (f < 0) return !ctx.should_stop();
+          return ctx.progress(f, "solving", it);
+        },
+        2000, 1000L * options_.solver_timeout_s);
     switch (r.kind) {
       case SolverProcessResult::Kind::kResult:
         return outcome_from_solution(r.body);
@@ -88,6 +91,11 @@ class OptimisationRunner final : public JobRunner {
         return {JobOutcome::Kind::kFailed, {}, {}, r.body.dump()};
       case SolverProcessResult::Kind::kCancelled:
         return {JobOutcome::Kind::kStopped, {}, {}, {}};
+      case SolverProcessResult::Kind::kTimedOut:
+        // Not retried: a solve that hung once (or was stopped) is not made well by a rerun.
+        return {JobOutcome::Kind::kFailed, {}, {},
+                problem_text(500, "solver_timeout", "The solver process ran past its time limit",
+                             r.detail)};
       case SolverProcessResult::Kind::kCrashed:
         break;
     }

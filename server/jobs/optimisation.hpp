@@ -48,6 +48,7 @@ class OptimisationService {
 
 struct OptimisationRunnerOptions {
   std::string solver_path;
+  int solver_timeout_s = 600;  ///< wall-clock limit of one solver child
 };
 
 std::unique_ptr<JobRunner> make_optimisation_runner(storage::Database& db,

@@ -11,9 +11,9 @@ std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database
                                                                RobotService& robot,
                                                                TelemetryHub& telemetry) {
   std::map<std::string, std::unique_ptr<JobRunner>> runners;
-  runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path});
+  runners[kOptimisationKind] = make_optimisation_runner(db, {options.solver_path, options.solver_timeout_s});
   runners[kIdentificationKind] = make_identification_runner(db, robot);
-  runners[kTrackingKind] = make_tracking_runner(db, robot, telemetry, options.solver_path);
+  runners[kTrackingKind] = make_tracking_runner(db, robot, telemetry, options.solver_path, options.solver_timeout_s);
   return runners;
 }
 

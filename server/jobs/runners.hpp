@@ -13,6 +13,7 @@ namespace optrack::server::jobs {
 
 struct RunnerOptions {
   std::string solver_path;  ///< optrack-solver executable (crash-isolated Ipopt solves)
+  int solver_timeout_s = 600;  ///< wall-clock limit of one solver child
 };
 
 std::map<std::string, std::unique_ptr<JobRunner>> make_runners(storage::Database& db,

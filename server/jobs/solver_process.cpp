@@ -32,7 +32,7 @@ bool write_all(int fd, const std::string& s) {
 
 SolverProcessResult run_solver_process(const std::string& solver_path, const nlohmann::json& request,
                                        const std::function<bool(double, int)>& on_progress,
-                                       int kill_after_ms) {
+                                       int kill_after_ms, long wall_limit_ms) {
   SolverProcessResult out;
   int in_pipe[2], out_pipe[2];
   if (pipe2(in_pipe, O_CLOEXEC) != 0) {
@@ -77,6 +77,10 @@ SolverProcessResult run_solver_process(const std::string& solver_path, const nlo
   write_all(in_pipe[1], request.dump() + "\n");
 
   std::string buffer;
+  const auto started = std::chrono::steady_clock::now();
+  const auto wall_deadline = wall_limit_ms > 0 ? started + std::chrono::milliseconds(wall_limit_ms)
+                                               : std::chrono::steady_clock::time_point::max();
+  bool timed_out = false;
   bool cancelled = false;
   bool got_final = false;
   auto cancel_deadline = std::chrono::steady_clock::time_point::max();
@@ -123,8 +127,14 @@ SolverProcessResult run_solver_process(const std::string& solver_path, const nlo
       write_all(in_pipe[1], "cancel\n");
       cancel_deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kill_after_ms);
     }
-    if (std::chrono::steady_clock::now() > cancel_deadline) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now > cancel_deadline) {
       kill(pid, SIGKILL);
+      break;
+    }
+    if (now > wall_deadline) {
+      kill(pid, SIGKILL);  // also ends a stopped (SIGSTOP) child
+      timed_out = true;
       break;
     }
   }
@@ -134,6 +144,12 @@ SolverProcessResult run_solver_process(const std::string& solver_path, const nlo
   while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   if (got_final) return out;
+  if (timed_out) {
+    out.kind = SolverProcessResult::Kind::kTimedOut;
+    out.detail = "the solver process was still running after " +
+                 std::to_string(wall_limit_ms / 1000) + " s and was killed";
+    return out;
+  }
   if (cancelled) {
     out.kind = SolverProcessResult::Kind::kCancelled;
     return out;

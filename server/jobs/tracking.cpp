@@ -69,8 +69,13 @@ constexpr double kOverrunMargin_s = 0.5;
 
 class TrackingRunner final : public JobRunner {
  public:
-  TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry, std::string solver_path)
-      : db_(db), robot_(robot), telemetry_(telemetry), solver_path_(std::move(solver_path)) {}
+  TrackingRunner(storage::Database& db, RobotService& robot, TelemetryHub& telemetry, std::string solver_path,
+                 int solver_timeout_s)
+      : db_(db),
+        robot_(robot),
+        telemetry_(telemetry),
+        solver_path_(std::move(solver_path)),
+        solver_timeout_s_(solver_timeout_s) {}
   std::string resource() const override { return kRobotResource; }
   bool can_start() const override { return !robot_.estopped(); }
   bool rerunnable() const override { return false; }
@@ -99,7 +104,8 @@ class TrackingRunner final : public JobRunner {
       ctx.progress(0.0, "true-model optimum", 0);
       try {
         const auto r = run_solver_process(solver_path_, true_model_request(plan, robot, o),
-                                          [&](double, int) { return !ctx.should_stop(); });
+                                          [&](double, int) { return !ctx.should_stop(); }, 2000,
+                                          1000L * solver_timeout_s_);
         if (r.kind == SolverProcessResult::Kind::kCancelled) return {JobOutcome::Kind::kStopped, {}, {}, {}};
         if (r.kind == SolverProcessResult::Kind::kResult && r.body.is_object() && r.body.contains("solution")) {
           const auto& sol = r.body["solution"];
@@ -198,6 +204,7 @@ class TrackingRunner final : public JobRunner {
   RobotService& robot_;
   TelemetryHub& telemetry_;
   std::string solver_path_;
+  int solver_timeout_s_;
 };
 
 }  // namespace
@@ -223,8 +230,9 @@ nlohmann::json tracking_result(storage::Database& db, const std::string& id) {
 }
 
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
-                                                TelemetryHub& telemetry, const std::string& solver_path) {
-  return std::make_unique<TrackingRunner>(db, robot, telemetry, solver_path);
+                                                TelemetryHub& telemetry, const std::string& solver_path,
+                                                int solver_timeout_s) {
+  return std::make_unique<TrackingRunner>(db, robot, telemetry, solver_path, solver_timeout_s);
 }
 
 }  // namespace optrack::server::jobs

@@ -24,8 +24,9 @@ nlohmann::json describe_tracking(const storage::JobRecord& job);
 nlohmann::json tracking_result(storage::Database& db, const std::string& id);
 
 /// `solver_path`: the optrack-solver executable, for the true robot's optimum of a mismatch
-/// session (figures.true_model_time_s).
+/// session (figures.true_model_time_s), killed after `solver_timeout_s` of wall clock.
 std::unique_ptr<JobRunner> make_tracking_runner(storage::Database& db, RobotService& robot,
-                                                TelemetryHub& telemetry, const std::string& solver_path);
+                                                TelemetryHub& telemetry, const std::string& solver_path,
+                                                int solver_timeout_s);
 
 }  // namespace optrack::server::jobs

@@ -3,6 +3,9 @@
 // none lost, none duplicated (at-least-once execution, exactly-once recorded result).
 #include <gtest/gtest.h>
 
+#include <signal.h>
+
+#include <fstream>
 #include <map>
 #include <set>
 
@@ -84,5 +87,39 @@ TEST(Durability, KillNineWhileQueuedAndRunningLosesNothing) {
   EXPECT_EQ(st.column_int(0), succeeded);
   EXPECT_EQ(st.column_int(1), succeeded);
   st.reset();
+  std::filesystem::remove_all(dir);
+}
+
+// A solver child that hangs (here: stopped by SIGSTOP before it reads its problem) is killed
+// by the wall-clock watchdog (--solver-timeout-s); its job fails once with code
+// solver_timeout, is not retried, and the server goes on serving jobs.
+TEST(Durability, HungSolverChildIsKilledByTheWatchdog) {
+  const auto dir = temp_dir("hung");
+  const auto real_solver = std::filesystem::path(OPTRACKD_PATH).parent_path() / "optrack-solver";
+  const auto wrapper = dir / "solver.sh";
+  const auto pid_file = dir / "solver.pid";
+  std::ofstream(wrapper) << "#!/bin/sh\necho $$ > '" << pid_file.string()
+                         << "'\nkill -STOP $$\nexec '" << real_solver.string() << "' \"$@\"\n";
+  std::filesystem::permissions(wrapper, std::filesystem::perms::owner_all);
+  ServerProcess server((dir / "t.db").string(),
+                       {"--solver", wrapper.string(), "--solver-timeout-s", "1"});
+  auto c = server.client();
+  auto r = c.Post("/v1/optimisations", small_problem(60, 1e-3).dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  const auto job = wait_job(c, body(r)["id"].get<std::string>());
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_EQ(job["error"]["code"], "solver_timeout") << job.dump();
+  EXPECT_EQ(job["attempt"], 1) << job.dump();
+  // The stopped child is gone (killed and reaped), not left behind.
+  std::ifstream pid_in(pid_file);
+  pid_t child = 0;
+  pid_in >> child;
+  ASSERT_GT(child, 0);
+  EXPECT_NE(::kill(child, 0), 0);
+  // Reachability jobs (no child) still run.
+  auto fast = c.Post("/v1/optimisations", small_problem().dump(), "application/json");
+  ASSERT_TRUE(fast);
+  EXPECT_EQ(wait_job(c, body(fast)["id"].get<std::string>())["state"], "succeeded");
   std::filesystem::remove_all(dir);
 }

@@ -38,6 +38,7 @@ optrack_target_defaults(optrack_jobs)
 # server/http: the only code that includes httplib.
 add_library(optrack_http
   http/http_server.cpp
+  http/guarded_server.cpp
   http/metrics.cpp
   http/http_common.cpp
   http/job_json.cpp

@@ -79,6 +79,10 @@ foreach(block quickstart pipeline)
             $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
   set_tests_properties(e2e_readme_${block} PROPERTIES TIMEOUT 300)
 endforeach()
+# Slow, idle and greedy clients: request deadline, per-client cap, probes answered meanwhile.
+add_test(NAME e2e_slow_clients
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/slow_clients.py $<TARGET_FILE:optrackd>)
+set_tests_properties(e2e_slow_clients PROPERTIES TIMEOUT 120)
 # What `optrack optimise` serves, checked from the trajectory CSV the way a user would
 # (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
 add_test(NAME served_trajectory_limits

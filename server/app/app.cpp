@@ -1,5 +1,6 @@
 #include "app.hpp"
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -67,7 +68,9 @@ int run_server(const Config& config, const std::string& executable_dir) {
 
   const std::filesystem::path db_path(config.db);
   if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
-  storage::Database db({config.db, 5000, config.http_threads + config.workers + 2});
+  // Idle connections kept: enough for the requests being handled at once (more are opened on
+  // demand), not one per HTTP thread.
+  storage::Database db({config.db, 5000, std::min(config.http_threads, 64) + config.workers + 2});
   const int version = db.migrate(storage::builtin_migrations());
 
   jobs::QueueOptions qo;
@@ -92,6 +95,8 @@ int run_server(const Config& config, const std::string& executable_dir) {
   ho.read_timeout_s = config.read_timeout_s;
   ho.write_timeout_s = config.write_timeout_s;
   ho.keepalive_timeout_s = config.keepalive_timeout_s;
+  ho.request_timeout_s = config.request_timeout_s;
+  ho.max_connections_per_client = config.max_connections_per_client;
   ho.max_sse_streams = config.max_sse_streams;
   ho.api_token = config.api_token;
   http::HttpServer server(ho, http::Services{db, queue, robot, telemetry, [&queue] { return queue.running(); }});

@@ -143,9 +143,17 @@ const std::vector<Setting>& settings() {
         "none"));
     v.push_back(boolean("allow_remote_without_token", &Config::allow_remote_without_token,
                         "allow a host that is not loopback without an API token"));
-    v.push_back(integer("http_threads", &Config::http_threads, 2, 256,
-                        "HTTP threads; one connection holds one (SSE streams and long polls too): "
-                        "at least the expected concurrent clients"));
+    v.push_back(integer("http_threads", &Config::http_threads, 2, 4096,
+                        "most HTTP threads; each open connection holds one (SSE streams and long "
+                        "polls too), started on demand, idle ones above 8 end after 60 s"));
+    v.push_back(integer("request_timeout_s", &Config::request_timeout_s, 1, 3600,
+                        "a request's line, headers and body must arrive within this many seconds "
+                        "of its first byte, else the connection is closed (slow clients, "
+                        "slowloris)"));
+    v.push_back(integer("max_connections_per_client", &Config::max_connections_per_client, 1,
+                        1000000,
+                        "concurrent connections from one client address; beyond, a connection "
+                        "gets 503 too_many_connections and is closed unread"));
     v.push_back(integer("max_body_bytes", &Config::max_body_bytes, 1024, 1L << 30,
                         "request body limit in bytes; larger bodies get 413"));
     v.push_back(integer("read_timeout_s", &Config::read_timeout_s, 1, 600, "socket read timeout, seconds"));

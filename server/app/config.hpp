@@ -15,7 +15,9 @@ struct Config {
   std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token (prefer the file)
   std::string api_token_file;        ///< OPTRACK_API_TOKEN_FILE / --api-token-file
   bool allow_remote_without_token = false;  ///< OPTRACK_ALLOW_REMOTE_WITHOUT_TOKEN
-  int http_threads = 64;             ///< OPTRACK_HTTP_THREADS (thread per connection: >= expected clients)
+  int http_threads = 512;            ///< OPTRACK_HTTP_THREADS: most HTTP threads (one per connection, on demand)
+  int request_timeout_s = 30;        ///< OPTRACK_REQUEST_TIMEOUT_S: whole request (line, headers, body)
+  int max_connections_per_client = 64;  ///< OPTRACK_MAX_CONNECTIONS_PER_CLIENT
   long max_body_bytes = 8L << 20;    ///< OPTRACK_MAX_BODY_BYTES
   int read_timeout_s = 5;            ///< OPTRACK_READ_TIMEOUT_S
   int write_timeout_s = 5;           ///< OPTRACK_WRITE_TIMEOUT_S

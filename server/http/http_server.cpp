@@ -1,6 +1,7 @@
 #include "http_server.hpp"
 
 #include "http_internal.hpp"  // first: includes Eigen before httplib
+#include "guarded_server.hpp"
 
 #include <httplib.h>
 
@@ -106,7 +107,7 @@ void log_request(const httplib::Request& req, const httplib::Response& res) {
 struct HttpServer::Impl : internal::Router {
   HttpOptions options;
   Services services;
-  httplib::Server server;
+  internal::GuardedServer server;
   Metrics metrics;
   int unmatched_slot = -1;
   std::atomic<bool> draining{false};
@@ -118,7 +119,14 @@ struct HttpServer::Impl : internal::Router {
   std::vector<Route> routes;
   std::deque<std::string> labels;  // route templates for the log (stable addresses)
 
-  Impl(HttpOptions o, Services s) : options(std::move(o)), services(std::move(s)) {}
+  Impl(HttpOptions o, Services s)
+      : options(std::move(o)),
+        services(std::move(s)),
+        server(internal::ConnectionLimits{options.request_timeout_s,
+                                          options.max_connections_per_client,
+                                          options.read_timeout_s, options.write_timeout_s,
+                                          options.keepalive_timeout_s,
+                                          options.keepalive_max_count}) {}
 
   internal::Context context() {
     return internal::Context{services, options, draining, sse_streams};
@@ -155,7 +163,11 @@ struct HttpServer::Impl : internal::Router {
   }
 
   void configure() {
-    server.new_task_queue = [n = options.threads] { return new httplib::ThreadPool(static_cast<size_t>(n)); };
+    // One thread per connection, started on demand (docs/architecture.md §5.6).
+    server.new_task_queue = [n = options.threads] {
+      return new internal::GrowingPool(std::min<std::size_t>(8, static_cast<std::size_t>(n)),
+                                       static_cast<std::size_t>(n));
+    };
     // TCP_NODELAY: httplib writes headers and body separately, and Nagle's algorithm with
     // delayed ACKs put a 40 ms floor under every keep-alive request (540 → 20 000 req/s here).
     server.set_tcp_nodelay(true);
@@ -168,8 +180,6 @@ struct HttpServer::Impl : internal::Router {
     server.set_payload_max_length(options.max_body_bytes);
     server.set_read_timeout(options.read_timeout_s, 0);
     server.set_write_timeout(options.write_timeout_s, 0);
-    server.set_keep_alive_timeout(options.keepalive_timeout_s);
-    server.set_keep_alive_max_count(static_cast<size_t>(options.keepalive_max_count));
     unmatched_slot = metrics.add_route("unmatched", "any");
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
@@ -272,12 +282,14 @@ int HttpServer::bind() {
   if (impl_->options.port == 0) {
     const int port = impl_->server.bind_to_any_port(impl_->options.host);
     if (port < 0) throw std::runtime_error("cannot bind " + impl_->options.host);
+    impl_->server.raise_backlog();
     return port;
   }
   if (!impl_->server.bind_to_port(impl_->options.host, impl_->options.port)) {
     throw std::runtime_error("cannot bind " + impl_->options.host + ":" +
                              std::to_string(impl_->options.port));
   }
+  impl_->server.raise_backlog();
   return impl_->options.port;
 }
 

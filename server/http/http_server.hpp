@@ -20,12 +20,14 @@ namespace optrack::server::http {
 struct HttpOptions {
   std::string host = "127.0.0.1";
   int port = 8080;                      ///< 0 = any free port
-  int threads = 64;                     ///< httplib worker pool (one connection per thread)
+  int threads = 512;                    ///< most HTTP threads (one per connection, on demand)
   size_t max_body_bytes = 8u << 20;     ///< larger bodies get 413
   int read_timeout_s = 5;
   int write_timeout_s = 5;
   int keepalive_timeout_s = 2;          ///< short: idle connections hold pool threads
   int keepalive_max_count = 100;
+  int request_timeout_s = 30;           ///< a request's line, headers and body arrive within it
+  int max_connections_per_client = 64;  ///< concurrent, per client address; 503 beyond
   int max_sse_streams = 4;              ///< each stream holds a pool thread
   std::string api_token;                ///< empty = no auth
   int max_wait_s = 30;                  ///< cap for ?wait= long polls

@@ -1,0 +1,309 @@
+#include "http_internal.hpp"  // first: includes Eigen before httplib
+
+#include "guarded_server.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+
+#include "optrack/api/problem_details.hpp"
+
+namespace optrack::server::http::internal {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// poll(2) for `events` for at most `timeout` (negative: no wait). > 0 ready, 0 timeout.
+int poll_for(int sock, short events, std::chrono::milliseconds timeout) {
+  pollfd p{sock, events, 0};
+  for (;;) {
+    const int r = ::poll(&p, 1, static_cast<int>(std::max<long>(0, timeout.count())));
+    if (r < 0 && errno == EINTR) continue;
+    return r;
+  }
+}
+
+std::chrono::milliseconds until(Clock::time_point deadline) {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+}
+
+void address_of(const sockaddr_storage& addr, std::string& ip, int& port) {
+  char buf[INET6_ADDRSTRLEN] = {0};
+  if (addr.ss_family == AF_INET) {
+    const auto& a = reinterpret_cast<const sockaddr_in&>(addr);
+    ::inet_ntop(AF_INET, &a.sin_addr, buf, sizeof buf);
+    port = ntohs(a.sin_port);
+  } else if (addr.ss_family == AF_INET6) {
+    const auto& a = reinterpret_cast<const sockaddr_in6&>(addr);
+    ::inet_ntop(AF_INET6, &a.sin6_addr, buf, sizeof buf);
+    port = ntohs(a.sin6_port);
+  } else {
+    port = 0;
+  }
+  ip = buf;
+}
+
+// A socket stream like httplib's SocketStream, whose reads also end at a request deadline
+// (set per request): each read waits at most min(read timeout, time left).
+class DeadlineStream final : public httplib::Stream {
+ public:
+  DeadlineStream(int sock, const ConnectionLimits& limits)
+      : sock_(sock),
+        read_timeout_(std::chrono::seconds(limits.read_timeout_s)),
+        write_timeout_(std::chrono::seconds(limits.write_timeout_s)),
+        buffer_(4096) {}
+
+  void start_request(Clock::time_point deadline) { deadline_ = deadline; }
+
+  bool is_readable() const override {
+    const auto left = until(deadline_);
+    if (left.count() <= 0) return false;
+    return poll_for(sock_, POLLIN, std::min(read_timeout_, left)) > 0;
+  }
+
+  bool is_writable() const override {
+    if (poll_for(sock_, POLLOUT, write_timeout_) <= 0) return false;
+    // Alive unless the peer has closed: readable with nothing to read (EOF).
+    if (poll_for(sock_, POLLIN, std::chrono::milliseconds(0)) == 0) return true;
+    char c;
+    return ::recv(sock_, &c, 1, MSG_PEEK | MSG_DONTWAIT) > 0;
+  }
+
+  ssize_t read(char* ptr, size_t size) override {
+    if (offset_ < filled_) {
+      const size_t n = std::min(size, filled_ - offset_);
+      std::memcpy(ptr, buffer_.data() + offset_, n);
+      offset_ += n;
+      return static_cast<ssize_t>(n);
+    }
+    if (!is_readable()) return -1;
+    offset_ = filled_ = 0;
+    if (size < buffer_.size()) {
+      const ssize_t n = recv_some(buffer_.data(), buffer_.size());
+      if (n <= 0) return n;
+      filled_ = static_cast<size_t>(n);
+      const size_t m = std::min(size, filled_);
+      std::memcpy(ptr, buffer_.data(), m);
+      offset_ = m;
+      return static_cast<ssize_t>(m);
+    }
+    return recv_some(ptr, size);
+  }
+
+  ssize_t write(const char* ptr, size_t size) override {
+    if (!is_writable()) return -1;
+    for (;;) {
+      const ssize_t n = ::send(sock_, ptr, size, MSG_NOSIGNAL);
+      if (n < 0 && errno == EINTR) continue;
+      return n;
+    }
+  }
+
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    sockaddr_storage addr{};
+    socklen_t len = sizeof addr;
+    if (::getpeername(sock_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
+      address_of(addr, ip, port);
+    }
+  }
+
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    sockaddr_storage addr{};
+    socklen_t len = sizeof addr;
+    if (::getsockname(sock_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
+      address_of(addr, ip, port);
+    }
+  }
+
+  socket_t socket() const override { return sock_; }
+
+ private:
+  ssize_t recv_some(char* ptr, size_t size) {
+    for (;;) {
+      const ssize_t n = ::recv(sock_, ptr, size, 0);
+      if (n < 0 && errno == EINTR) continue;
+      return n;
+    }
+  }
+
+  int sock_;
+  std::chrono::milliseconds read_timeout_, write_timeout_;
+  Clock::time_point deadline_ = Clock::time_point::max();
+  std::vector<char> buffer_;
+  size_t offset_ = 0, filled_ = 0;
+};
+
+// The answer to a connection over its client's cap, written before anything is read.
+void refuse(int sock, int cap) {
+  const std::string body =
+      api::ProblemDetails{503, "too_many_connections", "Too many connections from this client",
+                          "at most " + std::to_string(cap) +
+                              " concurrent connections per client address; close some and retry",
+                          {}}
+          .to_json()
+          .dump();
+  const std::string response = "HTTP/1.1 503 Service Unavailable\r\n"
+                               "Content-Type: application/problem+json\r\n"
+                               "Retry-After: 1\r\nConnection: close\r\nContent-Length: " +
+                               std::to_string(body.size()) + "\r\n\r\n" + body;
+  (void)::send(sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+}
+
+}  // namespace
+
+// --- the pool -------------------------------------------------------------------------------
+
+GrowingPool::GrowingPool(std::size_t min_threads, std::size_t max_threads,
+                         std::chrono::seconds idle_exit)
+    : min_(std::max<std::size_t>(1, min_threads)),
+      max_(std::max(max_threads, std::max<std::size_t>(1, min_threads))),
+      idle_exit_(idle_exit) {}
+
+GrowingPool::~GrowingPool() { shutdown(); }
+
+void GrowingPool::enqueue(std::function<void()> fn) {
+  {
+    std::lock_guard lock(mutex_);
+    jobs_.push_back(std::move(fn));
+    join_finished();
+    // Every queued job has an idle thread to take it, or a new one starts (up to max_).
+    if (jobs_.size() > idle_ && running_.size() < max_) {
+      std::thread t([this] { work(); });
+      const auto id = t.get_id();
+      running_.emplace(id, std::move(t));
+    }
+  }
+  cv_.notify_one();
+}
+
+void GrowingPool::shutdown() {
+  std::map<std::thread::id, std::thread> running;
+  std::vector<std::thread> finished;
+  {
+    std::lock_guard lock(mutex_);
+    shutdown_ = true;
+  }
+  cv_.notify_all();
+  // Threads leave running_ as they end; wait for them outside the lock.
+  for (;;) {
+    std::unique_lock lock(mutex_);
+    finished.swap(finished_);
+    if (running_.empty() && finished.empty()) break;
+    lock.unlock();
+    for (auto& t : finished) t.join();
+    finished.clear();
+    if (running_.empty()) continue;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
+std::size_t GrowingPool::threads() const {
+  std::lock_guard lock(mutex_);
+  return running_.size();
+}
+
+void GrowingPool::join_finished() {
+  for (auto& t : finished_) t.join();
+  finished_.clear();
+}
+
+void GrowingPool::work() {
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    ++idle_;
+    const bool woken =
+        cv_.wait_for(lock, idle_exit_, [this] { return shutdown_ || !jobs_.empty(); });
+    --idle_;
+    if (!jobs_.empty()) {
+      std::function<void()> fn = std::move(jobs_.front());
+      jobs_.pop_front();
+      lock.unlock();
+      fn();
+      lock.lock();
+      continue;
+    }
+    if (shutdown_) break;
+    if (!woken && running_.size() > min_) break;  // idle too long, and enough others
+  }
+  // Hand this thread's handle to whoever joins next (enqueue or shutdown).
+  const auto it = running_.find(std::this_thread::get_id());
+  if (it != running_.end()) {
+    finished_.push_back(std::move(it->second));
+    running_.erase(it);
+  }
+}
+
+// --- the server -----------------------------------------------------------------------------
+
+void GuardedServer::raise_backlog() {
+  const socket_t sock = svr_sock_;
+  if (sock != INVALID_SOCKET) ::listen(sock, SOMAXCONN);  // Linux: updates the backlog
+}
+
+int GuardedServer::connections_from(const std::string& address) const {
+  std::lock_guard lock(clients_mutex_);
+  const auto it = clients_.find(address);
+  return it == clients_.end() ? 0 : it->second;
+}
+
+bool GuardedServer::admit(const std::string& address) {
+  std::lock_guard lock(clients_mutex_);
+  int& n = clients_[address];
+  if (n >= limits_.max_connections_per_client) return false;
+  ++n;
+  return true;
+}
+
+void GuardedServer::release(const std::string& address) {
+  std::lock_guard lock(clients_mutex_);
+  const auto it = clients_.find(address);
+  if (it != clients_.end() && --it->second <= 0) clients_.erase(it);
+}
+
+bool GuardedServer::process_and_close_socket(socket_t sock) {
+  std::string address;
+  int port = 0;
+  {
+    sockaddr_storage addr{};
+    socklen_t len = sizeof addr;
+    if (::getpeername(sock, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
+      address_of(addr, address, port);
+    }
+  }
+  bool ret = false;
+  if (!admit(address)) {
+    refuse(sock, limits_.max_connections_per_client);
+  } else {
+    DeadlineStream strm(sock, limits_);
+    const auto keepalive = std::chrono::seconds(limits_.keepalive_timeout_s);
+    for (int count = std::max(1, limits_.keepalive_max_count); count > 0; --count) {
+      // Wait for the next request (the first one too) in short slices, so that a stopping
+      // server ends its idle connections at once.
+      const auto idle_deadline = Clock::now() + keepalive;
+      int ready = 0;
+      while (svr_sock_ != INVALID_SOCKET && (ready = poll_for(sock, POLLIN, std::min(
+                                                 until(idle_deadline),
+                                                 std::chrono::milliseconds(50)))) == 0 &&
+             Clock::now() < idle_deadline) {
+      }
+      if (ready <= 0 || svr_sock_ == INVALID_SOCKET) break;
+      strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
+      bool connection_closed = false;
+      ret = process_request(strm, count == 1, connection_closed, nullptr);
+      if (!ret || connection_closed) break;
+    }
+    release(address);
+  }
+  ::shutdown(sock, SHUT_RDWR);
+  ::close(sock);
+  return ret;
+}
+
+}  // namespace optrack::server::http::internal

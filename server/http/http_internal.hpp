@@ -25,12 +25,16 @@ struct Context {
   std::atomic<int>& sse_streams;
 };
 
+/// What a POST/PUT/DELETE route does with the request body: read it (bounded, into req.body)
+/// or ignore it unread (the e-stop: never refused for its form, docs/architecture.md §5.3).
+enum class BodyUse { kRead, kIgnore };
+
 class Router {
  public:
   virtual ~Router() = default;
   /// pattern: httplib regex; label: the route template for metrics and 405 detection.
   virtual void add(const std::string& method, const std::string& pattern,
-                   const std::string& label, Handler handler) = 0;
+                   const std::string& label, Handler handler, BodyUse body = BodyUse::kRead) = 0;
 };
 
 /// Runs a handler, mapping exceptions to problem+json in one place: ApiError → its problem,

@@ -3,9 +3,11 @@
 #include "http_internal.hpp"  // first: includes Eigen before httplib
 
 #include <httplib.h>
+#include <strings.h>
 
 #include <chrono>
 #include <deque>
+#include <optional>
 #include <random>
 #include <regex>
 #include <set>
@@ -99,6 +101,87 @@ void log_request(const httplib::Request& req, const httplib::Response& res) {
   log::set_request_id({});
 }
 
+// Request bodies. httplib (0.11) bounds a body only by its Content-Length: a chunked body, one
+// without a length and a compressed one grew without limit before any handler ran (a 9 MiB
+// chunked upload was read whole, a 64 MiB gzip inflated), and it reads an unparsable
+// Content-Length as 0 (the body then went unread: `{}` for an identification). So every route
+// reads its own body, here: the framing checked first, then at most max_body_bytes after
+// de-chunking and inflating. A body left unread closes the connection after the answer, so its
+// bytes are never taken for a next request.
+bool announces_body(const httplib::Request& req) {
+  return req.has_header("Transfer-Encoding") ||
+         (req.has_header("Content-Length") && req.get_header_value("Content-Length") != "0");
+}
+
+api::ProblemDetails too_large_problem(size_t max_body_bytes) {
+  return {413, "payload_too_large", "Request body too large",
+          "the limit is " + std::to_string(max_body_bytes) + " bytes", {}};
+}
+
+std::optional<api::ProblemDetails> framing_problem(const httplib::Request& req, size_t max_body_bytes) {
+  const auto bad = [](const std::string& detail) {
+    return api::ProblemDetails{400, "bad_request", "Malformed request", detail, {}};
+  };
+  const size_t lengths = req.get_header_value_count("Content-Length");
+  if (req.has_header("Transfer-Encoding")) {
+    // RFC 9112 §6.1, §6.3: chunked is the only coding taken, and never with a Content-Length.
+    if (req.get_header_value_count("Transfer-Encoding") != 1 ||
+        strcasecmp(req.get_header_value("Transfer-Encoding").c_str(), "chunked") != 0) {
+      return bad("the only Transfer-Encoding taken is chunked");
+    }
+    if (lengths > 0) return bad("Content-Length and Transfer-Encoding together");
+    return std::nullopt;
+  }
+  if (lengths == 0) return std::nullopt;
+  const std::string v = req.get_header_value("Content-Length", 0);
+  for (size_t i = 1; i < lengths; ++i) {
+    if (req.get_header_value("Content-Length", i) != v) return bad("conflicting Content-Length headers");
+  }
+  if (v.empty() || v.size() > 18 || v.find_first_not_of("0123456789") != std::string::npos) {
+    return bad("Content-Length is not a number of bytes");
+  }
+  if (std::stoull(v) > max_body_bytes) return too_large_problem(max_body_bytes);
+  return std::nullopt;
+}
+
+/// Reads the body into req.body (httplib hands content-reader handlers its own, non-const
+/// request with an empty body), or throws the 400/413/415 problem.
+void read_body(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader,
+               size_t max_body_bytes) {
+  std::optional<api::ProblemDetails> problem = framing_problem(req, max_body_bytes);
+  if (!problem && req.method == "DELETE" && announces_body(req)) {
+    // (httplib hands a DELETE's reader nothing of a chunked body: it would go unread)
+    problem = api::ProblemDetails{400, "bad_request", "Malformed request", "a DELETE takes no body", {}};
+  }
+  if (!problem && req.is_multipart_form_data()) {
+    // (httplib would parse it into req.files and leave the body empty, i.e. `{}`)
+    problem = api::ProblemDetails{415, "unsupported_media_type", "Unsupported media type",
+                                  "send application/json (a path also takes text/csv)", {}};
+  }
+  if (!problem) {
+    std::string body;
+    bool too_large = false;
+    const bool ok = reader([&](const char* data, size_t n) {
+      if (body.size() + n > max_body_bytes) {
+        too_large = true;
+        return false;
+      }
+      body.append(data, n);
+      return true;
+    });
+    if (ok) {
+      const_cast<httplib::Request&>(req).body = std::move(body);
+      return;
+    }
+    problem = too_large ? too_large_problem(max_body_bytes)
+                        : api::ProblemDetails{400, "bad_request", "Malformed request",
+                                              "the request body could not be read (cut short, a broken "
+                                              "chunk or compressed data)", {}};
+  }
+  res.set_header("Connection", "close");
+  throw api::ApiError(*problem);
+}
+
 }  // namespace
 
 struct HttpServer::Impl : internal::Router {
@@ -123,24 +206,41 @@ struct HttpServer::Impl : internal::Router {
   }
 
   void add(const std::string& method, const std::string& pattern, const std::string& label,
-           Handler handler) override {
+           Handler handler, internal::BodyUse body = internal::BodyUse::kRead) override {
     const int slot = metrics.add_route(label, method);
     routes.push_back({std::regex(pattern), method});
     const std::string* route = &labels.emplace_back(label);
-    auto wrapped = [this, slot, route, handler = std::move(handler)](const httplib::Request& req,
-                                                                     httplib::Response& res) {
+    auto serve = [this, slot, route, body, handler = std::move(handler)](
+                     const httplib::Request& req, httplib::Response& res, const httplib::ContentReader* reader) {
       t_scope.route = route;
       const auto t0 = std::chrono::steady_clock::now();
-      internal::invoke(handler, req, res);
+      internal::invoke(
+          [&](const httplib::Request& r, httplib::Response& s) {
+            if (reader && body == internal::BodyUse::kRead) {
+              read_body(r, s, *reader, options.max_body_bytes);
+            } else if (reader && announces_body(r)) {
+              s.set_header("Connection", "close");  // left unread
+            }
+            handler(r, s);
+          },
+          req, res);
       // httplib fills in 200 after the handler when it left the status unset (-1).
       metrics.observe(slot, res.status == -1 ? 200 : res.status,
                       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     };
-    if (method == "GET") server.Get(pattern, wrapped);
-    else if (method == "POST") server.Post(pattern, wrapped);
-    else if (method == "DELETE") server.Delete(pattern, wrapped);
-    else if (method == "PUT") server.Put(pattern, wrapped);
-    else throw std::logic_error("unsupported method " + method);
+    const auto with_body = [serve](const httplib::Request& req, httplib::Response& res,
+                                   const httplib::ContentReader& reader) { serve(req, res, &reader); };
+    if (method == "GET") {
+      server.Get(pattern, [serve](const httplib::Request& req, httplib::Response& res) { serve(req, res, nullptr); });
+    } else if (method == "POST") {
+      server.Post(pattern, with_body);
+    } else if (method == "DELETE") {
+      server.Delete(pattern, with_body);
+    } else if (method == "PUT") {
+      server.Put(pattern, with_body);
+    } else {
+      throw std::logic_error("unsupported method " + method);
+    }
   }
 
   std::set<std::string> allowed_methods(const std::string& path) const {
@@ -172,6 +272,17 @@ struct HttpServer::Impl : internal::Router {
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       open_scope(req);
+      static const std::set<std::string> kMethods = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH"};
+      if (!kMethods.count(req.method)) {
+        // Before any body is read (httplib reads one for PRI without a bound, then says 400).
+        res.set_header("Connection", "close");
+        internal::write_problem(res, api::ProblemDetails{400, "bad_request", "Malformed request",
+                                                         "unsupported method " + req.method, {}});
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      if ((req.method == "GET" || req.method == "HEAD" || req.method == "OPTIONS") && announces_body(req)) {
+        res.set_header("Connection", "close");  // httplib leaves these bodies unread
+      }
       if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0) {
         return httplib::Server::HandlerResponse::Unhandled;
       }
@@ -251,6 +362,17 @@ struct HttpServer::Impl : internal::Router {
           res.set_content(api::openapi_yaml(), "application/yaml");
         });
     internal::add_resource_routes(*this, context());
+    // No route: httplib would read the body (unbounded) before its 404. Answer unread instead;
+    // the error handler makes it 404 or 405.
+    const auto unmatched = [](const httplib::Request& req, httplib::Response& res,
+                              const httplib::ContentReader&) {
+      if (announces_body(req)) res.set_header("Connection", "close");
+      res.status = 404;
+    };
+    server.Post(".*", unmatched);
+    server.Put(".*", unmatched);
+    server.Patch(".*", unmatched);
+    server.Delete(".*", unmatched);
   }
 };
 

@@ -28,13 +28,15 @@ void add_robot_routes(Router& router, Context ctx) {
   });
   router.add("POST", "/v1/robot/state:estop", "/v1/robot/state:estop",
              [ctx](const httplib::Request&, httplib::Response& res) {
-               // Latched whatever the body or its content type (none, text, malformed JSON):
-               // an e-stop is never refused for its form.
+               // Latched whatever the body or its content type (none, text, malformed JSON,
+               // broken framing, too large): an e-stop is never refused for its form, so its
+               // body is not even read.
                const int canceled = jobs::latch_estop(ctx.services.queue, ctx.services.robot);
                nlohmann::json body = state_json(ctx.services.robot.snapshot());
                body["canceled_queued_jobs"] = canceled;
                write_json(res, 200, body);
-             });
+             },
+             BodyUse::kIgnore);
   router.add("POST", "/v1/robot/state:reset", "/v1/robot/state:reset",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);

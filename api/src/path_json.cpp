@@ -22,7 +22,13 @@ void check_increasing(const std::vector<double>& v, const std::string& ptr, int 
       return;
     }
   }
+  // The spline rescales the abscissa to [0, 1] by its range, which must be a double too.
+  if (!std::isfinite(v.back() - v.front())) errors.push_back({ptr, "spans more than a double holds"});
 }
+
+bool joint_position_in_range(double v) { return std::abs(v) <= kMaxJointPositionRad; }
+
+const std::string kRangeMessage = "must be at most 10000 rad in magnitude";
 
 }  // namespace
 
@@ -34,6 +40,14 @@ PathSamples parse_path_json(const nlohmann::json& j, const std::string& base) {
   p.source = internal::optional_string(j, "source", base, errors).value_or("upload");
   p.q = internal::required_matrix(j, "q", base, errors, kMaxSamples, kMaxDof);
   if (errors.empty() && p.q.rows() < 4) errors.push_back({base + "/q", "needs at least 4 samples"});
+  for (Eigen::Index r = 0; errors.empty() && r < p.q.rows(); ++r) {
+    for (Eigen::Index c = 0; c < p.q.cols(); ++c) {
+      if (!joint_position_in_range(p.q(r, c))) {
+        errors.push_back({base + "/q/" + std::to_string(r) + "/" + std::to_string(c), kRangeMessage});
+        break;
+      }
+    }
+  }
   p.s = internal::optional_vector(j, "s", base, errors, kMaxSamples);
   p.t = internal::optional_vector(j, "t", base, errors, kMaxSamples);
   if (errors.empty()) {
@@ -88,8 +102,13 @@ PathSamples parse_path_csv(const std::string& text) {
       char* end = nullptr;
       const double v = std::strtod(cell.c_str(), &end);
       while (end && (*end == ' ' || *end == '\r')) ++end;
-      if (cell.empty() || *end != '\0' || !std::isfinite(v)) {
+      // (end compared with the cell's end, not with '\0': strtod stops at an embedded NUL)
+      if (cell.empty() || end != cell.c_str() + cell.size() || !std::isfinite(v)) {
         throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no), "not a finite number: '" + cell + "'"}});
+      }
+      if (row.size() >= first_q && !joint_position_in_range(v)) {
+        throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no), "q" +
+                                                       std::to_string(row.size() - first_q + 1) + " " + kRangeMessage}});
       }
       row.push_back(v);
     }

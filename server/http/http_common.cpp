@@ -1,5 +1,7 @@
 #include <cstdlib>
+#include <set>
 #include <string>
+#include <vector>
 
 #include "database.hpp"
 #include "http_internal.hpp"
@@ -57,9 +59,22 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
                         "send application/json");
   }
   // Depth limit: deeply nested input is never valid here and can exhaust the stack.
+  // Duplicate names are refused: which one counts is unspecified (RFC 8259 §4), and nlohmann
+  // silently kept the last, so a body could say two things at once. `names` holds the names
+  // seen in each object still open.
+  std::vector<std::set<std::string>> names;
   try {
-    return nlohmann::json::parse(req.body, [](int d, nlohmann::json::parse_event_t, nlohmann::json&) {
+    return nlohmann::json::parse(req.body, [&names](int d, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
       if (d > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
+      using E = nlohmann::json::parse_event_t;
+      if (event == E::object_start) {
+        names.emplace_back();
+      } else if (event == E::object_end) {
+        names.pop_back();
+      } else if (event == E::key && !names.back().insert(parsed.get<std::string>()).second) {
+        throw api::ApiError(400, "malformed_json", "Malformed JSON",
+                            "duplicate name \"" + parsed.get<std::string>() + "\" in an object");
+      }
       return true;
     });
   } catch (const nlohmann::json::parse_error& e) {
@@ -68,7 +83,14 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
 }
 
 bool wants_csv(const httplib::Request& req) {
-  if (req.has_param("format")) return req.get_param_value("format") == "csv";
+  if (req.has_param("format")) {
+    const std::string f = req.get_param_value("format");
+    if (f != "csv" && f != "json") {
+      throw api::ApiError(api::ProblemDetails{400, "invalid_format", "Invalid format",
+                                              "format is json or csv", {{"/format", "must be json or csv"}}});
+    }
+    return f == "csv";
+  }
   return req.get_header_value("Accept").find("text/csv") != std::string::npos;
 }
 
@@ -77,7 +99,7 @@ int page_size(const httplib::Request& req) {
   const std::string v = req.get_param_value("page_size");
   char* end = nullptr;
   const long n = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || n < 1) {
+  if (v.empty() || end != v.c_str() + v.size() || n < 1) {
     throw api::ApiError(api::ProblemDetails{400, "invalid_page_size", "Invalid page_size",
                                             "page_size must be a positive integer",
                                             {{"/page_size", "must be a positive integer"}}});

@@ -2,6 +2,8 @@
 
 #include <openssl/sha.h>
 
+#include <algorithm>
+
 #include "idempotency_repository.hpp"
 
 namespace optrack::server::http::internal {
@@ -31,10 +33,13 @@ Handler idempotent(Context ctx, Handler handler) {
       return;
     }
     const std::string key = req.get_header_value("Idempotency-Key");
-    if (key.size() < 8 || key.size() > 200) {
+    // Visible ASCII and spaces only (an sf-string, as the draft has it): a key is echoed and
+    // stored, and bytes that are not UTF-8 were kept as they came.
+    const bool printable = std::all_of(key.begin(), key.end(), [](char c) { return c >= 0x20 && c <= 0x7E; });
+    if (key.size() < 8 || key.size() > 200 || !printable) {
       throw api::ApiError(api::ProblemDetails{400, "invalid_idempotency_key", "Invalid Idempotency-Key",
-                                              "use 8 to 200 characters, e.g. a UUID",
-                                              {{"/headers/Idempotency-Key", "8 to 200 characters"}}});
+                                              "use 8 to 200 printable ASCII characters, e.g. a UUID",
+                                              {{"/headers/Idempotency-Key", "8 to 200 printable ASCII characters"}}});
     }
     // Scope by caller: the hash of the presented credentials (all callers share one scope
     // when the server has no token).
@@ -65,8 +70,11 @@ Handler idempotent(Context ctx, Handler handler) {
         break;
     }
     invoke(handler, req, res);
-    // Transient answers (conflicts, overload, faults) are not remembered: a retry may succeed.
-    if (res.status == 409 || res.status == 429 || res.status >= 500) {
+    // Only what was done is remembered. A refused request (4xx: invalid, unknown, conflicting)
+    // and a transient fault (5xx) created nothing; keeping its key (as done, or left in flight)
+    // changed the database for a request that changed nothing, and a retry with the body fixed
+    // got 422 idempotency_key_reused.
+    if (res.status >= 300) {
       repo.abandon(client, key);
       return;
     }

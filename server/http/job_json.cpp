@@ -59,10 +59,13 @@ nlohmann::json job_to_json(const storage::JobRecord& j) {
 std::string encode_page_token(int64_t cursor) { return "c" + std::to_string(cursor); }
 
 int64_t decode_page_token(const std::string& token) {
-  char* end = nullptr;
-  const long long v = token.size() > 1 && token[0] == 'c' ? std::strtoll(token.c_str() + 1, &end, 10) : -1;
-  if (v < 0 || end == nullptr || *end != '\0') throw_invalid_page_token();
-  return v;
+  // Exactly what encode_page_token writes: "c" and 1 to 18 decimal digits (no sign, no
+  // spaces, no overflow: strtoll took "c+5", "c 5" and clamped 20 digits to INT64_MAX).
+  if (token.size() < 2 || token.size() > 19 || token[0] != 'c' ||
+      token.find_first_not_of("0123456789", 1) != std::string::npos) {
+    throw_invalid_page_token();
+  }
+  return std::stoll(token.substr(1));
 }
 
 void throw_invalid_page_token() {
@@ -75,7 +78,7 @@ double parse_wait(const httplib::Request& req, int max_wait_s) {
   const std::string v = req.get_param_value("wait");
   char* end = nullptr;
   const double w = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || !(w >= 0)) {
+  if (v.empty() || end != v.c_str() + v.size() || !(w >= 0)) {
     throw api::ApiError(api::ProblemDetails{400, "invalid_wait", "Invalid wait",
                                             "wait is a number of seconds >= 0",
                                             {{"/wait", "must be a number of seconds >= 0"}}});

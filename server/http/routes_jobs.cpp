@@ -42,7 +42,15 @@ void add_job_routes(Router& router, Context ctx) {
     storage::JobRepository jobs(ctx.services.db);
     storage::JobListQuery q;
     q.limit = page_size(req);
-    if (req.has_param("kind")) q.kind = req.get_param_value("kind");
+    if (req.has_param("kind")) {
+      q.kind = req.get_param_value("kind");
+      static const std::set<std::string> kinds = {"optimisation", "identification", "tracking"};
+      if (!kinds.count(*q.kind)) {
+        throw api::ApiError(api::ProblemDetails{400, "invalid_filter", "Invalid kind filter",
+                                                "unknown kind " + *q.kind,
+                                                {{"/kind", "must be one of optimisation, identification, tracking"}}});
+      }
+    }
     if (req.has_param("state")) {
       q.state = req.get_param_value("state");
       static const std::set<std::string> states = {"queued", "running", "canceling",

@@ -60,7 +60,10 @@ void add_path_routes(Router& router, Context ctx) {
       // Token = "c<created_ms>" + "~" + id; decoded by the shared helper for the number.
       const std::string tok = req.get_param_value("page_token");
       const auto sep = tok.find('~');
-      if (sep == std::string::npos) throw_invalid_page_token();
+      if (sep == std::string::npos || sep + 1 == tok.size() ||
+          tok.find_first_not_of("0123456789abcdef-", sep + 1) != std::string::npos) {
+        throw_invalid_page_token();
+      }
       after_ms = decode_page_token(tok.substr(0, sep));
       after_id = tok.substr(sep + 1);
     }

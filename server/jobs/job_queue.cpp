@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "idempotency_repository.hpp"
 #include "log.hpp"
 
 namespace optrack::server::jobs {
@@ -413,6 +414,10 @@ void JobQueue::maintenance_loop() {
         last_purge = now;
         const int purged = jobs_.purge_finished(now - options_.retention_ms);
         if (purged > 0) log::Line(log::Level::kDebug, "job").field("msg", "purged finished jobs").field("count", purged);
+        // Expired Idempotency-Keys (docs/architecture.md §5.4): a lookup ignores them, and
+        // nothing deleted them, so the table only grew.
+        const int keys = storage::IdempotencyRepository(db_).purge_expired();
+        if (keys > 0) log::Line(log::Level::kDebug, "job").field("msg", "purged expired idempotency keys").field("count", keys);
       }
     } catch (const std::exception& e) {
       // Storage hiccup: try again at the next beat.

@@ -13,6 +13,10 @@ namespace optrack::api {
 
 constexpr int kMaxDof = 12;
 constexpr int kMaxSamples = 200000;
+/// Joint positions beyond this are refused [rad] (about 1600 turns): far larger values are
+/// finite but their spline's derivatives and squares overflow, and the constraints built of
+/// inf and NaN let a solve report "optimal" with T = 0 (q = 1e308 did).
+constexpr double kMaxJointPositionRad = 1e4;
 
 struct PathSamples {
   std::string name;

@@ -79,6 +79,11 @@ foreach(block quickstart pipeline)
             $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
   set_tests_properties(e2e_readme_${block} PROPERTIES TIMEOUT 300)
 endforeach()
+# Bad input: a table of malformed requests over every route, each answered 4xx problem+json with
+# its stable code, the server up and the database unchanged (tests/e2e/malformed_battery.py).
+add_test(NAME e2e_malformed_battery
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/malformed_battery.py $<TARGET_FILE:optrackd>)
+set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
 # What `optrack optimise` serves, checked from the trajectory CSV the way a user would
 # (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
 add_test(NAME served_trajectory_limits

@@ -177,6 +177,7 @@ paths:
               schema: {$ref: "#/components/schemas/PathSamples"}
             text/csv:
               schema: {type: string}
+        "400": {$ref: "#/components/responses/BadRequest"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
   /v1/optimisations:
@@ -240,6 +241,7 @@ paths:
               schema: {$ref: "#/components/schemas/Profile"}
             text/csv:
               schema: {type: string}
+        "400": {$ref: "#/components/responses/BadRequest"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
@@ -449,6 +451,7 @@ paths:
               schema: {type: object}
             text/csv:
               schema: {type: string}
+        "400": {$ref: "#/components/responses/BadRequest"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
@@ -496,7 +499,7 @@ paths:
       parameters:
         - name: kind
           in: query
-          schema: {type: string}
+          schema: {type: string, enum: [optimisation, identification, tracking]}
         - name: state
           in: query
           schema: {$ref: "#/components/schemas/JobState"}
@@ -607,13 +610,13 @@ components:
     Format:
       name: format
       in: query
-      description: "`csv` for text/csv (also chosen by `Accept: text/csv`)."
+      description: "`csv` for text/csv (also chosen by `Accept: text/csv`); any other value is 400 `invalid_format`."
       schema: {type: string, enum: [json, csv]}
     IdempotencyKey:
       name: Idempotency-Key
       in: header
-      description: "Same key + same body replays the first response; other body gives 422; in flight gives 409."
-      schema: {type: string, minLength: 8, maxLength: 200}
+      description: "Same key + same body replays the first response; other body gives 422; in flight gives 409. A request answered 4xx or 5xx keeps no key."
+      schema: {type: string, minLength: 8, maxLength: 200, pattern: "^[\\x20-\\x7E]+$"}
   responses:
     Problem:
       description: An error.

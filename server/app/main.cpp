@@ -1,6 +1,8 @@
 // optrackd: the optrack server.
+#include <malloc.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -12,6 +14,13 @@
 
 int main(int argc, char** argv) {
   using namespace optrack::server::app;
+  // glibc's allocator for a long-running server with many threads (docs/architecture.md
+  // §5.7): two arenas instead of 8 per core, and free memory above 1 MiB at the top of a heap
+  // given back. Measured with bench/soak.py: RSS 106 MB after ten batteries and 265 MB after
+  // a minute of soak with the defaults; 44 MB and 52-64 MB with these. The MALLOC_* variables
+  // still override them.
+  if (std::getenv("MALLOC_ARENA_MAX") == nullptr) mallopt(M_ARENA_MAX, 2);
+  if (std::getenv("MALLOC_TRIM_THRESHOLD_") == nullptr) mallopt(M_TRIM_THRESHOLD, 1 << 20);
   try {
     Config config;
     std::string help;

@@ -70,7 +70,8 @@ int run_server(const Config& config, const std::string& executable_dir) {
   if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
   // Idle connections kept: enough for the requests being handled at once (more are opened on
   // demand), not one per HTTP thread.
-  storage::Database db({config.db, 5000, std::min(config.http_threads, 64) + config.workers + 2});
+  storage::Database db({config.db, 5000, std::min(config.http_threads, 64) + config.workers + 2,
+                        static_cast<int64_t>(config.db_max_mb) << 20});
   const int version = db.migrate(storage::builtin_migrations());
 
   jobs::QueueOptions qo;

@@ -126,6 +126,10 @@ const std::vector<Setting>& settings() {
                      "API token or allow_remote_without_token"));
     v.push_back(integer("port", &Config::port, 0, 65535, "listen port; 0 = any free port"));
     v.push_back(text("db", &Config::db, "FILE", "SQLite database file (its directory is created)"));
+    v.push_back(integer("db_max_mb", &Config::db_max_mb, 0, 1 << 20,
+                        "the database file never grows beyond this many MiB (0: no limit but the "
+                        "disk's); a write beyond it, or on a full disk, gets 507 storage_full and "
+                        "stores nothing"));
     v.push_back(integer("workers", &Config::workers, 1, 64, "job worker threads (jobs run at once)"));
     Setting token = with_default(
         text("api_token", &Config::api_token, "TOKEN",

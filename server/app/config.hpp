@@ -11,6 +11,7 @@ struct Config {
   std::string host = "127.0.0.1";   ///< OPTRACK_HOST / --host
   int port = 8080;                   ///< OPTRACK_PORT / --port (0 = any free port)
   std::string db = "data/optrack.db";///< OPTRACK_DB / --db (parent directory is created)
+  int db_max_mb = 0;                 ///< OPTRACK_DB_MAX_MB: the database's size limit (0 = none)
   int workers = 2;                   ///< OPTRACK_WORKERS / --workers
   std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token (prefer the file)
   std::string api_token_file;        ///< OPTRACK_API_TOKEN_FILE / --api-token-file

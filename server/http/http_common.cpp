@@ -40,6 +40,11 @@ void invoke(const Handler& handler, const httplib::Request& req, httplib::Respon
   } catch (const nlohmann::json::exception& e) {
     // A JSON type/shape error that slipped past validation is still the client's input.
     write_problem(res, {422, "validation_failed", "The request is not valid", e.what(), {}});
+  } catch (const storage::StorageFull&) {
+    // Nothing of the request was stored; it may succeed once space is freed (deleting paths
+    // or finished jobs, a larger db_max_mb, disk space).
+    write_problem(res, {507, "storage_full", "Insufficient storage",
+                        "the database has no space for this request; nothing was stored", {}});
   } catch (const storage::StorageError&) {
     res.set_header("Retry-After", "1");
     write_problem(res, {503, "storage_unavailable", "Storage temporarily unavailable",
@@ -126,6 +131,9 @@ void render_job_metrics(Services& services, std::string& out) {
   out += "optrack_job_outcomes_total{outcome=\"canceled\"} " + std::to_string(st.canceled.load()) + "\n";
   out += "optrack_job_outcomes_total{outcome=\"retried\"} " + std::to_string(st.retried.load()) + "\n";
   out += "optrack_job_outcomes_total{outcome=\"released\"} " + std::to_string(st.released.load()) + "\n";
+  out += "# HELP optrack_queue_storage_faults_total Storage operations of the job queue that failed.\n"
+         "# TYPE optrack_queue_storage_faults_total counter\n";
+  out += "optrack_queue_storage_faults_total " + std::to_string(st.storage_faults.load()) + "\n";
   out += "# HELP optrack_job_run_seconds Time a worker spent running one job attempt.\n"
          "# TYPE optrack_job_run_seconds histogram\n";
   for (size_t i = 0; i < std::size(jobs::QueueStats::kBuckets); ++i) {

@@ -227,6 +227,7 @@ void JobQueue::worker_loop(int /*index*/) {
       }
     } catch (const std::exception& e) {
       job.reset();  // storage busy/failing: back off below and try again
+      stats_.storage_faults++;
       log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
     }
     if (job) {
@@ -342,8 +343,31 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         lease_lost();
       }
     }
+  } catch (const storage::StorageFull& e) {
+    // No room for the outcome (a result is large): the job fails with that reason, which is a
+    // small write, rather than running again into the same wall. If even that cannot be
+    // stored, the lease expires and the rescuer takes it (attempts are bounded).
+    stats_.storage_faults++;
+    log::Line(log::Level::kError, "job").field("msg", "outcome not stored: storage full").field("id", job.id)
+        .field("kind", job.kind).field("attempt", job.attempt).field("error", e.what());
+    try {
+      const std::string problem =
+          nlohmann::json{{"type", "about:blank"}, {"title", "Insufficient storage"}, {"status", 507},
+                         {"code", "storage_full"},
+                         {"detail", "the job's outcome did not fit in the database"}}
+              .dump();
+      if (jobs_.fail(job.id, owner_, job.attempt, problem)) {
+        stats_.failed++;
+        logged(log::Level::kWarn, "failed", "storage_full", [](log::Line& l) { l.field("code", "storage_full"); });
+      }
+    } catch (const std::exception& e2) {
+      stats_.storage_faults++;
+      log::Line(log::Level::kError, "job").field("msg", "failure not stored either").field("id", job.id)
+          .field("error", e2.what());
+    }
   } catch (const std::exception& e) {
     // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
+    stats_.storage_faults++;
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
         .field("kind", job.kind).field("attempt", job.attempt).field("error", e.what());
   }
@@ -421,6 +445,7 @@ void JobQueue::maintenance_loop() {
       }
     } catch (const std::exception& e) {
       // Storage hiccup: try again at the next beat.
+      stats_.storage_faults++;
       log::Line(log::Level::kWarn, "job").field("msg", "maintenance failed").field("error", e.what());
     }
   }

@@ -81,6 +81,8 @@ struct QueueOptions {
 
 struct QueueStats {
   std::atomic<int64_t> succeeded{0}, failed{0}, canceled{0}, retried{0}, released{0};
+  /// Storage operations of the queue that failed (claims, outcomes, maintenance), each logged.
+  std::atomic<int64_t> storage_faults{0};
   // Solve/run time histogram (seconds), cumulative buckets for Prometheus.
   static constexpr double kBuckets[] = {0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60};
   std::atomic<int64_t> bucket_counts[std::size(kBuckets)]{};

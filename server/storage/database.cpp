@@ -2,13 +2,17 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
+#include <string>
 
 namespace optrack::server::storage {
 
 namespace {
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
-  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : "no connection"));
+  const std::string text = what + ": " + (db ? sqlite3_errmsg(db) : "no connection");
+  if (db && (sqlite3_errcode(db) & 0xff) == SQLITE_FULL) throw StorageFull(text);
+  throw StorageError(text);
 }
 }  // namespace
 
@@ -18,7 +22,7 @@ int64_t now_ms() {
       .count();
 }
 
-Connection::Connection(const std::string& path, int busy_timeout_ms) {
+Connection::Connection(const std::string& path, int busy_timeout_ms, int64_t max_bytes) {
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
   if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
     std::string msg = "open " + path;
@@ -31,6 +35,19 @@ Connection::Connection(const std::string& path, int busy_timeout_ms) {
   exec("PRAGMA journal_mode=WAL");
   exec("PRAGMA foreign_keys=ON");
   exec("PRAGMA synchronous=FULL");
+  if (max_bytes > 0) {
+    // A size limit of this connection's writes (SQLITE_FULL beyond it, like a full disk); it
+    // cannot go below the pages the file already has.
+    int64_t page_size = 4096;
+    sqlite3_stmt* st = nullptr;
+    if (sqlite3_prepare_v2(db_, "PRAGMA page_size", -1, &st, nullptr) == SQLITE_OK &&
+        sqlite3_step(st) == SQLITE_ROW) {
+      page_size = sqlite3_column_int64(st, 0);
+    }
+    sqlite3_finalize(st);
+    const int64_t pages = std::max<int64_t>(1, max_bytes / std::max<int64_t>(page_size, 512));
+    exec(("PRAGMA max_page_count=" + std::to_string(pages)).c_str());
+  }
 }
 
 Connection::~Connection() {
@@ -40,10 +57,12 @@ Connection::~Connection() {
 
 void Connection::exec(const char* sql) {
   char* err = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
-    std::string msg = err ? err : "unknown error";
+  const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+  if (rc != SQLITE_OK) {
+    std::string msg = std::string("exec: ") + (err ? err : "unknown error");
     sqlite3_free(err);
-    throw StorageError(std::string("exec: ") + msg);
+    if ((rc & 0xff) == SQLITE_FULL) throw StorageFull(msg);
+    throw StorageError(msg);
   }
 }
 
@@ -140,7 +159,7 @@ std::optional<int64_t> Statement::column_optional_int(int col) const {
 
 Database::Database(DatabaseOptions options) : options_(std::move(options)) {
   // Open one connection eagerly so that a bad path fails at start-up, not at first use.
-  idle_.push_back(std::make_unique<Connection>(options_.path, options_.busy_timeout_ms));
+  idle_.push_back(std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
 }
 
 Database::~Database() = default;
@@ -158,7 +177,7 @@ Database::Lease Database::acquire() {
       return Lease(*this, std::move(c));
     }
   }
-  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms));
+  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
 }
 
 void Database::release(std::unique_ptr<Connection> c) {

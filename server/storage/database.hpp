@@ -25,6 +25,13 @@ class StorageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// A write refused for want of space: the file system is full or the database reached its
+/// size limit (DatabaseOptions::max_bytes). Nothing of the refused transaction is kept.
+class StorageFull : public StorageError {
+ public:
+  using StorageError::StorageError;
+};
+
 /// The database file has a schema newer than this binary knows.
 class SchemaTooNew : public StorageError {
  public:
@@ -46,7 +53,7 @@ class Statement;
 /// One SQLite connection (not thread-safe; used by one thread at a time via Database::Lease).
 class Connection {
  public:
-  explicit Connection(const std::string& path, int busy_timeout_ms);
+  explicit Connection(const std::string& path, int busy_timeout_ms, int64_t max_bytes = 0);
   ~Connection();
   Connection(const Connection&) = delete;
   Connection& operator=(const Connection&) = delete;
@@ -99,6 +106,7 @@ struct DatabaseOptions {
   std::string path;            ///< SQLite file
   int busy_timeout_ms = 5000;
   int pool_size = 8;           ///< connections kept open
+  int64_t max_bytes = 0;       ///< the file never grows beyond this (PRAGMA max_page_count); 0 = no limit
 };
 
 /// Owns the connection pool. Migrate once at start-up with migrate().

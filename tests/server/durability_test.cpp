@@ -7,6 +7,7 @@
 
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "api_helpers.hpp"
@@ -121,5 +122,87 @@ TEST(Durability, HungSolverChildIsKilledByTheWatchdog) {
   auto fast = c.Post("/v1/optimisations", small_problem().dump(), "application/json");
   ASSERT_TRUE(fast);
   EXPECT_EQ(wait_job(c, body(fast)["id"].get<std::string>())["state"], "succeeded");
+  std::filesystem::remove_all(dir);
+}
+
+// A full database (here: its size limit, --db-max-mb 1, which SQLite enforces as it would a
+// full disk) answers 507 storage_full with a problem body and keeps everything committed; a
+// job whose result no longer fits fails with that code instead of running again; deleting
+// frees room; after a restart the file is intact.
+TEST(Durability, FullDatabaseAnswers507AndLosesNothingCommitted) {
+  const auto dir = temp_dir("full");
+  const std::string db = (dir / "t.db").string();
+  auto server = std::make_unique<ServerProcess>(db, std::vector<std::string>{"--db-max-mb", "1"});
+  auto c = server->client();
+  std::vector<std::string> stored;
+  std::optional<int> refused_status;
+  std::string refused_body, refused_type;
+  nlohmann::json path = small_problem(400);
+  for (int i = 0; i < 400 && !refused_status; ++i) {
+    path["name"] = "fill " + std::to_string(i);
+    auto r = c.Post("/v1/paths", nlohmann::json{{"name", path["name"]}, {"q", path["q"]}}.dump(),
+                    "application/json");
+    ASSERT_TRUE(r);
+    if (r->status == 201) {
+      stored.push_back(body(r)["id"].get<std::string>());
+    } else {
+      refused_status = r->status;
+      refused_body = r->body;
+      refused_type = r->get_header_value("Content-Type");
+    }
+  }
+  ASSERT_TRUE(refused_status) << "1 MiB never filled";
+  ASSERT_GT(stored.size(), 3u);
+  EXPECT_EQ(*refused_status, 507) << refused_body;
+  EXPECT_EQ(refused_type, "application/problem+json");
+  EXPECT_EQ(nlohmann::json::parse(refused_body)["code"], "storage_full");
+  // Everything committed is there.
+  for (const auto& id : stored) {
+    auto g = c.Get("/v1/paths/" + id);
+    ASSERT_TRUE(g);
+    EXPECT_EQ(g->status, 200) << id;
+  }
+  // A job: refused at once (507), or accepted and then failed for want of room for its result.
+  auto job = c.Post("/v1/optimisations", small_problem(400).dump(), "application/json");
+  ASSERT_TRUE(job);
+  if (job->status == 202) {
+    const auto done = wait_job(c, body(job)["id"].get<std::string>());
+    EXPECT_TRUE(done["state"] == "succeeded" ||
+                (done["state"] == "failed" && done["error"]["code"] == "storage_full"))
+        << done.dump();
+  } else {
+    EXPECT_EQ(job->status, 507) << job->body;
+  }
+  auto live = c.Get("/livez");
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->status, 200);
+  // Deleting makes room again.
+  for (int i = 0; i < 3; ++i) {
+    auto d = c.Delete("/v1/paths/" + stored.back());
+    ASSERT_TRUE(d);
+    EXPECT_EQ(d->status, 204) << d->body;
+    stored.pop_back();
+  }
+  auto again = c.Post("/v1/paths", nlohmann::json{{"name", "after"}, {"q", small_problem(60)["q"]}}.dump(),
+                      "application/json");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 201) << again->body;
+  // A restart finds the file intact and every path still there.
+  server.reset();
+  {
+    optrack::server::storage::Database check({db});
+    auto lease = check.acquire();
+    auto& st = lease->prepare("PRAGMA integrity_check");
+    ASSERT_TRUE(st.step());
+    EXPECT_EQ(st.column_text(0), "ok");
+  }
+  server = std::make_unique<ServerProcess>(db, std::vector<std::string>{"--db-max-mb", "1"});
+  auto c2 = server->client();
+  for (const auto& id : stored) {
+    auto g = c2.Get("/v1/paths/" + id);
+    ASSERT_TRUE(g);
+    EXPECT_EQ(g->status, 200) << id;
+  }
+  server.reset();
   std::filesystem::remove_all(dir);
 }

@@ -88,6 +88,11 @@ set_tests_properties(e2e_slow_clients PROPERTIES TIMEOUT 120)
 add_test(NAME e2e_malformed_battery
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/malformed_battery.py $<TARGET_FILE:optrackd>)
 set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
+# kill -9 during every job kind and SSE stream, on one database (bench/kill9.py; the bench runs
+# more cycles): every accepted job ends once, robot sessions never re-run, integrity ok.
+add_test(NAME e2e_kill9_cycles
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9.py $<TARGET_FILE:optrackd> --cycles 3)
+set_tests_properties(e2e_kill9_cycles PROPERTIES TIMEOUT 300)
 # What `optrack optimise` serves, checked from the trajectory CSV the way a user would
 # (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
 add_test(NAME served_trajectory_limits

@@ -177,7 +177,9 @@ def main():
                 violations.append(f"{kind} {job_id} lost")
                 continue
             _, _, state, attempt, max_attempts, error_json, owner = r
-            counts[(kind, state)] = counts.get((kind, state), 0) + 1
+            code = json.loads(error_json).get("code") if error_json else None
+            label = state if state != "failed" else f"failed {code}"
+            counts[(kind, label)] = counts.get((kind, label), 0) + 1
             if state not in TERMINAL:
                 violations.append(f"{kind} {job_id} ended {state}")
             if owner is not None:
@@ -187,7 +189,6 @@ def main():
             if kind in ROBOT:
                 if attempt != 1 or max_attempts != 1:
                     violations.append(f"{kind} {job_id} ran {attempt} times (max {max_attempts})")
-                code = json.loads(error_json).get("code") if error_json else None
                 if state == "failed" and code not in ("interrupted", "estop_latched", "estop"):
                     violations.append(f"{kind} {job_id} failed with {code}")
             if kind == "identification":
@@ -199,7 +200,7 @@ def main():
               f"{killed_during['identification']} identifications, {killed_during['tracking']} "
               f"tracking sessions; {killed_during['sse']} open SSE streams cut")
         for (kind, state), n in sorted(counts.items()):
-            print(f"  {kind:15s} {state:10s} {n}")
+            print(f"  {kind:15s} {state:24s} {n}")
         print(f"integrity_check {integrity}; {len(violations)} violation(s)")
         for v in violations[:20]:
             print("  " + v)

@@ -5,6 +5,9 @@
 ARG BASE=debian:bookworm-slim
 
 FROM ${BASE} AS build
+# Labelled so that docker/smoke.sh (and you) can remove the 1.1 GB stage after a build:
+#   podman image prune -f --filter label=optrack.stage=build
+LABEL optrack.stage=build
 RUN apt-get update && apt-get install -y --no-install-recommends \
       build-essential cmake ninja-build pkg-config \
       libeigen3-dev coinor-libipopt-dev libbullet-dev libcpp-httplib-dev nlohmann-json3-dev \

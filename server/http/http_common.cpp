@@ -1,3 +1,4 @@
+#include <string_view>
 #include <cstdlib>
 #include <set>
 #include <string>
@@ -28,6 +29,22 @@ void write_problem(httplib::Response& res, const api::ProblemDetails& problem) {
 void write_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
   res.set_content(dump_lenient(body), "application/json");
+}
+
+std::string route_pattern(const std::string& route) {
+  std::string out;
+  for (std::size_t i = 0; i < route.size(); ++i) {
+    if (route.compare(i, 4, "{id}") == 0) {
+      out += "([0-9a-f-]+)";
+      i += 3;
+    } else if (std::string_view("\\^$.|?*+()[]{}").find(route[i]) != std::string_view::npos) {
+      out += '\\';
+      out += route[i];
+    } else {
+      out += route[i];
+    }
+  }
+  return out;
 }
 
 void invoke(const Handler& handler, const httplib::Request& req, httplib::Response& res) {

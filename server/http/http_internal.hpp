@@ -32,10 +32,15 @@ enum class BodyUse { kRead, kIgnore };
 class Router {
  public:
   virtual ~Router() = default;
-  /// pattern: httplib regex; label: the route template for metrics and 405 detection.
-  virtual void add(const std::string& method, const std::string& pattern,
-                   const std::string& label, Handler handler, BodyUse body = BodyUse::kRead) = 0;
+  /// `route`: the route template ("/v1/jobs/{id}:cancel"), the one declaration of a route: the
+  /// label of its metrics and log lines, and (route_pattern) the regex it is matched with.
+  virtual void add(const std::string& method, const std::string& route, Handler handler,
+                   BodyUse body = BodyUse::kRead) = 0;
 };
+
+/// The regex of a route template: `{id}` matches an id (lower-case hex and '-'), every other
+/// character itself.
+std::string route_pattern(const std::string& route);
 
 /// Runs a handler, mapping exceptions to problem+json in one place: ApiError → its problem,
 /// ValidationError → 422, JSON parse errors → 400, anything else → 500 (no internals leaked).

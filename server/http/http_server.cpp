@@ -215,8 +215,9 @@ struct HttpServer::Impl : internal::Router {
     return internal::Context{services, options, draining, sse_streams};
   }
 
-  void add(const std::string& method, const std::string& pattern, const std::string& label,
-           Handler handler, internal::BodyUse body = internal::BodyUse::kRead) override {
+  void add(const std::string& method, const std::string& label, Handler handler,
+           internal::BodyUse body = internal::BodyUse::kRead) override {
+    const std::string pattern = internal::route_pattern(label);
     const int slot = metrics.add_route(label, method);
     routes.push_back({std::regex(pattern), method});
     const std::string* route = &labels.emplace_back(label);
@@ -358,23 +359,23 @@ struct HttpServer::Impl : internal::Router {
       internal::write_problem(res, api::ProblemDetails{500, "internal_error", "Internal error", {}, {}});
     });
 
-    add("GET", "/livez", "/livez", [](const httplib::Request&, httplib::Response& res) {
+    add("GET", "/livez", [](const httplib::Request&, httplib::Response& res) {
       res.set_content("{\"status\":\"alive\"}", "application/json");
     });
-    add("GET", "/readyz", "/readyz", [this](const httplib::Request&, httplib::Response& res) {
+    add("GET", "/readyz", [this](const httplib::Request&, httplib::Response& res) {
       const bool ok = !draining.load() && services.ready();
       res.status = ok ? 200 : 503;
       nlohmann::json j{{"status", ok ? "ready" : (draining.load() ? "draining" : "not_ready")}};
       if (!ok) res.set_header("Retry-After", "1");
       res.set_content(j.dump(), "application/json");
     });
-    add("GET", "/metrics", "/metrics", [this](const httplib::Request&, httplib::Response& res) {
+    add("GET", "/metrics", [this](const httplib::Request&, httplib::Response& res) {
       std::string out;
       metrics.render(out);
       internal::render_job_metrics(services, out);
       res.set_content(out, "text/plain; version=0.0.4");
     });
-    add("GET", "/v1/openapi.yaml", "/v1/openapi.yaml",
+    add("GET", "/v1/openapi.yaml",
         [](const httplib::Request&, httplib::Response& res) {
           res.set_content(api::openapi_yaml(), "application/yaml");
         });

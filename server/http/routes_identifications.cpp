@@ -10,7 +10,7 @@
 namespace optrack::server::http::internal {
 
 void add_identification_routes(Router& router, Context ctx) {
-  router.add("POST", "/v1/identifications", "/v1/identifications",
+  router.add("POST", "/v1/identifications",
              idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
                const auto rec = jobs::submit_identification(ctx.services.queue, ctx.services.robot,
                                                            parse_json_body(req));
@@ -18,7 +18,7 @@ void add_identification_routes(Router& router, Context ctx) {
                res.set_header("Retry-After", "2");
                write_json(res, 202, job_to_json(rec));
              }));
-  router.add("GET", R"(/v1/identifications/([0-9a-f-]+))", "/v1/identifications/{id}",
+  router.add("GET", "/v1/identifications/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const auto rec = jobs::require_job_of_kind(ctx.services.db, req.matches[1],
                                                           jobs::kIdentificationKind,

@@ -38,7 +38,7 @@ storage::JobRecord wait_terminal(Context& ctx, storage::JobRepository& jobs, sto
 }  // namespace
 
 void add_job_routes(Router& router, Context ctx) {
-  router.add("GET", "/v1/jobs", "/v1/jobs", [ctx](const httplib::Request& req, httplib::Response& res) {
+  router.add("GET", "/v1/jobs", [ctx](const httplib::Request& req, httplib::Response& res) {
     storage::JobRepository jobs(ctx.services.db);
     storage::JobListQuery q;
     q.limit = page_size(req);
@@ -73,7 +73,7 @@ void add_job_routes(Router& router, Context ctx) {
     write_json(res, 200, body);
   });
 
-  router.add("GET", R"(/v1/jobs/([0-9a-f-]+))", "/v1/jobs/{id}",
+  router.add("GET", "/v1/jobs/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) mutable {
                storage::JobRepository jobs(ctx.services.db);
                const double w = req.has_param("wait") ? parse_wait(req, ctx.options.max_wait_s) : 0.0;
@@ -83,7 +83,7 @@ void add_job_routes(Router& router, Context ctx) {
                write_json(res, 200, job_to_json(rec));
              });
 
-  router.add("POST", R"(/v1/jobs/([0-9a-f-]+):cancel)", "/v1/jobs/{id}:cancel",
+  router.add("POST", "/v1/jobs/{id}:cancel",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);
                const std::string id = req.matches[1];
@@ -104,7 +104,7 @@ void add_job_routes(Router& router, Context ctx) {
                write_json(res, 202, job_to_json(require_job(jobs, id)));
              });
 
-  router.add("GET", R"(/v1/jobs/([0-9a-f-]+)/events)", "/v1/jobs/{id}/events",
+  router.add("GET", "/v1/jobs/{id}/events",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                serve_job_events(ctx, req, res, req.matches[1], nullptr);
              });

@@ -27,7 +27,7 @@ std::optional<double> parse_dt(const httplib::Request& req) {
 }  // namespace
 
 void add_optimisation_routes(Router& router, Context ctx) {
-  router.add("POST", "/v1/optimisations", "/v1/optimisations",
+  router.add("POST", "/v1/optimisations",
              idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
                const auto rec = svc.submit(parse_json_body(req));
@@ -36,7 +36,7 @@ void add_optimisation_routes(Router& router, Context ctx) {
                write_json(res, 202, job_to_json(rec));
              }));
 
-  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+))", "/v1/optimisations/{id}",
+  router.add("GET", "/v1/optimisations/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
                const auto rec = svc.get(req.matches[1]);
@@ -49,7 +49,7 @@ void add_optimisation_routes(Router& router, Context ctx) {
                write_json(res, 200, body);
              });
 
-  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+)/profile)", "/v1/optimisations/{id}/profile",
+  router.add("GET", "/v1/optimisations/{id}/profile",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
                const auto sol = svc.solution(req.matches[1]);
@@ -60,7 +60,7 @@ void add_optimisation_routes(Router& router, Context ctx) {
                }
              });
 
-  router.add("GET", R"(/v1/optimisations/([0-9a-f-]+)/trajectory)", "/v1/optimisations/{id}/trajectory",
+  router.add("GET", "/v1/optimisations/{id}/trajectory",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
                const auto sampled = svc.trajectory(req.matches[1], parse_dt(req));

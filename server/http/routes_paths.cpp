@@ -40,7 +40,7 @@ api::PathSamples stored_samples(storage::PathRepository& repo, const std::string
 }  // namespace
 
 void add_path_routes(Router& router, Context ctx) {
-  router.add("POST", "/v1/paths", "/v1/paths", idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
+  router.add("POST", "/v1/paths", idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
     const std::string type = req.get_header_value("Content-Type");
     api::PathSamples p = type.find("text/csv") != std::string::npos
                              ? api::parse_path_csv(req.body)
@@ -52,7 +52,7 @@ void add_path_routes(Router& router, Context ctx) {
     write_json(res, 201, path_meta(rec));
   }));
 
-  router.add("GET", "/v1/paths", "/v1/paths", [ctx](const httplib::Request& req, httplib::Response& res) {
+  router.add("GET", "/v1/paths", [ctx](const httplib::Request& req, httplib::Response& res) {
     const int limit = page_size(req);
     int64_t after_ms = -1;
     std::string after_id;
@@ -79,7 +79,7 @@ void add_path_routes(Router& router, Context ctx) {
                  more ? encode_page_token(rows.back().created_ms) + "~" + rows.back().id : ""}});
   });
 
-  router.add("GET", R"(/v1/paths/([0-9a-f-]+))", "/v1/paths/{id}",
+  router.add("GET", "/v1/paths/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                storage::PathRepository repo(ctx.services.db);
                const auto rec = require_path(repo, req.matches[1]);
@@ -100,7 +100,7 @@ void add_path_routes(Router& router, Context ctx) {
                write_json(res, 200, body);
              });
 
-  router.add("GET", R"(/v1/paths/([0-9a-f-]+)/samples)", "/v1/paths/{id}/samples",
+  router.add("GET", "/v1/paths/{id}/samples",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                storage::PathRepository repo(ctx.services.db);
                const auto rec = require_path(repo, req.matches[1]);
@@ -113,7 +113,7 @@ void add_path_routes(Router& router, Context ctx) {
                }
              });
 
-  router.add("DELETE", R"(/v1/paths/([0-9a-f-]+))", "/v1/paths/{id}",
+  router.add("DELETE", "/v1/paths/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                storage::PathRepository repo(ctx.services.db);
                const std::string id = req.matches[1];

@@ -20,13 +20,13 @@ nlohmann::json state_json(const jobs::RobotService::Snapshot& s) {
 }  // namespace
 
 void add_robot_routes(Router& router, Context ctx) {
-  router.add("GET", "/v1/robot", "/v1/robot", [](const httplib::Request&, httplib::Response& res) {
+  router.add("GET", "/v1/robot", [](const httplib::Request&, httplib::Response& res) {
     write_json(res, 200, api::robot_info_json());
   });
-  router.add("GET", "/v1/robot/state", "/v1/robot/state", [ctx](const httplib::Request&, httplib::Response& res) {
+  router.add("GET", "/v1/robot/state", [ctx](const httplib::Request&, httplib::Response& res) {
     write_json(res, 200, state_json(ctx.services.robot.snapshot()));
   });
-  router.add("POST", "/v1/robot/state:estop", "/v1/robot/state:estop",
+  router.add("POST", "/v1/robot/state:estop",
              [ctx](const httplib::Request&, httplib::Response& res) {
                // Latched whatever the body or its content type (none, text, malformed JSON,
                // broken framing, too large): an e-stop is never refused for its form, so its
@@ -37,7 +37,7 @@ void add_robot_routes(Router& router, Context ctx) {
                write_json(res, 200, body);
              },
              BodyUse::kIgnore);
-  router.add("POST", "/v1/robot/state:reset", "/v1/robot/state:reset",
+  router.add("POST", "/v1/robot/state:reset",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);
                if (!jobs::reset_estop(ctx.services.queue, ctx.services.robot)) {

@@ -19,7 +19,7 @@ storage::JobRecord require_session(const Context& ctx, const std::string& id) {
 }  // namespace
 
 void add_tracking_routes(Router& router, Context ctx) {
-  router.add("POST", "/v1/tracking-sessions", "/v1/tracking-sessions",
+  router.add("POST", "/v1/tracking-sessions",
              idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
                const auto rec = jobs::submit_tracking(ctx.services.db, ctx.services.queue, ctx.services.robot,
                                                      parse_json_body(req));
@@ -27,7 +27,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                res.set_header("Retry-After", "1");
                write_json(res, 202, job_to_json(rec));
              }));
-  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+))", "/v1/tracking-sessions/{id}",
+  router.add("GET", "/v1/tracking-sessions/{id}",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const auto rec = require_session(ctx, req.matches[1]);
                nlohmann::json body = jobs::describe_tracking(rec);
@@ -38,7 +38,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });
-  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/log)", "/v1/tracking-sessions/{id}/log",
+  router.add("GET", "/v1/tracking-sessions/{id}/log",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const auto result = jobs::tracking_result(ctx.services.db, req.matches[1]);
                if (wants_csv(req)) {
@@ -47,7 +47,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                  write_json(res, 200, result.at("log"));
                }
              });
-  router.add("POST", R"(/v1/tracking-sessions/([0-9a-f-]+):stop)", "/v1/tracking-sessions/{id}:stop",
+  router.add("POST", "/v1/tracking-sessions/{id}:stop",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);
                const std::string id = req.matches[1];
@@ -62,7 +62,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                res.set_header("Location", "/v1/jobs/" + id);
                write_json(res, 202, job_to_json(require_session(ctx, id)));
              });
-  router.add("GET", R"(/v1/tracking-sessions/([0-9a-f-]+)/events)", "/v1/tracking-sessions/{id}/events",
+  router.add("GET", "/v1/tracking-sessions/{id}/events",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const std::string id = req.matches[1];
                (void)require_session(ctx, id);

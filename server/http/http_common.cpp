@@ -133,12 +133,12 @@ void render_job_metrics(Services& services, std::string& out) {
   storage::JobRepository jobs(services.db);
   out += "# HELP optrack_jobs Jobs by state.\n# TYPE optrack_jobs gauge\n";
   const auto counts = jobs.count_by_state();
-  for (const char* state : {"queued", "running", "canceling", "succeeded", "failed", "canceled"}) {
+  for (const storage::JobState state : storage::kJobStates) {
     int64_t n = 0;
     for (const auto& [s, count] : counts) {
       if (s == state) n = count;
     }
-    out += "optrack_jobs{state=\"" + std::string(state) + "\"} " + std::to_string(n) + "\n";
+    out += "optrack_jobs{state=\"" + std::string(storage::to_string(state)) + "\"} " + std::to_string(n) + "\n";
   }
   const auto& st = services.queue.stats();
   out += "# HELP optrack_job_outcomes_total Job attempts finished in this process.\n"

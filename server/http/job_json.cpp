@@ -30,7 +30,7 @@ std::string kind_collection(const std::string& kind) {
 nlohmann::json job_to_json(const storage::JobRecord& j) {
   nlohmann::json out{{"id", j.id},
                      {"kind", j.kind},
-                     {"state", j.state},
+                     {"state", storage::to_string(j.state)},
                      {"done", j.terminal()},
                      {"attempt", j.attempt},
                      {"max_attempts", j.max_attempts},
@@ -38,10 +38,10 @@ nlohmann::json job_to_json(const storage::JobRecord& j) {
                      {"created_at", rfc3339(j.created_ms)},
                      {"updated_at", rfc3339(j.updated_ms)}};
   out["progress"] = j.progress_json ? nlohmann::json::parse(*j.progress_json)
-                                    : nlohmann::json{{"fraction", j.state == "succeeded" ? 1.0 : 0.0},
-                                                     {"phase", j.state},
+                                    : nlohmann::json{{"fraction", j.state == storage::JobState::kSucceeded ? 1.0 : 0.0},
+                                                     {"phase", storage::to_string(j.state)},
                                                      {"iteration", 0}};
-  if (j.state == "succeeded") out["progress"]["fraction"] = 1.0;
+  if (j.state == storage::JobState::kSucceeded) out["progress"]["fraction"] = 1.0;
   out["started_at"] = j.started_ms ? nlohmann::json(rfc3339(*j.started_ms)) : nlohmann::json(nullptr);
   out["finished_at"] = j.finished_ms ? nlohmann::json(rfc3339(*j.finished_ms)) : nlohmann::json(nullptr);
   if (j.error_json) out["error"] = nlohmann::json::parse(*j.error_json);
@@ -52,7 +52,7 @@ nlohmann::json job_to_json(const storage::JobRecord& j) {
                   {"resource", resource},
                   {"events", "/v1/jobs/" + j.id + "/events"},
                   {"cancel", "/v1/jobs/" + j.id + ":cancel"}};
-  if (j.state == "succeeded") out["links"]["result"] = resource;
+  if (j.state == storage::JobState::kSucceeded) out["links"]["result"] = resource;
   return out;
 }
 
@@ -142,7 +142,7 @@ void serve_job_events(Context ctx, const httplib::Request& req, httplib::Respons
         }
         if (rec->terminal() || ctx.draining.load()) {
           const std::string ev = "id: " + std::to_string(++state->event_id) +
-                                 "\nevent: end\ndata: {\"state\":\"" + rec->state + "\"}\n\n";
+                                 "\nevent: end\ndata: {\"state\":\"" + storage::to_string(rec->state) + "\"}\n\n";
           sink.write(ev.data(), ev.size());
           state->done = true;
           sink.done();

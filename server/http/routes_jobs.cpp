@@ -52,13 +52,14 @@ void add_job_routes(Router& router, Context ctx) {
       }
     }
     if (req.has_param("state")) {
-      q.state = req.get_param_value("state");
-      static const std::set<std::string> states = {"queued", "running", "canceling",
-                                                   "succeeded", "failed", "canceled"};
-      if (!states.count(*q.state)) {
+      const std::string name = req.get_param_value("state");
+      q.state = storage::parse_job_state(name);
+      if (!q.state) {
+        std::string names;
+        for (const auto s : storage::kJobStates) names += std::string(names.empty() ? "" : ", ") + storage::to_string(s);
         throw api::ApiError(api::ProblemDetails{400, "invalid_filter", "Invalid state filter",
-                                                "unknown state " + *q.state,
-                                                {{"/state", "must be one of queued, running, canceling, succeeded, failed, canceled"}}});
+                                                "unknown state " + name,
+                                                {{"/state", "must be one of " + names}}});
       }
     }
     if (req.has_param("page_token")) q.after_seq = decode_page_token(req.get_param_value("page_token"));
@@ -95,7 +96,7 @@ void add_job_routes(Router& router, Context ctx) {
                  case storage::CancelOutcome::kAlreadyTerminal: {
                    const auto rec = require_job(jobs, id);
                    throw api::ApiError(409, "job_terminal", "Job already finished",
-                                       "job " + id + " is " + rec.state);
+                                       "job " + id + " is " + storage::to_string(rec.state));
                  }
                  default:
                    break;

@@ -53,7 +53,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                const std::string id = req.matches[1];
                const auto rec = require_session(ctx, id);
                if (rec.terminal()) {
-                 throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + rec.state);
+                 throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + storage::to_string(rec.state));
                }
                if (!ctx.services.telemetry.request_stop(id)) {
                  // Not running yet: a queued session is simply cancelled.
@@ -114,7 +114,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                        rec = jobs.get(id);
                      }
                      if (!rec || rec->terminal() || ctx.draining.load()) {
-                       nlohmann::json end{{"state", rec ? rec->state : "gone"}};
+                       nlohmann::json end{{"state", rec ? storage::to_string(rec->state) : "gone"}};
                        if (rec && rec->summary_json) end["figures"] = nlohmann::json::parse(*rec->summary_json);
                        send("end", end.dump());
                        st->done = true;

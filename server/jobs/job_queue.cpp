@@ -42,10 +42,10 @@ std::string problem_code(const std::string& problem_json) {
 
 /// One line per job transition: `state` is the state the job has now.
 void log_transition(log::Level level, const std::string& id, const std::string& kind,
-                    std::string_view state, const std::function<void(log::Line&)>& more = {}) {
+                    storage::JobState state, const std::function<void(log::Line&)>& more = {}) {
   if (!log::enabled(level)) return;
   log::Line line(level, "job");
-  line.field("state", state).field("id", id).field("kind", kind);
+  line.field("state", storage::to_string(state)).field("id", id).field("kind", kind);
   if (more) more(line);
 }
 
@@ -54,7 +54,7 @@ void log_rescued(const std::vector<storage::RescuedJob>& rescued, std::string_vi
   for (const auto& r : rescued) {
     log_transition(log::Level::kWarn, r.id, r.kind, r.state, [&](log::Line& l) {
       l.field("attempt", r.attempt).field("reason", reason);
-      if (r.state == "failed") l.field("code", r.max_attempts == 1 ? "interrupted" : "attempts_exhausted");
+      if (r.state == storage::JobState::kFailed) l.field("code", r.max_attempts == 1 ? "interrupted" : "attempts_exhausted");
     });
   }
 }
@@ -136,7 +136,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
   const int attempts = runner != runners_.end() && !runner->second->rerunnable() ? 1 : options_.max_attempts;
   auto rec = jobs_.create(kind, request_json, path_id, attempts, options_.max_active);
   if (rec) {
-    log_transition(log::Level::kInfo, rec->id, kind, "queued");
+    log_transition(log::Level::kInfo, rec->id, kind, storage::JobState::kQueued);
     wake_workers(false);
     signal_change();
   }
@@ -149,7 +149,7 @@ int JobQueue::cancel_queued_needing(const std::string& resource) {
     if (runner->resource() != resource) continue;
     storage::JobListQuery q;
     q.kind = kind;
-    q.state = "queued";
+    q.state = storage::JobState::kQueued;
     q.limit = 500;
     for (auto page = jobs_.list(q); !page.empty(); page = jobs_.list(q)) {
       for (const auto& rec : page) {
@@ -165,9 +165,9 @@ storage::CancelOutcome JobQueue::cancel(const std::string& id) {
   std::string kind;
   const auto outcome = jobs_.request_cancel(id, &kind);
   if (outcome == storage::CancelOutcome::kCanceled) {
-    log_transition(log::Level::kInfo, id, kind, "canceled");
+    log_transition(log::Level::kInfo, id, kind, storage::JobState::kCanceled);
   } else if (outcome == storage::CancelOutcome::kCanceling) {
-    log_transition(log::Level::kInfo, id, kind, "canceling");
+    log_transition(log::Level::kInfo, id, kind, storage::JobState::kCanceling);
     std::lock_guard lock(cancel_mutex_);
     if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
   }
@@ -231,7 +231,7 @@ void JobQueue::worker_loop(int /*index*/) {
       log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
     }
     if (job) {
-      log_transition(log::Level::kInfo, job->id, job->kind, "running", [&](log::Line& l) {
+      log_transition(log::Level::kInfo, job->id, job->kind, storage::JobState::kRunning, [&](log::Line& l) {
         l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
       });
       signal_change();
@@ -275,7 +275,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
   record_run_time(seconds);
   // The line for the state the job lands in; a fenced write that changed nothing means the
   // lease was taken over (the job is another attempt's now), which is logged instead.
-  const auto logged = [&](log::Level level, std::string_view state, std::string_view reason = {},
+  const auto logged = [&](log::Level level, storage::JobState state, std::string_view reason = {},
                           const std::function<void(log::Line&)>& more = {}) {
     log_transition(level, job.id, job.kind, state, [&](log::Line& l) {
       l.field("attempt", job.attempt).field("ms", seconds * 1e3);
@@ -291,14 +291,14 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     if (ctx.cancel_requested() && outcome.kind != JobOutcome::Kind::kSucceeded) {
       if (jobs_.cancelled(job.id, owner_, job.attempt)) {
         stats_.canceled++;
-        logged(log::Level::kInfo, "canceled");
+        logged(log::Level::kInfo, storage::JobState::kCanceled);
       } else {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
       if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json)) {
         stats_.succeeded++;
-        logged(log::Level::kInfo, "succeeded");
+        logged(log::Level::kInfo, storage::JobState::kSucceeded);
       } else {
         lease_lost();
       }
@@ -306,7 +306,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
                      non_empty(outcome.result_json))) {
         stats_.failed++;
-        logged(log::Level::kInfo, "failed", {},
+        logged(log::Level::kInfo, storage::JobState::kFailed, {},
                [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
       } else {
         lease_lost();
@@ -317,7 +317,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       if (jobs_.fail(job.id, owner_, job.attempt, interrupted_problem(stopping_.load()),
                      non_empty(outcome.summary_json), non_empty(outcome.result_json))) {
         stats_.failed++;
-        logged(log::Level::kWarn, "failed", "interrupted", [](log::Line& l) { l.field("code", "interrupted"); });
+        logged(log::Level::kWarn, storage::JobState::kFailed, "interrupted", [](log::Line& l) { l.field("code", "interrupted"); });
       } else {
         lease_lost();
       }
@@ -337,7 +337,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         stats_.retried++;
         logged(log::Level::kWarn, *state, "retry", [&](log::Line& l) {
           l.field("code", problem_code(outcome.error_json));
-          if (*state == "queued") l.field("retry_in_ms", delay);
+          if (*state == storage::JobState::kQueued) l.field("retry_in_ms", delay);
         });
       } else {
         lease_lost();
@@ -358,7 +358,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
               .dump();
       if (jobs_.fail(job.id, owner_, job.attempt, problem)) {
         stats_.failed++;
-        logged(log::Level::kWarn, "failed", "storage_full", [](log::Line& l) { l.field("code", "storage_full"); });
+        logged(log::Level::kWarn, storage::JobState::kFailed, "storage_full", [](log::Line& l) { l.field("code", "storage_full"); });
       }
     } catch (const std::exception& e2) {
       stats_.storage_faults++;

@@ -173,8 +173,9 @@ nlohmann::json OptimisationService::describe(const storage::JobRecord& rec) {
 
 nlohmann::json OptimisationService::full_result(const std::string& id) {
   const auto rec = get(id);
-  if (rec.state != "succeeded") {
-    throw api::ApiError(409, "result_not_ready", "No result", "optimisation " + id + " is " + rec.state);
+  if (rec.state != storage::JobState::kSucceeded) {
+    throw api::ApiError(409, "result_not_ready", "No result",
+                        "optimisation " + id + " is " + storage::to_string(rec.state));
   }
   const auto text = storage::JobRepository(db_).result(id);
   if (!text) throw api::ApiError(409, "result_not_ready", "No result", "no stored result for " + id);

@@ -31,9 +31,9 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
                                             "no optimisation " + optimisation_id,
                                             {{"/optimisation_id", "no such optimisation"}}});
   }
-  if (rec->state != "succeeded") {
+  if (rec->state != storage::JobState::kSucceeded) {
     throw api::ApiError(409, "optimisation_not_succeeded", "The optimisation has no plan",
-                        "optimisation " + optimisation_id + " is " + rec->state);
+                        "optimisation " + optimisation_id + " is " + storage::to_string(rec->state));
   }
   const auto full = nlohmann::json::parse(*jobs.result(optimisation_id));
   Plan p{api::parse_problem(full.at("problem")), api::solution_from_json(full.at("solution")), full.at("problem")};
@@ -225,7 +225,7 @@ nlohmann::json describe_tracking(const storage::JobRecord& rec) {
 nlohmann::json tracking_result(storage::Database& db, const std::string& id) {
   const auto rec = require_job_of_kind(db, id, kTrackingKind, "tracking_session_not_found");
   const auto text = storage::JobRepository(db).result(id);
-  if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + rec.state);
+  if (!text) throw api::ApiError(409, "result_not_ready", "No log yet", "tracking session " + id + " is " + storage::to_string(rec.state));
   return nlohmann::json::parse(*text);
 }
 

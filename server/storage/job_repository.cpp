@@ -4,7 +4,33 @@
 
 namespace optrack::server::storage {
 
+const char* to_string(JobState state) {
+  switch (state) {
+    case JobState::kQueued: return "queued";
+    case JobState::kRunning: return "running";
+    case JobState::kCanceling: return "canceling";
+    case JobState::kSucceeded: return "succeeded";
+    case JobState::kFailed: return "failed";
+    case JobState::kCanceled: return "canceled";
+  }
+  return "unknown";
+}
+
+std::optional<JobState> parse_job_state(std::string_view name) {
+  for (const JobState s : kJobStates) {
+    if (name == to_string(s)) return s;
+  }
+  return std::nullopt;
+}
+
 namespace {
+
+// A state column; the CHECK constraint of the table admits only the six names.
+JobState state_column(const Statement& st, int col) {
+  const auto s = parse_job_state(st.column_text(col));
+  if (!s) throw StorageError("jobs.state holds an unknown state '" + st.column_text(col) + "'");
+  return *s;
+}
 
 constexpr const char* kJobColumns =
     "id, seq, kind, state, attempt, max_attempts, run_after_ms, cancel_requested, path_id, "
@@ -16,7 +42,7 @@ JobRecord read_job(Statement& st) {
   r.id = st.column_text(0);
   r.seq = st.column_int(1);
   r.kind = st.column_text(2);
-  r.state = st.column_text(3);
+  r.state = state_column(st, 3);
   r.attempt = static_cast<int>(st.column_int(4));
   r.max_attempts = static_cast<int>(st.column_int(5));
   r.run_after_ms = st.column_int(6);
@@ -102,7 +128,9 @@ std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
   auto& st = c->prepare(std::string("SELECT ") + kJobColumns +
                         " FROM jobs WHERE seq > ?1 AND (?2 IS NULL OR kind = ?2) AND "
                         "(?3 IS NULL OR state = ?3) ORDER BY seq LIMIT ?4");
-  st.bind(1, q.after_seq).bind(2, q.kind).bind(3, q.state).bind(4, static_cast<int64_t>(q.limit));
+  const std::optional<std::string> state =
+      q.state ? std::optional<std::string>(to_string(*q.state)) : std::nullopt;
+  st.bind(1, q.after_seq).bind(2, q.kind).bind(3, state).bind(4, static_cast<int64_t>(q.limit));
   std::vector<JobRecord> out;
   while (st.step()) out.push_back(read_job(st));
   st.reset();
@@ -223,11 +251,11 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
   return ok;
 }
 
-std::optional<std::string> JobRepository::retry(const std::string& id, const std::string& owner,
+std::optional<JobState> JobRepository::retry(const std::string& id, const std::string& owner,
                                                 int attempt, const std::string& error_json,
                                                 int64_t delay_ms) {
   auto c = db_.acquire();
-  std::optional<std::string> state;
+  std::optional<JobState> state;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
@@ -239,7 +267,7 @@ std::optional<std::string> JobRepository::retry(const std::string& id, const std
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
         .bind(6, jitter(delay_ms));
-    while (st.step()) state = st.column_text(0);
+    while (st.step()) state = state_column(st, 0);
     st.reset();
   });
   return state;
@@ -260,10 +288,10 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
   return ok;
 }
 
-std::optional<std::string> JobRepository::release(const std::string& id, const std::string& owner,
+std::optional<JobState> JobRepository::release(const std::string& id, const std::string& owner,
                                                   int attempt) {
   auto c = db_.acquire();
-  std::optional<std::string> state;
+  std::optional<JobState> state;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
@@ -273,7 +301,7 @@ std::optional<std::string> JobRepository::release(const std::string& id, const s
         "lease_owner = NULL, lease_expires_ms = NULL") + kFence + " RETURNING state");
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
-    while (st.step()) state = st.column_text(0);
+    while (st.step()) state = state_column(st, 0);
     st.reset();
   });
   return state;
@@ -289,18 +317,18 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
       sel.reset();
       return;
     }
-    const std::string state = sel.column_text(0);
+    const JobState state = state_column(sel, 0);
     if (kind) *kind = sel.column_text(1);
     sel.reset();
     const int64_t now = now_ms();
-    if (state == "queued") {
+    if (state == JobState::kQueued) {
       auto& st = c->prepare(
           "UPDATE jobs SET state = 'canceled', cancel_requested = 1, finished_ms = ?2, "
           "updated_ms = ?2 WHERE id = ?1");
       st.bind(1, std::string_view(id)).bind(2, now);
       st.run();
       out = CancelOutcome::kCanceled;
-    } else if (state == "running" || state == "canceling") {
+    } else if (state == JobState::kRunning || state == JobState::kCanceling) {
       auto& st = c->prepare(
           "UPDATE jobs SET state = 'canceling', cancel_requested = 1, updated_ms = ?2 WHERE id = ?1");
       st.bind(1, std::string_view(id)).bind(2, now);
@@ -336,7 +364,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     while (st.step()) {
-      out.push_back({st.column_text(0), st.column_text(1), st.column_text(2),
+      out.push_back({st.column_text(0), st.column_text(1), state_column(st, 2),
                      static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
     }
     st.reset();
@@ -381,11 +409,11 @@ std::optional<std::string> JobRepository::result(const std::string& id) {
   return out;
 }
 
-std::vector<std::pair<std::string, int64_t>> JobRepository::count_by_state() {
+std::vector<std::pair<JobState, int64_t>> JobRepository::count_by_state() {
   auto c = db_.acquire();
   auto& st = c->prepare("SELECT state, count(*) FROM jobs GROUP BY state");
-  std::vector<std::pair<std::string, int64_t>> out;
-  while (st.step()) out.emplace_back(st.column_text(0), st.column_int(1));
+  std::vector<std::pair<JobState, int64_t>> out;
+  while (st.step()) out.emplace_back(state_column(st, 0), st.column_int(1));
   st.reset();
   return out;
 }

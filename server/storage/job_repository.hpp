@@ -3,19 +3,34 @@
 // fencing attempt counter on every worker write, rescue of expired leases, result rows
 // written in the same transaction as the terminal state.
 #include <cstdint>
+#include <array>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "database.hpp"
 
 namespace optrack::server::storage {
 
+/// A job's state (docs/architecture.md §5.1). The names (to_string) are those of the `jobs.state`
+/// column and of the API.
+enum class JobState { kQueued, kRunning, kCanceling, kSucceeded, kFailed, kCanceled };
+inline constexpr std::array<JobState, 6> kJobStates = {JobState::kQueued,    JobState::kRunning,
+                                                       JobState::kCanceling, JobState::kSucceeded,
+                                                       JobState::kFailed,    JobState::kCanceled};
+const char* to_string(JobState state);
+/// The state of a name; nullopt for anything else.
+std::optional<JobState> parse_job_state(std::string_view name);
+inline bool is_terminal(JobState s) {
+  return s == JobState::kSucceeded || s == JobState::kFailed || s == JobState::kCanceled;
+}
+
 struct JobRecord {
   std::string id;
   int64_t seq = 0;
   std::string kind;
-  std::string state;  ///< queued | running | canceling | succeeded | failed | canceled
+  JobState state = JobState::kQueued;
   int attempt = 0;
   int max_attempts = 0;
   int64_t run_after_ms = 0;
@@ -29,7 +44,7 @@ struct JobRecord {
   std::optional<int64_t> started_ms;
   std::optional<int64_t> finished_ms;
   int64_t updated_ms = 0;
-  bool terminal() const { return state == "succeeded" || state == "failed" || state == "canceled"; }
+  bool terminal() const { return is_terminal(state); }
 };
 
 struct ClaimedJob {
@@ -47,14 +62,14 @@ enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };
 struct RescuedJob {
   std::string id;
   std::string kind;
-  std::string state;
+  JobState state = JobState::kQueued;
   int attempt = 0;
   int max_attempts = 0;  ///< 1: a job that is never re-run (its failure code is `interrupted`)
 };
 
 struct JobListQuery {
   std::optional<std::string> kind;
-  std::optional<std::string> state;
+  std::optional<JobState> state;
   int64_t after_seq = 0;  ///< pagination cursor (exclusive)
   int limit = 50;
 };
@@ -90,13 +105,13 @@ class JobRepository {
             const std::optional<std::string>& result_json = std::nullopt);
   /// Fenced retry: back to queued after `delay_ms`, failed when attempts are used up, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
-  std::optional<std::string> retry(const std::string& id, const std::string& owner, int attempt,
+  std::optional<JobState> retry(const std::string& id, const std::string& owner, int attempt,
                                    const std::string& error_json, int64_t delay_ms);
   /// Fenced acknowledgement of a cancellation.
   bool cancelled(const std::string& id, const std::string& owner, int attempt);
   /// Fenced release without counting the attempt (graceful shutdown): back to queued, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
-  std::optional<std::string> release(const std::string& id, const std::string& owner, int attempt);
+  std::optional<JobState> release(const std::string& id, const std::string& owner, int attempt);
 
   /// Queued → canceled at once; running → canceling. `kind` (if given) receives the job's kind.
   CancelOutcome request_cancel(const std::string& id, std::string* kind = nullptr);
@@ -111,7 +126,7 @@ class JobRepository {
 
   std::optional<std::string> result(const std::string& id);
   /// Count of jobs per state (for /metrics).
-  std::vector<std::pair<std::string, int64_t>> count_by_state();
+  std::vector<std::pair<JobState, int64_t>> count_by_state();
   /// True if a queued/running/canceling job references the path.
   bool path_in_use(const std::string& path_id);
 

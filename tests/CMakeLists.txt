@@ -72,6 +72,7 @@ optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.
 optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
+optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp LIBS optrack_jobs optrack_storage)
 # The README's curl blocks, run as they stand against a fresh server (tests/e2e/readme_blocks.py).
 foreach(block quickstart pipeline)
   add_test(NAME e2e_readme_${block}

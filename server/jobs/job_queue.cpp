@@ -122,6 +122,7 @@ void JobQueue::stop() {
     stopping_ = true;
   }
   wake_.notify_all();
+  maintenance_wake_.notify_all();
   for (auto& t : workers_) t.join();
   workers_.clear();
   if (maintenance_.joinable()) maintenance_.join();
@@ -408,8 +409,10 @@ void JobQueue::maintenance_loop() {
   while (true) {
     {
       std::unique_lock lock(mutex_);
-      wake_.wait_for(lock, std::chrono::milliseconds(options_.heartbeat_ms),
-                     [&] { return stopping_.load(); });
+      // Its own condition variable: sharing the workers' one, a submit's notify_one could
+      // land here and leave the worker asleep until its poll interval (a lost wake-up).
+      maintenance_wake_.wait_for(lock, std::chrono::milliseconds(options_.heartbeat_ms),
+                                 [&] { return stopping_.load(); });
     }
     if (stopping_.load()) {
       // Cancel flags make runners stop promptly; their workers release the leases.

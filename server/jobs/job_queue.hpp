@@ -144,7 +144,8 @@ class JobQueue {
   std::atomic<bool> running_{false};
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
-  std::condition_variable wake_;
+  std::condition_variable wake_;              // workers only: a notify_one always reaches one
+  std::condition_variable maintenance_wake_;  // the maintenance thread (stop)
   uint64_t work_seq_ = 0;  ///< bumped under mutex_ whenever there may be new work (no lost wake-ups)
   std::vector<std::thread> workers_;
   std::thread maintenance_;

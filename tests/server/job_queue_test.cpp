@@ -1,0 +1,357 @@
+// The job repository and the job queue as units, on a real SQLite file (no HTTP): the state
+// names, claims in order, fencing (a write of a lost lease changes nothing), retries with
+// bounded attempts, cancellation in every state, rescue of expired leases (robot sessions fail
+// `interrupted`), purging, the queue-full bound; the queue's workers run jobs at once (no lost
+// wake-up: a job submitted to an idle queue with a one-minute poll interval still finishes),
+// retry infrastructure faults, stop on cancel, release on shutdown, and keep a resource to one
+// job at a time.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include <unistd.h>
+
+#include "database.hpp"
+#include "job_queue.hpp"
+#include "job_repository.hpp"
+
+using namespace optrack::server;
+using storage::JobState;
+
+namespace {
+
+std::filesystem::path temp_dir(const std::string& tag) {
+  auto base = std::filesystem::temp_directory_path() /
+              ("optrack-" + tag + "-" + std::to_string(::getpid()) + "-" +
+               std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
+  std::filesystem::create_directories(base);
+  return base;
+}
+
+class Db {
+ public:
+  explicit Db(const std::string& tag) : dir_(temp_dir(tag)) {
+    db_ = std::make_unique<storage::Database>(storage::DatabaseOptions{(dir_ / "q.db").string()});
+    db_->migrate(storage::builtin_migrations());
+  }
+  ~Db() {
+    db_.reset();
+    std::filesystem::remove_all(dir_);
+  }
+  storage::Database& operator*() { return *db_; }
+
+ private:
+  std::filesystem::path dir_;
+  std::unique_ptr<storage::Database> db_;
+};
+
+TEST(JobState, NamesRoundTripAndOnlyTheSixParse) {
+  for (const JobState s : storage::kJobStates) {
+    EXPECT_EQ(storage::parse_job_state(storage::to_string(s)), s);
+  }
+  EXPECT_FALSE(storage::parse_job_state("QUEUED"));
+  EXPECT_FALSE(storage::parse_job_state(""));
+  EXPECT_FALSE(storage::parse_job_state("done"));
+  EXPECT_TRUE(storage::is_terminal(JobState::kCanceled));
+  EXPECT_FALSE(storage::is_terminal(JobState::kCanceling));
+}
+
+TEST(JobRepository, ClaimsInOrderAndFencesEveryWorkerWrite) {
+  Db db("repo-fence");
+  storage::JobRepository jobs(*db);
+  const auto a = jobs.create("k", "{\"n\":1}", std::nullopt, 3, 100);
+  const auto b = jobs.create("k", "{\"n\":2}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->state, JobState::kQueued);
+  EXPECT_LT(a->seq, b->seq);
+  EXPECT_FALSE(jobs.claim("w1", {"other"}, 10000)) << "only the kinds asked for";
+  const auto ca = jobs.claim("w1", {"k"}, 10000);
+  ASSERT_TRUE(ca);
+  EXPECT_EQ(ca->id, a->id);
+  EXPECT_EQ(ca->attempt, 1);
+  EXPECT_EQ(jobs.get(a->id)->state, JobState::kRunning);
+  // Another owner, or another attempt, cannot write this job.
+  EXPECT_FALSE(jobs.succeed(a->id, "w2", 1, "{}", "{}"));
+  EXPECT_FALSE(jobs.fail(a->id, "w1", 2, "{}"));
+  EXPECT_FALSE(jobs.set_progress(a->id, "w2", 1, "{}"));
+  EXPECT_EQ(jobs.get(a->id)->state, JobState::kRunning);
+  EXPECT_TRUE(jobs.set_progress(a->id, "w1", 1, "{\"fraction\":0.5}"));
+  EXPECT_TRUE(jobs.succeed(a->id, "w1", 1, "{\"ok\":true}", "{\"big\":1}"));
+  const auto done = jobs.get(a->id);
+  EXPECT_EQ(done->state, JobState::kSucceeded);
+  EXPECT_EQ(done->summary_json, "{\"ok\":true}");
+  EXPECT_EQ(jobs.result(a->id), "{\"big\":1}");
+  EXPECT_FALSE(jobs.succeed(a->id, "w1", 1, "{}", "{}")) << "a terminal job is written once";
+  EXPECT_EQ(jobs.claim("w1", {"k"}, 10000)->id, b->id);
+}
+
+TEST(JobRepository, RetriesUntilAttemptsAreUsedUpThenFails) {
+  Db db("repo-retry");
+  storage::JobRepository jobs(*db);
+  const auto j = jobs.create("k", "{}", std::nullopt, 2, 100);
+  auto c = jobs.claim("w", {"k"}, 10000);
+  ASSERT_TRUE(c);
+  EXPECT_EQ(jobs.retry(j->id, "w", 1, "{\"code\":\"x\"}", 0), JobState::kQueued);
+  c = jobs.claim("w", {"k"}, 10000);
+  ASSERT_TRUE(c);
+  EXPECT_EQ(c->attempt, 2);
+  EXPECT_EQ(jobs.retry(j->id, "w", 2, "{\"code\":\"x\"}", 0), JobState::kFailed);
+  EXPECT_EQ(jobs.get(j->id)->state, JobState::kFailed);
+  EXPECT_FALSE(jobs.claim("w", {"k"}, 10000));
+  // A retry's delay keeps the job from being claimed before it is due.
+  const auto d = jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(jobs.claim("w", {"k"}, 10000));
+  EXPECT_EQ(jobs.retry(d->id, "w", 1, "{}", 60000), JobState::kQueued);
+  EXPECT_FALSE(jobs.claim("w", {"k"}, 10000));
+}
+
+TEST(JobRepository, CancelInEveryStateAndReleaseOnShutdown) {
+  Db db("repo-cancel");
+  storage::JobRepository jobs(*db);
+  const auto q = jobs.create("k", "{}", std::nullopt, 3, 100);
+  std::string kind;
+  EXPECT_EQ(jobs.request_cancel(q->id, &kind), storage::CancelOutcome::kCanceled);
+  EXPECT_EQ(kind, "k");
+  EXPECT_EQ(jobs.get(q->id)->state, JobState::kCanceled);
+  EXPECT_EQ(jobs.request_cancel(q->id), storage::CancelOutcome::kAlreadyTerminal);
+  EXPECT_EQ(jobs.request_cancel("00000000-0000-4000-8000-000000000000"), storage::CancelOutcome::kNotFound);
+
+  const auto r = jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(jobs.claim("w", {"k"}, 10000));
+  EXPECT_EQ(jobs.request_cancel(r->id), storage::CancelOutcome::kCanceling);
+  EXPECT_EQ(jobs.get(r->id)->state, JobState::kCanceling);
+  EXPECT_EQ(jobs.heartbeat("w", 10000), std::vector<std::string>{r->id});
+  EXPECT_TRUE(jobs.cancelled(r->id, "w", 1));
+  EXPECT_EQ(jobs.get(r->id)->state, JobState::kCanceled);
+
+  // Release (shutdown) does not count the attempt.
+  const auto s = jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(jobs.claim("w", {"k"}, 10000));
+  EXPECT_EQ(jobs.release(s->id, "w", 1), JobState::kQueued);
+  const auto again = jobs.claim("w", {"k"}, 10000);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->attempt, 1);
+  EXPECT_FALSE(jobs.release(s->id, "other", 1)) << "fenced";
+}
+
+TEST(JobRepository, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
+  Db db("repo-rescue");
+  storage::JobRepository jobs(*db);
+  const auto normal = jobs.create("k", "{}", std::nullopt, 3, 100);
+  const auto robot = jobs.create("robot", "{}", std::nullopt, 1, 100);
+  ASSERT_TRUE(jobs.claim("dead", {"k"}, 1));
+  ASSERT_TRUE(jobs.claim("dead", {"robot"}, 1));
+  // Leases of 1 ms: expired by the time the rescuer looks (bounded wait, no fixed sleep).
+  std::vector<storage::RescuedJob> rescued;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (rescued.size() < 2 && std::chrono::steady_clock::now() < deadline) {
+    for (auto& r : jobs.rescue_expired()) rescued.push_back(r);
+  }
+  ASSERT_EQ(rescued.size(), 2u);
+  for (const auto& r : rescued) {
+    if (r.id == normal->id) {
+      EXPECT_EQ(r.state, JobState::kQueued);
+    } else if (r.id == robot->id) {
+      EXPECT_EQ(r.state, JobState::kFailed);
+    }
+  }
+  const auto failed = jobs.get(robot->id);
+  ASSERT_TRUE(failed->error_json);
+  EXPECT_NE(failed->error_json->find("\"interrupted\""), std::string::npos);
+  // The dead owner's late write is fenced off.
+  EXPECT_FALSE(jobs.succeed(normal->id, "dead", 1, "{}", "{}"));
+  // A new process expires foreign leases at start-up at once.
+  ASSERT_TRUE(jobs.claim("old-process", {"k"}, 3600000));
+  const auto expired = jobs.expire_foreign_leases("new-process");
+  ASSERT_EQ(expired.size(), 1u);
+  EXPECT_EQ(expired[0].state, JobState::kQueued);
+}
+
+TEST(JobRepository, QueueFullBoundListsAndPurges) {
+  Db db("repo-full");
+  storage::JobRepository jobs(*db);
+  ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
+  ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
+  EXPECT_FALSE(jobs.create("k", "{}", std::nullopt, 3, 2)) << "max_active reached";
+  const auto first = jobs.list({std::nullopt, JobState::kQueued, 0, 1});
+  ASSERT_EQ(first.size(), 1u);
+  const auto rest = jobs.list({std::nullopt, JobState::kQueued, first[0].seq, 10});
+  ASSERT_EQ(rest.size(), 1u);
+  EXPECT_GT(rest[0].seq, first[0].seq);
+  EXPECT_TRUE(jobs.list({std::string("other"), std::nullopt, 0, 10}).empty());
+  EXPECT_EQ(jobs.request_cancel(first[0].id), storage::CancelOutcome::kCanceled);
+  int64_t queued = 0, canceled = 0;
+  for (const auto& [s, n] : jobs.count_by_state()) {
+    if (s == JobState::kQueued) queued = n;
+    if (s == JobState::kCanceled) canceled = n;
+  }
+  EXPECT_EQ(queued, 1);
+  EXPECT_EQ(canceled, 1);
+  EXPECT_EQ(jobs.purge_finished(storage::now_ms() + 1), 1);
+  EXPECT_FALSE(jobs.get(first[0].id));
+  EXPECT_TRUE(jobs.get(rest[0].id));
+}
+
+// --- the queue ------------------------------------------------------------------------------
+
+// A runner whose behaviour the test sets: succeed, throw (an infrastructure fault), or block
+// until released or told to stop.
+class ScriptedRunner : public optrack::server::jobs::JobRunner {
+ public:
+  enum class Mode { kSucceed, kThrow, kBlock };
+  explicit ScriptedRunner(Mode mode, std::string resource = {}) : mode_(mode), resource_(std::move(resource)) {}
+  jobs::JobOutcome run(jobs::JobContext& ctx) override {
+    {
+      std::lock_guard lock(mutex_);
+      ++running_;
+      max_running_ = std::max(max_running_, running_);
+      ++runs_;
+    }
+    cv_.notify_all();
+    jobs::JobOutcome out;
+    if (mode_ == Mode::kThrow) {
+      finish();
+      throw std::runtime_error("scripted fault");
+    }
+    if (mode_ == Mode::kBlock) {
+      std::unique_lock lock(mutex_);
+      while (!released_ && !ctx.should_stop()) cv_.wait_for(lock, std::chrono::milliseconds(10));
+      if (!released_) {
+        --running_;
+        out.kind = jobs::JobOutcome::Kind::kStopped;
+        return out;
+      }
+    }
+    finish();
+    out.kind = jobs::JobOutcome::Kind::kSucceeded;
+    out.summary_json = "{\"ran\":" + std::to_string(ctx.attempt()) + "}";
+    out.result_json = "{}";
+    return out;
+  }
+  std::string resource() const override { return resource_; }
+  void release() {
+    std::lock_guard lock(mutex_);
+    released_ = true;
+    cv_.notify_all();
+  }
+  bool wait_running(int n) {
+    std::unique_lock lock(mutex_);
+    return cv_.wait_for(lock, std::chrono::seconds(10), [&] { return running_ >= n; });
+  }
+  int runs() {
+    std::lock_guard lock(mutex_);
+    return runs_;
+  }
+  int max_running() {
+    std::lock_guard lock(mutex_);
+    return max_running_;
+  }
+
+ private:
+  void finish() {
+    std::lock_guard lock(mutex_);
+    --running_;
+  }
+  Mode mode_;
+  std::string resource_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  int running_ = 0, max_running_ = 0, runs_ = 0;
+  bool released_ = false;
+};
+
+// Waits (bounded) until job `id` is terminal; returns its record.
+storage::JobRecord wait_terminal(storage::Database& db, jobs::JobQueue& queue, const std::string& id) {
+  storage::JobRepository jobs(db);
+  uint64_t seen = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  for (;;) {
+    auto rec = jobs.get(id);
+    if ((rec && rec->terminal()) || std::chrono::steady_clock::now() > deadline) return *rec;
+    seen = queue.wait_for_change(seen, 100);
+  }
+}
+
+TEST(JobQueue, AJobSubmittedToAnIdleQueueStartsAtOnce) {
+  Db db("queue-wake");
+  jobs::QueueOptions o;
+  o.workers = 2;
+  o.poll_ms = 60000;  // a lost wake-up would leave the job queued for a minute
+  auto* runner = new ScriptedRunner(ScriptedRunner::Mode::kSucceed);
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["k"].reset(runner);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  queue.start();
+  for (int i = 0; i < 5; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto rec = queue.submit("k", "{}", std::nullopt);
+    ASSERT_TRUE(rec);
+    const auto done = wait_terminal(*db, queue, rec->id);
+    EXPECT_EQ(done.state, JobState::kSucceeded);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(10)) << "lost wake-up";
+  }
+  EXPECT_EQ(runner->runs(), 5);
+  queue.stop();
+}
+
+TEST(JobQueue, RetriesFaultsBoundedAndCancelsAndReleases) {
+  Db db("queue-faults");
+  jobs::QueueOptions o;
+  o.workers = 2;
+  o.max_attempts = 3;
+  o.retry_base_ms = 1;
+  o.retry_cap_ms = 5;
+  auto* faulty = new ScriptedRunner(ScriptedRunner::Mode::kThrow);
+  auto* blocking = new ScriptedRunner(ScriptedRunner::Mode::kBlock);
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["faulty"].reset(faulty);
+  runners["block"].reset(blocking);
+  auto queue = std::make_unique<jobs::JobQueue>(*db, o, std::move(runners));
+  queue->start();
+  const auto f = queue->submit("faulty", "{}", std::nullopt);
+  const auto done = wait_terminal(*db, *queue, f->id);
+  EXPECT_EQ(done.state, JobState::kFailed);
+  EXPECT_EQ(done.attempt, 3);
+  EXPECT_EQ(faulty->runs(), 3);
+  // Cancel while running: the runner is told and the job ends canceled.
+  const auto c = queue->submit("block", "{}", std::nullopt);
+  ASSERT_TRUE(blocking->wait_running(1));
+  EXPECT_EQ(queue->cancel(c->id), storage::CancelOutcome::kCanceling);
+  EXPECT_EQ(wait_terminal(*db, *queue, c->id).state, JobState::kCanceled);
+  // Shutdown while running: released, not counted, queued again.
+  const auto s = queue->submit("block", "{}", std::nullopt);
+  ASSERT_TRUE(blocking->wait_running(1));
+  queue->stop();
+  const auto after = storage::JobRepository(*db).get(s->id);
+  EXPECT_EQ(after->state, JobState::kQueued);
+  EXPECT_EQ(after->attempt, 0);
+  EXPECT_GE(queue->stats().retried.load(), 2);
+  EXPECT_EQ(queue->stats().storage_faults.load(), 0);
+}
+
+TEST(JobQueue, AResourceIsHeldByOneJobAtATime) {
+  Db db("queue-resource");
+  jobs::QueueOptions o;
+  o.workers = 3;
+  auto* robot = new ScriptedRunner(ScriptedRunner::Mode::kBlock, "robot");
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["robot"].reset(robot);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  queue.start();
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) ids.push_back(queue.submit("robot", "{}", std::nullopt)->id);
+  ASSERT_TRUE(robot->wait_running(1));
+  EXPECT_EQ(queue.resource_holder("robot"), ids[0]);
+  EXPECT_EQ(storage::JobRepository(*db).get(ids[1])->state, JobState::kQueued);
+  robot->release();
+  for (const auto& id : ids) EXPECT_EQ(wait_terminal(*db, queue, id).state, JobState::kSucceeded);
+  EXPECT_EQ(robot->max_running(), 1);
+  queue.stop();
+}
+
+}  // namespace

@@ -29,6 +29,8 @@ add_library(optrack_jobs
   jobs/tracking.cpp
   jobs/telemetry_hub.cpp
   jobs/job_lookup.cpp
+  jobs/job_service.cpp
+  jobs/path_service.cpp
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads

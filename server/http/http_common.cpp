@@ -31,6 +31,26 @@ void write_json(httplib::Response& res, int status, const nlohmann::json& body) 
   res.set_content(dump_lenient(body), "application/json");
 }
 
+bool not_modified(const httplib::Request& req, httplib::Response& res, const std::string& etag) {
+  res.set_header("ETag", etag);
+  if (!req.has_header("If-None-Match")) return false;
+  const std::string list = req.get_header_value("If-None-Match");
+  bool match = false;
+  std::size_t at = 0;
+  while (at <= list.size() && !match) {
+    std::size_t end = list.find(',', at);
+    if (end == std::string::npos) end = list.size();
+    std::string tag = list.substr(at, end - at);
+    tag.erase(0, tag.find_first_not_of(" \t"));
+    tag.erase(tag.find_last_not_of(" \t") + 1);
+    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);  // weak comparison (§13.1.2)
+    match = tag == "*" || tag == etag;
+    at = end + 1;
+  }
+  if (match) res.status = 304;
+  return match;
+}
+
 std::string route_pattern(const std::string& route) {
   std::string out;
   for (std::size_t i = 0; i < route.size(); ++i) {

@@ -48,6 +48,31 @@ void invoke(const Handler& handler, const httplib::Request& req, httplib::Respon
 void write_problem(httplib::Response& res, const api::ProblemDetails& problem);
 void write_json(httplib::Response& res, int status, const nlohmann::json& body);
 
+/// Sets the ETag header; true, with status 304 and no body, when If-None-Match names the tag
+/// (in a list, weak or not) or is "*" (RFC 9110 §13.1.2).
+bool not_modified(const httplib::Request& req, httplib::Response& res, const std::string& etag);
+
+/// One event of a Server-Sent Events stream: "id: N", "event: TYPE", "data: DATA", with N
+/// increasing over the stream; or a comment (keep-alive). False when the client is gone.
+class EventWriter {
+ public:
+  EventWriter(httplib::DataSink& sink, int64_t& event_id) : sink_(sink), event_id_(event_id) {}
+  bool send(const char* type, const std::string& data);
+  bool comment(const char* text);
+  int64_t events_sent() const { return event_id_; }
+
+ private:
+  httplib::DataSink& sink_;
+  int64_t& event_id_;
+};
+/// One step of a stream: write what is new (it may wait for it, bounded); set `done` after
+/// the last event. False: the client is gone.
+using StreamStep = std::function<bool(EventWriter& out, bool& done)>;
+/// The one SSE response of the API (job and tracking streams): the stream cap (503
+/// too_many_streams with Retry-After), Cache-Control: no-store, event ids, the end, and the
+/// release of the stream's slot however it ends.
+void serve_event_stream(Context ctx, httplib::Response& res, StreamStep step);
+
 /// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415.
 nlohmann::json parse_json_body(const httplib::Request& req);
 /// True if the client asked for CSV (?format=csv or Accept: text/csv).

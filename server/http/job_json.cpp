@@ -6,6 +6,7 @@
 
 #include "database.hpp"
 #include "job_queue.hpp"
+#include "job_service.hpp"
 
 namespace optrack::server::http::internal {
 
@@ -56,16 +57,30 @@ nlohmann::json job_to_json(const storage::JobRecord& j) {
   return out;
 }
 
-std::string encode_page_token(int64_t cursor) { return "c" + std::to_string(cursor); }
+std::string encode_page_token(int64_t n, const std::string& id) {
+  return "c" + std::to_string(n) + (id.empty() ? "" : "~" + id);
+}
 
-int64_t decode_page_token(const std::string& token) {
-  // Exactly what encode_page_token writes: "c" and 1 to 18 decimal digits (no sign, no
-  // spaces, no overflow: strtoll took "c+5", "c 5" and clamped 20 digits to INT64_MAX).
-  if (token.size() < 2 || token.size() > 19 || token[0] != 'c' ||
-      token.find_first_not_of("0123456789", 1) != std::string::npos) {
+PageToken decode_page_token(const std::string& token, bool with_id) {
+  // Exactly what encode_page_token writes: "c", 1 to 18 decimal digits (no sign, no spaces,
+  // no overflow: strtoll took "c+5", "c 5" and clamped 20 digits to INT64_MAX), and for a
+  // cursor with an id "~" and a non-empty id of lower-case hex and '-'.
+  const auto sep = token.find('~');
+  const std::string number = token.substr(0, sep);
+  if (number.size() < 2 || number.size() > 19 || number[0] != 'c' ||
+      number.find_first_not_of("0123456789", 1) != std::string::npos) {
     throw_invalid_page_token();
   }
-  return std::stoll(token.substr(1));
+  PageToken out;
+  out.n = std::stoll(number.substr(1));
+  if (with_id != (sep != std::string::npos)) throw_invalid_page_token();
+  if (with_id) {
+    out.id = token.substr(sep + 1);
+    if (out.id.empty() || out.id.find_first_not_of("0123456789abcdef-") != std::string::npos) {
+      throw_invalid_page_token();
+    }
+  }
+  return out;
 }
 
 void throw_invalid_page_token() {
@@ -86,73 +101,83 @@ double parse_wait(const httplib::Request& req, int max_wait_s) {
   return std::min(w, static_cast<double>(max_wait_s));
 }
 
-void serve_job_events(Context ctx, const httplib::Request& req, httplib::Response& res,
-                      const std::string& id,
-                      std::function<void(const storage::JobRecord&, nlohmann::json&)> extra) {
-  storage::JobRepository jobs(ctx.services.db);
-  auto first = jobs.get(id);
-  if (!first) throw api::ApiError(404, "job_not_found", "No such job", "no job " + id);
-  // Each open stream holds an httplib pool thread: cap them so health checks keep a thread.
+bool EventWriter::send(const char* type, const std::string& data) {
+  const std::string ev = "id: " + std::to_string(++event_id_) + "\nevent: " + type + "\ndata: " +
+                         data + "\n\n";
+  return sink_.write(ev.data(), ev.size());
+}
+
+bool EventWriter::comment(const char* text) {
+  const std::string ev = std::string(": ") + text + "\n\n";
+  return sink_.write(ev.data(), ev.size());
+}
+
+void serve_event_stream(Context ctx, httplib::Response& res, StreamStep step) {
+  // Each open stream holds an HTTP thread: capped, so that streams cannot take them all.
   if (ctx.sse_streams.fetch_add(1) >= ctx.options.max_sse_streams) {
     ctx.sse_streams.fetch_sub(1);
     res.set_header("Retry-After", "2");
     throw api::ApiError(503, "too_many_streams", "Too many event streams",
                         "at most " + std::to_string(ctx.options.max_sse_streams) + " at once");
   }
-  (void)req;
   res.set_header("Cache-Control", "no-store");
   struct State {
-    uint64_t seen = 0;
     int64_t event_id = 0;
-    std::string last;
     bool done = false;
-    int idle_rounds = 0;
   };
   auto state = std::make_shared<State>();
   res.set_chunked_content_provider(
       "text/event-stream",
-      [ctx, id, extra, state](size_t, httplib::DataSink& sink) mutable {
-        storage::JobRepository repo(ctx.services.db);
+      [state, step = std::move(step)](size_t, httplib::DataSink& sink) {
+        if (!state->done) {
+          EventWriter out(sink, state->event_id);
+          if (!step(out, state->done)) return false;
+        }
         if (state->done) {
           sink.done();
           return true;
         }
-        auto rec = repo.get(id);
-        if (!rec) {
-          const std::string ev = "event: gone\ndata: {}\n\n";
-          sink.write(ev.data(), ev.size());
-          sink.done();
-          return true;
-        }
-        nlohmann::json data = job_to_json(*rec);
-        if (extra) extra(*rec, data);
-        const std::string text = data.dump();
-        if (text == state->last && ++state->idle_rounds >= 15) {
-          // SSE comment as keep-alive (~15 s), so proxies and clients see a live stream.
-          state->idle_rounds = 0;
-          if (!sink.write(": keep-alive\n\n", 14)) return false;
-        }
-        if (text != state->last) {
-          state->idle_rounds = 0;
-          const char* type = state->event_id == 0 ? "snapshot" : "update";
-          const std::string ev = "id: " + std::to_string(++state->event_id) + "\nevent: " + type +
-                                 "\ndata: " + text + "\n\n";
-          if (!sink.write(ev.data(), ev.size())) return false;
-          state->last = text;
-        }
-        if (rec->terminal() || ctx.draining.load()) {
-          const std::string ev = "id: " + std::to_string(++state->event_id) +
-                                 "\nevent: end\ndata: {\"state\":\"" + storage::to_string(rec->state) + "\"}\n\n";
-          sink.write(ev.data(), ev.size());
-          state->done = true;
-          sink.done();
-          return true;
-        }
-        state->seen = ctx.services.queue.wait_for_change(state->seen, 1000);
-        if (!sink.is_writable()) return false;
-        return true;
+        return sink.is_writable();
       },
       [ctx](bool) { ctx.sse_streams.fetch_sub(1); });
+}
+
+void serve_job_events(Context ctx, const httplib::Request& req, httplib::Response& res,
+                      const std::string& id,
+                      std::function<void(const storage::JobRecord&, nlohmann::json&)> extra) {
+  (void)jobs::get_job(ctx.services.db, id);  // 404 before the stream starts
+  (void)req;
+  struct Seen {
+    uint64_t change = 0;
+    std::string last;
+    int idle_rounds = 0;
+  };
+  auto seen = std::make_shared<Seen>();
+  serve_event_stream(ctx, res, [ctx, id, extra, seen](EventWriter& out, bool& done) {
+    auto rec = storage::JobRepository(ctx.services.db).get(id);
+    if (!rec) {
+      done = true;
+      return out.send("gone", "{}");
+    }
+    nlohmann::json data = job_to_json(*rec);
+    if (extra) extra(*rec, data);
+    const std::string text = data.dump();
+    if (text != seen->last) {
+      seen->idle_rounds = 0;
+      if (!out.send(out.events_sent() == 0 ? "snapshot" : "update", text)) return false;
+      seen->last = text;
+    } else if (++seen->idle_rounds >= 15) {
+      // A comment as keep-alive (~15 s), so proxies and clients see a live stream.
+      seen->idle_rounds = 0;
+      if (!out.comment("keep-alive")) return false;
+    }
+    if (rec->terminal() || ctx.draining.load()) {
+      done = true;
+      return out.send("end", nlohmann::json{{"state", storage::to_string(rec->state)}}.dump());
+    }
+    seen->change = ctx.services.queue.wait_for_change(seen->change, 1000);
+    return true;
+  });
 }
 
 }  // namespace optrack::server::http::internal

@@ -14,11 +14,16 @@ nlohmann::json job_to_json(const storage::JobRecord& job);
 /// The collection a job kind's specific view lives in ("optimisation" → "/v1/optimisations").
 std::string kind_collection(const std::string& kind);
 std::string rfc3339(int64_t ms);
-/// Page tokens: "c" and the cursor in decimal (a job's seq; the path list appends "~" and
-/// the path id). Opaque to clients but not secret; the prefix lets junk be rejected. (Ids
-/// themselves are UUID v4 text: storage::new_id.)
-std::string encode_page_token(int64_t cursor);
-int64_t decode_page_token(const std::string& token);
+/// Page tokens, one format for every list: "c", the cursor in decimal, and for a cursor with
+/// an id (the path list: creation time and id) "~" and the id. Opaque to clients but not
+/// secret; only what encode_page_token writes is accepted. (Ids are UUID v4 text.)
+struct PageToken {
+  int64_t n = 0;
+  std::string id;  ///< empty for a cursor without an id
+};
+std::string encode_page_token(int64_t n, const std::string& id = {});
+/// The token's cursor; `with_id`: the list's cursors carry an id. 400 invalid_page_token.
+PageToken decode_page_token(const std::string& token, bool with_id);
 /// The 400 problem for a page_token this server did not issue.
 [[noreturn]] void throw_invalid_page_token();
 /// ?wait=SECONDS (0..max); invalid → 400.

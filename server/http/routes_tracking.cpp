@@ -66,63 +66,48 @@ void add_tracking_routes(Router& router, Context ctx) {
              [ctx](const httplib::Request& req, httplib::Response& res) {
                const std::string id = req.matches[1];
                (void)require_session(ctx, id);
-               if (ctx.sse_streams.fetch_add(1) >= ctx.options.max_sse_streams) {
-                 ctx.sse_streams.fetch_sub(1);
-                 throw api::ApiError(503, "too_many_streams", "Too many event streams", "retry later");
-               }
-               struct State {
+               struct Seen {
                  uint64_t seq = 0;
-                 int64_t event_id = 0;
                  bool snapshot_sent = false;
-                 bool done = false;
                };
-               auto st = std::make_shared<State>();
-               res.set_header("Cache-Control", "no-store");
-               res.set_chunked_content_provider(
-                   "text/event-stream",
-                   [ctx, id, st](size_t, httplib::DataSink& sink) {
-                     if (st->done) {
-                       sink.done();
-                       return true;
-                     }
-                     storage::JobRepository jobs(ctx.services.db);
-                     auto send = [&](const char* type, const std::string& data) {
-                       const std::string ev = "id: " + std::to_string(++st->event_id) + "\nevent: " + type +
-                                              "\ndata: " + data + "\n\n";
-                       return sink.write(ev.data(), ev.size());
-                     };
-                     if (!st->snapshot_sent) {
-                       // Snapshot: the job and the latest telemetry sample, if any.
-                       nlohmann::json snap{{"job", job_to_json(*jobs.get(id))}};
-                       const auto latest = ctx.services.telemetry.wait(id, 0, 0, true);
-                       if (!latest.samples.empty()) {
-                         snap["telemetry"] = nlohmann::json::parse(latest.samples.back().second);
-                         st->seq = latest.samples.back().first;
-                       }
-                       st->snapshot_sent = true;
-                       return send("snapshot", snap.dump());
-                     }
-                     const auto batch = ctx.services.telemetry.wait(id, st->seq, 500);
-                     for (const auto& [seq, text] : batch.samples) {
-                       if (!send("telemetry", text)) return false;
-                       st->seq = seq;
-                     }
-                     auto rec = jobs.get(id);
-                     if (rec && !rec->terminal() && !batch.open && batch.samples.empty()) {
-                       // Publishing ended but the job row is not final yet: wait for it.
-                       ctx.services.queue.wait_for_change(ctx.services.queue.wait_for_change(0, 0), 200);
-                       rec = jobs.get(id);
-                     }
-                     if (!rec || rec->terminal() || ctx.draining.load()) {
-                       nlohmann::json end{{"state", rec ? storage::to_string(rec->state) : "gone"}};
-                       if (rec && rec->summary_json) end["figures"] = nlohmann::json::parse(*rec->summary_json);
-                       send("end", end.dump());
-                       st->done = true;
-                       sink.done();
-                     }
-                     return true;
-                   },
-                   [ctx](bool) { ctx.sse_streams.fetch_sub(1); });
+               auto seen = std::make_shared<Seen>();
+               serve_event_stream(ctx, res, [ctx, id, seen](EventWriter& out, bool& done) {
+                 storage::JobRepository jobs(ctx.services.db);
+                 if (!seen->snapshot_sent) {
+                   // Snapshot: the job and the latest telemetry sample, if any.
+                   const auto rec = jobs.get(id);
+                   if (!rec) {
+                     done = true;
+                     return out.send("end", nlohmann::json{{"state", "gone"}}.dump());
+                   }
+                   nlohmann::json snap{{"job", job_to_json(*rec)}};
+                   const auto latest = ctx.services.telemetry.wait(id, 0, 0, true);
+                   if (!latest.samples.empty()) {
+                     snap["telemetry"] = nlohmann::json::parse(latest.samples.back().second);
+                     seen->seq = latest.samples.back().first;
+                   }
+                   seen->snapshot_sent = true;
+                   return out.send("snapshot", snap.dump());
+                 }
+                 const auto batch = ctx.services.telemetry.wait(id, seen->seq, 500);
+                 for (const auto& [seq, text] : batch.samples) {
+                   if (!out.send("telemetry", text)) return false;
+                   seen->seq = seq;
+                 }
+                 auto rec = jobs.get(id);
+                 if (rec && !rec->terminal() && !batch.open && batch.samples.empty()) {
+                   // Publishing ended but the job row is not final yet: wait for it.
+                   ctx.services.queue.wait_for_change(ctx.services.queue.wait_for_change(0, 0), 200);
+                   rec = jobs.get(id);
+                 }
+                 if (!rec || rec->terminal() || ctx.draining.load()) {
+                   nlohmann::json end{{"state", rec ? storage::to_string(rec->state) : "gone"}};
+                   if (rec && rec->summary_json) end["figures"] = nlohmann::json::parse(*rec->summary_json);
+                   done = true;
+                   return out.send("end", end.dump());
+                 }
+                 return true;
+               });
              });
 }
 

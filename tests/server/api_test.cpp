@@ -50,8 +50,19 @@ TEST_F(Api, PathLifecycleJsonAndCsv) {
   auto meta = c.Get("/v1/paths/" + id);
   ASSERT_EQ(meta->status, 200);
   EXPECT_FALSE(body(meta).contains("samples"));
-  auto not_modified = c.Get("/v1/paths/" + id, {{"If-None-Match", created["etag"].get<std::string>()}});
+  const std::string etag = created["etag"].get<std::string>();
+  auto not_modified = c.Get("/v1/paths/" + id, {{"If-None-Match", etag}});
   EXPECT_EQ(not_modified->status, 304);
+  // RFC 9110 §13.1.2: "*", a list, a weak tag; and the samples honour it too.
+  for (const std::string& header : {std::string("*"), "\"other\", " + etag, "W/" + etag}) {
+    auto m = c.Get("/v1/paths/" + id, {{"If-None-Match", header}});
+    EXPECT_EQ(m->status, 304) << header;
+    EXPECT_TRUE(m->body.empty());
+    auto s = c.Get("/v1/paths/" + id + "/samples", {{"If-None-Match", header}});
+    EXPECT_EQ(s->status, 304) << header;
+    EXPECT_EQ(s->get_header_value("ETag"), etag);
+  }
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples", {{"If-None-Match", "\"other\""}})->status, 200);
   auto with = c.Get("/v1/paths/" + id + "?include=samples");
   ASSERT_EQ(with->status, 200);
   EXPECT_EQ(body(with)["samples"]["q"].size(), 60u);

@@ -1,5 +1,6 @@
 #include "optrack/api/problem_json.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -374,7 +375,9 @@ nlohmann::json trajectory_json(const engine::Trajectory& tr, double dt) {
   return j;
 }
 
-std::string trajectory_csv(const engine::Trajectory& tr) {
+namespace {
+
+std::string trajectory_csv_header(const engine::Trajectory& tr) {
   const auto n = tr.q.cols();
   std::string out = "t";
   for (const char* group : {"q", "qd", "qdd", "tau"}) {
@@ -382,8 +385,13 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
     for (Eigen::Index c = 0; c < n; ++c) out += std::string(",") + group + std::to_string(c + 1);
   }
   out += "\n";
+  return out;
+}
+
+void append_trajectory_csv_rows(const engine::Trajectory& tr, size_t from, size_t to, std::string& out) {
+  const auto n = tr.q.cols();
   char buf[32];
-  for (size_t i = 0; i < tr.t.size(); ++i) {
+  for (size_t i = from; i < to; ++i) {
     const auto r = static_cast<Eigen::Index>(i);
     std::snprintf(buf, sizeof buf, "%.15g", tr.t[i]);
     out += buf;
@@ -396,6 +404,76 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
     }
     out += "\n";
   }
+}
+
+}  // namespace
+
+TrajectoryStream::TrajectoryStream(engine::Trajectory trajectory, double dt, Format format,
+                                   std::size_t rows_per_piece)
+    : tr_(std::move(trajectory)), dt_(dt), format_(format), rows_(std::max<std::size_t>(1, rows_per_piece)) {}
+
+std::string TrajectoryStream::next() {
+  if (finished_) return {};
+  if (format_ == Format::kJson) return json_piece();
+  std::string out;
+  if (section_ < 0) {
+    out = trajectory_csv_header(tr_);
+    section_ = 0;
+  }
+  const size_t to = std::min(tr_.t.size(), next_row_ + rows_);
+  append_trajectory_csv_rows(tr_, next_row_, to, out);
+  next_row_ = to;
+  if (next_row_ >= tr_.t.size()) finished_ = true;
+  return out;
+}
+
+// The keys in nlohmann's (sorted) order, each value dumped by nlohmann itself, so that the
+// bytes are those of trajectory_json(...).dump(): {"dt":..,"q":[..],"qd":[..],"qdd":[..],
+// "t":[..],"tau":[..]}.
+std::string TrajectoryStream::json_piece() {
+  static constexpr const char* kKeys[] = {"q", "qd", "qdd", "t", "tau"};
+  const Eigen::MatrixXd* matrices[] = {&tr_.q, &tr_.qd, &tr_.qdd, nullptr, &tr_.tau};
+  std::string out;
+  if (section_ < 0) {
+    out = "{\"dt\":" + nlohmann::json(dt_).dump();
+    section_ = 0;
+    next_row_ = 0;
+  }
+  while (section_ < 5) {
+    const bool is_t = section_ == 3;
+    const Eigen::MatrixXd* m = matrices[section_];
+    if (section_ == 4 && tr_.tau.size() == 0) {
+      ++section_;
+      continue;
+    }
+    const size_t count = is_t ? tr_.t.size() : static_cast<size_t>(m->rows());
+    if (next_row_ == 0) out += std::string(",\"") + kKeys[section_] + "\":[";
+    const size_t to = std::min(count, next_row_ + rows_);
+    for (size_t i = next_row_; i < to; ++i) {
+      if (i > 0) out += ',';
+      if (is_t) {
+        out += nlohmann::json(tr_.t[i]).dump();
+      } else {
+        nlohmann::json row = nlohmann::json::array();
+        for (Eigen::Index c = 0; c < m->cols(); ++c) row.push_back((*m)(static_cast<Eigen::Index>(i), c));
+        out += row.dump();
+      }
+    }
+    next_row_ = to;
+    if (next_row_ < count) return out;  // the rest of this array in the next piece
+    out += ']';
+    ++section_;
+    next_row_ = 0;
+    if (out.size() > 64 * rows_) return out;
+  }
+  out += '}';
+  finished_ = true;
+  return out;
+}
+
+std::string trajectory_csv(const engine::Trajectory& tr) {
+  std::string out = trajectory_csv_header(tr);
+  append_trajectory_csv_rows(tr, 0, tr.t.size(), out);
   return out;
 }
 

@@ -1,5 +1,6 @@
 // /v1/optimisations: submit time-optimal optimisation jobs, read results.
 #include <cstdlib>
+#include <memory>
 
 #include "database.hpp"
 #include "http_internal.hpp"
@@ -63,12 +64,22 @@ void add_optimisation_routes(Router& router, Context ctx) {
   router.add("GET", "/v1/optimisations/{id}/trajectory",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
-               const auto sampled = svc.trajectory(req.matches[1], parse_dt(req));
-               if (wants_csv(req)) {
-                 res.set_content(api::trajectory_csv(sampled.trajectory), "text/csv");
-               } else {
-                 write_json(res, 200, api::trajectory_json(sampled.trajectory, sampled.dt));
-               }
+               const bool csv = wants_csv(req);
+               auto sampled = svc.trajectory(req.matches[1], parse_dt(req));
+               // Streamed in pieces of 1000 samples (up to 100 000 samples, ~20 MB as text):
+               // the body never sits in memory as one string.
+               auto stream = std::make_shared<api::TrajectoryStream>(
+                   std::move(sampled.trajectory), sampled.dt,
+                   csv ? api::TrajectoryStream::Format::kCsv : api::TrajectoryStream::Format::kJson);
+               res.set_chunked_content_provider(csv ? "text/csv" : "application/json",
+                                                [stream](size_t, httplib::DataSink& sink) {
+                                                  const std::string piece = stream->next();
+                                                  if (piece.empty()) {
+                                                    sink.done();
+                                                    return true;
+                                                  }
+                                                  return sink.write(piece.data(), piece.size());
+                                                });
              });
 }
 

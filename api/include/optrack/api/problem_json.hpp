@@ -39,6 +39,29 @@ nlohmann::json profile_json(const engine::SolveResult& result);
 std::string profile_csv(const engine::SolveResult& result);
 nlohmann::json trajectory_json(const engine::Trajectory& trajectory, double dt);
 std::string trajectory_csv(const engine::Trajectory& trajectory);
+
+/// A trajectory written in pieces, for a streamed download: the pieces together are the same
+/// bytes as trajectory_json(trajectory, dt).dump() or trajectory_csv(trajectory), and no piece
+/// holds more than `rows_per_piece` samples, so that a large download never sits in memory
+/// as one string.
+class TrajectoryStream {
+ public:
+  enum class Format { kJson, kCsv };
+  TrajectoryStream(engine::Trajectory trajectory, double dt, Format format,
+                   std::size_t rows_per_piece = 1000);
+  /// The next piece; empty once everything was written.
+  std::string next();
+
+ private:
+  std::string json_piece();
+  engine::Trajectory tr_;
+  double dt_;
+  Format format_;
+  std::size_t rows_;
+  int section_ = -1;       // JSON: -1 before the start, then q, qd, qdd, t, tau, end
+  std::size_t next_row_ = 0;
+  bool finished_ = false;
+};
 /// The complete result: the problem as solved (the request with its samples, model, limits,
 /// options) and the solution, so that later steps need nothing else.
 nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,

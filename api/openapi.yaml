@@ -104,6 +104,7 @@ paths:
         "413": {$ref: "#/components/responses/TooLarge"}
         "415": {$ref: "#/components/responses/Problem"}
         "422": {$ref: "#/components/responses/Invalid"}
+        "507": {$ref: "#/components/responses/StorageFull"}
     get:
       tags: [paths]
       summary: List stored paths (oldest first).
@@ -212,6 +213,7 @@ paths:
         "413": {$ref: "#/components/responses/TooLarge"}
         "422": {$ref: "#/components/responses/Invalid"}
         "503": {$ref: "#/components/responses/Unavailable"}
+        "507": {$ref: "#/components/responses/StorageFull"}
   /v1/optimisations/{id}:
     parameters:
       - {$ref: "#/components/parameters/Id"}
@@ -367,6 +369,7 @@ paths:
         "409": {$ref: "#/components/responses/Conflict"}
         "422": {$ref: "#/components/responses/Invalid"}
         "503": {$ref: "#/components/responses/Unavailable"}
+        "507": {$ref: "#/components/responses/StorageFull"}
   /v1/identifications/{id}:
     parameters:
       - {$ref: "#/components/parameters/Id"}
@@ -414,6 +417,7 @@ paths:
         "409": {$ref: "#/components/responses/Conflict"}
         "422": {$ref: "#/components/responses/Invalid"}
         "503": {$ref: "#/components/responses/Unavailable"}
+        "507": {$ref: "#/components/responses/StorageFull"}
   /v1/tracking-sessions/{id}:
     parameters:
       - {$ref: "#/components/parameters/Id"}
@@ -492,6 +496,7 @@ paths:
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
+        "507": {$ref: "#/components/responses/StorageFull"}
   /v1/jobs:
     get:
       tags: [jobs]
@@ -562,6 +567,7 @@ paths:
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "409": {$ref: "#/components/responses/Conflict"}
+        "507": {$ref: "#/components/responses/StorageFull"}
   /v1/jobs/{id}/events:
     parameters:
       - {$ref: "#/components/parameters/Id"}
@@ -653,8 +659,18 @@ components:
       content:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
+    StorageFull:
+      description: >-
+        No room in the database (a full disk or its `db_max_mb` limit): nothing of the request
+        was stored (code `storage_full`). Deleting paths or finished jobs frees room.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
     Unavailable:
-      description: Queue full or too many streams; retry after `Retry-After`.
+      description: >-
+        Queue full (`queue_full`), too many event streams (`too_many_streams`), too many
+        connections from this client (`too_many_connections`, sent before the request is read),
+        or the database failing (`storage_unavailable`); retry after `Retry-After`.
       headers:
         Retry-After: {$ref: "#/components/headers/RetryAfter"}
       content:

@@ -30,17 +30,9 @@ if [ "$engine" = auto ]; then
   else engine=podman; fi
 fi
 work=$(mktemp -d /tmp/optrack-smoke.XXXXXX)
-if [ "$engine" = podman ]; then
-  nofile=$(ulimit -Hn); { [ "$nofile" = unlimited ] || [ "$nofile" -gt 1048576 ]; } && nofile=1048576
-  nproc_l=$(ulimit -Hu); { [ "$nproc_l" = unlimited ] || [ "$nproc_l" -gt 32768 ]; } && nproc_l=32768
-  cat > "$work/containers.conf" <<CONF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=$nproc_l:$nproc_l"]
-[engine]
-runtime = "runc"
-CONF
-  export CONTAINERS_CONF=$work/containers.conf
-fi
+# shellcheck source=scripts/podman-conf.sh
+. "$root/scripts/podman-conf.sh"
+if [ "$engine" = podman ]; then podman_conf "$work/containers.conf"; fi
 eng() { "$engine" "$@"; }
 if [ -z "$base" ]; then
   base=debian:bookworm-slim
@@ -102,14 +94,13 @@ echo "      image size $((size / 1000000)) MB; build-stage images left: $leftove
 run=(run -d --name "$name" --init -p "127.0.0.1:$port:8080" -e "OPTRACK_API_TOKEN=$token"
      -v "$volume:/var/lib/optrack" --read-only --cap-drop=ALL --security-opt=no-new-privileges
      "$image")
-eng "${run[@]}" >/dev/null
+# (podman without systemd logs that it cannot time the HEALTHCHECK; the check runs on demand)
+eng "${run[@]}" >/dev/null 2>>"$work/engine.log"
 if wait_ready; then pass "/readyz answers"; else fail "/readyz"; eng logs "$name" | tail -20; exit 1; fi
 user=$(eng exec "$name" id -u)
 [ "$user" = 10001 ] && pass "runs as uid 10001 (non-root)" || fail "runs as uid $user"
 if eng exec "$name" sh -c 'touch /usr/local/bin/x' 2>/dev/null; then fail "root file system writable"
 else pass "root file system read-only"; fi
-api GET /v1/jobs >/dev/null
-[ "$(cat "$work/status")" = 401 ] || fail "no token: got $(cat "$work/status")"
 curl -sS -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/v1/jobs" > "$work/status"
 [ "$(cat "$work/status")" = 401 ] && pass "the API needs the token" || fail "API without token: $(cat "$work/status")"
 
@@ -127,7 +118,7 @@ for body in "$problem" "$weighted"; do
   else fail "optimisation: $job"; fi
 done
 
-eng restart -t 5 "$name" >/dev/null
+eng restart -t 5 "$name" >/dev/null 2>>"$work/engine.log"
 if wait_ready; then pass "restarted"; else fail "restart"; fi
 for id in "${ids[@]}"; do
   [ "$(api GET "/v1/jobs/$id" | jq -r .state)" = succeeded ] && pass "job $id kept across the restart" \
@@ -135,7 +126,7 @@ for id in "${ids[@]}"; do
 done
 
 t1=$(date +%s.%N)
-eng stop -t 10 "$name" >/dev/null
+eng stop -t 10 "$name" >/dev/null 2>>"$work/engine.log"
 t2=$(date +%s.%N)
 code=$(eng inspect "$name" --format '{{.State.ExitCode}}')
 stop_s=$(awk -v a="$t1" -v b="$t2" 'BEGIN { printf "%.2f", b - a }')

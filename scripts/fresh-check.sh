@@ -139,21 +139,9 @@ if [ "$engine" = auto ]; then
   if command -v docker >/dev/null && timeout 20 docker info >/dev/null 2>&1; then engine=docker
   else engine=podman; fi
 fi
-if [ "$engine" = podman ]; then
-  # runc and explicit ulimits: crun refuses hybrid cgroup hierarchies, and podman's default
-  # rlimits (nofile 1048576) exceed what a process without CAP_SYS_RESOURCE may set.
-  nofile=$(ulimit -Hn)
-  if [ "$nofile" = unlimited ] || [ "$nofile" -gt 1048576 ]; then nofile=1048576; fi
-  nproc_l=$(ulimit -Hu)
-  if [ "$nproc_l" = unlimited ] || [ "$nproc_l" -gt 32768 ]; then nproc_l=32768; fi
-  cat > "$cache/containers.conf" <<CONF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=$nproc_l:$nproc_l"]
-[engine]
-runtime = "runc"
-CONF
-  export CONTAINERS_CONF=$cache/containers.conf
-fi
+# shellcheck source=scripts/podman-conf.sh
+. "$repo/scripts/podman-conf.sh"
+if [ "$engine" = podman ]; then podman_conf "$cache/containers.conf"; fi
 eng() { "$engine" "$@"; }
 
 # --- step runner -------------------------------------------------------------------------------

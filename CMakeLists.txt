@@ -4,6 +4,9 @@ project(optrack VERSION 0.1.0 LANGUAGES CXX)
 option(OPTRACK_WERROR "Treat warnings as errors (on in CI)" OFF)
 option(OPTRACK_BUILD_TESTS "Build the tests" ON)
 option(OPTRACK_BUILD_BENCH "Build the benchmarks" ON)
+# libFuzzer targets in fuzz/ (clang only; docs/testing.md). Everything is then compiled with
+# coverage instrumentation, ASan and UBSan, and CTest runs each target briefly (label fuzz).
+option(OPTRACK_FUZZ "Build the libFuzzer targets (clang; -fsanitize=fuzzer,address,undefined)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -13,6 +16,16 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 include(cmake/embed.cmake)
+if(OPTRACK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "OPTRACK_FUZZ needs clang (libFuzzer); e.g. -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # The fuzz targets link -fsanitize=fuzzer (libFuzzer's main); the libraries get its
+  # coverage instrumentation without it.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 find_package(PkgConfig REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
@@ -32,8 +45,9 @@ function(optrack_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
     -Wno-sign-conversion
     # GCC 12 at -O2/-O3 reports false -Wrestrict positives inside std::string operator+
-    # (GCC bug 105329); the warning is off rather than the code contorted around it.
-    -Wno-restrict
+    # (GCC bug 105329); the warning is off rather than the code contorted around it (GCC's
+    # own option: clang, used by scripts/sanitize.sh, does not know it).
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>
     $<$<BOOL:${OPTRACK_WERROR}>:-Werror>)
 endfunction()
 
@@ -49,4 +63,8 @@ if(OPTRACK_BUILD_TESTS)
 endif()
 if(OPTRACK_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(OPTRACK_FUZZ)
+  enable_testing()
+  add_subdirectory(fuzz)
 endif()

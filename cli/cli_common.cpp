@@ -93,7 +93,9 @@ int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<st
     std::cout << text;
     return 0;
   }
-  for (const auto& [k, v] : flags) {
+  // (the key named, not a structured binding: clang before 16 cannot capture one in a lambda)
+  for (const auto& flag : flags) {
+    const std::string& k = flag.first;
     const bool known = std::any_of(cmd.options.begin(), cmd.options.end(), [&](const CliOption& o) { return o.name == k; });
     if (!known) return fail("unknown option --" + k + " (optrack " + cmd.name + " --help lists them)");
   }

@@ -129,7 +129,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   // Every response on the connection (pipelined requests give several), walked by their
   // Content-Length so that a body echoing "HTTP/1.1 500" is not taken for a status line.
   size_t at = 0;
-  while (response.compare(at, 9, "HTTP/1.1 ") == 0 && at + 12 <= response.size()) {
+  while (at + 12 <= response.size() && response.compare(at, 9, "HTTP/1.1 ") == 0) {
     const std::string code = response.substr(at + 9, 3);
     if (code[0] == '5' && code != "503") {
       std::fprintf(stderr, "server answered %s:\n%s\n", code.c_str(), response.substr(at, 2000).c_str());
@@ -138,7 +138,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const size_t end = response.find("\r\n\r\n", at);
     const size_t cl = response.find("\r\nContent-Length: ", at);
     if (end == std::string::npos || cl == std::string::npos || cl > end) break;
-    at = end + 4 + std::strtoull(response.c_str() + cl + 18, nullptr, 10);
+    const unsigned long long length = std::strtoull(response.c_str() + cl + 18, nullptr, 10);
+    if (length > response.size()) break;
+    at = end + 4 + length;
   }
   // Still serving: a fresh connection is accepted and answered.
   const int probe = connect_loopback(g_server->port);

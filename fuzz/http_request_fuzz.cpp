@@ -84,7 +84,7 @@ void remove_dir() {
   if (g_server) std::filesystem::remove_all(g_server->dir, ec);
 }
 
-int connect_loopback(int port) {
+int connect_loopback(int port, long timeout_s) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   OPTRACK_FUZZ_CHECK(fd >= 0);
   sockaddr_in addr{};
@@ -92,7 +92,7 @@ int connect_loopback(int port) {
   addr.sin_port = htons(static_cast<uint16_t>(port));
   addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   OPTRACK_FUZZ_CHECK(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
-  timeval tv{2, 0};  // SSE streams and long polls: read what comes within 2 s, then hang up
+  timeval tv{timeout_s, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
   return fd;
@@ -109,7 +109,8 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const int fd = connect_loopback(g_server->port);
+  // SSE streams and long polls: what comes within 2 s is read, then the client hangs up.
+  const int fd = connect_loopback(g_server->port, 2);
   size_t sent = 0;
   while (sent < size) {
     const ssize_t n = ::send(fd, data + sent, size - sent, MSG_NOSIGNAL);
@@ -143,11 +144,22 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     at = end + 4 + length;
   }
   // Still serving: a fresh connection is accepted and answered.
-  const int probe = connect_loopback(g_server->port);
+  const int probe = connect_loopback(g_server->port, 10);  // generous: a loaded machine
   static const char kProbe[] = "GET /livez HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
   OPTRACK_FUZZ_CHECK(::send(probe, kProbe, sizeof kProbe - 1, MSG_NOSIGNAL) > 0);
-  const ssize_t n = ::recv(probe, buf, 12, MSG_WAITALL);
+  std::string answer;
+  for (;;) {
+    const ssize_t n = ::recv(probe, buf, sizeof buf, 0);
+    if (n <= 0) {
+      if (n < 0) answer += "[recv: " + std::string(std::strerror(errno)) + "]";
+      break;
+    }
+    answer.append(buf, static_cast<size_t>(n));
+  }
   ::close(probe);
-  OPTRACK_FUZZ_CHECK(n == 12 && std::memcmp(buf, "HTTP/1.1 200", 12) == 0);
+  if (answer.compare(0, 12, "HTTP/1.1 200") != 0) {
+    std::fprintf(stderr, "the probe after this input got:\n%s\n", answer.substr(0, 2000).c_str());
+    optrack::fuzz::fail("GET /livez answered 200", __FILE__, __LINE__);
+  }
   return 0;
 }

@@ -48,6 +48,7 @@ optrack_add_test(sim_identified_path_tracking_test SOURCES sim/identified_path_t
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
+optrack_add_test(api_identification_json_test SOURCES api/identification_json_test.cpp LIBS optrack_api)
 optrack_add_test(api_served_robot_test SOURCES api/served_robot_test.cpp LIBS optrack_api)
 target_include_directories(api_served_robot_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/engine)
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <initializer_list>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <set>
@@ -228,6 +229,10 @@ engine::JointDescription parse_joint(const json& jj, const std::string& base, Er
     // stableNorm: components near 1e300 must not overflow to inf.
     if (!(axis->stableNorm() > 1e-9)) {
       errors.push_back({base + "/axis", "must be a non-zero vector"});
+    } else if (std::abs(axis->stableNorm() - 1.0) <= 8 * std::numeric_limits<double>::epsilon()) {
+      // Already a unit vector (robot_to_json's output): kept as it is, since normalising it
+      // again can change its last bits and the round trip must be exact (robot_json.hpp).
+      d.axis = *axis;
     } else {
       d.axis = axis->stableNormalized();
     }

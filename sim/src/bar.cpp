@@ -76,6 +76,11 @@ void check_finite(const Eigen::Vector3d& v, const std::string& field) {
   if (!v.allFinite()) throw std::invalid_argument(field + ": non-finite entry");
 }
 
+// The dense arc-length table below has a row every 0.05 mm of the centre line's chord length,
+// so a bar of 50 m took seconds and a gigabyte to build, and one of 1e6 m overflowed the row
+// count (an int); found by fuzz/identification_json_fuzz. The cell is about 1 m across.
+constexpr double kMaxCenterlineLength_m = 10.0;
+
 }  // namespace
 
 BarGeometry::BarGeometry(BarSpec spec, BarGeometryOptions options) : spec_(std::move(spec)) {
@@ -86,6 +91,11 @@ BarGeometry::BarGeometry(BarSpec spec, BarGeometryOptions options) : spec_(std::
     if (k > 0 && (pts[k] - pts[k - 1]).norm() < 1e-6) {
       throw std::invalid_argument("centerline_m/" + std::to_string(k) + ": coincides with the previous point");
     }
+  }
+  double chord_m = 0.0;
+  for (std::size_t k = 1; k < pts.size(); ++k) chord_m += (pts[k] - pts[k - 1]).norm();
+  if (!(chord_m <= kMaxCenterlineLength_m)) {
+    throw std::invalid_argument("centerline_m: more than 10 m long along its points");
   }
   if (!(spec_.radius_m > 0.0) || !std::isfinite(spec_.radius_m)) {
     throw std::invalid_argument("radius_m: must be > 0");

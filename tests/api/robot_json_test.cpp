@@ -473,6 +473,21 @@ TEST(RobotJson, RoundTripIsExact) {
   }
 }
 
+// Found by fuzz/robot_json_fuzz (corpus file axis_not_unit.json): an axis normalised on the
+// way in was normalised again when read back, and its last bits changed.
+TEST(RobotJson, RoundTripIsExactForAnAxisThatIsNotAUnitVector) {
+  for (const char* axis : {"[5, 0, 1]", "[1, 1, 1]", "[0.3, -7, 2e-3]", "[1e300, 1e300, 0]"}) {
+    const RobotDescription r = optrack::api::parse_robot_json(json::parse(
+        std::string(R"({"name": "one", "joints": [{"name": "j", "axis": )") + axis +
+        R"(, "link": {"mass_kg": 1}}]})"));
+    const json j = optrack::api::robot_to_json(r);
+    const RobotDescription back = optrack::api::parse_robot_json(json::parse(j.dump()));
+    EXPECT_EQ(back.joints[0].axis, r.joints[0].axis) << axis;
+    EXPECT_EQ(optrack::api::robot_to_json(back).dump(), j.dump()) << axis;
+    EXPECT_NEAR(r.joints[0].axis.norm(), 1.0, 1e-15) << axis;
+  }
+}
+
 TEST(RobotJson, CollectsEveryErrorWithItsPointer) {
   json j = json::parse(kPlanarArm);
   j["joints"][0]["link"].erase("mass_kg");

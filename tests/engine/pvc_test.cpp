@@ -22,11 +22,20 @@
 #include "optrack/engine/tracking.hpp"
 
 // Counts heap allocations of this test program (the replaceable global operator new), so that
-// the PVC step's "no allocation" promise is checked, not assumed.
+// the PVC step's "no allocation" promise is checked, not assumed. Not under ThreadSanitizer,
+// whose static runtime defines the same operators (the link fails: scripts/sanitize.sh tsan).
+#if defined(__SANITIZE_THREAD__)
+#define OPTRACK_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define OPTRACK_TSAN 1
+#endif
+#endif
 namespace {
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+#ifndef OPTRACK_TSAN
 // GCC 12 flags free() in a replaced operator delete as mismatched once new is inlined into a
 // caller (a false positive: both sides of the replacement use malloc/free).
 #pragma GCC diagnostic push
@@ -39,6 +48,7 @@ void* operator new(std::size_t size) {
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
+#endif
 
 namespace {
 
@@ -696,6 +706,9 @@ TEST(Pvc2Link, PdFeedForwardVariantTracks) {
 }
 
 TEST(Pvc, StepDoesNotAllocateWithARigidBodyModel) {
+#ifdef OPTRACK_TSAN
+  GTEST_SKIP() << "allocations are not counted under ThreadSanitizer";
+#endif
   const TwoLinkCase c = standard_arm();
   const SolveResult plan_result = two_link_plan(c, c.robot);
   const RigidBodyModel model(c.robot);

@@ -1,0 +1,55 @@
+// Identification requests and bars (api/identification_json, docs/formats.md §5): the
+// findings of fuzz/identification_json_fuzz, kept as regression tests.
+#include "optrack/api/identification_json.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "optrack/sim/bar.hpp"
+
+namespace {
+
+using nlohmann::json;
+using optrack::api::ValidationError;
+
+void expect_refused(const json& bar, const std::string& pointer) {
+  try {
+    (void)optrack::api::parse_bar_json(bar);
+    ADD_FAILURE() << "accepted: " << bar.dump();
+  } catch (const ValidationError& e) {
+    ASSERT_FALSE(e.errors().empty());
+    EXPECT_EQ(e.errors()[0].pointer, pointer) << e.what();
+  }
+}
+
+// The centre line's dense arc-length table has a row every 0.05 mm: a bar 53 m long took
+// seconds to validate (fuzz corpus file bar_53m.json), one of 1e6 m overflowed the row count.
+TEST(BarJson, RefusesACenterLineLongerThanTenMetres) {
+  expect_refused(json::parse(R"({"name": "my bar", "centerline_m": [[0.45, -0.2, 0.35], [0.5, 0.0, 53.0],
+                                 [0.45, 0.2, 0.34]], "radius_m": 0.01})"), "/bar");
+  expect_refused(json::parse(R"({"centerline_m": [[0, 0, 0], [1e6, 0, 0]]})"), "/bar");
+  expect_refused(json::parse(R"({"centerline_m": [[-1e300, 0, 0], [1e300, 0, 0]]})"), "/bar");
+  // Through the request, with the request's pointer.
+  try {
+    (void)optrack::api::parse_identification_request(
+        json::parse(R"({"bar": {"centerline_m": [[0, 0, 0], [0, 11, 0]]}})"));
+    ADD_FAILURE() << "accepted an 11 m bar";
+  } catch (const ValidationError& e) {
+    EXPECT_EQ(e.errors()[0].pointer, "/bar") << e.what();
+  }
+}
+
+TEST(BarJson, TakesTheDocumentedBarsUpToTenMetres) {
+  const auto bar = optrack::api::parse_bar_json(json::parse(
+      R"({"name": "my bar", "centerline_m": [[0.45, -0.2, 0.35], [0.5, 0.0, 0.35], [0.45, 0.2, 0.35]],
+          "radius_m": 0.01, "friction": 0.2,
+          "approach": {"start_m": [0.42, -0.2, 0.34], "search_direction": [1, 0, 0]}})"));
+  EXPECT_EQ(bar.centerline_m.size(), 3u);
+  EXPECT_NO_THROW((void)optrack::api::parse_bar_json(json::parse(R"({"centerline_m": [[0, 0, 0], [9.5, 0, 0]]})")));
+  for (const char* preset : {"preset:paper", "preset:straight", "preset:s-curve", "preset:arc"}) {
+    EXPECT_NO_THROW((void)optrack::api::parse_bar_json(json(preset))) << preset;
+  }
+}
+
+}  // namespace

@@ -565,6 +565,9 @@ def cases(ids):
             ("bar centerline repeated point", {"bar": {"centerline_m": [[0.5, 0, 0.35], [0.5, 0, 0.35], [0.5, 0.1, 0.35]]}}),
             ("bar centerline rows of 2", {"bar": {"centerline_m": [[0.5, 0], [0.5, 0.1]]}}),
             ("bar centerline 10001 points", {"bar": {"centerline_m": [[0.5, i * 1e-5, 0.35] for i in range(10_001)]}}),
+            # (fuzz/identification_json_fuzz: a long centre line took seconds; 1e6 m overflowed)
+            ("bar centerline 53 m", {"bar": {"centerline_m": [[0.45, -0.2, 0.35], [0.5, 0, 53], [0.45, 0.2, 0.34]]}}),
+            ("bar centerline 1e6 m", {"bar": {"centerline_m": [[0, 0, 0], [1e6, 0, 0]]}}),
             ("bar radius 0", {"bar": {"centerline_m": [[0.5, 0, 0.35], [0.5, 0.1, 0.35]], "radius_m": 0}}),
             ("bar radius 0.2", {"bar": {"centerline_m": [[0.5, 0, 0.35], [0.5, 0.1, 0.35]], "radius_m": 0.2}}),
             ("bar friction 3", {"bar": {"centerline_m": [[0.5, 0, 0.35], [0.5, 0.1, 0.35]], "friction": 3}}),

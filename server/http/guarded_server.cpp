@@ -191,15 +191,17 @@ void GrowingPool::shutdown() {
     shutdown_ = true;
   }
   cv_.notify_all();
-  // Threads leave running_ as they end; wait for them outside the lock.
+  // Threads leave running_ as they end; wait for them outside the lock. (running_ is read
+  // under the lock only: ThreadSanitizer caught the check after unlock() racing with work().)
   for (;;) {
     std::unique_lock lock(mutex_);
     finished.swap(finished_);
-    if (running_.empty() && finished.empty()) break;
+    const bool none_running = running_.empty();
+    if (none_running && finished.empty()) break;
     lock.unlock();
     for (auto& t : finished) t.join();
     finished.clear();
-    if (running_.empty()) continue;
+    if (none_running) continue;
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
 }

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "../common/sanitized.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -284,6 +286,9 @@ double max_static_torque(const RigidBodyModel& m, int joint) {
 }
 
 TEST(BuiltinIrb140, MaxStaticGravityTorquesMatchDerivedChecks) {
+  // About 13 million gravity-torque evaluations: a second in Release, more than the 600 s
+  // test timeout in a sanitizer build (the model code is covered there by the tests above).
+  if (optrack::testing::kSanitized) GTEST_SKIP() << "a grid search, too slow when sanitized";
   const json f = model_file();
   const json& checks = f["dynamics"]["derived_checks"]["max_static_gravity_torque_N_m"];
   const RobotDescription r = optrack::api::builtin_robot("irb140");

@@ -1,0 +1,35 @@
+// The HTTP connection pool (server/http/guarded_server.hpp, docs/architecture.md §5.6) on its
+// own: shutdown() joins every thread, including those that end by themselves meanwhile.
+// Under scripts/sanitize.sh tsan this is the regression test of a data race: shutdown() read
+// the running-thread map after unlocking while exiting workers erased themselves from it.
+#include "guarded_server.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+namespace {
+
+using optrack::server::http::internal::GrowingPool;
+
+TEST(GrowingPool, ShutdownJoinsThreadsThatAreEndingThemselves) {
+  for (int round = 0; round < 50; ++round) {
+    // No idle grace: threads above the minimum end as soon as they find no work, i.e. while
+    // shutdown() waits for them.
+    GrowingPool pool(1, 8, std::chrono::seconds(0));
+    std::atomic<int> done{0};
+    for (int i = 0; i < 8; ++i) {
+      pool.enqueue([&done] {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+        done.fetch_add(1);
+      });
+    }
+    pool.shutdown();
+    EXPECT_EQ(done.load(), 8) << "round " << round;
+    EXPECT_EQ(pool.threads(), 0u) << "round " << round;
+  }
+}
+
+}  // namespace

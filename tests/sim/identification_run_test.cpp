@@ -34,7 +34,9 @@ void expect_targets(const IdentificationResult& r, const std::string& what) {
   EXPECT_GE(f.coverage, 0.98);
   // >= 20x real time on one core; measured as CPU time of the simulating thread so that a
   // busy shared machine does not decide the test (not in a sanitizer build: sanitized.hpp).
-  if (!optrack::testing::kSanitized) EXPECT_GE(f.cpu_realtime_factor, 20.0);
+  if (!optrack::testing::kSanitized) {
+    EXPECT_GE(f.cpu_realtime_factor, 20.0);
+  }
   EXPECT_GT(f.samples, 1000);
   EXPECT_GE(f.path_samples, 4);
 }

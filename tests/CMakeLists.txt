@@ -49,6 +49,7 @@ optrack_add_test(sim_identified_path_tracking_test SOURCES sim/identified_path_t
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
 optrack_add_test(api_trajectory_stream_test SOURCES api/trajectory_stream_test.cpp LIBS optrack_api)
+optrack_add_test(api_identification_json_test SOURCES api/identification_json_test.cpp LIBS optrack_api)
 optrack_add_test(api_served_robot_test SOURCES api/served_robot_test.cpp LIBS optrack_api)
 target_include_directories(api_served_robot_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/engine)
 
@@ -70,6 +71,7 @@ function(optrack_add_server_test name)
   add_dependencies(${name} optrackd optrack optrack-solver)
 endfunction()
 optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.cpp)
+optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)

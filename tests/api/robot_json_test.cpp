@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "../common/sanitized.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -284,6 +286,9 @@ double max_static_torque(const RigidBodyModel& m, int joint) {
 }
 
 TEST(BuiltinIrb140, MaxStaticGravityTorquesMatchDerivedChecks) {
+  // About 13 million gravity-torque evaluations: a second in Release, more than the 600 s
+  // test timeout in a sanitizer build (the model code is covered there by the tests above).
+  if (optrack::testing::kSanitized) GTEST_SKIP() << "a grid search, too slow when sanitized";
   const json f = model_file();
   const json& checks = f["dynamics"]["derived_checks"]["max_static_gravity_torque_N_m"];
   const RobotDescription r = optrack::api::builtin_robot("irb140");
@@ -470,6 +475,21 @@ TEST(RobotJson, RoundTripIsExact) {
     const RobotDescription back = optrack::api::parse_robot_json(json::parse(j.dump()));
     expect_same(r, back);
     EXPECT_EQ(optrack::api::robot_to_json(back).dump(), j.dump());
+  }
+}
+
+// Found by fuzz/robot_json_fuzz (corpus file axis_not_unit.json): an axis normalised on the
+// way in was normalised again when read back, and its last bits changed.
+TEST(RobotJson, RoundTripIsExactForAnAxisThatIsNotAUnitVector) {
+  for (const char* axis : {"[5, 0, 1]", "[1, 1, 1]", "[0.3, -7, 2e-3]", "[1e300, 1e300, 0]"}) {
+    const RobotDescription r = optrack::api::parse_robot_json(json::parse(
+        std::string(R"({"name": "one", "joints": [{"name": "j", "axis": )") + axis +
+        R"(, "link": {"mass_kg": 1}}]})"));
+    const json j = optrack::api::robot_to_json(r);
+    const RobotDescription back = optrack::api::parse_robot_json(json::parse(j.dump()));
+    EXPECT_EQ(back.joints[0].axis, r.joints[0].axis) << axis;
+    EXPECT_EQ(optrack::api::robot_to_json(back).dump(), j.dump()) << axis;
+    EXPECT_NEAR(r.joints[0].axis.norm(), 1.0, 1e-15) << axis;
   }
 }
 

@@ -14,28 +14,19 @@
 #include <mutex>
 #include <thread>
 
-#include <unistd.h>
-
 #include "database.hpp"
 #include "job_queue.hpp"
 #include "job_repository.hpp"
+#include "../common/temp_dir.hpp"
 
 using namespace optrack::server;
 using storage::JobState;
 
 namespace {
 
-std::filesystem::path temp_dir(const std::string& tag) {
-  auto base = std::filesystem::temp_directory_path() /
-              ("optrack-" + tag + "-" + std::to_string(::getpid()) + "-" +
-               std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
-  std::filesystem::create_directories(base);
-  return base;
-}
-
 class Db {
  public:
-  explicit Db(const std::string& tag) : dir_(temp_dir(tag)) {
+  explicit Db(const std::string& tag) : dir_(optrack::testing::temp_dir(tag)) {
     db_ = std::make_unique<storage::Database>(storage::DatabaseOptions{(dir_ / "q.db").string()});
     db_->migrate(storage::builtin_migrations());
   }

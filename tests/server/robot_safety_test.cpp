@@ -40,6 +40,14 @@ bool wait_busy(httplib::Client& c, const std::string& id) {
   return false;
 }
 
+// A plan to track: the straight bar identified (seed 3) and optimised; the optimisation job.
+nlohmann::json straight_bar_plan(httplib::Client& c) {
+  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
+  if (ident["state"] != "succeeded") return ident;
+  return wait_job(c, post_id(c, "/v1/optimisations", nlohmann::json{{"path_id", ident["summary"]["path_id"]}}.dump()),
+                  60);
+}
+
 void reset(httplib::Client& c) {
   auto r = c.Post("/v1/robot/state:reset", "{}", "application/json");
   ASSERT_TRUE(r);
@@ -162,10 +170,7 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   const auto dir = temp_dir("estop-track");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
   auto c = server.client();
-  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
-  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
-  const auto opt = wait_job(
-      c, post_id(c, "/v1/optimisations", nlohmann::json{{"path_id", ident["summary"]["path_id"]}}.dump()), 60);
+  const auto opt = straight_bar_plan(c);
   ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
   const std::string t = post_id(c, "/v1/tracking-sessions",
                                 nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
@@ -200,10 +205,7 @@ TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
   const auto dir = temp_dir("overrun");
   ServerProcess server((dir / "t.db").string());
   auto c = server.client();
-  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
-  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
-  const auto opt = wait_job(
-      c, post_id(c, "/v1/optimisations", nlohmann::json{{"path_id", ident["summary"]["path_id"]}}.dump()), 60);
+  const auto opt = straight_bar_plan(c);
   ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
   const double planned = opt["summary"]["traverse_time_s"].get<double>();
   const nlohmann::json request{

@@ -18,15 +18,9 @@
 #include <string>
 #include <vector>
 
-namespace optrack::testing {
+#include "../common/temp_dir.hpp"
 
-inline std::filesystem::path temp_dir(const std::string& tag) {
-  auto base = std::filesystem::temp_directory_path() /
-              ("optrack-" + tag + "-" + std::to_string(::getpid()) + "-" +
-               std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()));
-  std::filesystem::create_directories(base);
-  return base;
-}
+namespace optrack::testing {
 
 class ServerProcess {
  public:

@@ -281,6 +281,10 @@ struct HttpServer::Impl : internal::Router {
     server.set_payload_max_length(options.max_body_bytes);
     server.set_read_timeout(options.read_timeout_s, 0);
     server.set_write_timeout(options.write_timeout_s, 0);
+    // GuardedServer's own loop enforces these; httplib still writes them in the Keep-Alive
+    // header of its responses.
+    server.set_keep_alive_timeout(options.keepalive_timeout_s);
+    server.set_keep_alive_max_count(static_cast<size_t>(options.keepalive_max_count));
     unmatched_slot = metrics.add_route("unmatched", "any");
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {

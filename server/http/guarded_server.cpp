@@ -184,7 +184,6 @@ void GrowingPool::enqueue(std::function<void()> fn) {
 }
 
 void GrowingPool::shutdown() {
-  std::map<std::thread::id, std::thread> running;
   std::vector<std::thread> finished;
   {
     std::lock_guard lock(mutex_);

@@ -9,13 +9,16 @@
 #include <vector>
 
 #include "database.hpp"
+#include "identification.hpp"
 #include "job_queue.hpp"
+#include "optimisation.hpp"
+#include "tracking.hpp"
 #include "job_repository.hpp"
 
 namespace optrack::server::jobs {
 
 /// The job kinds of this server, for filters.
-inline constexpr const char* kJobKinds[] = {"optimisation", "identification", "tracking"};
+inline constexpr const char* kJobKinds[] = {kOptimisationKind, kIdentificationKind, kTrackingKind};
 
 struct JobFilter {
   std::optional<std::string> kind;  ///< checked against kJobKinds (400 invalid_filter)

@@ -150,9 +150,9 @@ TEST(HttpAuth, BearerSchemeIsCaseInsensitiveTheTokenIsNot) {
   std::filesystem::remove_all(dir);
 }
 
-// The whole contents of /proc/PID/<file> (NUL-separated for cmdline and environ).
-std::string proc_file(pid_t pid, const char* file) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/" + file, std::ios::binary);
+// The whole contents of a file ("" if it cannot be read).
+std::string file_text(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
@@ -195,8 +195,7 @@ TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessLis
     EXPECT_EQ(solve_weighted(c, auth)["state"], "succeeded");
     EXPECT_EQ(server.stop(SIGTERM), 0);
   }
-  std::ifstream env_in(env_file);
-  const std::string child_env(std::istreambuf_iterator<char>(env_in), {});
+  const std::string child_env = file_text(env_file);
   EXPECT_FALSE(child_env.empty()) << "the solver child did not run";
   EXPECT_EQ(child_env.find(token), std::string::npos);
   EXPECT_EQ(child_env.find("OPTRACK_API_TOKEN"), std::string::npos);
@@ -212,15 +211,14 @@ TEST(HttpAuth, TokenFromAFileOrTheEnvironmentNeverReachesChildrenOrTheProcessLis
     EXPECT_EQ(solve_weighted(c, auth)["state"], "succeeded");
     EXPECT_EQ(server.stop(SIGTERM), 0);
   }
-  std::ifstream env2(env_file);
-  const std::string child_env2(std::istreambuf_iterator<char>(env2), {});
+  const std::string child_env2 = file_text(env_file);
   EXPECT_FALSE(child_env2.empty()) << "the solver child did not run";
   EXPECT_EQ(child_env2.find(token), std::string::npos);
 
   // On the command line: the value is overwritten in /proc/PID/cmdline once read.
   {
     ServerProcess server((dir / "t3.db").string(), {"--api-token", token}, /*capture_log=*/true);
-    const std::string cmdline = proc_file(server.pid(), "cmdline");
+    const std::string cmdline = file_text("/proc/" + std::to_string(server.pid()) + "/cmdline");
     EXPECT_NE(cmdline.find("--api-token"), std::string::npos);
     EXPECT_EQ(cmdline.find(token), std::string::npos);
     EXPECT_FALSE(server.wait_for_log([](const std::string& l) {

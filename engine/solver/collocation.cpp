@@ -308,6 +308,11 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
     // AMD ordering: measured 1.5x faster per iteration than the automatic choice (7) on R2
     // with 200 elements (the KKT matrix is banded along s).
     o.SetIntegerValue("mumps_pivot_order", 0);
+    // No forced iterative-refinement step: Ipopt still refines a solve whose residual ratio
+    // is above residual_ratio_max (1e-10). On R2 with rho 1e-4 this took the MUMPS back-solves
+    // from 49 to 34 per solve (-15 % instructions) with the same 16 iterations and the same
+    // time to 4e-16 (docs/method.md §6).
+    o.SetIntegerValue("min_refinement_steps", 0);
     if (!tr.has_w()) {
       // Without viscous friction every constraint is linear (docs/method.md §2.3).
       o.SetStringValue("jac_c_constant", "yes");

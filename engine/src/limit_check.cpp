@@ -44,8 +44,8 @@ class Evaluator {
   // Worst relative excess at path coordinate s with speed sdot and acceleration sddot.
   double excess(double s, double sdot, double sddot, BindingRow& row) {
     problem_.path.evaluate(s, point_);
-    qd_ = point_.d1 * sdot;
-    qdd_ = point_.d1 * sddot + point_.d2 * (sdot * sdot);
+    qd_.noalias() = point_.d1 * sdot;
+    qdd_.noalias() = point_.d1 * sddot + point_.d2 * (sdot * sdot);
     double worst = -kInf;
     auto take = [&](double e, RowKind kind, int joint) {
       if (e > worst) {
@@ -61,7 +61,8 @@ class Evaluator {
            static_cast<int>(j));
     }
     if (tau_hi_.size() > 0) {
-      const Eigen::VectorXd tau = problem_.model->inverse_dynamics(point_.q, qd_, qdd_);
+      problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, tau_);
+      const Eigen::VectorXd& tau = tau_;
       for (Eigen::Index j = 0; j < tau.size(); ++j) {
         const int jj = static_cast<int>(j);
         if (std::isfinite(tau_hi_[j])) {
@@ -79,7 +80,7 @@ class Evaluator {
   const Problem& problem_;
   Eigen::VectorXd velocity_, acceleration_, tau_lo_, tau_hi_;
   PathPoint point_;
-  Eigen::VectorXd qd_, qdd_;
+  Eigen::VectorXd qd_, qdd_, tau_;
 };
 
 void check_profile(const Profile& p) {

@@ -90,18 +90,29 @@ std::string format_double(double v) {
 
 // Projects the polygon { (u, z) : p u + q z <= r for all half-planes } onto z.
 // Returns false if the polygon is empty beyond rounding.
+//
+// Each half-plane with a u term is first scaled by 1/|p| (to p = ±1; scaling by a positive
+// number keeps the half-plane and costs one rounding per coefficient, so relative accuracy is
+// that of the unscaled combination). Every pair of a lower and an upper bound on u then gives
+// one inequality in z with two additions, and the running bounds are compared by
+// multiplication: the 64 pairs of a six-joint stage cost a division only where they tighten.
 bool project(const std::vector<HalfPlane>& planes, std::vector<HalfPlane>& lower,
              std::vector<HalfPlane>& upper, double& z_lo, double& z_hi) {
   z_lo = -kInf;
   z_hi = kInf;
   lower.clear();
   upper.clear();
-  for (const HalfPlane& h : planes) {
-    if (h.p > 0.0) {
-      upper.push_back(h);
-    } else if (h.p < 0.0) {
-      lower.push_back(h);
-    } else if (h.q > 0.0) {
+  for (HalfPlane h : planes) {
+    if (h.p != 0.0) {
+      const double scale = 1.0 / std::abs(h.p);
+      const HalfPlane scaled{h.p > 0.0 ? 1.0 : -1.0, h.q * scale, h.r * scale};
+      if (std::isfinite(scaled.q) && std::isfinite(scaled.r)) {
+        (h.p > 0.0 ? upper : lower).push_back(scaled);
+        continue;
+      }
+      h.p = 0.0;  // a u coefficient below 1e-308 of the others: a bound on z alone
+    }
+    if (h.q > 0.0) {
       z_hi = std::min(z_hi, h.r / h.q);
     } else if (h.q < 0.0) {
       z_lo = std::max(z_lo, h.r / h.q);
@@ -109,26 +120,25 @@ bool project(const std::vector<HalfPlane>& planes, std::vector<HalfPlane>& lower
       return false;  // 0 <= r < 0 for every (u, z)
     }
   }
-  // u >= (r_j - q_j z) / p_j (p_j < 0) and u <= (r_k - q_k z) / p_k (p_k > 0) admit a u iff
-  //   (p_k q_j - p_j q_k) z <= p_k r_j - p_j r_k        (multiply by -p_j p_k > 0).
+  // u >= -(r_j - q_j z) (lower, scaled) and u <= r_k - q_k z (upper, scaled) admit a u iff
+  //   (q_j + q_k) z <= r_j + r_k.
   for (const HalfPlane& l : lower) {
     for (const HalfPlane& g : upper) {
-      const double c = g.p * l.q - l.p * g.q;
-      const double d = g.p * l.r - l.p * g.r;
-      const double c_scale = std::abs(g.p * l.q) + std::abs(l.p * g.q);
-      if (std::abs(c) <= 1e-14 * c_scale) {
+      const double c = l.q + g.q;
+      const double d = l.r + g.r;
+      if (std::abs(c) <= 1e-14 * (std::abs(l.q) + std::abs(g.q))) {
         // Parallel in (u, z): a u-interval of constant width, empty iff d < 0.
-        if (d < -1e-12 * (std::abs(g.p * l.r) + std::abs(l.p * g.r))) return false;
+        if (d < -1e-12 * (std::abs(l.r) + std::abs(g.r))) return false;
         continue;
       }
       if (c > 0.0) {
-        z_hi = std::min(z_hi, d / c);
-      } else {
-        z_lo = std::max(z_lo, d / c);
+        if (d < z_hi * c) z_hi = d / c;
+      } else if (d < z_lo * c) {
+        z_lo = d / c;
       }
     }
   }
-  return true;
+  return !std::isnan(z_lo) && !std::isnan(z_hi);
 }
 
 // The interval of u allowed by rows at a node whose x is fixed (the boundary nodes).
@@ -240,6 +250,46 @@ std::vector<double> merged_grid(std::vector<double> points) {
 
 // --- NodalGrid ------------------------------------------------------------------------------
 
+// Row arrays reused by the solves of one thread. A 2000-point grid's rows are about 1 MB, and
+// a solve needs two or three such arrays; allocated fresh, they were first touched page by
+// page and the page faults took half of a reachability solve on the development machine
+// (docs/method.md §6.1). Each thread keeps at most four arrays of at most 8 MB each; larger
+// ones (grids beyond ~15,000 points) go back to the allocator.
+namespace {
+class RowBuffers {
+ public:
+  static std::vector<NodeRow> take() {
+    auto& pool = buffers();
+    if (pool.empty()) return {};
+    std::vector<NodeRow> v = std::move(pool.back());
+    pool.pop_back();
+    v.clear();
+    return v;
+  }
+  static void give(std::vector<NodeRow>&& v) {
+    auto& pool = buffers();
+    if (v.capacity() == 0 || v.capacity() * sizeof(NodeRow) > kMaxBytes ||
+        pool.size() >= kMaxBuffers) {
+      return;
+    }
+    pool.push_back(std::move(v));
+  }
+
+ private:
+  static constexpr std::size_t kMaxBuffers = 4;
+  static constexpr std::size_t kMaxBytes = std::size_t{8} << 20;
+  static std::vector<std::vector<NodeRow>>& buffers() {
+    thread_local std::vector<std::vector<NodeRow>> pool;
+    return pool;
+  }
+};
+}  // namespace
+
+NodalGrid::~NodalGrid() {
+  RowBuffers::give(std::move(rows_));
+  RowBuffers::give(std::move(mid_rows_));
+}
+
 NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, double x_start,
                      double x_end, SpeedCap cap)
     : constraints_(constraints),
@@ -248,6 +298,7 @@ NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, 
       x_end_(x_end),
       cap_(std::move(cap)) {
   s_ = std::move(s);
+  rows_ = RowBuffers::take();
   rows_.resize(s_.size() * static_cast<std::size_t>(m_));
   for (std::size_t i = 0; i < s_.size(); ++i) evaluate_node(s_[i], &rows_[i * m_]);
   given_nodes_ = nodes();
@@ -356,7 +407,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
 
 void NodalGrid::rebuild(const std::vector<double>& s) {
   // Nodes present before keep their rows, intervals that are unchanged their midpoint data.
-  std::vector<NodeRow> rows;
+  std::vector<NodeRow> rows = RowBuffers::take();
   rows.reserve(s.size() * static_cast<std::size_t>(m_));
   std::vector<int> old_index(s.size(), -1);
   std::vector<NodeRow> fresh(m_);
@@ -382,7 +433,10 @@ void NodalGrid::rebuild(const std::vector<double>& s) {
                                      : max_velocity(&rows[i * m_], m_, 0.0, planes, lower, upper);
   }
   std::vector<NodeRow> mids;
-  if (has_viscous_) mids.reserve((s.size() - 1) * static_cast<std::size_t>(m_));
+  if (has_viscous_) {
+    mids = RowBuffers::take();
+    mids.reserve((s.size() - 1) * static_cast<std::size_t>(m_));
+  }
   for (std::size_t i = 0; i + 1 < s.size(); ++i) {
     const int a = old_index[i], b = old_index[i + 1];
     const bool kept = cached && a >= 0 && b == a + 1 && (!has_viscous_ || !mid_rows_.empty());
@@ -399,6 +453,8 @@ void NodalGrid::rebuild(const std::vector<double>& s) {
     if (has_viscous_) mids.insert(mids.end(), fresh.begin(), fresh.end());
   }
   s_ = s;
+  RowBuffers::give(std::move(rows_));
+  RowBuffers::give(std::move(mid_rows_));
   rows_ = std::move(rows);
   mid_rows_ = std::move(mids);
   mvc_nodes_ = std::move(mvc_nodes);
@@ -544,13 +600,23 @@ struct Passes {
     for (int j = n - 1; j >= 1; --j) {
       const double hj = h(j - 1), big_h = h(j - 1) + h(j);
       planes.clear();
+      // Rows without a u term (velocity rows; torque and acceleration rows at a zero-inertia
+      // node) bound x_j = z + h u alone: all their half-planes are parallel, so only the
+      // tightest bound on x_j from each side enters the projection.
+      double x_lo = 0.0, x_hi = g.x_cap(j);  // x_j >= 0
       for (int k = 0; k < m; ++k) {
-        const StageRow r = stage(j, k);
-        if (r.hi < kInf) planes.push_back({r.alpha, r.beta, r.hi});
-        if (r.lo > -kInf) planes.push_back({-r.alpha, -r.beta, -r.lo});
+        const NodeRow r = linearised(g.row(j, k), linearise ? w_bar[j] : 0.0);
+        if (r.a == 0.0 && r.b != 0.0) {
+          x_hi = std::min(x_hi, (r.b > 0.0 ? r.hi : r.lo) / r.b);
+          x_lo = std::max(x_lo, (r.b > 0.0 ? r.lo : r.hi) / r.b);
+          continue;
+        }
+        const double alpha = r.a + hj * r.b;
+        if (r.hi < kInf) planes.push_back({alpha, r.b, r.hi});
+        if (r.lo > -kInf) planes.push_back({-alpha, -r.b, -r.lo});
       }
-      planes.push_back({-hj, -1.0, 0.0});                    // x_j >= 0
-      if (g.x_cap(j) < kInf) planes.push_back({hj, 1.0, g.x_cap(j)});
+      planes.push_back({-hj, -1.0, -x_lo});
+      if (x_hi < kInf) planes.push_back({hj, 1.0, x_hi});
       if (k_hi[j] < kInf) planes.push_back({big_h, 1.0, k_hi[j]});  // z_j <= max K_j
       planes.push_back({-big_h, -1.0, -k_lo[j]});            // z_j >= min K_j
       double lo = 0.0, hi = 0.0;
@@ -917,12 +983,14 @@ void fill_torques(const Problem& problem, Profile& prof) {
   const auto nodes = static_cast<Eigen::Index>(prof.s.size());
   prof.tau.resize(nodes, problem.path.dof());
   PathPoint pt;
+  Eigen::VectorXd qd, qdd, tau;
   for (Eigen::Index i = 0; i < nodes; ++i) {
     problem.path.evaluate(prof.s[i], pt);
     const double sdot = std::sqrt(std::max(prof.x[i], 0.0));
-    const Eigen::VectorXd qd = pt.d1 * sdot;
-    const Eigen::VectorXd qdd = pt.d1 * prof.u[i] + pt.d2 * (sdot * sdot);
-    prof.tau.row(i) = problem.model->inverse_dynamics(pt.q, qd, qdd).transpose();
+    qd.noalias() = pt.d1 * sdot;
+    qdd.noalias() = pt.d1 * prof.u[i] + pt.d2 * (sdot * sdot);
+    problem.model->inverse_dynamics_into(pt.q, qd, qdd, tau);
+    prof.tau.row(i) = tau.transpose();
   }
 }
 

@@ -44,6 +44,10 @@ class NodalGrid {
  public:
   NodalGrid(const PathConstraints& constraints, std::vector<double> s, double x_start,
             double x_end, SpeedCap cap = {});
+  /// Hands the row arrays back to this thread's buffer pool (see nodal_reachability.cpp).
+  ~NodalGrid();
+  NodalGrid(const NodalGrid&) = delete;
+  NodalGrid& operator=(const NodalGrid&) = delete;
   /// Splits interval i into pieces[i] equal intervals (1: unchanged).
   void split(const std::vector<int>& pieces);
 

@@ -464,11 +464,7 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
 void PathVelocityController::inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                               const Eigen::VectorXd& qdd,
                                               Eigen::VectorXd& tau) const {
-  if (rigid_ != nullptr) {
-    rigid_->inverse_dynamics(q, qd, qdd, tau);  // allocation-free overload
-  } else {
-    tau = model_->inverse_dynamics(q, qd, qdd);
-  }
+  model_->inverse_dynamics_into(q, qd, qdd, tau);
 }
 
 // beta1, beta2 of tau = beta1 sigma_ddot + beta2 (docs/method.md §5.2). Inverse dynamics is

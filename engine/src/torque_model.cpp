@@ -4,6 +4,37 @@
 #include <stdexcept>
 
 namespace optrack::engine {
+namespace {
+
+// out = m v for the small dense matrices of a joint model. Eigen's dynamic-size product
+// dispatches to a general kernel whose set-up costs more than the 36 multiply-adds of six
+// joints (measured: a third of the dense check's instructions on R2, docs/method.md §6.1).
+void small_product(const Eigen::MatrixXd& m, const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+  const Eigen::Index n = m.rows();
+  out.resize(n);
+  const double* a = m.data();
+  double* o = out.data();
+  for (Eigen::Index i = 0; i < n; ++i) o[i] = a[i] * v[0];
+  for (Eigen::Index j = 1; j < m.cols(); ++j) {
+    const double vj = v[j];
+    const double* col = a + j * n;
+    for (Eigen::Index i = 0; i < n; ++i) o[i] += col[i] * vj;
+  }
+}
+
+// out += m v, as above.
+void add_small_product(const Eigen::MatrixXd& m, const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+  const Eigen::Index n = m.rows();
+  const double* a = m.data();
+  double* o = out.data();
+  for (Eigen::Index j = 0; j < m.cols(); ++j) {
+    const double vj = v[j];
+    const double* col = a + j * n;
+    for (Eigen::Index i = 0; i < n; ++i) o[i] += col[i] * vj;
+  }
+}
+
+}  // namespace
 
 ConstantModel::ConstantModel(Eigen::MatrixXd inertia, Eigen::MatrixXd viscous)
     : inertia_(std::move(inertia)), viscous_(std::move(viscous)) {
@@ -26,21 +57,40 @@ ConstantModel::ConstantModel(Eigen::MatrixXd inertia, Eigen::MatrixXd viscous)
   if (llt.info() != Eigen::Success) {
     throw std::invalid_argument("inertia: must be positive definite");
   }
+  has_viscous_ = (viscous_.array() != 0.0).any();
 }
 
-Eigen::VectorXd ConstantModel::inverse_dynamics(const Eigen::VectorXd& /*q*/,
+Eigen::VectorXd ConstantModel::inverse_dynamics(const Eigen::VectorXd& q,
                                                 const Eigen::VectorXd& qd,
                                                 const Eigen::VectorXd& qdd) const {
-  return inertia_ * qdd + viscous_ * qd;
+  Eigen::VectorXd tau;
+  inverse_dynamics_into(q, qd, qdd, tau);
+  return tau;
+}
+
+void ConstantModel::inverse_dynamics_into(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& qd,
+                                          const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const {
+  if (qd.size() != inertia_.rows() || qdd.size() != inertia_.rows()) {
+    throw std::invalid_argument("inverse_dynamics: qd and qdd must have one entry per joint");
+  }
+  small_product(inertia_, qdd, tau);
+  if (has_viscous_) add_small_product(viscous_, qd, tau);
 }
 
 void ConstantModel::path_coefficients(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& fp,
                                       const Eigen::VectorXd& fpp,
                                       TorqueCoefficients& out) const {
-  out.a.noalias() = inertia_ * fp;
-  out.b.noalias() = inertia_ * fpp;
+  if (fp.size() != inertia_.rows() || fpp.size() != inertia_.rows()) {
+    throw std::invalid_argument("path_coefficients: fp and fpp must have one entry per joint");
+  }
+  small_product(inertia_, fp, out.a);
+  small_product(inertia_, fpp, out.b);
   out.c.setZero(fp.size());
-  out.d.noalias() = viscous_ * fp;
+  if (has_viscous_) {
+    small_product(viscous_, fp, out.d);
+  } else {
+    out.d.setZero(fp.size());
+  }
 }
 
 std::unique_ptr<TorqueModel> ConstantModel::clone() const {

@@ -397,7 +397,7 @@ class PathVelocityController {
   void update_kappa(bool braked);
   void refresh_reference(bool may_rebuild);
   std::unique_ptr<TorqueModel> model_;
-  const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (allocation-free ID)
+  const RigidBodyModel* rigid_ = nullptr;  // model_ as RigidBodyModel (its Coulomb friction)
   PvcOptions options_;
   int n_ = 0;
 

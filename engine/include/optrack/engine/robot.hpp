@@ -154,6 +154,11 @@ class RigidBodyModel final : public TorqueModel {
   /// (no smoothing), so the path coefficients below are exact for sdot > 0.
   Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                    const Eigen::VectorXd& qdd) const override;
+  void inverse_dynamics_into(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                             const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const override {
+    tau.resize(n_);
+    inverse_dynamics(q, qd, qdd, tau);
+  }
   void inverse_dynamics(const Eigen::Ref<const Eigen::VectorXd>& q,
                         const Eigen::Ref<const Eigen::VectorXd>& qd,
                         const Eigen::Ref<const Eigen::VectorXd>& qdd,

@@ -18,6 +18,12 @@ class TorqueModel {
   /// Full inverse dynamics tau(q, qd, qdd) [N m], friction included (Coulomb as sign(qd)).
   virtual Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                            const Eigen::VectorXd& qdd) const = 0;
+  /// The same into `tau` (resized to dof()); models override it to run without allocating once
+  /// `tau` is sized (the dense limit check calls it at every evaluation point).
+  virtual void inverse_dynamics_into(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                     const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const {
+    tau = inverse_dynamics(q, qd, qdd);
+  }
   /// Path coefficients at q = f(s) with fp = f'(s), fpp = f''(s), assuming sdot > 0.
   virtual void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
                                  const Eigen::VectorXd& fpp, TorqueCoefficients& out) const = 0;
@@ -32,6 +38,8 @@ class ConstantModel final : public TorqueModel {
   int dof() const override { return static_cast<int>(inertia_.rows()); }
   Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                    const Eigen::VectorXd& qdd) const override;
+  void inverse_dynamics_into(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                             const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const override;
   void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
                          const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override;
   std::unique_ptr<TorqueModel> clone() const override;
@@ -41,6 +49,7 @@ class ConstantModel final : public TorqueModel {
  private:
   Eigen::MatrixXd inertia_;
   Eigen::MatrixXd viscous_;
+  bool has_viscous_ = false;  // any non-zero entry in viscous_
 };
 
 }  // namespace optrack::engine

@@ -20,6 +20,8 @@ optrack_add_test(engine_path_test SOURCES engine/path_test.cpp LIBS optrack_engi
 optrack_add_test(engine_constraints_test SOURCES engine/constraints_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_reachability_test SOURCES engine/reachability_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
+# The refinement's reuse of the round before is compared with a full re-solve (engine/src).
+target_include_directories(engine_reachability_test PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 optrack_add_test(engine_solve_test SOURCES engine/solve_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json)
 # One case table against every solver (typed tests): exact times and the served limits.

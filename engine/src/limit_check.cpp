@@ -36,6 +36,12 @@ class Evaluator {
       if (!problem.model) throw std::invalid_argument("torque limits without a torque model");
       tau_lo_ = lim.torque_min ? *lim.torque_min : Eigen::VectorXd::Constant(n, -kInf);
       tau_hi_ = lim.torque_max ? *lim.torque_max : Eigen::VectorXd::Constant(n, kInf);
+      lo_scale_.resize(n);
+      hi_scale_.resize(n);
+      for (int j = 0; j < n; ++j) {
+        lo_scale_[j] = limit_scale(tau_lo_[j], tau_hi_[j]);
+        hi_scale_[j] = limit_scale(tau_hi_[j], tau_lo_[j]);
+      }
     }
     qd_.resize(n);
     qdd_.resize(n);
@@ -66,10 +72,10 @@ class Evaluator {
       for (Eigen::Index j = 0; j < tau.size(); ++j) {
         const int jj = static_cast<int>(j);
         if (std::isfinite(tau_hi_[j])) {
-          take((tau[j] - tau_hi_[j]) / limit_scale(tau_hi_[j], tau_lo_[j]), RowKind::kTorque, jj);
+          take((tau[j] - tau_hi_[j]) / hi_scale_[j], RowKind::kTorque, jj);
         }
         if (std::isfinite(tau_lo_[j])) {
-          take((tau_lo_[j] - tau[j]) / limit_scale(tau_lo_[j], tau_hi_[j]), RowKind::kTorque, jj);
+          take((tau_lo_[j] - tau[j]) / lo_scale_[j], RowKind::kTorque, jj);
         }
       }
     }
@@ -79,6 +85,7 @@ class Evaluator {
  private:
   const Problem& problem_;
   Eigen::VectorXd velocity_, acceleration_, tau_lo_, tau_hi_;
+  Eigen::VectorXd lo_scale_, hi_scale_;  // limit_scale of each torque limit
   PathPoint point_;
   Eigen::VectorXd qd_, qdd_, tau_;
 };
@@ -94,24 +101,49 @@ void check_profile(const Profile& p) {
 
 LimitExcess check_limits(const Problem& problem, const Profile& profile,
                          const LimitCheckOptions& options, std::vector<double>* interval_excess) {
+  std::vector<IntervalCheck> intervals;
+  const LimitExcess out = check_limits(problem, profile, options, intervals, nullptr);
+  if (interval_excess) {
+    interval_excess->resize(intervals.size());
+    for (std::size_t i = 0; i < intervals.size(); ++i) (*interval_excess)[i] = intervals[i].excess;
+  }
+  return out;
+}
+
+LimitExcess check_limits(const Problem& problem, const Profile& profile,
+                         const LimitCheckOptions& options, std::vector<IntervalCheck>& intervals,
+                         const std::vector<char>* reuse) {
   check_profile(profile);
   if (options.per_interval < 1) throw std::invalid_argument("per_interval: must be >= 1");
+  const std::size_t count = profile.s.size() - 1;
+  if (reuse && (reuse->size() != count || intervals.size() != count)) {
+    throw std::invalid_argument("check_limits: reuse needs one entry per interval");
+  }
   Evaluator eval(problem);
   const int k_max = options.per_interval;
-  const std::size_t intervals = profile.s.size() - 1;
-  if (interval_excess) interval_excess->assign(intervals, -kInf);
+  intervals.resize(count);
   LimitExcess out;
   std::vector<double> value(static_cast<std::size_t>(k_max) + 1);
   std::vector<double> sigma(value.size());
   BindingRow row;
-  auto record = [&](double e, const ProfileSegment& seg, double sg, bool node) {
-    ++out.points;
-    if (node) out.at_nodes = std::max(out.at_nodes, e);
-    if (e > out.relative) {
-      out.relative = e;
-      out.row = row;
-      out.s = seg.s0 + sg;
-      out.t = seg.t0 + elapsed_time(seg, sg);
+  // The points of one interval, in order: the first worst of them is what the whole check
+  // reports if it is the worst overall (strictly greater than every earlier point).
+  auto take = [&](IntervalCheck& iv, double e, double sg) {
+    ++iv.points;
+    if (e > iv.worst) {
+      iv.worst = e;
+      iv.worst_row = row;
+      iv.worst_sigma = sg;
+    }
+  };
+  auto add = [&](const IntervalCheck& iv, const ProfileSegment& seg) {
+    out.points += iv.points;
+    out.at_nodes = std::max(out.at_nodes, iv.end_node);
+    if (iv.worst > out.relative) {
+      out.relative = iv.worst;
+      out.row = iv.worst_row;
+      out.s = seg.s0 + iv.worst_sigma;
+      out.t = seg.t0 + elapsed_time(seg, iv.worst_sigma);
     }
   };
   // Node 0 first; every interval then evaluates its inside points and its end node, and
@@ -119,20 +151,31 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   {
     const ProfileSegment seg = segment_of(profile, 0);
     const SegmentState st = state_at(seg, 0.0);
-    value[0] = eval.excess(seg.s0, st.sdot, st.sddot, row);
-    record(value[0], seg, 0.0, true);
+    IntervalCheck start;
+    start.end_node = eval.excess(seg.s0, st.sdot, st.sddot, row);
+    take(start, start.end_node, 0.0);
+    add(start, seg);
+    value[k_max] = start.end_node;
   }
-  for (std::size_t i = 0; i < intervals; ++i) {
+  for (std::size_t i = 0; i < count; ++i) {
     const ProfileSegment seg = segment_of(profile, i);
-    if (i > 0) value[0] = value[k_max];
+    IntervalCheck& iv = intervals[i];
+    if (reuse && (*reuse)[i]) {
+      add(iv, seg);
+      value[k_max] = iv.end_node;
+      continue;
+    }
+    value[0] = value[k_max];
+    iv = IntervalCheck{};
     int worst_k = 0;
     for (int k = 1; k <= k_max; ++k) {
       sigma[k] = seg.h * k / k_max;
       const SegmentState st = state_at(seg, sigma[k]);
       value[k] = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
-      record(value[k], seg, st.sigma, k == k_max);
+      take(iv, value[k], st.sigma);
       if (value[k] > value[worst_k]) worst_k = k;
     }
+    iv.end_node = value[k_max];
     double worst = value[worst_k];
     if (worst_k > 0 && worst_k < k_max && worst > -1e-2) {
       // The parabola through the worst point and its neighbours peaks at
@@ -143,11 +186,12 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
         const double offset = 0.5 * (vp - vm) / curv * (seg.h / k_max);
         const SegmentState st = state_at(seg, sigma[worst_k] + offset);
         const double e = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
-        record(e, seg, st.sigma, false);
+        take(iv, e, st.sigma);
         worst = std::max(worst, e);
       }
     }
-    if (interval_excess) (*interval_excess)[i] = worst;
+    iv.excess = worst;
+    add(iv, seg);
   }
   return out;
 }

@@ -503,6 +503,24 @@ void NodalGrid::split(const std::vector<int>& pieces) {
 
 namespace {
 
+// What the round before a refinement leaves for the next one (docs/method.md §2.2, "The
+// check and refinement"). A split changes the stages of the split intervals only: the K sets
+// after the last of them are the old ones, and a K set before the first that comes out equal
+// to the old one (bit for bit) makes every earlier one equal too, since K_{i-1} depends only on
+// K_i and the stages up to i. Likewise the forward pass repeats the old one until it reaches
+// a changed K, and becomes the old one again once a control point after the split equals the
+// old one. So a refinement costs the passes over the stretch it influences, with the same
+// result, to the bit, as passes over the whole grid. Without viscous friction only: there the
+// linearisation point x̄ changes everywhere with the profile.
+struct PreviousRound {
+  std::vector<double> k_lo, k_hi, z, u, x;  // on the grid before the split
+  int first = 0, last = 0;  // the first and last interval that were split (old indices)
+  int shift = 0;            // nodes added, so old node last + 1 is new node last + 1 + shift
+
+  int tail() const { return last + 1 + shift; }  // new index of the first node after the split
+  int old_nodes() const { return static_cast<int>(x.size()); }
+};
+
 // Work arrays of the passes on a grid; reused over the refinements of one solve.
 struct Passes {
   const NodalGrid& g;
@@ -517,6 +535,8 @@ struct Passes {
   std::vector<NodeRow> boundary_rows;
   double u0_lo = 0.0, u0_hi = 0.0, un_lo = 0.0, un_hi = 0.0;
   int failed_stage = -1;  // node whose stage was empty
+  const PreviousRound* prev = nullptr;  // the round before a split, if it can be reused
+  int k_equal = -1;  // with prev: K_0..K_{k_equal} are the old ones (-1: none known)
 
   explicit Passes(const NodalGrid& grid) : g(grid) {}
 
@@ -585,19 +605,33 @@ struct Passes {
 
   // K_{n-1} .. K_0. False if some K_i is empty (failed_stage says where).
   bool backward() {
-    if (!boundary_u(n, g.x_end(), un_lo, un_hi) || !(g.x_end() <= g.x_cap(n))) {
-      failed_stage = n;
-      return false;
-    }
-    const double hn = h(n - 1);
-    k_lo[n - 1] = std::max(0.0, g.x_end() - hn * un_hi);
-    k_hi[n - 1] = std::min(z_cap[n - 1], g.x_end() - hn * un_lo);
-    if (!(k_lo[n - 1] <= k_hi[n - 1])) {
-      failed_stage = n;
-      return false;
+    k_equal = -1;
+    int top = n - 1;  // the first stage to compute (it gives K_{top-1})
+    const bool tail_kept = prev != nullptr && prev->last + 2 < prev->old_nodes();
+    if (tail_kept) {
+      top = prev->tail();
+      for (int i = top; i < n; ++i) {
+        k_lo[i] = prev->k_lo[i - prev->shift];
+        k_hi[i] = prev->k_hi[i - prev->shift];
+      }
+    } else {
+      if (!boundary_u(n, g.x_end(), un_lo, un_hi) || !(g.x_end() <= g.x_cap(n))) {
+        failed_stage = n;
+        return false;
+      }
+      const double hn = h(n - 1);
+      k_lo[n - 1] = std::max(0.0, g.x_end() - hn * un_hi);
+      k_hi[n - 1] = std::min(z_cap[n - 1], g.x_end() - hn * un_lo);
+      if (!(k_lo[n - 1] <= k_hi[n - 1])) {
+        failed_stage = n;
+        return false;
+      }
     }
     double z_scale = std::max({g.x_end(), g.x_start(), std::isfinite(k_hi[n - 1]) ? k_hi[n - 1] : 0.0});
-    for (int j = n - 1; j >= 1; --j) {
+    for (int i = top; i < n - 1; ++i) {
+      if (std::isfinite(k_hi[i])) z_scale = std::max(z_scale, k_hi[i]);
+    }
+    for (int j = top; j >= 1; --j) {
       const double hj = h(j - 1), big_h = h(j - 1) + h(j);
       planes.clear();
       // Rows without a u term (velocity rows; torque and acceleration rows at a zero-inertia
@@ -639,6 +673,13 @@ struct Passes {
       k_lo[j - 1] = lo;
       k_hi[j - 1] = hi;
       if (std::isfinite(hi)) z_scale = std::max(z_scale, hi);
+      if (prev != nullptr && j - 1 < prev->first && lo == prev->k_lo[j - 1] &&
+          hi == prev->k_hi[j - 1]) {
+        std::copy(prev->k_lo.begin(), prev->k_lo.begin() + (j - 1), k_lo.begin());
+        std::copy(prev->k_hi.begin(), prev->k_hi.begin() + (j - 1), k_hi.begin());
+        k_equal = j - 1;
+        return true;
+      }
     }
     return true;
   }
@@ -648,6 +689,14 @@ struct Passes {
   bool forward(double& start_excess, bool& unbounded) {
     unbounded = false;
     start_excess = 0.0;
+    // With the previous round: its steps 0..k_equal had the same stages and K sets.
+    if (prev != nullptr && k_equal >= 0) {
+      const int keep = k_equal + 1;
+      std::copy(prev->z.begin(), prev->z.begin() + keep, z.begin());
+      std::copy(prev->u.begin(), prev->u.begin() + keep, u.begin());
+      std::copy(prev->x.begin(), prev->x.begin() + keep, x.begin());
+      return forward_from(keep, unbounded);
+    }
     const double xs = g.x_start();
     const double h0 = h(0);
     if (!boundary_u(0, xs, u0_lo, u0_hi)) {
@@ -669,7 +718,21 @@ struct Passes {
     x[0] = xs;
     z[0] = z0;
     u[0] = (z0 - xs) / h0;
-    for (int j = 1; j < n; ++j) {
+    return forward_from(1, unbounded);
+  }
+
+  // Steps start..n-1 of the greedy pass, and the end node.
+  bool forward_from(int start, bool& unbounded) {
+    const int tail = prev != nullptr ? prev->tail() : n;
+    for (int j = start; j < n; ++j) {
+      if (j - 1 >= tail && z[j - 1] == prev->z[j - 1 - prev->shift]) {
+        // Past the split with the old control point: the old steps from here on.
+        const int d = prev->shift;
+        std::copy(prev->z.begin() + (j - d), prev->z.begin() + (n - d), z.begin() + j);
+        std::copy(prev->u.begin() + (j - d), prev->u.begin() + (n - d), u.begin() + j);
+        std::copy(prev->x.begin() + (j - d), prev->x.begin() + (n - d), x.begin() + j);
+        break;
+      }
       const double hj = h(j - 1), big_h = h(j - 1) + h(j);
       const double zp = z[j - 1];
       double u_hi = (k_hi[j] - zp) / big_h;
@@ -1032,19 +1095,60 @@ std::string detail_line(const std::string& label, const NodalGrid& grid, int ini
 }  // namespace
 
 void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
-                     SolveResult& result) {
+                     SolveResult& result, bool reuse_rounds) {
   const int initial = grid.nodes();
   int refinements = 0;
   std::vector<double> interval_excess;
+  std::vector<IntervalCheck> checks, old_checks;
+  std::vector<char> reuse;
   NodalOutcome out;
   LimitExcess check;
   Passes passes(grid);
+  PreviousRound prev;
+  bool have_prev = false;
   for (;;) {
+    passes.prev = have_prev ? &prev : nullptr;
     out = solve_passes(problem, passes, out.profile.s.empty() ? nullptr : &out.profile);
     if (out.status != SolveStatus::kOptimal) return fail(result, out.status, out.message);
-    check = check_limits(problem, out.profile, {}, &interval_excess);
+    if (have_prev) {
+      // Intervals outside the split with the old nodes' x and u keep their old check.
+      const auto intervals = static_cast<std::size_t>(grid.nodes() - 1);
+      checks.assign(intervals, IntervalCheck{});
+      reuse.assign(intervals, 0);
+      const auto same = [&](int j, int i) {
+        return out.profile.x[j] == prev.x[i] && out.profile.u[j] == prev.u[i];
+      };
+      for (int j = 0; j + 1 < grid.nodes(); ++j) {
+        const int i = j < prev.first ? j : (j >= prev.tail() ? j - prev.shift : -1);
+        if (i >= 0 && same(j, i) && same(j + 1, i + 1)) {
+          checks[j] = old_checks[i];
+          reuse[j] = 1;
+        }
+      }
+    }
+    check = check_limits(problem, out.profile, {}, checks, have_prev ? &reuse : nullptr);
     if (check.relative <= kRefineExcess || refinements == kMaxRefinements) break;
-    grid.split(refinement_pieces(interval_excess));
+    interval_excess.resize(checks.size());
+    for (std::size_t i = 0; i < checks.size(); ++i) interval_excess[i] = checks[i].excess;
+    const std::vector<int> pieces = refinement_pieces(interval_excess);
+    have_prev = reuse_rounds && !grid.has_viscous();
+    if (have_prev) {
+      prev.k_lo = passes.k_lo;
+      prev.k_hi = passes.k_hi;
+      prev.z = passes.z;
+      prev.u = passes.u;
+      prev.x = passes.x;
+      prev.first = static_cast<int>(std::find_if(pieces.begin(), pieces.end(),
+                                                 [](int p) { return p > 1; }) -
+                                    pieces.begin());
+      prev.last = static_cast<int>(pieces.rend() - std::find_if(pieces.rbegin(), pieces.rend(),
+                                                                [](int p) { return p > 1; })) -
+                  1;
+      prev.shift = 0;
+      for (int p : pieces) prev.shift += p - 1;
+      old_checks.swap(checks);
+    }
+    grid.split(pieces);
     ++refinements;
   }
   result.profile = std::move(out.profile);

@@ -122,7 +122,9 @@ namespace optrack::engine::internal {
 /// is solved again, a bounded number of times. Fills result: status (optimal only if the
 /// nodes hold to 1e-9 and the dense check to 1e-3 of the limits), message, profile with the
 /// torques, traverse time, limit_check and a detail line starting with `label`.
+/// reuse_rounds: a refinement re-solves and re-checks only what the split influences (the
+/// same result to the bit; false recomputes everything, for the test that says so).
 void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
-                     SolveResult& result);
+                     SolveResult& result, bool reuse_rounds = true);
 
 }  // namespace optrack::engine::internal

@@ -456,9 +456,17 @@ void JointPath::evaluate(double s, PathPoint& out) const {
   if (out.d3.size() != dof_) out.d3.resize(dof_);
   s = std::clamp(s, 0.0, 1.0);
   const int nseg = static_cast<int>(knots_.size()) - 1;
-  int seg = static_cast<int>(std::upper_bound(knots_.begin(), knots_.end(), s) -
-                             knots_.begin()) - 1;
-  seg = std::clamp(seg, 0, nseg - 1);
+  // The interval upper_bound would give: knots_[seg] <= s < knots_[seg + 1], the last one
+  // closed at s = 1.
+  const auto holds = [&](int k) {
+    return k >= 0 && k < nseg && knots_[k] <= s && (k + 1 == nseg || s < knots_[k + 1]);
+  };
+  int seg = out.interval;
+  if (!holds(seg) && !holds(++seg)) {
+    seg = static_cast<int>(std::upper_bound(knots_.begin(), knots_.end(), s) - knots_.begin()) - 1;
+    seg = std::clamp(seg, 0, nseg - 1);
+  }
+  out.interval = seg;
   const double t = s - knots_[seg];
   const double* c = coeffs_.data() + static_cast<std::size_t>(seg) * kOrder * dof_;
   for (int j = 0; j < dof_; ++j) {

@@ -1,8 +1,8 @@
 #include "tracking.hpp"
 
 #include <chrono>
-#include <optional>
 #include <cstdio>
+#include <optional>
 #include <thread>
 
 #include "job_lookup.hpp"
@@ -122,9 +122,12 @@ class TrackingRunner final : public JobRunner {
     }
     const auto t0 = std::chrono::steady_clock::now();
     long period = 0;
-    // Watchdog: a session that takes much longer than its plan is not tracking it any more
-    // (a stall at the end of the path, a robot far off its model): it is aborted.
+    // Watchdog: a session that takes much longer than its plan to reach the end is not
+    // tracking it any more (a stall on the path, a robot far off its model): it is aborted.
+    // Once at the end the robot holds f(1) until it settles, which the session itself bounds
+    // by settle_timeout_s; the watchdog then allows that plus the margin.
     const double deadline_s = kOverrunFactor * plan.solution.traverse_time_s + kOverrunMargin_s;
+    std::optional<double> at_end_s;
     bool overrun = false;
     const auto report = [&](const engine::TrackingSample& s) {
       robot_.report_state({s.q.data(), s.q.data() + s.q.size()}, {s.qd.data(), s.qd.data() + s.qd.size()}, s.t_s);
@@ -144,7 +147,8 @@ class TrackingRunner final : public JobRunner {
       if (period % 25 == 0 && !ctx.progress(std::min(0.99, s.sigma), "tracking", static_cast<int>(period))) {
         return false;
       }
-      if (s.t_s > deadline_s) {
+      if (!at_end_s && s.sigma >= 1.0) at_end_s = s.t_s;
+      if (at_end_s ? s.t_s > *at_end_s + o.settle_timeout_s + kOverrunMargin_s : s.t_s > deadline_s) {
         overrun = true;
         return false;
       }
@@ -186,10 +190,18 @@ class TrackingRunner final : public JobRunner {
                                   "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
     }
     if (overrun) {
-      char detail[160];
-      std::snprintf(detail, sizeof detail,
-                    "the session ran past %.3f s (%.1f x the planned %.3f s + %.1f s) and was aborted", deadline_s,
-                    kOverrunFactor, plan.solution.traverse_time_s, kOverrunMargin_s);
+      char detail[200];
+      if (at_end_s) {
+        std::snprintf(detail, sizeof detail,
+                      "the robot did not settle at the end of the path within %.3f s (reached at %.3f s; settle "
+                      "timeout %.1f s + %.1f s) and the session was aborted",
+                      *at_end_s + o.settle_timeout_s + kOverrunMargin_s, *at_end_s, o.settle_timeout_s,
+                      kOverrunMargin_s);
+      } else {
+        std::snprintf(detail, sizeof detail,
+                      "the session ran past %.3f s (%.1f x the planned %.3f s + %.1f s) and was aborted", deadline_s,
+                      kOverrunFactor, plan.solution.traverse_time_s, kOverrunMargin_s);
+      }
       return {JobOutcome::Kind::kFailed, figures.dump(), full,
               api::ProblemDetails{500, "session_overrun", "Session aborted by its watchdog", detail, {}}.to_json().dump()};
     }

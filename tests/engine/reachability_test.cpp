@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "analytic_cases.hpp"
+#include "nodal_reachability.hpp"
 #include "optrack/engine/constraints.hpp"
 #include "optrack/engine/limit_check.hpp"
 #include "optrack/engine/solve.hpp"
@@ -166,6 +167,51 @@ TEST(Reachability, ZeroInertiaPointsAreNodes) {
     if (std::abs(r1().problem.path.evaluate(s).d1[3]) < 1e-9) ++at_zero;
   }
   EXPECT_GE(at_zero, 3);
+}
+
+TEST(Reachability, ARefinementReusesTheRoundBeforeToTheBit) {
+  // After a split the passes and the check run again only where the split can change them
+  // (nodal_reachability.cpp, PreviousRound); everything served must equal a solve that
+  // recomputes every stage and every interval, bit for bit. R1 and R2 on coarse grids refine
+  // several times; R1 at its default grid once; the analytic cases cover rest and speed ends.
+  struct Case {
+    std::string name;
+    const eng::Problem* problem;
+    int points;
+  };
+  std::vector<Case> cases = {{"R1/100", &r1().problem, 100},   {"R1/300", &r1().problem, 300},
+                             {"R1/2000", &r1().problem, 2000}, {"R2/100", &r2().problem, 100},
+                             {"R2/250", &r2().problem, 250}};
+  const auto analytic = analytic_cases();
+  for (const auto& c : analytic) cases.push_back({c.name, &c.problem, 60});
+  int refined = 0;
+  for (const auto& [name, problem_ptr, points] : cases) {
+    SCOPED_TRACE(name);
+    const eng::Problem& problem = *problem_ptr;
+    const eng::PathConstraints constraints(problem);
+    eng::SolveResult full, reused;
+    for (bool reuse : {false, true}) {
+      eng::internal::NodalGrid grid(constraints, eng::internal::graded_grid(points),
+                                    problem.sdot_start * problem.sdot_start,
+                                    problem.sdot_end * problem.sdot_end);
+      eng::internal::solve_and_check(problem, grid, "x", reuse ? reused : full, reuse);
+    }
+    ASSERT_EQ(full.status, reused.status) << full.message << " / " << reused.message;
+    EXPECT_EQ(full.stats.detail, reused.stats.detail);
+    if (full.stats.detail.find(" 0 refinements") == std::string::npos) ++refined;
+    EXPECT_EQ(full.profile.s, reused.profile.s);
+    EXPECT_EQ(full.profile.x, reused.profile.x);
+    EXPECT_EQ(full.profile.u, reused.profile.u);
+    EXPECT_EQ(full.profile.t, reused.profile.t);
+    EXPECT_EQ(full.traverse_time_s, reused.traverse_time_s);
+    ASSERT_TRUE(full.limit_check && reused.limit_check);
+    EXPECT_EQ(full.limit_check->relative, reused.limit_check->relative);
+    EXPECT_EQ(full.limit_check->at_nodes, reused.limit_check->at_nodes);
+    EXPECT_EQ(full.limit_check->s, reused.limit_check->s);
+    EXPECT_EQ(full.limit_check->t, reused.limit_check->t);
+    EXPECT_EQ(full.limit_check->points, reused.limit_check->points);
+  }
+  EXPECT_GE(refined, 4);  // the comparison is about refinements: most cases must have one
 }
 
 // --- the profile's own check (limit_check.hpp) --------------------------------------------------

@@ -5,6 +5,7 @@
 // representation (speed_profile.hpp), forms q = f(s), q̇ = f'ṡ, q̈ = f'u + f''ṡ² from the path
 // and τ = inverse_dynamics(q, q̇, q̈) from the model, and compares them with problem.limits
 // (scales applied) -- never with a solver's constraint rows.
+#include <limits>
 #include <vector>
 
 #include "optrack/engine/problem.hpp"
@@ -23,5 +24,26 @@ struct LimitCheckOptions {
 LimitExcess check_limits(const Problem& problem, const Profile& profile,
                          const LimitCheckOptions& options = {},
                          std::vector<double>* interval_excess = nullptr);
+
+/// What the check found in one interval, kept so that a solver that changes a profile only
+/// locally (a refinement) re-evaluates only the intervals that changed.
+struct IntervalCheck {
+  double excess = -std::numeric_limits<double>::infinity();  ///< worst, both nodes included
+  double end_node = -std::numeric_limits<double>::infinity();  ///< at its end node
+  /// The first worst of the points evaluated for the interval (its start node is the previous
+  /// interval's): value, limit and σ from the interval's start.
+  double worst = -std::numeric_limits<double>::infinity();
+  BindingRow worst_row;
+  double worst_sigma = 0.0;
+  int points = 0;  ///< evaluations made for the interval
+};
+
+/// The same check, with each interval's findings in `intervals` (resized to the profile's
+/// intervals). Where reuse[i] is set, interval i is not evaluated again: intervals[i] must then
+/// hold what this function found for an interval with the same s, x and u at both nodes (a
+/// profile's times do not enter), and the result equals that of a full check bit for bit.
+LimitExcess check_limits(const Problem& problem, const Profile& profile,
+                         const LimitCheckOptions& options, std::vector<IntervalCheck>& intervals,
+                         const std::vector<char>* reuse);
 
 }  // namespace optrack::engine

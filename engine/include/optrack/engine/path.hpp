@@ -18,6 +18,9 @@ struct PathPoint {
   Eigen::VectorXd d1;   ///< f'(s)     [rad]
   Eigen::VectorXd d2;   ///< f''(s)    [rad]
   Eigen::VectorXd d3;   ///< f'''(s)   [rad]
+  /// The sample interval of the last evaluate() into this point: where the next s lies in it
+  /// or the one after (evaluation along s), the interval search is skipped. Any value is safe.
+  int interval = -1;
 };
 
 class JointPath {

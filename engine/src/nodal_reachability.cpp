@@ -12,7 +12,7 @@
 // the projection onto z of {(u, z) : node i's rows, x_i >= 0, x_i <= cap, z + H u in K_i}
 // (H = h_{i-1} + h_i), a convex polygon, so an interval; Fourier-Motzkin elimination of u
 // computes it exactly (every pair of a lower and an upper bound on u gives one inequality in
-// z, by a positive combination that never divides by a row's u coefficient). Each K_i is
+// z, a positive combination of the two; see Polygon). Each K_i is
 // also bounded by 0 <= z_i (then x >= 0 on the whole interval) and by z_i <= the control point
 // of the maximum-velocity curve (below).
 //
@@ -72,11 +72,6 @@ constexpr int kMaxLinearisationPasses = 40;
 // with_zero_inertia_points).
 constexpr int kZeroInertiaPieces = 8;
 
-// A half-plane p u + q z <= r in the stage variables.
-struct HalfPlane {
-  double p, q, r;
-};
-
 // A row of one stage in the stage variables: lo <= alpha u + beta z <= hi.
 struct StageRow {
   double alpha, beta, lo, hi;
@@ -88,58 +83,97 @@ std::string format_double(double v) {
   return buf;
 }
 
-// Projects the polygon { (u, z) : p u + q z <= r for all half-planes } onto z.
-// Returns false if the polygon is empty beyond rounding.
-//
-// Each half-plane with a u term is first scaled by 1/|p| (to p = ±1; scaling by a positive
-// number keeps the half-plane and costs one rounding per coefficient, so relative accuracy is
-// that of the unscaled combination). Every pair of a lower and an upper bound on u then gives
-// one inequality in z with two additions, and the running bounds are compared by
-// multiplication: the 64 pairs of a six-joint stage cost a division only where they tighten.
-bool project(const std::vector<HalfPlane>& planes, std::vector<HalfPlane>& lower,
-             std::vector<HalfPlane>& upper, double& z_lo, double& z_hi) {
-  z_lo = -kInf;
-  z_hi = kInf;
-  lower.clear();
-  upper.clear();
-  for (HalfPlane h : planes) {
-    if (h.p != 0.0) {
-      const double scale = 1.0 / std::abs(h.p);
-      const HalfPlane scaled{h.p > 0.0 ? 1.0 : -1.0, h.q * scale, h.r * scale};
-      if (std::isfinite(scaled.q) && std::isfinite(scaled.r)) {
-        (h.p > 0.0 ? upper : lower).push_back(scaled);
-        continue;
+// The polygon { (u, z) : lo <= alpha u + beta z <= hi for every row } of one stage, kept as
+// the bounds it puts on u, each scaled by 1/|alpha| to a unit u coefficient (scaling by a
+// positive number keeps the half-plane and costs one rounding per coefficient, so relative
+// accuracy is that of the unscaled rows), and the bounds on z alone. project() eliminates u by
+// Fourier-Motzkin: every pair of a lower and an upper bound on u gives one inequality in z, in
+// two additions, and the running bounds are compared by multiplication, so the 64 pairs of a
+// six-joint stage cost a division only where they tighten.
+class Polygon {
+ public:
+  void clear() {
+    lower_.clear();
+    upper_.clear();
+    z_lo_ = -kInf;
+    z_hi_ = kInf;
+    empty_ = false;
+  }
+  void reserve(std::size_t rows) {
+    lower_.reserve(rows);
+    upper_.reserve(rows);
+  }
+
+  // lo <= alpha u + beta z <= hi; either side may be infinite.
+  void add(double alpha, double beta, double lo, double hi) {
+    if (alpha != 0.0) {
+      const double scale = 1.0 / std::abs(alpha);
+      const double q = beta * scale, r_hi = hi * scale, r_lo = lo * scale;
+      const bool has_hi = hi < kInf, has_lo = lo > -kInf;
+      if (std::isfinite(q) && (!has_hi || std::isfinite(r_hi)) && (!has_lo || std::isfinite(r_lo))) {
+        // alpha > 0: u <= r_hi - q z and u >= r_lo - q z; alpha < 0 the other way round.
+        // Stored as u <= r - q z (upper) and -u <= r - q z (lower), with |q| for the parallel
+        // test.
+        const double aq = std::abs(q);
+        if (alpha > 0.0) {
+          if (has_hi) upper_.push_back({aq, q, r_hi});
+          if (has_lo) lower_.push_back({aq, -q, -r_lo});
+        } else {
+          if (has_hi) lower_.push_back({aq, q, r_hi});
+          if (has_lo) upper_.push_back({aq, -q, -r_lo});
+        }
+        return;
       }
-      h.p = 0.0;  // a u coefficient below 1e-308 of the others: a bound on z alone
+      // A u coefficient below 1e-308 of the others: a bound on z alone.
     }
-    if (h.q > 0.0) {
-      z_hi = std::min(z_hi, h.r / h.q);
-    } else if (h.q < 0.0) {
-      z_lo = std::max(z_lo, h.r / h.q);
-    } else if (h.r < 0.0) {
-      return false;  // 0 <= r < 0 for every (u, z)
+    add_z(beta, lo, hi);
+  }
+
+  // lo <= beta z <= hi.
+  void add_z(double beta, double lo, double hi) {
+    if (beta > 0.0) {
+      z_hi_ = std::min(z_hi_, hi / beta);
+      z_lo_ = std::max(z_lo_, lo / beta);
+    } else if (beta < 0.0) {
+      z_hi_ = std::min(z_hi_, lo / beta);
+      z_lo_ = std::max(z_lo_, hi / beta);
+    } else if (lo > 0.0 || hi < 0.0) {
+      empty_ = true;  // lo <= 0 <= hi fails for every (u, z)
     }
   }
-  // u >= -(r_j - q_j z) (lower, scaled) and u <= r_k - q_k z (upper, scaled) admit a u iff
-  //   (q_j + q_k) z <= r_j + r_k.
-  for (const HalfPlane& l : lower) {
-    for (const HalfPlane& g : upper) {
-      const double c = l.q + g.q;
-      const double d = l.r + g.r;
-      if (std::abs(c) <= 1e-14 * (std::abs(l.q) + std::abs(g.q))) {
-        // Parallel in (u, z): a u-interval of constant width, empty iff d < 0.
-        if (d < -1e-12 * (std::abs(l.r) + std::abs(g.r))) return false;
-        continue;
-      }
-      if (c > 0.0) {
-        if (d < z_hi * c) z_hi = d / c;
-      } else if (d < z_lo * c) {
-        z_lo = d / c;
+
+  // The projection onto z, [z_lo, z_hi]. False if the polygon is empty beyond rounding.
+  bool project(double& z_lo, double& z_hi) const {
+    z_lo = z_lo_;
+    z_hi = z_hi_;
+    if (empty_) return false;
+    // -u <= r_j - q_j z (lower) and u <= r_k - q_k z (upper) admit a u iff
+    //   (q_j + q_k) z <= r_j + r_k.
+    for (const Bound& l : lower_) {
+      for (const Bound& g : upper_) {
+        const double c = l.q + g.q;
+        const double d = l.r + g.r;
+        const double tol = 1e-14 * (l.abs_q + g.abs_q);
+        if (c > tol) {
+          if (d < z_hi * c) z_hi = d / c;
+        } else if (c < -tol) {
+          if (d < z_lo * c) z_lo = d / c;
+        } else if (d < -1e-12 * (std::abs(l.r) + std::abs(g.r))) {
+          return false;  // parallel in (u, z): a u-interval of constant width, empty iff d < 0
+        }
       }
     }
+    return !std::isnan(z_lo) && !std::isnan(z_hi);
   }
-  return !std::isnan(z_lo) && !std::isnan(z_hi);
-}
+
+ private:
+  struct Bound {
+    double abs_q, q, r;
+  };
+  std::vector<Bound> lower_, upper_;
+  double z_lo_ = -kInf, z_hi_ = kInf;
+  bool empty_ = false;
+};
 
 // The interval of u allowed by rows at a node whose x is fixed (the boundary nodes).
 bool u_interval(const std::vector<NodeRow>& rows, double x, double& lo, double& hi) {
@@ -192,17 +226,15 @@ NodeRow linearised(const NodeRow& r, double w) {
 // The maximum-velocity curve at one point: the largest x >= 0 at which some u meets every row
 // (linear: d sqrt(x) replaced by its tangent at sqrt(x̄) = w, or dropped with w = 0); 0 if
 // none does, +inf if nothing bounds x.
-double max_velocity(const NodeRow* rows, int m, double w, std::vector<HalfPlane>& planes,
-                    std::vector<HalfPlane>& lower, std::vector<HalfPlane>& upper) {
-  planes.clear();
+double max_velocity(const NodeRow* rows, int m, double w, Polygon& polygon) {
+  polygon.clear();
   for (int k = 0; k < m; ++k) {
     const NodeRow r = linearised(rows[k], w);
-    if (r.hi < kInf) planes.push_back({r.a, r.b, r.hi});
-    if (r.lo > -kInf) planes.push_back({-r.a, -r.b, -r.lo});
+    polygon.add(r.a, r.b, r.lo, r.hi);
   }
-  planes.push_back({0.0, -1.0, 0.0});  // x >= 0
+  polygon.add_z(1.0, 0.0, kInf);  // x >= 0
   double lo = 0.0, hi = 0.0;
-  if (!project(planes, lower, upper, lo, hi) || hi < std::max(lo, 0.0)) return 0.0;
+  if (!polygon.project(lo, hi) || hi < std::max(lo, 0.0)) return 0.0;
   return hi;
 }
 
@@ -422,15 +454,13 @@ void NodalGrid::rebuild(const std::vector<double>& s) {
       rows.insert(rows.end(), fresh.begin(), fresh.end());
     }
   }
-  std::vector<HalfPlane> planes, lower, upper;
-  planes.reserve(2 * static_cast<std::size_t>(m_) + 2);
-  lower.reserve(planes.capacity());
-  upper.reserve(planes.capacity());
+  Polygon polygon;
+  polygon.reserve(static_cast<std::size_t>(m_) + 2);
   std::vector<double> mvc_nodes(s.size()), mvc_mids(s.size() - 1);
   const bool cached = mvc_nodes_.size() == s_.size();
   for (std::size_t i = 0; i < s.size(); ++i) {
     mvc_nodes[i] = cached && old_index[i] >= 0 ? mvc_nodes_[old_index[i]]
-                                     : max_velocity(&rows[i * m_], m_, 0.0, planes, lower, upper);
+                                     : max_velocity(&rows[i * m_], m_, 0.0, polygon);
   }
   std::vector<NodeRow> mids;
   if (has_viscous_) {
@@ -449,7 +479,7 @@ void NodalGrid::rebuild(const std::vector<double>& s) {
       continue;
     }
     evaluate_node(0.5 * (s[i] + s[i + 1]), fresh.data());
-    mvc_mids[i] = max_velocity(fresh.data(), m_, 0.0, planes, lower, upper);
+    mvc_mids[i] = max_velocity(fresh.data(), m_, 0.0, polygon);
     if (has_viscous_) mids.insert(mids.end(), fresh.begin(), fresh.end());
   }
   s_ = s;
@@ -531,7 +561,7 @@ struct Passes {
   std::vector<double> k_lo, k_hi;    // K_i on z_i, i = 0..n-1
   std::vector<double> z_cap;         // per interval: the grid's cap and the MVC's (this pass)
   std::vector<double> z, u, x;
-  std::vector<HalfPlane> planes, lower, upper;
+  Polygon polygon;
   std::vector<NodeRow> boundary_rows;
   double u0_lo = 0.0, u0_hi = 0.0, un_lo = 0.0, un_hi = 0.0;
   int failed_stage = -1;  // node whose stage was empty
@@ -554,9 +584,7 @@ struct Passes {
     z.resize(n);
     u.resize(n + 1);
     x.resize(n + 1);
-    planes.reserve(2 * static_cast<std::size_t>(m) + 6);
-    lower.reserve(planes.capacity());
-    upper.reserve(planes.capacity());
+    polygon.reserve(static_cast<std::size_t>(m) + 3);
   }
 
   double h(int i) const { return g.s()[i + 1] - g.s()[i]; }
@@ -583,13 +611,13 @@ struct Passes {
       }
       return;
     }
-    double left = max_velocity(&g.row(0, 0), m, w_bar[0], planes, lower, upper);
+    double left = max_velocity(&g.row(0, 0), m, w_bar[0], polygon);
     for (int i = 0; i < n; ++i) {
-      const double right = max_velocity(&g.row(i + 1, 0), m, w_bar[i + 1], planes, lower, upper);
+      const double right = max_velocity(&g.row(i + 1, 0), m, w_bar[i + 1], polygon);
       const double w_mid = std::sqrt(0.5 * (x_bar[i] + x_bar[i + 1]));
       const NodeRow* mid = g.mid_rows(i);
       const double centre =
-          mid ? max_velocity(mid, m, w_mid, planes, lower, upper) : g.mvc_mid(i);
+          mid ? max_velocity(mid, m, w_mid, polygon) : g.mvc_mid(i);
       z_cap[i] = std::min(g.z_cap(i), control_point_cap(left, centre, right));
       left = right;
     }
@@ -633,7 +661,7 @@ struct Passes {
     }
     for (int j = top; j >= 1; --j) {
       const double hj = h(j - 1), big_h = h(j - 1) + h(j);
-      planes.clear();
+      polygon.clear();
       // Rows without a u term (velocity rows; torque and acceleration rows at a zero-inertia
       // node) bound x_j = z + h u alone: all their half-planes are parallel, so only the
       // tightest bound on x_j from each side enters the projection.
@@ -645,16 +673,12 @@ struct Passes {
           x_lo = std::max(x_lo, (r.b > 0.0 ? r.lo : r.hi) / r.b);
           continue;
         }
-        const double alpha = r.a + hj * r.b;
-        if (r.hi < kInf) planes.push_back({alpha, r.b, r.hi});
-        if (r.lo > -kInf) planes.push_back({-alpha, -r.b, -r.lo});
+        polygon.add(r.a + hj * r.b, r.b, r.lo, r.hi);
       }
-      planes.push_back({-hj, -1.0, -x_lo});
-      if (x_hi < kInf) planes.push_back({hj, 1.0, x_hi});
-      if (k_hi[j] < kInf) planes.push_back({big_h, 1.0, k_hi[j]});  // z_j <= max K_j
-      planes.push_back({-big_h, -1.0, -k_lo[j]});            // z_j >= min K_j
+      polygon.add(hj, 1.0, x_lo, x_hi);              // x_lo <= x_j <= x_hi
+      polygon.add(big_h, 1.0, k_lo[j], k_hi[j]);     // z_j in K_j
       double lo = 0.0, hi = 0.0;
-      bool ok = project(planes, lower, upper, lo, hi);
+      bool ok = polygon.project(lo, hi);
       lo = std::max(lo, 0.0);
       hi = std::min(hi, z_cap[j - 1]);
       if (ok && lo > hi) {

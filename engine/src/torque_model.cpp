@@ -9,9 +9,14 @@ namespace {
 // out = m v for the small dense matrices of a joint model. Eigen's dynamic-size product
 // dispatches to a general kernel whose set-up costs more than the 36 multiply-adds of six
 // joints (measured: a third of the dense check's instructions on R2, docs/method.md §6.1).
-void small_product(const Eigen::MatrixXd& m, const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
+                   Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
   out.resize(n);
+  if (diagonal) {  // the common case of independent joints: n products
+    for (Eigen::Index i = 0; i < n; ++i) out[i] = m(i, i) * v[i];
+    return;
+  }
   const double* a = m.data();
   double* o = out.data();
   for (Eigen::Index i = 0; i < n; ++i) o[i] = a[i] * v[0];
@@ -23,8 +28,13 @@ void small_product(const Eigen::MatrixXd& m, const Eigen::VectorXd& v, Eigen::Ve
 }
 
 // out += m v, as above.
-void add_small_product(const Eigen::MatrixXd& m, const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
+                       Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
+  if (diagonal) {
+    for (Eigen::Index i = 0; i < n; ++i) out[i] += m(i, i) * v[i];
+    return;
+  }
   const double* a = m.data();
   double* o = out.data();
   for (Eigen::Index j = 0; j < m.cols(); ++j) {
@@ -58,6 +68,11 @@ ConstantModel::ConstantModel(Eigen::MatrixXd inertia, Eigen::MatrixXd viscous)
     throw std::invalid_argument("inertia: must be positive definite");
   }
   has_viscous_ = (viscous_.array() != 0.0).any();
+  const auto is_diagonal = [](const Eigen::MatrixXd& m) {
+    return (m - Eigen::MatrixXd(m.diagonal().asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
+  };
+  inertia_diagonal_ = is_diagonal(inertia_);
+  viscous_diagonal_ = is_diagonal(viscous_);
 }
 
 Eigen::VectorXd ConstantModel::inverse_dynamics(const Eigen::VectorXd& q,
@@ -73,8 +88,8 @@ void ConstantModel::inverse_dynamics_into(const Eigen::VectorXd& /*q*/, const Ei
   if (qd.size() != inertia_.rows() || qdd.size() != inertia_.rows()) {
     throw std::invalid_argument("inverse_dynamics: qd and qdd must have one entry per joint");
   }
-  small_product(inertia_, qdd, tau);
-  if (has_viscous_) add_small_product(viscous_, qd, tau);
+  small_product(inertia_, inertia_diagonal_, qdd, tau);
+  if (has_viscous_) add_small_product(viscous_, viscous_diagonal_, qd, tau);
 }
 
 void ConstantModel::path_coefficients(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& fp,
@@ -83,11 +98,11 @@ void ConstantModel::path_coefficients(const Eigen::VectorXd& /*q*/, const Eigen:
   if (fp.size() != inertia_.rows() || fpp.size() != inertia_.rows()) {
     throw std::invalid_argument("path_coefficients: fp and fpp must have one entry per joint");
   }
-  small_product(inertia_, fp, out.a);
-  small_product(inertia_, fpp, out.b);
+  small_product(inertia_, inertia_diagonal_, fp, out.a);
+  small_product(inertia_, inertia_diagonal_, fpp, out.b);
   out.c.setZero(fp.size());
   if (has_viscous_) {
-    small_product(viscous_, fp, out.d);
+    small_product(viscous_, viscous_diagonal_, fp, out.d);
   } else {
     out.d.setZero(fp.size());
   }

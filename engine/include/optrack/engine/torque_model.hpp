@@ -50,6 +50,7 @@ class ConstantModel final : public TorqueModel {
   Eigen::MatrixXd inertia_;
   Eigen::MatrixXd viscous_;
   bool has_viscous_ = false;  // any non-zero entry in viscous_
+  bool inertia_diagonal_ = false, viscous_diagonal_ = false;  // no off-diagonal entry
 };
 
 }  // namespace optrack::engine

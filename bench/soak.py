@@ -157,7 +157,7 @@ def battery(c, rng, stats):
     for j in ok[:6]:
         c.call("GET", f"/v1/optimisations/{j['id']}/profile", raw=True)
         c.call("GET", f"/v1/optimisations/{j['id']}/trajectory?dt=0.004", raw=True)
-        c.call("GET", f"/v1/optimisations/{j['id']}/trajectory?dt=0.001&format=csv", raw=True)
+        c.call("GET", f"/v1/optimisations/{j['id']}/trajectory.csv?dt=0.001", raw=True)
     # Lists and pages.
     st, page = c.call("GET", "/v1/jobs?page_size=5")
     for _ in range(3):

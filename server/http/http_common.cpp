@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <string_view>
 #include <cstdlib>
 #include <set>
@@ -124,16 +125,62 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
   }
 }
 
-bool wants_csv(const httplib::Request& req) {
-  if (req.has_param("format")) {
-    const std::string f = req.get_param_value("format");
-    if (f != "csv" && f != "json") {
-      throw api::ApiError(api::ProblemDetails{400, "invalid_format", "Invalid format",
-                                              "format is json or csv", {{"/format", "must be json or csv"}}});
+namespace {
+
+std::string media_of(const std::string& route) {
+  if (route.ends_with(".csv")) return "text/csv";
+  if (route.ends_with("/events")) return "text/event-stream";
+  if (route == "/metrics") return "text/plain";
+  if (route.ends_with(".yaml")) return "application/yaml";
+  return "application/json";
+}
+
+// True if one entry of the Accept list (RFC 9110 §12.5.1) takes `media`: the type itself,
+// "major/*" or "*/*", with no q=0.
+bool accepts(const std::string& accept, const std::string& media) {
+  std::size_t at = 0;
+  while (at <= accept.size()) {
+    std::size_t end = accept.find(',', at);
+    if (end == std::string::npos) end = accept.size();
+    std::string entry = accept.substr(at, end - at);
+    at = end + 1;
+    const std::size_t semi = entry.find(';');
+    std::string params = semi == std::string::npos ? "" : entry.substr(semi + 1);
+    entry = entry.substr(0, semi);
+    entry.erase(0, entry.find_first_not_of(" \t"));
+    entry.erase(entry.find_last_not_of(" \t") + 1);
+    std::transform(entry.begin(), entry.end(), entry.begin(), [](unsigned char c) { return std::tolower(c); });
+    params.erase(std::remove_if(params.begin(), params.end(), [](char c) { return c == ' ' || c == '\t'; }),
+                 params.end());
+    if (params.find("q=0") != std::string::npos && params.find_first_of("123456789", params.find("q=0")) ==
+                                                       std::string::npos) {
+      continue;  // q=0, q=0.0, q=0.000: "not acceptable"
     }
-    return f == "csv";
+    const std::string major = media.substr(0, media.find('/'));
+    if (entry == "*/*" || entry == media || entry == major + "/*") return true;
   }
-  return req.get_header_value("Accept").find("text/csv") != std::string::npos;
+  return false;
+}
+
+}  // namespace
+
+void negotiate(const httplib::Request& req, const std::string& route) {
+  const std::string media = media_of(route);
+  const bool csv = media == "text/csv";
+  // The four JSON-or-CSV resources: the JSON at the route, the CSV at the route + ".csv".
+  const bool paired = csv || route.ends_with("/samples") || route.ends_with("/profile") ||
+                      route.ends_with("/trajectory") || route.ends_with("/log");
+  const std::string mine = csv ? "csv" : "json";
+  const std::string other = csv ? route.substr(0, route.size() - 4) : route + ".csv";
+  const std::string elsewhere = paired ? "; " + std::string(csv ? "JSON" : "CSV") + " is at " + other : "";
+  if (req.has_param("format") && (req.get_param_value("format") != mine || !(csv || media == "application/json"))) {
+    throw api::ApiError(api::ProblemDetails{400, "invalid_format", "Invalid format",
+                                            "this route serves " + media + " only" + elsewhere,
+                                            {{"/format", "must be " + mine + " or absent"}}});
+  }
+  if (!req.has_header("Accept") || accepts(req.get_header_value("Accept"), media)) return;
+  throw api::ApiError(api::ProblemDetails{406, "not_acceptable", "Not acceptable",
+                                          "this route serves " + media + " only" + elsewhere, {}});
 }
 
 int page_size(const httplib::Request& req) {

@@ -75,8 +75,12 @@ void serve_event_stream(Context ctx, httplib::Response& res, StreamStep step);
 
 /// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415.
 nlohmann::json parse_json_body(const httplib::Request& req);
-/// True if the client asked for CSV (?format=csv or Accept: text/csv).
-bool wants_csv(const httplib::Request& req);
+/// Content negotiation, before a route's handler runs: every route serves one media type,
+/// named by its template (".csv" → text/csv, "/events" → text/event-stream, "/metrics" →
+/// text/plain, ".yaml" → application/yaml, else application/json). A `format` query parameter
+/// other than that type's short name is 400 invalid_format; an Accept header that takes none
+/// of it is 406 not_acceptable (both naming the sibling route that serves the other form).
+void negotiate(const httplib::Request& req, const std::string& route);
 /// page_size (default 50, max 500; invalid → 400).
 int page_size(const httplib::Request& req);
 

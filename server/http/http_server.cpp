@@ -232,6 +232,8 @@ struct HttpServer::Impl : internal::Router {
             } else if (reader && announces_body(r)) {
               s.set_header("Connection", "close");  // left unread
             }
+            // (an e-stop is never refused for its form: no negotiation either)
+            if (body == internal::BodyUse::kRead) internal::negotiate(r, *route);
             handler(r, s);
           },
           req, res);

@@ -51,8 +51,9 @@ nlohmann::json job_to_json(const storage::JobRecord& j) {
   const std::string resource = kind_collection(j.kind) + "/" + j.id;
   out["links"] = {{"self", "/v1/jobs/" + j.id},
                   {"resource", resource},
-                  {"events", "/v1/jobs/" + j.id + "/events"},
-                  {"cancel", "/v1/jobs/" + j.id + ":cancel"}};
+                  {"events", "/v1/jobs/" + j.id + "/events"}};
+  // Only a job that can still be canceled advertises it (a finished one answers 409).
+  if (!j.terminal()) out["links"]["cancel"] = "/v1/jobs/" + j.id + ":cancel";
   if (j.state == storage::JobState::kSucceeded) out["links"]["result"] = resource;
   return out;
 }
@@ -157,7 +158,7 @@ void serve_job_events(Context ctx, const httplib::Request& req, httplib::Respons
     auto rec = storage::JobRepository(ctx.services.db).get(id);
     if (!rec) {
       done = true;
-      return out.send("gone", "{}");
+      return out.send("end", nlohmann::json{{"state", "gone"}}.dump());  // as the tracking stream
     }
     nlohmann::json data = job_to_json(*rec);
     if (extra) extra(*rec, data);

@@ -50,37 +50,39 @@ void add_optimisation_routes(Router& router, Context ctx) {
                write_json(res, 200, body);
              });
 
-  router.add("GET", "/v1/optimisations/{id}/profile",
-             [ctx](const httplib::Request& req, httplib::Response& res) {
-               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
-               const auto sol = svc.solution(req.matches[1]);
-               if (wants_csv(req)) {
-                 res.set_content(api::profile_csv(sol), "text/csv");
-               } else {
-                 write_json(res, 200, api::profile_json(sol));
-               }
-             });
+  // The profile and the trajectory as JSON, and as CSV at the same route + ".csv".
+  for (const bool csv : {false, true}) {
+    router.add("GET", csv ? "/v1/optimisations/{id}/profile.csv" : "/v1/optimisations/{id}/profile",
+               [ctx, csv](const httplib::Request& req, httplib::Response& res) {
+                 jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+                 const auto sol = svc.solution(req.matches[1]);
+                 if (csv) {
+                   res.set_content(api::profile_csv(sol), "text/csv");
+                 } else {
+                   write_json(res, 200, api::profile_json(sol));
+                 }
+               });
 
-  router.add("GET", "/v1/optimisations/{id}/trajectory",
-             [ctx](const httplib::Request& req, httplib::Response& res) {
-               jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
-               const bool csv = wants_csv(req);
-               auto sampled = svc.trajectory(req.matches[1], parse_dt(req));
-               // Streamed in pieces of 1000 samples (up to 100 000 samples, ~20 MB as text):
-               // the body never sits in memory as one string.
-               auto stream = std::make_shared<api::TrajectoryStream>(
-                   std::move(sampled.trajectory), sampled.dt,
-                   csv ? api::TrajectoryStream::Format::kCsv : api::TrajectoryStream::Format::kJson);
-               res.set_chunked_content_provider(csv ? "text/csv" : "application/json",
-                                                [stream](size_t, httplib::DataSink& sink) {
-                                                  const std::string piece = stream->next();
-                                                  if (piece.empty()) {
-                                                    sink.done();
-                                                    return true;
-                                                  }
-                                                  return sink.write(piece.data(), piece.size());
-                                                });
-             });
+    router.add("GET", csv ? "/v1/optimisations/{id}/trajectory.csv" : "/v1/optimisations/{id}/trajectory",
+               [ctx, csv](const httplib::Request& req, httplib::Response& res) {
+                 jobs::OptimisationService svc(ctx.services.db, ctx.services.queue);
+                 auto sampled = svc.trajectory(req.matches[1], parse_dt(req));
+                 // Streamed in pieces of 1000 samples (up to 100 000 samples, ~20 MB as text):
+                 // the body never sits in memory as one string.
+                 auto stream = std::make_shared<api::TrajectoryStream>(
+                     std::move(sampled.trajectory), sampled.dt,
+                     csv ? api::TrajectoryStream::Format::kCsv : api::TrajectoryStream::Format::kJson);
+                 res.set_chunked_content_provider(csv ? "text/csv" : "application/json",
+                                                  [stream](size_t, httplib::DataSink& sink) {
+                                                    const std::string piece = stream->next();
+                                                    if (piece.empty()) {
+                                                      sink.done();
+                                                      return true;
+                                                    }
+                                                    return sink.write(piece.data(), piece.size());
+                                                  });
+               });
+  }
 }
 
 }  // namespace optrack::server::http::internal

@@ -66,17 +66,20 @@ void add_path_routes(Router& router, Context ctx) {
     write_json(res, 200, body);
   });
 
-  router.add("GET", "/v1/paths/{id}/samples", [ctx](const httplib::Request& req, httplib::Response& res) {
-    const auto rec = jobs::get_path(ctx.services.db, req.matches[1]);
-    const bool csv = wants_csv(req);  // 400 for a bad format before a 304
-    if (not_modified(req, res, rec.etag)) return;
-    const auto samples = jobs::path_samples(ctx.services.db, rec.id);
-    if (csv) {
-      res.set_content(api::path_to_csv(samples), "text/csv");
-    } else {
-      write_json(res, 200, api::path_to_json(samples));
-    }
-  });
+  // The samples as JSON at /samples, as CSV at /samples.csv (one media type per route).
+  for (const bool csv : {false, true}) {
+    router.add("GET", csv ? "/v1/paths/{id}/samples.csv" : "/v1/paths/{id}/samples",
+               [ctx, csv](const httplib::Request& req, httplib::Response& res) {
+                 const auto rec = jobs::get_path(ctx.services.db, req.matches[1]);
+                 if (not_modified(req, res, rec.etag)) return;
+                 const auto samples = jobs::path_samples(ctx.services.db, rec.id);
+                 if (csv) {
+                   res.set_content(api::path_to_csv(samples), "text/csv");
+                 } else {
+                   write_json(res, 200, api::path_to_json(samples));
+                 }
+               });
+  }
 
   router.add("DELETE", "/v1/paths/{id}", [ctx](const httplib::Request& req, httplib::Response& res) {
     jobs::delete_path(ctx.services.db, req.matches[1],

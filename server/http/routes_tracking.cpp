@@ -38,15 +38,18 @@ void add_tracking_routes(Router& router, Context ctx) {
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });
-  router.add("GET", "/v1/tracking-sessions/{id}/log",
-             [ctx](const httplib::Request& req, httplib::Response& res) {
-               const auto result = jobs::tracking_result(ctx.services.db, req.matches[1]);
-               if (wants_csv(req)) {
-                 res.set_content(result.at("log_csv").get<std::string>(), "text/csv");
-               } else {
-                 write_json(res, 200, result.at("log"));
-               }
-             });
+  // The per-period log as JSON at /log, as CSV at /log.csv.
+  for (const bool csv : {false, true}) {
+    router.add("GET", csv ? "/v1/tracking-sessions/{id}/log.csv" : "/v1/tracking-sessions/{id}/log",
+               [ctx, csv](const httplib::Request& req, httplib::Response& res) {
+                 const auto result = jobs::tracking_result(ctx.services.db, req.matches[1]);
+                 if (csv) {
+                   res.set_content(result.at("log_csv").get<std::string>(), "text/csv");
+                 } else {
+                   write_json(res, 200, result.at("log"));
+                 }
+               });
+  }
   router.add("POST", "/v1/tracking-sessions/{id}:stop",
              [ctx](const httplib::Request& req, httplib::Response& res) {
                (void)parse_json_body(req);

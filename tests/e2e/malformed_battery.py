@@ -337,7 +337,7 @@ def cases(ids):
             ("DELETE", f"/v1/paths/{U}", "path_not_found"),
             ("GET", f"/v1/optimisations/{U}", "optimisation_not_found"),
             ("GET", f"/v1/optimisations/{U}/profile", "optimisation_not_found"),
-            ("GET", f"/v1/optimisations/{U}/trajectory?format=csv", "optimisation_not_found"),
+            ("GET", f"/v1/optimisations/{U}/trajectory.csv", "optimisation_not_found"),
             ("GET", f"/v1/jobs/{U}", "job_not_found"),
             ("GET", f"/v1/jobs/{U}?wait=2", "job_not_found"),
             ("POST", f"/v1/jobs/{U}:cancel", "job_not_found"),
@@ -379,13 +379,33 @@ def cases(ids):
     for v in ["0", "-0", "-1", "nan", "NaN", "abc", "1e300", "inf", "", "%FF", "0.004x", "0.004%00x"]:
         add(C(f"trajectory dt={v!r}", "GET", f"/v1/optimisations/{J1}/trajectory?dt={v}", 400, "invalid_dt"))
     add(C("trajectory dt=1e-300", "GET", f"/v1/optimisations/{J1}/trajectory?dt=1e-300", 422, "too_many_samples"))
-    add(C("trajectory dt=1e-9 (csv)", "GET", f"/v1/optimisations/{J1}/trajectory?format=csv&dt=1e-9", 422,
+    add(C("trajectory dt=1e-9 (csv)", "GET", f"/v1/optimisations/{J1}/trajectory.csv?dt=1e-9", 422,
           "too_many_samples"))
     for target in [f"/v1/optimisations/{J1}/profile", f"/v1/optimisations/{J1}/trajectory",
                    f"/v1/paths/{P}/samples", f"/v1/tracking-sessions/{T}/log"]:
         add(C(f"format=xml on {target.split('/')[2]}/{target.split('/')[-1]}", "GET", target + "?format=xml",
               400, "invalid_format"))
     add(C("format invalid UTF-8", "GET", f"/v1/paths/{P}/samples?format=%FF", 400, "invalid_format"))
+    # One media type per route: the CSV is a route of its own, so a JSON route refuses the
+    # other form (format=csv: 400, Accept: text/csv: 406) and so does a CSV route the JSON.
+    for target in [f"/v1/jobs/{J1}", "/v1/paths", "/v1/jobs", f"/v1/optimisations/{J1}", "/v1/robot"]:
+        add(C(f"format=xml on {target}", "GET", target + "?format=xml", 400, "invalid_format"))
+    for target in [f"/v1/optimisations/{J1}/trajectory", f"/v1/paths/{P}/samples"]:
+        add(C(f"format=csv on the JSON {target.split('/')[-1]}", "GET", target + "?format=csv", 400,
+              "invalid_format"))
+        add(C(f"Accept: text/csv on the JSON {target.split('/')[-1]}", "GET", target, 406, "not_acceptable",
+              headers=[("Accept", "text/csv")]))
+        add(C(f"format=json on the CSV {target.split('/')[-1]}", "GET", target + ".csv?format=json", 400,
+              "invalid_format"))
+        add(C(f"Accept: application/json on the CSV {target.split('/')[-1]}", "GET", target + ".csv", 406,
+              "not_acceptable", headers=[("Accept", "application/json")]))
+    for target in [f"/v1/jobs/{J1}", "/v1/paths", "/v1/robot/state", "/readyz", f"/v1/jobs/{J1}/events"]:
+        add(C(f"Accept: application/xml on {target}", "GET", target, 406, "not_acceptable",
+              headers=[("Accept", "application/xml")]))
+    add(C("Accept: application/json;q=0 on a JSON route", "GET", "/v1/paths", 406, "not_acceptable",
+          headers=[("Accept", "application/json;q=0, text/html")]))
+    add(C("Accept: application/xml on a POST", "POST", "/v1/optimisations", 406, "not_acceptable",
+          body=b'{"path_id": "x"}', headers=J + [("Accept", "application/xml")]))
     add(C("include=bogus", "GET", f"/v1/paths/{P}?include=bogus", 400, "invalid_include"))
     add(C("include invalid UTF-8", "GET", f"/v1/paths/{P}?include=\xff", 400, "invalid_include"))
     add(C("result of a running-state check: profile of a tracking job", "GET",

@@ -73,7 +73,7 @@ with tempfile.TemporaryDirectory() as tmp:
             assert json.loads(out)["traverse_time_s"] == served, (out, served)
             # The whole trajectory download: 4 ms samples from 0 to exactly T.
             job_id = re.search(r"202 /v1/jobs/([0-9a-f-]{36})", run.stdout).group(1)
-            with urllib.request.urlopen(f"{base}/v1/optimisations/{job_id}/trajectory?format=csv&dt=0.004") as r:
+            with urllib.request.urlopen(f"{base}/v1/optimisations/{job_id}/trajectory.csv?dt=0.004") as r:
                 rows = r.read().decode().splitlines()[1:]
             t_last = float(rows[-1].split(",")[0])
             assert abs(t_last - served) < 1e-12, (t_last, served)

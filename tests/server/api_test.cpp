@@ -66,12 +66,26 @@ TEST_F(Api, PathLifecycleJsonAndCsv) {
   auto with = c.Get("/v1/paths/" + id + "?include=samples");
   ASSERT_EQ(with->status, 200);
   EXPECT_EQ(body(with)["samples"]["q"].size(), 60u);
-  auto csv = c.Get("/v1/paths/" + id + "/samples?format=csv");
+  auto csv = c.Get("/v1/paths/" + id + "/samples.csv");
   ASSERT_EQ(csv->status, 200);
   EXPECT_EQ(csv->get_header_value("Content-Type"), "text/csv");
   EXPECT_EQ(csv->body.substr(0, 6), "q1,q2\n");
-  auto accept_csv = c.Get("/v1/paths/" + id + "/samples", {{"Accept", "text/csv"}});
+  // One media type per route: Accept (with wildcards, q-values) takes it or gets 406.
+  auto accept_csv = c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "text/csv"}});
   EXPECT_EQ(accept_csv->body, csv->body);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "text/*;q=0.5, application/json"}})->status, 200);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples", {{"Accept", "application/*"}})->status, 200);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples", {{"Accept", "text/html, */*;q=0.1"}})->status, 200);
+  auto json_as_csv = c.Get("/v1/paths/" + id + "/samples", {{"Accept", "text/csv"}});
+  EXPECT_EQ(json_as_csv->status, 406);
+  EXPECT_EQ(json_as_csv->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(body(json_as_csv)["code"], "not_acceptable");
+  EXPECT_NE(body(json_as_csv)["detail"].get<std::string>().find("/samples.csv"), std::string::npos);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "application/json"}})->status, 406);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "text/csv;q=0"}})->status, 406);
+  auto csv_304 = c.Get("/v1/paths/" + id + "/samples.csv", {{"If-None-Match", etag}});
+  EXPECT_EQ(csv_304->status, 304);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"If-None-Match", "*"}})->status, 304);
 
   // CSV upload round trip.
   auto up = c.Post("/v1/paths", "t,q1,q2\n0,0,0\n0.1,0.1,0.2\n0.2,0.3,0.3\n0.3,0.4,0.5\n", "text/csv");
@@ -138,9 +152,16 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   EXPECT_EQ(job["kind"], "optimisation");
   EXPECT_EQ(job["links"]["resource"], "/v1/optimisations/" + id);
 
+  EXPECT_EQ(job["links"]["cancel"], "/v1/jobs/" + id + ":cancel");
   const auto done = wait_job(c, id);
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
   EXPECT_EQ(done["progress"]["fraction"], 1.0);
+  // A finished job no longer advertises a cancel (it would be 409); its result it does.
+  EXPECT_FALSE(done["links"].contains("cancel")) << done.dump();
+  EXPECT_EQ(done["links"]["result"], "/v1/optimisations/" + id);
+  // The summary is this kind's own (the Job schema's oneOf on `kind`).
+  EXPECT_EQ(done["summary"]["status"], "optimal");
+  EXPECT_EQ(done["summary"]["method"].is_string(), true);
   EXPECT_GT(done["summary"]["traverse_time_s"].get<double>(), 0.0);
 
   auto opt = c.Get("/v1/optimisations/" + id);
@@ -174,7 +195,7 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   EXPECT_EQ(tb["dt"], 0.01);
   EXPECT_NEAR(tb["t"].back().get<double>(), T, 1e-9);
   EXPECT_EQ(tb["q"][0].size(), 2u);
-  auto trc = c.Get("/v1/optimisations/" + id + "/trajectory?format=csv");
+  auto trc = c.Get("/v1/optimisations/" + id + "/trajectory.csv");
   ASSERT_EQ(trc->status, 200);
   EXPECT_EQ(trc->body.rfind("t,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2\n", 0), 0u);
   EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/trajectory?dt=-1")->status, 400);
@@ -299,6 +320,11 @@ TEST_F(Api, IdempotencyKey) {
 TEST_F(Api, JobsListFiltersAndErrors) {
   auto c = client();
   EXPECT_EQ(c.Get("/v1/jobs?state=bogus")->status, 400);
+  // An unknown kind is as wrong as an unknown state (it was 200 with an empty list).
+  auto kind = c.Get("/v1/jobs?kind=nonsense");
+  EXPECT_EQ(kind->status, 400);
+  EXPECT_EQ(body(kind)["code"], "invalid_filter");
+  EXPECT_EQ(body(kind)["errors"][0]["pointer"], "/kind");
   EXPECT_EQ(c.Get("/v1/jobs/00000000-0000-4000-8000-000000000000")->status, 404);
   EXPECT_EQ(c.Get("/v1/jobs/abc?wait=-3")->status, 400);
   auto r = c.Get("/v1/jobs?kind=optimisation&page_size=1");

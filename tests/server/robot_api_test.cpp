@@ -150,7 +150,7 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   EXPECT_TRUE(f["reached_end"].get<bool>());
   EXPECT_EQ(f["torque_violations"], 0);
   EXPECT_GT(f["traverse_time_s"].get<double>(), 0.0);
-  auto log = c.Get("/v1/tracking-sessions/" + tid + "/log?format=csv");
+  auto log = c.Get("/v1/tracking-sessions/" + tid + "/log.csv");
   ASSERT_EQ(log->status, 200);
   EXPECT_EQ(log->body.rfind("t,sigma,sigma_dot,sigma_ddot", 0), 0u);
   EXPECT_EQ(c.Post("/v1/tracking-sessions/" + tid + ":stop", "{}", "application/json")->status, 409);

@@ -191,7 +191,7 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
   const double latency = session["figures"]["estop"]["latency_ms"].get<double>();
   EXPECT_TRUE(latency >= 0.0 && latency < 10000.0) << latency;  // figures: bench/estop_latency.py
-  auto log = c.Get("/v1/tracking-sessions/" + t + "/log?format=csv");
+  auto log = c.Get("/v1/tracking-sessions/" + t + "/log.csv");
   ASSERT_EQ(log->status, 200) << log->body;
   EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);
   reset(c);
@@ -219,7 +219,7 @@ TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
   EXPECT_NE(done["error"]["detail"].get<std::string>().find("aborted"), std::string::npos);
   const auto session = get(c, "/v1/tracking-sessions/" + done["id"].get<std::string>());
   EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
-  auto log = c.Get("/v1/tracking-sessions/" + done["id"].get<std::string>() + "/log?format=csv");
+  auto log = c.Get("/v1/tracking-sessions/" + done["id"].get<std::string>() + "/log.csv");
   ASSERT_EQ(log->status, 200) << log->body;
   // The log ends at the watchdog's deadline, within a control period.
   std::string last = log->body.substr(0, log->body.find_last_of('\n'));

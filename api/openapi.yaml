@@ -213,8 +213,9 @@ components:
     Conflict:
       description: >-
         Conflicts with the resource's state: the job already finished (`job_terminal`), the path
-        in use by a job (`path_in_use`), the robot in e-stop or busy (`estop_latched`,
-        `estop_not_latched`, `robot_busy`), the optimisation not succeeded (`optimisation_not_ready`),
+        in use by a queued or running job (`path_in_use`), the e-stop latched or not
+        (`estop_latched`, `estop_not_latched`), the optimisation to track not succeeded
+        (`optimisation_not_succeeded`),
         an Idempotency-Key in flight (`idempotency_key_in_flight`).
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
@@ -670,6 +671,18 @@ components:
           type: array
           description: "`validation_failed` and some 400s: the fields at fault."
           items: {$ref: "#/components/schemas/FieldError"}
+    JointSamples:
+      type: array
+      minItems: 4
+      maxItems: 200000
+      description: "Joint positions [rad], one row per sample; every row as long as the first (1 to 12 joints), |q| <= 10000."
+      items:
+        type: array
+        minItems: 1
+        maxItems: 12
+        items: {type: number, minimum: -10000, maximum: 10000}
+    PathCoordinates: {type: array, maxItems: 200000, items: {type: number}, description: "Strictly increasing path coordinate, one per sample."}
+    TimeStamps: {type: array, maxItems: 200000, items: {type: number}, description: "Strictly increasing time stamps [s], one per sample."}
     PathSamples:
       type: object
       description: >-
@@ -679,18 +692,9 @@ components:
       properties:
         name: {type: string, description: 'Default "unnamed".'}
         source: {type: string, description: 'Where it came from (default "upload"; "identification:ID" for an identified path).'}
-        q:
-          type: array
-          minItems: 4
-          maxItems: 200000
-          description: "Joint positions [rad], one row per sample; every row as long as the first (1 to 12 joints), |q| <= 10000."
-          items:
-            type: array
-            minItems: 1
-            maxItems: 12
-            items: {type: number, minimum: -10000, maximum: 10000}
-        s: {type: array, maxItems: 200000, items: {type: number}, description: Strictly increasing path coordinate.}
-        t: {type: array, maxItems: 200000, items: {type: number}, description: "Strictly increasing time stamps [s]."}
+        q: {$ref: "#/components/schemas/JointSamples"}
+        s: {$ref: "#/components/schemas/PathCoordinates"}
+        t: {$ref: "#/components/schemas/TimeStamps"}
     PathLinks:
       type: object
       description: Where the path's parts are.
@@ -883,9 +887,9 @@ components:
         - type: object
           required: [q]
           properties:
-            q: {$ref: "#/components/schemas/PathSamples/properties/q"}
-            s: {$ref: "#/components/schemas/PathSamples/properties/s"}
-            t: {$ref: "#/components/schemas/PathSamples/properties/t"}
+            q: {$ref: "#/components/schemas/JointSamples"}
+            s: {$ref: "#/components/schemas/PathCoordinates"}
+            t: {$ref: "#/components/schemas/TimeStamps"}
     OptimisationRequest:
       description: Either `path_id` or inline `q`, never both.
       oneOf:

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages optrack builds and tests with. A fast no-op when they are
 # all present (dpkg-query only); otherwise one apt-get update + install. Test tools use
-# Debian's python3 with python3-yaml and python3-jsonschema only; the quick start uses jq.
+# Debian's python3 with python3-yaml and python3-jsonschema only; the quick start uses jq;
+# the contract tests use node and npm (tests/contract).
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
@@ -13,6 +14,12 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
 done
+# The contract tests' npm tools (tests/contract/setup.sh) run on Node 18 or newer: Debian 12's
+# nodejs and npm, unless a node of 18+ with its npm is there already (kept as it is).
+node_major=$(node -p 'process.versions.node.split(".")[0]' 2>/dev/null || echo 0)
+if [ "$node_major" -lt 18 ] || ! command -v npm >/dev/null; then
+  missing+=(nodejs npm)
+fi
 if [ ${#missing[@]} -eq 0 ]; then
   exit 0
 fi

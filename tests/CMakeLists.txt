@@ -115,3 +115,47 @@ optrack_add_server_test(server_robot_safety_test SOURCES server/robot_safety_tes
 # --- server log (issue P6): the logger on its own, and optrackd's log over real HTTP ---
 optrack_add_test(server_log_test SOURCES server/log_test.cpp LIBS optrack_log nlohmann_json::nlohmann_json)
 optrack_add_server_test(server_logging_test SOURCES server/logging_test.cpp)
+
+# --- the contract (issue P10): api/openapi.yaml against the running server and its clients ---
+set(CONTRACT ${CMAKE_CURRENT_SOURCE_DIR}/contract)
+# The server's route table (optrack_http_route_info in /metrics) is the document's operations.
+add_test(NAME contract_route_table
+  COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/route_table.py $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+# The API and end-to-end tests once more, every optrackd they start behind the validating proxy
+# (tests/contract/validating_optrackd.py): each exchange checked against the document, any
+# mismatch fails the test (tests/contract/run_validated.py).
+foreach(t server_api_test server_robot_api_test server_robot_safety_test)
+  add_test(NAME contract_exchanges_${t}
+    COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
+            ${CMAKE_CURRENT_BINARY_DIR}/contract/${t} -- $<TARGET_FILE:${t}>)
+  set_tests_properties(contract_exchanges_${t} PROPERTIES TIMEOUT 600)
+endforeach()
+foreach(block quickstart pipeline)
+  add_test(NAME contract_exchanges_readme_${block}
+    COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
+            ${CMAKE_CURRENT_BINARY_DIR}/contract/readme_${block} --
+            ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/readme_blocks.py {optrackd}
+            $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
+  set_tests_properties(contract_exchanges_readme_${block} PROPERTIES TIMEOUT 300)
+endforeach()
+add_test(NAME contract_exchanges_check_responses
+  COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
+          ${CMAKE_CURRENT_BINARY_DIR}/contract/check_responses --
+          ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py {optrackd}
+          ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+# Node tools from npm, pinned by tests/contract/package-lock.json and installed by the
+# contract_node fixture (tests/contract/setup.sh: npm ci) before the tests that use them.
+find_program(NODE_EXECUTABLE node REQUIRED)
+find_program(BASH_EXECUTABLE bash REQUIRED)
+add_test(NAME contract_node_setup COMMAND ${BASH_EXECUTABLE} ${CONTRACT}/setup.sh)
+set_tests_properties(contract_node_setup PROPERTIES FIXTURES_SETUP contract_node TIMEOUT 600)
+add_test(NAME contract_redocly_lint COMMAND ${BASH_EXECUTABLE} ${CONTRACT}/lint.sh)
+set_tests_properties(contract_redocly_lint PROPERTIES FIXTURES_REQUIRED contract_node)
+add_test(NAME contract_clients_compile
+  COMMAND ${BASH_EXECUTABLE} ${CONTRACT}/clients.sh ${CMAKE_CURRENT_BINARY_DIR}/contract/clients)
+set_tests_properties(contract_clients_compile PROPERTIES FIXTURES_REQUIRED contract_node
+  FIXTURES_SETUP contract_clients TIMEOUT 300)
+# identify → optimise → track → log through the generated client, against a real optrackd.
+add_test(NAME contract_client_pipeline
+  COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_BINARY_DIR}/contract/clients/dist/pipeline.mjs $<TARGET_FILE:optrackd>)
+set_tests_properties(contract_client_pipeline PROPERTIES FIXTURES_REQUIRED contract_clients TIMEOUT 300)

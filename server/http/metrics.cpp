@@ -24,6 +24,15 @@ void Metrics::observe(int slot, int status, double seconds) {
 
 void Metrics::render(std::string& out) const {
   char buf[256];
+  // The route table (one series per route and method, from the start): what a dashboard can
+  // expect, and what the contract test compares with api/openapi.yaml.
+  out += "# HELP optrack_http_route_info The server's routes.\n# TYPE optrack_http_route_info gauge\n";
+  for (const auto& s : slots_) {
+    if (s->route == "unmatched") continue;
+    std::snprintf(buf, sizeof buf, "optrack_http_route_info{route=\"%s\",method=\"%s\"} 1\n", s->route.c_str(),
+                  s->method.c_str());
+    out += buf;
+  }
   out += "# HELP optrack_http_requests_total HTTP requests by route, method and status.\n";
   out += "# TYPE optrack_http_requests_total counter\n";
   for (const auto& s : slots_) {

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <stdexcept>
@@ -55,7 +56,10 @@ class ServerProcess {
         close(err[0]);
         close(err[1]);
       }
-      std::vector<std::string> args = {OPTRACKD_PATH, "--port", "0", "--db", db_path_};
+      // OPTRACK_TEST_OPTRACKD: the same server behind the contract's validating proxy
+      // (tests/contract/run_validated.py), which takes and passes on optrackd's arguments.
+      const char* proxied = std::getenv("OPTRACK_TEST_OPTRACKD");
+      std::vector<std::string> args = {proxied ? proxied : OPTRACKD_PATH, "--port", "0", "--db", db_path_};
       args.insert(args.end(), extra_.begin(), extra_.end());
       std::vector<char*> argv;
       for (auto& a : args) argv.push_back(a.data());

@@ -6,7 +6,8 @@ What it checks: the document's version and info; every path template and operati
 methods, unique operationIds, responses with descriptions and valid status keys, every
 {param} of the template declared as a required path parameter); every $ref resolves inside
 the document; every schema is a valid JSON Schema 2020-12 (OpenAPI 3.1's dialect); every
-`example` and `examples` value validates against the schema it sits beside.
+`example` and `examples` value validates against the schema it sits beside, and every request
+body and response media type has one.
 usage: validate_openapi.py api/openapi.yaml
 """
 import re
@@ -124,6 +125,8 @@ for template, item in paths.items():
         body = deref(op.get("requestBody")) if "requestBody" in op else None
         if body is not None:
             for mt, media in (body.get("content") or {}).items():
+                if not media_examples(media):
+                    err(where, f"request {mt} has no example")
                 if "schema" in media:
                     check_schema(media["schema"], f"{where} request {mt}", media_examples(media))
         responses = op.get("responses") or {}
@@ -136,6 +139,8 @@ for template, item in paths.items():
             if not isinstance(resp.get("description"), str):
                 err(where, f"response {status} has no description")
             for mt, media in (resp.get("content") or {}).items():
+                if not media_examples(media):
+                    err(where, f"response {status} {mt} has no example")
                 if "schema" in media:
                     check_schema(media["schema"], f"{where} response {status} {mt}", media_examples(media))
 

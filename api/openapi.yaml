@@ -1953,13 +1953,11 @@ paths:
         new ones are refused with 409 `estop_latched`.
       requestBody:
         required: false
+        description: Anything (or nothing); it is not read.
         content:
-          application/json:
-            schema: {$ref: "#/components/schemas/EmptyObject"}
+          "*/*":
+            schema: {description: Any body of any media type; ignored.}
             example: {}
-          text/plain:
-            schema: {type: string}
-            example: stop
       responses:
         "200":
           description: Latched; the body is the state.

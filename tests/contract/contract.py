@@ -29,6 +29,17 @@ def media_type(value):
     return (value or "").split(";")[0].strip().lower()
 
 
+def accepts(accept, mt):
+    """True if an entry of the Accept list (RFC 9110 §12.5.1) takes mt (q=0 refuses)."""
+    for entry in accept.split(","):
+        kind, *params = [p.strip().lower() for p in entry.split(";")]
+        if any(p.replace(" ", "").startswith("q=") and float(p.split("=")[1] or 0) == 0 for p in params):
+            continue
+        if kind in ("*/*", mt, mt.split("/")[0] + "/*"):
+            return True
+    return False
+
+
 def parse_events(text):
     """An event stream as an EventSource client parses it: [{id, event, data}], data as JSON."""
     events, current, data = [], {}, []
@@ -101,10 +112,12 @@ class Contract:
                 problems.append("request body required")
             return problems
         mt = media_type(headers.get("content-type"))
-        media = spec.get("content", {}).get(mt)
+        content = spec.get("content", {})
+        key = next((k for k in (mt, mt.split("/")[0] + "/*", "*/*") if k in content), None)
+        media = content.get(key)
         if media is None:
             return problems + [f"request media type {mt!r} not in {sorted(spec.get('content', {}))}"]
-        if mt.endswith("json"):
+        if key.endswith("json"):
             try:
                 value = json.loads(body)
             except ValueError:
@@ -127,7 +140,7 @@ class Contract:
         if template is None:
             if status != 404:
                 out.append(f"{where}: an unknown path must be 404")
-            return out + self.check_problem(where, sent, x["response_body"])
+            return out + self.check_problem(where, sent, x["response_body"], method == "HEAD")
         if op is None:
             methods = {m.upper() for m in item if m in METHODS}
             if "GET" in methods:
@@ -137,7 +150,7 @@ class Contract:
                 out.append(f"{where}: a method the path does not have must be 405")
             elif allow != methods:
                 out.append(f"{where}: Allow {sorted(allow)} != the document's {sorted(methods)}")
-            return out + self.check_problem(where, sent, x["response_body"])
+            return out + self.check_problem(where, sent, x["response_body"], method == "HEAD")
         query = dict(parse_qsl(url.query, keep_blank_values=True))
         request_problems = self.check_request(op, item, query, x["request_headers"], x["request_body"])
         if request_problems and 200 <= status < 300:
@@ -179,6 +192,9 @@ class Contract:
         media = content.get(mt)
         if media is None:
             return out + [f"{where}: media type {mt!r} not in {sorted(content)}"]
+        accept = x["request_headers"].get("accept")
+        if accept is not None and 200 <= status < 300 and not accepts(accept, mt):
+            out.append(f"{where}: {mt} answered to Accept: {accept} (must be 406)")
         schema = media.get("schema", {})
         if mt.endswith("json"):
             try:
@@ -202,7 +218,9 @@ class Contract:
                         for err in self.errors(item_schema, parsed)]
         return out
 
-    def check_problem(self, where, sent, body):
+    def check_problem(self, where, sent, body, head=False):
+        if head:  # no body to a HEAD: the headers only
+            return [] if body == b"" else [f"{where}: a body where there must be none"]
         if media_type(sent.get("content-type")) != "application/problem+json":
             return [f"{where}: not a problem+json answer"]
         try:

@@ -31,9 +31,9 @@ def check(path_template, method, url, status, data=None, ctype="application/json
     except urllib.error.HTTPError as e:
         code, body, rtype = e.code, e.read(), e.headers.get("Content-Type")
     assert code == status, f"{method} {url}: {code} != {status}: {body[:300]}"
-    declared = spec["paths"][path_template][method]["responses"]
+    declared = spec["paths"][path_template]["get" if method == "head" else method]["responses"]
     assert str(code) in declared, f"{method} {path_template}: {code} not documented"
-    if code == 204:
+    if code in (204, 304) or method == "head":
         checked += 1
         return None
     mt = rtype.split(";")[0]
@@ -81,6 +81,31 @@ with tempfile.TemporaryDirectory() as tmp:
         check("/v1/optimisations/{id}/profile", "get", f"/v1/optimisations/{job['id']}/profile", 200)
         check("/v1/optimisations/{id}/trajectory", "get", f"/v1/optimisations/{job['id']}/trajectory", 200)
         check("/v1/jobs/{id}:cancel", "post", f"/v1/jobs/{job['id']}:cancel", 409, b"{}")
+        # The forms around the main flow (through the validating proxy, contract_exchanges_*,
+        # their headers are checked too): HEAD, the CSV routes, negotiation, filters, streams.
+        check("/v1/jobs/{id}", "head", f"/v1/jobs/{job['id']}", 200)
+        check("/v1/optimisations/{id}/trajectory.csv", "get", f"/v1/optimisations/{job['id']}/trajectory.csv?dt=0.05", 200)
+        check("/v1/optimisations/{id}/profile.csv", "get", f"/v1/optimisations/{job['id']}/profile.csv", 200)
+        check("/v1/paths/{id}/samples.csv", "get", f"/v1/paths/{path['id']}/samples.csv", 200)
+        check("/v1/paths/{id}/samples", "get", f"/v1/paths/{path['id']}/samples", 304, headers={"If-None-Match": "*"})
+        check("/v1/optimisations/{id}/trajectory", "get", f"/v1/optimisations/{job['id']}/trajectory", 406,
+              headers={"Accept": "text/csv"})
+        check("/v1/jobs/{id}", "get", f"/v1/jobs/{job['id']}", 406, headers={"Accept": "application/xml"})
+        check("/v1/jobs/{id}", "get", f"/v1/jobs/{job['id']}?format=xml", 400)
+        check("/v1/jobs", "get", "/v1/jobs?kind=nonsense", 400)
+        check("/v1/jobs", "get", "/v1/jobs?kind=optimisation&state=succeeded", 200)
+        events = check("/v1/jobs/{id}/events", "get", f"/v1/jobs/{job['id']}/events", 200)
+        assert b"event: snapshot" in events and b"event: end" in events, events[:300]
+        check("/v1/robot", "get", "/v1/robot", 200)
+        check("/v1/robot/state", "get", "/v1/robot/state", 200)
+        check("/v1/openapi.yaml", "get", "/v1/openapi.yaml", 200)
+        # A method the path does not have: 405 with Allow (the proxy compares it with the document).
+        try:
+            urllib.request.urlopen(urllib.request.Request(base + f"/v1/jobs/{job['id']}", method="PUT", data=b"{}"))
+            raise AssertionError("PUT /v1/jobs/{id} answered 2xx")
+        except urllib.error.HTTPError as e:
+            assert e.code == 405 and e.headers.get("Allow") == "GET, HEAD", (e.code, e.headers.get("Allow"))
+        checked += 1
         check("/v1/paths/{id}", "delete", f"/v1/paths/{path['id']}", 204)
     finally:
         proc.terminate()

@@ -121,6 +121,10 @@ set(CONTRACT ${CMAKE_CURRENT_SOURCE_DIR}/contract)
 # The server's route table (optrack_http_route_info in /metrics) is the document's operations.
 add_test(NAME contract_route_table
   COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/route_table.py $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+# The proxy's checker finds each way of breaking the contract (a checker that finds nothing
+# would pass everything).
+add_test(NAME contract_checker_finds_mismatches
+  COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/checker_test.py ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
 # The API and end-to-end tests once more, every optrackd they start behind the validating proxy
 # (tests/contract/validating_optrackd.py): each exchange checked against the document, any
 # mismatch fails the test (tests/contract/run_validated.py).

@@ -182,6 +182,14 @@ components:
             status: 400
             code: malformed_json
             detail: "[json.exception.parse_error.101] parse error at line 1, column 2"
+    UriTooLong:
+      description: "The request target is longer than the HTTP layer reads (8 KiB): `http_414`, before any route."
+      headers:
+        X-Request-Id: {$ref: "#/components/headers/XRequestId"}
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+          example: {type: https://optrack.dev/problems/http_414, title: HTTP error, status: 414, code: http_414}
     Unauthorized:
       description: Missing or wrong bearer token (`unauthorized`; only with an API token configured).
       headers:
@@ -1466,6 +1474,7 @@ paths:
               schema: {$ref: "#/components/schemas/Liveness"}
               example: {status: alive}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
   /readyz:
     get:
@@ -1483,6 +1492,7 @@ paths:
               schema: {$ref: "#/components/schemas/Readiness"}
               example: {status: ready}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "503":
           description: Not ready (starting, the database failing, or draining before a stop).
@@ -1512,6 +1522,7 @@ paths:
                 # TYPE optrack_jobs gauge
                 optrack_jobs{state="queued"} 0
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "5XX": {$ref: "#/components/responses/ServerError"}
   /v1/openapi.yaml:
@@ -1529,6 +1540,7 @@ paths:
               schema: {type: string}
               example: "openapi: 3.1.0\n"
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
   /v1/paths:
@@ -1565,6 +1577,7 @@ paths:
               examples:
                 path: {$ref: "#/components/examples/Path"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "409": {$ref: "#/components/responses/Conflict"}
@@ -1592,6 +1605,7 @@ paths:
                 paths: [*Path]
                 next_page_token: ""
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "5XX": {$ref: "#/components/responses/ServerError"}
@@ -1621,6 +1635,7 @@ paths:
                 path: {$ref: "#/components/examples/Path"}
         "304": {$ref: "#/components/responses/NotModified"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1641,6 +1656,7 @@ paths:
           headers:
             X-Request-Id: {$ref: "#/components/headers/XRequestId"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1669,6 +1685,7 @@ paths:
               example: {name: arc, source: upload, q: [[0, 0], [0.1, 0.2], [0.2, 0.3], [0.3, 0.5]]}
         "304": {$ref: "#/components/responses/NotModified"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1695,6 +1712,7 @@ paths:
               example: "q1,q2\n0,0\n0.1,0.2\n0.2,0.3\n0.3,0.5\n"
         "304": {$ref: "#/components/responses/NotModified"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1740,6 +1758,7 @@ paths:
               examples:
                 queuedOptimisationJob: {$ref: "#/components/examples/QueuedOptimisationJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1776,6 +1795,7 @@ paths:
                   profile: /v1/optimisations/f839592b-80ec-4cee-bf3f-fa352b10d088/profile
                   trajectory: /v1/optimisations/f839592b-80ec-4cee-bf3f-fa352b10d088/trajectory
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1806,6 +1826,7 @@ paths:
                 tau: [[1.2, 0.3], [0.1, 0.05], [-1.2, -0.3]]
                 active: [{kind: torque, joint: 0}, null, {kind: torque, joint: 0}]
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1829,6 +1850,7 @@ paths:
               schema: {type: string}
               example: "s,x,sdot,sddot,t,tau1,tau2,active_kind,active_joint\n0,0,0,2.4,0,1.2,0.3,torque,1\n"
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1859,6 +1881,7 @@ paths:
                 qdd: [[2.1, 1.0], [0.3, 0.2]]
                 tau: [[12.0, -3.1], [11.2, -2.8]]
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1884,6 +1907,7 @@ paths:
               schema: {type: string}
               example: "t,q1,q2,qd1,qd2,qdd1,qdd2,tau1,tau2\n0,-0.7,0.19,0,0,2.1,1,12,-3.1\n"
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -1922,6 +1946,7 @@ paths:
                 sensor: {model: JR3 100M40A, sample_rate_hz: 250}
                 simulation: Bullet 3.24 btMultiBody, double precision
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
   /v1/robot/state:
@@ -1940,6 +1965,7 @@ paths:
               examples:
                 robotStateBusy: {$ref: "#/components/examples/RobotStateBusy"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
   /v1/robot/state:estop:
@@ -1975,6 +2001,7 @@ paths:
                 sim_time_s: 0.324
                 canceled_queued_jobs: 0
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "5XX": {$ref: "#/components/responses/ServerError"}
   /v1/robot/state:reset:
@@ -1999,6 +2026,7 @@ paths:
               examples:
                 robotStateIdle: {$ref: "#/components/examples/RobotStateIdle"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "409": {$ref: "#/components/responses/Conflict"}
@@ -2032,6 +2060,7 @@ paths:
               examples:
                 queuedIdentificationJob: {$ref: "#/components/examples/QueuedIdentificationJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "409": {$ref: "#/components/responses/Conflict"}
@@ -2063,6 +2092,7 @@ paths:
                 job: *SucceededIdentificationJob
                 result: *IdentificationSummary
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2094,6 +2124,7 @@ paths:
               examples:
                 queuedTrackingJob: {$ref: "#/components/examples/QueuedTrackingJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2130,6 +2161,7 @@ paths:
                   events: /v1/tracking-sessions/c441e3ed-29b8-41c5-abe7-323f590b5162/events
                   stop: /v1/tracking-sessions/c441e3ed-29b8-41c5-abe7-323f590b5162:stop
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2153,6 +2185,7 @@ paths:
               examples:
                 trackingLog: {$ref: "#/components/examples/TrackingLog"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2176,6 +2209,7 @@ paths:
               schema: {type: string}
               example: "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda\n0,0,0,94.1,0,212.7,1\n"
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2227,6 +2261,7 @@ paths:
                 event: end
                 data: {"state":"succeeded","figures":{"status":"reached_end","reached_end":true}}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2257,6 +2292,7 @@ paths:
               examples:
                 runningTrackingJob: {$ref: "#/components/examples/RunningTrackingJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2293,6 +2329,7 @@ paths:
                 jobs: [*SucceededOptimisationJob]
                 next_page_token: c12
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "5XX": {$ref: "#/components/responses/ServerError"}
@@ -2326,6 +2363,7 @@ paths:
                 tracking: {$ref: "#/components/examples/SucceededTrackingJob"}
                 failed: {$ref: "#/components/examples/FailedOptimisationJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2355,6 +2393,7 @@ paths:
               examples:
                 cancelingOptimisationJob: {$ref: "#/components/examples/CancelingOptimisationJob"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
@@ -2411,6 +2450,7 @@ paths:
                 event: end
                 data: {"state":"succeeded"}
         "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}

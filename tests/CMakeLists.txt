@@ -142,6 +142,12 @@ foreach(block quickstart pipeline)
             $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
   set_tests_properties(contract_exchanges_readme_${block} PROPERTIES TIMEOUT 300)
 endforeach()
+# The malformed battery's cases of meaning (not of framing: those are the proxy's to parse).
+add_test(NAME contract_exchanges_malformed_battery
+  COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
+          ${CMAKE_CURRENT_BINARY_DIR}/contract/malformed_battery --
+          ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/malformed_battery.py {optrackd})
+set_tests_properties(contract_exchanges_malformed_battery PROPERTIES TIMEOUT 300)
 add_test(NAME contract_exchanges_check_responses
   COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
           ${CMAKE_CURRENT_BINARY_DIR}/contract/check_responses --

@@ -2,7 +2,7 @@
 """The server's route table against api/openapi.yaml: starts optrackd, reads the routes it
 registered (/metrics: optrack_http_route_info, one series per route and method) and
 requires the document to have exactly those operations, with a camelCase operationId each,
-and the statuses every route of its sort can answer: 400 and 406 everywhere (negotiation; the
+and the statuses every route of its sort can answer: 400, 414 and 406 everywhere (negotiation; the
 e-stop excepted, which takes any request), 401 on /v1 (with an API token), 413 and 415 on a POST
 that reads a body, 304 where If-None-Match is taken.
   route_table.py OPTRACKD api/openapi.yaml
@@ -46,7 +46,7 @@ for template, item in doc["paths"].items():
             failures.append(f"{where}: operationId {oid!r} missing, not camelCase or not unique")
         ids.add(oid)
         codes = set(op.get("responses", {}))
-        need = {"400"}
+        need = {"400", "414"}
         if not template.endswith(":estop"):
             need.add("406")
         if template.startswith("/v1/"):

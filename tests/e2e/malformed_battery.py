@@ -792,6 +792,17 @@ def insert_key(db, key, state, expires_ms, body_sha="0" * 64):
     con.close()
 
 
+def framing_case(c):
+    """A case about the request's bytes rather than its meaning (raw, chunked, unframed, cut,
+    slow, or a target that is not ASCII)."""
+    target = c["target"] or b""
+    target = target if isinstance(target, bytes) else target.encode("utf-8", "surrogateescape")
+    return (c["raw"] is not None or c["framing"] != "length" or c["shut_wr"] or c["slow"]
+            or c["expect"] == 413 or c["method"] not in ("GET", "HEAD", "POST", "PUT", "DELETE", "PATCH")
+            or any(b > 0x7E or b < 0x21 for b in target)
+            or c["name"] == "reset after them (200)")  # (resets what two framing cases latched)
+
+
 def main():
     t_start = time.monotonic()
     failures = []
@@ -807,6 +818,11 @@ def main():
             insert_key(db, ids["inflight_key"], "in_flight", now_ms + 3600_000,
                        hashlib.sha256(b"POST /v1/paths\n" + js(BANG)).hexdigest())
             table = cases(ids)
+            if os.environ.get("OPTRACK_CONTRACT_REPORT"):
+                # Behind the contract's validating proxy (tests/contract/run_validated.py): the
+                # cases of the HTTP framing itself are the proxy's to parse, not the server's;
+                # they run against the server directly (e2e_malformed_battery).
+                table = [c for c in table if not framing_case(c)]
             table = [c for c in table if c["slow"]] + [c for c in table if not c["slow"]]
             before = db_dump(db)
             # The cases that wait out the server's read timeout run side by side first (each is

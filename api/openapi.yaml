@@ -4,8 +4,8 @@ info:
   version: 0.2.0
   summary: Time-optimal path tracking for industrial robots.
   license:
-    name: Proprietary (the optrack project)
-    identifier: LicenseRef-optrack
+    name: All rights reserved (the repository has no licence file)
+    identifier: LicenseRef-AllRightsReserved
   description: |
     optrack stores robot joint paths, runs time-optimal speed-profile optimisations,
     identifies paths by contact-force control and tracks them with Path Velocity Control on

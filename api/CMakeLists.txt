@@ -15,6 +15,7 @@ add_library(optrack_api
   src/json_util.cpp
   src/robot_json.cpp
   src/solve_request.cpp
+  src/profile_blob.cpp
   src/identification_json.cpp
   src/tracking_json.cpp
   src/robot_info.cpp

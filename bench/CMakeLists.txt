@@ -53,3 +53,8 @@ if(OPTRACK_BUILD_TESTS)
   add_test(NAME bench_pvc_smoke COMMAND optrack_pvc_bench --repeat 1)
   set_tests_properties(bench_pvc_smoke PROPERTIES TIMEOUT 300)
 endif()
+
+# --- the reference of bench/http_bench.sh: bare cpp-httplib serving a fixed body ---
+add_executable(optrack_bare_httplib_server bare_httplib_server.cpp)
+target_link_libraries(optrack_bare_httplib_server PRIVATE PkgConfig::HTTPLIB Threads::Threads)
+optrack_target_defaults(optrack_bare_httplib_server)

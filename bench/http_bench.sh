@@ -1,23 +1,50 @@
 #!/usr/bin/env bash
-# HTTP and job-throughput benchmark of optrackd on loopback (bounded in time).
-#   bench/http_bench.sh [BUILD_DIR]    (default build/release; needs wrk: apt-get install wrk)
-# Prints: req/s and p50/p99 of GET /v1/jobs/{id} with 16 and 64 connections; time to submit
-# 1,000 jobs; end-to-end throughput of small optimisation jobs with 1 and 2 workers; idle RSS.
+# HTTP and job-throughput benchmark of optrackd on loopback (bounded in time), each figure next
+# to a reference measured in the same run.
+#   bench/http_bench.sh [BUILD_DIR] [ROUNDS]   (default build/release, 4; needs wrk and taskset)
+# Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
+# (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
+# in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
+# req/s, p50/p99 and server CPU per request of each round, then the medians and the ratio.
+# Jobs: submit -> succeeded of one small reachability job against its run time; then 300 small
+# jobs end to end with 1 and 2 workers (not pinned), with server CPU and bytes written per job.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/release}/bin
+rounds=${2:-4}
 command -v wrk >/dev/null || { echo "wrk missing: apt-get install wrk" >&2; exit 1; }
 work=$(mktemp -d)
 pids=()
 trap 'for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null; rm -rf "$work"' EXIT
+hz=$(getconf CLK_TCK)
 
-start_server() {  # $1 = workers; sets base, pid
-  coproc SRV { exec "$bin/optrackd" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
+start_server() {  # $1 = workers, $2 = CPU list ("" = any); sets base, pid
+  local pin=()
+  [ -n "$2" ] && pin=(taskset -c "$2")
+  coproc SRV { exec "${pin[@]}" "$bin/optrackd" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
   pid=$SRV_PID
   pids+=("$pid")
   read -r -t 30 line <&"${SRV[0]}"
   base=$(grep -o 'http://[0-9.:]*' <<< "$line")
   curl -sf --retry 20 --retry-connrefused --retry-delay 0 "$base/readyz" >/dev/null
+}
+
+cpu_ticks() { awk '{print $14 + $15}' "/proc/$1/stat"; }  # utime + stime of a process
+
+# One wrk run: $1 = label, $2 = url, $3 = connections, $4 = server pid. Prints one line:
+# label conns req/s p50_ms p99_ms cpu_us_per_request
+wrk_round() {
+  local t0 t1 out rps reqs p50 p99
+  t0=$(cpu_ticks "$4")
+  out=$(taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2")
+  t1=$(cpu_ticks "$4")
+  rps=$(awk '/Requests\/sec/ {print $2}' <<< "$out")
+  reqs=$(awk '/requests in/ {print $1}' <<< "$out")
+  to_ms() { awk '{v=$1; if (v ~ /us$/) {sub(/us/,"",v); v/=1000} else if (v ~ /ms$/) {sub(/ms/,"",v)} else if (v ~ /s$/) {sub(/s/,"",v); v*=1000}; printf "%.2f", v}'; }
+  p50=$(awk '$1=="50%" {print $2}' <<< "$out" | to_ms)
+  p99=$(awk '$1=="99%" {print $2}' <<< "$out" | to_ms)
+  if grep -q -E 'Socket errors|Non-2xx' <<< "$out"; then grep -E 'Socket errors|Non-2xx' <<< "$out" >&2; fi
+  echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}')"
 }
 
 python3 - > "$work/small.json" <<'PY'
@@ -27,42 +54,101 @@ print(json.dumps({"q": q, "model": {"inertia": [[1, 0.1], [0.1, 0.5]]},
                   "limits": {"torque_min": [-2, -1], "torque_max": [2, 1.5]}}))
 PY
 
-start_server 2
-idle_rss_kb=$(awk '/VmRSS/ {print $2}' /proc/$pid/status)
-echo "idle RSS: $((idle_rss_kb / 1024)) MiB ($idle_rss_kb kB)"
+# --- status reads, optrackd against the bare library, same body, interleaved rounds ---------
+start_server 2 0
+opt_pid=$pid
+opt_base=$base
 id=$(curl -sf -X POST "$base/v1/optimisations" -H 'Content-Type: application/json' --data @"$work/small.json" \
      | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
 curl -sf "$base/v1/jobs/$id?wait=10" >/dev/null
-for c in 16 64; do
-  echo "--- GET /v1/jobs/{id}, $c connections, 2 wrk threads, 8 s"
-  wrk -t2 -c"$c" -d8s --latency "$base/v1/jobs/$id" | grep -E 'Requests/sec|50%|99%|Socket errors|Non-2xx'
+curl -sf "$base/v1/jobs/$id" > "$work/body.json"
+echo "status read body: $(wc -c < "$work/body.json") bytes"
+coproc BARE { exec taskset -c 0 "$bin/optrack_bare_httplib_server" "$work/body.json" 64; }
+bare_pid=$BARE_PID
+pids+=("$bare_pid")
+read -r -t 30 line <&"${BARE[0]}"
+bare_base=$(grep -o 'http://[0-9.:]*' <<< "$line")
+cmp -s <(curl -sf "$bare_base/v1/jobs/$id") "$work/body.json" || { echo "bare body differs" >&2; exit 1; }
+echo "--- GET /v1/jobs/{id}: server on CPU 0, wrk -t2 on CPU 1, 6 s per run, $rounds interleaved rounds"
+echo "server conns req/s p50_ms p99_ms cpu_us/req"
+for r in $(seq "$rounds"); do
+  for c in 16 64; do
+    wrk_round optrackd "$opt_base/v1/jobs/$id" "$c" "$opt_pid" | tee -a "$work/reads.txt"
+    wrk_round bare "$bare_base/v1/jobs/$id" "$c" "$bare_pid" | tee -a "$work/reads.txt"
+  done
 done
-
-# Submitting 1,000 jobs: 4 parallel curl loops (keep-alive per loop), timed end to end.
-python3 - "$base" "$work/small.json" 1000 > "$work/submit.txt" <<'PY'
-import sys, time, json, http.client, threading, urllib.parse
-base, body, n = sys.argv[1], open(sys.argv[2]).read(), int(sys.argv[3])
-u = urllib.parse.urlparse(base)
-ids, lock = [], threading.Lock()
-def worker(k):
-    c = http.client.HTTPConnection(u.hostname, u.port)
-    for _ in range(k):
-        c.request("POST", "/v1/optimisations", body, {"Content-Type": "application/json"})
-        r = c.getresponse(); data = r.read()
-        assert r.status == 202, (r.status, data[:200])
-        with lock: ids.append(json.loads(data)["id"])
-t0 = time.time()
-ts = [threading.Thread(target=worker, args=(n // 4,)) for _ in range(4)]
-[t.start() for t in ts]; [t.join() for t in ts]
-print(f"submitted {len(ids)} jobs in {time.time() - t0:.2f} s")
+python3 - "$work/reads.txt" <<'PY'
+import sys, statistics as st
+rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
+for c in ("16", "64"):
+    med = {}
+    for s in ("optrackd", "bare"):
+        rs = [r for r in rows if r[0] == s and r[1] == c]
+        rps = [float(r[2]) for r in rs]
+        med[s] = (st.median(rps), st.median(float(r[4]) for r in rs), st.median(float(r[5]) for r in rs),
+                  (max(rps) - min(rps)) / st.median(rps) * 100)
+    o, b = med["optrackd"], med["bare"]
+    print(f"median, {c} connections: optrackd {o[0]:.0f} req/s (p99 {o[1]:.2f} ms, {o[2]:.1f} us CPU/req, "
+          f"spread {o[3]:.1f} %), bare {b[0]:.0f} req/s (p99 {b[1]:.2f} ms, {b[2]:.1f} us CPU/req, "
+          f"spread {b[3]:.1f} %): ratio {o[0] / b[0]:.2f}")
 PY
-cat "$work/submit.txt"
+kill "$bare_pid" "$opt_pid" 2>/dev/null || true
 
+# --- one small job, submit -> succeeded, against its run time -------------------------------
+start_server 2 ""
+python3 - "$base" "$work/small.json" <<'PY'
+import sys, time, json, http.client, urllib.parse, statistics as st, re
+base, body = sys.argv[1], open(sys.argv[2]).read()
+u = urllib.parse.urlparse(base)
+c = http.client.HTTPConnection(u.hostname, u.port)
+def run_ms():
+    c.request("GET", "/metrics"); m = c.getresponse().read().decode()
+    s = float(re.search(r"^optrack_job_run_seconds_sum (\S+)", m, re.M).group(1))
+    n = float(re.search(r"^optrack_job_run_seconds_count (\S+)", m, re.M).group(1))
+    return s, n
+lat, runs = [], []
+for _ in range(30):
+    s0, n0 = run_ms()
+    t0 = time.perf_counter()
+    c.request("POST", "/v1/optimisations", body, {"Content-Type": "application/json"})
+    i = json.loads(c.getresponse().read())["id"]
+    c.request("GET", f"/v1/jobs/{i}?wait=10"); j = json.loads(c.getresponse().read())
+    lat.append((time.perf_counter() - t0) * 1e3)
+    assert j["state"] == "succeeded", j
+    s1, n1 = run_ms(); runs.append((s1 - s0) / (n1 - n0) * 1e3)
+print(f"one small job, submit -> succeeded (30 in a row): p50 {st.median(lat):.1f} ms, "
+      f"its run {st.median(runs):.1f} ms (p50)")
+PY
+kill "$pid" 2>/dev/null || true
+
+# --- the reference of job throughput: SQLite alone, WAL, synchronous=FULL, in the same file
+# system, doing one small job's writes (its row inserted, claimed, finished with a 107 kB result
+# row: 3 transactions) one job after the other.
+python3 - "$work/ref.db" <<'PY'
+import sqlite3, sys, time, os
+c = sqlite3.connect(sys.argv[1], isolation_level=None)
+c.execute("pragma journal_mode=wal"); c.execute("pragma synchronous=full")
+c.execute("create table jobs(id integer primary key, state text, request text, summary text)")
+c.execute("create table results(id integer primary key, result text, profile blob)")
+req, res, blob = "x" * 2500, "y" * 3100, os.urandom(107570)
+n, t0 = 300, time.perf_counter()
+for i in range(n):
+    c.execute("begin immediate"); c.execute("insert into jobs values(?, 'queued', ?, null)", (i, req)); c.execute("commit")
+    c.execute("begin immediate"); c.execute("update jobs set state = 'running' where id = ?", (i,)); c.execute("commit")
+    c.execute("begin immediate"); c.execute("update jobs set state = 'succeeded', summary = ? where id = ?", ("s" * 400, i))
+    c.execute("insert into results values(?, ?, ?)", (i, res, blob)); c.execute("commit")
+dt = time.perf_counter() - t0
+print(f"reference: SQLite alone, 3 WAL FULL transactions per job: {n / dt:.0f} jobs/s ({dt / n / 3 * 1e3:.2f} ms per commit)")
+PY
+
+# --- small jobs end to end, 1 and 2 workers ------------------------------------------------
 for w in 1 2; do
-  start_server "$w"
-  python3 - "$base" "$work/small.json" 300 <<PY
+  start_server "$w" ""
+  t0=$(cpu_ticks "$pid")
+  b0=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
+  python3 - "$base" "$work/small.json" 300 "$w" <<'PY'
 import sys, time, json, http.client, urllib.parse
-base, body, n = sys.argv[1], open(sys.argv[2]).read(), int(sys.argv[3])
+base, body, n, w = sys.argv[1], open(sys.argv[2]).read(), int(sys.argv[3]), sys.argv[4]
 u = urllib.parse.urlparse(base)
 c = http.client.HTTPConnection(u.hostname, u.port)
 t0 = time.time(); ids = []
@@ -74,6 +160,11 @@ for i in ids:
         c.request("GET", f"/v1/jobs/{i}?wait=30"); j = json.loads(c.getresponse().read())
         if j["done"]: break
 dt = time.time() - t0
-print(f"$w worker(s): {n} small optimisation jobs end to end in {dt:.2f} s = {n / dt:.0f} jobs/s")
+print(f"{w} worker(s): {n} small optimisation jobs end to end in {dt:.2f} s = {n / dt:.0f} jobs/s")
 PY
+  t1=$(cpu_ticks "$pid")
+  b1=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
+  awk -v d=$((t1 - t0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms; written per job: %.0f kB (%.0f pages of 4 KiB)\n", d / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'
+  kill "$pid" 2>/dev/null || true
 done
+idle_rss_kb=$(awk '/VmRSS/ {print $2}' /proc/$pid/status 2>/dev/null || echo 0)

@@ -94,12 +94,12 @@ int optimise(int argc, char** argv) {
     print_validation("optimise", flags["problem"] + " is not a valid problem", e);
     return 2;
   }
-  const auto out = optrack::api::solve_request(request, parsed);
+  const auto out = optrack::api::solve_request(parsed);
   std::cout << optrack::api::summary_json(out.result, out.solve_time_s).dump() << std::endl;
   if (flags.count("out")) {
     std::ofstream o(flags["out"]);
     if (!o) return fail("cannot write " + flags["out"], 1);
-    o << out.full.dump() << "\n";
+    o << out.full(request, parsed).dump() << "\n";
   }
   if (flags.count("trajectory-csv") && out.result.status == optrack::engine::SolveStatus::kOptimal) {
     std::ofstream o(flags["trajectory-csv"]);

@@ -64,11 +64,11 @@ int main(int argc, char** argv) {
   try {
     const auto request = nlohmann::json::parse(line);
     const auto parsed = optrack::api::parse_problem(request);
-    const auto out = optrack::api::solve_request(request, parsed, [&](double fraction, int iteration) {
+    const auto out = optrack::api::solve_request(parsed, [&](double fraction, int iteration) {
       emit({{"progress", {{"fraction", fraction}, {"iteration", iteration}}}});
       return !cancel.load();
     });
-    emit({{"result", out.full}});
+    emit({{"result", out.full(request, parsed)}});
   } catch (const optrack::api::ValidationError& e) {
     emit({{"error", optrack::api::validation_problem(e.errors()).to_json()}});
   } catch (const std::exception& e) {

@@ -157,8 +157,8 @@ int run_pipeline(int argc, char** argv) {
       return false;
     }
     std::cerr << "optrack pipeline: optimisation (derivative weight " << w << ") ...\n";
-    out = api::solve_request(r, parsed);
-    write_file(dir / file, out.full.dump() + "\n");
+    out = api::solve_request(parsed);
+    write_file(dir / file, out.full(r, parsed).dump() + "\n");
     if (out.result.status != engine::SolveStatus::kOptimal) {
       std::cerr << "optrack pipeline: optimisation " << file << ": "
                 << engine::to_string(out.result.status) << ": " << out.result.message << "\n";

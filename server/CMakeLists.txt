@@ -1,7 +1,8 @@
 # server/storage: the only code that talks SQLite. Migrations are compiled in.
 optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp
   optrack::server::storage::internal embedded_migrations
-  ${PROJECT_SOURCE_DIR}/migrations/0001_init.sql)
+  ${PROJECT_SOURCE_DIR}/migrations/0001_init.sql
+  ${PROJECT_SOURCE_DIR}/migrations/0002_result_profile.sql)
 add_library(optrack_storage
   storage/database.cpp
   storage/migrations.cpp

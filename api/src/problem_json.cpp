@@ -477,8 +477,7 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   return out;
 }
 
-nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
-                                const engine::SolveResult& result, double solve_time_s) {
+nlohmann::json solved_problem_json(const nlohmann::json& request, const ProblemRequest& parsed) {
   nlohmann::json problem = request;
   // The problem as solved: samples always inline, defaults made explicit.
   const auto samples = path_to_json(parsed.samples);
@@ -505,12 +504,17 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
                        {"torque_min", vec(lim.torque_min)}, {"torque_max", vec(lim.torque_max)},
                        {"velocity_scale", lim.velocity_scale},
                        {"acceleration_scale", lim.acceleration_scale}};
-  nlohmann::json solution = summary_json(result, solve_time_s);
-  solution["profile"] = profile_json(result);
-  return {{"problem", problem}, {"solution", solution}};
+  return problem;
 }
 
-engine::SolveResult solution_from_json(const nlohmann::json& s) {
+nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
+                                const engine::SolveResult& result, double solve_time_s) {
+  nlohmann::json solution = summary_json(result, solve_time_s);
+  solution["profile"] = profile_json(result);
+  return {{"problem", solved_problem_json(request, parsed)}, {"solution", solution}};
+}
+
+engine::SolveResult solution_from_json(const nlohmann::json& s, const engine::Profile* profile) {
   engine::SolveResult r;
   r.status = from_name(kStatuses, s.at("status").get<std::string>())
                  .value_or(engine::SolveStatus::kNumericalError);
@@ -526,6 +530,10 @@ engine::SolveResult solution_from_json(const nlohmann::json& s) {
   r.stats.grid_points = s.value("grid_points", 0);
   r.stats.iterations = s.value("iterations", 0);
   r.stats.detail = s.value("solver_detail", "");
+  if (profile) {
+    r.profile = *profile;
+    return r;
+  }
   const auto& p = s.at("profile");
   r.profile.s = p.at("s").get<std::vector<double>>();
   r.profile.x = p.at("x").get<std::vector<double>>();

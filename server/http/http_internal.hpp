@@ -18,11 +18,14 @@ namespace optrack::server::http::internal {
 
 using Handler = std::function<void(const httplib::Request&, httplib::Response&)>;
 
+class JobBodyCache;
+
 struct Context {
   Services& services;
   const HttpOptions& options;
   std::atomic<bool>& draining;
   std::atomic<int>& sse_streams;
+  JobBodyCache& job_bodies;  ///< terminal jobs' GET /v1/jobs/{id} bodies (job_json.hpp)
 };
 
 /// What a POST/PUT/DELETE route does with the request body: read it (bounded, into req.body)

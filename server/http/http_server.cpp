@@ -2,6 +2,7 @@
 
 #include "http_internal.hpp"  // first: includes Eigen before httplib
 #include "guarded_server.hpp"
+#include "job_json.hpp"
 
 #include <httplib.h>
 #include <strings.h>
@@ -195,6 +196,7 @@ struct HttpServer::Impl : internal::Router {
   int unmatched_slot = -1;
   std::atomic<bool> draining{false};
   std::atomic<int> sse_streams{0};
+  internal::JobBodyCache job_bodies;
   struct Route {
     std::regex pattern;
     std::string method;
@@ -212,7 +214,7 @@ struct HttpServer::Impl : internal::Router {
                                           options.keepalive_max_count}) {}
 
   internal::Context context() {
-    return internal::Context{services, options, draining, sse_streams};
+    return internal::Context{services, options, draining, sse_streams, job_bodies};
   }
 
   void add(const std::string& method, const std::string& label, Handler handler,

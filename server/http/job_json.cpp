@@ -1,8 +1,10 @@
 #include "job_json.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <string_view>
 
 #include "database.hpp"
 #include "job_queue.hpp"
@@ -10,15 +12,93 @@
 
 namespace optrack::server::http::internal {
 
+namespace {
+
+// The `width` last decimal digits of v (>= 0) at p.
+void put_digits(char* p, int width, int64_t v) {
+  for (int i = width - 1; i >= 0; --i) {
+    p[i] = static_cast<char>('0' + v % 10);
+    v /= 10;
+  }
+}
+
+// A string as JSON text: the plain bytes of ids, kinds and state names as they are, anything
+// else through nlohmann (escapes, and U+FFFD for bytes that are not UTF-8, as dump_lenient).
+void append_string(std::string& out, std::string_view s) {
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u >= 0x80 || c == '"' || c == '\\') {
+      out += nlohmann::json(std::string(s)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+      return;
+    }
+  }
+  out += '"';
+  out += s;
+  out += '"';
+}
+
+// A stored JSON text as nlohmann writes it (sorted keys): parsed and dumped again. Texts the
+// server wrote itself are already in that form, but not all of them are (the rescuer's SQL
+// literals), and the served bytes must not depend on who wrote a column.
+void append_canonical(std::string& out, const std::string& text) {
+  out += nlohmann::json::parse(text).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+void append_time(std::string& out, const std::optional<int64_t>& ms) {
+  if (!ms) {
+    out += "null";
+    return;
+  }
+  out += '"';
+  out += rfc3339(*ms);
+  out += '"';
+}
+
+}  // namespace
+
 std::string rfc3339(int64_t ms) {
-  const std::time_t secs = static_cast<std::time_t>(ms / 1000);
-  std::tm tm{};
-  gmtime_r(&secs, &tm);
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
-                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec,
-                static_cast<int>(ms % 1000));
-  return buf;
+  // Civil date from days since 1970-01-01 (H. Hinnant's days_from_civil inverse): no gmtime_r,
+  // no snprintf; the same text as "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ" of gmtime_r.
+  int64_t secs = ms / 1000;
+  int64_t milli = ms % 1000;
+  if (milli < 0) {
+    milli += 1000;
+    secs -= 1;
+  }
+  int64_t days = secs / 86400;
+  int64_t sod = secs % 86400;
+  if (sod < 0) {
+    sod += 86400;
+    days -= 1;
+  }
+  const int64_t z = days + 719468;
+  const int64_t era = (z >= 0 ? z : z - 146096) / 146097;
+  const int64_t doe = z - era * 146097;
+  const int64_t yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+  const int64_t doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+  const int64_t mp = (5 * doy + 2) / 153;
+  const int64_t day = doy - (153 * mp + 2) / 5 + 1;
+  const int64_t month = mp < 10 ? mp + 3 : mp - 9;
+  const int64_t year = yoe + era * 400 + (month <= 2 ? 1 : 0);
+  if (year < 0 || year > 9999) {
+    // Outside four digits: the general formatter (never for times this server wrote).
+    const std::time_t t = static_cast<std::time_t>(secs);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
+                  tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(milli));
+    return buf;
+  }
+  std::string out = "0000-00-00T00:00:00.000Z";
+  put_digits(&out[0], 4, year);
+  put_digits(&out[5], 2, month);
+  put_digits(&out[8], 2, day);
+  put_digits(&out[11], 2, sod / 3600);
+  put_digits(&out[14], 2, sod / 60 % 60);
+  put_digits(&out[17], 2, sod % 60);
+  put_digits(&out[20], 3, milli);
+  return out;
 }
 
 std::string kind_collection(const std::string& kind) {
@@ -28,33 +108,98 @@ std::string kind_collection(const std::string& kind) {
   return "/v1/jobs";
 }
 
-nlohmann::json job_to_json(const storage::JobRecord& j) {
-  nlohmann::json out{{"id", j.id},
-                     {"kind", j.kind},
-                     {"state", storage::to_string(j.state)},
-                     {"done", j.terminal()},
-                     {"attempt", j.attempt},
-                     {"max_attempts", j.max_attempts},
-                     {"cancel_requested", j.cancel_requested},
-                     {"created_at", rfc3339(j.created_ms)},
-                     {"updated_at", rfc3339(j.updated_ms)}};
-  out["progress"] = j.progress_json ? nlohmann::json::parse(*j.progress_json)
-                                    : nlohmann::json{{"fraction", j.state == storage::JobState::kSucceeded ? 1.0 : 0.0},
-                                                     {"phase", storage::to_string(j.state)},
-                                                     {"iteration", 0}};
-  if (j.state == storage::JobState::kSucceeded) out["progress"]["fraction"] = 1.0;
-  out["started_at"] = j.started_ms ? nlohmann::json(rfc3339(*j.started_ms)) : nlohmann::json(nullptr);
-  out["finished_at"] = j.finished_ms ? nlohmann::json(rfc3339(*j.finished_ms)) : nlohmann::json(nullptr);
-  if (j.error_json) out["error"] = nlohmann::json::parse(*j.error_json);
-  if (j.summary_json) out["summary"] = nlohmann::json::parse(*j.summary_json);
-  if (j.path_id) out["path_id"] = *j.path_id;
+std::string job_json_text(const storage::JobRecord& j) {
+  // The members in nlohmann's (sorted) order, so that the bytes are those nlohmann would write
+  // for the same object: attempt, cancel_requested, created_at, done, error, finished_at, id,
+  // kind, links, max_attempts, path_id, progress, started_at, state, summary, updated_at.
+  const bool succeeded = j.state == storage::JobState::kSucceeded;
+  const char* state = storage::to_string(j.state);
+  std::string out;
+  out.reserve(640 + (j.summary_json ? j.summary_json->size() : 0) + (j.error_json ? j.error_json->size() : 0));
+  // `,"name":` (the first member without the comma)
+  const auto key = [&out](const char* name) {
+    out += out.empty() ? "{\"" : ",\"";
+    out += name;
+    out += "\":";
+  };
+  const auto stored_member = [&](const char* name, const std::optional<std::string>& json) {
+    if (!json) return;
+    key(name);
+    append_canonical(out, *json);
+  };
+  const auto string_member = [&](const char* name, std::string_view value) {
+    key(name);
+    append_string(out, value);
+  };
+  const auto time_member = [&](const char* name, const std::optional<int64_t>& ms) {
+    key(name);
+    append_time(out, ms);
+  };
+  key("attempt");
+  out += std::to_string(j.attempt);
+  key("cancel_requested");
+  out += j.cancel_requested ? "true" : "false";
+  time_member("created_at", j.created_ms);
+  key("done");
+  out += j.terminal() ? "true" : "false";
+  stored_member("error", j.error_json);
+  time_member("finished_at", j.finished_ms);
+  string_member("id", j.id);
+  string_member("kind", j.kind);
+  const std::string self = "/v1/jobs/" + j.id;
   const std::string resource = kind_collection(j.kind) + "/" + j.id;
-  out["links"] = {{"self", "/v1/jobs/" + j.id},
-                  {"resource", resource},
-                  {"events", "/v1/jobs/" + j.id + "/events"},
-                  {"cancel", "/v1/jobs/" + j.id + ":cancel"}};
-  if (j.state == storage::JobState::kSucceeded) out["links"]["result"] = resource;
+  key("links");
+  out += "{\"cancel\":";
+  append_string(out, self + ":cancel");
+  string_member("events", self + "/events");
+  string_member("resource", resource);
+  if (succeeded) string_member("result", resource);
+  string_member("self", self);
+  out += '}';
+  key("max_attempts");
+  out += std::to_string(j.max_attempts);
+  if (j.path_id) string_member("path_id", *j.path_id);
+  key("progress");
+  if (!j.progress_json) {
+    out += succeeded ? "{\"fraction\":1.0,\"iteration\":0,\"phase\":" : "{\"fraction\":0.0,\"iteration\":0,\"phase\":";
+    append_string(out, state);
+    out += '}';
+  } else if (succeeded) {
+    auto progress = nlohmann::json::parse(*j.progress_json);
+    progress["fraction"] = 1.0;
+    out += progress.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  } else {
+    append_canonical(out, *j.progress_json);
+  }
+  time_member("started_at", j.started_ms);
+  string_member("state", state);
+  stored_member("summary", j.summary_json);
+  time_member("updated_at", j.updated_ms);
+  out += '}';
   return out;
+}
+
+nlohmann::json job_to_json(const storage::JobRecord& j) { return nlohmann::json::parse(job_json_text(j)); }
+
+JobBodyCache::JobBodyCache(std::size_t max_entries) : max_entries_(max_entries) {}
+
+std::shared_ptr<const std::string> JobBodyCache::find(const std::string& id, uint64_t generation) {
+  std::lock_guard lock(mutex_);
+  if (generation != generation_) {
+    bodies_.clear();
+    generation_ = generation;
+    return nullptr;
+  }
+  const auto it = bodies_.find(id);
+  return it == bodies_.end() ? nullptr : it->second;
+}
+
+void JobBodyCache::insert(const std::string& id, std::string body, uint64_t generation) {
+  std::lock_guard lock(mutex_);
+  // Read before a purge that may have deleted the job since: not kept (find clears the rest).
+  if (generation != generation_) return;
+  if (bodies_.size() >= max_entries_) bodies_.clear();  // bounded; refilled by the next reads
+  bodies_.emplace(id, std::make_shared<const std::string>(std::move(body)));
 }
 
 std::string encode_page_token(int64_t n, const std::string& id) {

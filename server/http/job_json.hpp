@@ -1,7 +1,11 @@
 #pragma once
+#include <cstdint>
 #include <functional>
+#include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <unordered_map>
 
 #include "http_internal.hpp"
 #include "job_repository.hpp"
@@ -11,6 +15,26 @@ namespace optrack::server::http::internal {
 /// The generic job view (schema Job in api/openapi.yaml): state, attempt, progress,
 /// timestamps, error, links.
 nlohmann::json job_to_json(const storage::JobRecord& job);
+/// The same view as JSON text, written directly: the bytes of job_to_json(job).dump().
+std::string job_json_text(const storage::JobRecord& job);
+
+/// The bodies of terminal jobs, rendered once (a terminal job's row no longer changes; only
+/// the purge of finished jobs deletes it). `generation` is the queue's purge count
+/// (JobQueue::purges()): an entry read under an older one is dropped, so a purged job is
+/// never served from here. Bounded: full, it starts again empty.
+class JobBodyCache {
+ public:
+  explicit JobBodyCache(std::size_t max_entries = 4096);
+  std::shared_ptr<const std::string> find(const std::string& id, uint64_t generation);
+  /// `generation`: the purge count read before the job's row was.
+  void insert(const std::string& id, std::string body, uint64_t generation);
+
+ private:
+  const std::size_t max_entries_;
+  std::mutex mutex_;
+  uint64_t generation_ = 0;
+  std::unordered_map<std::string, std::shared_ptr<const std::string>> bodies_;
+};
 /// The collection a job kind's specific view lives in ("optimisation" → "/v1/optimisations").
 std::string kind_collection(const std::string& kind);
 std::string rfc3339(int64_t ms);

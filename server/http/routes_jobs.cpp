@@ -25,10 +25,24 @@ void add_job_routes(Router& router, Context ctx) {
 
   router.add("GET", "/v1/jobs/{id}", [ctx](const httplib::Request& req, httplib::Response& res) {
     const double w = req.has_param("wait") ? parse_wait(req, ctx.options.max_wait_s) : 0.0;
-    const auto rec = w > 0 ? jobs::wait_for_job(ctx.services.db, ctx.services.queue, req.matches[1], w, ctx.draining)
-                           : jobs::get_job(ctx.services.db, req.matches[1]);
-    if (!rec.terminal()) res.set_header("Retry-After", "1");
-    write_json(res, 200, job_to_json(rec));
+    const std::string id = req.matches[1];
+    // A terminal job's body is rendered once and kept (its row no longer changes).
+    const uint64_t generation = ctx.services.queue.purges();
+    if (const auto body = ctx.job_bodies.find(id, generation)) {
+      res.status = 200;
+      res.set_content(*body, "application/json");
+      return;
+    }
+    const auto rec = w > 0 ? jobs::wait_for_job(ctx.services.db, ctx.services.queue, id, w, ctx.draining)
+                           : jobs::get_job(ctx.services.db, id);
+    std::string body = job_json_text(rec);
+    res.status = 200;
+    res.set_content(body, "application/json");
+    if (rec.terminal()) {
+      ctx.job_bodies.insert(id, std::move(body), generation);
+    } else {
+      res.set_header("Retry-After", "1");
+    }
   });
 
   router.add("POST", "/v1/jobs/{id}:cancel", [ctx](const httplib::Request& req, httplib::Response& res) {

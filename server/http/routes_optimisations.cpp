@@ -34,7 +34,8 @@ void add_optimisation_routes(Router& router, Context ctx) {
                const auto rec = svc.submit(parse_json_body(req));
                res.set_header("Location", "/v1/jobs/" + rec.id);
                res.set_header("Retry-After", "1");
-               write_json(res, 202, job_to_json(rec));
+               res.status = 202;
+               res.set_content(job_json_text(rec), "application/json");
              }));
 
   router.add("GET", "/v1/optimisations/{id}",

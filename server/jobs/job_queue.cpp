@@ -63,7 +63,7 @@ void log_rescued(const std::vector<storage::RescuedJob>& rescued, std::string_vi
 class JobQueue::Context final : public JobContext {
  public:
   Context(JobQueue& q, const storage::ClaimedJob& job, std::shared_ptr<std::atomic<bool>> cancel)
-      : q_(q), job_(job), cancel_(std::move(cancel)) {}
+      : q_(q), job_(job), cancel_(std::move(cancel)), started_ms_(storage::now_ms()) {}
   const std::string& id() const override { return job_.id; }
   int attempt() const override { return job_.attempt; }
   const std::string& request_json() const override { return job_.request_json; }
@@ -76,15 +76,24 @@ class JobQueue::Context final : public JobContext {
     if (phase_changed || now - last_write_ms_ >= q_.options_.progress_interval_ms) {
       last_write_ms_ = now;
       last_phase_ = phase;
-      const std::string p = nlohmann::json{{"fraction", std::clamp(fraction, 0.0, 1.0)},
-                                           {"phase", phase},
-                                           {"iteration", iteration}}
-                                .dump();
-      if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
-      q_.signal_change();
+      std::string p = nlohmann::json{{"fraction", std::clamp(fraction, 0.0, 1.0)},
+                                     {"phase", phase},
+                                     {"iteration", iteration}}
+                          .dump();
+      if (now - started_ms_ < q_.options_.progress_interval_ms) {
+        // A run's first moments: kept, not written. A job that ends within them (a small
+        // reachability solve) stores it with its outcome, one transaction (and fsync) less.
+        unwritten_ = std::move(p);
+      } else {
+        unwritten_.reset();
+        if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
+        q_.signal_change();
+      }
     }
     return !should_stop();
   }
+  /// The last progress computed but not written yet, for the outcome's write.
+  const std::optional<std::string>& unwritten_progress() const { return unwritten_; }
   bool cancel_requested() const { return cancel_->load(); }
   bool lease_lost() const { return lease_lost_.load(); }
 
@@ -93,8 +102,10 @@ class JobQueue::Context final : public JobContext {
   const storage::ClaimedJob& job_;
   std::shared_ptr<std::atomic<bool>> cancel_;
   std::atomic<bool> lease_lost_{false};
+  int64_t started_ms_;
   int64_t last_write_ms_ = 0;
   std::string last_phase_;
+  std::optional<std::string> unwritten_;
 };
 
 JobQueue::JobQueue(storage::Database& db, QueueOptions options,
@@ -261,7 +272,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
   }
   // A cancel that arrived between the claim and the flag's registration above found no flag
   // to set; it is in the row, so honour it now rather than at the next heartbeat.
-  if (auto rec = jobs_.get(job.id); rec && rec->cancel_requested) *cancel = true;
+  if (jobs_.cancel_requested(job.id)) *cancel = true;
   Context ctx(*this, job, cancel);
   JobOutcome outcome;
   const auto t0 = std::chrono::steady_clock::now();
@@ -297,7 +308,8 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
-      if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json)) {
+      if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json,
+                        outcome.result_profile, ctx.unwritten_progress())) {
         stats_.succeeded++;
         logged(log::Level::kInfo, storage::JobState::kSucceeded);
       } else {
@@ -305,7 +317,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
       if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
-                     non_empty(outcome.result_json))) {
+                     non_empty(outcome.result_json), ctx.unwritten_progress())) {
         stats_.failed++;
         logged(log::Level::kInfo, storage::JobState::kFailed, {},
                [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
@@ -440,6 +452,7 @@ void JobQueue::maintenance_loop() {
       if (now - last_purge >= 60000) {
         last_purge = now;
         const int purged = jobs_.purge_finished(now - options_.retention_ms);
+        if (purged > 0) purges_++;  // after the delete committed
         if (purged > 0) log::Line(log::Level::kDebug, "job").field("msg", "purged finished jobs").field("count", purged);
         // Expired Idempotency-Keys (docs/architecture.md §5.4): a lookup ignores them, and
         // nothing deleted them, so the table only grew.

@@ -46,6 +46,7 @@ struct JobOutcome {
   std::string summary_json;  ///< small: stored on the job row
   std::string result_json;   ///< large: stored in job_results
   std::string error_json;    ///< RFC 9457 problem for kFailed / kRetry
+  std::string result_profile{};  ///< an optimisation's profile bytes, stored with result_json
 };
 
 class JobRunner {
@@ -120,6 +121,9 @@ class JobQueue {
   const QueueOptions& options() const { return options_; }
   /// Id of the job holding `resource` in this process, if any.
   std::optional<std::string> resource_holder(const std::string& resource) const;
+  /// How many purges of finished jobs deleted rows so far: a terminal job's row changes only
+  /// by being purged, so what was read of one under the same count is still what it is.
+  uint64_t purges() const { return purges_.load(); }
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
   void signal_change();
@@ -143,6 +147,7 @@ class JobQueue {
   std::string owner_;
   std::atomic<bool> running_{false};
   std::atomic<bool> stopping_{false};
+  std::atomic<uint64_t> purges_{0};
   std::mutex mutex_;
   std::condition_variable wake_;              // workers only: a notify_one always reaches one
   std::condition_variable maintenance_wake_;  // the maintenance thread (stop)

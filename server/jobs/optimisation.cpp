@@ -7,6 +7,7 @@
 #include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optrack/api/problem_details.hpp"
+#include "optrack/api/profile_blob.hpp"
 #include "path_repository.hpp"
 #include "optrack/api/solve_request.hpp"
 #include "solver_process.hpp"
@@ -20,17 +21,20 @@ std::string problem_text(int status, const std::string& code, const std::string&
   return api::ProblemDetails{status, code, title, detail, {}}.to_json().dump();
 }
 
-// The one mapping from an engine outcome to a job outcome.
-JobOutcome outcome_from_solution(const nlohmann::json& full) {
+// The one mapping from an engine outcome to a job outcome: `problem` the problem as solved,
+// `summary` the solution without its profile, `profile` the profile (used only when optimal).
+// The stored result is the result file (docs/formats.md §6.1) with solution.profile held as
+// bytes beside it (api/profile_blob.hpp); the summary is serialised once for both.
+JobOutcome outcome_from_solution(const nlohmann::json& problem, const nlohmann::json& summary,
+                                 const engine::Profile& profile) {
   JobOutcome o;
-  const auto& sol = full.at("solution");
-  const std::string status = sol.at("status").get<std::string>();
-  nlohmann::json summary = sol;
-  summary.erase("profile");
+  const std::string status = summary.at("status").get<std::string>();
   if (status == "optimal") {
     o.kind = JobOutcome::Kind::kSucceeded;
     o.summary_json = summary.dump();
-    o.result_json = full.dump();
+    // {"problem":..,"solution":..}: the keys in nlohmann's (sorted) order.
+    o.result_json = "{\"problem\":" + problem.dump() + ",\"solution\":" + o.summary_json + "}";
+    o.result_profile = api::encode_profile(profile);
     return o;
   }
   if (status == "cancelled") {
@@ -39,7 +43,7 @@ JobOutcome outcome_from_solution(const nlohmann::json& full) {
   }
   o.kind = JobOutcome::Kind::kFailed;
   o.summary_json = summary.dump();
-  const std::string msg = sol.value("message", sol.value("solver_detail", std::string()));
+  const std::string msg = summary.value("message", summary.value("solver_detail", std::string()));
   if (status == "infeasible") {
     o.error_json = problem_text(422, "infeasible", "No feasible speed profile", msg);
   } else if (status == "iteration_limit" || status == "time_limit") {
@@ -72,10 +76,11 @@ class OptimisationRunner final : public JobRunner {
     ctx.progress(0.0, "solving", 0);
     if (method == engine::Method::kReachability) {
       // Reachability is pure Eigen code: safe on any thread, milliseconds, no child needed.
-      const auto out = api::solve_request(inline_request, parsed, [&](double f, int it) {
+      const auto out = api::solve_request(parsed, [&](double f, int it) {
         return ctx.progress(f, "solving", it);
       });
-      return outcome_from_solution(out.full);
+      return outcome_from_solution(api::solved_problem_json(inline_request, parsed),
+                                   api::summary_json(out.result, out.solve_time_s), out.result.profile);
     }
     const auto r = run_solver_process(
         options_.solver_path, inline_request,
@@ -85,8 +90,14 @@ class OptimisationRunner final : public JobRunner {
         },
         2000, 1000L * options_.solver_timeout_s);
     switch (r.kind) {
-      case SolverProcessResult::Kind::kResult:
-        return outcome_from_solution(r.body);
+      case SolverProcessResult::Kind::kResult: {
+        // The child sends the result file; its profile is stored as bytes.
+        nlohmann::json summary = r.body.at("solution");
+        engine::Profile profile;
+        if (summary.value("status", std::string()) == "optimal") profile = api::solution_from_json(summary).profile;
+        summary.erase("profile");
+        return outcome_from_solution(r.body.at("problem"), summary, profile);
+      }
       case SolverProcessResult::Kind::kError:
         return {JobOutcome::Kind::kFailed, {}, {}, r.body.dump()};
       case SolverProcessResult::Kind::kCancelled:
@@ -171,26 +182,41 @@ nlohmann::json OptimisationService::describe(const storage::JobRecord& rec) {
   return out;
 }
 
-nlohmann::json OptimisationService::full_result(const std::string& id) {
+std::optional<StoredOptimisation> read_optimisation_result(storage::Database& db, const std::string& id) {
+  auto row = storage::JobRepository(db).stored_result(id);
+  if (!row) return std::nullopt;
+  auto full = nlohmann::json::parse(row->json);
+  StoredOptimisation out;
+  if (row->profile) {
+    const engine::Profile profile = api::decode_profile(*row->profile);
+    out.solution = api::solution_from_json(full.at("solution"), &profile);
+  } else {
+    out.solution = api::solution_from_json(full.at("solution"));  // a row written before v2
+  }
+  out.problem = std::move(full.at("problem"));
+  return out;
+}
+
+StoredOptimisation OptimisationService::stored_result(const std::string& id) {
   const auto rec = get(id);
   if (rec.state != storage::JobState::kSucceeded) {
     throw api::ApiError(409, "result_not_ready", "No result",
                         "optimisation " + id + " is " + storage::to_string(rec.state));
   }
-  const auto text = storage::JobRepository(db_).result(id);
-  if (!text) throw api::ApiError(409, "result_not_ready", "No result", "no stored result for " + id);
-  return nlohmann::json::parse(*text);
+  auto stored = read_optimisation_result(db_, id);
+  if (!stored) throw api::ApiError(409, "result_not_ready", "No result", "no stored result for " + id);
+  return std::move(*stored);
 }
 
 engine::SolveResult OptimisationService::solution(const std::string& id) {
-  return api::solution_from_json(full_result(id).at("solution"));
+  return stored_result(id).solution;
 }
 
 OptimisationService::SampledTrajectory OptimisationService::trajectory(const std::string& id,
                                                                        std::optional<double> dt) {
-  const auto full = full_result(id);
-  const auto parsed = api::parse_problem(full.at("problem"));
-  const auto sol = api::solution_from_json(full.at("solution"));
+  const auto stored = stored_result(id);
+  const auto parsed = api::parse_problem(stored.problem);
+  const auto& sol = stored.solution;
   // Without ?dt= the period the request asked for (options.sample_period_s, default 4 ms).
   const double period = dt.value_or(parsed.sample_period_s);
   // A download is bounded: T / dt + 2 samples at most kMaxTrajectorySamples (a 1e-300 s period

@@ -22,6 +22,15 @@ inline constexpr int kMaxTrajectorySamples = 100'000;
 api::ProblemRequest load_problem(storage::Database& db, const nlohmann::json& request,
                                  nlohmann::json* request_with_samples = nullptr);
 
+/// An optimisation's stored result: the problem as solved and the solution (docs/formats.md
+/// §6.1), from either form of the row (profile bytes beside the JSON, or, in rows written before
+/// schema v2, inside it). nullopt when the job has no result row.
+struct StoredOptimisation {
+  nlohmann::json problem;
+  engine::SolveResult solution;
+};
+std::optional<StoredOptimisation> read_optimisation_result(storage::Database& db, const std::string& id);
+
 class OptimisationService {
  public:
   OptimisationService(storage::Database& db, JobQueue& queue) : db_(db), queue_(queue) {}
@@ -31,8 +40,8 @@ class OptimisationService {
   storage::JobRecord get(const std::string& id);
   /// GET /v1/optimisations/{id}: request and result summary of the job.
   nlohmann::json describe(const storage::JobRecord& job);
-  /// The stored full result (problem + solution); 404 / 409 (not finished) otherwise.
-  nlohmann::json full_result(const std::string& id);
+  /// The stored result (problem + solution); 404 / 409 (not finished) otherwise.
+  StoredOptimisation stored_result(const std::string& id);
   engine::SolveResult solution(const std::string& id);
   struct SampledTrajectory {
     engine::Trajectory trajectory;

@@ -35,8 +35,12 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
     throw api::ApiError(409, "optimisation_not_succeeded", "The optimisation has no plan",
                         "optimisation " + optimisation_id + " is " + storage::to_string(rec->state));
   }
-  const auto full = nlohmann::json::parse(*jobs.result(optimisation_id));
-  Plan p{api::parse_problem(full.at("problem")), api::solution_from_json(full.at("solution")), full.at("problem")};
+  auto stored = read_optimisation_result(db, optimisation_id);
+  if (!stored) {
+    throw api::ApiError(409, "optimisation_not_succeeded", "The optimisation has no plan",
+                        "no stored result for optimisation " + optimisation_id);
+  }
+  Plan p{api::parse_problem(stored->problem), std::move(stored->solution), std::move(stored->problem)};
   if (p.parsed.model_kind != "rigid_body" || p.parsed.problem.path.dof() != 6) {
     throw api::ApiError(api::ProblemDetails{422, "plan_not_for_robot", "The plan is not for the IRB140",
                                             "tracking needs a plan computed with the rigid-body IRB140 model",

@@ -86,6 +86,8 @@ class Statement {
   Statement& bind(int index, std::string_view value);
   Statement& bind_null(int index);
   Statement& bind(int index, const std::optional<std::string>& value);
+  /// Binds bytes as a BLOB (NULL when empty).
+  Statement& bind_blob(int index, std::string_view bytes);
   /// Steps once: true if a row is available.
   bool step();
   /// Steps until done (for statements without results).
@@ -95,6 +97,8 @@ class Statement {
   std::string column_text(int col) const;
   bool column_is_null(int col) const;
   std::optional<std::string> column_optional_text(int col) const;
+  /// A BLOB column's bytes; nullopt when NULL.
+  std::optional<std::string> column_optional_blob(int col) const;
   std::optional<int64_t> column_optional_int(int col) const;
 
  private:

@@ -115,7 +115,8 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
 
 std::optional<JobRecord> JobRepository::get(const std::string& id) {
   auto c = db_.acquire();
-  auto& st = c->prepare(std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?1");
+  static const std::string sql = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?1";
+  auto& st = c->prepare(sql);
   st.bind(1, std::string_view(id));
   std::optional<JobRecord> r;
   if (st.step()) r = read_job(st);
@@ -203,23 +204,28 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
 }
 
 bool JobRepository::succeed(const std::string& id, const std::string& owner, int attempt,
-                            const std::string& summary_json, const std::string& result_json) {
+                            const std::string& summary_json, const std::string& result_json,
+                            std::string_view result_profile,
+                            const std::optional<std::string>& progress_json) {
   auto c = db_.acquire();
   bool ok = false;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
         "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
-        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL") + kFence);
+        "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL, "
+        "progress_json = COALESCE(?6, progress_json)") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
-        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(summary_json)).bind(5, now);
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(summary_json)).bind(5, now)
+        .bind(6, progress_json);
     st.run();
     ok = c->changes() == 1;
     if (!ok) return;
     auto& ins = c->prepare(
-        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
+        "INSERT INTO job_results(job_id, attempt, result_json, created_ms, profile) "
+        "VALUES (?1, ?2, ?3, ?4, ?5)");
     ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
-        .bind(3, std::string_view(result_json)).bind(4, now);
+        .bind(3, std::string_view(result_json)).bind(4, now).bind_blob(5, result_profile);
     ins.run();
   });
   return ok;
@@ -227,17 +233,19 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
 
 bool JobRepository::fail(const std::string& id, const std::string& owner, int attempt,
                          const std::string& error_json, const std::optional<std::string>& summary_json,
-                         const std::optional<std::string>& result_json) {
+                         const std::optional<std::string>& result_json,
+                         const std::optional<std::string>& progress_json) {
   auto c = db_.acquire();
   bool ok = false;
   c->write_transaction([&] {
     const int64_t now = now_ms();
     auto& st = c->prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
-        "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL") + kFence);
+        "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL, "
+        "progress_json = COALESCE(?7, progress_json)") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
-        .bind(6, summary_json);
+        .bind(6, summary_json).bind(7, progress_json);
     st.run();
     ok = c->changes() == 1;
     if (!ok || !result_json) return;
@@ -409,6 +417,16 @@ std::optional<std::string> JobRepository::result(const std::string& id) {
   return out;
 }
 
+std::optional<JobRepository::StoredResult> JobRepository::stored_result(const std::string& id) {
+  auto c = db_.acquire();
+  auto& st = c->prepare("SELECT result_json, profile FROM job_results WHERE job_id = ?1");
+  st.bind(1, std::string_view(id));
+  std::optional<StoredResult> out;
+  if (st.step()) out = StoredResult{st.column_text(0), st.column_optional_blob(1)};
+  st.reset();
+  return out;
+}
+
 std::vector<std::pair<JobState, int64_t>> JobRepository::count_by_state() {
   auto c = db_.acquire();
   auto& st = c->prepare("SELECT state, count(*) FROM jobs GROUP BY state");
@@ -416,6 +434,15 @@ std::vector<std::pair<JobState, int64_t>> JobRepository::count_by_state() {
   while (st.step()) out.emplace_back(state_column(st, 0), st.column_int(1));
   st.reset();
   return out;
+}
+
+bool JobRepository::cancel_requested(const std::string& id) {
+  auto c = db_.acquire();
+  auto& st = c->prepare("SELECT cancel_requested FROM jobs WHERE id = ?1");
+  st.bind(1, std::string_view(id));
+  const bool requested = st.step() && st.column_int(0) != 0;
+  st.reset();
+  return requested;
 }
 
 bool JobRepository::path_in_use(const std::string& path_id) {

@@ -96,13 +96,20 @@ class JobRepository {
   bool set_progress(const std::string& id, const std::string& owner, int attempt,
                     const std::string& progress_json);
   /// Fenced completion with result row, in one transaction; false if the lease was lost.
+  /// `result_profile`: an optimisation's profile bytes (api/profile_blob.hpp), stored next to
+  /// result_json (which then has no solution.profile); empty for none.
+  /// `progress_json`, when given, is written with it (a short run's last progress, never
+  /// written on its own: JobQueue's context).
   bool succeed(const std::string& id, const std::string& owner, int attempt,
-               const std::string& summary_json, const std::string& result_json);
+               const std::string& summary_json, const std::string& result_json,
+               std::string_view result_profile = {},
+               const std::optional<std::string>& progress_json = std::nullopt);
   /// Fenced terminal failure; a summary and a result row (what the run still has to show,
   /// e.g. an e-stopped session's figures and log) are stored with it when given.
   bool fail(const std::string& id, const std::string& owner, int attempt, const std::string& error_json,
             const std::optional<std::string>& summary_json = std::nullopt,
-            const std::optional<std::string>& result_json = std::nullopt);
+            const std::optional<std::string>& result_json = std::nullopt,
+            const std::optional<std::string>& progress_json = std::nullopt);
   /// Fenced retry: back to queued after `delay_ms`, failed when attempts are used up, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
   std::optional<JobState> retry(const std::string& id, const std::string& owner, int attempt,
@@ -125,8 +132,16 @@ class JobRepository {
   int purge_finished(int64_t before_ms);
 
   std::optional<std::string> result(const std::string& id);
+  struct StoredResult {
+    std::string json;
+    std::optional<std::string> profile;  ///< profile bytes; nullopt for rows without (older ones)
+  };
+  /// The result row with its profile bytes.
+  std::optional<StoredResult> stored_result(const std::string& id);
   /// Count of jobs per state (for /metrics).
   std::vector<std::pair<JobState, int64_t>> count_by_state();
+  /// True if the job's cancellation was requested (false for no such job).
+  bool cancel_requested(const std::string& id);
   /// True if a queued/running/canceling job references the path.
   bool path_in_use(const std::string& path_id);
 

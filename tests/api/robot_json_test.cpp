@@ -722,9 +722,9 @@ TEST(ProblemJson, SolvedProblemWithDefaultModelParsesAgain) {
     if (!model.is_null()) request["model"] = model;
     const auto parsed = optrack::api::parse_problem(request);
     ASSERT_EQ(parsed.model_kind, "rigid_body");
-    const auto out = optrack::api::solve_request(request, parsed);
+    const auto out = optrack::api::solve_request(parsed);
     ASSERT_EQ(out.result.status, optrack::engine::SolveStatus::kOptimal) << out.result.message;
-    const nlohmann::json& solved = out.full.at("problem");
+    const nlohmann::json solved = out.full(request, parsed).at("problem");
     EXPECT_EQ(solved["model"]["robot"], parsed.robot_name) << solved["model"].dump();
     const auto again = optrack::api::parse_problem(solved);
     EXPECT_EQ(again.model_kind, "rigid_body");

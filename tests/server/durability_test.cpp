@@ -206,3 +206,68 @@ TEST(Durability, FullDatabaseAnswers507AndLosesNothingCommitted) {
   server.reset();
   std::filesystem::remove_all(dir);
 }
+
+// Results stored before schema v2 (the profile inside result_json, no profile bytes) are still
+// read: every view of an optimisation (its summary, the profile as JSON and CSV, the trajectory
+// as JSON and CSV) is the same text from a row in the old form as from the new one, for an
+// in-process reachability solve and for a collocation solve in a solver child.
+TEST(Durability, ResultRowsWrittenBeforeTheProfileBytesServeTheSameViews) {
+  const auto dir = temp_dir("oldrows");
+  const std::string db = (dir / "t.db").string();
+  auto server = std::make_unique<ServerProcess>(db);
+  std::vector<std::string> ids;
+  {
+    auto c = server->client();
+    for (const auto& p : {small_problem(60), small_problem(40, 1e-2, true)}) {
+      auto r = c.Post("/v1/optimisations", p.dump(), "application/json");
+      ASSERT_TRUE(r);
+      ASSERT_EQ(r->status, 202) << r->body;
+      ids.push_back(body(r)["id"]);
+      ASSERT_EQ(wait_job(c, ids.back())["state"], "succeeded");
+    }
+  }
+  const std::vector<std::string> views = {"", "/profile", "/profile?format=csv", "/trajectory",
+                                          "/trajectory?format=csv&dt=0.01"};
+  auto read_views = [&](const std::string& id) {
+    auto c = server->client();
+    std::vector<std::string> out;
+    for (const auto& v : views) {
+      auto r = c.Get("/v1/optimisations/" + id + v);
+      EXPECT_TRUE(r && r->status == 200) << id << v;
+      out.push_back(r ? r->body : "");
+    }
+    return out;
+  };
+  std::map<std::string, std::vector<std::string>> before;
+  std::map<std::string, std::string> profile_json;
+  for (const auto& id : ids) {
+    before[id] = read_views(id);
+    profile_json[id] = before[id][1];
+  }
+  server->stop(SIGTERM);
+  {
+    // The rows in the form of schema v1: solution.profile in result_json, no profile bytes.
+    optrack::server::storage::Database database({db});
+    auto conn = database.acquire();
+    for (const auto& id : ids) {
+      auto& sel = conn->prepare("SELECT result_json, profile IS NOT NULL FROM job_results WHERE job_id = ?1");
+      sel.bind(1, std::string_view(id));
+      ASSERT_TRUE(sel.step());
+      auto full = nlohmann::json::parse(sel.column_text(0));
+      EXPECT_EQ(sel.column_int(1), 1) << "a new row keeps its profile as bytes";
+      EXPECT_FALSE(full["solution"].contains("profile"));
+      sel.reset();
+      full["solution"]["profile"] = nlohmann::json::parse(profile_json[id]);
+      auto& upd = conn->prepare("UPDATE job_results SET result_json = ?2, profile = NULL WHERE job_id = ?1");
+      upd.bind(1, std::string_view(id)).bind(2, std::string_view(full.dump()));
+      upd.run();
+    }
+  }
+  server = std::make_unique<ServerProcess>(db);
+  for (const auto& id : ids) {
+    const auto after = read_views(id);
+    for (size_t v = 0; v < views.size(); ++v) EXPECT_EQ(after[v], before[id][v]) << id << views[v];
+  }
+  server->stop(SIGTERM);
+  std::filesystem::remove_all(dir);
+}

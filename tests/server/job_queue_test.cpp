@@ -346,3 +346,50 @@ TEST(JobQueue, AResourceIsHeldByOneJobAtATime) {
 }
 
 }  // namespace
+
+namespace {
+// Reports two phases, then succeeds (or fails): what a short reachability run does.
+class ProgressRunner final : public jobs::JobRunner {
+ public:
+  explicit ProgressRunner(bool succeed) : succeed_(succeed) {}
+  jobs::JobOutcome run(jobs::JobContext& ctx) override {
+    ctx.progress(0.0, "loading", 0);
+    ctx.progress(0.5, "solving", 3);
+    jobs::JobOutcome out;
+    out.kind = succeed_ ? jobs::JobOutcome::Kind::kSucceeded : jobs::JobOutcome::Kind::kFailed;
+    out.summary_json = "{}";
+    out.result_json = "{}";
+    out.error_json = R"({"code":"scripted","status":422,"title":"Scripted","type":"about:blank"})";
+    return out;
+  }
+
+ private:
+  bool succeed_;
+};
+}  // namespace
+
+// A run's last progress is what the job keeps, whether it was written during the run (interval
+// 0: every report is due) or, for a run shorter than the progress interval, with its outcome
+// (one transaction less per short job).
+TEST(JobQueue, AShortRunKeepsItsLastProgressWithItsOutcome) {
+  for (const int64_t interval : {int64_t{0}, int64_t{60000}}) {
+    for (const bool succeed : {true, false}) {
+      Db db("queue-progress");
+      jobs::QueueOptions o;
+      o.workers = 1;
+      o.progress_interval_ms = interval;
+      std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+      runners["k"] = std::make_unique<ProgressRunner>(succeed);
+      jobs::JobQueue queue(*db, o, std::move(runners));
+      queue.start();
+      const auto rec = queue.submit("k", "{}", std::nullopt);
+      ASSERT_TRUE(rec);
+      const auto done = wait_terminal(*db, queue, rec->id);
+      EXPECT_EQ(done.state, succeed ? JobState::kSucceeded : JobState::kFailed);
+      ASSERT_TRUE(done.progress_json) << "interval " << interval;
+      EXPECT_EQ(*done.progress_json, R"({"fraction":0.5,"iteration":3,"phase":"solving"})")
+          << "interval " << interval;
+      queue.stop();
+    }
+  }
+}

@@ -58,3 +58,8 @@ endif()
 add_executable(optrack_bare_httplib_server bare_httplib_server.cpp)
 target_link_libraries(optrack_bare_httplib_server PRIVATE PkgConfig::HTTPLIB Threads::Threads)
 optrack_target_defaults(optrack_bare_httplib_server)
+
+# --- the reference of bench/startup_bench.sh: a small program linked to the same engine ---
+add_executable(optrack_startup_reference startup_reference.cpp)
+target_link_libraries(optrack_startup_reference PRIVATE optrack_engine)
+optrack_target_defaults(optrack_startup_reference)

@@ -17,7 +17,7 @@ WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TESTS=OFF \
       -DOPTRACK_BUILD_BENCH=OFF \
-    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver
+    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver optrack_ipopt
 
 FROM ${BASE} AS runtime
 RUN apt-get update && apt-get install -y --no-install-recommends \
@@ -27,7 +27,9 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
     && useradd --system --uid 10001 --gid optrack --home-dir /nonexistent --no-create-home \
          --shell /usr/sbin/nologin optrack \
     && install -d -o optrack -g optrack -m 0750 /var/lib/optrack
-COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver /usr/local/bin/
+# liboptrack_ipopt.so (Ipopt, loaded on the first collocation solve) is looked for next to them.
+COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver \
+     /build/bin/liboptrack_ipopt.so /usr/local/bin/
 USER 10001
 # The volume holds the SQLite database (and its -wal/-shm files) only: the user's HOME is
 # elsewhere (/nonexistent, nothing is written there).

@@ -31,12 +31,11 @@
 // - Only an optimal solve (Solve_Succeeded / Solved_To_Acceptable_Level) fills the profile;
 //   every other outcome returns its status, Ipopt's text in stats.detail and an empty
 //   profile, because a non-converged interior-point iterate violates the torque limits.
-#include <IpIpoptApplication.hpp>
-#include <IpSolveStatistics.hpp>
-#include <IpTNLP.hpp>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -44,6 +43,7 @@
 #include <vector>
 
 #include "ipopt_guard.hpp"
+#include "ipopt_module.hpp"
 #include "nodal_reachability.hpp"
 #include "optrack/engine/constraints.hpp"
 #include "optrack/engine/solve.hpp"
@@ -98,45 +98,6 @@ std::vector<double> graded_mesh(int elements, int depth) {
   return b;
 }
 
-// --- status mapping: the one place Ipopt's return codes become SolveStatus -------------
-
-SolveStatus map_status(Ipopt::ApplicationReturnStatus status) {
-  switch (status) {
-    case Ipopt::Solve_Succeeded:
-    case Ipopt::Solved_To_Acceptable_Level: return SolveStatus::kOptimal;
-    case Ipopt::Infeasible_Problem_Detected: return SolveStatus::kInfeasible;
-    case Ipopt::Maximum_Iterations_Exceeded: return SolveStatus::kIterationLimit;
-    case Ipopt::Maximum_CpuTime_Exceeded: return SolveStatus::kTimeLimit;
-    case Ipopt::User_Requested_Stop: return SolveStatus::kCancelled;
-    default: return SolveStatus::kNumericalError;
-  }
-}
-
-const char* ipopt_status_name(Ipopt::ApplicationReturnStatus status) {
-  switch (status) {
-    case Ipopt::Solve_Succeeded: return "Solve_Succeeded";
-    case Ipopt::Solved_To_Acceptable_Level: return "Solved_To_Acceptable_Level";
-    case Ipopt::Infeasible_Problem_Detected: return "Infeasible_Problem_Detected";
-    case Ipopt::Search_Direction_Becomes_Too_Small: return "Search_Direction_Becomes_Too_Small";
-    case Ipopt::Diverging_Iterates: return "Diverging_Iterates";
-    case Ipopt::User_Requested_Stop: return "User_Requested_Stop";
-    case Ipopt::Feasible_Point_Found: return "Feasible_Point_Found";
-    case Ipopt::Maximum_Iterations_Exceeded: return "Maximum_Iterations_Exceeded";
-    case Ipopt::Restoration_Failed: return "Restoration_Failed";
-    case Ipopt::Error_In_Step_Computation: return "Error_In_Step_Computation";
-    case Ipopt::Maximum_CpuTime_Exceeded: return "Maximum_CpuTime_Exceeded";
-    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "Not_Enough_Degrees_Of_Freedom";
-    case Ipopt::Invalid_Problem_Definition: return "Invalid_Problem_Definition";
-    case Ipopt::Invalid_Option: return "Invalid_Option";
-    case Ipopt::Invalid_Number_Detected: return "Invalid_Number_Detected";
-    case Ipopt::Unrecoverable_Exception: return "Unrecoverable_Exception";
-    case Ipopt::NonIpopt_Exception_Thrown: return "NonIpopt_Exception_Thrown";
-    case Ipopt::Insufficient_Memory: return "Insufficient_Memory";
-    case Ipopt::Internal_Error: return "Internal_Error";
-  }
-  return "Unknown_Ipopt_Status";
-}
-
 // --- progress ---------------------------------------------------------------------------
 
 // Maps one solve's barrier parameter onto [lo, hi] of the caller's progress: mu falls from
@@ -154,130 +115,69 @@ constexpr double kMuInit = 0.1;  // Ipopt's default mu_init
 
 // --- one Ipopt solve ----------------------------------------------------------------------
 
-struct NlpRun {
-  Ipopt::ApplicationReturnStatus status = Ipopt::Internal_Error;
-  int iterations = 0;
-  double cpu_time_s = 0.0;
-  std::vector<double> z;  // final iterate from finalize_solution (empty if never called)
-};
+using NlpRun = internal::IpoptRun;
 
-class CollocationTnlp final : public Ipopt::TNLP {
+// The transcription as the Ipopt module sees it (ipopt_module.hpp).
+class TranscriptionNlp final : public internal::NlpEvaluator {
  public:
-  CollocationTnlp(const RadauTranscription& tr, const std::vector<double>& z0, double x_scale,
-                  double obj_scale, double tol, const ProgressWindow& window, NlpRun& run)
-      : tr_(tr),
-        z0_(z0),
-        x_scale_(x_scale),
-        obj_scale_(obj_scale),
-        tol_(tol),
-        window_(window),
-        run_(run) {}
-
-  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g,
-                    Ipopt::Index& nnz_h_lag, IndexStyleEnum& index_style) override {
-    n = tr_.num_variables();
-    m = tr_.num_constraints();
-    nnz_jac_g = static_cast<Ipopt::Index>(tr_.jacobian_structure().size());
-    nnz_h_lag = static_cast<Ipopt::Index>(tr_.hessian_structure().size());
-    index_style = C_STYLE;
-    return true;
+  TranscriptionNlp(const RadauTranscription& tr, const std::vector<double>& z0, double x_scale,
+                   double tol, const ProgressWindow& window)
+      : tr_(tr), z0_(z0), x_scale_(x_scale), tol_(tol), window_(window) {}
+  int num_variables() const override { return tr_.num_variables(); }
+  int num_constraints() const override { return tr_.num_constraints(); }
+  const std::vector<internal::SparseIndex>& jacobian_structure() const override { return tr_.jacobian_structure(); }
+  const std::vector<internal::SparseIndex>& hessian_structure() const override { return tr_.hessian_structure(); }
+  void bounds(double* z_lower, double* z_upper, double* g_lower, double* g_upper) const override {
+    tr_.bounds(z_lower, z_upper, g_lower, g_upper);
   }
-
-  bool get_bounds_info(Ipopt::Index, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index,
-                       Ipopt::Number* g_l, Ipopt::Number* g_u) override {
-    tr_.bounds(x_l, x_u, g_l, g_u);
-    return true;
+  void scaling(double* z_scale, double* g_scale) const override { tr_.scaling(x_scale_, z_scale, g_scale); }
+  const std::vector<double>& starting_point() const override { return z0_; }
+  bool objective(const double* z, double& f) const override { return tr_.objective(z, f); }
+  bool gradient(const double* z, double* grad) const override { return tr_.gradient(z, grad); }
+  void constraints(const double* z, double* g) const override { tr_.constraints(z, g); }
+  void jacobian(const double* z, double* values) const override { tr_.jacobian(z, values); }
+  bool hessian(const double* z, double obj_factor, const double* lambda, double* values) const override {
+    return tr_.hessian(z, obj_factor, lambda, values);
   }
-
-  bool get_scaling_parameters(Ipopt::Number& obj_scaling, bool& use_x_scaling, Ipopt::Index,
-                              Ipopt::Number* x_scaling, bool& use_g_scaling, Ipopt::Index,
-                              Ipopt::Number* g_scaling) override {
-    obj_scaling = obj_scale_;
-    use_x_scaling = true;
-    use_g_scaling = true;
-    tr_.scaling(x_scale_, x_scaling, g_scaling);
-    return true;
-  }
-
-  bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z,
-                          Ipopt::Number*, Ipopt::Number*, Ipopt::Index, bool init_lambda,
-                          Ipopt::Number*) override {
-    // Primal warm start only: passing the pure solve's multipliers to the weighted solve
-    // (warm_start_init_point) saved 3 of 33 iterations on R2, not worth the state.
-    if (!init_x || init_z || init_lambda) return false;
-    std::copy(z0_.begin(), z0_.begin() + n, x);
-    return true;
-  }
-
-  bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& obj_value) override {
-    return tr_.objective(x, obj_value);
-  }
-  bool eval_grad_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number* grad) override {
-    return tr_.gradient(x, grad);
-  }
-  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index,
-              Ipopt::Number* g) override {
-    tr_.constraints(x, g);
-    return true;
-  }
-  bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index,
-                  Ipopt::Index* i_row, Ipopt::Index* j_col, Ipopt::Number* values) override {
-    if (values == nullptr) {
-      const auto& s = tr_.jacobian_structure();
-      for (std::size_t k = 0; k < s.size(); ++k) {
-        i_row[k] = s[k].row;
-        j_col[k] = s[k].col;
-      }
-    } else {
-      tr_.jacobian(x, values);
-    }
-    return true;
-  }
-  bool eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number obj_factor,
-              Ipopt::Index, const Ipopt::Number* lambda, bool, Ipopt::Index,
-              Ipopt::Index* i_row, Ipopt::Index* j_col, Ipopt::Number* values) override {
-    if (values == nullptr) {
-      const auto& s = tr_.hessian_structure();
-      for (std::size_t k = 0; k < s.size(); ++k) {
-        i_row[k] = s[k].row;
-        j_col[k] = s[k].col;
-      }
-      return true;
-    }
-    return tr_.hessian(x, obj_factor, lambda, values);
-  }
-
-  void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
-                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index,
-                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Number,
-                         const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
-    run_.z.assign(x, x + n);
-  }
-
-  // Progress and cancellation (API.md: cancellation through the progress callback):
-  // returning false makes Ipopt stop with User_Requested_Stop.
-  bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
-                             Ipopt::Number, Ipopt::Number, Ipopt::Number mu, Ipopt::Number,
-                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
-                             const Ipopt::IpoptData*,
-                             Ipopt::IpoptCalculatedQuantities*) override {
+  // Progress and cancellation (API.md: cancellation through the progress callback).
+  bool iteration(int iter, double mu) override {
     if (window_.fn == nullptr || !*window_.fn) return true;
     const double done = std::log(kMuInit / mu) / std::log(kMuInit / tol_);
     fraction_ = std::max(fraction_, std::clamp(done, 0.0, 1.0));
-    return (*window_.fn)(window_.lo + (window_.hi - window_.lo) * fraction_,
-                         window_.iteration_offset + iter);
+    return (*window_.fn)(window_.lo + (window_.hi - window_.lo) * fraction_, window_.iteration_offset + iter);
   }
 
  private:
   const RadauTranscription& tr_;
   const std::vector<double>& z0_;
   double x_scale_;
-  double obj_scale_;
   double tol_;
   ProgressWindow window_;
-  NlpRun& run_;
   double fraction_ = 0.0;
 };
+
+// The Ipopt module, loaded once (ipopt_module.hpp): next to the executable, else wherever the
+// dynamic loader finds it. Null, with `error` set, when it cannot be loaded.
+internal::RunIpoptFn ipopt_module(std::string& error) {
+  static std::string load_error;
+  static const internal::RunIpoptFn fn = [] {
+    std::error_code ec;
+    const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    void* handle = nullptr;
+    if (!ec) handle = dlopen((exe.parent_path() / internal::kIpoptModuleFile).c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (handle == nullptr) handle = dlopen(internal::kIpoptModuleFile, RTLD_NOW | RTLD_LOCAL);
+    if (handle == nullptr) {
+      const char* e = dlerror();
+      load_error = e ? e : "cannot load the Ipopt module";
+      return internal::RunIpoptFn(nullptr);
+    }
+    auto* entry = reinterpret_cast<internal::RunIpoptFn>(dlsym(handle, internal::kIpoptModuleEntry));
+    if (entry == nullptr) load_error = std::string(internal::kIpoptModuleFile) + " has no " + internal::kIpoptModuleEntry;
+    return entry;
+  }();
+  error = load_error;
+  return fn;
+}
 
 // Runs one complete Ipopt lifecycle under the process-wide lock (ipopt_guard.hpp). The
 // progress callback therefore also runs under the lock: it must not start a solve itself.
@@ -285,51 +185,22 @@ NlpRun run_ipopt(const RadauTranscription& tr, const std::vector<double>& z0, do
                  double obj_scale, const SolveOptions& options, double cpu_budget_s,
                  const ProgressWindow& window) {
   NlpRun run;
-  std::lock_guard<std::mutex> lock(internal::ipopt_lifecycle_mutex());
-  {
-    // No console journal at all: the library never prints, whatever an options file or
-    // Ipopt's banner (J_INSUPPRESSIBLE) would do. print_level 0 and sb=yes on top.
-    Ipopt::SmartPtr<Ipopt::IpoptApplication> app =
-        new Ipopt::IpoptApplication(/*create_console_out=*/false);
-    Ipopt::SmartPtr<Ipopt::TNLP> nlp =
-        new CollocationTnlp(tr, z0, x_scale, obj_scale, options.tolerance, window, run);
-    Ipopt::OptionsList& o = *app->Options();
-    o.SetIntegerValue("print_level", 0);
-    o.SetStringValue("sb", "yes");
-    o.SetNumericValue("tol", options.tolerance);
-    o.SetIntegerValue("max_iter", options.max_iterations);
-    o.SetNumericValue("max_cpu_time", cpu_budget_s);
-    // bound_relax_factor = 0: Ipopt would otherwise relax x >= 0 to x >= -1e-8 and sqrt(x)
-    // becomes NaN (docs/method.md §2.3, Ipopt discussion #440).
-    o.SetNumericValue("bound_relax_factor", 0.0);
-    o.SetStringValue("mu_strategy", "adaptive");
-    o.SetStringValue("nlp_scaling_method", "user-scaling");
-    o.SetStringValue("hessian_approximation", "exact");
-    // AMD ordering: measured 1.5x faster per iteration than the automatic choice (7) on R2
-    // with 200 elements (the KKT matrix is banded along s).
-    o.SetIntegerValue("mumps_pivot_order", 0);
-    if (!tr.has_w()) {
-      // Without viscous friction every constraint is linear (docs/method.md §2.3).
-      o.SetStringValue("jac_c_constant", "yes");
-      o.SetStringValue("jac_d_constant", "yes");
-      // A weighted problem without friction is convex and smooth: Mehrotra's predictor-
-      // corrector took 16 instead of 21 iterations on R2 (rho 1e-4), 30 % less time.
-      if (tr.weighted()) o.SetStringValue("mehrotra_algorithm", "yes");
-    }
-    // "" skips reading ./ipopt.opt: the options are exactly the ones above.
-    run.status = app->Initialize(std::string());
-    if (run.status == Ipopt::Solve_Succeeded) {
-      run.status = app->OptimizeTNLP(nlp);
-      const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
-      if (Ipopt::IsValid(stats)) {
-        run.iterations = stats->IterationCount();
-        run.cpu_time_s = stats->TotalCPUTime();
-      }
-    }
-    // Release in this scope, still under the lock: the application holds the TNLP.
-    app = nullptr;
-    nlp = nullptr;
+  std::string error;
+  const internal::RunIpoptFn run_module = ipopt_module(error);
+  if (run_module == nullptr) {
+    run.status_name = "Ipopt not available (" + error + ")";
+    return run;
   }
+  internal::IpoptSettings settings;
+  settings.tolerance = options.tolerance;
+  settings.max_iterations = options.max_iterations;
+  settings.max_cpu_time_s = cpu_budget_s;
+  settings.obj_scale = obj_scale;
+  settings.linear_constraints = !tr.has_w();
+  settings.mehrotra = tr.weighted();
+  TranscriptionNlp nlp(tr, z0, x_scale, options.tolerance, window);
+  std::lock_guard<std::mutex> lock(internal::ipopt_lifecycle_mutex());
+  run_module(nlp, settings, run);
   return run;
 }
 
@@ -524,7 +395,7 @@ void validate(const Problem& problem, const SolveOptions& options) {
 }
 
 std::string describe(const NlpRun& run) {
-  return std::string(ipopt_status_name(run.status)) + " after " +
+  return run.status_name + " after " +
          std::to_string(run.iterations) + " iterations";
 }
 
@@ -583,7 +454,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   NlpRun second;
   if (weighted) {
     const SolveStatus first_status =
-        first.z.empty() ? SolveStatus::kNumericalError : map_status(first.status);
+        first.z.empty() ? SolveStatus::kNumericalError : first.status;
     if (pure_solve && first_status == SolveStatus::kOptimal) {
       result.pure_time_s = pure.segment_time(first.z.data());
       result.pure_time_method = Method::kCollocation;
@@ -597,7 +468,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     // the weighted problem worth a try (its u is smooth, which conditions it better).
     if (pure_solve && (first_status == SolveStatus::kCancelled || budget <= 0.0 ||
                        first_status == SolveStatus::kTimeLimit)) {
-      result.stats.detail = ipopt_status_name(first.status);
+      result.stats.detail = first.status_name;
       result.status = first_status == SolveStatus::kCancelled ? SolveStatus::kCancelled
                                                               : SolveStatus::kTimeLimit;
       result.message = "collocation (Ipopt), pure solve: " + describe(first);
@@ -613,12 +484,12 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     final_run = &second;
   }
 
-  result.stats.detail = ipopt_status_name(final_run->status);
+  result.stats.detail = final_run->status_name;
   if (weighted && pure_solve) {
     result.stats.detail += std::string("; pure solve: ") + describe(first);
   }
   result.status =
-      final_run->z.empty() ? SolveStatus::kNumericalError : map_status(final_run->status);
+      final_run->z.empty() ? SolveStatus::kNumericalError : final_run->status;
   if (result.status != SolveStatus::kOptimal) {
     result.message = "collocation (Ipopt): " + describe(*final_run);
     return result;

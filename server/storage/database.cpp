@@ -75,6 +75,8 @@ Statement& Connection::prepare(std::string_view sql) {
 }
 
 void Connection::write_transaction(const std::function<void()>& fn) {
+  std::unique_lock<std::recursive_mutex> turn;
+  if (writer_lock_ != nullptr) turn = std::unique_lock<std::recursive_mutex>(*writer_lock_);
   exec("BEGIN IMMEDIATE");
   try {
     fn();
@@ -192,7 +194,9 @@ Database::Lease Database::acquire() {
       return Lease(*this, std::move(c));
     }
   }
-  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
+  auto c = std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
+  c->set_writer_lock(&writers_);
+  return Lease(*this, std::move(c));
 }
 
 void Database::release(std::unique_ptr<Connection> c) {

@@ -61,13 +61,20 @@ class Connection {
   void exec(const char* sql);
   /// Prepared statement, cached per connection by SQL text.
   Statement& prepare(std::string_view sql);
-  /// Runs fn inside BEGIN IMMEDIATE ... COMMIT (rolled back on exception).
+  /// Runs fn inside BEGIN IMMEDIATE ... COMMIT (rolled back on exception). With a writer lock
+  /// (set_writer_lock), it is held for the whole transaction.
   void write_transaction(const std::function<void()>& fn);
+  /// The lock the writers of one process take in turn (Database's): waiting for it costs
+  /// nothing, where SQLite's busy handler, finding the write lock taken, sleeps 1, 2, 5, 10 ms
+  /// ... before it tries again (with commits of a few ms each, two workers and a submitter lost
+  /// more time in those sleeps than in the commits).
+  void set_writer_lock(std::recursive_mutex* lock) { writer_lock_ = lock; }
   int64_t changes() const;
   sqlite3* raw() { return db_; }
 
  private:
   sqlite3* db_ = nullptr;
+  std::recursive_mutex* writer_lock_ = nullptr;
   std::vector<std::pair<std::string, std::unique_ptr<Statement>>> cache_;
 };
 
@@ -145,6 +152,9 @@ class Database {
   DatabaseOptions options_;
   std::mutex mutex_;
   std::vector<std::unique_ptr<Connection>> idle_;
+  // Write transactions of this process, one at a time (Connection::set_writer_lock); recursive,
+  // so that a nested one still fails as SQLite makes it fail (busy) instead of deadlocking.
+  std::recursive_mutex writers_;
 };
 
 /// Milliseconds since the Unix epoch (UTC): the one clock storage uses for times and leases.

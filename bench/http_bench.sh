@@ -2,6 +2,8 @@
 # HTTP and job-throughput benchmark of optrackd on loopback (bounded in time), each figure next
 # to a reference measured in the same run.
 #   bench/http_bench.sh [BUILD_DIR] [ROUNDS]   (default build/release, 4; needs wrk and taskset)
+#   OPTRACKD=/path/to/optrackd bench/http_bench.sh ...   (another optrackd, e.g. an older build,
+#                                                         against the same references)
 # Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
 # (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
 # in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
@@ -12,6 +14,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/release}/bin
 rounds=${2:-4}
+optrackd=${OPTRACKD:-$bin/optrackd}
 command -v wrk >/dev/null || { echo "wrk missing: apt-get install wrk" >&2; exit 1; }
 work=$(mktemp -d)
 pids=()
@@ -21,7 +24,7 @@ hz=$(getconf CLK_TCK)
 start_server() {  # $1 = workers, $2 = CPU list ("" = any); sets base, pid
   local pin=()
   [ -n "$2" ] && pin=(taskset -c "$2")
-  coproc SRV { exec "${pin[@]}" "$bin/optrackd" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
+  coproc SRV { exec "${pin[@]}" "$optrackd" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
   pid=$SRV_PID
   pids+=("$pid")
   read -r -t 30 line <&"${SRV[0]}"

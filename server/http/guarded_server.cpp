@@ -284,6 +284,7 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
   } else {
     DeadlineStream strm(sock, limits_);
     const auto keepalive = std::chrono::seconds(limits_.keepalive_timeout_s);
+    bool released = false;
     for (int count = std::max(1, limits_.keepalive_max_count); count > 0; --count) {
       // Wait for the next request (the first one too) in short slices, so that a stopping
       // server ends its idle connections at once.
@@ -296,11 +297,19 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
       }
       if (ready <= 0 || svr_sock_ == INVALID_SOCKET) break;
       strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
+      if (count == 1) {
+        // The last request of the connection: its answer says Connection: close, and a client
+        // reconnects as soon as it has it, before this thread would get to release the slot
+        // below. Released now, that reconnection is not refused as one too many (wrk with 64
+        // connections against the cap of 64 got 100-250 503s and a p99 of 100 ms that way).
+        release(address);
+        released = true;
+      }
       bool connection_closed = false;
       ret = process_request(strm, count == 1, connection_closed, nullptr);
       if (!ret || connection_closed) break;
     }
-    release(address);
+    if (!released) release(address);
   }
   ::shutdown(sock, SHUT_RDWR);
   ::close(sock);

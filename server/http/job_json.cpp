@@ -184,18 +184,25 @@ nlohmann::json job_to_json(const storage::JobRecord& j) { return nlohmann::json:
 JobBodyCache::JobBodyCache(std::size_t max_entries) : max_entries_(max_entries) {}
 
 std::shared_ptr<const std::string> JobBodyCache::find(const std::string& id, uint64_t generation) {
-  std::lock_guard lock(mutex_);
-  if (generation != generation_) {
+  {
+    // Readers share the lock: one preempted while holding it (64 connection threads on one
+    // core) holds up no other reader.
+    std::shared_lock lock(mutex_);
+    if (generation == generation_) {
+      const auto it = bodies_.find(id);
+      return it == bodies_.end() ? nullptr : it->second;
+    }
+  }
+  std::unique_lock lock(mutex_);
+  if (generation > generation_) {  // a purge since: forget everything (counts only grow)
     bodies_.clear();
     generation_ = generation;
-    return nullptr;
   }
-  const auto it = bodies_.find(id);
-  return it == bodies_.end() ? nullptr : it->second;
+  return nullptr;
 }
 
 void JobBodyCache::insert(const std::string& id, std::string body, uint64_t generation) {
-  std::lock_guard lock(mutex_);
+  std::unique_lock lock(mutex_);
   // Read before a purge that may have deleted the job since: not kept (find clears the rest).
   if (generation != generation_) return;
   if (bodies_.size() >= max_entries_) bodies_.clear();  // bounded; refilled by the next reads

@@ -2,8 +2,8 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <nlohmann/json.hpp>
+#include <shared_mutex>
 #include <string>
 #include <unordered_map>
 
@@ -31,7 +31,7 @@ class JobBodyCache {
 
  private:
   const std::size_t max_entries_;
-  std::mutex mutex_;
+  std::shared_mutex mutex_;
   uint64_t generation_ = 0;
   std::unordered_map<std::string, std::shared_ptr<const std::string>> bodies_;
 };

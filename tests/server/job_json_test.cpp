@@ -112,6 +112,7 @@ TEST(JobJson, BodyCacheForgetsEverythingAtAPurge) {
   EXPECT_FALSE(cache.find("a", 1)) << "a purge happened: nothing read before it is served";
   cache.insert("b", "B", 0);  // read before the purge, inserted after it
   EXPECT_FALSE(cache.find("b", 1));
+  EXPECT_FALSE(cache.find("a", 0)) << "a request older than the purge finds nothing either";
   cache.insert("b", "B", 1);
   cache.insert("c", "C", 1);
   cache.insert("d", "D", 1);  // bounded

@@ -75,6 +75,8 @@ Statement& Connection::prepare(std::string_view sql) {
 }
 
 void Connection::write_transaction(const std::function<void()>& fn) {
+  std::unique_lock<std::recursive_mutex> turn;
+  if (writer_lock_ != nullptr) turn = std::unique_lock<std::recursive_mutex>(*writer_lock_);
   exec("BEGIN IMMEDIATE");
   try {
     fn();
@@ -139,6 +141,21 @@ void Statement::run() {
 
 int64_t Statement::column_int(int col) const { return sqlite3_column_int64(stmt_, col); }
 double Statement::column_double(int col) const { return sqlite3_column_double(stmt_, col); }
+Statement& Statement::bind_blob(int index, std::string_view bytes) {
+  if (bytes.empty()) return bind_null(index);
+  if (sqlite3_bind_blob(stmt_, index, bytes.data(), static_cast<int>(bytes.size()), SQLITE_TRANSIENT) !=
+      SQLITE_OK) {
+    fail(db_, "bind");
+  }
+  return *this;
+}
+
+std::optional<std::string> Statement::column_optional_blob(int col) const {
+  if (column_is_null(col)) return std::nullopt;
+  const auto* p = static_cast<const char*>(sqlite3_column_blob(stmt_, col));
+  return p ? std::string(p, static_cast<size_t>(sqlite3_column_bytes(stmt_, col))) : std::string();
+}
+
 std::string Statement::column_text(int col) const {
   const auto* p = sqlite3_column_text(stmt_, col);
   return p ? std::string(reinterpret_cast<const char*>(p),
@@ -177,7 +194,9 @@ Database::Lease Database::acquire() {
       return Lease(*this, std::move(c));
     }
   }
-  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
+  auto c = std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
+  c->set_writer_lock(&writers_);
+  return Lease(*this, std::move(c));
 }
 
 void Database::release(std::unique_ptr<Connection> c) {

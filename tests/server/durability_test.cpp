@@ -226,8 +226,8 @@ TEST(Durability, ResultRowsWrittenBeforeTheProfileBytesServeTheSameViews) {
       ASSERT_EQ(wait_job(c, ids.back())["state"], "succeeded");
     }
   }
-  const std::vector<std::string> views = {"", "/profile", "/profile?format=csv", "/trajectory",
-                                          "/trajectory?format=csv&dt=0.01"};
+  const std::vector<std::string> views = {"", "/profile", "/profile.csv", "/trajectory",
+                                          "/trajectory.csv?dt=0.01"};
   auto read_views = [&](const std::string& id) {
     auto c = server->client();
     std::vector<std::string> out;

@@ -171,7 +171,9 @@ void negotiate(const httplib::Request& req, const std::string& route) {
   const bool paired = csv || route.ends_with("/samples") || route.ends_with("/profile") ||
                       route.ends_with("/trajectory") || route.ends_with("/log");
   const std::string mine = csv ? "csv" : "json";
-  const std::string other = csv ? route.substr(0, route.size() - 4) : route + ".csv";
+  // The other form at the request's own path (the id filled in), not the route's template.
+  const std::string& path = req.path.empty() ? route : req.path;
+  const std::string other = csv ? path.substr(0, path.size() - 4) : path + ".csv";
   const std::string elsewhere = paired ? "; " + std::string(csv ? "JSON" : "CSV") + " is at " + other : "";
   if (req.has_param("format") && (req.get_param_value("format") != mine || !(csv || media == "application/json"))) {
     throw api::ApiError(api::ProblemDetails{400, "invalid_format", "Invalid format",

@@ -250,8 +250,16 @@ rootfs() {
 }
 
 container() {
+  # This machine reaches the npm registry through a TLS proxy whose CA is in its own CA
+  # bundle, which its Node is told about (NODE_EXTRA_CA_CERTS). A fresh machine of this kind
+  # has the same; the container gets that bundle the same way (read-only, outside /etc/ssl, so
+  # the container's own ca-certificates package stays as Debian installs it).
+  local ca=() host_ca=${NODE_EXTRA_CA_CERTS:-/etc/ssl/certs/ca-certificates.crt}
+  if [ -r "$host_ca" ]; then
+    ca=(-v "$host_ca:/etc/fresh-check-host-ca.crt:ro" -e NODE_EXTRA_CA_CERTS=/etc/fresh-check-host-ca.crt)
+  fi
   eng run -d --name "$name" --hostname fresh-check --label optrack-fresh-check=1 \
-    -v "$git_dir:/src.git:ro" -v "$logs:/fresh-check" \
+    -v "$git_dir:/src.git:ro" -v "$logs:/fresh-check" "${ca[@]}" \
     "$image" bash -c 'trap "exit 0" TERM; while :; do sleep 3600 & wait $!; done'
   eng exec "$name" bash -c 'cat /etc/debian_version; ls -A / ; ls -A /root'
   note "$name from $image"

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <charconv>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -212,8 +213,25 @@ Line::~Line() {
   *buf_ += '\n';
   {
     auto& s = state();
-    std::lock_guard lock(s.write_mutex);
-    write_all(s.fd.load(std::memory_order_relaxed), buf_->data(), buf_->size());
+    const int fd = s.fd.load(std::memory_order_relaxed);
+    // A line up to PIPE_BUF goes out in one write(2), which the kernel keeps whole on a pipe
+    // and on a file opened for appending: no lock, so a thread preempted in the call does not
+    // hold up every other request's log line (with one held across the call, 64 connections
+    // on one core had a p99 of 90-130 ms against 8-12 ms at --log-level warn). Longer lines,
+    // and the rest of a short write, go out under the lock.
+    std::size_t done = 0;
+    if (buf_->size() <= PIPE_BUF) {
+      ssize_t n;
+      do {
+        n = ::write(fd, buf_->data(), buf_->size());
+      } while (n < 0 && errno == EINTR);
+      if (n < 0) done = buf_->size();  // nowhere to report a failing log; drop the line
+      else done = static_cast<std::size_t>(n);
+    }
+    if (done < buf_->size()) {
+      std::lock_guard lock(s.write_mutex);
+      write_all(fd, buf_->data() + done, buf_->size() - done);
+    }
   }
   if (borrowed_) {
     if (buf_->capacity() > 64 * 1024) std::string().swap(*buf_);  // keep no huge buffer

@@ -164,7 +164,17 @@ GrowingPool::GrowingPool(std::size_t min_threads, std::size_t max_threads,
                          std::chrono::seconds idle_exit)
     : min_(std::max<std::size_t>(1, min_threads)),
       max_(std::max(max_threads, std::max<std::size_t>(1, min_threads))),
-      idle_exit_(idle_exit) {}
+      idle_exit_(idle_exit) {
+  // The minimum starts at once: a burst of connections then waits for no thread start. They
+  // count as idle from here, so that enqueue() does not start more for work they will take.
+  std::lock_guard lock(mutex_);
+  idle_ = min_;
+  for (std::size_t i = 0; i < min_; ++i) {
+    std::thread t([this] { work(/*counted_idle=*/true); });
+    const auto id = t.get_id();
+    running_.emplace(id, std::move(t));
+  }
+}
 
 GrowingPool::~GrowingPool() { shutdown(); }
 
@@ -175,7 +185,7 @@ void GrowingPool::enqueue(std::function<void()> fn) {
     join_finished();
     // Every queued job has an idle thread to take it, or a new one starts (up to max_).
     if (jobs_.size() > idle_ && running_.size() < max_) {
-      std::thread t([this] { work(); });
+      std::thread t([this] { work(/*counted_idle=*/false); });
       const auto id = t.get_id();
       running_.emplace(id, std::move(t));
     }
@@ -215,10 +225,11 @@ void GrowingPool::join_finished() {
   finished_.clear();
 }
 
-void GrowingPool::work() {
+void GrowingPool::work(bool counted_idle) {
   std::unique_lock lock(mutex_);
   for (;;) {
-    ++idle_;
+    if (!counted_idle) ++idle_;
+    counted_idle = false;
     const bool woken =
         cv_.wait_for(lock, idle_exit_, [this] { return shutdown_ || !jobs_.empty(); });
     --idle_;

@@ -50,7 +50,7 @@ class GrowingPool final : public httplib::TaskQueue {
   std::size_t threads() const;
 
  private:
-  void work();
+  void work(bool counted_idle);  // counted_idle: already in idle_ (the constructor's threads)
   void join_finished();  // with mutex_ held
 
   const std::size_t min_, max_;

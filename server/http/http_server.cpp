@@ -270,7 +270,7 @@ struct HttpServer::Impl : internal::Router {
   void configure() {
     // One thread per connection, started on demand (docs/architecture.md §5.6).
     server.new_task_queue = [n = options.threads] {
-      return new internal::GrowingPool(std::min<std::size_t>(8, static_cast<std::size_t>(n)),
+      return new internal::GrowingPool(std::min<std::size_t>(64, static_cast<std::size_t>(n)),
                                        static_cast<std::size_t>(n));
     };
     // TCP_NODELAY: httplib writes headers and body separately, and Nagle's algorithm with

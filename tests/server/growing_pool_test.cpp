@@ -32,4 +32,24 @@ TEST(GrowingPool, ShutdownJoinsThreadsThatAreEndingThemselves) {
   }
 }
 
+TEST(GrowingPool, TheMinimumRunsBeforeAnyTaskAndMoreStartOnDemand) {
+  // The minimum is started by the constructor (a burst of connections waits for no thread
+  // start); beyond it threads start when no idle one is left, up to the maximum.
+  GrowingPool pool(4, 16, std::chrono::seconds(60));
+  EXPECT_EQ(pool.threads(), 4u);
+  std::atomic<int> started{0};
+  std::atomic<bool> release{false};
+  for (int i = 0; i < 10; ++i) {
+    pool.enqueue([&] {
+      started.fetch_add(1);
+      while (!release.load()) std::this_thread::yield();
+    });
+  }
+  while (started.load() < 10) std::this_thread::yield();  // all ten run at once
+  EXPECT_EQ(pool.threads(), 10u);
+  release = true;
+  pool.shutdown();
+  EXPECT_EQ(pool.threads(), 0u);
+}
+
 }  // namespace

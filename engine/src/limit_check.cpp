@@ -68,14 +68,13 @@ class Evaluator {
     }
     if (tau_hi_.size() > 0) {
       problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, tau_);
-      const Eigen::VectorXd& tau = tau_;
-      for (Eigen::Index j = 0; j < tau.size(); ++j) {
+      for (Eigen::Index j = 0; j < tau_.size(); ++j) {
         const int jj = static_cast<int>(j);
         if (std::isfinite(tau_hi_[j])) {
-          take((tau[j] - tau_hi_[j]) / hi_scale_[j], RowKind::kTorque, jj);
+          take((tau_[j] - tau_hi_[j]) / hi_scale_[j], RowKind::kTorque, jj);
         }
         if (std::isfinite(tau_lo_[j])) {
-          take((tau_lo_[j] - tau[j]) / lo_scale_[j], RowKind::kTorque, jj);
+          take((tau_lo_[j] - tau_[j]) / lo_scale_[j], RowKind::kTorque, jj);
         }
       }
     }

@@ -6,32 +6,13 @@
 namespace optrack::engine {
 namespace {
 
-// out = m v for the small dense matrices of a joint model. Eigen's dynamic-size product
+// out += m v for the small dense matrices of a joint model. Eigen's dynamic-size product
 // dispatches to a general kernel whose set-up costs more than the 36 multiply-adds of six
 // joints (measured: a third of the dense check's instructions on R2, docs/method.md §6.1).
-void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
-                   Eigen::VectorXd& out) {
-  const Eigen::Index n = m.rows();
-  out.resize(n);
-  if (diagonal) {  // the common case of independent joints: n products
-    for (Eigen::Index i = 0; i < n; ++i) out[i] = m(i, i) * v[i];
-    return;
-  }
-  const double* a = m.data();
-  double* o = out.data();
-  for (Eigen::Index i = 0; i < n; ++i) o[i] = a[i] * v[0];
-  for (Eigen::Index j = 1; j < m.cols(); ++j) {
-    const double vj = v[j];
-    const double* col = a + j * n;
-    for (Eigen::Index i = 0; i < n; ++i) o[i] += col[i] * vj;
-  }
-}
-
-// out += m v, as above.
 void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
                        Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
-  if (diagonal) {
+  if (diagonal) {  // the common case of independent joints: n products
     for (Eigen::Index i = 0; i < n; ++i) out[i] += m(i, i) * v[i];
     return;
   }
@@ -42,6 +23,13 @@ void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::Vec
     const double* col = a + j * n;
     for (Eigen::Index i = 0; i < n; ++i) o[i] += col[i] * vj;
   }
+}
+
+// out = m v, as above.
+void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
+                   Eigen::VectorXd& out) {
+  out.setZero(m.rows());
+  add_small_product(m, diagonal, v, out);
 }
 
 }  // namespace

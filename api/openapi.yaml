@@ -122,9 +122,15 @@ components:
     PageToken:
       name: page_token
       in: query
-      description: The `next_page_token` of the previous page (anything else is 400 `invalid_page_token`).
+      description: The `next_page_token` of the previous page, asked for with the same `order` (anything else is 400 `invalid_page_token`).
       schema: {type: string}
       example: c12
+    Order:
+      name: order
+      in: query
+      description: "`oldest` first (the default) or `newest` first; anything else is 400 `invalid_order`. A page token continues the order it was issued for."
+      schema: {type: string, enum: [oldest, newest], default: oldest}
+      example: newest
     FormatJson:
       name: format
       in: query
@@ -169,7 +175,7 @@ components:
       description: >-
         Malformed request: unreadable framing or body (`bad_request`), malformed JSON
         (`malformed_json`), or a bad query parameter or header (`invalid_format`,
-        `invalid_page_size`, `invalid_page_token`, `invalid_filter`, `invalid_wait`, `invalid_dt`,
+        `invalid_page_size`, `invalid_page_token`, `invalid_order`, `invalid_filter`, `invalid_wait`, `invalid_dt`,
         `invalid_include`, `invalid_idempotency_key`).
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
@@ -729,7 +735,7 @@ components:
       description: One page of paths.
       required: [paths, next_page_token]
       properties:
-        paths: {type: array, items: {$ref: "#/components/schemas/Path"}, description: Oldest first.}
+        paths: {type: array, items: {$ref: "#/components/schemas/Path"}, description: In the order asked for (`order`).}
         next_page_token: {type: string, description: Empty on the last page.}
     Limits:
       type: object
@@ -1455,7 +1461,7 @@ components:
       description: One page of jobs.
       required: [jobs, next_page_token]
       properties:
-        jobs: {type: array, items: {$ref: "#/components/schemas/Job"}, description: Oldest first.}
+        jobs: {type: array, items: {$ref: "#/components/schemas/Job"}, description: In the order asked for (`order`).}
         next_page_token: {type: string, description: Empty on the last page.}
 paths:
   /livez:
@@ -1589,10 +1595,11 @@ paths:
     get:
       operationId: listPaths
       tags: [paths]
-      summary: List stored paths (oldest first).
+      summary: List stored paths (oldest first, or newest first with `order=newest`).
       parameters:
         - {$ref: "#/components/parameters/PageSize"}
         - {$ref: "#/components/parameters/PageToken"}
+        - {$ref: "#/components/parameters/Order"}
       responses:
         "200":
           description: One page.
@@ -2305,7 +2312,7 @@ paths:
     get:
       operationId: listJobs
       tags: [jobs]
-      summary: All jobs (oldest first), filtered by kind and state.
+      summary: All jobs (oldest first, or newest first with `order=newest`), filtered by kind and state.
       parameters:
         - name: kind
           in: query
@@ -2317,6 +2324,7 @@ paths:
           schema: {$ref: "#/components/schemas/JobState"}
         - {$ref: "#/components/parameters/PageSize"}
         - {$ref: "#/components/parameters/PageToken"}
+        - {$ref: "#/components/parameters/Order"}
       responses:
         "200":
           description: One page.

@@ -198,6 +198,16 @@ int page_size(const httplib::Request& req) {
   return static_cast<int>(std::min<long>(n, 500));
 }
 
+bool newest_first(const httplib::Request& req) {
+  if (!req.has_param("order")) return false;
+  const std::string v = req.get_param_value("order");
+  if (v == "oldest") return false;
+  if (v == "newest") return true;
+  throw api::ApiError(api::ProblemDetails{400, "invalid_order", "Invalid order",
+                                          "order is oldest (the default) or newest",
+                                          {{"/order", "must be oldest or newest"}}});
+}
+
 void render_job_metrics(Services& services, std::string& out) {
   storage::JobRepository jobs(services.db);
   out += "# HELP optrack_jobs Jobs by state.\n# TYPE optrack_jobs gauge\n";

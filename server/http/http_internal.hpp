@@ -86,6 +86,8 @@ nlohmann::json parse_json_body(const httplib::Request& req);
 void negotiate(const httplib::Request& req, const std::string& route);
 /// page_size (default 50, max 500; invalid → 400).
 int page_size(const httplib::Request& req);
+/// `order` of a list: "oldest" (default) or "newest"; true for newest first. 400 invalid_order.
+bool newest_first(const httplib::Request& req);
 
 void render_job_metrics(Services& services, std::string& out);
 /// Registers /v1 resource routes (jobs, paths, optimisations, ...).

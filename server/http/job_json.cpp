@@ -215,17 +215,17 @@ void JobBodyCache::insert(const std::string& id, std::string body, uint64_t gene
   bodies_.emplace(id, std::make_shared<const std::string>(std::move(body)));
 }
 
-std::string encode_page_token(int64_t n, const std::string& id) {
-  return "c" + std::to_string(n) + (id.empty() ? "" : "~" + id);
+std::string encode_page_token(int64_t n, const std::string& id, bool newest_first) {
+  return (newest_first ? "d" : "c") + std::to_string(n) + (id.empty() ? "" : "~" + id);
 }
 
-PageToken decode_page_token(const std::string& token, bool with_id) {
-  // Exactly what encode_page_token writes: "c", 1 to 18 decimal digits (no sign, no spaces,
+PageToken decode_page_token(const std::string& token, bool with_id, bool newest_first) {
+  // Exactly what encode_page_token writes: "c" (or "d"), 1 to 18 decimal digits (no sign, no spaces,
   // no overflow: strtoll took "c+5", "c 5" and clamped 20 digits to INT64_MAX), and for a
   // cursor with an id "~" and a non-empty id of lower-case hex and '-'.
   const auto sep = token.find('~');
   const std::string number = token.substr(0, sep);
-  if (number.size() < 2 || number.size() > 19 || number[0] != 'c' ||
+  if (number.size() < 2 || number.size() > 19 || number[0] != (newest_first ? 'd' : 'c') ||
       number.find_first_not_of("0123456789", 1) != std::string::npos) {
     throw_invalid_page_token();
   }

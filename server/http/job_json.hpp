@@ -38,16 +38,18 @@ class JobBodyCache {
 /// The collection a job kind's specific view lives in ("optimisation" → "/v1/optimisations").
 std::string kind_collection(const std::string& kind);
 std::string rfc3339(int64_t ms);
-/// Page tokens, one format for every list: "c", the cursor in decimal, and for a cursor with
-/// an id (the path list: creation time and id) "~" and the id. Opaque to clients but not
-/// secret; only what encode_page_token writes is accepted. (Ids are UUID v4 text.)
+/// Page tokens, one format for every list: "c" ("d" for a newest-first list), the cursor in
+/// decimal, and for a cursor with an id (the path list: creation time and id) "~" and the id.
+/// Opaque to clients but not secret; only what encode_page_token writes is accepted. (Ids are
+/// UUID v4 text.)
 struct PageToken {
   int64_t n = 0;
   std::string id;  ///< empty for a cursor without an id
 };
-std::string encode_page_token(int64_t n, const std::string& id = {});
-/// The token's cursor; `with_id`: the list's cursors carry an id. 400 invalid_page_token.
-PageToken decode_page_token(const std::string& token, bool with_id);
+std::string encode_page_token(int64_t n, const std::string& id = {}, bool newest_first = false);
+/// The token's cursor; `with_id`: the list's cursors carry an id; `newest_first`: the list's
+/// order (a token of the other order is refused). 400 invalid_page_token.
+PageToken decode_page_token(const std::string& token, bool with_id, bool newest_first = false);
 /// The 400 problem for a page_token this server did not issue.
 [[noreturn]] void throw_invalid_page_token();
 /// ?wait=SECONDS (0..max); invalid → 400.

@@ -14,13 +14,16 @@ void add_job_routes(Router& router, Context ctx) {
     jobs::JobFilter filter;
     if (req.has_param("kind")) filter.kind = req.get_param_value("kind");
     if (req.has_param("state")) filter.state = req.get_param_value("state");
-    if (req.has_param("page_token")) filter.after_seq = decode_page_token(req.get_param_value("page_token"), false).n;
+    filter.newest_first = newest_first(req);
+    if (req.has_param("page_token")) {
+      filter.after_seq = decode_page_token(req.get_param_value("page_token"), false, filter.newest_first).n;
+    }
     const auto page = jobs::list_jobs(ctx.services.db, filter, page_size(req));
     nlohmann::json items = nlohmann::json::array();
     for (const auto& r : page.jobs) items.push_back(job_to_json(r));
     write_json(res, 200,
                {{"jobs", items},
-                {"next_page_token", page.next_after_seq ? encode_page_token(*page.next_after_seq) : ""}});
+                {"next_page_token", page.next_after_seq ? encode_page_token(*page.next_after_seq, {}, filter.newest_first) : ""}});
   });
 
   router.add("GET", "/v1/jobs/{id}", [ctx](const httplib::Request& req, httplib::Response& res) {

@@ -41,16 +41,17 @@ void add_path_routes(Router& router, Context ctx) {
 
   router.add("GET", "/v1/paths", [ctx](const httplib::Request& req, httplib::Response& res) {
     std::optional<jobs::PathCursor> after;
+    const bool newest = newest_first(req);
     if (req.has_param("page_token")) {
-      const PageToken t = decode_page_token(req.get_param_value("page_token"), true);
+      const PageToken t = decode_page_token(req.get_param_value("page_token"), true, newest);
       after = jobs::PathCursor{t.n, t.id};
     }
-    const auto page = jobs::list_paths(ctx.services.db, after, page_size(req));
+    const auto page = jobs::list_paths(ctx.services.db, after, page_size(req), newest);
     nlohmann::json items = nlohmann::json::array();
     for (const auto& r : page.paths) items.push_back(path_meta(r));
     write_json(res, 200,
                {{"paths", items},
-                {"next_page_token", page.next ? encode_page_token(page.next->created_ms, page.next->id) : ""}});
+                {"next_page_token", page.next ? encode_page_token(page.next->created_ms, page.next->id, newest) : ""}});
   });
 
   router.add("GET", "/v1/paths/{id}", [ctx](const httplib::Request& req, httplib::Response& res) {

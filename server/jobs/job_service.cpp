@@ -37,6 +37,7 @@ JobPage list_jobs(storage::Database& db, const JobFilter& filter, int limit) {
     }
   }
   q.after_seq = filter.after_seq;
+  q.newest_first = filter.newest_first;
   q.limit = limit + 1;  // one extra row tells whether there is a next page
   JobPage page;
   page.jobs = storage::JobRepository(db).list(q);

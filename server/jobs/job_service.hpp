@@ -24,6 +24,7 @@ struct JobFilter {
   std::optional<std::string> kind;  ///< checked against kJobKinds (400 invalid_filter)
   std::optional<std::string> state; ///< a state name (400 invalid_filter otherwise)
   int64_t after_seq = 0;            ///< the previous page's last job (exclusive)
+  bool newest_first = false;        ///< newest first instead of oldest first
 };
 
 struct JobPage {

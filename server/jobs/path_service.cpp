@@ -29,10 +29,11 @@ api::PathSamples path_samples(storage::Database& db, const std::string& id) {
   return api::parse_path_json(nlohmann::json::parse(*text));
 }
 
-PathPage list_paths(storage::Database& db, const std::optional<PathCursor>& after, int limit) {
+PathPage list_paths(storage::Database& db, const std::optional<PathCursor>& after, int limit,
+                    bool newest_first) {
   PathPage page;
   page.paths = storage::PathRepository(db).list(after ? after->created_ms : -1,
-                                                after ? after->id : std::string(), limit + 1);
+                                                after ? after->id : std::string(), limit + 1, newest_first);
   if (static_cast<int>(page.paths.size()) > limit) {
     page.paths.pop_back();
     page.next = PathCursor{page.paths.back().created_ms, page.paths.back().id};

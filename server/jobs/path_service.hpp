@@ -29,8 +29,10 @@ storage::PathRecord create_path(storage::Database& db, const api::PathSamples& s
 storage::PathRecord get_path(storage::Database& db, const std::string& id);
 /// The stored samples; 404 path_not_found.
 api::PathSamples path_samples(storage::Database& db, const std::string& id);
-/// At most `limit` paths in creation order after `after`.
-PathPage list_paths(storage::Database& db, const std::optional<PathCursor>& after, int limit);
+/// At most `limit` paths in creation order after `after` (newest first: in the reverse order,
+/// before `after`).
+PathPage list_paths(storage::Database& db, const std::optional<PathCursor>& after, int limit,
+                    bool newest_first = false);
 /// Deletes the path; with `if_match`, only if it is the path's current ETag (412 otherwise).
 /// 404 path_not_found, 409 path_in_use (a queued or running job uses it).
 void delete_path(storage::Database& db, const std::string& id, const std::optional<std::string>& if_match);

@@ -1,5 +1,6 @@
 #include "job_repository.hpp"
 
+#include <limits>
 #include <random>
 
 namespace optrack::server::storage {
@@ -126,12 +127,18 @@ std::optional<JobRecord> JobRepository::get(const std::string& id) {
 
 std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
   auto c = db_.acquire();
-  auto& st = c->prepare(std::string("SELECT ") + kJobColumns +
-                        " FROM jobs WHERE seq > ?1 AND (?2 IS NULL OR kind = ?2) AND "
-                        "(?3 IS NULL OR state = ?3) ORDER BY seq LIMIT ?4");
+  // Two statements, so that each walks the seq index in its own direction.
+  auto& st = q.newest_first
+                 ? c->prepare(std::string("SELECT ") + kJobColumns +
+                              " FROM jobs WHERE seq < ?1 AND (?2 IS NULL OR kind = ?2) AND "
+                              "(?3 IS NULL OR state = ?3) ORDER BY seq DESC LIMIT ?4")
+                 : c->prepare(std::string("SELECT ") + kJobColumns +
+                              " FROM jobs WHERE seq > ?1 AND (?2 IS NULL OR kind = ?2) AND "
+                              "(?3 IS NULL OR state = ?3) ORDER BY seq LIMIT ?4");
   const std::optional<std::string> state =
       q.state ? std::optional<std::string>(to_string(*q.state)) : std::nullopt;
-  st.bind(1, q.after_seq).bind(2, q.kind).bind(3, state).bind(4, static_cast<int64_t>(q.limit));
+  const int64_t cursor = q.newest_first && q.after_seq == 0 ? std::numeric_limits<int64_t>::max() : q.after_seq;
+  st.bind(1, cursor).bind(2, q.kind).bind(3, state).bind(4, static_cast<int64_t>(q.limit));
   std::vector<JobRecord> out;
   while (st.step()) out.push_back(read_job(st));
   st.reset();

@@ -80,11 +80,16 @@ std::optional<std::string> PathRepository::samples(const std::string& id) {
 }
 
 std::vector<PathRecord> PathRepository::list(int64_t after_created_ms, const std::string& after_id,
-                                             int limit) {
+                                             int limit, bool newest_first) {
   auto c = db_.acquire();
-  auto& st = c->prepare(std::string("SELECT ") + kPathColumns +
-                        " FROM paths WHERE (created_ms, id) > (?1, ?2) ORDER BY created_ms, id "
-                        "LIMIT ?3");
+  auto& st = newest_first
+                 ? c->prepare(std::string("SELECT ") + kPathColumns +
+                              " FROM paths WHERE (created_ms, id) < (?1, ?2) ORDER BY created_ms DESC, "
+                              "id DESC LIMIT ?3")
+                 : c->prepare(std::string("SELECT ") + kPathColumns +
+                              " FROM paths WHERE (created_ms, id) > (?1, ?2) ORDER BY created_ms, id "
+                              "LIMIT ?3");
+  if (newest_first && after_created_ms < 0) after_created_ms = std::numeric_limits<int64_t>::max();
   st.bind(1, after_created_ms).bind(2, std::string_view(after_id)).bind(3, static_cast<int64_t>(limit));
   std::vector<PathRecord> out;
   while (st.step()) out.push_back(read_path(st));

@@ -32,7 +32,10 @@ class PathRepository {
   std::optional<PathRecord> get(const std::string& id);
   std::optional<std::string> samples(const std::string& id);
   /// Ordered by creation; `after_created_ms`/`after_id` form the cursor (exclusive).
-  std::vector<PathRecord> list(int64_t after_created_ms, const std::string& after_id, int limit);
+  /// At most `limit` paths in (created_ms, id) order after the cursor (exclusive); with
+  /// `newest_first` in the reverse order, before the cursor (no cursor: after_created_ms < 0).
+  std::vector<PathRecord> list(int64_t after_created_ms, const std::string& after_id, int limit,
+                               bool newest_first = false);
   enum class DeleteOutcome { kDeleted, kNotFound, kInUse };
   /// Deletes unless a queued/running job references the path (checked in the same
   /// transaction as the delete).

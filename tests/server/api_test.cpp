@@ -141,6 +141,61 @@ TEST_F(Api, PathsPaginate) {
   EXPECT_EQ(c.Get("/v1/paths?page_token=garbage")->status, 400);
 }
 
+// order=newest walks both lists backwards: every item once, each page newest first, and a
+// token only continues the order it was issued for.
+TEST_F(Api, ListsWalkNewestFirst) {
+  auto c = client();
+  std::vector<std::string> paths, jobs;
+  for (int i = 0; i < 5; ++i) {
+    paths.push_back(post_path({{"name", "newest" + std::to_string(i)}, {"q", small_problem(4)["q"]}}));
+    auto r = c.Post("/v1/optimisations", small_problem().dump(), "application/json");
+    ASSERT_EQ(r->status, 202) << r->body;
+    jobs.push_back(body(r)["id"]);
+  }
+  const auto walk = [&](const std::string& route, const std::string& member) {
+    std::vector<std::string> seen;
+    std::string token;
+    int pages = 0;
+    do {
+      auto r = c.Get(route + "?order=newest&page_size=2" + (token.empty() ? "" : "&page_token=" + token));
+      EXPECT_EQ(r->status, 200) << r->body;
+      if (r->status != 200) break;
+      const auto b = body(r);
+      EXPECT_LE(b[member].size(), 2u);
+      for (const auto& item : b[member]) seen.push_back(item["id"]);
+      token = b["next_page_token"];
+      if (!token.empty()) {
+        // The same token in the other order is refused, not misread.
+        auto other = c.Get(route + "?page_token=" + token);
+        EXPECT_EQ(other->status, 400);
+        EXPECT_EQ(body(other)["code"], "invalid_page_token");
+      }
+      ++pages;
+    } while (!token.empty() && pages < 1000);
+    return seen;
+  };
+  const auto seen_paths = walk("/v1/paths", "paths");
+  const auto seen_jobs = walk("/v1/jobs", "jobs");
+  // The five made last come first, newest first, and nothing repeats.
+  ASSERT_GE(seen_paths.size(), 5u);
+  ASSERT_GE(seen_jobs.size(), 5u);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(seen_paths[i], paths[4 - i]);
+    EXPECT_EQ(seen_jobs[i], jobs[4 - i]);
+  }
+  EXPECT_EQ(std::set<std::string>(seen_paths.begin(), seen_paths.end()).size(), seen_paths.size());
+  EXPECT_EQ(std::set<std::string>(seen_jobs.begin(), seen_jobs.end()).size(), seen_jobs.size());
+  // The same items as oldest first, reversed.
+  const auto oldest = body(c.Get("/v1/jobs?page_size=500"));
+  std::vector<std::string> forward;
+  for (const auto& item : oldest["jobs"]) forward.push_back(item["id"]);
+  EXPECT_EQ(std::vector<std::string>(seen_jobs.rbegin(), seen_jobs.rend()), forward);
+  auto bad = c.Get("/v1/jobs?order=latest");
+  EXPECT_EQ(bad->status, 400);
+  EXPECT_EQ(body(bad)["code"], "invalid_order");
+  EXPECT_EQ(c.Get("/v1/paths?order=")->status, 400);
+}
+
 TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   auto c = client();
   auto r = c.Post("/v1/optimisations", small_problem().dump(), "application/json");

@@ -53,6 +53,8 @@ tags:
     description: Path identification by contact-force control along a bar (jobs on the robot).
   - name: tracking
     description: Path Velocity Control tracking sessions on the simulated robot (jobs), their figures, logs and live telemetry.
+  - name: dashboard
+    description: The browser dashboard (three static files compiled into the server; it calls the /v1 API itself).
 components:
   securitySchemes:
     bearer:
@@ -86,7 +88,7 @@ components:
       schema: {type: integer, minimum: 0}
       example: 2
     ETagRequired:
-      description: Strong validator of the stored path (the same as its `etag` field).
+      description: Strong validator of the representation (for a path, the same as its `etag` field).
       required: true
       schema: {type: string}
       example: '"d566888097de7205"'
@@ -1464,6 +1466,66 @@ components:
         jobs: {type: array, items: {$ref: "#/components/schemas/Job"}, description: In the order asked for (`order`).}
         next_page_token: {type: string, description: Empty on the last page.}
 paths:
+  /:
+    get:
+      operationId: getDashboard
+      tags: [dashboard]
+      summary: The dashboard page (paths, jobs live, plots, the pipeline's steps, the e-stop).
+      security: []
+      responses:
+        "200":
+          description: "The file (sent with `Cache-Control: no-cache`: revalidate with If-None-Match)."
+          headers:
+            ETag: {$ref: "#/components/headers/ETagRequired"}
+            X-Request-Id: {$ref: "#/components/headers/XRequestId"}
+          content:
+            text/html:
+              schema: {type: string}
+              example: "<!doctype html>"
+        "304": {$ref: "#/components/responses/NotModified"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+  /ui/app.js:
+    get:
+      operationId: getDashboardScript
+      tags: [dashboard]
+      summary: The dashboard's script (an ES module).
+      security: []
+      responses:
+        "200":
+          description: "The file (sent with `Cache-Control: no-cache`: revalidate with If-None-Match)."
+          headers:
+            ETag: {$ref: "#/components/headers/ETagRequired"}
+            X-Request-Id: {$ref: "#/components/headers/XRequestId"}
+          content:
+            text/javascript:
+              schema: {type: string}
+              example: "// optrack dashboard"
+        "304": {$ref: "#/components/responses/NotModified"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+  /ui/app.css:
+    get:
+      operationId: getDashboardStyle
+      tags: [dashboard]
+      summary: The dashboard's style sheet.
+      security: []
+      responses:
+        "200":
+          description: "The file (sent with `Cache-Control: no-cache`: revalidate with If-None-Match)."
+          headers:
+            ETag: {$ref: "#/components/headers/ETagRequired"}
+            X-Request-Id: {$ref: "#/components/headers/XRequestId"}
+          content:
+            text/css:
+              schema: {type: string}
+              example: "body { margin: 0; }"
+        "304": {$ref: "#/components/responses/NotModified"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
   /livez:
     get:
       operationId: getLiveness

@@ -38,8 +38,15 @@ target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::T
   PRIVATE optrack_log)
 optrack_target_defaults(optrack_jobs)
 
-# server/http: the only code that includes httplib.
+# server/http: the only code that includes httplib. The dashboard's files (web/) are compiled in.
+optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/dashboard_embedded.cpp
+  optrack::server::http::internal embedded_dashboard_files
+  ${PROJECT_SOURCE_DIR}/web/index.html
+  ${PROJECT_SOURCE_DIR}/web/app.js
+  ${PROJECT_SOURCE_DIR}/web/app.css)
 add_library(optrack_http
+  ${CMAKE_CURRENT_BINARY_DIR}/dashboard_embedded.cpp
+  http/routes_dashboard.cpp
   http/http_server.cpp
   http/guarded_server.cpp
   http/metrics.cpp

@@ -173,3 +173,12 @@ set_tests_properties(contract_clients_compile PROPERTIES FIXTURES_REQUIRED contr
 add_test(NAME contract_client_pipeline
   COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_BINARY_DIR}/contract/clients/dist/pipeline.mjs $<TARGET_FILE:optrackd>)
 set_tests_properties(contract_client_pipeline PROPERTIES FIXTURES_REQUIRED contract_clients TIMEOUT 300)
+
+# --- the dashboard (issue P11) in Debian's headless Chromium, driven by playwright-core
+# (pinned by tests/browser/package-lock.json), against a real optrackd ---
+add_test(NAME browser_node_setup COMMAND ${BASH_EXECUTABLE} ${CONTRACT}/setup.sh ${CMAKE_CURRENT_SOURCE_DIR}/browser)
+set_tests_properties(browser_node_setup PROPERTIES FIXTURES_SETUP browser_node TIMEOUT 600)
+add_test(NAME browser_dashboard
+  COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/dashboard.mjs $<TARGET_FILE:optrackd>
+          ${CMAKE_CURRENT_BINARY_DIR}/browser/screenshots)
+set_tests_properties(browser_dashboard PROPERTIES FIXTURES_REQUIRED browser_node TIMEOUT 300)

@@ -132,6 +132,9 @@ std::string media_of(const std::string& route) {
   if (route.ends_with("/events")) return "text/event-stream";
   if (route == "/metrics") return "text/plain";
   if (route.ends_with(".yaml")) return "application/yaml";
+  if (route == "/") return "text/html";
+  if (route.ends_with(".js")) return "text/javascript";
+  if (route.ends_with(".css")) return "text/css";
   return "application/json";
 }
 
@@ -250,6 +253,7 @@ void add_resource_routes(Router& router, Context ctx) {
   add_robot_routes(router, ctx);
   add_identification_routes(router, ctx);
   add_tracking_routes(router, ctx);
+  add_dashboard_routes(router, ctx);
 }
 
 }  // namespace optrack::server::http::internal

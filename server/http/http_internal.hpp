@@ -98,5 +98,6 @@ void add_optimisation_routes(Router& router, Context ctx);
 void add_robot_routes(Router& router, Context ctx);
 void add_identification_routes(Router& router, Context ctx);
 void add_tracking_routes(Router& router, Context ctx);
+void add_dashboard_routes(Router& router, Context ctx);
 
 }  // namespace optrack::server::http::internal

@@ -71,8 +71,8 @@ struct JobListQuery {
   std::optional<std::string> kind;
   std::optional<JobState> state;
   int64_t after_seq = 0;  ///< pagination cursor (exclusive): rows after it in the list's order; 0 = from the start
-  bool newest_first = false;  ///< descending seq (newest first) instead of ascending
   int limit = 50;
+  bool newest_first = false;  ///< descending seq (newest first) instead of ascending
 };
 
 class JobRepository {

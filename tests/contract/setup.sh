@@ -4,8 +4,10 @@
 # against the committed package-lock.json: a test-setup step (CTest fixture contract_node),
 # never part of building the C++ code. A no-op while node_modules matches the lockfile.
 # Node 18 (Debian 12's nodejs) or newer; scripts/install-deps.sh installs nodejs and npm.
+# With a folder as argument, the same for that folder's package.json and lockfile (the browser
+# tests: tests/browser).
 set -euo pipefail
-cd "$(dirname "$0")"
+cd "${1:-$(dirname "$0")}"
 exec 9>.setup.lock
 flock 9
 want=$(sha256sum package-lock.json | cut -d' ' -f1)

@@ -27,8 +27,8 @@ const check = (ok, what) => {
 };
 
 // ---- the server -------------------------------------------------------------------------------
-const server = spawn(optrackd, ['--port', '0', '--db', join(work, 'db.sqlite'), '--api-token', TOKEN, '--workers', '2'],
-  {stdio: ['ignore', 'pipe', 'pipe']});
+const server = spawn(optrackd, ['--port', '0', '--db', join(work, 'db.sqlite'), '--workers', '2'],
+  {stdio: ['ignore', 'pipe', 'pipe'], env: {...process.env, OPTRACK_API_TOKEN: TOKEN}});
 let serverLog = '';
 server.stderr.on('data', (d) => { serverLog = (serverLog + d).slice(-20000); });
 const base = await new Promise((resolve, reject) => {

@@ -67,6 +67,46 @@ TEST_F(HttpBasics, ServesOpenApiDocument) {
   EXPECT_EQ(r->body.rfind("openapi: 3.1.0", 0), 0u);
 }
 
+// The dashboard's three files: their types, a validator that answers 304, the page's security
+// headers, and a form the route cannot serve refused like any other route's.
+TEST_F(HttpBasics, ServesTheDashboard) {
+  auto c = server_->client();
+  const std::pair<const char*, const char*> files[] = {
+      {"/", "text/html; charset=utf-8"}, {"/ui/app.js", "text/javascript; charset=utf-8"},
+      {"/ui/app.css", "text/css; charset=utf-8"}};
+  for (const auto& [path, type] : files) {
+    auto r = c.Get(path);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << path;
+    EXPECT_EQ(r->get_header_value("Content-Type"), type) << path;
+    EXPECT_EQ(r->get_header_value("Cache-Control"), "no-cache");
+    EXPECT_EQ(r->get_header_value("X-Content-Type-Options"), "nosniff");
+    EXPECT_NE(r->get_header_value("Content-Security-Policy").find("script-src 'self'"), std::string::npos);
+    EXPECT_GT(r->body.size(), 500u) << path;
+    const std::string etag = r->get_header_value("ETag");
+    ASSERT_FALSE(etag.empty());
+    auto again = c.Get(path, {{"If-None-Match", etag}});
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 304) << path;
+    EXPECT_TRUE(again->body.empty());
+  }
+  EXPECT_NE(c.Get("/")->body.find("<script type=\"module\" src=\"/ui/app.js\">"), std::string::npos);
+  auto json_only = c.Get("/", {{"Accept", "application/json"}});
+  ASSERT_TRUE(json_only);
+  EXPECT_EQ(json_only->status, 406);
+  EXPECT_EQ(problem(json_only)["code"], "not_acceptable");
+  auto browser = c.Get("/", {{"Accept", "text/html,application/xhtml+xml,application/xml;q=0.9,*/*;q=0.8"}});
+  ASSERT_TRUE(browser);
+  EXPECT_EQ(browser->status, 200);
+  auto missing = c.Get("/ui/other.js");
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+  EXPECT_EQ(problem(missing)["code"], "route_not_found");
+  auto post = c.Post("/", "{}", "application/json");
+  ASSERT_TRUE(post);
+  EXPECT_EQ(post->status, 405);
+}
+
 TEST_F(HttpBasics, UnknownRouteIs404Problem) {
   auto r = server_->client().Get("/no/such/thing");
   ASSERT_TRUE(r);
@@ -126,6 +166,12 @@ TEST(HttpAuth, TokenRequiredOnV1ButNotOnHealth) {
   auto ok = c.Get("/v1/jobs", {{"Authorization", "Bearer s3cret-token-value"}});
   ASSERT_TRUE(ok);
   EXPECT_EQ(ok->status, 200);
+  // The dashboard's files hold no data: served without the token (the page then asks for it).
+  for (const char* path : {"/", "/ui/app.js", "/ui/app.css"}) {
+    auto page = c.Get(path);
+    ASSERT_TRUE(page);
+    EXPECT_EQ(page->status, 200) << path;
+  }
   EXPECT_EQ(server.stop(SIGTERM), 0);
   std::filesystem::remove_all(dir);
 }

@@ -231,6 +231,9 @@ void PvcOptions::validate(int dof) const {
     fail("lambda.recovery_band", "must be in [0, 1]");
   }
   if (lambda.cut_after_periods < 1) fail("lambda.cut_after_periods", "must be >= 1");
+  if (!(coulomb_smoothing_rad_s >= 0.0) || !std::isfinite(coulomb_smoothing_rad_s)) {
+    fail("coulomb_smoothing_rad_s", "must be finite and >= 0");
+  }
   if (!std::isfinite(lambda.model_error_threshold) || lambda.model_error_threshold < 0.0) {
     fail("lambda.model_error_threshold", "must be finite and >= 0");
   }
@@ -491,8 +494,7 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     // at rest, and the inner loop chatters (docs/method.md §6.3). Known exactly only for the
     // rigid-body model.
     for (int i = 0; i < n_ && rigid_ != nullptr; ++i) {
-      auto sgn = [](double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); };
-      r.beta2[i] += coulomb_[i] * (sgn(r.qd_ref[i]) - sgn(qd[i]));
+      r.beta2[i] += coulomb_[i] * (coulomb_direction(r.qd_ref[i]) - sign(qd[i]));
     }
   } else {
     for (int i = 0; i < n_; ++i) {
@@ -503,9 +505,20 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     inverse_dynamics(r.q_ref, r.qd_ref, accel2_, r.beta1);
     r.beta1 -= r.beta2;
     for (int i = 0; i < n_; ++i) {
-      r.beta2[i] += kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i];
+      // The model's Coulomb term at qd_ref (its sign) made smooth as in the computed torque.
+      const double coulomb = rigid_ != nullptr ? coulomb_[i] * (coulomb_direction(r.qd_ref[i]) - sign(r.qd_ref[i])) : 0.0;
+      r.beta2[i] += kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i] + coulomb;
     }
   }
+}
+
+double PathVelocityController::sign(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
+
+// The direction factor of the Coulomb feed-forward for a reference velocity: tanh(v / v_s), or
+// its sign without smoothing (PvcOptions::coulomb_smoothing_rad_s).
+double PathVelocityController::coulomb_direction(double qd_ref) const {
+  const double smoothing = options_.coulomb_smoothing_rad_s;
+  return smoothing > 0.0 ? std::tanh(qd_ref / smoothing) : sign(qd_ref);
 }
 
 // Paper eqs. (15)-(17): per joint the sigma_ddot interval that keeps beta1 sigma_ddot + beta2

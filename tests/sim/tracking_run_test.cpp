@@ -203,6 +203,47 @@ TEST(TrackingRun, EstopActsWithinOneControlPeriod) {
   EXPECT_TRUE(std::isfinite(r.estop.time_to_rest_s));
 }
 
+// A slow pass (2 % of the IRB140's speed limits) like an identified path's: joint 4 nearly at
+// rest, wandering by 0.2 mrad (an identified path's noise), joint 5 slower than the friction's
+// smoothing speed. The Coulomb feed-forward with the sign of the reference gave the wandering
+// wrist the full Fc, flipping with every tiny reversal, and the slow joint more than the
+// simulated friction takes. The smooth feed-forward (PvcOptions::coulomb_smoothing_rad_s, the
+// friction law of the robot format) must track it at least twice as close. Measured on the
+// paper's identified path at 5 % speed: 0.39 mm rms with the sign, 0.14 mm smooth.
+TEST(TrackingRun, SlowPassWithAJointAtRestTracksCloseWithSmoothCoulombFeedForward) {
+  const double from[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
+  const double to[6] = {0.6, 0.6, -0.1, 0.0, 0.85, 0.4};
+  nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
+  const int m = 61;
+  for (int k = 0; k < m; ++k) {
+    const double s = static_cast<double>(k) / (m - 1);
+    nlohmann::json row = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) row.push_back(from[i] + s * (to[i] - from[i]));
+    row[3] = 2e-4 * std::sin(6.0 * M_PI * s);
+    q.push_back(row);
+    t.push_back(s);
+  }
+  auto request = optrack::api::parse_problem({{"name", "slow pass"}, {"q", q}, {"t", t}});
+  request.problem.limits.velocity_scale = 0.02;
+  request.problem.limits.acceleration_scale = 0.02;
+  const auto plan = optrack::engine::solve(request.problem, request.options);
+  ASSERT_EQ(plan.status, optrack::engine::SolveStatus::kOptimal) << plan.message;
+  const auto& robot = fixture().robot;
+  TrackingRunOptions smooth;
+  TrackingRunOptions sign;
+  sign.pvc.coulomb_smoothing_rad_s = 0.0;
+  const auto a = optrack::sim::run_tracking_session(robot, robot, request.problem, plan, smooth);
+  const auto b = optrack::sim::run_tracking_session(robot, robot, request.problem, plan, sign);
+  report("slow, smooth Coulomb", a);
+  report("slow, sign Coulomb", b);
+  ASSERT_EQ(a.status, TrackingRunStatus::kReachedEnd) << a.message;
+  ASSERT_EQ(b.status, TrackingRunStatus::kReachedEnd) << b.message;
+  EXPECT_GT(plan.traverse_time_s, 5.0);
+  EXPECT_LE(2.0 * a.tracking.rms_deviation_m, b.tracking.rms_deviation_m);
+  EXPECT_LE(a.tracking.max_tracking_error_rad[3], b.tracking.max_tracking_error_rad[3]);
+  EXPECT_EQ(a.tracking.torque_violations, 0);
+}
+
 TEST(TrackingRun, TwelveMillisecondPeriod) {
   TrackingRunOptions o;
   o.period_s = 0.012;

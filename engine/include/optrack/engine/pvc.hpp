@@ -256,6 +256,12 @@ struct PvcOptions {
   /// the torque bounds (the sigma_ddot interval is computed with it, so the commanded torque
   /// still never leaves the limits).
   bool disturbance_compensation = true;
+  /// Coulomb feed-forward Fc tanh(qd_ref / v) with this v [rad/s] (the friction law of the
+  /// robot format, docs/robot-format.md); 0 = Fc sign(qd_ref). With the sign, a joint whose
+  /// reference barely moves gets the full Fc flipping with every tiny reversal, and a slow
+  /// joint more than a smooth friction takes: at 5 % speed on the paper's path the IRB140's
+  /// wrist hunted +-3 mrad (docs/method.md §6.4).
+  double coulomb_smoothing_rad_s = 0.01;
 
   /// Throws std::invalid_argument naming the field. dof = expected vector size.
   void validate(int dof) const;
@@ -375,6 +381,8 @@ class PathVelocityController {
   void compute_betas(const Eigen::Ref<const Eigen::VectorXd>& q,
                      const Eigen::Ref<const Eigen::VectorXd>& qd);
   void torque_bounds(double& lo, double& hi, int& lo_joint, int& hi_joint);
+  static double sign(double v);
+  double coulomb_direction(double qd_ref) const;
   double min_max_excess(double& lo, double& hi, int& lo_joint, int& hi_joint) const;
   void kinematic_bounds(double& lo, double& hi);
   void update_lambda(double x0, double u0);

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 
@@ -26,20 +27,24 @@ struct Fixture {
   optrack::engine::RobotDescription robot;
 };
 
-// A short joint-space path: every joint moves, straight line in joint space.
-nlohmann::json short_path_body() {
-  const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
-  const double b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
+// m samples of a straight line in joint space from `a` to `b`, then `shape(row, s)` on each.
+nlohmann::json joint_line(const char* name, const double (&a)[6], const double (&b)[6], int m,
+                          const std::function<void(nlohmann::json&, double)>& shape = {}) {
   nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
-  const int m = 11;
   for (int k = 0; k < m; ++k) {
     const double s = static_cast<double>(k) / (m - 1);
     nlohmann::json row = nlohmann::json::array();
     for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
+    if (shape) shape(row, s);
     q.push_back(row);
     t.push_back(s);
   }
-  return {{"name", "tracking test"}, {"q", q}, {"t", t}};
+  return {{"name", name}, {"q", q}, {"t", t}};
+}
+
+// A short joint-space path: every joint moves, straight line in joint space.
+nlohmann::json short_path_body() {
+  return joint_line("tracking test", {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, {0.6, 0.6, -0.1, 0.5, 1.2, 0.4}, 11);
 }
 
 const Fixture& fixture() {
@@ -211,19 +216,9 @@ TEST(TrackingRun, EstopActsWithinOneControlPeriod) {
 // friction law of the robot format) must track it at least twice as close. Measured on the
 // paper's identified path at 5 % speed: 0.39 mm rms with the sign, 0.14 mm smooth.
 TEST(TrackingRun, SlowPassWithAJointAtRestTracksCloseWithSmoothCoulombFeedForward) {
-  const double from[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0};
-  const double to[6] = {0.6, 0.6, -0.1, 0.0, 0.85, 0.4};
-  nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
-  const int m = 61;
-  for (int k = 0; k < m; ++k) {
-    const double s = static_cast<double>(k) / (m - 1);
-    nlohmann::json row = nlohmann::json::array();
-    for (int i = 0; i < 6; ++i) row.push_back(from[i] + s * (to[i] - from[i]));
-    row[3] = 2e-4 * std::sin(6.0 * M_PI * s);
-    q.push_back(row);
-    t.push_back(s);
-  }
-  auto request = optrack::api::parse_problem({{"name", "slow pass"}, {"q", q}, {"t", t}});
+  auto request = optrack::api::parse_problem(
+      joint_line("slow pass", {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, {0.6, 0.6, -0.1, 0.0, 0.85, 0.4}, 61,
+                 [](nlohmann::json& row, double s) { row[3] = 2e-4 * std::sin(6.0 * M_PI * s); }));
   request.problem.limits.velocity_scale = 0.02;
   request.problem.limits.acceleration_scale = 0.02;
   const auto plan = optrack::engine::solve(request.problem, request.options);

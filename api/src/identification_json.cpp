@@ -1,5 +1,6 @@
 #include "optrack/api/identification_json.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "json_util.hpp"
@@ -137,6 +138,22 @@ nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) 
           {"covered_to_m", f.covered_to_m},
           {"samples", f.samples},
           {"path_samples", f.path_samples}};
+}
+
+nlohmann::json slide_samples_json(const std::vector<sim::IdentificationSample>& samples, std::size_t max_points) {
+  const auto round_to = [](double v, double unit) { return std::isfinite(v) ? std::round(v / unit) * unit : 0.0; };
+  nlohmann::json t = nlohmann::json::array(), tcp = nlohmann::json::array(), force = nlohmann::json::array();
+  const std::size_t n = samples.size();
+  const std::size_t m = std::min(n, std::max<std::size_t>(max_points, 2));
+  for (std::size_t k = 0; k < m; ++k) {
+    // Evenly spaced indices, the first and the last included.
+    const std::size_t i = m == 1 ? 0 : (k * (n - 1) + (m - 1) / 2) / (m - 1);
+    const auto& s = samples[i];
+    t.push_back(round_to(s.t_s, 1e-3));
+    tcp.push_back({round_to(s.tcp_m.x(), 1e-6), round_to(s.tcp_m.y(), 1e-6)});
+    force.push_back({round_to(s.measured_force_N.x(), 1e-3), round_to(s.measured_force_N.y(), 1e-3)});
+  }
+  return {{"t_s", t}, {"tcp_xy_m", tcp}, {"force_xy_N", force}};
 }
 
 nlohmann::json identified_path_json(const sim::IdentifiedPath& p) {

@@ -346,6 +346,25 @@ nlohmann::json profile_json(const engine::SolveResult& r) {
   return j;
 }
 
+nlohmann::json pure_profile_json(const engine::Profile& p) {
+  // A copy for comparison and plotting, not for tracking: every k-th node (and the last), at
+  // most kPureProfileNodes, so that a weighted result grows by ~30 kB, not by its full size.
+  const std::size_t n = p.s.size();
+  const std::size_t step = n <= kPureProfileNodes ? 1 : (n + kPureProfileNodes - 2) / (kPureProfileNodes - 1);
+  std::vector<double> s, sdot, sddot;
+  for (std::size_t i = 0; i < n; i += step) {
+    s.push_back(p.s[i]);
+    sdot.push_back(std::sqrt(std::max(0.0, p.x[i])));
+    sddot.push_back(p.u[i]);
+  }
+  if (n > 0 && (n - 1) % step != 0) {
+    s.push_back(p.s[n - 1]);
+    sdot.push_back(std::sqrt(std::max(0.0, p.x[n - 1])));
+    sddot.push_back(p.u[n - 1]);
+  }
+  return {{"s", s}, {"sdot", sdot}, {"sddot", sddot}};
+}
+
 std::string profile_csv(const engine::SolveResult& r) {
   const auto& p = r.profile;
   const auto dof = p.tau.cols();
@@ -511,6 +530,7 @@ nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequ
                                 const engine::SolveResult& result, double solve_time_s) {
   nlohmann::json solution = summary_json(result, solve_time_s);
   solution["profile"] = profile_json(result);
+  if (result.pure_profile) solution["pure_profile"] = pure_profile_json(*result.pure_profile);
   return {{"problem", solved_problem_json(request, parsed)}, {"solution", solution}};
 }
 
@@ -530,6 +550,14 @@ engine::SolveResult solution_from_json(const nlohmann::json& s, const engine::Pr
   r.stats.grid_points = s.value("grid_points", 0);
   r.stats.iterations = s.value("iterations", 0);
   r.stats.detail = s.value("solver_detail", "");
+  if (s.contains("pure_profile") && s["pure_profile"].is_object()) {
+    const auto& pp = s["pure_profile"];
+    engine::Profile pure;
+    pure.s = pp.at("s").get<std::vector<double>>();
+    for (double v : pp.at("sdot").get<std::vector<double>>()) pure.x.push_back(v * v);
+    pure.u = pp.at("sddot").get<std::vector<double>>();
+    r.pure_profile = std::move(pure);
+  }
   if (profile) {
     r.profile = *profile;
     return r;

@@ -458,10 +458,19 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     if (pure_solve && first_status == SolveStatus::kOptimal) {
       result.pure_time_s = pure.segment_time(first.z.data());
       result.pure_time_method = Method::kCollocation;
+      // The pure profile in the served representation, kept beside the weighted one.
+      SolveResult pure_served;
+      serve(problem, constraints, pure, first.z, pure_served);
+      if (pure_served.status == SolveStatus::kOptimal) result.pure_profile = std::move(pure_served.profile);
       z0 = first.z;
     } else if (reachability_pure) {
       result.pure_time_s = ws.reachability_time_s;
       result.pure_time_method = Method::kReachability;
+      Profile kept;
+      kept.s = ws.s;
+      kept.x = ws.x;
+      kept.u = ws.u;
+      result.pure_profile = std::move(kept);
     }
     const double budget = options.max_cpu_time_s - first.cpu_time_s;
     // A cancelled or timed-out pure solve ends here; any other failure of it still leaves

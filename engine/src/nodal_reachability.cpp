@@ -42,6 +42,7 @@
 // Memory: all work arrays are sized once per solve, the per-point evaluations reuse one
 // ConstraintRows.
 #include "nodal_reachability.hpp"
+#include "optrack/engine/max_velocity_curve.hpp"
 
 #include "optrack/engine/limit_check.hpp"
 #include "optrack/engine/speed_profile.hpp"
@@ -1197,3 +1198,36 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
 }
 
 }  // namespace optrack::engine::internal
+
+namespace optrack::engine {
+
+std::vector<double> max_velocity_curve(const Problem& problem, const std::vector<double>& s) {
+  const PathConstraints constraints(problem);
+  const int m = constraints.rows();
+  ConstraintRows scratch;
+  std::vector<internal::NodeRow> rows(static_cast<std::size_t>(m));
+  internal::Polygon polygon;
+  polygon.reserve(static_cast<std::size_t>(m) + 2);
+  std::vector<double> out(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    constraints.evaluate(std::clamp(s[i], 0.0, 1.0), scratch);
+    bool viscous = false;
+    for (int k = 0; k < m; ++k) {
+      rows[k] = {scratch.a[k], scratch.b[k], scratch.d[k], scratch.lower[k], scratch.upper[k]};
+      viscous |= scratch.d[k] != 0.0;
+    }
+    // The d sqrt(x) term linearised at the curve's own value (the passes do the same at the
+    // previous pass's x): a few fixed-point steps from w = 0.
+    double x = internal::max_velocity(rows.data(), m, 0.0, polygon);
+    for (int pass = 0; viscous && pass < 8 && std::isfinite(x) && x > 0.0; ++pass) {
+      const double next = internal::max_velocity(rows.data(), m, std::sqrt(x), polygon);
+      const bool settled = std::abs(next - x) <= 1e-12 * std::max(1.0, x);
+      x = next;
+      if (settled) break;
+    }
+    out[i] = x;
+  }
+  return out;
+}
+
+}  // namespace optrack::engine

@@ -1,5 +1,6 @@
 #pragma once
 // Problem files (docs/formats.md §2) and solve results (docs/formats.md §6) <-> JSON.
+#include <cstddef>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -37,6 +38,11 @@ nlohmann::json summary_json(const engine::SolveResult& result, double solve_time
 /// s-domain profile: s, x, sdot, sddot, t, tau (per node), active constraint.
 nlohmann::json profile_json(const engine::SolveResult& result);
 std::string profile_csv(const engine::SolveResult& result);
+/// Most nodes of the stored pure profile (solution.pure_profile, docs/formats.md §6.1).
+inline constexpr std::size_t kPureProfileNodes = 501;
+/// With derivative weighting, the pure time-optimal profile as {"s", "sdot", "sddot"},
+/// decimated to at most kPureProfileNodes nodes (the first and the last kept).
+nlohmann::json pure_profile_json(const engine::Profile& pure);
 nlohmann::json trajectory_json(const engine::Trajectory& trajectory, double dt);
 std::string trajectory_csv(const engine::Trajectory& trajectory);
 

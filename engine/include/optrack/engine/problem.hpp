@@ -109,6 +109,9 @@ struct SolveResult {
   std::optional<double> pure_time_s;  ///< pure time-optimal time when weighting is on
   Method pure_time_method = Method::kAuto;  ///< the method that computed pure_time_s
   Profile profile;
+  /// With derivative weighting only: the pure time-optimal profile whose time is pure_time_s
+  /// (s, x, u; no torques), kept so that the two can be compared (docs/formats.md §6.1).
+  std::optional<Profile> pure_profile;
   /// The profile's own check (optimal results): the dense re-evaluation of limit_check.hpp.
   std::optional<LimitExcess> limit_check;
   SolverStats stats;

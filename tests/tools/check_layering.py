@@ -15,10 +15,11 @@ own = {
     'engine': ['optrack/engine'],
     'sim': ['optrack/engine', 'optrack/sim'],
     'api': ['optrack/engine', 'optrack/sim', 'optrack/api'],
+    'plot': ['optrack/engine', 'optrack/sim', 'optrack/api', 'optrack/plot'],
 }
 inc = re.compile(r'^\s*#\s*include\s*[<"]([^>"]+)[>"]')
 bad = []
-for layer in ['engine', 'sim', 'api', 'server', 'cli']:
+for layer in ['engine', 'sim', 'api', 'plot', 'server', 'cli']:
     for f in (root / layer).rglob('*'):
         if f.suffix not in ('.hpp', '.cpp', '.h'):
             continue
@@ -34,6 +35,8 @@ for layer in ['engine', 'sim', 'api', 'server', 'cli']:
             top = rel.split('/')[0]
             if top in own and h.startswith('optrack/') and not any(h.startswith(p) for p in own[top]):
                 bad.append(f'{rel}:{n}: layer {top} must not include {h}')
+            if top == 'plot' and h in ('fstream', 'iostream', 'filesystem', 'thread', 'mutex', 'future'):
+                bad.append(f'{rel}:{n}: plot does no I/O and starts no threads, includes <{h}>')
             if rel.startswith('server/storage/') and h.startswith('optrack/'):
                 bad.append(f'{rel}:{n}: storage depends on nothing of ours, includes {h}')
 for b in bad:

@@ -4,6 +4,7 @@
 #include "cli_common.hpp"
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -15,6 +16,7 @@
 #include "optrack/api/solve_request.hpp"
 #include "identify_command.hpp"
 #include "pipeline_command.hpp"
+#include "plot_files.hpp"
 #include "track_command.hpp"
 
 namespace {
@@ -48,6 +50,11 @@ const CliCommand& optimise_spec() {
          {"grid", "N", "grid points (intervals + 1), in [10, 100000]", "2000 reachability, 201 collocation"},
          {"dt", "SECONDS", "sample period of --trajectory-csv, in (0, 1]", optrack::cli::default_text(d.sample_period_s)},
          {"trajectory-csv", "FILE", "write the trajectory sampled every --dt (docs/formats.md §6.4)",
+          ""},
+         {"plot-dir", "DIR",
+          "write profile.svg (s-dot and s-ddot over s with the maximum velocity curve; with\n"
+          "weighting also the pure profile) and limits.svg (per joint torques, velocities,\n"
+          "accelerations against their limits) into DIR (created); optimal results only",
           ""}},
         "Prints one JSON object on stdout: status, traverse_time_s, method, solve_time_s,\n"
         "grid_points, profile_nodes, max_limit_excess (and pure_time_s, pure_time_method with\n"
@@ -106,6 +113,15 @@ int optimise(int argc, char** argv) {
     if (!o) return fail("cannot write " + flags["trajectory-csv"], 1);
     o << optrack::api::trajectory_csv(
         optrack::engine::sample_trajectory(parsed.problem, out.result.profile, parsed.sample_period_s));
+  }
+  if (flags.count("plot-dir") && out.result.status == optrack::engine::SolveStatus::kOptimal) {
+    const std::filesystem::path dir = flags["plot-dir"];
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return fail("--plot-dir: cannot create " + dir.string() + ": " + ec.message(), 1);
+    if (!optrack::cli::write_optimisation_plots(dir, optrack::api::solved_problem_json(request, parsed), out.result)) {
+      return 1;
+    }
   }
   return out.result.status == optrack::engine::SolveStatus::kOptimal ? 0 : 3;
 }

@@ -22,6 +22,7 @@
 #include "optrack/api/validation.hpp"
 #include "optrack/sim/identification_run.hpp"
 #include "optrack/sim/tracking_run.hpp"
+#include "plot_files.hpp"
 #include "track_command.hpp"
 
 namespace optrack::cli {
@@ -43,7 +44,11 @@ const CliCommand& pipeline_spec() {
       "IRB140 -> pure and derivative-weighted time-optimal plans of the identified path for the\n"
       "IRB140 with its own limits -> Path Velocity Control tracking of the weighted plan.\n"
       "Prints a table next to the paper's numbers and writes path.json, result_pure.json,\n"
-      "result_weighted.json, tracking.json and tracking_log.csv (docs/formats.md) to --out.",
+      "result_weighted.json, tracking.json and tracking_log.csv (docs/formats.md) to --out, and\n"
+      "beside them the figures as SVG (docs/api.md, \"Plots\"; the server draws the same):\n"
+      "path.svg (identified path against the bar), profile.svg and limits.svg (the weighted\n"
+      "plan, with the pure profile), speed.svg, tcp.svg, controls.svg, errors.svg, lambda.svg\n"
+      "(the tracking run).",
       {{"bar", "FILE|preset:NAME", "the bar: a bar JSON file or a preset (paper, straight, s-curve, arc)",
         "preset:paper"},
        {"derivative-weight", "W",
@@ -127,7 +132,7 @@ int run_pipeline(int argc, char** argv) {
     return 2;
   }
   id_opt.seed = static_cast<std::uint64_t>(seed);
-  id_opt.keep_samples = false;
+  id_opt.keep_samples = true;  // for the force directions of path.svg
 
   const auto wall0 = std::chrono::steady_clock::now();
   const engine::RobotDescription irb140 = api::builtin_robot("irb140");
@@ -141,6 +146,7 @@ int run_pipeline(int argc, char** argv) {
   }
   nlohmann::json path_body = api::identified_path_json(id.path);
   if (!write_file(dir / "path.json", path_body.dump() + "\n")) return fail("cannot write path.json", 1);
+  bool plotted = write_identification_plot(dir, {{"bar", bar_json}}, path_body, api::slide_samples_json(id.samples));
 
   // --- 2. optimisation, pure and weighted, for the IRB140 with its own limits ---
   nlohmann::json request = {{"name", path_body.value("name", "identified path")},
@@ -170,6 +176,10 @@ int run_pipeline(int argc, char** argv) {
   api::ProblemRequest parsed_pure, parsed_weighted;
   if (!optimise(0.0, "result_pure.json", pure, parsed_pure)) return 3;
   if (!optimise(weight, "result_weighted.json", weighted, parsed_weighted)) return 3;
+  nlohmann::json weighted_request = request;
+  weighted_request["options"] = {{"derivative_weight", weight}};
+  const nlohmann::json weighted_problem = api::solved_problem_json(weighted_request, parsed_weighted);
+  plotted &= write_optimisation_plots(dir, weighted_problem, weighted.result);
   // The tracked plan's pure time is the pure run's (weighted.pure_time_s if the solver set it).
   if (!weighted.result.pure_time_s) weighted.result.pure_time_s = pure.result.traverse_time_s;
 
@@ -191,6 +201,9 @@ int run_pipeline(int argc, char** argv) {
   nlohmann::json tj = api::tracking_figures_json(tr);
   write_file(dir / "tracking.json", tj.dump(2) + "\n");
   write_file(dir / "tracking_log.csv", api::tracking_log_csv(tr.tracking));
+  const nlohmann::json log = api::tracking_log_json(tr.tracking);
+  plotted &= write_tracking_plots(dir, plot::TrackingPlotData{weighted_problem, weighted.result, log,
+                                                              to.pvc.lambda.lambda_min, "pipeline"});
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
   // --- the table ---
@@ -224,6 +237,7 @@ int run_pipeline(int argc, char** argv) {
   std::printf("%-38s %10s %12s\n", "pipeline wall time [s]", "-", fmt("%.1f", wall).c_str());
   std::printf("tracking: %s; %s\nartefacts in %s\n", sim::to_string(tr.status),
               tr.tracking.slowdown_summary.c_str(), dir.string().c_str());
+  if (!plotted) return fail("some figures could not be written (above)", 1);
   return tr.tracking.reached_end ? 0 : 3;
 }
 

@@ -21,7 +21,8 @@ info:
       `?wait=SECONDS`) or stream `GET /v1/jobs/{id}/events`. A job's `summary` is its
       kind's own (`Job` is a `oneOf` on `kind`).
     - **One media type per route**: JSON routes serve `application/json` only; the CSV form
-      of a table is the route with `.csv` appended (`/trajectory.csv`). An `Accept` header
+      of a table is the route with `.csv` appended (`/trajectory.csv`), a figure of it the
+      route ending in `.svg` (`image/svg+xml`: `/profile.svg`). An `Accept` header
       that takes none of a route's type is `406 not_acceptable`; `format` names the route's
       own form (`json` or `csv`) or is `400 invalid_format`.
     - **Every response** carries `X-Request-Id` (the request's own, if it sent a sane one).
@@ -231,6 +232,16 @@ components:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
           example: {type: https://optrack.dev/problems/job_terminal, title: Job already finished, status: 409, code: job_terminal, detail: job f839592b-80ec-4cee-bf3f-fa352b10d088 is succeeded}
+    SvgFigure:
+      description: >-
+        The figure as an SVG document (900 px wide, with a viewBox so that it scales; axis
+        labels with units, a legend above the plot areas, limits dashed; docs/api.md, "Plots").
+      headers:
+        X-Request-Id: {$ref: "#/components/headers/XRequestId"}
+      content:
+        image/svg+xml:
+          schema: {type: string}
+          example: "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"900\" height=\"720\" viewBox=\"0 0 900 720\" font-family=\"sans-serif\">\n<title>Speed profile: R2</title>\n...</svg>\n"
     ResultNotReady:
       description: "`result_not_ready`: the job has no result (yet, or it did not succeed)."
       headers:
@@ -987,6 +998,8 @@ components:
         job: {type: string, description: The job.}
         profile: {type: string, description: The profile (JSON; `.csv` for CSV).}
         trajectory: {type: string, description: The trajectory (JSON; `.csv` for CSV).}
+        profile_svg: {type: string, description: "The profile figure (SVG); only once succeeded."}
+        limits_svg: {type: string, description: "The joint limits figure (SVG); only once succeeded."}
     Optimisation:
       type: object
       description: An optimisation job's request and result.
@@ -1079,6 +1092,7 @@ components:
           properties:
             path: {type: string, description: The path.}
             samples: {type: string, description: Its samples.}
+            path_svg: {type: string, description: "The figure of the path against the bar (SVG; in `GET /v1/identifications/{id}`)."}
         estop:
           type: object
           description: Stopped by the e-stop.
@@ -1207,6 +1221,11 @@ components:
         log: {type: string, description: The log (JSON; `.csv` for CSV).}
         events: {type: string, description: Live telemetry.}
         stop: {type: string, description: Controlled stop.}
+        speed_svg: {type: string, description: "Path speed figure (SVG); once the session has a log."}
+        tcp_svg: {type: string, description: "TCP path figure (SVG); once the session has a log."}
+        controls_svg: {type: string, description: "Torques figure (SVG); once the session has a log."}
+        errors_svg: {type: string, description: "Joint errors figure (SVG); once the session has a log."}
+        lambda_svg: {type: string, description: "λ figure (SVG); once the session has a log."}
     TrackingSession:
       type: object
       description: A tracking job's request and figures.
@@ -1914,6 +1933,40 @@ paths:
         "409": {$ref: "#/components/responses/ResultNotReady"}
         "422": {$ref: "#/components/responses/TooManySamples"}
         "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/optimisations/{id}/profile.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getOptimisationProfileSvg
+      tags: [optimisations]
+      summary: "The speed profile as an SVG figure (paper Fig. 7)."
+      description: "Two panels over s: the path speed ṡ with the maximum velocity curve (the largest ṡ the limits allow at each s, dashed) and s̈; with derivative weighting also the pure time-optimal profile. 409 `result_not_ready` until the optimisation has succeeded."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/optimisations/{id}/limits.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getOptimisationLimitsSvg
+      tags: [optimisations]
+      summary: "The joint signals against their limits as an SVG figure."
+      description: "One panel per joint and limit kind over s: torques (with a torque model), joint velocities f′(s)ṡ and accelerations f″(s)ṡ² + f′(s)s̈ (for the limits the problem has; without a model, velocities and accelerations), each with its limits dashed. 409 `result_not_ready` until the optimisation has succeeded."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
   /v1/robot:
     get:
       operationId: getRobot
@@ -2097,6 +2150,23 @@ paths:
         "404": {$ref: "#/components/responses/NotFound"}
         "406": {$ref: "#/components/responses/NotAcceptable"}
         "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/identifications/{id}/path.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getIdentificationPathSvg
+      tags: [identifications]
+      summary: "The identified path against the bar as an SVG figure (paper Fig. 6)."
+      description: "The identified TCP path in the horizontal plane [mm] against the true bar (axis, surface, and the TCP reference line at bar + stick radius), the measured planar force directions along the slide (arrows), and the lateral deviation over the bar's arc length. 409 `result_not_ready` unless the identification completed (only then is there a path)."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
   /v1/tracking-sessions:
     post:
       operationId: createTrackingSession
@@ -2208,6 +2278,91 @@ paths:
             text/csv:
               schema: {type: string}
               example: "t,sigma,sigma_dot,sigma_ddot,sigma_ddot_min,sigma_ddot_max,lambda\n0,0,0,94.1,0,212.7,1\n"
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/tracking-sessions/{id}/speed.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getTrackingSpeedSvg
+      tags: [tracking]
+      summary: "Planned and tracked path speed as an SVG figure (paper Fig. 7 form)."
+      description: "σ̇ and σ̈ of the session against σ with the plan's ṡ and s̈, and the σ̈ bounds the controller used. Drawn from the stored log: any finished session that moved has one (also one stopped, e-stopped or aborted by its watchdog); 409 `result_not_ready` while it runs or when it has no log."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/tracking-sessions/{id}/tcp.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getTrackingTcpSvg
+      tags: [tracking]
+      summary: "Planned and tracked TCP path as an SVG figure (paper Fig. 8)."
+      description: "The TCP in the horizontal plane [mm], planned (the plan's path through the robot's kinematics) and measured, and the TCP deviation from the planned path over σ [mm]. Drawn from the stored log: any finished session that moved has one (also one stopped, e-stopped or aborted by its watchdog); 409 `result_not_ready` while it runs or when it has no log."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/tracking-sessions/{id}/controls.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getTrackingControlsSvg
+      tags: [tracking]
+      summary: "Commanded torques against their limits as an SVG figure (paper Fig. 9)."
+      description: "One panel per joint over σ: the commanded torque, the plan's torque and the torque limits. Drawn from the stored log: any finished session that moved has one (also one stopped, e-stopped or aborted by its watchdog); 409 `result_not_ready` while it runs or when it has no log."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/tracking-sessions/{id}/errors.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getTrackingErrorsSvg
+      tags: [tracking]
+      summary: "Joint tracking errors as an SVG figure (paper Fig. 10)."
+      description: "One panel per joint over time: q − q_ref [mrad]. Drawn from the stored log: any finished session that moved has one (also one stopped, e-stopped or aborted by its watchdog); 409 `result_not_ready` while it runs or when it has no log."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "414": {$ref: "#/components/responses/UriTooLong"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "406": {$ref: "#/components/responses/NotAcceptable"}
+        "409": {$ref: "#/components/responses/ResultNotReady"}
+        "5XX": {$ref: "#/components/responses/ServerError"}
+  /v1/tracking-sessions/{id}/lambda.svg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+    get:
+      operationId: getTrackingLambdaSvg
+      tags: [tracking]
+      summary: "The path-velocity scaling λ as an SVG figure."
+      description: "λ over time with its floor `pvc.lambda_min`. Drawn from the stored log: any finished session that moved has one (also one stopped, e-stopped or aborted by its watchdog); 409 `result_not_ready` while it runs or when it has no log."
+      responses:
+        "200": {$ref: "#/components/responses/SvgFigure"}
         "400": {$ref: "#/components/responses/BadRequest"}
         "414": {$ref: "#/components/responses/UriTooLong"}
         "401": {$ref: "#/components/responses/Unauthorized"}

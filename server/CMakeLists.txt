@@ -51,9 +51,10 @@ add_library(optrack_http
   http/idempotency.cpp
   http/routes_robot.cpp
   http/routes_identifications.cpp
-  http/routes_tracking.cpp)
+  http/routes_tracking.cpp
+  http/routes_plots.cpp)
 target_include_directories(optrack_http PUBLIC http)
-target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage
+target_link_libraries(optrack_http PUBLIC optrack_jobs optrack_api optrack_storage optrack_plot
   PRIVATE optrack_log PkgConfig::HTTPLIB PkgConfig::OPENSSL)
 optrack_target_defaults(optrack_http)
 

@@ -56,6 +56,10 @@ optrack_add_test(api_identification_json_test SOURCES api/identification_json_te
 optrack_add_test(api_served_robot_test SOURCES api/served_robot_test.cpp LIBS optrack_api)
 target_include_directories(api_served_robot_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/engine)
 
+# --- plot (SVG figures, issue P11) ---
+optrack_add_test(plot_chart_test SOURCES plot/chart_test.cpp LIBS optrack_plot)
+optrack_add_test(plot_figures_test SOURCES plot/figures_test.cpp LIBS optrack_plot)
+
 # --- layering and contract ---
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME layering_include_rules
@@ -110,12 +114,18 @@ set_tests_properties(served_trajectory_limits PROPERTIES TIMEOUT 600)
 add_test(NAME cli_help
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
           $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)
+# The figures `optrack optimise --plot-dir` and `optrack pipeline --out` write (issue P11).
+add_test(NAME cli_plots
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_plots.sh $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_plots PROPERTIES TIMEOUT 300)
 add_test(NAME openapi_responses_match
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_responses.py
           $<TARGET_FILE:optrackd> ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
 optrack_add_server_test(server_config_test SOURCES server/config_test.cpp LIBS optrack_app)
 optrack_add_server_test(server_robot_api_test SOURCES server/robot_api_test.cpp)
 optrack_add_server_test(server_robot_safety_test SOURCES server/robot_safety_test.cpp)
+# The SVG plot routes (issue P11): figures, their errors and links, over real HTTP.
+optrack_add_server_test(server_plot_api_test SOURCES server/plot_api_test.cpp)
 # --- server log (issue P6): the logger on its own, and optrackd's log over real HTTP ---
 optrack_add_test(server_log_test SOURCES server/log_test.cpp LIBS optrack_log nlohmann_json::nlohmann_json)
 optrack_add_server_test(server_logging_test SOURCES server/logging_test.cpp)
@@ -132,7 +142,7 @@ add_test(NAME contract_checker_finds_mismatches
 # The API and end-to-end tests once more, every optrackd they start behind the validating proxy
 # (tests/contract/validating_optrackd.py): each exchange checked against the document, any
 # mismatch fails the test (tests/contract/run_validated.py).
-foreach(t server_api_test server_robot_api_test server_robot_safety_test)
+foreach(t server_api_test server_robot_api_test server_robot_safety_test server_plot_api_test)
   add_test(NAME contract_exchanges_${t}
     COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
             ${CMAKE_CURRENT_BINARY_DIR}/contract/${t} -- $<TARGET_FILE:${t}>)

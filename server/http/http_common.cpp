@@ -129,6 +129,7 @@ namespace {
 
 std::string media_of(const std::string& route) {
   if (route.ends_with(".csv")) return "text/csv";
+  if (route.ends_with(".svg")) return "image/svg+xml";
   if (route.ends_with("/events")) return "text/event-stream";
   if (route == "/metrics") return "text/plain";
   if (route.ends_with(".yaml")) return "application/yaml";
@@ -240,6 +241,7 @@ void add_resource_routes(Router& router, Context ctx) {
   add_robot_routes(router, ctx);
   add_identification_routes(router, ctx);
   add_tracking_routes(router, ctx);
+  add_plot_routes(router, ctx);
 }
 
 }  // namespace optrack::server::http::internal

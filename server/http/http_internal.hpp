@@ -12,6 +12,7 @@
 #include <string>
 
 #include "http_server.hpp"
+#include "job_repository.hpp"
 #include "optrack/api/problem_details.hpp"
 
 namespace optrack::server::http::internal {
@@ -96,5 +97,13 @@ void add_optimisation_routes(Router& router, Context ctx);
 void add_robot_routes(Router& router, Context ctx);
 void add_identification_routes(Router& router, Context ctx);
 void add_tracking_routes(Router& router, Context ctx);
+/// The SVG figures (routes_plots.cpp): /v1/identifications/{id}/path.svg,
+/// /v1/optimisations/{id}/{profile,limits}.svg, /v1/tracking-sessions/{id}/{speed,tcp,controls,
+/// errors,lambda}.svg.
+void add_plot_routes(Router& router, Context ctx);
+/// The `<name>_svg` links of a resource that can be plotted, else null.
+nlohmann::json identification_plot_links(const storage::JobRecord& rec);
+nlohmann::json optimisation_plot_links(const storage::JobRecord& rec);
+nlohmann::json tracking_plot_links(const storage::JobRecord& rec);
 
 }  // namespace optrack::server::http::internal

@@ -24,6 +24,10 @@ void add_identification_routes(Router& router, Context ctx) {
                                                           jobs::kIdentificationKind,
                                                           "identification_not_found");
                nlohmann::json body = jobs::describe_identification(rec);
+               if (const auto plots = identification_plot_links(rec);
+                   plots.is_object() && body.contains("result") && body["result"].contains("links")) {
+                 body["result"]["links"].update(plots);
+               }
                body["job"] = job_to_json(rec);
                if (!rec.terminal()) res.set_header("Retry-After", "2");
                write_json(res, 200, body);

@@ -47,6 +47,7 @@ void add_optimisation_routes(Router& router, Context ctx) {
                body["links"] = {{"job", "/v1/jobs/" + rec.id},
                                 {"profile", "/v1/optimisations/" + rec.id + "/profile"},
                                 {"trajectory", "/v1/optimisations/" + rec.id + "/trajectory"}};
+               if (const auto plots = optimisation_plot_links(rec); plots.is_object()) body["links"].update(plots);
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });

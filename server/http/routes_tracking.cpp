@@ -35,6 +35,7 @@ void add_tracking_routes(Router& router, Context ctx) {
                body["links"] = {{"log", "/v1/tracking-sessions/" + rec.id + "/log"},
                                 {"events", "/v1/tracking-sessions/" + rec.id + "/events"},
                                 {"stop", "/v1/tracking-sessions/" + rec.id + ":stop"}};
+               if (const auto plots = tracking_plot_links(rec); plots.is_object()) body["links"].update(plots);
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);
              });

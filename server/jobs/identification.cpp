@@ -27,7 +27,9 @@ class IdentificationRunner final : public JobRunner {
     } catch (const api::ValidationError& e) {
       return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
     }
-    options.keep_samples = false;
+    // The slide's samples are kept for the decimated copy the stored result holds for plots
+    // (slide_samples, docs/formats.md §5.3); the full 250 Hz set is not stored.
+    options.keep_samples = true;
     const auto robot = api::builtin_robot("irb140");
     robot_.begin_session(ctx.id(), kIdentificationKind);
     long long period = 0;
@@ -60,14 +62,21 @@ class IdentificationRunner final : public JobRunner {
     nlohmann::json summary{{"status", engine::to_string(result.status)},
                            {"figures", api::identification_figures_json(result.figures)}};
     if (!result.message.empty()) summary["message"] = result.message;
+    // The stored result: the summary plus the decimated slide (not in the job's summary, which
+    // every job read carries).
+    const auto stored = [&](const nlohmann::json& s) {
+      nlohmann::json full = s;
+      full["slide_samples"] = api::slide_samples_json(result.samples);
+      return full.dump();
+    };
     // A session cut short keeps the figures of what it measured (no path is stored).
     if (stop == Stop::kEstop) {
       summary["estop"] = {{"latency_ms", estop_latency_ms}};
-      return {JobOutcome::Kind::kFailed, summary.dump(), summary.dump(),
+      return {JobOutcome::Kind::kFailed, summary.dump(), stored(summary),
               api::ProblemDetails{409, "estop", "Stopped by e-stop",
                                   "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
     }
-    if (stop == Stop::kCancel) return {JobOutcome::Kind::kStopped, summary.dump(), summary.dump(), {}};
+    if (stop == Stop::kCancel) return {JobOutcome::Kind::kStopped, summary.dump(), stored(summary), {}};
     if (result.status != engine::IdentificationStatus::kCompleted) {
       return {JobOutcome::Kind::kFailed, summary.dump(), {},
               api::ProblemDetails{422, "identification_failed", "Identification did not complete",
@@ -83,7 +92,7 @@ class IdentificationRunner final : public JobRunner {
                                           static_cast<int>(result.path.q.rows()), path.dump());
     summary["path_id"] = rec.id;
     summary["links"] = {{"path", "/v1/paths/" + rec.id}, {"samples", "/v1/paths/" + rec.id + "/samples"}};
-    return {JobOutcome::Kind::kSucceeded, summary.dump(), summary.dump(), {}};
+    return {JobOutcome::Kind::kSucceeded, summary.dump(), stored(summary), {}};
   }
 
  private:

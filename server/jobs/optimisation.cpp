@@ -25,15 +25,23 @@ std::string problem_text(int status, const std::string& code, const std::string&
 // `summary` the solution without its profile, `profile` the profile (used only when optimal).
 // The stored result is the result file (docs/formats.md §6.1) with solution.profile held as
 // bytes beside it (api/profile_blob.hpp); the summary is serialised once for both.
+// `pure_profile` (weighted solves only, may be null): stored in the result's solution, not in
+// the summary, which every job read carries (docs/formats.md §6.1).
 JobOutcome outcome_from_solution(const nlohmann::json& problem, const nlohmann::json& summary,
-                                 const engine::Profile& profile) {
+                                 const engine::Profile& profile, const nlohmann::json& pure_profile = nullptr) {
   JobOutcome o;
   const std::string status = summary.at("status").get<std::string>();
   if (status == "optimal") {
     o.kind = JobOutcome::Kind::kSucceeded;
     o.summary_json = summary.dump();
+    std::string solution = o.summary_json;
+    if (pure_profile.is_object()) {
+      nlohmann::json with_pure = summary;
+      with_pure["pure_profile"] = pure_profile;
+      solution = with_pure.dump();
+    }
     // {"problem":..,"solution":..}: the keys in nlohmann's (sorted) order.
-    o.result_json = "{\"problem\":" + problem.dump() + ",\"solution\":" + o.summary_json + "}";
+    o.result_json = "{\"problem\":" + problem.dump() + ",\"solution\":" + solution + "}";
     o.result_profile = api::encode_profile(profile);
     return o;
   }
@@ -96,7 +104,12 @@ class OptimisationRunner final : public JobRunner {
         engine::Profile profile;
         if (summary.value("status", std::string()) == "optimal") profile = api::solution_from_json(summary).profile;
         summary.erase("profile");
-        return outcome_from_solution(r.body.at("problem"), summary, profile);
+        nlohmann::json pure = nullptr;
+        if (const auto it = summary.find("pure_profile"); it != summary.end()) {
+          pure = std::move(*it);
+          summary.erase("pure_profile");
+        }
+        return outcome_from_solution(r.body.at("problem"), summary, profile, pure);
       }
       case SolverProcessResult::Kind::kError:
         return {JobOutcome::Kind::kFailed, {}, {}, r.body.dump()};

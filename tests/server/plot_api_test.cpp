@@ -28,6 +28,16 @@ std::string figure(httplib::Client& c, const std::string& url, std::initializer_
   return r->body;
 }
 
+// Until the session `id` is in its control loop (the robot reports its joints): a :stop or
+// an e-stop before that cancels the session before it moved, and there is no log.
+void wait_moving(httplib::Client& c, const std::string& id) {
+  for (int i = 0; i < 20000; ++i) {
+    const auto st = body(c.Get("/v1/robot/state"));
+    if (st["session"].is_object() && st["session"]["id"] == id && !st["q"].empty()) return;
+  }
+  ADD_FAILURE() << "session " << id << " never moved";
+}
+
 void expect_problem(httplib::Client& c, const std::string& url, int status, const char* code) {
   auto r = c.Get(url);
   ASSERT_TRUE(r);
@@ -140,9 +150,7 @@ TEST(PlotApi, IdentificationAndTrackingFigures) {
                      "application/json");
   ASSERT_EQ(slow->status, 202);
   const std::string sid = body(slow)["id"];
-  for (int i = 0; i < 4000; ++i) {
-    if (body(c.Get("/v1/jobs/" + sid))["state"] == "running") break;
-  }
+  wait_moving(c, sid);
   EXPECT_EQ(c.Post("/v1/tracking-sessions/" + sid + ":stop", "{}", "application/json")->status, 202);
   const auto stopped = wait_job(c, sid, 60);
   EXPECT_TRUE(stopped["done"].get<bool>());
@@ -153,6 +161,21 @@ TEST(PlotApi, IdentificationAndTrackingFigures) {
   } else {
     ADD_FAILURE() << "a stopped session has no figure links: " << stopped.dump();
   }
+
+  // So does one ended by the e-stop (the job failed with code estop, its log kept).
+  auto halted = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt_id}, {"pace", "realtime"}}.dump(),
+                       "application/json");
+  ASSERT_EQ(halted->status, 202);
+  const std::string hid = body(halted)["id"];
+  wait_moving(c, hid);
+  EXPECT_EQ(c.Post("/v1/robot/state:estop", "{}", "application/json")->status, 200);
+  const auto estopped = wait_job(c, hid, 60);
+  EXPECT_EQ(estopped["state"], "failed") << estopped.dump();
+  const auto hsession = body(c.Get("/v1/tracking-sessions/" + hid));
+  EXPECT_EQ(hsession["figures"]["status"], "estopped") << hsession.dump();
+  EXPECT_TRUE(hsession["links"].contains("controls_svg"));
+  figure(c, "/v1/tracking-sessions/" + hid + "/controls.svg", {"(estopped)", "torque limit"});
+  EXPECT_EQ(c.Post("/v1/robot/state:reset", "{}", "application/json")->status, 200);
   std::filesystem::remove_all(dir);
 }
 

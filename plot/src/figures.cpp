@@ -86,9 +86,11 @@ const engine::RigidBodyModel* rigid_body(const engine::Problem& p) {
   return dynamic_cast<const engine::RigidBodyModel*>(p.model.get());
 }
 
-std::string problem_name(const nlohmann::json& problem) {
+// "WHAT: NAME" with the problem's name, or WHAT alone when it has none (or the default one).
+std::string titled(const char* what, const nlohmann::json& problem) {
   const auto it = problem.find("name");
-  return it != problem.end() && it->is_string() ? it->get<std::string>() : std::string("unnamed");
+  const std::string name = it != problem.end() && it->is_string() ? it->get<std::string>() : std::string();
+  return name.empty() || name == "unnamed" ? std::string(what) : std::string(what) + ": " + name;
 }
 
 // ±limit lines of joint j of a limit vector pair (either may be absent).
@@ -282,7 +284,7 @@ std::string profile_svg(const nlohmann::json& problem, const engine::SolveResult
   }
 
   Figure fig = over_path(
-      "Speed profile: " + problem_name(problem),
+      titled("Speed profile", problem),
       std::string(engine::to_string(solution.method)) + ", T = " + fmt("%.4g s", solution.traverse_time_s) +
           (solution.pure_time_s ? " (pure " + fmt("%.4g s", *solution.pure_time_s) + ")" : std::string()) + ", " +
           std::to_string(p.s.size()) + " nodes; on the MVC (within 1 %) at " +
@@ -316,7 +318,7 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
   std::string shown = torque ? "torques" : "";
   if (show_velocity) shown += std::string(shown.empty() ? "" : ", ") + "velocities";
   if (show_acceleration) shown += std::string(shown.empty() ? "" : ", ") + "accelerations";
-  Figure fig = over_path("Joint limits along the path: " + problem_name(problem),
+  Figure fig = over_path(titled("Joint limits along the path", problem),
                          shown + " of the served profile per joint; dashed: the limits (T = " +
                              fmt("%.4g s", solution.traverse_time_s) + ")",
                          "s [-]");
@@ -422,7 +424,7 @@ std::string tracking_tcp_svg(const TrackingPlotData& d) {
   plane.equal_aspect = true;
   plane.y_label = "y [mm]";
   plane.x_label = "x [mm] (robot base frame)";
-  plane.series.push_back(line("planned TCP path (identified)", px, py, 6, LineStyle::kDashed, 2.5));
+  plane.series.push_back(line("planned TCP path", px, py, 6, LineStyle::kDashed, 2.5));
   plane.series.push_back(line("tracked TCP path", column_of_rows(d.log, "tcp_m", 0, mm),
                               column_of_rows(d.log, "tcp_m", 1, mm), 0, LineStyle::kSolid, 1.8));
   Panel dev;
@@ -440,7 +442,7 @@ std::string tracking_tcp_svg(const TrackingPlotData& d) {
   dev.series.push_back(line("TCP distance to the planned TCP path", column(d.log, "sigma"), deviation, 2));
   Figure fig;
   fig.title = session_title("TCP path, planned and tracked", d);
-  fig.subtitle = "horizontal plane (x-y); max deviation " + fmt("%.3g mm", top);
+  fig.subtitle = "the robot's tool frame in the horizontal plane (x-y); max deviation " + fmt("%.3g mm", top);
   fig.panels.push_back(std::move(plane));
   fig.panels.push_back(std::move(dev));
   return render_svg(fig);

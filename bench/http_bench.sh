@@ -4,6 +4,7 @@
 #   bench/http_bench.sh [BUILD_DIR] [ROUNDS]   (default build/release, 4; needs wrk and taskset)
 #   OPTRACKD=/path/to/optrackd bench/http_bench.sh ...   (another optrackd, e.g. an older build,
 #                                                         against the same references)
+#   PARTS=jobs bench/http_bench.sh ...   (only the job figures; PARTS=reads only the status reads)
 # Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
 # (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
 # in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
@@ -15,6 +16,7 @@ cd "$(dirname "$0")/.."
 bin=${1:-build/release}/bin
 rounds=${2:-4}
 optrackd=${OPTRACKD:-$bin/optrackd}
+parts=${PARTS:-reads,jobs}
 command -v wrk >/dev/null || { echo "wrk missing: apt-get install wrk" >&2; exit 1; }
 work=$(mktemp -d)
 pids=()
@@ -50,14 +52,10 @@ wrk_round() {
   echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}')"
 }
 
-python3 - > "$work/small.json" <<'PY'
-import json, math
-q = [[0.5 * math.sin(3 * s), s - 0.2 * s * s] for s in [i / 59 for i in range(60)]]
-print(json.dumps({"q": q, "model": {"inertia": [[1, 0.1], [0.1, 0.5]]},
-                  "limits": {"torque_min": [-2, -1], "torque_max": [2, 1.5]}}))
-PY
+python3 bench/small_jobs.py body > "$work/small.json"
 
 # --- status reads, optrackd against the bare library, same body, interleaved rounds ---------
+if [[ $parts == *reads* ]]; then
 start_server 2 0
 opt_pid=$pid
 opt_base=$base
@@ -96,6 +94,8 @@ for c in ("16", "64"):
           f"spread {b[3]:.1f} %): ratio {o[0] / b[0]:.2f}")
 PY
 kill "$bare_pid" "$opt_pid" 2>/dev/null || true
+fi
+[[ $parts == *jobs* ]] || exit 0
 
 # --- one small job, submit -> succeeded, against its run time -------------------------------
 start_server 2 ""
@@ -149,22 +149,7 @@ for w in 1 2; do
   start_server "$w" ""
   t0=$(cpu_ticks "$pid")
   b0=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
-  python3 - "$base" "$work/small.json" 300 "$w" <<'PY'
-import sys, time, json, http.client, urllib.parse
-base, body, n, w = sys.argv[1], open(sys.argv[2]).read(), int(sys.argv[3]), sys.argv[4]
-u = urllib.parse.urlparse(base)
-c = http.client.HTTPConnection(u.hostname, u.port)
-t0 = time.time(); ids = []
-for _ in range(n):
-    c.request("POST", "/v1/optimisations", body, {"Content-Type": "application/json"})
-    r = c.getresponse(); ids.append(json.loads(r.read())["id"])
-for i in ids:
-    while True:
-        c.request("GET", f"/v1/jobs/{i}?wait=30"); j = json.loads(c.getresponse().read())
-        if j["done"]: break
-dt = time.time() - t0
-print(f"{w} worker(s): {n} small optimisation jobs end to end in {dt:.2f} s = {n / dt:.0f} jobs/s")
-PY
+  python3 bench/small_jobs.py run "$base" 300 "$w worker(s)"
   t1=$(cpu_ticks "$pid")
   b1=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
   awk -v d=$((t1 - t0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms; written per job: %.0f kB (%.0f pages of 4 KiB)\n", d / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'

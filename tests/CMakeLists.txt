@@ -77,6 +77,7 @@ optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.
 optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_test(server_job_json_test SOURCES server/job_json_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
 optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
+optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp LIBS optrack_storage)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
 optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp LIBS optrack_jobs optrack_storage)

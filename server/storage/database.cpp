@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
 #include <string>
 
 namespace optrack::server::storage {
@@ -74,20 +75,8 @@ Statement& Connection::prepare(std::string_view sql) {
   return *cache_.back().second;
 }
 
-void Connection::write_transaction(const std::function<void()>& fn) {
-  std::unique_lock<std::recursive_mutex> turn;
-  if (writer_lock_ != nullptr) turn = std::unique_lock<std::recursive_mutex>(*writer_lock_);
-  exec("BEGIN IMMEDIATE");
-  try {
-    fn();
-    exec("COMMIT");
-  } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
-    throw;
-  }
-}
-
 int64_t Connection::changes() const { return sqlite3_changes(db_); }
+bool Connection::autocommit() const { return sqlite3_get_autocommit(db_) != 0; }
 
 Statement::Statement(sqlite3* db, std::string_view sql) : db_(db) {
   if (sqlite3_prepare_v2(db, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr) !=
@@ -143,7 +132,9 @@ int64_t Statement::column_int(int col) const { return sqlite3_column_int64(stmt_
 double Statement::column_double(int col) const { return sqlite3_column_double(stmt_, col); }
 Statement& Statement::bind_blob(int index, std::string_view bytes) {
   if (bytes.empty()) return bind_null(index);
-  if (sqlite3_bind_blob(stmt_, index, bytes.data(), static_cast<int>(bytes.size()), SQLITE_TRANSIENT) !=
+  // Not copied (a profile is 100 kB): the caller's bytes outlive the step, and the binding is
+  // cleared when the statement is next prepared.
+  if (sqlite3_bind_blob(stmt_, index, bytes.data(), static_cast<int>(bytes.size()), SQLITE_STATIC) !=
       SQLITE_OK) {
     fail(db_, "bind");
   }
@@ -175,8 +166,8 @@ std::optional<int64_t> Statement::column_optional_int(int col) const {
 }
 
 Database::Database(DatabaseOptions options) : options_(std::move(options)) {
-  // Open one connection eagerly so that a bad path fails at start-up, not at first use.
-  idle_.push_back(std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
+  // The writers' connection, opened at once so that a bad path fails at start-up, not at first use.
+  writer_ = std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
 }
 
 Database::~Database() = default;
@@ -194,9 +185,96 @@ Database::Lease Database::acquire() {
       return Lease(*this, std::move(c));
     }
   }
-  auto c = std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
-  c->set_writer_lock(&writers_);
-  return Lease(*this, std::move(c));
+  return Lease(*this, std::make_unique<Connection>(options_.path, options_.busy_timeout_ms, options_.max_bytes));
+}
+
+namespace {
+// The Database whose group of writes this thread is committing (a write inside one is refused).
+thread_local const Database* t_committing = nullptr;
+}  // namespace
+
+struct Database::Write {
+  const std::function<void(Connection&)>* fn;
+  std::exception_ptr error;
+  bool done = false;
+};
+
+void Database::write(const std::function<void(Connection&)>& fn) {
+  if (t_committing == this) throw StorageError("a write transaction inside a write transaction");
+  Write w{&fn, nullptr};
+  std::unique_lock lock(write_mutex_);
+  waiting_writes_.push_back(&w);
+  while (!w.done) {
+    if (committing_) {
+      write_done_.wait(lock);
+      continue;
+    }
+    // This thread commits the writes that are waiting (its own among them), then hands over.
+    committing_ = true;
+    std::vector<Write*> group;
+    group.swap(waiting_writes_);
+    lock.unlock();
+    commit_group(group);
+    lock.lock();
+    for (Write* g : group) g->done = true;
+    committing_ = false;
+    write_done_.notify_all();
+  }
+  if (w.error) std::rethrow_exception(w.error);
+}
+
+void Database::commit_group(const std::vector<Write*>& group) {
+  struct Committing {
+    explicit Committing(const Database* db) { t_committing = db; }
+    ~Committing() { t_committing = nullptr; }
+  } committing(this);
+  Connection& c = *writer_;  // its BEGIN, SAVEPOINT, COMMIT ... are prepared once, then reused
+  std::vector<Write*> todo = group;
+  while (!todo.empty()) {
+    const bool alone = todo.size() == 1;
+    std::vector<Write*> applied, again;
+    try {
+      c.prepare("BEGIN IMMEDIATE").run();
+      for (size_t i = 0; i < todo.size(); ++i) {
+        Write* w = todo[i];
+        if (!alone) c.prepare("SAVEPOINT w").run();
+        try {
+          (*w->fn)(c);
+          if (!alone) c.prepare("RELEASE w").run();
+          applied.push_back(w);
+        } catch (...) {
+          w->error = std::current_exception();
+          if (c.autocommit()) {
+            // SQLite rolled the whole transaction back (an I/O error, a full disk ...): the
+            // writes applied before this one are undone too and run again in a new one.
+            again = std::move(applied);
+            again.insert(again.end(), todo.begin() + static_cast<std::ptrdiff_t>(i) + 1, todo.end());
+            applied.clear();
+            break;
+          }
+          if (!alone) {
+            c.prepare("ROLLBACK TO w").run();
+            c.prepare("RELEASE w").run();
+          }
+        }
+      }
+      if (!c.autocommit()) {
+        if (applied.empty()) {
+          c.prepare("ROLLBACK").run();
+        } else {
+          c.prepare("COMMIT").run();
+        }
+      }
+    } catch (...) {
+      // BEGIN, a savepoint or COMMIT failed: nothing of this transaction is kept.
+      if (!c.autocommit()) sqlite3_exec(c.raw(), "ROLLBACK", nullptr, nullptr, nullptr);
+      for (Write* w : todo) {
+        if (!w->error) w->error = std::current_exception();
+      }
+      return;
+    }
+    todo = std::move(again);
+  }
 }
 
 void Database::release(std::unique_ptr<Connection> c) {
@@ -208,34 +286,29 @@ int Database::schema_version() {
   auto c = acquire();
   auto& st = c->prepare("PRAGMA user_version");
   st.step();
-  return static_cast<int>(st.column_int(0));
+  const int version = static_cast<int>(st.column_int(0));
+  st.reset();  // a statement left stepping keeps its connection's read snapshot
+  return version;
 }
 
 int Database::migrate(const std::vector<Migration>& migrations) {
   const int newest = migrations.empty() ? 0 : migrations.back().version;
-  auto c = acquire();
-  int current = 0;
-  {
-    auto& st = c->prepare("PRAGMA user_version");
-    st.step();
-    current = static_cast<int>(st.column_int(0));
-    st.reset();
-  }
+  int current = schema_version();
   if (current > newest) {
     throw SchemaTooNew("database schema version " + std::to_string(current) +
                        " is newer than this binary's " + std::to_string(newest));
   }
   for (const auto& m : migrations) {
     if (m.version <= current) continue;
-    c->write_transaction([&] {
+    write([&](Connection& c) {
       // Re-check inside the write lock: another process may have migrated meanwhile.
-      auto& st = c->prepare("PRAGMA user_version");
+      auto& st = c.prepare("PRAGMA user_version");
       st.step();
       const int now_version = static_cast<int>(st.column_int(0));
       st.reset();
       if (now_version >= m.version) return;
-      c->exec(m.sql.c_str());
-      c->exec(("PRAGMA user_version=" + std::to_string(m.version)).c_str());
+      c.exec(m.sql.c_str());
+      c.exec(("PRAGMA user_version=" + std::to_string(m.version)).c_str());
     });
     current = m.version;
   }

@@ -4,6 +4,7 @@
 // never wait for the one writer), foreign_keys=ON, busy_timeout (a writer waits for the lock
 // instead of failing) and synchronous=FULL (a committed job transition survives a power
 // loss); docs/architecture.md describes the storage.
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -61,20 +62,13 @@ class Connection {
   void exec(const char* sql);
   /// Prepared statement, cached per connection by SQL text.
   Statement& prepare(std::string_view sql);
-  /// Runs fn inside BEGIN IMMEDIATE ... COMMIT (rolled back on exception). With a writer lock
-  /// (set_writer_lock), it is held for the whole transaction.
-  void write_transaction(const std::function<void()>& fn);
-  /// The lock the writers of one process take in turn (Database's): waiting for it costs
-  /// nothing, where SQLite's busy handler, finding the write lock taken, sleeps 1, 2, 5, 10 ms
-  /// ... before it tries again (with commits of a few ms each, two workers and a submitter lost
-  /// more time in those sleeps than in the commits).
-  void set_writer_lock(std::recursive_mutex* lock) { writer_lock_ = lock; }
   int64_t changes() const;
+  /// False inside a transaction (also after SQLite rolled one back by itself: then true again).
+  bool autocommit() const;
   sqlite3* raw() { return db_; }
 
  private:
   sqlite3* db_ = nullptr;
-  std::recursive_mutex* writer_lock_ = nullptr;
   std::vector<std::pair<std::string, std::unique_ptr<Statement>>> cache_;
 };
 
@@ -93,7 +87,7 @@ class Statement {
   Statement& bind(int index, std::string_view value);
   Statement& bind_null(int index);
   Statement& bind(int index, const std::optional<std::string>& value);
-  /// Binds bytes as a BLOB (NULL when empty).
+  /// Binds bytes as a BLOB (NULL when empty), not copied: they must outlive the step.
   Statement& bind_blob(int index, std::string_view bytes);
   /// Steps once: true if a row is available.
   bool step();
@@ -141,6 +135,17 @@ class Database {
   };
   Lease acquire();
 
+  /// Runs fn(connection) in a write transaction (BEGIN IMMEDIATE ... COMMIT, with fsync) and
+  /// returns once it is committed; an exception of fn undoes what fn wrote and is rethrown here.
+  /// Group commit: the writes of this process take turns on one connection, and those that
+  /// arrive while a commit is under way are committed together in the next transaction (each
+  /// in a savepoint of its own: one that throws is undone alone), one fsync for all of them.
+  /// Waiting for a turn costs nothing, where SQLite's busy handler, finding the write lock
+  /// taken, sleeps 1, 2, 5, 10 ms ... before it tries again. fn may run more than once (when an
+  /// error of another write in its group made SQLite roll the whole transaction back), so it
+  /// sets, rather than adds to, what it hands out. A write inside fn throws StorageError.
+  void write(const std::function<void(Connection&)>& fn);
+
   /// Applies the pending migrations in order, each in its own IMMEDIATE transaction, and
   /// records the version (PRAGMA user_version). Throws SchemaTooNew if the file's version is
   /// newer than the newest migration given. Returns the resulting version.
@@ -148,13 +153,19 @@ class Database {
   int schema_version();
 
  private:
+  struct Write;
   void release(std::unique_ptr<Connection> c);
+  void commit_group(const std::vector<Write*>& group);
   DatabaseOptions options_;
   std::mutex mutex_;
   std::vector<std::unique_ptr<Connection>> idle_;
-  // Write transactions of this process, one at a time (Connection::set_writer_lock); recursive,
-  // so that a nested one still fails as SQLite makes it fail (busy) instead of deadlocking.
-  std::recursive_mutex writers_;
+  // Group commit (write()): the writes waiting for the next transaction, whether one is being
+  // committed, and the one connection they are written on.
+  std::mutex write_mutex_;
+  std::condition_variable write_done_;
+  std::vector<Write*> waiting_writes_;
+  bool committing_ = false;
+  std::unique_ptr<Connection> writer_;
 };
 
 /// Milliseconds since the Unix epoch (UTC): the one clock storage uses for times and leases.

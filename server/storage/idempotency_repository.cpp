@@ -6,11 +6,11 @@ IdempotencyRepository::Begin IdempotencyRepository::begin(const std::string& cli
                                                           const std::string& key,
                                                           const std::string& body_sha,
                                                           int64_t ttl_ms) {
-  auto c = db_.acquire();
   Begin out{BeginOutcome::kReserved, std::nullopt};
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
+    out = Begin{BeginOutcome::kReserved, std::nullopt};
     const int64_t now = now_ms();
-    auto& sel = c->prepare(
+    auto& sel = c.prepare(
         "SELECT body_sha256, state, status, headers_json, response FROM idempotency_keys "
         "WHERE client = ?1 AND key = ?2 AND expires_ms > ?3");
     sel.bind(1, std::string_view(client)).bind(2, std::string_view(key)).bind(3, now);
@@ -30,7 +30,7 @@ IdempotencyRepository::Begin IdempotencyRepository::begin(const std::string& cli
       return;
     }
     sel.reset();
-    auto& ins = c->prepare(
+    auto& ins = c.prepare(
         "INSERT OR REPLACE INTO idempotency_keys(client, key, body_sha256, state, expires_ms) "
         "VALUES (?1, ?2, ?3, 'in_flight', ?4)");
     ins.bind(1, std::string_view(client)).bind(2, std::string_view(key))
@@ -42,9 +42,8 @@ IdempotencyRepository::Begin IdempotencyRepository::begin(const std::string& cli
 
 void IdempotencyRepository::complete(const std::string& client, const std::string& key,
                                      const StoredResponse& r) {
-  auto c = db_.acquire();
-  c->write_transaction([&] {
-    auto& st = c->prepare(
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(
         "UPDATE idempotency_keys SET state = 'done', status = ?3, headers_json = ?4, response = ?5 "
         "WHERE client = ?1 AND key = ?2");
     st.bind(1, std::string_view(client)).bind(2, std::string_view(key))
@@ -55,9 +54,8 @@ void IdempotencyRepository::complete(const std::string& client, const std::strin
 }
 
 void IdempotencyRepository::abandon(const std::string& client, const std::string& key) {
-  auto c = db_.acquire();
-  c->write_transaction([&] {
-    auto& st = c->prepare(
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(
         "DELETE FROM idempotency_keys WHERE client = ?1 AND key = ?2 AND state = 'in_flight'");
     st.bind(1, std::string_view(client)).bind(2, std::string_view(key));
     st.run();
@@ -65,13 +63,12 @@ void IdempotencyRepository::abandon(const std::string& client, const std::string
 }
 
 int IdempotencyRepository::purge_expired() {
-  auto c = db_.acquire();
   int n = 0;
-  c->write_transaction([&] {
-    auto& st = c->prepare("DELETE FROM idempotency_keys WHERE expires_ms <= ?1");
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare("DELETE FROM idempotency_keys WHERE expires_ms <= ?1");
     st.bind(1, now_ms());
     st.run();
-    n = static_cast<int>(c->changes());
+    n = static_cast<int>(c.changes());
   });
   return n;
 }

@@ -85,20 +85,20 @@ std::string new_id() {
 std::optional<JobRecord> JobRepository::create(const std::string& kind,
                                                const std::string& request_json,
                                                const std::optional<std::string>& path_id,
-                                               int max_attempts, int max_active) {
-  const std::string id = new_id();
+                                               int max_attempts, int max_active,
+                                               const std::string& given_id) {
+  const std::string id = given_id.empty() ? new_id() : given_id;
   bool inserted = false;
   {
-    auto c = db_.acquire();
-    c->write_transaction([&] {
-      auto& count = c->prepare(
+    db_.write([&](Connection& c) {
+      auto& count = c.prepare(
           "SELECT count(*) FROM jobs WHERE state IN ('queued','running','canceling')");
       count.step();
       const int64_t active = count.column_int(0);
       count.reset();
       if (active >= max_active) return;
       const int64_t now = now_ms();
-      auto& ins = c->prepare(
+      auto& ins = c.prepare(
           "INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
           "request_json, created_ms, updated_ms) VALUES (?1, (SELECT coalesce(max(seq), 0) + 1 "
           "FROM jobs), ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
@@ -141,7 +141,6 @@ std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
 std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
                                                const std::vector<std::string>& kinds,
                                                int64_t lease_ms) {
-  auto c = db_.acquire();
   std::optional<ClaimedJob> out;
   std::string in_list;
   for (size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 4);
@@ -151,8 +150,9 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
       "IN (" + in_list + ") ORDER BY seq LIMIT 1) "
       "RETURNING id, kind, attempt, max_attempts, request_json";
-  c->write_transaction([&] {
-    auto& st = c->prepare(sql);
+  db_.write([&](Connection& c) {
+    out.reset();  // (set, not added to: see Database::write)
+    auto& st = c.prepare(sql);
     const int64_t now = now_ms();
     st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
     for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
@@ -166,10 +166,10 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
 }
 
 std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int64_t lease_ms) {
-  auto c = db_.acquire();
   std::vector<std::string> cancel;
-  c->write_transaction([&] {
-    auto& st = c->prepare(
+  db_.write([&](Connection& c) {
+    cancel.clear();
+    auto& st = c.prepare(
         "UPDATE jobs SET lease_expires_ms = ?2 + ?3 WHERE lease_owner = ?1 AND state IN "
         "('running','canceling') AND lease_expires_ms >= ?2 RETURNING id, cancel_requested");
     st.bind(1, std::string_view(owner)).bind(2, now_ms()).bind(3, lease_ms);
@@ -190,15 +190,14 @@ constexpr const char* kFence =
 
 bool JobRepository::set_progress(const std::string& id, const std::string& owner, int attempt,
                                  const std::string& progress_json) {
-  auto c = db_.acquire();
   bool ok = false;
-  c->write_transaction([&] {
-    auto& st = c->prepare(std::string("UPDATE jobs SET progress_json = ?4, updated_ms = ?5") + kFence);
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(std::string("UPDATE jobs SET progress_json = ?4, updated_ms = ?5") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(progress_json))
         .bind(5, now_ms());
     st.run();
-    ok = c->changes() == 1;
+    ok = c.changes() == 1;
   });
   return ok;
 }
@@ -207,11 +206,10 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
                             const std::string& summary_json, const std::string& result_json,
                             std::string_view result_profile,
                             const std::optional<std::string>& progress_json) {
-  auto c = db_.acquire();
   bool ok = false;
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
     const int64_t now = now_ms();
-    auto& st = c->prepare(std::string(
+    auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
         "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL, "
         "progress_json = COALESCE(?6, progress_json)") + kFence);
@@ -219,9 +217,9 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(summary_json)).bind(5, now)
         .bind(6, progress_json);
     st.run();
-    ok = c->changes() == 1;
+    ok = c.changes() == 1;
     if (!ok) return;
-    auto& ins = c->prepare(
+    auto& ins = c.prepare(
         "INSERT INTO job_results(job_id, attempt, result_json, created_ms, profile) "
         "VALUES (?1, ?2, ?3, ?4, ?5)");
     ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
@@ -235,11 +233,10 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
                          const std::string& error_json, const std::optional<std::string>& summary_json,
                          const std::optional<std::string>& result_json,
                          const std::optional<std::string>& progress_json) {
-  auto c = db_.acquire();
   bool ok = false;
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
     const int64_t now = now_ms();
-    auto& st = c->prepare(std::string(
+    auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
         "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL, "
         "progress_json = COALESCE(?7, progress_json)") + kFence);
@@ -247,10 +244,10 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(error_json)).bind(5, now)
         .bind(6, summary_json).bind(7, progress_json);
     st.run();
-    ok = c->changes() == 1;
+    ok = c.changes() == 1;
     if (!ok || !result_json) return;
     // What a failed run still has to show (a robot session's partial figures and log).
-    auto& ins = c->prepare(
+    auto& ins = c.prepare(
         "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
     ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
         .bind(3, std::string_view(*result_json)).bind(4, now);
@@ -262,11 +259,11 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
 std::optional<JobState> JobRepository::retry(const std::string& id, const std::string& owner,
                                                 int attempt, const std::string& error_json,
                                                 int64_t delay_ms) {
-  auto c = db_.acquire();
   std::optional<JobState> state;
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
+    state.reset();
     const int64_t now = now_ms();
-    auto& st = c->prepare(std::string(
+    auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, error_json = ?4, run_after_ms = ?5 + ?6, "
         "finished_ms = CASE WHEN cancel_requested = 1 OR attempt >= max_attempts THEN ?5 END, "
@@ -282,27 +279,26 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
 }
 
 bool JobRepository::cancelled(const std::string& id, const std::string& owner, int attempt) {
-  auto c = db_.acquire();
   bool ok = false;
-  c->write_transaction([&] {
-    auto& st = c->prepare(std::string(
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'canceled', finished_ms = ?4, updated_ms = ?4, lease_owner = "
         "NULL, lease_expires_ms = NULL") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now_ms());
     st.run();
-    ok = c->changes() == 1;
+    ok = c.changes() == 1;
   });
   return ok;
 }
 
 std::optional<JobState> JobRepository::release(const std::string& id, const std::string& owner,
                                                   int attempt) {
-  auto c = db_.acquire();
   std::optional<JobState> state;
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
+    state.reset();
     const int64_t now = now_ms();
-    auto& st = c->prepare(std::string(
+    auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' ELSE 'queued' "
         "END, attempt = CASE WHEN cancel_requested = 1 THEN attempt ELSE attempt - 1 END, "
         "finished_ms = CASE WHEN cancel_requested = 1 THEN ?4 END, updated_ms = ?4, "
@@ -316,10 +312,10 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
 }
 
 CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* kind) {
-  auto c = db_.acquire();
   CancelOutcome out = CancelOutcome::kNotFound;
-  c->write_transaction([&] {
-    auto& sel = c->prepare("SELECT state, kind FROM jobs WHERE id = ?1");
+  db_.write([&](Connection& c) {
+    out = CancelOutcome::kNotFound;
+    auto& sel = c.prepare("SELECT state, kind FROM jobs WHERE id = ?1");
     sel.bind(1, std::string_view(id));
     if (!sel.step()) {
       sel.reset();
@@ -330,14 +326,14 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
     sel.reset();
     const int64_t now = now_ms();
     if (state == JobState::kQueued) {
-      auto& st = c->prepare(
+      auto& st = c.prepare(
           "UPDATE jobs SET state = 'canceled', cancel_requested = 1, finished_ms = ?2, "
           "updated_ms = ?2 WHERE id = ?1");
       st.bind(1, std::string_view(id)).bind(2, now);
       st.run();
       out = CancelOutcome::kCanceled;
     } else if (state == JobState::kRunning || state == JobState::kCanceling) {
-      auto& st = c->prepare(
+      auto& st = c.prepare(
           "UPDATE jobs SET state = 'canceling', cancel_requested = 1, updated_ms = ?2 WHERE id = ?1");
       st.bind(1, std::string_view(id)).bind(2, now);
       st.run();
@@ -350,12 +346,11 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
 }
 
 std::vector<RescuedJob> JobRepository::rescue_expired() {
-  auto c = db_.acquire();
   std::vector<RescuedJob> out;
-  c->write_transaction([&] {
+  db_.write([&](Connection& c) {
     out.clear();  // a retried transaction starts again
     const int64_t now = now_ms();
-    auto& st = c->prepare(
+    auto& st = c.prepare(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, "
         "error_json = CASE WHEN cancel_requested = 1 OR attempt < max_attempts THEN error_json "
@@ -382,9 +377,8 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
 
 std::vector<RescuedJob> JobRepository::expire_foreign_leases(const std::string& owner) {
   {
-    auto c = db_.acquire();
-    c->write_transaction([&] {
-      auto& st = c->prepare(
+    db_.write([&](Connection& c) {
+      auto& st = c.prepare(
           "UPDATE jobs SET lease_expires_ms = 0 WHERE state IN ('running','canceling') AND "
           "(lease_owner IS NULL OR lease_owner <> ?1)");
       st.bind(1, std::string_view(owner));
@@ -395,14 +389,13 @@ std::vector<RescuedJob> JobRepository::expire_foreign_leases(const std::string& 
 }
 
 int JobRepository::purge_finished(int64_t before_ms) {
-  auto c = db_.acquire();
   int n = 0;
-  c->write_transaction([&] {
-    auto& st = c->prepare(
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(
         "DELETE FROM jobs WHERE state IN ('succeeded','failed','canceled') AND finished_ms < ?1");
     st.bind(1, before_ms);
     st.run();
-    n = static_cast<int>(c->changes());
+    n = static_cast<int>(c.changes());
   });
   return n;
 }

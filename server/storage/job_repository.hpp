@@ -79,10 +79,11 @@ class JobRepository {
   explicit JobRepository(Database& db) : db_(db) {}
 
   /// Inserts a queued job unless `max_active` queued/running jobs already exist (returns
-  /// nullopt then: the queue is full). One IMMEDIATE transaction.
+  /// nullopt then: the queue is full). One IMMEDIATE transaction. `id`: the job's id (new_id()),
+  /// a new one when empty.
   std::optional<JobRecord> create(const std::string& kind, const std::string& request_json,
                                   const std::optional<std::string>& path_id, int max_attempts,
-                                  int max_active);
+                                  int max_active, const std::string& id = {});
   std::optional<JobRecord> get(const std::string& id);
   std::vector<JobRecord> list(const JobListQuery& query);
 

@@ -41,9 +41,8 @@ PathRecord PathRepository::create_with_id(const std::string& id, const std::stri
                                           const std::string& samples_json) {
   if (auto existing = get(id)) return *existing;
   PathRecord r{id, name, source, dof, sample_count, etag_of(samples_json), now_ms()};
-  auto c = db_.acquire();
-  c->write_transaction([&] {
-    auto& st = c->prepare(
+  db_.write([&](Connection& c) {
+    auto& st = c.prepare(
         "INSERT OR IGNORE INTO paths(id, name, source, dof, sample_count, etag, created_ms) VALUES "
         "(?1, ?2, ?3, ?4, ?5, ?6, ?7)");
     st.bind(1, std::string_view(r.id)).bind(2, std::string_view(r.name))
@@ -51,8 +50,8 @@ PathRecord PathRepository::create_with_id(const std::string& id, const std::stri
         .bind(5, static_cast<int64_t>(sample_count)).bind(6, std::string_view(r.etag))
         .bind(7, r.created_ms);
     st.run();
-    if (c->changes() == 0) return;  // stored meanwhile by an earlier attempt
-    auto& s2 = c->prepare("INSERT INTO path_samples(path_id, samples_json) VALUES (?1, ?2)");
+    if (c.changes() == 0) return;  // stored meanwhile by an earlier attempt
+    auto& s2 = c.prepare("INSERT INTO path_samples(path_id, samples_json) VALUES (?1, ?2)");
     s2.bind(1, std::string_view(r.id)).bind(2, std::string_view(samples_json));
     s2.run();
   });
@@ -93,10 +92,9 @@ std::vector<PathRecord> PathRepository::list(int64_t after_created_ms, const std
 }
 
 PathRepository::DeleteOutcome PathRepository::remove(const std::string& id) {
-  auto c = db_.acquire();
   DeleteOutcome out = DeleteOutcome::kNotFound;
-  c->write_transaction([&] {
-    auto& used = c->prepare(
+  db_.write([&](Connection& c) {
+    auto& used = c.prepare(
         "SELECT 1 FROM jobs WHERE path_id = ?1 AND state IN ('queued','running','canceling') "
         "LIMIT 1");
     used.bind(1, std::string_view(id));
@@ -108,13 +106,13 @@ PathRepository::DeleteOutcome PathRepository::remove(const std::string& id) {
     }
     // Finished jobs keep their request (which embeds the samples they were solved on) but
     // drop the reference, so the foreign key does not pin deleted paths.
-    auto& unlink = c->prepare("UPDATE jobs SET path_id = NULL WHERE path_id = ?1");
+    auto& unlink = c.prepare("UPDATE jobs SET path_id = NULL WHERE path_id = ?1");
     unlink.bind(1, std::string_view(id));
     unlink.run();
-    auto& del = c->prepare("DELETE FROM paths WHERE id = ?1");
+    auto& del = c.prepare("DELETE FROM paths WHERE id = ?1");
     del.bind(1, std::string_view(id));
     del.run();
-    out = c->changes() == 1 ? DeleteOutcome::kDeleted : DeleteOutcome::kNotFound;
+    out = c.changes() == 1 ? DeleteOutcome::kDeleted : DeleteOutcome::kNotFound;
   });
   return out;
 }

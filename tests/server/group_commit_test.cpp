@@ -1,0 +1,89 @@
+// Database::write, the group commit of one process's writes: every write returns committed,
+// a write that throws is undone alone (also when others share its transaction), a write inside
+// a write is refused.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "database.hpp"
+#include "../common/temp_dir.hpp"
+
+using namespace optrack::server::storage;
+
+namespace {
+
+int64_t count_rows(Database& db, const char* where = "1") {
+  auto c = db.acquire();
+  auto& st = c->prepare(std::string("SELECT count(*) FROM t WHERE ") + where);
+  st.step();
+  const int64_t n = st.column_int(0);
+  st.reset();
+  return n;
+}
+
+void insert(Connection& c, int64_t thread, int64_t i) {
+  auto& st = c.prepare("INSERT INTO t(thread, i) VALUES (?1, ?2)");
+  st.bind(1, thread).bind(2, i);
+  st.run();
+}
+
+}  // namespace
+
+TEST(GroupCommit, ConcurrentWritesAreAllCommittedAndFailuresUndoneAlone) {
+  const auto dir = optrack::testing::temp_dir("group");
+  {
+    Database db({(dir / "g.db").string()});
+    db.write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+    constexpr int kThreads = 8, kWrites = 40;
+    std::atomic<int> refused{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kThreads; ++t) {
+      threads.emplace_back([&, t] {
+        for (int i = 0; i < kWrites; ++i) {
+          try {
+            db.write([&](Connection& c) {
+              insert(c, t, i);
+              // Every fifth write of the odd threads fails after writing: undone, alone.
+              if (t % 2 == 1 && i % 5 == 0) throw std::runtime_error("refused");
+            });
+          } catch (const std::runtime_error& e) {
+            EXPECT_STREQ(e.what(), "refused");
+            ++refused;
+          }
+        }
+      });
+    }
+    for (auto& th : threads) th.join();
+    EXPECT_EQ(refused.load(), kThreads / 2 * (kWrites / 5));
+    EXPECT_EQ(count_rows(db), kThreads * kWrites - refused.load());
+    EXPECT_EQ(count_rows(db, "thread % 2 = 1 AND i % 5 = 0"), 0);
+    EXPECT_EQ(count_rows(db, "thread % 2 = 0 AND i % 5 = 0"), kThreads / 2 * (kWrites / 5));
+  }
+  {
+    // Re-opened: what was committed is in the file.
+    Database db({(dir / "g.db").string()});
+    EXPECT_EQ(count_rows(db), 8 * 40 - 4 * 8);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(GroupCommit, AWriteInsideAWriteIsRefused) {
+  const auto dir = optrack::testing::temp_dir("group");
+  {
+    Database db({(dir / "g.db").string()});
+    db.write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+    EXPECT_THROW(db.write([&](Connection& c) {
+                   insert(c, 0, 1);
+                   db.write([](Connection& inner) { insert(inner, 0, 2); });
+                 }),
+                 StorageError);
+    EXPECT_EQ(count_rows(db), 0);  // the outer write threw: undone
+    db.write([](Connection& c) { insert(c, 0, 3); });  // and the next one goes through
+    EXPECT_EQ(count_rows(db), 1);
+  }
+  std::filesystem::remove_all(dir);
+}

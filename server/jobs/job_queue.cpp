@@ -62,8 +62,11 @@ void log_rescued(const std::vector<storage::RescuedJob>& rescued, std::string_vi
 
 class JobQueue::Context final : public JobContext {
  public:
-  Context(JobQueue& q, const storage::ClaimedJob& job, std::shared_ptr<std::atomic<bool>> cancel)
-      : q_(q), job_(job), cancel_(std::move(cancel)), started_ms_(storage::now_ms()) {}
+  Context(JobQueue& q, const storage::ClaimedJob& job, std::shared_ptr<std::atomic<bool>> cancel,
+          std::shared_ptr<void> prepared)
+      : q_(q), job_(job), cancel_(std::move(cancel)), prepared_(std::move(prepared)),
+        started_ms_(storage::now_ms()) {}
+  std::shared_ptr<void> take_prepared() override { return std::move(prepared_); }
   const std::string& id() const override { return job_.id; }
   int attempt() const override { return job_.attempt; }
   const std::string& request_json() const override { return job_.request_json; }
@@ -101,6 +104,7 @@ class JobQueue::Context final : public JobContext {
   JobQueue& q_;
   const storage::ClaimedJob& job_;
   std::shared_ptr<std::atomic<bool>> cancel_;
+  std::shared_ptr<void> prepared_;
   std::atomic<bool> lease_lost_{false};
   int64_t started_ms_;
   int64_t last_write_ms_ = 0;
@@ -143,10 +147,28 @@ void JobQueue::stop() {
 
 std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
                                                    const std::string& request_json,
-                                                   const std::optional<std::string>& path_id) {
+                                                   const std::optional<std::string>& path_id,
+                                                   std::shared_ptr<void> prepared) {
   const auto runner = runners_.find(kind);
   const int attempts = runner != runners_.end() && !runner->second->rerunnable() ? 1 : options_.max_attempts;
-  auto rec = jobs_.create(kind, request_json, path_id, attempts, options_.max_active);
+  // The id is chosen first and the prepared request kept under it before the row exists: a
+  // worker may claim the job as soon as it is committed.
+  const std::string id = storage::new_id();
+  if (prepared) {
+    std::lock_guard lock(prepared_mutex_);
+    if (prepared_bytes_ + request_json.size() <= kMaxPreparedBytes) {
+      prepared_[id] = {std::move(prepared), request_json.size()};
+      prepared_bytes_ += request_json.size();
+    }
+  }
+  std::optional<storage::JobRecord> rec;
+  try {
+    rec = jobs_.create(kind, request_json, path_id, attempts, options_.max_active, id);
+  } catch (...) {
+    take_prepared(id);
+    throw;
+  }
+  if (!rec) take_prepared(id);
   if (rec) {
     log_transition(log::Level::kInfo, rec->id, kind, storage::JobState::kQueued);
     wake_workers(false);
@@ -173,10 +195,21 @@ int JobQueue::cancel_queued_needing(const std::string& resource) {
   return n;
 }
 
+std::shared_ptr<void> JobQueue::take_prepared(const std::string& id) {
+  std::lock_guard lock(prepared_mutex_);
+  const auto it = prepared_.find(id);
+  if (it == prepared_.end()) return nullptr;
+  auto out = std::move(it->second.first);
+  prepared_bytes_ -= it->second.second;
+  prepared_.erase(it);
+  return out;
+}
+
 storage::CancelOutcome JobQueue::cancel(const std::string& id) {
   std::string kind;
   const auto outcome = jobs_.request_cancel(id, &kind);
   if (outcome == storage::CancelOutcome::kCanceled) {
+    take_prepared(id);  // never run now
     log_transition(log::Level::kInfo, id, kind, storage::JobState::kCanceled);
   } else if (outcome == storage::CancelOutcome::kCanceling) {
     log_transition(log::Level::kInfo, id, kind, storage::JobState::kCanceling);
@@ -273,7 +306,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
   // A cancel that arrived between the claim and the flag's registration above found no flag
   // to set; it is in the row, so honour it now rather than at the next heartbeat.
   if (jobs_.cancel_requested(job.id)) *cancel = true;
-  Context ctx(*this, job, cancel);
+  Context ctx(*this, job, cancel, take_prepared(job.id));
   JobOutcome outcome;
   const auto t0 = std::chrono::steady_clock::now();
   try {

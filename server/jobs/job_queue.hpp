@@ -31,6 +31,10 @@ class JobContext {
   virtual bool progress(double fraction, const std::string& phase, int iteration) = 0;
   /// True when the job should stop (same conditions as progress() returning false).
   virtual bool should_stop() const = 0;
+  /// What the submitter already made of the request in this process (JobQueue::submit's
+  /// `prepared`), handed over once; null when there is none (then the runner makes it from
+  /// request_json()).
+  virtual std::shared_ptr<void> take_prepared() { return nullptr; }
 };
 
 struct JobOutcome {
@@ -104,9 +108,14 @@ class JobQueue {
   void stop();
   bool running() const { return running_.load(); }
 
-  /// Inserts a queued job (nullopt if the queue is full) and wakes a worker.
+  /// Inserts a queued job (nullopt if the queue is full) and wakes a worker. `prepared`: what
+  /// the submitter made of the request (e.g. the parsed problem), given to the runner of this
+  /// process that claims the job (JobContext::take_prepared) so that it need not parse it again;
+  /// kept for at most kMaxPreparedBytes of queued requests, beyond which runners parse.
   std::optional<storage::JobRecord> submit(const std::string& kind, const std::string& request_json,
-                                           const std::optional<std::string>& path_id);
+                                           const std::optional<std::string>& path_id,
+                                           std::shared_ptr<void> prepared = nullptr);
+  static constexpr std::size_t kMaxPreparedBytes = 4u << 20;
   /// Cancels every queued job whose kind needs `resource` (the e-stop's latch: nothing queued
   /// for the robot may start after a reset). Returns how many were canceled.
   int cancel_queued_needing(const std::string& resource);
@@ -134,6 +143,7 @@ class JobQueue {
   void maintenance_loop();
   void run_one(const storage::ClaimedJob& job);
   void record_run_time(double seconds);
+  std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
 
   storage::Database& db_;
@@ -158,6 +168,10 @@ class JobQueue {
   std::mutex cancel_mutex_;
   std::map<std::string, std::shared_ptr<std::atomic<bool>>> cancel_flags_;
   QueueStats stats_;
+  // Submitters' prepared requests of queued jobs (submit), by job id, with their requests' size.
+  std::mutex prepared_mutex_;
+  std::map<std::string, std::pair<std::shared_ptr<void>, std::size_t>> prepared_;
+  std::size_t prepared_bytes_ = 0;
   std::mutex change_mutex_;
   std::condition_variable change_cv_;
   uint64_t change_seq_ = 0;

@@ -56,21 +56,33 @@ JobOutcome outcome_from_solution(const nlohmann::json& problem, const nlohmann::
   return o;
 }
 
+// An inline request as the submission parsed it (JobQueue::submit's `prepared`): the runner
+// of the process that took it solves it without parsing the stored text and fitting the path
+// again (the same problem: the stored text is this JSON's dump).
+struct PreparedOptimisation {
+  nlohmann::json request;
+  api::ProblemRequest parsed;
+};
+
 class OptimisationRunner final : public JobRunner {
  public:
   OptimisationRunner(storage::Database& db, OptimisationRunnerOptions options)
       : db_(db), options_(std::move(options)) {}
 
   JobOutcome run(JobContext& ctx) override {
-    const auto request = nlohmann::json::parse(ctx.request_json());
     nlohmann::json inline_request;
     api::ProblemRequest parsed;
-    try {
-      parsed = load_problem(db_, request, &inline_request);
-    } catch (const api::ValidationError& e) {
-      return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
-    } catch (const api::ApiError& e) {
-      return {JobOutcome::Kind::kFailed, {}, {}, e.problem().to_json().dump()};
+    if (const auto prepared = std::static_pointer_cast<PreparedOptimisation>(ctx.take_prepared())) {
+      inline_request = std::move(prepared->request);
+      parsed = std::move(prepared->parsed);
+    } else {
+      try {
+        parsed = load_problem(db_, nlohmann::json::parse(ctx.request_json()), &inline_request);
+      } catch (const api::ValidationError& e) {
+        return {JobOutcome::Kind::kFailed, {}, {}, api::validation_problem(e.errors()).to_json().dump()};
+      } catch (const api::ApiError& e) {
+        return {JobOutcome::Kind::kFailed, {}, {}, e.problem().to_json().dump()};
+      }
     }
     const engine::Method method = api::resolved_method(parsed);
     ctx.progress(0.0, "solving", 0);
@@ -152,11 +164,18 @@ api::ProblemRequest load_problem(storage::Database& db, const nlohmann::json& re
 }
 
 storage::JobRecord OptimisationService::submit(const nlohmann::json& request) {
-  // Validate now: bad input is answered with 4xx and changes nothing.
-  const auto parsed = load_problem(db_, request);
+  // Validate now: bad input is answered with 4xx and changes nothing. An inline request's
+  // parse is handed to the runner (PreparedOptimisation).
+  auto prepared = std::make_shared<PreparedOptimisation>();
+  prepared->parsed = load_problem(db_, request);
   std::optional<std::string> path_id;
-  if (request.contains("path_id")) path_id = request["path_id"].get<std::string>();
-  auto rec = queue_.submit(kOptimisationKind, request.dump(), path_id);
+  if (request.contains("path_id")) {
+    path_id = request["path_id"].get<std::string>();
+    prepared.reset();
+  } else {
+    prepared->request = request;
+  }
+  auto rec = queue_.submit(kOptimisationKind, request.dump(), path_id, std::move(prepared));
   if (!rec) {
     throw api::ApiError(503, "queue_full", "The job queue is full",
                         "at most " + std::to_string(queue_.options().max_active) +

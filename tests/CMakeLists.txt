@@ -102,6 +102,10 @@ set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
 add_test(NAME e2e_kill9_cycles
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9.py $<TARGET_FILE:optrackd> --cycles 3)
 set_tests_properties(e2e_kill9_cycles PROPERTIES TIMEOUT 300)
+# kill -9 under 8 concurrent submitters (group commits): no job answered 202 is lost.
+add_test(NAME e2e_kill9_burst
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9_burst.py $<TARGET_FILE:optrackd> --cycles 2)
+set_tests_properties(e2e_kill9_burst PROPERTIES TIMEOUT 120)
 # What `optrack optimise` serves, checked from the trajectory CSV the way a user would
 # (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
 add_test(NAME served_trajectory_limits

@@ -214,7 +214,15 @@ void Database::write(const std::function<void(Connection&)>& fn) {
     std::vector<Write*> group;
     group.swap(waiting_writes_);
     lock.unlock();
-    commit_group(group);
+    try {
+      commit_group(group);
+    } catch (...) {
+      // (commit_group hands out the errors of SQLite and of the writes; this is anything else,
+      // such as a failed allocation: no write of the group may be left waiting for it.)
+      for (Write* g : group) {
+        if (!g->error) g->error = std::current_exception();
+      }
+    }
     lock.lock();
     for (Write* g : group) g->done = true;
     committing_ = false;

@@ -147,12 +147,12 @@ PY
 # --- small jobs end to end, 1 and 2 workers ------------------------------------------------
 for w in 1 2; do
   start_server "$w" ""
-  t0=$(cpu_ticks "$pid")
+  read -r u0 s0 < <(awk '{print $14, $15}' "/proc/$pid/stat")
   b0=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
   python3 bench/small_jobs.py run "$base" 300 "$w worker(s)"
-  t1=$(cpu_ticks "$pid")
+  read -r u1 s1 < <(awk '{print $14, $15}' "/proc/$pid/stat")
   b1=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
-  awk -v d=$((t1 - t0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms; written per job: %.0f kB (%.0f pages of 4 KiB)\n", d / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'
+  awk -v u=$((u1 - u0)) -v s=$((s1 - s0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms (user %.2f, system %.2f); written per job: %.0f kB (%.0f pages of 4 KiB)\n", (u + s) / hz * 1e3 / 300, u / hz * 1e3 / 300, s / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'
   kill "$pid" 2>/dev/null || true
 done
 idle_rss_kb=$(awk '/VmRSS/ {print $2}' /proc/$pid/status 2>/dev/null || echo 0)

@@ -81,6 +81,7 @@ optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.
 optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_test(server_job_json_test SOURCES server/job_json_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
 optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
+optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp LIBS optrack_storage)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
 optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp LIBS optrack_jobs optrack_storage)
@@ -105,6 +106,10 @@ set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
 add_test(NAME e2e_kill9_cycles
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9.py $<TARGET_FILE:optrackd> --cycles 3)
 set_tests_properties(e2e_kill9_cycles PROPERTIES TIMEOUT 300)
+# kill -9 under 8 concurrent submitters (group commits): no job answered 202 is lost.
+add_test(NAME e2e_kill9_burst
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9_burst.py $<TARGET_FILE:optrackd> --cycles 2)
+set_tests_properties(e2e_kill9_burst PROPERTIES TIMEOUT 120)
 # What `optrack optimise` serves, checked from the trajectory CSV the way a user would
 # (tests/tools/check_trajectory.py: R1, R2, R2 + friction, the IRB140, a user arm).
 add_test(NAME served_trajectory_limits

@@ -233,14 +233,17 @@ function resetDetail() {
   return state.detailAbort.signal;
 }
 
-// Every `<name>_svg` link of a resource (its own links and its result's).
+// Every `<name>_svg` link of a resource (its own links and its result's), in the order of the
+// paper's figures: the path, the profile before the limits, the speeds before the signals.
+const PLOT_ORDER = ['path', 'profile', 'limits', 'speed', 'tcp', 'controls', 'errors', 'lambda'];
 function plotLinks(body) {
   const out = [];
   for (const links of [body.links, body.result && body.result.links]) {
     if (!links) continue;
     for (const [k, v] of Object.entries(links)) if (k.endsWith('_svg') && !out.some((o) => o[1] === v)) out.push([k.slice(0, -4), v]);
   }
-  return out;
+  const rank = (name) => (PLOT_ORDER.includes(name) ? PLOT_ORDER.indexOf(name) : PLOT_ORDER.length);
+  return out.sort((a, b) => rank(a[0]) - rank(b[0]));
 }
 
 async function plotFigure(name, url, signal) {

@@ -10,7 +10,8 @@
 # in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
 # req/s, p50/p99 and server CPU per request of each round, then the medians and the ratio.
 # Jobs: submit -> succeeded of one small reachability job against its run time; then 300 small
-# jobs end to end with 1 and 2 workers (not pinned), with server CPU and bytes written per job.
+# jobs end to end with 1 and 2 workers (not pinned), with server CPU and bytes written per job,
+# and 600 from four clients at once with 2 workers.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/release}/bin
@@ -153,6 +154,11 @@ for w in 1 2; do
   read -r u1 s1 < <(awk '{print $14, $15}' "/proc/$pid/stat")
   b1=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
   awk -v u=$((u1 - u0)) -v s=$((s1 - s0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms (user %.2f, system %.2f); written per job: %.0f kB (%.0f pages of 4 KiB)\n", (u + s) / hz * 1e3 / 300, u / hz * 1e3 / 300, s / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'
+  if [ "$w" = 2 ]; then
+    # The same server with four clients submitting at once (each waiting for its own answers):
+    # the server's capacity rather than one client's round trip per POST.
+    python3 bench/small_jobs.py run "$base" 600 "$w worker(s)" 4
+  fi
   kill "$pid" 2>/dev/null || true
 done
 idle_rss_kb=$(awk '/VmRSS/ {print $2}' /proc/$pid/status 2>/dev/null || echo 0)

@@ -43,7 +43,9 @@ const CliCommand& optimise_spec() {
         {{"problem", "FILE", "the problem file (docs/formats.md §2); required", ""},
          {"out", "RESULT.json", "write the complete result: the problem as solved and the solution", ""},
          {"derivative-weight", "W",
-          "paper §6.2 weighting of the control-signal derivatives, >= 0 (0 = pure time-optimal)",
+          "paper §6.2 derivative weighting: rho times the squared rate of change of s-ddot along\n"
+          "the path (docs/method.md §2.5; the path acceleration, not the joint torques), >= 0\n"
+          "(0 = pure time-optimal)",
           "the file's options.derivative_weight, else 0"},
          {"method", "auto|reachability|collocation",
           "solver; auto = reachability unless the problem needs collocation", "auto"},

@@ -12,6 +12,7 @@ const state = {
   selected: null,          // {type: 'job' | 'path', id, kind}
   selectedJobState: null,  // last seen state of the selected job (re-render on change)
   jobs: [],
+  firstPoll: true,         // on the first load, show the newest finished job
   paths: [],
   plans: [],
   detailAbort: null,       // aborts the selected item's requests and streams
@@ -140,11 +141,12 @@ function shortId(id) { return id.slice(0, 8); }
 
 function jobLabel(j) {
   const s = j.summary || {};
-  if (j.kind === 'optimisation' && s.traverse_time_s !== undefined) return `optimisation · T ${fmt(s.traverse_time_s)} s`;
+  const short = (x) => (typeof x === 'number' ? x.toPrecision(3) : fmt(x));
+  if (j.kind === 'optimisation' && s.traverse_time_s !== undefined) return `optimisation · T ${short(s.traverse_time_s)} s`;
   if (j.kind === 'tracking' && s.figures && s.figures.traverse_time_s !== undefined) {
-    return `tracking · ${fmt(s.figures.traverse_time_s)} s`;
+    return `tracking · ${short(s.figures.traverse_time_s)} s`;
   }
-  if (j.kind === 'tracking' && typeof s.traverse_time_s === 'number') return `tracking · ${fmt(s.traverse_time_s)} s`;
+  if (j.kind === 'tracking' && typeof s.traverse_time_s === 'number') return `tracking · ${short(s.traverse_time_s)} s`;
   if (s.status) return `${j.kind} · ${s.status}`;
   return j.kind;
 }
@@ -198,6 +200,11 @@ async function poll() {
     const jobs = await get('/v1/jobs?order=newest&page_size=30');
     state.jobs = jobs.jobs;
     renderJobs();
+    if (state.firstPoll && !state.selected) {
+      const newest = state.jobs.find((j) => j.done);
+      if (newest) select({type: 'job', id: newest.id, kind: newest.kind});
+    }
+    state.firstPoll = false;
     const plans = await get('/v1/jobs?order=newest&page_size=30&kind=optimisation&state=succeeded');
     fillSelect($('#plan-select'), plans.jobs.map((j) => [j.id, `${shortId(j.id)} · T ${fmt(j.summary && j.summary.traverse_time_s)} s`]));
     const paths = await get('/v1/paths?order=newest&page_size=30');

@@ -112,9 +112,10 @@ try {
     }
   }
 
-  // A job's state changes in the list without a reload: an identification takes a few seconds.
+  // A job's state changes in the list without a reload: the paper's bar at 5 mm/s is a slide
+  // of about 100 s simulated, seconds of wall time (the list is polled once a second).
   const seen = new Set();
-  const second = await api('POST', '/v1/identifications', {bar: 'preset:straight', seed: 2});
+  const second = await api('POST', '/v1/identifications', {bar: 'preset:paper', speed_m_s: 0.005});
   const row = page.locator(`#jobs li[data-id="${second.id}"]`);
   await row.waitFor({timeout: 10000});
   const deadline = Date.now() + 60000;
@@ -152,6 +153,9 @@ try {
   });
   await page.waitForFunction(() => Number((document.querySelector('#detail .live') || {dataset: {}}).dataset.samples || 0) >= 20, null, {timeout: 30000});
   check(true, 'live telemetry arrives while the session runs');
+  const session = await api('GET', '/v1/jobs?order=newest&page_size=1&kind=tracking');
+  const sessionRow = page.locator(`#jobs li[data-id="${session.jobs[0].id}"]`);
+  check(await sessionRow.getAttribute('data-state') === 'running', 'the list shows the session running');
   if (shots) await page.screenshot({path: join(shots, 'live.png'), fullPage: true});
 
   // The e-stop button latches the robot (the running session stops), the reset unlatches it.
@@ -170,6 +174,9 @@ try {
   check(/tracking .* · failed$/.test(heading), `the live session ended by the e-stop (${heading})`);
   await page.locator('#detail table.figures', {hasText: 'estopped'}).waitFor({timeout: 10000});
   check(true, 'its figures say estopped');
+  await page.waitForFunction((id) => (document.querySelector(`#jobs li[data-id="${id}"]`) || {dataset: {}}).dataset.state === 'failed',
+    session.jobs[0].id, {timeout: 10000});
+  check(true, 'and the list shows it failed, without a reload');
   if (shots) await page.screenshot({path: join(shots, 'estop.png'), fullPage: true});
   await page.click('#reset');
   await page.locator('#robot', {hasText: 'robot: idle'}).waitFor({timeout: 10000});

@@ -95,8 +95,10 @@ function say(text, kind = 'info') {
 }
 
 function showTokenBar(show) {
-  $('#token-bar').hidden = !show;
-  if (show) $('#token').focus();
+  const bar = $('#token-bar');
+  const was_hidden = bar.hidden;
+  bar.hidden = !show;
+  if (show && was_hidden) $('#token').focus();  // once, not on every refused poll
 }
 
 function fmt(x) {

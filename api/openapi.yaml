@@ -146,6 +146,12 @@ components:
       description: Optional; `csv` only (the JSON is the same route without `.csv`); anything else is 400 `invalid_format`.
       schema: {type: string, enum: [csv]}
       example: csv
+    FormatSvg:
+      name: format
+      in: query
+      description: Optional; `svg` only (the figure's one form); anything else is 400 `invalid_format`.
+      schema: {type: string, enum: [svg]}
+      example: svg
     Dt:
       name: dt
       in: query
@@ -2005,6 +2011,7 @@ paths:
   /v1/optimisations/{id}/profile.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getOptimisationProfileSvg
       tags: [optimisations]
@@ -2022,6 +2029,7 @@ paths:
   /v1/optimisations/{id}/limits.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getOptimisationLimitsSvg
       tags: [optimisations]
@@ -2222,6 +2230,7 @@ paths:
   /v1/identifications/{id}/path.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getIdentificationPathSvg
       tags: [identifications]
@@ -2357,6 +2366,7 @@ paths:
   /v1/tracking-sessions/{id}/speed.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getTrackingSpeedSvg
       tags: [tracking]
@@ -2374,6 +2384,7 @@ paths:
   /v1/tracking-sessions/{id}/tcp.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getTrackingTcpSvg
       tags: [tracking]
@@ -2391,6 +2402,7 @@ paths:
   /v1/tracking-sessions/{id}/controls.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getTrackingControlsSvg
       tags: [tracking]
@@ -2408,6 +2420,7 @@ paths:
   /v1/tracking-sessions/{id}/errors.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getTrackingErrorsSvg
       tags: [tracking]
@@ -2425,6 +2438,7 @@ paths:
   /v1/tracking-sessions/{id}/lambda.svg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
+      - {$ref: "#/components/parameters/FormatSvg"}
     get:
       operationId: getTrackingLambdaSvg
       tags: [tracking]

@@ -174,12 +174,13 @@ void negotiate(const httplib::Request& req, const std::string& route) {
   // The four JSON-or-CSV resources: the JSON at the route, the CSV at the route + ".csv".
   const bool paired = csv || route.ends_with("/samples") || route.ends_with("/profile") ||
                       route.ends_with("/trajectory") || route.ends_with("/log");
-  const std::string mine = csv ? "csv" : "json";
+  const bool svg = media == "image/svg+xml";
+  const std::string mine = csv ? "csv" : (svg ? "svg" : "json");
   // The other form at the request's own path (the id filled in), not the route's template.
   const std::string& path = req.path.empty() ? route : req.path;
   const std::string other = csv ? path.substr(0, path.size() - 4) : path + ".csv";
   const std::string elsewhere = paired ? "; " + std::string(csv ? "JSON" : "CSV") + " is at " + other : "";
-  if (req.has_param("format") && (req.get_param_value("format") != mine || !(csv || media == "application/json"))) {
+  if (req.has_param("format") && (req.get_param_value("format") != mine || !(csv || svg || media == "application/json"))) {
     throw api::ApiError(api::ProblemDetails{400, "invalid_format", "Invalid format",
                                             "this route serves " + media + " only" + elsewhere,
                                             {{"/format", "must be " + mine + " or absent"}}});

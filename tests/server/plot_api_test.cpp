@@ -81,6 +81,7 @@ TEST(PlotApi, OptimisationFiguresAndTheirErrors) {
   EXPECT_EQ(body(json_only)["code"], "not_acceptable");
   EXPECT_EQ(c.Get(base + "/profile.svg", {{"Accept", "image/*"}})->status, 200);
   EXPECT_EQ(c.Get(base + "/profile.svg?format=json")->status, 400);
+  EXPECT_EQ(c.Get(base + "/profile.svg?format=svg")->status, 200);  // its own form, as json/csv elsewhere
 
   // A failed optimisation (no torque allows rest: infeasible) has no figure and no links.
   auto infeasible = small_problem();

@@ -279,17 +279,21 @@ TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
   auto r = c.Post("/v1/optimisations", problem.dump(), "application/json");
   ASSERT_EQ(r->status, 202) << r->body;
   const std::string id = body(r)["id"];
-  // While the job is queued or running the path cannot go.
+  // While the job is queued or running the path cannot go; once it has finished it can (a
+  // fast machine may finish the solve before the DELETE arrives).
   auto del = c.Delete("/v1/paths/" + path_id);
+  ASSERT_TRUE(del->status == 409 || del->status == 204) << del->status << " " << del->body;
   if (del->status == 409) {
     EXPECT_EQ(body(del)["code"], "path_in_use");
+  } else {
+    EXPECT_TRUE(body(c.Get("/v1/jobs/" + id))["done"].get<bool>());
   }
   const auto done = wait_job(c, id);
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
   const auto res = body(c.Get("/v1/optimisations/" + id));
   EXPECT_EQ(res["result"]["method"], "collocation");
   EXPECT_GT(res["result"]["traverse_time_s"].get<double>(), res["result"]["pure_time_s"].get<double>());
-  EXPECT_EQ(c.Delete("/v1/paths/" + path_id)->status, 204);
+  EXPECT_EQ(c.Delete("/v1/paths/" + path_id)->status, del->status == 409 ? 204 : 404);
 }
 
 TEST_F(Api, OptimisationValidationAndUnknownPath) {

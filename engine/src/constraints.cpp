@@ -149,7 +149,7 @@ void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) cons
     out.lower.resize(n);
     out.upper.resize(n);
   }
-  problem_.path.evaluate(s, out.point);
+  problem_.path.evaluate(s, out.point, 2);
   const Eigen::VectorXd& fp = out.point.d1;
   const Eigen::VectorXd& fpp = out.point.d2;
   if (torque_rows_ > 0 && with_torque) {

@@ -49,7 +49,7 @@ class Evaluator {
 
   // Worst relative excess at path coordinate s with speed sdot and acceleration sddot.
   double excess(double s, double sdot, double sddot, BindingRow& row) {
-    problem_.path.evaluate(s, point_);
+    problem_.path.evaluate(s, point_, 2);
     qd_.noalias() = point_.d1 * sdot;
     qdd_.noalias() = point_.d1 * sddot + point_.d2 * (sdot * sdot);
     double worst = -kInf;

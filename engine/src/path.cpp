@@ -449,7 +449,7 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
 
 int JointPath::dof() const { return dof_; }
 
-void JointPath::evaluate(double s, PathPoint& out) const {
+void JointPath::evaluate(double s, PathPoint& out, int derivatives) const {
   if (out.q.size() != dof_) out.q.resize(dof_);
   if (out.d1.size() != dof_) out.d1.resize(dof_);
   if (out.d2.size() != dof_) out.d2.resize(dof_);
@@ -475,6 +475,10 @@ void JointPath::evaluate(double s, PathPoint& out) const {
     out.q[j] = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))));
     out.d1[j] = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)));
     out.d2[j] = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5));
+  }
+  if (derivatives < 3) return;
+  for (int j = 0; j < dof_; ++j) {
+    const double c3 = c[3 * dof_ + j], c4 = c[4 * dof_ + j], c5 = c[5 * dof_ + j];
     out.d3[j] = 6.0 * c3 + t * (24.0 * c4 + t * 60.0 * c5);
   }
 }

@@ -34,8 +34,9 @@ class JointPath {
                        const PathFitOptions& options = {});
 
   int dof() const;
-  /// Evaluates f and its derivatives at s (clamped to [0, 1]).
-  void evaluate(double s, PathPoint& out) const;
+  /// Evaluates f and its derivatives at s (clamped to [0, 1]); with derivatives = 2 the third
+  /// is left as it was (the constraint rows and the limit check need f, f', f'' only).
+  void evaluate(double s, PathPoint& out, int derivatives = 3) const;
   PathPoint evaluate(double s) const;
   /// The (rescaled) sample abscissae the spline was fitted on.
   const std::vector<double>& knots() const { return knots_; }

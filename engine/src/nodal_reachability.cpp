@@ -47,10 +47,14 @@
 #include "optrack/engine/limit_check.hpp"
 #include "optrack/engine/speed_profile.hpp"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <new>
 #include <optional>
 #include <stdexcept>
 
@@ -291,15 +295,15 @@ std::vector<double> merged_grid(std::vector<double> points) {
 namespace {
 class RowBuffers {
  public:
-  static std::vector<NodeRow> take() {
+  static RowArray take() {
     auto& pool = buffers();
     if (pool.empty()) return {};
-    std::vector<NodeRow> v = std::move(pool.back());
+    RowArray v = std::move(pool.back());
     pool.pop_back();
     v.clear();
     return v;
   }
-  static void give(std::vector<NodeRow>&& v) {
+  static void give(RowArray&& v) {
     auto& pool = buffers();
     if (v.capacity() == 0 || v.capacity() * sizeof(NodeRow) > kMaxBytes ||
         pool.size() >= kMaxBuffers) {
@@ -311,12 +315,31 @@ class RowBuffers {
  private:
   static constexpr std::size_t kMaxBuffers = 4;
   static constexpr std::size_t kMaxBytes = std::size_t{8} << 20;
-  static std::vector<std::vector<NodeRow>>& buffers() {
-    thread_local std::vector<std::vector<NodeRow>> pool;
+  static std::vector<RowArray>& buffers() {
+    thread_local std::vector<RowArray> pool;
     return pool;
   }
 };
 }  // namespace
+
+void* huge_page_allocate(std::size_t bytes) {
+  // Aligned to 2 MiB by mapping one huge page more and unmapping the slop on either side.
+  const std::size_t len = (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
+  void* raw = mmap(nullptr, len + kHugePageBytes, PROT_READ | PROT_WRITE,
+                   MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (raw == MAP_FAILED) throw std::bad_alloc();
+  const auto base = reinterpret_cast<std::uintptr_t>(raw);
+  const std::uintptr_t start = (base + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
+  const std::size_t head = start - base;
+  if (head > 0) munmap(raw, head);
+  if (kHugePageBytes - head > 0) munmap(reinterpret_cast<void*>(start + len), kHugePageBytes - head);
+  madvise(reinterpret_cast<void*>(start), len, MADV_HUGEPAGE);  // a hint; may be refused
+  return reinterpret_cast<void*>(start);
+}
+
+void huge_page_free(void* p, std::size_t bytes) noexcept {
+  munmap(p, (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes);
+}
 
 NodalGrid::~NodalGrid() {
   RowBuffers::give(std::move(rows_));
@@ -440,7 +463,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
 
 void NodalGrid::rebuild(const std::vector<double>& s) {
   // Nodes present before keep their rows, intervals that are unchanged their midpoint data.
-  std::vector<NodeRow> rows = RowBuffers::take();
+  RowArray rows = RowBuffers::take();
   rows.reserve(s.size() * static_cast<std::size_t>(m_));
   std::vector<int> old_index(s.size(), -1);
   std::vector<NodeRow> fresh(m_);
@@ -463,7 +486,7 @@ void NodalGrid::rebuild(const std::vector<double>& s) {
     mvc_nodes[i] = cached && old_index[i] >= 0 ? mvc_nodes_[old_index[i]]
                                      : max_velocity(&rows[i * m_], m_, 0.0, polygon);
   }
-  std::vector<NodeRow> mids;
+  RowArray mids;
   if (has_viscous_) {
     mids = RowBuffers::take();
     mids.reserve((s.size() - 1) * static_cast<std::size_t>(m_));

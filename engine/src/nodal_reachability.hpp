@@ -9,6 +9,7 @@
 //
 // Used by solve_reachability (which chooses and refines the grid) and by the collocation
 // solver, which caps x by its own solution to serve it in this representation (§2.3).
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
@@ -33,6 +34,37 @@ std::vector<double> merged_grid(std::vector<double> points);
 struct NodeRow {
   double a = 0.0, b = 0.0, d = 0.0, lo = 0.0, hi = 0.0;
 };
+
+/// Memory for arrays of 2 MiB and more, on transparent huge pages where the kernel offers them
+/// (madvise mode, Debian's default): a fresh 8 MB row array is then four page faults instead
+/// of two thousand (docs/method.md §6.1). Elsewhere ordinary pages.
+void* huge_page_allocate(std::size_t bytes);
+void huge_page_free(void* p, std::size_t bytes) noexcept;
+constexpr std::size_t kHugePageBytes = std::size_t{2} << 20;
+
+template <class T>
+struct HugePageAllocator {
+  using value_type = T;
+  HugePageAllocator() = default;
+  template <class U>
+  HugePageAllocator(const HugePageAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    const std::size_t bytes = n * sizeof(T);
+    return static_cast<T*>(bytes < kHugePageBytes ? ::operator new(bytes) : huge_page_allocate(bytes));
+  }
+  void deallocate(T* p, std::size_t n) noexcept {
+    const std::size_t bytes = n * sizeof(T);
+    if (bytes < kHugePageBytes) {
+      ::operator delete(p);
+    } else {
+      huge_page_free(p, bytes);
+    }
+  }
+  friend bool operator==(const HugePageAllocator&, const HugePageAllocator&) { return true; }
+};
+
+/// The rows of every node (or midpoint), node-major.
+using RowArray = std::vector<NodeRow, HugePageAllocator<NodeRow>>;
 
 /// An upper bound x <= cap(s) on the whole profile (+inf where there is none).
 using SpeedCap = std::function<double(double s)>;
@@ -91,7 +123,7 @@ class NodalGrid {
   int m_;
   double x_start_, x_end_;
   SpeedCap cap_;
-  std::vector<NodeRow> rows_, mid_rows_;
+  RowArray rows_, mid_rows_;
   std::vector<double> mvc_nodes_, mvc_mids_;
   std::vector<NodeRow> rest_start_, rest_end_;
   std::vector<double> x_cap_, z_cap_;

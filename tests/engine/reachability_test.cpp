@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -281,6 +282,25 @@ TEST(Reachability, DerivativeWeightingIsUnsupported) {
   EXPECT_EQ(r.method, eng::Method::kReachability);
   EXPECT_NE(r.message.find("use collocation"), std::string::npos) << r.message;
   EXPECT_STREQ(eng::to_string(r.status), "unsupported");
+}
+
+TEST(Reachability, LargeRowArraysAreAlignedForHugePagesAndKeepTheirContents) {
+  // Row arrays of 2 MiB and more come from their own mapping, 2 MiB aligned (so the kernel can
+  // back them with huge pages); smaller ones from the heap. Both behave as vectors: growth
+  // across the threshold keeps every element, and the memory goes back when they go.
+  eng::internal::RowArray rows;
+  const std::size_t big = 3 * eng::internal::kHugePageBytes / sizeof(eng::internal::NodeRow) + 7;
+  for (std::size_t i = 0; i < big; ++i) rows.push_back({double(i), 1.0, 2.0, -3.0, 4.0});
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(rows.data()) % eng::internal::kHugePageBytes, 0u);
+  for (std::size_t i = 0; i < big; i += 4099) EXPECT_EQ(rows[i].a, double(i));
+  EXPECT_EQ(rows.back().a, double(big - 1));
+  eng::internal::RowArray copy = rows;
+  EXPECT_EQ(copy[big / 2].a, double(big / 2));
+  rows.clear();
+  rows.shrink_to_fit();
+  eng::internal::RowArray small(10);
+  EXPECT_EQ(small.size(), 10u);
+  EXPECT_EQ(copy.size(), big);
 }
 
 TEST(Reachability, BrokenContractsThrow) {

@@ -126,6 +126,12 @@ void JobQueue::start() {
   stopping_ = false;
   // Single-process deployment: leases held by an earlier (killed) process are dead now.
   log_rescued(jobs_.expire_foreign_leases(owner_), "previous_process");
+  // Robot sessions the previous process had queued are never started by this one.
+  std::vector<std::string> robot_kinds;
+  for (const auto& [kind, runner] : runners_) {
+    if (!runner->rerunnable()) robot_kinds.push_back(kind);
+  }
+  log_rescued(jobs_.fail_queued(robot_kinds), "previous_process");
   for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
   maintenance_ = std::thread([this] { maintenance_loop(); });
 }

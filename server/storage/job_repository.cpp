@@ -395,6 +395,34 @@ std::vector<RescuedJob> JobRepository::expire_foreign_leases(const std::string& 
   return rescue_expired();
 }
 
+std::vector<RescuedJob> JobRepository::fail_queued(const std::vector<std::string>& kinds) {
+  std::vector<RescuedJob> out;
+  if (kinds.empty()) return out;
+  std::string in_list;
+  for (std::size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 2);
+  db_.write([&](Connection& c) {
+    out.clear();  // a retried transaction starts again
+    const int64_t now = now_ms();
+    auto& st = c.prepare(
+        "UPDATE jobs SET state = 'failed', error_json = "
+        "'{\"type\":\"about:blank\",\"title\":\"Interrupted\",\"status\":500,\"code\":"
+        "\"interrupted\",\"detail\":\"the server restarted before this robot session started; "
+        "a robot session starts only while the request that asked for it is served, so it was not "
+        "started: submit it again\"}', "
+        "finished_ms = ?1, updated_ms = ?1, lease_owner = NULL, lease_expires_ms = NULL "
+        "WHERE state = 'queued' AND kind IN (" + in_list + ") "
+        "RETURNING id, kind, state, attempt, max_attempts");
+    st.bind(1, now);
+    for (std::size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i) + 2, std::string_view(kinds[i]));
+    while (st.step()) {
+      out.push_back({st.column_text(0), st.column_text(1), state_column(st, 2),
+                     static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
+    }
+    st.reset();
+  });
+  return out;
+}
+
 int JobRepository::purge_finished(int64_t before_ms) {
   int n = 0;
   db_.write([&](Connection& c) {

@@ -130,6 +130,10 @@ class JobRepository {
   /// Start-up recovery for the single-process deployment: every lease not held by `owner`
   /// is expired at once (the previous process is gone), then rescued.
   std::vector<RescuedJob> expire_foreign_leases(const std::string& owner);
+  /// Start-up: jobs of these kinds (robot sessions) still queued from an earlier process fail
+  /// with code `interrupted`. Motion starts only when a request asks for it just then, and the
+  /// request that queued them was made to a process that is gone.
+  std::vector<RescuedJob> fail_queued(const std::vector<std::string>& kinds);
   /// Deletes terminal jobs finished before `before_ms` (with their results).
   int purge_finished(int64_t before_ms);
 

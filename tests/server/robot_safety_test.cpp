@@ -136,13 +136,16 @@ TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
 }
 
 // The server ends (signal `sig`) during a session and starts again: the session is failed
-// with code `interrupted`, had its one attempt, and the robot is idle (nothing re-runs).
+// with code `interrupted`, had its one attempt, and the robot is idle (nothing re-runs). The
+// session queued behind it never starts: it was asked of the process that is gone.
 void expect_interrupted_after(int sig, const std::string& tag) {
   const auto dir = temp_dir(tag);
   ServerProcess server((dir / "t.db").string());
   auto c = server.client();
   const std::string a = post_id(c, "/v1/identifications", kSlowIdentification);
   ASSERT_TRUE(wait_busy(c, a));
+  const std::string queued = post_id(c, "/v1/identifications", kSlowIdentification);
+  EXPECT_EQ(get(c, "/v1/jobs/" + queued)["state"], "queued");
   const int status = server.stop(sig);
   if (sig == SIGTERM) {
     EXPECT_EQ(status, 0);  // drains: the session is ended, not left running
@@ -154,6 +157,11 @@ void expect_interrupted_after(int sig, const std::string& tag) {
   EXPECT_EQ(job["error"]["code"], "interrupted") << job.dump();
   EXPECT_EQ(job["attempt"], 1);
   EXPECT_EQ(job["max_attempts"], 1);
+  const auto second = get(c2, "/v1/jobs/" + queued);
+  EXPECT_EQ(second["state"], "failed") << second.dump();
+  EXPECT_EQ(second["error"]["code"], "interrupted") << second.dump();
+  EXPECT_EQ(second["attempt"], 0) << second.dump();  // never started
+  EXPECT_FALSE(second.contains("started_at") && !second["started_at"].is_null()) << second.dump();
   EXPECT_EQ(get(c2, "/v1/robot/state")["mode"], "idle");
   std::filesystem::remove_all(dir);
 }

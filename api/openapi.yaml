@@ -1056,7 +1056,7 @@ components:
             - {$ref: "#/components/schemas/Bar"}
         force_N: {type: number, exclusiveMinimum: 0, maximum: 100, description: Normal contact force.}
         vertical_force_N: {type: number, exclusiveMinimum: 0, maximum: 100, description: Vertical contact force.}
-        speed_m_s: {type: number, exclusiveMinimum: 0, maximum: 0.2, description: Sliding speed.}
+        speed_m_s: {type: number, minimum: 0.01, maximum: 0.2, description: "Sliding speed; slower slides are refused (docs/formats.md §5.2)."}
         seed: {type: integer, minimum: 0, maximum: 2000000000, description: Sensor noise seed.}
     IdentificationFigures:
       type: object
@@ -1161,9 +1161,9 @@ components:
                 description: One pulse.
                 required: [start_s, duration_s, torque_N_m]
                 properties:
-                  start_s: {type: number, minimum: 0, description: Start time.}
-                  duration_s: {type: number, exclusiveMinimum: 0, description: Duration.}
-                  torque_N_m: {type: array, items: {type: number}, minItems: 6, maxItems: 6, description: One torque per joint.}
+                  start_s: {type: number, minimum: 0, maximum: 3600, description: Start time.}
+                  duration_s: {type: number, exclusiveMinimum: 0, maximum: 3600, description: Duration.}
+                  torque_N_m: {type: array, items: {type: number, minimum: -10000, maximum: 10000}, minItems: 6, maxItems: 6, description: One torque per joint.}
     Slowdown:
       type: object
       description: A stretch of the path where the session lost time against the plan.
@@ -1229,12 +1229,12 @@ components:
         estop: {$ref: "#/components/schemas/TrackingEstop"}
     TrackingLinks:
       type: object
-      description: Where the session's parts are.
-      required: [log, events, stop]
+      description: Where the session's parts are; only those that can be followed now.
+      required: [events]
       properties:
-        log: {type: string, description: The log (JSON; `.csv` for CSV).}
+        log: {type: string, description: "The log (JSON; `.csv` for CSV); once the session has ended with one."}
         events: {type: string, description: Live telemetry.}
-        stop: {type: string, description: Controlled stop.}
+        stop: {type: string, description: "Controlled stop; while the session is queued or running."}
         speed_svg: {type: string, description: "Path speed figure (SVG); once the session has a log."}
         tcp_svg: {type: string, description: "TCP path figure (SVG); once the session has a log."}
         controls_svg: {type: string, description: "Torques figure (SVG); once the session has a log."}

@@ -124,7 +124,7 @@ def main():
         opt = server.wait(opt["id"])
         planned = opt["summary"]["traverse_time_s"]
         tracking = {"optimisation_id": opt["id"], "pace": "realtime"}
-        slow_ident = {"bar": "preset:paper", "speed_m_s": 0.005}
+        slow_ident = {"bar": "preset:paper", "speed_m_s": 0.01}
         print(f"optrackd e-stop latency (server-measured), tracking plan {planned:.3f} s, "
               f"{args.sessions} sessions per row, {os.cpu_count()} cores")
         for load in (False, True):

@@ -102,7 +102,12 @@ sim::IdentificationRunOptions parse_identification_request(const nlohmann::json&
   };
   positive("force_N", 0.0, 100.0, o.normal_force_N);
   positive("vertical_force_N", 0.0, 100.0, o.vertical_force_N);
-  positive("speed_m_s", 0.0, 0.2, o.speed_m_s);
+  if (auto v = internal::optional_number(j, "speed_m_s", "", errors)) {
+    if (!(*v >= engine::kMinSlideSpeed_m_s && *v <= 0.2)) {
+      errors.push_back({"/speed_m_s", "must be in [0.01, 0.2] m/s (slower slides are refused: docs/formats.md §5.2)"});
+    }
+    o.speed_m_s = *v;
+  }
   if (auto s = internal::optional_int(j, "seed", "", errors, 0, 2000000000)) o.seed = static_cast<std::uint64_t>(*s);
   if (auto n = internal::optional_string(j, "name", "", errors)) o.name = *n;
   if (!errors.empty()) throw ValidationError(std::move(errors));

@@ -106,10 +106,20 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
             pulse.start_s = internal::optional_number(e, "start_s", ptr, errors).value_or(-1);
             pulse.duration_s = internal::optional_number(e, "duration_s", ptr, errors).value_or(-1);
             const auto tau = internal::optional_vector(e, "torque_N_m", ptr, errors, 64);
-            if (pulse.start_s < 0) errors.push_back({ptr + "/start_s", "is required, >= 0"});
-            if (pulse.duration_s <= 0) errors.push_back({ptr + "/duration_s", "is required, > 0"});
+            // A disturbance is a test of the controller, not of the simulation's arithmetic: a
+            // push of at most 10 kN m for at most an hour (a 1e308 one ran off to nowhere).
+            if (!(pulse.start_s >= 0 && pulse.start_s <= 3600)) {
+              errors.push_back({ptr + "/start_s", "is required, in [0, 3600] s"});
+            }
+            if (!(pulse.duration_s > 0 && pulse.duration_s <= 3600)) {
+              errors.push_back({ptr + "/duration_s", "is required, in (0, 3600] s"});
+            }
+            bool bounded = true;
+            for (double t : tau) bounded = bounded && std::abs(t) <= 1e4;
             if (static_cast<int>(tau.size()) != dof) {
               errors.push_back({ptr + "/torque_N_m", "must have one entry per joint (" + std::to_string(dof) + ")"});
+            } else if (!bounded) {
+              errors.push_back({ptr + "/torque_N_m", "each entry must be in [-10000, 10000] N m"});
             } else {
               pulse.torque_N_m = Eigen::Map<const Eigen::VectorXd>(tau.data(), dof);
               o.disturbances.push_back(pulse);

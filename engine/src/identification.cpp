@@ -127,7 +127,11 @@ void IdentificationOptions::validate() const {
   }
   positive(normal_force_N, "normal_force_N");
   positive(vertical_force_N, "vertical_force_N");
-  positive(speed_m_s, "speed_m_s");
+  if (!(speed_m_s >= kMinSlideSpeed_m_s) || !std::isfinite(speed_m_s)) {
+    fail("speed_m_s", "must be at least 0.01 m/s: slower, static friction holds the probe, the normal "
+                      "estimate runs away and the true contact force reaches several times its reference "
+                      "(docs/formats.md §5.2)");
+  }
   positive(search_speed_m_s, "search_speed_m_s");
   positive(vertical_search_speed_m_s, "vertical_search_speed_m_s");
   positive(contact_threshold_N, "contact_threshold_N");

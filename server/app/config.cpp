@@ -157,7 +157,7 @@ const std::vector<Setting>& settings() {
     v.push_back(integer("max_connections_per_client", &Config::max_connections_per_client, 1,
                         1000000,
                         "concurrent connections from one client address; beyond, a connection "
-                        "gets 503 too_many_connections and is closed unread"));
+                        "gets 503 too_many_connections and is closed unread, unless it is an e-stop"));
     v.push_back(integer("max_body_bytes", &Config::max_body_bytes, 1024, 1L << 30,
                         "request body limit in bytes; larger bodies get 413"));
     v.push_back(integer("read_timeout_s", &Config::read_timeout_s, 1, 600, "socket read timeout, seconds"));

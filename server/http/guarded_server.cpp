@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <string_view>
+#include <thread>
 
 #include "optrack/api/problem_details.hpp"
 
@@ -156,6 +158,28 @@ void refuse(int sock, int cap) {
   (void)::send(sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
+// True if the connection's first request is an e-stop (`POST /v1/robot/state:estop`), peeked
+// at without consuming it, waiting at most one second for its first bytes.
+bool is_estop_request(int sock) {
+  static constexpr std::string_view kLine = "POST /v1/robot/state:estop";
+  const auto deadline = Clock::now() + std::chrono::seconds(1);
+  char buf[kLine.size() + 1];
+  for (;;) {
+    if (poll_for(sock, POLLIN, until(deadline)) <= 0) return false;
+    const ssize_t n = ::recv(sock, buf, sizeof buf, MSG_PEEK | MSG_DONTWAIT);
+    if (n <= 0 && !(n < 0 && (errno == EINTR || errno == EAGAIN))) return false;
+    const auto got = static_cast<std::size_t>(std::max<ssize_t>(n, 0));
+    if (std::string_view(buf, std::min(got, kLine.size())) != kLine.substr(0, std::min(got, kLine.size()))) {
+      return false;
+    }
+    if (got > kLine.size()) return buf[kLine.size()] == ' ' || buf[kLine.size()] == '?';
+    if (Clock::now() >= deadline) return false;
+    // A prefix of the line so far: wait for more (poll returns at once while the peeked bytes
+    // are unread, so sleep a little instead of spinning).
+    if (got > 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
 }  // namespace
 
 // --- the pool -------------------------------------------------------------------------------
@@ -291,7 +315,17 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
   }
   bool ret = false;
   if (!admit(address)) {
-    refuse(sock, limits_.max_connections_per_client);
+    // Over the client's cap only an e-stop is still served, on this connection alone: the
+    // operator is never locked out of it by the client's own long polls, streams or a stuck
+    // tab (docs/architecture.md §5.3). Anything else is refused unread.
+    if (is_estop_request(sock)) {
+      DeadlineStream strm(sock, limits_);
+      strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
+      bool connection_closed = false;
+      ret = process_request(strm, /*close_connection=*/true, connection_closed, nullptr);
+    } else {
+      refuse(sock, limits_.max_connections_per_client);
+    }
   } else {
     DeadlineStream strm(sock, limits_);
     const auto keepalive = std::chrono::seconds(limits_.keepalive_timeout_s);

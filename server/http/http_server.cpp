@@ -293,6 +293,11 @@ struct HttpServer::Impl : internal::Router {
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       open_scope(req);
+      // Range requests are ignored (RFC 9110 §14.2 allows it): every answer is the whole
+      // representation. httplib would cut a JSON body to the range and still say 200, or say
+      // 206 over a streamed body without Content-Range. The request object is httplib's own,
+      // non-const; only its handler interface is const.
+      const_cast<httplib::Request&>(req).ranges.clear();
       static const std::set<std::string> kMethods = {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH"};
       if (!kMethods.count(req.method)) {
         // Before any body is read (httplib reads one for PRI without a bound, then says 400).

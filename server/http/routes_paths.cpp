@@ -1,6 +1,7 @@
 // /v1/paths: stored joint paths (JSON or CSV in, JSON or CSV out).
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "database.hpp"
 #include "http_internal.hpp"
@@ -23,6 +24,14 @@ nlohmann::json path_meta(const storage::PathRecord& r) {
           {"created_at", rfc3339(r.created_ms)},
           {"links",
            {{"self", "/v1/paths/" + r.id}, {"samples", "/v1/paths/" + r.id + "/samples"}}}};
+}
+
+// The entity tag of one representation of a path: the stored tag (of the path's metadata, the
+// one If-Match on DELETE compares) with the representation's name inside the quotes, so that
+// a strong tag never names two different bodies (RFC 9110 §8.8.3).
+std::string representation_etag(const std::string& etag, std::string_view representation) {
+  if (etag.size() < 2 || etag.back() != '"') return etag;
+  return etag.substr(0, etag.size() - 1) + "-" + std::string(representation) + "\"";
 }
 
 }  // namespace
@@ -61,7 +70,7 @@ void add_path_routes(Router& router, Context ctx) {
                                               "only include=samples is supported",
                                               {{"/include", "must be 'samples'"}}});
     }
-    if (not_modified(req, res, rec.etag)) return;
+    if (not_modified(req, res, req.has_param("include") ? representation_etag(rec.etag, "full") : rec.etag)) return;
     nlohmann::json body = path_meta(rec);
     if (req.has_param("include")) body["samples"] = api::path_to_json(jobs::path_samples(ctx.services.db, rec.id));
     write_json(res, 200, body);
@@ -72,7 +81,7 @@ void add_path_routes(Router& router, Context ctx) {
     router.add("GET", csv ? "/v1/paths/{id}/samples.csv" : "/v1/paths/{id}/samples",
                [ctx, csv](const httplib::Request& req, httplib::Response& res) {
                  const auto rec = jobs::get_path(ctx.services.db, req.matches[1]);
-                 if (not_modified(req, res, rec.etag)) return;
+                 if (not_modified(req, res, representation_etag(rec.etag, csv ? "csv" : "json"))) return;
                  const auto samples = jobs::path_samples(ctx.services.db, rec.id);
                  if (csv) {
                    res.set_content(api::path_to_csv(samples), "text/csv");

@@ -32,9 +32,10 @@ void add_tracking_routes(Router& router, Context ctx) {
                const auto rec = require_session(ctx, req.matches[1]);
                nlohmann::json body = jobs::describe_tracking(rec);
                body["job"] = job_to_json(rec);
-               body["links"] = {{"log", "/v1/tracking-sessions/" + rec.id + "/log"},
-                                {"events", "/v1/tracking-sessions/" + rec.id + "/events"},
-                                {"stop", "/v1/tracking-sessions/" + rec.id + ":stop"}};
+               // Only what can be followed now: a stop while it runs, the log once it has one.
+               body["links"] = {{"events", "/v1/tracking-sessions/" + rec.id + "/events"}};
+               if (!rec.terminal()) body["links"]["stop"] = "/v1/tracking-sessions/" + rec.id + ":stop";
+               if (rec.terminal() && rec.summary_json) body["links"]["log"] = "/v1/tracking-sessions/" + rec.id + "/log";
                if (const auto plots = tracking_plot_links(rec); plots.is_object()) body["links"].update(plots);
                if (!rec.terminal()) res.set_header("Retry-After", "1");
                write_json(res, 200, body);

@@ -340,7 +340,9 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
   };
   try {
     if (ctx.cancel_requested() && outcome.kind != JobOutcome::Kind::kSucceeded) {
-      if (jobs_.cancelled(job.id, owner_, job.attempt)) {
+      // A canceled robot session keeps what it had to show (its figures and log), like a stop.
+      if (jobs_.cancelled(job.id, owner_, job.attempt, non_empty(outcome.summary_json),
+                          non_empty(outcome.result_json))) {
         stats_.canceled++;
         logged(log::Level::kInfo, storage::JobState::kCanceled);
       } else {

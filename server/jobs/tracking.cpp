@@ -43,8 +43,22 @@ Plan load_plan(storage::Database& db, const std::string& optimisation_id) {
   Plan p{api::parse_problem(stored->problem), std::move(stored->solution), std::move(stored->problem)};
   if (p.parsed.model_kind != "rigid_body" || p.parsed.problem.path.dof() != 6) {
     throw api::ApiError(api::ProblemDetails{422, "plan_not_for_robot", "The plan is not for the IRB140",
-                                            "tracking needs a plan computed with the rigid-body IRB140 model",
-                                            {{"/optimisation_id", "plan was not made with model.robot"}}});
+                                            "tracking needs a plan computed with a rigid-body model of the "
+                                            "IRB140 (model.robot, 6 joints)",
+                                            {{"/optimisation_id", "the plan's model is " + p.parsed.model_kind +
+                                                                      " with " +
+                                                                      std::to_string(p.parsed.problem.path.dof()) +
+                                                                      " joints"}}});
+  }
+  // Nothing optrack commands may exceed the robot's own limits (sim::plan_objections).
+  const auto objections = sim::plan_objections(p.parsed.problem, api::builtin_robot("irb140"));
+  if (!objections.empty()) {
+    api::ProblemDetails problem{422, "plan_not_for_robot", "The plan does not fit the robot",
+                                "the plan of optimisation " + optimisation_id +
+                                    " cannot be tracked on the IRB140: " + objections.front().message,
+                                {}};
+    for (const auto& o : objections) problem.errors.push_back({"/optimisation_id", o.pointer + ": " + o.message});
+    throw api::ApiError(problem);
   }
   return p;
 }
@@ -210,6 +224,7 @@ class TrackingRunner final : public JobRunner {
               api::ProblemDetails{500, "session_overrun", "Session aborted by its watchdog", detail, {}}.to_json().dump()};
     }
     if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
+      // Canceled (or the server stopping): a controlled stop on the path, figures and log kept.
       return {JobOutcome::Kind::kStopped, figures.dump(), full, {}};
     }
     return {JobOutcome::Kind::kSucceeded, figures.dump(), full, {}};

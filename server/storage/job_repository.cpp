@@ -285,16 +285,26 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
   return state;
 }
 
-bool JobRepository::cancelled(const std::string& id, const std::string& owner, int attempt) {
+bool JobRepository::cancelled(const std::string& id, const std::string& owner, int attempt,
+                              const std::optional<std::string>& summary_json,
+                              const std::optional<std::string>& result_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
+    const int64_t now = now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'canceled', finished_ms = ?4, updated_ms = ?4, lease_owner = "
-        "NULL, lease_expires_ms = NULL") + kFence);
+        "NULL, lease_expires_ms = NULL, summary_json = COALESCE(?5, summary_json)") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
-        .bind(3, static_cast<int64_t>(attempt)).bind(4, now_ms());
+        .bind(3, static_cast<int64_t>(attempt)).bind(4, now).bind(5, summary_json);
     st.run();
     ok = c.changes() == 1;
+    if (!ok || !result_json) return;
+    // What the run had to show before the cancel took effect (a robot session's figures and log).
+    auto& ins = c.prepare(
+        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
+    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
+        .bind(3, std::string_view(*result_json)).bind(4, now);
+    ins.run();
   });
   return ok;
 }

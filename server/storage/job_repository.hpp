@@ -117,7 +117,9 @@ class JobRepository {
   std::optional<JobState> retry(const std::string& id, const std::string& owner, int attempt,
                                    const std::string& error_json, int64_t delay_ms);
   /// Fenced acknowledgement of a cancellation.
-  bool cancelled(const std::string& id, const std::string& owner, int attempt);
+  bool cancelled(const std::string& id, const std::string& owner, int attempt,
+                 const std::optional<std::string>& summary_json = std::nullopt,
+                 const std::optional<std::string>& result_json = std::nullopt);
   /// Fenced release without counting the attempt (graceful shutdown): back to queued, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
   std::optional<JobState> release(const std::string& id, const std::string& owner, int attempt);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <exception>
 #include <limits>
 #include <memory>
@@ -183,6 +184,89 @@ engine::Problem true_model_problem(const engine::Problem& problem, const engine:
                          problem.limits, problem.sdot_start, problem.sdot_end};
 }
 
+std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
+                                           const engine::RobotDescription& robot) {
+  std::vector<PlanObjection> out;
+  const int n = robot.dof();
+  if (problem.path.dof() != n) {
+    out.push_back({"/q", "the path has " + std::to_string(problem.path.dof()) + " joints, the robot " +
+                             std::to_string(n)});
+    return out;
+  }
+  const auto num = [](double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return std::string(buf);
+  };
+  if (problem.sdot_start != 0.0) {
+    out.push_back({"/boundary/sdot_start", "a tracked plan starts at rest (the robot stands on f(0)), not at " +
+                                               num(problem.sdot_start) + " 1/s"});
+  }
+  if (problem.sdot_end != 0.0) {
+    out.push_back({"/boundary/sdot_end", "a tracked plan ends at rest: from " + num(problem.sdot_end) +
+                                             " 1/s the robot would run past the path's end"});
+  }
+  // Beyond the robot's limit by more than rounding.
+  const auto over = [](double plan, double limit) { return plan > limit + 1e-9 * std::abs(limit) + 1e-12; };
+  const engine::Limits& lim = problem.limits;
+  bool robot_velocity = false, robot_acceleration = false;
+  for (const auto& joint : robot.joints) {
+    robot_velocity |= std::isfinite(joint.limits.velocity);
+    robot_acceleration |= joint.limits.acceleration.has_value();
+  }
+  if (robot_velocity && !lim.velocity) {
+    out.push_back({"/limits/velocity", "absent: the plan does not hold the robot's joint velocity limits "
+                                       "(leave out `limits` to plan with all of the robot's own)"});
+  }
+  if (robot_acceleration && !lim.acceleration) {
+    out.push_back({"/limits/acceleration", "absent: the plan does not hold the robot's joint acceleration limits"});
+  }
+  for (int j = 0; j < n; ++j) {
+    const engine::JointLimits& jl = robot.joints[static_cast<std::size_t>(j)].limits;
+    const std::string joint = "joint " + std::to_string(j + 1) + " (" + robot.joints[static_cast<std::size_t>(j)].name + ")";
+    const std::string at = "/" + std::to_string(j);
+    if (lim.velocity && over((*lim.velocity)[j] * lim.velocity_scale, jl.velocity)) {
+      out.push_back({"/limits/velocity" + at, joint + ": " + num((*lim.velocity)[j] * lim.velocity_scale) +
+                                                 " rad/s is more than the robot's " + num(jl.velocity)});
+    }
+    if (lim.acceleration && jl.acceleration &&
+        over((*lim.acceleration)[j] * lim.acceleration_scale, *jl.acceleration)) {
+      out.push_back({"/limits/acceleration" + at,
+                     joint + ": " + num((*lim.acceleration)[j] * lim.acceleration_scale) +
+                         " rad/s^2 is more than the robot's " + num(*jl.acceleration)});
+    }
+    if (lim.torque_max && over((*lim.torque_max)[j], jl.torque_max)) {
+      out.push_back({"/limits/torque_max" + at, joint + ": " + num((*lim.torque_max)[j]) +
+                                                    " N m is more than the robot's " + num(jl.torque_max)});
+    }
+    if (lim.torque_min && over(-(*lim.torque_min)[j], -jl.torque_min)) {
+      out.push_back({"/limits/torque_min" + at, joint + ": " + num((*lim.torque_min)[j]) +
+                                                    " N m is below the robot's " + num(jl.torque_min)});
+    }
+  }
+  // The joint ranges, on a dense sampling and at every knot of the path.
+  Eigen::VectorXd lo = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  Eigen::VectorXd hi = -lo;
+  engine::PathPoint pt;
+  const auto visit = [&](double s) {
+    problem.path.evaluate(s, pt, 2);
+    lo = lo.cwiseMin(pt.q);
+    hi = hi.cwiseMax(pt.q);
+  };
+  constexpr int kRangePoints = 4001;
+  for (int k = 0; k < kRangePoints; ++k) visit(static_cast<double>(k) / (kRangePoints - 1));
+  for (double s : problem.path.knots()) visit(s);
+  for (int j = 0; j < n; ++j) {
+    const engine::JointLimits& jl = robot.joints[static_cast<std::size_t>(j)].limits;
+    if (lo[j] < jl.lower - 1e-9 || hi[j] > jl.upper + 1e-9) {
+      out.push_back({"/q", "joint " + std::to_string(j + 1) + " (" + robot.joints[static_cast<std::size_t>(j)].name +
+                               ") moves over [" + num(lo[j]) + ", " + num(hi[j]) + "] rad, outside its range [" +
+                               num(jl.lower) + ", " + num(jl.upper) + "]"});
+    }
+  }
+  return out;
+}
+
 TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robot,
                                        const engine::RobotDescription& controller_robot,
                                        const engine::Problem& problem,
@@ -204,6 +288,9 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     return error("controller_robot: " + std::to_string(controller_robot.dof()) +
                  " joints, the path has " + std::to_string(n) +
                  (problem.model ? "" : " (the problem has no rigid-body model)"));
+  }
+  if (const auto objections = plan_objections(problem, true_robot); !objections.empty()) {
+    return error("problem" + objections.front().pointer + ": " + objections.front().message);
   }
   if (!(o.period_s > 0.0) || !std::isfinite(o.period_s)) return error("period_s: must be > 0");
   if (!(o.inertia_scale > 0.0) || !std::isfinite(o.inertia_scale)) {

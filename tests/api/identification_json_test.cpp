@@ -53,3 +53,24 @@ TEST(BarJson, TakesTheDocumentedBarsUpToTenMetres) {
 }
 
 }  // namespace
+
+namespace {
+
+// Slides slower than 0.01 m/s are refused (docs/formats.md §5.2): at 4 mm/s the true contact
+// force reached 4.5 times its reference while the controller measured the reference.
+TEST(IdentificationJson, RefusesSlidesSlowerThanTheControllerIsSafeFor) {
+  for (double v : {0.0, 0.004, 0.009999, 0.2001}) {
+    try {
+      (void)optrack::api::parse_identification_request(json{{"speed_m_s", v}});
+      ADD_FAILURE() << "accepted " << v;
+    } catch (const ValidationError& e) {
+      ASSERT_FALSE(e.errors().empty());
+      EXPECT_EQ(e.errors()[0].pointer, "/speed_m_s") << e.what();
+    }
+  }
+  for (double v : {0.01, 0.02, 0.2}) {
+    EXPECT_EQ(optrack::api::parse_identification_request(json{{"speed_m_s", v}}).speed_m_s, v);
+  }
+}
+
+}  // namespace

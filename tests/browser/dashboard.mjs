@@ -112,10 +112,10 @@ try {
     }
   }
 
-  // A job's state changes in the list without a reload: the paper's bar at 5 mm/s is a slide
-  // of about 100 s simulated, seconds of wall time (the list is polled once a second).
+  // A job's state changes in the list without a reload: the paper's bar at 10 mm/s (the slowest
+  // allowed) is a slide of about 50 s simulated, seconds of wall time (the list is polled once a second).
   const seen = new Set();
-  const second = await api('POST', '/v1/identifications', {bar: 'preset:paper', speed_m_s: 0.005});
+  const second = await api('POST', '/v1/identifications', {bar: 'preset:paper', speed_m_s: 0.01});
   const row = page.locator(`#jobs li[data-id="${second.id}"]`);
   await row.waitFor({timeout: 10000});
   const deadline = Date.now() + 60000;

@@ -173,6 +173,27 @@ def main():
         check(ok and code == "too_many_connections",
               f"connection {CAP + 1} from one address: 503 too_many_connections ({head[:40]!r})")
         check(probe(port, "/livez", {})[0] == 200, "another address is served meanwhile")
+        # The e-stop is served over the cap: an operator whose own tabs, streams or long polls
+        # hold every connection is never locked out of it (outside check D3: it was 503 and
+        # did not latch).
+        stop = connect(port, "127.0.0.8")
+        stop.sendall(b"POST /v1/robot/state:estop HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n")
+        data = b""
+        try:
+            while True:
+                chunk = stop.recv(4096)
+                if not chunk:
+                    break
+                data += chunk
+        except OSError:
+            pass
+        stop.close()
+        check(data.startswith(b"HTTP/1.1 200"), f"an e-stop over the cap is served ({data[:40]!r})")
+        c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        c.request("GET", "/v1/robot/state")
+        state = json.loads(c.getresponse().read())
+        c.close()
+        check(state.get("mode") == "estop", f"and latched ({state})")
         for s in held:
             s.close()
         check(proc.poll() is None, "server still running")

@@ -53,14 +53,22 @@ TEST_F(Api, PathLifecycleJsonAndCsv) {
   const std::string etag = created["etag"].get<std::string>();
   auto not_modified = c.Get("/v1/paths/" + id, {{"If-None-Match", etag}});
   EXPECT_EQ(not_modified->status, 304);
-  // RFC 9110 §13.1.2: "*", a list, a weak tag; and the samples honour it too.
+  // RFC 9110 §13.1.2: "*", a list, a weak tag; and the samples honour it too, with their own
+  // tag (a strong tag names one body: the metadata, the JSON samples and the CSV differ).
+  const std::string samples_etag = c.Get("/v1/paths/" + id + "/samples")->get_header_value("ETag");
+  const std::string csv_etag = c.Get("/v1/paths/" + id + "/samples.csv")->get_header_value("ETag");
+  const std::string full_etag = c.Get("/v1/paths/" + id + "?include=samples")->get_header_value("ETag");
+  EXPECT_EQ(std::set<std::string>({etag, samples_etag, csv_etag, full_etag}).size(), 4u);
+  EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples", {{"If-None-Match", etag}})->status, 200);
   for (const std::string& header : {std::string("*"), "\"other\", " + etag, "W/" + etag}) {
     auto m = c.Get("/v1/paths/" + id, {{"If-None-Match", header}});
     EXPECT_EQ(m->status, 304) << header;
     EXPECT_TRUE(m->body.empty());
+  }
+  for (const std::string& header : {std::string("*"), "\"other\", " + samples_etag, "W/" + samples_etag}) {
     auto s = c.Get("/v1/paths/" + id + "/samples", {{"If-None-Match", header}});
     EXPECT_EQ(s->status, 304) << header;
-    EXPECT_EQ(s->get_header_value("ETag"), etag);
+    EXPECT_EQ(s->get_header_value("ETag"), samples_etag);
   }
   EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples", {{"If-None-Match", "\"other\""}})->status, 200);
   auto with = c.Get("/v1/paths/" + id + "?include=samples");
@@ -83,7 +91,7 @@ TEST_F(Api, PathLifecycleJsonAndCsv) {
   EXPECT_NE(body(json_as_csv)["detail"].get<std::string>().find("/samples.csv"), std::string::npos);
   EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "application/json"}})->status, 406);
   EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"Accept", "text/csv;q=0"}})->status, 406);
-  auto csv_304 = c.Get("/v1/paths/" + id + "/samples.csv", {{"If-None-Match", etag}});
+  auto csv_304 = c.Get("/v1/paths/" + id + "/samples.csv", {{"If-None-Match", csv_etag}});
   EXPECT_EQ(csv_304->status, 304);
   EXPECT_EQ(c.Get("/v1/paths/" + id + "/samples.csv", {{"If-None-Match", "*"}})->status, 304);
 

@@ -152,9 +152,9 @@ TEST_F(TextLog, FailedJobNamesItsErrorCode) {
 TEST_F(TextLog, CanceledQueuedJobIsLogged) {
   auto c = server_->client();
   c.set_default_headers(kAuth);
-  // A job that waits for the robot: a slow identification holds it (0.005 m/s along the
+  // A job that waits for the robot: a slow identification holds it (0.01 m/s along the
   // paper's bar, seconds of wall time), the second one stays queued behind it.
-  auto first = c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.005})", "application/json");
+  auto first = c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.01})", "application/json");
   ASSERT_TRUE(first);
   ASSERT_EQ(first->status, 202) << first->body;
   ASSERT_FALSE(server_->wait_for_log(has({"INFO job state=running id=" + body(first)["id"].get<std::string>()}))
@@ -246,8 +246,8 @@ TEST(LogLevel, WarnSuppressesInfoLines) {
   ASSERT_EQ(c.Get("/no/such/route")->status, 404);
   run_small_job(server, "rid-warn");
   // A 5xx is logged at warn: the queue (max 1) is full while a slow identification runs
-  // (0.005 m/s along the paper's bar: seconds of wall time).
-  ASSERT_EQ(c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.005})", "application/json")
+  // (0.01 m/s along the paper's bar: seconds of wall time).
+  ASSERT_EQ(c.Post("/v1/identifications", R"({"bar": "preset:paper", "speed_m_s": 0.01})", "application/json")
                 ->status,
             202);
   auto full = c.Post("/v1/identifications", {{"X-Request-Id", "rid-full"}}, R"({"bar": "preset:straight"})",

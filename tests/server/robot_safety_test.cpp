@@ -10,9 +10,9 @@ using namespace optrack::testing;
 
 namespace {
 
-// A slow slide (0.005 m/s along the paper's 0.5 m bar: ~100 s of robot time, a few seconds
+// A slow slide (0.01 m/s, the slowest allowed, along the paper's 0.5 m bar: ~50 s of robot time, seconds
 // of wall time) so that a test can act while it runs.
-const char* kSlowIdentification = R"({"bar": "preset:paper", "speed_m_s": 0.005})";
+const char* kSlowIdentification = R"({"bar": "preset:paper", "speed_m_s": 0.01})";
 
 nlohmann::json get(httplib::Client& c, const std::string& url) {
   auto r = c.Get(url);

@@ -250,6 +250,65 @@ TEST(TrackingRun, TwelveMillisecondPeriod) {
   EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 
+// A plan must fit the robot it runs on: nothing optrack commands may exceed the robot's own
+// limits (outside check D1, D2, D7, D8: plans with 10x the torque limits, with torque limits
+// only, beyond a joint's range or ending at speed were tracked, up to 10x the torque limits).
+TEST(TrackingRun, PlansThatDoNotFitTheRobotAreRefusedWithTheirReasons) {
+  const Fixture& f = fixture();
+  using optrack::sim::plan_objections;
+  EXPECT_TRUE(plan_objections(f.request.problem, f.robot).empty());
+  const auto pointers = [&](const optrack::engine::Problem& p) {
+    std::string all;
+    for (const auto& o : plan_objections(p, f.robot)) all += o.pointer + " (" + o.message + "); ";
+    return all;
+  };
+  const auto copy = [&] {
+    optrack::engine::Problem p;
+    p.path = f.request.problem.path;
+    p.limits = f.request.problem.limits;
+    p.sdot_start = f.request.problem.sdot_start;
+    p.sdot_end = f.request.problem.sdot_end;
+    return p;
+  };
+  {
+    auto p = copy();
+    (*p.limits.torque_max)[1] *= 10.0;
+    (*p.limits.torque_min)[3] *= 2.0;
+    const auto why = pointers(p);
+    EXPECT_NE(why.find("/limits/torque_max/1"), std::string::npos) << why;
+    EXPECT_NE(why.find("/limits/torque_min/3"), std::string::npos) << why;
+  }
+  {
+    auto p = copy();
+    p.limits.velocity.reset();  // torque limits only
+    EXPECT_NE(pointers(p).find("/limits/velocity ("), std::string::npos) << pointers(p);
+    p = copy();
+    p.limits.velocity_scale = 1.0;
+    (*p.limits.velocity)[4] *= 1.5;
+    EXPECT_NE(pointers(p).find("/limits/velocity/4"), std::string::npos) << pointers(p);
+  }
+  {
+    auto p = copy();
+    p.sdot_end = 0.5;
+    EXPECT_NE(pointers(p).find("/boundary/sdot_end"), std::string::npos) << pointers(p);
+  }
+  {
+    // Joint 2 beyond its upper limit in the middle of the path.
+    const auto body = joint_line("beyond", {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, {0.6, 0.6, -0.1, 0.5, 1.2, 0.4}, 11,
+                                 [&](nlohmann::json& row, double s) {
+                                   row[1] = row[1].get<double>() + 4.0 * s * (1.0 - s) * 2.0;
+                                 });
+    const auto request = optrack::api::parse_problem(body);
+    const auto why = pointers(request.problem);
+    EXPECT_NE(why.find("joint 2"), std::string::npos) << why;
+    // And the session refuses it before it moves anything.
+    const auto plan = optrack::engine::solve(request.problem, request.options);
+    const auto r = optrack::sim::run_tracking_session(f.robot, f.robot, request.problem, plan, TrackingRunOptions{});
+    EXPECT_EQ(r.status, TrackingRunStatus::kError);
+    EXPECT_NE(r.message.find("outside its range"), std::string::npos) << r.message;
+  }
+}
+
 TEST(TrackingRun, BadInputIsAnErrorNotACrash) {
   TrackingRunOptions o;
   o.period_s = 0.0035;  // not a multiple of the 1 ms physics step

@@ -121,6 +121,13 @@ struct PiGains {
   double ki = 0.0;
 };
 
+/// Slowest slide the controller runs [m/s]. Below about 6 mm/s static friction holds the probe
+/// while the normal loop presses, the friction correction takes that motion for sliding, and
+/// the normal estimate turns away from the bar (1.3 rad at 4 mm/s): the measured normal force
+/// stays at its reference while the true one reaches 4.5 times it (45 N against 10 N on the
+/// straight bar). Refused until the controller handles stick-slip.
+constexpr double kMinSlideSpeed_m_s = 0.01;
+
 struct IdentificationOptions {
   // --- the tool (operator knowledge) ---
   Eigen::Isometry3d sensor_in_tool = Eigen::Isometry3d::Identity();  ///< tool <- sensor
@@ -132,7 +139,7 @@ struct IdentificationOptions {
   std::optional<Eigen::Vector3d> slide_direction;               ///< roughly which way to slide
   double normal_force_N = 10.0;    ///< F_ref, against the side of the bar
   double vertical_force_N = 5.0;   ///< under the bar
-  double speed_m_s = 0.02;         ///< sliding speed
+  double speed_m_s = 0.02;         ///< sliding speed, >= kMinSlideSpeed_m_s
   // --- phases ---
   double search_speed_m_s = 0.005;
   double vertical_search_speed_m_s = 0.002;

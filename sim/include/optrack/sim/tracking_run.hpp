@@ -130,6 +130,20 @@ struct TrackingRunResult {
   int control_period_steps = 0;   ///< physics steps per control period
 };
 
+/// A reason not to track a plan on a robot: a JSON pointer into the plan's problem and why.
+struct PlanObjection {
+  std::string pointer, message;
+};
+
+/// Why `problem` must not be tracked on `robot` (empty if it may be): a tracked plan starts
+/// and ends at rest, stays within the robot's joint ranges (checked on 4001 points and the
+/// path's knots), and its velocity, acceleration and torque limits are the robot's own or
+/// tighter (velocity and acceleration limits the robot has must be in the plan; torque limits
+/// may be absent, the session then uses the robot's). Nothing optrack commands may exceed
+/// the robot's limits: a plan made for bigger ones is refused, not clipped.
+std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
+                                           const engine::RobotDescription& robot);
+
 /// Runs one tracking session (see the file comment). `problem` and `plan` are the path and
 /// its solution (engine::make_tracking_plan); the robot starts at rest on f(0). Torque limits:
 /// the problem's, else the controller robot's. A problem without a rigid-body model (a

@@ -19,6 +19,7 @@ add_library(optrack_api
   src/identification_json.cpp
   src/tracking_json.cpp
   src/robot_info.cpp
+  src/servo_model_json.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/api_embedded.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/robot_models_embedded.cpp
 )

@@ -112,6 +112,17 @@ bool number_flag(const std::map<std::string, std::string>& flags, const std::str
   return true;
 }
 
+bool seed_flag(const std::map<std::string, std::string>& flags, std::uint64_t& out) {
+  const auto it = flags.find("seed");
+  if (it == flags.end()) return true;
+  const std::string& s = it->second;
+  char* end = nullptr;
+  const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
+  if (s.empty() || *end != '\0' || s[0] == '-') return false;
+  out = static_cast<std::uint64_t>(v);
+  return true;
+}
+
 void print_validation(const std::string& command, const std::string& what, const api::ValidationError& e,
                       const std::string& pointer_prefix) {
   std::cerr << "optrack " << command << ": " << what << ":\n";

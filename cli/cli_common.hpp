@@ -1,6 +1,7 @@
 #pragma once
 // What every optrack subcommand shares: --flag VALUE / --flag=VALUE parsing, error exits,
 // reading a --bar argument (preset name or JSON file), the true-model optimum of a mismatch run.
+#include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -50,6 +51,10 @@ int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<st
 /// flags[key], if given, as a finite number into `out` (the whole argument must be one);
 /// false if it is not. `out` is untouched when the flag is absent.
 bool number_flag(const std::map<std::string, std::string>& flags, const std::string& key, double& out);
+
+/// flags["seed"], if given, as a non-negative integer into `out`; false if it is not one.
+/// `out` is untouched when the flag is absent.
+bool seed_flag(const std::map<std::string, std::string>& flags, std::uint64_t& out);
 
 /// "optrack COMMAND: WHAT:" on stderr, then "  PREFIX/POINTER: MESSAGE" per field error.
 void print_validation(const std::string& command, const std::string& what, const api::ValidationError& e,

@@ -142,13 +142,7 @@ int run_identify(int argc, char** argv) {
       !number(flags, "speed-m-s", 0.0, 0.2, options.speed_m_s, error)) {
     return fail(error);
   }
-  if (flags.count("seed")) {
-    const std::string& s = flags["seed"];
-    char* end = nullptr;
-    const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
-    if (s.empty() || *end != '\0' || s[0] == '-') return fail("--seed: must be a non-negative integer");
-    options.seed = static_cast<std::uint64_t>(v);
-  }
+  if (!seed_flag(flags, options.seed)) return fail("--seed: must be a non-negative integer");
   options.name = flags.count("name") ? flags["name"] : "identified path (" + options.bar.name + ")";
   options.keep_samples = flags.count("report") > 0;
 

@@ -15,6 +15,7 @@
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/solve_request.hpp"
 #include "identify_command.hpp"
+#include "identify_servo_command.hpp"
 #include "pipeline_command.hpp"
 #include "plot_files.hpp"
 #include "track_command.hpp"
@@ -133,10 +134,10 @@ std::string top_usage() {
   std::string out =
       "usage: optrack COMMAND [options]\n\n"
       "optrack runs optrack's engine and simulated robot without the server (optrackd).\n\ncommands:\n";
-  for (const CliCommand* c : {&optimise_spec(), &optrack::cli::identify_spec(), &optrack::cli::track_spec(),
-                              &optrack::cli::pipeline_spec()}) {
+  for (const CliCommand* c : {&optimise_spec(), &optrack::cli::identify_spec(), &optrack::cli::identify_servo_spec(),
+                              &optrack::cli::track_spec(), &optrack::cli::pipeline_spec()}) {
     std::string name = "  " + c->name;
-    name.resize(12, ' ');
+    name.resize(18, ' ');
     out += name + c->summary + "\n";
   }
   out += "\n`optrack COMMAND --help` lists a command's options with their defaults.\n";
@@ -154,6 +155,7 @@ int main(int argc, char** argv) {
     const std::string cmd = argv[1];
     if (cmd == "optimise" || cmd == "optimize") return optimise(argc, argv);
     if (cmd == "identify") return optrack::cli::run_identify(argc, argv);
+    if (cmd == "identify-servo") return optrack::cli::run_identify_servo(argc, argv);
     if (cmd == "track") return optrack::cli::run_track(argc, argv);
     if (cmd == "pipeline") return optrack::cli::run_pipeline(argc, argv);
     return fail("unknown command '" + cmd + "'\n" + top_usage());

@@ -19,6 +19,8 @@ add_library(optrack_engine
   src/tracking.cpp
   # contact-force path identification controller (docs/method.md §4)
   src/identification.cpp
+  # the velocity-reference joint model u = M qdd + D qd and its fit (docs/velocity-reference.md)
+  src/servo_model.cpp
   # collocation (solver/, Ipopt)
   solver/radau_transcription.cpp
   solver/collocation.cpp

@@ -3,6 +3,8 @@
 add_library(optrack_sim
   src/scene.cpp
   src/servo.cpp
+  src/velocity_servo.cpp
+  src/servo_identification.cpp
   src/jr3.cpp
   src/probe.cpp
   src/bar.cpp

@@ -36,6 +36,7 @@ optrack_add_test(engine_robot_test SOURCES engine/robot_test.cpp LIBS optrack_en
 optrack_add_test(engine_identification_controller_test SOURCES engine/identification_controller_test.cpp
   LIBS optrack_engine optrack_api)
 optrack_add_test(engine_pvc_test SOURCES engine/pvc_test.cpp LIBS optrack_engine)
+optrack_add_test(engine_servo_model_test SOURCES engine/servo_model_test.cpp LIBS optrack_engine)
 optrack_add_test(engine_collocation_test SOURCES engine/collocation_test.cpp
   LIBS optrack_engine nlohmann_json::nlohmann_json Threads::Threads)
 # The transcription's exact derivatives are checked directly (engine/solver is private).
@@ -47,6 +48,8 @@ optrack_add_test(sim_jr3_test SOURCES sim/jr3_test.cpp LIBS optrack_sim optrack_
 optrack_add_test(sim_identification_run_test SOURCES sim/identification_run_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_tracking_run_test SOURCES sim/tracking_run_test.cpp LIBS optrack_sim optrack_api)
 optrack_add_test(sim_identified_path_tracking_test SOURCES sim/identified_path_tracking_test.cpp LIBS optrack_sim optrack_api)
+# the velocity-reference servo and the identification of u = M qdd + D qd (issue P12 item 1)
+optrack_add_test(sim_velocity_servo_test SOURCES sim/velocity_servo_test.cpp LIBS optrack_sim optrack_api)
 
 # --- api ---
 optrack_add_test(api_robot_json_test SOURCES api/robot_json_test.cpp LIBS optrack_api)
@@ -119,6 +122,10 @@ set_tests_properties(served_trajectory_limits PROPERTIES TIMEOUT 600)
 add_test(NAME cli_help
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
           $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)
+# `optrack identify-servo` writes the velocity-reference model file (issue P12 item 1).
+add_test(NAME cli_identify_servo
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_identify_servo.sh $<TARGET_FILE:optrack> ${Python3_EXECUTABLE})
+set_tests_properties(cli_identify_servo PROPERTIES TIMEOUT 300)
 # The figures `optrack optimise --plot-dir` and `optrack pipeline --out` write (issue P11).
 add_test(NAME cli_plots
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_plots.sh $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR})

@@ -111,8 +111,9 @@ ToolOptions probe_tool_options(const ProbeTool& probe, const Jr3Options& jr3) {
 }
 
 struct Scene::Impl {
-  Impl(engine::RigidBodyModel m, const ServoOptions& servo_options, double step_s)
-      : model(std::move(m)), servo(model, servo_options, step_s) {}
+  Impl(engine::RigidBodyModel m, const ServoOptions& servo_options,
+       const VelocityServoOptions& velocity_options, double step_s)
+      : model(std::move(m)), servo(model, servo_options, step_s), velocity_servo(model, velocity_options, step_s) {}
   ~Impl() {
     for (auto& c : constraints) world.removeMultiBodyConstraint(c.get());
     for (std::size_t i = 0; i < limits.size(); ++i) {
@@ -205,6 +206,7 @@ struct Scene::Impl {
 
   engine::RigidBodyModel model;
   JointServo servo;
+  VelocityServo velocity_servo;
   std::optional<BarGeometry> bar;
   std::optional<Jr3Sensor> jr3;
   std::vector<Principal> frames;       // per Bullet link: principal axes in the link frame
@@ -252,7 +254,7 @@ Scene::Scene(SceneOptions options) : options_(std::move(options)) {
     if (options_.tool->sensor) options_.tool->sensor->tool_side.validate();
   }
   impl_ = std::make_unique<Impl>(engine::RigidBodyModel(options_.robot, tool_mass), options_.servo,
-                                 options_.step_s);
+                                 options_.velocity_servo, options_.step_s);
   Impl& m = *impl_;
   const auto& joints = options_.robot.joints;
   m.fv.resize(n);
@@ -428,6 +430,7 @@ int Scene::dof() const { return options_.robot.dof(); }
 const engine::RigidBodyModel& Scene::model() const { return impl_->model; }
 const BarGeometry* Scene::bar() const { return impl_->bar ? &*impl_->bar : nullptr; }
 const ServoFlags& Scene::servo_flags() const { return impl_->servo.flags(); }
+const VelocityServo& Scene::velocity_servo() const { return impl_->velocity_servo; }
 bool Scene::has_sensor() const { return impl_->jr3.has_value(); }
 
 const Jr3Sample& Scene::sensor_sample() const {
@@ -456,6 +459,7 @@ void Scene::reset(const Eigen::VectorXd& q, const Eigen::VectorXd& qd_in) {
   m.mb->forwardKinematics(world_to_local, local_origin);
   m.mb->updateCollisionObjectWorldTransforms(world_to_local, local_origin);
   m.servo.reset(q, time_s_);
+  m.velocity_servo.reset(q, qd);
   mode_ = DriveMode::kServo;
   m.have_prev_velocity = false;
   contacts_.clear();
@@ -475,6 +479,15 @@ void Scene::reset(const Eigen::VectorXd& q, const Eigen::VectorXd& qd_in) {
 void Scene::set_references(const ServoReference& reference) {
   impl_->servo.set_reference(reference, time_s_);
   mode_ = DriveMode::kServo;
+}
+
+void Scene::set_velocity_reference(const Eigen::VectorXd& u_rad_s) {
+  if (mode_ != DriveMode::kVelocityReference) {
+    // Entering the mode: the reference model starts from where the joints are.
+    impl_->velocity_servo.reset(q(), qd());
+  }
+  impl_->velocity_servo.set_reference(u_rad_s, q());
+  mode_ = DriveMode::kVelocityReference;
 }
 
 void Scene::set_torques(const Eigen::VectorXd& tau) {
@@ -523,6 +536,8 @@ void Scene::step() {
   const Eigen::VectorXd qdn = qd();
   if (mode_ == DriveMode::kServo) {
     applied_tau_ = m.servo.update(time_s_, qn, qdn);
+  } else if (mode_ == DriveMode::kVelocityReference) {
+    applied_tau_ = m.velocity_servo.update(qn, qdn);
   } else {
     for (int i = 0; i < n; ++i) {
       const auto& l = options_.robot.joints[i].limits;

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "joint_vectors.hpp"
+
 namespace optrack::sim {
 
 JointServo::JointServo(engine::RigidBodyModel model, ServoOptions options, double step_s)
@@ -23,19 +25,7 @@ JointServo::JointServo(engine::RigidBodyModel model, ServoOptions options, doubl
   }
   if (!(step_s_ > 0.0)) throw std::invalid_argument("step_s: must be > 0");
   const int n = model_.dof();
-  const auto& joints = model_.description().joints;
-  lower_.resize(n);
-  upper_.resize(n);
-  vmax_.resize(n);
-  tmin_.resize(n);
-  tmax_.resize(n);
-  for (int i = 0; i < n; ++i) {
-    lower_[i] = joints[i].limits.lower;
-    upper_[i] = joints[i].limits.upper;
-    vmax_[i] = joints[i].limits.velocity;
-    tmin_[i] = joints[i].limits.torque_min;
-    tmax_[i] = joints[i].limits.torque_max;
-  }
+  internal::fill_joint_limits(model_.description(), lower_, upper_, vmax_, tmin_, tmax_);
   m_.resize(n, n);
   g_.resize(n);
   tau_.setZero(n);

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <random>
 
+#include "../common/irb140_scene.hpp"
 #include "optrack/api/robot_json.hpp"
 #include "optrack/sim/bullet_plant.hpp"
 #include "optrack/sim/probe.hpp"
@@ -17,12 +18,7 @@ namespace {
 using optrack::sim::Scene;
 using optrack::sim::SceneOptions;
 
-SceneOptions irb140_with_probe() {
-  SceneOptions o;
-  o.robot = optrack::api::builtin_robot("irb140");
-  o.tool = optrack::sim::probe_tool_options(optrack::sim::make_probe_tool());
-  return o;
-}
+using optrack::testing::irb140_with_probe;
 
 Eigen::VectorXd random_q(std::mt19937& rng, const optrack::engine::RobotDescription& r) {
   Eigen::VectorXd q(r.dof());

@@ -16,6 +16,7 @@
 //     const auto& f = scene.sensor_sample();   //   JR3 sample, one period old
 //     scene.set_references({q_ref, qd_ref, tau_ff});   // servo mode, or
 //     // scene.set_torques(tau);               //   raw-torque mode (model-based controllers)
+//     // scene.set_velocity_reference(u);      //   velocity-reference mode (paper §4)
 //     scene.step_control_period();             //   4 physics steps of 1 ms
 //   }
 //
@@ -64,6 +65,7 @@
 #include "optrack/sim/jr3.hpp"
 #include "optrack/sim/probe.hpp"
 #include "optrack/sim/servo.hpp"
+#include "optrack/sim/velocity_servo.hpp"
 
 namespace optrack::sim {
 
@@ -106,6 +108,8 @@ struct SceneOptions {
   std::optional<BarSpec> bar;
   BarGeometryOptions bar_geometry;
   ServoOptions servo;
+  /// The servo of velocity-reference mode (set_velocity_reference; velocity_servo.hpp).
+  VelocityServoOptions velocity_servo;
   bool joint_friction = true;   ///< simulate the description's joint friction
   /// v_s of the smooth Coulomb friction [rad/s] (irb140.json placeholder_v_s_rad_s).
   double friction_smoothing_rad_s = 0.01;
@@ -124,7 +128,10 @@ struct ProbeContact {
   double penetration_m = 0.0;                       ///< >= 0 when overlapping [m]
 };
 
-enum class DriveMode { kServo, kTorque };
+/// kServo: position/velocity references through JointServo (identification); kTorque: raw
+/// torques, servo bypassed (PVC); kVelocityReference: joint velocity references u through
+/// VelocityServo (the paper's control signal, docs/velocity-reference.md).
+enum class DriveMode { kServo, kTorque, kVelocityReference };
 
 class Scene {
  public:
@@ -148,6 +155,12 @@ class Scene {
   void reset(const Eigen::VectorXd& q, const Eigen::VectorXd& qd = {});
   /// Servo mode: new references, applied from the next step (see JointServo).
   void set_references(const ServoReference& reference);
+  /// Velocity-reference mode: u [rad/s] held until changed (zero-order hold), the servo
+  /// closing its loops every physics step (VelocityServo). Entering the mode starts the
+  /// servo's reference model from the current joint velocities.
+  void set_velocity_reference(const Eigen::VectorXd& u_rad_s);
+  /// The velocity-reference servo: its flags (torque saturation, clamped references) and state.
+  const VelocityServo& velocity_servo() const;
   /// Raw-torque mode: tau [N m] is held until changed, saturated to the torque limits.
   void set_torques(const Eigen::VectorXd& tau);
   DriveMode drive_mode() const { return mode_; }

@@ -57,6 +57,7 @@ optrack_add_test(api_trajectory_stream_test SOURCES api/trajectory_stream_test.c
 optrack_add_test(api_profile_blob_test SOURCES api/profile_blob_test.cpp LIBS optrack_api)
 optrack_add_test(api_identification_json_test SOURCES api/identification_json_test.cpp LIBS optrack_api)
 optrack_add_test(api_served_robot_test SOURCES api/served_robot_test.cpp LIBS optrack_api)
+optrack_add_test(api_servo_model_json_test SOURCES api/servo_model_json_test.cpp LIBS optrack_api)
 target_include_directories(api_served_robot_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/engine)
 
 # --- plot (SVG figures, issue P11) ---

@@ -11,6 +11,7 @@
 #include "optrack/api/servo_model_json.hpp"
 #include "optrack/sim/probe.hpp"
 #include "optrack/sim/servo_identification.hpp"
+#include "optrack/sim/tracking_run.hpp"
 
 namespace optrack::cli {
 
@@ -39,6 +40,10 @@ const CliCommand& identify_servo_spec() {
           "first-order joints); constant-diagonal = a fixed inertia per joint at the calibration\n"
           "pose, with gravity and friction compensation (configuration-dependent lag)",
           "model"},
+         {"unmodelled-payload-kg", "P",
+          "a point load of P kg 5 cm out along the tool z axis, carried by the simulated robot\n"
+          "but unknown to its servo (a wrong loaddata), in [0, 10]",
+          "0"},
          {"seed", "K", "seed of the held-out random steps (non-negative integer)", std::to_string(d.seed)}},
         "Prints one JSON object on stdout: period_s and per joint the constant model (M_s, D,\n"
         "time_constant_s), the fit's residual_rms_rad_s, the held-out prediction rms [rad/s] of the\n"
@@ -83,6 +88,17 @@ int run_identify_servo(int argc, char** argv) {
     } else {
       return fail("--servo-inertia: must be model or constant-diagonal");
     }
+  }
+  double payload = 0.0;
+  if (!number_flag(flags, "unmodelled-payload-kg", payload) || !(payload >= 0.0 && payload <= 10.0)) {
+    return fail("--unmodelled-payload-kg: must be a number in [0, 10]");
+  }
+  if (payload > 0.0) {
+    engine::Payload load;
+    load.mass_kg = payload;
+    load.com_m = Eigen::Vector3d(0.0, 0.0, 0.05);
+    options.scene.velocity_servo.model_payload = options.scene.tool->mass;
+    options.scene.tool->mass = sim::carried_payload(options.scene.tool->mass, load);
   }
   if (!seed_flag(flags, options.seed)) return fail("--seed: must be a non-negative integer");
 

@@ -106,6 +106,10 @@ nlohmann::json servo_model_json(const sim::ServoIdentificationResult& result,
           {"servo",
            {{"time_constant_s", servo.time_constant_s},
             {"inertia", sim::to_string(servo.inertia)},
+            {"unmodelled_payload_kg",
+             servo.model_payload && options.scene.tool
+                 ? options.scene.tool->mass.mass_kg - servo.model_payload->mass_kg
+                 : 0.0},
             {"feedback_bandwidth_hz", servo.feedback_bandwidth_hz},
             {"damping_ratio", servo.damping_ratio},
             {"step_s", options.scene.step_s}}},

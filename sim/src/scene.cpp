@@ -113,7 +113,12 @@ ToolOptions probe_tool_options(const ProbeTool& probe, const Jr3Options& jr3) {
 struct Scene::Impl {
   Impl(engine::RigidBodyModel m, const ServoOptions& servo_options,
        const VelocityServoOptions& velocity_options, double step_s)
-      : model(std::move(m)), servo(model, servo_options, step_s), velocity_servo(model, velocity_options, step_s) {}
+      : model(std::move(m)),
+        servo(model, servo_options, step_s),
+        velocity_servo(velocity_options.model_payload
+                           ? engine::RigidBodyModel(model.description(), *velocity_options.model_payload)
+                           : model,
+                       velocity_options, step_s) {}
   ~Impl() {
     for (auto& c : constraints) world.removeMultiBodyConstraint(c.get());
     for (std::size_t i = 0; i < limits.size(); ++i) {

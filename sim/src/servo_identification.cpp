@@ -267,7 +267,9 @@ ServoIdentificationResult identify_velocity_servo(const ServoIdentificationOptio
   const double h = options.scene.step_s * options.scene.control_period_steps;
   result.period_s = h;
   const double nominal_t = options.scene.velocity_servo.time_constant_s;
-  const double lead_s = 0.02;
+  // At rest before the first step long enough for the PI to settle what the servo model gets
+  // wrong statically (an unmodelled payload's gravity), so that the step starts from rest.
+  const double lead_s = 0.1;
   const std::vector<double> steps = step_signal(options.step_amplitude_rad_s, options.step_hold_s, lead_s, h);
   const std::vector<double> chirp = chirp_signal(options.chirp_amplitude_rad_s, options.chirp_start_hz,
                                                  options.chirp_end_hz, options.chirp_duration_s, h);

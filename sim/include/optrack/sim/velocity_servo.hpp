@@ -31,6 +31,7 @@
 // Limits: u is clipped to the joint's velocity limit, and to zero at a position limit when it
 // points outwards (reported as reference_clamped).
 #include <Eigen/Core>
+#include <optional>
 #include <vector>
 
 #include "optrack/engine/robot.hpp"
@@ -65,6 +66,10 @@ struct VelocityServoOptions {
   /// v_s of the smoothed Coulomb feed-forward [rad/s] (irb140.json placeholder_v_s_rad_s).
   double friction_smoothing_rad_s = 0.01;
   ServoInertia inertia = ServoInertia::kModel;
+  /// The load the servo's model assumes on the flange, in the tool frame (ABB's loaddata);
+  /// empty = what the robot really carries (Scene: the tool's mass). A wrong value is an
+  /// unmodelled payload for the servo.
+  std::optional<engine::Payload> model_payload;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
 };

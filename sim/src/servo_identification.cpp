@@ -326,6 +326,7 @@ ServoIdentificationResult identify_velocity_servo(const ServoIdentificationOptio
       validate_at(result.configurations[c], base + c, in_table);
     }
     validate_at(result.held_out_configuration, base + 97, held_out);
+    out.held_out_inertia_kg_m2 = joint_inertia(result.held_out_configuration, j);
     out.table_configurations = in_table.errors();
     out.held_out_configuration = held_out.errors();
     result.joints.push_back(std::move(out));

@@ -107,6 +107,7 @@ struct ServoJointIdentification {
   engine::VelocityServoFit constant;                       ///< pooled over every configuration
   std::vector<engine::VelocityServoFit> per_configuration;  ///< one per table configuration
   std::vector<double> inertia_kg_m2;  ///< M_ii of the robot's model at each table configuration
+  double held_out_inertia_kg_m2 = 0.0;  ///< and at the held-out configuration
   InertiaScaledServoModel inertia_scaled;
   /// Random-step experiments none of the models was fitted to: at the table configurations,
   /// and at the held-out configuration.

@@ -14,6 +14,7 @@
 #include "optrack/engine/servo_model.hpp"
 #include "optrack/sim/scene.hpp"
 #include "optrack/sim/servo_identification.hpp"
+#include "optrack/sim/tracking_run.hpp"
 
 namespace {
 
@@ -54,6 +55,60 @@ TEST(SimVelocityServo, ConstantReferenceReachesSteadyState) {
   for (int k = 0; k < 25; ++k) scene.step_control_period();
   EXPECT_LT(scene.qd().cwiseAbs().maxCoeff(), 1e-4);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(scene.velocity_servo().flags().saturated_steps[i], 0) << "joint " << i + 1;
+}
+
+// The PI on the model-following error removes a static model error: with a 2 kg load on the
+// flange that the servo's model does not know (its gravity alone is several N m on joints 2, 3
+// and 5), u = 0 holds the arm (1e-4 rad/s) and constant references are reached within 0.5 %.
+TEST(SimVelocityServo, IntegralActionRemovesAnUnmodelledPayload) {
+  SceneOptions o = irb140_with_probe();
+  o.initial_q = config_b();
+  optrack::engine::Payload load;
+  load.mass_kg = 2.0;
+  load.com_m = Eigen::Vector3d(0.0, 0.0, 0.05);
+  o.velocity_servo.model_payload = o.tool->mass;
+  o.tool->mass = optrack::sim::carried_payload(o.tool->mass, load);
+  Scene scene(o);
+  Eigen::VectorXd u(6);
+  u << 0.1, -0.1, 0.1, 0.2, -0.2, 0.2;
+  for (int k = 1; k <= 10; ++k) {
+    scene.set_velocity_reference(u * (k / 10.0));
+    scene.step_control_period();
+  }
+  for (int k = 0; k < 75; ++k) scene.step_control_period();
+  const double moving = (scene.qd() - u).cwiseAbs().maxCoeff();
+  scene.set_velocity_reference(Eigen::VectorXd::Zero(6));
+  for (int k = 0; k < 75; ++k) scene.step_control_period();
+  const double held = scene.qd().cwiseAbs().maxCoeff();
+  std::printf("unmodelled 2 kg: max |qd - u| %.2e rad/s moving, max |qd| %.2e rad/s held (0.3 s each)\n", moving,
+              held);
+  // Held, the error is static and the integrator removes it; moving, the unknown load's
+  // torques change with the configuration and the PI follows them with a lag (measured
+  // 2.7e-4 rad/s on joint 6, 0.14 % of its u): within 0.5 % of the largest u.
+  EXPECT_LT(held, 1e-4);
+  EXPECT_LT(moving, 0.005 * u.cwiseAbs().maxCoeff());
+}
+
+// At a position limit a reference pointing outwards is replaced by 0 (and reported); one
+// pointing back inwards is kept.
+TEST(SimVelocityServo, StopsAtAPositionLimit) {
+  SceneOptions o = irb140_with_probe();
+  Eigen::VectorXd q = config_b();
+  q[4] = o.robot.joints[4].limits.upper;  // joint 5 at its upper limit
+  o.initial_q = q;
+  Scene scene(o);
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(6);
+  u[4] = 0.5;
+  scene.set_velocity_reference(u);
+  EXPECT_TRUE(scene.velocity_servo().flags().reference_clamped[4]);
+  EXPECT_DOUBLE_EQ(scene.velocity_servo().reference()[4], 0.0);
+  for (int k = 0; k < 25; ++k) scene.step_control_period();
+  EXPECT_LE(scene.q()[4], o.robot.joints[4].limits.upper + 1e-3);
+  u[4] = -0.5;
+  scene.set_velocity_reference(u);
+  EXPECT_FALSE(scene.velocity_servo().flags().reference_clamped[4]);
+  for (int k = 0; k < 25; ++k) scene.step_control_period();
+  EXPECT_NEAR(scene.qd()[4], -0.5, 1e-4);
 }
 
 // A step of u (0.1 rad/s) on each joint alone, the others held: the 63.2 % rise time,

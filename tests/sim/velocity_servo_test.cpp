@@ -25,6 +25,14 @@ using optrack::testing::irb140_with_probe;
 
 Eigen::VectorXd config_b() { return optrack::sim::default_servo_configurations()[1]; }
 
+// u from `from` to `to` in ten control periods (40 ms), one step per period.
+void ramp(Scene& scene, const Eigen::VectorXd& from, const Eigen::VectorXd& to) {
+  for (int k = 1; k <= 10; ++k) {
+    scene.set_velocity_reference(from + (to - from) * (k / 10.0));
+    scene.step_control_period();
+  }
+}
+
 // All six joints at once, each with its own constant u (reached by a 40 ms ramp, so that no
 // torque limit is touched): 0.2 s after the ramp (50 time constants) every joint runs at its
 // reference within 1e-4 rad/s, and no torque saturated.
@@ -34,10 +42,7 @@ TEST(SimVelocityServo, ConstantReferenceReachesSteadyState) {
   Scene scene(o);
   Eigen::VectorXd u(6);
   u << 0.3, -0.2, 0.25, 0.5, -0.4, 0.6;
-  for (int k = 1; k <= 10; ++k) {
-    scene.set_velocity_reference(u * (k / 10.0));
-    scene.step_control_period();
-  }
+  ramp(scene, Eigen::VectorXd::Zero(6), u);
   EXPECT_EQ(scene.drive_mode(), optrack::sim::DriveMode::kVelocityReference);
   for (int k = 0; k < 50; ++k) scene.step_control_period();
   const Eigen::VectorXd err = scene.qd() - u;
@@ -48,10 +53,7 @@ TEST(SimVelocityServo, ConstantReferenceReachesSteadyState) {
     EXPECT_FALSE(scene.velocity_servo().flags().reference_clamped[i]);
   }
   // u ramped to 0 holds the robot: the joints come to rest (within 1e-4 rad/s) 0.1 s later.
-  for (int k = 9; k >= 0; --k) {
-    scene.set_velocity_reference(u * (k / 10.0));
-    scene.step_control_period();
-  }
+  ramp(scene, u, Eigen::VectorXd::Zero(6));
   for (int k = 0; k < 25; ++k) scene.step_control_period();
   EXPECT_LT(scene.qd().cwiseAbs().maxCoeff(), 1e-4);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(scene.velocity_servo().flags().saturated_steps[i], 0) << "joint " << i + 1;
@@ -71,10 +73,7 @@ TEST(SimVelocityServo, IntegralActionRemovesAnUnmodelledPayload) {
   Scene scene(o);
   Eigen::VectorXd u(6);
   u << 0.1, -0.1, 0.1, 0.2, -0.2, 0.2;
-  for (int k = 1; k <= 10; ++k) {
-    scene.set_velocity_reference(u * (k / 10.0));
-    scene.step_control_period();
-  }
+  ramp(scene, Eigen::VectorXd::Zero(6), u);
   for (int k = 0; k < 75; ++k) scene.step_control_period();
   const double moving = (scene.qd() - u).cwiseAbs().maxCoeff();
   scene.set_velocity_reference(Eigen::VectorXd::Zero(6));

@@ -28,10 +28,11 @@ optrack_add_fuzzer(path_csv_fuzz LIBS optrack_api)
 optrack_add_fuzzer(robot_json_fuzz LIBS optrack_api)
 optrack_add_fuzzer(tracking_json_fuzz LIBS optrack_api)
 optrack_add_fuzzer(identification_json_fuzz LIBS optrack_api)
+optrack_add_fuzzer(servo_model_json_fuzz LIBS optrack_api)
 # The real server in-process (server/http, server/jobs, server/storage); the -max_len covers
 # a request line, headers and a small body.
 optrack_add_fuzzer(http_request_fuzz LIBS optrack_http optrack_jobs optrack_storage optrack_log
                    ARGS -max_len=8192)
 target_include_directories(http_request_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/server/log)
 add_custom_target(optrack_fuzzers DEPENDS problem_json_fuzz path_json_fuzz path_csv_fuzz robot_json_fuzz
-  tracking_json_fuzz identification_json_fuzz http_request_fuzz)
+  tracking_json_fuzz identification_json_fuzz servo_model_json_fuzz http_request_fuzz)

@@ -10,6 +10,7 @@ lets every job finish, and the database is checked with SQLite itself (read-only
 - every accepted job exists once and ended (succeeded, failed or canceled);
 - a succeeded job has exactly one result row, of its final attempt;
 - a robot session had one attempt (never re-run) and, if cut by a kill, ended `interrupted`;
+  one still queued at a kill never starts (attempt 0, `interrupted` at the next start);
 - an identification stored its path only if it succeeded, under its own id;
 - PRAGMA integrity_check is ok, and no lease is held.
 
@@ -140,7 +141,15 @@ def main():
                 t = threading.Thread(target=stream, args=(s.port, path, stop), daemon=True)
                 t.start()
                 streams.append(t)
-            time.sleep(rng.uniform(0.05, 1.5))
+            # Kill while a robot session runs: wait (bounded) until the robot is busy, then a
+            # little more. Robot sessions still queued at the kill fail at the next start.
+            deadline = time.monotonic() + 15
+            while time.monotonic() < deadline:
+                _, state = s.call("GET", "/v1/robot/state")
+                if (state or {}).get("mode") == "busy":
+                    break
+                time.sleep(0.02)
+            time.sleep(rng.uniform(0.0, 0.5))
             _, running = s.call("GET", "/v1/jobs?state=running")
             for j in (running or {}).get("jobs", []):
                 killed_during[j["kind"]] = killed_during.get(j["kind"], 0) + 1
@@ -187,8 +196,10 @@ def main():
             if state == "succeeded" and results.get(job_id) != [attempt]:
                 violations.append(f"{kind} {job_id}: results {results.get(job_id)} for attempt {attempt}")
             if kind in ROBOT:
-                if attempt != 1 or max_attempts != 1:
+                if attempt not in (0, 1) or max_attempts != 1:
                     violations.append(f"{kind} {job_id} ran {attempt} times (max {max_attempts})")
+                if attempt == 0 and not (state == "failed" and code == "interrupted"):
+                    violations.append(f"{kind} {job_id} never started but ended {state} {code}")
                 if state == "failed" and code not in ("interrupted", "estop_latched", "estop"):
                     violations.append(f"{kind} {job_id} failed with {code}")
             if kind == "identification":

@@ -16,6 +16,11 @@ std::optional<std::string> optional_string(const nlohmann::json& j, const char* 
     errors.push_back({base + "/" + key, "must be a string"});
     return std::nullopt;
   }
+  // Names and labels, shown in lists and figures: a 7 MB name made the path list 14 MB.
+  if (it->get_ref<const std::string&>().size() > kMaxStringBytes) {
+    errors.push_back({base + "/" + key, "must be at most " + std::to_string(kMaxStringBytes) + " bytes"});
+    return std::nullopt;
+  }
   return it->get<std::string>();
 }
 

@@ -11,6 +11,8 @@
 
 namespace optrack::api::internal {
 
+/// Longest string member a request may have (names, labels) [bytes].
+constexpr std::size_t kMaxStringBytes = 4096;
 std::optional<std::string> optional_string(const nlohmann::json& j, const char* key,
                                            const std::string& base, std::vector<FieldError>& errors);
 std::optional<double> optional_number(const nlohmann::json& j, const char* key,

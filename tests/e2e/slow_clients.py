@@ -177,7 +177,8 @@ def main():
         # hold every connection is never locked out of it (outside check D3: it was 503 and
         # did not latch).
         stop = connect(port, "127.0.0.8")
-        stop.sendall(b"POST /v1/robot/state:estop HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n")
+        stop.sendall(b"POST /v1/robot/state:estop HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer "
+                     + TOKEN.encode() + b"\r\nContent-Length: 0\r\n\r\n")
         data = b""
         try:
             while True:
@@ -190,7 +191,7 @@ def main():
         stop.close()
         check(data.startswith(b"HTTP/1.1 200"), f"an e-stop over the cap is served ({data[:40]!r})")
         c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-        c.request("GET", "/v1/robot/state")
+        c.request("GET", "/v1/robot/state", headers=auth)
         state = json.loads(c.getresponse().read())
         c.close()
         check(state.get("mode") == "estop", f"and latched ({state})")

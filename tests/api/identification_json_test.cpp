@@ -74,3 +74,20 @@ TEST(IdentificationJson, RefusesSlidesSlowerThanTheControllerIsSafeFor) {
 }
 
 }  // namespace
+
+namespace {
+
+// Names and labels are bounded (docs/formats.md §1: 4096 bytes): a 7 MB path name was taken and
+// made the default path list 14 MB.
+TEST(IdentificationJson, RefusesNamesLongerThan4096Bytes) {
+  EXPECT_EQ(optrack::api::parse_identification_request(json{{"name", std::string(4096, 'x')}}).name.size(), 4096u);
+  try {
+    (void)optrack::api::parse_identification_request(json{{"name", std::string(4097, 'x')}});
+    ADD_FAILURE() << "accepted a 4097-byte name";
+  } catch (const ValidationError& e) {
+    ASSERT_FALSE(e.errors().empty());
+    EXPECT_EQ(e.errors()[0].pointer, "/name") << e.what();
+  }
+}
+
+}  // namespace

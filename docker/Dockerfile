@@ -17,7 +17,7 @@ WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TESTS=OFF \
       -DOPTRACK_BUILD_BENCH=OFF \
-    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver optrack_ipopt
+    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver optrack_ipopt optrack_bullet
 
 FROM ${BASE} AS runtime
 RUN apt-get update && apt-get install -y --no-install-recommends \
@@ -27,9 +27,10 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
     && useradd --system --uid 10001 --gid optrack --home-dir /nonexistent --no-create-home \
          --shell /usr/sbin/nologin optrack \
     && install -d -o optrack -g optrack -m 0750 /var/lib/optrack
-# liboptrack_ipopt.so (Ipopt, loaded on the first collocation solve) is looked for next to them.
+# liboptrack_ipopt.so (Ipopt, loaded on the first collocation solve) and liboptrack_bullet.so
+# (Bullet, loaded when the first simulated scene is built) are looked for next to them.
 COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver \
-     /build/bin/liboptrack_ipopt.so /usr/local/bin/
+     /build/bin/liboptrack_ipopt.so /build/bin/liboptrack_bullet.so /usr/local/bin/
 USER 10001
 # The volume holds the SQLite database (and its -wal/-shm files) only: the user's HOME is
 # elsewhere (/nonexistent, nothing is written there).

@@ -11,6 +11,8 @@ add_library(optrack_engine
   src/speed_profile.cpp
   src/limit_check.cpp
   src/solve.cpp
+  # the loader of the Ipopt and Bullet modules (docs/architecture.md §1)
+  src/module_loader.cpp
   # robot model (rigid body, kinematics)
   src/robot.cpp
   # path velocity control, reference plant, tracking run (docs/method.md §5)

@@ -119,6 +119,10 @@ set_tests_properties(served_trajectory_limits PROPERTIES TIMEOUT 600)
 add_test(NAME cli_help
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_help.sh $<TARGET_FILE:optrack>
           $<TARGET_FILE:optrack-solver> $<TARGET_FILE:optrackd>)
+# Ipopt and Bullet only in their modules, loaded on first use (docs/architecture.md §1).
+add_test(NAME cli_no_heavy_libraries
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_needed.py
+          $<TARGET_FILE_DIR:optrack> optrack optrackd optrack-solver)
 # The figures `optrack optimise --plot-dir` and `optrack pipeline --out` write (issue P11).
 add_test(NAME cli_plots
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_plots.sh $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR})

@@ -31,11 +31,9 @@
 // - Only an optimal solve (Solve_Succeeded / Solved_To_Acceptable_Level) fills the profile;
 //   every other outcome returns its status, Ipopt's text in stats.detail and an empty
 //   profile, because a non-converged interior-point iterate violates the torque limits.
-#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -46,6 +44,7 @@
 #include "ipopt_module.hpp"
 #include "nodal_reachability.hpp"
 #include "optrack/engine/constraints.hpp"
+#include "optrack/engine/module_loader.hpp"
 #include "optrack/engine/solve.hpp"
 #include "radau_transcription.hpp"
 
@@ -156,25 +155,12 @@ class TranscriptionNlp final : public internal::NlpEvaluator {
   double fraction_ = 0.0;
 };
 
-// The Ipopt module, loaded once (ipopt_module.hpp): next to the executable, else wherever the
-// dynamic loader finds it. Null, with `error` set, when it cannot be loaded.
+// The Ipopt module, loaded once (ipopt_module.hpp, module_loader.hpp). Null, with `error`
+// set, when it cannot be loaded.
 internal::RunIpoptFn ipopt_module(std::string& error) {
   static std::string load_error;
-  static const internal::RunIpoptFn fn = [] {
-    std::error_code ec;
-    const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-    void* handle = nullptr;
-    if (!ec) handle = dlopen((exe.parent_path() / internal::kIpoptModuleFile).c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (handle == nullptr) handle = dlopen(internal::kIpoptModuleFile, RTLD_NOW | RTLD_LOCAL);
-    if (handle == nullptr) {
-      const char* e = dlerror();
-      load_error = e ? e : "cannot load the Ipopt module";
-      return internal::RunIpoptFn(nullptr);
-    }
-    auto* entry = reinterpret_cast<internal::RunIpoptFn>(dlsym(handle, internal::kIpoptModuleEntry));
-    if (entry == nullptr) load_error = std::string(internal::kIpoptModuleFile) + " has no " + internal::kIpoptModuleEntry;
-    return entry;
-  }();
+  static const auto fn = reinterpret_cast<internal::RunIpoptFn>(
+      load_module_entry(internal::kIpoptModuleFile, internal::kIpoptModuleEntry, load_error));
   error = load_error;
   return fn;
 }

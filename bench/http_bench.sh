@@ -4,11 +4,14 @@
 #   bench/http_bench.sh [BUILD_DIR] [ROUNDS]   (default build/release, 4; needs wrk and taskset)
 #   OPTRACKD=/path/to/optrackd bench/http_bench.sh ...   (another optrackd, e.g. an older build,
 #                                                         against the same references)
+#   BEFORE=/path/to/optrackd bench/http_bench.sh ...   (status reads: also an older optrackd, in the
+#                                                       same interleaved rounds, label "before")
 #   PARTS=jobs bench/http_bench.sh ...   (only the job figures; PARTS=reads only the status reads)
 # Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
 # (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
 # in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
-# req/s, p50/p99 and server CPU per request of each round, then the medians and the ratio.
+# req/s, p50/p99/max, server CPU per request and the kernel's listen-queue overflows of each
+# round, then the medians (p99's range, the largest max, the overflows summed) and the ratio.
 # Jobs: submit -> succeeded of one small reachability job against its run time; then 300 small
 # jobs end to end with 1 and 2 workers (not pinned), with server CPU and bytes written per job,
 # and 600 from four clients at once with 2 workers.
@@ -24,10 +27,10 @@ pids=()
 trap 'for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null; rm -rf "$work"' EXIT
 hz=$(getconf CLK_TCK)
 
-start_server() {  # $1 = workers, $2 = CPU list ("" = any); sets base, pid
-  local pin=()
+start_server() {  # $1 = workers, $2 = CPU list ("" = any), [$3 = binary]; sets base, pid
+  local pin=() exe=${3:-$optrackd}
   [ -n "$2" ] && pin=(taskset -c "$2")
-  coproc SRV { exec "${pin[@]}" "$optrackd" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
+  coproc SRV { exec "${pin[@]}" "$exe" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
   pid=$SRV_PID
   pids+=("$pid")
   read -r -t 30 line <&"${SRV[0]}"
@@ -36,33 +39,53 @@ start_server() {  # $1 = workers, $2 = CPU list ("" = any); sets base, pid
 }
 
 cpu_ticks() { awk '{print $14 + $15}' "/proc/$1/stat"; }  # utime + stime of a process
+# Connections the kernel dropped for a full accept queue, machine-wide (TcpExt ListenOverflows).
+listen_overflows() {
+  awk '/^TcpExt:/ {if (!h) {for (i = 1; i <= NF; i++) k[i] = $i; h = 1}
+                   else for (i = 1; i <= NF; i++) if (k[i] == "ListenOverflows") print $i}' /proc/net/netstat
+}
 
 # One wrk run: $1 = label, $2 = url, $3 = connections, $4 = server pid. Prints one line:
-# label conns req/s p50_ms p99_ms cpu_us_per_request
+# label conns req/s p50_ms p99_ms cpu_us_per_request max_ms listen_overflows
 wrk_round() {
-  local t0 t1 out rps reqs p50 p99
+  local t0 t1 o0 o1 out rps reqs p50 p99 max
   t0=$(cpu_ticks "$4")
+  o0=$(listen_overflows)
   out=$(taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2")
+  o1=$(listen_overflows)
   t1=$(cpu_ticks "$4")
   rps=$(awk '/Requests\/sec/ {print $2}' <<< "$out")
   reqs=$(awk '/requests in/ {print $1}' <<< "$out")
   to_ms() { awk '{v=$1; if (v ~ /us$/) {sub(/us/,"",v); v/=1000} else if (v ~ /ms$/) {sub(/ms/,"",v)} else if (v ~ /s$/) {sub(/s/,"",v); v*=1000}; printf "%.2f", v}'; }
   p50=$(awk '$1=="50%" {print $2}' <<< "$out" | to_ms)
   p99=$(awk '$1=="99%" {print $2}' <<< "$out" | to_ms)
+  max=$(awk '$1=="Latency" {print $4; exit}' <<< "$out" | to_ms)
   if grep -q -E 'Socket errors|Non-2xx' <<< "$out"; then grep -E 'Socket errors|Non-2xx' <<< "$out" >&2; fi
-  echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}')"
+  echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}') $max $((o1 - o0))"
 }
 
 python3 bench/small_jobs.py body > "$work/small.json"
 
 # --- status reads, optrackd against the bare library, same body, interleaved rounds ---------
 if [[ $parts == *reads* ]]; then
+finished_job() {  # a terminal small job on the server at $base; prints its id
+  local i
+  i=$(curl -sf -X POST "$base/v1/optimisations" -H 'Content-Type: application/json' --data @"$work/small.json" \
+      | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+  curl -sf "$base/v1/jobs/$i?wait=10" >/dev/null
+  echo "$i"
+}
+servers=(optrackd bare)
+if [ -n "${BEFORE:-}" ]; then
+  start_server 2 0 "$BEFORE"
+  before_pid=$pid
+  before_url=$base/v1/jobs/$(finished_job)
+  servers+=(before)
+fi
 start_server 2 0
 opt_pid=$pid
 opt_base=$base
-id=$(curl -sf -X POST "$base/v1/optimisations" -H 'Content-Type: application/json' --data @"$work/small.json" \
-     | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
-curl -sf "$base/v1/jobs/$id?wait=10" >/dev/null
+id=$(finished_job)
 curl -sf "$base/v1/jobs/$id" > "$work/body.json"
 echo "status read body: $(wc -c < "$work/body.json") bytes"
 coproc BARE { exec taskset -c 0 "$bin/optrack_bare_httplib_server" "$work/body.json" 64; }
@@ -72,29 +95,36 @@ read -r -t 30 line <&"${BARE[0]}"
 bare_base=$(grep -o 'http://[0-9.:]*' <<< "$line")
 cmp -s <(curl -sf "$bare_base/v1/jobs/$id") "$work/body.json" || { echo "bare body differs" >&2; exit 1; }
 echo "--- GET /v1/jobs/{id}: server on CPU 0, wrk -t2 on CPU 1, 6 s per run, $rounds interleaved rounds"
-echo "server conns req/s p50_ms p99_ms cpu_us/req"
+echo "server conns req/s p50_ms p99_ms cpu_us/req max_ms listen_overflows"
 for r in $(seq "$rounds"); do
   for c in 16 64; do
     wrk_round optrackd "$opt_base/v1/jobs/$id" "$c" "$opt_pid" | tee -a "$work/reads.txt"
     wrk_round bare "$bare_base/v1/jobs/$id" "$c" "$bare_pid" | tee -a "$work/reads.txt"
+    if [ -n "${BEFORE:-}" ]; then wrk_round before "$before_url" "$c" "$before_pid" | tee -a "$work/reads.txt"; fi
   done
 done
-python3 - "$work/reads.txt" <<'PY'
+python3 - "$work/reads.txt" "${servers[@]}" <<'PY'
 import sys, statistics as st
 rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
+servers = sys.argv[2:]
 for c in ("16", "64"):
     med = {}
-    for s in ("optrackd", "bare"):
+    for s in servers:
         rs = [r for r in rows if r[0] == s and r[1] == c]
         rps = [float(r[2]) for r in rs]
         med[s] = (st.median(rps), st.median(float(r[4]) for r in rs), st.median(float(r[5]) for r in rs),
-                  (max(rps) - min(rps)) / st.median(rps) * 100)
+                  (max(rps) - min(rps)) / st.median(rps) * 100, st.median(float(r[3]) for r in rs),
+                  max(float(r[6]) for r in rs), sum(int(r[7]) for r in rs),
+                  min(float(r[4]) for r in rs), max(float(r[4]) for r in rs))
     o, b = med["optrackd"], med["bare"]
-    print(f"median, {c} connections: optrackd {o[0]:.0f} req/s (p99 {o[1]:.2f} ms, {o[2]:.1f} us CPU/req, "
-          f"spread {o[3]:.1f} %), bare {b[0]:.0f} req/s (p99 {b[1]:.2f} ms, {b[2]:.1f} us CPU/req, "
-          f"spread {b[3]:.1f} %): ratio {o[0] / b[0]:.2f}")
+    line = lambda n, m: (f"{n} {m[0]:.0f} req/s (p50 {m[4]:.2f} ms, p99 {m[1]:.2f} ms [{m[7]:.2f}-{m[8]:.2f}], "
+                         f"max {m[5]:.1f} ms, {m[2]:.1f} us CPU/req, spread {m[3]:.1f} %, {m[6]} listen overflows)")
+    print(f"median, {c} connections: {line('optrackd', o)}, {line('bare', b)}: ratio {o[0] / b[0]:.2f}")
+    if "before" in med:
+        print(f"  and {line('before', med['before'])}: ratio to bare {med['before'][0] / b[0]:.2f}, "
+              f"optrackd / before {o[0] / med['before'][0]:.2f}")
 PY
-kill "$bare_pid" "$opt_pid" 2>/dev/null || true
+kill "$bare_pid" "$opt_pid" ${before_pid:-} 2>/dev/null || true
 fi
 [[ $parts == *jobs* ]] || exit 0
 

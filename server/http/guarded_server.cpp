@@ -6,11 +6,13 @@
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <string_view>
 
 #include "optrack/api/problem_details.hpp"
 
@@ -52,13 +54,26 @@ void address_of(const sockaddr_storage& addr, std::string& ip, int& port) {
 
 // A socket stream like httplib's SocketStream, whose reads also end at a request deadline
 // (set per request): each read waits at most min(read timeout, time left).
+//
+// It also makes fewer system calls per request than httplib's stream (11 per keep-alive
+// status read; here 4 with the connection loop's wait and the log line's write): a read or a
+// write is tried first and waits (poll) only when the socket is not ready; the addresses are
+// taken once per connection, not per request; and a response's status line and headers, which
+// httplib writes apart from its body, go out with the body in one sendmsg (one segment for a
+// small answer instead of two). On one core, system calls were most of a status read's cost
+// beyond httplib's own parsing (docs/performance.md §2).
 class DeadlineStream final : public httplib::Stream {
  public:
-  DeadlineStream(int sock, const ConnectionLimits& limits)
+  DeadlineStream(int sock, const ConnectionLimits& limits, const sockaddr_storage& peer)
       : sock_(sock),
         read_timeout_(std::chrono::seconds(limits.read_timeout_s)),
         write_timeout_(std::chrono::seconds(limits.write_timeout_s)),
-        buffer_(4096) {}
+        buffer_(4096) {
+    address_of(peer, remote_ip_, remote_port_);
+    sockaddr_storage local{};
+    socklen_t len = sizeof local;
+    if (::getsockname(sock_, reinterpret_cast<sockaddr*>(&local), &len) == 0) address_of(local, local_ip_, local_port_);
+  }
 
   void start_request(Clock::time_point deadline) { deadline_ = deadline; }
 
@@ -83,10 +98,10 @@ class DeadlineStream final : public httplib::Stream {
       offset_ += n;
       return static_cast<ssize_t>(n);
     }
-    if (!is_readable()) return -1;
+    if (until(deadline_).count() <= 0) return -1;
     offset_ = filled_ = 0;
     if (size < buffer_.size()) {
-      const ssize_t n = recv_some(buffer_.data(), buffer_.size());
+      const ssize_t n = recv_ready(buffer_.data(), buffer_.size());
       if (n <= 0) return n;
       filled_ = static_cast<size_t>(n);
       const size_t m = std::min(size, filled_);
@@ -94,43 +109,83 @@ class DeadlineStream final : public httplib::Stream {
       offset_ = m;
       return static_cast<ssize_t>(m);
     }
-    return recv_some(ptr, size);
+    return recv_ready(ptr, size);
   }
 
   ssize_t write(const char* ptr, size_t size) override {
-    if (!is_writable()) return -1;
-    for (;;) {
-      const ssize_t n = ::send(sock_, ptr, size, MSG_NOSIGNAL);
-      if (n < 0 && errno == EINTR) continue;
-      return n;
+    if (held_.empty() && holds_back(ptr, size)) {
+      held_.assign(ptr, size);
+      return static_cast<ssize_t>(size);
     }
+    for (;;) {
+      iovec iov[2];
+      int count = 0;
+      if (!held_.empty()) iov[count++] = {held_.data() + held_sent_, held_.size() - held_sent_};
+      iov[count++] = {const_cast<char*>(ptr), size};
+      msghdr msg{};
+      msg.msg_iov = iov;
+      msg.msg_iovlen = static_cast<decltype(msg.msg_iovlen)>(count);
+      const ssize_t n = ::sendmsg(sock_, &msg, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        if ((errno != EAGAIN && errno != EWOULDBLOCK) || poll_for(sock_, POLLOUT, write_timeout_) <= 0) return -1;
+        continue;
+      }
+      const size_t pending = held_.size() - held_sent_;
+      if (held_.empty() || static_cast<size_t>(n) >= pending) {
+        const size_t of_ptr = held_.empty() ? static_cast<size_t>(n) : static_cast<size_t>(n) - pending;
+        held_.clear();
+        held_sent_ = 0;
+        return static_cast<ssize_t>(of_ptr);
+      }
+      held_sent_ += static_cast<size_t>(n);  // part of the held headers only: send the rest
+    }
+  }
+
+  /// Sends what write() still holds back (headers of an answer without a body: HEAD, or a
+  /// body that never came). After every request; false if the connection is gone.
+  bool flush() {
+    if (held_.empty()) return true;
+    return write("", 0) >= 0;
   }
 
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    sockaddr_storage addr{};
-    socklen_t len = sizeof addr;
-    if (::getpeername(sock_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
-      address_of(addr, ip, port);
-    }
+    ip = remote_ip_;
+    port = remote_port_;
   }
 
   void get_local_ip_and_port(std::string& ip, int& port) const override {
-    sockaddr_storage addr{};
-    socklen_t len = sizeof addr;
-    if (::getsockname(sock_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
-      address_of(addr, ip, port);
-    }
+    ip = local_ip_;
+    port = local_port_;
   }
 
   socket_t socket() const override { return sock_; }
 
  private:
-  ssize_t recv_some(char* ptr, size_t size) {
+  // The status line and headers of a response whose body follows at once (httplib writes the
+  // header block in one write, then the body): a block that announces a non-zero
+  // Content-Length. Chunked answers (SSE, downloads) are written as they come.
+  static bool holds_back(const char* ptr, size_t size) {
+    const std::string_view v(ptr, size);
+    return v.size() <= 16384 && v.starts_with("HTTP/1.") && v.ends_with("\r\n\r\n") &&
+           v.find("\r\nContent-Length: ") != std::string_view::npos &&
+           v.find("\r\nContent-Length: 0\r\n") == std::string_view::npos;
+  }
+
+  ssize_t recv_some(char* ptr, size_t size, int flags) {
     for (;;) {
-      const ssize_t n = ::recv(sock_, ptr, size, 0);
+      const ssize_t n = ::recv(sock_, ptr, size, flags);
       if (n < 0 && errno == EINTR) continue;
       return n;
     }
+  }
+
+  // What has arrived, else waits for it (is_readable: the read timeout and the deadline).
+  ssize_t recv_ready(char* ptr, size_t size) {
+    const ssize_t n = recv_some(ptr, size, MSG_DONTWAIT);
+    if (n >= 0 || (errno != EAGAIN && errno != EWOULDBLOCK)) return n;
+    if (!is_readable()) return -1;
+    return recv_some(ptr, size, 0);
   }
 
   int sock_;
@@ -138,6 +193,10 @@ class DeadlineStream final : public httplib::Stream {
   Clock::time_point deadline_ = Clock::time_point::max();
   std::vector<char> buffer_;
   size_t offset_ = 0, filled_ = 0;
+  std::string held_;  // header block held back for the body (write)
+  size_t held_sent_ = 0;
+  std::string remote_ip_, local_ip_;
+  int remote_port_ = 0, local_port_ = 0;
 };
 
 // The answer to a connection over its client's cap, written before anything is read.
@@ -282,18 +341,16 @@ void GuardedServer::release(const std::string& address) {
 bool GuardedServer::process_and_close_socket(socket_t sock) {
   std::string address;
   int port = 0;
+  sockaddr_storage peer{};
   {
-    sockaddr_storage addr{};
-    socklen_t len = sizeof addr;
-    if (::getpeername(sock, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
-      address_of(addr, address, port);
-    }
+    socklen_t len = sizeof peer;
+    if (::getpeername(sock, reinterpret_cast<sockaddr*>(&peer), &len) == 0) address_of(peer, address, port);
   }
   bool ret = false;
   if (!admit(address)) {
     refuse(sock, limits_.max_connections_per_client);
   } else {
-    DeadlineStream strm(sock, limits_);
+    DeadlineStream strm(sock, limits_, peer);
     const auto keepalive = std::chrono::seconds(limits_.keepalive_timeout_s);
     bool released = false;
     for (int count = std::max(1, limits_.keepalive_max_count); count > 0; --count) {
@@ -318,6 +375,7 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
       }
       bool connection_closed = false;
       ret = process_request(strm, count == 1, connection_closed, nullptr);
+      if (!strm.flush()) ret = false;
       if (!ret || connection_closed) break;
     }
     if (!released) release(address);

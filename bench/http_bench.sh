@@ -6,6 +6,7 @@
 #                                                         against the same references)
 #   BEFORE=/path/to/optrackd bench/http_bench.sh ...   (status reads: also an older optrackd, in the
 #                                                       same interleaved rounds, label "before")
+#   WRK_NICE=0 bench/http_bench.sh ...  (wrk at the default priority; it runs at nice -10)
 #   PARTS=jobs bench/http_bench.sh ...   (only the job figures; PARTS=reads only the status reads)
 # Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
 # (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
@@ -26,6 +27,11 @@ work=$(mktemp -d)
 pids=()
 trap 'for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null; rm -rf "$work"' EXIT
 hz=$(getconf CLK_TCK)
+# wrk runs at nice -10 (WRK_NICE): on a machine shared with builds, a wrk at the default
+# priority got as little as 13 % of its core at 64 connections, and the figures were the load
+# generator's (the bare library: 3,500 req/s, p99 40 ms; with wrk at -10: 16,000-21,000 and
+# 18-28 ms). The servers keep the default priority.
+wrk_nice=${WRK_NICE:--10}
 
 start_server() {  # $1 = workers, $2 = CPU list ("" = any), [$3 = binary]; sets base, pid
   local pin=() exe=${3:-$optrackd}
@@ -51,7 +57,7 @@ wrk_round() {
   local t0 t1 o0 o1 out rps reqs p50 p99 max
   t0=$(cpu_ticks "$4")
   o0=$(listen_overflows)
-  out=$(taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2")
+  out=$(nice -n "$wrk_nice" taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2")
   o1=$(listen_overflows)
   t1=$(cpu_ticks "$4")
   rps=$(awk '/Requests\/sec/ {print $2}' <<< "$out")

@@ -76,6 +76,8 @@ class DeadlineStream final : public httplib::Stream {
   }
 
   void start_request(Clock::time_point deadline) { deadline_ = deadline; }
+  /// Bytes read from the socket and not yet taken (a pipelined next request).
+  bool buffered() const { return offset_ < filled_; }
 
   bool is_readable() const override {
     const auto left = until(deadline_);
@@ -355,15 +357,20 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     bool released = false;
     for (int count = std::max(1, limits_.keepalive_max_count); count > 0; --count) {
       // Wait for the next request (the first one too) in short slices, so that a stopping
-      // server ends its idle connections at once.
-      const auto idle_deadline = Clock::now() + keepalive;
-      int ready = 0;
-      while (svr_sock_ != INVALID_SOCKET && (ready = poll_for(sock, POLLIN, std::min(
-                                                 until(idle_deadline),
-                                                 std::chrono::milliseconds(50)))) == 0 &&
-             Clock::now() < idle_deadline) {
+      // server ends its idle connections at once. A request that came with the previous one
+      // (pipelined) is already in the stream's buffer: the socket has nothing more to say
+      // (waiting for it dropped pipelined requests after the keep-alive timeout).
+      if (!strm.buffered()) {
+        const auto idle_deadline = Clock::now() + keepalive;
+        int ready = 0;
+        while (svr_sock_ != INVALID_SOCKET && (ready = poll_for(sock, POLLIN, std::min(
+                                                   until(idle_deadline),
+                                                   std::chrono::milliseconds(50)))) == 0 &&
+               Clock::now() < idle_deadline) {
+        }
+        if (ready <= 0) break;
       }
-      if (ready <= 0 || svr_sock_ == INVALID_SOCKET) break;
+      if (svr_sock_ == INVALID_SOCKET) break;
       strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
       if (count == 1) {
         // The last request of the connection: its answer says Connection: close, and a client

@@ -1,7 +1,11 @@
 // optrackd over real HTTP: health, metrics, the contract, and the error shapes.
 #include <gtest/gtest.h>
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <iterator>
@@ -45,6 +49,50 @@ TEST_F(HttpBasics, LivezAndReadyz) {
   ASSERT_TRUE(ready);
   EXPECT_EQ(ready->status, 200);
   EXPECT_EQ(nlohmann::json::parse(ready->body)["status"], "ready");
+}
+
+// The connection's stream holds a response's headers back to send them with the body, and
+// flushes what is held when a request is done (a HEAD answer has headers only): three requests
+// pipelined in one write, HEAD first, come back complete and in order on one connection.
+TEST_F(HttpBasics, PipelinedHeadAndGetAnswersKeepTheirFraming) {
+  const int sock = ::socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(server_->port()));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::connect(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  const std::string requests =
+      "HEAD /livez HTTP/1.1\r\nHost: t\r\n\r\n"
+      "GET /livez HTTP/1.1\r\nHost: t\r\n\r\n"
+      "GET /readyz HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n";
+  ASSERT_EQ(::send(sock, requests.data(), requests.size(), 0), static_cast<ssize_t>(requests.size()));
+  std::string in;
+  char buf[4096];
+  for (ssize_t n; (n = ::recv(sock, buf, sizeof buf, 0)) > 0;) in.append(buf, static_cast<size_t>(n));
+  ::close(sock);
+  // Splits off one response: its status line and, unless `head`, its Content-Length body.
+  size_t at = 0;
+  const auto next = [&](bool head) {
+    const size_t end = in.find("\r\n\r\n", at);
+    EXPECT_NE(end, std::string::npos) << in.substr(at);
+    if (end == std::string::npos) return std::pair<std::string, std::string>{};
+    const std::string headers = in.substr(at, end + 4 - at);
+    const size_t cl = headers.find("Content-Length: ");
+    const size_t length = cl == std::string::npos ? 0 : std::stoul(headers.substr(cl + 16));
+    EXPECT_GT(length, 0u) << headers;
+    at = end + 4 + (head ? 0 : length);
+    return std::pair{headers.substr(0, headers.find("\r\n")), head ? std::string() : in.substr(end + 4, length)};
+  };
+  const auto [head_status, head_body] = next(true);
+  EXPECT_EQ(head_status, "HTTP/1.1 200 OK");
+  const auto [live_status, live_body] = next(false);
+  EXPECT_EQ(live_status, "HTTP/1.1 200 OK");
+  EXPECT_EQ(live_body, "{\"status\":\"alive\"}");
+  const auto [ready_status, ready_body] = next(false);
+  EXPECT_EQ(ready_status, "HTTP/1.1 200 OK");
+  EXPECT_EQ(nlohmann::json::parse(ready_body)["status"], "ready");
+  EXPECT_EQ(at, in.size()) << "bytes after the last answer: " << in.substr(at);
 }
 
 TEST_F(HttpBasics, MetricsArePrometheusText) {

@@ -212,13 +212,16 @@ struct WarmStart {
   double reachability_time_s = 0.0;
 };
 
-WarmStart reachability_warm_start(const Problem& problem, const SolveOptions& options) {
+// progress: only its cancellation (the fraction stays at the start, 0).
+WarmStart reachability_warm_start(const Problem& problem, const SolveOptions& options,
+                                  const ProgressFn& progress) {
   SolveOptions ro = options;
   ro.method = Method::kReachability;
   ro.grid_points = 0;  // reachability's own default grid; it is cheap
   ro.derivative_weight = 0.0;
   WarmStart ws;
-  SolveResult r = solve_reachability(problem, ro);
+  const ProgressFn at_start = [&progress](double, int round) { return progress(0.0, round); };
+  SolveResult r = solve_reachability(problem, ro, progress ? at_start : ProgressFn{});
   ws.reachability_status = r.status;
   ws.reachability_time_s = r.traverse_time_s;
   if (r.status == SolveStatus::kOptimal) {
@@ -310,15 +313,21 @@ class CollocationCurve {
 };
 
 // The collocation solution in the served representation (see the top of this file).
+// progress: only its cancellation, reported at `fraction` (where the Ipopt solve ended).
 void serve(const Problem& problem, const PathConstraints& constraints,
-           const RadauTranscription& tr, const std::vector<double>& z, SolveResult& result) {
+           const RadauTranscription& tr, const std::vector<double>& z, SolveResult& result,
+           const ProgressFn& progress, double fraction) {
   const CollocationCurve curve(tr, z);
   internal::NodalGrid grid(constraints, CollocationCurve::serving_grid(tr),
                            problem.sdot_start * problem.sdot_start,
                            problem.sdot_end * problem.sdot_end,
                            [curve](double s) { return curve(s); });
   const std::string ipopt = result.stats.detail;
-  internal::solve_and_check(problem, grid, "served on the collocation's nodes", result);
+  const ProgressFn at_end = [&progress, fraction](double, int round) {
+    return progress(fraction, round);
+  };
+  internal::solve_and_check(problem, grid, "served on the collocation's nodes", result, true,
+                            progress ? at_end : ProgressFn{});
   const double own = tr.segment_time(z.data());
   result.stats.detail = ipopt + "; " + result.stats.detail + "; collocation's own time " +
                         std::to_string(own) + " s";
@@ -434,7 +443,13 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
     return result;
   }
 
-  const WarmStart ws = reachability_warm_start(problem, options);
+  const WarmStart ws = reachability_warm_start(problem, options, progress);
+  if (ws.reachability_status == SolveStatus::kCancelled) {
+    result.status = SolveStatus::kCancelled;
+    result.message = "collocation: cancelled during reachability's warm start";
+    result.stats.detail = "not solved";
+    return result;
+  }
   const bool reachability_pure = ws.reachability_status == SolveStatus::kOptimal;
   // Where pure_time_s comes from: see the top of this file.
   const bool pure_solve = !weighted || !reachability_pure;
@@ -460,7 +475,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
       result.pure_time_method = Method::kCollocation;
       // The pure profile in the served representation, kept beside the weighted one.
       SolveResult pure_served;
-      serve(problem, constraints, pure, first.z, pure_served);
+      serve(problem, constraints, pure, first.z, pure_served, progress, 0.5);
       if (pure_served.status == SolveStatus::kOptimal) result.pure_profile = std::move(pure_served.profile);
       z0 = first.z;
     } else if (reachability_pure) {
@@ -505,7 +520,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   }
   double objective = 0.0;
   final_tr->objective(final_run->z.data(), objective);
-  serve(problem, constraints, *final_tr, final_run->z, result);
+  serve(problem, constraints, *final_tr, final_run->z, result, progress, 1.0);
   result.stats.objective = objective;
   return result;
 }

@@ -76,6 +76,7 @@ constexpr int kMaxLinearisationPasses = 40;
 // Intervals next to a zero-inertia point are split into this many pieces (see
 // with_zero_inertia_points).
 constexpr int kZeroInertiaPieces = 8;
+const char* const kCancelledMessage = "reachability: cancelled by the caller";
 
 // A row of one stage in the stage variables: lo <= alpha u + beta z <= hi.
 struct StageRow {
@@ -180,23 +181,26 @@ class Polygon {
   bool empty_ = false;
 };
 
-// The interval of u allowed by rows at a node whose x is fixed (the boundary nodes).
+// The interval of u allowed by rows at a node whose x is fixed (the boundary nodes). Each
+// bound is relaxed by 1e-12 of its own magnitude (and of the x terms), which covers rounding
+// and is far below the 1e-9 the nodes guarantee. Relative to the larger of the two bounds
+// instead, a torque row with limits -1 and 1e3 let u_N exceed the small one by 1e-9 and was
+// reported numerical_error, and one with -1 and 1e30 let the end brake with u = -1e18.
 bool u_interval(const std::vector<NodeRow>& rows, double x, double& lo, double& hi) {
   lo = -kInf;
   hi = kInf;
   const double w = std::sqrt(x);
   for (const NodeRow& r : rows) {
     const double rest = r.b * x + r.d * w;
-    const double mag = std::abs(rest) + std::max(std::isfinite(r.lo) ? std::abs(r.lo) : 0.0,
-                                                 std::isfinite(r.hi) ? std::abs(r.hi) : 0.0);
-    const double slack = 1e-12 * mag;
+    const double slack_hi = 1e-12 * (std::abs(rest) + (r.hi < kInf ? std::abs(r.hi) : 0.0));
+    const double slack_lo = 1e-12 * (std::abs(rest) + (r.lo > -kInf ? std::abs(r.lo) : 0.0));
     if (r.a > 0.0) {
-      if (r.hi < kInf) hi = std::min(hi, (r.hi - rest + slack) / r.a);
-      if (r.lo > -kInf) lo = std::max(lo, (r.lo - rest - slack) / r.a);
+      if (r.hi < kInf) hi = std::min(hi, (r.hi - rest + slack_hi) / r.a);
+      if (r.lo > -kInf) lo = std::max(lo, (r.lo - rest - slack_lo) / r.a);
     } else if (r.a < 0.0) {
-      if (r.hi < kInf) lo = std::max(lo, (r.hi - rest + slack) / r.a);
-      if (r.lo > -kInf) hi = std::min(hi, (r.lo - rest - slack) / r.a);
-    } else if (rest > r.hi + slack || rest < r.lo - slack) {
+      if (r.hi < kInf) lo = std::max(lo, (r.hi - rest + slack_hi) / r.a);
+      if (r.lo > -kInf) hi = std::min(hi, (r.lo - rest - slack_lo) / r.a);
+    } else if (rest > r.hi + slack_hi || rest < r.lo - slack_lo) {
       return false;
     }
   }
@@ -840,17 +844,22 @@ struct Passes {
   }
 };
 
-// Normalised violation of a row at (u, x): > 0 outside the bounds. slack: normalised distance
-// to the nearest bound (for Profile::active).
+// Normalised violation of a row at (u, x): > 0 outside the bounds, each side measured against
+// its own bound (as the limit check measures a limit against its own magnitude), so a
+// violation of a small bound is not hidden behind a large one on the other side (limits -1
+// and 1e3: half the range is 500 times the lower bound). Never below the magnitude of the
+// row's terms, whose rounding the solver cannot beat. slack: normalised distance to the
+// nearest bound (for Profile::active), in the half range of a two-sided row.
 double row_violation(const NodeRow& r, double u, double x, double& slack) {
   const double v = r.a * u + r.b * x + r.d * std::sqrt(x);
   const double mag = std::abs(r.a * u) + std::abs(r.b * x) + std::abs(r.d * std::sqrt(x));
+  const bool has_hi = r.hi < kInf, has_lo = r.lo > -kInf;
   double scale;
-  if (r.hi < kInf && r.lo > -kInf) {
+  if (has_hi && has_lo) {
     scale = 0.5 * (r.hi - r.lo);
-  } else if (r.hi < kInf) {
+  } else if (has_hi) {
     scale = std::abs(r.hi);
-  } else if (r.lo > -kInf) {
+  } else if (has_lo) {
     scale = std::abs(r.lo);
   } else {
     slack = kInf;
@@ -858,7 +867,14 @@ double row_violation(const NodeRow& r, double u, double x, double& slack) {
   }
   if (!(scale > 0.0)) scale = std::max(mag, 1e-300);
   slack = std::min(r.hi - v, v - r.lo) / scale;
-  return -slack * scale / std::max(scale, mag);
+  // A zero bound (a limit equal to the static torque) is measured in the row's scale.
+  const auto side = [&](double bound) {
+    return std::max(std::abs(bound) > 0.0 ? std::abs(bound) : scale, mag);
+  };
+  double violation = -kInf;
+  if (has_hi) violation = (v - r.hi) / side(r.hi);
+  if (has_lo) violation = std::max(violation, (r.lo - v) / side(r.lo));
+  return violation;
 }
 
 // Excess of the worst row over its limits at rest (u = 0, x = 0) at node i: > 0 means a static
@@ -981,7 +997,9 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
 }
 
 
-NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm) {
+// keep_going (may be empty) is asked after every pass: false ends the solve as cancelled.
+NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm,
+                          const std::function<bool()>& keep_going = {}) {
   const NodalGrid& g = p.g;
   if (!g.bad_row().empty()) return failure(SolveStatus::kNumericalError, g.bad_row());
   if (g.nodes() < 3) throw std::invalid_argument("grid: needs at least 3 nodes");
@@ -1004,6 +1022,7 @@ NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm
   for (;;) {
     ++passes;
     if (auto failed = run_passes(problem, p)) return *failed;
+    if (keep_going && !keep_going()) return failure(SolveStatus::kCancelled, kCancelledMessage);
     if (!g.has_viscous()) break;
     if (linearised && p.linearisation_error() <= kLinearisationTol) break;
     if (passes >= kMaxLinearisationPasses) {
@@ -1077,6 +1096,13 @@ constexpr double kSampleTolerance = 1e-3;
 constexpr double kRefineExcess = 5e-4;
 constexpr int kMaxRefinements = 8;
 constexpr int kMaxPieces = 64;
+// Bound on the refinement's growth: the rounds together may add at most this many nodes, or
+// as many as the grid had to begin with if that is more; a round that would go beyond it is
+// not made, and the result is what the check says of the grid as it is (docs/method.md §2.2).
+// A refinement that works adds a few nodes (R1: 4). Without a bound a profile wrong in every
+// interval (each split 64-fold) grew 2000 -> 102,706 -> 6.1 million nodes and then exhausted
+// the memory.
+constexpr int kRefinementNodes = 50'000;
 
 std::string excess_text(const LimitExcess& e) {
   std::string where = e.row ? std::string(to_string(e.row->kind)) + " limit of joint " +
@@ -1120,7 +1146,7 @@ std::vector<int> refinement_pieces(const std::vector<double>& interval_excess) {
   for (std::size_t i = 0; i < interval_excess.size(); ++i) {
     if (interval_excess[i] <= kRefineExcess) continue;
     const double ratio = 2.0 * interval_excess[i] / kRefineExcess;
-    const int p = ratio >= kMaxPieces ? kMaxPieces : std::max(2, static_cast<int>(std::ceil(ratio)));
+    const int p = !(ratio < kMaxPieces) ? kMaxPieces : std::max(2, static_cast<int>(std::ceil(ratio)));
     pieces[i] = std::max(pieces[i], p);
     if (i > 0) pieces[i - 1] = std::max(pieces[i - 1], 2);
     if (i + 1 < pieces.size()) pieces[i + 1] = std::max(pieces[i + 1], 2);
@@ -1143,9 +1169,16 @@ std::string detail_line(const std::string& label, const NodalGrid& grid, int ini
 }  // namespace
 
 void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
-                     SolveResult& result, bool reuse_rounds) {
+                     SolveResult& result, bool reuse_rounds, const ProgressFn& progress) {
   const int initial = grid.nodes();
+  const long long node_budget = std::max<long long>(initial, kRefinementNodes);
   int refinements = 0;
+  // The caller's progress and cancellation: asked after every pass and every check, with the
+  // share of the refinement rounds done.
+  const std::function<bool()> keep_going = [&] {
+    return !progress || progress(static_cast<double>(refinements) / (kMaxRefinements + 1), refinements);
+  };
+  std::string stopped;  // why the refinement stopped early, if it did
   std::vector<double> interval_excess;
   std::vector<IntervalCheck> checks, old_checks;
   std::vector<char> reuse;
@@ -1156,7 +1189,8 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
   bool have_prev = false;
   for (;;) {
     passes.prev = have_prev ? &prev : nullptr;
-    out = solve_passes(problem, passes, out.profile.s.empty() ? nullptr : &out.profile);
+    out = solve_passes(problem, passes, out.profile.s.empty() ? nullptr : &out.profile,
+                       progress ? keep_going : std::function<bool()>{});
     if (out.status != SolveStatus::kOptimal) return fail(result, out.status, out.message);
     if (have_prev) {
       // Intervals outside the split with the old nodes' x and u keep their old check.
@@ -1175,10 +1209,19 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
       }
     }
     check = check_limits(problem, out.profile, {}, checks, have_prev ? &reuse : nullptr);
+    if (progress && !keep_going()) return fail(result, SolveStatus::kCancelled, kCancelledMessage);
     if (check.relative <= kRefineExcess || refinements == kMaxRefinements) break;
     interval_excess.resize(checks.size());
     for (std::size_t i = 0; i < checks.size(); ++i) interval_excess[i] = checks[i].excess;
     const std::vector<int> pieces = refinement_pieces(interval_excess);
+    long long added = 0;
+    for (int p : pieces) added += p - 1;
+    if (grid.nodes() - initial + added > node_budget) {
+      stopped = "; refinement stopped: round " + std::to_string(refinements + 1) + " would add " +
+                std::to_string(added) + " nodes to " + std::to_string(grid.nodes()) +
+                ", beyond its bound of " + std::to_string(node_budget) + " added nodes";
+      break;
+    }
     have_prev = reuse_rounds && !grid.has_viscous();
     if (have_prev) {
       prev.k_lo = passes.k_lo;
@@ -1205,17 +1248,17 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
   result.traverse_time_s = result.profile.t.back();
   result.stats.objective = result.traverse_time_s;
   result.stats.detail =
-      detail_line(label, grid, initial, refinements, out.linearisation_passes, check);
+      detail_line(label, grid, initial, refinements, out.linearisation_passes, check) + stopped;
   if (out.node_violation > kNodeTolerance || check.at_nodes > kNodeTolerance) {
     return fail(result, SolveStatus::kNumericalError,
                 "the profile's nodes exceed the limits by " + format_double(check.at_nodes) +
                     " of a limit (rows: " + format_double(out.node_violation) +
-                    "); worst anywhere: " + excess_text(check));
+                    "); worst anywhere: " + excess_text(check) + stopped);
   }
   if (check.relative > kSampleTolerance) {
     return fail(result, SolveStatus::kNumericalError,
                 "between its nodes the profile exceeds the limits by " + excess_text(check) +
-                    " after " + std::to_string(refinements) + " refinements");
+                    " after " + std::to_string(refinements) + " refinements" + stopped);
   }
   result.status = SolveStatus::kOptimal;
 }

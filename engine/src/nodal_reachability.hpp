@@ -154,9 +154,14 @@ namespace optrack::engine::internal {
 /// is solved again, a bounded number of times. Fills result: status (optimal only if the
 /// nodes hold to 1e-9 and the dense check to 1e-3 of the limits), message, profile with the
 /// torques, traverse time, limit_check and a detail line starting with `label`.
+/// The refinement is bounded in rounds and in the nodes it adds (a round that would add more
+/// than max(initial nodes, 50,000) in all is not made; the message says so).
 /// reuse_rounds: a refinement re-solves and re-checks only what the split influences (the
 /// same result to the bit; false recomputes everything, for the test that says so).
+/// progress (may be empty) is called after every pass and check with the share of the rounds
+/// done and the round; false ends the solve with the status cancelled.
 void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
-                     SolveResult& result, bool reuse_rounds = true);
+                     SolveResult& result, bool reuse_rounds = true,
+                     const ProgressFn& progress = {});
 
 }  // namespace optrack::engine::internal

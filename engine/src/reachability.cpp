@@ -31,7 +31,8 @@ void check_contract(const Problem& problem, int points) {
 
 }  // namespace
 
-SolveResult solve_reachability(const Problem& problem, const SolveOptions& options) {
+SolveResult solve_reachability(const Problem& problem, const SolveOptions& options,
+                               const ProgressFn& progress) {
   SolveResult result;
   result.method = Method::kReachability;
   if (options.derivative_weight != 0.0) {
@@ -47,7 +48,8 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
   const PathConstraints constraints(problem);
   internal::NodalGrid grid(constraints, internal::graded_grid(points), problem.sdot_start * problem.sdot_start,
                            problem.sdot_end * problem.sdot_end);
-  internal::solve_and_check(problem, grid, "reachability (rows at the nodes, u linear)", result);
+  internal::solve_and_check(problem, grid, "reachability (rows at the nodes, u linear)", result,
+                            true, progress);
   return result;
 }
 

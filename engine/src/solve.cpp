@@ -20,7 +20,7 @@ Method resolve_method(const Problem& /*problem*/, const SolveOptions& options) {
 SolveResult solve(const Problem& problem, const SolveOptions& options,
                   const ProgressFn& progress) {
   if (resolve_method(problem, options) == Method::kReachability) {
-    return solve_reachability(problem, options);
+    return solve_reachability(problem, options, progress);
   }
   return solve_collocation(problem, options, progress);
 }

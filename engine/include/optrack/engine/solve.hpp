@@ -9,7 +9,10 @@ namespace optrack::engine {
 /// Reachability analysis with every row at the nodes and s̈ linear between them (O(1/N^2),
 /// docs/method.md §2.2). Handles every row, viscous friction included; a derivative weight is
 /// the status kUnsupported. The result carries its dense limit check (limit_check.hpp).
-SolveResult solve_reachability(const Problem& problem, const SolveOptions& options);
+/// progress is called after every pass and check of the grid and its refinement rounds
+/// (fraction: the share of the rounds, iteration: the round); false ends it as kCancelled.
+SolveResult solve_reachability(const Problem& problem, const SolveOptions& options,
+                               const ProgressFn& progress = {});
 
 /// Radau IIA (3 points) direct collocation on Ipopt, warm-started from reachability.
 SolveResult solve_collocation(const Problem& problem, const SolveOptions& options,

@@ -759,14 +759,15 @@ components:
     Limits:
       type: object
       description: >-
-        Each entry an array of one number per joint, or null/absent for no limit. Without any
+        Each entry an array of one number per joint, or null/absent for no limit; every number
+        at most 1e15 in magnitude (422 naming the entry otherwise). Without any
         of the four arrays (absent, or only the scales given) a rigid-body robot's own limits
         are used, times the scales.
       properties:
-        velocity: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0}, description: "Joint speed limits [rad/s]."}
-        acceleration: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0}, description: "Joint acceleration limits [rad/s²]."}
-        torque_min: {type: [array, "null"], items: {type: number}, description: "Lower torque limits [N m] (with torque_max; needs a model)."}
-        torque_max: {type: [array, "null"], items: {type: number}, description: "Upper torque limits [N m]."}
+        velocity: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0, maximum: 1.0e+15}, description: "Joint speed limits [rad/s]."}
+        acceleration: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0, maximum: 1.0e+15}, description: "Joint acceleration limits [rad/s²]."}
+        torque_min: {type: [array, "null"], items: {type: number, minimum: -1.0e+15, maximum: 1.0e+15}, description: "Lower torque limits [N m] (with torque_max; needs a model)."}
+        torque_max: {type: [array, "null"], items: {type: number, minimum: -1.0e+15, maximum: 1.0e+15}, description: "Upper torque limits [N m]."}
         velocity_scale: {type: number, exclusiveMinimum: 0, maximum: 1, description: Scales the velocity limits.}
         acceleration_scale: {type: number, exclusiveMinimum: 0, maximum: 1, description: Scales the acceleration limits.}
     Payload:

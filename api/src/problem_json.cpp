@@ -25,6 +25,12 @@ using internal::optional_number;
 using internal::optional_string;
 using internal::optional_vector;
 
+// Largest magnitude a limit may have (docs/formats.md §2.3): far beyond any joint (N m, rad/s,
+// rad/s²), and far enough below the double range that x = sdot² cannot overflow (limits of
+// ±1e308 did, the solve ending as "unbounded"). Up to it a large value works as "no limit on
+// this joint".
+constexpr double kMaxLimitMagnitude = 1e15;
+
 std::optional<Eigen::VectorXd> limit_vector(const nlohmann::json& limits, const char* key, int dof,
                                             bool positive, std::vector<FieldError>& errors) {
   auto v = optional_vector(limits, key, "/limits", errors, 64);
@@ -37,6 +43,12 @@ std::optional<Eigen::VectorXd> limit_vector(const nlohmann::json& limits, const 
   for (size_t i = 0; i < v.size(); ++i) {
     if (positive && !(v[i] > 0)) {
       errors.push_back({ptr + "/" + std::to_string(i), "must be > 0"});
+      return std::nullopt;
+    }
+    if (!(std::abs(v[i]) <= kMaxLimitMagnitude)) {
+      errors.push_back({ptr + "/" + std::to_string(i),
+                        "must be at most 1e15 in magnitude (no joint comes near it; give a large "
+                        "value up to 1e15, or leave the whole limit out, for no limit)"});
       return std::nullopt;
     }
   }
@@ -208,13 +220,16 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
 
   // --- limits ---
   auto& lim = out.problem.limits;
+  bool torque_refused = false;  // a torque vector with its own error: not "go together" too
   if (limits_it != j.end() && !limits_it->is_null() && !limits_it->is_object()) {
     errors.push_back({"/limits", "must be an object"});
   } else if (has_limits && dof > 0) {
     lim.velocity = limit_vector(*limits_it, "velocity", dof, true, errors);
     lim.acceleration = limit_vector(*limits_it, "acceleration", dof, true, errors);
+    const std::size_t before = errors.size();
     lim.torque_min = limit_vector(*limits_it, "torque_min", dof, false, errors);
     lim.torque_max = limit_vector(*limits_it, "torque_max", dof, false, errors);
+    torque_refused = errors.size() != before;
   } else if (robot && robot->dof() == dof) {
     // The robot's own limits.
     Eigen::VectorXd v(dof), tmin(dof), tmax(dof), acc(dof);
@@ -244,7 +259,9 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
       lim.acceleration_scale = *v;
     }
   }
-  if (lim.torque_min.has_value() != lim.torque_max.has_value()) {
+  if (torque_refused) {
+    // Said already, entry by entry.
+  } else if (lim.torque_min.has_value() != lim.torque_max.has_value()) {
     errors.push_back({lim.torque_min ? "/limits/torque_max" : "/limits/torque_min",
                       "torque_min and torque_max go together"});
   } else if (lim.torque_min && lim.torque_max) {

@@ -16,6 +16,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <utility>
 
 namespace optrack::api::internal {
 const std::vector<std::pair<std::string, std::string>>& embedded_robot_models();
@@ -702,6 +703,45 @@ TEST(ProblemModel, ScalesAloneMeanTheRobotsOwnLimitsScaled) {
   EXPECT_EQ(p.problem.limits.velocity_scale, 0.3);
   body["limits"] = {{"velocity_scale", 1.5}};
   EXPECT_THROW((void)optrack::api::parse_problem(body), ValidationError);
+}
+
+TEST(ProblemLimits, MagnitudesBeyond1e15AreRefusedWithTheirPointer) {
+  // docs/formats.md §2.3: a limit is at most 1e15 in magnitude; a larger one is a 422 naming
+  // the entry. Up to the bound a large value stands for "no limit on this joint" and is solved
+  // exactly (T = sqrt(2 (a + b) / (a b)) for a unit move of unit inertia).
+  const auto body = [](const std::string& limits) {
+    return nlohmann::json::parse(R"({"q": [[0], [0.25], [0.5], [0.75], [1]],
+                                      "model": {"inertia": [[1]]}, "limits": )" +
+                                 limits + "}");
+  };
+  const std::pair<std::string, std::string> refused[] = {
+      {R"({"torque_min": [-1], "torque_max": [1e30]})", "/limits/torque_max/0"},
+      {R"({"torque_min": [-1e16], "torque_max": [1]})", "/limits/torque_min/0"},
+      {R"({"torque_min": [-1], "torque_max": [1.7976931348623157e308]})", "/limits/torque_max/0"},
+      {R"({"velocity": [2e15]})", "/limits/velocity/0"},
+      {R"({"acceleration": [1e300]})", "/limits/acceleration/0"},
+  };
+  for (const auto& [limits, pointer] : refused) {
+    try {
+      (void)optrack::api::parse_problem(body(limits));
+      ADD_FAILURE() << "accepted " << limits;
+    } catch (const ValidationError& e) {
+      ASSERT_EQ(e.errors().size(), 1u) << e.what();
+      EXPECT_EQ(e.errors()[0].pointer, pointer);
+      EXPECT_NE(e.errors()[0].message.find("1e15"), std::string::npos) << e.errors()[0].message;
+    }
+  }
+  for (const double big : {1e3, 1e15}) {
+    char limits[96];
+    std::snprintf(limits, sizeof limits, R"({"torque_min": [-1], "torque_max": [%.17g]})", big);
+    const auto parsed = optrack::api::parse_problem(body(limits));
+    const auto out = optrack::api::solve_request(parsed);
+    ASSERT_EQ(out.result.status, optrack::engine::SolveStatus::kOptimal) << out.result.message;
+    EXPECT_NEAR(out.result.traverse_time_s / std::sqrt(2.0 * (big + 1.0) / big), 1.0, 1e-6);
+  }
+  const auto at_bound = optrack::api::parse_problem(
+      body(R"({"torque_min": [-1e15], "torque_max": [1e15], "velocity": [1e15]})"));
+  EXPECT_EQ((*at_bound.problem.limits.torque_min)[0], -1e15);
 }
 
 }  // namespace problem_model

@@ -2,11 +2,15 @@
 // of the served results, shared with collocation, are in solver_cases_test.cpp.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "analytic_cases.hpp"
@@ -235,6 +239,115 @@ TEST(Reachability, TheCheckFindsAKnownExcess) {
   EXPECT_EQ(e.row->kind, eng::RowKind::kTorque);
   EXPECT_NEAR(e.relative, 0.01, 1e-12);
   EXPECT_NEAR(e.at_nodes, 0.01, 1e-12);
+}
+
+// --- extreme limits, the refinement's bound, cancellation -------------------------------------
+
+TEST(Reachability, AbsurdlyLargeLimitsKeepTheGridAndTheOptimum) {
+  // Braking with 1 and accelerating with up to 1e308 (and the other way round): the optimum
+  // T = sqrt(2 (a + b) / (a b)) (solver_cases_test.cpp) on the default grid, without a
+  // refinement. The end node's bounds were relaxed by 1e-12 of the larger bound: with 1e30
+  // the end could brake with -1e18, x rose to 1e12, and the refinement split every interval
+  // 64-fold (2000 -> 102,706 -> 6.1 million nodes) until the memory ran out.
+  for (const double big : {1e15, 1e20, 1e30, 1e100, 1e308}) {
+    for (const bool accelerate_fast : {true, false}) {
+      const double a = accelerate_fast ? big : 1.0, b = accelerate_fast ? 1.0 : big;
+      const auto p = torque_problem(1.0, optrack::test::unit_inertia(), -b, a);
+      char name[64];
+      std::snprintf(name, sizeof name, "a %g, b %g", a, b);
+      SCOPED_TRACE(name);
+      const eng::SolveResult r = solve_on(p, 0);
+      ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+      // sqrt(2 (a + b) / (a b)) written so that it does not overflow at 1e308.
+      EXPECT_NEAR(r.traverse_time_s / std::sqrt(2.0 * (1.0 / a + 1.0 / b)), 1.0, 1e-6);
+      EXPECT_LE(r.limit_check->at_nodes, 1e-9);
+      EXPECT_EQ(r.profile.s.size(), 2000u) << r.stats.detail;
+    }
+  }
+}
+
+namespace {
+// Pure inertia for the rows, but inverse dynamics with an extra torque of 0.5 on
+// q in [0.25, 0.26], where the optimum accelerates at the limit: a profile the dense check
+// finds 50 % over the limit there however fine the grid, so that every refinement round
+// splits every interval there 64-fold.
+class InconsistentModel final : public eng::TorqueModel {
+ public:
+  int dof() const override { return 1; }
+  Eigen::VectorXd inverse_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& /*qd*/,
+                                   const Eigen::VectorXd& qdd) const override {
+    return qdd + Eigen::VectorXd::Constant(1, q[0] >= 0.25 && q[0] <= 0.26 ? 0.5 : 0.0);
+  }
+  void path_coefficients(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& fp,
+                         const Eigen::VectorXd& /*fpp*/, eng::TorqueCoefficients& out) const override {
+    out.a = fp;
+    out.b.setZero(1);
+    out.c.setZero(1);
+    out.d.setZero(1);
+  }
+  std::unique_ptr<eng::TorqueModel> clone() const override {
+    return std::make_unique<InconsistentModel>(*this);
+  }
+};
+}  // namespace
+
+TEST(Reachability, TheRefinementIsBoundedInTheNodesItAdds) {
+  // Each round multiplies the bad intervals by 64; the rounds together may add at most
+  // max(initial nodes, 50,000) nodes, and the result says it stopped.
+  const auto p = torque_problem(1.0, std::make_unique<InconsistentModel>(), -1.0, 1.0);
+  for (int points : {0, 200, 60000}) {
+    SCOPED_TRACE(points);
+    const eng::SolveResult r = solve_on(p, points);
+    const std::size_t initial = points == 0 ? 2000 : static_cast<std::size_t>(points);
+    EXPECT_EQ(r.status, eng::SolveStatus::kNumericalError);
+    EXPECT_NE(r.message.find("refinement stopped"), std::string::npos) << r.message;
+    EXPECT_NE(r.stats.detail.find("refinement stopped"), std::string::npos) << r.stats.detail;
+    ASSERT_FALSE(r.profile.s.empty());
+    EXPECT_GT(r.profile.s.size(), initial);  // at least one round was made
+    EXPECT_LE(r.profile.s.size(), initial + std::max<std::size_t>(initial, 50000));
+    ASSERT_TRUE(r.limit_check.has_value());
+    EXPECT_NEAR(r.limit_check->relative, 0.5, 1e-6);
+  }
+}
+
+TEST(Reachability, ProgressIsReportedAndFalseCancels) {
+  // The callback is asked after every pass and every check (R1 refines once, R2 with viscous
+  // friction takes several linearisation passes): fractions in [0, 1], never decreasing; a
+  // callback that always answers true changes nothing; false at any call ends the solve as
+  // cancelled, through engine::solve too (the server's job runner passes its cancellation).
+  const optrack::test::ReferenceProblem friction = optrack::test::r2_with_friction();
+  const std::pair<std::string, const eng::Problem*> cases[] = {{"R1", &r1().problem},
+                                                               {"R2 + friction", &friction.problem}};
+  for (const auto& [name, problem] : cases) {
+    SCOPED_TRACE(name);
+    const eng::SolveResult plain = solve_on(*problem, 0);
+    ASSERT_EQ(plain.status, eng::SolveStatus::kOptimal) << plain.message;
+    int calls = 0;
+    double last = 0.0;
+    eng::SolveOptions options;
+    const eng::SolveResult watched =
+        eng::solve_reachability(*problem, options, [&](double fraction, int) {
+          EXPECT_GE(fraction, last);
+          EXPECT_LE(fraction, 1.0);
+          last = fraction;
+          ++calls;
+          return true;
+        });
+    ASSERT_EQ(watched.status, eng::SolveStatus::kOptimal);
+    EXPECT_EQ(watched.traverse_time_s, plain.traverse_time_s);
+    EXPECT_EQ(watched.profile.x, plain.profile.x);
+    EXPECT_EQ(watched.stats.detail, plain.stats.detail);
+    EXPECT_GE(calls, 3);
+    for (int stop_at = 1; stop_at <= calls; ++stop_at) {
+      int seen = 0;
+      const eng::SolveResult r =
+          eng::solve(*problem, options, [&](double, int) { return ++seen < stop_at; });
+      EXPECT_EQ(r.status, eng::SolveStatus::kCancelled) << stop_at;
+      EXPECT_EQ(seen, stop_at);
+      EXPECT_NE(r.message.find("cancelled"), std::string::npos) << r.message;
+      EXPECT_STREQ(eng::to_string(r.status), "cancelled");
+    }
+  }
 }
 
 // --- infeasible, unsupported and rejected problems -------------------------------------------

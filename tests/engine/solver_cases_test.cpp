@@ -27,15 +27,22 @@ namespace {
 // Per solver: the method and its accuracy at the default grid (relative to the exact time).
 // Measured (docs/method.md §3.5): reachability within 3e-7 on the analytic cases, 2e-6 on
 // R1/R2 and 2e-7 on R2 with friction; collocation within 8e-6 and 4e-5.
+// kAsymmetricTolerance: the bang-bang case with limits -b and a, one of them 1 and the other
+// up to 1e6 (AsymmetricTorqueLimitsAcrossRatios), whose switch lies within 1/(1 + ratio) of
+// an end: reachability measured within 2.1e-7 (default grid); collocation within 2.6e-6
+// except at ratio 100, 1.8e-5 and 1.1e-5 (the switch at s = 0.0099 or 0.9901 inside a graded
+// element, where the collocation polynomial cannot follow the jump of u, docs/method.md §2.4).
 struct Reachability {
   static constexpr eng::Method kMethod = eng::Method::kReachability;
   static constexpr double kAnalyticTolerance = 1e-6;
   static constexpr double kReferenceTolerance = 1e-5;
+  static constexpr double kAsymmetricTolerance = 1e-6;
 };
 struct Collocation {
   static constexpr eng::Method kMethod = eng::Method::kCollocation;
   static constexpr double kAnalyticTolerance = 1e-5;
   static constexpr double kReferenceTolerance = 1e-4;
+  static constexpr double kAsymmetricTolerance = 5e-5;
 };
 
 // Sample periods a robot controller downloads at (the requirement: from 0.5 ms up).
@@ -175,6 +182,34 @@ TYPED_TEST(SolverCases, NonZeroBoundarySpeeds) {
   expect_representation(p, r);
   expect_served_within_limits(p, r, "boundary speeds");
   EXPECT_NEAR(r.traverse_time_s, 2.0 * (std::sqrt(1.25) - 0.5), 1e-6);
+}
+
+TYPED_TEST(SolverCases, AsymmetricTorqueLimitsAcrossRatios) {
+  // Unit inertia along q = s, rest to rest, accelerating with a and braking with b: speed
+  // v = a t1 = b t2 at the switch, a t1² / 2 + b t2² / 2 = 1, so v² = 2ab / (a + b) and
+  // T = v / a + v / b = sqrt(2 (a + b) / (a b)). With one bound 1 and the other 1 .. 1e6 (both
+  // ways round) the optimum is served: the boundary nodes' bounds were once relaxed by 1e-12
+  // of the larger one, which put the end node 1e-12 x ratio over the small one
+  // (numerical_error from a ratio of 1000 on, at the right time).
+  for (const double ratio : {1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6}) {
+    for (const bool accelerate_fast : {true, false}) {
+      if (ratio == 1.0 && !accelerate_fast) continue;
+      const double a = accelerate_fast ? ratio : 1.0, b = accelerate_fast ? 1.0 : ratio;
+      const auto p = optrack::test::torque_problem(1.0, optrack::test::unit_inertia(), -b, a);
+      char name[64];
+      std::snprintf(name, sizeof name, "a %g, b %g", a, b);
+      const double exact = std::sqrt(2.0 * (a + b) / (a * b));
+      const eng::SolveResult r = solve_with(TypeParam::kMethod, p);
+      ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << name << ": " << r.message;
+      const double err = r.traverse_time_s / exact - 1.0;
+      std::printf("    %-14s T = %.10f  exact %.10f  rel.err %+.2e  nodes %.1e\n", name,
+                  r.traverse_time_s, exact, err, r.limit_check->at_nodes);
+      EXPECT_LT(std::abs(err), TypeParam::kAsymmetricTolerance) << name;
+      EXPECT_GT(err, -TypeParam::kAsymmetricTolerance / 10) << name;
+      expect_representation(p, r);
+      expect_served_within_limits(p, r, name);
+    }
+  }
 }
 
 TYPED_TEST(SolverCases, GravityAboveTheTorqueLimitIsNotOptimal) {

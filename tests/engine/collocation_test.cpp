@@ -255,9 +255,26 @@ TEST(CollocationOutcome, CancelledThroughProgressCallback) {
   const SolveResult r = solve_collocation(ref.problem, SolveOptions{}, progress);
   EXPECT_EQ(r.status, SolveStatus::kCancelled);
   EXPECT_EQ(r.stats.detail, "User_Requested_Stop");
-  EXPECT_EQ(calls, 4);  // iterations 0..3; the fourth call returned false
+  // Two calls from reachability's warm start (after its pass and its check on R2's default
+  // grid, no refinement; iteration 0, fraction 0), then Ipopt's iterations 0..3, the last of
+  // which returned false.
+  EXPECT_EQ(calls, 6);
   EXPECT_TRUE(monotone);
   EXPECT_FALSE(r.message.empty());
+}
+
+TEST(CollocationOutcome, CancelledDuringTheWarmStart) {
+  // Reachability's warm start asks the callback too: false there ends the solve before Ipopt.
+  const auto ref = load_r2();
+  int calls = 0;
+  const SolveResult r = solve_collocation(ref.problem, SolveOptions{}, [&](double fraction, int) {
+    EXPECT_EQ(fraction, 0.0);
+    ++calls;
+    return false;
+  });
+  EXPECT_EQ(r.status, SolveStatus::kCancelled);
+  EXPECT_EQ(calls, 1);
+  EXPECT_NE(r.message.find("warm start"), std::string::npos) << r.message;
 }
 
 TEST(CollocationOutcome, ProgressReachesTheEnd) {

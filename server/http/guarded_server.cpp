@@ -377,7 +377,7 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     // operator is never locked out of it by the client's own long polls, streams or a stuck
     // tab (docs/architecture.md §5.3). Anything else is refused unread.
     if (is_estop_request(sock)) {
-      DeadlineStream strm(sock, limits_);
+      DeadlineStream strm(sock, limits_, peer);
       strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
       bool connection_closed = false;
       ret = process_request(strm, /*close_connection=*/true, connection_closed, nullptr);

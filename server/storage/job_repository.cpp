@@ -193,7 +193,17 @@ namespace {
 // cannot overwrite the newer attempt (fencing).
 constexpr const char* kFence =
     " WHERE id = ?1 AND lease_owner = ?2 AND attempt = ?3 AND state IN ('running','canceling')";
+
+// What a run that did not succeed still has to show (a robot session's figures and log).
+void insert_result(Connection& c, const std::string& id, int attempt, const std::string& result_json,
+                   int64_t now) {
+  auto& ins = c.prepare(
+      "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
+  ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
+      .bind(3, std::string_view(result_json)).bind(4, now);
+  ins.run();
 }
+}  // namespace
 
 bool JobRepository::set_progress(const std::string& id, const std::string& owner, int attempt,
                                  const std::string& progress_json) {
@@ -252,13 +262,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
         .bind(6, summary_json).bind(7, progress_json);
     st.run();
     ok = c.changes() == 1;
-    if (!ok || !result_json) return;
-    // What a failed run still has to show (a robot session's partial figures and log).
-    auto& ins = c.prepare(
-        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
-    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
-        .bind(3, std::string_view(*result_json)).bind(4, now);
-    ins.run();
+    if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
   });
   return ok;
 }
@@ -298,13 +302,7 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now).bind(5, summary_json);
     st.run();
     ok = c.changes() == 1;
-    if (!ok || !result_json) return;
-    // What the run had to show before the cancel took effect (a robot session's figures and log).
-    auto& ins = c.prepare(
-        "INSERT INTO job_results(job_id, attempt, result_json, created_ms) VALUES (?1, ?2, ?3, ?4)");
-    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
-        .bind(3, std::string_view(*result_json)).bind(4, now);
-    ins.run();
+    if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
   });
   return ok;
 }

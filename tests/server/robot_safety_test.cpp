@@ -206,6 +206,34 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   std::filesystem::remove_all(dir);
 }
 
+// A cancel of a running session is a controlled stop that keeps what the session has to show,
+// like `:stop` (outside check D6: the job was canceled with no figures and no log); the links
+// then offer the log, not a stop.
+TEST(RobotSafety, CanceledTrackingSessionKeepsFiguresAndLog) {
+  const auto dir = temp_dir("cancel-track");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const auto opt = straight_bar_plan(c);
+  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
+  const std::string t = post_id(c, "/v1/tracking-sessions",
+                                nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
+  ASSERT_TRUE(wait_busy(c, t));
+  EXPECT_TRUE(get(c, "/v1/tracking-sessions/" + t)["links"].contains("stop"));
+  ASSERT_EQ(c.Post("/v1/jobs/" + t + ":cancel", "{}", "application/json")->status, 202);
+  const auto done = wait_job(c, t, 60);
+  ASSERT_EQ(done["state"], "canceled") << done.dump();
+  const auto session = get(c, "/v1/tracking-sessions/" + t);
+  ASSERT_TRUE(session.contains("figures")) << session.dump();
+  EXPECT_EQ(session["figures"]["status"], "stopped") << session.dump();
+  EXPECT_FALSE(session["links"].contains("stop")) << session.dump();
+  EXPECT_TRUE(session["links"].contains("log")) << session.dump();
+  auto log = c.Get("/v1/tracking-sessions/" + t + "/log.csv");
+  ASSERT_EQ(log->status, 200) << log->body;
+  EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);
+  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
+  std::filesystem::remove_all(dir);
+}
+
 // A robot that cannot follow its plan (a constant -300 N m on joint 1 from t = 0.05 s, and
 // a PVC allowed to slow to 1 % of the plan) is aborted by the watchdog past 1.1 x the planned
 // time + 0.5 s of robot time, with its reason, its figures and its log.

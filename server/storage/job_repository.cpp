@@ -194,6 +194,15 @@ namespace {
 constexpr const char* kFence =
     " WHERE id = ?1 AND lease_owner = ?2 AND attempt = ?3 AND state IN ('running','canceling')";
 
+// The rows of an UPDATE ... RETURNING id, kind, state, attempt, max_attempts.
+void read_rescued(Statement& st, std::vector<RescuedJob>& out) {
+  while (st.step()) {
+    out.push_back({st.column_text(0), st.column_text(1), state_column(st, 2),
+                   static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
+  }
+  st.reset();
+}
+
 // What a run that did not succeed still has to show (a robot session's figures and log).
 void insert_result(Connection& c, const std::string& id, int attempt, const std::string& result_json,
                    int64_t now) {
@@ -381,11 +390,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "WHERE state IN ('running','canceling') AND lease_expires_ms < ?1 "
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
-    while (st.step()) {
-      out.push_back({st.column_text(0), st.column_text(1), state_column(st, 2),
-                     static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
-    }
-    st.reset();
+    read_rescued(st, out);
   });
   return out;
 }
@@ -422,11 +427,7 @@ std::vector<RescuedJob> JobRepository::fail_queued(const std::vector<std::string
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     for (std::size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i) + 2, std::string_view(kinds[i]));
-    while (st.step()) {
-      out.push_back({st.column_text(0), st.column_text(1), state_column(st, 2),
-                     static_cast<int>(st.column_int(3)), static_cast<int>(st.column_int(4))});
-    }
-    st.reset();
+    read_rescued(st, out);
   });
   return out;
 }

@@ -48,6 +48,16 @@ nlohmann::json straight_bar_plan(httplib::Client& c) {
                   60);
 }
 
+// A real-time tracking session of the straight bar's plan, running on the robot ("" if not).
+std::string running_realtime_session(httplib::Client& c) {
+  const auto opt = straight_bar_plan(c);
+  EXPECT_EQ(opt["state"], "succeeded") << opt.dump();
+  if (opt["state"] != "succeeded") return {};
+  const std::string t = post_id(c, "/v1/tracking-sessions",
+                                nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
+  return wait_busy(c, t) ? t : std::string();
+}
+
 void reset(httplib::Client& c) {
   auto r = c.Post("/v1/robot/state:reset", "{}", "application/json");
   ASSERT_TRUE(r);
@@ -178,11 +188,8 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   const auto dir = temp_dir("estop-track");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
   auto c = server.client();
-  const auto opt = straight_bar_plan(c);
-  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
-  const std::string t = post_id(c, "/v1/tracking-sessions",
-                                nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
-  ASSERT_TRUE(wait_busy(c, t));
+  const std::string t = running_realtime_session(c);
+  ASSERT_FALSE(t.empty());
   // Live state: the joints move while the session runs (reported at ~50 Hz).
   const auto s1 = get(c, "/v1/robot/state");
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
@@ -213,11 +220,8 @@ TEST(RobotSafety, CanceledTrackingSessionKeepsFiguresAndLog) {
   const auto dir = temp_dir("cancel-track");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
   auto c = server.client();
-  const auto opt = straight_bar_plan(c);
-  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
-  const std::string t = post_id(c, "/v1/tracking-sessions",
-                                nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
-  ASSERT_TRUE(wait_busy(c, t));
+  const std::string t = running_realtime_session(c);
+  ASSERT_FALSE(t.empty());
   EXPECT_TRUE(get(c, "/v1/tracking-sessions/" + t)["links"].contains("stop"));
   ASSERT_EQ(c.Post("/v1/jobs/" + t + ":cancel", "{}", "application/json")->status, 202);
   const auto done = wait_job(c, t, 60);

@@ -185,7 +185,7 @@ components:
         Malformed request: unreadable framing or body (`bad_request`), malformed JSON
         (`malformed_json`), or a bad query parameter or header (`invalid_format`,
         `invalid_page_size`, `invalid_page_token`, `invalid_order`, `invalid_filter`, `invalid_wait`, `invalid_dt`,
-        `invalid_include`, `invalid_idempotency_key`).
+        `invalid_include`, `invalid_idempotency_key`, `repeated_parameter`: a query parameter given twice).
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
       content:
@@ -964,7 +964,7 @@ components:
       properties:
         status: {type: string, enum: [optimal, infeasible, iteration_limit, time_limit, cancelled, numerical_error, unsupported], description: The solver's outcome.}
         method: {type: string, enum: [reachability, collocation], description: The solver used.}
-        traverse_time_s: {type: number, description: Time along the path of the served profile.}
+        traverse_time_s: {type: [number, "null"], description: "Time along the path of the served profile; null when the solve produced none (a failed or infeasible solve)."}
         pure_time_s: {type: number, description: The unweighted time-optimal time.}
         pure_time_method: {type: string, enum: [reachability, collocation], description: "the method that computed pure_time_s"}
         solve_time_s: {type: number, description: Wall time of the solve.}

@@ -30,6 +30,7 @@ using internal::optional_vector;
 // ±1e308 did, the solve ending as "unbounded"). Up to it a large value works as "no limit on
 // this joint".
 constexpr double kMaxLimitMagnitude = 1e15;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 std::optional<Eigen::VectorXd> limit_vector(const nlohmann::json& limits, const char* key, int dof,
                                             bool positive, std::vector<FieldError>& errors) {
@@ -231,23 +232,29 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     lim.torque_max = limit_vector(*limits_it, "torque_max", dof, false, errors);
     torque_refused = errors.size() != before;
   } else if (robot && robot->dof() == dof) {
-    // The robot's own limits.
+    // The robot's own limits, joint by joint: a kind of limit that some joint has is imposed
+    // on every joint that has it, and a joint without it gets kMaxLimitMagnitude (no limit on
+    // that joint, and a number the problem as solved can write). All or nothing instead, one
+    // joint without an acceleration limit dropped every joint's (outside check D18).
     Eigen::VectorXd v(dof), tmin(dof), tmax(dof), acc(dof);
-    bool all_acc = true;
+    bool any_v = false, any_torque = false, any_acc = false;
+    const auto own = [](double limit, bool& any) {
+      if (std::isfinite(limit)) any = true;
+      return std::clamp(limit, -kMaxLimitMagnitude, kMaxLimitMagnitude);
+    };
     for (int i = 0; i < dof; ++i) {
       const auto& l = robot->joints[static_cast<size_t>(i)].limits;
-      v[i] = l.velocity;
-      tmin[i] = l.torque_min;
-      tmax[i] = l.torque_max;
-      all_acc = all_acc && l.acceleration.has_value();
-      acc[i] = l.acceleration.value_or(0.0);
+      v[i] = own(l.velocity, any_v);
+      tmin[i] = own(l.torque_min, any_torque);
+      tmax[i] = own(l.torque_max, any_torque);
+      acc[i] = own(l.acceleration.value_or(kInf), any_acc);
     }
-    if (v.allFinite()) lim.velocity = v;
-    if (tmin.allFinite() && tmax.allFinite()) {
+    if (any_v) lim.velocity = v;
+    if (any_torque) {
       lim.torque_min = tmin;
       lim.torque_max = tmax;
     }
-    if (all_acc) lim.acceleration = acc;
+    if (any_acc) lim.acceleration = acc;
   }
   if (limits_it != j.end() && limits_it->is_object()) {
     if (auto v = optional_number(*limits_it, "velocity_scale", "/limits", errors)) {
@@ -335,7 +342,9 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
 nlohmann::json summary_json(const engine::SolveResult& r, double solve_time_s) {
   nlohmann::json j{{"status", engine::to_string(r.status)},
                    {"method", engine::to_string(r.method)},
-                   {"traverse_time_s", r.traverse_time_s},
+                   // null without a profile (a failed solve has no time to report)
+                   {"traverse_time_s", r.profile.s.empty() ? nlohmann::json(nullptr)
+                                                           : nlohmann::json(r.traverse_time_s)},
                    {"solve_time_s", solve_time_s},
                    {"grid_points", r.stats.grid_points},
                    {"iterations", r.stats.iterations}};
@@ -556,7 +565,8 @@ engine::SolveResult solution_from_json(const nlohmann::json& s, const engine::Pr
   r.status = from_name(kStatuses, s.at("status").get<std::string>())
                  .value_or(engine::SolveStatus::kNumericalError);
   r.method = from_name(kMethods, s.at("method").get<std::string>()).value_or(engine::Method::kAuto);
-  r.traverse_time_s = s.at("traverse_time_s").get<double>();
+  const auto& time = s.at("traverse_time_s");
+  r.traverse_time_s = time.is_null() ? 0.0 : time.get<double>();
   if (s.contains("pure_time_s")) {
     r.pure_time_s = s["pure_time_s"].get<double>();
     r.pure_time_method = from_name(kMethods, s.value("pure_time_method", std::string()))

@@ -31,6 +31,9 @@ using internal::Handler;
 
 namespace {
 
+// The e-stop's route (routes_robot.cpp): refused for nothing a request could get wrong.
+constexpr std::string_view kEstopPath = "/v1/robot/state:estop";
+
 bool constant_time_equals(const std::string& a, const std::string& b) {
   // Compares every byte of the longer string; no early exit, no length shortcut.
   const size_t n = std::max(a.size(), b.size());
@@ -305,6 +308,19 @@ struct HttpServer::Impl : internal::Router {
         internal::write_problem(res, api::ProblemDetails{400, "bad_request", "Malformed request",
                                                          "unsupported method " + req.method, {}});
         return httplib::Server::HandlerResponse::Handled;
+      }
+      // No parameter of this API takes several values: a repeated one is refused, where
+      // httplib's get_param_value would take the first and ignore the rest (?dt=0.004&dt=abc
+      // answered 200; outside check D18). Not the e-stop's: it latches whatever its query says.
+      for (auto it = req.params.begin(); req.path != kEstopPath && it != req.params.end();
+           it = req.params.upper_bound(it->first)) {
+        if (req.params.count(it->first) > 1) {
+          internal::write_problem(res, api::ProblemDetails{400, "repeated_parameter", "Repeated query parameter",
+                                                           "the query parameter '" + it->first +
+                                                               "' is given more than once; give it once",
+                                                           {{"/query/" + it->first, "given more than once"}}});
+          return httplib::Server::HandlerResponse::Handled;
+        }
       }
       if ((req.method == "GET" || req.method == "HEAD" || req.method == "OPTIONS") && announces_body(req)) {
         res.set_header("Connection", "close");  // httplib leaves these bodies unread

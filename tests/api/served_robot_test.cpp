@@ -75,6 +75,38 @@ TEST(ServedRobot, UserDescribedArmWithGravity) {
   }
 }
 
+// A user's robot whose joints have different kinds of limits: joint 0 alone an acceleration
+// limit, joint 2 no velocity limit. Each limit a joint has is imposed (the others' entries are
+// 1e15, "no limit"), none is dropped because another joint lacks it: the plan's |q̈0| stays
+// within 4 rad/s², recomputed from its 0.5 ms samples, and it is slower than without it.
+TEST(ServedRobot, LimitsSomeJointsLackAreImposedOnTheJointsThatHaveThem) {
+  nlohmann::json body = user_arm();
+  auto& joints = body["model"]["robot"]["joints"];
+  for (auto& j : joints) j["limits"].erase("acceleration_rad_s2");
+  const eng::SolveResult free = eng::solve(optrack::api::parse_problem(body).problem, {});
+  ASSERT_EQ(free.status, eng::SolveStatus::kOptimal) << free.message;
+  joints[0]["limits"]["acceleration_rad_s2"] = 4.0;
+  joints[2]["limits"].erase("velocity_rad_s");
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const eng::Limits& lim = req.problem.limits;
+  ASSERT_TRUE(lim.acceleration.has_value());
+  EXPECT_EQ((*lim.acceleration)[0], 4.0);
+  EXPECT_EQ((*lim.acceleration)[1], 1e15);
+  ASSERT_TRUE(lim.velocity.has_value());
+  EXPECT_EQ((*lim.velocity)[0], 2.0);
+  EXPECT_EQ((*lim.velocity)[2], 1e15);
+  const eng::SolveResult r = eng::solve(req.problem, {});
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+  EXPECT_GT(r.traverse_time_s, free.traverse_time_s * 1.01);
+  const auto samples = optrack::test::sample_excess(req.problem,
+                                                    eng::sample_trajectory(req.problem, r.profile, 0.0005));
+  EXPECT_LE(samples.relative, 1e-3) << samples.where;
+  // The problem as solved names the same limits, and reads back to them.
+  const nlohmann::json solved = optrack::api::solved_problem_json(body, req);
+  EXPECT_EQ(solved["limits"]["acceleration"][0], 4.0);
+  EXPECT_EQ(solved["limits"]["acceleration"][2], 1e15);
+}
+
 }  // namespace
 
 namespace {

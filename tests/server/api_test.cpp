@@ -333,6 +333,9 @@ TEST_F(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
   EXPECT_EQ(done["state"], "failed");
   EXPECT_EQ(done["attempt"], 1);  // not retried
   EXPECT_EQ(done["error"]["code"], "infeasible");
+  // No profile, so no time: null, not 0 (outside check D18).
+  ASSERT_TRUE(done.contains("summary")) << done.dump();
+  EXPECT_TRUE(done["summary"]["traverse_time_s"].is_null()) << done["summary"].dump();
   auto dl = c.Get("/v1/optimisations/" + done["id"].get<std::string>() + "/trajectory");
   EXPECT_EQ(dl->status, 409);
 }

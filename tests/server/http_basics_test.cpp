@@ -189,6 +189,30 @@ TEST_F(HttpBasics, MalformedJsonIs400) {
   EXPECT_EQ(problem(r)["code"], "malformed_json");
 }
 
+TEST_F(HttpBasics, RepeatedQueryParameterIs400AndChangesNothing) {
+  auto c = server_->client();
+  auto r = c.Get("/v1/jobs?page_size=1&page_size=abc");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_EQ(problem(r)["code"], "repeated_parameter");
+  EXPECT_EQ(problem(r)["errors"][0]["pointer"], "/query/page_size");
+  // A valid body behind a repeated parameter stores nothing. (httplib drops a repeat with
+  // the same value before optrack sees it: harmless.)
+  auto post = c.Post("/v1/paths?x=1&x=2", R"({"q": [[0, 0], [1, 1], [2, 2], [3, 3]]})", "application/json");
+  ASSERT_TRUE(post);
+  EXPECT_EQ(post->status, 400);
+  auto paths = c.Get("/v1/paths");
+  ASSERT_TRUE(paths);
+  EXPECT_EQ(nlohmann::json::parse(paths->body)["paths"].size(), 0u) << paths->body;
+  // The e-stop latches whatever its query says.
+  auto stop = c.Post("/v1/robot/state:estop?why=a&why=b", "", "application/json");
+  ASSERT_TRUE(stop);
+  EXPECT_EQ(stop->status, 200) << stop->body;
+  auto state = c.Get("/v1/robot/state");
+  ASSERT_TRUE(state);
+  EXPECT_TRUE(nlohmann::json::parse(state->body)["estop_latched"].get<bool>()) << state->body;
+}
+
 TEST_F(HttpBasics, OversizedBodyIs413) {
   const std::string body(8192, ' ');
   auto r = server_->client().Post("/v1/paths", body, "application/json");

@@ -165,6 +165,13 @@ void read_body(const httplib::Request& req, httplib::Response& res, const httpli
     problem = api::ProblemDetails{415, "unsupported_media_type", "Unsupported media type",
                                   "send application/json (a path also takes text/csv)", {}};
   }
+  if (!problem && !req.has_header("Transfer-Encoding") && !req.has_header("Content-Length")) {
+    // RFC 9112 §6.3: a request with neither has no body. httplib's reader would read until
+    // the peer closes, so a bare `curl -X POST .../:stop` waited 5 s and was refused with 400
+    // (outside check): a stop that did not stop.
+    const_cast<httplib::Request&>(req).body.clear();
+    return;
+  }
   if (!problem) {
     std::string body;
     bool too_large = false;
@@ -373,8 +380,7 @@ struct HttpServer::Impl : internal::Router {
              "the limit is " + std::to_string(options.max_body_bytes) + " bytes", {}};
       } else if (res.status == 400) {
         p = {400, "bad_request", "Malformed request",
-             "the request could not be read (a bare `curl -X POST` sends no Content-Length: "
-             "use -d '{}' or --json '{}')", {}};
+             "the request could not be read (its request line, headers or framing)", {}};
       } else {
         p = api::ProblemDetails{res.status, "http_" + std::to_string(res.status), "HTTP error", {}, {}};
       }

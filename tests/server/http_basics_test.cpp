@@ -54,45 +54,85 @@ TEST_F(HttpBasics, LivezAndReadyz) {
 // The connection's stream holds a response's headers back to send them with the body, and
 // flushes what is held when a request is done (a HEAD answer has headers only): three requests
 // pipelined in one write, HEAD first, come back complete and in order on one connection.
-TEST_F(HttpBasics, PipelinedHeadAndGetAnswersKeepTheirFraming) {
+// Sends raw request bytes on one connection and returns everything the server answers until
+// it closes (the last request says Connection: close).
+std::string raw_exchange(int port, const std::string& requests) {
   const int sock = ::socket(AF_INET, SOCK_STREAM, 0);
-  ASSERT_GE(sock, 0);
+  EXPECT_GE(sock, 0);
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(server_->port()));
+  addr.sin_port = htons(static_cast<uint16_t>(port));
   addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(::connect(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
-  const std::string requests =
-      "HEAD /livez HTTP/1.1\r\nHost: t\r\n\r\n"
-      "GET /livez HTTP/1.1\r\nHost: t\r\n\r\n"
-      "GET /readyz HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n";
-  ASSERT_EQ(::send(sock, requests.data(), requests.size(), 0), static_cast<ssize_t>(requests.size()));
+  EXPECT_EQ(::connect(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  EXPECT_EQ(::send(sock, requests.data(), requests.size(), 0), static_cast<ssize_t>(requests.size()));
   std::string in;
   char buf[4096];
   for (ssize_t n; (n = ::recv(sock, buf, sizeof buf, 0)) > 0;) in.append(buf, static_cast<size_t>(n));
   ::close(sock);
-  // Splits off one response: its status line and, unless `head`, its Content-Length body.
-  size_t at = 0;
-  const auto next = [&](bool head) {
-    const size_t end = in.find("\r\n\r\n", at);
-    EXPECT_NE(end, std::string::npos) << in.substr(at);
-    if (end == std::string::npos) return std::pair<std::string, std::string>{};
-    const std::string headers = in.substr(at, end + 4 - at);
+  return in;
+}
+
+// Splits the answers of raw_exchange one by one: status line and, unless `head`, the
+// Content-Length body.
+class Answers {
+ public:
+  explicit Answers(std::string in) : in_(std::move(in)) {}
+  std::pair<std::string, std::string> next(bool head = false) {
+    const size_t end = in_.find("\r\n\r\n", at_);
+    EXPECT_NE(end, std::string::npos) << in_.substr(at_);
+    if (end == std::string::npos) return {};
+    const std::string headers = in_.substr(at_, end + 4 - at_);
     const size_t cl = headers.find("Content-Length: ");
     const size_t length = cl == std::string::npos ? 0 : std::stoul(headers.substr(cl + 16));
     EXPECT_GT(length, 0u) << headers;
-    at = end + 4 + (head ? 0 : length);
-    return std::pair{headers.substr(0, headers.find("\r\n")), head ? std::string() : in.substr(end + 4, length)};
-  };
-  const auto [head_status, head_body] = next(true);
+    at_ = end + 4 + (head ? 0 : length);
+    return {headers.substr(0, headers.find("\r\n")), head ? std::string() : in_.substr(end + 4, length)};
+  }
+  std::string rest() const { return in_.substr(at_); }
+
+ private:
+  std::string in_;
+  size_t at_ = 0;
+};
+
+TEST_F(HttpBasics, PipelinedHeadAndGetAnswersKeepTheirFraming) {
+  Answers a(raw_exchange(server_->port(),
+                         "HEAD /livez HTTP/1.1\r\nHost: t\r\n\r\n"
+                         "GET /livez HTTP/1.1\r\nHost: t\r\n\r\n"
+                         "GET /readyz HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n"));
+  const auto [head_status, head_body] = a.next(true);
   EXPECT_EQ(head_status, "HTTP/1.1 200 OK");
-  const auto [live_status, live_body] = next(false);
+  const auto [live_status, live_body] = a.next();
   EXPECT_EQ(live_status, "HTTP/1.1 200 OK");
   EXPECT_EQ(live_body, "{\"status\":\"alive\"}");
-  const auto [ready_status, ready_body] = next(false);
+  const auto [ready_status, ready_body] = a.next();
   EXPECT_EQ(ready_status, "HTTP/1.1 200 OK");
   EXPECT_EQ(nlohmann::json::parse(ready_body)["status"], "ready");
-  EXPECT_EQ(at, in.size()) << "bytes after the last answer: " << in.substr(at);
+  EXPECT_EQ(a.rest(), "") << "bytes after the last answer";
+}
+
+// RFC 9112 §6.3: a request with neither Content-Length nor Transfer-Encoding has no body, as
+// a bare `curl -X POST` sends it. Such an e-stop, reset and cancel are answered at once, on one
+// connection (httplib's reader waited for 5 s of a body that never came, then said 400: a
+// :stop that did not stop, outside check).
+TEST_F(HttpBasics, PostsWithoutALengthHaveNoBodyAndAreAnsweredAtOnce) {
+  Answers a(raw_exchange(server_->port(),
+                         "POST /v1/robot/state:estop HTTP/1.1\r\nHost: t\r\n\r\n"
+                         "POST /v1/robot/state:reset HTTP/1.1\r\nHost: t\r\n\r\n"
+                         "POST /v1/jobs/00000000-0000-4000-8000-000000000000:cancel HTTP/1.1\r\nHost: t\r\n\r\n"
+                         "POST /v1/paths HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n"));
+  const auto [estop, estop_body] = a.next();
+  EXPECT_EQ(estop, "HTTP/1.1 200 OK") << estop_body;
+  const auto [reset, reset_body] = a.next();
+  EXPECT_EQ(reset, "HTTP/1.1 200 OK") << reset_body;
+  EXPECT_FALSE(nlohmann::json::parse(reset_body)["estop_latched"].get<bool>()) << reset_body;
+  const auto [cancel, cancel_body] = a.next();
+  EXPECT_EQ(cancel, "HTTP/1.1 404 Not Found") << cancel_body;
+  EXPECT_EQ(nlohmann::json::parse(cancel_body)["code"], "job_not_found");
+  const auto [path, path_body] = a.next();  // no body where a path is needed: as `{}`
+  EXPECT_EQ(path, "HTTP/1.1 422 Unprocessable Entity") << path_body;
+  EXPECT_EQ(nlohmann::json::parse(path_body)["code"], "validation_failed");
+  EXPECT_EQ(a.rest(), "");
 }
 
 TEST_F(HttpBasics, MetricsArePrometheusText) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -291,6 +292,7 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   double prev_lambda = 1.0;
   Eigen::VectorXd q(n), qd(n), q_end = plan.path.evaluate(1.0).q;
   bool stop_sent = false;
+  std::optional<double> stop_since_s;  // when sigma_dot reached 0 after a stop request
   res.status = TrackingStatus::kTimeout;
 
   while (true) {
@@ -311,10 +313,24 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       }
       if (t_now - res.traverse_time_s >= options.settle_timeout_s) break;
     }
-    if (stop_sent && pvc.finished()) {
-      res.status = TrackingStatus::kStopped;
-      res.message = "controlled stop at sigma = " + fmt("%.6f", pvc.sigma());
-      break;
+    if (stop_sent && pvc.finished() && !res.reached_end) {
+      // A controlled stop: sigma_dot is 0 and the reference holds f(sigma). The robot lags
+      // its reference, so it is still moving (a joint at 0.26 rad/s in an outside check): the
+      // run goes on until it is at rest (every |qd| below the settle tolerance), or for
+      // settle_timeout_s. At rest, not at f(sigma): after an e-stop the drives hold the robot
+      // where it was, and the run ends once it stands still there.
+      if (!stop_since_s) stop_since_s = t_now;
+      const bool settled = qd.cwiseAbs().maxCoeff() < options.settle_velocity_tol_rad_s;
+      if (settled || t_now - *stop_since_s >= options.settle_timeout_s) {
+        res.status = TrackingStatus::kStopped;
+        res.message = "controlled stop at sigma = " + fmt("%.6f", pvc.sigma());
+        if (settled) {
+          res.settle_time_s = t_now;
+        } else {
+          res.message += ", not settled within " + fmt("%g", options.settle_timeout_s) + " s";
+        }
+        break;
+      }
     }
     if (t_now >= max_time) {
       res.message = "sigma = " + fmt("%.6f", pvc.sigma()) + " after " + fmt("%.3f", t_now) +
@@ -491,7 +507,9 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
     }
 
     if (options.keep_log) res.log.push_back(sample);
-    if (observer && !stop_sent && !observer(sample)) {
+    // The observer sees every period, the stop's too (its pacing and telemetry go on); what
+    // it answers counts until it has asked for the stop.
+    if (observer && !observer(sample) && !stop_sent) {
       pvc.request_stop();
       stop_sent = true;
     }

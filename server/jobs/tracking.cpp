@@ -187,7 +187,13 @@ class TrackingRunner final : public JobRunner {
     robot_.begin_session(ctx.id(), kTrackingKind);
     telemetry_.open(ctx.id());
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);
-    if (!result.tracking.log.empty()) report(result.tracking.log.back());
+    // The robot as the session left it (after the e-stop's hold or the settling of a stop),
+    // not its last logged period: the operator's view of whether it is at rest.
+    if (result.final_q.size() > 0) {
+      robot_.report_state({result.final_q.data(), result.final_q.data() + result.final_q.size()},
+                          {result.final_qd.data(), result.final_qd.data() + result.final_qd.size()},
+                          result.final_time_s);
+    }
     telemetry_.close(ctx.id());
     robot_.end_session(ctx.id());
     nlohmann::json figures = api::tracking_figures_json(result);

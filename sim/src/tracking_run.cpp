@@ -417,6 +417,9 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
       const double until = plant.info().poll_time_s + o.estop_hold_s;
       while (plant.time_s() < until) plant.step();
     }
+    res.final_q = plant.q();
+    res.final_qd = plant.qd();
+    res.final_time_s = plant.time_s();
     const auto t1 = std::chrono::steady_clock::now();
     res.wall_time_s = std::chrono::duration<double>(t1 - t0).count();
     res.realtime_factor = res.wall_time_s > 0.0 ? plant.time_s() / res.wall_time_s : 0.0;

@@ -4,6 +4,8 @@
 // `interrupted`, is never run again, and a stopped session keeps its figures and log.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "api_helpers.hpp"
 
 using namespace optrack::testing;
@@ -209,6 +211,11 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   auto log = c.Get("/v1/tracking-sessions/" + t + "/log.csv");
   ASSERT_EQ(log->status, 200) << log->body;
   EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);
+  // The robot's state is the one the session left it in, at rest under the hold (it was the
+  // last logged period's, with the arm still turning at ~1 rad/s, outside check #6).
+  const auto after = get(c, "/v1/robot/state");
+  ASSERT_EQ(after["qd"].size(), 6u) << after.dump();
+  for (const auto& v : after["qd"]) EXPECT_LT(std::abs(v.get<double>()), 1e-2) << after.dump();
   reset(c);
   std::filesystem::remove_all(dir);
 }
@@ -234,7 +241,12 @@ TEST(RobotSafety, CanceledTrackingSessionKeepsFiguresAndLog) {
   auto log = c.Get("/v1/tracking-sessions/" + t + "/log.csv");
   ASSERT_EQ(log->status, 200) << log->body;
   EXPECT_EQ(log->body.rfind("t,sigma,", 0), 0u);
-  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
+  const auto after = get(c, "/v1/robot/state");
+  EXPECT_EQ(after["mode"], "idle");
+  // A controlled stop ends with the robot at rest (settle_time_s), and the state says so.
+  EXPECT_TRUE(session["figures"]["settle_time_s"].is_number()) << session["figures"].dump();
+  ASSERT_EQ(after["qd"].size(), 6u) << after.dump();
+  for (const auto& v : after["qd"]) EXPECT_LT(std::abs(v.get<double>()), 1e-2) << after.dump();
   std::filesystem::remove_all(dir);
 }
 

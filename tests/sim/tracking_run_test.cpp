@@ -2,6 +2,7 @@
 // by engine::solve with the IRB140's rigid-body model and its own limits.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -206,6 +207,40 @@ TEST(TrackingRun, EstopActsWithinOneControlPeriod) {
   EXPECT_LE(r.estop.poll_time_s - t_stop, 2 * o.period_s + 1e-9);
   EXPECT_LE(r.estop.effect_time_s - r.estop.poll_time_s, o.period_s);
   EXPECT_TRUE(std::isfinite(r.estop.time_to_rest_s));
+  // The session hands back the robot as it left it: at rest under the hold, later than the
+  // e-stop's rest time (what GET /v1/robot/state then shows).
+  ASSERT_EQ(r.final_qd.size(), 6);
+  EXPECT_LT(r.final_qd.cwiseAbs().maxCoeff(), 1e-2);
+  EXPECT_GE(r.final_time_s, r.estop.poll_time_s + r.estop.time_to_rest_s);
+}
+
+// A controlled stop (the observer asks for it, as :stop and cancel do) ends with the robot at
+// rest, not when the reference's sigma_dot reaches 0 with the joints still lagging behind it
+// (outside check: joint 6 at 0.26 rad/s when the session ended). The observer keeps seeing
+// the stop's periods (pacing, telemetry).
+TEST(TrackingRun, ControlledStopEndsWithTheRobotAtRest) {
+  TrackingRunOptions o;
+  const double t_stop = 0.4 * fixture().plan.traverse_time_s;
+  int after_stop = 0;
+  o.observer = [&](const optrack::engine::TrackingSample& s) {
+    if (s.t_s >= t_stop) ++after_stop;
+    return s.t_s < t_stop;
+  };
+  const TrackingRunResult r = run(o);
+  report("controlled stop", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kStopped) << r.message;
+  ASSERT_FALSE(r.tracking.log.empty());
+  const auto& last = r.tracking.log.back();
+  std::printf("  sigma %.4f at t %.4f s, settled at %.4f s, last |qd| %.2e rad/s\n", last.sigma, last.t_s,
+              r.tracking.settle_time_s.value_or(-1.0), last.qd.cwiseAbs().maxCoeff());
+  ASSERT_TRUE(r.tracking.settle_time_s.has_value()) << r.message;
+  EXPECT_EQ(last.sigma_dot, 0.0);
+  EXPECT_LT(r.final_qd.cwiseAbs().maxCoeff(), 1e-2);
+  EXPECT_EQ(after_stop, static_cast<int>(r.tracking.log.size()) -
+                            static_cast<int>(std::count_if(r.tracking.log.begin(), r.tracking.log.end(),
+                                                           [&](const auto& s) { return s.t_s < t_stop; })));
+  EXPECT_LT(last.sigma, 0.9);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 
 // A slow pass (2 % of the IRB140's speed limits) like an identified path's: joint 4 nearly at

@@ -106,7 +106,7 @@ struct TrackingSample {
 
 enum class TrackingStatus {
   kReachedEnd,  ///< sigma reached 1 (the robot may or may not have settled, see settle_time_s)
-  kStopped,     ///< the observer asked for a controlled stop, and the robot stopped
+  kStopped,     ///< the observer asked for a controlled stop; sigma_dot reached 0 (see settle_time_s)
   kTimeout,     ///< max_time_s elapsed first
   kDiverged,    ///< the plant state became non-finite
 };
@@ -155,7 +155,7 @@ struct TrackingResult {
   bool reached_end = false;
   /// Time at which sigma reached 1, interpolated inside the period [s] (NaN if never).
   double traverse_time_s = std::numeric_limits<double>::quiet_NaN();
-  std::optional<double> settle_time_s;  ///< robot settled at f(1) [s]
+  std::optional<double> settle_time_s;  ///< robot settled at f(1), or at rest after a controlled stop [s]
   /// Path speed the reference arrived at sigma = 1 with, before the end snap [1/s] (0 for a
   /// smooth arrival; > 0 means the reference could not brake in time and the robot overruns).
   double end_speed = 0.0;
@@ -212,9 +212,10 @@ struct TrackingResult {
   std::vector<TrackingSample> log;
 };
 
-/// Called after every control period with that period's sample; return false to request a
-/// controlled stop (the run ends with kStopped once sigma_dot = 0). Telemetry, e-stop and
-/// pacing hooks of the callers (sim, jobs) go here.
+/// Called after every control period with that period's sample, to the end of the run; return
+/// false to request a controlled stop (the run ends with kStopped once sigma_dot = 0 and the
+/// robot is at rest, every |qd| < settle_velocity_tol, or settle_timeout_s after sigma_dot = 0). Telemetry, e-stop
+/// and pacing hooks of the callers (sim, jobs) go here.
 using TrackingObserver = std::function<bool(const TrackingSample&)>;
 
 /// Runs the PVC against `plant` from the plant's current state (normally at rest on f(0)).

@@ -128,6 +128,10 @@ struct TrackingRunResult {
   double wall_time_s = 0.0;       ///< wall-clock time of the loop
   double realtime_factor = 0.0;   ///< simulated time / wall time (> 1: faster than real time)
   int control_period_steps = 0;   ///< physics steps per control period
+  /// The robot's state when the session ended, after any e-stop hold or settling: what the
+  /// robot is doing now (empty when nothing was simulated).
+  Eigen::VectorXd final_q, final_qd;  ///< [rad], [rad/s]
+  double final_time_s = 0.0;          ///< simulated time then [s]
 };
 
 /// A reason not to track a plan on a robot: a JSON pointer into the plan's problem and why.

@@ -1057,7 +1057,7 @@ components:
             - {$ref: "#/components/schemas/Bar"}
         force_N: {type: number, exclusiveMinimum: 0, maximum: 100, description: Normal contact force.}
         vertical_force_N: {type: number, exclusiveMinimum: 0, maximum: 100, description: Vertical contact force.}
-        speed_m_s: {type: number, minimum: 0.01, maximum: 0.2, description: "Sliding speed; slower slides are refused (docs/formats.md §5.2)."}
+        speed_m_s: {type: number, minimum: 0.01, maximum: 0.05, description: "Sliding speed; slower and faster slides are refused (docs/formats.md §5.2)."}
         seed: {type: integer, minimum: 0, maximum: 2000000000, description: Sensor noise seed.}
     IdentificationFigures:
       type: object
@@ -1221,6 +1221,8 @@ components:
         lambda_min: {type: number, description: Lowest path-velocity scaling.}
         torque_violations: {type: integer, description: Periods over a torque limit.}
         max_torque_ratio: {type: number, description: Largest |tau| / limit.}
+        max_velocity_ratio: {type: number, description: "Largest joint speed / its velocity limit, speeds as each period's mean from the measured positions (0 without velocity limits; above 1 a joint ran too fast)."}
+        velocity_excess_periods: {type: integer, description: Periods in which some joint ran faster than its velocity limit (period means).}
         realtime_factor: {type: number, description: Robot time / wall time.}
         wall_time_s: {type: number, description: Wall time.}
         sim_time_s: {type: number, description: Robot time.}

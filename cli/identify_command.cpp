@@ -34,7 +34,7 @@ const CliCommand& identify_spec() {
          {"force-N", "F", "normal force against the bar's side [N], in (0, 100]", default_text(d.normal_force_N)},
          {"vertical-force-N", "F", "force against the bar from below [N], in (0, 100]",
           default_text(d.vertical_force_N)},
-         {"speed-m-s", "V", "sliding speed along the bar [m/s], in [0.01, 0.2] (slower is refused: docs/formats.md §5.2)", default_text(d.speed_m_s)},
+         {"speed-m-s", "V", "sliding speed along the bar [m/s], in [0.01, 0.05] (slower and faster are refused: docs/formats.md §5.2)", default_text(d.speed_m_s)},
          {"seed", "K", "seed of the sensor's noise, bias, drift and cross-talk (non-negative integer)",
           std::to_string(d.seed)},
          {"name", "NAME", "name of the identified path", "\"identified path (BAR NAME)\""},
@@ -139,7 +139,7 @@ int run_identify(int argc, char** argv) {
   // --- the task ---
   if (!number(flags, "force-N", 0.0, 100.0, options.normal_force_N, error) ||
       !number(flags, "vertical-force-N", 0.0, 100.0, options.vertical_force_N, error) ||
-      !number(flags, "speed-m-s", 0.0, 0.2, options.speed_m_s, error)) {
+      !number(flags, "speed-m-s", 0.0, engine::kMaxSlideSpeed_m_s, options.speed_m_s, error)) {
     return fail(error);
   }
   if (options.speed_m_s < engine::kMinSlideSpeed_m_s) {

@@ -103,8 +103,8 @@ sim::IdentificationRunOptions parse_identification_request(const nlohmann::json&
   positive("force_N", 0.0, 100.0, o.normal_force_N);
   positive("vertical_force_N", 0.0, 100.0, o.vertical_force_N);
   if (auto v = internal::optional_number(j, "speed_m_s", "", errors)) {
-    if (!(*v >= engine::kMinSlideSpeed_m_s && *v <= 0.2)) {
-      errors.push_back({"/speed_m_s", "must be in [0.01, 0.2] m/s (slower slides are refused: docs/formats.md §5.2)"});
+    if (!(*v >= engine::kMinSlideSpeed_m_s && *v <= engine::kMaxSlideSpeed_m_s)) {
+      errors.push_back({"/speed_m_s", "must be in [0.01, 0.05] m/s (slower and faster slides are refused: docs/formats.md §5.2)"});
     }
     o.speed_m_s = *v;
   }

@@ -169,6 +169,8 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["lambda_min"] = t.lambda_min;
   j["torque_violations"] = t.torque_violations;
   j["max_torque_ratio"] = t.max_torque_ratio;
+  j["max_velocity_ratio"] = t.max_velocity_ratio;
+  j["velocity_excess_periods"] = t.velocity_excess_periods;
   j["realtime_factor"] = r.realtime_factor;
   j["wall_time_s"] = r.wall_time_s;
   j["sim_time_s"] = t.run_time_s;

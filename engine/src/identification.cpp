@@ -127,6 +127,10 @@ void IdentificationOptions::validate() const {
   }
   positive(normal_force_N, "normal_force_N");
   positive(vertical_force_N, "vertical_force_N");
+  if (speed_m_s > kMaxSlideSpeed_m_s) {
+    fail("speed_m_s", "must be at most 0.05 m/s: faster, the probe loses the bar where it curves "
+                      "(docs/formats.md §5.2)");
+  }
   if (!(speed_m_s >= kMinSlideSpeed_m_s) || !std::isfinite(speed_m_s)) {
     fail("speed_m_s", "must be at least 0.01 m/s: slower, static friction holds the probe, the normal "
                       "estimate runs away and the true contact force reaches several times its reference "

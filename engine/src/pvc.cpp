@@ -563,7 +563,10 @@ void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint
 // restrict braking (with the lower ends too, a plan braking into the end at its acceleration
 // limits overshot: docs/method.md §6.3). They rank below the torque limits: if they leave no
 // torque-feasible sigma_ddot they are dropped for the step and flagged.
-void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
+// How much of a joint's lead over its reference speed the speed cap takes off (see below).
+constexpr double kLeadFactor = 2.0;
+
+void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double& lo, double& hi) {
   const bool has_acc = options_.acceleration_limit.size() == n_;
   const bool has_vel = options_.velocity_limit.size() == n_;
   if (!has_acc && !has_vel) return;
@@ -585,14 +588,22 @@ void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
     // The speed cap is for the end of the period, so it is taken where the reference will
     // be then (sigma + sigma_dot h). Taken at the current sigma it lags a rising limit curve
     // by a period and overshoots a falling one (docs/method.md §6.3).
+    // A joint that runs ahead of its reference (it lags and catches up, or carries more than
+    // the model knows) keeps that lead into the next period, and it grows there: its cap is
+    // lowered by twice the lead, so that the joint, not only its reference, stays within its
+    // limit. The README pipeline's joint 1 (periods' mean speeds from the log): with the
+    // reference exactly on its cap +0.46 % with the exact model and +5.3 % at a 6 kg payload;
+    // with the lead once 0.15 % and 1.2 %; twice, 0 and 0 (joint 6: 0.3 % in one period), for
+    // +0.3 % of traverse time (outside check #4).
     path_.evaluate(std::min(1.0, sigma_ + sigma_dot_ * options_.period_s), point_ahead_);
     for (int i = 0; i < n_; ++i) {
       const double fp = point_ahead_.d1[i];
-      if (std::abs(fp) > 1e-12) sd_max = std::min(sd_max, options_.velocity_limit[i] / std::abs(fp));
+      if (std::abs(fp) <= 1e-12) continue;
+      const double ref = point_.d1[i] * sigma_dot_;
+      const double lead = ref >= 0.0 ? qd[i] - ref : ref - qd[i];
+      const double v = options_.velocity_limit[i] - std::clamp(kLeadFactor * lead, 0.0, options_.velocity_limit[i]);
+      sd_max = std::min(sd_max, v / std::abs(fp));
     }
-  }
-  if (has_vel && std::isfinite(sd_max)) {
-    khi = std::min(khi, (sd_max - sigma_dot_) / options_.period_s);
   }
   if (khi >= lo) {
     if (khi < hi) {
@@ -601,6 +612,23 @@ void PathVelocityController::kinematic_bounds(double& lo, double& hi) {
     }
   } else {
     step_.flags.kinematic_conflict = true;
+  }
+  // The speed cap outranks the torque bounds: where braking to it needs more torque than
+  // the bounds allow (or no sigma_ddot is torque-feasible at all), the reference still never
+  // runs faster than the joints may; the torque then saturates at the drives' limits. Ranked
+  // below them, a 20 kg payload let the reference run at 2.7 times the cap, its joints at up
+  // to twice their speed limits (outside check #3).
+  if (has_vel && std::isfinite(sd_max)) {
+    const double vhi = (sd_max - sigma_dot_) / options_.period_s;
+    if (vhi < hi) {
+      hi = vhi;
+      step_.upper_joint = -2;
+    }
+    if (vhi < lo) {
+      lo = vhi;
+      step_.lower_joint = -2;
+      step_.flags.kinematic_conflict = true;
+    }
   }
 }
 
@@ -828,7 +856,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     r.flags.crossed = true;
     r.crossing_excess = min_max_excess(lo, hi, r.lower_joint, r.upper_joint);
   }
-  kinematic_bounds(lo, hi);
+  kinematic_bounds(qd, lo, hi);
   // Never reverse along the path: sigma_ddot >= -sigma_dot / h, unless the torque limits need
   // more braking than that (they win: sigma then stops inside the period, see integrate()).
   const double guard = -sigma_dot_ / h;

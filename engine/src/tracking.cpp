@@ -293,6 +293,8 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
   Eigen::VectorXd q(n), qd(n), q_end = plan.path.evaluate(1.0).q;
   bool stop_sent = false;
   std::optional<double> stop_since_s;  // when sigma_dot reached 0 after a stop request
+  Eigen::VectorXd q_prev(n);           // measured positions at the last period's start
+  bool have_q_prev = false;
   res.status = TrackingStatus::kTimeout;
 
   while (true) {
@@ -337,6 +339,20 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
                     " s: the end was not reached";
       break;
     }
+
+    if (have_q_prev) {
+      // The last period's mean joint speeds, from the measured positions (as from the log).
+      bool over = false;
+      for (Eigen::Index i = 0; i < vlim.size() && i < q.size(); ++i) {
+        if (!std::isfinite(vlim[i]) || !(vlim[i] > 0.0)) continue;
+        const double speed_ratio = std::abs(q[i] - q_prev[i]) / h / vlim[i];
+        res.max_velocity_ratio = std::max(res.max_velocity_ratio, speed_ratio);
+        over |= speed_ratio > 1.0 + 1e-9;
+      }
+      res.velocity_excess_periods += over;
+    }
+    q_prev = q;
+    have_q_prev = true;
 
     const bool was_at_end = pvc.reached_end();
     sigma_now = pvc.sigma();

@@ -30,6 +30,11 @@ const char* to_string(TrackingRunStatus status) {
 
 namespace {
 
+// At rest: every joint slower than this [rad/s] (EstopInfo::time_to_rest_s, the end of a hold).
+constexpr double kRestSpeed_rad_s = 1e-2;
+// The longest an e-stop's hold is simulated waiting for rest [s].
+constexpr double kEstopHoldMax_s = 5.0;
+
 // The Bullet robot seen by the tracking loop, with what only a simulation session adds:
 // disturbance pulses (per physics step, since they are functions of time) and the e-stop
 // (polled when the loop hands over a period's torque, i.e. once per control period, so it
@@ -79,7 +84,7 @@ class SessionPlant final : public engine::Plant {
       const Eigen::VectorXd& qn = inner_.q();
       info_.motion_after_rad =
           std::max(info_.motion_after_rad, (qn - q_hold_).cwiseAbs().maxCoeff());
-      if (std::isnan(rest_time_) && inner_.qd().cwiseAbs().maxCoeff() < 1e-2) {
+      if (std::isnan(rest_time_) && inner_.qd().cwiseAbs().maxCoeff() < kRestSpeed_rad_s) {
         rest_time_ = inner_.time_s() - info_.poll_time_s;
       }
     }
@@ -412,10 +417,16 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     const auto t0 = std::chrono::steady_clock::now();
     res.tracking = engine::run_tracking(tplan, controller, plant, to, observer);
     // After an e-stop, keep the simulation running for estop_hold_s in total, to see the
-    // robot come to rest under the hold torques.
+    // robot come to rest under the hold torques, and on until every joint is below 0.01 rad/s
+    // (a slow creep under the hold: 0.005-0.02 rad/s after 0.5 s, measured), at most
+    // kEstopHoldMax_s: a session ends with the robot at rest.
     if (plant.estopped()) {
       const double until = plant.info().poll_time_s + o.estop_hold_s;
-      while (plant.time_s() < until) plant.step();
+      const double limit = plant.info().poll_time_s + std::max(o.estop_hold_s, kEstopHoldMax_s);
+      while (plant.time_s() < until ||
+             (plant.qd().cwiseAbs().maxCoeff() >= kRestSpeed_rad_s && plant.time_s() < limit)) {
+        plant.step();
+      }
     }
     res.final_q = plant.q();
     res.final_qd = plant.qd();

@@ -57,9 +57,10 @@ TEST(BarJson, TakesTheDocumentedBarsUpToTenMetres) {
 namespace {
 
 // Slides slower than 0.01 m/s are refused (docs/formats.md §5.2): at 4 mm/s the true contact
-// force reached 4.5 times its reference while the controller measured the reference.
-TEST(IdentificationJson, RefusesSlidesSlowerThanTheControllerIsSafeFor) {
-  for (double v : {0.0, 0.004, 0.009999, 0.2001}) {
+// force reached 4.5 times its reference while the controller measured the reference. Faster
+// than 0.05 m/s the probe lost the bar (0.07 m/s: s-curve covered to 86 %, "completed").
+TEST(IdentificationJson, RefusesSlidesSlowerOrFasterThanTheControllerIsSafeFor) {
+  for (double v : {0.0, 0.004, 0.009999, 0.050001, 0.07, 0.2}) {
     try {
       (void)optrack::api::parse_identification_request(json{{"speed_m_s", v}});
       ADD_FAILURE() << "accepted " << v;
@@ -68,7 +69,7 @@ TEST(IdentificationJson, RefusesSlidesSlowerThanTheControllerIsSafeFor) {
       EXPECT_EQ(e.errors()[0].pointer, "/speed_m_s") << e.what();
     }
   }
-  for (double v : {0.01, 0.02, 0.2}) {
+  for (double v : {0.01, 0.02, 0.05}) {
     EXPECT_EQ(optrack::api::parse_identification_request(json{{"speed_m_s", v}}).speed_m_s, v);
   }
 }

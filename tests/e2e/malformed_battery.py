@@ -273,12 +273,16 @@ def cases(ids):
           body=b"{}", headers=J + [("Transfer-Encoding", "gzip")], framing="none"))
     add(C("chunked: bad chunk size", "POST", "/v1/paths", 400, "bad_request",
           body=b"zz\r\n{}\r\n0\r\n\r\n", headers=J + [("Transfer-Encoding", "chunked")], framing="none"))
-    # (these three wait for the server's 5 s read timeout: they run side by side, see main)
+    # (these two wait for the server's 5 s read timeout: they run side by side, see main)
     add(C("chunked: truncated chunk", "POST", "/v1/paths", 400, "bad_request", slow=True,
           body=b"64\r\n{\"q\": [", headers=J + [("Transfer-Encoding", "chunked")], framing="none"))
     add(C("Content-Length longer than the body", "POST", "/v1/paths", 400, "bad_request", slow=True,
           body=b'{"q": [', headers=J + [("Content-Length", "100")], framing="none"))
-    add(C("body without Content-Length or chunked", "POST", "/v1/paths", 400, "bad_request", slow=True,
+    # RFC 9112 §6.3: a request with neither Content-Length nor chunked has no body, so the
+    # POST is answered at once as one without a body (422: no q); the bytes after it are no
+    # request and close the connection. (Waiting for them held a bare `curl -X POST :stop`
+    # for 5 s, then refused it.)
+    add(C("body without Content-Length or chunked", "POST", "/v1/paths", 422, "validation_failed",
           body=js({"q": [[0]]}), framing="none", headers=J))
     add(C("oversized body (8 MiB + 1, Content-Length)", "POST", "/v1/paths", 413, "payload_too_large",
           body=b" " * (8 * MIB + 1)))

@@ -249,6 +249,8 @@ TEST(IdentificationController, RejectsBadOptions) {
   IdentificationOptions o;
   o.speed_m_s = 0.0;
   EXPECT_THROW(IdentificationController(irb140(), o), std::invalid_argument);
+  o.speed_m_s = 0.07;
+  EXPECT_THROW(IdentificationController(irb140(), o), std::invalid_argument);
   o = IdentificationOptions{};
   o.search_direction.setZero();
   EXPECT_THROW(IdentificationController(irb140(), o), std::invalid_argument);

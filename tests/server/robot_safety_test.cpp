@@ -273,11 +273,16 @@ TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
   EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
   auto log = c.Get("/v1/tracking-sessions/" + done["id"].get<std::string>() + "/log.csv");
   ASSERT_EQ(log->status, 200) << log->body;
-  // The log ends at the watchdog's deadline, within a control period.
+  // The watchdog's deadline asks for the controlled stop; the log then runs on through it
+  // until the robot stands still (at most the 1 s settle timeout after its path speed
+  // reached 0; measured 0.38 s after the deadline), not stopping with the arm still moving.
   std::string last = log->body.substr(0, log->body.find_last_of('\n'));
   last = last.substr(last.find_last_of('\n') + 1);
   const double t_end = std::stod(last.substr(0, last.find(',')));
-  EXPECT_NEAR(t_end, 1.1 * planned + 0.5, 0.01) << last;
+  const double deadline = 1.1 * planned + 0.5;
+  EXPECT_GE(t_end, deadline - 0.01) << last;
+  EXPECT_LE(t_end, deadline + 1.5) << last;
+  EXPECT_TRUE(session["figures"]["settle_time_s"].is_number()) << session["figures"].dump();
   EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
   std::filesystem::remove_all(dir);
 }

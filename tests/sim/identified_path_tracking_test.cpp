@@ -163,7 +163,13 @@ TEST(IdentifiedPathTracking, TwelveMillisecondPeriod) {
   EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
   // Exact model: the wrist's friction flips at 12 ms are no evidence of a model error.
   EXPECT_EQ(r.tracking.lambda_min, 1.0);
-  EXPECT_LE(r.tracking.traverse_time_s, 1.02 * r.tracking.planned_time_s);
+  // The speed cap lowered by the joints' lead over their references (pvc.cpp,
+  // kinematic_bounds) trades time for the joints' speed limits; at 12 ms more than at 4 ms.
+  // Measured on the README pipeline's plan at 12 ms: without it +0.74 % and joints up to
+  // 1.019 of their limits (6 periods), with it +3.42 % and 1.014 (1 period); here +0.7 %
+  // before, +3.4 % with it. (At 4 ms: +0.06 % / 1.0046 before, +0.29 % / 0.9999 with it.)
+  EXPECT_LE(r.tracking.traverse_time_s, 1.04 * r.tracking.planned_time_s);
+  EXPECT_LE(r.tracking.max_velocity_ratio, 1.015);
 }
 
 }  // namespace

@@ -146,6 +146,45 @@ TEST(TrackingRun, HeavierRobotWithUnmodelledPayload) {
   EXPECT_LE(r.tracking.traverse_time_s, 1.10 * true_plan.traverse_time_s);
 }
 
+// An unmodelled payload far beyond the IRB140's rating (20 kg, 5 cm out from the flange): the
+// torques cannot brake the reference down to the joints' speed limits (the speed cap and the
+// torque bounds conflict). The cap wins, so the reference never runs faster than the plan's
+// velocity limits (ranked below the torque bounds, it ran at 2.7 times the cap in an outside
+// check), and the figures give the joints' own speeds as the log gives them.
+TEST(TrackingRun, SpeedCapHoldsTheReferenceWhenTheTorquesCannotBrakeToIt) {
+  TrackingRunOptions o;
+  o.payload.mass_kg = 20.0;
+  o.payload.com_m = Eigen::Vector3d(0.0, 0.0, 0.05);
+  o.payload.inertia_kg_m2 = Eigen::Matrix3d::Identity() * 1e-2;
+  const TrackingRunResult r = run(o);
+  report("20 kg unmodelled", r);
+  ASSERT_NE(r.status, TrackingRunStatus::kError) << r.message;
+  EXPECT_GT(r.tracking.counters.kinematic_conflict, 0);
+  const auto& lim = fixture().request.problem.limits;
+  ASSERT_TRUE(lim.velocity.has_value());
+  const Eigen::VectorXd v = *lim.velocity * lim.velocity_scale;
+  double worst_ref = 0.0, worst = 0.0;
+  long over = 0;
+  const auto& log = r.tracking.log;
+  ASSERT_GT(log.size(), 10u);
+  for (std::size_t k = 0; k < log.size(); ++k) {
+    worst_ref = std::max(worst_ref, (log[k].qd_ref.cwiseAbs().array() / v.array()).maxCoeff());
+    if (k == 0) continue;
+    const double h = log[k].t_s - log[k - 1].t_s;
+    const double ratio = ((log[k].q - log[k - 1].q).cwiseAbs().array() / h / v.array()).maxCoeff();
+    worst = std::max(worst, ratio);
+    over += ratio > 1.0 + 1e-9;
+  }
+  std::printf("  reference speed / limit at most %.5f, joints' period means %.4f (%ld periods over)\n",
+              worst_ref, worst, over);
+  // The cap is for the reference's speed at the period's end, at sigma + sigma_dot h (the
+  // sigma_ddot h^2 / 2 it leaves out moves f'): 2e-3 covers it.
+  EXPECT_LE(worst_ref, 1.0 + 2e-3);
+  EXPECT_NEAR(r.tracking.max_velocity_ratio, worst, 1e-9);
+  EXPECT_EQ(r.tracking.velocity_excess_periods, over);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
 TEST(TrackingRun, KnownPayloadIsCarriedAndModelled) {
   // A plan made for the robot with a 2 kg tool: the simulated robot carries it, the
   // controller models it, so the run is exact (no lambda cut, the exact run's deviation).

@@ -127,6 +127,12 @@ struct PiGains {
 /// stays at its reference while the true one reaches 4.5 times it (45 N against 10 N on the
 /// straight bar). Refused until the controller handles stick-slip.
 constexpr double kMinSlideSpeed_m_s = 0.01;
+/// The fastest slide taken. Faster, the probe loses the bar where it curves: at 0.07 m/s
+/// `preset:s-curve` was covered to 86 %, at 0.1-0.2 m/s the presets to 8-40 %, one run ended
+/// 0.44 m off the bar, another saturated the force sensor, and a loss of contact looked like
+/// the bar's end, so short runs "completed" (outside check). At 0.05 m/s every preset was
+/// covered to at least 99.6 % (0.06 m/s: s-curve 99.45 %).
+constexpr double kMaxSlideSpeed_m_s = 0.05;
 
 struct IdentificationOptions {
   // --- the tool (operator knowledge) ---

@@ -384,7 +384,7 @@ class PathVelocityController {
   static double sign(double v);
   double coulomb_direction(double qd_ref) const;
   double min_max_excess(double& lo, double& hi, int& lo_joint, int& hi_joint) const;
-  void kinematic_bounds(double& lo, double& hi);
+  void kinematic_bounds(const Eigen::VectorXd& qd, double& lo, double& hi);
   void update_lambda(double x0, double u0);
   void integrate();
 

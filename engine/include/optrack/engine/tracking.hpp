@@ -201,6 +201,12 @@ struct TrackingResult {
   double max_crossing_excess = 0.0;
   /// max over the run and joints of |tau - mid| / half range (1 = at a hard limit).
   double max_torque_ratio = 0.0;
+  /// The robot's joint speeds against the velocity limits (PvcOptions::velocity_limit), as a
+  /// user recomputes them from the log: each period's mean speed |q_{k+1} - q_k| / h from the
+  /// measured positions. The largest ratio to the limit (0 without velocity limits; > 1 means
+  /// a joint ran faster than its limit) and the periods in which some joint did.
+  double max_velocity_ratio = 0.0;
+  long velocity_excess_periods = 0;
   PvcCounters counters;
 
   Eigen::VectorXd time_lost_per_joint_s;  ///< time lost attributed to each joint [s]

@@ -9,6 +9,8 @@
 
 #include <fstream>
 #include <iterator>
+#include <regex>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "api_helpers.hpp"
@@ -146,6 +148,20 @@ TEST_F(HttpBasics, MetricsArePrometheusText) {
             std::string::npos);
   EXPECT_NE(r->body.find("# TYPE optrack_http_request_duration_seconds histogram"), std::string::npos);
   EXPECT_NE(r->body.find("optrack_jobs{state=\"queued\"}"), std::string::npos);
+  // Every line parses as exposition text, also with the longest route templates hit (their
+  // histogram lines were cut at 256 bytes and ran into the next series).
+  for (const char* route : {"/v1/tracking-sessions/00000000-0000-4000-8000-000000000000/controls.svg",
+                            "/v1/identifications/00000000-0000-4000-8000-000000000000/path.svg",
+                            "/v1/optimisations/00000000-0000-4000-8000-000000000000/trajectory"}) {
+    ASSERT_TRUE(c.Get(route));
+  }
+  r = c.Get("/metrics");
+  ASSERT_TRUE(r);
+  const std::regex line(R"(# (HELP|TYPE) [a-z_]+ .+|[a-z_]+(\{([a-z_]+="[^"]*",?)*\})? [-+0-9.e]+)");
+  std::istringstream in(r->body);
+  int lines = 0;
+  for (std::string l; std::getline(in, l); ++lines) EXPECT_TRUE(std::regex_match(l, line)) << l;
+  EXPECT_GT(lines, 50);
 }
 
 TEST_F(HttpBasics, ServesOpenApiDocument) {

@@ -1136,7 +1136,7 @@ components:
           properties:
             alpha: {type: number, exclusiveMinimum: 0, maximum: 1000, description: Path-velocity feedback gain.}
             torque_reserve: {type: number, minimum: 0, exclusiveMaximum: 0.5, description: Share of the torque range kept for feedback.}
-            period_s: {type: number, minimum: 0.001, maximum: 0.02, description: Control period.}
+            period_s: {type: number, minimum: 0.001, maximum: 0.02, description: "Control period [s], a whole number of milliseconds (the robot's 1 ms physics step)."}
             lambda_law:
               type: string
               enum: [ratio, rate, none]

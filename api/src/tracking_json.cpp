@@ -46,7 +46,14 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         o.torque_reserve = *t;
       }
       if (auto h = internal::optional_number(*p, "period_s", "/pvc", errors)) {
-        if (!(*h >= 0.001 && *h <= 0.02)) errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
+        // A whole number of the simulation's 1 ms physics steps (0.0015 passed here and failed
+        // only when the session ran, outside check #12).
+        const double steps = std::round(*h / 0.001);
+        if (!(*h >= 0.001 && *h <= 0.02)) {
+          errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
+        } else if (std::abs(*h - steps * 0.001) > 1e-9 * *h) {
+          errors.push_back({"/pvc/period_s", "must be a whole number of milliseconds (the robot's 1 ms physics step)"});
+        }
         o.period_s = *h;
       }
       if (auto name = internal::optional_string(*p, "lambda_law", "/pvc", errors)) {

@@ -104,7 +104,7 @@ class IdentificationRunner final : public JobRunner {
 
 storage::JobRecord submit_identification(JobQueue& queue, RobotService& robot, const nlohmann::json& request) {
   (void)api::parse_identification_request(request);  // 422 now, not at run time
-  return submit_robot_session(queue, robot, kIdentificationKind, request.dump());
+  return submit_robot_session(queue, robot, kIdentificationKind, stored_request(request));
 }
 
 nlohmann::json describe_identification(const storage::JobRecord& rec) {

@@ -104,4 +104,24 @@ void RobotService::report_state(const std::vector<double>& q, const std::vector<
   sim_time_s_ = sim_time_s;
 }
 
+namespace {
+nlohmann::json without_nulls(const nlohmann::json& j) {
+  if (j.is_object()) {
+    nlohmann::json out = nlohmann::json::object();
+    for (const auto& [key, value] : j.items()) {
+      if (!value.is_null()) out[key] = without_nulls(value);
+    }
+    return out;
+  }
+  if (j.is_array()) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& v : j) out.push_back(without_nulls(v));  // (an array's null entries stay)
+    return out;
+  }
+  return j;
+}
+}  // namespace
+
+std::string stored_request(const nlohmann::json& request) { return without_nulls(request).dump(); }
+
 }  // namespace optrack::server::jobs

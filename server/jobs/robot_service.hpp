@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "job_repository.hpp"
 
 namespace optrack::server::jobs {
@@ -70,6 +72,11 @@ class RobotService {
 /// 503 `queue_full` when the queue refuses it.
 storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, const std::string& kind,
                                         const std::string& request_json);
+
+/// A session request as it is stored and served back: its null members dropped, at any depth
+/// (null and absent mean the same in a request, docs/formats.md; served back as null they
+/// broke the request schemas, whose members are not nullable, outside check #13).
+std::string stored_request(const nlohmann::json& request);
 
 /// The e-stop as the API gives it: latch first (whatever else fails), then cancel every
 /// queued robot job, then wake the queue. Returns how many queued jobs were canceled.

@@ -250,7 +250,7 @@ storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, Robot
                                    const nlohmann::json& request) {
   const auto tr = api::parse_tracking_request(request, 6);
   (void)load_plan(db, tr.optimisation_id);
-  return submit_robot_session(queue, robot, kTrackingKind, request.dump());
+  return submit_robot_session(queue, robot, kTrackingKind, stored_request(request));
 }
 
 nlohmann::json describe_tracking(const storage::JobRecord& rec) {

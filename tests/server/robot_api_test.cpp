@@ -40,7 +40,9 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   EXPECT_EQ(body(bad)["errors"][0]["pointer"], "/bar/centerline_m");
 
   // Two sessions: the second waits for the robot.
-  auto a = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 7})", "application/json");
+  // (a null member means absent, and is not served back: the request schema has no null)
+  auto a = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 7, "force_N": null})",
+                  "application/json");
   ASSERT_EQ(a->status, 202) << a->body;
   auto b = c.Post("/v1/identifications", R"({"bar": "preset:straight", "seed": 8})", "application/json");
   ASSERT_EQ(b->status, 202);
@@ -60,6 +62,8 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   const auto done_a = wait_job(c, ida, 60);
   ASSERT_EQ(done_a["state"], "succeeded") << done_a.dump();
   const auto ident = get(c, "/v1/identifications/" + ida);
+  EXPECT_FALSE(ident["request"].contains("force_N")) << ident["request"].dump();
+  EXPECT_EQ(ident["request"]["seed"], 7) << ident["request"].dump();
   const auto& fig = ident["result"]["figures"];
   EXPECT_LE(fig["rms_deviation_m"].get<double>(), 0.2e-3);
   EXPECT_LE(fig["max_deviation_m"].get<double>(), 0.5e-3);
@@ -130,6 +134,12 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   EXPECT_EQ(body(bad_law)["errors"].size(), 2u) << bad_law->body;
   EXPECT_EQ(body(bad_law)["errors"][0]["pointer"], "/pvc/lambda_law");
   EXPECT_EQ(body(bad_law)["errors"][1]["pointer"], "/pvc/disturbance_compensation");
+  // A period the 1 ms physics cannot run is refused at once, not failed when the session runs.
+  auto bad_period = c.Post("/v1/tracking-sessions",
+                           nlohmann::json{{"optimisation_id", opt_id}, {"pvc", {{"period_s", 0.0015}}}}.dump(),
+                           "application/json");
+  ASSERT_EQ(bad_period->status, 422) << bad_period->body;
+  EXPECT_EQ(body(bad_period)["errors"][0]["pointer"], "/pvc/period_s");
 
   auto tr = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt_id}, {"pace", "fast"}}.dump(),
                    "application/json");

@@ -189,6 +189,36 @@ engine::Problem true_model_problem(const engine::Problem& problem, const engine:
                          problem.limits, problem.sdot_start, problem.sdot_end};
 }
 
+namespace {
+
+// The first difference in the joints' kinematics or mass properties between a plan's robot
+// and the tracked one, in words (empty if none beyond 1e-9 relative).
+std::string robot_difference(const engine::RobotDescription& plan, const engine::RobotDescription& robot) {
+  if (plan.dof() != robot.dof()) return "it has " + std::to_string(plan.dof()) + " joints";
+  const auto differs = [](const auto& a, const auto& b) {
+    const double scale = 1.0 + std::max(std::abs(a.maxCoeff()), std::abs(b.maxCoeff()));
+    return (a - b).cwiseAbs().maxCoeff() > 1e-9 * scale;
+  };
+  const auto differs1 = [](double a, double b) { return std::abs(a - b) > 1e-9 * (1.0 + std::abs(b)); };
+  if (differs(plan.gravity_m_s2, robot.gravity_m_s2)) return "its gravity differs";
+  for (int j = 0; j < robot.dof(); ++j) {
+    const auto& a = plan.joints[static_cast<std::size_t>(j)];
+    const auto& b = robot.joints[static_cast<std::size_t>(j)];
+    const std::string joint = "joint " + std::to_string(j + 1);
+    if (differs(a.origin.xyz_m, b.origin.xyz_m) || differs(a.origin.rpy_rad, b.origin.rpy_rad)) {
+      return joint + "'s origin differs";
+    }
+    if (differs(a.axis, b.axis)) return joint + "'s axis differs";
+    if (differs1(a.link.mass_kg, b.link.mass_kg)) return joint + "'s link mass differs";
+    if (differs(a.link.com_m, b.link.com_m)) return joint + "'s link centre of mass differs";
+    if (differs(a.link.inertia_kg_m2, b.link.inertia_kg_m2)) return joint + "'s link inertia differs";
+    if (differs1(a.armature_kg_m2, b.armature_kg_m2)) return joint + "'s armature differs";
+  }
+  return {};
+}
+
+}  // namespace
+
 std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
                                            const engine::RobotDescription& robot) {
   std::vector<PlanObjection> out;
@@ -210,6 +240,16 @@ std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
   if (problem.sdot_end != 0.0) {
     out.push_back({"/boundary/sdot_end", "a tracked plan ends at rest: from " + num(problem.sdot_end) +
                                              " 1/s the robot would run past the path's end"});
+  }
+  // A rigid-body plan must be for this robot: its torques and the controller's model come from
+  // the plan's description (a 6-joint robot 1.5 times the IRB140's size and twice its mass was
+  // tracked on the IRB140, outside check #8). Kinematics, masses, inertias and armatures must
+  // be the robot's (to 1e-9); the name, the friction, the tool frame and the payload may differ.
+  if (const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get())) {
+    if (const std::string why = robot_difference(rb->description(), robot); !why.empty()) {
+      out.push_back({"/model/robot", "the plan is for robot \"" + rb->description().name + "\", not \"" +
+                                         robot.name + "\": " + why});
+    }
   }
   // Beyond the robot's limit by more than rounding.
   const auto over = [](double plan, double limit) { return plan > limit + 1e-9 * std::abs(limit) + 1e-12; };

@@ -367,6 +367,25 @@ TEST(TrackingRun, PlansThatDoNotFitTheRobotAreRefusedWithTheirReasons) {
     EXPECT_NE(pointers(p).find("/boundary/sdot_end"), std::string::npos) << pointers(p);
   }
   {
+    // A plan for another robot: the IRB140 with a heavier link 3, or longer, or renamed. The
+    // name alone does not matter (nor the payload, which the session carries).
+    optrack::engine::RobotDescription other = f.robot;
+    other.name = "big-robot";
+    const auto with = [&](const optrack::engine::RobotDescription& d) {
+      auto p = copy();
+      p.model = std::make_unique<optrack::engine::RigidBodyModel>(d);
+      return pointers(p);
+    };
+    EXPECT_EQ(with(other).find("/model/robot"), std::string::npos) << with(other);
+    other.joints[2].link.mass_kg *= 2.0;
+    EXPECT_NE(with(other).find("/model/robot (the plan is for robot \"big-robot\""), std::string::npos)
+        << with(other);
+    EXPECT_NE(with(other).find("joint 3's link mass differs"), std::string::npos) << with(other);
+    other = f.robot;
+    other.joints[1].origin.xyz_m *= 1.5;
+    EXPECT_NE(with(other).find("joint 2's origin differs"), std::string::npos) << with(other);
+  }
+  {
     // Joint 2 beyond its upper limit in the middle of the path.
     const auto body = joint_line("beyond", {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, {0.6, 0.6, -0.1, 0.5, 1.2, 0.4}, 11,
                                  [&](nlohmann::json& row, double s) {

@@ -879,13 +879,43 @@ components:
         - {type: "null"}
         - {$ref: "#/components/schemas/ConstantModel"}
         - {$ref: "#/components/schemas/RigidBodyModel"}
+    VelocityReference:
+      type: object
+      description: >-
+        With control velocity_reference only (required then): the joints' model u = M qdd + D qd
+        (paper eq. 3), exactly one of time_constant_s, M_s (with D) or servo_model, and the bound
+        |u_i| <= bound_rad_s. The model and limits of the problem remain the robot's and bound
+        the plan too (docs/formats.md §2.8).
+      required: [bound_rad_s]
+      properties:
+        time_constant_s: {type: number, exclusiveMinimum: 0, maximum: 10, description: "M = T, D = 1 on every joint [s]."}
+        M_s:
+          description: "M per joint [s]: one number for all, or one per joint (> 0)."
+          oneOf:
+            - {type: number, exclusiveMinimum: 0}
+            - {type: array, items: {type: number, exclusiveMinimum: 0}}
+        D:
+          description: "D per joint [-] (with M_s; default 1): one number for all, or one per joint (> 0)."
+          oneOf:
+            - {type: number, exclusiveMinimum: 0}
+            - {type: array, items: {type: number, exclusiveMinimum: 0}}
+        servo_model: {type: object, description: "An optrack-velocity-servo-model/1 file (optrack identify-servo --out; docs/velocity-reference.md §2); its joints[i].M_s and D are used."}
+        bound_rad_s:
+          description: "|u_i| <= bound [rad/s]: one number for all joints (the paper's equal bounds), or one per joint (> 0)."
+          oneOf:
+            - {type: number, exclusiveMinimum: 0}
+            - {type: array, items: {type: number, exclusiveMinimum: 0}}
     Options:
       type: object
       description: Solver options.
       properties:
         method: {type: string, enum: [auto, reachability, collocation], description: "auto: reachability, or collocation with derivative_weight > 0."}
         grid_points: {type: integer, minimum: 10, maximum: 100000, description: Grid of the solve (default 2000).}
-        derivative_weight: {type: number, minimum: 0, description: Weight on the control-signal derivatives (collocation; not with reachability).}
+        derivative_weight: {type: number, minimum: 0, description: "Weight rho of the derivative weighting (collocation; not with reachability); what it multiplies: derivative_form."}
+        derivative_form:
+          type: string
+          enum: [path_acceleration, control_rate]
+          description: "path_acceleration (default): the squared change of sddot per unit path length; control_rate: the squared rate per unit time of the control signal itself (the joint torques, or the velocity references of a velocity_reference problem; paper eq. 9). docs/method.md §2.5."
         sample_period_s: {type: number, exclusiveMinimum: 0, maximum: 1, description: Default dt of the trajectory download.}
         max_iterations: {type: integer, minimum: 1, maximum: 100000, description: Collocation iteration limit.}
         max_cpu_time_s: {type: number, exclusiveMinimum: 0, description: Collocation CPU time limit.}
@@ -904,6 +934,8 @@ components:
         name: {type: string, description: A name for the job.}
         limits: {$ref: "#/components/schemas/Limits"}
         model: {$ref: "#/components/schemas/Model"}
+        control: {type: string, enum: [torque, velocity_reference], description: "What the robot is commanded with (default torque; docs/formats.md §2.8)."}
+        velocity_reference: {$ref: "#/components/schemas/VelocityReference"}
         boundary: {$ref: "#/components/schemas/Boundary"}
         options: {$ref: "#/components/schemas/Options"}
     OptimisationOfStoredPath:
@@ -952,7 +984,7 @@ components:
       properties:
         relative: {type: number, description: The worst relative excess.}
         at_nodes: {type: number, description: "the worst relative excess at the profile's nodes alone"}
-        kind: {type: [string, "null"], enum: [torque, velocity, acceleration, null], description: The limit of the worst point.}
+        kind: {type: [string, "null"], enum: [torque, velocity, acceleration, control, null], description: "The limit of the worst point (control: the velocity-reference bound)."}
         joint: {type: [integer, "null"], description: "0-based"}
         s: {type: number, description: "path coordinate of the worst point"}
         t: {type: number, description: "time of the worst point [s]"}
@@ -979,7 +1011,7 @@ components:
       description: The limit active at a node (null where none is).
       required: [kind, joint]
       properties:
-        kind: {type: string, enum: [torque, velocity, acceleration], description: Which limit.}
+        kind: {type: string, enum: [torque, velocity, acceleration, control], description: "Which limit (control: the velocity-reference bound, docs/formats.md §2.8)."}
         joint: {type: integer, minimum: 0, description: 0-based joint.}
     Profile:
       type: object
@@ -993,6 +1025,7 @@ components:
         sddot: {type: array, items: {type: number}, description: d²s/dt².}
         t: {type: array, items: {type: number}, description: Time at the node.}
         tau: {type: array, items: {type: array, items: {type: number}}, description: Joint torques per node (rigid-body and constant models).}
+        control: {type: array, items: {type: array, items: {type: number}}, description: "Velocity-reference problems only: the velocity reference u [rad/s] per node and joint."}
         active: {type: array, items: {$ref: "#/components/schemas/ActiveConstraint"}, description: Active limit per node.}
     Trajectory:
       type: object
@@ -1937,7 +1970,7 @@ paths:
       summary: The s-domain profile as CSV.
       responses:
         "200":
-          description: "Profile: `s,x,sdot,sddot,t,tau1..n,active_kind,active_joint`, one row per node."
+          description: "Profile: `s,x,sdot,sddot,t,tau1..n,active_kind,active_joint` (with `u1..n` after the torques for a velocity-reference problem), one row per node."
           headers:
             X-Request-Id: {$ref: "#/components/headers/XRequestId"}
           content:

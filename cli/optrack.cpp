@@ -44,10 +44,16 @@ const CliCommand& optimise_spec() {
         {{"problem", "FILE", "the problem file (docs/formats.md §2); required", ""},
          {"out", "RESULT.json", "write the complete result: the problem as solved and the solution", ""},
          {"derivative-weight", "W",
-          "paper §6.2 derivative weighting: rho times the squared rate of change of s-ddot along\n"
-          "the path (docs/method.md §2.5; the path acceleration, not the joint torques), >= 0\n"
-          "(0 = pure time-optimal)",
+          "paper §6.2 derivative weighting, >= 0 (0 = pure time-optimal): rho times what\n"
+          "--derivative-form names (docs/method.md §2.5)",
           "the file's options.derivative_weight, else 0"},
+         {"derivative-form", "path_acceleration|control_rate",
+          "what the weight multiplies: path_acceleration = the squared change of s-ddot per unit\n"
+          "path length (the path acceleration, not a joint quantity); control_rate = the squared\n"
+          "rate of the control signal itself per unit time (paper eq. 9): the joint torques\n"
+          "[(N m)^2/s], or the velocity references [(rad/s)^2/s] of a \"control\":\n"
+          "\"velocity_reference\" problem (docs/formats.md §2.8)",
+          "the file's options.derivative_form, else path_acceleration"},
          {"method", "auto|reachability|collocation",
           "solver; auto = reachability unless the problem needs collocation", "auto"},
          {"grid", "N", "grid points (intervals + 1), in [10, 100000]", "2000 reachability, 201 collocation"},
@@ -96,6 +102,7 @@ int optimise(int argc, char** argv) {
   if (!number("grid", "grid_points")) return fail("--grid: not a number");
   if (!number("dt", "sample_period_s")) return fail("--dt: not a number");
   if (flags.count("method")) opts["method"] = flags["method"];
+  if (flags.count("derivative-form")) opts["derivative_form"] = flags["derivative-form"];
 
   optrack::api::ProblemRequest parsed;
   try {

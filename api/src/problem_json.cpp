@@ -8,6 +8,7 @@
 
 #include "json_util.hpp"
 #include "optrack/api/robot_json.hpp"
+#include "optrack/api/servo_model_json.hpp"
 #include "optrack/engine/robot.hpp"
 
 namespace optrack::api {
@@ -55,6 +56,120 @@ std::optional<Eigen::VectorXd> limit_vector(const nlohmann::json& limits, const 
   return Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 
+// A per-joint value given as one number for every joint or as an array of dof numbers, each
+// > 0 and at most kMaxLimitMagnitude; nullopt (with an error) otherwise, nullopt without one
+// when absent.
+std::optional<Eigen::VectorXd> joint_values(const nlohmann::json& obj, const char* key,
+                                            const std::string& base, int dof,
+                                            std::vector<FieldError>& errors) {
+  const auto it = obj.find(key);
+  if (it == obj.end() || it->is_null()) return std::nullopt;
+  const std::string ptr = base + "/" + key;
+  std::vector<double> v;
+  if (it->is_number()) {
+    v.assign(static_cast<std::size_t>(dof), it->get<double>());
+  } else if (it->is_array()) {
+    v = optional_vector(obj, key, base, errors, 64);
+    if (v.empty()) {
+      if (it->empty()) errors.push_back({ptr, "must be a number or one entry per joint (" + std::to_string(dof) + ")"});
+      return std::nullopt;
+    }
+    if (static_cast<int>(v.size()) != dof) {
+      errors.push_back({ptr, "must be a number or one entry per joint (" + std::to_string(dof) + ")"});
+      return std::nullopt;
+    }
+  } else {
+    errors.push_back({ptr, "must be a number or an array of numbers"});
+    return std::nullopt;
+  }
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const std::string at = it->is_array() ? ptr + "/" + std::to_string(i) : ptr;
+    if (!(v[i] > 0.0) || !(v[i] <= kMaxLimitMagnitude)) {
+      errors.push_back({at, "must be > 0 and at most 1e15"});
+      return std::nullopt;
+    }
+  }
+  return Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+// "control" and "velocity_reference" (docs/formats.md §2.8): the control signal, the joints'
+// model u = M qdd + D qd and the bound |u_i| <= bound_i. The model is the paper's constant one
+// per joint (eq. 3), as a diagonal ConstantModel: the same constant-model rows optrack solves
+// for torque problems, with u in place of tau.
+void parse_control(const nlohmann::json& j, int dof, ProblemRequest& out,
+                   std::vector<FieldError>& errors) {
+  const std::string control =
+      optional_string(j, "control", "", errors).value_or(engine::to_string(engine::ControlSignal::kTorque));
+  const auto vr = j.find("velocity_reference");
+  const bool has_vr = vr != j.end() && !vr->is_null();
+  const std::string base = "/velocity_reference";
+  if (control == engine::to_string(engine::ControlSignal::kTorque)) {
+    if (has_vr) errors.push_back({base, "only with \"control\": \"velocity_reference\""});
+    return;
+  }
+  if (control != engine::to_string(engine::ControlSignal::kVelocityReference)) {
+    errors.push_back({"/control", "must be \"torque\" or \"velocity_reference\""});
+    return;
+  }
+  out.problem.control = engine::ControlSignal::kVelocityReference;
+  if (!has_vr || !vr->is_object()) {
+    errors.push_back({base, "required with \"control\": \"velocity_reference\": an object with the "
+                            "joints' model (time_constant_s, M_s and D, or servo_model) and bound_rad_s"});
+    return;
+  }
+  if (dof <= 0) return;
+  const nlohmann::json& o = *vr;
+  const auto given = [&o](const char* k) { return o.contains(k) && !o[k].is_null(); };
+  const int sources = (given("time_constant_s") ? 1 : 0) + (given("M_s") ? 1 : 0) + (given("servo_model") ? 1 : 0);
+  Eigen::VectorXd m, d = Eigen::VectorXd::Ones(dof);
+  if (sources != 1) {
+    errors.push_back({base, "give exactly one model: time_constant_s (M = T, D = 1 on every joint), "
+                            "M_s (with D, default 1) or servo_model (an optrack-velocity-servo-model/1 file)"});
+  } else if (given("time_constant_s")) {
+    if (auto t = optional_number(o, "time_constant_s", base, errors)) {
+      if (!(*t > 0.0 && *t <= 10.0)) {
+        errors.push_back({base + "/time_constant_s", "must be in (0, 10] s"});
+      } else {
+        m = Eigen::VectorXd::Constant(dof, *t);
+      }
+    }
+  } else if (given("M_s")) {
+    if (auto v = joint_values(o, "M_s", base, dof, errors)) m = *v;
+    if (auto v = joint_values(o, "D", base, dof, errors)) d = *v;
+  } else {
+    try {
+      const ServoModelFile file = parse_servo_model_json(o["servo_model"]);
+      if (static_cast<int>(file.joints.size()) != dof) {
+        errors.push_back({base + "/servo_model/joints", "has " + std::to_string(file.joints.size()) +
+                                                            " joints, the path has " + std::to_string(dof)});
+      } else {
+        m.resize(dof);
+        for (int i = 0; i < dof; ++i) {
+          m[i] = file.joints[static_cast<std::size_t>(i)].M_s;
+          d[i] = file.joints[static_cast<std::size_t>(i)].D;
+        }
+      }
+    } catch (const ValidationError& e) {
+      for (const auto& fe : e.errors()) errors.push_back({base + "/servo_model" + fe.pointer, fe.message});
+    }
+  }
+  if (given("D") && !given("M_s")) errors.push_back({base + "/D", "only with M_s"});
+  const auto bound = joint_values(o, "bound_rad_s", base, dof, errors);
+  if (!given("bound_rad_s")) {
+    errors.push_back({base + "/bound_rad_s", "required: |u_i| <= bound [rad/s], one number or one per joint"});
+  }
+  if (m.size() != dof || !bound) return;
+  try {
+    out.problem.control_model = std::make_unique<engine::ConstantModel>(
+        Eigen::MatrixXd(m.asDiagonal()), Eigen::MatrixXd(d.asDiagonal()));
+  } catch (const std::invalid_argument& e) {
+    errors.push_back({base, e.what()});
+    return;
+  }
+  out.problem.limits.control_min = -*bound;
+  out.problem.limits.control_max = *bound;
+}
+
 engine::Method parse_method(const std::string& m, std::vector<FieldError>& errors) {
   if (m == "auto") return engine::Method::kAuto;
   if (m == "reachability") return engine::Method::kReachability;
@@ -73,6 +188,19 @@ nlohmann::json matrix_rows(const Eigen::MatrixXd& m) {
   return out;
 }
 
+// Inverse of matrix_rows (rows of equal length; empty for an empty array).
+Eigen::MatrixXd matrix_from_rows(const nlohmann::json& rows) {
+  Eigen::MatrixXd m;
+  if (rows.empty()) return m;
+  m.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
+  for (size_t i = 0; i < rows.size(); ++i) {
+    for (size_t c = 0; c < rows[i].size(); ++c) {
+      m(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(c)) = rows[i][c].get<double>();
+    }
+  }
+  return m;
+}
+
 constexpr engine::SolveStatus kStatuses[] = {
     engine::SolveStatus::kOptimal,   engine::SolveStatus::kInfeasible,
     engine::SolveStatus::kIterationLimit, engine::SolveStatus::kTimeLimit,
@@ -81,7 +209,7 @@ constexpr engine::SolveStatus kStatuses[] = {
 constexpr engine::Method kMethods[] = {engine::Method::kAuto, engine::Method::kReachability,
                                        engine::Method::kCollocation};
 constexpr engine::RowKind kRowKinds[] = {engine::RowKind::kTorque, engine::RowKind::kVelocity,
-                                         engine::RowKind::kAcceleration};
+                                         engine::RowKind::kAcceleration, engine::RowKind::kControl};
 
 // The one reverse lookup of an engine wire name (engine::to_string gives the names).
 template <typename E, std::size_t N>
@@ -272,7 +400,8 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     }
     if (!out.problem.model) errors.push_back({"/model", "torque limits need a model"});
   }
-  if (errors.empty() && !lim.velocity && !lim.acceleration && !lim.torque_max) {
+  parse_control(j, dof, out, errors);
+  if (errors.empty() && !lim.velocity && !lim.acceleration && !lim.torque_max && !lim.control_max) {
     errors.push_back({"/limits", "no limits at all: the time-optimal motion would be instantaneous"});
   }
 
@@ -299,6 +428,15 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
         if (*w < 0) errors.push_back({"/options/derivative_weight", "must be >= 0"});
         out.options.derivative_weight = *w;
       }
+      if (auto f = optional_string(*o, "derivative_form", "/options", errors)) {
+        if (*f == engine::to_string(engine::DerivativeWeighting::kPathAcceleration)) {
+          out.options.derivative_form = engine::DerivativeWeighting::kPathAcceleration;
+        } else if (*f == engine::to_string(engine::DerivativeWeighting::kControlRate)) {
+          out.options.derivative_form = engine::DerivativeWeighting::kControlRate;
+        } else {
+          errors.push_back({"/options/derivative_form", "must be \"path_acceleration\" or \"control_rate\""});
+        }
+      }
       if (auto dt = optional_number(*o, "sample_period_s", "/options", errors)) {
         if (!(*dt > 0 && *dt <= 1)) errors.push_back({"/options/sample_period_s", "must be in (0, 1]"});
         out.sample_period_s = *dt;
@@ -320,6 +458,12 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   }
   if (out.options.method == engine::Method::kReachability && out.options.derivative_weight > 0) {
     errors.push_back({"/options/method", "reachability cannot weight control derivatives; use collocation or auto"});
+  }
+  if (errors.empty() && out.options.derivative_form == engine::DerivativeWeighting::kControlRate &&
+      out.problem.control == engine::ControlSignal::kTorque && !lim.torque_max) {
+    errors.push_back({"/options/derivative_form",
+                      "control_rate weights the torques' rate: the problem needs torque limits (and a "
+                      "model), or \"control\": \"velocity_reference\""});
   }
   if (!errors.empty()) throw ValidationError(std::move(errors));
 
@@ -357,6 +501,7 @@ nlohmann::json profile_json(const engine::SolveResult& r) {
   nlohmann::json j{{"s", p.s}, {"x", p.x}, {"sdot", sdot}, {"sddot", p.u}, {"t", p.t},
                    {"representation", p.linear_x ? "linear_x" : "linear_sddot"}};
   if (p.tau.size() > 0) j["tau"] = matrix_rows(p.tau);
+  if (p.control.size() > 0) j["control"] = matrix_rows(p.control);
   nlohmann::json active = nlohmann::json::array();
   for (const auto& a : p.active) active.push_back(binding_json(a));
   j["active"] = std::move(active);
@@ -385,8 +530,10 @@ nlohmann::json pure_profile_json(const engine::Profile& p) {
 std::string profile_csv(const engine::SolveResult& r) {
   const auto& p = r.profile;
   const auto dof = p.tau.cols();
+  const auto controls = p.control.cols();
   std::string out = "s,x,sdot,sddot,t";
   for (Eigen::Index c = 0; c < dof; ++c) out += ",tau" + std::to_string(c + 1);
+  for (Eigen::Index c = 0; c < controls; ++c) out += ",u" + std::to_string(c + 1);
   out += ",active_kind,active_joint\n";
   char buf[160];
   for (size_t i = 0; i < p.s.size(); ++i) {
@@ -395,6 +542,10 @@ std::string profile_csv(const engine::SolveResult& r) {
     out += buf;
     for (Eigen::Index c = 0; c < dof; ++c) {
       std::snprintf(buf, sizeof buf, ",%.17g", p.tau(static_cast<Eigen::Index>(i), c));
+      out += buf;
+    }
+    for (Eigen::Index c = 0; c < controls; ++c) {
+      std::snprintf(buf, sizeof buf, ",%.17g", p.control(static_cast<Eigen::Index>(i), c));
       out += buf;
     }
     const auto& a = i < p.active.size() ? p.active[i] : std::nullopt;
@@ -536,6 +687,7 @@ nlohmann::json solved_problem_json(const nlohmann::json& request, const ProblemR
   auto vec = [](const std::optional<Eigen::VectorXd>& v) {
     return v ? nlohmann::json(std::vector<double>(v->data(), v->data() + v->size())) : nlohmann::json(nullptr);
   };
+  problem["control"] = engine::to_string(parsed.problem.control);
   problem["limits"] = {{"velocity", vec(lim.velocity)}, {"acceleration", vec(lim.acceleration)},
                        {"torque_min", vec(lim.torque_min)}, {"torque_max", vec(lim.torque_max)},
                        {"velocity_scale", lim.velocity_scale},
@@ -590,17 +742,8 @@ engine::SolveResult solution_from_json(const nlohmann::json& s, const engine::Pr
   if (p.contains("active") && p["active"].is_array()) {
     for (const auto& a : p["active"]) r.profile.active.push_back(binding_from_json(a));
   }
-  if (p.contains("tau")) {
-    const auto& rows = p["tau"];
-    if (!rows.empty()) {
-      r.profile.tau.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0].size()));
-      for (size_t i = 0; i < rows.size(); ++i) {
-        for (size_t c = 0; c < rows[i].size(); ++c) {
-          r.profile.tau(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(c)) = rows[i][c].get<double>();
-        }
-      }
-    }
-  }
+  if (p.contains("tau")) r.profile.tau = matrix_from_rows(p["tau"]);
+  if (p.contains("control")) r.profile.control = matrix_from_rows(p["control"]);
   return r;
 }
 

@@ -45,6 +45,25 @@ class Reader {
   std::size_t at_ = 0;
 };
 
+// A matrix row-major, as f64.
+void put_matrix(std::string& out, const Eigen::MatrixXd& m) {
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    for (Eigen::Index c = 0; c < m.cols(); ++c) {
+      const double v = m(r, c);
+      put_doubles(out, &v, 1);
+    }
+  }
+}
+
+Eigen::MatrixXd read_matrix(Reader& in, uint32_t rows, uint32_t cols) {
+  const std::vector<double> v = in.doubles(static_cast<std::size_t>(rows) * cols);
+  Eigen::MatrixXd m(rows, cols);
+  for (uint32_t r = 0; r < rows; ++r) {
+    for (uint32_t c = 0; c < cols; ++c) m(r, c) = v[static_cast<std::size_t>(r) * cols + c];
+  }
+  return m;
+}
+
 }  // namespace
 
 std::string encode_profile(const engine::Profile& p) {
@@ -57,17 +76,18 @@ std::string encode_profile(const engine::Profile& p) {
   for (const std::size_t n : {p.s.size(), p.x.size(), p.u.size(), p.t.size(), rows, cols, p.active.size()}) {
     put_u32(out, static_cast<uint32_t>(n));
   }
-  out += static_cast<char>(p.linear_x ? 1 : 0);
+  const bool has_control = p.control.size() > 0;
+  out += static_cast<char>((p.linear_x ? 1 : 0) | (has_control ? 2 : 0));
   for (const auto* v : {&p.s, &p.x, &p.u, &p.t}) put_doubles(out, v->data(), v->size());
-  for (std::size_t r = 0; r < rows; ++r) {
-    for (std::size_t c = 0; c < cols; ++c) {
-      const double v = p.tau(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c));
-      put_doubles(out, &v, 1);
-    }
-  }
+  put_matrix(out, p.tau);
   for (const auto& a : p.active) {
     out += static_cast<char>(a ? 1 + static_cast<int>(a->kind) : 0);
     put_u32(out, a ? static_cast<uint32_t>(a->joint) : 0u);
+  }
+  if (has_control) {
+    put_u32(out, static_cast<uint32_t>(p.control.rows()));
+    put_u32(out, static_cast<uint32_t>(p.control.cols()));
+    put_matrix(out, p.control);
   }
   return out;
 }
@@ -87,22 +107,23 @@ engine::Profile decode_profile(std::string_view bytes) {
   p.x = in.doubles(n[1]);
   p.u = in.doubles(n[2]);
   p.t = in.doubles(n[3]);
-  const std::vector<double> tau = in.doubles(static_cast<std::size_t>(n[4]) * n[5]);
-  p.tau.resize(n[4], n[5]);
-  for (uint32_t r = 0; r < n[4]; ++r) {
-    for (uint32_t c = 0; c < n[5]; ++c) p.tau(r, c) = tau[static_cast<std::size_t>(r) * n[5] + c];
-  }
+  p.tau = read_matrix(in, n[4], n[5]);
   p.active.reserve(n[6]);
   for (uint32_t i = 0; i < n[6]; ++i) {
     unsigned char kind = 0;
     in.take(&kind, 1);
     const uint32_t joint = in.u32();
-    if (kind > 3) throw std::invalid_argument("profile bytes: unknown limit kind");
+    if (kind > 4) throw std::invalid_argument("profile bytes: unknown limit kind");
     if (kind == 0) {
       p.active.emplace_back(std::nullopt);
     } else {
       p.active.emplace_back(engine::BindingRow{static_cast<engine::RowKind>(kind - 1), static_cast<int>(joint)});
     }
+  }
+  if ((flags & 2) != 0) {
+    const uint32_t rows = in.u32();
+    const uint32_t cols = in.u32();
+    p.control = read_matrix(in, rows, cols);
   }
   if (!in.done()) throw std::invalid_argument("profile bytes: trailing data");
   return p;

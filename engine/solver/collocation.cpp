@@ -12,7 +12,9 @@
 // - Viscous friction: exact, through w = sqrt(x) (see radau_transcription.hpp).
 // - Derivative weighting (paper §6.2, docs/method.md §2.5):
 //   rho * sum (u_{k+1} - u_k)^2 / ds_k over consecutive collocation points, across element
-//   boundaries. pure_time_s (rho > 0 only): reachability's time when reachability solved the
+//   boundaries (DerivativeWeighting::kPathAcceleration), or the control signal's squared rate
+//   per unit time with the pure optimum's time steps (kControlRate, radau_transcription.hpp).
+//   pure_time_s (rho > 0 only): reachability's time when reachability solved the
 //   problem (it takes every pure problem, and is as accurate; pure_time_method says so);
 //   otherwise the pure collocation problem is solved first on the same grid, and its
 //   solution warm-starts the weighted one.
@@ -372,6 +374,18 @@ void validate(const Problem& problem, const SolveOptions& options) {
   if (!(options.derivative_weight >= 0.0) || !std::isfinite(options.derivative_weight)) {
     throw std::invalid_argument("options.derivative_weight: must be finite and >= 0");
   }
+  if (options.derivative_weight > 0.0 && options.derivative_form == DerivativeWeighting::kControlRate) {
+    const bool velocity_reference = problem.control == ControlSignal::kVelocityReference;
+    const auto& lim = problem.limits;
+    if (velocity_reference ? !(lim.control_min && lim.control_max)
+                           : !(problem.model && lim.torque_min && lim.torque_max)) {
+      throw std::invalid_argument(
+          std::string("options.derivative_form: control_rate weights the bounded ") +
+          (velocity_reference ? "velocity references (limits.control_min/max)"
+                              : "torques (a model and limits.torque_min/max)") +
+          ", which the problem does not have");
+    }
+  }
   if (!(options.tolerance > 0.0) || !std::isfinite(options.tolerance)) {
     throw std::invalid_argument("options.tolerance: must be finite and > 0");
   }
@@ -485,7 +499,23 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
       return result;
     }
     spec.derivative_weight = options.derivative_weight;
+    spec.derivative_form = options.derivative_form;
+    spec.weighted_kind = problem.control == ControlSignal::kVelocityReference ? RowKind::kControl
+                                                                              : RowKind::kTorque;
+    if (spec.derivative_form == DerivativeWeighting::kControlRate) {
+      // The pure optimum's time steps weight the signal's rate (radau_transcription.hpp).
+      spec.rate_reference_x.resize(static_cast<std::size_t>(pure.num_nodes()));
+      for (int n = 0; n < pure.num_nodes(); ++n) spec.rate_reference_x[n] = pure.node_x(z0.data(), n);
+    }
     weighted_tr.emplace(constraints, spec);
+    if (weighted_tr->has_w() && !pure.has_w()) {
+      // The weighted signal brought w = sqrt(x) (viscous terms in rows without bounds): the
+      // w block comes last, after x and u, which keep their places.
+      z0.resize(static_cast<std::size_t>(weighted_tr->num_variables()));
+      for (int n = 1; n < pure.num_nodes() - 1; ++n) {
+        z0[weighted_tr->w_index(n)] = std::sqrt(std::max(0.0, z0[weighted_tr->x_index(n)]));
+      }
+    }
     start_scales(*weighted_tr, z0, x_scale, obj_scale);
     const ProgressWindow window{&progress, pure_solve ? 0.5 : 0.0, 1.0, first.iterations};
     second = run_ipopt(*weighted_tr, z0, x_scale, obj_scale, options, budget, window);

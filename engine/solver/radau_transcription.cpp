@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace optrack::engine::internal {
 namespace {
@@ -51,6 +52,7 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
                                        const TranscriptionSpec& spec)
     : elements_(spec.elements),
       rho_(spec.derivative_weight),
+      form_(spec.derivative_form),
       x_start_(spec.x_start),
       x_end_(spec.x_end) {
   if (spec.elements < 1) throw std::invalid_argument("spec.elements: must be >= 1");
@@ -127,6 +129,31 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
     }
   }
 
+  // The weighted signal's coefficients at every collocation point, per joint:
+  // [point][joint] = {a, b, d, c} (control-rate weighting only).
+  std::vector<std::vector<std::array<double, 4>>> signal;
+  const bool rate = rho_ > 0.0 && form_ == DerivativeWeighting::kControlRate;
+  if (rate) {
+    if (static_cast<int>(spec.rate_reference_x.size()) != n_nodes) {
+      throw std::invalid_argument("spec.rate_reference_x: needs one x per state node");
+    }
+    signal.resize(n_points);
+    for (int p = 0; p < n_points; ++p) {
+      constraints.evaluate(node_s_[p + 1], r);
+      for (int i = 0; i < static_cast<int>(r.a.size()); ++i) {
+        if (constraints.kind(i) != spec.weighted_kind) continue;
+        const int j = constraints.joint(i);
+        const TorqueCoefficients& c = spec.weighted_kind == RowKind::kControl ? r.control : r.torque;
+        signal[p].push_back({c.a[j], c.b[j], c.d[j], c.c[j]});
+        if (c.d[j] != 0.0) has_w_ = true;
+      }
+    }
+    if (signal.empty() || signal[0].empty()) {
+      throw std::invalid_argument(std::string("spec.weighted_kind: the problem has no ") +
+                                  to_string(spec.weighted_kind) + " rows to weight");
+    }
+  }
+
   const int n_free = n_nodes - 2;
   num_vars_ = n_free + n_points + (has_w_ ? n_free : 0);
   path_row_offset_ = n_points;
@@ -182,15 +209,12 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
   h_uu_.assign(n_points, -1);
   h_uprev_.assign(n_points, -1);
   h_ww_.assign(n_nodes, -1);
-  auto add = [this](int row, int col) {
-    hess_.push_back({row, col});
-    return static_cast<int>(hess_.size()) - 1;
-  };
+  auto add = [this](int row, int col) { return hessian_entry(row, col); };
   for (int n = 1; n < n_nodes - 1; ++n) {
     h_xx_[n] = add(x_index(n), x_index(n));
     if (n >= 2) h_xprev_[n] = add(x_index(n), x_index(n - 1));
   }
-  if (rho_ > 0.0) {
+  if (rho_ > 0.0 && form_ == DerivativeWeighting::kPathAcceleration) {
     for (int k = 0; k < n_points; ++k) {
       h_uu_[k] = add(u_index(k), u_index(k));
       if (k >= 1) h_uprev_[k] = add(u_index(k), u_index(k - 1));
@@ -199,6 +223,57 @@ RadauTranscription::RadauTranscription(const PathConstraints& constraints,
   if (has_w_) {
     for (int n = 1; n < n_nodes - 1; ++n) h_ww_[n] = add(w_index(n), w_index(n));
   }
+
+  // Control-rate terms: segment k joins collocation points k - 1 and k (state nodes k and
+  // k + 1). A fixed end node contributes its x (and w = sqrt(x)) as a constant.
+  if (!rate) return;
+  for (int k = 1; k < n_points; ++k) {
+    const double xa = std::max(spec.rate_reference_x[k], 0.0);
+    const double xb = std::max(spec.rate_reference_x[k + 1], 0.0);
+    const double omega = (std::sqrt(xa) + std::sqrt(xb)) / (2.0 * (node_s_[k + 1] - node_s_[k]));
+    for (std::size_t j = 0; j < signal[k].size(); ++j) {
+      const auto& now = signal[k];
+      const auto& before = signal[k - 1];
+      RateTerm t;
+      t.weight = rho_ * omega;
+      t.constant = now[j][3] - before[j][3];
+      auto term = [&t](int var, double coef, double fixed_value) {
+        if (coef == 0.0) return;
+        if (var < 0) {
+          t.constant += coef * fixed_value;
+          return;
+        }
+        t.var[t.count] = var;
+        t.coef[t.count] = coef;
+        ++t.count;
+      };
+      term(u_index(k), now[j][0], 0.0);
+      term(u_index(k - 1), -before[j][0], 0.0);
+      term(x_index(k + 1), now[j][1], node_x_fixed(k + 1));
+      term(x_index(k), -before[j][1], node_x_fixed(k));
+      term(w_index(k + 1), now[j][2], std::sqrt(node_x_fixed(k + 1)));
+      term(w_index(k), -before[j][2], std::sqrt(node_x_fixed(k)));
+      rate_terms_.push_back(t);
+    }
+  }
+  // Their Hessian is constant: 2 weight coef_p coef_q for every pair of a term's variables.
+  std::vector<std::pair<int, double>> entries;
+  for (const RateTerm& t : rate_terms_) {
+    for (int p = 0; p < t.count; ++p) {
+      for (int q = 0; q <= p; ++q) {
+        const int e = hessian_entry(std::max(t.var[p], t.var[q]), std::min(t.var[p], t.var[q]));
+        entries.emplace_back(e, 2.0 * t.weight * t.coef[p] * t.coef[q]);
+      }
+    }
+  }
+  rate_hessian_.assign(hess_.size(), 0.0);
+  for (const auto& [e, v] : entries) rate_hessian_[e] += v;
+}
+
+int RadauTranscription::hessian_entry(int row, int col) {
+  const auto [it, added] = hess_index_.emplace(std::make_pair(row, col), static_cast<int>(hess_.size()));
+  if (added) hess_.push_back({row, col});
+  return it->second;
 }
 
 int RadauTranscription::x_index(int node) const {
@@ -267,11 +342,15 @@ bool RadauTranscription::objective(const double* z, double& f) const {
     if (!(sum > 0.0)) return false;
     f += 2.0 * (node_s_[n] - node_s_[n - 1]) / sum;
   }
-  if (rho_ > 0.0) {
+  if (rho_ > 0.0 && form_ == DerivativeWeighting::kPathAcceleration) {
     for (int k = 1; k < 3 * elements_; ++k) {
       const double du = z[u_index(k)] - z[u_index(k - 1)];
       f += rho_ * du * du / (node_s_[k + 1] - node_s_[k]);
     }
+  }
+  for (const RateTerm& t : rate_terms_) {
+    const double v = t.value(z);
+    f += t.weight * v * v;
   }
   return std::isfinite(f);
 }
@@ -293,13 +372,17 @@ bool RadauTranscription::gradient(const double* z, double* grad) const {
       grad[ib] -= ds / (sum * sum * rb);
     }
   }
-  if (rho_ > 0.0) {
+  if (rho_ > 0.0 && form_ == DerivativeWeighting::kPathAcceleration) {
     for (int k = 1; k < 3 * elements_; ++k) {
       const double c =
           2.0 * rho_ * (z[u_index(k)] - z[u_index(k - 1)]) / (node_s_[k + 1] - node_s_[k]);
       grad[u_index(k)] += c;
       grad[u_index(k - 1)] -= c;
     }
+  }
+  for (const RateTerm& t : rate_terms_) {
+    const double c = 2.0 * t.weight * t.value(z);
+    for (int m = 0; m < t.count; ++m) grad[t.var[m]] += c * t.coef[m];
   }
   return true;
 }
@@ -360,7 +443,8 @@ bool RadauTranscription::hessian(const double* z, double obj_factor, const doubl
     }
     if (ia >= 0 && ib >= 0) values[h_xprev_[n]] += ds / (sum * sum * sum * ra * rb);
   }
-  if (rho_ > 0.0) {
+  for (std::size_t i = 0; i < rate_hessian_.size(); ++i) values[i] += obj_factor * rate_hessian_[i];
+  if (rho_ > 0.0 && form_ == DerivativeWeighting::kPathAcceleration) {
     for (int k = 1; k < 3 * elements_; ++k) {
       const double c = obj_factor * 2.0 * rho_ / (node_s_[k + 1] - node_s_[k]);
       values[h_uu_[k]] += c;

@@ -26,6 +26,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <utility>
 #include <vector>
 
 #include "optrack/engine/constraints.hpp"
@@ -47,6 +49,17 @@ struct TranscriptionSpec {
   /// rho in  rho * sum_k (u_{k+1} - u_k)^2 / (s_{k+1} - s_k)  over consecutive collocation
   /// points, across element boundaries (paper §6.2; docs/method.md §2.5).
   double derivative_weight = 0.0;
+  /// What the weight multiplies. kControlRate (paper eq. 9, docs/method.md §2.5):
+  ///   rho * sum_k omega_k sum_i (c_{k,i} - c_{k-1,i})^2,
+  ///   omega_k = (sqrt(xr_a) + sqrt(xr_b)) / (2 ds_k) = 1 / dt_k,
+  /// c the signal of the rows of kind `weighted_kind` (a u + b x + d w + c of each joint) at
+  /// consecutive collocation points, xr the reference profile below at the segment's nodes:
+  /// the signal's squared rate integrated over time, with the time steps of the reference
+  /// (the pure optimum) held fixed, so that the weighting stays a convex quadratic.
+  DerivativeWeighting derivative_form = DerivativeWeighting::kPathAcceleration;
+  RowKind weighted_kind = RowKind::kTorque;
+  /// kControlRate: x at every state node (num_nodes() values, >= 0).
+  std::vector<double> rate_reference_x;
   double x_start = 0.0;  ///< sdot_start^2 [1/s^2]
   double x_end = 0.0;    ///< sdot_end^2   [1/s^2]
 };
@@ -121,9 +134,30 @@ class RadauTranscription {
     double a, b, d, lower, upper, scale;
   };
 
+  // One joint's change of the weighted signal over one segment, linear in z:
+  // sum_m coef[m] z[var[m]] + constant, weighted by `weight` (= rho omega_k).
+  struct RateTerm {
+    std::array<int, 6> var{};
+    std::array<double, 6> coef{};
+    int count = 0;
+    double constant = 0.0;
+    double weight = 0.0;
+    double value(const double* z) const {
+      double v = constant;
+      for (int m = 0; m < count; ++m) v += coef[m] * z[var[m]];
+      return v;
+    }
+  };
+  void build_rate_terms(const PathConstraints& constraints, const TranscriptionSpec& spec);
+  int hessian_entry(int row, int col);  // index of (row, col), row >= col, added if new
+
   int elements_;
   std::vector<double> length_;  // h_e per element
   double rho_;
+  DerivativeWeighting form_ = DerivativeWeighting::kPathAcceleration;
+  std::vector<RateTerm> rate_terms_;
+  std::vector<double> rate_hessian_;  // per Hessian entry: the rate terms' constant part
+  std::map<std::pair<int, int>, int> hess_index_;
   double x_start_, x_end_;
   bool has_w_ = false;
   bool trivially_infeasible_ = false;

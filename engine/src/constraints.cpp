@@ -2,6 +2,8 @@
 // §1.4). With q = f(s): qd = f' sdot, qdd = f' u + f'' x, so
 //   torque:       tau = a u + b x + c + d sdot, a = M f', b = M f'' + C f', d = F_v f'
 //                 (from the model), bounds tau_min - c <= a u + b x + d sqrt(x) <= tau_max - c;
+//   control:      u = a u + b x + c + d sdot from the control model (velocity reference,
+//                 u = M qdd + D qd: a = M f', b = M f'', d = D f'), bounds u_min - c, u_max - c;
 //   velocity:     qd_i^2 = f_i'^2 x <= (v_i * velocity_scale)^2  (a = 0, b = f'^2);
 //   acceleration: -A_i <= f_i' u + f_i'' x <= A_i,  A_i = amax_i * acceleration_scale.
 #include "optrack/engine/constraints.hpp"
@@ -44,7 +46,7 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
   check_scale(lim.acceleration_scale, "acceleration_scale");
 
   const bool has_torque = lim.torque_min.has_value() || lim.torque_max.has_value();
-  const std::size_t max_rows = 3 * static_cast<std::size_t>(dof);
+  const std::size_t max_rows = 4 * static_cast<std::size_t>(dof);
   kind_.reserve(max_rows);
   joint_.reserve(max_rows);
   limit_lower_.reserve(max_rows);
@@ -75,6 +77,35 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
     }
     torque_rows_ = dof;
   }
+  const bool has_control = lim.control_min.has_value() || lim.control_max.has_value();
+  if (problem.control == ControlSignal::kVelocityReference && !problem.control_model) {
+    throw std::invalid_argument("control_model: a velocity-reference problem needs one");
+  }
+  if (has_control) {
+    if (problem.control != ControlSignal::kVelocityReference || !problem.control_model) {
+      throw std::invalid_argument("limits.control_min/max: only a velocity-reference problem has them");
+    }
+    if (problem.control_model->dof() != dof) {
+      throw std::invalid_argument("control_model: has " + std::to_string(problem.control_model->dof()) +
+                                  " joints, the path has " + std::to_string(dof));
+    }
+    if (!lim.control_min || !lim.control_max) {
+      throw std::invalid_argument("limits.control_min/max: go together");
+    }
+    check_size(*lim.control_min, dof, "control_min");
+    check_size(*lim.control_max, dof, "control_max");
+    for (int j = 0; j < dof; ++j) {
+      const double lo = (*lim.control_min)[j], hi = (*lim.control_max)[j];
+      if (std::isnan(lo)) throw std::invalid_argument(entry("control_min", j) + ": is NaN");
+      if (std::isnan(hi)) throw std::invalid_argument(entry("control_max", j) + ": is NaN");
+      if (lo > hi) throw std::invalid_argument(entry("control_min", j) + ": is greater than control_max");
+      kind_.push_back(RowKind::kControl);
+      joint_.push_back(j);
+      limit_lower_.push_back(lo);
+      limit_upper_.push_back(hi);
+    }
+    control_rows_ = dof;
+  }
   if (lim.velocity) {
     check_size(*lim.velocity, dof, "velocity");
     for (int j = 0; j < dof; ++j) {
@@ -104,11 +135,11 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
   // The model is a black box, so probe it at every path knot; solvers also check d at
   // every point they evaluate, so a model whose d vanishes exactly at the knots only is
   // still caught there.
-  if (torque_rows_ > 0) {
+  if (torque_rows_ + control_rows_ > 0) {
     ConstraintRows rows;
     for (const double s : problem.path.knots()) {
       evaluate(s, rows);
-      if (rows.d.head(torque_rows_).cwiseAbs().maxCoeff() > 0.0) {
+      if (rows.d.head(torque_rows_ + control_rows_).cwiseAbs().maxCoeff() > 0.0) {
         has_viscous_ = true;
         break;
       }
@@ -126,18 +157,22 @@ void PathConstraints::evaluate_kinematic(double s, ConstraintRows& out) const {
 
 void PathConstraints::evaluate_at_rest(double s, ConstraintRows& out) const {
   fill(s, out, true);
-  if (torque_rows_ == 0) return;
   const int dof = problem_.path.dof();
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(dof);
-  const Eigen::VectorXd c0 = problem_.model->inverse_dynamics(out.point.q, zero, zero);
-  const Eigen::VectorXd a0 = problem_.model->inverse_dynamics(out.point.q, zero, out.point.d1) - c0;
-  for (int r = 0; r < rows(); ++r) {
-    if (kind_[r] != RowKind::kTorque) continue;
-    const int j = joint_[r];
-    out.a[r] = a0[j];
-    out.lower[r] = limit_lower_[r] - c0[j];
-    out.upper[r] = limit_upper_[r] - c0[j];
-  }
+  // The same for the torque rows (robot model) and the control rows (control model).
+  auto at_rest = [&](RowKind kind, const TorqueModel& model) {
+    const Eigen::VectorXd c0 = model.inverse_dynamics(out.point.q, zero, zero);
+    const Eigen::VectorXd a0 = model.inverse_dynamics(out.point.q, zero, out.point.d1) - c0;
+    for (int r = 0; r < rows(); ++r) {
+      if (kind_[r] != kind) continue;
+      const int j = joint_[r];
+      out.a[r] = a0[j];
+      out.lower[r] = limit_lower_[r] - c0[j];
+      out.upper[r] = limit_upper_[r] - c0[j];
+    }
+  };
+  if (torque_rows_ > 0) at_rest(RowKind::kTorque, *problem_.model);
+  if (control_rows_ > 0) at_rest(RowKind::kControl, *problem_.control_model);
 }
 
 void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) const {
@@ -155,22 +190,28 @@ void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) cons
   if (torque_rows_ > 0 && with_torque) {
     problem_.model->path_coefficients(out.point.q, fp, fpp, out.torque);
   }
+  if (control_rows_ > 0 && with_torque) {
+    problem_.control_model->path_coefficients(out.point.q, fp, fpp, out.control);
+  }
   for (int r = 0; r < n; ++r) {
     const int j = joint_[r];
     switch (kind_[r]) {
       case RowKind::kTorque:
+      case RowKind::kControl: {
         if (!with_torque) {
           out.a[r] = out.b[r] = out.d[r] = out.lower[r] = out.upper[r] =
               std::numeric_limits<double>::quiet_NaN();
           break;
         }
-        out.a[r] = out.torque.a[j];
-        out.b[r] = out.torque.b[j];
-        out.d[r] = out.torque.d[j];
+        const TorqueCoefficients& c = kind_[r] == RowKind::kTorque ? out.torque : out.control;
+        out.a[r] = c.a[j];
+        out.b[r] = c.b[j];
+        out.d[r] = c.d[j];
         // -inf - c stays -inf: an absent side stays absent.
-        out.lower[r] = limit_lower_[r] - out.torque.c[j];
-        out.upper[r] = limit_upper_[r] - out.torque.c[j];
+        out.lower[r] = limit_lower_[r] - c.c[j];
+        out.upper[r] = limit_upper_[r] - c.c[j];
         break;
+      }
       case RowKind::kVelocity:
         out.a[r] = 0.0;
         out.b[r] = fp[j] * fp[j];
@@ -189,15 +230,32 @@ void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) cons
   }
 }
 
+namespace {
+
+// a u + b x + c + d sdot of `model` at s.
+void model_value(const JointPath& path, const TorqueModel& model, double s, double x, double u,
+                 Eigen::VectorXd& out) {
+  const PathPoint p = path.evaluate(s);
+  TorqueCoefficients c;
+  model.path_coefficients(p.q, p.d1, p.d2, c);
+  const double sdot = std::sqrt(std::max(x, 0.0));
+  out = c.a * u + c.b * x + c.c + c.d * sdot;
+}
+
+}  // namespace
+
 void PathConstraints::torque(double s, double x, double u, Eigen::VectorXd& tau) const {
   if (!problem_.model) {
     throw std::logic_error("PathConstraints::torque: the problem has no torque model");
   }
-  const PathPoint p = problem_.path.evaluate(s);
-  TorqueCoefficients c;
-  problem_.model->path_coefficients(p.q, p.d1, p.d2, c);
-  const double sdot = std::sqrt(std::max(x, 0.0));
-  tau = c.a * u + c.b * x + c.c + c.d * sdot;
+  model_value(problem_.path, *problem_.model, s, x, u, tau);
+}
+
+void PathConstraints::control(double s, double x, double sddot, Eigen::VectorXd& out) const {
+  if (!problem_.control_model) {
+    throw std::logic_error("PathConstraints::control: the problem has no control model");
+  }
+  model_value(problem_.path, *problem_.control_model, s, x, sddot, out);
 }
 
 }  // namespace optrack::engine

@@ -34,14 +34,11 @@ class Evaluator {
     if (lim.acceleration) acceleration_ = *lim.acceleration * lim.acceleration_scale;
     if (lim.torque_min || lim.torque_max) {
       if (!problem.model) throw std::invalid_argument("torque limits without a torque model");
-      tau_lo_ = lim.torque_min ? *lim.torque_min : Eigen::VectorXd::Constant(n, -kInf);
-      tau_hi_ = lim.torque_max ? *lim.torque_max : Eigen::VectorXd::Constant(n, kInf);
-      lo_scale_.resize(n);
-      hi_scale_.resize(n);
-      for (int j = 0; j < n; ++j) {
-        lo_scale_[j] = limit_scale(tau_lo_[j], tau_hi_[j]);
-        hi_scale_[j] = limit_scale(tau_hi_[j], tau_lo_[j]);
-      }
+      torque_ = Bounds(lim.torque_min, lim.torque_max, n);
+    }
+    if (lim.control_min || lim.control_max) {
+      if (!problem.control_model) throw std::invalid_argument("control limits without a control model");
+      control_ = Bounds(lim.control_min, lim.control_max, n);
     }
     qd_.resize(n);
     qdd_.resize(n);
@@ -66,27 +63,42 @@ class Evaluator {
       take(std::abs(qdd_[j]) / acceleration_[j] - 1.0, RowKind::kAcceleration,
            static_cast<int>(j));
     }
-    if (tau_hi_.size() > 0) {
-      problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, tau_);
-      for (Eigen::Index j = 0; j < tau_.size(); ++j) {
+    // Torques from the robot's model, velocity references from the control model.
+    auto bounded = [&](const Bounds& b, const TorqueModel* model, RowKind kind) {
+      if (b.hi.size() == 0) return;
+      model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
+      for (Eigen::Index j = 0; j < value_.size(); ++j) {
         const int jj = static_cast<int>(j);
-        if (std::isfinite(tau_hi_[j])) {
-          take((tau_[j] - tau_hi_[j]) / hi_scale_[j], RowKind::kTorque, jj);
-        }
-        if (std::isfinite(tau_lo_[j])) {
-          take((tau_lo_[j] - tau_[j]) / lo_scale_[j], RowKind::kTorque, jj);
-        }
+        if (std::isfinite(b.hi[j])) take((value_[j] - b.hi[j]) / b.hi_scale[j], kind, jj);
+        if (std::isfinite(b.lo[j])) take((b.lo[j] - value_[j]) / b.lo_scale[j], kind, jj);
       }
-    }
+    };
+    bounded(torque_, problem_.model.get(), RowKind::kTorque);
+    bounded(control_, problem_.control_model.get(), RowKind::kControl);
     return worst;
   }
 
  private:
+  // Two-sided bounds of one model's output (absent side: infinite) and their limit_scale.
+  struct Bounds {
+    Bounds() = default;
+    Bounds(const std::optional<Eigen::VectorXd>& min, const std::optional<Eigen::VectorXd>& max, int n)
+        : lo(min ? *min : Eigen::VectorXd::Constant(n, -kInf)),
+          hi(max ? *max : Eigen::VectorXd::Constant(n, kInf)),
+          lo_scale(n),
+          hi_scale(n) {
+      for (int j = 0; j < n; ++j) {
+        lo_scale[j] = limit_scale(lo[j], hi[j]);
+        hi_scale[j] = limit_scale(hi[j], lo[j]);
+      }
+    }
+    Eigen::VectorXd lo, hi, lo_scale, hi_scale;
+  };
   const Problem& problem_;
-  Eigen::VectorXd velocity_, acceleration_, tau_lo_, tau_hi_;
-  Eigen::VectorXd lo_scale_, hi_scale_;  // limit_scale of each torque limit
+  Eigen::VectorXd velocity_, acceleration_;
+  Bounds torque_, control_;
   PathPoint point_;
-  Eigen::VectorXd qd_, qdd_, tau_;
+  Eigen::VectorXd qd_, qdd_, value_;
 };
 
 void check_profile(const Profile& p) {

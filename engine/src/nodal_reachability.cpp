@@ -1112,23 +1112,30 @@ std::string excess_text(const LimitExcess& e) {
          ", t = " + format_double(e.t) + " s";
 }
 
-void fill_torques(const Problem& problem, Profile& prof) {
-  if (!problem.model) {
-    prof.tau.resize(0, 0);
+// One row per node of `model`'s output (torques, or velocity references); empty without it.
+void fill_model_values(const Problem& problem, const TorqueModel* model, const Profile& prof,
+                       Eigen::MatrixXd& out) {
+  if (!model) {
+    out.resize(0, 0);
     return;
   }
   const auto nodes = static_cast<Eigen::Index>(prof.s.size());
-  prof.tau.resize(nodes, problem.path.dof());
+  out.resize(nodes, problem.path.dof());
   PathPoint pt;
-  Eigen::VectorXd qd, qdd, tau;
+  Eigen::VectorXd qd, qdd, value;
   for (Eigen::Index i = 0; i < nodes; ++i) {
     problem.path.evaluate(prof.s[i], pt);
     const double sdot = std::sqrt(std::max(prof.x[i], 0.0));
     qd.noalias() = pt.d1 * sdot;
     qdd.noalias() = pt.d1 * prof.u[i] + pt.d2 * (sdot * sdot);
-    problem.model->inverse_dynamics_into(pt.q, qd, qdd, tau);
-    prof.tau.row(i) = tau.transpose();
+    model->inverse_dynamics_into(pt.q, qd, qdd, value);
+    out.row(i) = value.transpose();
   }
+}
+
+void fill_torques(const Problem& problem, Profile& prof) {
+  fill_model_values(problem, problem.model.get(), prof, prof.tau);
+  fill_model_values(problem, problem.control_model.get(), prof, prof.control);
 }
 
 // The one way a solve on a grid ends without a profile it can call optimal.

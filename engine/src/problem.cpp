@@ -21,8 +21,25 @@ const char* to_string(RowKind kind) {
     case RowKind::kTorque: return "torque";
     case RowKind::kVelocity: return "velocity";
     case RowKind::kAcceleration: return "acceleration";
+    case RowKind::kControl: return "control";
   }
   return "torque";
+}
+
+const char* to_string(ControlSignal signal) {
+  switch (signal) {
+    case ControlSignal::kTorque: return "torque";
+    case ControlSignal::kVelocityReference: return "velocity_reference";
+  }
+  return "torque";
+}
+
+const char* to_string(DerivativeWeighting form) {
+  switch (form) {
+    case DerivativeWeighting::kPathAcceleration: return "path_acceleration";
+    case DerivativeWeighting::kControlRate: return "control_rate";
+  }
+  return "path_acceleration";
 }
 
 const char* to_string(Method method) {

@@ -10,10 +10,15 @@
 
 namespace optrack::engine {
 
-Method resolve_method(const Problem& /*problem*/, const SolveOptions& options) {
+Method resolve_method(const Problem& problem, const SolveOptions& options) {
   if (options.method != Method::kAuto) return options.method;
-  // Reachability takes every row, viscous friction included (§2.2); only derivative weighting
-  // (paper §6.2) needs the NLP.
+  // Reachability takes every row, viscous friction included (§2.2); derivative weighting
+  // (paper §6.2) needs the NLP. So does a velocity-reference problem: its rows u = M qdd + D qd
+  // have a viscous term D f' sdot that is large against M f' (D/M = 1/T = 250 1/s for the
+  // servo), and reachability's start from rest finds no profile there (measured: a 1-joint
+  // u = 0.1 qdd + qd ends "infeasible" at s = 0, and so does the same constant torque model),
+  // while collocation gives the analytic first-order bang-bang time (collocation_test.cpp).
+  if (problem.control == ControlSignal::kVelocityReference) return Method::kCollocation;
   return options.derivative_weight > 0.0 ? Method::kCollocation : Method::kReachability;
 }
 

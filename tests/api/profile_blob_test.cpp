@@ -71,6 +71,35 @@ TEST(ProfileBlob, RoundTripGivesTheSameViews) {
   }
 }
 
+TEST(ProfileBlob, AVelocityReferenceProfileKeepsItsControlSignal) {
+  // The control matrix (u per node) and the row kind "control" survive the bytes, and the JSON
+  // and CSV views show them (docs/formats.md §2.8, §6.3).
+  optrack::engine::SolveResult r;
+  r.profile = sample_profile(true, false);
+  r.profile.active[3] = BindingRow{RowKind::kControl, 1};
+  r.profile.control.resize(static_cast<Eigen::Index>(r.profile.s.size()), 2);
+  for (Eigen::Index i = 0; i < r.profile.control.rows(); ++i) {
+    r.profile.control(i, 0) = 0.221 - 0.01 * static_cast<double>(i);
+    r.profile.control(i, 1) = -1.0 / 3.0;
+  }
+  optrack::engine::SolveResult back;
+  back.profile = optrack::api::decode_profile(optrack::api::encode_profile(r.profile));
+  EXPECT_EQ(back.profile.control, r.profile.control);
+  ASSERT_TRUE(back.profile.active[3].has_value());
+  EXPECT_EQ(back.profile.active[3]->kind, RowKind::kControl);
+  const auto j = optrack::api::profile_json(back);
+  EXPECT_EQ(j["control"][2][0].get<double>(), r.profile.control(2, 0));
+  EXPECT_EQ(j["active"][3]["kind"], "control");
+  const std::string csv = optrack::api::profile_csv(back);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "s,x,sdot,sddot,t,tau1,tau2,u1,u2,active_kind,active_joint");
+  // Read back from the result JSON as tracking does.
+  nlohmann::json solution = optrack::api::summary_json(back, 0.0);
+  solution["profile"] = j;
+  solution["status"] = "optimal";
+  const auto again = optrack::api::solution_from_json(solution);
+  EXPECT_EQ(again.profile.control, r.profile.control);
+}
+
 TEST(ProfileBlob, EmptyProfileRoundTrips) {
   const Profile p;
   const Profile back = optrack::api::decode_profile(optrack::api::encode_profile(p));

@@ -7,7 +7,9 @@
 
 #include <string>
 
+#include "optrack/api/problem_json.hpp"
 #include "optrack/api/robot_json.hpp"
+#include "optrack/engine/torque_model.hpp"
 
 namespace {
 
@@ -56,15 +58,21 @@ TEST(ServoModelJson, RoundTrip) {
   EXPECT_DOUBLE_EQ(file.table[4][1].M_s, 0.007);
 }
 
-void expect_refused(const json& j, const std::string& pointer) {
+// parse(j) throws a ValidationError naming `pointer`.
+template <typename Parse>
+void expect_refused_by(Parse parse, const json& j, const std::string& pointer) {
   try {
-    (void)optrack::api::parse_servo_model_json(j);
+    (void)parse(j);
     ADD_FAILURE() << "accepted: " << j.dump();
   } catch (const optrack::api::ValidationError& e) {
     bool found = false;
     for (const auto& f : e.errors()) found = found || f.pointer == pointer;
     EXPECT_TRUE(found) << pointer << " not in: " << e.what();
   }
+}
+
+void expect_refused(const json& j, const std::string& pointer) {
+  expect_refused_by([](const json& b) { return optrack::api::parse_servo_model_json(b); }, j, pointer);
 }
 
 TEST(ServoModelJson, RefusesBadFiles) {
@@ -90,6 +98,118 @@ TEST(ServoModelJson, RefusesBadFiles) {
   j["configurations"] = json::parse(R"([{"q_rad": [0, 1], "joints": [{"M_s": 0.004, "D": 1}]}])");
   expect_refused(j, "/configurations/0/q_rad");
   expect_refused(json::array(), "");
+}
+
+// --- a velocity-reference problem (docs/formats.md §2.8) reads the model ---------------------
+
+json six_joint_body() {
+  json q = json::array();
+  for (int k = 0; k < 5; ++k) q.push_back({0.1 * k, 0.3, 0.2, 0.0, 0.8, 0.05 * k});
+  return {{"q", q}, {"control", "velocity_reference"},
+          {"velocity_reference", {{"time_constant_s", 0.004}, {"bound_rad_s", 0.221}}}};
+}
+
+void expect_problem_refused(const json& body, const std::string& pointer) {
+  expect_refused_by([](const json& b) { return optrack::api::parse_problem(b); }, body, pointer);
+}
+
+const optrack::engine::ConstantModel& control_model(const optrack::api::ProblemRequest& p) {
+  return dynamic_cast<const optrack::engine::ConstantModel&>(*p.problem.control_model);
+}
+
+TEST(VelocityReferenceProblem, TimeConstantGivesTheIdealServoAndKeepsTheRobotsLimits) {
+  const auto p = optrack::api::parse_problem(six_joint_body());
+  EXPECT_EQ(p.problem.control, optrack::engine::ControlSignal::kVelocityReference);
+  const auto& m = control_model(p);
+  EXPECT_TRUE(m.inertia().isApprox(0.004 * Eigen::MatrixXd::Identity(6, 6)));
+  EXPECT_TRUE(m.viscous().isApprox(Eigen::MatrixXd::Identity(6, 6)));
+  ASSERT_TRUE(p.problem.limits.control_max.has_value());
+  EXPECT_TRUE(p.problem.limits.control_max->isApprox(Eigen::VectorXd::Constant(6, 0.221)));
+  EXPECT_TRUE(p.problem.limits.control_min->isApprox(Eigen::VectorXd::Constant(6, -0.221)));
+  // The robot (default IRB140) still bounds torques and speeds.
+  EXPECT_EQ(p.model_kind, "rigid_body");
+  EXPECT_TRUE(p.problem.limits.torque_max.has_value());
+  EXPECT_TRUE(p.problem.limits.velocity.has_value());
+  const json solved = optrack::api::solved_problem_json(six_joint_body(), p);
+  EXPECT_EQ(solved["control"], "velocity_reference");
+  const auto again = optrack::api::parse_problem(solved);
+  EXPECT_TRUE(control_model(again).inertia().isApprox(m.inertia()));
+  // A torque problem names its control too.
+  json torque = six_joint_body();
+  torque.erase("control");
+  torque.erase("velocity_reference");
+  const auto t = optrack::api::parse_problem(torque);
+  EXPECT_EQ(t.problem.control, optrack::engine::ControlSignal::kTorque);
+  EXPECT_EQ(t.problem.control_model, nullptr);
+  EXPECT_EQ(optrack::api::solved_problem_json(torque, t)["control"], "torque");
+}
+
+TEST(VelocityReferenceProblem, InlineAndPerJointValues) {
+  json body = six_joint_body();
+  body["velocity_reference"] = {{"M_s", {0.004, 0.005, 0.006, 0.004, 0.004, 0.008}},
+                                {"D", 0.98},
+                                {"bound_rad_s", {0.2, 0.2, 0.3, 0.4, 0.4, 0.5}}};
+  const auto p = optrack::api::parse_problem(body);
+  EXPECT_DOUBLE_EQ(control_model(p).inertia()(5, 5), 0.008);
+  EXPECT_DOUBLE_EQ(control_model(p).viscous()(2, 2), 0.98);
+  EXPECT_DOUBLE_EQ((*p.problem.limits.control_max)[3], 0.4);
+}
+
+TEST(VelocityReferenceProblem, ReadsTheServoModelFile) {
+  optrack::sim::ServoIdentificationOptions o;
+  o.scene.robot = optrack::api::builtin_robot("irb140");
+  const auto r = made_up(6, 2);
+  json body = six_joint_body();
+  body["velocity_reference"] = {{"servo_model", optrack::api::servo_model_json(r, o, o.scene.robot)},
+                                {"bound_rad_s", 0.221}};
+  const auto p = optrack::api::parse_problem(body);
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_DOUBLE_EQ(control_model(p).inertia()(i, i), r.joints[i].constant.model.M_s);
+    EXPECT_DOUBLE_EQ(control_model(p).viscous()(i, i), r.joints[i].constant.model.D);
+  }
+  body["velocity_reference"]["servo_model"]["joints"][2]["M_s"] = -1.0;
+  expect_problem_refused(body, "/velocity_reference/servo_model/joints/2/M_s");
+}
+
+TEST(VelocityReferenceProblem, RefusesBadBodiesWithPointers) {
+  json b = six_joint_body();
+  b["control"] = "voltage";
+  expect_problem_refused(b, "/control");
+  b = six_joint_body();
+  b["control"] = "torque";
+  expect_problem_refused(b, "/velocity_reference");
+  b = six_joint_body();
+  b.erase("velocity_reference");
+  expect_problem_refused(b, "/velocity_reference");
+  b = six_joint_body();
+  b["velocity_reference"]["M_s"] = 0.004;  // two models
+  expect_problem_refused(b, "/velocity_reference");
+  b = six_joint_body();
+  b["velocity_reference"].erase("bound_rad_s");
+  expect_problem_refused(b, "/velocity_reference/bound_rad_s");
+  b = six_joint_body();
+  b["velocity_reference"]["bound_rad_s"] = {0.2, 0.2};
+  expect_problem_refused(b, "/velocity_reference/bound_rad_s");
+  b = six_joint_body();
+  b["velocity_reference"]["bound_rad_s"] = {0.2, 0.2, -0.1, 0.2, 0.2, 0.2};
+  expect_problem_refused(b, "/velocity_reference/bound_rad_s/2");
+  b = six_joint_body();
+  b["velocity_reference"]["time_constant_s"] = 0.0;
+  expect_problem_refused(b, "/velocity_reference/time_constant_s");
+  b = six_joint_body();
+  b["velocity_reference"]["D"] = 1.0;  // D without M_s
+  expect_problem_refused(b, "/velocity_reference/D");
+  b = six_joint_body();
+  b["options"] = {{"derivative_form", "jerk"}};
+  expect_problem_refused(b, "/options/derivative_form");
+  // control_rate on a torque problem without torque limits has nothing to weight.
+  b = six_joint_body();
+  b.erase("control");
+  b.erase("velocity_reference");
+  b["model"] = nullptr;
+  b["limits"] = {{"velocity", {1, 1, 1, 1, 1, 1}}};
+  b["options"] = {{"derivative_weight", 1e-3}, {"derivative_form", "control_rate"}};
+  expect_problem_refused(b, "/options/derivative_form");
 }
 
 }  // namespace

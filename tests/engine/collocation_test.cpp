@@ -342,13 +342,21 @@ TEST(CollocationOutcome, ConcurrentSolvesAreSerialisedAndIdentical) {
 
 // Central differences of the objective, constraints and Lagrangian gradient at a random
 // interior point, against the analytic gradient, Jacobian and Hessian.
-void check_derivatives(const Problem& problem, double weight) {
+// form kControlRate weights the rows of `kind`, with a made-up positive reference profile.
+void check_derivatives(const Problem& problem, double weight,
+                       DerivativeWeighting form = DerivativeWeighting::kPathAcceleration,
+                       RowKind kind = RowKind::kTorque) {
   using optrack::engine::internal::RadauTranscription;
   const PathConstraints constraints(problem);
   optrack::engine::internal::TranscriptionSpec spec;
   spec.elements = 5;
   spec.derivative_weight = weight;
+  spec.derivative_form = form;
+  spec.weighted_kind = kind;
   spec.x_start = 0.04;
+  for (int node = 0; node <= 3 * spec.elements; ++node) {
+    spec.rate_reference_x.push_back(0.3 + 0.1 * std::sin(node));
+  }
   const RadauTranscription tr(constraints, spec);
   const int n = tr.num_variables(), m = tr.num_constraints();
   std::vector<double> z(n), lambda(m);
@@ -422,6 +430,175 @@ TEST(CollocationTranscription, ExactDerivativesWithoutFriction) {
 
 TEST(CollocationTranscription, ExactDerivativesWithViscousFriction) {
   check_derivatives(constant_model_problem(1.0, 0.5, -1.0, 1.0), 1e-2);
+}
+
+// u = T qdd + qd, |u| <= bound on one joint, q = length * s (docs/formats.md §2.8); with
+// torque_max > 0 the joint's torque J qdd (J = 1) is bounded too.
+Problem velocity_reference_problem(double length, double time_constant, double bound,
+                                   double torque_max = 0.0) {
+  Problem p{line_path(length), nullptr, {}, 0.0, 0.0};
+  if (torque_max > 0.0) {
+    p.model = std::make_unique<ConstantModel>(Eigen::MatrixXd::Ones(1, 1), Eigen::MatrixXd());
+    p.limits = torque_limits(-torque_max, torque_max);
+  }
+  p.control = ControlSignal::kVelocityReference;
+  p.control_model = std::make_unique<ConstantModel>(Eigen::MatrixXd::Constant(1, 1, time_constant),
+                                                    Eigen::MatrixXd::Ones(1, 1));
+  p.limits.control_min = Eigen::VectorXd::Constant(1, -bound);
+  p.limits.control_max = Eigen::VectorXd::Constant(1, bound);
+  return p;
+}
+
+TEST(CollocationTranscription, ExactDerivativesOfTheControlRate) {
+  // Torques' rate on a model with gravity and drag (no w), velocity references' rate through
+  // D qd (w = sqrt(x) present, and the fixed end's w as a constant).
+  check_derivatives(drag_problem(), 1e-2, DerivativeWeighting::kControlRate, RowKind::kTorque);
+  check_derivatives(pendulum_problem(0.3), 1e-2, DerivativeWeighting::kControlRate, RowKind::kTorque);
+  check_derivatives(velocity_reference_problem(1.0, 0.1, 1.0), 1e-2, DerivativeWeighting::kControlRate,
+                    RowKind::kControl);
+}
+
+TEST(CollocationTranscription, ControlRateNeedsRowsOfTheSignal) {
+  const Problem p = drag_problem();
+  const PathConstraints constraints(p);
+  optrack::engine::internal::TranscriptionSpec spec;
+  spec.elements = 5;
+  spec.derivative_weight = 1e-2;
+  spec.derivative_form = DerivativeWeighting::kControlRate;
+  spec.weighted_kind = RowKind::kControl;
+  spec.rate_reference_x.assign(16, 1.0);
+  EXPECT_THROW(optrack::engine::internal::RadauTranscription(constraints, spec), std::invalid_argument);
+  spec.weighted_kind = RowKind::kTorque;
+  spec.rate_reference_x.assign(3, 1.0);  // not one per node
+  EXPECT_THROW(optrack::engine::internal::RadauTranscription(constraints, spec), std::invalid_argument);
+}
+
+// The minimum time of u = T qdd + qd, |u| <= U, over L from rest to rest: full +U for t1, then
+// -U until the joint stops, tau2 = T ln(2 - e^(-t1/T)) later; the distance is U (t1 - tau2)
+// (integrate the two first-order responses). Bisection on t1.
+double first_order_bang_bang_time(double length, double time_constant, double bound) {
+  auto distance = [&](double t1) {
+    return bound * (t1 - time_constant * std::log(2.0 - std::exp(-t1 / time_constant)));
+  };
+  double lo = 0.0, hi = 10.0 * (length / bound + time_constant);
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (distance(mid) < length ? lo : hi) = mid;
+  }
+  const double t1 = 0.5 * (lo + hi);
+  return t1 + time_constant * std::log(2.0 - std::exp(-t1 / time_constant));
+}
+
+TEST(VelocityReferencePlan, IsTheFirstOrderBangBangAndTheConstantModelsOptimum) {
+  // The velocity-reference form is the constant model u = M qdd + D qd with its own rows (kind
+  // control): the same time as the torque problem with tau in place of u, and the analytic
+  // minimum time of the first-order servo.
+  const double length = 1.0, time_constant = 0.1, bound = 1.0;
+  const double exact = first_order_bang_bang_time(length, time_constant, bound);
+  EXPECT_GT(exact, length / bound + 0.5 * time_constant);  // the lag costs time
+  SolveOptions o;  // auto: collocation (reachability refuses this viscous row at rest, solve.cpp)
+  const Problem vr = velocity_reference_problem(length, time_constant, bound);
+  const SolveResult r = solve(vr, o);
+  ASSERT_EQ(r.status, SolveStatus::kOptimal) << r.message;
+  EXPECT_EQ(r.method, Method::kCollocation);
+  EXPECT_NEAR(r.traverse_time_s, exact, 1e-4 * exact);
+  const Problem as_torque = constant_model_problem(time_constant, 1.0, -bound, bound);
+  o.method = Method::kCollocation;
+  const SolveResult t = solve(as_torque, o);
+  ASSERT_EQ(t.status, SolveStatus::kOptimal) << t.message;
+  EXPECT_NEAR(r.traverse_time_s, t.traverse_time_s, 1e-7 * exact);
+  // The profile carries u, at the bound most of the way; no robot model, no torques.
+  EXPECT_EQ(r.profile.tau.size(), 0);
+  ASSERT_EQ(r.profile.control.rows(), static_cast<Eigen::Index>(r.profile.s.size()));
+  int on_bound = 0, control_rows = 0;
+  for (std::size_t i = 0; i < r.profile.s.size(); ++i) {
+    const double u = r.profile.control(static_cast<Eigen::Index>(i), 0);
+    EXPECT_LE(std::abs(u), bound * (1.0 + 1e-6));
+    EXPECT_NEAR(u, t.profile.tau(static_cast<Eigen::Index>(i), 0), 1e-9);
+    if (std::abs(u) > 0.999 * bound) ++on_bound;
+    if (r.profile.active[i] && r.profile.active[i]->kind == RowKind::kControl) ++control_rows;
+  }
+  const double nodes = static_cast<double>(r.profile.s.size());
+  EXPECT_GT(on_bound, 0.9 * nodes);
+  EXPECT_GT(control_rows, 0.9 * nodes);
+  ASSERT_TRUE(r.limit_check.has_value());
+  EXPECT_LE(r.limit_check->relative, 1e-3);
+  ASSERT_TRUE(r.limit_check->row.has_value());
+  EXPECT_EQ(r.limit_check->row->kind, RowKind::kControl);
+}
+
+TEST(VelocityReferencePlan, TheRobotsTorqueLimitsBoundTheServosAcceleration) {
+  // Reversing u from +U to -U at full speed asks qdd = 2U/T = 20 rad/s^2 (J = 1: 20 N m). With
+  // |tau| <= 5 N m the plan must reverse more slowly: slower, within both bounds, torque rows
+  // active somewhere.
+  const double length = 1.0, time_constant = 0.1, bound = 1.0, torque_max = 5.0;
+  SolveOptions o;
+  const SolveResult free = solve(velocity_reference_problem(length, time_constant, bound), o);
+  const Problem bounded_problem = velocity_reference_problem(length, time_constant, bound, torque_max);
+  const SolveResult bounded = solve(bounded_problem, o);
+  ASSERT_EQ(free.status, SolveStatus::kOptimal);
+  ASSERT_EQ(bounded.status, SolveStatus::kOptimal) << bounded.message;
+  EXPECT_GT(bounded.traverse_time_s, free.traverse_time_s * 1.01);
+  ASSERT_EQ(bounded.profile.tau.rows(), static_cast<Eigen::Index>(bounded.profile.s.size()));
+  EXPECT_LE(bounded.profile.tau.cwiseAbs().maxCoeff(), torque_max * (1.0 + 1e-6));
+  EXPECT_LE(bounded.profile.control.cwiseAbs().maxCoeff(), bound * (1.0 + 1e-6));
+  int torque_rows = 0;
+  for (const auto& a : bounded.profile.active) torque_rows += a && a->kind == RowKind::kTorque ? 1 : 0;
+  EXPECT_GT(torque_rows, 0);
+  // The unbounded plan's q̈ through J = 1 is beyond the limit.
+  const Problem probe = velocity_reference_problem(length, time_constant, bound, torque_max);
+  const PathConstraints c(probe);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < free.profile.s.size(); ++i) {
+    Eigen::VectorXd tau;
+    c.torque(free.profile.s[i], free.profile.x[i], free.profile.u[i], tau);
+    worst = std::max(worst, std::abs(tau[0]));
+  }
+  EXPECT_GT(worst, 3.0 * torque_max);
+}
+
+// sum (delta c)^2 / delta t of a profile's control signal over its nodes.
+double control_rate_cost(const Profile& p) {
+  double cost = 0.0;
+  for (std::size_t i = 1; i < p.s.size(); ++i) {
+    const double dt = p.t[i] - p.t[i - 1];
+    const double dc = p.control(static_cast<Eigen::Index>(i), 0) - p.control(static_cast<Eigen::Index>(i - 1), 0);
+    if (dt > 0.0) cost += dc * dc / dt;
+  }
+  return cost;
+}
+
+TEST(VelocityReferencePlan, ControlRateWeightingSmoothsTheVelocityReference) {
+  const double length = 1.0, time_constant = 0.1, bound = 1.0;
+  const Problem p = velocity_reference_problem(length, time_constant, bound);
+  SolveOptions pure_o;
+  pure_o.method = Method::kCollocation;
+  const SolveResult pure = solve(p, pure_o);
+  ASSERT_EQ(pure.status, SolveStatus::kOptimal) << pure.message;
+  SolveOptions o = pure_o;
+  o.derivative_weight = 1e-2;
+  o.derivative_form = DerivativeWeighting::kControlRate;
+  const SolveResult w = solve(p, o);
+  ASSERT_EQ(w.status, SolveStatus::kOptimal) << w.message;
+  ASSERT_TRUE(w.pure_time_s.has_value());
+  EXPECT_NEAR(*w.pure_time_s, pure.traverse_time_s, 1e-3 * pure.traverse_time_s);
+  EXPECT_GT(w.traverse_time_s, pure.traverse_time_s * 1.001);
+  EXPECT_LT(w.traverse_time_s, pure.traverse_time_s * 1.5);
+  EXPECT_LT(control_rate_cost(w.profile), 0.5 * control_rate_cost(pure.profile));
+  // The path-acceleration form on the same weight is a different objective.
+  o.derivative_form = DerivativeWeighting::kPathAcceleration;
+  const SolveResult sddot = solve(p, o);
+  ASSERT_EQ(sddot.status, SolveStatus::kOptimal) << sddot.message;
+  EXPECT_GT(std::abs(sddot.traverse_time_s - w.traverse_time_s), 1e-4 * w.traverse_time_s);
+}
+
+TEST(VelocityReferencePlan, ControlRateOnATorqueProblemNeedsTorqueLimits) {
+  Problem p{line_path(1.0), nullptr, {}, 0.0, 0.0};
+  p.limits.velocity = Eigen::VectorXd::Ones(1);
+  SolveOptions o;
+  o.derivative_weight = 1e-2;
+  o.derivative_form = DerivativeWeighting::kControlRate;
+  EXPECT_THROW((void)solve_collocation(p, o), std::invalid_argument);
 }
 
 TEST(CollocationTranscription, RadauDerivativeMatrixIsExactForCubics) {

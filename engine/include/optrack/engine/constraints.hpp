@@ -1,8 +1,10 @@
 #pragma once
 // Path constraints as rows  lower_k <= a_k u + b_k x + d_k sqrt(x) <= upper_k,
 // u = sddot, x = sdot^2, evaluated at any s. d_k is non-zero only for torque rows with
-// viscous friction (the non-convex term). Torque rows come first (one per joint), then
-// velocity rows, then acceleration rows, for the limits that are present (docs/method.md §1.4).
+// viscous friction (the non-convex term). Torque rows come first (one per joint), then the
+// control rows of a velocity-reference problem (u = control model, bounded by
+// limits.control_min/max; their d is the model's D f'), then velocity rows, then acceleration
+// rows, for the limits that are present (docs/method.md §1.4, docs/formats.md §2.8).
 #include <Eigen/Core>
 #include <vector>
 
@@ -18,6 +20,8 @@ struct ConstraintRows {
   PathPoint point;
   /// Torque-model path coefficients at the last evaluated s (empty without torque rows).
   TorqueCoefficients torque;
+  /// Control-model path coefficients at the last evaluated s (empty without control rows).
+  TorqueCoefficients control;
 };
 
 class PathConstraints {
@@ -38,6 +42,8 @@ class PathConstraints {
   void evaluate_kinematic(double s, ConstraintRows& out) const;
   /// Joint torques tau(s) for given x = sdot^2 and u = sddot (needs a model).
   void torque(double s, double x, double u, Eigen::VectorXd& tau) const;
+  /// The control signal u(s) of a velocity-reference problem for given x and u = sddot.
+  void control(double s, double x, double sddot, Eigen::VectorXd& out) const;
   bool has_viscous() const { return has_viscous_; }
 
  private:
@@ -49,6 +55,7 @@ class PathConstraints {
   // subtracted in evaluate()), velocity rows (v * scale)^2, acceleration rows +-a * scale.
   std::vector<double> limit_lower_, limit_upper_;
   int torque_rows_ = 0;
+  int control_rows_ = 0;
   bool has_viscous_ = false;
 };
 

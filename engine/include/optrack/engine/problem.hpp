@@ -19,11 +19,34 @@ struct Limits {
   std::optional<Eigen::VectorXd> acceleration;  ///< |qdd_i| <= acceleration_i     [rad/s^2]
   std::optional<Eigen::VectorXd> torque_min;    ///< tau_i >= torque_min_i         [N m]
   std::optional<Eigen::VectorXd> torque_max;    ///< tau_i <= torque_max_i         [N m]
+  /// Bounds on the control signal u_i = (control model)(q, qd, qdd)_i of a velocity-reference
+  /// problem (Problem::control_model; docs/formats.md §2.8) [rad/s]. Given together.
+  std::optional<Eigen::VectorXd> control_min;
+  std::optional<Eigen::VectorXd> control_max;
   double velocity_scale = 1.0;      ///< MoveIt-style scaling factor in (0, 1]
   double acceleration_scale = 1.0;  ///< MoveIt-style scaling factor in (0, 1]
 };
 
 enum class Method { kAuto, kReachability, kCollocation };
+
+/// What the robot is commanded with (paper §4; docs/formats.md §2.8): joint torques, or joint
+/// velocity references through the robot's own servo (u = M qdd + D qd per joint, eq. 3).
+enum class ControlSignal { kTorque, kVelocityReference };
+/// Wire name: "torque", "velocity_reference".
+const char* to_string(ControlSignal signal);
+
+/// What the derivative weighting (paper §6.2, eq. 9) penalises (docs/method.md §2.5).
+enum class DerivativeWeighting {
+  /// rho sum_k (sddot_{k+1} - sddot_k)^2 / ds_k: the path acceleration's change per unit path
+  /// length (the form optrack had first; it needs no model).
+  kPathAcceleration,
+  /// rho sum_k sum_i (c_{k+1,i} - c_{k,i})^2 / dt_k: the control signal's own change per unit
+  /// time, c = the joint torques (ControlSignal::kTorque) or the velocity references
+  /// (kVelocityReference), dt_k the time between the points on the pure time-optimal profile.
+  kControlRate,
+};
+/// Wire name: "path_acceleration", "control_rate".
+const char* to_string(DerivativeWeighting form);
 
 struct SolveOptions {
   Method method = Method::kAuto;
@@ -31,6 +54,8 @@ struct SolveOptions {
   int grid_points = 0;
   /// Paper §6.2 derivative weighting of the control signal (0 = pure time-optimal).
   double derivative_weight = 0.0;
+  /// What derivative_weight multiplies.
+  DerivativeWeighting derivative_form = DerivativeWeighting::kPathAcceleration;
   int max_iterations = 3000;
   double max_cpu_time_s = 120.0;
   double tolerance = 1e-9;
@@ -42,6 +67,12 @@ struct Problem {
   Limits limits;
   double sdot_start = 0.0;  ///< [1/s]
   double sdot_end = 0.0;    ///< [1/s]
+  /// The control signal. kVelocityReference needs control_model; `model` is then the robot's
+  /// torque model, whose torque limits (if any) still bound the plan.
+  ControlSignal control = ControlSignal::kTorque;
+  /// Velocity reference only: u = control_model->inverse_dynamics(q, qd, qdd) [rad/s], e.g.
+  /// ConstantModel(diag(M_i), diag(D_i)) with M_i in seconds and D_i dimensionless.
+  std::unique_ptr<TorqueModel> control_model = nullptr;
 };
 
 enum class SolveStatus {
@@ -57,8 +88,9 @@ const char* to_string(SolveStatus status);
 const char* to_string(Method method);
 
 /// Kind of constraint row (see constraints.hpp).
-enum class RowKind { kTorque, kVelocity, kAcceleration };
-/// Wire name of a row kind: "torque", "velocity", "acceleration".
+enum class RowKind { kTorque, kVelocity, kAcceleration, kControl };
+/// Wire name of a row kind: "torque", "velocity", "acceleration", "control" (a bound on the
+/// velocity reference u).
 const char* to_string(RowKind kind);
 
 /// A limit row of one joint: the row that binds at a node, or the one with the largest excess.
@@ -76,6 +108,8 @@ struct Profile {
   std::vector<double> u;      ///< sddot [1/s^2] at each node
   std::vector<double> t;      ///< time at each node [s], t[0] = 0
   Eigen::MatrixXd tau;        ///< nodes x dof, joint torque [N m] (empty without a model)
+  /// nodes x dof, the velocity reference u [rad/s] of a velocity-reference problem (else empty)
+  Eigen::MatrixXd control;
   /// Per node: the most active limit row, if one is within the solver's tolerance of its limit.
   std::vector<std::optional<BindingRow>> active;
   /// Profiles stored before the representation above (docs/formats.md §6.3): x linear between

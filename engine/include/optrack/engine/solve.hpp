@@ -18,7 +18,8 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
 SolveResult solve_collocation(const Problem& problem, const SolveOptions& options,
                               const ProgressFn& progress = {});
 
-/// The method kAuto stands for: reachability unless a derivative weight is given.
+/// The method kAuto stands for: reachability unless a derivative weight is given or the
+/// problem is a velocity-reference one (then collocation).
 Method resolve_method(const Problem& problem, const SolveOptions& options);
 
 /// Solves with resolve_method(problem, options).

@@ -187,6 +187,12 @@ engine::Problem true_model_problem(const engine::Problem& problem, const engine:
 std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
                                            const engine::RobotDescription& robot) {
   std::vector<PlanObjection> out;
+  if (problem.control != engine::ControlSignal::kTorque) {
+    // The tracking session drives the robot's joint torques; a plan bounded in the velocity
+    // reference u (docs/formats.md §2.8) is not the plan of that controller.
+    out.push_back({"/control", std::string("the plan's control signal is ") + engine::to_string(problem.control) +
+                                   ", and tracking drives joint torques: re-optimise with \"control\": \"torque\""});
+  }
   const int n = robot.dof();
   if (problem.path.dof() != n) {
     out.push_back({"/q", "the path has " + std::to_string(problem.path.dof()) + " joints, the robot " +

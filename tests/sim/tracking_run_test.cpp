@@ -293,6 +293,14 @@ TEST(TrackingRun, PlansThatDoNotFitTheRobotAreRefusedWithTheirReasons) {
     EXPECT_NE(pointers(p).find("/boundary/sdot_end"), std::string::npos) << pointers(p);
   }
   {
+    // A velocity-reference plan (docs/formats.md §2.8) is not tracked in torque mode.
+    auto p = copy();
+    p.control = optrack::engine::ControlSignal::kVelocityReference;
+    p.control_model = std::make_unique<optrack::engine::ConstantModel>(0.004 * Eigen::MatrixXd::Identity(6, 6),
+                                                                       Eigen::MatrixXd::Identity(6, 6));
+    EXPECT_NE(pointers(p).find("/control ("), std::string::npos) << pointers(p);
+  }
+  {
     // Joint 2 beyond its upper limit in the middle of the path.
     const auto body = joint_line("beyond", {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, {0.6, 0.6, -0.1, 0.5, 1.2, 0.4}, 11,
                                  [&](nlohmann::json& row, double s) {

@@ -1186,6 +1186,7 @@ components:
             payload_com_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: Its centre of mass.}
             inertia_error: {type: number, exclusiveMinimum: -0.9, maximum: 5, description: Relative inertia error.}
             friction_error: {type: number, minimum: -1, maximum: 5, description: Relative friction error.}
+            servo_time_constant_error: {type: number, exclusiveMinimum: -0.9, maximum: 5, description: "Velocity-reference plans: the robot servo's time constant is (1 + e) times its 4 ms."}
             torque_pulses:
               type: array
               maxItems: 100
@@ -1252,7 +1253,10 @@ components:
           description: the plan's own share of time on a torque or velocity limit (derivative weighting lowers it on purpose)
         max_tracking_error_rad: {type: array, items: {type: number}, description: Largest joint error per joint.}
         lambda_min: {type: number, description: Lowest path-velocity scaling.}
-        torque_violations: {type: integer, description: Periods over a torque limit.}
+        torque_violations: {type: integer, description: "Periods over a torque limit (velocity-reference mode: over the bound on u)."}
+        control: {type: string, enum: [torque, velocity_reference], description: "What the session commanded (the plan's control signal)."}
+        control_violations: {type: integer, description: "Periods whose commanded signal (torque or u) left its limits."}
+        servo_saturated_steps: {type: integer, description: "Velocity-reference mode: 1 ms servo steps with a joint torque at its limit, summed over joints (0 in torque mode)."}
         max_torque_ratio: {type: number, description: Largest |tau| / limit.}
         realtime_factor: {type: number, description: Robot time / wall time.}
         wall_time_s: {type: number, description: Wall time.}

@@ -27,8 +27,10 @@ const CliCommand& track_spec() {
         "track an optimised plan with Path Velocity Control on the simulated IRB140",
         "Tracks the plan written by `optrack optimise --out RESULT.json` (a rigid-body robot\n"
         "problem, e.g. \"model\": {\"robot\": \"irb140\"}) with Path Velocity Control (paper §5,\n"
-        "docs/tracking.md) on the simulated robot. The mismatch options make the simulated robot\n"
-        "differ from the model the controller was planned with.",
+        "docs/tracking.md) on the simulated robot. A torque plan commands joint torques; a\n"
+        "\"control\": \"velocity_reference\" plan (docs/formats.md §2.8) commands velocity\n"
+        "references every period through the robot's own servo (paper §4). The mismatch\n"
+        "options make the simulated robot differ from the model the controller was planned with.",
         {{"plan", "RESULT.json", "the plan: the output of `optrack optimise --out` (required)", ""},
          {"payload-kg", "M", "unmodelled mass carried at the TCP [kg], >= 0", "0"},
          {"inertia-error", "F",
@@ -36,6 +38,10 @@ const CliCommand& track_spec() {
           "0.2 = 20 % heavier, > -1",
           "0"},
          {"friction-error", "F", "the simulated robot's friction is (1 + F) times the model's, >= -1", "0"},
+         {"servo-time-constant-error", "F",
+          "velocity-reference plans: the robot servo's time constant is (1 + F) times its 4 ms;\n"
+          "0.5 = 50 % slower, in (-1, 9]",
+          "0"},
          {"alpha", "A", "PVC gain of eq. 18 [1 per unit path length], > 0", default_text(d.alpha)},
          {"period-s", "H", "control period [s], > 0 (ABB's external control runs at 0.004)",
           default_text(d.period_s)},
@@ -61,15 +67,18 @@ int run_track(int argc, char** argv) {
   if (!flags.count("plan")) return fail("--plan is required (optrack track --help)");
 
   sim::TrackingRunOptions o;
-  double payload_kg = 0.0, inertia_error = 0.0, friction_error = 0.0;
+  double payload_kg = 0.0, inertia_error = 0.0, friction_error = 0.0, servo_error = 0.0;
   for (const auto& [key, out] : std::initializer_list<std::pair<const char*, double*>>{
            {"payload-kg", &payload_kg}, {"inertia-error", &inertia_error}, {"friction-error", &friction_error},
+           {"servo-time-constant-error", &servo_error},
            {"alpha", &o.alpha}, {"period-s", &o.period_s}, {"reserve", &o.torque_reserve}}) {
     if (!number_flag(flags, key, *out)) return fail(std::string("--") + key + ": '" + flags[key] + "' is not a number");
   }
   if (payload_kg < 0.0) return fail("--payload-kg: must be >= 0");
   if (inertia_error <= -1.0) return fail("--inertia-error: must be > -1 (0.2 = +20 %)");
   if (friction_error < -1.0) return fail("--friction-error: must be >= -1");
+  if (!(servo_error > -1.0 && servo_error <= 9.0)) return fail("--servo-time-constant-error: must be in (-1, 9]");
+  o.servo_time_constant_scale = 1.0 + servo_error;
   if (!(o.alpha > 0.0)) return fail("--alpha: must be > 0");
   if (!(o.period_s > 0.0)) return fail("--period-s: must be > 0");
   if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");

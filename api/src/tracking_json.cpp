@@ -87,6 +87,12 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         if (!(*e > -0.9 && *e <= 5)) errors.push_back({"/disturbances/inertia_error", "must be in (-0.9, 5]"});
         o.inertia_scale = 1.0 + *e;
       }
+      if (auto e = internal::optional_number(*d, "servo_time_constant_error", "/disturbances", errors)) {
+        if (!(*e > -0.9 && *e <= 5)) {
+          errors.push_back({"/disturbances/servo_time_constant_error", "must be in (-0.9, 5]"});
+        }
+        o.servo_time_constant_scale = 1.0 + *e;
+      }
       if (auto e = internal::optional_number(*d, "friction_error", "/disturbances", errors)) {
         if (!(*e >= -1 && *e <= 5)) errors.push_back({"/disturbances/friction_error", "must be in [-1, 5]"});
         o.friction_scale = 1.0 + *e;
@@ -168,6 +174,12 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["max_tracking_error_rad"] = vec(t.max_tracking_error_rad);
   j["lambda_min"] = t.lambda_min;
   j["torque_violations"] = t.torque_violations;
+  // The commanded signal (docs/formats.md §7.2): in velocity-reference mode the "torque" figures
+  // (saturation, limits, violations, the log's tau) are about u, and the servo's own torque
+  // saturation is counted separately.
+  j["control"] = engine::to_string(r.control);
+  j["control_violations"] = t.torque_violations;
+  j["servo_saturated_steps"] = r.servo_saturated_steps;
   j["max_torque_ratio"] = t.max_torque_ratio;
   j["realtime_factor"] = r.realtime_factor;
   j["wall_time_s"] = r.wall_time_s;

@@ -199,7 +199,8 @@ TrackingResult run_tracking(const TrackingPlan& plan, const TorqueModel& control
       options.max_time_s > 0.0 ? options.max_time_s : 3.0 * res.planned_time_s + 2.0;
 
   // Cartesian figures with the controller's kinematics (its own copy: no shared state).
-  const auto* kin_src = dynamic_cast<const RigidBodyModel*>(&controller_model);
+  const auto* kin_src = options.kinematics != nullptr ? options.kinematics
+                                                      : dynamic_cast<const RigidBodyModel*>(&controller_model);
   std::unique_ptr<RigidBodyModel> kin;
   std::unique_ptr<TcpPath> tcp_path;
   if (kin_src != nullptr) {

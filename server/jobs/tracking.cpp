@@ -78,6 +78,14 @@ nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescripti
                       {"payload", api::payload_to_json(rb.payload())},
                       {"armature", engine::to_string(rb.options().armature)}};
   request["options"]["derivative_weight"] = 0.0;
+  if (const auto* c = dynamic_cast<const engine::ConstantModel*>(truth.control_model.get());
+      c != nullptr && truth.limits.control_max) {
+    // Velocity reference: the true servo's model, inline (docs/formats.md §2.8).
+    const Eigen::VectorXd m = c->inertia().diagonal(), d = c->viscous().diagonal(), b = *truth.limits.control_max;
+    request["velocity_reference"] = {{"M_s", std::vector<double>(m.data(), m.data() + m.size())},
+                                     {"D", std::vector<double>(d.data(), d.data() + d.size())},
+                                     {"bound_rad_s", std::vector<double>(b.data(), b.data() + b.size())}};
+  }
   return request;
 }
 

@@ -5,17 +5,22 @@
 
 namespace optrack::sim {
 
-BulletPlant::BulletPlant(SceneOptions options) : scene_(std::move(options)) {
+BulletPlant::BulletPlant(SceneOptions options, engine::ControlSignal control)
+    : scene_(std::move(options)), control_(control) {
   q_ = scene_.q();
   qd_ = scene_.qd();
   tau_ = Eigen::VectorXd::Zero(scene_.dof());
-  scene_.set_torques(tau_);
+  apply_torque(tau_);  // zero torque, or zero velocity reference (the servo holds the robot)
 }
 
 void BulletPlant::apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) {
   if (tau_N_m.size() != dof()) throw std::invalid_argument("BulletPlant::apply_torque: tau must have dof entries");
   tau_ = tau_N_m;
-  scene_.set_torques(tau_);
+  if (control_ == engine::ControlSignal::kVelocityReference) {
+    scene_.set_velocity_reference(tau_);
+  } else {
+    scene_.set_torques(tau_);
+  }
 }
 
 void BulletPlant::step() {

@@ -33,12 +33,14 @@ namespace {
 // The Bullet robot seen by the tracking loop, with what only a simulation session adds:
 // disturbance pulses (per physics step, since they are functions of time) and the e-stop
 // (polled when the loop hands over a period's torque, i.e. once per control period, so it
-// takes effect at the very next physics step).
+// takes effect at the very next physics step). In velocity-reference mode the loop's signal
+// is u [rad/s] for the robot's servo; torque pulses are refused for it (run_tracking_session)
+// and the e-stop's hold is u = 0, which the servo brakes to within its torque limits.
 class SessionPlant final : public engine::Plant {
  public:
   SessionPlant(SceneOptions scene, const TrackingRunOptions& o,
-               const engine::RigidBodyModel& hold_model)
-      : inner_(std::move(scene)),
+               const engine::RigidBodyModel& hold_model, engine::ControlSignal control)
+      : inner_(std::move(scene), control),
         disturbances_(o.disturbances),
         estop_(o.estop),
         mode_(o.estop_mode),
@@ -86,6 +88,12 @@ class SessionPlant final : public engine::Plant {
   }
 
   bool estopped() const { return estopped_; }
+  /// Servo steps with a joint's torque saturated, summed over joints (velocity-reference mode).
+  long long servo_saturated_steps() const {
+    long long sum = 0;
+    for (const long long k : inner_.scene().velocity_servo().flags().saturated_steps) sum += k;
+    return sum;
+  }
   void set_estop_sigma(double sigma) { info_.sigma = sigma; }
   EstopInfo info() const {
     EstopInfo i = info_;
@@ -106,6 +114,10 @@ class SessionPlant final : public engine::Plant {
   // the path's motion, w h = 0.05 at the 1 kHz physics step: stable), plus the controller
   // model's gravity; the Scene saturates it to the drives' limits.
   void hold_torque(Eigen::VectorXd& tau) {
+    if (inner_.control() == engine::ControlSignal::kVelocityReference) {
+      tau.setZero();  // u = 0: the servo stops the joints
+      return;
+    }
     if (mode_ == EstopMode::kZeroTorque) {
       tau.setZero();
       return;
@@ -138,7 +150,8 @@ TrackingRunResult error(std::string message) {
 }  // namespace
 
 bool has_mismatch(const TrackingRunOptions& o) {
-  return o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0;
+  return o.inertia_scale != 1.0 || o.friction_scale != 1.0 || o.payload.mass_kg > 0.0 ||
+         o.servo_time_constant_scale != 1.0;
 }
 
 engine::RobotDescription true_robot_description(engine::RobotDescription d, const TrackingRunOptions& o) {
@@ -178,22 +191,30 @@ engine::Problem true_model_problem(const engine::Problem& problem, const engine:
   const engine::Payload payload = carried_payload(rb->payload(), o.payload);
   engine::RigidBodyModelOptions mo;
   mo.armature = engine::ArmatureModel::kLinkInertia;  // as the simulated plant has it
-  return engine::Problem{problem.path,
-                         std::make_unique<engine::RigidBodyModel>(true_robot_description(simulated_robot, o),
-                                                                  payload, mo),
-                         problem.limits, problem.sdot_start, problem.sdot_end};
+  engine::Problem truth{problem.path,
+                        std::make_unique<engine::RigidBodyModel>(true_robot_description(simulated_robot, o),
+                                                                 payload, mo),
+                        problem.limits, problem.sdot_start, problem.sdot_end};
+  if (problem.control == engine::ControlSignal::kVelocityReference && problem.control_model) {
+    // The same bound on u for the true servo: its lag (M) times the mismatch scale.
+    truth.control = problem.control;
+    const auto* c = dynamic_cast<const engine::ConstantModel*>(problem.control_model.get());
+    truth.control_model = c != nullptr ? std::make_unique<engine::ConstantModel>(
+                                             c->inertia() * o.servo_time_constant_scale, c->viscous())
+                                       : problem.control_model->clone();
+  }
+  return truth;
 }
 
 std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
                                            const engine::RobotDescription& robot) {
   std::vector<PlanObjection> out;
-  if (problem.control != engine::ControlSignal::kTorque) {
-    // The tracking session drives the robot's joint torques; a plan bounded in the velocity
-    // reference u (docs/formats.md §2.8) is not the plan of that controller.
-    out.push_back({"/control", std::string("the plan's control signal is ") + engine::to_string(problem.control) +
-                                   ", and tracking drives joint torques: re-optimise with \"control\": \"torque\""});
-  }
   const int n = robot.dof();
+  if (problem.control == engine::ControlSignal::kVelocityReference &&
+      (!problem.control_model || !problem.limits.control_min || !problem.limits.control_max)) {
+    out.push_back({"/velocity_reference", "a velocity-reference plan needs the joints' model and the bound on u"});
+    return out;
+  }
   if (problem.path.dof() != n) {
     out.push_back({"/q", "the path has " + std::to_string(problem.path.dof()) + " joints, the robot " +
                              std::to_string(n)});
@@ -248,6 +269,13 @@ std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
     if (lim.torque_min && over(-(*lim.torque_min)[j], -jl.torque_min)) {
       out.push_back({"/limits/torque_min" + at, joint + ": " + num((*lim.torque_min)[j]) +
                                                     " N m is below the robot's " + num(jl.torque_min)});
+    }
+    // A velocity reference is a joint speed: the servo clips it to the velocity limit, so a
+    // bound beyond it would be a signal the robot does not follow.
+    if (lim.control_max && (over((*lim.control_max)[j], jl.velocity) || over(-(*lim.control_min)[j], jl.velocity))) {
+      out.push_back({"/velocity_reference/bound_rad_s" + at,
+                     joint + ": a velocity-reference bound of " + num((*lim.control_max)[j]) +
+                         " rad/s is more than the robot's velocity limit " + num(jl.velocity)});
     }
   }
   // The joint ranges, on a dense sampling and at every knot of the path.
@@ -305,6 +333,14 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
   if (!(o.friction_scale >= 0.0) || !std::isfinite(o.friction_scale)) {
     return error("friction_scale: must be finite and >= 0");
   }
+  const bool velocity_reference = problem.control == engine::ControlSignal::kVelocityReference;
+  if (velocity_reference && !o.disturbances.empty()) {
+    return error("disturbances: torque pulses act on the drives of the torque mode; a velocity-reference "
+                 "session has the robot's servo computing the torques");
+  }
+  if (!(o.servo_time_constant_scale > 0.0 && o.servo_time_constant_scale <= 10.0)) {
+    return error("servo_time_constant_scale: must be in (0, 10]");
+  }
   for (std::size_t k = 0; k < o.disturbances.size(); ++k) {
     const auto& p = o.disturbances[k];
     if (p.torque_N_m.size() != n || !p.torque_N_m.allFinite() || !std::isfinite(p.start_s) ||
@@ -346,6 +382,11 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     }
     if (problem.limits.torque_min) tmin = *problem.limits.torque_min;
     if (problem.limits.torque_max) tmax = *problem.limits.torque_max;
+    if (velocity_reference) {
+      // The PVC's signal is u (paper eq. 14): its bounds (eqs. 15-17) come from |u| <= U.
+      tmin = *problem.limits.control_min;
+      tmax = *problem.limits.control_max;
+    }
     to.pvc.torque_min = tmin;
     to.pvc.torque_max = tmax;
     if (o.use_velocity_limits && problem.limits.velocity) {
@@ -375,6 +416,7 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     to.ring_inner_radius_m = o.ring_inner_radius_m;
     to.bar_radius_m = o.bar_radius_m;
     to.keep_log = o.keep_log;
+    to.kinematics = &controller;  // Cartesian figures with the robot's kinematics in both modes
     try {
       to.pvc.validate(n);
     } catch (const std::exception& e) {
@@ -400,8 +442,15 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
       return error("period_s: must be a whole multiple of the 1 ms physics step");
     }
     res.control_period_steps = so.control_period_steps;
+    if (velocity_reference) {
+      // The robot's servo (docs/velocity-reference.md §1): its time constant T times the
+      // mismatch scale, and a model that knows the load the controller knows (an unmodelled
+      // payload is unknown to the servo as well).
+      so.velocity_servo.time_constant_s *= o.servo_time_constant_scale;
+      if (o.payload.mass_kg > 0.0) so.velocity_servo.model_payload = o.controller_payload;
+    }
 
-    SessionPlant plant(std::move(so), o, controller);
+    SessionPlant plant(std::move(so), o, controller, problem.control);
 
     bool estop_seen = false;
     const engine::TrackingObserver observer = [&](const engine::TrackingSample& s) {
@@ -416,7 +465,14 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     };
 
     const auto t0 = std::chrono::steady_clock::now();
-    res.tracking = engine::run_tracking(tplan, controller, plant, to, observer);
+    // The controller's model: the robot's rigid-body model (torque mode), or the joints'
+    // u = M qdd + D qd of the plan (velocity-reference mode): beta1 = M f', beta2 = M f''
+    // sigma_dot^2 + D qd + M (feedback), paper eq. (14) with the PID of pvc.hpp.
+    const engine::TorqueModel& pvc_model =
+        velocity_reference ? static_cast<const engine::TorqueModel&>(*problem.control_model) : controller;
+    res.tracking = engine::run_tracking(tplan, pvc_model, plant, to, observer);
+    res.control = problem.control;
+    res.servo_saturated_steps = velocity_reference ? plant.servo_saturated_steps() : 0;
     // After an e-stop, keep the simulation running for estop_hold_s in total, to see the
     // robot come to rest under the hold torques.
     if (plant.estopped()) {

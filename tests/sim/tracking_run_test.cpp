@@ -86,6 +86,71 @@ void report(const char* what, const TrackingRunResult& r) {
       1e3 * t.max_end_overshoot_m, t.max_tracking_error_rad.maxCoeff(), t.slowdown_summary.c_str());
 }
 
+// The short path planned in the paper's control signal: u = T qdd + qd, T = 4 ms, |u| <= 0.3
+// rad/s on every joint, with the IRB140's own torque and speed limits (docs/formats.md §2.8).
+const Fixture& velocity_reference_fixture() {
+  static const std::unique_ptr<Fixture> f = [] {
+    auto fx = std::make_unique<Fixture>();
+    nlohmann::json body = short_path_body();
+    body["control"] = "velocity_reference";
+    body["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}};
+    fx->request = optrack::api::parse_problem(body);
+    fx->plan = optrack::engine::solve(fx->request.problem, fx->request.options);
+    fx->robot = dynamic_cast<const optrack::engine::RigidBodyModel&>(*fx->request.problem.model).description();
+    return fx;
+  }();
+  return *f;
+}
+
+TrackingRunResult run_velocity_reference(const TrackingRunOptions& o) {
+  const Fixture& f = velocity_reference_fixture();
+  return optrack::sim::run_tracking_session(f.robot, f.robot, f.request.problem, f.plan, o);
+}
+
+// The largest |u| the PVC commanded over the run's log, relative to the bound.
+double max_command_ratio(const TrackingRunResult& r, double bound) {
+  double worst = 0.0;
+  for (const auto& s : r.tracking.log) worst = std::max(worst, s.tau.cwiseAbs().maxCoeff() / bound);
+  return worst;
+}
+
+TEST(TrackingRunVelocityReference, ExactServoFollowsThePlanThroughTheRobotsServo) {
+  const Fixture& f = velocity_reference_fixture();
+  ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;
+  TrackingRunOptions o;
+  const TrackingRunResult r = run_velocity_reference(o);
+  report("velocity reference, exact", r);
+  std::printf("  servo saturated steps %lld, plan %.4f s\n", r.servo_saturated_steps, f.plan.traverse_time_s);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_EQ(r.control, optrack::engine::ControlSignal::kVelocityReference);
+  EXPECT_LE(std::abs(r.tracking.traverse_time_s / r.tracking.planned_time_s - 1.0), 0.02);
+  // What optrack hands the robot: u within its bound in every period (eqs. 15-17 from |u| <= U).
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+  ASSERT_FALSE(r.tracking.log.empty());
+  EXPECT_LE(max_command_ratio(r, 0.3), 1.0 + 1e-9);
+  // The plan is at its u bound most of the time, and so is the tracked run.
+  EXPECT_GT(r.tracking.saturation_fraction, 0.5);
+  EXPECT_TRUE(r.tracking.has_tcp);
+  EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+}
+
+TEST(TrackingRunVelocityReference, SlowerServoCostsTimeNotThePath) {
+  // The robot's servo 50 % slower than the plan's 4 ms: the PVC's feedback and scaling absorb
+  // it; u stays within its bound.
+  TrackingRunOptions o;
+  o.servo_time_constant_scale = 1.5;
+  const TrackingRunResult r = run_velocity_reference(o);
+  report("velocity reference, servo T +50 %", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+  EXPECT_LE(max_command_ratio(r, 0.3), 1.0 + 1e-9);
+  EXPECT_LE(r.tracking.max_deviation_m, 2e-3);
+  EXPECT_GE(r.tracking.traverse_time_s, 0.99 * r.tracking.planned_time_s);
+  // Torque pulses have no place in this mode (the servo computes the torques).
+  o.disturbances.push_back({0.1, 0.1, Eigen::VectorXd::Ones(6)});
+  EXPECT_EQ(run_velocity_reference(o).status, TrackingRunStatus::kError);
+}
+
 TEST(TrackingRun, PlanIsOptimal) {
   const Fixture& f = fixture();
   ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;
@@ -293,12 +358,18 @@ TEST(TrackingRun, PlansThatDoNotFitTheRobotAreRefusedWithTheirReasons) {
     EXPECT_NE(pointers(p).find("/boundary/sdot_end"), std::string::npos) << pointers(p);
   }
   {
-    // A velocity-reference plan (docs/formats.md §2.8) is not tracked in torque mode.
+    // A velocity-reference plan (docs/formats.md §2.8) needs its model and bound, and the bound
+    // is a joint speed: not beyond the robot's velocity limit.
     auto p = copy();
     p.control = optrack::engine::ControlSignal::kVelocityReference;
+    EXPECT_NE(pointers(p).find("/velocity_reference ("), std::string::npos) << pointers(p);
     p.control_model = std::make_unique<optrack::engine::ConstantModel>(0.004 * Eigen::MatrixXd::Identity(6, 6),
                                                                        Eigen::MatrixXd::Identity(6, 6));
-    EXPECT_NE(pointers(p).find("/control ("), std::string::npos) << pointers(p);
+    p.limits.control_max = Eigen::VectorXd::Constant(6, 0.3);
+    p.limits.control_min = -*p.limits.control_max;
+    EXPECT_EQ(pointers(p), "");
+    (*p.limits.control_max)[0] = 2.0 * f.robot.joints[0].limits.velocity;
+    EXPECT_NE(pointers(p).find("/velocity_reference/bound_rad_s/0"), std::string::npos) << pointers(p);
   }
   {
     // Joint 2 beyond its upper limit in the middle of the path.

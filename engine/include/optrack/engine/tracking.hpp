@@ -73,6 +73,10 @@ struct TrackingOptions {
   /// Cartesian figures (computed when the controller model is a RigidBodyModel: its
   /// kinematics applied to the measured joint angles, as on the real robot).
   int path_samples = 4000;
+  /// The robot's kinematics for the Cartesian figures when the controller model is not a
+  /// RigidBodyModel (velocity-reference mode: the controller's model is u = M qdd + D qd);
+  /// copied, not kept. Null: the controller model's, if it has any.
+  const RigidBodyModel* kinematics = nullptr;
   /// Ring check of the paper (§6.3): a ring of this inner radius [m] around the bar, carried
   /// by the tool; the clearance is ring_inner_radius - bar_radius - deviation.
   double ring_inner_radius_m = 0.005;

@@ -1,12 +1,18 @@
 #pragma once
 // The simulated IRB140 as an engine::Plant (engine/plant.hpp): the tracking loop (PVC,
 // docs/method.md §5) drives the Bullet robot through the same interface as the engine's
-// rigid-body plant. Raw-torque mode: the loop's torques go to the drives (saturated to the torque
-// limits), the robot's own servo is bypassed. Joint friction, armature approximation, limits
-// and contacts are those of the Scene (scene.hpp).
+// rigid-body plant, in either control mode:
+// - torque (the default): the loop's torques go to the drives (saturated to the torque
+//   limits), the robot's own servo is bypassed;
+// - velocity reference (paper §4): the loop's signal is the joint velocity reference u
+//   [rad/s], held and followed by the robot's own 1 kHz servo (Scene::set_velocity_reference,
+//   docs/velocity-reference.md §1), which computes and saturates the torques itself.
+// Joint friction, armature approximation, limits and contacts are those of the Scene
+// (scene.hpp).
 #include <Eigen/Core>
 
 #include "optrack/engine/plant.hpp"
+#include "optrack/engine/problem.hpp"
 #include "optrack/sim/scene.hpp"
 
 namespace optrack::sim {
@@ -15,12 +21,16 @@ class BulletPlant final : public engine::Plant {
  public:
   /// Builds the scene (std::invalid_argument on bad options); initial state from
   /// options.initial_q at rest.
-  explicit BulletPlant(SceneOptions options);
+  explicit BulletPlant(SceneOptions options,
+                       engine::ControlSignal control = engine::ControlSignal::kTorque);
 
   int dof() const override { return scene_.dof(); }
   double step_s() const override { return scene_.options().step_s; }
   double time_s() const override { return scene_.time_s(); }
+  /// The control signal held from now on: torques [N m], or velocity references [rad/s] in
+  /// velocity-reference mode.
   void apply_torque(const Eigen::Ref<const Eigen::VectorXd>& tau_N_m) override;
+  engine::ControlSignal control() const { return control_; }
   void step() override;
   const Eigen::VectorXd& q() const override { return q_; }
   const Eigen::VectorXd& qd() const override { return qd_; }
@@ -31,6 +41,7 @@ class BulletPlant final : public engine::Plant {
 
  private:
   Scene scene_;
+  engine::ControlSignal control_;
   Eigen::VectorXd q_, qd_, tau_;
 };
 

@@ -71,6 +71,10 @@ struct TrackingRunOptions {
   // --- truth (the simulated robot only) ---
   engine::Payload payload;       ///< unmodelled payload at the flange (tool frame)
   double inertia_scale = 1.0;    ///< link masses, inertias and armatures times this (> 0)
+  /// Velocity-reference mode: the robot servo's time constant is its default (4 ms,
+  /// VelocityServoOptions) times this, in (0, 10]; 1.5 = a servo 50 % slower than a 4 ms plan
+  /// assumes.
+  double servo_time_constant_scale = 1.0;
   double friction_scale = 1.0;   ///< viscous and Coulomb friction times this (>= 0)
   /// Added to the drive torques (then saturated by the Scene like the drives').
   std::vector<engine::TorquePulse> disturbances;
@@ -128,6 +132,12 @@ struct TrackingRunResult {
   double wall_time_s = 0.0;       ///< wall-clock time of the loop
   double realtime_factor = 0.0;   ///< simulated time / wall time (> 1: faster than real time)
   int control_period_steps = 0;   ///< physics steps per control period
+  /// What the session commanded: torques, or velocity references through the robot's servo
+  /// (the plan's problem.control). In the latter, tracking.torque_violations etc. are about u.
+  engine::ControlSignal control = engine::ControlSignal::kTorque;
+  /// Velocity-reference mode: servo steps (1 ms) in which a joint's torque hit its limit,
+  /// summed over joints (the servo saturates them itself; docs/velocity-reference.md §1).
+  long long servo_saturated_steps = 0;
 };
 
 /// A reason not to track a plan on a robot: a JSON pointer into the plan's problem and why.

@@ -21,8 +21,9 @@ namespace {
 
 // argv[first..] into flags; --help/-h sets flags["help"]; false (error set) on a stray
 // argument or a missing value.
-bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::string>& flags,
-                 std::string& error) {
+// `switches`: options that take no value (CliOption::value empty), set to "1" when given.
+bool parse_flags(int argc, char** argv, int first, const std::vector<std::string>& switches,
+                 std::map<std::string, std::string>& flags, std::string& error) {
   for (int i = first; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
@@ -34,7 +35,9 @@ bool parse_flags(int argc, char** argv, int first, std::map<std::string, std::st
       return false;
     }
     const auto eq = a.find('=');
-    if (eq != std::string::npos) {
+    if (eq == std::string::npos && std::find(switches.begin(), switches.end(), a.substr(2)) != switches.end()) {
+      flags[a.substr(2)] = "1";
+    } else if (eq != std::string::npos) {
       flags[a.substr(2, eq - 2)] = a.substr(eq + 1);
     } else if (i + 1 < argc) {
       flags[a.substr(2)] = argv[++i];
@@ -88,7 +91,11 @@ std::string usage(const CliCommand& cmd) {
 int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<std::string, std::string>& flags) {
   std::string error;
   const std::string text = usage(cmd);
-  if (!parse_flags(argc, argv, 2, flags, error)) return fail(error + "\n" + text);
+  std::vector<std::string> switches;
+  for (const CliOption& o : cmd.options) {
+    if (o.value.empty()) switches.push_back(o.name);
+  }
+  if (!parse_flags(argc, argv, 2, switches, flags, error)) return fail(error + "\n" + text);
   if (flags.count("help")) {
     std::cout << text;
     return 0;

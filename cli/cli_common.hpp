@@ -21,7 +21,7 @@ int fail(const std::string& msg, int code = 2);
 /// One --name VALUE option of a command, as its help shows it.
 struct CliOption {
   std::string name;           ///< without the leading "--"
-  std::string value;          ///< placeholder of the value, e.g. "FILE"
+  std::string value;          ///< placeholder of the value, e.g. "FILE"; empty: a switch (no value)
   std::string help;           ///< what it does (may contain newlines)
   std::string default_value;  ///< shown as "(default: ...)"; empty = none
 };

@@ -20,6 +20,7 @@
 #include "optrack/api/robot_json.hpp"
 #include "optrack/api/solve_request.hpp"
 #include "optrack/api/validation.hpp"
+#include "optrack/engine/tracking.hpp"
 #include "optrack/sim/identification_run.hpp"
 #include "optrack/sim/tracking_run.hpp"
 #include "plot_files.hpp"
@@ -34,6 +35,17 @@ namespace optrack::cli {
 // smoothing, not the same number.
 constexpr double kDefaultWeight = 1e-8;
 constexpr double kDefaultRingGapMm = 5.0;
+// --control velocity-reference (docs/velocity-reference.md §5): the weight of the control-rate
+// form, rho integral |du/dt|^2 dt, in s per (rad/s)^2/s^2. Also absolute; measured on preset:paper
+// with U = 0.221 rad/s, T = 4 ms (pure 6.307 s on the weighted grid): +0.07 % at 1e-4, +0.17 %
+// at 1e-3, +0.52 % at 1e-2, +2.0 % at 1e-1, +9.6 % at 1. The default is the decade nearest the
+// paper's +3 %, fixed before any tracking run (not fitted to the paper's weighted time).
+constexpr double kDefaultVelocityWeight = 0.1;
+// The servo's time constant of the velocity-reference plan (docs/velocity-reference.md §1, the
+// simulated IRB140's servo: u = T qdd + qd), and U's fit: the pure optimum within 1e-4 of the
+// paper's 6.30 s, from the value measured by hand (issue 16).
+constexpr double kServoTimeConstant = 0.004;
+constexpr double kStartBound = 0.221;
 
 const CliCommand& pipeline_spec() {
   static const CliCommand cmd{
@@ -51,15 +63,26 @@ const CliCommand& pipeline_spec() {
       "(the tracking run).",
       {{"bar", "FILE|preset:NAME", "the bar: a bar JSON file or a preset (paper, straight, s-curve, arc)",
         "preset:paper"},
+       {"control", "torque|velocity-reference",
+        "the control signal: joint torques (the robot's servo bypassed), or the paper's joint\n"
+        "velocity references u = T qdd + qd (T = 4 ms, the simulated servo's) through the\n"
+        "robot's own servo, with one bound U on every joint fitted so that the pure optimum is\n"
+        "the paper's 6.30 s (docs/velocity-reference.md §5, docs/tracking.md)",
+        "torque"},
        {"derivative-weight", "W",
-        "derivative weight of the weighted plan (paper §6.2: the rate of change of s-ddot\n"
-        "along the path, docs/method.md §2.5), >= 0, absolute; 1e-8 is about +3 % over the\n"
-        "pure optimum on preset:paper, the paper's ratio",
-        default_text(kDefaultWeight)},
+        "derivative weight of the weighted plan, >= 0, absolute. torque: rho times the squared\n"
+        "change of s-ddot per unit path length (path_acceleration, docs/method.md §2.5), 1e-8 is\n"
+        "about +3 % on preset:paper; velocity-reference: rho times the squared rate of u itself\n"
+        "per unit time (control_rate, paper eq. 9)",
+        default_text(kDefaultWeight) + " (torque), " + default_text(kDefaultVelocityWeight) +
+            " (velocity-reference)"},
+       {"json", "", "print one JSON object with the figures (pure_time_s, weighted_time_s, ...) instead of the table", ""},
        {"out", "DIR", "folder for the artefacts (created)", "pipeline-out"},
        {"seed", "N", "seed of the force sensor's noise (non-negative integer)", "1"},
        {"payload-kg", "M", "unmodelled mass at the TCP while tracking [kg], >= 0", "0"},
        {"inertia-error", "F", "the tracked robot's inertias are (1 + F) times the model's, > -1", "0"},
+       {"servo-time-constant-error", "F",
+        "velocity-reference: the tracked robot's servo time constant is (1 + F) times 4 ms, in (-1, 9]", "0"},
        {"ring-gap-mm", "G", "radial gap between the ring carried along the bar and the bar [mm], > 0",
         default_text(kDefaultRingGapMm)}},
       "Exit status: 0 every stage succeeded, 2 bad input, 3 a stage failed (reported; the\n"
@@ -87,6 +110,58 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
+// The plan's share of time each joint is on one of its bounds (the velocity reference's, its
+// torque's or its velocity's), within `tolerance` of the bound's half range (the tracking
+// figures' at_limit_tolerance), and the share with exactly one joint on a bound: an interval
+// of the profile counts where both of its nodes are on.
+struct PlanShares {
+  std::vector<double> per_joint;
+  double single = 0.0;
+};
+
+PlanShares plan_limit_shares(const engine::Problem& problem, const engine::Profile& p, double tolerance) {
+  const int n = problem.path.dof();
+  const engine::Limits& lim = problem.limits;
+  const auto near = [tolerance](double v, double lo, double hi) {
+    const double band = tolerance * 0.5 * (hi - lo);
+    return v >= hi - band || v <= lo + band;
+  };
+  engine::PathPoint pt;
+  std::vector<std::vector<bool>> on(p.s.size(), std::vector<bool>(static_cast<std::size_t>(n), false));
+  for (std::size_t k = 0; k < p.s.size(); ++k) {
+    problem.path.evaluate(p.s[k], pt, 1);
+    const double sdot = std::sqrt(std::max(p.x[k], 0.0));
+    const auto r = static_cast<Eigen::Index>(k);
+    for (int j = 0; j < n; ++j) {
+      bool at = false;
+      if (p.control.rows() > r && lim.control_max) {
+        at = at || near(p.control(r, j), (*lim.control_min)[j], (*lim.control_max)[j]);
+      }
+      if (p.tau.rows() > r && lim.torque_max) at = at || near(p.tau(r, j), (*lim.torque_min)[j], (*lim.torque_max)[j]);
+      if (lim.velocity) {
+        const double v = (*lim.velocity)[j] * lim.velocity_scale;
+        at = at || near(pt.d1[j] * sdot, -v, v);
+      }
+      on[k][static_cast<std::size_t>(j)] = at;
+    }
+  }
+  PlanShares out;
+  out.per_joint.assign(static_cast<std::size_t>(n), 0.0);
+  const double total = p.t.empty() ? 0.0 : p.t.back();
+  for (std::size_t k = 0; k + 1 < p.s.size() && total > 0.0; ++k) {
+    const double dt = p.t[k + 1] - p.t[k];
+    int count = 0;
+    for (std::size_t j = 0; j < static_cast<std::size_t>(n); ++j) {
+      if (on[k][j] && on[k + 1][j]) {
+        out.per_joint[j] += dt / total;
+        ++count;
+      }
+    }
+    if (count == 1) out.single += dt / total;
+  }
+  return out;
+}
+
 
 }  // namespace
 
@@ -103,9 +178,19 @@ int run_pipeline(int argc, char** argv) {
   if (!number("ring-gap-mm", kDefaultRingGapMm, ring_gap_mm) || !(ring_gap_mm > 0.0)) {
     return fail("--ring-gap-mm: must be a number > 0");
   }
-  if (!number("derivative-weight", kDefaultWeight, weight) || weight < 0.0) {
+  const std::string control = flags.count("control") ? flags["control"] : "torque";
+  if (control != "torque" && control != "velocity-reference") {
+    return fail("--control: must be torque or velocity-reference");
+  }
+  const bool velocity = control == "velocity-reference";
+  if (!number("derivative-weight", velocity ? kDefaultVelocityWeight : kDefaultWeight, weight) || weight < 0.0) {
     return fail("--derivative-weight: must be a number >= 0");
   }
+  double servo_error = 0.0;
+  if (!number("servo-time-constant-error", 0.0, servo_error) || !(servo_error > -1.0 && servo_error <= 9.0)) {
+    return fail("--servo-time-constant-error: must be in (-1, 9]");
+  }
+  const bool json_out = flags.count("json") > 0;
   if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {
     return fail("--seed: must be a non-negative integer");
   }
@@ -153,9 +238,43 @@ int run_pipeline(int argc, char** argv) {
                             {"q", path_body["q"]},
                             {"t", path_body["t"]},
                             {"model", {{"robot", "irb140"}}}};
+  // The options of a plan with weight w: the weighting form of the control signal.
+  const auto plan_options = [&](double w) {
+    nlohmann::json o{{"derivative_weight", w}};
+    if (velocity) o["derivative_form"] = "control_rate";
+    return o;
+  };
+  double bound = 0.0;
+  if (velocity) {
+    // U: one bound on every joint, fitted so that the pure optimum is the paper's 6.30 s. The
+    // time is close to proportional to 1/U (most of the path is on a u bound), so the update
+    // U <- U t / 6.30 converges in a few solves.
+    bound = kStartBound;
+    for (int it = 0; it < 8; ++it) {
+      nlohmann::json r = request;
+      r["control"] = "velocity_reference";
+      r["velocity_reference"] = {{"time_constant_s", kServoTimeConstant}, {"bound_rad_s", bound}};
+      api::ProblemRequest p;
+      try {
+        p = api::parse_problem(r);
+      } catch (const api::ValidationError& e) {
+        print_validation("pipeline", "the identified path is not a valid velocity-reference problem", e);
+        return 2;
+      }
+      std::cerr << "optrack pipeline: fitting U (" << bound << " rad/s) ...\n";
+      const engine::SolveResult fit = api::solve_request(p).result;
+      if (fit.status != engine::SolveStatus::kOptimal) {
+        return fail(std::string("fitting U: ") + engine::to_string(fit.status) + ": " + fit.message, 3);
+      }
+      if (std::abs(fit.traverse_time_s / kPaperPure - 1.0) < 1e-4) break;
+      bound *= fit.traverse_time_s / kPaperPure;
+    }
+    request["control"] = "velocity_reference";
+    request["velocity_reference"] = {{"time_constant_s", kServoTimeConstant}, {"bound_rad_s", bound}};
+  }
   auto optimise = [&](double w, const char* file, api::SolveOutput& out, api::ProblemRequest& parsed) {
     nlohmann::json r = request;
-    r["options"] = {{"derivative_weight", w}};
+    r["options"] = plan_options(w);
     try {
       parsed = api::parse_problem(r);
     } catch (const api::ValidationError& e) {
@@ -177,7 +296,7 @@ int run_pipeline(int argc, char** argv) {
   if (!optimise(0.0, "result_pure.json", pure, parsed_pure)) return 3;
   if (!optimise(weight, "result_weighted.json", weighted, parsed_weighted)) return 3;
   nlohmann::json weighted_request = request;
-  weighted_request["options"] = {{"derivative_weight", weight}};
+  weighted_request["options"] = plan_options(weight);
   const nlohmann::json weighted_problem = api::solved_problem_json(weighted_request, parsed_weighted);
   plotted &= write_optimisation_plots(dir, weighted_problem, weighted.result);
   // The tracked plan's pure time is the pure run's (weighted.pure_time_s if the solver set it).
@@ -189,6 +308,7 @@ int run_pipeline(int argc, char** argv) {
   if (rb == nullptr) return fail("internal: the weighted problem has no rigid-body model", 1);
   sim::TrackingRunOptions to;
   to.inertia_scale = 1.0 + inertia_error;
+  to.servo_time_constant_scale = 1.0 + servo_error;
   to.payload.mass_kg = payload_kg;
   to.controller_payload = rb->payload();
   // The ring around the bar (paper §6.3) is sized by its radial gap to the bar: inner
@@ -209,6 +329,40 @@ int run_pipeline(int argc, char** argv) {
   // --- the table ---
   const double tp = pure.result.traverse_time_s, tw = weighted.result.traverse_time_s;
   const double tt = tr.tracking.traverse_time_s;
+  const PlanShares shares =
+      plan_limit_shares(parsed_weighted.problem, weighted.result.profile, engine::TrackingOptions{}.at_limit_tolerance);
+  if (json_out) {
+    const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    nlohmann::json j{{"control", velocity ? "velocity_reference" : "torque"},
+                     {"bound_rad_s", velocity ? nlohmann::json(bound) : nlohmann::json(nullptr)},
+                     {"servo_time_constant_s", velocity ? nlohmann::json(kServoTimeConstant) : nlohmann::json(nullptr)},
+                     {"derivative_weight", weight},
+                     {"derivative_form", velocity ? "control_rate" : "path_acceleration"},
+                     {"pure_time_s", tp},
+                     {"weighted_time_s", tw},
+                     {"tracked_time_s", num(tt)},
+                     {"plan_limit_share_per_joint", shares.per_joint},
+                     {"plan_single_saturated_fraction", shares.single},
+                     {"tracked_limit_fraction", tr.tracking.limit_fraction},
+                     {"control_violations", tr.tracking.torque_violations},
+                     {"servo_saturated_steps", tr.servo_saturated_steps},
+                     {"reached_end", tr.tracking.reached_end},
+                     {"max_deviation_m", num(tr.tracking.max_deviation_m)},
+                     // Item 5 of issue 16 (the deviation at the probe tip, split into the
+                     // spline's part and the tracking's) is not done: the spline's part is not
+                     // computed, and the tracking deviation is the flange TCP's distance to the
+                     // planned TCP path (the spline), as in tracking.json.
+                     {"spline_deviation_rms_m", nullptr},
+                     {"tracking_deviation_rms_m", num(tr.tracking.rms_deviation_m)},
+                     {"tracking_status", sim::to_string(tr.status)}};
+    std::cout << j.dump() << std::endl;
+    if (!plotted) return fail("some figures could not be written", 1);
+    return tr.tracking.reached_end ? 0 : 3;
+  }
+  if (velocity) {
+    std::printf("velocity reference u = T qdd + qd, T = %.3f s; U fitted to the paper's pure time: %.6f rad/s\n",
+                kServoTimeConstant, bound);
+  }
   std::printf("%-38s %10s %12s\n", "", "paper", "optrack");
   std::printf("%-38s %10s %12s\n", "pure time-optimal [s]", "6.30", fmt("%.3f", tp).c_str());
   std::printf("%-38s %10s %12s\n", "with derivative weighting [s]", "6.49", fmt("%.3f", tw).c_str());
@@ -230,8 +384,15 @@ int run_pipeline(int argc, char** argv) {
   std::printf("%-38s %10s %12s\n", "torque saturation share", "-", fmt("%.3f", tr.tracking.saturation_fraction).c_str());
   std::printf("%-38s %10s %12s\n", "share on a limit: plan / tracked", "-",
               (fmt("%.2f", tr.tracking.planned_limit_fraction) + " / " + fmt("%.2f", tr.tracking.limit_fraction)).c_str());
-  std::printf("%-38s %10s %12s\n", "lambda_min / torque violations", "-",
+  std::printf("%-38s %10s %12s\n", velocity ? "lambda_min / u violations" : "lambda_min / torque violations", "-",
               (fmt("%.3f", tr.tracking.lambda_min) + " / " + std::to_string(tr.tracking.torque_violations)).c_str());
+  std::string share_text;
+  for (const double v : shares.per_joint) share_text += (share_text.empty() ? "" : " ") + fmt("%.2f", v);
+  std::printf("%-38s %10s %12s\n", "plan on a bound per joint", "j6 most", share_text.c_str());
+  std::printf("%-38s %10s %12s\n", "plan: exactly one joint on a bound", "~always", fmt("%.3f", shares.single).c_str());
+  if (velocity) {
+    std::printf("%-38s %10s %12s\n", "servo torque-saturated steps", "-", std::to_string(tr.servo_saturated_steps).c_str());
+  }
   std::printf("%-38s %10s %12s\n", "real-time factor (identif./tracking)", "-",
               (fmt("%.1f", fig.realtime_factor) + "/" + fmt("%.1f", tr.realtime_factor)).c_str());
   std::printf("%-38s %10s %12s\n", "pipeline wall time [s]", "-", fmt("%.1f", wall).c_str());

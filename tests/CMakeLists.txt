@@ -127,6 +127,10 @@ add_test(NAME cli_help
 add_test(NAME cli_identify_servo
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_identify_servo.sh $<TARGET_FILE:optrack> ${Python3_EXECUTABLE})
 set_tests_properties(cli_identify_servo PROPERTIES TIMEOUT 300)
+# `optrack pipeline --control velocity-reference --json` (issue P12 items 3-4).
+add_test(NAME cli_pipeline_velocity_reference
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e/cli_pipeline_velocity.sh $<TARGET_FILE:optrack> ${Python3_EXECUTABLE})
+set_tests_properties(cli_pipeline_velocity_reference PROPERTIES TIMEOUT 300)
 # Ipopt and Bullet only in their modules, loaded on first use (docs/architecture.md §1).
 add_test(NAME cli_no_heavy_libraries
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_needed.py

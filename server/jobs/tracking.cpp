@@ -251,7 +251,13 @@ class TrackingRunner final : public JobRunner {
 storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, RobotService& robot,
                                    const nlohmann::json& request) {
   const auto tr = api::parse_tracking_request(request, 6);
-  (void)load_plan(db, tr.optimisation_id);
+  const Plan plan = load_plan(db, tr.optimisation_id);
+  if (plan.parsed.problem.control == engine::ControlSignal::kVelocityReference && !tr.options.disturbances.empty()) {
+    // In velocity-reference mode the robot's servo computes the torques (docs/formats.md §7.1).
+    throw api::ValidationError(std::vector<api::FieldError>{
+        {"/disturbances/torque_pulses", "act on the drives of a torque plan; the plan of optimisation " +
+                                            tr.optimisation_id + " commands velocity references"}});
+  }
   return submit_robot_session(queue, robot, kTrackingKind, request.dump());
 }
 

@@ -172,4 +172,56 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   std::filesystem::remove_all(dir);
 }
 
+// The paper's control signal over the API (docs/formats.md §2.8, §7): a velocity-reference plan
+// is optimised, tracked through the robot's servo with a 50 % slower servo, and judged against
+// the true servo's optimum; torque pulses are refused for it.
+TEST(RobotApi, VelocityReferencePlanIsTrackedThroughTheServo) {
+  const auto dir = temp_dir("velocity-reference");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  nlohmann::json q = nlohmann::json::array();
+  for (int k = 0; k < 11; ++k) {
+    const double s = k / 10.0;
+    q.push_back({0.6 * s, 0.3 + 0.3 * s, 0.2 - 0.3 * s, 0.5 * s, 0.8 + 0.4 * s, 0.4 * s});
+  }
+  const nlohmann::json problem{{"name", "velocity reference"},
+                               {"q", q},
+                               {"control", "velocity_reference"},
+                               {"velocity_reference", {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}}}};
+  auto opt = c.Post("/v1/optimisations", problem.dump(), "application/json");
+  ASSERT_EQ(opt->status, 202) << opt->body;
+  const auto done = wait_job(c, body(opt)["id"], 60);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const std::string opt_id = done["id"];
+  const auto profile = get(c, "/v1/optimisations/" + opt_id + "/profile");
+  ASSERT_TRUE(profile.contains("control")) << "the profile carries u";
+
+  auto pulses = c.Post("/v1/tracking-sessions",
+                       nlohmann::json{{"optimisation_id", opt_id},
+                                      {"disturbances",
+                                       {{"torque_pulses", {{{"start_s", 0.1}, {"duration_s", 0.1},
+                                                            {"torque_N_m", {1, 1, 1, 1, 1, 1}}}}}}}}
+                           .dump(),
+                       "application/json");
+  ASSERT_EQ(pulses->status, 422) << pulses->body;
+  EXPECT_EQ(body(pulses)["errors"][0]["pointer"], "/disturbances/torque_pulses");
+
+  auto tr = c.Post("/v1/tracking-sessions",
+                   nlohmann::json{{"optimisation_id", opt_id}, {"disturbances", {{"servo_time_constant_error", 0.5}}}}
+                       .dump(),
+                   "application/json");
+  ASSERT_EQ(tr->status, 202) << tr->body;
+  const auto tdone = wait_job(c, body(tr)["id"], 60);
+  ASSERT_EQ(tdone["state"], "succeeded") << tdone.dump();
+  const auto f = get(c, "/v1/tracking-sessions/" + tdone["id"].get<std::string>())["figures"];
+  EXPECT_EQ(f["control"], "velocity_reference");
+  EXPECT_TRUE(f["reached_end"].get<bool>()) << f.dump();
+  EXPECT_EQ(f["control_violations"], 0);
+  ASSERT_TRUE(f["true_model_time_s"].is_number()) << f.dump();
+  // A slower servo cannot make the optimum faster.
+  EXPECT_GE(f["true_model_time_s"].get<double>(), f["planned_time_s"].get<double>() * (1.0 - 1e-6));
+  EXPECT_GE(f["servo_saturated_steps"].get<int>(), 0);
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace

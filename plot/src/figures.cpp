@@ -455,20 +455,28 @@ std::string tracking_controls_svg(const TrackingPlotData& d) {
   const auto& p = d.plan.profile;
   const std::size_t n = row_width(d.log, "tau");
   const auto sigma = column(d.log, "sigma");
-  Figure fig = over_path(session_title("Control signals: joint torques", d),
-                         "commanded torque per joint against σ; dashed: the torque limits", "σ [-]");
+  // The session's signal (the log's "tau"): the joint torques, or the velocity references of a
+  // velocity-reference plan (docs/formats.md §2.8), with its own limits: paper Fig. 9.
+  const bool velocity = pr.problem.control == engine::ControlSignal::kVelocityReference;
+  const Eigen::MatrixXd& plan_signal = velocity ? p.control : p.tau;
+  const auto& lo = velocity ? lim.control_min : lim.torque_min;
+  const auto& hi = velocity ? lim.control_max : lim.torque_max;
+  Figure fig = over_path(session_title(velocity ? "Control signals: joint velocity references" : "Control signals: joint torques", d),
+                         velocity ? "commanded velocity reference u per joint against σ; dashed: its bound"
+                                  : "commanded torque per joint against σ; dashed: the torque limits",
+                         "σ [-]");
   fig.columns = n > 3 ? 2 : 1;
   for (std::size_t j = 0; j < n; ++j) {
     Panel t;
-    t.y_label = "τ" + sub(static_cast<int>(j) + 1) + " [N·m]";
+    t.y_label = (velocity ? "u" : "τ") + sub(static_cast<int>(j) + 1) + (velocity ? " [rad/s]" : " [N·m]");
     t.height_px = 170;
-    if (p.tau.cols() > static_cast<Eigen::Index>(j) && p.tau.rows() == static_cast<Eigen::Index>(p.s.size())) {
+    if (plan_signal.cols() > static_cast<Eigen::Index>(j) && plan_signal.rows() == static_cast<Eigen::Index>(p.s.size())) {
       std::vector<double> planned(p.s.size());
-      for (std::size_t i = 0; i < p.s.size(); ++i) planned[i] = p.tau(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+      for (std::size_t i = 0; i < p.s.size(); ++i) planned[i] = plan_signal(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
       t.series.push_back(line("planned", p.s, planned, 6, LineStyle::kDashed, 1.6));
     }
     t.series.push_back(line("commanded (PVC)", sigma, column_of_rows(d.log, "tau", j), 0, LineStyle::kSolid, 1.5));
-    add_limits(t, "torque limit", lim.torque_min, lim.torque_max, static_cast<int>(j), 1.0, 0.0, 1.0);
+    add_limits(t, velocity ? "u bound" : "torque limit", lo, hi, static_cast<int>(j), 1.0, 0.0, 1.0);
     for (auto& s : t.series) {
       if (s.limit) s.colour = 1;  // vermillion: apart from the black-ish planned line
     }

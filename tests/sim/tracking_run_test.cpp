@@ -151,6 +151,23 @@ TEST(TrackingRunVelocityReference, SlowerServoCostsTimeNotThePath) {
   EXPECT_EQ(run_velocity_reference(o).status, TrackingRunStatus::kError);
 }
 
+TEST(TrackingRunVelocityReference, TheServosTorqueSaturationIsCounted) {
+  // A servo ten times faster than the plan's 4 ms turns every step of u into ten times the
+  // acceleration (docs/velocity-reference.md §1): it clips torques at the drives' limits, and
+  // the session says how often; u itself stays within its bound.
+  TrackingRunOptions o;
+  const TrackingRunResult exact = run_velocity_reference(o);
+  o.servo_time_constant_scale = 0.1;
+  const TrackingRunResult fast = run_velocity_reference(o);
+  report("velocity reference, servo T / 10", fast);
+  std::printf("  servo saturated steps %lld (exact servo: %lld)\n", fast.servo_saturated_steps,
+              exact.servo_saturated_steps);
+  ASSERT_EQ(fast.status, TrackingRunStatus::kReachedEnd) << fast.message;
+  EXPECT_EQ(exact.servo_saturated_steps, 0);
+  EXPECT_GT(fast.servo_saturated_steps, 0);
+  EXPECT_EQ(fast.tracking.torque_violations, 0);
+}
+
 TEST(TrackingRun, PlanIsOptimal) {
   const Fixture& f = fixture();
   ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;

@@ -301,6 +301,8 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
   const auto& lim = pr.problem.limits;
   const int n = pr.problem.path.dof();
   const bool torque = p.tau.rows() == static_cast<Eigen::Index>(p.s.size()) && p.tau.cols() == n;
+  // A velocity-reference plan (docs/formats.md §2.8): its control signal u against its bound.
+  const bool control = p.control.rows() == static_cast<Eigen::Index>(p.s.size()) && p.control.cols() == n;
   const bool velocity = lim.velocity.has_value(), acceleration = lim.acceleration.has_value();
   // Joint velocities and accelerations along the profile: f'(s) ṡ and f''(s) ṡ² + f'(s) s̈.
   std::vector<std::vector<double>> qd(static_cast<std::size_t>(n)), qdd(static_cast<std::size_t>(n));
@@ -315,14 +317,15 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
   }
   const bool show_velocity = velocity || !torque;
   const bool show_acceleration = acceleration || (!torque && !velocity);
-  std::string shown = torque ? "torques" : "";
+  std::string shown = control ? "velocity references" : "";
+  if (torque) shown += std::string(shown.empty() ? "" : ", ") + "torques";
   if (show_velocity) shown += std::string(shown.empty() ? "" : ", ") + "velocities";
   if (show_acceleration) shown += std::string(shown.empty() ? "" : ", ") + "accelerations";
   Figure fig = over_path(titled("Joint limits along the path", problem),
                          shown + " of the served profile per joint; dashed: the limits (T = " +
                              fmt("%.4g s", solution.traverse_time_s) + ")",
                          "s [-]");
-  fig.columns = (torque ? 1 : 0) + (show_velocity ? 1 : 0) + (show_acceleration ? 1 : 0);
+  fig.columns = (control ? 1 : 0) + (torque ? 1 : 0) + (show_velocity ? 1 : 0) + (show_acceleration ? 1 : 0);
   // One panel: a joint's signal over s with its limits (symmetric ±limit · scale, or
   // torque_min / torque_max).
   const auto panel = [&](std::string y_label, const char* what, std::vector<double> values, int colour,
@@ -336,6 +339,12 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
     fig.panels.push_back(std::move(q));
   };
   for (int j = 0; j < n; ++j) {
+    if (control) {
+      std::vector<double> u(p.s.size());
+      for (std::size_t i = 0; i < p.s.size(); ++i) u[i] = p.control(static_cast<Eigen::Index>(i), j);
+      panel("u" + sub(j + 1) + " [rad/s]", "velocity reference u", std::move(u), 4, lim.control_min, lim.control_max, j,
+            1.0);
+    }
     if (torque) {
       std::vector<double> tau(p.s.size());
       for (std::size_t i = 0; i < p.s.size(); ++i) tau[i] = p.tau(static_cast<Eigen::Index>(i), j);

@@ -161,6 +161,31 @@ TEST(Figures, TrackingFiguresHaveTheirAxesLimitsAndLegend) {
   EXPECT_TRUE(has(lambda, "λ floor (lambda_min = 0.2)"));
 }
 
+TEST(Figures, AVelocityReferencePlanShowsItsControlSignalAgainstItsBound) {
+  // Paper Fig. 9: the velocity references u against their bound, in the plan's limits figure
+  // and in the session's controls figure (the log's "tau" is u then; docs/formats.md §2.8).
+  nlohmann::json request = irb140_problem();
+  request["control"] = "velocity_reference";
+  request["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}};
+  const auto s = solve(request);
+  ASSERT_EQ(s.result.profile.control.cols(), 6);
+  const std::string limits = limits_svg(s.problem, s.result);
+  EXPECT_TRUE(parses_as_xml(limits));
+  for (const char* label : {"u₁ [rad/s]", "u₆ [rad/s]", "τ₁ [N·m]", "velocity references"}) {
+    EXPECT_TRUE(has(limits, label)) << label;
+  }
+  nlohmann::json log = synthetic_log(s.result, 200);
+  for (std::size_t k = 0; k < log["tau"].size(); ++k) {
+    for (int j = 0; j < 6; ++j) log["tau"][k][j] = 0.3 * std::sin(0.01 * static_cast<double>(k) + j);
+  }
+  const std::string controls = tracking_controls_svg(TrackingPlotData{s.problem, s.result, log, 0.2, "vr session"});
+  EXPECT_TRUE(parses_as_xml(controls));
+  EXPECT_TRUE(has(controls, "joint velocity references"));
+  EXPECT_TRUE(has(controls, "u₃ [rad/s]"));
+  EXPECT_TRUE(has(controls, "u bound"));
+  EXPECT_FALSE(has(controls, "τ₃ [N·m]"));
+}
+
 TEST(Figures, IdentificationDrawsTheBarAndTheForceArrows) {
   nlohmann::json samples;
   for (int k = 0; k < 300; ++k) {

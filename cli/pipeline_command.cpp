@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -108,6 +109,42 @@ std::string fmt(const char* f, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
+}
+
+// The rms distance of the planned path's TCP (the spline through the identified samples, at
+// `points` equally spaced s) from the polyline through the identified samples' own TCP
+// positions: what the spline approximation adds to the identified path. At the flange (the
+// robot model's tool frame), like the tracking deviation (issue 16, item 5: not yet at the tip).
+double spline_deviation_rms(const engine::JointPath& path, const Eigen::MatrixXd& samples,
+                            const engine::RigidBodyModel& kinematics, int points) {
+  std::vector<Eigen::Vector3d> poly(static_cast<std::size_t>(samples.rows()));
+  for (Eigen::Index k = 0; k < samples.rows(); ++k) {
+    poly[static_cast<std::size_t>(k)] = kinematics.tool_pose(samples.row(k).transpose()).translation();
+  }
+  if (poly.size() < 2 || points < 2) return std::numeric_limits<double>::quiet_NaN();
+  double sum = 0.0;
+  std::size_t seg = 0;  // the nearest segment moves forward along the path
+  for (int i = 0; i < points; ++i) {
+    const Eigen::Vector3d p = kinematics.tool_pose(path.evaluate(static_cast<double>(i) / (points - 1)).q).translation();
+    const auto distance = [&](std::size_t k) {
+      const Eigen::Vector3d d = poly[k + 1] - poly[k];
+      const double len2 = d.squaredNorm();
+      const double a = len2 > 0.0 ? std::clamp((p - poly[k]).dot(d) / len2, 0.0, 1.0) : 0.0;
+      return (p - (poly[k] + a * d)).norm();
+    };
+    // The nearest segment within a window around the last one (the path does not come back).
+    const std::size_t lo = seg > 8 ? seg - 8 : 0, hi = std::min(poly.size() - 1, seg + 9);
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t k = lo; k < hi; ++k) {
+      const double dk = distance(k);
+      if (dk < best) {
+        best = dk;
+        seg = k;
+      }
+    }
+    sum += best * best;
+  }
+  return std::sqrt(sum / points);
 }
 
 // The plan's share of time each joint is on one of its bounds (the velocity reference's, its
@@ -331,6 +368,7 @@ int run_pipeline(int argc, char** argv) {
   const double tt = tr.tracking.traverse_time_s;
   const PlanShares shares =
       plan_limit_shares(parsed_weighted.problem, weighted.result.profile, engine::TrackingOptions{}.at_limit_tolerance);
+  const double spline_rms = spline_deviation_rms(parsed_weighted.problem.path, id.path.q, *rb, 20000);
   if (json_out) {
     const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     nlohmann::json j{{"control", velocity ? "velocity_reference" : "torque"},
@@ -348,11 +386,10 @@ int run_pipeline(int argc, char** argv) {
                      {"servo_saturated_steps", tr.servo_saturated_steps},
                      {"reached_end", tr.tracking.reached_end},
                      {"max_deviation_m", num(tr.tracking.max_deviation_m)},
-                     // Item 5 of issue 16 (the deviation at the probe tip, split into the
-                     // spline's part and the tracking's) is not done: the spline's part is not
-                     // computed, and the tracking deviation is the flange TCP's distance to the
-                     // planned TCP path (the spline), as in tracking.json.
-                     {"spline_deviation_rms_m", nullptr},
+                     // Both at the flange (issue 16, item 5, the probe tip, is not done): the
+                     // spline's TCP against the identified samples' TCP polyline, and the tracked
+                     // TCP against the planned (spline) TCP path, as in tracking.json.
+                     {"spline_deviation_rms_m", num(spline_rms)},
                      {"tracking_deviation_rms_m", num(tr.tracking.rms_deviation_m)},
                      {"tracking_status", sim::to_string(tr.status)}};
     std::cout << j.dump() << std::endl;
@@ -373,6 +410,7 @@ int run_pipeline(int argc, char** argv) {
               fmt("%+.1f %%", 100 * (tt / tp - 1)).c_str());
   std::printf("%-38s %10s %12s\n", "identification deviation rms/max [mm]", "-",
               (fmt("%.2f", 1e3 * fig.rms_deviation_m) + "/" + fmt("%.2f", 1e3 * fig.max_deviation_m)).c_str());
+  std::printf("%-38s %10s %12s\n", "spline vs identified samples rms [mm]", "-", fmt("%.4f", 1e3 * spline_rms).c_str());
   std::printf("%-38s %10s %12s\n", "tracking deviation rms/max [mm]", "-",
               (fmt("%.3f", 1e3 * tr.tracking.rms_deviation_m) + "/" + fmt("%.3f", 1e3 * tr.tracking.max_deviation_m)).c_str());
   std::printf("%-38s %10s %12s\n", "ring min clearance [mm]", "-", fmt("%.2f", 1e3 * tr.tracking.ring_min_clearance_m).c_str());

@@ -33,6 +33,8 @@ check("tracked not faster than planned", f["tracked_time_s"] >= 0.99 * f["weight
 shares = f["plan_limit_share_per_joint"]
 check("six shares in [0, 1]", len(shares) == 6 and all(0 <= s <= 1 for s in shares))
 check("single share in [0, 1]", 0 <= f["plan_single_saturated_fraction"] <= 1)
+check("spline deviation measured, below 0.1 mm", isinstance(f["spline_deviation_rms_m"], float) and 0 <= f["spline_deviation_rms_m"] < 1e-4)
+check("tracking deviation measured", isinstance(f["tracking_deviation_rms_m"], float) and f["tracking_deviation_rms_m"] >= 0)
 if fails:
     print("FAILED:", "; ".join(fails), "\n", json.dumps(f, indent=1))
     sys.exit(1)

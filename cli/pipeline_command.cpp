@@ -227,6 +227,7 @@ int run_pipeline(int argc, char** argv) {
   if (!number("servo-time-constant-error", 0.0, servo_error) || !(servo_error > -1.0 && servo_error <= 9.0)) {
     return fail("--servo-time-constant-error: must be in (-1, 9]");
   }
+  if (!velocity && servo_error != 0.0) return fail("--servo-time-constant-error: only with --control velocity-reference");
   const bool json_out = flags.count("json") > 0;
   if (!number("seed", 1.0, seed) || seed < 0.0 || seed != std::floor(seed)) {
     return fail("--seed: must be a non-negative integer");

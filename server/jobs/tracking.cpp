@@ -252,11 +252,18 @@ storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, Robot
                                    const nlohmann::json& request) {
   const auto tr = api::parse_tracking_request(request, 6);
   const Plan plan = load_plan(db, tr.optimisation_id);
-  if (plan.parsed.problem.control == engine::ControlSignal::kVelocityReference && !tr.options.disturbances.empty()) {
+  const bool velocity_reference = plan.parsed.problem.control == engine::ControlSignal::kVelocityReference;
+  if (velocity_reference && !tr.options.disturbances.empty()) {
     // In velocity-reference mode the robot's servo computes the torques (docs/formats.md §7.1).
     throw api::ValidationError(std::vector<api::FieldError>{
         {"/disturbances/torque_pulses", "act on the drives of a torque plan; the plan of optimisation " +
                                             tr.optimisation_id + " commands velocity references"}});
+  }
+  if (!velocity_reference && tr.options.servo_time_constant_scale != 1.0) {
+    // A torque plan bypasses the robot's servo.
+    throw api::ValidationError(std::vector<api::FieldError>{
+        {"/disturbances/servo_time_constant_error", "only for a velocity-reference plan; the plan of optimisation " +
+                                                        tr.optimisation_id + " commands torques"}});
   }
   return submit_robot_session(queue, robot, kTrackingKind, request.dump());
 }

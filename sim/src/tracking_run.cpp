@@ -341,6 +341,10 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
   if (!(o.servo_time_constant_scale > 0.0 && o.servo_time_constant_scale <= 10.0)) {
     return error("servo_time_constant_scale: must be in (0, 10]");
   }
+  if (!velocity_reference && o.servo_time_constant_scale != 1.0) {
+    return error("servo_time_constant_scale: the robot's servo is bypassed in the torque mode; only a "
+                 "velocity-reference plan is tracked through it");
+  }
   for (std::size_t k = 0; k < o.disturbances.size(); ++k) {
     const auto& p = o.disturbances[k];
     if (p.torque_N_m.size() != n || !p.torque_N_m.allFinite() || !std::isfinite(p.start_s) ||

@@ -155,6 +155,13 @@ TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   EXPECT_EQ(log->body.rfind("t,sigma,sigma_dot,sigma_ddot", 0), 0u);
   EXPECT_EQ(c.Post("/v1/tracking-sessions/" + tid + ":stop", "{}", "application/json")->status, 409);
   EXPECT_TRUE(f["true_model_time_s"].is_null());  // no mismatch: nothing to compare with
+  // A torque plan bypasses the robot's servo: no servo mismatch for it.
+  auto servo = c.Post("/v1/tracking-sessions",
+                      nlohmann::json{{"optimisation_id", opt_id}, {"disturbances", {{"servo_time_constant_error", 0.5}}}}
+                          .dump(),
+                      "application/json");
+  ASSERT_EQ(servo->status, 422) << servo->body;
+  EXPECT_EQ(body(servo)["errors"][0]["pointer"], "/disturbances/servo_time_constant_error");
 
   // A mismatch session is judged against the true robot's optimum (solved in the child).
   auto heavy = c.Post("/v1/tracking-sessions",

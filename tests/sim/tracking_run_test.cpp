@@ -168,6 +168,16 @@ TEST(TrackingRunVelocityReference, TheServosTorqueSaturationIsCounted) {
   EXPECT_EQ(fast.tracking.torque_violations, 0);
 }
 
+TEST(TrackingRun, AServoMismatchNeedsAVelocityReferencePlan) {
+  // The torque mode bypasses the robot's servo: a servo time constant error is refused, not
+  // silently ignored.
+  TrackingRunOptions o;
+  o.servo_time_constant_scale = 1.5;
+  const TrackingRunResult r = run(o);
+  EXPECT_EQ(r.status, TrackingRunStatus::kError);
+  EXPECT_NE(r.message.find("servo_time_constant_scale"), std::string::npos) << r.message;
+}
+
 TEST(TrackingRun, PlanIsOptimal) {
   const Fixture& f = fixture();
   ASSERT_EQ(f.plan.status, optrack::engine::SolveStatus::kOptimal) << f.plan.message;

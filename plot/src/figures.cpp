@@ -301,6 +301,8 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
   const auto& lim = pr.problem.limits;
   const int n = pr.problem.path.dof();
   const bool torque = p.tau.rows() == static_cast<Eigen::Index>(p.s.size()) && p.tau.cols() == n;
+  // A velocity-reference plan (docs/formats.md §2.8): its control signal u against its bound.
+  const bool control = p.control.rows() == static_cast<Eigen::Index>(p.s.size()) && p.control.cols() == n;
   const bool velocity = lim.velocity.has_value(), acceleration = lim.acceleration.has_value();
   // Joint velocities and accelerations along the profile: f'(s) ṡ and f''(s) ṡ² + f'(s) s̈.
   std::vector<std::vector<double>> qd(static_cast<std::size_t>(n)), qdd(static_cast<std::size_t>(n));
@@ -315,14 +317,15 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
   }
   const bool show_velocity = velocity || !torque;
   const bool show_acceleration = acceleration || (!torque && !velocity);
-  std::string shown = torque ? "torques" : "";
+  std::string shown = control ? "velocity references" : "";
+  if (torque) shown += std::string(shown.empty() ? "" : ", ") + "torques";
   if (show_velocity) shown += std::string(shown.empty() ? "" : ", ") + "velocities";
   if (show_acceleration) shown += std::string(shown.empty() ? "" : ", ") + "accelerations";
   Figure fig = over_path(titled("Joint limits along the path", problem),
                          shown + " of the served profile per joint; dashed: the limits (T = " +
                              fmt("%.4g s", solution.traverse_time_s) + ")",
                          "s [-]");
-  fig.columns = (torque ? 1 : 0) + (show_velocity ? 1 : 0) + (show_acceleration ? 1 : 0);
+  fig.columns = (control ? 1 : 0) + (torque ? 1 : 0) + (show_velocity ? 1 : 0) + (show_acceleration ? 1 : 0);
   // One panel: a joint's signal over s with its limits (symmetric ±limit · scale, or
   // torque_min / torque_max).
   const auto panel = [&](std::string y_label, const char* what, std::vector<double> values, int colour,
@@ -336,6 +339,12 @@ std::string limits_svg(const nlohmann::json& problem, const engine::SolveResult&
     fig.panels.push_back(std::move(q));
   };
   for (int j = 0; j < n; ++j) {
+    if (control) {
+      std::vector<double> u(p.s.size());
+      for (std::size_t i = 0; i < p.s.size(); ++i) u[i] = p.control(static_cast<Eigen::Index>(i), j);
+      panel("u" + sub(j + 1) + " [rad/s]", "velocity reference u", std::move(u), 4, lim.control_min, lim.control_max, j,
+            1.0);
+    }
     if (torque) {
       std::vector<double> tau(p.s.size());
       for (std::size_t i = 0; i < p.s.size(); ++i) tau[i] = p.tau(static_cast<Eigen::Index>(i), j);
@@ -455,20 +464,28 @@ std::string tracking_controls_svg(const TrackingPlotData& d) {
   const auto& p = d.plan.profile;
   const std::size_t n = row_width(d.log, "tau");
   const auto sigma = column(d.log, "sigma");
-  Figure fig = over_path(session_title("Control signals: joint torques", d),
-                         "commanded torque per joint against σ; dashed: the torque limits", "σ [-]");
+  // The session's signal (the log's "tau"): the joint torques, or the velocity references of a
+  // velocity-reference plan (docs/formats.md §2.8), with its own limits: paper Fig. 9.
+  const bool velocity = pr.problem.control == engine::ControlSignal::kVelocityReference;
+  const Eigen::MatrixXd& plan_signal = velocity ? p.control : p.tau;
+  const auto& lo = velocity ? lim.control_min : lim.torque_min;
+  const auto& hi = velocity ? lim.control_max : lim.torque_max;
+  Figure fig = over_path(session_title(velocity ? "Control signals: joint velocity references" : "Control signals: joint torques", d),
+                         velocity ? "commanded velocity reference u per joint against σ; dashed: its bound"
+                                  : "commanded torque per joint against σ; dashed: the torque limits",
+                         "σ [-]");
   fig.columns = n > 3 ? 2 : 1;
   for (std::size_t j = 0; j < n; ++j) {
     Panel t;
-    t.y_label = "τ" + sub(static_cast<int>(j) + 1) + " [N·m]";
+    t.y_label = (velocity ? "u" : "τ") + sub(static_cast<int>(j) + 1) + (velocity ? " [rad/s]" : " [N·m]");
     t.height_px = 170;
-    if (p.tau.cols() > static_cast<Eigen::Index>(j) && p.tau.rows() == static_cast<Eigen::Index>(p.s.size())) {
+    if (plan_signal.cols() > static_cast<Eigen::Index>(j) && plan_signal.rows() == static_cast<Eigen::Index>(p.s.size())) {
       std::vector<double> planned(p.s.size());
-      for (std::size_t i = 0; i < p.s.size(); ++i) planned[i] = p.tau(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+      for (std::size_t i = 0; i < p.s.size(); ++i) planned[i] = plan_signal(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
       t.series.push_back(line("planned", p.s, planned, 6, LineStyle::kDashed, 1.6));
     }
     t.series.push_back(line("commanded (PVC)", sigma, column_of_rows(d.log, "tau", j), 0, LineStyle::kSolid, 1.5));
-    add_limits(t, "torque limit", lim.torque_min, lim.torque_max, static_cast<int>(j), 1.0, 0.0, 1.0);
+    add_limits(t, velocity ? "u bound" : "torque limit", lo, hi, static_cast<int>(j), 1.0, 0.0, 1.0);
     for (auto& s : t.series) {
       if (s.limit) s.colour = 1;  // vermillion: apart from the black-ish planned line
     }

@@ -78,6 +78,14 @@ nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescripti
                       {"payload", api::payload_to_json(rb.payload())},
                       {"armature", engine::to_string(rb.options().armature)}};
   request["options"]["derivative_weight"] = 0.0;
+  if (const auto* c = dynamic_cast<const engine::ConstantModel*>(truth.control_model.get());
+      c != nullptr && truth.limits.control_max) {
+    // Velocity reference: the true servo's model, inline (docs/formats.md §2.8).
+    const Eigen::VectorXd m = c->inertia().diagonal(), d = c->viscous().diagonal(), b = *truth.limits.control_max;
+    request["velocity_reference"] = {{"M_s", std::vector<double>(m.data(), m.data() + m.size())},
+                                     {"D", std::vector<double>(d.data(), d.data() + d.size())},
+                                     {"bound_rad_s", std::vector<double>(b.data(), b.data() + b.size())}};
+  }
   return request;
 }
 
@@ -249,7 +257,20 @@ class TrackingRunner final : public JobRunner {
 storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, RobotService& robot,
                                    const nlohmann::json& request) {
   const auto tr = api::parse_tracking_request(request, 6);
-  (void)load_plan(db, tr.optimisation_id);
+  const Plan plan = load_plan(db, tr.optimisation_id);
+  const bool velocity_reference = plan.parsed.problem.control == engine::ControlSignal::kVelocityReference;
+  if (velocity_reference && !tr.options.disturbances.empty()) {
+    // In velocity-reference mode the robot's servo computes the torques (docs/formats.md §7.1).
+    throw api::ValidationError(std::vector<api::FieldError>{
+        {"/disturbances/torque_pulses", "act on the drives of a torque plan; the plan of optimisation " +
+                                            tr.optimisation_id + " commands velocity references"}});
+  }
+  if (!velocity_reference && tr.options.servo_time_constant_scale != 1.0) {
+    // A torque plan bypasses the robot's servo.
+    throw api::ValidationError(std::vector<api::FieldError>{
+        {"/disturbances/servo_time_constant_error", "only for a velocity-reference plan; the plan of optimisation " +
+                                                        tr.optimisation_id + " commands torques"}});
+  }
   return submit_robot_session(queue, robot, kTrackingKind, stored_request(request));
 }
 

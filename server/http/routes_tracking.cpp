@@ -60,10 +60,12 @@ void add_tracking_routes(Router& router, Context ctx) {
                if (rec.terminal()) {
                  throw api::ApiError(409, "job_terminal", "Session already finished", "session " + id + " is " + storage::to_string(rec.state));
                }
-               if (!ctx.services.telemetry.request_stop(id)) {
-                 // Not running yet: a queued session is simply cancelled.
-                 ctx.services.queue.cancel(id);
-               }
+               // A controlled stop along the path is the session's cancel: the job goes
+               // canceling, then canceled with its figures and log (the documented lifecycle;
+               // it ended succeeded, outside check #7). The telemetry flag stops the loop at
+               // its next period; a queued session is simply canceled.
+               (void)ctx.services.telemetry.request_stop(id);
+               ctx.services.queue.cancel(id);
                res.set_header("Location", "/v1/jobs/" + id);
                write_json(res, 202, job_to_json(require_session(ctx, id)));
              });

@@ -235,10 +235,12 @@ class TrackingRunner final : public JobRunner {
                       kOverrunFactor, plan.solution.traverse_time_s, kOverrunMargin_s);
       }
       return {JobOutcome::Kind::kFailed, figures.dump(), full,
-              api::ProblemDetails{500, "session_overrun", "Session aborted by its watchdog", detail, {}}.to_json().dump()};
+              api::ProblemDetails{409, "session_overrun", "Session aborted by its watchdog", detail, {}}.to_json().dump()};
     }
-    if (result.status == sim::TrackingRunStatus::kStopped && ctx.should_stop()) {
-      // Canceled (or the server stopping): a controlled stop on the path, figures and log kept.
+    if (result.status == sim::TrackingRunStatus::kStopped &&
+        (ctx.should_stop() || telemetry_.stop_requested(ctx.id()))) {
+      // :stop, a cancel (or the server stopping): a controlled stop on the path, figures and
+      // log kept; the job ends canceled.
       return {JobOutcome::Kind::kStopped, figures.dump(), full, {}};
     }
     return {JobOutcome::Kind::kSucceeded, figures.dump(), full, {}};

@@ -155,6 +155,7 @@ TEST(PlotApi, IdentificationAndTrackingFigures) {
   EXPECT_EQ(c.Post("/v1/tracking-sessions/" + sid + ":stop", "{}", "application/json")->status, 202);
   const auto stopped = wait_job(c, sid, 60);
   EXPECT_TRUE(stopped["done"].get<bool>());
+  EXPECT_EQ(stopped["state"], "canceled") << stopped.dump();  // :stop is the session's cancel
   const auto session = body(c.Get("/v1/tracking-sessions/" + sid));
   EXPECT_EQ(session["figures"]["status"], "stopped") << session.dump();
   if (session["links"].contains("speed_svg")) {

@@ -1162,7 +1162,7 @@ components:
       properties:
         optimisation_id: {type: string, description: A succeeded optimisation (404 or 409 otherwise).}
         pace: {type: string, enum: [fast, realtime], description: "fast (default): faster than real time; realtime: one control period per period."}
-        ring_inner_radius_m: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 0.1, description: Radius of the ring the tool passes through.}
+        ring_inner_radius_m: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 0.1, description: "The ring of the paper's path check, as the radial gap between the ring and the bar (the session does not know the bar: ring_min_clearance_m = this - max deviation)."}
         pvc:
           type: object
           description: Path Velocity Control settings (docs/tracking.md).

@@ -32,18 +32,20 @@ const CliCommand& track_spec() {
         "references every period through the robot's own servo (paper §4). The mismatch\n"
         "options make the simulated robot differ from the model the controller was planned with.",
         {{"plan", "RESULT.json", "the plan: the output of `optrack optimise --out` (required)", ""},
-         {"payload-kg", "M", "unmodelled mass carried at the TCP [kg], >= 0", "0"},
+         {"payload-kg", "M", "unmodelled mass carried at the TCP [kg], in [0, 20]", "0"},
          {"inertia-error", "F",
           "the simulated robot's link masses and inertias are (1 + F) times the model's;\n"
-          "0.2 = 20 % heavier, > -1",
+          "0.2 = 20 % heavier, in (-0.9, 5]",
           "0"},
-         {"friction-error", "F", "the simulated robot's friction is (1 + F) times the model's, >= -1", "0"},
+         {"friction-error", "F", "the simulated robot's friction is (1 + F) times the model's, in [-1, 5]", "0"},
          {"servo-time-constant-error", "F",
           "velocity-reference plans: the robot servo's time constant is (1 + F) times its 4 ms;\n"
           "0.5 = 50 % slower, in (-1, 9]",
           "0"},
          {"alpha", "A", "PVC gain of eq. 18 [1 per unit path length], > 0", default_text(d.alpha)},
-         {"period-s", "H", "control period [s], > 0 (ABB's external control runs at 0.004)",
+         {"period-s", "H",
+          "control period [s], a whole number of ms in [0.001, 0.02] (ABB's external control\n"
+          "runs at 0.004)",
           default_text(d.period_s)},
          {"reserve", "R", "share of each joint's half torque range kept out of the plan's use, in [0, 1)",
           default_text(d.torque_reserve)},
@@ -74,13 +76,18 @@ int run_track(int argc, char** argv) {
            {"alpha", &o.alpha}, {"period-s", &o.period_s}, {"reserve", &o.torque_reserve}}) {
     if (!number_flag(flags, key, *out)) return fail(std::string("--") + key + ": '" + flags[key] + "' is not a number");
   }
-  if (payload_kg < 0.0) return fail("--payload-kg: must be >= 0");
-  if (inertia_error <= -1.0) return fail("--inertia-error: must be > -1 (0.2 = +20 %)");
-  if (friction_error < -1.0) return fail("--friction-error: must be >= -1");
+  // The API's ranges (docs/formats.md §7.1): a 0.5 s period or a 1e6 kg payload ran and
+  // "reached the end" with joints far outside their ranges (outside check #15).
+  if (!(payload_kg >= 0.0 && payload_kg <= 20.0)) return fail("--payload-kg: must be in [0, 20] kg");
+  if (!(inertia_error > -0.9 && inertia_error <= 5.0)) return fail("--inertia-error: must be in (-0.9, 5] (0.2 = +20 %)");
+  if (!(friction_error >= -1.0 && friction_error <= 5.0)) return fail("--friction-error: must be in [-1, 5]");
   if (!(servo_error > -1.0 && servo_error <= 9.0)) return fail("--servo-time-constant-error: must be in (-1, 9]");
   o.servo_time_constant_scale = 1.0 + servo_error;
   if (!(o.alpha > 0.0)) return fail("--alpha: must be > 0");
-  if (!(o.period_s > 0.0)) return fail("--period-s: must be > 0");
+  if (!(o.period_s >= 0.001 && o.period_s <= 0.02) ||
+      std::abs(o.period_s - 0.001 * std::round(o.period_s / 0.001)) > 1e-9 * o.period_s) {
+    return fail("--period-s: must be a whole number of milliseconds in [0.001, 0.02] s");
+  }
   if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");
   if (flags.count("lambda-law")) {
     const auto law = api::lambda_law_from_string(flags["lambda-law"]);

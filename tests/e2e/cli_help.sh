@@ -22,6 +22,22 @@ for cmd in optimise identify identify-servo track pipeline; do
   check "optrack $cmd --no-such-option names the help" 'grep -q "optrack $cmd --help" <<< "$err"'
 done
 check "optrack --help points at CMD --help" 'grep -q "optrack COMMAND --help" <<< "$top"'
+# Settings outside the API's ranges are refused before anything runs (exit 2, naming the flag):
+# a 0.5 s period or a 1e6 kg payload ran and "reached the end" (outside check #15), and a
+# 0.07 m/s slide lost the bar.
+for bad in "track --plan /nonexistent.json --period-s 0.5:--period-s" \
+           "track --plan /nonexistent.json --period-s 0.0015:--period-s" \
+           "track --plan /nonexistent.json --payload-kg 1e6:--payload-kg" \
+           "track --plan /nonexistent.json --inertia-error 9:--inertia-error" \
+           "identify --speed-m-s 0.07:--speed-m-s"; do
+  args=${bad%%:*} flag=${bad##*:}
+  set +e
+  # shellcheck disable=SC2086
+  err=$("$optrack" $args 2>&1 >/dev/null); rc=$?
+  set -e
+  check "optrack $args exits 2 (got $rc)" '[ "$rc" -eq 2 ]'
+  check "optrack $args names $flag" 'grep -q -- "$flag" <<< "$err"'
+done
 set +e
 "$optrack" > /dev/null 2>&1; rc=$?
 set -e

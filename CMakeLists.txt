@@ -37,7 +37,8 @@ pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
 # view of httplib::Request the same size as the library's (without them the two disagree on
 # its layout and the server crashes at run time: an ABI mismatch, not a compile error).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-pkg_check_modules(OPENSSL REQUIRED IMPORTED_TARGET openssl)  # SHA-256 of idempotent request bodies
+pkg_check_modules(OPENSSL REQUIRED IMPORTED_TARGET openssl)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # the PostgreSQL backend (libpq-dev)  # SHA-256 of idempotent request bodies
 
 # Per-target warnings, applied by optrack_target_defaults().
 function(optrack_target_defaults target)

@@ -69,7 +69,7 @@ struct InProcessServer {
         queue(db, queue_options(),
               jobs::make_runners(db, {"/nonexistent/optrack-solver", 60}, robot, telemetry)),
         server(http_options(), http::Services{db, queue, robot, telemetry, [] { return true; }}) {
-    db.migrate(storage::builtin_migrations());
+    db.migrate(storage::builtin_migrations(db.dialect()));
     port = server.bind();
     thread = std::thread([this] { server.run(); });
   }

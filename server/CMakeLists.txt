@@ -1,17 +1,25 @@
-# server/storage: the only code that talks SQLite. Migrations are compiled in.
+# server/storage: the only code that talks to a database (SQLite; PostgreSQL through libpq).
+# Migrations of both dialects are compiled in (the same numbers and names in both folders).
 optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp
   optrack::server::storage::internal embedded_migrations
   ${PROJECT_SOURCE_DIR}/migrations/0001_init.sql
   ${PROJECT_SOURCE_DIR}/migrations/0002_result_profile.sql)
+optrack_embed_files(${CMAKE_CURRENT_BINARY_DIR}/migrations_postgres_embedded.cpp
+  optrack::server::storage::internal embedded_postgres_migrations
+  ${PROJECT_SOURCE_DIR}/migrations/postgresql/0001_init.sql
+  ${PROJECT_SOURCE_DIR}/migrations/postgresql/0002_result_profile.sql)
 add_library(optrack_storage
   storage/database.cpp
+  storage/sqlite_backend.cpp
+  storage/postgres_backend.cpp
   storage/migrations.cpp
   storage/job_repository.cpp
   storage/path_repository.cpp
   storage/idempotency_repository.cpp
-  ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp)
+  ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/migrations_postgres_embedded.cpp)
 target_include_directories(optrack_storage PUBLIC storage)
-target_link_libraries(optrack_storage PRIVATE SQLite::SQLite3)
+target_link_libraries(optrack_storage PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ Threads::Threads)
 optrack_target_defaults(optrack_storage)
 
 # server/log: the log lines on stderr (text or JSON); depends on nothing of ours, and nothing

@@ -84,11 +84,19 @@ endfunction()
 optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.cpp)
 optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_test(server_job_json_test SOURCES server/job_json_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
-optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
-optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp LIBS optrack_storage)
+# Storage and queue tests run on both backends; PostgreSQL is a real server each test binary
+# starts (common/postgres_server.cpp: initdb + postgres from Debian's postgresql, loopback).
+set(OPTRACK_PG_TEST_SOURCES common/postgres_server.cpp)
+optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
+optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
+optrack_add_test(server_repositories_test SOURCES server/repositories_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
 optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
-optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp LIBS optrack_jobs optrack_storage)
+optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_jobs optrack_storage PkgConfig::LIBPQ)
 # The README's curl blocks, run as they stand against a fresh server (tests/e2e/readme_blocks.py).
 foreach(block quickstart pipeline)
   add_test(NAME e2e_readme_${block}

@@ -66,13 +66,15 @@ int run_server(const Config& config, const std::string& executable_dir) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
-  const std::filesystem::path db_path(config.db);
-  if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
+  if (!storage::is_postgres_url(config.db)) {
+    const std::filesystem::path db_path(config.db);
+    if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
+  }
   // Idle connections kept: enough for the requests being handled at once (more are opened on
   // demand), not one per HTTP thread.
   storage::Database db({config.db, 5000, std::min(config.http_threads, 64) + config.workers + 2,
                         static_cast<int64_t>(config.db_max_mb) << 20});
-  const int version = db.migrate(storage::builtin_migrations());
+  const int version = db.migrate(storage::builtin_migrations(db.dialect()));
 
   jobs::QueueOptions qo;
   qo.workers = config.workers;
@@ -116,7 +118,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   const std::string url = "http://" + config.host + ":" + std::to_string(port);
   std::cout << "listening on " << url << std::endl;
   log::Line(log::Level::kInfo, "server").field("state", "listening").field("url", url)
-      .field("schema", version).field("db", config.db).field("workers", config.workers)
+      .field("schema", version).field("db", storage::describe_location(config.db)).field("workers", config.workers)
       .field("pid", static_cast<long long>(::getpid()));
   server.run();
   // run() also returns if listening failed; make sure the signal thread ends either way.

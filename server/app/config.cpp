@@ -125,7 +125,10 @@ const std::vector<Setting>& settings() {
                      "listen address; one that is not loopback (127.x, ::1, localhost) needs an "
                      "API token or allow_remote_without_token"));
     v.push_back(integer("port", &Config::port, 0, 65535, "listen port; 0 = any free port"));
-    v.push_back(text("db", &Config::db, "FILE", "SQLite database file (its directory is created)"));
+    v.push_back(text("db", &Config::db, "FILE|URL",
+                     "SQLite database file (its directory is created), or a PostgreSQL URL "
+                     "postgresql://[user[:password]@]host[:port]/dbname[?param=value...] "
+                     "(libpq's form), which several optrackd nodes may share"));
     v.push_back(integer("db_max_mb", &Config::db_max_mb, 0, 1 << 20,
                         "the database file never grows beyond this many MiB (0: no limit but the "
                         "disk's); a write beyond it, or on a full disk, gets 507 storage_full and "

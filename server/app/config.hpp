@@ -10,7 +10,7 @@ namespace optrack::server::app {
 struct Config {
   std::string host = "127.0.0.1";   ///< OPTRACK_HOST / --host
   int port = 8080;                   ///< OPTRACK_PORT / --port (0 = any free port)
-  std::string db = "data/optrack.db";///< OPTRACK_DB / --db (parent directory is created)
+  std::string db = "data/optrack.db";///< OPTRACK_DB / --db: SQLite file (parent directory is created) or postgresql:// URL
   int db_max_mb = 0;                 ///< OPTRACK_DB_MAX_MB: the database's size limit (0 = none)
   int workers = 2;                   ///< OPTRACK_WORKERS / --workers
   std::string api_token;             ///< OPTRACK_API_TOKEN / --api-token (prefer the file)

@@ -124,14 +124,21 @@ JobQueue::~JobQueue() { stop(); }
 void JobQueue::start() {
   if (running_.exchange(true)) return;
   stopping_ = false;
-  // Single-process deployment: leases held by an earlier (killed) process are dead now.
-  log_rescued(jobs_.expire_foreign_leases(owner_), "previous_process");
+  // Single-process deployment (SQLite): leases held by an earlier (killed) process are dead
+  // now. With PostgreSQL other nodes may hold leases: a dead node's expire and are rescued by
+  // whichever node's maintenance sees them first.
+  if (db_.dialect() == storage::Dialect::kSqlite) {
+    log_rescued(jobs_.expire_foreign_leases(owner_), "previous_process");
+  }
   // Robot sessions the previous process had queued are never started by this one.
   std::vector<std::string> robot_kinds;
   for (const auto& [kind, runner] : runners_) {
     if (!runner->rerunnable()) robot_kinds.push_back(kind);
   }
   log_rescued(jobs_.fail_queued(robot_kinds), "previous_process");
+  // Jobs created or queued again by other nodes wake this node's workers (PostgreSQL
+  // LISTEN/NOTIFY); the poll interval stays as the fallback.
+  jobs_notified_ = db_.subscribe(storage::kJobsChannel, [this] { wake_workers(true); });
   for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
   maintenance_ = std::thread([this] { maintenance_loop(); });
 }
@@ -147,6 +154,7 @@ void JobQueue::stop() {
   for (auto& t : workers_) t.join();
   workers_.clear();
   if (maintenance_.joinable()) maintenance_.join();
+  jobs_notified_.reset();
   running_ = false;
   signal_change();
 }

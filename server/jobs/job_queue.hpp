@@ -175,6 +175,7 @@ class JobQueue {
   std::mutex change_mutex_;
   std::condition_variable change_cv_;
   uint64_t change_seq_ = 0;
+  storage::Database::Subscription jobs_notified_;  // while started
 };
 
 }  // namespace optrack::server::jobs

@@ -1,9 +1,17 @@
 #pragma once
-// The only code that talks SQLite (with its siblings in server/storage).
-// A Database owns a small pool of connections to one file, each configured with WAL (readers
-// never wait for the one writer), foreign_keys=ON, busy_timeout (a writer waits for the lock
-// instead of failing) and synchronous=FULL (a committed job transition survives a power
-// loss); docs/architecture.md describes the storage.
+// The storage interface (with its siblings in server/storage, the only code that talks to a
+// database). Two backends behind one interface, chosen by DatabaseOptions::path:
+//  - SQLite (a file name, the default): a small pool of connections to one file, each with
+//    WAL (readers never wait for the one writer), foreign_keys=ON, busy_timeout and
+//    synchronous=FULL (a committed job transition survives a power loss); the writes of this
+//    process are group-committed on one connection (sqlite_backend.cpp).
+//  - PostgreSQL (a `postgresql://` or `postgres://` URL, libpq): a pool of connections, each
+//    write its own READ COMMITTED transaction, retried on a serialization failure or deadlock
+//    (postgres_backend.cpp). Several processes ("nodes") may share one database.
+// Repositories write their SQL once, with SQLite's numbered parameters `?1, ?2 ...` (the
+// PostgreSQL backend rewrites them to `$1, $2 ...`) and the SQL both dialects share; where
+// the dialects differ (row locks, job sequence numbers) they ask Connection::dialect().
+// docs/architecture.md describes the storage.
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -13,14 +21,13 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
-
-struct sqlite3;
-struct sqlite3_stmt;
 
 namespace optrack::server::storage {
 
-/// A storage failure (I/O, corruption, busy after the timeout): an infrastructure fault.
+/// A storage failure (I/O, corruption, busy after the timeout, connection lost): an
+/// infrastructure fault.
 class StorageError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -33,92 +40,143 @@ class StorageFull : public StorageError {
   using StorageError::StorageError;
 };
 
-/// The database file has a schema newer than this binary knows.
+/// The database has a schema newer than this binary knows.
 class SchemaTooNew : public StorageError {
  public:
   using StorageError::StorageError;
 };
 
-/// One migration: version number and SQL text (migrations/NNNN_name.sql).
+enum class Dialect { kSqlite, kPostgres };
+const char* to_string(Dialect dialect);
+
+/// True for a `postgresql://` or `postgres://` URL (libpq's URI form), which selects the
+/// PostgreSQL backend; anything else is an SQLite file name.
+bool is_postgres_url(std::string_view location);
+/// The location as it may be logged: a URL's password replaced by `***`.
+std::string describe_location(std::string_view location);
+
+/// One migration: version number and SQL text (migrations/NNNN_name.sql for SQLite,
+/// migrations/postgresql/NNNN_name.sql for PostgreSQL: the same numbers and names).
 struct Migration {
   int version;
   std::string name;
   std::string sql;
 };
 
-/// The migrations compiled into this binary, in order.
-const std::vector<Migration>& builtin_migrations();
-
-class Statement;
-
-/// One SQLite connection (not thread-safe; used by one thread at a time via Database::Lease).
-class Connection {
- public:
-  explicit Connection(const std::string& path, int busy_timeout_ms, int64_t max_bytes = 0);
-  ~Connection();
-  Connection(const Connection&) = delete;
-  Connection& operator=(const Connection&) = delete;
-
-  void exec(const char* sql);
-  /// Prepared statement, cached per connection by SQL text.
-  Statement& prepare(std::string_view sql);
-  int64_t changes() const;
-  /// False inside a transaction (also after SQLite rolled one back by itself: then true again).
-  bool autocommit() const;
-  sqlite3* raw() { return db_; }
-
- private:
-  sqlite3* db_ = nullptr;
-  std::vector<std::pair<std::string, std::unique_ptr<Statement>>> cache_;
-};
+/// The migrations of a dialect compiled into this binary, in order.
+const std::vector<Migration>& builtin_migrations(Dialect dialect);
 
 /// A prepared statement with reset-on-bind semantics. Indices are 1-based for bind, 0-based
-/// for columns, as in SQLite.
+/// for columns, as in SQLite. Obtained from Connection::prepare; used by one thread.
 class Statement {
  public:
-  Statement(sqlite3* db, std::string_view sql);
-  ~Statement();
+  virtual ~Statement() = default;
+  Statement() = default;
   Statement(const Statement&) = delete;
   Statement& operator=(const Statement&) = delete;
 
-  Statement& reset();
-  Statement& bind(int index, int64_t value);
-  Statement& bind(int index, double value);
-  Statement& bind(int index, std::string_view value);
-  Statement& bind_null(int index);
-  Statement& bind(int index, const std::optional<std::string>& value);
-  /// Binds bytes as a BLOB (NULL when empty), not copied: they must outlive the step.
-  Statement& bind_blob(int index, std::string_view bytes);
+  virtual Statement& reset() = 0;
+  virtual Statement& bind(int index, int64_t value) = 0;
+  virtual Statement& bind(int index, double value) = 0;
+  virtual Statement& bind(int index, std::string_view value) = 0;
+  virtual Statement& bind_null(int index) = 0;
+  Statement& bind(int index, const std::optional<std::string>& value) {
+    return value ? bind(index, std::string_view(*value)) : bind_null(index);
+  }
+  /// Binds bytes as a BLOB / bytea (NULL when empty), not copied: they must outlive the step.
+  virtual Statement& bind_blob(int index, std::string_view bytes) = 0;
   /// Steps once: true if a row is available.
-  bool step();
+  virtual bool step() = 0;
   /// Steps until done (for statements without results).
-  void run();
-  int64_t column_int(int col) const;
-  double column_double(int col) const;
-  std::string column_text(int col) const;
-  bool column_is_null(int col) const;
-  std::optional<std::string> column_optional_text(int col) const;
-  /// A BLOB column's bytes; nullopt when NULL.
-  std::optional<std::string> column_optional_blob(int col) const;
-  std::optional<int64_t> column_optional_int(int col) const;
+  void run() {
+    while (step()) {
+    }
+  }
+  virtual int64_t column_int(int col) const = 0;
+  virtual double column_double(int col) const = 0;
+  virtual std::string column_text(int col) const = 0;
+  virtual bool column_is_null(int col) const = 0;
+  std::optional<std::string> column_optional_text(int col) const {
+    if (column_is_null(col)) return std::nullopt;
+    return column_text(col);
+  }
+  /// A BLOB / bytea column's bytes; nullopt when NULL.
+  virtual std::optional<std::string> column_optional_blob(int col) const = 0;
+  std::optional<int64_t> column_optional_int(int col) const {
+    if (column_is_null(col)) return std::nullopt;
+    return column_int(col);
+  }
+};
 
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
+/// One connection (not thread-safe; used by one thread at a time via Database::Lease or
+/// inside Database::write).
+class Connection {
+ public:
+  virtual ~Connection() = default;
+  Connection() = default;
+  Connection(const Connection&) = delete;
+  Connection& operator=(const Connection&) = delete;
+
+  virtual Dialect dialect() const = 0;
+  /// Runs SQL without parameters (may be several statements).
+  virtual void exec(const char* sql) = 0;
+  /// Prepared statement, cached per connection by SQL text. Parameters are written `?N`.
+  virtual Statement& prepare(std::string_view sql) = 0;
+  /// Rows changed by the last statement run.
+  virtual int64_t changes() const = 0;
+  /// Milliseconds since the Unix epoch (UTC) on the clock every node shares: the process's
+  /// for SQLite (one process), the database server's for PostgreSQL (several nodes must not
+  /// compare leases on their own clocks).
+  virtual int64_t now_ms() = 0;
+  /// Inside a write: holds the writers of `name` off until this transaction ends (SQLite:
+  /// nothing to do, a write transaction excludes every other writer; PostgreSQL: a
+  /// transaction-level advisory lock).
+  virtual void lock(std::string_view name) = 0;
+  /// Inside a write: wakes the listeners of `channel` (Database::listen) in every process once
+  /// this transaction commits (PostgreSQL NOTIFY; SQLite: nothing, one process).
+  virtual void notify(std::string_view channel) = 0;
+  /// The schema version recorded in this database (0 for an empty one) and its update.
+  virtual int schema_version() = 0;
+  virtual void set_schema_version(int version) = 0;
+  /// False when the connection is broken or left inside a transaction: not pooled again.
+  virtual bool reusable() const { return true; }
 };
 
 struct DatabaseOptions {
-  std::string path;            ///< SQLite file
-  int busy_timeout_ms = 5000;
+  std::string path;            ///< SQLite file, or a postgresql:// URL
+  int busy_timeout_ms = 5000;  ///< SQLite: wait for the write lock this long
   int pool_size = 8;           ///< connections kept open
-  int64_t max_bytes = 0;       ///< the file never grows beyond this (PRAGMA max_page_count); 0 = no limit
+  int64_t max_bytes = 0;       ///< SQLite: the file never grows beyond this (PRAGMA max_page_count); 0 = no limit
 };
 
-/// Owns the connection pool. Migrate once at start-up with migrate().
+namespace internal {
+/// What a backend provides to Database (sqlite_backend.cpp, postgres_backend.cpp).
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  virtual Dialect dialect() const = 0;
+  /// A new connection for the pool.
+  virtual std::unique_ptr<Connection> open() = 0;
+  /// Runs fn in a committed write transaction (Database::write's contract); `pooled` lends a
+  /// connection of the pool to the backends that write on one.
+  virtual void write(const std::function<void(Connection&)>& fn,
+                     const std::function<void(const std::function<void(Connection&)>&)>& pooled) = 0;
+  /// Calls fn() for every notification on `channel` until the backend is destroyed
+  /// (PostgreSQL: LISTEN on a connection of its own, on a thread it owns and joins; the
+  /// LISTEN is done when this returns). SQLite: nothing arrives (one process). Called once.
+  virtual void listen(const std::string& channel, std::function<void()> fn) = 0;
+};
+std::unique_ptr<Backend> make_sqlite_backend(const DatabaseOptions& options);
+std::unique_ptr<Backend> make_postgres_backend(const DatabaseOptions& options);
+}  // namespace internal
+
+/// Owns the backend and a pool of its connections. Migrate once at start-up with migrate().
 class Database {
  public:
   explicit Database(DatabaseOptions options);
   ~Database();
+
+  Dialect dialect() const { return dialect_; }
 
   /// RAII access to one pooled connection.
   class Lease {
@@ -135,40 +193,74 @@ class Database {
   };
   Lease acquire();
 
-  /// Runs fn(connection) in a write transaction (BEGIN IMMEDIATE ... COMMIT, with fsync) and
-  /// returns once it is committed; an exception of fn undoes what fn wrote and is rethrown here.
-  /// Group commit: the writes of this process take turns on one connection, and those that
-  /// arrive while a commit is under way are committed together in the next transaction (each
-  /// in a savepoint of its own: one that throws is undone alone), one fsync for all of them.
-  /// Waiting for a turn costs nothing, where SQLite's busy handler, finding the write lock
-  /// taken, sleeps 1, 2, 5, 10 ms ... before it tries again. fn may run more than once (when an
-  /// error of another write in its group made SQLite roll the whole transaction back), so it
-  /// sets, rather than adds to, what it hands out. A write inside fn throws StorageError.
+  /// Runs fn(connection) in a write transaction and returns once it is committed; an
+  /// exception of fn undoes what fn wrote and is rethrown here. fn may run more than once
+  /// (SQLite: when an error of another write in its group made SQLite roll the whole
+  /// transaction back; PostgreSQL: after a serialization failure or a deadlock), so it sets,
+  /// rather than adds to, what it hands out. A write inside fn throws StorageError.
+  ///
+  /// SQLite: BEGIN IMMEDIATE ... COMMIT with fsync, group-committed: the writes of this
+  /// process take turns on one connection, and those that arrive while a commit is under way
+  /// are committed together in the next transaction (each in a savepoint of its own: one that
+  /// throws is undone alone), one fsync for all of them. Waiting for a turn costs nothing,
+  /// where SQLite's busy handler, finding the write lock taken, sleeps 1, 2, 5, 10 ms ...
+  /// PostgreSQL: BEGIN (READ COMMITTED) ... COMMIT on a pooled connection; concurrent writes
+  /// run concurrently, row locks order them.
   void write(const std::function<void(Connection&)>& fn);
 
-  /// Applies the pending migrations in order, each in its own IMMEDIATE transaction, and
-  /// records the version (PRAGMA user_version). Throws SchemaTooNew if the file's version is
-  /// newer than the newest migration given. Returns the resulting version.
+  /// Applies the pending migrations in order, each in its own write transaction (under the
+  /// lock "migrate", so that nodes starting together apply each once), and records the
+  /// version (SQLite: PRAGMA user_version; PostgreSQL: the table schema_version). Throws
+  /// SchemaTooNew if the database's version is newer than the newest migration given.
+  /// Returns the resulting version.
   int migrate(const std::vector<Migration>& migrations);
   int schema_version();
 
+  /// A registration of subscribe(); unregisters when destroyed (after which fn never runs).
+  class Subscription {
+   public:
+    Subscription() = default;
+    Subscription(Database* db, uint64_t id) : db_(db), id_(id) {}
+    Subscription(Subscription&& o) noexcept : db_(std::exchange(o.db_, nullptr)), id_(o.id_) {}
+    Subscription& operator=(Subscription&& o) noexcept {
+      if (this != &o) {
+        reset();
+        db_ = std::exchange(o.db_, nullptr);
+        id_ = o.id_;
+      }
+      return *this;
+    }
+    ~Subscription() { reset(); }
+    void reset();
+
+   private:
+    Database* db_ = nullptr;
+    uint64_t id_ = 0;
+  };
+  /// Calls fn() whenever a committed write of any process notified `channel`
+  /// (Connection::notify; PostgreSQL only: with SQLite nothing arrives, the writers are this
+  /// process). One channel per Database (the first subscription's); fn runs on the backend's
+  /// listener thread and must not block.
+  Subscription subscribe(const std::string& channel, std::function<void()> fn);
+
  private:
-  struct Write;
   void release(std::unique_ptr<Connection> c);
-  void commit_group(const std::vector<Write*>& group);
+  void unsubscribe(uint64_t id);
+  void deliver();
   DatabaseOptions options_;
+  std::unique_ptr<internal::Backend> backend_;
+  Dialect dialect_;
   std::mutex mutex_;
   std::vector<std::unique_ptr<Connection>> idle_;
-  // Group commit (write()): the writes waiting for the next transaction, whether one is being
-  // committed, and the one connection they are written on.
-  std::mutex write_mutex_;
-  std::condition_variable write_done_;
-  std::vector<Write*> waiting_writes_;
-  bool committing_ = false;
-  std::unique_ptr<Connection> writer_;
+  // subscribe(): the channel, and the subscribers by id (delivered to under the mutex, so that
+  // an unsubscribed fn is never running).
+  std::mutex subscribers_mutex_;
+  std::string channel_;
+  uint64_t next_subscriber_ = 0;
+  std::vector<std::pair<uint64_t, std::function<void()>>> subscribers_;
 };
 
-/// Milliseconds since the Unix epoch (UTC): the one clock storage uses for times and leases.
+/// Milliseconds since the Unix epoch (UTC) on this process's clock.
 int64_t now_ms();
 
 }  // namespace optrack::server::storage

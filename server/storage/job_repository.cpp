@@ -26,6 +26,18 @@ std::optional<JobState> parse_job_state(std::string_view name) {
 
 namespace {
 
+// Row locks where the dialects differ. SQLite has one writer at a time: a write transaction
+// (BEGIN IMMEDIATE) already excludes every other, and it knows no FOR UPDATE. On PostgreSQL,
+// writers run concurrently under READ COMMITTED: a claim takes the oldest queued row that no
+// other claim has locked (SKIP LOCKED: two nodes never wait for, nor take, the same job), and
+// a read that decides a write locks its row.
+const char* skip_locked(const Database& db) {
+  return db.dialect() == Dialect::kPostgres ? " FOR UPDATE SKIP LOCKED" : "";
+}
+const char* for_update(const Connection& c) {
+  return c.dialect() == Dialect::kPostgres ? " FOR UPDATE" : "";
+}
+
 // A state column; the CHECK constraint of the table admits only the six names.
 JobState state_column(const Statement& st, int col) {
   const auto s = parse_job_state(st.column_text(col));
@@ -92,13 +104,16 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
   bool inserted = false;
   {
     db_.write([&](Connection& c) {
+      // Creates take turns (PostgreSQL: several nodes), so that the bound on active jobs holds
+      // and seq = max + 1 is unique and follows the order of the commits.
+      c.lock(kCreateLock);
       auto& count = c.prepare(
           "SELECT count(*) FROM jobs WHERE state IN ('queued','running','canceling')");
       count.step();
       const int64_t active = count.column_int(0);
       count.reset();
       if (active >= max_active) return;
-      const int64_t now = now_ms();
+      const int64_t now = c.now_ms();
       auto& ins = c.prepare(
           "INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
           "request_json, created_ms, updated_ms) VALUES (?1, (SELECT coalesce(max(seq), 0) + 1 "
@@ -107,6 +122,7 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));
       ins.run();
+      c.notify(kJobsChannel);
       inserted = true;
     });
   }
@@ -155,12 +171,12 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
       "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
       "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
-      "IN (" + in_list + ") ORDER BY seq LIMIT 1) "
+      "IN (" + in_list + ") ORDER BY seq LIMIT 1" + skip_locked(db_) + ") AND state = 'queued' "
       "RETURNING id, kind, attempt, max_attempts, request_json";
   db_.write([&](Connection& c) {
     out.reset();  // (set, not added to: see Database::write)
     auto& st = c.prepare(sql);
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
     for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
     if (st.step()) {
@@ -179,7 +195,7 @@ std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int6
     auto& st = c.prepare(
         "UPDATE jobs SET lease_expires_ms = ?2 + ?3 WHERE lease_owner = ?1 AND state IN "
         "('running','canceling') AND lease_expires_ms >= ?2 RETURNING id, cancel_requested");
-    st.bind(1, std::string_view(owner)).bind(2, now_ms()).bind(3, lease_ms);
+    st.bind(1, std::string_view(owner)).bind(2, c.now_ms()).bind(3, lease_ms);
     while (st.step()) {
       if (st.column_int(1) != 0) cancel.push_back(st.column_text(0));
     }
@@ -221,7 +237,7 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
     auto& st = c.prepare(std::string("UPDATE jobs SET progress_json = ?4, updated_ms = ?5") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(progress_json))
-        .bind(5, now_ms());
+        .bind(5, c.now_ms());
     st.run();
     ok = c.changes() == 1;
   });
@@ -234,7 +250,7 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
                             const std::optional<std::string>& progress_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
         "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL, "
@@ -261,7 +277,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
                          const std::optional<std::string>& progress_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
         "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL, "
@@ -282,7 +298,7 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
   std::optional<JobState> state;
   db_.write([&](Connection& c) {
     state.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, error_json = ?4, run_after_ms = ?5 + ?6, "
@@ -294,6 +310,7 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
         .bind(6, jitter(delay_ms));
     while (st.step()) state = state_column(st, 0);
     st.reset();
+    if (state == JobState::kQueued) c.notify(kJobsChannel);
   });
   return state;
 }
@@ -303,7 +320,7 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
                               const std::optional<std::string>& result_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'canceled', finished_ms = ?4, updated_ms = ?4, lease_owner = "
         "NULL, lease_expires_ms = NULL, summary_json = COALESCE(?5, summary_json)") + kFence);
@@ -321,7 +338,7 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
   std::optional<JobState> state;
   db_.write([&](Connection& c) {
     state.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' ELSE 'queued' "
         "END, attempt = CASE WHEN cancel_requested = 1 THEN attempt ELSE attempt - 1 END, "
@@ -331,6 +348,7 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
     while (st.step()) state = state_column(st, 0);
     st.reset();
+    if (state == JobState::kQueued) c.notify(kJobsChannel);
   });
   return state;
 }
@@ -339,7 +357,7 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
   CancelOutcome out = CancelOutcome::kNotFound;
   db_.write([&](Connection& c) {
     out = CancelOutcome::kNotFound;
-    auto& sel = c.prepare("SELECT state, kind FROM jobs WHERE id = ?1");
+    auto& sel = c.prepare(std::string("SELECT state, kind FROM jobs WHERE id = ?1") + for_update(c));
     sel.bind(1, std::string_view(id));
     if (!sel.step()) {
       sel.reset();
@@ -348,7 +366,7 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
     const JobState state = state_column(sel, 0);
     if (kind) *kind = sel.column_text(1);
     sel.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     if (state == JobState::kQueued) {
       auto& st = c.prepare(
           "UPDATE jobs SET state = 'canceled', cancel_requested = 1, finished_ms = ?2, "
@@ -373,7 +391,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
   std::vector<RescuedJob> out;
   db_.write([&](Connection& c) {
     out.clear();  // a retried transaction starts again
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, "
@@ -391,6 +409,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     read_rescued(st, out);
+    if (!out.empty()) c.notify(kJobsChannel);
   });
   return out;
 }
@@ -415,7 +434,7 @@ std::vector<RescuedJob> JobRepository::fail_queued(const std::vector<std::string
   for (std::size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 2);
   db_.write([&](Connection& c) {
     out.clear();  // a retried transaction starts again
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(
         "UPDATE jobs SET state = 'failed', error_json = "
         "'{\"type\":\"about:blank\",\"title\":\"Interrupted\",\"status\":500,\"code\":"

@@ -75,6 +75,12 @@ struct JobListQuery {
   bool newest_first = false;  ///< descending seq (newest first) instead of ascending
 };
 
+/// The notification channel of jobs that became claimable (created, queued again, rescued):
+/// every node's queue listens on it (Database::subscribe; PostgreSQL).
+inline constexpr const char* kJobsChannel = "optrack_jobs";
+/// The lock job creates take turns on (Connection::lock), with the deletes of paths they refer to.
+inline constexpr const char* kCreateLock = "optrack.jobs.create";
+
 class JobRepository {
  public:
   explicit JobRepository(Database& db) : db_(db) {}
@@ -129,8 +135,9 @@ class JobRepository {
   /// Rescuer: running/canceling rows whose lease expired → queued (or failed / canceled). A
   /// row with max_attempts = 1 (a robot session) fails with code `interrupted`.
   std::vector<RescuedJob> rescue_expired();
-  /// Start-up recovery for the single-process deployment: every lease not held by `owner`
-  /// is expired at once (the previous process is gone), then rescued.
+  /// Start-up recovery for the single-process deployment (SQLite): every lease not held by
+  /// `owner` is expired at once (the previous process is gone), then rescued. Never with
+  /// several nodes on one database: the other nodes' leases are alive.
   std::vector<RescuedJob> expire_foreign_leases(const std::string& owner);
   /// Start-up: jobs of these kinds (robot sessions) still queued from an earlier process fail
   /// with code `interrupted`. Motion starts only when a request asks for it just then, and the

@@ -43,8 +43,8 @@ PathRecord PathRepository::create_with_id(const std::string& id, const std::stri
   PathRecord r{id, name, source, dof, sample_count, etag_of(samples_json), now_ms()};
   db_.write([&](Connection& c) {
     auto& st = c.prepare(
-        "INSERT OR IGNORE INTO paths(id, name, source, dof, sample_count, etag, created_ms) VALUES "
-        "(?1, ?2, ?3, ?4, ?5, ?6, ?7)");
+        "INSERT INTO paths(id, name, source, dof, sample_count, etag, created_ms) VALUES "
+        "(?1, ?2, ?3, ?4, ?5, ?6, ?7) ON CONFLICT DO NOTHING");
     st.bind(1, std::string_view(r.id)).bind(2, std::string_view(r.name))
         .bind(3, std::string_view(r.source)).bind(4, static_cast<int64_t>(dof))
         .bind(5, static_cast<int64_t>(sample_count)).bind(6, std::string_view(r.etag))
@@ -99,6 +99,9 @@ std::vector<PathRecord> PathRepository::list(int64_t after_created_ms, const std
 PathRepository::DeleteOutcome PathRepository::remove(const std::string& id) {
   DeleteOutcome out = DeleteOutcome::kNotFound;
   db_.write([&](Connection& c) {
+    // Job creates take the same turns: none can refer to the path between the check and the
+    // delete (PostgreSQL; SQLite's write transactions exclude each other anyway).
+    c.lock(kCreateLock);
     auto& used = c.prepare(
         "SELECT 1 FROM jobs WHERE path_id = ?1 AND state IN ('queued','running','canceling') "
         "LIMIT 1");

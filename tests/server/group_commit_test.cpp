@@ -1,22 +1,23 @@
-// Database::write, the group commit of one process's writes: every write returns committed,
-// a write that throws is undone alone (also when others share its transaction), a write inside
-// a write is refused.
+// Database::write on both backends: every write returns committed (SQLite: group-committed, a
+// write that throws is undone alone also when others share its transaction; PostgreSQL: each
+// its own transaction, concurrently), a write inside a write is refused, and what was
+// committed is there after re-opening.
 #include <gtest/gtest.h>
 
 #include <atomic>
-#include <filesystem>
 #include <stdexcept>
 #include <thread>
 #include <vector>
 
 #include "database.hpp"
-#include "../common/temp_dir.hpp"
+#include "../common/test_database.hpp"
 
 using namespace optrack::server::storage;
+using optrack::testing::TestDatabase;
 
 namespace {
 
-int64_t count_rows(Database& db, const char* where = "1") {
+int64_t count_rows(Database& db, const char* where = "1 = 1") {
   auto c = db.acquire();
   auto& st = c->prepare(std::string("SELECT count(*) FROM t WHERE ") + where);
   st.step();
@@ -31,59 +32,54 @@ void insert(Connection& c, int64_t thread, int64_t i) {
   st.run();
 }
 
+class GroupCommit : public ::testing::TestWithParam<Dialect> {};
+
 }  // namespace
 
-TEST(GroupCommit, ConcurrentWritesAreAllCommittedAndFailuresUndoneAlone) {
-  const auto dir = optrack::testing::temp_dir("group");
-  {
-    Database db({(dir / "g.db").string()});
-    db.write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
-    constexpr int kThreads = 8, kWrites = 40;
-    std::atomic<int> refused{0};
-    std::vector<std::thread> threads;
-    for (int t = 0; t < kThreads; ++t) {
-      threads.emplace_back([&, t] {
-        for (int i = 0; i < kWrites; ++i) {
-          try {
-            db.write([&](Connection& c) {
-              insert(c, t, i);
-              // Every fifth write of the odd threads fails after writing: undone, alone.
-              if (t % 2 == 1 && i % 5 == 0) throw std::runtime_error("refused");
-            });
-          } catch (const std::runtime_error& e) {
-            EXPECT_STREQ(e.what(), "refused");
-            ++refused;
-          }
+TEST_P(GroupCommit, ConcurrentWritesAreAllCommittedAndFailuresUndoneAlone) {
+  TestDatabase db(GetParam(), "group", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+  constexpr int kThreads = 8, kWrites = 40;
+  std::atomic<int> refused{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kWrites; ++i) {
+        try {
+          db->write([&](Connection& c) {
+            insert(c, t, i);
+            // Every fifth write of the odd threads fails after writing: undone, alone.
+            if (t % 2 == 1 && i % 5 == 0) throw std::runtime_error("refused");
+          });
+        } catch (const std::runtime_error& e) {
+          EXPECT_STREQ(e.what(), "refused");
+          ++refused;
         }
-      });
-    }
-    for (auto& th : threads) th.join();
-    EXPECT_EQ(refused.load(), kThreads / 2 * (kWrites / 5));
-    EXPECT_EQ(count_rows(db), kThreads * kWrites - refused.load());
-    EXPECT_EQ(count_rows(db, "thread % 2 = 1 AND i % 5 = 0"), 0);
-    EXPECT_EQ(count_rows(db, "thread % 2 = 0 AND i % 5 = 0"), kThreads / 2 * (kWrites / 5));
+      }
+    });
   }
-  {
-    // Re-opened: what was committed is in the file.
-    Database db({(dir / "g.db").string()});
-    EXPECT_EQ(count_rows(db), 8 * 40 - 4 * 8);
-  }
-  std::filesystem::remove_all(dir);
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(refused.load(), kThreads / 2 * (kWrites / 5));
+  EXPECT_EQ(count_rows(*db), kThreads * kWrites - refused.load());
+  EXPECT_EQ(count_rows(*db, "thread % 2 = 1 AND i % 5 = 0"), 0);
+  EXPECT_EQ(count_rows(*db, "thread % 2 = 0 AND i % 5 = 0"), kThreads / 2 * (kWrites / 5));
+  // Re-opened: what was committed is in the database.
+  db.reopen();
+  EXPECT_EQ(count_rows(*db), 8 * 40 - 4 * 8);
 }
 
-TEST(GroupCommit, AWriteInsideAWriteIsRefused) {
-  const auto dir = optrack::testing::temp_dir("group");
-  {
-    Database db({(dir / "g.db").string()});
-    db.write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
-    EXPECT_THROW(db.write([&](Connection& c) {
-                   insert(c, 0, 1);
-                   db.write([](Connection& inner) { insert(inner, 0, 2); });
-                 }),
-                 StorageError);
-    EXPECT_EQ(count_rows(db), 0);  // the outer write threw: undone
-    db.write([](Connection& c) { insert(c, 0, 3); });  // and the next one goes through
-    EXPECT_EQ(count_rows(db), 1);
-  }
-  std::filesystem::remove_all(dir);
+TEST_P(GroupCommit, AWriteInsideAWriteIsRefused) {
+  TestDatabase db(GetParam(), "group", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+  EXPECT_THROW(db->write([&](Connection& c) {
+                 insert(c, 0, 1);
+                 db->write([](Connection& inner) { insert(inner, 0, 2); });
+               }),
+               StorageError);
+  EXPECT_EQ(count_rows(*db), 0);  // the outer write threw: undone
+  db->write([](Connection& c) { insert(c, 0, 3); });  // and the next one goes through
+  EXPECT_EQ(count_rows(*db), 1);
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, GroupCommit, optrack::testing::kBothBackends,
+                         optrack::testing::backend_name);

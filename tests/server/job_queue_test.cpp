@@ -1,4 +1,5 @@
-// The job repository and the job queue as units, on a real SQLite file (no HTTP): the state
+// The job repository and the job queue as units, on a real SQLite file and on a real
+// PostgreSQL server (no HTTP, no mocks): the state
 // names, claims in order, fencing (a write of a lost lease changes nothing), retries with
 // bounded attempts, cancellation in every state, rescue of expired leases (robot sessions fail
 // `interrupted`), purging, the queue-full bound; the queue's workers run jobs at once (no lost
@@ -17,29 +18,20 @@
 #include "database.hpp"
 #include "job_queue.hpp"
 #include "job_repository.hpp"
-#include "../common/temp_dir.hpp"
+#include "../common/test_database.hpp"
 
 using namespace optrack::server;
 using storage::JobState;
 
 namespace {
 
-class Db {
- public:
-  explicit Db(const std::string& tag) : dir_(optrack::testing::temp_dir(tag)) {
-    db_ = std::make_unique<storage::Database>(storage::DatabaseOptions{(dir_ / "q.db").string()});
-    db_->migrate(storage::builtin_migrations());
-  }
-  ~Db() {
-    db_.reset();
-    std::filesystem::remove_all(dir_);
-  }
-  storage::Database& operator*() { return *db_; }
+using optrack::testing::TestDatabase;
+using Db = TestDatabase;
 
- private:
-  std::filesystem::path dir_;
-  std::unique_ptr<storage::Database> db_;
-};
+// Every test below runs on SQLite and on PostgreSQL.
+class OnBackend : public ::testing::TestWithParam<storage::Dialect> {};
+using JobRepositoryTest = OnBackend;
+using JobQueueTest = OnBackend;
 
 TEST(JobState, NamesRoundTripAndOnlyTheSixParse) {
   for (const JobState s : storage::kJobStates) {
@@ -52,8 +44,8 @@ TEST(JobState, NamesRoundTripAndOnlyTheSixParse) {
   EXPECT_FALSE(storage::is_terminal(JobState::kCanceling));
 }
 
-TEST(JobRepository, ClaimsInOrderAndFencesEveryWorkerWrite) {
-  Db db("repo-fence");
+TEST_P(JobRepositoryTest, ClaimsInOrderAndFencesEveryWorkerWrite) {
+  Db db(GetParam(), "repo-fence");
   storage::JobRepository jobs(*db);
   const auto a = jobs.create("k", "{\"n\":1}", std::nullopt, 3, 100);
   const auto b = jobs.create("k", "{\"n\":2}", std::nullopt, 3, 100);
@@ -81,8 +73,8 @@ TEST(JobRepository, ClaimsInOrderAndFencesEveryWorkerWrite) {
   EXPECT_EQ(jobs.claim("w1", {"k"}, 10000)->id, b->id);
 }
 
-TEST(JobRepository, RetriesUntilAttemptsAreUsedUpThenFails) {
-  Db db("repo-retry");
+TEST_P(JobRepositoryTest, RetriesUntilAttemptsAreUsedUpThenFails) {
+  Db db(GetParam(), "repo-retry");
   storage::JobRepository jobs(*db);
   const auto j = jobs.create("k", "{}", std::nullopt, 2, 100);
   auto c = jobs.claim("w", {"k"}, 10000);
@@ -101,8 +93,8 @@ TEST(JobRepository, RetriesUntilAttemptsAreUsedUpThenFails) {
   EXPECT_FALSE(jobs.claim("w", {"k"}, 10000));
 }
 
-TEST(JobRepository, CancelInEveryStateAndReleaseOnShutdown) {
-  Db db("repo-cancel");
+TEST_P(JobRepositoryTest, CancelInEveryStateAndReleaseOnShutdown) {
+  Db db(GetParam(), "repo-cancel");
   storage::JobRepository jobs(*db);
   const auto q = jobs.create("k", "{}", std::nullopt, 3, 100);
   std::string kind;
@@ -130,8 +122,8 @@ TEST(JobRepository, CancelInEveryStateAndReleaseOnShutdown) {
   EXPECT_FALSE(jobs.release(s->id, "other", 1)) << "fenced";
 }
 
-TEST(JobRepository, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
-  Db db("repo-rescue");
+TEST_P(JobRepositoryTest, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
+  Db db(GetParam(), "repo-rescue");
   storage::JobRepository jobs(*db);
   const auto normal = jobs.create("k", "{}", std::nullopt, 3, 100);
   const auto robot = jobs.create("robot", "{}", std::nullopt, 1, 100);
@@ -163,8 +155,8 @@ TEST(JobRepository, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
   EXPECT_EQ(expired[0].state, JobState::kQueued);
 }
 
-TEST(JobRepository, QueueFullBoundListsAndPurges) {
-  Db db("repo-full");
+TEST_P(JobRepositoryTest, QueueFullBoundListsAndPurges) {
+  Db db(GetParam(), "repo-full");
   storage::JobRepository jobs(*db);
   ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
   ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
@@ -268,8 +260,8 @@ storage::JobRecord wait_terminal(storage::Database& db, jobs::JobQueue& queue, c
   }
 }
 
-TEST(JobQueue, AJobSubmittedToAnIdleQueueStartsAtOnce) {
-  Db db("queue-wake");
+TEST_P(JobQueueTest, AJobSubmittedToAnIdleQueueStartsAtOnce) {
+  Db db(GetParam(), "queue-wake");
   jobs::QueueOptions o;
   o.workers = 2;
   o.poll_ms = 60000;  // a lost wake-up would leave the job queued for a minute
@@ -290,8 +282,8 @@ TEST(JobQueue, AJobSubmittedToAnIdleQueueStartsAtOnce) {
   queue.stop();
 }
 
-TEST(JobQueue, RetriesFaultsBoundedAndCancelsAndReleases) {
-  Db db("queue-faults");
+TEST_P(JobQueueTest, RetriesFaultsBoundedAndCancelsAndReleases) {
+  Db db(GetParam(), "queue-faults");
   jobs::QueueOptions o;
   o.workers = 2;
   o.max_attempts = 3;
@@ -325,8 +317,8 @@ TEST(JobQueue, RetriesFaultsBoundedAndCancelsAndReleases) {
   EXPECT_EQ(queue->stats().storage_faults.load(), 0);
 }
 
-TEST(JobQueue, AResourceIsHeldByOneJobAtATime) {
-  Db db("queue-resource");
+TEST_P(JobQueueTest, AResourceIsHeldByOneJobAtATime) {
+  Db db(GetParam(), "queue-resource");
   jobs::QueueOptions o;
   o.workers = 3;
   auto* robot = new ScriptedRunner(ScriptedRunner::Mode::kBlock, "robot");
@@ -371,10 +363,10 @@ class ProgressRunner final : public jobs::JobRunner {
 // A run's last progress is what the job keeps, whether it was written during the run (interval
 // 0: every report is due) or, for a run shorter than the progress interval, with its outcome
 // (one transaction less per short job).
-TEST(JobQueue, AShortRunKeepsItsLastProgressWithItsOutcome) {
+TEST_P(JobQueueTest, AShortRunKeepsItsLastProgressWithItsOutcome) {
   for (const int64_t interval : {int64_t{0}, int64_t{60000}}) {
     for (const bool succeed : {true, false}) {
-      Db db("queue-progress");
+      Db db(GetParam(), "queue-progress");
       jobs::QueueOptions o;
       o.workers = 1;
       o.progress_interval_ms = interval;
@@ -393,3 +385,8 @@ TEST(JobQueue, AShortRunKeepsItsLastProgressWithItsOutcome) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, JobRepositoryTest, optrack::testing::kBothBackends,
+                         optrack::testing::backend_name);
+INSTANTIATE_TEST_SUITE_P(Backends, JobQueueTest, optrack::testing::kBothBackends,
+                         optrack::testing::backend_name);

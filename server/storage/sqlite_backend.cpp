@@ -1,0 +1,290 @@
+// The SQLite backend: the only file calling sqlite3_*.
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <exception>
+#include <string>
+
+#include "database.hpp"
+
+namespace optrack::server::storage {
+
+namespace {
+
+[[noreturn]] void fail(sqlite3* db, const std::string& what) {
+  const std::string text = what + ": " + (db ? sqlite3_errmsg(db) : "no connection");
+  if (db && (sqlite3_errcode(db) & 0xff) == SQLITE_FULL) throw StorageFull(text);
+  throw StorageError(text);
+}
+
+class SqliteStatement final : public Statement {
+ public:
+  SqliteStatement(sqlite3* db, std::string_view sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql.data(), static_cast<int>(sql.size()), &stmt_, nullptr) !=
+        SQLITE_OK) {
+      fail(db, "prepare " + std::string(sql));
+    }
+  }
+  ~SqliteStatement() override { sqlite3_finalize(stmt_); }
+
+  Statement& reset() override {
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+    return *this;
+  }
+  using Statement::bind;
+  Statement& bind(int index, int64_t value) override {
+    if (sqlite3_bind_int64(stmt_, index, value) != SQLITE_OK) fail(db_, "bind");
+    return *this;
+  }
+  Statement& bind(int index, double value) override {
+    if (sqlite3_bind_double(stmt_, index, value) != SQLITE_OK) fail(db_, "bind");
+    return *this;
+  }
+  Statement& bind(int index, std::string_view value) override {
+    if (sqlite3_bind_text(stmt_, index, value.data(), static_cast<int>(value.size()),
+                          SQLITE_TRANSIENT) != SQLITE_OK) {
+      fail(db_, "bind");
+    }
+    return *this;
+  }
+  Statement& bind_null(int index) override {
+    if (sqlite3_bind_null(stmt_, index) != SQLITE_OK) fail(db_, "bind");
+    return *this;
+  }
+  Statement& bind_blob(int index, std::string_view bytes) override {
+    if (bytes.empty()) return bind_null(index);
+    // Not copied (a profile is 100 kB): the caller's bytes outlive the step, and the binding
+    // is cleared when the statement is next prepared.
+    if (sqlite3_bind_blob(stmt_, index, bytes.data(), static_cast<int>(bytes.size()),
+                          SQLITE_STATIC) != SQLITE_OK) {
+      fail(db_, "bind");
+    }
+    return *this;
+  }
+  bool step() override {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    fail(db_, "step");
+  }
+  int64_t column_int(int col) const override { return sqlite3_column_int64(stmt_, col); }
+  double column_double(int col) const override { return sqlite3_column_double(stmt_, col); }
+  std::string column_text(int col) const override {
+    const auto* p = sqlite3_column_text(stmt_, col);
+    return p ? std::string(reinterpret_cast<const char*>(p),
+                           static_cast<size_t>(sqlite3_column_bytes(stmt_, col)))
+             : std::string();
+  }
+  bool column_is_null(int col) const override {
+    return sqlite3_column_type(stmt_, col) == SQLITE_NULL;
+  }
+  std::optional<std::string> column_optional_blob(int col) const override {
+    if (column_is_null(col)) return std::nullopt;
+    const auto* p = static_cast<const char*>(sqlite3_column_blob(stmt_, col));
+    return p ? std::string(p, static_cast<size_t>(sqlite3_column_bytes(stmt_, col))) : std::string();
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+class SqliteConnection final : public Connection {
+ public:
+  SqliteConnection(const std::string& path, int busy_timeout_ms, int64_t max_bytes) {
+    const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
+    if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+      std::string msg = "open " + path;
+      const std::string err = db_ ? sqlite3_errmsg(db_) : "out of memory";
+      sqlite3_close(db_);
+      db_ = nullptr;
+      throw StorageError(msg + ": " + err);
+    }
+    sqlite3_busy_timeout(db_, busy_timeout_ms);
+    exec("PRAGMA journal_mode=WAL");
+    exec("PRAGMA foreign_keys=ON");
+    exec("PRAGMA synchronous=FULL");
+    if (max_bytes > 0) {
+      // A size limit of this connection's writes (SQLITE_FULL beyond it, like a full disk); it
+      // cannot go below the pages the file already has.
+      int64_t page_size = 4096;
+      sqlite3_stmt* st = nullptr;
+      if (sqlite3_prepare_v2(db_, "PRAGMA page_size", -1, &st, nullptr) == SQLITE_OK &&
+          sqlite3_step(st) == SQLITE_ROW) {
+        page_size = sqlite3_column_int64(st, 0);
+      }
+      sqlite3_finalize(st);
+      const int64_t pages = std::max<int64_t>(1, max_bytes / std::max<int64_t>(page_size, 512));
+      exec(("PRAGMA max_page_count=" + std::to_string(pages)).c_str());
+    }
+  }
+  ~SqliteConnection() override {
+    cache_.clear();  // finalize statements before closing
+    sqlite3_close(db_);
+  }
+
+  Dialect dialect() const override { return Dialect::kSqlite; }
+  void exec(const char* sql) override {
+    char* err = nullptr;
+    const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+    if (rc != SQLITE_OK) {
+      std::string msg = std::string("exec: ") + (err ? err : "unknown error");
+      sqlite3_free(err);
+      if ((rc & 0xff) == SQLITE_FULL) throw StorageFull(msg);
+      throw StorageError(msg);
+    }
+  }
+  Statement& prepare(std::string_view sql) override {
+    for (auto& [text, stmt] : cache_) {
+      if (text == sql) return stmt->reset();
+    }
+    cache_.emplace_back(std::string(sql), std::make_unique<SqliteStatement>(db_, sql));
+    return *cache_.back().second;
+  }
+  int64_t changes() const override { return sqlite3_changes(db_); }
+  int64_t now_ms() override { return storage::now_ms(); }
+  void lock(std::string_view) override {}
+  void notify(std::string_view) override {}
+  int schema_version() override {
+    auto& st = prepare("PRAGMA user_version");
+    st.step();
+    const int version = static_cast<int>(st.column_int(0));
+    st.reset();  // a statement left stepping keeps its connection's read snapshot
+    return version;
+  }
+  void set_schema_version(int version) override {
+    exec(("PRAGMA user_version=" + std::to_string(version)).c_str());
+  }
+  /// False inside a transaction (also after SQLite rolled one back by itself: then true again).
+  bool autocommit() const { return sqlite3_get_autocommit(db_) != 0; }
+  void rollback() { sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
+
+ private:
+  sqlite3* db_ = nullptr;
+  std::vector<std::pair<std::string, std::unique_ptr<SqliteStatement>>> cache_;
+};
+
+class SqliteBackend final : public internal::Backend {
+ public:
+  explicit SqliteBackend(const DatabaseOptions& options)
+      : options_(options),
+        // The writers' connection, opened at once so that a bad path fails at start-up, not at
+        // first use.
+        writer_(std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms,
+                                                   options_.max_bytes)) {}
+
+  Dialect dialect() const override { return Dialect::kSqlite; }
+  std::unique_ptr<Connection> open() override {
+    return std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
+  }
+  void listen(const std::string&, std::function<void()>) override {}
+
+  void write(const std::function<void(Connection&)>& fn,
+             const std::function<void(const std::function<void(Connection&)>&)>&) override {
+    Write w{&fn, nullptr};
+    std::unique_lock lock(write_mutex_);
+    waiting_writes_.push_back(&w);
+    while (!w.done) {
+      if (committing_) {
+        write_done_.wait(lock);
+        continue;
+      }
+      // This thread commits the writes that are waiting (its own among them), then hands over.
+      committing_ = true;
+      std::vector<Write*> group;
+      group.swap(waiting_writes_);
+      lock.unlock();
+      try {
+        commit_group(group);
+      } catch (...) {
+        // (commit_group hands out the errors of SQLite and of the writes; this is anything
+        // else, such as a failed allocation: no write of the group may be left waiting for it.)
+        for (Write* g : group) {
+          if (!g->error) g->error = std::current_exception();
+        }
+      }
+      lock.lock();
+      for (Write* g : group) g->done = true;
+      committing_ = false;
+      write_done_.notify_all();
+    }
+    if (w.error) std::rethrow_exception(w.error);
+  }
+
+ private:
+  struct Write {
+    const std::function<void(Connection&)>* fn;
+    std::exception_ptr error;
+    bool done = false;
+  };
+
+  void commit_group(const std::vector<Write*>& group) {
+    SqliteConnection& c = *writer_;  // its BEGIN, SAVEPOINT, COMMIT ... are prepared once, then reused
+    std::vector<Write*> todo = group;
+    while (!todo.empty()) {
+      const bool alone = todo.size() == 1;
+      std::vector<Write*> applied, again;
+      try {
+        c.prepare("BEGIN IMMEDIATE").run();
+        for (size_t i = 0; i < todo.size(); ++i) {
+          Write* w = todo[i];
+          if (!alone) c.prepare("SAVEPOINT w").run();
+          try {
+            (*w->fn)(c);
+            if (!alone) c.prepare("RELEASE w").run();
+            applied.push_back(w);
+          } catch (...) {
+            w->error = std::current_exception();
+            if (c.autocommit()) {
+              // SQLite rolled the whole transaction back (an I/O error, a full disk ...): the
+              // writes applied before this one are undone too and run again in a new one.
+              again = std::move(applied);
+              again.insert(again.end(), todo.begin() + static_cast<std::ptrdiff_t>(i) + 1, todo.end());
+              applied.clear();
+              break;
+            }
+            if (!alone) {
+              c.prepare("ROLLBACK TO w").run();
+              c.prepare("RELEASE w").run();
+            }
+          }
+        }
+        if (!c.autocommit()) {
+          if (applied.empty()) {
+            c.prepare("ROLLBACK").run();
+          } else {
+            c.prepare("COMMIT").run();
+          }
+        }
+      } catch (...) {
+        // BEGIN, a savepoint or COMMIT failed: nothing of this transaction is kept.
+        if (!c.autocommit()) c.rollback();
+        for (Write* w : todo) {
+          if (!w->error) w->error = std::current_exception();
+        }
+        return;
+      }
+      todo = std::move(again);
+    }
+  }
+
+  DatabaseOptions options_;
+  // Group commit (write()): the writes waiting for the next transaction, whether one is being
+  // committed, and the one connection they are written on.
+  std::mutex write_mutex_;
+  std::condition_variable write_done_;
+  std::vector<Write*> waiting_writes_;
+  bool committing_ = false;
+  std::unique_ptr<SqliteConnection> writer_;
+};
+
+}  // namespace
+
+namespace internal {
+std::unique_ptr<Backend> make_sqlite_backend(const DatabaseOptions& options) {
+  return std::make_unique<SqliteBackend>(options);
+}
+}  // namespace internal
+
+}  // namespace optrack::server::storage

@@ -6,6 +6,7 @@ import pathlib, re, sys
 root = pathlib.Path(sys.argv[1])
 rules = [  # (header regex, folders where it may appear)
     (r'^sqlite3\.h$', ['server/storage']),
+    (r'^(postgresql/)?libpq-fe\.h$', ['server/storage']),
     (r'^httplib\.h$', ['server/http']),
     (r'^(coin/|coin-or/)?Ip[A-Z]\w*\.hpp$', ['engine/solver']),
     (r'^(bullet/)?(btBulletDynamicsCommon|btBulletCollisionCommon|BulletDynamics/|BulletCollision/|LinearMath/)', ['sim']),

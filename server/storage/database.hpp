@@ -80,8 +80,10 @@ class Statement {
   virtual Statement& bind(int index, double value) = 0;
   virtual Statement& bind(int index, std::string_view value) = 0;
   virtual Statement& bind_null(int index) = 0;
+  /// A NULL where text may be (PostgreSQL: typed text, for `?2 IS NULL OR kind = ?2`).
+  virtual Statement& bind_text_null(int index) { return bind_null(index); }
   Statement& bind(int index, const std::optional<std::string>& value) {
-    return value ? bind(index, std::string_view(*value)) : bind_null(index);
+    return value ? bind(index, std::string_view(*value)) : bind_text_null(index);
   }
   /// Binds bytes as a BLOB / bytea (NULL when empty), not copied: they must outlive the step.
   virtual Statement& bind_blob(int index, std::string_view bytes) = 0;

@@ -104,7 +104,13 @@ class PgStatement final : public Statement {
     return *this;
   }
   Statement& bind_null(int index) override {
-    param(index).null = true;
+    param(index).null = true;  // of a type PostgreSQL infers from where it is used
+    return *this;
+  }
+  Statement& bind_text_null(int index) override {
+    Param& p = param(index);
+    p.null = true;
+    p.type = kText;
     return *this;
   }
   Statement& bind_blob(int index, std::string_view bytes) override {
@@ -270,7 +276,7 @@ bool PgStatement::step() {
     std::vector<int> lengths(params_.size()), formats(params_.size());
     for (size_t i = 0; i < params_.size(); ++i) {
       const Param& p = params_[i];
-      types[i] = p.null ? kUnknown : p.type;
+      types[i] = p.type;
       values[i] = p.null ? nullptr : p.binary ? p.bytes.data() : p.text.c_str();
       lengths[i] = p.binary ? static_cast<int>(p.bytes.size()) : 0;
       formats[i] = p.binary ? 1 : 0;

@@ -390,3 +390,167 @@ INSTANTIATE_TEST_SUITE_P(Backends, JobRepositoryTest, optrack::testing::kBothBac
                          optrack::testing::backend_name);
 INSTANTIATE_TEST_SUITE_P(Backends, JobQueueTest, optrack::testing::kBothBackends,
                          optrack::testing::backend_name);
+
+// --- several nodes on one PostgreSQL ----------------------------------------------------------
+
+namespace {
+
+// Counts the runs of every job id, over all the nodes that share it, and which node ran it.
+class RunLedger {
+ public:
+  void ran(const std::string& id, int node) {
+    std::lock_guard lock(mutex_);
+    ++runs_[id];
+    ++per_node_[node];
+  }
+  std::map<std::string, int> runs() {
+    std::lock_guard lock(mutex_);
+    return runs_;
+  }
+  int ran_on(int node) {
+    std::lock_guard lock(mutex_);
+    return per_node_[node];
+  }
+
+ private:
+  std::mutex mutex_;
+  std::map<std::string, int> runs_;
+  std::map<int, int> per_node_;
+};
+
+class LedgerRunner final : public jobs::JobRunner {
+ public:
+  LedgerRunner(RunLedger& ledger, int node) : ledger_(ledger), node_(node) {}
+  jobs::JobOutcome run(jobs::JobContext& ctx) override {
+    ledger_.ran(ctx.id(), node_);
+    jobs::JobOutcome out;
+    out.kind = jobs::JobOutcome::Kind::kSucceeded;
+    out.summary_json = "{\"node\":" + std::to_string(node_) + "}";
+    out.result_json = "{}";
+    return out;
+  }
+
+ private:
+  RunLedger& ledger_;
+  int node_;
+};
+
+std::unique_ptr<jobs::JobQueue> ledger_node(storage::Database& db, RunLedger& ledger, int node,
+                                            jobs::QueueOptions o) {
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["k"] = std::make_unique<LedgerRunner>(ledger, node);
+  return std::make_unique<jobs::JobQueue>(db, o, std::move(runners));
+}
+
+// Waits (bounded, woken by this node's changes or every 100 ms) until `n` jobs succeeded.
+int64_t wait_succeeded(storage::Database& db, jobs::JobQueue& queue, int64_t n) {
+  storage::JobRepository jobs(db);
+  uint64_t seen = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (;;) {
+    int64_t succeeded = 0;
+    for (const auto& [s, count] : jobs.count_by_state()) {
+      if (s == JobState::kSucceeded) succeeded = count;
+    }
+    if (succeeded >= n || std::chrono::steady_clock::now() > deadline) return succeeded;
+    seen = queue.wait_for_change(seen, 100);
+  }
+}
+
+int64_t result_rows(storage::Database& db) {
+  auto c = db.acquire();
+  auto& st = c->prepare("SELECT count(*) FROM job_results");
+  st.step();
+  const int64_t n = st.column_int(0);
+  st.reset();
+  return n;
+}
+
+}  // namespace
+
+// Two nodes (two Databases and two JobQueues, as two optrackd would have) claim from one queue
+// with SKIP LOCKED: 300 jobs submitted round-robin to both run exactly once each, with one
+// result row each, and both nodes take part.
+TEST(MultiNodeQueue, TwoNodesRunEveryJobExactlyOnce) {
+  TestDatabase a_db(storage::Dialect::kPostgres, "two-nodes");
+  storage::Database b_db({a_db.location()});
+  RunLedger ledger;
+  jobs::QueueOptions o;
+  o.workers = 3;
+  auto a = ledger_node(*a_db, ledger, 0, o);
+  auto b = ledger_node(b_db, ledger, 1, o);
+  a->start();
+  b->start();
+  constexpr int kJobs = 300;
+  std::vector<std::string> ids;
+  for (int i = 0; i < kJobs; ++i) {
+    const auto rec = (i % 2 ? *b : *a).submit("k", "{\"i\":" + std::to_string(i) + "}", std::nullopt);
+    ASSERT_TRUE(rec);
+    ids.push_back(rec->id);
+  }
+  EXPECT_EQ(wait_succeeded(*a_db, *a, kJobs), kJobs);
+  a->stop();
+  b->stop();
+  const auto runs = ledger.runs();
+  EXPECT_EQ(runs.size(), static_cast<size_t>(kJobs));
+  for (const auto& id : ids) {
+    const auto it = runs.find(id);
+    EXPECT_TRUE(it != runs.end() && it->second == 1) << id << " ran " << (it == runs.end() ? 0 : it->second) << " times";
+    EXPECT_EQ(storage::JobRepository(*a_db).get(id)->attempt, 1);
+  }
+  EXPECT_EQ(result_rows(*a_db), kJobs);
+  EXPECT_GT(ledger.ran_on(0), 0);
+  EXPECT_GT(ledger.ran_on(1), 0);
+}
+
+// A job created through one node wakes another node's idle workers (LISTEN/NOTIFY): the idle
+// node polls once a minute, so without the notification the job would wait for a minute.
+TEST(MultiNodeQueue, AJobCreatedOnOneNodeWakesAnIdleNode) {
+  TestDatabase a_db(storage::Dialect::kPostgres, "notify");
+  storage::Database b_db({a_db.location()});
+  RunLedger ledger;
+  jobs::QueueOptions o;
+  o.workers = 1;
+  o.poll_ms = 60000;
+  auto b = ledger_node(b_db, ledger, 1, o);
+  b->start();
+  storage::JobRepository a_jobs(*a_db);  // node a only submits (its queue is not running)
+  for (int i = 0; i < 3; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto rec = a_jobs.create("k", "{}", std::nullopt, 3, 100);
+    ASSERT_TRUE(rec);
+    EXPECT_EQ(wait_succeeded(b_db, *b, i + 1), i + 1);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(30)) << "no wake-up from the other node";
+  }
+  b->stop();
+  EXPECT_EQ(ledger.ran_on(1), 3);
+}
+
+// A node that dies holding a lease: another node's rescuer takes the job back once the lease
+// expired and runs it (attempt 2); the dead node's late write is fenced off. A node starting
+// leaves the leases of the nodes that are alive alone (no start-up expiry on PostgreSQL).
+TEST(MultiNodeQueue, ALiveNodeRescuesADeadNodesJobAndLeavesLiveLeasesAlone) {
+  TestDatabase a_db(storage::Dialect::kPostgres, "rescue");
+  storage::Database b_db({a_db.location()});
+  storage::JobRepository a_jobs(*a_db);
+  const auto live = a_jobs.create("other", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a_jobs.claim("node-alive", {"other"}, 3600000));
+  const auto orphan = a_jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a_jobs.claim("node-dead", {"k"}, 300));  // then "dies": never heartbeats
+  RunLedger ledger;
+  jobs::QueueOptions o;
+  o.workers = 1;
+  o.lease_ms = 600;
+  o.heartbeat_ms = 50;  // the rescuer runs every lease_ms / 2
+  auto b = ledger_node(b_db, ledger, 1, o);
+  b->start();
+  const auto done = wait_terminal(b_db, *b, orphan->id);
+  b->stop();
+  EXPECT_EQ(done.state, JobState::kSucceeded);
+  EXPECT_EQ(done.attempt, 2);
+  EXPECT_EQ(ledger.ran_on(1), 1);
+  EXPECT_FALSE(a_jobs.succeed(orphan->id, "node-dead", 1, "{}", "{}")) << "fenced";
+  const auto still = a_jobs.get(live->id);
+  EXPECT_EQ(still->state, JobState::kRunning) << "a live node's lease is not taken at start-up";
+  EXPECT_EQ(still->attempt, 1);
+}

@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# Small jobs end to end on optrackd with its two storage backends, in the same run: one node on
+# an SQLite file, then 1 and 2 nodes on one PostgreSQL (a temporary server: Debian's initdb and
+# pg_ctl from /usr/lib/postgresql/<version>/bin, loopback, a free port, its socket in the
+# temporary folder; removed at exit). Every job must succeed (bench/small_jobs.py).
+#   bench/postgres_jobs.sh [BUILD_DIR] [N] [CLIENTS]   (default build/release, 300 jobs, 4 clients)
+# With 2 nodes the clients are spread over both (round-robin by client). As root the server runs
+# as the `postgres` user (initdb refuses root).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=${1:-build/release}/bin
+n=${2:-300}
+clients=${3:-4}
+workers=${WORKERS:-2}
+bindir=$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1)
+[ -x "$bindir/initdb" ] || { echo "no PostgreSQL server under /usr/lib/postgresql (apt-get install postgresql)" >&2; exit 1; }
+work=$(mktemp -d)
+pids=()
+as=()
+cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  [ -f "$work/pg/postmaster.pid" ] && "${as[@]}" "$bindir/pg_ctl" -D "$work/pg" -m immediate stop >/dev/null 2>&1 || true
+  rm -rf "$work"
+}
+trap cleanup EXIT
+if [ "$(id -u)" = 0 ]; then
+  user=postgres
+  id -u "$user" >/dev/null 2>&1 || user=nobody
+  chown "$user" "$work"
+  as=(setpriv --reuid="$(id -u "$user")" --regid="$(id -g "$user")" --clear-groups)
+fi
+port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+"${as[@]}" "$bindir/initdb" -D "$work/pg" -U optrack -A trust -E UTF8 --no-locale --no-instructions >/dev/null
+"${as[@]}" "$bindir/pg_ctl" -D "$work/pg" -l "$work/pg.log" -w \
+  -o "-p $port -c listen_addresses=127.0.0.1 -k $work -c max_connections=300" start >/dev/null
+"${as[@]}" "$bindir/createdb" -h 127.0.0.1 -p "$port" -U optrack optrack
+
+start_node() {  # $1 = --db value; appends to bases
+  coproc SRV { exec "$bin/optrackd" --port 0 --db "$1" --workers "$workers" --queue-max 100000 2>/dev/null; }
+  pids+=("$SRV_PID")
+  local line
+  read -r -t 30 line <&"${SRV[0]}"
+  local base
+  base=$(grep -o 'http://[0-9.:]*' <<< "$line")
+  curl -sf --retry 20 --retry-connrefused --retry-delay 0 "$base/readyz" >/dev/null
+  bases+=("$base")
+}
+stop_nodes() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
+  pids=()
+  bases=()
+}
+run() {  # $1 = label: the clients split over the nodes in bases
+  python3 - "$n" "$clients" "$1" "${bases[@]}" <<'EOF'
+import sys, threading, time
+sys.path.insert(0, "bench")
+import small_jobs
+n, clients, label, bases = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4:]
+text = small_jobs.body()
+failures = []
+shares = [n // clients + (1 if k < n % clients else 0) for k in range(clients)]
+t0 = time.time()
+threads = [threading.Thread(target=small_jobs.one_client, args=(bases[k % len(bases)], m, text, failures))
+           for k, m in enumerate(shares)]
+for t in threads: t.start()
+for t in threads: t.join()
+dt = time.time() - t0
+if failures:
+    print("\n".join(failures[:5]), file=sys.stderr)
+    sys.exit(1)
+print(f"{label}: {n} small optimisation jobs end to end ({clients} clients) in {dt:.2f} s = {n / dt:.1f} jobs/s")
+EOF
+}
+
+bases=()
+start_node "$work/sqlite.db"
+run "sqlite, 1 node, $workers workers"
+stop_nodes
+url="postgresql://optrack@127.0.0.1:$port/optrack"
+start_node "$url"
+run "postgresql, 1 node, $workers workers"
+stop_nodes
+start_node "$url"
+start_node "$url"
+run "postgresql, 2 nodes, $workers workers each"
+stop_nodes

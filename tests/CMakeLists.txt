@@ -93,7 +93,8 @@ optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp $
   LIBS optrack_storage PkgConfig::LIBPQ)
 optrack_add_test(server_repositories_test SOURCES server/repositories_test.cpp ${OPTRACK_PG_TEST_SOURCES}
   LIBS optrack_storage PkgConfig::LIBPQ)
-optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
+optrack_add_server_test(server_api_test SOURCES server/api_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
 optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp ${OPTRACK_PG_TEST_SOURCES}
   LIBS optrack_jobs optrack_storage PkgConfig::LIBPQ)
@@ -118,6 +119,13 @@ set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
 add_test(NAME e2e_kill9_cycles
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9.py $<TARGET_FILE:optrackd> --cycles 3)
 set_tests_properties(e2e_kill9_cycles PROPERTIES TIMEOUT 300)
+# Three optrackd on one PostgreSQL (a real, temporary server), one killed -9 midway and
+# restarted: every job ends succeeded once, one result row of its last attempt (bench/multinode_kill9.py;
+# the bench runs more cycles and jobs).
+add_test(NAME e2e_multinode_kill9
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/multinode_kill9.py $<TARGET_FILE:optrackd>
+          --cycles 1 --jobs 600)
+set_tests_properties(e2e_multinode_kill9 PROPERTIES TIMEOUT 300)
 # kill -9 under 8 concurrent submitters (group commits): no job answered 202 is lost.
 add_test(NAME e2e_kill9_burst
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9_burst.py $<TARGET_FILE:optrackd> --cycles 2)

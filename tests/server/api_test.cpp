@@ -1,40 +1,59 @@
-// The /v1 resources over real HTTP: status codes, headers, bodies, errors.
+// The /v1 resources over real HTTP: status codes, headers, bodies, errors; on both storage
+// backends (an SQLite file, a PostgreSQL database).
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
 
 #include "api_helpers.hpp"
+#include "database.hpp"
+#include "../common/postgres_server.hpp"
+#include "../common/test_database.hpp"
 
 using namespace optrack::testing;
 
 namespace {
 
-class Api : public ::testing::Test {
+// Every Api test runs against an optrackd on an SQLite file and one on a PostgreSQL database
+// (a real server, tests/common/postgres_server.hpp): one server per backend for the suite.
+class Api : public ::testing::TestWithParam<optrack::server::storage::Dialect> {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new std::filesystem::path(temp_dir("api"));
-    server_ = new ServerProcess((*dir_ / "t.db").string(), {"--workers", "2"});
-  }
   static void TearDownTestSuite() {
-    delete server_;
-    std::filesystem::remove_all(*dir_);
-    delete dir_;
+    servers_.clear();
+    for (const auto& d : dirs_) std::filesystem::remove_all(d);
+    dirs_.clear();
   }
-  httplib::Client client() { return server_->client(); }
+  static ServerProcess& server_for(optrack::server::storage::Dialect dialect) {
+    auto& s = servers_[dialect];
+    if (!s) {
+      std::string location;
+      if (dialect == optrack::server::storage::Dialect::kPostgres) {
+        location = PostgresServer::shared().create_database("api");
+      } else {
+        dirs_.push_back(temp_dir("api"));
+        location = (dirs_.back() / "t.db").string();
+      }
+      s = std::make_unique<ServerProcess>(location, std::vector<std::string>{"--workers", "2"});
+    }
+    return *s;
+  }
+  ServerProcess* server() { return &server_for(GetParam()); }
+  httplib::Client client() { return server()->client(); }
   std::string post_path(const nlohmann::json& p) {
     auto c = client();
     auto r = c.Post("/v1/paths", p.dump(), "application/json");
     EXPECT_EQ(r->status, 201) << r->body;
     return body(r)["id"];
   }
-  static inline ServerProcess* server_ = nullptr;
-  static inline std::filesystem::path* dir_ = nullptr;
+  static inline std::map<optrack::server::storage::Dialect, std::unique_ptr<ServerProcess>> servers_;
+  static inline std::vector<std::filesystem::path> dirs_;
 };
 
-TEST_F(Api, PathLifecycleJsonAndCsv) {
+TEST_P(Api, PathLifecycleJsonAndCsv) {
   auto c = client();
   const auto problem = small_problem();
   auto r = c.Post("/v1/paths", nlohmann::json{{"name", "p1"}, {"q", problem["q"]}}.dump(), "application/json");
@@ -108,7 +127,7 @@ TEST_F(Api, PathLifecycleJsonAndCsv) {
   EXPECT_EQ(c.Delete("/v1/paths/" + id)->status, 404);
 }
 
-TEST_F(Api, PathValidationNamesTheField) {
+TEST_P(Api, PathValidationNamesTheField) {
   auto c = client();
   auto r = c.Post("/v1/paths", R"({"q": [[0, 1], [0.1, 1], [0.2], [0.3, 1]]})", "application/json");
   ASSERT_EQ(r->status, 422);
@@ -128,7 +147,7 @@ TEST_F(Api, PathValidationNamesTheField) {
   for (const auto& item : list["paths"]) EXPECT_NE(item["sample_count"], 2);
 }
 
-TEST_F(Api, PathsPaginate) {
+TEST_P(Api, PathsPaginate) {
   auto c = client();
   std::set<std::string> created;
   for (int i = 0; i < 5; ++i) created.insert(post_path({{"name", "page" + std::to_string(i)}, {"q", small_problem(4)["q"]}}));
@@ -151,7 +170,7 @@ TEST_F(Api, PathsPaginate) {
 
 // order=newest walks both lists backwards: every item once, each page newest first, and a
 // token only continues the order it was issued for.
-TEST_F(Api, ListsWalkNewestFirst) {
+TEST_P(Api, ListsWalkNewestFirst) {
   auto c = client();
   std::vector<std::string> paths, jobs;
   for (int i = 0; i < 5; ++i) {
@@ -204,7 +223,7 @@ TEST_F(Api, ListsWalkNewestFirst) {
   EXPECT_EQ(c.Get("/v1/paths?order=")->status, 400);
 }
 
-TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
+TEST_P(Api, OptimisationInlineSucceedsWithTrajectory) {
   auto c = client();
   auto r = c.Post("/v1/optimisations", small_problem().dump(), "application/json");
   ASSERT_EQ(r->status, 202) << r->body;
@@ -278,7 +297,7 @@ TEST_F(Api, OptimisationInlineSucceedsWithTrajectory) {
   EXPECT_TRUE(found) << list->body;
 }
 
-TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
+TEST_P(Api, OptimisationFromStoredPathAndPathInUse) {
   auto c = client();
   auto problem = small_problem(60, 1e-3);  // weighted → collocation in the solver process
   const std::string path_id = post_path({{"q", problem["q"]}});
@@ -304,7 +323,7 @@ TEST_F(Api, OptimisationFromStoredPathAndPathInUse) {
   EXPECT_EQ(c.Delete("/v1/paths/" + path_id)->status, del->status == 409 ? 204 : 404);
 }
 
-TEST_F(Api, OptimisationValidationAndUnknownPath) {
+TEST_P(Api, OptimisationValidationAndUnknownPath) {
   auto c = client();
   auto bad = small_problem();
   bad["limits"]["torque_max"] = {2.0, 1.0, 3.0};
@@ -322,7 +341,7 @@ TEST_F(Api, OptimisationValidationAndUnknownPath) {
   EXPECT_EQ(c.Get("/v1/optimisations/00000000-0000-4000-8000-000000000000")->status, 404);
 }
 
-TEST_F(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
+TEST_P(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
   auto c = client();
   // Gravity-like constant load bigger than the torque limit: no speed profile exists.
   auto p = small_problem();
@@ -337,7 +356,7 @@ TEST_F(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
   EXPECT_EQ(dl->status, 409);
 }
 
-TEST_F(Api, CancelQueuedRunningAndTerminal) {
+TEST_P(Api, CancelQueuedRunningAndTerminal) {
   auto c = client();
   // A heavy weighted solve keeps the workers busy for a moment; cancel it while it runs.
   auto heavy = small_problem(400, 1e-2, true);
@@ -367,7 +386,7 @@ TEST_F(Api, CancelQueuedRunningAndTerminal) {
   EXPECT_EQ(c.Post("/v1/jobs/00000000-0000-4000-8000-000000000000:cancel", "{}", "application/json")->status, 404);
 }
 
-TEST_F(Api, IdempotencyKey) {
+TEST_P(Api, IdempotencyKey) {
   auto c = client();
   const auto p = small_problem().dump();
   httplib::Headers h = {{"Idempotency-Key", "key-0001-abcdef"}};
@@ -384,7 +403,7 @@ TEST_F(Api, IdempotencyKey) {
   EXPECT_EQ(c.Post("/v1/optimisations", {{"Idempotency-Key", "short"}}, p, "application/json")->status, 400);
 }
 
-TEST_F(Api, JobsListFiltersAndErrors) {
+TEST_P(Api, JobsListFiltersAndErrors) {
   auto c = client();
   EXPECT_EQ(c.Get("/v1/jobs?state=bogus")->status, 400);
   // An unknown kind is as wrong as an unknown state (it was 200 with an empty list).
@@ -399,7 +418,7 @@ TEST_F(Api, JobsListFiltersAndErrors) {
   EXPECT_LE(body(r)["jobs"].size(), 1u);
 }
 
-TEST_F(Api, JobEventsStreamSnapshotThenEnd) {
+TEST_P(Api, JobEventsStreamSnapshotThenEnd) {
   auto c = client();
   auto r = c.Post("/v1/optimisations", small_problem(60, 1e-3).dump(), "application/json");
   ASSERT_EQ(r->status, 202);
@@ -421,9 +440,9 @@ TEST_F(Api, JobEventsStreamSnapshotThenEnd) {
   EXPECT_EQ(c.Get("/v1/jobs/00000000-0000-4000-8000-000000000000/events")->status, 404);
 }
 
-TEST_F(Api, BarePostWithoutBodyIsExplained) {
+TEST_P(Api, BarePostWithoutBodyIsExplained) {
   // curl -X POST without -d sends no Content-Length; httplib answers 400 — make it readable.
-  httplib::Client c("127.0.0.1", server_->port());
+  httplib::Client c("127.0.0.1", server()->port());
   auto r = c.Post("/v1/jobs/00000000-0000-4000-8000-000000000000:cancel");
   ASSERT_TRUE(r);
   EXPECT_TRUE(r->status == 404 || r->status == 400);
@@ -454,5 +473,7 @@ TEST(ApiQueue, FullQueueAnswers503WithRetryAfter) {
   EXPECT_EQ(static_cast<int>(list["jobs"].size()), accepted);
   std::filesystem::remove_all(dir);
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, Api, kBothBackends, backend_name);
 
 }  // namespace

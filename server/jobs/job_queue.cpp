@@ -136,9 +136,13 @@ void JobQueue::start() {
     if (!runner->rerunnable()) robot_kinds.push_back(kind);
   }
   log_rescued(jobs_.fail_queued(robot_kinds), "previous_process");
-  // Jobs created or queued again by other nodes wake this node's workers (PostgreSQL
-  // LISTEN/NOTIFY); the poll interval stays as the fallback.
-  jobs_notified_ = db_.subscribe(storage::kJobsChannel, [this] { wake_workers(true); });
+  // Jobs created or queued again by other nodes wake this node's workers, and any change of a
+  // job row its long polls and event streams (PostgreSQL LISTEN/NOTIFY); the poll intervals
+  // stay as the fallback.
+  jobs_notified_ = db_.subscribe(storage::kJobsChannel, [this](const std::string& what) {
+    if (what != storage::kChanged) wake_workers(true);  // claimable, or "" (anything)
+    signal_change();
+  });
   for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
   maintenance_ = std::thread([this] { maintenance_loop(); });
 }

@@ -112,10 +112,11 @@ int Database::migrate(const std::vector<Migration>& migrations) {
   return current;
 }
 
-Database::Subscription Database::subscribe(const std::string& channel, std::function<void()> fn) {
+Database::Subscription Database::subscribe(const std::string& channel,
+                                           std::function<void(const std::string&)> fn) {
   std::lock_guard lock(subscribers_mutex_);
   if (channel_.empty()) {
-    backend_->listen(channel, [this] { deliver(); });
+    backend_->listen(channel, [this](const std::string& payload) { deliver(payload); });
     channel_ = channel;
   } else if (channel != channel_) {
     throw std::logic_error("Database::subscribe: one channel per Database ('" + channel_ + "'), not '" +
@@ -125,9 +126,9 @@ Database::Subscription Database::subscribe(const std::string& channel, std::func
   return Subscription(this, next_subscriber_);
 }
 
-void Database::deliver() {
+void Database::deliver(const std::string& payload) {
   std::lock_guard lock(subscribers_mutex_);
-  for (const auto& [id, fn] : subscribers_) fn();
+  for (const auto& [id, fn] : subscribers_) fn(payload);
 }
 
 void Database::unsubscribe(uint64_t id) {

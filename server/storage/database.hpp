@@ -128,15 +128,17 @@ class Connection {
   virtual int64_t changes() const = 0;
   /// Milliseconds since the Unix epoch (UTC) on the clock every node shares: the process's
   /// for SQLite (one process), the database server's for PostgreSQL (several nodes must not
-  /// compare leases on their own clocks).
+  /// compare leases on their own clocks; read as the process's clock plus its offset to the
+  /// server's, measured on the connection at most 5 s before).
   virtual int64_t now_ms() = 0;
   /// Inside a write: holds the writers of `name` off until this transaction ends (SQLite:
   /// nothing to do, a write transaction excludes every other writer; PostgreSQL: a
   /// transaction-level advisory lock).
   virtual void lock(std::string_view name) = 0;
-  /// Inside a write: wakes the listeners of `channel` (Database::listen) in every process once
-  /// this transaction commits (PostgreSQL NOTIFY; SQLite: nothing, one process).
-  virtual void notify(std::string_view channel) = 0;
+  /// Inside a write: hands `payload` to the subscribers of `channel` (Database::subscribe) in
+  /// every process once this transaction commits (PostgreSQL NOTIFY; SQLite: nothing, one
+  /// process).
+  virtual void notify(std::string_view channel, std::string_view payload) = 0;
   /// The schema version recorded in this database (0 for an empty one) and its update.
   virtual int schema_version() = 0;
   virtual void set_schema_version(int version) = 0;
@@ -163,10 +165,12 @@ class Backend {
   /// connection of the pool to the backends that write on one.
   virtual void write(const std::function<void(Connection&)>& fn,
                      const std::function<void(const std::function<void(Connection&)>&)>& pooled) = 0;
-  /// Calls fn() for every notification on `channel` until the backend is destroyed
+  /// Calls fn(payload) for the notifications on `channel` until the backend is destroyed
   /// (PostgreSQL: LISTEN on a connection of its own, on a thread it owns and joins; the
-  /// LISTEN is done when this returns). SQLite: nothing arrives (one process). Called once.
-  virtual void listen(const std::string& channel, std::function<void()> fn) = 0;
+  /// LISTEN is done when this returns; a burst of equal payloads is delivered once, and ""
+  /// after a lost connection: anything may have happened). SQLite: nothing arrives (one
+  /// process). Called once.
+  virtual void listen(const std::string& channel, std::function<void(const std::string&)> fn) = 0;
 };
 std::unique_ptr<Backend> make_sqlite_backend(const DatabaseOptions& options);
 std::unique_ptr<Backend> make_postgres_backend(const DatabaseOptions& options);
@@ -239,16 +243,16 @@ class Database {
     Database* db_ = nullptr;
     uint64_t id_ = 0;
   };
-  /// Calls fn() whenever a committed write of any process notified `channel`
+  /// Calls fn(payload) whenever a committed write of any process notified `channel`
   /// (Connection::notify; PostgreSQL only: with SQLite nothing arrives, the writers are this
-  /// process). One channel per Database (the first subscription's); fn runs on the backend's
-  /// listener thread and must not block.
-  Subscription subscribe(const std::string& channel, std::function<void()> fn);
+  /// process; "" after the listener lost its connection). One channel per Database (the first
+  /// subscription's); fn runs on the backend's listener thread and must not block.
+  Subscription subscribe(const std::string& channel, std::function<void(const std::string&)> fn);
 
  private:
   void release(std::unique_ptr<Connection> c);
   void unsubscribe(uint64_t id);
-  void deliver();
+  void deliver(const std::string& payload);
   DatabaseOptions options_;
   std::unique_ptr<internal::Backend> backend_;
   Dialect dialect_;
@@ -259,7 +263,7 @@ class Database {
   std::mutex subscribers_mutex_;
   std::string channel_;
   uint64_t next_subscriber_ = 0;
-  std::vector<std::pair<uint64_t, std::function<void()>>> subscribers_;
+  std::vector<std::pair<uint64_t, std::function<void(const std::string&)>>> subscribers_;
 };
 
 /// Milliseconds since the Unix epoch (UTC) on this process's clock.

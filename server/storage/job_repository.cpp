@@ -38,6 +38,14 @@ const char* for_update(const Connection& c) {
   return c.dialect() == Dialect::kPostgres ? " FOR UPDATE" : "";
 }
 
+// Tells every node that a job row changed (its long polls and event streams look again):
+// PostgreSQL NOTIFY at commit; nothing with SQLite, whose writers are this process.
+void notify_changed(Connection& c) { c.notify(kJobsChannel, kChanged); }
+// Tells every node that a job row changed as `state` says: queued again means work to claim.
+void notify_state(Connection& c, const std::optional<JobState>& state) {
+  if (state) c.notify(kJobsChannel, *state == JobState::kQueued ? kClaimable : kChanged);
+}
+
 // A state column; the CHECK constraint of the table admits only the six names.
 JobState state_column(const Statement& st, int col) {
   const auto s = parse_job_state(st.column_text(col));
@@ -122,7 +130,7 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));
       ins.run();
-      c.notify(kJobsChannel);
+      c.notify(kJobsChannel, kClaimable);
       inserted = true;
     });
   }
@@ -184,6 +192,7 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
                        static_cast<int>(st.column_int(3)), st.column_text(4)};
     }
     st.reset();
+    if (out) notify_changed(c);
   });
   return out;
 }
@@ -240,6 +249,7 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
         .bind(5, c.now_ms());
     st.run();
     ok = c.changes() == 1;
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -267,6 +277,7 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
     ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
         .bind(3, std::string_view(result_json)).bind(4, now).bind_blob(5, result_profile);
     ins.run();
+    notify_changed(c);
   });
   return ok;
 }
@@ -288,6 +299,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
     st.run();
     ok = c.changes() == 1;
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -310,7 +322,7 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
         .bind(6, jitter(delay_ms));
     while (st.step()) state = state_column(st, 0);
     st.reset();
-    if (state == JobState::kQueued) c.notify(kJobsChannel);
+    notify_state(c, state);
   });
   return state;
 }
@@ -329,6 +341,7 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
     st.run();
     ok = c.changes() == 1;
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -348,7 +361,7 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
     while (st.step()) state = state_column(st, 0);
     st.reset();
-    if (state == JobState::kQueued) c.notify(kJobsChannel);
+    notify_state(c, state);
   });
   return state;
 }
@@ -382,7 +395,9 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
       out = CancelOutcome::kCanceling;
     } else {
       out = CancelOutcome::kAlreadyTerminal;
+      return;
     }
+    notify_changed(c);
   });
   return out;
 }
@@ -409,7 +424,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     read_rescued(st, out);
-    if (!out.empty()) c.notify(kJobsChannel);
+    if (!out.empty()) c.notify(kJobsChannel, kClaimable);
   });
   return out;
 }

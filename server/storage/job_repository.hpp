@@ -75,9 +75,13 @@ struct JobListQuery {
   bool newest_first = false;  ///< descending seq (newest first) instead of ascending
 };
 
-/// The notification channel of jobs that became claimable (created, queued again, rescued):
-/// every node's queue listens on it (Database::subscribe; PostgreSQL).
+/// The notification channel of job changes: every node's queue listens on it
+/// (Database::subscribe; PostgreSQL). The payload says what happened: kClaimable (created,
+/// queued again, rescued: workers look for work) or kChanged (any other change of a job row:
+/// progress, an outcome, a cancel request; long polls and event streams look again).
 inline constexpr const char* kJobsChannel = "optrack_jobs";
+inline constexpr const char* kClaimable = "claimable";
+inline constexpr const char* kChanged = "changed";
 /// The lock job creates take turns on (Connection::lock), with the deletes of paths they refer to.
 inline constexpr const char* kCreateLock = "optrack.jobs.create";
 

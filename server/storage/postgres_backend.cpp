@@ -3,8 +3,10 @@
 #include <poll.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <charconv>
+#include <chrono>
 #include <cstdlib>
 #include <cstring>
 #include <map>
@@ -211,11 +213,23 @@ class PgConnection final : public Connection {
   }
   int64_t changes() const override { return changes_; }
   int64_t now_ms() override {
-    auto& st = prepare("SELECT floor(extract(epoch FROM clock_timestamp()) * 1000)::bigint");
-    st.step();
-    const int64_t now = st.column_int(0);
-    st.reset();
-    return now;
+    // The server's clock, read as this process's clock plus the offset between the two,
+    // measured on this connection at most 5 s ago (a round trip then, none in between): the
+    // nodes' clocks may disagree by seconds, their views of the server's agree to about half a
+    // round trip plus what a clock drifts in 5 s.
+    const auto steady = std::chrono::steady_clock::now();
+    if (!clock_synced_ || steady - clock_synced_at_ > std::chrono::seconds(5)) {
+      const int64_t before = storage::now_ms();
+      auto& st = prepare("SELECT floor(extract(epoch FROM clock_timestamp()) * 1000)::bigint");
+      st.step();
+      const int64_t server = st.column_int(0);
+      st.reset();
+      const int64_t after = storage::now_ms();
+      clock_offset_ms_ = server - (before + after) / 2;
+      clock_synced_at_ = steady;
+      clock_synced_ = true;
+    }
+    return storage::now_ms() + clock_offset_ms_;
   }
   void lock(std::string_view name) override {
     // FNV-1a 64 of the name: the advisory lock's key.
@@ -226,11 +240,17 @@ class PgConnection final : public Connection {
     }
     prepare("SELECT pg_advisory_xact_lock(?1)").bind(1, static_cast<int64_t>(h)).run();
   }
-  void notify(std::string_view channel) override {
-    prepare("SELECT pg_notify(?1, '')").bind(1, channel).run();
+  void notify(std::string_view channel, std::string_view payload) override {
+    prepare("SELECT pg_notify(?1, ?2)").bind(1, channel).bind(2, payload).run();
   }
   int schema_version() override {
-    auto& exists = prepare("SELECT CASE WHEN to_regclass('schema_version') IS NULL THEN 0 ELSE 1 END");
+    // Read from pg_class with this statement's snapshot, not with to_regclass(): that looks in
+    // the backend's catalog cache, which may still say "no such table" inside a transaction
+    // that began before another node's migration committed (it began, then waited for the lock
+    // "migrate"); found by MigrationsPostgres.NodesStartingTogetherApplyEveryMigrationOnce.
+    auto& exists = prepare(
+        "SELECT count(*) FROM pg_catalog.pg_class c JOIN pg_catalog.pg_namespace n ON n.oid = "
+        "c.relnamespace WHERE c.relname = 'schema_version' AND n.nspname = current_schema()");
     exists.step();
     const bool has_table = exists.column_int(0) != 0;
     exists.reset();
@@ -263,6 +283,9 @@ class PgConnection final : public Connection {
  private:
   PGconn* conn_;
   int64_t changes_ = 0;
+  bool clock_synced_ = false;
+  std::chrono::steady_clock::time_point clock_synced_at_;
+  int64_t clock_offset_ms_ = 0;
   uint64_t statements_ = 0;
   std::vector<std::pair<std::string, std::unique_ptr<PgStatement>>> cache_;
 };
@@ -356,7 +379,7 @@ class PgBackend final : public internal::Backend {
     });
   }
 
-  void listen(const std::string& channel, std::function<void()> fn) override {
+  void listen(const std::string& channel, std::function<void(const std::string&)> fn) override {
     if (listener_.joinable()) throw std::logic_error("listen called twice");
     if (::pipe(stop_pipe_) != 0) throw StorageError("pipe for the listener: " + std::string(std::strerror(errno)));
     // The LISTEN happens here, so that a notification sent after listen() returns is seen.
@@ -379,13 +402,14 @@ class PgBackend final : public internal::Backend {
   // Waits on the listening connection's socket and the stop pipe; delivers each notification.
   // A lost connection is opened again (1 s apart); the subscribers are woken then, since what
   // was notified meanwhile is unknown.
-  void listen_loop(std::unique_ptr<PgConnection> c, const std::string& channel, const std::function<void()>& fn) {
+  void listen_loop(std::unique_ptr<PgConnection> c, const std::string& channel,
+                   const std::function<void(const std::string&)>& fn) {
     while (!stop_) {
       if (!c) {
         try {
           c = std::make_unique<PgConnection>(url_);
           subscribe(*c, channel);
-          fn();
+          fn("");
         } catch (const std::exception&) {
           c.reset();
           pollfd stop{stop_pipe_[0], POLLIN, 0};
@@ -400,12 +424,12 @@ class PgBackend final : public internal::Backend {
         c.reset();
         continue;
       }
-      bool notified = false;
+      std::vector<std::string> payloads;  // of this burst, each once
       while (PGnotify* n = PQnotifies(c->raw())) {
+        if (std::find(payloads.begin(), payloads.end(), n->extra) == payloads.end()) payloads.emplace_back(n->extra);
         PQfreemem(n);
-        notified = true;
       }
-      if (notified) fn();  // one wake-up for a burst
+      for (const auto& p : payloads) fn(p);
     }
   }
 

@@ -145,7 +145,7 @@ class SqliteConnection final : public Connection {
   int64_t changes() const override { return sqlite3_changes(db_); }
   int64_t now_ms() override { return storage::now_ms(); }
   void lock(std::string_view) override {}
-  void notify(std::string_view) override {}
+  void notify(std::string_view, std::string_view) override {}
   int schema_version() override {
     auto& st = prepare("PRAGMA user_version");
     st.step();
@@ -178,7 +178,7 @@ class SqliteBackend final : public internal::Backend {
   std::unique_ptr<Connection> open() override {
     return std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms, options_.max_bytes);
   }
-  void listen(const std::string&, std::function<void()>) override {}
+  void listen(const std::string&, std::function<void(const std::string&)>) override {}
 
   void write(const std::function<void(Connection&)>& fn,
              const std::function<void(const std::function<void(Connection&)>&)>&) override {

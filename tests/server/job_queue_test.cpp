@@ -554,3 +554,31 @@ TEST(MultiNodeQueue, ALiveNodeRescuesADeadNodesJobAndLeavesLiveLeasesAlone) {
   EXPECT_EQ(still->state, JobState::kRunning) << "a live node's lease is not taken at start-up";
   EXPECT_EQ(still->attempt, 1);
 }
+
+// A change another node makes to a job row (its claim, its outcome) wakes this node's waiters
+// (long polls, event streams: JobQueue::wait_for_change) by NOTIFY, not by their timeout.
+TEST(MultiNodeQueue, AnotherNodesChangeWakesThisNodesWaiters) {
+  TestDatabase a_db(storage::Dialect::kPostgres, "changes");
+  storage::Database b_db({a_db.location()});
+  RunLedger ledger;
+  jobs::QueueOptions o;
+  o.workers = 1;
+  auto b = ledger_node(b_db, ledger, 1, o);  // runs kind "k" only
+  b->start();
+  storage::JobRepository a_jobs(*a_db);
+  const auto job = a_jobs.create("elsewhere", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(job);
+  ASSERT_TRUE(a_jobs.claim("node-a", {"elsewhere"}, 60000));
+  // Wait on node b for node a's outcome: a minute's timeout, so only a notification ends it soon.
+  const auto t0 = std::chrono::steady_clock::now();
+  uint64_t seen = b->wait_for_change(0, 0);
+  std::thread finisher([&] { EXPECT_TRUE(a_jobs.succeed(job->id, "node-a", 1, "{}", "{}")); });
+  storage::JobRepository b_jobs(b_db);
+  while (!b_jobs.get(job->id)->terminal() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    seen = b->wait_for_change(seen, 60000);
+  }
+  finisher.join();
+  EXPECT_TRUE(b_jobs.get(job->id)->terminal());
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(30)) << "woken by the timeout, not by node a";
+  b->stop();
+}

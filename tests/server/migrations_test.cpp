@@ -115,9 +115,19 @@ TEST(MigrationsPostgres, NodesStartingTogetherApplyEveryMigrationOnce) {
   EXPECT_EQ(a.dialect(), Dialect::kPostgres);
   EXPECT_EQ(a.schema_version(), 0);
   int version_a = 0, version_b = 0;
-  std::thread other([&] { version_a = a.migrate(migrations); });
-  version_b = b.migrate(migrations);
+  std::string error_a, error_b;
+  const auto migrate = [&](Database& db, int& version, std::string& error) {
+    try {
+      version = db.migrate(migrations);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  };
+  std::thread other([&] { migrate(a, version_a, error_a); });
+  migrate(b, version_b, error_b);
   other.join();
+  EXPECT_EQ(error_a, "");
+  EXPECT_EQ(error_b, "");
   EXPECT_EQ(version_a, migrations.back().version);
   EXPECT_EQ(version_b, migrations.back().version);
   EXPECT_EQ(count(a, "SELECT count(*) FROM information_schema.tables WHERE table_schema = 'public' AND "

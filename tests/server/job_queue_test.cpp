@@ -457,6 +457,15 @@ int64_t wait_succeeded(storage::Database& db, jobs::JobQueue& queue, int64_t n) 
   }
 }
 
+// Two "nodes" on one PostgreSQL database: a's Database and b's, as two optrackd have them,
+// and the ledger of the runs of both.
+struct TwoNodes {
+  explicit TwoNodes(const std::string& tag) : a(storage::Dialect::kPostgres, tag), b({a.location()}) {}
+  TestDatabase a;
+  storage::Database b;
+  RunLedger ledger;
+};
+
 int64_t result_rows(storage::Database& db) {
   auto c = db.acquire();
   auto& st = c->prepare("SELECT count(*) FROM job_results");
@@ -472,13 +481,11 @@ int64_t result_rows(storage::Database& db) {
 // with SKIP LOCKED: 300 jobs submitted round-robin to both run exactly once each, with one
 // result row each, and both nodes take part.
 TEST(MultiNodeQueue, TwoNodesRunEveryJobExactlyOnce) {
-  TestDatabase a_db(storage::Dialect::kPostgres, "two-nodes");
-  storage::Database b_db({a_db.location()});
-  RunLedger ledger;
+  TwoNodes nodes("two-nodes");
   jobs::QueueOptions o;
   o.workers = 3;
-  auto a = ledger_node(*a_db, ledger, 0, o);
-  auto b = ledger_node(b_db, ledger, 1, o);
+  auto a = ledger_node(*nodes.a, nodes.ledger, 0, o);
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
   a->start();
   b->start();
   constexpr int kJobs = 300;
@@ -488,67 +495,63 @@ TEST(MultiNodeQueue, TwoNodesRunEveryJobExactlyOnce) {
     ASSERT_TRUE(rec);
     ids.push_back(rec->id);
   }
-  EXPECT_EQ(wait_succeeded(*a_db, *a, kJobs), kJobs);
+  EXPECT_EQ(wait_succeeded(*nodes.a, *a, kJobs), kJobs);
   a->stop();
   b->stop();
-  const auto runs = ledger.runs();
+  const auto runs = nodes.ledger.runs();
   EXPECT_EQ(runs.size(), static_cast<size_t>(kJobs));
   for (const auto& id : ids) {
     const auto it = runs.find(id);
     EXPECT_TRUE(it != runs.end() && it->second == 1) << id << " ran " << (it == runs.end() ? 0 : it->second) << " times";
-    EXPECT_EQ(storage::JobRepository(*a_db).get(id)->attempt, 1);
+    EXPECT_EQ(storage::JobRepository(*nodes.a).get(id)->attempt, 1);
   }
-  EXPECT_EQ(result_rows(*a_db), kJobs);
-  EXPECT_GT(ledger.ran_on(0), 0);
-  EXPECT_GT(ledger.ran_on(1), 0);
+  EXPECT_EQ(result_rows(*nodes.a), kJobs);
+  EXPECT_GT(nodes.ledger.ran_on(0), 0);
+  EXPECT_GT(nodes.ledger.ran_on(1), 0);
 }
 
 // A job created through one node wakes another node's idle workers (LISTEN/NOTIFY): the idle
 // node polls once a minute, so without the notification the job would wait for a minute.
 TEST(MultiNodeQueue, AJobCreatedOnOneNodeWakesAnIdleNode) {
-  TestDatabase a_db(storage::Dialect::kPostgres, "notify");
-  storage::Database b_db({a_db.location()});
-  RunLedger ledger;
+  TwoNodes nodes("notify");
   jobs::QueueOptions o;
   o.workers = 1;
   o.poll_ms = 60000;
-  auto b = ledger_node(b_db, ledger, 1, o);
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
   b->start();
-  storage::JobRepository a_jobs(*a_db);  // node a only submits (its queue is not running)
+  storage::JobRepository a_jobs(*nodes.a);  // node a only submits (its queue is not running)
   for (int i = 0; i < 3; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto rec = a_jobs.create("k", "{}", std::nullopt, 3, 100);
     ASSERT_TRUE(rec);
-    EXPECT_EQ(wait_succeeded(b_db, *b, i + 1), i + 1);
+    EXPECT_EQ(wait_succeeded(nodes.b, *b, i + 1), i + 1);
     EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(30)) << "no wake-up from the other node";
   }
   b->stop();
-  EXPECT_EQ(ledger.ran_on(1), 3);
+  EXPECT_EQ(nodes.ledger.ran_on(1), 3);
 }
 
 // A node that dies holding a lease: another node's rescuer takes the job back once the lease
 // expired and runs it (attempt 2); the dead node's late write is fenced off. A node starting
 // leaves the leases of the nodes that are alive alone (no start-up expiry on PostgreSQL).
 TEST(MultiNodeQueue, ALiveNodeRescuesADeadNodesJobAndLeavesLiveLeasesAlone) {
-  TestDatabase a_db(storage::Dialect::kPostgres, "rescue");
-  storage::Database b_db({a_db.location()});
-  storage::JobRepository a_jobs(*a_db);
+  TwoNodes nodes("rescue");
+  storage::JobRepository a_jobs(*nodes.a);
   const auto live = a_jobs.create("other", "{}", std::nullopt, 3, 100);
   ASSERT_TRUE(a_jobs.claim("node-alive", {"other"}, 3600000));
   const auto orphan = a_jobs.create("k", "{}", std::nullopt, 3, 100);
   ASSERT_TRUE(a_jobs.claim("node-dead", {"k"}, 300));  // then "dies": never heartbeats
-  RunLedger ledger;
   jobs::QueueOptions o;
   o.workers = 1;
   o.lease_ms = 600;
   o.heartbeat_ms = 50;  // the rescuer runs every lease_ms / 2
-  auto b = ledger_node(b_db, ledger, 1, o);
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
   b->start();
-  const auto done = wait_terminal(b_db, *b, orphan->id);
+  const auto done = wait_terminal(nodes.b, *b, orphan->id);
   b->stop();
   EXPECT_EQ(done.state, JobState::kSucceeded);
   EXPECT_EQ(done.attempt, 2);
-  EXPECT_EQ(ledger.ran_on(1), 1);
+  EXPECT_EQ(nodes.ledger.ran_on(1), 1);
   EXPECT_FALSE(a_jobs.succeed(orphan->id, "node-dead", 1, "{}", "{}")) << "fenced";
   const auto still = a_jobs.get(live->id);
   EXPECT_EQ(still->state, JobState::kRunning) << "a live node's lease is not taken at start-up";
@@ -558,14 +561,12 @@ TEST(MultiNodeQueue, ALiveNodeRescuesADeadNodesJobAndLeavesLiveLeasesAlone) {
 // A change another node makes to a job row (its claim, its outcome) wakes this node's waiters
 // (long polls, event streams: JobQueue::wait_for_change) by NOTIFY, not by their timeout.
 TEST(MultiNodeQueue, AnotherNodesChangeWakesThisNodesWaiters) {
-  TestDatabase a_db(storage::Dialect::kPostgres, "changes");
-  storage::Database b_db({a_db.location()});
-  RunLedger ledger;
+  TwoNodes nodes("changes");
   jobs::QueueOptions o;
   o.workers = 1;
-  auto b = ledger_node(b_db, ledger, 1, o);  // runs kind "k" only
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);  // runs kind "k" only
   b->start();
-  storage::JobRepository a_jobs(*a_db);
+  storage::JobRepository a_jobs(*nodes.a);
   const auto job = a_jobs.create("elsewhere", "{}", std::nullopt, 3, 100);
   ASSERT_TRUE(job);
   ASSERT_TRUE(a_jobs.claim("node-a", {"elsewhere"}, 60000));
@@ -573,7 +574,7 @@ TEST(MultiNodeQueue, AnotherNodesChangeWakesThisNodesWaiters) {
   const auto t0 = std::chrono::steady_clock::now();
   uint64_t seen = b->wait_for_change(0, 0);
   std::thread finisher([&] { EXPECT_TRUE(a_jobs.succeed(job->id, "node-a", 1, "{}", "{}")); });
-  storage::JobRepository b_jobs(b_db);
+  storage::JobRepository b_jobs(nodes.b);
   while (!b_jobs.get(job->id)->terminal() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
     seen = b->wait_for_change(seen, 60000);
   }

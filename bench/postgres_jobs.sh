@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Small jobs end to end on optrackd with its two storage backends, in the same run: one node on
-# an SQLite file, then 1 and 2 nodes on one PostgreSQL (a temporary server: Debian's initdb and
+# an SQLite file, then 1, 2 and 3 nodes on one PostgreSQL (a temporary server: Debian's initdb and
 # pg_ctl from /usr/lib/postgresql/<version>/bin, loopback, a free port, its socket in the
 # temporary folder; removed at exit). Every job must succeed (bench/small_jobs.py).
 #   bench/postgres_jobs.sh [BUILD_DIR] [N] [CLIENTS]   (default build/release, 300 jobs, 4 clients)
-# With 2 nodes the clients are spread over both (round-robin by client). As root the server runs
+# With several nodes the clients are spread over them (round-robin by client). As root the server runs
 # as the `postgres` user (initdb refuses root).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -73,15 +73,36 @@ print(f"{label}: {n} small optimisation jobs end to end ({clients} clients) in {
 EOF
 }
 
+# CPU time in ms: of the optrackd nodes (utime + stime), and of the PostgreSQL server (the
+# postmaster's own and that of its backends, which are counted once they exit: after stop_nodes).
+hz=$(getconf CLK_TCK)
+ticks() { awk '{print $14 + $15 + $16 + $17}' "/proc/$1/stat"; }
+nodes_cpu_ms() { local t=0; for p in "${pids[@]}"; do t=$((t + $(ticks "$p"))); done; echo $((t * 1000 / hz)); }
+postmaster=$(head -n 1 "$work/pg/postmaster.pid")
+measure() {  # $1 = label, then the --db of each node
+  local label=$1 pg0 t0 nodes_ms pg_ms wall_ms
+  shift
+  local children
+  children=$(pgrep -c -P "$postmaster")  # its own workers (checkpointer, WAL writer ...)
+  for db in "$@"; do start_node "$db"; done
+  pg0=$(ticks "$postmaster")
+  t0=$(date +%s%N)
+  run "$label"
+  wall_ms=$((($(date +%s%N) - t0) / 1000000))
+  nodes_ms=$(nodes_cpu_ms)
+  stop_nodes
+  # The nodes' backends exit when their connections close; counted once reaped (a bench's
+  # poll: they belong to another process).
+  while [ "$(pgrep -c -P "$postmaster")" -gt "$children" ]; do sleep 0.05; done
+  pg_ms=$((($(ticks "$postmaster") - pg0) * 1000 / hz))
+  echo "  CPU: optrackd $nodes_ms ms, postgres $pg_ms ms in $wall_ms ms wall" \
+       "(= $(( (nodes_ms + pg_ms) * 100 / wall_ms )) % of one core; $(nproc) cores);" \
+       "$(( (nodes_ms + pg_ms) * 1000 / n )) us per job"
+}
+
 bases=()
-start_node "$work/sqlite.db"
-run "sqlite, 1 node, $workers workers"
-stop_nodes
+measure "sqlite, 1 node, $workers workers" "$work/sqlite.db"
 url="postgresql://optrack@127.0.0.1:$port/optrack"
-start_node "$url"
-run "postgresql, 1 node, $workers workers"
-stop_nodes
-start_node "$url"
-start_node "$url"
-run "postgresql, 2 nodes, $workers workers each"
-stop_nodes
+measure "postgresql, 1 node, $workers workers" "$url"
+measure "postgresql, 2 nodes, $workers workers each" "$url" "$url"
+measure "postgresql, 3 nodes, $workers workers each" "$url" "$url" "$url"

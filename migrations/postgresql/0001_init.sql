@@ -39,6 +39,8 @@ CREATE TABLE jobs (
   finished_ms       BIGINT,
   updated_ms        BIGINT NOT NULL
 );
+-- seq numbers of the creates of every node (SQLite: max(seq) + 1 under its one writer).
+CREATE SEQUENCE jobs_seq OWNED BY jobs.seq;
 CREATE INDEX jobs_claim ON jobs(state, run_after_ms, seq);
 CREATE INDEX jobs_kind ON jobs(kind, seq);
 CREATE INDEX jobs_path ON jobs(path_id);

@@ -136,7 +136,8 @@ class Connection {
   /// transaction-level advisory lock).
   virtual void lock(std::string_view name) = 0;
   /// Inside a write: hands `payload` to the subscribers of `channel` (Database::subscribe) in
-  /// every process once this transaction commits (PostgreSQL NOTIFY; SQLite: nothing, one
+  /// every process once this transaction committed (PostgreSQL: NOTIFY right after the COMMIT,
+  /// so a process that dies just then loses the wake-up, not the write; SQLite: nothing, one
   /// process).
   virtual void notify(std::string_view channel, std::string_view payload) = 0;
   /// The schema version recorded in this database (0 for an empty one) and its update.

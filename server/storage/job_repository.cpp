@@ -112,9 +112,10 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
   bool inserted = false;
   {
     db_.write([&](Connection& c) {
-      // Creates take turns (PostgreSQL: several nodes), so that the bound on active jobs holds
-      // and seq = max + 1 is unique and follows the order of the commits.
-      c.lock(kCreateLock);
+      // The bound on active jobs: exact with SQLite (one writer at a time); with PostgreSQL
+      // creates run concurrently and each counts what is committed, so the bound may be passed
+      // by as many as are being created at that moment (serialising them made every create
+      // wait for the one before it to flush its commit: 60 instead of 160 jobs/s on one node).
       auto& count = c.prepare(
           "SELECT count(*) FROM jobs WHERE state IN ('queued','running','canceling')");
       count.step();
@@ -122,10 +123,13 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
       count.reset();
       if (active >= max_active) return;
       const int64_t now = c.now_ms();
+      // seq: the next number (SQLite: max + 1, under the one writer; PostgreSQL: a sequence,
+      // unique across nodes, in the order of the creates rather than of their commits).
       auto& ins = c.prepare(
-          "INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
-          "request_json, created_ms, updated_ms) VALUES (?1, (SELECT coalesce(max(seq), 0) + 1 "
-          "FROM jobs), ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
+          std::string("INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
+                      "request_json, created_ms, updated_ms) VALUES (?1, ") +
+          (c.dialect() == Dialect::kPostgres ? "nextval('jobs_seq')" : "(SELECT coalesce(max(seq), 0) + 1 FROM jobs)") +
+          ", ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
       ins.bind(1, std::string_view(id)).bind(2, std::string_view(kind))
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));

@@ -82,8 +82,6 @@ struct JobListQuery {
 inline constexpr const char* kJobsChannel = "optrack_jobs";
 inline constexpr const char* kClaimable = "claimable";
 inline constexpr const char* kChanged = "changed";
-/// The lock job creates take turns on (Connection::lock), with the deletes of paths they refer to.
-inline constexpr const char* kCreateLock = "optrack.jobs.create";
 
 class JobRepository {
  public:

@@ -99,9 +99,9 @@ std::vector<PathRecord> PathRepository::list(int64_t after_created_ms, const std
 PathRepository::DeleteOutcome PathRepository::remove(const std::string& id) {
   DeleteOutcome out = DeleteOutcome::kNotFound;
   db_.write([&](Connection& c) {
-    // Job creates take the same turns: none can refer to the path between the check and the
-    // delete (PostgreSQL; SQLite's write transactions exclude each other anyway).
-    c.lock(kCreateLock);
+    // (PostgreSQL: a job created meanwhile on another node that refers to the path holds a
+    // key-share lock on its row: the delete below waits for it and then fails on the foreign
+    // key, a storage error, rather than leave the job a dangling reference.)
     auto& used = c.prepare(
         "SELECT 1 FROM jobs WHERE path_id = ?1 AND state IN ('queued','running','canceling') "
         "LIMIT 1");

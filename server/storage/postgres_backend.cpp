@@ -241,8 +241,22 @@ class PgConnection final : public Connection {
     prepare("SELECT pg_advisory_xact_lock(?1)").bind(1, static_cast<int64_t>(h)).run();
   }
   void notify(std::string_view channel, std::string_view payload) override {
-    prepare("SELECT pg_notify(?1, ?2)").bind(1, channel).bind(2, payload).run();
+    // Sent after the COMMIT, not inside the transaction (flush_notifications): PostgreSQL
+    // serialises the commits of all transactions that NOTIFY with one database-wide lock held
+    // through their WAL flush, which made job writes commit one at a time.
+    const std::pair<std::string, std::string> n{std::string(channel), std::string(payload)};
+    if (std::find(pending_.begin(), pending_.end(), n) == pending_.end()) pending_.push_back(n);
   }
+  /// After a COMMIT: the notifications of the transaction, each its own tiny transaction (no
+  /// WAL to flush). A failure here loses only wake-ups (the pollers' fallback), never data.
+  void flush_notifications() {
+    auto pending = std::move(pending_);
+    pending_.clear();
+    for (const auto& [channel, payload] : pending) {
+      prepare("SELECT pg_notify(?1, ?2)").bind(1, std::string_view(channel)).bind(2, std::string_view(payload)).run();
+    }
+  }
+  void drop_notifications() { pending_.clear(); }
   int schema_version() override {
     // Read from pg_class with this statement's snapshot, not with to_regclass(): that looks in
     // the backend's catalog cache, which may still say "no such table" inside a transaction
@@ -287,6 +301,7 @@ class PgConnection final : public Connection {
   std::chrono::steady_clock::time_point clock_synced_at_;
   int64_t clock_offset_ms_ = 0;
   uint64_t statements_ = 0;
+  std::vector<std::pair<std::string, std::string>> pending_;  // notify() of the open transaction
   std::vector<std::pair<std::string, std::unique_ptr<PgStatement>>> cache_;
 };
 
@@ -367,14 +382,22 @@ class PgBackend final : public internal::Backend {
           c.exec("BEGIN");
           fn(c);
           c.exec("COMMIT");
-          return;
         } catch (const PgConflict&) {
+          c.drop_notifications();
           c.rollback_quietly();
           if (attempt >= kMaxTries) throw;
+          continue;
         } catch (...) {
+          c.drop_notifications();
           c.rollback_quietly();
           throw;
         }
+        try {
+          c.flush_notifications();
+        } catch (const StorageError&) {
+          // Committed: the write succeeded; the other nodes learn of it at their next poll.
+        }
+        return;
       }
     });
   }

@@ -59,7 +59,7 @@ class Postgres:
         if not bins:
             sys.exit("no PostgreSQL server under /usr/lib/postgresql (apt-get install postgresql)")
         self.bindir = os.path.dirname(bins[-1])
-        self.work = tempfile.mkdtemp(prefix="optrack-pg-")
+        self.work = tempfile.mkdtemp(prefix="optrack-kill9-pg-")
         self.user = {}
         if os.geteuid() == 0:
             name = "postgres"

@@ -149,9 +149,22 @@ void chown_to(const std::filesystem::path& p, const RunAs& as) {
   }
 }
 
+// The folders of test processes that are gone (a crashed test leaves its folder; its server
+// died with it, by the parent-death signal).
+void remove_stale_folders() {
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::temp_directory_path(), ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("optrack-pg-", 0) != 0) continue;
+    const int pid = std::atoi(name.c_str() + std::strlen("optrack-pg-"));
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) std::filesystem::remove_all(e.path(), ec);
+  }
+}
+
 }  // namespace
 
 PostgresServer::PostgresServer() : bindir_(find_bindir()) {
+  remove_stale_folders();
   const RunAs as = run_as();
   dir_ = std::filesystem::temp_directory_path() /
          ("optrack-pg-" + std::to_string(::getpid()) + "-" +

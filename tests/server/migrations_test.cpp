@@ -170,7 +170,7 @@ TEST(MigrationsPostgres, RefusesNewerSchema) {
 }
 
 TEST(MigrationsPostgres, AServerThatIsNotThereFailsAtOpen) {
-  // A port nobody listens on (the shared server's, plus one, is not guaranteed free: a closed
-  // port 1 is): the Database refuses at construction, not at first use.
+  // Port 1 on loopback (privileged, nothing listens there): the Database refuses at
+  // construction, not at first use.
   EXPECT_THROW(Database({"postgresql://optrack@127.0.0.1:1/none?connect_timeout=5"}), StorageError);
 }

@@ -244,9 +244,10 @@ class Database {
     Database* db_ = nullptr;
     uint64_t id_ = 0;
   };
-  /// Calls fn(payload) whenever a committed write of any process notified `channel`
-  /// (Connection::notify; PostgreSQL only: with SQLite nothing arrives, the writers are this
-  /// process; "" after the listener lost its connection). One channel per Database (the first
+  /// Calls fn(payload) whenever a committed write of another Database (another node) notified
+  /// `channel` (Connection::notify; PostgreSQL only: with SQLite nothing arrives, the writers
+  /// are this process; this Database's own notifications are dropped, its writers know; ""
+  /// after the listener lost its connection). One channel per Database (the first
   /// subscription's); fn runs on the backend's listener thread and must not block.
   Subscription subscribe(const std::string& channel, std::function<void(const std::string&)> fn);
 

@@ -7,9 +7,11 @@
 #include <atomic>
 #include <charconv>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -178,7 +180,10 @@ class PgStatement final : public Statement {
 
 class PgConnection final : public Connection {
  public:
-  explicit PgConnection(const std::string& url) : conn_(PQconnectdb(url.c_str())) {
+  /// `origin`: the backend's tag in the payloads this connection notifies (its own listener
+  /// drops them: the process that wrote knows already).
+  PgConnection(const std::string& url, std::string origin)
+      : conn_(PQconnectdb(url.c_str())), origin_(std::move(origin)) {
     if (!conn_ || PQstatus(conn_) != CONNECTION_OK) {
       std::string err = conn_ ? PQerrorMessage(conn_) : "out of memory";
       while (!err.empty() && err.back() == '\n') err.pop_back();
@@ -244,7 +249,7 @@ class PgConnection final : public Connection {
     // Sent after the COMMIT, not inside the transaction (flush_notifications): PostgreSQL
     // serialises the commits of all transactions that NOTIFY with one database-wide lock held
     // through their WAL flush, which made job writes commit one at a time.
-    const std::pair<std::string, std::string> n{std::string(channel), std::string(payload)};
+    const std::pair<std::string, std::string> n{std::string(channel), origin_ + " " + std::string(payload)};
     if (std::find(pending_.begin(), pending_.end(), n) == pending_.end()) pending_.push_back(n);
   }
   /// After a COMMIT: the notifications of the transaction, each its own tiny transaction (no
@@ -296,6 +301,7 @@ class PgConnection final : public Connection {
 
  private:
   PGconn* conn_;
+  std::string origin_;
   int64_t changes_ = 0;
   bool clock_synced_ = false;
   std::chrono::steady_clock::time_point clock_synced_at_;
@@ -343,12 +349,12 @@ bool PgStatement::step() {
 
 class PgBackend final : public internal::Backend {
  public:
-  explicit PgBackend(const DatabaseOptions& options) : url_(options.path) {
+  explicit PgBackend(const DatabaseOptions& options) : url_(options.path), origin_(random_origin()) {
     if (options.max_bytes > 0) {
       throw StorageError("a size limit (db_max_mb) is an SQLite setting; PostgreSQL has none");
     }
     // A first connection at once, so that a bad URL or a server that is down fails at start-up.
-    first_ = std::make_unique<PgConnection>(url_);
+    first_ = std::make_unique<PgConnection>(url_, origin_);
   }
   ~PgBackend() override {
     if (listener_.joinable()) {
@@ -367,7 +373,7 @@ class PgBackend final : public internal::Backend {
       std::lock_guard lock(first_mutex_);
       if (first_) return std::move(first_);
     }
-    return std::make_unique<PgConnection>(url_);
+    return std::make_unique<PgConnection>(url_, origin_);
   }
 
   void write(const std::function<void(Connection&)>& fn,
@@ -406,7 +412,7 @@ class PgBackend final : public internal::Backend {
     if (listener_.joinable()) throw std::logic_error("listen called twice");
     if (::pipe(stop_pipe_) != 0) throw StorageError("pipe for the listener: " + std::string(std::strerror(errno)));
     // The LISTEN happens here, so that a notification sent after listen() returns is seen.
-    auto conn = std::make_unique<PgConnection>(url_);
+    auto conn = std::make_unique<PgConnection>(url_, origin_);
     subscribe(*conn, channel);
     listener_ = std::thread([this, c = std::move(conn), channel, fn = std::move(fn)]() mutable {
       listen_loop(std::move(c), channel, fn);
@@ -430,7 +436,7 @@ class PgBackend final : public internal::Backend {
     while (!stop_) {
       if (!c) {
         try {
-          c = std::make_unique<PgConnection>(url_);
+          c = std::make_unique<PgConnection>(url_, origin_);
           subscribe(*c, channel);
           fn("");
         } catch (const std::exception&) {
@@ -447,16 +453,29 @@ class PgBackend final : public internal::Backend {
         c.reset();
         continue;
       }
-      std::vector<std::string> payloads;  // of this burst, each once
+      std::vector<std::string> payloads;  // of this burst, each once; none of this Database's own
       while (PGnotify* n = PQnotifies(c->raw())) {
-        if (std::find(payloads.begin(), payloads.end(), n->extra) == payloads.end()) payloads.emplace_back(n->extra);
+        const std::string_view extra = n->extra;
+        const size_t space = extra.find(' ');
+        if (space != std::string_view::npos && extra.substr(0, space) != origin_) {
+          const std::string payload(extra.substr(space + 1));
+          if (std::find(payloads.begin(), payloads.end(), payload) == payloads.end()) payloads.push_back(payload);
+        }
         PQfreemem(n);
       }
       for (const auto& p : payloads) fn(p);
     }
   }
 
+  static std::string random_origin() {
+    std::random_device rd;
+    char buf[20];
+    std::snprintf(buf, sizeof buf, "%08x%08x", rd(), rd());
+    return buf;
+  }
+
   std::string url_;
+  std::string origin_;  // this Database's tag in its notifications' payloads: "<origin> <payload>"
   std::mutex first_mutex_;
   std::unique_ptr<PgConnection> first_;
   std::thread listener_;

@@ -84,11 +84,20 @@ endfunction()
 optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.cpp)
 optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_test(server_job_json_test SOURCES server/job_json_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
-optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp LIBS optrack_storage)
-optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp LIBS optrack_storage)
-optrack_add_server_test(server_api_test SOURCES server/api_test.cpp)
+# Storage and queue tests run on both backends; PostgreSQL is a real server each test binary
+# starts (common/postgres_server.cpp: initdb + postgres from Debian's postgresql, loopback).
+set(OPTRACK_PG_TEST_SOURCES common/postgres_server.cpp)
+optrack_add_server_test(server_migrations_test SOURCES server/migrations_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
+optrack_add_test(server_group_commit_test SOURCES server/group_commit_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
+optrack_add_test(server_repositories_test SOURCES server/repositories_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
+optrack_add_server_test(server_api_test SOURCES server/api_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_storage PkgConfig::LIBPQ)
 optrack_add_server_test(server_durability_test SOURCES server/durability_test.cpp LIBS optrack_storage)
-optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp LIBS optrack_jobs optrack_storage)
+optrack_add_test(server_job_queue_test SOURCES server/job_queue_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS optrack_jobs optrack_storage PkgConfig::LIBPQ)
 # The README's curl blocks, run as they stand against a fresh server (tests/e2e/readme_blocks.py).
 foreach(block quickstart pipeline)
   add_test(NAME e2e_readme_${block}
@@ -110,6 +119,13 @@ set_tests_properties(e2e_malformed_battery PROPERTIES TIMEOUT 180)
 add_test(NAME e2e_kill9_cycles
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9.py $<TARGET_FILE:optrackd> --cycles 3)
 set_tests_properties(e2e_kill9_cycles PROPERTIES TIMEOUT 300)
+# Three optrackd on one PostgreSQL (a real, temporary server), one killed -9 midway and
+# restarted: every job ends succeeded once, one result row of its last attempt (bench/multinode_kill9.py;
+# the bench runs more cycles and jobs).
+add_test(NAME e2e_multinode_kill9
+  COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/multinode_kill9.py $<TARGET_FILE:optrackd>
+          --cycles 1 --jobs 600)
+set_tests_properties(e2e_multinode_kill9 PROPERTIES TIMEOUT 300)
 # kill -9 under 8 concurrent submitters (group commits): no job answered 202 is lost.
 add_test(NAME e2e_kill9_burst
   COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/bench/kill9_burst.py $<TARGET_FILE:optrackd> --cycles 2)

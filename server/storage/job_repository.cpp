@@ -26,6 +26,26 @@ std::optional<JobState> parse_job_state(std::string_view name) {
 
 namespace {
 
+// Row locks where the dialects differ. SQLite has one writer at a time: a write transaction
+// (BEGIN IMMEDIATE) already excludes every other, and it knows no FOR UPDATE. On PostgreSQL,
+// writers run concurrently under READ COMMITTED: a claim takes the oldest queued row that no
+// other claim has locked (SKIP LOCKED: two nodes never wait for, nor take, the same job), and
+// a read that decides a write locks its row.
+const char* skip_locked(const Database& db) {
+  return db.dialect() == Dialect::kPostgres ? " FOR UPDATE SKIP LOCKED" : "";
+}
+const char* for_update(const Connection& c) {
+  return c.dialect() == Dialect::kPostgres ? " FOR UPDATE" : "";
+}
+
+// Tells every node that a job row changed (its long polls and event streams look again):
+// PostgreSQL NOTIFY at commit; nothing with SQLite, whose writers are this process.
+void notify_changed(Connection& c) { c.notify(kJobsChannel, kChanged); }
+// Tells every node that a job row changed as `state` says: queued again means work to claim.
+void notify_state(Connection& c, const std::optional<JobState>& state) {
+  if (state) c.notify(kJobsChannel, *state == JobState::kQueued ? kClaimable : kChanged);
+}
+
 // A state column; the CHECK constraint of the table admits only the six names.
 JobState state_column(const Statement& st, int col) {
   const auto s = parse_job_state(st.column_text(col));
@@ -92,21 +112,29 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
   bool inserted = false;
   {
     db_.write([&](Connection& c) {
+      // The bound on active jobs: exact with SQLite (one writer at a time); with PostgreSQL
+      // creates run concurrently and each counts what is committed, so the bound may be passed
+      // by as many as are being created at that moment (serialising them made every create
+      // wait for the one before it to flush its commit: 60 instead of 160 jobs/s on one node).
       auto& count = c.prepare(
           "SELECT count(*) FROM jobs WHERE state IN ('queued','running','canceling')");
       count.step();
       const int64_t active = count.column_int(0);
       count.reset();
       if (active >= max_active) return;
-      const int64_t now = now_ms();
+      const int64_t now = c.now_ms();
+      // seq: the next number (SQLite: max + 1, under the one writer; PostgreSQL: a sequence,
+      // unique across nodes, in the order of the creates rather than of their commits).
       auto& ins = c.prepare(
-          "INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
-          "request_json, created_ms, updated_ms) VALUES (?1, (SELECT coalesce(max(seq), 0) + 1 "
-          "FROM jobs), ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
+          std::string("INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
+                      "request_json, created_ms, updated_ms) VALUES (?1, ") +
+          (c.dialect() == Dialect::kPostgres ? "nextval('jobs_seq')" : "(SELECT coalesce(max(seq), 0) + 1 FROM jobs)") +
+          ", ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
       ins.bind(1, std::string_view(id)).bind(2, std::string_view(kind))
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));
       ins.run();
+      c.notify(kJobsChannel, kClaimable);
       inserted = true;
     });
   }
@@ -155,12 +183,12 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
       "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
       "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
-      "IN (" + in_list + ") ORDER BY seq LIMIT 1) "
+      "IN (" + in_list + ") ORDER BY seq LIMIT 1" + skip_locked(db_) + ") AND state = 'queued' "
       "RETURNING id, kind, attempt, max_attempts, request_json";
   db_.write([&](Connection& c) {
     out.reset();  // (set, not added to: see Database::write)
     auto& st = c.prepare(sql);
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
     for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
     if (st.step()) {
@@ -168,6 +196,7 @@ std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
                        static_cast<int>(st.column_int(3)), st.column_text(4)};
     }
     st.reset();
+    if (out) notify_changed(c);
   });
   return out;
 }
@@ -179,7 +208,7 @@ std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int6
     auto& st = c.prepare(
         "UPDATE jobs SET lease_expires_ms = ?2 + ?3 WHERE lease_owner = ?1 AND state IN "
         "('running','canceling') AND lease_expires_ms >= ?2 RETURNING id, cancel_requested");
-    st.bind(1, std::string_view(owner)).bind(2, now_ms()).bind(3, lease_ms);
+    st.bind(1, std::string_view(owner)).bind(2, c.now_ms()).bind(3, lease_ms);
     while (st.step()) {
       if (st.column_int(1) != 0) cancel.push_back(st.column_text(0));
     }
@@ -221,9 +250,10 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
     auto& st = c.prepare(std::string("UPDATE jobs SET progress_json = ?4, updated_ms = ?5") + kFence);
     st.bind(1, std::string_view(id)).bind(2, std::string_view(owner))
         .bind(3, static_cast<int64_t>(attempt)).bind(4, std::string_view(progress_json))
-        .bind(5, now_ms());
+        .bind(5, c.now_ms());
     st.run();
     ok = c.changes() == 1;
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -234,7 +264,7 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
                             const std::optional<std::string>& progress_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
         "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL, "
@@ -251,6 +281,7 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
     ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
         .bind(3, std::string_view(result_json)).bind(4, now).bind_blob(5, result_profile);
     ins.run();
+    notify_changed(c);
   });
   return ok;
 }
@@ -261,7 +292,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
                          const std::optional<std::string>& progress_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
         "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL, "
@@ -272,6 +303,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
     st.run();
     ok = c.changes() == 1;
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -282,7 +314,7 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
   std::optional<JobState> state;
   db_.write([&](Connection& c) {
     state.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, error_json = ?4, run_after_ms = ?5 + ?6, "
@@ -294,6 +326,7 @@ std::optional<JobState> JobRepository::retry(const std::string& id, const std::s
         .bind(6, jitter(delay_ms));
     while (st.step()) state = state_column(st, 0);
     st.reset();
+    notify_state(c, state);
   });
   return state;
 }
@@ -303,7 +336,7 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
                               const std::optional<std::string>& result_json) {
   bool ok = false;
   db_.write([&](Connection& c) {
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'canceled', finished_ms = ?4, updated_ms = ?4, lease_owner = "
         "NULL, lease_expires_ms = NULL, summary_json = COALESCE(?5, summary_json)") + kFence);
@@ -312,6 +345,7 @@ bool JobRepository::cancelled(const std::string& id, const std::string& owner, i
     st.run();
     ok = c.changes() == 1;
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
+    if (ok) notify_changed(c);
   });
   return ok;
 }
@@ -321,7 +355,7 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
   std::optional<JobState> state;
   db_.write([&](Connection& c) {
     state.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' ELSE 'queued' "
         "END, attempt = CASE WHEN cancel_requested = 1 THEN attempt ELSE attempt - 1 END, "
@@ -331,6 +365,7 @@ std::optional<JobState> JobRepository::release(const std::string& id, const std:
         .bind(3, static_cast<int64_t>(attempt)).bind(4, now);
     while (st.step()) state = state_column(st, 0);
     st.reset();
+    notify_state(c, state);
   });
   return state;
 }
@@ -339,7 +374,7 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
   CancelOutcome out = CancelOutcome::kNotFound;
   db_.write([&](Connection& c) {
     out = CancelOutcome::kNotFound;
-    auto& sel = c.prepare("SELECT state, kind FROM jobs WHERE id = ?1");
+    auto& sel = c.prepare(std::string("SELECT state, kind FROM jobs WHERE id = ?1") + for_update(c));
     sel.bind(1, std::string_view(id));
     if (!sel.step()) {
       sel.reset();
@@ -348,7 +383,7 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
     const JobState state = state_column(sel, 0);
     if (kind) *kind = sel.column_text(1);
     sel.reset();
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     if (state == JobState::kQueued) {
       auto& st = c.prepare(
           "UPDATE jobs SET state = 'canceled', cancel_requested = 1, finished_ms = ?2, "
@@ -364,7 +399,9 @@ CancelOutcome JobRepository::request_cancel(const std::string& id, std::string* 
       out = CancelOutcome::kCanceling;
     } else {
       out = CancelOutcome::kAlreadyTerminal;
+      return;
     }
+    notify_changed(c);
   });
   return out;
 }
@@ -373,7 +410,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
   std::vector<RescuedJob> out;
   db_.write([&](Connection& c) {
     out.clear();  // a retried transaction starts again
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(
         "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'canceled' WHEN attempt >= "
         "max_attempts THEN 'failed' ELSE 'queued' END, "
@@ -391,6 +428,7 @@ std::vector<RescuedJob> JobRepository::rescue_expired() {
         "RETURNING id, kind, state, attempt, max_attempts");
     st.bind(1, now);
     read_rescued(st, out);
+    if (!out.empty()) c.notify(kJobsChannel, kClaimable);
   });
   return out;
 }
@@ -415,7 +453,7 @@ std::vector<RescuedJob> JobRepository::fail_queued(const std::vector<std::string
   for (std::size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 2);
   db_.write([&](Connection& c) {
     out.clear();  // a retried transaction starts again
-    const int64_t now = now_ms();
+    const int64_t now = c.now_ms();
     auto& st = c.prepare(
         "UPDATE jobs SET state = 'failed', error_json = "
         "'{\"type\":\"about:blank\",\"title\":\"Interrupted\",\"status\":500,\"code\":"

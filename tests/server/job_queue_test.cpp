@@ -1,4 +1,5 @@
-// The job repository and the job queue as units, on a real SQLite file (no HTTP): the state
+// The job repository and the job queue as units, on a real SQLite file and on a real
+// PostgreSQL server (no HTTP, no mocks): the state
 // names, claims in order, fencing (a write of a lost lease changes nothing), retries with
 // bounded attempts, cancellation in every state, rescue of expired leases (robot sessions fail
 // `interrupted`), purging, the queue-full bound; the queue's workers run jobs at once (no lost
@@ -17,29 +18,20 @@
 #include "database.hpp"
 #include "job_queue.hpp"
 #include "job_repository.hpp"
-#include "../common/temp_dir.hpp"
+#include "../common/test_database.hpp"
 
 using namespace optrack::server;
 using storage::JobState;
 
 namespace {
 
-class Db {
- public:
-  explicit Db(const std::string& tag) : dir_(optrack::testing::temp_dir(tag)) {
-    db_ = std::make_unique<storage::Database>(storage::DatabaseOptions{(dir_ / "q.db").string()});
-    db_->migrate(storage::builtin_migrations());
-  }
-  ~Db() {
-    db_.reset();
-    std::filesystem::remove_all(dir_);
-  }
-  storage::Database& operator*() { return *db_; }
+using optrack::testing::TestDatabase;
+using Db = TestDatabase;
 
- private:
-  std::filesystem::path dir_;
-  std::unique_ptr<storage::Database> db_;
-};
+// Every test below runs on SQLite and on PostgreSQL.
+class OnBackend : public ::testing::TestWithParam<storage::Dialect> {};
+using JobRepositoryTest = OnBackend;
+using JobQueueTest = OnBackend;
 
 TEST(JobState, NamesRoundTripAndOnlyTheSixParse) {
   for (const JobState s : storage::kJobStates) {
@@ -52,8 +44,8 @@ TEST(JobState, NamesRoundTripAndOnlyTheSixParse) {
   EXPECT_FALSE(storage::is_terminal(JobState::kCanceling));
 }
 
-TEST(JobRepository, ClaimsInOrderAndFencesEveryWorkerWrite) {
-  Db db("repo-fence");
+TEST_P(JobRepositoryTest, ClaimsInOrderAndFencesEveryWorkerWrite) {
+  Db db(GetParam(), "repo-fence");
   storage::JobRepository jobs(*db);
   const auto a = jobs.create("k", "{\"n\":1}", std::nullopt, 3, 100);
   const auto b = jobs.create("k", "{\"n\":2}", std::nullopt, 3, 100);
@@ -81,8 +73,8 @@ TEST(JobRepository, ClaimsInOrderAndFencesEveryWorkerWrite) {
   EXPECT_EQ(jobs.claim("w1", {"k"}, 10000)->id, b->id);
 }
 
-TEST(JobRepository, RetriesUntilAttemptsAreUsedUpThenFails) {
-  Db db("repo-retry");
+TEST_P(JobRepositoryTest, RetriesUntilAttemptsAreUsedUpThenFails) {
+  Db db(GetParam(), "repo-retry");
   storage::JobRepository jobs(*db);
   const auto j = jobs.create("k", "{}", std::nullopt, 2, 100);
   auto c = jobs.claim("w", {"k"}, 10000);
@@ -101,8 +93,8 @@ TEST(JobRepository, RetriesUntilAttemptsAreUsedUpThenFails) {
   EXPECT_FALSE(jobs.claim("w", {"k"}, 10000));
 }
 
-TEST(JobRepository, CancelInEveryStateAndReleaseOnShutdown) {
-  Db db("repo-cancel");
+TEST_P(JobRepositoryTest, CancelInEveryStateAndReleaseOnShutdown) {
+  Db db(GetParam(), "repo-cancel");
   storage::JobRepository jobs(*db);
   const auto q = jobs.create("k", "{}", std::nullopt, 3, 100);
   std::string kind;
@@ -130,8 +122,8 @@ TEST(JobRepository, CancelInEveryStateAndReleaseOnShutdown) {
   EXPECT_FALSE(jobs.release(s->id, "other", 1)) << "fenced";
 }
 
-TEST(JobRepository, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
-  Db db("repo-rescue");
+TEST_P(JobRepositoryTest, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
+  Db db(GetParam(), "repo-rescue");
   storage::JobRepository jobs(*db);
   const auto normal = jobs.create("k", "{}", std::nullopt, 3, 100);
   const auto robot = jobs.create("robot", "{}", std::nullopt, 1, 100);
@@ -163,8 +155,8 @@ TEST(JobRepository, RescuesExpiredLeasesAndRobotSessionsFailInterrupted) {
   EXPECT_EQ(expired[0].state, JobState::kQueued);
 }
 
-TEST(JobRepository, QueueFullBoundListsAndPurges) {
-  Db db("repo-full");
+TEST_P(JobRepositoryTest, QueueFullBoundListsAndPurges) {
+  Db db(GetParam(), "repo-full");
   storage::JobRepository jobs(*db);
   ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
   ASSERT_TRUE(jobs.create("k", "{}", std::nullopt, 3, 2));
@@ -268,8 +260,8 @@ storage::JobRecord wait_terminal(storage::Database& db, jobs::JobQueue& queue, c
   }
 }
 
-TEST(JobQueue, AJobSubmittedToAnIdleQueueStartsAtOnce) {
-  Db db("queue-wake");
+TEST_P(JobQueueTest, AJobSubmittedToAnIdleQueueStartsAtOnce) {
+  Db db(GetParam(), "queue-wake");
   jobs::QueueOptions o;
   o.workers = 2;
   o.poll_ms = 60000;  // a lost wake-up would leave the job queued for a minute
@@ -290,8 +282,8 @@ TEST(JobQueue, AJobSubmittedToAnIdleQueueStartsAtOnce) {
   queue.stop();
 }
 
-TEST(JobQueue, RetriesFaultsBoundedAndCancelsAndReleases) {
-  Db db("queue-faults");
+TEST_P(JobQueueTest, RetriesFaultsBoundedAndCancelsAndReleases) {
+  Db db(GetParam(), "queue-faults");
   jobs::QueueOptions o;
   o.workers = 2;
   o.max_attempts = 3;
@@ -325,8 +317,8 @@ TEST(JobQueue, RetriesFaultsBoundedAndCancelsAndReleases) {
   EXPECT_EQ(queue->stats().storage_faults.load(), 0);
 }
 
-TEST(JobQueue, AResourceIsHeldByOneJobAtATime) {
-  Db db("queue-resource");
+TEST_P(JobQueueTest, AResourceIsHeldByOneJobAtATime) {
+  Db db(GetParam(), "queue-resource");
   jobs::QueueOptions o;
   o.workers = 3;
   auto* robot = new ScriptedRunner(ScriptedRunner::Mode::kBlock, "robot");
@@ -371,10 +363,10 @@ class ProgressRunner final : public jobs::JobRunner {
 // A run's last progress is what the job keeps, whether it was written during the run (interval
 // 0: every report is due) or, for a run shorter than the progress interval, with its outcome
 // (one transaction less per short job).
-TEST(JobQueue, AShortRunKeepsItsLastProgressWithItsOutcome) {
+TEST_P(JobQueueTest, AShortRunKeepsItsLastProgressWithItsOutcome) {
   for (const int64_t interval : {int64_t{0}, int64_t{60000}}) {
     for (const bool succeed : {true, false}) {
-      Db db("queue-progress");
+      Db db(GetParam(), "queue-progress");
       jobs::QueueOptions o;
       o.workers = 1;
       o.progress_interval_ms = interval;
@@ -392,4 +384,202 @@ TEST(JobQueue, AShortRunKeepsItsLastProgressWithItsOutcome) {
       queue.stop();
     }
   }
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, JobRepositoryTest, optrack::testing::kBothBackends,
+                         optrack::testing::backend_name);
+INSTANTIATE_TEST_SUITE_P(Backends, JobQueueTest, optrack::testing::kBothBackends,
+                         optrack::testing::backend_name);
+
+// --- several nodes on one PostgreSQL ----------------------------------------------------------
+
+namespace {
+
+// Counts the runs of every job id, over all the nodes that share it, and which node ran it.
+class RunLedger {
+ public:
+  void ran(const std::string& id, int node) {
+    std::lock_guard lock(mutex_);
+    ++runs_[id];
+    ++per_node_[node];
+  }
+  std::map<std::string, int> runs() {
+    std::lock_guard lock(mutex_);
+    return runs_;
+  }
+  int ran_on(int node) {
+    std::lock_guard lock(mutex_);
+    return per_node_[node];
+  }
+
+ private:
+  std::mutex mutex_;
+  std::map<std::string, int> runs_;
+  std::map<int, int> per_node_;
+};
+
+class LedgerRunner final : public jobs::JobRunner {
+ public:
+  LedgerRunner(RunLedger& ledger, int node) : ledger_(ledger), node_(node) {}
+  jobs::JobOutcome run(jobs::JobContext& ctx) override {
+    ledger_.ran(ctx.id(), node_);
+    jobs::JobOutcome out;
+    out.kind = jobs::JobOutcome::Kind::kSucceeded;
+    out.summary_json = "{\"node\":" + std::to_string(node_) + "}";
+    out.result_json = "{}";
+    return out;
+  }
+
+ private:
+  RunLedger& ledger_;
+  int node_;
+};
+
+std::unique_ptr<jobs::JobQueue> ledger_node(storage::Database& db, RunLedger& ledger, int node,
+                                            jobs::QueueOptions o) {
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["k"] = std::make_unique<LedgerRunner>(ledger, node);
+  return std::make_unique<jobs::JobQueue>(db, o, std::move(runners));
+}
+
+// Waits (bounded, woken by this node's changes or every 100 ms) until `n` jobs succeeded.
+int64_t wait_succeeded(storage::Database& db, jobs::JobQueue& queue, int64_t n) {
+  storage::JobRepository jobs(db);
+  uint64_t seen = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  for (;;) {
+    int64_t succeeded = 0;
+    for (const auto& [s, count] : jobs.count_by_state()) {
+      if (s == JobState::kSucceeded) succeeded = count;
+    }
+    if (succeeded >= n || std::chrono::steady_clock::now() > deadline) return succeeded;
+    seen = queue.wait_for_change(seen, 100);
+  }
+}
+
+// Two "nodes" on one PostgreSQL database: a's Database and b's, as two optrackd have them,
+// and the ledger of the runs of both.
+struct TwoNodes {
+  explicit TwoNodes(const std::string& tag) : a(storage::Dialect::kPostgres, tag), b({a.location()}) {}
+  TestDatabase a;
+  storage::Database b;
+  RunLedger ledger;
+};
+
+int64_t result_rows(storage::Database& db) {
+  auto c = db.acquire();
+  auto& st = c->prepare("SELECT count(*) FROM job_results");
+  st.step();
+  const int64_t n = st.column_int(0);
+  st.reset();
+  return n;
+}
+
+}  // namespace
+
+// Two nodes (two Databases and two JobQueues, as two optrackd would have) claim from one queue
+// with SKIP LOCKED: 300 jobs submitted round-robin to both run exactly once each, with one
+// result row each, and both nodes take part.
+TEST(MultiNodeQueue, TwoNodesRunEveryJobExactlyOnce) {
+  TwoNodes nodes("two-nodes");
+  jobs::QueueOptions o;
+  o.workers = 3;
+  auto a = ledger_node(*nodes.a, nodes.ledger, 0, o);
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
+  a->start();
+  b->start();
+  constexpr int kJobs = 300;
+  std::vector<std::string> ids;
+  for (int i = 0; i < kJobs; ++i) {
+    const auto rec = (i % 2 ? *b : *a).submit("k", "{\"i\":" + std::to_string(i) + "}", std::nullopt);
+    ASSERT_TRUE(rec);
+    ids.push_back(rec->id);
+  }
+  EXPECT_EQ(wait_succeeded(*nodes.a, *a, kJobs), kJobs);
+  a->stop();
+  b->stop();
+  const auto runs = nodes.ledger.runs();
+  EXPECT_EQ(runs.size(), static_cast<size_t>(kJobs));
+  for (const auto& id : ids) {
+    const auto it = runs.find(id);
+    EXPECT_TRUE(it != runs.end() && it->second == 1) << id << " ran " << (it == runs.end() ? 0 : it->second) << " times";
+    EXPECT_EQ(storage::JobRepository(*nodes.a).get(id)->attempt, 1);
+  }
+  EXPECT_EQ(result_rows(*nodes.a), kJobs);
+  EXPECT_GT(nodes.ledger.ran_on(0), 0);
+  EXPECT_GT(nodes.ledger.ran_on(1), 0);
+}
+
+// A job created through one node wakes another node's idle workers (LISTEN/NOTIFY): the idle
+// node polls once a minute, so without the notification the job would wait for a minute.
+TEST(MultiNodeQueue, AJobCreatedOnOneNodeWakesAnIdleNode) {
+  TwoNodes nodes("notify");
+  jobs::QueueOptions o;
+  o.workers = 1;
+  o.poll_ms = 60000;
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
+  b->start();
+  storage::JobRepository a_jobs(*nodes.a);  // node a only submits (its queue is not running)
+  for (int i = 0; i < 3; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto rec = a_jobs.create("k", "{}", std::nullopt, 3, 100);
+    ASSERT_TRUE(rec);
+    EXPECT_EQ(wait_succeeded(nodes.b, *b, i + 1), i + 1);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(30)) << "no wake-up from the other node";
+  }
+  b->stop();
+  EXPECT_EQ(nodes.ledger.ran_on(1), 3);
+}
+
+// A node that dies holding a lease: another node's rescuer takes the job back once the lease
+// expired and runs it (attempt 2); the dead node's late write is fenced off. A node starting
+// leaves the leases of the nodes that are alive alone (no start-up expiry on PostgreSQL).
+TEST(MultiNodeQueue, ALiveNodeRescuesADeadNodesJobAndLeavesLiveLeasesAlone) {
+  TwoNodes nodes("rescue");
+  storage::JobRepository a_jobs(*nodes.a);
+  const auto live = a_jobs.create("other", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a_jobs.claim("node-alive", {"other"}, 3600000));
+  const auto orphan = a_jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a_jobs.claim("node-dead", {"k"}, 300));  // then "dies": never heartbeats
+  jobs::QueueOptions o;
+  o.workers = 1;
+  o.lease_ms = 600;
+  o.heartbeat_ms = 50;  // the rescuer runs every lease_ms / 2
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);
+  b->start();
+  const auto done = wait_terminal(nodes.b, *b, orphan->id);
+  b->stop();
+  EXPECT_EQ(done.state, JobState::kSucceeded);
+  EXPECT_EQ(done.attempt, 2);
+  EXPECT_EQ(nodes.ledger.ran_on(1), 1);
+  EXPECT_FALSE(a_jobs.succeed(orphan->id, "node-dead", 1, "{}", "{}")) << "fenced";
+  const auto still = a_jobs.get(live->id);
+  EXPECT_EQ(still->state, JobState::kRunning) << "a live node's lease is not taken at start-up";
+  EXPECT_EQ(still->attempt, 1);
+}
+
+// A change another node makes to a job row (its claim, its outcome) wakes this node's waiters
+// (long polls, event streams: JobQueue::wait_for_change) by NOTIFY, not by their timeout.
+TEST(MultiNodeQueue, AnotherNodesChangeWakesThisNodesWaiters) {
+  TwoNodes nodes("changes");
+  jobs::QueueOptions o;
+  o.workers = 1;
+  auto b = ledger_node(nodes.b, nodes.ledger, 1, o);  // runs kind "k" only
+  b->start();
+  storage::JobRepository a_jobs(*nodes.a);
+  const auto job = a_jobs.create("elsewhere", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(job);
+  ASSERT_TRUE(a_jobs.claim("node-a", {"elsewhere"}, 60000));
+  // Wait on node b for node a's outcome: a minute's timeout, so only a notification ends it soon.
+  const auto t0 = std::chrono::steady_clock::now();
+  uint64_t seen = b->wait_for_change(0, 0);
+  std::thread finisher([&] { EXPECT_TRUE(a_jobs.succeed(job->id, "node-a", 1, "{}", "{}")); });
+  storage::JobRepository b_jobs(nodes.b);
+  while (!b_jobs.get(job->id)->terminal() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    seen = b->wait_for_change(seen, 60000);
+  }
+  finisher.join();
+  EXPECT_TRUE(b_jobs.get(job->id)->terminal());
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(30)) << "woken by the timeout, not by node a";
+  b->stop();
 }

@@ -48,7 +48,8 @@ const CliCommand& identify_servo_spec() {
         "Prints one JSON object on stdout: period_s and per joint the constant model (M_s, D,\n"
         "time_constant_s), the fit's residual_rms_rad_s, the held-out prediction rms [rad/s] of the\n"
         "constant, table and inertia-scaled models, and the measured 63 % step rise times [s].\n"
-        "Exit status: 0 every fit succeeded, 2 bad input, 3 a fit failed."};
+        "Exit status: 0 every fit succeeded, 1 the model file could not be written, 2 bad input,\n"
+        "3 a fit failed (no model file is written then)."};
   }();
   return cmd;
 }
@@ -122,12 +123,18 @@ int run_identify_servo(int argc, char** argv) {
                       {"saturated_steps", ji.saturated_steps}});
   }
   std::cout << nlohmann::json{{"period_s", result.period_s}, {"joints", joints}}.dump() << std::endl;
+  if (!all_ok) {
+    // No model file from a failed fit: its M = 0 would be a physically impossible model for
+    // whoever reads it (outside check #18). The figures above say which joint failed.
+    if (flags.count("out")) std::cerr << "optrack: a fit failed; " << flags["out"] << " not written\n";
+    return 3;
+  }
   if (flags.count("out")) {
     std::ofstream o(flags["out"]);
     if (!o) return fail("cannot write " + flags["out"], 1);
     o << file.dump(2) << "\n";
   }
-  return all_ok ? 0 : 3;
+  return 0;
 }
 
 }  // namespace optrack::cli

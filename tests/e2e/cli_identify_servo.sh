@@ -46,4 +46,12 @@ set +e
 "$optrack" identify-servo --time-constant-s 5 > /dev/null 2>&1; rc=$?
 set -e
 [ "$rc" -eq 2 ] || { echo "FAIL: --time-constant-s 5 exits $rc, not 2"; exit 1; }
+# A failed fit (an amplitude too small to excite anything) writes no model file: its M = 0
+# would be an impossible model (outside check #18).
+failed=$(mktemp -u)
+set +e
+"$optrack" identify-servo --amplitude-rad-s 1e-300 --out "$failed" > /dev/null 2>&1; rc=$?
+set -e
+[ "$rc" -eq 3 ] || { echo "FAIL: a failed fit exits $rc, not 3"; exit 1; }
+[ ! -e "$failed" ] || { rm -f "$failed"; echo "FAIL: a failed fit wrote $failed"; exit 1; }
 echo "cli identify-servo: all passed"

@@ -92,6 +92,18 @@ void invoke(const Handler& handler, const httplib::Request& req, httplib::Respon
   }
 }
 
+namespace {
+// nlohmann's exception text without its "[json.exception.parse_error.101] " tag: the detail
+// speaks of the body, not of the library.
+std::string without_library_tag(const std::string& what) {
+  if (what.rfind("[json.exception.", 0) == 0) {
+    const std::size_t end = what.find("] ");
+    if (end != std::string::npos) return what.substr(end + 2);
+  }
+  return what;
+}
+}  // namespace
+
 nlohmann::json parse_json_body(const httplib::Request& req) {
   if (req.body.empty()) return nlohmann::json::object();
   const std::string type = req.get_header_value("Content-Type");
@@ -121,7 +133,11 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
       return true;
     });
   } catch (const nlohmann::json::parse_error& e) {
-    throw api::ApiError(400, "malformed_json", "Malformed JSON", e.what());
+    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
+  } catch (const nlohmann::json::out_of_range& e) {
+    // A number beyond the range of a double (1e400) is malformed JSON for this API, not a
+    // field of a valid body; it surfaced as 422 with the library's own text (outside check #14).
+    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
   }
 }
 

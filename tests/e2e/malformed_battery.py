@@ -463,10 +463,13 @@ def cases(ids):
             ("q = 1e300 everywhere", {"q": [[1e300], [2e300], [3e300], [4e300]]}),
             ("t spanning 1e308", dict(q=q4, t=[-1e308, 0, 1e308, 1.5e308]))]:
         add(C(f"path JSON: {label}", "POST", "/v1/paths", 422, "validation_failed", body=js(obj)))
+    # A number beyond a double's range cannot be read: malformed JSON for this API (it was 422
+    # with the JSON library's own message and no errors list).
     for label, body in [("1e400 in q", b'{"q": [[0], [1e400], [2], [3]]}'),
-                        ("-1e400 in s", b'{"q": [[0], [1], [2], [3]], "s": [-1e400, 1, 2, 3]}'),
-                        ("NaN string in q", b'{"q": [[0], ["NaN"], [2], [3]]}')]:
-        add(C(f"path JSON: {label}", "POST", "/v1/paths", 422, "validation_failed", body=body))
+                        ("-1e400 in s", b'{"q": [[0], [1], [2], [3]], "s": [-1e400, 1, 2, 3]}')]:
+        add(C(f"path JSON: {label}", "POST", "/v1/paths", 400, "malformed_json", body=body))
+    add(C("path JSON: NaN string in q", "POST", "/v1/paths", 422, "validation_failed",
+          body=b'{"q": [[0], ["NaN"], [2], [3]]}'))
 
     # --- path bodies (CSV) ----------------------------------------------------------------
     for label, body in [
@@ -560,7 +563,7 @@ def cases(ids):
         add(C(f"optimisation: {label}", "POST", "/v1/optimisations", expect, code, body=body, headers=J))
     add(C("optimisation: path_id a lone surrogate", "POST", "/v1/optimisations", 400, "malformed_json",
           body=b'{"path_id": "\\udcff"}'))
-    add(C("optimisation: 1e400 grid_points", "POST", "/v1/optimisations", 422, "validation_failed",
+    add(C("optimisation: 1e400 grid_points", "POST", "/v1/optimisations", 400, "malformed_json",
           body=js(BANG_PROBLEM)[:-1] + b', "options": {"grid_points": 1e400}}'))
     robot = json.loads(jreq(ids["port"], "GET", "/v1/robot").body)["robot"]
     for label, mutate in [
@@ -600,7 +603,7 @@ def cases(ids):
             ("bar start_m of 2", {"bar": {"centerline_m": [[0.5, 0, 0.35], [0.5, 0.1, 0.35]],
                                           "approach": {"start_m": [0.4, 0], "search_direction": [1, 0, 0]}}})]:
         add(C(f"identification: {label}", "POST", "/v1/identifications", 422, "validation_failed", body=js(obj)))
-    add(C("identification: force_N 1e400", "POST", "/v1/identifications", 422, "validation_failed",
+    add(C("identification: force_N 1e400", "POST", "/v1/identifications", 400, "malformed_json",
           body=b'{"force_N": 1e400}'))
 
     # --- tracking bodies ----------------------------------------------------------------------

@@ -243,6 +243,14 @@ TEST_F(HttpBasics, MalformedJsonIs400) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 400);
   EXPECT_EQ(problem(r)["code"], "malformed_json");
+  // The detail speaks of the body, not of the JSON library ("[json.exception.parse_error.101]");
+  // a number beyond a double's range is malformed too (it was 422 with the library's text).
+  EXPECT_EQ(problem(r)["detail"].get<std::string>().find("json.exception"), std::string::npos);
+  auto big = server_->client().Post("/v1/identifications", R"({"force_N": 1e400})", "application/json");
+  ASSERT_TRUE(big);
+  EXPECT_EQ(big->status, 400);
+  EXPECT_EQ(problem(big)["code"], "malformed_json");
+  EXPECT_EQ(problem(big)["detail"], "number overflow parsing '1e400'");
 }
 
 TEST_F(HttpBasics, RepeatedQueryParameterIs400AndChangesNothing) {

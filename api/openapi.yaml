@@ -1096,8 +1096,8 @@ components:
       type: object
       description: The identified path against the true bar, and the session's times (docs/formats.md).
       properties:
-        rms_deviation_m: {type: number, description: RMS distance of the identified path from the bar.}
-        max_deviation_m: {type: number, description: Largest distance.}
+        rms_deviation_m: {type: [number, "null"], description: RMS distance of the identified path from the bar.}
+        max_deviation_m: {type: [number, "null"], description: Largest distance.}
         raw_rms_deviation_m: {type: number, description: RMS before smoothing.}
         raw_max_deviation_m: {type: number, description: Largest before smoothing.}
         vertical_rms_deviation_m: {type: number, description: RMS vertical distance.}
@@ -1108,7 +1108,7 @@ components:
         vertical_force_rms_error_N: {type: number, description: RMS vertical force error.}
         orientation_max_error_rad: {type: number, description: Largest probe orientation error.}
         orientation_rms_error_rad: {type: number, description: RMS probe orientation error.}
-        coverage: {type: number, minimum: 0, maximum: 1, description: Share of the bar covered.}
+        coverage: {type: [number, "null"], minimum: 0, maximum: 1, description: Share of the bar covered.}
         bar_length_m: {type: number, description: Bar length.}
         friction_angle_mean_rad: {type: number, description: Mean friction angle.}
         friction_angle_max_rad: {type: number, description: Largest friction angle.}
@@ -1120,8 +1120,8 @@ components:
         realtime_factor: {type: number, description: Robot time / wall time.}
         cpu_time_s: {type: number, description: CPU time.}
         cpu_realtime_factor: {type: number, description: Robot time / CPU time.}
-        covered_from_m: {type: number, description: Start of the covered stretch along the bar.}
-        covered_to_m: {type: number, description: End of the covered stretch.}
+        covered_from_m: {type: [number, "null"], description: Start of the covered stretch along the bar.}
+        covered_to_m: {type: [number, "null"], description: End of the covered stretch.}
         samples: {type: integer, description: Control periods recorded.}
         path_samples: {type: integer, description: Samples of the identified path.}
     IdentificationSummary:

@@ -115,8 +115,12 @@ sim::IdentificationRunOptions parse_identification_request(const nlohmann::json&
 }
 
 nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) {
-  return {{"rms_deviation_m", f.rms_deviation_m},
-          {"max_deviation_m", f.max_deviation_m},
+  // The identified path's figures exist only with a path: a run stopped (or e-stopped) on the
+  // way has none, and its 0s read as a perfect path over nothing (outside check #22).
+  const bool has_path = f.path_samples > 0;
+  const auto of_path = [has_path](double v) { return has_path ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"rms_deviation_m", of_path(f.rms_deviation_m)},
+          {"max_deviation_m", of_path(f.max_deviation_m)},
           {"raw_rms_deviation_m", f.raw_rms_deviation_m},
           {"raw_max_deviation_m", f.raw_max_deviation_m},
           {"vertical_rms_deviation_m", f.vertical_rms_deviation_m},
@@ -127,7 +131,7 @@ nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) 
           {"vertical_force_rms_error_N", f.vertical_force_rms_error_N},
           {"orientation_max_error_rad", f.orientation_max_error_rad},
           {"orientation_rms_error_rad", f.orientation_rms_error_rad},
-          {"coverage", f.coverage},
+          {"coverage", of_path(f.coverage)},
           {"bar_length_m", f.bar_length_m},
           {"friction_angle_mean_rad", f.friction_angle_mean_rad},
           {"friction_angle_max_rad", f.friction_angle_max_rad},
@@ -139,8 +143,8 @@ nlohmann::json identification_figures_json(const sim::IdentificationFigures& f) 
           {"realtime_factor", f.realtime_factor},
           {"cpu_time_s", f.cpu_time_s},
           {"cpu_realtime_factor", f.cpu_realtime_factor},
-          {"covered_from_m", f.covered_from_m},
-          {"covered_to_m", f.covered_to_m},
+          {"covered_from_m", of_path(f.covered_from_m)},
+          {"covered_to_m", of_path(f.covered_to_m)},
           {"samples", f.samples},
           {"path_samples", f.path_samples}};
 }

@@ -84,6 +84,12 @@ TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   EXPECT_TRUE(done_b["state"] == "failed" || done_b["state"] == "succeeded") << done_b.dump();
   if (done_b["state"] == "failed") {
     EXPECT_EQ(done_b["error"]["code"], "estop");
+    // No path, so no path figures: null, not a perfect 0 over nothing.
+    const auto stopped = get(c, "/v1/identifications/" + idb);
+    const auto& sf = stopped.contains("result") ? stopped["result"]["figures"] : stopped["figures"];
+    ASSERT_TRUE(sf.is_object()) << stopped.dump();
+    EXPECT_TRUE(sf["coverage"].is_null()) << sf.dump();
+    EXPECT_TRUE(sf["max_deviation_m"].is_null()) << sf.dump();
   }
   // While latched a new session is refused (nothing may start at the reset).
   auto later = c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json");

@@ -3,6 +3,7 @@
 #include "optrack/engine/solve.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -123,9 +124,12 @@ bool seed_flag(const std::map<std::string, std::string>& flags, std::uint64_t& o
   const auto it = flags.find("seed");
   if (it == flags.end()) return true;
   const std::string& s = it->second;
+  // The API's range (docs/formats.md §5.2). strtoull clamped 1e23 to 2^64 - 1 silently, and
+  // the command line took seeds the server refuses (outside check #16).
   char* end = nullptr;
+  errno = 0;
   const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || s[0] == '-') return false;
+  if (s.empty() || *end != '\0' || s[0] == '-' || errno == ERANGE || v > kMaxSeed) return false;
   out = static_cast<std::uint64_t>(v);
   return true;
 }

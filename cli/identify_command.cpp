@@ -35,7 +35,7 @@ const CliCommand& identify_spec() {
          {"vertical-force-N", "F", "force against the bar from below [N], in (0, 100]",
           default_text(d.vertical_force_N)},
          {"speed-m-s", "V", "sliding speed along the bar [m/s], in [0.01, 0.05] (slower and faster are refused: docs/formats.md §5.2)", default_text(d.speed_m_s)},
-         {"seed", "K", "seed of the sensor's noise, bias, drift and cross-talk (non-negative integer)",
+         {"seed", "K", "seed of the sensor's noise, bias, drift and cross-talk, an integer in [0, 2000000000]",
           std::to_string(d.seed)},
          {"name", "NAME", "name of the identified path", "\"identified path (BAR NAME)\""},
          {"out", "PATH.json",
@@ -145,7 +145,7 @@ int run_identify(int argc, char** argv) {
   if (options.speed_m_s < engine::kMinSlideSpeed_m_s) {
     return fail("--speed-m-s: must be at least 0.01 m/s (slower slides are refused: docs/formats.md §5.2)");
   }
-  if (!seed_flag(flags, options.seed)) return fail("--seed: must be a non-negative integer");
+  if (!seed_flag(flags, options.seed)) return fail("--seed: must be an integer in [0, 2000000000]");
   options.name = flags.count("name") ? flags["name"] : "identified path (" + options.bar.name + ")";
   options.keep_samples = flags.count("report") > 0;
 

@@ -44,7 +44,7 @@ const CliCommand& identify_servo_spec() {
           "a point load of P kg 5 cm out along the tool z axis, carried by the simulated robot\n"
           "but unknown to its servo (a wrong loaddata), in [0, 10]",
           "0"},
-         {"seed", "K", "seed of the held-out random steps (non-negative integer)", std::to_string(d.seed)}},
+         {"seed", "K", "seed of the held-out random steps, an integer in [0, 2000000000]", std::to_string(d.seed)}},
         "Prints one JSON object on stdout: period_s and per joint the constant model (M_s, D,\n"
         "time_constant_s), the fit's residual_rms_rad_s, the held-out prediction rms [rad/s] of the\n"
         "constant, table and inertia-scaled models, and the measured 63 % step rise times [s].\n"
@@ -101,7 +101,7 @@ int run_identify_servo(int argc, char** argv) {
     options.scene.velocity_servo.model_payload = options.scene.tool->mass;
     options.scene.tool->mass = sim::carried_payload(options.scene.tool->mass, load);
   }
-  if (!seed_flag(flags, options.seed)) return fail("--seed: must be a non-negative integer");
+  if (!seed_flag(flags, options.seed)) return fail("--seed: must be an integer in [0, 2000000000]");
 
   const sim::ServoIdentificationResult result = sim::identify_velocity_servo(options);
   const nlohmann::json file = api::servo_model_json(result, options, options.scene.robot);

@@ -31,7 +31,7 @@ const CliCommand& identify_servo_spec() {
         "All three are judged on held-out random-step experiments (at the five configurations and\n"
         "at a sixth one), by the rms of the predicted q-dot.",
         {{"out", "MODEL.json", "write the model file (docs/velocity-reference.md §2)", ""},
-         {"time-constant-s", "T", "the servo's closed-loop time constant u -> q-dot [s], in [0.002, 0.1]",
+         {"time-constant-s", "T", "the servo's closed-loop time constant u -> q-dot [s], in [0.002, 0.02]",
           default_text(d.scene.velocity_servo.time_constant_s)},
          {"amplitude-rad-s", "A", "amplitude of the steps, chirps and held-out steps [rad/s], in (0, 2]",
           default_text(d.step_amplitude_rad_s)},
@@ -71,8 +71,11 @@ int run_identify_servo(int argc, char** argv) {
   options.scene.robot = api::builtin_robot("irb140");
   options.scene.tool = sim::probe_tool_options(sim::make_probe_tool());
   double t = options.scene.velocity_servo.time_constant_s;
-  if (!number_flag(flags, "time-constant-s", t) || !(t >= 0.002 && t <= 0.1)) {
-    return fail("--time-constant-s: must be a number in [0.002, 0.1]");
+  // At most a tenth of the 0.2 s steps: the step response's 63 % rise time is read against the
+  // mean of the step's last quarter, which a slower servo has not reached (50 and 100 ms gave
+  // 47 and 74 ms, outside check #19; 4-20 ms match).
+  if (!number_flag(flags, "time-constant-s", t) || !(t >= 0.002 && t <= 0.02)) {
+    return fail("--time-constant-s: must be a number in [0.002, 0.02]");
   }
   options.scene.velocity_servo.time_constant_s = t;
   double a = options.step_amplitude_rad_s;

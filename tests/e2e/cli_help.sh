@@ -31,7 +31,8 @@ for bad in "track --plan /nonexistent.json --period-s 0.5:--period-s" \
            "track --plan /nonexistent.json --inertia-error 9:--inertia-error" \
            "identify --speed-m-s 0.07:--speed-m-s" \
            "identify --seed 2000000001:--seed" \
-           "identify-servo --seed 99999999999999999999999:--seed"; do
+           "identify-servo --seed 99999999999999999999999:--seed" \
+           "identify-servo --time-constant-s 0.05:--time-constant-s"; do
   args=${bad%%:*} flag=${bad##*:}
   set +e
   # shellcheck disable=SC2086

@@ -561,8 +561,9 @@ void PathVelocityController::torque_bounds(double& lo, double& hi, int& lo_joint
 // <= min_i v_i / |f'_i(sigma)|, i.e. sigma_ddot <= (that - sigma_dot) / h. Only the *upper*
 // ends are used: they stop the reference from going faster than the plan allowed, and never
 // restrict braking (with the lower ends too, a plan braking into the end at its acceleration
-// limits overshot: docs/method.md §6.3). They rank below the torque limits: if they leave no
-// torque-feasible sigma_ddot they are dropped for the step and flagged.
+// limits overshot: docs/method.md §6.3). The acceleration ends rank below the torque limits:
+// if they leave no torque-feasible sigma_ddot they are dropped for the step and flagged. The
+// speed cap ranks above them (below).
 // How much of a joint's lead over its reference speed the speed cap takes off (see below).
 constexpr double kLeadFactor = 2.0;
 

@@ -1,5 +1,6 @@
 #include "cli_common.hpp"
 
+#include "optrack/api/identification_json.hpp"
 #include "optrack/engine/solve.hpp"
 
 #include <algorithm>
@@ -129,7 +130,7 @@ bool seed_flag(const std::map<std::string, std::string>& flags, std::uint64_t& o
   char* end = nullptr;
   errno = 0;
   const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || s[0] == '-' || errno == ERANGE || v > kMaxSeed) return false;
+  if (s.empty() || *end != '\0' || s[0] == '-' || errno == ERANGE || v > api::kMaxSeed) return false;
   out = static_cast<std::uint64_t>(v);
   return true;
 }

@@ -52,9 +52,7 @@ int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<st
 /// false if it is not. `out` is untouched when the flag is absent.
 bool number_flag(const std::map<std::string, std::string>& flags, const std::string& key, double& out);
 
-/// The largest seed taken, as the API takes it (docs/formats.md §5.2).
-inline constexpr std::uint64_t kMaxSeed = 2000000000;
-/// flags["seed"], if given, as an integer in [0, kMaxSeed] into `out`; false if it is not one.
+/// flags["seed"], if given, as an integer in [0, api::kMaxSeed] into `out`; false if it is not one.
 /// `out` is untouched when the flag is absent.
 bool seed_flag(const std::map<std::string, std::string>& flags, std::uint64_t& out);
 

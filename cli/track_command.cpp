@@ -78,14 +78,13 @@ int run_track(int argc, char** argv) {
   }
   // The API's ranges (docs/formats.md §7.1): a 0.5 s period or a 1e6 kg payload ran and
   // "reached the end" with joints far outside their ranges (outside check #15).
-  if (!(payload_kg >= 0.0 && payload_kg <= 20.0)) return fail("--payload-kg: must be in [0, 20] kg");
-  if (!(inertia_error > -0.9 && inertia_error <= 5.0)) return fail("--inertia-error: must be in (-0.9, 5] (0.2 = +20 %)");
-  if (!(friction_error >= -1.0 && friction_error <= 5.0)) return fail("--friction-error: must be in [-1, 5]");
+  if (!api::tracking_range::payload_kg(payload_kg)) return fail("--payload-kg: must be in [0, 20] kg");
+  if (!api::tracking_range::inertia_error(inertia_error)) return fail("--inertia-error: must be in (-0.9, 5] (0.2 = +20 %)");
+  if (!api::tracking_range::friction_error(friction_error)) return fail("--friction-error: must be in [-1, 5]");
   if (!(servo_error > -1.0 && servo_error <= 9.0)) return fail("--servo-time-constant-error: must be in (-1, 9]");
   o.servo_time_constant_scale = 1.0 + servo_error;
   if (!(o.alpha > 0.0)) return fail("--alpha: must be > 0");
-  if (!(o.period_s >= 0.001 && o.period_s <= 0.02) ||
-      std::abs(o.period_s - 0.001 * std::round(o.period_s / 0.001)) > 1e-9 * o.period_s) {
+  if (!api::tracking_range::period_s(o.period_s)) {
     return fail("--period-s: must be a whole number of milliseconds in [0.001, 0.02] s");
   }
   if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");

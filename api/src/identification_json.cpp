@@ -108,7 +108,7 @@ sim::IdentificationRunOptions parse_identification_request(const nlohmann::json&
     }
     o.speed_m_s = *v;
   }
-  if (auto s = internal::optional_int(j, "seed", "", errors, 0, 2000000000)) o.seed = static_cast<std::uint64_t>(*s);
+  if (auto s = internal::optional_int(j, "seed", "", errors, 0, static_cast<int>(kMaxSeed))) o.seed = static_cast<std::uint64_t>(*s);
   if (auto n = internal::optional_string(j, "name", "", errors)) o.name = *n;
   if (!errors.empty()) throw ValidationError(std::move(errors));
   return o;

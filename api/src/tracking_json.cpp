@@ -19,6 +19,10 @@ nlohmann::json vec(const Eigen::VectorXd& v) {
 
 }  // namespace
 
+bool tracking_range::period_s(double h) {
+  return h >= 0.001 && h <= 0.02 && std::abs(h - 0.001 * std::round(h / 0.001)) <= 1e-9 * h;
+}
+
 std::optional<engine::LambdaLaw> lambda_law_from_string(const std::string& name) {
   for (const auto law : {engine::LambdaLaw::kRatio, engine::LambdaLaw::kRate, engine::LambdaLaw::kNone}) {
     if (name == engine::to_string(law)) return law;
@@ -46,13 +50,10 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         o.torque_reserve = *t;
       }
       if (auto h = internal::optional_number(*p, "period_s", "/pvc", errors)) {
-        // A whole number of the simulation's 1 ms physics steps (0.0015 passed here and failed
-        // only when the session ran, outside check #12).
-        const double steps = std::round(*h / 0.001);
-        if (!(*h >= 0.001 && *h <= 0.02)) {
-          errors.push_back({"/pvc/period_s", "must be in [0.001, 0.02] s"});
-        } else if (std::abs(*h - steps * 0.001) > 1e-9 * *h) {
-          errors.push_back({"/pvc/period_s", "must be a whole number of milliseconds (the robot's 1 ms physics step)"});
+        // (0.0015 passed here and failed only when the session ran, outside check #12)
+        if (!tracking_range::period_s(*h)) {
+          errors.push_back({"/pvc/period_s",
+                            "must be a whole number of milliseconds (the robot's 1 ms physics step) in [0.001, 0.02] s"});
         }
         o.period_s = *h;
       }
@@ -81,7 +82,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
       errors.push_back({"/disturbances", "must be an object"});
     } else {
       if (auto m = internal::optional_number(*d, "payload_kg", "/disturbances", errors)) {
-        if (!(*m >= 0 && *m <= 20)) errors.push_back({"/disturbances/payload_kg", "must be in [0, 20] kg"});
+        if (!tracking_range::payload_kg(*m)) errors.push_back({"/disturbances/payload_kg", "must be in [0, 20] kg"});
         o.payload.mass_kg = *m;
         o.payload.com_m = Eigen::Vector3d(0, 0, 0.05);
       }
@@ -91,7 +92,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         else o.payload.com_m = Eigen::Vector3d(com[0], com[1], com[2]);
       }
       if (auto e = internal::optional_number(*d, "inertia_error", "/disturbances", errors)) {
-        if (!(*e > -0.9 && *e <= 5)) errors.push_back({"/disturbances/inertia_error", "must be in (-0.9, 5]"});
+        if (!tracking_range::inertia_error(*e)) errors.push_back({"/disturbances/inertia_error", "must be in (-0.9, 5]"});
         o.inertia_scale = 1.0 + *e;
       }
       if (auto e = internal::optional_number(*d, "servo_time_constant_error", "/disturbances", errors)) {
@@ -101,7 +102,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         o.servo_time_constant_scale = 1.0 + *e;
       }
       if (auto e = internal::optional_number(*d, "friction_error", "/disturbances", errors)) {
-        if (!(*e >= -1 && *e <= 5)) errors.push_back({"/disturbances/friction_error", "must be in [-1, 5]"});
+        if (!tracking_range::friction_error(*e)) errors.push_back({"/disturbances/friction_error", "must be in [-1, 5]"});
         o.friction_scale = 1.0 + *e;
       }
       if (auto p = d->find("torque_pulses"); p != d->end() && !p->is_null()) {

@@ -1,6 +1,7 @@
 #pragma once
 // POST /v1/identifications bodies and identification results <-> JSON.
 #include <cstddef>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -9,6 +10,9 @@
 #include "optrack/sim/identification_run.hpp"
 
 namespace optrack::api {
+
+/// The largest sensor-noise seed taken (the API and the command line, docs/formats.md §5.2).
+inline constexpr std::uint64_t kMaxSeed = 2000000000;
 
 /// A bar: "preset:NAME" or {"centerline_m": [[x,y,z],...], "radius_m", "friction",
 /// "approach": {"start_m", "search_direction", "slide_direction"}} (docs/formats.md §5.1).

@@ -23,6 +23,16 @@ struct TrackingRequest {
 /// ValidationError.
 TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof);
 
+/// The ranges of a session's settings, one definition for the API (parse_tracking_request) and
+/// `optrack track` (docs/formats.md §7.1).
+namespace tracking_range {
+inline bool payload_kg(double m) { return m >= 0.0 && m <= 20.0; }
+inline bool inertia_error(double e) { return e > -0.9 && e <= 5.0; }
+inline bool friction_error(double e) { return e >= -1.0 && e <= 5.0; }
+/// In [0.001, 0.02] s and a whole number of the simulation's 1 ms physics steps.
+bool period_s(double h);
+}  // namespace tracking_range
+
 /// The law named `name` (engine::to_string(LambdaLaw)), or nullopt.
 std::optional<engine::LambdaLaw> lambda_law_from_string(const std::string& name);
 

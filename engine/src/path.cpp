@@ -38,6 +38,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -421,7 +422,7 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
   path.dof_ = static_cast<int>(samples.cols());
   path.knots_ = s;
   const int nseg = static_cast<int>(m) - 1;
-  path.coeffs_.assign(static_cast<std::size_t>(nseg) * kOrder * path.dof_, 0.0);
+  path.coeffs_.assign(static_cast<std::size_t>(nseg) * kRows * path.dof_, 0.0);
   // Power-basis (Taylor) coefficients at the left end of every sample interval: the
   // spline is one polynomial on [s_k, s_{k+1}] (a knot interval or part of one), so its
   // derivatives 0..degree from the right at s_k, divided by r!, represent it exactly. The
@@ -439,9 +440,18 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
         for (int l = 0; l <= spline.degree; ++l) {
           d += ders[r][l] * spline.coef(span - spline.degree + l, j);
         }
-        path.coeffs_[(static_cast<std::size_t>(k) * kOrder + r) * path.dof_ + j] =
+        path.coeffs_[(static_cast<std::size_t>(k) * kRows + r) * path.dof_ + j] =
             d / factorial;
       }
+    }
+    double* c = path.coeffs_.data() + static_cast<std::size_t>(k) * kRows * path.dof_;
+    const int n = path.dof_;
+    for (int j = 0; j < n; ++j) {
+      c[6 * n + j] = 2.0 * c[2 * n + j];
+      c[7 * n + j] = 3.0 * c[3 * n + j];
+      c[8 * n + j] = 4.0 * c[4 * n + j];
+      c[9 * n + j] = 6.0 * c[3 * n + j];
+      c[10 * n + j] = 12.0 * c[4 * n + j];
     }
   }
   return path;
@@ -468,19 +478,54 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives) const {
   }
   out.interval = seg;
   const double t = s - knots_[seg];
-  const double* c = coeffs_.data() + static_cast<std::size_t>(seg) * kOrder * dof_;
-  for (int j = 0; j < dof_; ++j) {
-    const double c0 = c[j], c1 = c[dof_ + j], c2 = c[2 * dof_ + j], c3 = c[3 * dof_ + j],
-                 c4 = c[4 * dof_ + j], c5 = c[5 * dof_ + j];
-    out.q[j] = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))));
-    out.d1[j] = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)));
-    out.d2[j] = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5));
+  const double* c = coeffs_.data() + static_cast<std::size_t>(seg) * kRows * dof_;
+  const int n = dof_;
+  const double t5 = t * 5.0, t20 = t * 20.0;
+  const double* c0 = c;
+  const double* c1 = c + n;
+  const double* c2 = c + 2 * n;
+  const double* c3 = c + 3 * n;
+  const double* c4 = c + 4 * n;
+  const double* c5 = c + 5 * n;
+  const double* k2 = c + 6 * n;
+  const double* k3 = c + 7 * n;
+  const double* k4 = c + 8 * n;
+  const double* k6 = c + 9 * n;
+  const double* k12 = c + 10 * n;
+  double* q = out.q.data();
+  double* d1 = out.d1.data();
+  double* d2 = out.d2.data();
+  // The Horner forms
+  //   q   = c0 + t (c1 + t (c2 + t (c3 + t (c4 + t c5))))
+  //   q'  = c1 + t (2 c2 + t (3 c3 + t (4 c4 + (5 t) c5)))
+  //   q'' = 2 c2 + t (6 c3 + t (12 c4 + (20 t) c5))
+  // two joints at a time in a GCC/Clang vector: each lane rounds as the scalar code does (the
+  // compiler did not vectorise the loop by itself, with 14 input and output streams).
+  using V2 = double __attribute__((vector_size(16)));
+  const auto load = [](const double* p) {
+    V2 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  };
+  const auto store = [](double* p, V2 v) { std::memcpy(p, &v, sizeof v); };
+  const V2 tv = {t, t}, t5v = {t5, t5}, t20v = {t20, t20};
+  int j = 0;
+  for (; j + 2 <= n; j += 2) {
+    const V2 v5 = load(c5 + j), vk2 = load(k2 + j);
+    store(q + j, load(c0 + j) + tv * (load(c1 + j) +
+                                      tv * (load(c2 + j) + tv * (load(c3 + j) + tv * (load(c4 + j) + tv * v5)))));
+    store(d1 + j, load(c1 + j) + tv * (vk2 + tv * (load(k3 + j) + tv * (load(k4 + j) + t5v * v5))));
+    store(d2 + j, vk2 + tv * (load(k6 + j) + tv * (load(k12 + j) + t20v * v5)));
+  }
+  for (; j < n; ++j) {
+    q[j] = c0[j] + t * (c1[j] + t * (c2[j] + t * (c3[j] + t * (c4[j] + t * c5[j]))));
+    d1[j] = c1[j] + t * (k2[j] + t * (k3[j] + t * (k4[j] + t5 * c5[j])));
+    d2[j] = k2[j] + t * (k6[j] + t * (k12[j] + t20 * c5[j]));
   }
   if (derivatives < 3) return;
-  for (int j = 0; j < dof_; ++j) {
-    const double c3 = c[3 * dof_ + j], c4 = c[4 * dof_ + j], c5 = c[5 * dof_ + j];
-    out.d3[j] = 6.0 * c3 + t * (24.0 * c4 + t * 60.0 * c5);
-  }
+  // q''' = 6 c3 + t (24 c4 + (60 t) c5)
+  double* d3 = out.d3.data();
+  for (j = 0; j < n; ++j) d3[j] = k6[j] + t * (24.0 * c4[j] + t * 60.0 * c5[j]);
 }
 
 PathPoint JointPath::evaluate(double s) const {

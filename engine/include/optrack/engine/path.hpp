@@ -45,8 +45,11 @@ class JointPath {
   std::vector<double> knots_;            // breakpoints in [0, 1]
   // Piecewise polynomial coefficients in the power basis of (s - knots_[seg]), one
   // contiguous array so that evaluate() touches one cache-friendly block:
-  // coeffs_[(seg * kOrder + r) * dof_ + joint] multiplies (s - knots_[seg])^r, r = 0..5.
+  // coeffs_[(seg * kRows + r) * dof_ + joint] multiplies (s - knots_[seg])^r, r = 0..5; rows
+  // 6..10 hold 2 c2, 3 c3, 4 c4, 6 c3 and 12 c4, the derivatives' constant products, rounded
+  // once as evaluate() would round them (the same values, so the same results to the bit).
   static constexpr int kOrder = 6;
+  static constexpr int kRows = kOrder + 5;
   std::vector<double> coeffs_;
   int dof_ = 0;
 };

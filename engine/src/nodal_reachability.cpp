@@ -77,6 +77,8 @@ constexpr double kActiveTol = 1e-6;
 // Linearisation of d sqrt(x): passes stop when its error is below this fraction of the bound.
 constexpr double kLinearisationTol = 1e-13;
 constexpr int kMaxLinearisationPasses = 40;
+// Linearised passes that found no profile and were retried with lower linearisation points.
+constexpr int kMaxRelaxations = 12;
 // Intervals next to a zero-inertia point are split into this many pieces (see
 // with_zero_inertia_points).
 constexpr int kZeroInertiaPieces = 8;
@@ -643,6 +645,33 @@ struct Passes {
 
   double h(int i) const { return g.s()[i + 1] - g.s()[i]; }
 
+  // After a linearised pass found no profile: moves the linearisation points down. The
+  // tangent at sqrt(x̄) = w is above sqrt(x) everywhere, by d w / 2 at rest, so where x̄ is far
+  // above the profile that exists the linearised row on its conservative side (the upper bound
+  // for d > 0, the lower for d < 0) can exclude rest and everything near it: on the paper's
+  // velocity-reference problem (u = T f' s̈ + T f'' ṡ² + f' ṡ, the ṡ term dominant) the first
+  // pass, which drops the term, braked late and the second pass had no admissible speed near
+  // the end. The first relaxation caps each node's w where every row still admits rest with
+  // half its bound to spare (d w / 2 <= bound / 2); later ones divide x̄ by four (x̄ -> 0 is the
+  // first pass again). The passes after a relaxation linearise at their own profile, so the
+  // fixed point, and its exactness, are those of the iteration.
+  void relax_linearisation(bool first) {
+    for (int j = 0; j <= n; ++j) {
+      if (!first) {
+        x_bar[j] *= 0.25;
+        continue;
+      }
+      double w_cap = kInf;
+      for (int k = 0; k < m; ++k) {
+        const NodeRow& r = g.row(j, k);
+        if (r.d == 0.0) continue;
+        const double bound = r.d > 0.0 ? r.hi : -r.lo;  // the conservative side, at rest
+        if (bound > 0.0) w_cap = std::min(w_cap, bound / std::abs(r.d));
+      }
+      if (std::isfinite(w_cap)) x_bar[j] = std::min(x_bar[j], w_cap * w_cap);
+    }
+  }
+
   // Row k of node j (1 <= j < n) in the stage variables (u_j, z_{j-1}), with d sqrt(x)
   // linearised at x_bar (after the first pass).
   StageRow stage(int j, int k) const {
@@ -1082,9 +1111,20 @@ NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm
     linearised = true;
   }
   p.prepare(linearised, true);
+  int relaxations = 0;
   for (;;) {
     ++passes;
-    if (auto failed = run_passes(problem, p)) return *failed;
+    if (auto failed = run_passes(problem, p)) {
+      // A linearisation far from the profile may make a feasible problem look infeasible
+      // (Passes::relax_linearisation); the first pass's own verdict stands.
+      if (!linearised || failed->status != SolveStatus::kInfeasible || relaxations == kMaxRelaxations ||
+          passes >= kMaxLinearisationPasses) {
+        return *failed;
+      }
+      p.relax_linearisation(relaxations++ == 0);
+      p.prepare(true, false);
+      continue;
+    }
     if (keep_going && !keep_going()) return failure(SolveStatus::kCancelled, kCancelledMessage);
     if (!g.has_viscous()) break;
     if (linearised && p.linearisation_error() <= kLinearisationTol) break;

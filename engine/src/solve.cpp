@@ -12,13 +12,13 @@ namespace optrack::engine {
 
 Method resolve_method(const Problem& problem, const SolveOptions& options) {
   if (options.method != Method::kAuto) return options.method;
-  // Reachability takes every row, viscous friction included (§2.2); derivative weighting
-  // (paper §6.2) needs the NLP. So does a velocity-reference problem: its rows u = M qdd + D qd
-  // have a viscous term D f' sdot that is large against M f' (D/M = 1/T = 250 1/s for the
-  // servo), and reachability's start from rest finds no profile there (measured: a 1-joint
-  // u = 0.1 qdd + qd ends "infeasible" at s = 0, and so does the same constant torque model),
-  // while collocation gives the analytic first-order bang-bang time (collocation_test.cpp).
-  if (problem.control == ControlSignal::kVelocityReference) return Method::kCollocation;
+  // Reachability takes every row, viscous friction included (§2.2), and so the velocity-
+  // reference rows u = M qdd + D qd, whose viscous term D f' sdot is large against M f' (D/M =
+  // 1/T = 250 1/s for the servo): its linearisation is relaxed where a pass found no profile
+  // (nodal_reachability.cpp, Passes::relax_linearisation). Until that, reachability ended
+  // "infeasible" on them and auto chose collocation; on the 1-joint first-order servo it now
+  // gives the analytic time to 2e-7 in 8 ms, collocation to 1e-5 in 0.2 s. Derivative
+  // weighting (paper §6.2) needs the NLP.
   return options.derivative_weight > 0.0 ? Method::kCollocation : Method::kReachability;
 }
 

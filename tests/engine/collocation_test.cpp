@@ -496,12 +496,23 @@ TEST(VelocityReferencePlan, IsTheFirstOrderBangBangAndTheConstantModelsOptimum) 
   const double length = 1.0, time_constant = 0.1, bound = 1.0;
   const double exact = first_order_bang_bang_time(length, time_constant, bound);
   EXPECT_GT(exact, length / bound + 0.5 * time_constant);  // the lag costs time
-  SolveOptions o;  // auto: collocation (reachability refuses this viscous row at rest, solve.cpp)
+  SolveOptions o;
+  o.method = Method::kCollocation;
   const Problem vr = velocity_reference_problem(length, time_constant, bound);
   const SolveResult r = solve(vr, o);
   ASSERT_EQ(r.status, SolveStatus::kOptimal) << r.message;
   EXPECT_EQ(r.method, Method::kCollocation);
   EXPECT_NEAR(r.traverse_time_s, exact, 1e-4 * exact);
+  // Reachability (auto's choice) takes the same rows: its linearisation of the D f' sdot term
+  // is relaxed where the first pass's profile made it infeasible (it ended "infeasible" at
+  // s = 0 before); measured 2e-7 of the analytic time.
+  const SolveResult reach = solve(vr, SolveOptions{});
+  ASSERT_EQ(reach.status, SolveStatus::kOptimal) << reach.message;
+  EXPECT_EQ(reach.method, Method::kReachability);
+  EXPECT_NEAR(reach.traverse_time_s, exact, 1e-6 * exact);
+  ASSERT_TRUE(reach.limit_check.has_value());
+  EXPECT_LE(reach.limit_check->at_nodes, 1e-9);
+  EXPECT_LE(reach.limit_check->relative, 1e-3);
   const Problem as_torque = constant_model_problem(time_constant, 1.0, -bound, bound);
   o.method = Method::kCollocation;
   const SolveResult t = solve(as_torque, o);

@@ -1,10 +1,13 @@
 #include "app.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <mutex>
 #include <pthread.h>
 #include <thread>
 #include <unistd.h>
@@ -103,7 +106,23 @@ int run_server(const Config& config, const std::string& executable_dir) {
   ho.max_connections_per_client = config.max_connections_per_client;
   ho.max_sse_streams = config.max_sse_streams;
   ho.api_token = config.api_token;
-  http::HttpServer server(ho, http::Services{db, queue, robot, telemetry, [&queue] { return queue.running(); }});
+  // Ready: the workers run and the database answers (asked at most once a second; PostgreSQL
+  // down made /readyz say ready while every write answered 503, outside check).
+  std::mutex ready_mutex;
+  std::chrono::steady_clock::time_point ready_checked{};
+  std::atomic<bool> db_reachable{true};
+  const auto ready = [&] {
+    if (!queue.running()) return false;
+    std::unique_lock lock(ready_mutex, std::try_to_lock);
+    if (!lock.owns_lock()) return db_reachable.load();  // another request is asking; its answer stands
+    const auto now = std::chrono::steady_clock::now();
+    if (now - ready_checked >= std::chrono::seconds(1)) {
+      db_reachable = db.reachable();
+      ready_checked = now;
+    }
+    return db_reachable.load();
+  };
+  http::HttpServer server(ho, http::Services{db, queue, robot, telemetry, ready});
   const int port = server.bind();
   const std::string url = "http://" + config.host + ":" + std::to_string(port);
   jobs::RobotNode robot_node(db, robot, queue, {config.robot_owner, queue.owner(), url, qo.lease_ms});

@@ -91,6 +91,16 @@ int Database::schema_version() {
   return c->schema_version();
 }
 
+bool Database::reachable() {
+  try {
+    auto c = acquire();
+    c->exec("SELECT 1");
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 int Database::migrate(const std::vector<Migration>& migrations) {
   const int newest = migrations.empty() ? 0 : migrations.back().version;
   int current = schema_version();

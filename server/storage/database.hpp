@@ -228,6 +228,9 @@ class Database {
   /// Returns the resulting version.
   int migrate(const std::vector<Migration>& migrations);
   int schema_version();
+  /// True if a pooled connection answers a trivial query (readiness: PostgreSQL may be down
+  /// while the process runs). Never throws.
+  bool reachable();
 
   /// A registration of subscribe(); unregisters when destroyed (after which fn never runs).
   class Subscription {

@@ -4,7 +4,9 @@
 #include "optrack/api/tracking_json.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
@@ -62,6 +64,22 @@ int load_plan(const std::string& file, TrackedPlan& out) {
 }
 
 namespace {
+
+// Ctrl-C or SIGTERM during a session is an e-stop (docs/egm.md §5): the robot gets the hold
+// signal in the next period, the session winds down and the figures and log are written. The
+// handler is reset by the first signal, so a second one ends the process at once (a robot over
+// EGM then stops on the controller's own communication timeout).
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
+
+void catch_stop_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESETHAND;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
 
 // --egm: the link to the controller, bound now (so that the port is known before the
 // controller is told to start), prepared by the session at the plan's start (docs/egm.md §4).
@@ -156,8 +174,12 @@ const CliCommand& track_spec() {
           "control period [s], a whole number of ms in [0.001, 0.02] (ABB's external control\n"
           "runs at 0.004)",
           default_text(d.period_s)},
-         {"reserve", "R", "share of each joint's half torque range kept out of the plan's use, in [0, 1)",
+         {"reserve", "R", "share of each joint's half torque range kept out of the plan's use, in [0, 0.5)",
           default_text(d.torque_reserve)},
+         {"max-deviation-m", "D",
+          "path supervision: stop (the robot holds, robot_fault says why) when the tip is farther\n"
+          "than D from the planned tip path [m], in [0, 1]; 0 = none",
+          "0.005 with --egm, none on the simulated robot"},
          {"lambda-law", "ratio|rate|none", "how the path-velocity scaling lambda adapts (docs/tracking.md)",
           "ratio"},
          {"lambda-min", "L", "floor of lambda, in (0, 1]", default_text(d.pvc.lambda.lambda_min)},
@@ -176,6 +198,8 @@ const CliCommand& track_spec() {
         "Prints one JSON object on stdout: the tracking figures (docs/formats.md §7.2).\n"
         "With --egm the object has an \"egm\" member (the link's counters, missed periods, commands\n"
         "clipped, the fault that stopped the session).\n"
+        "Ctrl-C or SIGTERM is an e-stop: the robot gets the hold signal in the next period and the\n"
+        "figures and log are still written (status \"estopped\"); a second signal ends at once.\n"
         "Exit status: 0 the end of the path was reached, 2 bad input or a robot that refused to\n"
         "move, 3 the end was not reached."};
   }();
@@ -210,7 +234,19 @@ int run_track(int argc, char** argv) {
   if (!api::tracking_range::period_s(o.period_s)) {
     return fail("--period-s: must be a whole number of milliseconds in [0.001, 0.02] s");
   }
-  if (!(o.torque_reserve >= 0.0 && o.torque_reserve < 1.0)) return fail("--reserve: must be in [0, 1)");
+  if (!api::tracking_range::torque_reserve(o.torque_reserve)) return fail("--reserve: must be in [0, 0.5)");
+  if (flags.count("max-deviation-m")) {
+    double dev = 0.0;
+    if (!number_flag(flags, "max-deviation-m", dev) || !api::tracking_range::max_deviation_m(dev)) {
+      return fail("--max-deviation-m: must be a number in [0, 1] m (0 = no path supervision)");
+    }
+    o.max_deviation_m = dev;
+  }
+  if (!flags.count("egm")) {
+    for (const char* key : {"egm-slack-s", "egm-max-missed", "egm-connect-timeout-s"}) {
+      if (flags.count(key)) return fail(std::string("--") + key + " is an option of --egm (no robot is driven over EGM)");
+    }
+  }
   if (flags.count("lambda-law")) {
     const auto law = api::lambda_law_from_string(flags["lambda-law"]);
     if (!law) return fail("--lambda-law: must be ratio, rate or none");
@@ -242,6 +278,9 @@ int run_track(int argc, char** argv) {
   o.controller_payload = rb->payload();
   o.path_samples = parsed.samples.q;  // the deviation split: spline vs tracking (docs/tracking.md)
   o.keep_log = flags.count("log") > 0;
+  // Before the port is printed: whoever starts the controller on it may already stop us.
+  catch_stop_signals();
+  o.estop = [] { return g_stop_signal != 0; };
   std::unique_ptr<egm::EgmRobotLink> link;
   if (flags.count("egm")) {
     if (const int rc = open_egm_link(flags, *rb, o, link); rc >= 0) return rc;
@@ -251,12 +290,18 @@ int run_track(int argc, char** argv) {
 
   // The true robot is the problem's robot with the mismatch of the options; the controller
   // believes the problem's model (separate copies, see tracking_run.hpp).
-  const sim::TrackingRunResult r =
+  sim::TrackingRunResult r =
       sim::run_tracking_session(rb->description(), rb->description(), parsed.problem, solution, o);
+  if (g_stop_signal != 0 && r.estop.triggered) {
+    r.message = std::string(g_stop_signal == SIGINT ? "SIGINT" : "SIGTERM") + ": " + r.message;
+  }
   nlohmann::json out = api::tracking_figures_json(r);
   if (link) out["egm"] = egm_link_json(*link, r);
   std::cout << out.dump() << std::endl;
-  if (r.status == sim::TrackingRunStatus::kError) return 2;
+  if (r.status == sim::TrackingRunStatus::kError) {
+    std::cerr << "optrack track: " << r.message << std::endl;  // the reason also on stderr
+    return 2;
+  }
   if (flags.count("log")) {
     std::ofstream log(flags["log"]);
     if (!log) return fail("cannot write " + flags["log"], 1);

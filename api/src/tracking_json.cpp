@@ -84,7 +84,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
         o.alpha = *a;
       }
       if (auto t = internal::optional_number(*p, "torque_reserve", "/pvc", errors)) {
-        if (!(*t >= 0 && *t < 0.5)) errors.push_back({"/pvc/torque_reserve", "must be in [0, 0.5)"});
+        if (!tracking_range::torque_reserve(*t)) errors.push_back({"/pvc/torque_reserve", "must be in [0, 0.5)"});
         o.torque_reserve = *t;
       }
       if (auto h = internal::optional_number(*p, "period_s", "/pvc", errors)) {
@@ -185,6 +185,12 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
     if (!(*ring > 0 && *ring < 0.1)) errors.push_back({"/ring_inner_radius_m", "must be in (0, 0.1) m"});
     o.ring_inner_radius_m = *ring;
   }
+  if (auto dev = internal::optional_number(j, "max_deviation_m", "", errors)) {
+    if (!tracking_range::max_deviation_m(*dev)) {
+      errors.push_back({"/max_deviation_m", "must be in [0, 1] m (0 = no path supervision)"});
+    }
+    o.max_deviation_m = *dev;
+  }
   if (auto pace = internal::optional_string(j, "pace", "", errors)) {
     if (*pace == "realtime") r.realtime = true;
     else if (*pace != "fast") errors.push_back({"/pace", "must be fast or realtime"});
@@ -199,6 +205,9 @@ nlohmann::json tracking_figures_json(const sim::TrackingRunResult& r) {
   j["status"] = sim::to_string(r.status);
   j["message"] = tracking_message(r);
   if (r.status == sim::TrackingRunStatus::kError) return j;
+  // What stopped the session on the robot's side: its own fault (an EGM controller's state,
+  // missed feedback) or the path supervision's (docs/tracking.md); null if none.
+  j["robot_fault"] = r.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.robot_fault);
   j["reached_end"] = t.reached_end;
   j["traverse_time_s"] = num(t.traverse_time_s);
   j["planned_time_s"] = t.planned_time_s;

@@ -38,6 +38,9 @@ void EgmPeerOptions::validate() const {
   }
   if (!(faults.delay_s >= 0.0 && faults.delay_s <= 10.0)) throw std::invalid_argument("faults.delay_s: must be in [0, 10] s");
   if (!(run_for_s > 0.0)) throw std::invalid_argument("run_for_s: must be > 0");
+  // Unset = infinity (never); a time before the start is a mistake, not "at once".
+  if (!(faults.silent_after_s >= 0.0)) throw std::invalid_argument("faults.silent_after_s: must be >= 0 s");
+  if (!(faults.motors_off_after_s >= 0.0)) throw std::invalid_argument("faults.motors_off_after_s: must be >= 0 s");
 }
 
 namespace {

@@ -75,9 +75,11 @@ void EgmRobotLink::take(const EgmFeedback& f) {
 std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start) {
   if (q_start.size() != dof()) return "the plan has " + std::to_string(q_start.size()) + " joints, the link " + std::to_string(dof());
   const auto deadline = std::chrono::steady_clock::now() + seconds(options_.connect_timeout_s);
-  int good = 0;
+  int good = 0, messages = 0;
+  double first_time = 0.0, last_time = 0.0;
   std::string last_reason;
-  while (good < options_.settle_messages) {
+  // At least two messages: the controller's cycle is measured from their clock.
+  while (good < options_.settle_messages || messages < 2) {
     const std::optional<EgmFeedback> f = link_.receive(deadline);
     if (!f) {
       if (link_.counters().accepted == 0) {
@@ -87,6 +89,8 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start)
       return "the robot is not ready to move: " + last_reason;
     }
     take(*f);
+    if (messages++ == 0) first_time = f->time_s;
+    last_time = f->time_s;
     // Answer with "stay where you are" while checking (the controller's EGM expects answers).
     planned_ = f->q_rad;
     u_.setZero();
@@ -111,6 +115,15 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start)
       continue;
     }
     ++good;
+  }
+  // One reference per controller cycle: a session period that is not the controller's would
+  // run the PVC's clock and its velocity figures off by their ratio (outside check: 8 ms
+  // against a 4 ms controller tracked "faster than the time-optimal plan").
+  const double cycle = (last_time - first_time) / (messages - 1);
+  if (!(std::abs(cycle - options_.period_s) <= 0.25 * options_.period_s)) {
+    return "the controller sends a message every " + num(cycle * 1e3) + " ms (its clock over " +
+           std::to_string(messages) + " messages), the session's period is " + num(options_.period_s * 1e3) +
+           " ms: the period must be the controller's EGM cycle (RobotWare: 4 ms)";
   }
   u_.setZero();
   planned_ = q_;

@@ -30,7 +30,8 @@ sockaddr_in resolve(const Endpoint& e) {
   hints.ai_socktype = SOCK_DGRAM;
   addrinfo* res = nullptr;
   if (getaddrinfo(e.host.c_str(), nullptr, &hints, &res) != 0 || res == nullptr) {
-    throw std::runtime_error("cannot resolve host '" + e.host + "'");
+    // Bad input rather than a failure of the machine: the caller names it as such.
+    throw std::invalid_argument("cannot resolve host '" + e.host + "' (EGM runs over IPv4: an IPv4 address or a name)");
   }
   a.sin_addr = reinterpret_cast<sockaddr_in*>(res->ai_addr)->sin_addr;
   freeaddrinfo(res);

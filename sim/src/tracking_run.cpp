@@ -116,6 +116,12 @@ class SessionPlant final : public engine::Plant {
   }
   /// The robot's fault, once it has reported one (it then gets the hold signal).
   const std::optional<std::string>& fault() const { return fault_; }
+  /// A fault the session found itself (path supervision): handled as the robot's own.
+  void supervision_fault(std::string why) {
+    if (fault_ || estopped_) return;
+    fault_ = std::move(why);
+    q_hold_ = inner_.q();
+  }
   void set_estop_sigma(double sigma) { info_.sigma = sigma; }
   EstopInfo info() const {
     EstopInfo i = info_;
@@ -391,6 +397,9 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     return error("problem" + objections.front().pointer + ": " + objections.front().message);
   }
   if (!(o.period_s > 0.0) || !std::isfinite(o.period_s)) return error("period_s: must be > 0");
+  if (o.max_deviation_m && !(*o.max_deviation_m >= 0.0 && std::isfinite(*o.max_deviation_m))) {
+    return error("max_deviation_m: must be finite and >= 0 (0 = no path supervision)");
+  }
   if (!(o.inertia_scale > 0.0) || !std::isfinite(o.inertia_scale)) {
     return error("inertia_scale: must be finite and > 0");
   }
@@ -544,9 +553,19 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
     SessionPlant plant(std::move(embedded), robot, o, controller);
 
     bool estop_seen = false;
+    const double max_deviation =
+        o.max_deviation_m.value_or(robot != nullptr ? TrackingRunOptions::kRobotMaxDeviation_m : 0.0);
     const engine::TrackingObserver observer = [&](const engine::TrackingSample& s) {
       bool go_on = true;
       if (o.observer) go_on = o.observer(s);
+      if (max_deviation > 0.0 && std::isfinite(s.deviation_m) && s.deviation_m > max_deviation) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf,
+                      "the tool left the path: the tip is %.2f mm from the planned path at t = %.3f s, "
+                      "sigma = %.4f (the supervision's bound is %.2f mm)",
+                      s.deviation_m * 1e3, s.t_s, s.sigma, max_deviation * 1e3);
+        plant.supervision_fault(buf);
+      }
       if (plant.estopped()) {
         if (!estop_seen) plant.set_estop_sigma(s.sigma);
         estop_seen = true;

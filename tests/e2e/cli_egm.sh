@@ -20,7 +20,8 @@ json.dump({"name": "cli egm", "q": q, "t": [k / 10 for k in range(11)], "control
 PY
 "$optrack" optimise --problem "$tmp/problem.json" --out "$tmp/result.json" > /dev/null
 
-# Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options.
+# Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options,
+# $2 = a signal sent to track once the peer runs (optional).
 session() {
   "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
     > "$tmp/track.json" 2> "$tmp/track.err" &
@@ -36,6 +37,7 @@ session() {
   # shellcheck disable=SC2086
   "$optrack" egm-peer --port "$port" --plan "$tmp/result.json" $1 > "$tmp/peer.json" 2> "$tmp/peer.err" &
   peer=$!
+  [ -n "${2:-}" ] && kill "-$2" "$track"
   set +e
   wait "$track"; track_rc=$?
   set -e
@@ -71,4 +73,19 @@ session "--motors off"
 grep -q "motors are off" "$tmp/track.json" || { echo "FAIL: the refusal does not name the motors"; cat "$tmp/track.json"; exit 1; }
 "$python" -c "import json,sys; p=json.load(open(sys.argv[1])); sys.exit(0 if p['max_speed_ratio']==0 else 1)" "$tmp/peer.json" \
   || { echo "FAIL: a refused session sent a non-zero speed"; exit 1; }
+# Ctrl-C is an e-stop (docs/egm.md §5): the figures are still written, the controller holds.
+session "" INT
+[ "$track_rc" -eq 3 ] || { echo "FAIL: SIGINT: track exit $track_rc, expected 3"; cat "$tmp/track.err"; exit 1; }
+"$python" - "$tmp/track.json" "$tmp/peer.json" <<'PY' || exit 1
+import json, sys
+t = json.load(open(sys.argv[1])); p = json.load(open(sys.argv[2]))
+fails = []
+if t.get("status") != "estopped": fails.append("status %r, expected estopped" % t.get("status"))
+if not str(t.get("message", "")).startswith("SIGINT"): fails.append("message %r does not name SIGINT" % t.get("message"))
+if p["max_speed_ratio"] > 1.0: fails.append("a speed past a limit reached the controller")
+if max(abs(v) for v in p["final_qd_rad_s"]) >= 0.02: fails.append("the controller was left moving")
+for f in fails: print("FAIL: SIGINT:", f)
+sys.exit(1 if fails else 0)
+PY
+
 echo "cli_egm: ok"

@@ -163,6 +163,39 @@ TEST(EgmTracking, LateFeedbackStopsTheSessionAfterTheMissesAllowed) {
   expect_stopped_safely(r, "no feedback from the controller for 3 periods in a row (at most 2 are held");
 }
 
+// A delay that is the same for every message is no missed period (they still come every 4 ms)
+// and nothing in EGM dates a measurement: the PVC closes its loop on stale joints and the tool
+// swings off the path (outside check: 18-21 mm at 20-50 ms). The path supervision stops it.
+TEST(EgmTracking, AConstantFeedbackDelayIsStoppedByThePathSupervision) {
+  auto lo = link_options();
+  lo.feedback_slack_s = 0.2;  // no missed period: only the supervision may stop it
+  lo.max_missed_periods = 50;
+  TrackingRunOptions o;
+  o.max_deviation_m = 0.002;
+  const EgmRun r = run_over_egm(lo, [](egm::EgmPeerOptions& po) {
+    po.lockstep = false;            // the controller's own 4 ms clock
+    po.faults.delay_fraction = 1.0; // every feedback ...
+    po.faults.delay_s = 0.03;       // ... 30 ms old when it arrives
+  }, o);
+  report("every feedback 30 ms late, real time", r);
+  expect_stopped_safely(r, "the tool left the path");
+  EXPECT_FALSE(r.result.tracking.reached_end);
+}
+
+// One reference per controller cycle (docs/egm.md §4): an 8 ms session against a 4 ms
+// controller ran its clock off by two and "tracked" faster than the time-optimal plan.
+TEST(EgmTracking, ASessionPeriodThatIsNotTheControllersCycleIsRefused) {
+  auto lo = link_options();
+  lo.period_s = 0.008;
+  TrackingRunOptions o;
+  o.period_s = 0.008;
+  const EgmRun r = run_over_egm(lo, {}, o);
+  EXPECT_EQ(r.result.status, TrackingRunStatus::kError) << r.result.message;
+  EXPECT_NE(r.result.message.find("the period must be the controller's EGM cycle"), std::string::npos)
+      << r.result.message;
+  EXPECT_EQ(r.peer.max_speed_rad_s.maxCoeff(), 0.0) << "a refused session moved the robot";
+}
+
 TEST(EgmTracking, AControllerThatFallsSilentMidPathIsStopped) {
   auto lo = link_options();
   lo.feedback_slack_s = 0.01;

@@ -31,6 +31,10 @@ inline bool inertia_error(double e) { return e > -0.9 && e <= 5.0; }
 inline bool friction_error(double e) { return e >= -1.0 && e <= 5.0; }
 /// A servo up to ten times faster (time constant 0.4 ms) or six times slower than the model's.
 inline bool servo_time_constant_error(double e) { return e >= -0.9 && e <= 5.0; }
+/// The share of each joint's half torque range kept out of the plan's use.
+inline bool torque_reserve(double r) { return r >= 0.0 && r < 0.5; }
+/// Path supervision's bound [m] (0 = none): at most 1 m.
+inline bool max_deviation_m(double d) { return d >= 0.0 && d <= 1.0; }
 /// In [0.001, 0.02] s and a whole number of the simulation's 1 ms physics steps.
 bool period_s(double h);
 }  // namespace tracking_range

@@ -112,6 +112,14 @@ struct TrackingRunOptions {
                                         std::string& refusal)>
       robot;
 
+  /// Path supervision [m]: the session stops when the measured tip is farther than this from
+  /// the planned tip path (status kStopped, robot_fault says why; the robot gets the hold
+  /// signal from the next period on, as after a robot's own fault). Empty = kRobotMaxDeviation_m
+  /// for an external robot (`robot` above) and none for the simulated one, whose mismatch
+  /// studies may leave the path on purpose; 0 = none.
+  std::optional<double> max_deviation_m;
+  static constexpr double kRobotMaxDeviation_m = 0.005;
+
   // --- live hooks ---
   /// After every control period (telemetry, cancellation): false = controlled stop.
   engine::TrackingObserver observer;

@@ -10,7 +10,7 @@
 
 namespace optrack::engine {
 
-Method resolve_method(const Problem& problem, const SolveOptions& options) {
+Method resolve_method(const Problem& /*problem*/, const SolveOptions& options) {
   if (options.method != Method::kAuto) return options.method;
   // Reachability takes every row, viscous friction included (§2.2), and so the velocity-
   // reference rows u = M qdd + D qd, whose viscous term D f' sdot is large against M f' (D/M =

@@ -116,12 +116,23 @@ class SessionPlant final : public engine::Plant {
   }
   /// The robot's fault, once it has reported one (it then gets the hold signal).
   const std::optional<std::string>& fault() const { return fault_; }
-  /// A fault the session found itself (path supervision): handled as the robot's own.
-  void supervision_fault(std::string why) {
-    if (fault_ || estopped_) return;
-    fault_ = std::move(why);
-    q_hold_ = inner_.q();
+  /// The path supervision's stop (docs/tracking.md, "Path supervision"). In velocity-reference
+  /// mode it is handled as the robot's own fault: u = 0 from the next period, the robot's servo
+  /// brakes (a loop that left the path, e.g. on stale feedback, is not trusted to stop along
+  /// it). In torque mode the computed-torque loop goes on and the PVC stops along the path: the
+  /// brake-and-hold, which knows no unmodelled load, let a 20 kg payload sag to 21 mm where the
+  /// supervised run had left the path by 2.
+  void supervision_stop(std::string why) {
+    if (fault_ || supervision_ || estopped_) return;
+    if (inner_.control() == engine::ControlSignal::kVelocityReference) {
+      fault_ = std::move(why);
+      q_hold_ = inner_.q();
+    } else {
+      supervision_ = std::move(why);
+    }
   }
+  /// What stopped the session on the robot's side: its fault, or the supervision's stop.
+  const std::optional<std::string>& stop_reason() const { return fault_ ? fault_ : supervision_; }
   void set_estop_sigma(double sigma) { info_.sigma = sigma; }
   EstopInfo info() const {
     EstopInfo i = info_;
@@ -165,7 +176,7 @@ class SessionPlant final : public engine::Plant {
   engine::RigidBodyModel hold_model_;  // its own copy (no state shared with the controller)
   Eigen::VectorXd cmd_, total_, q_hold_;
   bool estopped_ = false, effect_recorded_ = false;
-  std::optional<std::string> fault_;
+  std::optional<std::string> fault_, supervision_;
   EstopInfo info_;
   double rest_time_ = std::numeric_limits<double>::quiet_NaN();
 };
@@ -564,14 +575,14 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
                       "the tool left the path: the tip is %.2f mm from the planned path at t = %.3f s, "
                       "sigma = %.4f (the supervision's bound is %.2f mm)",
                       s.deviation_m * 1e3, s.t_s, s.sigma, max_deviation * 1e3);
-        plant.supervision_fault(buf);
+        plant.supervision_stop(buf);
       }
       if (plant.estopped()) {
         if (!estop_seen) plant.set_estop_sigma(s.sigma);
         estop_seen = true;
         return false;  // the reference stops too (the drives already ignore it)
       }
-      if (plant.fault()) return false;  // the robot gets the hold signal already
+      if (plant.stop_reason()) return false;  // the robot's fault (it gets the hold) or the supervision's
       return go_on;
     };
 
@@ -612,8 +623,8 @@ TrackingRunResult run_tracking_session(const engine::RobotDescription& true_robo
       case engine::TrackingStatus::kDiverged: res.status = TrackingRunStatus::kDiverged; break;
     }
     res.message = res.tracking.message;
-    if (plant.fault() && !res.estop.triggered) {
-      res.robot_fault = *plant.fault();
+    if (plant.stop_reason() && !res.estop.triggered) {
+      res.robot_fault = *plant.stop_reason();
       res.status = TrackingRunStatus::kStopped;
       res.message = "robot fault: " + res.robot_fault + "; " + res.message;
     }

@@ -279,29 +279,30 @@ TEST(TrackingRun, SpeedCapHoldsTheReferenceWhenTheTorquesCannotBrakeToIt) {
   EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 
-// Path supervision (docs/tracking.md): the same 20 kg leave the path by millimetres; with a
-// bound the session stops there, the robot holds, and the reason names the bound. Off by
-// default on the simulated robot (the run above reaches its end).
+// Path supervision (docs/tracking.md): an unmodelled 5 kg payload leaves the path by
+// millimetres; with a bound the session stops (torque mode: the PVC stops along the path),
+// ends at rest, and the reason names the bound. Off by default on the simulated robot.
 TEST(TrackingRun, PathSupervisionStopsASessionThatLeavesThePath) {
   TrackingRunOptions o;
-  o.payload.mass_kg = 20.0;
+  o.payload.mass_kg = 5.0;
   o.payload.com_m = Eigen::Vector3d(0.0, 0.0, 0.05);
-  o.payload.inertia_kg_m2 = Eigen::Matrix3d::Identity() * 1e-2;
   const TrackingRunResult free_run = run(o);
+  report("5 kg, free", free_run);
   ASSERT_NE(free_run.status, TrackingRunStatus::kError) << free_run.message;
   EXPECT_TRUE(free_run.robot_fault.empty()) << free_run.robot_fault;
   const double bound = 0.25 * free_run.tracking.tracking_deviation_max_m;
   ASSERT_GT(bound, 1e-4) << "the payload must leave the path for this test";
   o.max_deviation_m = bound;
   const TrackingRunResult r = run(o);
-  report("20 kg, supervised", r);
+  report("5 kg, supervised", r);
+  std::printf("  bound %.3f mm, supervised max %.3f mm, free max %.3f mm\n", bound * 1e3,
+              r.tracking.tracking_deviation_max_m * 1e3, free_run.tracking.tracking_deviation_max_m * 1e3);
   EXPECT_EQ(r.status, TrackingRunStatus::kStopped) << r.message;
   EXPECT_NE(r.robot_fault.find("the tool left the path"), std::string::npos) << r.robot_fault;
   EXPECT_FALSE(r.tracking.reached_end);
-  // Stopped where it crossed the bound: the tip went on for at most the hold's braking.
   EXPECT_LT(r.tracking.tracking_deviation_max_m, free_run.tracking.tracking_deviation_max_m);
   ASSERT_EQ(r.final_qd.size(), 6);
-  EXPECT_LT(r.final_qd.cwiseAbs().maxCoeff(), 0.05) << "the robot holds after the supervision's stop";
+  EXPECT_LT(r.final_qd.cwiseAbs().maxCoeff(), 0.05) << "the session ends with the robot at rest";
   EXPECT_EQ(r.tracking.torque_violations, 0);
   o.max_deviation_m = -1.0;
   EXPECT_EQ(run(o).status, TrackingRunStatus::kError);

@@ -157,7 +157,9 @@ TEST(EgmTracking, LateFeedbackStopsTheSessionAfterTheMissesAllowed) {
   const EgmRun r = run_over_egm(lo, [](egm::EgmPeerOptions& po) {
     po.faults.delay_fraction = 1.0;   // every feedback from the start ...
     po.faults.delay_s = 0.05;         // ... 50 ms late: 12 periods
-    po.lockstep_timeout_s = 0.05;
+    // The controller waits for each answer (a shorter wait stepped its clock on its own: 8 ms
+    // a message, which the cycle check refuses before motion, docs/egm.md §4).
+    po.lockstep_timeout_s = 0.2;
   });
   report("all feedback 50 ms late", r);
   expect_stopped_safely(r, "no feedback from the controller for 3 periods in a row (at most 2 are held");

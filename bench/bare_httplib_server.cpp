@@ -3,7 +3,9 @@
 // optrackd's connection settings (TCP_NODELAY, SO_REUSEADDR only, the same keep-alive timeout
 // and count, a listen backlog of SOMAXCONN) and httplib's own fixed thread pool. Status reads
 // of optrackd are reported as a ratio against it, measured in the same run.
-//   bare_httplib_server BODY_FILE [THREADS]    (prints "listening on http://127.0.0.1:PORT")
+//   bare_httplib_server BODY_FILE [THREADS] [KEEPALIVE_MAX]
+//                                  (prints "listening on http://127.0.0.1:PORT"; KEEPALIVE_MAX:
+//                                  requests per connection, optrackd's keepalive_max_requests)
 #include <httplib.h>
 #include <sys/socket.h>
 
@@ -16,7 +18,7 @@
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::cerr << "usage: bare_httplib_server BODY_FILE [THREADS]\n";
+    std::cerr << "usage: bare_httplib_server BODY_FILE [THREADS] [KEEPALIVE_MAX]\n";
     return 2;
   }
   std::ifstream in(argv[1], std::ios::binary);
@@ -28,6 +30,7 @@ int main(int argc, char** argv) {
   text << in.rdbuf();
   const std::string body = text.str();
   const int threads = argc > 2 ? std::atoi(argv[2]) : 64;
+  const int keepalive_max = argc > 3 ? std::atoi(argv[3]) : 1000;
 
   httplib::Server server;
   server.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
@@ -37,7 +40,7 @@ int main(int argc, char** argv) {
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
   });
   server.set_keep_alive_timeout(2);
-  server.set_keep_alive_max_count(100);
+  server.set_keep_alive_max_count(static_cast<size_t>(keepalive_max));
   server.Get("/v1/jobs/([0-9a-f-]+)", [&body](const httplib::Request&, httplib::Response& res) {
     res.set_content(body, "application/json");
   });

@@ -8,6 +8,8 @@
 #                                                       same interleaved rounds, label "before")
 #   WRK_NICE=0 bench/http_bench.sh ...  (wrk at the default priority; it runs at nice -10)
 #   PARTS=jobs bench/http_bench.sh ...   (only the job figures; PARTS=reads only the status reads)
+#   KEEPALIVE_MAX=100 bench/http_bench.sh ...  (requests per keep-alive connection of optrackd and
+#                                               the bare server; default optrackd's, 1000)
 # Status reads: optrackd and a bare cpp-httplib server with optrackd's connection settings
 # (bench/bare_httplib_server.cpp) serving the same body, each pinned to CPU 0 with wrk on CPU 1,
 # in interleaved rounds of GET /v1/jobs/{id} (a terminal job) at 16 and 64 connections; prints
@@ -33,10 +35,13 @@ hz=$(getconf CLK_TCK)
 # 18-28 ms). The servers keep the default priority.
 wrk_nice=${WRK_NICE:--10}
 
+keepalive_max=${KEEPALIVE_MAX:-1000}
 start_server() {  # $1 = workers, $2 = CPU list ("" = any), [$3 = binary]; sets base, pid
-  local pin=() exe=${3:-$optrackd}
+  local pin=() exe=${3:-$optrackd} more=()
   [ -n "$2" ] && pin=(taskset -c "$2")
-  coproc SRV { exec "${pin[@]}" "$exe" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 2>/dev/null; }
+  # (an older optrackd, BEFORE=, has its own keep-alive count and may not know the flag)
+  [ "$exe" = "$optrackd" ] && more=(--keepalive-max-requests "$keepalive_max")
+  coproc SRV { exec "${pin[@]}" "$exe" --port 0 --db "$work/db-$1-$RANDOM.db" --workers "$1" --queue-max 100000 "${more[@]}" 2>/dev/null; }
   pid=$SRV_PID
   pids+=("$pid")
   read -r -t 30 line <&"${SRV[0]}"
@@ -94,7 +99,7 @@ opt_base=$base
 id=$(finished_job)
 curl -sf "$base/v1/jobs/$id" > "$work/body.json"
 echo "status read body: $(wc -c < "$work/body.json") bytes"
-coproc BARE { exec taskset -c 0 "$bin/optrack_bare_httplib_server" "$work/body.json" 64; }
+coproc BARE { exec taskset -c 0 "$bin/optrack_bare_httplib_server" "$work/body.json" 64 "$keepalive_max"; }
 bare_pid=$BARE_PID
 pids+=("$bare_pid")
 read -r -t 30 line <&"${BARE[0]}"
@@ -164,7 +169,7 @@ kill "$pid" 2>/dev/null || true
 # --- the reference of job throughput: SQLite alone, WAL, synchronous=FULL, in the same file
 # system, doing one small job's writes (its row inserted, claimed, finished with a 107 kB result
 # row: 3 transactions) one job after the other.
-python3 - "$work/ref.db" <<'PY'
+ref=$(python3 - "$work/ref.db" <<'PY'
 import sqlite3, sys, time, os
 c = sqlite3.connect(sys.argv[1], isolation_level=None)
 c.execute("pragma journal_mode=wal"); c.execute("pragma synchronous=full")
@@ -180,21 +185,36 @@ for i in range(n):
 dt = time.perf_counter() - t0
 print(f"reference: SQLite alone, 3 WAL FULL transactions per job: {n / dt:.0f} jobs/s ({dt / n / 3 * 1e3:.2f} ms per commit)")
 PY
+)
+echo "$ref"
+ref_rate=$(grep -o '[0-9]* jobs/s' <<< "$ref" | grep -o '^[0-9]*')
+# One run of bench/small_jobs.py with its rate as a ratio to the reference: $@ = its arguments.
+jobs_run() {
+  local out
+  out=$(python3 bench/small_jobs.py run "$@")
+  echo "$out; ratio to the reference $(awk -v r="$(grep -o '[0-9]* jobs/s' <<< "$out" | grep -o '^[0-9]*')" -v f="$ref_rate" 'BEGIN {printf "%.2f", r / f}')"
+}
 
-# --- small jobs end to end, 1 and 2 workers ------------------------------------------------
+# --- small jobs end to end, 1 and 2 workers (BEFORE=: the older optrackd right after each) ----
+jobs_servers=("$optrackd")
+[ -n "${BEFORE:-}" ] && jobs_servers+=("$BEFORE")
 for w in 1 2; do
-  start_server "$w" ""
+  for exe in "${jobs_servers[@]}"; do
+  label="$w worker(s)"
+  [ "$exe" != "$optrackd" ] && label="before, $label"
+  start_server "$w" "" "$exe"
   read -r u0 s0 < <(awk '{print $14, $15}' "/proc/$pid/stat")
   b0=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
-  python3 bench/small_jobs.py run "$base" 300 "$w worker(s)"
+  jobs_run "$base" 300 "$label"
   read -r u1 s1 < <(awk '{print $14, $15}' "/proc/$pid/stat")
   b1=$(awk '/^write_bytes/ {print $2}' "/proc/$pid/io")
   awk -v u=$((u1 - u0)) -v s=$((s1 - s0)) -v hz="$hz" -v b=$((b1 - b0)) 'BEGIN {printf "  server CPU per job (submit, run, reads): %.2f ms (user %.2f, system %.2f); written per job: %.0f kB (%.0f pages of 4 KiB)\n", (u + s) / hz * 1e3 / 300, u / hz * 1e3 / 300, s / hz * 1e3 / 300, b / 1024 / 300, b / 4096 / 300}'
   if [ "$w" = 2 ]; then
     # The same server with four clients submitting at once (each waiting for its own answers):
     # the server's capacity rather than one client's round trip per POST.
-    python3 bench/small_jobs.py run "$base" 600 "$w worker(s)" 4
+    jobs_run "$base" 600 "$label" 4
   fi
   kill "$pid" 2>/dev/null || true
+  done
 done
 idle_rss_kb=$(awk '/VmRSS/ {print $2}' /proc/$pid/status 2>/dev/null || echo 0)

@@ -1,5 +1,7 @@
 #include "optrack/api/profile_blob.hpp"
 
+#include <algorithm>
+#include <array>
 #include <bit>
 #include <cstdint>
 #include <cstring>
@@ -11,12 +13,55 @@ static_assert(std::endian::native == std::endian::little, "the profile bytes are
 
 namespace {
 
-constexpr char kMagic[4] = {'O', 'T', 'P', '1'};
+constexpr char kMagicV1[4] = {'O', 'T', 'P', '1'};
+constexpr char kMagicV2[4] = {'O', 'T', 'P', '2'};
+constexpr int kMaxOrder = 3;
 
 void put_u32(std::string& out, uint32_t v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); }
 
-void put_doubles(std::string& out, const double* p, std::size_t n) {
-  out.append(reinterpret_cast<const char*>(p), n * sizeof(double));
+uint64_t bits_of(double d) { return std::bit_cast<uint64_t>(d); }
+
+// The prediction of value i of a column from the values before it, on the doubles' bit
+// patterns as unsigned integers (wrapping): polynomial extrapolation of `order` (at most the
+// values there are). Integer arithmetic, so that the encoder and the decoder predict the same
+// bits whatever the compiler does with floating point (contraction into FMA, say): the
+// round trip is exact by construction, NaN payloads and signed zeros included.
+uint64_t predict(const uint64_t* b, std::size_t i, int order) {
+  switch (std::min<std::size_t>(static_cast<std::size_t>(order), i)) {
+    case 0: return 0;
+    case 1: return b[i - 1];
+    case 2: return 2 * b[i - 1] - b[i - 2];
+    default: return 3 * b[i - 1] - 3 * b[i - 2] + b[i - 3];
+  }
+}
+
+// A residual as the small unsigned number it is near zero (zig-zag), and back.
+uint64_t zigzag(uint64_t r) { return (r << 1) ^ static_cast<uint64_t>(static_cast<int64_t>(r) >> 63); }
+uint64_t unzigzag(uint64_t z) { return (z >> 1) ^ (0 - (z & 1)); }
+unsigned byte_count(uint64_t z) { return static_cast<unsigned>((std::bit_width(z) + 7) / 8); }
+
+// One column of n doubles (OTP2): the prediction order (a byte, the one of 0-3 giving the
+// fewest bytes), then a nibble per value (the low one first) with the byte count 0-8 of its
+// zig-zagged residual, then the residuals' bytes (little-endian, only as many as counted).
+// Speed profiles are smooth in s: a smooth profile's column takes about half of its 8 n bytes.
+void put_column(std::string& out, const double* v, std::size_t n) {
+  std::vector<uint64_t> b(n);
+  for (std::size_t i = 0; i < n; ++i) b[i] = bits_of(v[i]);
+  std::array<std::size_t, kMaxOrder + 1> cost{};
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k <= kMaxOrder; ++k) cost[static_cast<std::size_t>(k)] += byte_count(zigzag(b[i] - predict(b.data(), i, k)));
+  }
+  const int order = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+  out += static_cast<char>(order);
+  const std::size_t nibbles_at = out.size();
+  out.append((n + 1) / 2, '\0');
+  for (std::size_t i = 0; i < n; ++i) {
+    uint64_t z = zigzag(b[i] - predict(b.data(), i, order));
+    const unsigned count = byte_count(z);
+    out[nibbles_at + i / 2] = static_cast<char>(static_cast<unsigned char>(out[nibbles_at + i / 2]) |
+                                                (count << (4 * (i % 2))));
+    for (unsigned k = 0; k < count; ++k, z >>= 8) out += static_cast<char>(z & 0xff);
+  }
 }
 
 class Reader {
@@ -32,11 +77,50 @@ class Reader {
     take(&v, sizeof v);
     return v;
   }
+  unsigned char byte() {
+    unsigned char v = 0;
+    take(&v, 1);
+    return v;
+  }
+  // OTP1: n f64s.
   std::vector<double> doubles(std::size_t n) {
     if ((b_.size() - at_) / sizeof(double) < n) throw std::invalid_argument("profile bytes cut short");
     std::vector<double> v(n);
     take(v.data(), n * sizeof(double));
     return v;
+  }
+  // OTP2: a column of n doubles written by put_column, into dst.
+  void column(double* dst, std::size_t n) {
+    const unsigned char order = byte();
+    if (order > kMaxOrder) throw std::invalid_argument("profile bytes: unknown prediction order");
+    const std::size_t nibble_bytes = (n + 1) / 2;
+    if (b_.size() - at_ < nibble_bytes) throw std::invalid_argument("profile bytes cut short");
+    const auto* nibbles = reinterpret_cast<const unsigned char*>(b_.data() + at_);
+    at_ += nibble_bytes;
+    std::vector<uint64_t> b(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const unsigned count = (nibbles[i / 2] >> (4 * (i % 2))) & 0xf;
+      if (count > 8) throw std::invalid_argument("profile bytes: bad residual length");
+      if (b_.size() - at_ < count) throw std::invalid_argument("profile bytes cut short");
+      uint64_t z = 0;
+      for (unsigned k = 0; k < count; ++k) z |= static_cast<uint64_t>(static_cast<unsigned char>(b_[at_ + k])) << (8 * k);
+      at_ += count;
+      b[i] = predict(b.data(), i, order) + unzigzag(z);
+      dst[i] = std::bit_cast<double>(b[i]);
+    }
+  }
+  std::vector<double> column(std::size_t n) {
+    check_column_room(n);
+    std::vector<double> v(n);
+    column(v.data(), n);
+    return v;
+  }
+  // `columns` columns of n values take at least an order byte and n / 2 bytes of lengths
+  // each: counts the bytes cannot hold are refused before anything is allocated for them.
+  void check_column_room(uint64_t n, uint64_t columns = 1) const {
+    if (columns != 0 && (b_.size() - at_) / columns < 1 + (n + 1) / 2) {
+      throw std::invalid_argument("profile bytes cut short");
+    }
   }
   bool done() const { return at_ == b_.size(); }
 
@@ -45,17 +129,8 @@ class Reader {
   std::size_t at_ = 0;
 };
 
-// A matrix row-major, as f64.
-void put_matrix(std::string& out, const Eigen::MatrixXd& m) {
-  for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    for (Eigen::Index c = 0; c < m.cols(); ++c) {
-      const double v = m(r, c);
-      put_doubles(out, &v, 1);
-    }
-  }
-}
-
-Eigen::MatrixXd read_matrix(Reader& in, uint32_t rows, uint32_t cols) {
+// OTP1: a matrix row-major, as f64.
+Eigen::MatrixXd read_matrix_v1(Reader& in, uint32_t rows, uint32_t cols) {
   const std::vector<double> v = in.doubles(static_cast<std::size_t>(rows) * cols);
   Eigen::MatrixXd m(rows, cols);
   for (uint32_t r = 0; r < rows; ++r) {
@@ -64,26 +139,115 @@ Eigen::MatrixXd read_matrix(Reader& in, uint32_t rows, uint32_t cols) {
   return m;
 }
 
+// OTP2: a matrix column by column (a joint's torques are smooth along the path, a row's are not).
+void put_matrix(std::string& out, const Eigen::MatrixXd& m) {
+  for (Eigen::Index c = 0; c < m.cols(); ++c) put_column(out, m.col(c).data(), static_cast<std::size_t>(m.rows()));
+}
+
+Eigen::MatrixXd read_matrix(Reader& in, uint32_t rows, uint32_t cols) {
+  in.check_column_room(rows, cols);
+  Eigen::MatrixXd m(rows, cols);
+  for (uint32_t c = 0; c < cols; ++c) in.column(m.col(c).data(), rows);
+  return m;
+}
+
+std::optional<engine::BindingRow> active_entry(unsigned char kind, uint32_t joint) {
+  if (kind > 4) throw std::invalid_argument("profile bytes: unknown limit kind");
+  if (kind == 0) return std::nullopt;
+  return engine::BindingRow{static_cast<engine::RowKind>(kind - 1), static_cast<int>(joint)};
+}
+
+engine::Profile decode_v1(Reader& in) {
+  uint32_t n[7];
+  for (auto& v : n) v = in.u32();
+  const unsigned char flags = in.byte();
+  engine::Profile p;
+  p.linear_x = (flags & 1) != 0;
+  p.s = in.doubles(n[0]);
+  p.x = in.doubles(n[1]);
+  p.u = in.doubles(n[2]);
+  p.t = in.doubles(n[3]);
+  p.tau = read_matrix_v1(in, n[4], n[5]);
+  p.active.reserve(std::min<uint32_t>(n[6], 1u << 20));
+  for (uint32_t i = 0; i < n[6]; ++i) {
+    const unsigned char kind = in.byte();
+    p.active.push_back(active_entry(kind, in.u32()));
+  }
+  if ((flags & 2) != 0) {
+    const uint32_t rows = in.u32();
+    const uint32_t cols = in.u32();
+    p.control = read_matrix_v1(in, rows, cols);
+  }
+  return p;
+}
+
+engine::Profile decode_v2(Reader& in) {
+  uint32_t n[7];
+  for (auto& v : n) v = in.u32();
+  const unsigned char flags = in.byte();
+  engine::Profile p;
+  p.linear_x = (flags & 1) != 0;
+  p.s = in.column(n[0]);
+  p.x = in.column(n[1]);
+  p.u = in.column(n[2]);
+  p.t = in.column(n[3]);
+  p.tau = read_matrix(in, n[4], n[5]);
+  // One entry per node (or none): a count beyond the nodes is not a profile's.
+  if (n[6] > p.s.size()) throw std::invalid_argument("profile bytes: more active entries than nodes");
+  const uint32_t runs = in.u32();
+  for (uint32_t r = 0; r < runs; ++r) {
+    const uint32_t length = in.u32();
+    const unsigned char kind = in.byte();
+    const auto entry = active_entry(kind, in.u32());
+    if (length > n[6] - p.active.size()) throw std::invalid_argument("profile bytes: active runs too long");
+    p.active.insert(p.active.end(), length, entry);
+  }
+  if (p.active.size() != n[6]) throw std::invalid_argument("profile bytes: active runs too short");
+  if ((flags & 2) != 0) {
+    const uint32_t rows = in.u32();
+    const uint32_t cols = in.u32();
+    p.control = read_matrix(in, rows, cols);
+  }
+  return p;
+}
+
 }  // namespace
 
 std::string encode_profile(const engine::Profile& p) {
   const auto rows = static_cast<std::size_t>(p.tau.rows());
   const auto cols = static_cast<std::size_t>(p.tau.cols());
   std::string out;
-  out.reserve(4 + 7 * 4 + 1 + (p.s.size() + p.x.size() + p.u.size() + p.t.size() + rows * cols) * 8 +
-              p.active.size() * 5);
-  out.append(kMagic, sizeof kMagic);
+  // At most 8.5 bytes per double and a byte per column; usually about half of it.
+  out.reserve(64 + (p.s.size() + p.x.size() + p.u.size() + p.t.size() + rows * cols +
+                    static_cast<std::size_t>(p.control.size())) * 9);
+  out.append(kMagicV2, sizeof kMagicV2);
   for (const std::size_t n : {p.s.size(), p.x.size(), p.u.size(), p.t.size(), rows, cols, p.active.size()}) {
     put_u32(out, static_cast<uint32_t>(n));
   }
   const bool has_control = p.control.size() > 0;
   out += static_cast<char>((p.linear_x ? 1 : 0) | (has_control ? 2 : 0));
-  for (const auto* v : {&p.s, &p.x, &p.u, &p.t}) put_doubles(out, v->data(), v->size());
+  for (const auto* v : {&p.s, &p.x, &p.u, &p.t}) put_column(out, v->data(), v->size());
   put_matrix(out, p.tau);
-  for (const auto& a : p.active) {
-    out += static_cast<char>(a ? 1 + static_cast<int>(a->kind) : 0);
-    put_u32(out, a ? static_cast<uint32_t>(a->joint) : 0u);
+  // The active limits in runs of equal entries (a limit stays active over whole arcs: a
+  // profile of 2000 nodes has a handful of runs).
+  const auto code = [](const std::optional<engine::BindingRow>& a) {
+    return std::pair<unsigned char, uint32_t>(a ? static_cast<unsigned char>(1 + static_cast<int>(a->kind)) : 0,
+                                              a ? static_cast<uint32_t>(a->joint) : 0u);
+  };
+  const std::size_t runs_at = out.size();
+  put_u32(out, 0);
+  uint32_t runs = 0;
+  for (std::size_t i = 0; i < p.active.size();) {
+    std::size_t j = i + 1;
+    while (j < p.active.size() && code(p.active[j]) == code(p.active[i])) ++j;
+    const auto [kind, joint] = code(p.active[i]);
+    put_u32(out, static_cast<uint32_t>(j - i));
+    out += static_cast<char>(kind);
+    put_u32(out, joint);
+    ++runs;
+    i = j;
   }
+  std::memcpy(out.data() + runs_at, &runs, sizeof runs);
   if (has_control) {
     put_u32(out, static_cast<uint32_t>(p.control.rows()));
     put_u32(out, static_cast<uint32_t>(p.control.cols()));
@@ -96,34 +260,13 @@ engine::Profile decode_profile(std::string_view bytes) {
   Reader in(bytes);
   char magic[4];
   in.take(magic, sizeof magic);
-  if (std::memcmp(magic, kMagic, sizeof magic) != 0) throw std::invalid_argument("not profile bytes");
-  uint32_t n[7];
-  for (auto& v : n) v = in.u32();
-  unsigned char flags = 0;
-  in.take(&flags, 1);
   engine::Profile p;
-  p.linear_x = (flags & 1) != 0;
-  p.s = in.doubles(n[0]);
-  p.x = in.doubles(n[1]);
-  p.u = in.doubles(n[2]);
-  p.t = in.doubles(n[3]);
-  p.tau = read_matrix(in, n[4], n[5]);
-  p.active.reserve(n[6]);
-  for (uint32_t i = 0; i < n[6]; ++i) {
-    unsigned char kind = 0;
-    in.take(&kind, 1);
-    const uint32_t joint = in.u32();
-    if (kind > 4) throw std::invalid_argument("profile bytes: unknown limit kind");
-    if (kind == 0) {
-      p.active.emplace_back(std::nullopt);
-    } else {
-      p.active.emplace_back(engine::BindingRow{static_cast<engine::RowKind>(kind - 1), static_cast<int>(joint)});
-    }
-  }
-  if ((flags & 2) != 0) {
-    const uint32_t rows = in.u32();
-    const uint32_t cols = in.u32();
-    p.control = read_matrix(in, rows, cols);
+  if (std::memcmp(magic, kMagicV2, sizeof magic) == 0) {
+    p = decode_v2(in);
+  } else if (std::memcmp(magic, kMagicV1, sizeof magic) == 0) {
+    p = decode_v1(in);  // a row stored before OTP2
+  } else {
+    throw std::invalid_argument("not profile bytes");
   }
   if (!in.done()) throw std::invalid_argument("profile bytes: trailing data");
   return p;

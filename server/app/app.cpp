@@ -99,6 +99,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   ho.read_timeout_s = config.read_timeout_s;
   ho.write_timeout_s = config.write_timeout_s;
   ho.keepalive_timeout_s = config.keepalive_timeout_s;
+  ho.keepalive_max_count = config.keepalive_max_requests;
   ho.request_timeout_s = config.request_timeout_s;
   ho.max_connections_per_client = config.max_connections_per_client;
   ho.max_sse_streams = config.max_sse_streams;

@@ -168,6 +168,9 @@ const std::vector<Setting>& settings() {
     v.push_back(integer("keepalive_timeout_s", &Config::keepalive_timeout_s, 1, 600,
                         "an idle keep-alive connection (holding an HTTP thread) is closed after "
                         "this many seconds"));
+    v.push_back(integer("keepalive_max_requests", &Config::keepalive_max_requests, 1, 1000000,
+                        "requests served on one keep-alive connection before it is closed (the "
+                        "client reconnects)"));
     v.push_back(integer("max_sse_streams", &Config::max_sse_streams, 1, 1024,
                         "concurrent event streams (each holds an HTTP thread); 503 beyond"));
     v.push_back(integer("queue_max", &Config::queue_max, 1, 10000000,

@@ -23,6 +23,7 @@ struct Config {
   int read_timeout_s = 5;            ///< OPTRACK_READ_TIMEOUT_S
   int write_timeout_s = 5;           ///< OPTRACK_WRITE_TIMEOUT_S
   int keepalive_timeout_s = 2;       ///< OPTRACK_KEEPALIVE_TIMEOUT_S
+  int keepalive_max_requests = 1000;  ///< OPTRACK_KEEPALIVE_MAX_REQUESTS
   int max_sse_streams = 16;          ///< OPTRACK_MAX_SSE_STREAMS (each holds an HTTP thread)
   int queue_max = 10000;             ///< OPTRACK_QUEUE_MAX: queued+running bound (503 beyond)
   int lease_s = 15;                  ///< OPTRACK_LEASE_S

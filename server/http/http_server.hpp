@@ -25,7 +25,7 @@ struct HttpOptions {
   int read_timeout_s = 5;
   int write_timeout_s = 5;
   int keepalive_timeout_s = 2;          ///< short: idle connections hold pool threads
-  int keepalive_max_count = 100;
+  int keepalive_max_count = 1000;       ///< requests per keep-alive connection
   int request_timeout_s = 30;           ///< a request's line, headers and body arrive within it
   int max_connections_per_client = 64;  ///< concurrent, per client address; 503 beyond
   int max_sse_streams = 4;              ///< each stream holds a pool thread

@@ -90,7 +90,7 @@ class JobQueue::Context final : public JobContext {
       } else {
         unwritten_.reset();
         if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
-        q_.signal_change();
+        q_.signal_change(job_.id);
       }
     }
     return !should_stop();
@@ -198,7 +198,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
   if (rec) {
     log_transition(log::Level::kInfo, rec->id, kind, storage::JobState::kQueued);
     wake_workers(false);
-    signal_change();
+    signal_change(rec->id);
   }
   return rec;
 }
@@ -242,7 +242,7 @@ storage::CancelOutcome JobQueue::cancel(const std::string& id) {
     std::lock_guard lock(cancel_mutex_);
     if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
   }
-  signal_change();
+  signal_change(id);
   return outcome;
 }
 
@@ -263,10 +263,13 @@ void JobQueue::notify() {
   signal_change();
 }
 
-void JobQueue::signal_change() {
+void JobQueue::signal_change() { signal_change(std::string()); }
+
+void JobQueue::signal_change(const std::string& id) {
   {
     std::lock_guard lock(change_mutex_);
     ++change_seq_;
+    changed_ids_[change_seq_ % kChangesKept] = id;
   }
   change_cv_.notify_all();
 }
@@ -275,6 +278,25 @@ uint64_t JobQueue::wait_for_change(uint64_t seen, int64_t timeout_ms) {
   std::unique_lock lock(change_mutex_);
   change_cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
                       [&] { return change_seq_ != seen || stopping_.load(); });
+  return change_seq_;
+}
+
+bool JobQueue::concerns(const std::string& id, uint64_t seen) const {
+  if (change_seq_ - seen > kChangesKept) return true;  // (0 - 1 too: the caller saw none yet)
+  for (uint64_t q = seen + 1; q <= change_seq_; ++q) {
+    const std::string& changed = changed_ids_[q % kChangesKept];
+    if (changed.empty() || changed == id) return true;
+  }
+  return false;
+}
+
+uint64_t JobQueue::wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms) {
+  std::unique_lock lock(change_mutex_);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (!stopping_.load() && !concerns(id, seen)) {
+    seen = change_seq_;  // those seen so far were other jobs'
+    if (!change_cv_.wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
+  }
   return change_seq_;
 }
 
@@ -305,7 +327,7 @@ void JobQueue::worker_loop(int /*index*/) {
       log_transition(log::Level::kInfo, job->id, job->kind, storage::JobState::kRunning, [&](log::Line& l) {
         l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
       });
-      signal_change();
+      signal_change(job->id);
       run_one(*job);
       continue;
     }
@@ -457,7 +479,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     }
     wake_workers(true);  // a job waiting for the resource may run now
   }
-  signal_change();
+  signal_change(job.id);
 }
 
 std::vector<std::string> JobQueue::eligible_kinds() {

@@ -138,7 +138,14 @@ class JobQueue {
   uint64_t purges() const { return purges_.load(); }
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
+  /// The same for one job: returns once a change after `seen` concerns job `id` (its own, or
+  /// one that may concern any job), or after the timeout, so that a long poll of one job does
+  /// not read it again for every other job's change.
+  uint64_t wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms);
+  /// Any job may have changed (or the queue stops).
   void signal_change();
+  /// Job `id` changed.
+  void signal_change(const std::string& id);
 
  private:
   class Context;
@@ -178,6 +185,10 @@ class JobQueue {
   std::mutex change_mutex_;
   std::condition_variable change_cv_;
   uint64_t change_seq_ = 0;
+  // The job of each of the last kChangesKept changes, by change_seq_ % kChangesKept ("" = any).
+  static constexpr uint64_t kChangesKept = 64;
+  std::string changed_ids_[kChangesKept];
+  bool concerns(const std::string& id, uint64_t seen) const;  // change_mutex_ held
   storage::Database::Subscription jobs_notified_;  // while started
 };
 

@@ -50,15 +50,17 @@ JobPage list_jobs(storage::Database& db, const JobFilter& filter, int limit) {
 
 storage::JobRecord wait_for_job(storage::Database& db, JobQueue& queue, const std::string& id,
                                 double wait_s, const std::atomic<bool>& draining) {
+  // The changes are counted before the read: one between the two wakes the wait below.
+  uint64_t seen = queue.wait_for_change(0, 0);
   auto rec = get_job(db, id);
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::milliseconds(static_cast<int64_t>(wait_s * 1000));
-  uint64_t seen = queue.wait_for_change(0, 0);
   while (!rec.terminal() && !draining.load()) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
                           deadline - std::chrono::steady_clock::now()).count();
     if (left <= 0) break;
-    seen = queue.wait_for_change(seen, std::min<int64_t>(left, 500));
+    // Only this job's changes (and those that may concern any job) wake it to read again.
+    seen = queue.wait_for_job_change(id, seen, std::min<int64_t>(left, 500));
     rec = get_job(db, id);
   }
   return rec;

@@ -110,6 +110,7 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
                                                const std::string& given_id) {
   const std::string id = given_id.empty() ? new_id() : given_id;
   bool inserted = false;
+  JobRecord rec;
   {
     db_.write([&](Connection& c) {
       // The bound on active jobs, exact with both. SQLite: one writer at a time. PostgreSQL:
@@ -146,17 +147,31 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
           std::string("INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
                       "request_json, created_ms, updated_ms) VALUES (?1, ") +
           (c.dialect() == Dialect::kPostgres ? "nextval('jobs_seq')" : "(SELECT coalesce(max(seq), 0) + 1 FROM jobs)") +
-          ", ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4)");
+          ", ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4) RETURNING seq");
       ins.bind(1, std::string_view(id)).bind(2, std::string_view(kind))
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));
+      if (!ins.step()) throw StorageError("INSERT INTO jobs returned no row");
+      rec.seq = ins.column_int(0);
       ins.run();
+      ins.reset();
+      rec.created_ms = rec.updated_ms = rec.run_after_ms = now;
       c.notify(kJobsChannel, kClaimable);
       inserted = true;
     });
   }
   if (!inserted) return std::nullopt;
-  return get(id);
+  // The row as inserted (what get(id) would read back: the columns not set above are their
+  // defaults, NULL or 0).
+  rec.id = id;
+  rec.kind = kind;
+  rec.state = JobState::kQueued;
+  rec.attempt = 0;
+  rec.max_attempts = max_attempts;
+  rec.cancel_requested = false;
+  rec.path_id = path_id;
+  rec.request_json = request_json;
+  return rec;
 }
 
 std::optional<JobRecord> JobRepository::get(const std::string& id) {

@@ -2,8 +2,11 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <condition_variable>
 #include <exception>
+#include <mutex>
 #include <string>
+#include <thread>
 
 #include "database.hpp"
 
@@ -158,6 +161,7 @@ class SqliteConnection final : public Connection {
   }
   /// False inside a transaction (also after SQLite rolled one back by itself: then true again).
   bool autocommit() const { return sqlite3_get_autocommit(db_) != 0; }
+  sqlite3* handle() const { return db_; }
   void rollback() { sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
 
  private:
@@ -172,7 +176,28 @@ class SqliteBackend final : public internal::Backend {
         // The writers' connection, opened at once so that a bad path fails at start-up, not at
         // first use.
         writer_(std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms,
-                                                   options_.max_bytes)) {}
+                                                   options_.max_bytes)),
+        checkpointer_(std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms,
+                                                         options_.max_bytes)) {
+    // Checkpoints off the commit path. SQLite's automatic checkpoint runs inside the commit
+    // that takes the WAL past 1000 pages: that commit, and every write of this process queued
+    // behind it (group commit), waits while some 1000 pages are copied into the database file
+    // and it is synced. The hook below replaces it (sqlite3_wal_hook): the commit only signals,
+    // and the checkpoint thread copies them on its own connection (PASSIVE: it never blocks a
+    // writer or a reader; what the WAL holds is as durable as before, the commits' own syncs
+    // made it so). Should the thread fall behind (a reader holding old frames), the writer
+    // checkpoints itself once the WAL is kWalInlineCheckpointPages long, as SQLite would have.
+    sqlite3_wal_hook(writer_->handle(), &SqliteBackend::wal_hook, this);
+    checkpoint_thread_ = std::thread([this] { checkpoint_loop(); });
+  }
+  ~SqliteBackend() override {
+    {
+      std::lock_guard lock(checkpoint_mutex_);
+      stopping_ = true;
+    }
+    checkpoint_cv_.notify_all();
+    checkpoint_thread_.join();
+  }
 
   Dialect dialect() const override { return Dialect::kSqlite; }
   std::unique_ptr<Connection> open() override {
@@ -269,6 +294,38 @@ class SqliteBackend final : public internal::Backend {
     }
   }
 
+  static constexpr int kWalCheckpointPages = 1000;         // SQLite's automatic checkpoint's
+  static constexpr int kWalInlineCheckpointPages = 20000;  // 80 MB of 4 KiB pages
+
+  // After every commit of the writer, with the pages the WAL now holds (inside the commit:
+  // only signals, except when the checkpoint thread fell far behind).
+  static int wal_hook(void* self, sqlite3* db, const char*, int pages) {
+    auto* b = static_cast<SqliteBackend*>(self);
+    if (pages >= kWalInlineCheckpointPages) {
+      sqlite3_wal_checkpoint_v2(db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+    } else if (pages >= kWalCheckpointPages) {
+      {
+        std::lock_guard lock(b->checkpoint_mutex_);
+        b->checkpoint_wanted_ = true;
+      }
+      b->checkpoint_cv_.notify_one();
+    }
+    return SQLITE_OK;
+  }
+
+  void checkpoint_loop() {
+    std::unique_lock lock(checkpoint_mutex_);
+    for (;;) {
+      checkpoint_cv_.wait(lock, [this] { return stopping_ || checkpoint_wanted_; });
+      if (stopping_) return;
+      checkpoint_wanted_ = false;
+      lock.unlock();
+      // A failure (busy, I/O) leaves the frames in the WAL for the next one.
+      sqlite3_wal_checkpoint_v2(checkpointer_->handle(), nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+      lock.lock();
+    }
+  }
+
   DatabaseOptions options_;
   // Group commit (write()): the writes waiting for the next transaction, whether one is being
   // committed, and the one connection they are written on.
@@ -277,6 +334,14 @@ class SqliteBackend final : public internal::Backend {
   std::vector<Write*> waiting_writes_;
   bool committing_ = false;
   std::unique_ptr<SqliteConnection> writer_;
+  // The checkpoints (wal_hook): their connection, the request, and the thread (joined by the
+  // destructor, before the connections close).
+  std::unique_ptr<SqliteConnection> checkpointer_;
+  std::mutex checkpoint_mutex_;
+  std::condition_variable checkpoint_cv_;
+  bool checkpoint_wanted_ = false;
+  bool stopping_ = false;
+  std::thread checkpoint_thread_;
 };
 
 }  // namespace

@@ -135,6 +135,7 @@ TEST(Config, ExampleFileIsAcceptedAndEveryValueArrives) {
   c.max_body_bytes = 2048;
   c.read_timeout_s = c.write_timeout_s = c.keepalive_timeout_s = 99;
   c.max_sse_streams = 99;
+  c.keepalive_max_requests = 99;
   c.queue_max = 99;
   c.lease_s = 99;
   c.robot_owner = false;

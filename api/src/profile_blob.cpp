@@ -19,7 +19,6 @@ constexpr int kMaxOrder = 3;
 
 void put_u32(std::string& out, uint32_t v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); }
 
-uint64_t bits_of(double d) { return std::bit_cast<uint64_t>(d); }
 
 // The prediction of value i of a column from the values before it, on the doubles' bit
 // patterns as unsigned integers (wrapping): polynomial extrapolation of `order` (at most the
@@ -44,24 +43,58 @@ unsigned byte_count(uint64_t z) { return static_cast<unsigned>((std::bit_width(z
 // fewest bytes), then a nibble per value (the low one first) with the byte count 0-8 of its
 // zig-zagged residual, then the residuals' bytes (little-endian, only as many as counted).
 // Speed profiles are smooth in s: a smooth profile's column takes about half of its 8 n bytes.
+// (On the worker's path: a few integer operations per value, no allocation beyond `out`.)
 void put_column(std::string& out, const double* v, std::size_t n) {
-  std::vector<uint64_t> b(n);
-  for (std::size_t i = 0; i < n; ++i) b[i] = bits_of(v[i]);
-  std::array<std::size_t, kMaxOrder + 1> cost{};
-  for (std::size_t i = 0; i < n; ++i) {
-    for (int k = 0; k <= kMaxOrder; ++k) cost[static_cast<std::size_t>(k)] += byte_count(zigzag(b[i] - predict(b.data(), i, k)));
+  const auto bits = [v](std::size_t i) { return std::bit_cast<uint64_t>(v[i]); };
+  // The order: the fewest bytes on every 4th value (the bytes of a smooth column vary slowly).
+  std::array<uint64_t, kMaxOrder + 1> cost{};
+  for (std::size_t i = kMaxOrder; i < n; i += 4) {
+    const uint64_t x = bits(i), p1 = bits(i - 1), p2 = bits(i - 2), p3 = bits(i - 3);
+    cost[0] += byte_count(zigzag(x));
+    cost[1] += byte_count(zigzag(x - p1));
+    cost[2] += byte_count(zigzag(x - 2 * p1 + p2));
+    cost[3] += byte_count(zigzag(x - 3 * p1 + 3 * p2 - p3));
   }
   const int order = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
-  out += static_cast<char>(order);
-  const std::size_t nibbles_at = out.size();
-  out.append((n + 1) / 2, '\0');
-  for (std::size_t i = 0; i < n; ++i) {
-    uint64_t z = zigzag(b[i] - predict(b.data(), i, order));
+  const std::size_t at = out.size();
+  const std::size_t nibble_bytes = (n + 1) / 2;
+  // Room for the worst case: each residual is stored as 8 bytes, of which only its count are
+  // kept (the next one's overwrite the rest), then the string is cut to what was written.
+  out.resize(at + 1 + nibble_bytes + 8 * n + 8);
+  char* const base = out.data() + at;
+  base[0] = static_cast<char>(order);
+  auto* const nibbles = reinterpret_cast<unsigned char*>(base + 1);
+  std::memset(nibbles, 0, nibble_bytes);
+  char* w = base + 1 + nibble_bytes;
+  const auto emit = [&](std::size_t i, uint64_t prediction) {
+    const uint64_t z = zigzag(bits(i) - prediction);
     const unsigned count = byte_count(z);
-    out[nibbles_at + i / 2] = static_cast<char>(static_cast<unsigned char>(out[nibbles_at + i / 2]) |
-                                                (count << (4 * (i % 2))));
-    for (unsigned k = 0; k < count; ++k, z >>= 8) out += static_cast<char>(z & 0xff);
+    nibbles[i / 2] = static_cast<unsigned char>(nibbles[i / 2] | (count << (4 * (i % 2))));
+    std::memcpy(w, &z, sizeof z);
+    w += count;
+  };
+  // The first values with the neighbours they have, then one loop per order (no switch per value).
+  std::size_t i = 0;
+  for (; i < std::min<std::size_t>(n, kMaxOrder); ++i) {
+    uint64_t b[kMaxOrder];
+    for (std::size_t k = 0; k <= i; ++k) b[k] = bits(k);
+    emit(i, predict(b, i, order));
   }
+  switch (order) {
+    case 0:
+      for (; i < n; ++i) emit(i, 0);
+      break;
+    case 1:
+      for (; i < n; ++i) emit(i, bits(i - 1));
+      break;
+    case 2:
+      for (; i < n; ++i) emit(i, 2 * bits(i - 1) - bits(i - 2));
+      break;
+    default:
+      for (; i < n; ++i) emit(i, 3 * bits(i - 1) - 3 * bits(i - 2) + bits(i - 3));
+      break;
+  }
+  out.resize(static_cast<std::size_t>(w - out.data()));
 }
 
 class Reader {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -301,40 +302,78 @@ uint64_t JobQueue::wait_for_job_change(const std::string& id, uint64_t seen, int
 }
 
 void JobQueue::worker_loop(int /*index*/) {
+  std::optional<storage::ClaimedJob> next;  // claimed with the previous job's outcome
   while (!stopping_.load()) {
     uint64_t seen = 0;
     {
       std::lock_guard lock(mutex_);
       seen = work_seq_;
     }
-    std::optional<storage::ClaimedJob> job;
-    try {
-      // Claims are serialised in this process so that the resource check and the claim are
-      // one step: two workers can never both take a job needing the robot.
-      std::lock_guard claim_lock(claim_mutex_);
-      const auto kinds = eligible_kinds();
-      if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
-      if (job) {
-        const auto res = runners_.at(job->kind)->resource();
-        if (!res.empty()) resource_holders_[res] = job->id;
+    std::optional<storage::ClaimedJob> job = std::exchange(next, std::nullopt);
+    if (!job) {
+      try {
+        // Claims are serialised in this process so that the resource check and the claim are
+        // one step: two workers can never both take a job needing the robot.
+        std::lock_guard claim_lock(claim_mutex_);
+        const auto kinds = eligible_kinds();
+        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
+        if (job) {
+          const auto res = runners_.at(job->kind)->resource();
+          if (!res.empty()) resource_holders_[res] = job->id;
+        }
+      } catch (const std::exception& e) {
+        job.reset();  // storage busy/failing: back off below and try again
+        stats_.storage_faults++;
+        log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
       }
-    } catch (const std::exception& e) {
-      job.reset();  // storage busy/failing: back off below and try again
-      stats_.storage_faults++;
-      log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
     }
     if (job) {
       log_transition(log::Level::kInfo, job->id, job->kind, storage::JobState::kRunning, [&](log::Line& l) {
         l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
       });
       signal_change(job->id);
-      run_one(*job);
+      next = run_one(*job);
       continue;
     }
     std::unique_lock lock(mutex_);
     wake_.wait_for(lock, std::chrono::milliseconds(options_.poll_ms),
                    [&] { return stopping_.load() || work_seq_ != seen; });
   }
+  if (next) {
+    // Claimed with the last outcome as the queue stopped: handed back unrun, the attempt not
+    // counted (as stop() does for running jobs).
+    try {
+      if (const auto state = jobs_.release(next->id, owner_, next->attempt)) {
+        stats_.released++;
+        log_transition(log::Level::kInfo, next->id, next->kind, *state,
+                       [](log::Line& l) { l.field("reason", "shutdown"); });
+      }
+    } catch (const std::exception& e) {
+      // Its lease expires; the next start's rescue takes it back.
+      stats_.storage_faults++;
+      log::Line(log::Level::kError, "job").field("msg", "release failed").field("id", next->id).field("error", e.what());
+    }
+    take_prepared(next->id);
+    signal_change(next->id);
+  }
+}
+
+std::optional<storage::NextClaim> JobQueue::next_claim(const std::string& kind) {
+  // Only after a job that held no resource (a robot session's end releases the robot after its
+  // outcome, which is when the next one may take it), and only jobs that need none.
+  if (stopping_.load() || !runners_.at(kind)->resource().empty()) return std::nullopt;
+  storage::NextClaim next;
+  next.owner = owner_;
+  next.lease_ms = options_.lease_ms;
+  {
+    std::lock_guard claim_lock(claim_mutex_);
+    next.eligible = eligible_kinds();
+  }
+  for (const auto& k : next.eligible) {
+    if (runners_.at(k)->resource().empty()) next.claimable.push_back(k);
+  }
+  if (next.claimable.empty()) return std::nullopt;
+  return next;
 }
 
 void JobQueue::record_run_time(double seconds) {
@@ -345,7 +384,7 @@ void JobQueue::record_run_time(double seconds) {
   stats_.run_sum_us += static_cast<int64_t>(seconds * 1e6);
 }
 
-void JobQueue::run_one(const storage::ClaimedJob& job) {
+std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& job) {
   auto cancel = std::make_shared<std::atomic<bool>>(false);
   {
     std::lock_guard lock(cancel_mutex_);
@@ -376,6 +415,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       if (more) more(l);
     });
   };
+  std::optional<storage::NextClaim> next;  // claimed with the outcome (succeeded, failed)
   const auto lease_lost = [&] {
     log::Line(log::Level::kWarn, "job").field("msg", "lease lost, outcome discarded").field("id", job.id)
         .field("kind", job.kind).field("attempt", job.attempt).field("ms", seconds * 1e3);
@@ -391,16 +431,18 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
+      next = next_claim(job.kind);
       if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json,
-                        outcome.result_profile, ctx.unwritten_progress())) {
+                        outcome.result_profile, ctx.unwritten_progress(), next ? &*next : nullptr)) {
         stats_.succeeded++;
         logged(log::Level::kInfo, storage::JobState::kSucceeded);
       } else {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
+      next = next_claim(job.kind);
       if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
-                     non_empty(outcome.result_json), ctx.unwritten_progress())) {
+                     non_empty(outcome.result_json), ctx.unwritten_progress(), next ? &*next : nullptr)) {
         stats_.failed++;
         logged(log::Level::kInfo, storage::JobState::kFailed, {},
                [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
@@ -440,6 +482,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       }
     }
   } catch (const storage::StorageFull& e) {
+    if (next) next->claimed.reset();  // undone with the outcome
     // No room for the outcome (a result is large): the job fails with that reason, which is a
     // small write, rather than running again into the same wall. If even that cannot be
     // stored, the lease expires and the rescuer takes it (attempts are bounded).
@@ -462,6 +505,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
           .field("error", e2.what());
     }
   } catch (const std::exception& e) {
+    if (next) next->claimed.reset();  // undone with the outcome
     // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
     stats_.storage_faults++;
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
@@ -480,6 +524,8 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     wake_workers(true);  // a job waiting for the resource may run now
   }
   signal_change(job.id);
+  // (a write that threw claimed nothing: its transaction, the claim's too, was undone)
+  return next && next->claimed ? std::move(next->claimed) : std::nullopt;
 }
 
 std::vector<std::string> JobQueue::eligible_kinds() {

@@ -151,7 +151,11 @@ class JobQueue {
   class Context;
   void worker_loop(int index);
   void maintenance_loop();
-  void run_one(const storage::ClaimedJob& job);
+  /// Runs a claimed job and stores its outcome; returns the job claimed in the outcome's
+  /// transaction (storage::NextClaim), if any, for this worker to run next.
+  std::optional<storage::ClaimedJob> run_one(const storage::ClaimedJob& job);
+  /// The claim to make with the outcome of a job of `kind` (nullopt: none, claim apart).
+  std::optional<storage::NextClaim> next_claim(const std::string& kind);
   void record_run_time(double seconds);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);

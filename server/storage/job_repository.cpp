@@ -31,8 +31,8 @@ namespace {
 // writers run concurrently under READ COMMITTED: a claim takes the oldest queued row that no
 // other claim has locked (SKIP LOCKED: two nodes never wait for, nor take, the same job), and
 // a read that decides a write locks its row.
-const char* skip_locked(const Database& db) {
-  return db.dialect() == Dialect::kPostgres ? " FOR UPDATE SKIP LOCKED" : "";
+const char* skip_locked(const Connection& c) {
+  return c.dialect() == Dialect::kPostgres ? " FOR UPDATE SKIP LOCKED" : "";
 }
 const char* for_update(const Connection& c) {
   return c.dialect() == Dialect::kPostgres ? " FOR UPDATE" : "";
@@ -205,30 +205,58 @@ std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
   return out;
 }
 
-std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
-                                               const std::vector<std::string>& kinds,
-                                               int64_t lease_ms) {
-  std::optional<ClaimedJob> out;
-  std::string in_list;
+namespace {
+// The claim of claim() and NextClaim, inside a write: the oldest runnable queued job of
+// `kinds`, if its kind is one of `claimable` (all of `kinds` when null).
+std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, const std::vector<std::string>& kinds,
+                                   int64_t lease_ms, const std::vector<std::string>* claimable) {
+  std::string in_list, claimable_list;
   for (size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 4);
+  if (claimable) {
+    for (size_t i = 0; i < claimable->size(); ++i) {
+      claimable_list += (i ? ",?" : "?") + std::to_string(i + 4 + kinds.size());
+    }
+  }
   const std::string sql =
       "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
       "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
-      "IN (" + in_list + ") ORDER BY seq LIMIT 1" + skip_locked(db_) + ") AND state = 'queued' "
+      "IN (" + in_list + ") ORDER BY seq LIMIT 1" +
+      skip_locked(c) + ") AND state = 'queued' " +
+      (claimable ? "AND kind IN (" + claimable_list + ") " : std::string()) +
       "RETURNING id, kind, attempt, max_attempts, request_json";
-  db_.write([&](Connection& c) {
-    out.reset();  // (set, not added to: see Database::write)
-    auto& st = c.prepare(sql);
-    const int64_t now = c.now_ms();
-    st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
-    for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
-    if (st.step()) {
-      out = ClaimedJob{st.column_text(0), st.column_text(1), static_cast<int>(st.column_int(2)),
-                       static_cast<int>(st.column_int(3)), st.column_text(4)};
+  std::optional<ClaimedJob> out;
+  if (kinds.empty() || (claimable && claimable->empty())) return out;
+  auto& st = c.prepare(sql);
+  const int64_t now = c.now_ms();
+  st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
+  for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
+  if (claimable) {
+    for (size_t i = 0; i < claimable->size(); ++i) {
+      st.bind(static_cast<int>(i + 4 + kinds.size()), std::string_view((*claimable)[i]));
     }
-    st.reset();
-    if (out) notify_changed(c);
+  }
+  if (st.step()) {
+    out = ClaimedJob{st.column_text(0), st.column_text(1), static_cast<int>(st.column_int(2)),
+                     static_cast<int>(st.column_int(3)), st.column_text(4)};
+  }
+  st.reset();
+  if (out) notify_changed(c);
+  return out;
+}
+
+void claim_next(Connection& c, NextClaim* next) {
+  if (!next) return;
+  next->claimed = claim_in(c, next->owner, next->eligible, next->lease_ms, &next->claimable);
+}
+}  // namespace
+
+std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
+                                               const std::vector<std::string>& kinds,
+                                               int64_t lease_ms) {
+  std::optional<ClaimedJob> out;
+  db_.write([&](Connection& c) {
+    out = claim_in(c, owner, kinds, lease_ms, nullptr);  // (set, not added to: see Database::write)
   });
   return out;
 }
@@ -293,10 +321,11 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
 bool JobRepository::succeed(const std::string& id, const std::string& owner, int attempt,
                             const std::string& summary_json, const std::string& result_json,
                             std::string_view result_profile,
-                            const std::optional<std::string>& progress_json) {
+                            const std::optional<std::string>& progress_json, NextClaim* then_claim) {
   bool ok = false;
   db_.write([&](Connection& c) {
     const int64_t now = c.now_ms();
+    if (then_claim) then_claim->claimed.reset();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'succeeded', summary_json = ?4, finished_ms = ?5, "
         "updated_ms = ?5, lease_owner = NULL, lease_expires_ms = NULL, error_json = NULL, "
@@ -306,14 +335,16 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
         .bind(6, progress_json);
     st.run();
     ok = c.changes() == 1;
-    if (!ok) return;
-    auto& ins = c.prepare(
-        "INSERT INTO job_results(job_id, attempt, result_json, created_ms, profile) "
-        "VALUES (?1, ?2, ?3, ?4, ?5)");
-    ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
-        .bind(3, std::string_view(result_json)).bind(4, now).bind_blob(5, result_profile);
-    ins.run();
-    notify_changed(c);
+    if (ok) {
+      auto& ins = c.prepare(
+          "INSERT INTO job_results(job_id, attempt, result_json, created_ms, profile) "
+          "VALUES (?1, ?2, ?3, ?4, ?5)");
+      ins.bind(1, std::string_view(id)).bind(2, static_cast<int64_t>(attempt))
+          .bind(3, std::string_view(result_json)).bind(4, now).bind_blob(5, result_profile);
+      ins.run();
+      notify_changed(c);
+    }
+    claim_next(c, then_claim);
   });
   return ok;
 }
@@ -321,10 +352,11 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
 bool JobRepository::fail(const std::string& id, const std::string& owner, int attempt,
                          const std::string& error_json, const std::optional<std::string>& summary_json,
                          const std::optional<std::string>& result_json,
-                         const std::optional<std::string>& progress_json) {
+                         const std::optional<std::string>& progress_json, NextClaim* then_claim) {
   bool ok = false;
   db_.write([&](Connection& c) {
     const int64_t now = c.now_ms();
+    if (then_claim) then_claim->claimed.reset();
     auto& st = c.prepare(std::string(
         "UPDATE jobs SET state = 'failed', error_json = ?4, finished_ms = ?5, updated_ms = ?5, "
         "summary_json = COALESCE(?6, summary_json), lease_owner = NULL, lease_expires_ms = NULL, "
@@ -336,6 +368,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
     ok = c.changes() == 1;
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
     if (ok) notify_changed(c);
+    claim_next(c, then_claim);
   });
   return ok;
 }

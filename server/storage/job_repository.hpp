@@ -55,6 +55,19 @@ struct ClaimedJob {
   std::string request_json;
 };
 
+/// A claim made in the transaction of an outcome (succeed's and fail's `then_claim`), so that
+/// a worker going from one job to the next writes one transaction, not two: the oldest runnable
+/// queued job of the `eligible` kinds (the order of claim()), taken only if its kind is one of
+/// `claimable` (kinds that need no exclusive resource: whatever else is oldest is left to an
+/// ordinary claim, so that it is not passed over).
+struct NextClaim {
+  std::string owner;
+  std::vector<std::string> eligible;
+  std::vector<std::string> claimable;
+  int64_t lease_ms = 0;
+  std::optional<ClaimedJob> claimed;  ///< out: the job claimed, if any
+};
+
 enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };
 
 /// A job the rescuer took back from a lost worker, with the state it has now (queued,
@@ -112,16 +125,19 @@ class JobRepository {
   /// result_json (which then has no solution.profile); empty for none.
   /// `progress_json`, when given, is written with it (a short run's last progress, never
   /// written on its own: JobQueue's context).
+  /// `then_claim`, when given, is claimed in the same transaction (whether the lease held or not).
   bool succeed(const std::string& id, const std::string& owner, int attempt,
                const std::string& summary_json, const std::string& result_json,
                std::string_view result_profile = {},
-               const std::optional<std::string>& progress_json = std::nullopt);
+               const std::optional<std::string>& progress_json = std::nullopt,
+               NextClaim* then_claim = nullptr);
   /// Fenced terminal failure; a summary and a result row (what the run still has to show,
   /// e.g. an e-stopped session's figures and log) are stored with it when given.
   bool fail(const std::string& id, const std::string& owner, int attempt, const std::string& error_json,
             const std::optional<std::string>& summary_json = std::nullopt,
             const std::optional<std::string>& result_json = std::nullopt,
-            const std::optional<std::string>& progress_json = std::nullopt);
+            const std::optional<std::string>& progress_json = std::nullopt,
+            NextClaim* then_claim = nullptr);
   /// Fenced retry: back to queued after `delay_ms`, failed when attempts are used up, or
   /// canceled if cancellation was requested. Returns that state; nullopt if the lease was lost.
   std::optional<JobState> retry(const std::string& id, const std::string& owner, int attempt,

@@ -167,8 +167,10 @@ PY
 kill "$pid" 2>/dev/null || true
 
 # --- the reference of job throughput: SQLite alone, WAL, synchronous=FULL, in the same file
-# system, doing one small job's writes (its row inserted, claimed, finished with a 107 kB result
-# row: 3 transactions) one job after the other.
+# system, doing one small job's writes as optrackd made them before P9 items 3-4 (its row
+# inserted, claimed, finished with a 107 kB result row: 3 transactions) one job after the other.
+# Kept so, a fixed yardstick of the machine's commits across runs and builds: optrackd now
+# writes 2 transactions per job while it has work and a 42 kB profile (docs/performance.md §4).
 ref=$(python3 - "$work/ref.db" <<'PY'
 import sqlite3, sys, time, os
 c = sqlite3.connect(sys.argv[1], isolation_level=None)

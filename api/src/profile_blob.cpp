@@ -190,56 +190,51 @@ std::optional<engine::BindingRow> active_entry(unsigned char kind, uint32_t join
   return engine::BindingRow{static_cast<engine::RowKind>(kind - 1), static_cast<int>(joint)};
 }
 
-engine::Profile decode_v1(Reader& in) {
-  uint32_t n[7];
-  for (auto& v : n) v = in.u32();
-  const unsigned char flags = in.byte();
-  engine::Profile p;
-  p.linear_x = (flags & 1) != 0;
-  p.s = in.doubles(n[0]);
-  p.x = in.doubles(n[1]);
-  p.u = in.doubles(n[2]);
-  p.t = in.doubles(n[3]);
-  p.tau = read_matrix_v1(in, n[4], n[5]);
-  p.active.reserve(std::min<uint32_t>(n[6], 1u << 20));
-  for (uint32_t i = 0; i < n[6]; ++i) {
-    const unsigned char kind = in.byte();
-    p.active.push_back(active_entry(kind, in.u32()));
+// The active entries: OTP1 one by one (kind byte, joint u32), OTP2 in runs.
+void read_active(Reader& in, uint32_t count, bool runs_of_entries, engine::Profile& p) {
+  if (!runs_of_entries) {
+    p.active.reserve(std::min<uint32_t>(count, 1u << 20));
+    for (uint32_t i = 0; i < count; ++i) {
+      const unsigned char kind = in.byte();
+      p.active.push_back(active_entry(kind, in.u32()));
+    }
+    return;
   }
-  if ((flags & 2) != 0) {
-    const uint32_t rows = in.u32();
-    const uint32_t cols = in.u32();
-    p.control = read_matrix_v1(in, rows, cols);
-  }
-  return p;
-}
-
-engine::Profile decode_v2(Reader& in) {
-  uint32_t n[7];
-  for (auto& v : n) v = in.u32();
-  const unsigned char flags = in.byte();
-  engine::Profile p;
-  p.linear_x = (flags & 1) != 0;
-  p.s = in.column(n[0]);
-  p.x = in.column(n[1]);
-  p.u = in.column(n[2]);
-  p.t = in.column(n[3]);
-  p.tau = read_matrix(in, n[4], n[5]);
   // One entry per node (or none): a count beyond the nodes is not a profile's.
-  if (n[6] > p.s.size()) throw std::invalid_argument("profile bytes: more active entries than nodes");
+  if (count > p.s.size()) throw std::invalid_argument("profile bytes: more active entries than nodes");
   const uint32_t runs = in.u32();
   for (uint32_t r = 0; r < runs; ++r) {
     const uint32_t length = in.u32();
     const unsigned char kind = in.byte();
     const auto entry = active_entry(kind, in.u32());
-    if (length > n[6] - p.active.size()) throw std::invalid_argument("profile bytes: active runs too long");
+    if (length > count - p.active.size()) throw std::invalid_argument("profile bytes: active runs too long");
     p.active.insert(p.active.end(), length, entry);
   }
-  if (p.active.size() != n[6]) throw std::invalid_argument("profile bytes: active runs too short");
+  if (p.active.size() != count) throw std::invalid_argument("profile bytes: active runs too short");
+}
+
+// After the magic: OTP1 (f64 columns, row-major matrices, active entries one by one) or OTP2
+// (predicted columns, matrices by column, active entries in runs).
+engine::Profile decode_after_magic(Reader& in, bool v2) {
+  uint32_t n[7];
+  for (auto& v : n) v = in.u32();
+  const unsigned char flags = in.byte();
+  const auto column = [&](uint32_t count) { return v2 ? in.column(count) : in.doubles(count); };
+  const auto matrix = [&](uint32_t rows, uint32_t cols) {
+    return v2 ? read_matrix(in, rows, cols) : read_matrix_v1(in, rows, cols);
+  };
+  engine::Profile p;
+  p.linear_x = (flags & 1) != 0;
+  p.s = column(n[0]);
+  p.x = column(n[1]);
+  p.u = column(n[2]);
+  p.t = column(n[3]);
+  p.tau = matrix(n[4], n[5]);
+  read_active(in, n[6], v2, p);
   if ((flags & 2) != 0) {
     const uint32_t rows = in.u32();
     const uint32_t cols = in.u32();
-    p.control = read_matrix(in, rows, cols);
+    p.control = matrix(rows, cols);
   }
   return p;
 }
@@ -293,14 +288,10 @@ engine::Profile decode_profile(std::string_view bytes) {
   Reader in(bytes);
   char magic[4];
   in.take(magic, sizeof magic);
-  engine::Profile p;
-  if (std::memcmp(magic, kMagicV2, sizeof magic) == 0) {
-    p = decode_v2(in);
-  } else if (std::memcmp(magic, kMagicV1, sizeof magic) == 0) {
-    p = decode_v1(in);  // a row stored before OTP2
-  } else {
-    throw std::invalid_argument("not profile bytes");
-  }
+  const bool v2 = std::memcmp(magic, kMagicV2, sizeof magic) == 0;
+  // (OTP1: a row stored before OTP2)
+  if (!v2 && std::memcmp(magic, kMagicV1, sizeof magic) != 0) throw std::invalid_argument("not profile bytes");
+  engine::Profile p = decode_after_magic(in, v2);
   if (!in.done()) throw std::invalid_argument("profile bytes: trailing data");
   return p;
 }

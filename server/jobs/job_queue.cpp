@@ -267,18 +267,27 @@ void JobQueue::notify() {
 void JobQueue::signal_change() { signal_change(std::string()); }
 
 void JobQueue::signal_change(const std::string& id) {
+  bool others = false;
   {
     std::lock_guard lock(change_mutex_);
     ++change_seq_;
     changed_ids_[change_seq_ % kChangesKept] = id;
+    if (id.empty()) {
+      for (const auto& [job, cv] : job_waiters_) cv->notify_one();
+    } else {
+      for (auto [it, end] = job_waiters_.equal_range(id); it != end; ++it) it->second->notify_one();
+    }
+    others = change_waiters_ > 0;
   }
-  change_cv_.notify_all();
+  if (others) change_cv_.notify_all();
 }
 
 uint64_t JobQueue::wait_for_change(uint64_t seen, int64_t timeout_ms) {
   std::unique_lock lock(change_mutex_);
+  ++change_waiters_;
   change_cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
                       [&] { return change_seq_ != seen || stopping_.load(); });
+  --change_waiters_;
   return change_seq_;
 }
 
@@ -292,12 +301,15 @@ bool JobQueue::concerns(const std::string& id, uint64_t seen) const {
 }
 
 uint64_t JobQueue::wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms) {
+  std::condition_variable cv;  // notified by signal_change for this job, or for any
   std::unique_lock lock(change_mutex_);
+  const auto registered = job_waiters_.emplace(id, &cv);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   while (!stopping_.load() && !concerns(id, seen)) {
     seen = change_seq_;  // those seen so far were other jobs'
-    if (!change_cv_.wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
+    if (!cv.wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
   }
+  job_waiters_.erase(registered);
   return change_seq_;
 }
 

@@ -192,6 +192,11 @@ class JobQueue {
   // The job of each of the last kChangesKept changes, by change_seq_ % kChangesKept ("" = any).
   static constexpr uint64_t kChangesKept = 64;
   std::string changed_ids_[kChangesKept];
+  // Who waits (under change_mutex_): wait_for_change's callers on change_cv_, counted; each
+  // wait_for_job_change on a condition variable of its own, by job id, so that a job's change
+  // wakes its own long polls and not every other job's.
+  int change_waiters_ = 0;
+  std::multimap<std::string, std::condition_variable*> job_waiters_;
   bool concerns(const std::string& id, uint64_t seen) const;  // change_mutex_ held
   storage::Database::Subscription jobs_notified_;  // while started
 };

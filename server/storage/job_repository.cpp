@@ -143,11 +143,14 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
       const int64_t now = c.now_ms();
       // seq: the next number (SQLite: max + 1, under the one writer; PostgreSQL: a sequence,
       // unique across nodes, in the order of the creates rather than of their commits).
+      // run_after_ms 0: runnable at once. (Not now: on PostgreSQL each connection reads the
+      // server's clock through an offset of its own, and a claim made a moment later on another
+      // connection could read a time before it and leave the job until the workers' next poll.)
       auto& ins = c.prepare(
           std::string("INSERT INTO jobs(id, seq, kind, state, attempt, max_attempts, run_after_ms, path_id, "
                       "request_json, created_ms, updated_ms) VALUES (?1, ") +
           (c.dialect() == Dialect::kPostgres ? "nextval('jobs_seq')" : "(SELECT coalesce(max(seq), 0) + 1 FROM jobs)") +
-          ", ?2, 'queued', 0, ?3, ?4, ?5, ?6, ?4, ?4) RETURNING seq");
+          ", ?2, 'queued', 0, ?3, 0, ?5, ?6, ?4, ?4) RETURNING seq");
       ins.bind(1, std::string_view(id)).bind(2, std::string_view(kind))
           .bind(3, static_cast<int64_t>(max_attempts)).bind(4, now).bind(5, path_id)
           .bind(6, std::string_view(request_json));
@@ -155,7 +158,7 @@ std::optional<JobRecord> JobRepository::create(const std::string& kind,
       rec.seq = ins.column_int(0);
       ins.run();
       ins.reset();
-      rec.created_ms = rec.updated_ms = rec.run_after_ms = now;
+      rec.created_ms = rec.updated_ms = now;
       c.notify(kJobsChannel, kClaimable);
       inserted = true;
     });

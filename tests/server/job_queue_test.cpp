@@ -13,7 +13,9 @@
 #include <condition_variable>
 #include <filesystem>
 #include <mutex>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "database.hpp"
 #include "job_queue.hpp"
@@ -386,10 +388,104 @@ TEST_P(JobQueueTest, AShortRunKeepsItsLastProgressWithItsOutcome) {
   }
 }
 
+// A worker's next claim made in the transaction of its outcome (storage::NextClaim): the
+// oldest eligible job, taken only when its kind is claimable (an older robot session is not
+// passed over), also when the outcome's lease was lost.
+TEST_P(JobRepositoryTest, AnOutcomeClaimsTheNextJobInItsTransaction) {
+  Db db(GetParam(), "repo-next");
+  storage::JobRepository jobs(*db);
+  const auto a = jobs.create("k", "{}", std::nullopt, 3, 100);
+  const auto b = jobs.create("k", "{}", std::nullopt, 3, 100);
+  const auto r = jobs.create("robot", "{}", std::nullopt, 1, 100);
+  const auto c = jobs.create("k", "{}", std::nullopt, 3, 100);
+  const auto d = jobs.create("k", "{}", std::nullopt, 3, 100);
+  ASSERT_TRUE(a && b && r && c && d);
+  ASSERT_EQ(jobs.claim("w1", {"k"}, 10000)->id, a->id);
+  const auto next = [] {
+    storage::NextClaim n;
+    n.owner = "w1";
+    n.eligible = {"k", "robot"};
+    n.claimable = {"k"};
+    n.lease_ms = 10000;
+    return n;
+  };
+  auto n = next();
+  EXPECT_TRUE(jobs.succeed(a->id, "w1", 1, "{}", "{}", {}, std::nullopt, &n));
+  ASSERT_TRUE(n.claimed);
+  EXPECT_EQ(n.claimed->id, b->id);
+  EXPECT_EQ(n.claimed->attempt, 1);
+  EXPECT_EQ(jobs.get(a->id)->state, JobState::kSucceeded);
+  EXPECT_EQ(jobs.get(b->id)->state, JobState::kRunning);
+  // The oldest eligible job is the robot session: it is left for an ordinary claim, and the
+  // optimisation behind it is not taken before it.
+  n = next();
+  EXPECT_TRUE(jobs.fail(b->id, "w1", 1, "{\"code\":\"x\"}", std::nullopt, std::nullopt, std::nullopt, &n));
+  EXPECT_FALSE(n.claimed);
+  EXPECT_EQ(jobs.get(b->id)->state, JobState::kFailed);
+  EXPECT_EQ(jobs.get(r->id)->state, JobState::kQueued);
+  EXPECT_EQ(jobs.get(c->id)->state, JobState::kQueued);
+  ASSERT_EQ(jobs.claim("w1", {"k", "robot"}, 10000)->id, r->id);
+  // With the robot's kind not eligible (its resource taken), the next optimisation is.
+  n = next();
+  n.eligible = {"k"};
+  EXPECT_FALSE(jobs.succeed(r->id, "w2", 1, "{}", "{}", {}, std::nullopt, &n)) << "not w2's lease";
+  ASSERT_TRUE(n.claimed) << "the claim does not depend on the outcome's lease";
+  EXPECT_EQ(n.claimed->id, c->id);
+  EXPECT_EQ(jobs.get(r->id)->state, JobState::kRunning);
+  EXPECT_TRUE(jobs.succeed(c->id, "w1", 1, "{}", "{}"));
+  EXPECT_EQ(jobs.claim("w1", {"k"}, 10000)->id, d->id);
+}
+
 INSTANTIATE_TEST_SUITE_P(Backends, JobRepositoryTest, optrack::testing::kBothBackends,
                          optrack::testing::backend_name);
 INSTANTIATE_TEST_SUITE_P(Backends, JobQueueTest, optrack::testing::kBothBackends,
                          optrack::testing::backend_name);
+
+// A busy queue: its workers take most jobs with the previous job's outcome. Every job runs
+// once, on its first attempt.
+TEST_P(JobQueueTest, ABusyQueueRunsEveryJobOnceWithClaimsInItsOutcomes) {
+  Db db(GetParam(), "queue-busy");
+  jobs::QueueOptions o;
+  o.workers = 2;
+  auto* runner = new ScriptedRunner(ScriptedRunner::Mode::kSucceed);
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["k"].reset(runner);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  std::vector<std::string> ids;
+  for (int i = 0; i < 60; ++i) ids.push_back(queue.submit("k", "{}", std::nullopt)->id);
+  queue.start();  // all queued first: each worker finds work after every job
+  for (const auto& id : ids) {
+    const auto done = wait_terminal(*db, queue, id);
+    EXPECT_EQ(done.state, JobState::kSucceeded) << id;
+    EXPECT_EQ(done.attempt, 1) << id;
+  }
+  EXPECT_EQ(runner->runs(), 60);
+  queue.stop();
+}
+
+// A long poll of one job returns for that job's change, not for other jobs' ones.
+TEST(JobQueueWaits, AWaitForOneJobSleepsThroughOtherJobsChanges) {
+  Db db(storage::Dialect::kSqlite, "queue-waits");
+  jobs::JobQueue queue(*db, jobs::QueueOptions{}, {});
+  const uint64_t seen = queue.wait_for_change(0, 0);
+  std::atomic<bool> own_change_sent{false};
+  bool returned_after_own = false;
+  uint64_t returned_seq = 0;
+  std::thread waiter([&] {
+    returned_seq = queue.wait_for_job_change("a", seen, 60000);
+    returned_after_own = own_change_sent.load();
+  });
+  for (int i = 0; i < 10; ++i) queue.signal_change("b");
+  own_change_sent = true;
+  queue.signal_change("a");
+  waiter.join();
+  EXPECT_TRUE(returned_after_own) << "woken for another job's change";
+  EXPECT_GE(returned_seq, seen + 11);
+  // A change that may concern any job (a rescue, a stop, another node's write) wakes it too.
+  const uint64_t now = queue.wait_for_change(0, 0);
+  queue.signal_change();
+  EXPECT_EQ(queue.wait_for_job_change("a", now, 60000), now + 1);
+}
 
 // --- several nodes on one PostgreSQL ----------------------------------------------------------
 

@@ -18,7 +18,7 @@ namespace optrack::api {
 /// many). Then the active entries in runs (u32 count of runs; per run its length u32, the kind
 /// byte: 0 none, 1 + RowKind, and the joint u32); with flag 2 the control matrix: rows,
 /// columns (u32) and its columns. Exact: every double comes back bit for bit. A smooth profile
-/// takes about 40 % of the 8 bytes per double of OTP1 (2,029 nodes, 2 joints: 107,570 bytes in
+/// takes about 40 % of the 8 bytes per double of OTP1 (2,029 nodes, 2 joints: 42,140 bytes, 107,570 in
 /// OTP1, docs/performance.md §4).
 ///
 /// OTP1, written before: "OTP1", the same counts and flags, then s, x, u, t, tau (row-major) as

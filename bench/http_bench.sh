@@ -57,14 +57,17 @@ listen_overflows() {
 }
 
 # One wrk run: $1 = label, $2 = url, $3 = connections, $4 = server pid. Prints one line:
-# label conns req/s p50_ms p99_ms cpu_us_per_request max_ms listen_overflows
+# label conns req/s p50_ms p99_ms cpu_us_per_request max_ms listen_overflows wrk_cpu_%
+# (wrk_cpu_%: wrk's CPU time over its 6 s, of its one core: near 100 the load generator, not the
+# server, is the bottleneck, and its own queueing shows up as latency)
 wrk_round() {
-  local t0 t1 o0 o1 out rps reqs p50 p99 max
+  local t0 t1 o0 o1 out rps reqs p50 p99 max wrk_cpu
   t0=$(cpu_ticks "$4")
   o0=$(listen_overflows)
-  out=$(nice -n "$wrk_nice" taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2")
+  out=$(/usr/bin/time -f 'wrk-cpu %U %S' nice -n "$wrk_nice" taskset -c 1 wrk -t2 -c"$3" -d6s --latency "$2" 2>&1)
   o1=$(listen_overflows)
   t1=$(cpu_ticks "$4")
+  wrk_cpu=$(awk '$1=="wrk-cpu" {printf "%.0f", ($2 + $3) / 6 * 100}' <<< "$out")
   rps=$(awk '/Requests\/sec/ {print $2}' <<< "$out")
   reqs=$(awk '/requests in/ {print $1}' <<< "$out")
   to_ms() { awk '{v=$1; if (v ~ /us$/) {sub(/us/,"",v); v/=1000} else if (v ~ /ms$/) {sub(/ms/,"",v)} else if (v ~ /s$/) {sub(/s/,"",v); v*=1000}; printf "%.2f", v}'; }
@@ -72,7 +75,7 @@ wrk_round() {
   p99=$(awk '$1=="99%" {print $2}' <<< "$out" | to_ms)
   max=$(awk '$1=="Latency" {print $4; exit}' <<< "$out" | to_ms)
   if grep -q -E 'Socket errors|Non-2xx' <<< "$out"; then grep -E 'Socket errors|Non-2xx' <<< "$out" >&2; fi
-  echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}') $max $((o1 - o0))"
+  echo "$1 $3 $rps $p50 $p99 $(awk -v d=$((t1 - t0)) -v n="$reqs" -v hz="$hz" 'BEGIN {printf "%.1f", d / hz * 1e6 / n}') $max $((o1 - o0)) $wrk_cpu"
 }
 
 python3 bench/small_jobs.py body > "$work/small.json"
@@ -106,7 +109,7 @@ read -r -t 30 line <&"${BARE[0]}"
 bare_base=$(grep -o 'http://[0-9.:]*' <<< "$line")
 cmp -s <(curl -sf "$bare_base/v1/jobs/$id") "$work/body.json" || { echo "bare body differs" >&2; exit 1; }
 echo "--- GET /v1/jobs/{id}: server on CPU 0, wrk -t2 on CPU 1, 6 s per run, $rounds interleaved rounds"
-echo "server conns req/s p50_ms p99_ms cpu_us/req max_ms listen_overflows"
+echo "server conns req/s p50_ms p99_ms cpu_us/req max_ms listen_overflows wrk_cpu_% (load $(cut -d' ' -f1-3 /proc/loadavg))"
 for r in $(seq "$rounds"); do
   for c in 16 64; do
     wrk_round optrackd "$opt_base/v1/jobs/$id" "$c" "$opt_pid" | tee -a "$work/reads.txt"
@@ -126,10 +129,11 @@ for c in ("16", "64"):
         med[s] = (st.median(rps), st.median(float(r[4]) for r in rs), st.median(float(r[5]) for r in rs),
                   (max(rps) - min(rps)) / st.median(rps) * 100, st.median(float(r[3]) for r in rs),
                   max(float(r[6]) for r in rs), sum(int(r[7]) for r in rs),
-                  min(float(r[4]) for r in rs), max(float(r[4]) for r in rs))
+                  min(float(r[4]) for r in rs), max(float(r[4]) for r in rs),
+                  st.median(float(r[8]) for r in rs))
     o, b = med["optrackd"], med["bare"]
     line = lambda n, m: (f"{n} {m[0]:.0f} req/s (p50 {m[4]:.2f} ms, p99 {m[1]:.2f} ms [{m[7]:.2f}-{m[8]:.2f}], "
-                         f"max {m[5]:.1f} ms, {m[2]:.1f} us CPU/req, spread {m[3]:.1f} %, {m[6]} listen overflows)")
+                         f"max {m[5]:.1f} ms, {m[2]:.1f} us CPU/req, spread {m[3]:.1f} %, {m[6]} listen overflows, wrk {m[9]:.0f} % CPU)")
     print(f"median, {c} connections: {line('optrackd', o)}, {line('bare', b)}: ratio {o[0] / b[0]:.2f}")
     if "before" in med:
         print(f"  and {line('before', med['before'])}: ratio to bare {med['before'][0] / b[0]:.2f}, "

@@ -185,8 +185,8 @@ class SqliteBackend final : public internal::Backend {
     // and it is synced. The hook below replaces it (sqlite3_wal_hook): the commit only signals,
     // and the checkpoint thread copies them on its own connection (PASSIVE: it never blocks a
     // writer or a reader; what the WAL holds is as durable as before, the commits' own syncs
-    // made it so). Should the thread fall behind (a reader holding old frames), the writer
-    // checkpoints itself once the WAL is kWalInlineCheckpointPages long, as SQLite would have.
+    // made it so). Once the WAL is kWalInlineCheckpointPages long, the writer checkpoints
+    // itself, as SQLite would have, so that the WAL starts again from its beginning.
     sqlite3_wal_hook(writer_->handle(), &SqliteBackend::wal_hook, this);
     checkpoint_thread_ = std::thread([this] { checkpoint_loop(); });
   }
@@ -295,7 +295,12 @@ class SqliteBackend final : public internal::Backend {
   }
 
   static constexpr int kWalCheckpointPages = 1000;         // SQLite's automatic checkpoint's
-  static constexpr int kWalInlineCheckpointPages = 20000;  // 80 MB of 4 KiB pages
+  // 16 MB of 4 KiB pages. Under a steady stream of writes the thread's checkpoint never
+  // catches up with the end of the WAL (writers append while it copies), and a WAL is only
+  // started again from its beginning once all of it is copied: without this bound it grew to
+  // 13,000 pages (54 MB) over 600 small jobs. The writer's own checkpoint, with no write
+  // between it and the next, completes, and has only what the thread did not copy yet to do.
+  static constexpr int kWalInlineCheckpointPages = 4000;
 
   // After every commit of the writer, with the pages the WAL now holds (inside the commit:
   // only signals, except when the checkpoint thread fell far behind).

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -90,7 +91,7 @@ class JobQueue::Context final : public JobContext {
       } else {
         unwritten_.reset();
         if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
-        q_.signal_change();
+        q_.signal_change(job_.id);
       }
     }
     return !should_stop();
@@ -198,7 +199,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
   if (rec) {
     log_transition(log::Level::kInfo, rec->id, kind, storage::JobState::kQueued);
     wake_workers(false);
-    signal_change();
+    signal_change(rec->id);
   }
   return rec;
 }
@@ -242,7 +243,7 @@ storage::CancelOutcome JobQueue::cancel(const std::string& id) {
     std::lock_guard lock(cancel_mutex_);
     if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
   }
-  signal_change();
+  signal_change(id);
   return outcome;
 }
 
@@ -263,56 +264,128 @@ void JobQueue::notify() {
   signal_change();
 }
 
-void JobQueue::signal_change() {
+void JobQueue::signal_change() { signal_change(std::string()); }
+
+void JobQueue::signal_change(const std::string& id) {
+  bool others = false;
   {
     std::lock_guard lock(change_mutex_);
     ++change_seq_;
+    changed_ids_[change_seq_ % kChangesKept] = id;
+    if (id.empty()) {
+      for (const auto& [job, cv] : job_waiters_) cv->notify_one();
+    } else {
+      for (auto [it, end] = job_waiters_.equal_range(id); it != end; ++it) it->second->notify_one();
+    }
+    others = change_waiters_ > 0;
   }
-  change_cv_.notify_all();
+  if (others) change_cv_.notify_all();
 }
 
 uint64_t JobQueue::wait_for_change(uint64_t seen, int64_t timeout_ms) {
   std::unique_lock lock(change_mutex_);
+  ++change_waiters_;
   change_cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
                       [&] { return change_seq_ != seen || stopping_.load(); });
+  --change_waiters_;
+  return change_seq_;
+}
+
+bool JobQueue::concerns(const std::string& id, uint64_t seen) const {
+  if (change_seq_ - seen > kChangesKept) return true;  // (0 - 1 too: the caller saw none yet)
+  for (uint64_t q = seen + 1; q <= change_seq_; ++q) {
+    const std::string& changed = changed_ids_[q % kChangesKept];
+    if (changed.empty() || changed == id) return true;
+  }
+  return false;
+}
+
+uint64_t JobQueue::wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms) {
+  std::condition_variable cv;  // notified by signal_change for this job, or for any
+  std::unique_lock lock(change_mutex_);
+  const auto registered = job_waiters_.emplace(id, &cv);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (!stopping_.load() && !concerns(id, seen)) {
+    seen = change_seq_;  // those seen so far were other jobs'
+    if (!cv.wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
+  }
+  job_waiters_.erase(registered);
   return change_seq_;
 }
 
 void JobQueue::worker_loop(int /*index*/) {
+  std::optional<storage::ClaimedJob> next;  // claimed with the previous job's outcome
   while (!stopping_.load()) {
     uint64_t seen = 0;
     {
       std::lock_guard lock(mutex_);
       seen = work_seq_;
     }
-    std::optional<storage::ClaimedJob> job;
-    try {
-      // Claims are serialised in this process so that the resource check and the claim are
-      // one step: two workers can never both take a job needing the robot.
-      std::lock_guard claim_lock(claim_mutex_);
-      const auto kinds = eligible_kinds();
-      if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
-      if (job) {
-        const auto res = runners_.at(job->kind)->resource();
-        if (!res.empty()) resource_holders_[res] = job->id;
+    std::optional<storage::ClaimedJob> job = std::exchange(next, std::nullopt);
+    if (!job) {
+      try {
+        // Claims are serialised in this process so that the resource check and the claim are
+        // one step: two workers can never both take a job needing the robot.
+        std::lock_guard claim_lock(claim_mutex_);
+        const auto kinds = eligible_kinds();
+        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
+        if (job) {
+          const auto res = runners_.at(job->kind)->resource();
+          if (!res.empty()) resource_holders_[res] = job->id;
+        }
+      } catch (const std::exception& e) {
+        job.reset();  // storage busy/failing: back off below and try again
+        stats_.storage_faults++;
+        log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
       }
-    } catch (const std::exception& e) {
-      job.reset();  // storage busy/failing: back off below and try again
-      stats_.storage_faults++;
-      log::Line(log::Level::kWarn, "job").field("msg", "claim failed").field("error", e.what());
     }
     if (job) {
       log_transition(log::Level::kInfo, job->id, job->kind, storage::JobState::kRunning, [&](log::Line& l) {
         l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
       });
-      signal_change();
-      run_one(*job);
+      signal_change(job->id);
+      next = run_one(*job);
       continue;
     }
     std::unique_lock lock(mutex_);
     wake_.wait_for(lock, std::chrono::milliseconds(options_.poll_ms),
                    [&] { return stopping_.load() || work_seq_ != seen; });
   }
+  if (next) {
+    // Claimed with the last outcome as the queue stopped: handed back unrun, the attempt not
+    // counted (as stop() does for running jobs).
+    try {
+      if (const auto state = jobs_.release(next->id, owner_, next->attempt)) {
+        stats_.released++;
+        log_transition(log::Level::kInfo, next->id, next->kind, *state,
+                       [](log::Line& l) { l.field("reason", "shutdown"); });
+      }
+    } catch (const std::exception& e) {
+      // Its lease expires; the next start's rescue takes it back.
+      stats_.storage_faults++;
+      log::Line(log::Level::kError, "job").field("msg", "release failed").field("id", next->id).field("error", e.what());
+    }
+    take_prepared(next->id);
+    signal_change(next->id);
+  }
+}
+
+std::optional<storage::NextClaim> JobQueue::next_claim(const std::string& kind) {
+  // Only after a job that held no resource (a robot session's end releases the robot after its
+  // outcome, which is when the next one may take it), and only jobs that need none.
+  if (stopping_.load() || !runners_.at(kind)->resource().empty()) return std::nullopt;
+  storage::NextClaim next;
+  next.owner = owner_;
+  next.lease_ms = options_.lease_ms;
+  {
+    std::lock_guard claim_lock(claim_mutex_);
+    next.eligible = eligible_kinds();
+  }
+  for (const auto& k : next.eligible) {
+    if (runners_.at(k)->resource().empty()) next.claimable.push_back(k);
+  }
+  if (next.claimable.empty()) return std::nullopt;
+  return next;
 }
 
 void JobQueue::record_run_time(double seconds) {
@@ -323,7 +396,7 @@ void JobQueue::record_run_time(double seconds) {
   stats_.run_sum_us += static_cast<int64_t>(seconds * 1e6);
 }
 
-void JobQueue::run_one(const storage::ClaimedJob& job) {
+std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& job) {
   auto cancel = std::make_shared<std::atomic<bool>>(false);
   {
     std::lock_guard lock(cancel_mutex_);
@@ -354,6 +427,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       if (more) more(l);
     });
   };
+  std::optional<storage::NextClaim> next;  // claimed with the outcome (succeeded, failed)
   const auto lease_lost = [&] {
     log::Line(log::Level::kWarn, "job").field("msg", "lease lost, outcome discarded").field("id", job.id)
         .field("kind", job.kind).field("attempt", job.attempt).field("ms", seconds * 1e3);
@@ -369,16 +443,18 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
+      next = next_claim(job.kind);
       if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json,
-                        outcome.result_profile, ctx.unwritten_progress())) {
+                        outcome.result_profile, ctx.unwritten_progress(), next ? &*next : nullptr)) {
         stats_.succeeded++;
         logged(log::Level::kInfo, storage::JobState::kSucceeded);
       } else {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
+      next = next_claim(job.kind);
       if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
-                     non_empty(outcome.result_json), ctx.unwritten_progress())) {
+                     non_empty(outcome.result_json), ctx.unwritten_progress(), next ? &*next : nullptr)) {
         stats_.failed++;
         logged(log::Level::kInfo, storage::JobState::kFailed, {},
                [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
@@ -418,6 +494,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
       }
     }
   } catch (const storage::StorageFull& e) {
+    if (next) next->claimed.reset();  // undone with the outcome
     // No room for the outcome (a result is large): the job fails with that reason, which is a
     // small write, rather than running again into the same wall. If even that cannot be
     // stored, the lease expires and the rescuer takes it (attempts are bounded).
@@ -440,6 +517,7 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
           .field("error", e2.what());
     }
   } catch (const std::exception& e) {
+    if (next) next->claimed.reset();  // undone with the outcome
     // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
     stats_.storage_faults++;
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
@@ -457,7 +535,9 @@ void JobQueue::run_one(const storage::ClaimedJob& job) {
     }
     wake_workers(true);  // a job waiting for the resource may run now
   }
-  signal_change();
+  signal_change(job.id);
+  // (a write that threw claimed nothing: its transaction, the claim's too, was undone)
+  return next && next->claimed ? std::move(next->claimed) : std::nullopt;
 }
 
 std::vector<std::string> JobQueue::eligible_kinds() {

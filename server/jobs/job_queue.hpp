@@ -138,13 +138,24 @@ class JobQueue {
   uint64_t purges() const { return purges_.load(); }
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
+  /// The same for one job: returns once a change after `seen` concerns job `id` (its own, or
+  /// one that may concern any job), or after the timeout, so that a long poll of one job does
+  /// not read it again for every other job's change.
+  uint64_t wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms);
+  /// Any job may have changed (or the queue stops).
   void signal_change();
+  /// Job `id` changed.
+  void signal_change(const std::string& id);
 
  private:
   class Context;
   void worker_loop(int index);
   void maintenance_loop();
-  void run_one(const storage::ClaimedJob& job);
+  /// Runs a claimed job and stores its outcome; returns the job claimed in the outcome's
+  /// transaction (storage::NextClaim), if any, for this worker to run next.
+  std::optional<storage::ClaimedJob> run_one(const storage::ClaimedJob& job);
+  /// The claim to make with the outcome of a job of `kind` (nullopt: none, claim apart).
+  std::optional<storage::NextClaim> next_claim(const std::string& kind);
   void record_run_time(double seconds);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
@@ -178,6 +189,15 @@ class JobQueue {
   std::mutex change_mutex_;
   std::condition_variable change_cv_;
   uint64_t change_seq_ = 0;
+  // The job of each of the last kChangesKept changes, by change_seq_ % kChangesKept ("" = any).
+  static constexpr uint64_t kChangesKept = 64;
+  std::string changed_ids_[kChangesKept];
+  // Who waits (under change_mutex_): wait_for_change's callers on change_cv_, counted; each
+  // wait_for_job_change on a condition variable of its own, by job id, so that a job's change
+  // wakes its own long polls and not every other job's.
+  int change_waiters_ = 0;
+  std::multimap<std::string, std::condition_variable*> job_waiters_;
+  bool concerns(const std::string& id, uint64_t seen) const;  // change_mutex_ held
   storage::Database::Subscription jobs_notified_;  // while started
 };
 

@@ -238,7 +238,8 @@ components:
         Conflicts with the resource's state: the job already finished (`job_terminal`), the path
         in use by a queued or running job (`path_in_use`), the e-stop latched or not
         (`estop_latched`, `estop_not_latched`), the optimisation to track not succeeded
-        (`optimisation_not_succeeded`),
+        (`optimisation_not_succeeded`), an identification on a node that drives its robot over
+        EGM (`robot_cannot_identify`),
         an Idempotency-Key in flight (`idempotency_key_in_flight`).
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
@@ -658,6 +659,7 @@ components:
         q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
         qd: [0, 0, 0, 0, 0, 0]
         sim_time_s: 0.324
+        robot: {kind: embedded}
     RobotStateBusy:
       summary: The robot in a tracking session
       value: &RobotStateBusy
@@ -667,6 +669,7 @@ components:
         q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
         qd: [0.01, 0, 0, 0, 0, 0]
         sim_time_s: 0.12
+        robot: {kind: embedded}
   schemas:
     Uuid:
       type: string
@@ -1282,6 +1285,7 @@ components:
         time_lost_per_joint_s: {type: array, items: {type: number}, description: Time lost to each joint's limits.}
         slowdowns: {type: array, maxItems: 10, items: {$ref: "#/components/schemas/Slowdown"}, description: "Where time was lost, biggest first."}
         estop: {$ref: "#/components/schemas/TrackingEstop"}
+        egm: {$ref: "#/components/schemas/TrackingEgm"}
     TrackingLinks:
       type: object
       description: Where the session's parts are; only those that can be followed now.
@@ -1446,12 +1450,55 @@ components:
         node: {type: string, description: "The owner's node id (optrackd-...), new at every start."}
         url: {type: string, description: "Where the owner listens, as it bound at start-up."}
         here: {type: boolean, description: The node answering is the owner.}
+    RobotTarget:
+      type: object
+      description: >-
+        Which robot this node's sessions drive (its configuration, docs/egm.md §9): the embedded
+        simulated IRB140, or a controller over ABB's Externally Guided Motion, optrackd listening
+        for its messages on host:port (UDP).
+      required: [kind]
+      properties:
+        kind: {type: string, enum: [embedded, egm], description: The embedded simulated robot or one over EGM.}
+        host: {type: string, description: "(egm) The address optrackd listens on."}
+        port: {type: integer, minimum: 1, maximum: 65535, description: "(egm) The UDP port the controller sends to."}
+        max_missed: {type: integer, minimum: 0, description: "(egm) Missed feedback periods in a row held; one more stops the session."}
+        slack_s: {type: number, description: "(egm) A period is missed when its feedback is this late [s]."}
+        connect_timeout_s: {type: number, description: "(egm) How long a session waits for the controller's first message [s]."}
+    TrackingEgm:
+      type: object
+      description: >-
+        A session over EGM (docs/egm.md §3, §9): the link's configuration and counters. Every
+        speed reference is checked against the joint velocity limits before it is sent;
+        `clipped_commands` counts those that were not within them (0 for a plan within its bounds).
+      required: [host, port, received, accepted, sent, missed_periods, clipped_commands, max_command_ratio, fault]
+      properties:
+        host: {type: string, description: The address listened on.}
+        port: {type: integer, description: The UDP port listened on.}
+        max_missed: {type: integer, description: Missed periods in a row held.}
+        slack_s: {type: number, description: "Feedback slack per period [s]."}
+        connect_timeout_s: {type: number, description: "Wait for the first message [s]."}
+        received: {type: integer, description: Datagrams read.}
+        accepted: {type: integer, description: Fresh EgmRobot messages.}
+        duplicates: {type: integer, description: Same sequence number as the last accepted.}
+        stale: {type: integer, description: Older than the last accepted.}
+        malformed: {type: integer, description: Not an EgmRobot with header and joints.}
+        lost: {type: integer, description: Sequence numbers skipped.}
+        superseded: {type: integer, description: Accepted but followed by a newer one already queued.}
+        foreign: {type: integer, description: From another address than the controller's.}
+        sent: {type: integer, description: EgmSensor datagrams sent.}
+        send_failed: {type: integer, description: Sends the system refused.}
+        missed_periods: {type: integer, description: Periods without feedback in time.}
+        max_consecutive_missed: {type: integer, description: The longest run of them.}
+        clipped_commands: {type: integer, description: Speed references beyond a velocity limit (clipped).}
+        max_command_ratio: {type: number, description: "Largest |u| / velocity limit sent."}
+        fault: {type: [string, "null"], description: "The robot's fault that stopped the session, or null."}
     RobotState:
       type: object
       description: The robot's mode and last joint state.
-      required: [mode, estop_latched, session, q, qd, sim_time_s]
+      required: [mode, estop_latched, session, q, qd, sim_time_s, robot]
       properties:
         mode: {type: string, enum: [idle, busy, estop], description: "busy: a session runs; estop: latched."}
+        robot: {$ref: "#/components/schemas/RobotTarget"}
         estop_latched: {type: boolean, description: The e-stop is latched.}
         session:
           description: The running session, or null.
@@ -2202,6 +2249,7 @@ paths:
                 q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
                 qd: [0, 0, 0, 0, 0, 0]
                 sim_time_s: 0.324
+                robot: {kind: embedded}
                 canceled_queued_jobs: 0
         "400": {$ref: "#/components/responses/BadRequest"}
         "414": {$ref: "#/components/responses/UriTooLong"}

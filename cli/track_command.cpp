@@ -92,8 +92,8 @@ int open_egm_link(std::map<std::string, std::string>& flags, const engine::Rigid
   }
   lo.max_missed_periods = static_cast<int>(max_missed);
   const engine::RobotDescription& d = robot.description();
-  lo.velocity_limit_rad_s.resize(d.dof());
-  for (int i = 0; i < d.dof(); ++i) lo.velocity_limit_rad_s[i] = d.joints[static_cast<std::size_t>(i)].limits.velocity;
+  lo = egm::link_options_for(d, lo.listen, lo.period_s, lo.feedback_slack_s, lo.max_missed_periods,
+                             lo.connect_timeout_s);
   try {
     link = std::make_unique<egm::EgmRobotLink>(lo, d.dof());
   } catch (const std::exception& e) {
@@ -105,22 +105,9 @@ int open_egm_link(std::map<std::string, std::string>& flags, const engine::Rigid
 }
 
 nlohmann::json egm_link_json(const egm::EgmRobotLink& link, const sim::TrackingRunResult& r) {
-  const egm::EgmLinkCounters& c = link.link().counters();
-  nlohmann::json j = {{"port", link.local_port()},
-                      {"received", c.received},
-                      {"accepted", c.accepted},
-                      {"duplicates", c.duplicates},
-                      {"stale", c.stale},
-                      {"malformed", c.malformed},
-                      {"lost", c.lost},
-                      {"superseded", c.superseded},
-                      {"foreign", c.foreign},
-                      {"sent", c.sent},
-                      {"send_failed", c.send_failed},
-                      {"missed_periods", link.missed_periods()},
-                      {"max_consecutive_missed", link.max_consecutive_missed()},
-                      {"clipped_commands", link.clipped_commands()},
-                      {"max_command_ratio", link.max_command_ratio()}};
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [name, value] : egm::link_counts(link)) j[name] = value;
+  j["max_command_ratio"] = link.max_command_ratio();
   j["fault"] = r.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.robot_fault);
   return j;
 }

@@ -47,7 +47,7 @@ add_library(optrack_jobs
   jobs/runners.cpp)
 target_include_directories(optrack_jobs PUBLIC jobs)
 target_link_libraries(optrack_jobs PUBLIC optrack_storage optrack_api Threads::Threads
-  PRIVATE optrack_log)
+  PRIVATE optrack_log optrack_egm)
 optrack_target_defaults(optrack_jobs)
 
 # server/http: the only code that includes httplib. The dashboard's files (web/) are compiled in.

@@ -171,6 +171,9 @@ add_test(NAME openapi_responses_match
 optrack_add_server_test(server_config_test SOURCES server/config_test.cpp LIBS optrack_app)
 optrack_add_server_test(server_robot_api_test SOURCES server/robot_api_test.cpp)
 optrack_add_server_test(server_robot_safety_test SOURCES server/robot_safety_test.cpp)
+# optrackd with robot_egm_* against the simulated controller on loopback (issue 18, docs/egm.md §9).
+optrack_add_server_test(server_robot_egm_test SOURCES server/robot_egm_test.cpp LIBS optrack_egm_peer optrack_api
+  Threads::Threads)
 # The SVG plot routes (issue P11): figures, their errors and links, over real HTTP.
 optrack_add_server_test(server_plot_api_test SOURCES server/plot_api_test.cpp)
 # --- server log (issue P6): the logger on its own, and optrackd's log over real HTTP ---
@@ -189,7 +192,7 @@ add_test(NAME contract_checker_finds_mismatches
 # The API and end-to-end tests once more, every optrackd they start behind the validating proxy
 # (tests/contract/validating_optrackd.py): each exchange checked against the document, any
 # mismatch fails the test (tests/contract/run_validated.py).
-foreach(t server_api_test server_robot_api_test server_robot_safety_test server_plot_api_test)
+foreach(t server_api_test server_robot_api_test server_robot_safety_test server_plot_api_test server_robot_egm_test)
   add_test(NAME contract_exchanges_${t}
     COMMAND ${Python3_EXECUTABLE} ${CONTRACT}/run_validated.py $<TARGET_FILE:optrackd>
             ${CMAKE_CURRENT_BINARY_DIR}/contract/${t} -- $<TARGET_FILE:${t}>)

@@ -195,6 +195,40 @@ void EgmRobotLink::step() {
   }
 }
 
+std::vector<std::pair<std::string, long>> link_counts(const EgmRobotLink& link) {
+  const EgmLinkCounters& c = link.link().counters();
+  return {{"port", link.local_port()},
+          {"received", c.received},
+          {"accepted", c.accepted},
+          {"duplicates", c.duplicates},
+          {"stale", c.stale},
+          {"malformed", c.malformed},
+          {"lost", c.lost},
+          {"superseded", c.superseded},
+          {"foreign", c.foreign},
+          {"sent", c.sent},
+          {"send_failed", c.send_failed},
+          {"missed_periods", link.missed_periods()},
+          {"max_consecutive_missed", link.max_consecutive_missed()},
+          {"clipped_commands", link.clipped_commands()}};
+}
+
+EgmRobotLinkOptions link_options_for(const engine::RobotDescription& robot, Endpoint listen, double period_s,
+                                     double feedback_slack_s, int max_missed_periods, double connect_timeout_s) {
+  EgmRobotLinkOptions lo;
+  lo.listen = std::move(listen);
+  lo.period_s = period_s;
+  lo.feedback_slack_s = feedback_slack_s;
+  lo.max_missed_periods = max_missed_periods;
+  lo.connect_timeout_s = connect_timeout_s;
+  lo.velocity_limit_rad_s.resize(robot.dof());
+  for (int i = 0; i < robot.dof(); ++i) {
+    lo.velocity_limit_rad_s[i] = robot.joints[static_cast<std::size_t>(i)].limits.velocity;
+  }
+  lo.validate(robot.dof());
+  return lo;
+}
+
 std::function<engine::RobotInterface*(const Eigen::VectorXd&, engine::ControlSignal, std::string&)> session_robot(
     EgmRobotLink& link) {
   return [&link](const Eigen::VectorXd& q_start, engine::ControlSignal control,

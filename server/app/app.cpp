@@ -67,6 +67,14 @@ int run_server(const Config& config, const std::string& executable_dir) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
+  // The robot: the embedded simulated one, or a controller over EGM whose port must be ours
+  // to bind (docs/egm.md §9); a misconfigured robot stops the start, not the first session.
+  const jobs::RobotTarget robot_target{config.robot_egm_host, config.robot_egm_port, config.robot_egm_max_missed,
+                                       config.robot_egm_slack_s, config.robot_egm_connect_timeout_s};
+  if (const auto why = robot_target.problem()) {
+    log::Line(log::Level::kError, "server").field("msg", "cannot drive the configured robot: " + *why);
+    return 2;
+  }
   if (!storage::is_postgres_url(config.db)) {
     const std::filesystem::path db_path(config.db);
     if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path());
@@ -87,7 +95,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   const std::string solver = !config.solver.empty()
                                  ? config.solver
                                  : (std::filesystem::path(executable_dir) / "optrack-solver").string();
-  jobs::RobotService robot;
+  jobs::RobotService robot(robot_target);
   jobs::TelemetryHub telemetry;
   jobs::JobQueue queue(db, qo, jobs::make_runners(db, {solver, config.solver_timeout_s}, robot, telemetry));
 
@@ -122,7 +130,9 @@ int run_server(const Config& config, const std::string& executable_dir) {
   std::cout << "listening on " << url << std::endl;
   log::Line(log::Level::kInfo, "server").field("state", "listening").field("url", url)
       .field("schema", version).field("db", storage::describe_location(config.db)).field("workers", config.workers)
-      .field("pid", static_cast<long long>(::getpid()));
+      .field("pid", static_cast<long long>(::getpid()))
+      .field("robot", robot_target.egm() ? "egm " + robot_target.egm_host + ":" + std::to_string(robot_target.egm_port)
+                                         : std::string("embedded"));
   server.run();
   // run() also returns if listening failed; make sure the signal thread ends either way.
   pthread_kill(signal_thread.native_handle(), SIGTERM);

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -64,14 +65,18 @@ Setting integer(const char* key, T Config::*field, long lo, long hi, std::string
   return s;
 }
 
-Setting real(const char* key, double Config::*field, double lo, std::string help) {
+// A number >= lo (> lo with lo_open), and <= hi when hi is finite.
+Setting real(const char* key, double Config::*field, double lo, std::string help,
+             double hi = std::numeric_limits<double>::infinity(), bool lo_open = false) {
   Setting s = make(key, "X", std::move(help));
-  s.set = [field, lo, names = s.names()](Config& c, const std::string& v) {
+  s.set = [field, lo, hi, lo_open, names = s.names()](Config& c, const std::string& v) {
     char* end = nullptr;
     const double d = std::strtod(v.c_str(), &end);
-    if (v.empty() || *end != '\0' || !std::isfinite(d) || !(d >= lo)) {
+    if (v.empty() || *end != '\0' || !std::isfinite(d) || !(lo_open ? d > lo : d >= lo) || !(d <= hi)) {
       std::ostringstream msg;
-      msg << names << ": expected a number >= " << lo << ", got '" << v << "'";
+      msg << names << ": expected a number " << (lo_open ? "> " : ">= ") << lo;
+      if (std::isfinite(hi)) msg << " and <= " << hi;
+      msg << ", got '" << v << "'";
       throw ConfigError(msg.str());
     }
     c.*field = d;
@@ -179,6 +184,27 @@ const std::vector<Setting>& settings() {
                         "this node owns the robot and runs its sessions; with several nodes on one "
                         "PostgreSQL exactly one is the owner, the others (false) queue session "
                         "requests for it and pass e-stops on to it"));
+    v.push_back(with_default(
+        text("robot_egm_host", &Config::robot_egm_host, "HOST",
+             "drive a robot over ABB's Externally Guided Motion instead of the embedded simulated "
+             "IRB140: listen on this address (0.0.0.0: every interface) for the controller's EGM "
+             "messages (docs/egm.md §9); in the config file also {\"robot\": {\"egm\": {\"host\": "
+             "HOST, \"port\": N, ...}}}. Tracking and identification sessions then move that robot"),
+        "none (the embedded simulated robot)"));
+    v.push_back(integer("robot_egm_port", &Config::robot_egm_port, 1, 65535,
+                        "with robot_egm_host: the UDP port optrackd listens on, the remote port of the "
+                        "controller's UdpUc device"));
+    v.push_back(integer("robot_egm_max_missed", &Config::robot_egm_max_missed, 0, 1000,
+                        "with robot_egm_host: missed feedback periods in a row that hold the last speed "
+                        "reference; one more stops the session with the reason"));
+    v.push_back(real("robot_egm_slack_s", &Config::robot_egm_slack_s, 0.0,
+                     "with robot_egm_host: a period is missed when the controller's feedback is this "
+                     "many seconds later than the period (4 ms) after the answer, in (0, 10]",
+                     10.0, true));
+    v.push_back(real("robot_egm_connect_timeout_s", &Config::robot_egm_connect_timeout_s, 0.0,
+                     "with robot_egm_host: a session waits this many seconds for the controller's first "
+                     "message before it is refused, in (0, 3600]",
+                     3600.0, true));
     v.push_back(integer("max_attempts", &Config::max_attempts, 1, 100,
                         "attempts per job when infrastructure fails (solver crash, lost worker); "
                         "then the job fails"));
@@ -218,6 +244,28 @@ void apply_file(const std::string& path, Config& c) {
     throw ConfigError("config " + path + ": " + e.what());
   }
   if (!j.is_object()) throw ConfigError("config " + path + ": must be a JSON object");
+  // {"robot": {"egm": {"host": ..., "port": ...}}}: the robot_egm_* settings.
+  if (const auto robot = j.find("robot"); robot != j.end()) {
+    const auto egm = robot->is_object() ? robot->find("egm") : robot->end();
+    if (!robot->is_object() || robot->size() != 1 || egm == robot->end() || !egm->is_object()) {
+      throw ConfigError("config " + path + ": robot must be {\"egm\": {\"host\": HOST, \"port\": N, ...}}");
+    }
+    for (const auto& [key, value] : egm->items()) {
+      const Setting* found = find_by("robot_egm_" + key, &Setting::key);
+      if (!found) {
+        throw ConfigError("config " + path + ": unknown setting 'robot.egm." + key +
+                          "' (expected host, port, max_missed, slack_s, connect_timeout_s)");
+      }
+      if (j.contains(found->key)) {
+        throw ConfigError("config " + path + ": robot.egm." + key + " and " + found->key + " are both set");
+      }
+      if (value.is_object() || value.is_array() || value.is_null()) {
+        throw ConfigError("config " + path + ": robot.egm." + key + " must be a string, number or boolean");
+      }
+      found->set(c, value.is_string() ? value.get<std::string>() : value.dump());
+    }
+    j.erase("robot");
+  }
   for (const auto& [key, value] : j.items()) {
     const Setting* found = find_by(key, &Setting::key);
     if (!found) throw ConfigError("config " + path + ": unknown setting '" + key + "'");

@@ -27,6 +27,13 @@ struct Config {
   int queue_max = 10000;             ///< OPTRACK_QUEUE_MAX: queued+running bound (503 beyond)
   int lease_s = 15;                  ///< OPTRACK_LEASE_S
   bool robot_owner = true;           ///< OPTRACK_ROBOT_OWNER / --robot-owner: this node runs the robot's sessions
+  // The robot: the embedded simulated IRB140 unless robot_egm_host is set, then a controller
+  // over ABB's EGM (docs/egm.md §9). In the config file also {"robot": {"egm": {"host", ...}}}.
+  std::string robot_egm_host;        ///< OPTRACK_ROBOT_EGM_HOST: listen here for the controller's EGM messages
+  int robot_egm_port = 6510;         ///< OPTRACK_ROBOT_EGM_PORT: the UDP port the controller's UdpUc device sends to
+  int robot_egm_max_missed = 3;      ///< OPTRACK_ROBOT_EGM_MAX_MISSED: missed periods in a row held; one more stops
+  double robot_egm_slack_s = 0.004;  ///< OPTRACK_ROBOT_EGM_SLACK_S: a period is missed when its feedback is this late
+  double robot_egm_connect_timeout_s = 5.0;  ///< OPTRACK_ROBOT_EGM_CONNECT_TIMEOUT_S: wait for the first message
   int max_attempts = 3;              ///< OPTRACK_MAX_ATTEMPTS
   double retention_h = 168;          ///< OPTRACK_RETENTION_H: finished jobs kept
   std::string solver;                ///< OPTRACK_SOLVER: path of optrack-solver (default: beside optrackd)

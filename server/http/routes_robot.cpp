@@ -20,6 +20,7 @@ nlohmann::json state_json(jobs::RobotService& robot) {
   nlohmann::json j{{"mode", s.mode}, {"estop_latched", s.estop_latched}, {"sim_time_s", s.sim_time_s},
                    {"q", s.q}, {"qd", s.qd}};
   j["session"] = s.session_id ? session_json(*s.session_id, *s.session_kind) : nlohmann::json(nullptr);
+  j["robot"] = robot.target().to_json();  // which robot this node's sessions drive
   jobs::RobotNode* node = robot.node();
   if (node == nullptr) return j;
   if (node->owner()) {

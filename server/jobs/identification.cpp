@@ -1,6 +1,7 @@
 #include "identification.hpp"
 
 #include <chrono>
+#include <optional>
 
 #include "job_repository.hpp"
 #include "optrack/api/identification_json.hpp"
@@ -12,6 +13,19 @@ namespace optrack::server::jobs {
 
 namespace {
 
+// Identification slides the simulated probe along the simulated bar (docs/method.md §4); over
+// EGM it would need the force sensor's wrench through the protocol, which is not implemented
+// (docs/egm.md §9): refused rather than run on the simulation while the node drives a robot.
+std::optional<api::ProblemDetails> egm_refusal(const RobotTarget& target) {
+  if (!target.egm()) return std::nullopt;
+  return api::ProblemDetails{409, "robot_cannot_identify", "Identification does not run over EGM",
+                             "this node drives the robot over EGM (" + target.egm_host + ":" +
+                                 std::to_string(target.egm_port) +
+                                 "); identification over EGM is not implemented: measure the path with another "
+                                 "node (the embedded robot) or elsewhere and store it with POST /v1/paths",
+                             {}};
+}
+
 class IdentificationRunner final : public JobRunner {
  public:
   IdentificationRunner(storage::Database& db, RobotService& robot) : db_(db), robot_(robot) {}
@@ -21,6 +35,9 @@ class IdentificationRunner final : public JobRunner {
   bool rerunnable() const override { return false; }
 
   JobOutcome run(JobContext& ctx) override {
+    if (const auto refusal = egm_refusal(robot_.target())) {
+      return {JobOutcome::Kind::kFailed, {}, {}, refusal->to_json().dump()};
+    }
     const auto request = nlohmann::json::parse(ctx.request_json());
     sim::IdentificationRunOptions options;
     try {
@@ -105,6 +122,7 @@ class IdentificationRunner final : public JobRunner {
 
 storage::JobRecord submit_identification(JobQueue& queue, RobotService& robot, const nlohmann::json& request) {
   (void)api::parse_identification_request(request);  // 422 now, not at run time
+  if (const auto refusal = egm_refusal(robot.target())) throw api::ApiError(*refusal);
   return submit_robot_session(queue, robot, kIdentificationKind, stored_request(request));
 }
 

@@ -3,8 +3,35 @@
 #include "job_queue.hpp"
 #include "robot_node.hpp"
 #include "optrack/api/problem_details.hpp"
+#include "optrack/api/robot_json.hpp"
+#include "optrack/egm/egm_robot_link.hpp"
 
 namespace optrack::server::jobs {
+
+nlohmann::json RobotTarget::to_json() const {
+  if (!egm()) return {{"kind", "embedded"}};
+  return {{"kind", "egm"},
+          {"host", egm_host},
+          {"port", egm_port},
+          {"max_missed", egm_max_missed},
+          {"slack_s", egm_slack_s},
+          {"connect_timeout_s", egm_connect_timeout_s}};
+}
+
+std::optional<std::string> RobotTarget::problem() const {
+  if (!egm()) return std::nullopt;
+  try {
+    // The options a session will use (the IRB140's limits, the 4 ms period), then the port
+    // bound once and released: a session binds it again for its own life.
+    const auto robot = api::builtin_robot("irb140");
+    egm::EgmRobotLink probe(egm::link_options_for(robot, {egm_host, egm_port}, 0.004, egm_slack_s, egm_max_missed,
+                                                  egm_connect_timeout_s),
+                            robot.dof());
+  } catch (const std::exception& e) {
+    return "robot.egm (" + egm_host + ":" + std::to_string(egm_port) + "): " + e.what();
+  }
+  return std::nullopt;
+}
 
 RobotService::Snapshot RobotService::snapshot() const {
   std::lock_guard lock(mutex_);

@@ -1,5 +1,5 @@
 #pragma once
-// The simulated robot as a shared resource: who uses it (one identification or tracking
+// The robot (the simulated one, or one over EGM: RobotTarget) as a shared resource: who uses it (one identification or tracking
 // session at a time, enforced by the queue's "robot" resource), the latched e-stop, and the
 // last joint state a session reported. Thread-safe; owned by the composition root.
 #include <atomic>
@@ -21,8 +21,31 @@ class RobotNode;
 
 inline constexpr const char* kRobotResource = "robot";
 
+/// The robot this node drives (docs/egm.md §9): the embedded simulated IRB140 (egm_host empty),
+/// or a controller over ABB's Externally Guided Motion, optrackd listening on egm_host:egm_port.
+struct RobotTarget {
+  std::string egm_host;
+  int egm_port = 6510;
+  int egm_max_missed = 3;
+  double egm_slack_s = 0.004;
+  double egm_connect_timeout_s = 5.0;
+  bool egm() const { return !egm_host.empty(); }
+  /// {"kind": "embedded"} or {"kind": "egm", "host", "port", "max_missed", "slack_s",
+  /// "connect_timeout_s"}: GET /v1/robot/state's "robot".
+  nlohmann::json to_json() const;
+  /// Why optrackd cannot drive this robot (checked at start-up, docs/egm.md §9): the EGM port
+  /// cannot be bound on egm_host (a name that does not resolve, an address not of this host, a
+  /// port in use or privileged), a timing out of range. Empty when it can.
+  std::optional<std::string> problem() const;
+};
+
 class RobotService {
  public:
+  RobotService() = default;
+  explicit RobotService(RobotTarget target) : target_(std::move(target)) {}
+  /// What this node's robot sessions move (fixed for the process's life).
+  const RobotTarget& target() const { return target_; }
+
   struct Snapshot {
     std::string mode;  ///< "idle" | "busy" | "estop"
     std::optional<std::string> session_id;
@@ -68,6 +91,7 @@ class RobotService {
   bool runs_sessions() const;
 
  private:
+  RobotTarget target_;
   std::atomic<RobotNode*> node_{nullptr};
   uint64_t generation_ = 0;  // under latch_mutex_
   mutable std::mutex mutex_;

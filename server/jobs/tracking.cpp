@@ -12,6 +12,7 @@
 #include "optrack/api/problem_details.hpp"
 #include "optrack/api/robot_json.hpp"
 #include "optrack/api/tracking_json.hpp"
+#include "optrack/egm/egm_robot_link.hpp"
 
 namespace optrack::server::jobs {
 
@@ -89,6 +90,33 @@ nlohmann::json true_model_request(const Plan& plan, const engine::RobotDescripti
   return request;
 }
 
+// Why a session cannot go over EGM (docs/egm.md §9), as the 422 a submission gets: EGM takes
+// joint positions and speed references, and the simulation's truth options change only the
+// simulated robot.
+std::optional<api::ProblemDetails> egm_objection(const engine::Problem& problem, const api::TrackingRequest& tr,
+                                                 const RobotTarget& target) {
+  const std::string where = "this node drives the robot over EGM (" + target.egm_host + ":" +
+                            std::to_string(target.egm_port) + ")";
+  if (problem.control != engine::ControlSignal::kVelocityReference) {
+    return api::ProblemDetails{422, "plan_not_for_robot", "The plan is not for this robot",
+                               where + ": EGM takes joint speed references, not torques; track a plan optimised "
+                                       "with \"control\": \"velocity_reference\"",
+                               {{"/optimisation_id", "the plan commands torques"}}};
+  }
+  std::vector<api::FieldError> errors;
+  const auto& o = tr.options;
+  if (o.payload.mass_kg != 0.0) errors.push_back({"/disturbances/payload_kg", "changes only the simulated robot"});
+  if (o.inertia_scale != 1.0) errors.push_back({"/disturbances/inertia_error", "changes only the simulated robot"});
+  if (o.friction_scale != 1.0) errors.push_back({"/disturbances/friction_error", "changes only the simulated robot"});
+  if (o.servo_time_constant_scale != 1.0) {
+    errors.push_back({"/disturbances/servo_time_constant_error", "changes only the simulated robot"});
+  }
+  if (!o.disturbances.empty()) errors.push_back({"/disturbances/torque_pulses", "act only on the simulated robot"});
+  if (errors.empty()) return std::nullopt;
+  return api::ProblemDetails{422, "validation_failed", "The request is not valid for this robot",
+                             where + ": the disturbances change only the simulated robot", std::move(errors)};
+}
+
 // The session watchdog: aborted past kOverrunFactor x planned + kOverrunMargin_s.
 constexpr double kOverrunFactor = 1.1;
 constexpr double kOverrunMargin_s = 0.5;
@@ -121,11 +149,42 @@ class TrackingRunner final : public JobRunner {
     }
     const auto robot = api::builtin_robot("irb140");
     auto& o = tr.options;
+    // Over EGM (docs/egm.md §9) the robot is the controller behind the link, bound for this
+    // session; it refuses to move unless it is ready at the plan's start (EgmRobotLink::prepare).
+    const RobotTarget& target = robot_.target();
+    std::unique_ptr<egm::EgmRobotLink> link;
+    std::optional<std::string> refused;
+    if (target.egm()) {
+      if (const auto objection = egm_objection(plan.parsed.problem, tr, target)) {
+        return {JobOutcome::Kind::kFailed, {}, {}, objection->to_json().dump()};
+      }
+      try {
+        link = std::make_unique<egm::EgmRobotLink>(
+            egm::link_options_for(robot, {target.egm_host, target.egm_port}, o.period_s, target.egm_slack_s,
+                                  target.egm_max_missed, target.egm_connect_timeout_s),
+            robot.dof());
+      } catch (const std::exception& e) {
+        return {JobOutcome::Kind::kFailed, {}, {},
+                api::ProblemDetails{503, "robot_unavailable", "The robot's link cannot be opened",
+                                    std::string("EGM on ") + target.egm_host + ":" + std::to_string(target.egm_port) +
+                                        ": " + e.what(),
+                                    {}}
+                    .to_json()
+                    .dump()};
+      }
+      o.robot = [inner = egm::session_robot(*link), &refused](const Eigen::VectorXd& q_start,
+                                                              engine::ControlSignal control,
+                                                              std::string& refusal) -> engine::RobotInterface* {
+        engine::RobotInterface* r = inner(q_start, control, refusal);
+        if (r == nullptr) refused = refusal.empty() ? std::string("refused") : refusal;
+        return r;
+      };
+    }
     // The controller knows what the plan knows: the problem's payload (the robot carries it
     // too, with the session's unmodelled one).
     o.controller_payload = dynamic_cast<const engine::RigidBodyModel&>(*plan.parsed.problem.model).payload();
     o.path_samples = plan.parsed.samples.q;  // the deviation split: spline vs tracking
-    if (sim::has_mismatch(o)) {
+    if (sim::has_mismatch(o) && !link) {
       // A solve in the child process before the session (the job holds the robot meanwhile),
       // cancelled with the job. The session does not depend on it: any failure leaves the
       // figure null.
@@ -162,7 +221,7 @@ class TrackingRunner final : public JobRunner {
     };
     o.observer = [&](const engine::TrackingSample& s) {
       ++period;
-      if (tr.realtime) {
+      if (tr.realtime && !link) {  // over EGM the controller sets the pace
         // Pace to the wall clock: the simulated time of this period's end, or the e-stop,
         // which the next period (starting at once) then applies.
         robot_.sleep_until_estop(t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -209,6 +268,23 @@ class TrackingRunner final : public JobRunner {
     nlohmann::json figures = api::tracking_figures_json(result);
     figures["optimisation_id"] = tr.optimisation_id;
     if (estop_latency_ms && figures.contains("estop")) figures["estop"]["latency_ms"] = *estop_latency_ms;
+    if (link) {
+      nlohmann::json e = target.to_json();
+      e.erase("kind");
+      for (const auto& [name, value] : egm::link_counts(*link)) e[name] = value;
+      e["max_command_ratio"] = link->max_command_ratio();
+      e["fault"] = result.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(result.robot_fault);
+      figures["egm"] = e;
+    }
+    if (refused) {
+      // The controller refused before any motion (docs/egm.md §4): nothing moved.
+      figures["reached_end"] = false;
+      figures["planned_time_s"] = plan.solution.traverse_time_s;
+      return {JobOutcome::Kind::kFailed, figures.dump(), {},
+              api::ProblemDetails{409, "robot_refused", "The robot is not ready to move", *refused, {}}
+                  .to_json()
+                  .dump()};
+    }
     if (result.status == sim::TrackingRunStatus::kError) {
       return {JobOutcome::Kind::kFailed, figures.dump(), {},
               api::ProblemDetails{422, "tracking_failed", "Tracking could not start", result.message, {}}.to_json().dump()};
@@ -222,6 +298,15 @@ class TrackingRunner final : public JobRunner {
       return {JobOutcome::Kind::kFailed, figures.dump(), full,
               api::ProblemDetails{409, "estop", "Stopped by e-stop",
                                   "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
+    }
+    if (!result.robot_fault.empty()) {
+      // The robot could not be driven any more (no feedback, motors off, ...): it was handed
+      // the stop from the next period on, and the session ended there (docs/egm.md §3, §5).
+      return {JobOutcome::Kind::kFailed, figures.dump(), full,
+              api::ProblemDetails{409, "robot_fault", "The robot stopped the session",
+                                  "the session stopped on a robot fault: " + result.robot_fault, {}}
+                  .to_json()
+                  .dump()};
     }
     if (overrun) {
       char detail[200];
@@ -274,6 +359,9 @@ storage::JobRecord submit_tracking(storage::Database& db, JobQueue& queue, Robot
     throw api::ValidationError(std::vector<api::FieldError>{
         {"/disturbances/servo_time_constant_error", "only for a velocity-reference plan; the plan of optimisation " +
                                                         tr.optimisation_id + " commands torques"}});
+  }
+  if (robot.target().egm()) {
+    if (auto objection = egm_objection(plan.parsed.problem, tr, robot.target())) throw api::ApiError(*objection);
   }
   return submit_robot_session(queue, robot, kTrackingKind, stored_request(request));
 }

@@ -28,22 +28,30 @@ struct Plan {
   Eigen::VectorXd q_start, velocity_limit;
 };
 
+// The problem as a request body (POST /v1/optimisations takes it as it is): the line with
+// |u| <= bound_rad_s; without `velocity_reference` a torque plan of the same line.
+inline nlohmann::json plan_body(double bound_rad_s = 0.3, bool velocity_reference = true) {
+  const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
+  nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
+  for (int k = 0; k < 11; ++k) {
+    const double s = k / 10.0;
+    nlohmann::json row = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
+    q.push_back(row);
+    t.push_back(s);
+  }
+  nlohmann::json body = {{"name", "egm test"}, {"q", q}, {"t", t}};
+  if (velocity_reference) {
+    body["control"] = "velocity_reference";
+    body["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", bound_rad_s}};
+  }
+  return body;
+}
+
 inline const Plan& plan() {
   static const std::unique_ptr<Plan> p = [] {
     auto out = std::make_unique<Plan>();
-    const double a[6] = {0.0, 0.3, 0.2, 0.0, 0.8, 0.0}, b[6] = {0.6, 0.6, -0.1, 0.5, 1.2, 0.4};
-    nlohmann::json q = nlohmann::json::array(), t = nlohmann::json::array();
-    for (int k = 0; k < 11; ++k) {
-      const double s = k / 10.0;
-      nlohmann::json row = nlohmann::json::array();
-      for (int i = 0; i < 6; ++i) row.push_back(a[i] + s * (b[i] - a[i]));
-      q.push_back(row);
-      t.push_back(s);
-    }
-    nlohmann::json body = {{"name", "egm test"}, {"q", q}, {"t", t}};
-    body["control"] = "velocity_reference";
-    body["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}};
-    out->request = api::parse_problem(body);
+    out->request = api::parse_problem(plan_body());
     out->solution = engine::solve(out->request.problem, out->request.options);
     out->robot = dynamic_cast<const engine::RigidBodyModel&>(*out->request.problem.model).description();
     out->q_start = out->request.problem.path.evaluate(0.0).q;

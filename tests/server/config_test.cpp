@@ -183,3 +183,46 @@ TEST(Config, LogSettingsFromFileEnvironmentAndFlags) {
   EXPECT_THROW(load_config({"--config", file}, c, help), ConfigError);
   std::filesystem::remove_all(dir);
 }
+
+TEST(Config, TheRobotOverEgmFromTheNestedFileFormEnvironmentAndFlags) {
+  const auto dir = optrack::testing::temp_dir("cfgegm");
+  const auto file = (dir / "c.json").string();
+  std::ofstream(file) << R"({"port": 9001, "robot": {"egm": {"host": "0.0.0.0", "port": 6511, "max_missed": 2,
+                              "slack_s": 0.006, "connect_timeout_s": 30}}})";
+  Config c;
+  std::string help;
+  EXPECT_TRUE(c.robot_egm_host.empty());  // the embedded robot by default
+  ASSERT_TRUE(load_config({"--config", file}, c, help));
+  EXPECT_EQ(c.robot_egm_host, "0.0.0.0");
+  EXPECT_EQ(c.robot_egm_port, 6511);
+  EXPECT_EQ(c.robot_egm_max_missed, 2);
+  EXPECT_DOUBLE_EQ(c.robot_egm_slack_s, 0.006);
+  EXPECT_DOUBLE_EQ(c.robot_egm_connect_timeout_s, 30.0);
+  ::setenv("OPTRACK_ROBOT_EGM_PORT", "6512", 1);
+  ASSERT_TRUE(load_config({"--config", file, "--robot-egm-host", "127.0.0.1"}, c, help));
+  ::unsetenv("OPTRACK_ROBOT_EGM_PORT");
+  EXPECT_EQ(c.robot_egm_port, 6512);        // env beats file
+  EXPECT_EQ(c.robot_egm_host, "127.0.0.1");  // flag beats file
+  // Each bad form is refused with the setting named.
+  const auto refused = [&](const std::string& json, const std::string& expected) {
+    std::ofstream(file) << json;
+    Config bad;
+    try {
+      load_config({"--config", file}, bad, help);
+      ADD_FAILURE() << json << ": no error";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << json << ": " << e.what();
+    }
+  };
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "port": 0}}})", "robot_egm_port");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "port": 70000}}})", "[1, 65535]");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "slack_s": 0}}})", "robot_egm_slack_s");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "slack_s": 11}}})", "<= 10");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "max_missed": -1}}})", "robot_egm_max_missed");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "connect_timeout_s": 0}}})", "robot_egm_connect_timeout_s");
+  refused(R"({"robot": {"egm": {"host": "127.0.0.1", "miss_limit": 3}}})", "unknown setting 'robot.egm.miss_limit'");
+  refused(R"({"robot": {"egm": "127.0.0.1:6510"}})", "robot must be {\"egm\"");
+  refused(R"({"robot": {"abb": {}}})", "robot must be {\"egm\"");
+  refused(R"({"robot": {"egm": {"port": 6510}}, "robot_egm_port": 6511})", "both set");
+  std::filesystem::remove_all(dir);
+}

@@ -25,8 +25,11 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "optrack/egm/egm_link.hpp"
+#include "optrack/engine/robot.hpp"
 #include "optrack/engine/robot_interface.hpp"
 
 namespace optrack::egm {
@@ -103,6 +106,18 @@ class EgmRobotLink final : public engine::RobotInterface {
   int run_ = 0, max_run_ = 0;
   double max_ratio_ = 0.0;
 };
+
+/// The link's counts after a session, by name (the CLI's and the server's "egm" member of a
+/// tracking session's figures, docs/egm.md §3): the local port, the counters of
+/// EgmLinkCounters, missed_periods, max_consecutive_missed and clipped_commands, in that order
+/// (max_command_ratio() is the one figure that is not a count).
+std::vector<std::pair<std::string, long>> link_counts(const EgmRobotLink& link);
+
+/// EgmRobotLinkOptions for the IRB140-like `robot` (its joint velocity limits) listening on
+/// `listen`, with the given timing; the rest at the defaults. Throws std::invalid_argument as
+/// EgmRobotLinkOptions::validate.
+EgmRobotLinkOptions link_options_for(const engine::RobotDescription& robot, Endpoint listen, double period_s,
+                                     double feedback_slack_s, int max_missed_periods, double connect_timeout_s);
 
 /// What sim::TrackingRunOptions::robot wants, for `link` (borrowed: it must outlive the
 /// session): refuses a torque plan (EGM takes joint positions and speeds, not torques), else

@@ -1112,19 +1112,19 @@ components:
         raw_rms_deviation_m: {type: number, description: RMS before smoothing.}
         raw_max_deviation_m: {type: number, description: Largest before smoothing.}
         vertical_rms_deviation_m: {type: number, description: RMS vertical distance.}
-        force_within_10pct_fraction: {type: number, description: Share of the slide with the normal force within 10 %.}
+        force_within_10pct_fraction: {type: [number, "null"], description: "Share of the slide with the normal force within 10 % (null over EGM: the contact forces are the simulation's to know)"}
         measured_force_within_10pct_fraction: {type: number, description: The same from the sensor's reading.}
-        vertical_force_within_10pct_fraction: {type: number, description: The same for the vertical force.}
-        normal_force_rms_error_N: {type: number, description: RMS normal force error.}
-        vertical_force_rms_error_N: {type: number, description: RMS vertical force error.}
+        vertical_force_within_10pct_fraction: {type: [number, "null"], description: "The same for the vertical force (null over EGM: the contact forces are the simulation's to know)"}
+        normal_force_rms_error_N: {type: [number, "null"], description: "RMS normal force error (null over EGM: the contact forces are the simulation's to know)"}
+        vertical_force_rms_error_N: {type: [number, "null"], description: "RMS vertical force error (null over EGM: the contact forces are the simulation's to know)"}
         orientation_max_error_rad: {type: number, description: Largest probe orientation error.}
         orientation_rms_error_rad: {type: number, description: RMS probe orientation error.}
         coverage: {type: [number, "null"], minimum: 0, maximum: 1, description: Share of the bar covered.}
         bar_length_m: {type: number, description: Bar length.}
-        friction_angle_mean_rad: {type: number, description: Mean friction angle.}
-        friction_angle_max_rad: {type: number, description: Largest friction angle.}
-        corrected_angle_mean_rad: {type: number, description: Mean angle after the friction correction.}
-        corrected_angle_max_rad: {type: number, description: Largest angle after the correction.}
+        friction_angle_mean_rad: {type: [number, "null"], description: "Mean friction angle (null over EGM: the contact forces are the simulation's to know)"}
+        friction_angle_max_rad: {type: [number, "null"], description: "Largest friction angle (null over EGM: the contact forces are the simulation's to know)"}
+        corrected_angle_mean_rad: {type: [number, "null"], description: "Mean angle after the friction correction (null over EGM: the contact forces are the simulation's to know)"}
+        corrected_angle_max_rad: {type: [number, "null"], description: "Largest angle after the correction (null over EGM: the contact forces are the simulation's to know)"}
         sim_time_s: {type: number, description: Robot time of the session.}
         slide_time_s: {type: number, description: Robot time sliding.}
         wall_time_s: {type: number, description: Wall time.}
@@ -1143,6 +1143,7 @@ components:
         status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped], description: "`completed`: slid to the end of the bar."}
         message: {type: string, description: Why it did not complete.}
         figures: {$ref: "#/components/schemas/IdentificationFigures"}
+        egm: {$ref: "#/components/schemas/EgmLinkFigures"}
         path_id: {type: string, description: The identified path (completed only; the job's own id).}
         links:
           type: object
@@ -1285,7 +1286,7 @@ components:
         time_lost_per_joint_s: {type: array, items: {type: number}, description: Time lost to each joint's limits.}
         slowdowns: {type: array, maxItems: 10, items: {$ref: "#/components/schemas/Slowdown"}, description: "Where time was lost, biggest first."}
         estop: {$ref: "#/components/schemas/TrackingEstop"}
-        egm: {$ref: "#/components/schemas/TrackingEgm"}
+        egm: {$ref: "#/components/schemas/EgmLinkFigures"}
     TrackingLinks:
       type: object
       description: Where the session's parts are; only those that can be followed now.
@@ -1464,10 +1465,11 @@ components:
         max_missed: {type: integer, minimum: 0, description: "(egm) Missed feedback periods in a row held; one more stops the session."}
         slack_s: {type: number, description: "(egm) A period is missed when its feedback is this late [s]."}
         connect_timeout_s: {type: number, description: "(egm) How long a session waits for the controller's first message [s]."}
-    TrackingEgm:
+    EgmLinkFigures:
       type: object
       description: >-
-        A session over EGM (docs/egm.md §3, §9): the link's configuration and counters. Every
+        A tracking or identification session over EGM (docs/egm.md §3, §9, §10): the link's
+        configuration and counters. Every
         speed reference is checked against the joint velocity limits before it is sent;
         `clipped_commands` counts those that were not within them (0 for a plan within its bounds).
       required: [host, port, received, accepted, sent, missed_periods, clipped_commands, max_command_ratio, fault]

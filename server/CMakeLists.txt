@@ -40,6 +40,7 @@ add_library(optrack_jobs
   jobs/robot_node.cpp
   jobs/identification.cpp
   jobs/tracking.cpp
+  jobs/egm_robot.cpp
   jobs/telemetry_hub.cpp
   jobs/job_lookup.cpp
   jobs/job_service.cpp

@@ -247,3 +247,6 @@ set_tests_properties(browser_dashboard PROPERTIES FIXTURES_REQUIRED browser_node
 optrack_add_test(egm_protocol_test SOURCES egm/egm_protocol_test.cpp LIBS optrack_egm)
 optrack_add_test(egm_tracking_test SOURCES egm/egm_tracking_test.cpp LIBS optrack_egm_peer optrack_api
   Threads::Threads)
+# Identification with the force through the protocol, and identify -> optimise -> track over EGM.
+optrack_add_test(egm_identification_test SOURCES egm/egm_identification_test.cpp LIBS optrack_egm_peer optrack_api
+  Threads::Threads)

@@ -61,7 +61,8 @@ sim::SceneOptions scene_options(const EgmPeerOptions& o) {
 
 struct EgmPeer::Impl {
   EgmPeerOptions o;
-  sim::BulletPlant robot;
+  std::unique_ptr<sim::BulletPlant> plant;  // the bare robot, velocity references
+  std::unique_ptr<sim::Scene> cell;         // or the identification cell, position references
   UdpSocket socket;
   std::mt19937_64 rng;
   std::uniform_real_distribution<double> uni{0.0, 1.0};
@@ -71,7 +72,8 @@ struct EgmPeer::Impl {
   };
   std::deque<Pending> outbox;          // delayed datagrams, by release time
   std::optional<std::string> held;     // a datagram held back to be sent after the next
-  Eigen::VectorXd u, vlim;
+  Eigen::VectorXd u, vlim, planned;   // the held speed reference [rad/s] and, in a cell, position [rad]
+  std::optional<Eigen::VectorXd> hold_q;  // where a cell's robot holds when it must not move
   std::optional<std::uint32_t> last_cmd_seq;
   double last_cmd_time_s = 0.0;        // controller time of the last applied command
   std::uint32_t seq = 0;
@@ -79,18 +81,26 @@ struct EgmPeer::Impl {
 
   explicit Impl(EgmPeerOptions opts)
       : o((opts.validate(), std::move(opts))),
-        robot(scene_options(o), engine::ControlSignal::kVelocityReference),
         socket(Endpoint{"0.0.0.0", o.local_port}),
         rng(o.faults.seed) {
+    if (o.cell) {
+      cell = std::make_unique<sim::Scene>(*o.cell);
+    } else {
+      plant = std::make_unique<sim::BulletPlant>(scene_options(o), engine::ControlSignal::kVelocityReference);
+    }
     socket.set_peer(o.sensor);
-    const int n = robot.dof();
+    const int n = dof();
     u.setZero(n);
+    planned = q();
     vlim.resize(n);
     for (int i = 0; i < n; ++i) vlim[i] = o.robot.joints[static_cast<std::size_t>(i)].limits.velocity;
     stats.max_speed_rad_s.setZero(n);
   }
 
-  double now_s() const { return robot.time_s(); }
+  int dof() const { return cell ? cell->dof() : plant->dof(); }
+  Eigen::VectorXd q() const { return cell ? cell->q() : plant->q(); }
+  Eigen::VectorXd qd() const { return cell ? cell->qd() : plant->qd(); }
+  double now_s() const { return cell ? cell->time_s() : plant->time_s(); }
 
   MotorState motors() const { return now_s() >= o.faults.motors_off_after_s ? MotorState::kOff : o.motors; }
   EgmState egm_state() const { return stats.comm_timed_out ? EgmState::kStopped : o.egm; }
@@ -145,7 +155,11 @@ struct EgmPeer::Impl {
     const double t = now_s();
     m.tm_ms = static_cast<std::uint32_t>(std::lround(t * 1e3));
     m.feedback_time_us = static_cast<std::uint64_t>(std::llround(t * 1e6));
-    const Eigen::VectorXd& q = robot.q();
+    const Eigen::VectorXd q = this->q();
+    if (cell) {
+      const engine::Wrench& w = cell->sensor_sample().wrench;
+      m.measured_force = {w.force_N.x(), w.force_N.y(), w.force_N.z(), w.torque_N_m.x(), w.torque_N_m.y(), w.torque_N_m.z()};
+    }
     m.feedback_deg.resize(static_cast<std::size_t>(q.size()));
     m.planned_deg.resize(static_cast<std::size_t>(q.size()));
     for (Eigen::Index i = 0; i < q.size(); ++i) {
@@ -163,7 +177,8 @@ struct EgmPeer::Impl {
   bool take(const std::string& bytes) {
     ++stats.commands_received;
     const std::optional<SensorMessage> m = decode_sensor(bytes);
-    if (!m || static_cast<int>(m->speed_deg_s.size()) != robot.dof()) {
+    if (!m || static_cast<int>(m->speed_deg_s.size()) != dof() ||
+        (cell && static_cast<int>(m->planned_deg.size()) != dof())) {
       ++stats.commands_malformed;
       return false;
     }
@@ -174,9 +189,14 @@ struct EgmPeer::Impl {
     last_cmd_seq = m->seqno;
     last_cmd_time_s = now_s();
     ++stats.commands_applied;
-    for (int i = 0; i < robot.dof(); ++i) {
+    const Eigen::VectorXd q_now = q();
+    for (int i = 0; i < dof(); ++i) {
       const double v = m->speed_deg_s[static_cast<std::size_t>(i)] / kDegPerRad;
       u[i] = std::isfinite(v) ? v : 0.0;
+      if (cell) {
+        const double p = m->planned_deg[static_cast<std::size_t>(i)] / kDegPerRad;
+        planned[i] = std::isfinite(p) ? p : q_now[i];
+      }
       stats.max_speed_rad_s[i] = std::max(stats.max_speed_rad_s[i], std::abs(u[i]));
       stats.max_speed_ratio = std::max(stats.max_speed_ratio, std::abs(u[i]) / vlim[i]);
     }
@@ -206,14 +226,37 @@ struct EgmPeer::Impl {
     if (last_cmd_seq && now_s() - last_cmd_time_s > o.comm_timeout_s) stats.comm_timed_out = true;
     const bool hold = stats.comm_timed_out || motors() != MotorState::kOn || o.egm != EgmState::kRunning ||
                       o.rapid != RapidState::kRunning;
-    robot.command(hold ? Eigen::VectorXd::Zero(robot.dof()) : u);
-    const int steps = static_cast<int>(std::lround(o.period_s / robot.step_s()));
-    for (int k = 0; k < steps; ++k) robot.step();
+    const int steps = static_cast<int>(std::lround(o.period_s / 0.001));
+    if (cell) {
+      // Position guidance: the servo follows the planned joints with the speed reference fed
+      // forward; held (the EGM motion stopped, motors off) it stays where it was then.
+      if (hold && !hold_q) hold_q = q();
+      if (!hold) hold_q.reset();
+      if (hold) {
+        cell->set_references({*hold_q, Eigen::VectorXd::Zero(dof()), {}});
+      } else {
+        cell->set_references({planned, u, {}});
+      }
+      for (int k = 0; k < steps; ++k) cell->step();
+    } else {
+      plant->command(hold ? Eigen::VectorXd::Zero(dof()) : u);
+      for (int k = 0; k < steps; ++k) plant->step();
+    }
     ++stats.cycles;
   }
 };
 
-EgmPeer::EgmPeer(EgmPeerOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {}
+namespace {
+EgmPeerOptions with_cell_robot(EgmPeerOptions o) {
+  if (o.cell) {  // the cell's robot, where the cell starts
+    o.robot = o.cell->robot;
+    o.q0 = o.cell->initial_q;
+  }
+  return o;
+}
+}  // namespace
+
+EgmPeer::EgmPeer(EgmPeerOptions options) : impl_(std::make_unique<Impl>(with_cell_robot(std::move(options)))) {}
 EgmPeer::~EgmPeer() = default;
 
 int EgmPeer::local_port() const { return impl_->socket.local_port(); }
@@ -238,8 +281,8 @@ EgmPeerStats EgmPeer::run(const std::atomic<bool>& stop) {
   const std::atomic<bool> go_on{false};
   p.drain(Clock::now(), /*until_command=*/false, go_on);
   p.stats.time_s = p.now_s();
-  p.stats.q = p.robot.q();
-  p.stats.qd = p.robot.qd();
+  p.stats.q = p.q();
+  p.stats.qd = p.qd();
   p.stats.held_u_rad_s = p.u;
   return p.stats;
 }

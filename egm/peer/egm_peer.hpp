@@ -25,6 +25,7 @@
 #include "optrack/egm/messages.hpp"
 #include "optrack/egm/udp_socket.hpp"
 #include "optrack/engine/robot.hpp"
+#include "optrack/sim/scene.hpp"
 
 namespace optrack::egm {
 
@@ -60,6 +61,12 @@ struct EgmPeerOptions {
   PeerFaults faults;
   /// Stop after this much controller time [s] (infinite: until stop is requested).
   double run_for_s = std::numeric_limits<double>::infinity();
+  /// The identification cell instead of the bare robot (docs/egm.md §10): this scene (robot,
+  /// JR3 and probe, bar; sim::identification_cell) with its position servo, following each
+  /// EgmSensor's planned joints with its speed references as the velocity reference (the
+  /// controller's EGM with \PosCorrGain:=1), and every EgmRobot carrying the JR3's wrench in
+  /// measuredForce. `robot` and `q0` are then the scene's; tool_mass_kg is unused.
+  std::optional<sim::SceneOptions> cell;
   void validate() const;  ///< throws std::invalid_argument naming the field
 };
 

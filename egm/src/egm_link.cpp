@@ -48,6 +48,13 @@ std::optional<EgmFeedback> EgmLink::receive(Clock::time_point deadline) {
     f.time_s = m->feedback_time_us ? static_cast<double>(*m->feedback_time_us) * 1e-6 : m->tm_ms * 1e-3;
     f.q_rad.resize(dof_);
     for (int i = 0; i < dof_; ++i) f.q_rad[i] = m->feedback_deg[static_cast<std::size_t>(i)] / kDegPerRad;
+    if (m->measured_force.size() == 6) {
+      f.wrench = engine::Wrench{};
+      for (int i = 0; i < 3; ++i) {
+        f.wrench->force_N[i] = m->measured_force[static_cast<std::size_t>(i)];
+        f.wrench->torque_N_m[i] = m->measured_force[static_cast<std::size_t>(i + 3)];
+      }
+    }
     f.qd_rad_s.setZero(dof_);
     if (last_) {
       // The derivative at the newest sample of the parabola through the last three (a

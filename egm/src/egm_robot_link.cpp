@@ -34,6 +34,12 @@ void EgmRobotLinkOptions::validate(int dof) const {
   if (!(start_tolerance_rad > 0.0)) throw std::invalid_argument("start_tolerance_rad: must be > 0");
   if (!(rest_speed_rad_s > 0.0)) throw std::invalid_argument("rest_speed_rad_s: must be > 0");
   if (settle_messages < 1) throw std::invalid_argument("settle_messages: must be >= 1");
+  if ((position_min_rad.size() != 0 || position_max_rad.size() != 0) &&
+      (position_min_rad.size() != dof || position_max_rad.size() != dof ||
+       !(position_min_rad.array() <= position_max_rad.array()).all())) {
+    throw std::invalid_argument("position_min_rad, position_max_rad: both empty, or " + std::to_string(dof) +
+                                " entries each with min <= max");
+  }
   if (velocity_limit_rad_s.size() != dof || !velocity_limit_rad_s.allFinite() ||
       !(velocity_limit_rad_s.array() > 0.0).all()) {
     throw std::invalid_argument("velocity_limit_rad_s: the robot's " + std::to_string(dof) +
@@ -59,6 +65,13 @@ std::optional<std::string> EgmRobotLink::state_fault(const EgmFeedback& f) const
     return std::string("the controller's EGM state is ") + to_string(f.egm) + " (must be running: EGMRunJoint active)";
   }
   if (!f.q_rad.allFinite()) return std::string("the controller sent non-finite joint positions");
+  if (require_force_ && !f.wrench) {
+    return std::string("the controller sends no measured force (EgmRobot.measuredForce, six values): the "
+                       "identification's force loop needs the wrist sensor's wrench every period");
+  }
+  if (f.wrench && !(f.wrench->force_N.allFinite() && f.wrench->torque_N_m.allFinite())) {
+    return std::string("the controller sent a non-finite measured force");
+  }
   return std::nullopt;
 }
 
@@ -70,9 +83,11 @@ void EgmRobotLink::take(const EgmFeedback& f) {
   q_ = f.q_rad;
   qd_ = f.qd_rad_s;
   time_s_ = f.time_s - t0_;
+  if (f.wrench) wrench_ = *f.wrench;
 }
 
-std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start) {
+std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start, bool require_force) {
+  require_force_ = require_force;
   if (q_start.size() != dof()) return "the plan has " + std::to_string(q_start.size()) + " joints, the link " + std::to_string(dof());
   const auto deadline = std::chrono::steady_clock::now() + seconds(options_.connect_timeout_s);
   int good = 0;
@@ -117,12 +132,7 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start)
   return std::nullopt;
 }
 
-void EgmRobotLink::command(const Eigen::Ref<const Eigen::VectorXd>& u_rad_s) {
-  if (u_rad_s.size() != dof()) throw std::invalid_argument("EgmRobotLink::command: u must have dof entries");
-  if (fault_) {
-    u_.setZero();  // after a fault only the stop goes out
-    return;
-  }
+bool EgmRobotLink::hold_speeds(const Eigen::Ref<const Eigen::VectorXd>& u_rad_s) {
   u_ = u_rad_s;
   bool clipped = false;
   for (int i = 0; i < dof(); ++i) {
@@ -136,7 +146,42 @@ void EgmRobotLink::command(const Eigen::Ref<const Eigen::VectorXd>& u_rad_s) {
     }
     max_ratio_ = std::max(max_ratio_, std::abs(u_[i]) / lim);
   }
+  return clipped;
+}
+
+void EgmRobotLink::command(const Eigen::VectorXd& q_ref, const Eigen::VectorXd& qd_ref) {
+  if (q_ref.size() != dof() || qd_ref.size() != dof()) {
+    throw std::invalid_argument("EgmRobotLink::command: q_ref and qd_ref must have dof entries");
+  }
+  position_mode_ = true;
+  if (fault_) {  // after a fault only "stay" goes out
+    u_.setZero();
+    planned_ = q_;
+    return;
+  }
+  bool clipped = hold_speeds(qd_ref);
+  planned_ = q_ref;
+  for (int i = 0; i < dof(); ++i) {
+    // A position the controller's servo reaches within two periods at the velocity limit, in
+    // the joint's range: a reference beyond would make it jump (or run into its stop).
+    const double reach = 2.0 * options_.period_s * options_.velocity_limit_rad_s[i];
+    double p = std::isfinite(planned_[i]) ? std::clamp(planned_[i], q_[i] - reach, q_[i] + reach) : q_[i];
+    if (options_.position_min_rad.size() == dof()) {
+      p = std::clamp(p, options_.position_min_rad[i], options_.position_max_rad[i]);
+    }
+    if (p != planned_[i]) clipped = true;
+    planned_[i] = p;
+  }
   if (clipped) ++clipped_;
+}
+
+void EgmRobotLink::command(const Eigen::Ref<const Eigen::VectorXd>& u_rad_s) {
+  if (u_rad_s.size() != dof()) throw std::invalid_argument("EgmRobotLink::command: u must have dof entries");
+  if (fault_) {
+    u_.setZero();  // after a fault only the stop goes out
+    return;
+  }
+  if (hold_speeds(u_rad_s)) ++clipped_;
   // The position the held speed leads to by the end of the period (a controller configured
   // with a position gain gets a consistent target; with PosCorrGain 0 it is informative).
   planned_ = q_ + u_ * options_.period_s;
@@ -166,9 +211,12 @@ void EgmRobotLink::step() {
   if (const auto queued = link_.receive(std::chrono::steady_clock::now())) {
     take(*queued);
     if (!fault_) fault_ = state_fault(*queued);
-    if (!fault_) planned_ = q_ + u_ * options_.period_s;
+    if (!fault_ && !position_mode_) planned_ = q_ + u_ * options_.period_s;
   }
-  if (fault_) u_.setZero();
+  if (fault_) {  // "stay": no speed, where the robot is
+    u_.setZero();
+    if (position_mode_) planned_ = q_;
+  }
   send_held();
   for (;;) {
     const std::optional<EgmFeedback> f = link_.receive(std::chrono::steady_clock::now() + wait);
@@ -190,7 +238,7 @@ void EgmRobotLink::step() {
                num((options_.period_s + options_.feedback_slack_s) * 1e3) + " ms)";
       return;
     }
-    planned_ += u_ * options_.period_s;
+    if (!position_mode_) planned_ += u_ * options_.period_s;  // a position reference stays where it is
     send_held();
   }
 }
@@ -222,8 +270,13 @@ EgmRobotLinkOptions link_options_for(const engine::RobotDescription& robot, Endp
   lo.max_missed_periods = max_missed_periods;
   lo.connect_timeout_s = connect_timeout_s;
   lo.velocity_limit_rad_s.resize(robot.dof());
+  lo.position_min_rad.resize(robot.dof());
+  lo.position_max_rad.resize(robot.dof());
   for (int i = 0; i < robot.dof(); ++i) {
-    lo.velocity_limit_rad_s[i] = robot.joints[static_cast<std::size_t>(i)].limits.velocity;
+    const engine::JointLimits& l = robot.joints[static_cast<std::size_t>(i)].limits;
+    lo.velocity_limit_rad_s[i] = l.velocity;
+    lo.position_min_rad[i] = l.lower;
+    lo.position_max_rad[i] = l.upper;
   }
   lo.validate(robot.dof());
   return lo;

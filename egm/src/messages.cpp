@@ -80,6 +80,9 @@ std::string encode(const RobotMessage& m) {
       break;
   }
   r.set_mciconvergencemet(m.convergence_met);
+  if (!m.measured_force.empty()) {
+    for (double f : m.measured_force) r.mutable_measuredforce()->add_force(f);
+  }
   return r.SerializeAsString();
 }
 
@@ -137,6 +140,7 @@ std::optional<RobotMessage> decode_robot(std::string_view bytes) {
     }
   }
   m.convergence_met = r.has_mciconvergencemet() && r.mciconvergencemet();
+  if (r.has_measuredforce()) m.measured_force.assign(r.measuredforce().force().begin(), r.measuredforce().force().end());
   return m;
 }
 

@@ -3,7 +3,9 @@
 #include <chrono>
 #include <optional>
 
+#include "egm_robot.hpp"
 #include "job_repository.hpp"
+#include "optrack/egm/egm_robot_link.hpp"
 #include "optrack/api/identification_json.hpp"
 #include "optrack/api/problem_details.hpp"
 #include "optrack/api/robot_json.hpp"
@@ -12,19 +14,6 @@
 namespace optrack::server::jobs {
 
 namespace {
-
-// Identification slides the simulated probe along the simulated bar (docs/method.md §4); over
-// EGM it would need the force sensor's wrench through the protocol, which is not implemented
-// (docs/egm.md §9): refused rather than run on the simulation while the node drives a robot.
-std::optional<api::ProblemDetails> egm_refusal(const RobotTarget& target) {
-  if (!target.egm()) return std::nullopt;
-  return api::ProblemDetails{409, "robot_cannot_identify", "Identification does not run over EGM",
-                             "this node drives the robot over EGM (" + target.egm_host + ":" +
-                                 std::to_string(target.egm_port) +
-                                 "); identification over EGM is not implemented: measure the path with another "
-                                 "node (the embedded robot) or elsewhere and store it with POST /v1/paths",
-                             {}};
-}
 
 class IdentificationRunner final : public JobRunner {
  public:
@@ -35,9 +24,6 @@ class IdentificationRunner final : public JobRunner {
   bool rerunnable() const override { return false; }
 
   JobOutcome run(JobContext& ctx) override {
-    if (const auto refusal = egm_refusal(robot_.target())) {
-      return {JobOutcome::Kind::kFailed, {}, {}, refusal->to_json().dump()};
-    }
     const auto request = nlohmann::json::parse(ctx.request_json());
     sim::IdentificationRunOptions options;
     try {
@@ -49,13 +35,28 @@ class IdentificationRunner final : public JobRunner {
     // (slide_samples, docs/formats.md §5.3); the full 250 Hz set is not stored.
     options.keep_samples = true;
     const auto robot = api::builtin_robot("irb140");
+    // Over EGM (docs/egm.md §10) the force loop drives the controller, which must send the
+    // wrist sensor's wrench with every message, and be ready at the approach start.
+    std::unique_ptr<egm::EgmRobotLink> link;
+    if (robot_.target().egm()) {
+      api::ProblemDetails problem;
+      link = open_egm_robot(robot_.target(), robot, 0.004, &problem);
+      if (!link) return {JobOutcome::Kind::kFailed, {}, {}, problem.to_json().dump()};
+      options.robot = [&link](const Eigen::VectorXd& start_q, std::string& refusal) -> engine::ForceRobot* {
+        if (auto why = link->prepare(start_q, /*require_force=*/true)) {
+          refusal = *why;
+          return nullptr;
+        }
+        return link.get();
+      };
+    }
     robot_.begin_session(ctx.id(), kIdentificationKind);
     long long period = 0;
     // Why the observer ended the run, and the e-stop's latency: from the latch to the control
     // instant that saw it (the run ends there: no further reference reaches the robot).
     enum class Stop { kNone, kEstop, kCancel } stop = Stop::kNone;
     double estop_latency_ms = 0.0;
-    options.observer = [&](const sim::Scene& scene, const engine::IdentificationTelemetry& tel) {
+    options.observer = [&](const sim::IdentificationProgress& now, const engine::IdentificationTelemetry& tel) {
       if (robot_.estopped()) {
         estop_latency_ms = std::chrono::duration<double, std::milli>(
                                std::chrono::steady_clock::now() - robot_.latched_at())
@@ -64,10 +65,10 @@ class IdentificationRunner final : public JobRunner {
         return false;
       }
       if (++period % 25 != 0) return true;  // 10 Hz bookkeeping
-      const auto q = scene.q(), qd = scene.qd();
-      robot_.report_state({q.data(), q.data() + q.size()}, {qd.data(), qd.data() + qd.size()}, scene.time_s());
-      // Progress = share of the bar slid so far (the simulation knows the bar's length).
-      const double length = scene.bar() ? scene.bar()->length_m() : 0.0;
+      robot_.report_state({now.q.data(), now.q.data() + now.q.size()}, {now.qd.data(), now.qd.data() + now.qd.size()},
+                          now.time_s);
+      // Progress = share of the bar slid so far.
+      const double length = now.bar_length_m;
       const double fraction = length > 0 ? std::min(0.99, tel.slid_m / length) : 0.0;
       if (!ctx.progress(fraction, engine::to_string(tel.phase), static_cast<int>(period))) {
         stop = Stop::kCancel;
@@ -80,6 +81,10 @@ class IdentificationRunner final : public JobRunner {
     nlohmann::json summary{{"status", engine::to_string(result.status)},
                            {"figures", api::identification_figures_json(result.figures)}};
     if (!result.message.empty()) summary["message"] = result.message;
+    if (link) {
+      summary["egm"] = egm_session_json(robot_.target(), *link);
+      summary["egm"]["fault"] = result.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(result.robot_fault);
+    }
     // The stored result: the summary plus the decimated slide (not in the job's summary, which
     // every job read carries).
     const auto stored = [&](const nlohmann::json& s) {
@@ -95,6 +100,13 @@ class IdentificationRunner final : public JobRunner {
                                   "the robot's e-stop was triggered during the session", {}}.to_json().dump()};
     }
     if (stop == Stop::kCancel) return {JobOutcome::Kind::kStopped, summary.dump(), stored(summary), {}};
+    if (!result.robot_refusal.empty()) {
+      return {JobOutcome::Kind::kFailed, summary.dump(), {}, robot_refused_problem(result.robot_refusal).to_json().dump()};
+    }
+    if (!result.robot_fault.empty()) {
+      return {JobOutcome::Kind::kFailed, summary.dump(), stored(summary),
+              robot_fault_problem(result.robot_fault).to_json().dump()};
+    }
     if (result.status != engine::IdentificationStatus::kCompleted) {
       return {JobOutcome::Kind::kFailed, summary.dump(), {},
               api::ProblemDetails{422, "identification_failed", "Identification did not complete",
@@ -122,7 +134,6 @@ class IdentificationRunner final : public JobRunner {
 
 storage::JobRecord submit_identification(JobQueue& queue, RobotService& robot, const nlohmann::json& request) {
   (void)api::parse_identification_request(request);  // 422 now, not at run time
-  if (const auto refusal = egm_refusal(robot.target())) throw api::ApiError(*refusal);
   return submit_robot_session(queue, robot, kIdentificationKind, stored_request(request));
 }
 

@@ -5,6 +5,7 @@
 #include <optional>
 #include <thread>
 
+#include "egm_robot.hpp"
 #include "job_lookup.hpp"
 #include "job_repository.hpp"
 #include "optimisation.hpp"
@@ -158,20 +159,9 @@ class TrackingRunner final : public JobRunner {
       if (const auto objection = egm_objection(plan.parsed.problem, tr, target)) {
         return {JobOutcome::Kind::kFailed, {}, {}, objection->to_json().dump()};
       }
-      try {
-        link = std::make_unique<egm::EgmRobotLink>(
-            egm::link_options_for(robot, {target.egm_host, target.egm_port}, o.period_s, target.egm_slack_s,
-                                  target.egm_max_missed, target.egm_connect_timeout_s),
-            robot.dof());
-      } catch (const std::exception& e) {
-        return {JobOutcome::Kind::kFailed, {}, {},
-                api::ProblemDetails{503, "robot_unavailable", "The robot's link cannot be opened",
-                                    std::string("EGM on ") + target.egm_host + ":" + std::to_string(target.egm_port) +
-                                        ": " + e.what(),
-                                    {}}
-                    .to_json()
-                    .dump()};
-      }
+      api::ProblemDetails problem;
+      link = open_egm_robot(target, robot, o.period_s, &problem);
+      if (!link) return {JobOutcome::Kind::kFailed, {}, {}, problem.to_json().dump()};
       o.robot = [inner = egm::session_robot(*link), &refused](const Eigen::VectorXd& q_start,
                                                               engine::ControlSignal control,
                                                               std::string& refusal) -> engine::RobotInterface* {
@@ -269,10 +259,7 @@ class TrackingRunner final : public JobRunner {
     figures["optimisation_id"] = tr.optimisation_id;
     if (estop_latency_ms && figures.contains("estop")) figures["estop"]["latency_ms"] = *estop_latency_ms;
     if (link) {
-      nlohmann::json e = target.to_json();
-      e.erase("kind");
-      for (const auto& [name, value] : egm::link_counts(*link)) e[name] = value;
-      e["max_command_ratio"] = link->max_command_ratio();
+      nlohmann::json e = egm_session_json(target, *link);
       e["fault"] = result.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(result.robot_fault);
       figures["egm"] = e;
     }
@@ -280,10 +267,7 @@ class TrackingRunner final : public JobRunner {
       // The controller refused before any motion (docs/egm.md §4): nothing moved.
       figures["reached_end"] = false;
       figures["planned_time_s"] = plan.solution.traverse_time_s;
-      return {JobOutcome::Kind::kFailed, figures.dump(), {},
-              api::ProblemDetails{409, "robot_refused", "The robot is not ready to move", *refused, {}}
-                  .to_json()
-                  .dump()};
+      return {JobOutcome::Kind::kFailed, figures.dump(), {}, robot_refused_problem(*refused).to_json().dump()};
     }
     if (result.status == sim::TrackingRunStatus::kError) {
       return {JobOutcome::Kind::kFailed, figures.dump(), {},
@@ -302,11 +286,7 @@ class TrackingRunner final : public JobRunner {
     if (!result.robot_fault.empty()) {
       // The robot could not be driven any more (no feedback, motors off, ...): it was handed
       // the stop from the next period on, and the session ended there (docs/egm.md §3, §5).
-      return {JobOutcome::Kind::kFailed, figures.dump(), full,
-              api::ProblemDetails{409, "robot_fault", "The robot stopped the session",
-                                  "the session stopped on a robot fault: " + result.robot_fault, {}}
-                  .to_json()
-                  .dump()};
+      return {JobOutcome::Kind::kFailed, figures.dump(), full, robot_fault_problem(result.robot_fault).to_json().dump()};
     }
     if (overrun) {
       char detail[200];

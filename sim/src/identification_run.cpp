@@ -6,6 +6,8 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 #include <utility>
@@ -74,7 +76,94 @@ std::vector<Eigen::VectorXd> ik_seeds(const Eigen::Vector3d& p, int dof) {
   return seeds;
 }
 
+// The embedded cell as the force loop's robot: one step() is one control period of physics
+// steps, with the probe's contact forces accumulated for the ground truth.
+class CellRobot final : public engine::ForceRobot {
+ public:
+  explicit CellRobot(SceneOptions so) : scene_(std::move(so)) { refresh(); }
+  int dof() const override { return scene_.dof(); }
+  double period_s() const override { return scene_.options().step_s * scene_.options().control_period_steps; }
+  double time_s() const override { return scene_.time_s(); }
+  const Eigen::VectorXd& q() const override { return q_; }
+  const Eigen::VectorXd& qd() const override { return qd_; }
+  const engine::Wrench& wrench() const override { return scene_.sensor_sample().wrench; }
+  bool wrench_saturated() const override { return scene_.sensor_sample().any_saturated(); }
+  void command(const Eigen::VectorXd& q_ref, const Eigen::VectorXd& qd_ref) override {
+    scene_.set_references({q_ref, qd_ref, {}});
+  }
+  void step() override {
+    acc_normal = acc_vertical = 0.0;
+    acc_dir.setZero();
+    acc_n = 0;
+    for (int k = 0; k < scene_.options().control_period_steps; ++k) {
+      scene_.step();
+      for (const ProbeContact& c : scene_.probe_contacts()) {
+        if (c.part == 0) {
+          acc_normal += c.normal_force_N;
+          acc_dir += c.normal_force_N * c.normal;
+        } else if (c.part == 1) {
+          acc_vertical += c.normal_force_N;
+        }
+      }
+      ++acc_n;
+    }
+    refresh();
+  }
+  const BarGeometry& bar() const { return *scene_.bar(); }
+  // The contacts of the last period (the ground truth of the sample taken after it).
+  double acc_normal = 0.0, acc_vertical = 0.0;
+  Eigen::Vector3d acc_dir = Eigen::Vector3d::Zero();
+  int acc_n = 0;
+
+ private:
+  void refresh() {
+    q_ = scene_.q();
+    qd_ = scene_.qd();
+  }
+  Scene scene_;
+  Eigen::VectorXd q_, qd_;
+};
+
 }  // namespace
+
+IdentificationCell identification_cell(const engine::RobotDescription& robot, const IdentificationRunOptions& opt) {
+  IdentificationCell cell;
+  const ProbeTool probe = make_probe_tool(opt.probe);
+  const BarGeometry bar(opt.bar, opt.bar_geometry);
+  const Eigen::Vector3d up = -robot.gravity_m_s2.normalized();
+  cell.approach = opt.bar.approach ? *opt.bar.approach
+                                   : derived_approach(bar, probe.geometry.stick_radius_m, probe.geometry.nominal_bar_radius_m);
+  const BarApproach& approach = cell.approach;
+  const engine::RigidBodyModel model(robot, probe.total);
+  Eigen::Vector3d x = horizontal(approach.search_direction, up);
+  if (x.norm() < 1e-9) throw std::invalid_argument("approach/search_direction: must not be vertical");
+  x.normalize();
+  const Eigen::Vector3d z = -up;
+  Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
+  target.linear().col(0) = x;
+  target.linear().col(1) = z.cross(x);
+  target.linear().col(2) = z;
+  target.translation() = approach.start_m;
+  for (const Eigen::VectorXd& seed : ik_seeds(approach.start_m, robot.dof())) {
+    const engine::IkResult ik = engine::inverse_kinematics(model, probe.tcp, target, seed);
+    if (ik.converged) {
+      cell.start_q = ik.q;
+      break;
+    }
+  }
+  SceneOptions& so = cell.scene;
+  so.robot = robot;
+  if (cell.start_q) so.initial_q = *cell.start_q;
+  Jr3Options jr3 = opt.sensor;
+  jr3.seed = opt.seed;
+  so.tool = probe_tool_options(probe, jr3);
+  so.bar = opt.bar;
+  so.bar_geometry = opt.bar_geometry;
+  so.servo = opt.servo;
+  so.contact = opt.contact;
+  so.joint_friction = opt.joint_friction;
+  return cell;
+}
 
 IdentificationResult run_identification(const engine::RobotDescription& robot, const IdentificationRunOptions& opt) {
   robot.validate();
@@ -93,49 +182,39 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   const Eigen::Vector3d up = -robot.gravity_m_s2.normalized();
   const double r_stick = probe.geometry.stick_radius_m;
   const double r_nominal = probe.geometry.nominal_bar_radius_m;
-  result.approach = opt.bar.approach ? *opt.bar.approach : derived_approach(bar, r_stick, r_nominal);
+  IdentificationCell cell = identification_cell(robot, opt);
+  result.approach = cell.approach;
   const BarApproach& approach = result.approach;
-
-  // --- start pose by inverse kinematics ---
   const engine::RigidBodyModel model(robot, probe.total);
-  Eigen::Vector3d x = horizontal(approach.search_direction, up);
-  if (x.norm() < 1e-9) throw std::invalid_argument("approach/search_direction: must not be vertical");
-  x.normalize();
-  const Eigen::Vector3d z = -up;
-  Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
-  target.linear().col(0) = x;
-  target.linear().col(1) = z.cross(x);
-  target.linear().col(2) = z;
-  target.translation() = approach.start_m;
-  bool found = false;
-  for (const Eigen::VectorXd& seed : ik_seeds(approach.start_m, robot.dof())) {
-    const engine::IkResult ik = engine::inverse_kinematics(model, probe.tcp, target, seed);
-    if (ik.converged) {
-      result.start_q = ik.q;
-      found = true;
-      break;
-    }
-  }
-  if (!found) {
+  if (!cell.start_q) {
     result.status = engine::IdentificationStatus::kStartUnreachable;
     result.message = "no joint configuration reaches the approach start";
     return result;
   }
+  result.start_q = *cell.start_q;
 
-  // --- the scene ---
-  SceneOptions so;
-  so.robot = robot;
-  so.initial_q = result.start_q;
-  Jr3Options jr3 = opt.sensor;
-  jr3.seed = opt.seed;
-  so.tool = probe_tool_options(probe, jr3);
-  so.bar = opt.bar;
-  so.bar_geometry = opt.bar_geometry;
-  so.servo = opt.servo;
-  so.contact = opt.contact;
-  so.joint_friction = opt.joint_friction;
-  Scene scene(so);
-  const BarGeometry& truth_bar = *scene.bar();
+  // --- the robot: the embedded cell, or the caller's (over EGM) at the approach start ---
+  const SceneOptions so = cell.scene;
+  std::unique_ptr<CellRobot> embedded;
+  engine::ForceRobot* bot = nullptr;
+  if (opt.robot) {
+    std::string refusal;
+    bot = opt.robot(result.start_q, refusal);
+    if (bot == nullptr) {
+      result.status = engine::IdentificationStatus::kStopped;
+      result.robot_refusal = refusal.empty() ? std::string("refused") : refusal;
+      result.message = "the robot refused to move: " + result.robot_refusal;
+      return result;
+    }
+    if (bot->dof() != robot.dof() || std::abs(bot->period_s() - so.step_s * so.control_period_steps) > 1e-9) {
+      throw std::invalid_argument("IdentificationRunOptions::robot: its joints or control period are not the cell's");
+    }
+  } else {
+    embedded = std::make_unique<CellRobot>(so);
+    bot = embedded.get();
+  }
+  const BarGeometry& truth_bar = embedded ? embedded->bar() : bar;
+  const double t_begin = bot->time_s();
 
   // --- the controller ---
   engine::IdentificationOptions co = opt.controller;
@@ -153,71 +232,69 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
 
   // --- the loop ---
   std::vector<IdentificationSample> samples;
-  double acc_normal = 0.0, acc_vertical = 0.0;
-  Eigen::Vector3d acc_dir = Eigen::Vector3d::Zero();
-  int acc_n = 0;
   double slide_start = -1.0, slide_end = -1.0;
   const auto wall0 = std::chrono::steady_clock::now();
   const double cpu0 = thread_cpu_s();
   bool stopped = false;
-  while (!ctl.done() && scene.time_s() < opt.max_sim_time_s) {
-    const Eigen::VectorXd q = scene.q();
-    const Jr3Sample& s = scene.sensor_sample();
-    const engine::IdentificationCommand& cmd = ctl.update(q, s.wrench, s.any_saturated());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  while (!ctl.done() && bot->time_s() - t_begin < opt.max_sim_time_s) {
+    const Eigen::VectorXd q = bot->q();
+    const double t_now = bot->time_s() - t_begin;
+    const engine::IdentificationCommand& cmd = ctl.update(q, bot->wrench(), bot->wrench_saturated());
     const engine::IdentificationTelemetry& tel = ctl.telemetry();
     if (tel.log_sample) {
-      if (slide_start < 0.0) slide_start = scene.time_s();
-      slide_end = scene.time_s();
+      if (slide_start < 0.0) slide_start = t_now;
+      slide_end = t_now;
       IdentificationSample smp;
-      smp.t_s = scene.time_s();
+      smp.t_s = t_now;
       smp.q = q;
       smp.tcp_m = tel.tcp.translation();
       smp.tcp_rotation = Eigen::Quaterniond(tel.tcp.linear());
       smp.measured_force_N = tel.force_N;
       smp.measured_normal_N = tel.normal_force_N;
       smp.measured_vertical_N = tel.vertical_force_N;
-      if (acc_n > 0) {
-        smp.true_normal_N = acc_normal / acc_n;
-        smp.true_vertical_N = acc_vertical / acc_n;
-      }
       const Truth tr = truth_of(truth_bar, tel.tcp, up, r_stick, r_nominal);
       smp.lateral_deviation_m = tr.lateral;
       smp.vertical_deviation_m = tr.vertical;
       smp.orientation_error_rad = tr.orientation;
       smp.s_on_bar_m = tr.s;
-      const Eigen::Vector3d true_dir = horizontal(acc_dir, up);
-      smp.measured_normal_angle_rad = angle_between(tel.planar_force_N, true_dir);
-      smp.corrected_normal_angle_rad = angle_between(tel.normal_dir, true_dir);
+      if (embedded) {
+        if (embedded->acc_n > 0) {
+          smp.true_normal_N = embedded->acc_normal / embedded->acc_n;
+          smp.true_vertical_N = embedded->acc_vertical / embedded->acc_n;
+        }
+        const Eigen::Vector3d true_dir = horizontal(embedded->acc_dir, up);
+        smp.measured_normal_angle_rad = angle_between(tel.planar_force_N, true_dir);
+        smp.corrected_normal_angle_rad = angle_between(tel.normal_dir, true_dir);
+      } else {  // the contact forces are the simulation's to know
+        smp.true_normal_N = smp.true_vertical_N = nan;
+        smp.measured_normal_angle_rad = smp.corrected_normal_angle_rad = nan;
+      }
       samples.push_back(std::move(smp));
     }
-    scene.set_references({cmd.q_ref, cmd.qd_ref, {}});
-    acc_normal = acc_vertical = 0.0;
-    acc_dir.setZero();
-    acc_n = 0;
-    for (int k = 0; k < so.control_period_steps; ++k) {
-      scene.step();
-      for (const ProbeContact& c : scene.probe_contacts()) {
-        if (c.part == 0) {
-          acc_normal += c.normal_force_N;
-          acc_dir += c.normal_force_N * c.normal;
-        } else if (c.part == 1) {
-          acc_vertical += c.normal_force_N;
-        }
-      }
-      ++acc_n;
+    bot->command(cmd.q_ref, cmd.qd_ref);
+    bot->step();
+    if (const auto fault = bot->fault()) {
+      result.robot_fault = *fault;
+      stopped = true;
+      break;
     }
-    if (opt.observer && !opt.observer(scene, tel)) {
+    if (opt.observer &&
+        !opt.observer(IdentificationProgress{bot->time_s() - t_begin, bot->q(), bot->qd(), truth_bar.length_m()}, tel)) {
       stopped = true;
       break;
     }
   }
+  if (!embedded) bot->release();  // the caller's robot outlives the run: left holding where it is
   const auto wall1 = std::chrono::steady_clock::now();
   const double cpu1 = thread_cpu_s();
   result.status = ctl.done() ? ctl.status() : engine::IdentificationStatus::kSlideLimit;
   if (!ctl.done()) result.message = "max_sim_time_s reached";
   if (stopped) {
     result.status = engine::IdentificationStatus::kStopped;
-    result.message = "stopped by its caller at t = " + std::to_string(scene.time_s()) + " s";
+    result.message = !result.robot_fault.empty()
+                         ? "robot fault: " + result.robot_fault
+                         : "stopped by its caller at t = " + std::to_string(bot->time_s() - t_begin) + " s";
   }
   if (result.status == engine::IdentificationStatus::kCompleted) {
     // Drop the samples taken while the end was being detected (the probe was leaving).
@@ -227,7 +304,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
 
   // --- figures ---
   IdentificationFigures& fig = result.figures;
-  fig.sim_time_s = scene.time_s();
+  fig.sim_time_s = bot->time_s() - t_begin;
   fig.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
   fig.realtime_factor = fig.wall_time_s > 0.0 ? fig.sim_time_s / fig.wall_time_s : 0.0;
   fig.cpu_time_s = cpu1 - cpu0;
@@ -268,6 +345,16 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     fig.orientation_rms_error_rad = std::sqrt(sum_o2 / n);
     fig.friction_angle_mean_rad = sum_fa / n;
     fig.corrected_angle_mean_rad = sum_ca / n;
+  }
+
+  if (!embedded) {
+    // Over another robot the contact forces are unknown: their figures are not 0, they are
+    // not measured (the measured force's own figure stays).
+    for (double* f : {&fig.force_within_10pct_fraction, &fig.vertical_force_within_10pct_fraction,
+                      &fig.normal_force_rms_error_N, &fig.vertical_force_rms_error_N, &fig.friction_angle_mean_rad,
+                      &fig.friction_angle_max_rad, &fig.corrected_angle_mean_rad, &fig.corrected_angle_max_rad}) {
+      *f = nan;
+    }
   }
 
   // --- the identified path: smoothed, decimated joint samples ---

@@ -4,7 +4,9 @@
 // through the API runs its PVC against the peer; its figures are the in-process session's
 // within the tolerances of egm_tracking_test; the e-stop reaches the wire; a controller that
 // falls silent or is not ready stops or refuses the session with its reason; nothing the peer
-// received was past a limit.
+// received was past a limit. And the whole pipeline through the API: an identification whose
+// force loop runs over EGM against the simulated cell (the JR3's wrench in measuredForce),
+// its path optimised, the plan tracked over EGM.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -15,7 +17,10 @@
 
 #include "../egm/egm_session.hpp"
 #include "api_helpers.hpp"
+#include "optrack/api/identification_json.hpp"
+#include "optrack/api/robot_json.hpp"
 #include "optrack/egm/udp_socket.hpp"
+#include "optrack/sim/identification_run.hpp"
 
 using namespace optrack::testing;
 namespace egm = optrack::egm;
@@ -271,14 +276,8 @@ TEST(RobotEgm, WhatCannotGoOverEgmIsRefusedAtSubmission) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 422) << r->body;
   EXPECT_NE(r->body.find("/disturbances/payload_kg"), std::string::npos) << r->body;
-  // Identification slides the simulated probe: not over EGM.
-  r = c.Post("/v1/identifications", R"({"bar": "preset:straight"})", "application/json");
-  ASSERT_TRUE(r);
-  EXPECT_EQ(r->status, 409) << r->body;
-  EXPECT_EQ(body(r)["code"], "robot_cannot_identify") << r->body;
   // Nothing was queued.
   EXPECT_TRUE(get(c, "/v1/jobs?kind=tracking")["jobs"].empty());
-  EXPECT_TRUE(get(c, "/v1/jobs?kind=identification")["jobs"].empty());
   std::filesystem::remove_all(dir);
 }
 
@@ -297,5 +296,70 @@ TEST(RobotEgm, ARobotThatCannotBeDrivenStopsTheStart) {
   EXPECT_NE(out.find("cannot drive the configured robot"), std::string::npos) << out;
   EXPECT_NE(out.find("203.0.113.7:6510"), std::string::npos) << out;
   EXPECT_EQ(out.find("listening on"), std::string::npos) << out;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotEgm, IdentifyOptimiseTrackThroughTheApiAllOverEgm) {
+  const auto dir = temp_dir("egm-pipeline");
+  const int port = free_udp_port();
+  auto server = egm_server(dir, port);
+  auto c = server->client();
+  const nlohmann::json ident_request = {{"bar", "preset:straight"}, {"seed", 3}};
+  // The simulated cell the server's force loop drives: the options the server parses.
+  const auto options = optrack::api::parse_identification_request(ident_request);
+  const auto robot = optrack::api::builtin_robot("irb140");
+  const auto cell = optrack::sim::identification_cell(robot, options);
+  ASSERT_TRUE(cell.start_q.has_value());
+  nlohmann::json ident;
+  egm::EgmPeerStats cell_stats;
+  {
+    Controller controller(port, [&](egm::EgmPeerOptions& po) {
+      po.cell = cell.scene;
+      po.lockstep_timeout_s = 5.0;  // steps only on an answer (egm_identification_test)
+    });
+    ident = wait_job(c, post_id(c, "/v1/identifications", ident_request), 30);
+    cell_stats = controller.finish();
+  }
+  ASSERT_EQ(ident["state"], "succeeded") << ident.dump().substr(0, 600);
+  const auto& summary = ident["summary"];
+  std::printf("[server identification over egm] %s\n", summary["figures"].dump().substr(0, 400).c_str());
+  EXPECT_EQ(summary["egm"]["clipped_commands"], 0);
+  EXPECT_EQ(summary["egm"]["missed_periods"], 0);
+  EXPECT_TRUE(summary["egm"]["fault"].is_null());
+  EXPECT_TRUE(summary["figures"]["force_within_10pct_fraction"].is_null()) << "the contact forces are not measured";
+  EXPECT_LE(cell_stats.max_speed_ratio, 1.0);
+  // The path is the in-process identification's within the tolerance of egm_identification_test.
+  const auto path = get(c, "/v1/paths/" + summary["path_id"].get<std::string>() + "?include=samples");
+  const auto local = optrack::sim::run_identification(robot, options);
+  ASSERT_EQ(local.status, optrack::engine::IdentificationStatus::kCompleted);
+  const auto& q = path["samples"]["q"];
+  ASSERT_EQ(static_cast<Eigen::Index>(q.size()), local.path.q.rows());
+  double dq = 0.0;
+  for (Eigen::Index k = 0; k < local.path.q.rows(); ++k) {
+    for (Eigen::Index i = 0; i < 6; ++i) dq = std::max(dq, std::abs(q[static_cast<std::size_t>(k)][static_cast<std::size_t>(i)].get<double>() - local.path.q(k, i)));
+  }
+  std::printf("[server identification over egm] path max |dq| against in-process %.3g rad\n", dq);
+  EXPECT_LE(dq, 1e-3);
+
+  // Optimised in the paper's control signal, tracked over EGM (the robot moved to the plan's
+  // start in between: a second simulated controller there).
+  nlohmann::json opt_request = {{"path_id", summary["path_id"]}, {"control", "velocity_reference"}};
+  opt_request["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}};
+  const std::string opt = optimised(c, opt_request);
+  Controller controller(port, [&](egm::EgmPeerOptions& po) {
+    po.q0.resize(6);
+    for (int i = 0; i < 6; ++i) po.q0[i] = q[0][static_cast<std::size_t>(i)].get<double>();
+  });
+  const std::string id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
+  const auto job = wait_job(c, id, 30);
+  const auto peer = controller.finish();
+  ASSERT_EQ(job["state"], "succeeded") << job.dump().substr(0, 600);
+  const auto figures = get(c, "/v1/tracking-sessions/" + id)["figures"];
+  std::printf("[server tracking over egm] traverse %.4f s (planned %.4f), tip max %.4f mm, flange max %.4f mm\n",
+              figures["traverse_time_s"].get<double>(), figures["planned_time_s"].get<double>(),
+              1e3 * figures["max_deviation_m"].get<double>(), 1e3 * figures["flange_deviation_max_m"].get<double>());
+  EXPECT_EQ(figures["egm"]["missed_periods"], 0);
+  EXPECT_LE(figures["max_deviation_m"].get<double>(), 0.1e-3);
+  expect_within_limits(peer, figures, 0.3);
   std::filesystem::remove_all(dir);
 }

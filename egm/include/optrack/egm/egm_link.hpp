@@ -17,6 +17,7 @@
 
 #include "optrack/egm/messages.hpp"
 #include "optrack/egm/udp_socket.hpp"
+#include "optrack/engine/wrench.hpp"
 
 namespace optrack::egm {
 
@@ -30,6 +31,9 @@ struct EgmFeedback {
   /// three accepted feedbacks (over their controller times), the secant with only two, zero
   /// for the first one.
   Eigen::VectorXd qd_rad_s;
+  /// The force sensor's wrench from measuredForce (six values: force [N], torque [N m]),
+  /// nullopt when the controller sent none or not six.
+  std::optional<engine::Wrench> wrench;
   MotorState motors = MotorState::kUndefined;
   EgmState egm = EgmState::kUndefined;
   RapidState rapid = RapidState::kUndefined;

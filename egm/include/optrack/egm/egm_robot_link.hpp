@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "optrack/egm/egm_link.hpp"
+#include "optrack/engine/force_robot.hpp"
 #include "optrack/engine/robot.hpp"
 #include "optrack/engine/robot_interface.hpp"
 
@@ -52,13 +53,20 @@ struct EgmRobotLinkOptions {
   /// The robot's joint velocity limits [rad/s] (dof entries): no speed reference beyond them
   /// is sent. Required.
   Eigen::VectorXd velocity_limit_rad_s;
+  /// The joints' ranges [rad] (dof entries each, or empty: unchecked): position references
+  /// (identification, ForceRobot::command) are kept within them.
+  Eigen::VectorXd position_min_rad, position_max_rad;
   /// Keep the send timing (EgmLink::record_timing).
   bool record_timing = false;
   /// Throws std::invalid_argument naming the field.
   void validate(int dof) const;
 };
 
-class EgmRobotLink final : public engine::RobotInterface {
+// Two ways of driving the robot, one link: a tracking session's speed references
+// (engine::RobotInterface: command(u), the controller's EGMRunJoint with \PosCorrGain:=0) or an
+// identification's joint position and speed references with the force sensor's wrench read
+// back (engine::ForceRobot: command(q_ref, qd_ref), \PosCorrGain:=1; docs/egm.md §10).
+class EgmRobotLink final : public engine::RobotInterface, public engine::ForceRobot {
  public:
   /// Opens the port; nothing is sent until the controller has spoken. Throws
   /// std::runtime_error if the port cannot be bound, std::invalid_argument on bad options.
@@ -69,7 +77,9 @@ class EgmRobotLink final : public engine::RobotInterface {
   /// The checks before motion: waits for the controller, answers it with "stay" (u = 0, the
   /// measured joints as planned) while it checks motors on, RAPID running, EGM running, the
   /// robot at `q_start` and at rest. Returns the refusal (empty = ready to move).
-  std::optional<std::string> prepare(const Eigen::VectorXd& q_start);
+  /// With `require_force`, a controller whose messages carry no measured force (six values in
+  /// EgmRobot.measuredForce) is refused too.
+  std::optional<std::string> prepare(const Eigen::VectorXd& q_start, bool require_force = false);
 
   // engine::Plant / RobotInterface
   int dof() const override { return link_.dof(); }
@@ -83,6 +93,14 @@ class EgmRobotLink final : public engine::RobotInterface {
   std::optional<std::string> fault() const override { return fault_; }
   /// Sends "stay": u = 0 with the measured joints as planned (no wait for an answer).
   void release() override;
+  // engine::ForceRobot (the rest is shared with RobotInterface)
+  double period_s() const override { return options_.period_s; }
+  /// The last measured force sent by the controller (zero before the first).
+  const engine::Wrench& wrench() const override { return wrench_; }
+  /// Position and speed references: planned joints = q_ref (kept within the joints' ranges and
+  /// within a velocity limit times two periods of the measured joints), speed references =
+  /// qd_ref (clipped to the velocity limits); counted in clipped_commands() when changed.
+  void command(const Eigen::VectorXd& q_ref, const Eigen::VectorXd& qd_ref) override;
 
   const EgmLink& link() const { return link_; }
   long missed_periods() const { return missed_total_; }
@@ -93,6 +111,8 @@ class EgmRobotLink final : public engine::RobotInterface {
 
  private:
   bool send_held();
+  /// u_ = u_rad_s within the velocity limits (non-finite: 0); true if anything was changed.
+  bool hold_speeds(const Eigen::Ref<const Eigen::VectorXd>& u_rad_s);
   void take(const EgmFeedback& f);
   std::optional<std::string> state_fault(const EgmFeedback& f) const;
 
@@ -101,6 +121,9 @@ class EgmRobotLink final : public engine::RobotInterface {
   Eigen::VectorXd q_, qd_, u_, planned_;
   double time_s_ = 0.0, t0_ = 0.0;
   bool started_ = false, stepping_ = false;
+  bool position_mode_ = false;  // ForceRobot::command was used: planned joints are the references
+  bool require_force_ = false;
+  engine::Wrench wrench_;
   std::optional<std::string> fault_;
   long missed_total_ = 0, clipped_ = 0;
   int run_ = 0, max_run_ = 0;

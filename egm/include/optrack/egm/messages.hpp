@@ -32,6 +32,10 @@ struct RobotMessage {
   EgmState egm = EgmState::kUndefined;
   RapidState rapid = RapidState::kUndefined;
   bool convergence_met = false;          ///< mciConvergenceMet
+  /// measuredForce.force: the wrist force sensor's wrench as optrack's simulated controller
+  /// sends it (docs/egm.md §10): Fx, Fy, Fz [N], Tx, Ty, Tz [N m] about the sensor's origin in
+  /// the sensor's frame. Empty: not sent.
+  std::vector<double> measured_force;
 };
 
 /// EgmSensor: sensor -> controller (joint position guidance with speed references).

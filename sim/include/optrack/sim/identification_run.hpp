@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "optrack/engine/force_robot.hpp"
 #include "optrack/engine/identification.hpp"
 #include "optrack/engine/robot.hpp"
 #include "optrack/sim/bar.hpp"
@@ -30,6 +31,13 @@
 #include "optrack/sim/servo.hpp"
 
 namespace optrack::sim {
+
+/// What the observer is told after every control period.
+struct IdentificationProgress {
+  double time_s = 0.0;   ///< the robot's time [s]
+  Eigen::VectorXd q, qd;  ///< measured joints [rad], [rad/s]
+  double bar_length_m = 0.0;  ///< the bar's length (for progress)
+};
 
 struct IdentificationRunOptions {
   BarSpec bar;                         ///< the bar (its approach, or a derived one)
@@ -63,7 +71,14 @@ struct IdentificationRunOptions {
   /// Called after every control period (live telemetry, progress, e-stop, debugging); may be
   /// empty. false ends the run at once, before the next period's references go to the robot:
   /// status kStopped, the figures of the samples so far, no path.
-  std::function<bool(const Scene&, const engine::IdentificationTelemetry&)> observer;
+  std::function<bool(const IdentificationProgress&, const engine::IdentificationTelemetry&)> observer;
+  /// The robot the force loop drives instead of the embedded simulated cell (empty): e.g. a
+  /// controller over EGM (docs/egm.md §10). Called with the approach start (by inverse
+  /// kinematics); it returns the robot at rest there and ready, or nullptr with the reason in
+  /// `refusal`. It stays the caller's. The figures against the bar are then computed against
+  /// the options' bar (the nominal one), and those of the contact forces, which only the
+  /// simulation knows, are NaN.
+  std::function<engine::ForceRobot*(const Eigen::VectorXd& start_q, std::string& refusal)> robot;
 };
 
 /// One 250 Hz sample of the slide. Ground-truth fields come from the simulation only.
@@ -138,7 +153,21 @@ struct IdentificationResult {
   IdentifiedPath path;
   Eigen::VectorXd start_q;
   BarApproach approach;  ///< the approach used
+  /// With IdentificationRunOptions::robot: why it refused to move (status kStopped, nothing
+  /// moved), or the fault that stopped it on the way (status kStopped); empty otherwise.
+  std::string robot_refusal, robot_fault;
 };
+
+/// The embedded cell of an identification as run_identification builds it: the approach, the
+/// start pose by inverse kinematics (nullopt if unreachable) and the scene there (robot, JR3
+/// and probe, bar, servo). What a simulated controller over EGM runs (egm/peer) to stand in
+/// for the real cell.
+struct IdentificationCell {
+  BarApproach approach;
+  std::optional<Eigen::VectorXd> start_q;
+  SceneOptions scene;
+};
+IdentificationCell identification_cell(const engine::RobotDescription& robot, const IdentificationRunOptions& options);
 
 /// Runs the scenario. `robot`: the robot description (the CLI/server pass the built-in
 /// IRB140). Expected outcomes (no contact, unreachable start, ...) are statuses; broken

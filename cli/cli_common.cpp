@@ -156,4 +156,51 @@ std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, cons
   return std::nullopt;
 }
 
+std::vector<CliOption> egm_cli_options(const std::string& what) {
+  return {{"egm", "HOST:PORT",
+           what + ":\nlisten for the controller's EGM messages on this address (the controller's UdpUc\n"
+                  "device sends there; docs/egm.md)",
+           ""},
+          {"egm-slack-s", "S", "a period is missed when its feedback is this late [s], in (0, 10]", "0.004"},
+          {"egm-max-missed", "N",
+           "missed periods in a row that hold the last reference; one more stops\nthe session, in [0, 1000]", "3"},
+          {"egm-connect-timeout-s", "S", "wait this long for the controller's first message [s], > 0", "5"}};
+}
+
+int open_egm_cli_link(std::map<std::string, std::string>& flags, const std::string& command,
+                      const engine::RobotDescription& robot, double period_s,
+                      std::unique_ptr<egm::EgmRobotLink>& link) {
+  std::string why;
+  const auto at = egm::parse_endpoint(flags["egm"], &why);
+  if (!at) return fail("--egm: '" + flags["egm"] + "': " + why);
+  const egm::EgmRobotLinkOptions defaults;
+  double slack = defaults.feedback_slack_s, max_missed = defaults.max_missed_periods,
+         connect = defaults.connect_timeout_s;
+  for (const auto& [key, out] : std::initializer_list<std::pair<const char*, double*>>{
+           {"egm-slack-s", &slack}, {"egm-max-missed", &max_missed}, {"egm-connect-timeout-s", &connect}}) {
+    if (!number_flag(flags, key, *out)) return fail(std::string("--") + key + ": '" + flags[key] + "' is not a number");
+  }
+  if (!(slack > 0.0 && slack <= 10.0)) return fail("--egm-slack-s: must be in (0, 10]");
+  if (!(max_missed >= 0.0 && max_missed <= 1000.0) || max_missed != std::floor(max_missed)) {
+    return fail("--egm-max-missed: must be a whole number in [0, 1000]");
+  }
+  if (!(connect > 0.0 && connect <= 3600.0)) return fail("--egm-connect-timeout-s: must be in (0, 3600]");
+  try {
+    link = std::make_unique<egm::EgmRobotLink>(
+        egm::link_options_for(robot, *at, period_s, slack, static_cast<int>(max_missed), connect), robot.dof());
+  } catch (const std::exception& e) {
+    return fail(std::string("--egm: ") + e.what());
+  }
+  std::cerr << "optrack " << command << ": listening for EGM on " << at->host << ":" << link->local_port() << std::endl;
+  return -1;
+}
+
+nlohmann::json egm_cli_json(const egm::EgmRobotLink& link, const std::string& fault) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [name, value] : egm::link_counts(link)) j[name] = value;
+  j["max_command_ratio"] = link.max_command_ratio();
+  j["fault"] = fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(fault);
+  return j;
+}
+
 }  // namespace optrack::cli

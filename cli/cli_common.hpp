@@ -3,6 +3,7 @@
 // reading a --bar argument (preset name or JSON file), the true-model optimum of a mismatch run.
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -10,6 +11,7 @@
 
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/validation.hpp"
+#include "optrack/egm/egm_robot_link.hpp"
 #include "optrack/sim/tracking_run.hpp"
 
 namespace optrack::cli {
@@ -68,5 +70,19 @@ std::optional<nlohmann::json> read_bar_argument(const std::string& arg, std::str
 /// solved in-process; nullopt (with a note on stderr) when the options have no mismatch or
 /// the solve fails. `parsed` must have a rigid-body model.
 std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, const sim::TrackingRunOptions& o);
+
+/// The options of a session over EGM (track --egm, identify --egm; docs/egm.md §4, §5):
+/// --egm HOST:PORT with `what` in its help, --egm-slack-s, --egm-max-missed,
+/// --egm-connect-timeout-s.
+std::vector<CliOption> egm_cli_options(const std::string& what);
+/// Binds the link those flags ask for (flags["egm"] must be set), for `robot` at `period_s`,
+/// and says where it listens on stderr as `command`; returns -1, or the exit status after
+/// printing the error.
+int open_egm_cli_link(std::map<std::string, std::string>& flags, const std::string& command,
+                      const engine::RobotDescription& robot, double period_s,
+                      std::unique_ptr<egm::EgmRobotLink>& link);
+/// The link's counts and max_command_ratio, and `fault` (null when empty): the "egm" member
+/// of a command's output.
+nlohmann::json egm_cli_json(const egm::EgmRobotLink& link, const std::string& fault);
 
 }  // namespace optrack::cli

@@ -7,7 +7,9 @@
 #include <string>
 
 #include "egm_peer.hpp"
+#include "optrack/api/identification_json.hpp"
 #include "optrack/api/robot_json.hpp"
+#include "optrack/sim/identification_run.hpp"
 #include "track_command.hpp"
 
 namespace optrack::cli {
@@ -36,6 +38,13 @@ const CliCommand& egm_peer_spec() {
         {{"port", "PORT", "the sensor's UDP port (optrack track --egm's) (required)", ""},
          {"host", "HOST", "the sensor's address", d.sensor.host},
          {"plan", "RESULT.json", "start at rest at this plan's first point (else at q = 0)", ""},
+         {"bar", "FILE|preset:NAME",
+          "play the identification cell instead (docs/egm.md §10): the robot with the JR3 and\n"
+          "probe at the approach start of this bar (optrack identify's --bar), following the\n"
+          "planned joints with the speed references fed forward, the JR3's wrench in every\n"
+          "EgmRobot's measuredForce (for optrack identify --egm)",
+          ""},
+         {"sensor-seed", "K", "with --bar: the JR3's noise seed (optrack identify's --seed)", "1"},
          {"lockstep", "", "step only after each answer (or --lockstep-timeout-s): the in-process order", ""},
          {"lockstep-timeout-s", "S", "lockstep: step anyway after this long without an answer [s]",
           default_text(d.lockstep_timeout_s)},
@@ -78,6 +87,24 @@ int run_egm_peer(int argc, char** argv) {
       o.robot = rb->description();
       o.tool_mass_kg = rb->payload().mass_kg;
     }
+  }
+  if (flags.count("bar")) {
+    if (flags.count("plan")) return fail("--bar and --plan: give one (the cell starts at the bar's approach)");
+    std::string bar_error;
+    const auto bar_json = read_bar_argument(flags["bar"], bar_error);
+    if (!bar_json) return fail(bar_error);
+    sim::IdentificationRunOptions io;
+    try {
+      io.bar = api::parse_bar_json(*bar_json, "");
+    } catch (const api::ValidationError& e) {
+      print_validation("egm-peer", flags["bar"] + " is not a valid bar", e);
+      return 2;
+    }
+    std::map<std::string, std::string> seed{{"seed", flags.count("sensor-seed") ? flags["sensor-seed"] : "1"}};
+    if (!seed_flag(seed, io.seed)) return fail("--sensor-seed: must be an integer in [0, 2000000000]");
+    const auto cell = sim::identification_cell(o.robot, io);
+    if (!cell.start_q) return fail("--bar: no joint configuration reaches the approach start");
+    o.cell = cell.scene;
   }
   o.lockstep = flags.count("lockstep") > 0;
   double seed = 1.0;

@@ -20,7 +20,7 @@ namespace optrack::cli {
 const CliCommand& identify_spec() {
   static const CliCommand cmd = [] {
     const sim::IdentificationRunOptions d;
-    return CliCommand{
+    CliCommand c{
         "identify",
         "[options]",
         "identify a path: slide the JR3 probe of the simulated IRB140 along a bar",
@@ -46,7 +46,17 @@ const CliCommand& identify_spec() {
           "write everything: figures, the bar, the approach, the request and the 250 Hz samples", ""}},
         "Prints one JSON object on stdout: status, message (if any) and the figures against the\n"
         "simulated bar (rms/max deviation, force share within 10 %, coverage, real-time factor, ...).\n"
-        "Exit status: 0 completed, 2 bad input, 3 the identification did not complete."};
+        "With --egm the figures are against the bar as given (those of the contact forces are null)\n"
+        "and the object has an \"egm\" member (the link's counters, the fault that stopped it).\n"
+        "Exit status: 0 completed, 2 bad input or a robot that refused to move, 3 the identification\n"
+        "did not complete."};
+    for (auto& option : egm_cli_options(
+             "run the force loop on a robot over ABB's Externally Guided Motion instead of the\nsimulated "
+             "one: it must send the wrist sensor's wrench in every message\n(EgmRobot.measuredForce) and be at rest "
+             "at the approach start (printed\non stderr; docs/egm.md §10)")) {
+      c.options.push_back(std::move(option));
+    }
+    return c;
   }();
   return cmd;
 }
@@ -149,14 +159,41 @@ int run_identify(int argc, char** argv) {
   options.name = flags.count("name") ? flags["name"] : "identified path (" + options.bar.name + ")";
   options.keep_samples = flags.count("report") > 0;
 
-  const sim::IdentificationResult result = sim::run_identification(api::builtin_robot("irb140"), options);
+  const engine::RobotDescription robot = api::builtin_robot("irb140");
+  std::unique_ptr<egm::EgmRobotLink> link;
+  if (flags.count("egm")) {
+    // The force loop over EGM (docs/egm.md §10): the link bound now, prepared at the approach
+    // start, which is printed so that the robot can be moved there first.
+    if (const int rc = open_egm_cli_link(flags, "identify", robot, 0.004, link); rc >= 0) return rc;
+    const auto cell = sim::identification_cell(robot, options);
+    if (cell.start_q) {
+      std::cerr << "optrack identify: the approach start is q = [";
+      for (Eigen::Index i = 0; i < cell.start_q->size(); ++i) {
+        std::cerr << (i ? ", " : "") << (*cell.start_q)[i] * egm::kDegPerRad;
+      }
+      std::cerr << "] deg" << std::endl;
+    }
+    options.robot = [&link](const Eigen::VectorXd& start_q, std::string& refusal) -> engine::ForceRobot* {
+      if (auto why = link->prepare(start_q, /*require_force=*/true)) {
+        refusal = *why;
+        return nullptr;
+      }
+      return link.get();
+    };
+  }
+  const sim::IdentificationResult result = sim::run_identification(robot, options);
 
   nlohmann::json summary{{"status", engine::to_string(result.status)}};
   if (!result.message.empty()) summary["message"] = result.message;
+  if (link) summary["egm"] = egm_cli_json(*link, result.robot_fault);
   const nlohmann::json figures = api::identification_figures_json(result.figures);
   for (const auto& [k, v] : figures.items()) summary[k] = v;
   std::cout << summary.dump() << std::endl;
 
+  if (!result.robot_refusal.empty()) {
+    std::cerr << "optrack identify: the robot refused to move: " << result.robot_refusal << "\n";
+    return 2;
+  }
   const bool completed = result.status == engine::IdentificationStatus::kCompleted;
   if (flags.count("out")) {
     if (!completed || result.path.q.rows() < 4) {

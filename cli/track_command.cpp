@@ -71,45 +71,9 @@ int open_egm_link(std::map<std::string, std::string>& flags, const engine::Rigid
     return fail("--egm drives a real robot: --payload-kg, --inertia-error, --friction-error and "
                 "--servo-time-constant-error only change the simulated one");
   }
-  std::string why;
-  const auto at = egm::parse_endpoint(flags["egm"], &why);
-  if (!at) return fail("--egm: '" + flags["egm"] + "': " + why);
-  egm::EgmRobotLinkOptions lo;
-  lo.listen = *at;
-  lo.period_s = o.period_s;
-  double max_missed = lo.max_missed_periods;
-  for (const auto& [key, out] : std::initializer_list<std::pair<const char*, double*>>{
-           {"egm-slack-s", &lo.feedback_slack_s}, {"egm-max-missed", &max_missed},
-           {"egm-connect-timeout-s", &lo.connect_timeout_s}}) {
-    if (!number_flag(flags, key, *out)) return fail(std::string("--") + key + ": '" + flags[key] + "' is not a number");
-  }
-  if (!(lo.feedback_slack_s > 0.0 && lo.feedback_slack_s <= 10.0)) return fail("--egm-slack-s: must be in (0, 10]");
-  if (!(max_missed >= 0.0 && max_missed <= 1000.0) || max_missed != std::floor(max_missed)) {
-    return fail("--egm-max-missed: must be a whole number in [0, 1000]");
-  }
-  if (!(lo.connect_timeout_s > 0.0 && lo.connect_timeout_s <= 3600.0)) {
-    return fail("--egm-connect-timeout-s: must be in (0, 3600]");
-  }
-  lo.max_missed_periods = static_cast<int>(max_missed);
-  const engine::RobotDescription& d = robot.description();
-  lo = egm::link_options_for(d, lo.listen, lo.period_s, lo.feedback_slack_s, lo.max_missed_periods,
-                             lo.connect_timeout_s);
-  try {
-    link = std::make_unique<egm::EgmRobotLink>(lo, d.dof());
-  } catch (const std::exception& e) {
-    return fail(std::string("--egm: ") + e.what());
-  }
-  std::cerr << "optrack track: listening for EGM on " << at->host << ":" << link->local_port() << std::endl;
+  if (const int rc = open_egm_cli_link(flags, "track", robot.description(), o.period_s, link); rc >= 0) return rc;
   o.robot = egm::session_robot(*link);
   return -1;
-}
-
-nlohmann::json egm_link_json(const egm::EgmRobotLink& link, const sim::TrackingRunResult& r) {
-  nlohmann::json j = nlohmann::json::object();
-  for (const auto& [name, value] : egm::link_counts(link)) j[name] = value;
-  j["max_command_ratio"] = link.max_command_ratio();
-  j["fault"] = r.robot_fault.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.robot_fault);
-  return j;
 }
 
 }  // namespace
@@ -117,7 +81,7 @@ nlohmann::json egm_link_json(const egm::EgmRobotLink& link, const sim::TrackingR
 const CliCommand& track_spec() {
   static const CliCommand cmd = [] {
     const sim::TrackingRunOptions d;
-    return CliCommand{
+    CliCommand c{
         "track",
         "--plan RESULT.json [options]",
         "track an optimised plan with Path Velocity Control on the simulated IRB140",
@@ -150,21 +114,20 @@ const CliCommand& track_spec() {
          {"lambda-min", "L", "floor of lambda, in (0, 1]", default_text(d.pvc.lambda.lambda_min)},
          {"disturbance-compensation", "on|off", "feed the filtered model residual forward",
           d.pvc.disturbance_compensation ? "on" : "off"},
-         {"log", "LOG.csv", "write the per-period log (docs/formats.md §7.3)", ""},
-         {"egm", "HOST:PORT",
-          "drive a robot over ABB's Externally Guided Motion instead of the simulated one:\n"
-          "listen for the controller's EGM messages on this address (the controller's UdpUc\n"
-          "device sends there; docs/egm.md). Velocity-reference plans only; the robot must be\n"
-          "at rest at the plan's start with motors on, RAPID and EGM running",
-          ""},
-         {"egm-slack-s", "S", "a period is missed when its feedback is this late [s], in (0, 10]", "0.004"},
-         {"egm-max-missed", "N", "missed periods in a row that hold the last reference; one more stops\nthe session, in [0, 1000]", "3"},
-         {"egm-connect-timeout-s", "S", "wait this long for the controller's first message [s], > 0", "5"}},
+         {"log", "LOG.csv", "write the per-period log (docs/formats.md §7.3)", ""}},
+        ""};
+    for (auto& option : egm_cli_options(
+             "drive a robot over ABB's Externally Guided Motion instead of the simulated one.\nVelocity-reference "
+             "plans only; the robot must be at rest at the plan's start with\nmotors on, RAPID and EGM running")) {
+      c.options.push_back(std::move(option));
+    }
+    c.footer =
         "Prints one JSON object on stdout: the tracking figures (docs/formats.md §7.2).\n"
         "With --egm the object has an \"egm\" member (the link's counters, missed periods, commands\n"
         "clipped, the fault that stopped the session).\n"
         "Exit status: 0 the end of the path was reached, 2 bad input or a robot that refused to\n"
-        "move, 3 the end was not reached."};
+        "move, 3 the end was not reached.";
+    return c;
   }();
   return cmd;
 }
@@ -241,7 +204,7 @@ int run_track(int argc, char** argv) {
   const sim::TrackingRunResult r =
       sim::run_tracking_session(rb->description(), rb->description(), parsed.problem, solution, o);
   nlohmann::json out = api::tracking_figures_json(r);
-  if (link) out["egm"] = egm_link_json(*link, r);
+  if (link) out["egm"] = egm_cli_json(*link, r.robot_fault);
   std::cout << out.dump() << std::endl;
   if (r.status == sim::TrackingRunStatus::kError) return 2;
   if (flags.count("log")) {

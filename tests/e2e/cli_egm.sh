@@ -3,7 +3,8 @@
 # speaking EGM over UDP on 127.0.0.1. A velocity-reference plan is tracked through the protocol
 # to the end (the controller in real time; generous slack, the test is about the commands, not
 # the machine's load), every speed reference the peer received was within the velocity limits,
-# and a controller with its motors off is refused (exit 2, the reason named) with nothing moved.
+# and a controller with its motors off is refused (exit 2, the reason named) with nothing moved;
+# then `optrack identify --egm` against `optrack egm-peer --bar` (the identification cell).
 # usage: cli_egm.sh OPTRACK PYTHON3
 set -euo pipefail
 optrack=$1 python=$2
@@ -71,4 +72,47 @@ session "--motors off"
 grep -q "motors are off" "$tmp/track.json" || { echo "FAIL: the refusal does not name the motors"; cat "$tmp/track.json"; exit 1; }
 "$python" -c "import json,sys; p=json.load(open(sys.argv[1])); sys.exit(0 if p['max_speed_ratio']==0 else 1)" "$tmp/peer.json" \
   || { echo "FAIL: a refused session sent a non-zero speed"; exit 1; }
+# identify --egm against egm-peer --bar (docs/egm.md §10): the force loop over UDP, the JR3's
+# wrench in measuredForce; the path is the in-process identification's within 1 mrad.
+"$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_local.json" > /dev/null
+"$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_egm.json" --egm 127.0.0.1:0 --egm-slack-s 0.5 \
+  --egm-connect-timeout-s 30 > "$tmp/ident.json" 2> "$tmp/ident.err" &
+ident=$!
+port=""
+for _ in $(seq 1 3000); do
+  port=$(sed -n 's/^optrack identify: listening for EGM on 127.0.0.1:\([0-9]*\)$/\1/p' "$tmp/ident.err")
+  [ -n "$port" ] && break
+  kill -0 "$ident" 2>/dev/null || break
+  sleep 0.01
+done
+[ -n "$port" ] || { echo "FAIL: identify printed no port"; cat "$tmp/ident.err"; exit 1; }
+"$optrack" egm-peer --port "$port" --bar preset:straight --sensor-seed 3 --lockstep --lockstep-timeout-s 5 \
+  > "$tmp/cell.json" 2> "$tmp/cell.err" &
+peer=$!
+set +e
+wait "$ident"; ident_rc=$?
+set -e
+kill -TERM "$peer"
+wait "$peer" || { echo "FAIL: egm-peer --bar exit $?"; cat "$tmp/cell.err"; exit 1; }
+peer=""
+"$python" - "$tmp/ident.json" "$tmp/cell.json" "$ident_rc" "$tmp/path_local.json" "$tmp/path_egm.json" <<'PY'
+import json, sys
+i = json.load(open(sys.argv[1])); p = json.load(open(sys.argv[2])); rc = int(sys.argv[3])
+fails = []
+def check(what, ok):
+    if not ok: fails.append(what)
+check("identify exit 0 (got %d)" % rc, rc == 0)
+check("completed", i.get("status") == "completed")
+e = i.get("egm", {})
+check("no fault", e.get("fault") is None)
+check("no command clipped", e.get("clipped_commands") == 0)
+check("nothing past a velocity limit reached the controller", p["max_speed_ratio"] <= 1.0)
+if rc == 0:
+    a = json.load(open(sys.argv[4]))["q"]; b = json.load(open(sys.argv[5]))["q"]
+    check("as many path samples", len(a) == len(b))
+    dq = max(abs(x - y) for ra, rb in zip(a, b) for x, y in zip(ra, rb))
+    check("path within 1 mrad of the in-process one (%.3g)" % dq, dq <= 1e-3)
+for f in fails: print("FAIL:", f)
+sys.exit(1 if fails else 0)
+PY
 echo "cli_egm: ok"

@@ -238,8 +238,7 @@ components:
         Conflicts with the resource's state: the job already finished (`job_terminal`), the path
         in use by a queued or running job (`path_in_use`), the e-stop latched or not
         (`estop_latched`, `estop_not_latched`), the optimisation to track not succeeded
-        (`optimisation_not_succeeded`), an identification on a node that drives its robot over
-        EGM (`robot_cannot_identify`),
+        (`optimisation_not_succeeded`),
         an Idempotency-Key in flight (`idempotency_key_in_flight`).
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}

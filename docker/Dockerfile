@@ -42,7 +42,7 @@ WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DOPTRACK_BUILD_TESTS=OFF \
       -DOPTRACK_BUILD_BENCH=OFF \
-    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver optrack_ipopt optrack_bullet
+    && cmake --build /build -j "$(nproc)" --target optrackd optrack optrack-solver optrack_ipopt optrack_bullet optrack_egm_codec
 
 FROM ${BASE} AS runtime
 RUN apt-get update && apt-get install -y --no-install-recommends \
@@ -53,9 +53,11 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
          --shell /usr/sbin/nologin optrack \
     && install -d -o optrack -g optrack -m 0750 /var/lib/optrack
 # liboptrack_ipopt.so (Ipopt, loaded on the first collocation solve) and liboptrack_bullet.so
-# (Bullet, loaded when the first simulated scene is built) are looked for next to them.
+# (Bullet, loaded when the first simulated scene is built) and liboptrack_egm_codec.so
+# (protobuf-lite, loaded by the first EGM message) are looked for next to them.
 COPY --from=build /build/bin/optrackd /build/bin/optrack /build/bin/optrack-solver \
-     /build/bin/liboptrack_ipopt.so /build/bin/liboptrack_bullet.so /usr/local/bin/
+     /build/bin/liboptrack_ipopt.so /build/bin/liboptrack_bullet.so /build/bin/liboptrack_egm_codec.so \
+     /usr/local/bin/
 USER 10001
 # The volume holds the SQLite database (and its -wal/-shm files) only: the user's HOME is
 # elsewhere (/nonexistent, nothing is written there).

@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
-"""Checks that the programs link neither Ipopt nor Bullet (docs/architecture.md §1): those live
-in liboptrack_ipopt.so and liboptrack_bullet.so, loaded on first use, so that a command that
+"""Checks that the programs link neither Ipopt, Bullet nor protobuf (docs/architecture.md §1):
+those live in liboptrack_ipopt.so, liboptrack_bullet.so and liboptrack_egm_codec.so, loaded on
+first use, so that a command that
 needs neither does not load them at start-up. Also checks that each module is beside the
 programs and links its library.
   check_needed.py BIN_DIR PROGRAM..."""
 import pathlib, re, subprocess, sys
 
-heavy = re.compile(r'lib(ipopt|coinmumps|dmumps|mumps|Bullet\w*|LinearMath\w*)[-.]')
-modules = {'liboptrack_ipopt.so': 'libipopt', 'liboptrack_bullet.so': 'libBulletDynamics'}
+heavy = re.compile(r'lib(ipopt|coinmumps|dmumps|mumps|Bullet\w*|LinearMath\w*|protobuf\w*)[-.]')
+modules = {'liboptrack_ipopt.so': 'libipopt', 'liboptrack_bullet.so': 'libBulletDynamics',
+           'liboptrack_egm_codec.so': 'libprotobuf-lite'}
 
 
 def needed(path):

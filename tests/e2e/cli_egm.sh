@@ -21,18 +21,25 @@ json.dump({"name": "cli egm", "q": q, "t": [k / 10 for k in range(11)], "control
 PY
 "$optrack" optimise --problem "$tmp/problem.json" --out "$tmp/result.json" > /dev/null
 
+# The port `optrack $2` printed in file $1 once it bound it (process $3), or "" if it ended first.
+listened_port() {
+  local port=""
+  for _ in $(seq 1 3000); do
+    port=$(sed -n "s/^optrack $2: listening for EGM on 127.0.0.1:\([0-9]*\)\$/\1/p" "$1")
+    [ -n "$port" ] && break
+    kill -0 "$3" 2>/dev/null || break
+    sleep 0.01
+  done
+  echo "$port"
+}
+
 # Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options.
 session() {
   "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
     > "$tmp/track.json" 2> "$tmp/track.err" &
   local track=$!
-  local port=""
-  for _ in $(seq 1 3000); do  # until track has bound its port (it prints it first)
-    port=$(sed -n 's/^optrack track: listening for EGM on 127.0.0.1:\([0-9]*\)$/\1/p' "$tmp/track.err")
-    [ -n "$port" ] && break
-    kill -0 "$track" 2>/dev/null || break
-    sleep 0.01
-  done
+  local port
+  port=$(listened_port "$tmp/track.err" track "$track")  # track prints it first
   [ -n "$port" ] || { echo "FAIL: track printed no port"; cat "$tmp/track.err"; exit 1; }
   # shellcheck disable=SC2086
   "$optrack" egm-peer --port "$port" --plan "$tmp/result.json" $1 > "$tmp/peer.json" 2> "$tmp/peer.err" &
@@ -78,13 +85,7 @@ grep -q "motors are off" "$tmp/track.json" || { echo "FAIL: the refusal does not
 "$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_egm.json" --egm 127.0.0.1:0 --egm-slack-s 0.5 \
   --egm-connect-timeout-s 30 > "$tmp/ident.json" 2> "$tmp/ident.err" &
 ident=$!
-port=""
-for _ in $(seq 1 3000); do
-  port=$(sed -n 's/^optrack identify: listening for EGM on 127.0.0.1:\([0-9]*\)$/\1/p' "$tmp/ident.err")
-  [ -n "$port" ] && break
-  kill -0 "$ident" 2>/dev/null || break
-  sleep 0.01
-done
+port=$(listened_port "$tmp/ident.err" identify "$ident")
 [ -n "$port" ] || { echo "FAIL: identify printed no port"; cat "$tmp/ident.err"; exit 1; }
 "$optrack" egm-peer --port "$port" --bar preset:straight --sensor-seed 3 --lockstep --lockstep-timeout-s 5 \
   > "$tmp/cell.json" 2> "$tmp/cell.err" &

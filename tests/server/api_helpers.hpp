@@ -1,5 +1,7 @@
 #pragma once
 // Small problems and HTTP helpers for the API tests.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -26,6 +28,24 @@ inline nlohmann::json small_problem(int n = 60, double weight = 0.0, bool viscou
 }
 
 inline nlohmann::json body(const httplib::Result& r) { return nlohmann::json::parse(r->body); }
+
+/// GET `url`, expecting 200; its body (null, with the failure recorded, otherwise).
+inline nlohmann::json get(httplib::Client& c, const std::string& url) {
+  auto r = c.Get(url);
+  EXPECT_TRUE(r) << url;
+  if (!r) return {};
+  EXPECT_EQ(r->status, 200) << url << " " << r->body;
+  return body(r);
+}
+
+/// POST `json` to `url`, expecting 202; the id of the job it queued ("" otherwise).
+inline std::string post_id(httplib::Client& c, const std::string& url, const std::string& json) {
+  auto r = c.Post(url, json, "application/json");
+  EXPECT_TRUE(r);
+  if (!r) return {};
+  EXPECT_EQ(r->status, 202) << r->body;
+  return body(r).value("id", "");
+}
 
 /// Long-polls a job until it is terminal (bounded by the server's wait and `rounds`).
 inline nlohmann::json wait_job(httplib::Client& c, const std::string& id, int rounds = 20) {

@@ -8,13 +8,6 @@ using namespace optrack::testing;
 
 namespace {
 
-nlohmann::json get(httplib::Client& c, const std::string& url) {
-  auto r = c.Get(url);
-  EXPECT_TRUE(r);
-  EXPECT_EQ(r->status, 200) << url << " " << r->body;
-  return body(r);
-}
-
 TEST(RobotApi, DescriptionAndIdleState) {
   const auto dir = temp_dir("robot");
   ServerProcess server((dir / "t.db").string());

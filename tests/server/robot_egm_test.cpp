@@ -71,11 +71,7 @@ std::unique_ptr<ServerProcess> egm_server(const std::filesystem::path& dir, int 
 }
 
 std::string post_id(httplib::Client& c, const std::string& url, const nlohmann::json& request) {
-  auto r = c.Post(url, request.dump(), "application/json");
-  EXPECT_TRUE(r);
-  if (!r) return {};
-  EXPECT_EQ(r->status, 202) << r->body;
-  return body(r).value("id", "");
+  return optrack::testing::post_id(c, url, request.dump());
 }
 
 // The plan optimised by the server (the same body and code as egm_session's in-process plan).
@@ -83,14 +79,6 @@ std::string optimised(httplib::Client& c, const nlohmann::json& problem) {
   const auto job = wait_job(c, post_id(c, "/v1/optimisations", problem), 30);
   EXPECT_EQ(job["state"], "succeeded") << job.dump();
   return job.value("id", "");
-}
-
-nlohmann::json get(httplib::Client& c, const std::string& url) {
-  auto r = c.Get(url);
-  EXPECT_TRUE(r) << url;
-  if (!r) return {};
-  EXPECT_EQ(r->status, 200) << url << " " << r->body;
-  return body(r);
 }
 
 // Nothing past a limit reached the controller: every speed reference it received was within

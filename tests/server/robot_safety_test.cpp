@@ -16,22 +16,6 @@ namespace {
 // of wall time) so that a test can act while it runs.
 const char* kSlowIdentification = R"({"bar": "preset:paper", "speed_m_s": 0.01})";
 
-nlohmann::json get(httplib::Client& c, const std::string& url) {
-  auto r = c.Get(url);
-  EXPECT_TRUE(r) << url;
-  if (!r) return {};
-  EXPECT_EQ(r->status, 200) << url << " " << r->body;
-  return body(r);
-}
-
-std::string post_id(httplib::Client& c, const std::string& url, const std::string& json) {
-  auto r = c.Post(url, json, "application/json");
-  EXPECT_TRUE(r);
-  if (!r) return {};
-  EXPECT_EQ(r->status, 202) << r->body;
-  return body(r).value("id", "");
-}
-
 // Polls /v1/robot/state until the robot runs session `id` (bounded).
 bool wait_busy(httplib::Client& c, const std::string& id) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);

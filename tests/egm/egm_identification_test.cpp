@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -54,7 +55,9 @@ struct EgmIdentification {
 };
 
 // One identification through the protocol against `po` (its sensor port set here).
-EgmIdentification identify_over_egm(egm::EgmPeerOptions po) {
+EgmIdentification identify_over_egm(egm::EgmPeerOptions po,
+                                    std::function<bool(const sim::IdentificationProgress&,
+                                                       const engine::IdentificationTelemetry&)> observer = {}) {
   egm::EgmRobotLink link(loopback_link(), 6);
   po.sensor = {"127.0.0.1", link.local_port()};
   po.lockstep = true;
@@ -66,6 +69,7 @@ EgmIdentification identify_over_egm(egm::EgmPeerOptions po) {
   EgmIdentification out;
   std::thread controller([&] { out.peer = peer.run(stop); });
   sim::IdentificationRunOptions o = identification_options();
+  o.observer = std::move(observer);
   o.robot = [&link](const Eigen::VectorXd& start_q, std::string& refusal) -> engine::ForceRobot* {
     if (auto why = link.prepare(start_q, /*require_force=*/true)) {
       refusal = *why;
@@ -231,4 +235,35 @@ TEST(EgmIdentification, ThePipelineThroughTheProtocolHasTheInProcessFigures) {
   EXPECT_LE(stats.max_speed_ratio, 1.0);
   ASSERT_EQ(stats.max_speed_rad_s.size(), 6);
   EXPECT_LE(stats.max_speed_rad_s.maxCoeff(), 0.3 + 1e-9) << "the plan's bound on |u|";
+}
+
+TEST(EgmIdentification, ACellFallingSilentStopsTheRunWithTheReason) {
+  egm::EgmPeerOptions po;
+  po.cell = sim::identification_cell(irb140(), identification_options()).scene;
+  po.faults.silent_after_s = 2.0;  // in contact by then
+  const auto r = identify_over_egm(po);
+  EXPECT_EQ(r.result.status, engine::IdentificationStatus::kStopped) << r.result.message;
+  EXPECT_NE(r.result.robot_fault.find("no feedback from the controller for 4 periods"), std::string::npos)
+      << r.result.message;
+  EXPECT_EQ(r.result.path.q.size(), 0) << "no path from a run cut short";
+  EXPECT_EQ(r.clipped, 0);
+  EXPECT_LE(r.peer.max_speed_ratio, 1.0);
+  ASSERT_EQ(r.peer.held_u_rad_s.size(), 6);
+  EXPECT_EQ(r.peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0) << "the cell was left with a moving reference";
+}
+
+TEST(EgmIdentification, AStopOnTheWayReachesTheWireAtOnce) {
+  // What the server's e-stop does: the observer ends the run after a period; the link sends
+  // "stay" (speed 0 at the measured joints) at once: what the cell holds when it is stopped.
+  egm::EgmPeerOptions po;
+  po.cell = sim::identification_cell(irb140(), identification_options()).scene;
+  int periods = 0;
+  const auto r = identify_over_egm(po, [&periods](const sim::IdentificationProgress&,
+                                                  const engine::IdentificationTelemetry&) { return ++periods < 1500; });
+  EXPECT_EQ(r.result.status, engine::IdentificationStatus::kStopped) << r.result.message;
+  EXPECT_TRUE(r.result.robot_fault.empty());
+  EXPECT_EQ(periods, 1500);
+  ASSERT_EQ(r.peer.held_u_rad_s.size(), 6);
+  EXPECT_EQ(r.peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(r.clipped, 0);
 }

@@ -33,23 +33,30 @@ listened_port() {
   echo "$port"
 }
 
-# Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options.
-session() {
-  "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
-    > "$tmp/track.json" 2> "$tmp/track.err" &
-  local track=$!
+# Starts `optrack egm-peer $3` against the port `optrack $1` (process $2) printed in
+# $tmp/$1.err, waits for that process, stops the peer (its figures in $tmp/peer.json); the
+# process's exit status in $rc.
+with_peer() {
   local port
-  port=$(listened_port "$tmp/track.err" track "$track")  # track prints it first
-  [ -n "$port" ] || { echo "FAIL: track printed no port"; cat "$tmp/track.err"; exit 1; }
+  port=$(listened_port "$tmp/$1.err" "$1" "$2")  # printed first
+  [ -n "$port" ] || { echo "FAIL: $1 printed no port"; cat "$tmp/$1.err"; exit 1; }
   # shellcheck disable=SC2086
-  "$optrack" egm-peer --port "$port" --plan "$tmp/result.json" $1 > "$tmp/peer.json" 2> "$tmp/peer.err" &
+  "$optrack" egm-peer --port "$port" $3 > "$tmp/peer.json" 2> "$tmp/peer.err" &
   peer=$!
   set +e
-  wait "$track"; track_rc=$?
+  wait "$2"; rc=$?
   set -e
   kill -TERM "$peer"
   wait "$peer" || { echo "FAIL: egm-peer exit $?"; cat "$tmp/peer.err"; exit 1; }
   peer=""
+}
+
+# Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options.
+session() {
+  "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
+    > "$tmp/track.json" 2> "$tmp/track.err" &
+  with_peer track $! "--plan $tmp/result.json $1"
+  track_rc=$rc
 }
 
 session ""
@@ -83,20 +90,10 @@ grep -q "motors are off" "$tmp/track.json" || { echo "FAIL: the refusal does not
 # wrench in measuredForce; the path is the in-process identification's within 1 mrad.
 "$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_local.json" > /dev/null
 "$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_egm.json" --egm 127.0.0.1:0 --egm-slack-s 0.5 \
-  --egm-connect-timeout-s 30 > "$tmp/ident.json" 2> "$tmp/ident.err" &
-ident=$!
-port=$(listened_port "$tmp/ident.err" identify "$ident")
-[ -n "$port" ] || { echo "FAIL: identify printed no port"; cat "$tmp/ident.err"; exit 1; }
-"$optrack" egm-peer --port "$port" --bar preset:straight --sensor-seed 3 --lockstep --lockstep-timeout-s 5 \
-  > "$tmp/cell.json" 2> "$tmp/cell.err" &
-peer=$!
-set +e
-wait "$ident"; ident_rc=$?
-set -e
-kill -TERM "$peer"
-wait "$peer" || { echo "FAIL: egm-peer --bar exit $?"; cat "$tmp/cell.err"; exit 1; }
-peer=""
-"$python" - "$tmp/ident.json" "$tmp/cell.json" "$ident_rc" "$tmp/path_local.json" "$tmp/path_egm.json" <<'PY'
+  --egm-connect-timeout-s 30 > "$tmp/identify.json" 2> "$tmp/identify.err" &
+with_peer identify $! "--bar preset:straight --sensor-seed 3 --lockstep --lockstep-timeout-s 5"
+ident_rc=$rc
+"$python" - "$tmp/identify.json" "$tmp/peer.json" "$ident_rc" "$tmp/path_local.json" "$tmp/path_egm.json" <<'PY'
 import json, sys
 i = json.load(open(sys.argv[1])); p = json.load(open(sys.argv[2])); rc = int(sys.argv[3])
 fails = []

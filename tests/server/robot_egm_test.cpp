@@ -12,6 +12,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <thread>
 
@@ -92,6 +93,31 @@ void expect_within_limits(const egm::EgmPeerStats& peer, const nlohmann::json& f
 }
 
 // Polls /v1/robot/state until session `id` has a joint faster than `speed_rad_s` (bounded).
+// What the controller was left with after a session: a zero speed reference (its servo
+// brakes the joints), and nothing past a limit on the way.
+void expect_left_safe(const egm::EgmPeerStats& peer, const nlohmann::json& figures, double bound_rad_s) {
+  ASSERT_EQ(peer.held_u_rad_s.size(), 6);
+  EXPECT_EQ(peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0) << "the controller was left with a moving reference";
+  expect_within_limits(peer, figures, bound_rad_s);
+}
+
+// One tracking session of optimisation `opt` through the API against a simulated controller
+// set up by `setup`, to its end: the job and what the controller saw.
+struct Session {
+  std::string id;
+  nlohmann::json job;
+  egm::EgmPeerStats peer;
+};
+Session track_over_egm(httplib::Client& c, int port, const std::string& opt,
+                       const std::function<void(egm::EgmPeerOptions&)>& setup = {}) {
+  Controller controller(port, setup);
+  Session s;
+  s.id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
+  s.job = wait_job(c, s.id, 30);
+  s.peer = controller.finish();
+  return s;
+}
+
 bool wait_moving(httplib::Client& c, const std::string& id, double speed_rad_s) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < deadline) {
@@ -116,11 +142,8 @@ TEST(RobotEgm, ATrackingSessionOverTheApiHasTheInProcessFigures) {
   EXPECT_EQ(state["robot"]["host"], "127.0.0.1");
   EXPECT_EQ(state["robot"]["port"], port);
 
-  const std::string opt = optimised(c, plan_body());
-  Controller controller(port);  // at the plan's start, sending to the server's port
-  const std::string id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
-  const auto job = wait_job(c, id, 30);
-  const auto peer = controller.finish();
+  // The controller at the plan's start, sending to the server's port.
+  const auto [id, job, peer] = track_over_egm(c, port, optimised(c, plan_body()));
   ASSERT_EQ(job["state"], "succeeded") << job.dump();
   const auto figures = get(c, "/v1/tracking-sessions/" + id)["figures"];
   ASSERT_TRUE(figures.contains("egm")) << figures.dump();
@@ -150,10 +173,8 @@ TEST(RobotEgm, ATrackingSessionOverTheApiHasTheInProcessFigures) {
   EXPECT_EQ(e["missed_periods"], 0);
   EXPECT_TRUE(e["fault"].is_null());
   EXPECT_GT(e["accepted"].get<long>(), 400);  // ~2 s at 250 Hz
-  expect_within_limits(peer, figures, 0.3);
   // The controller was left holding zero speed at the end of the path.
-  ASSERT_EQ(peer.held_u_rad_s.size(), 6);
-  EXPECT_EQ(peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0);
+  expect_left_safe(peer, figures, 0.3);
   EXPECT_LE((peer.q - plan().request.problem.path.evaluate(1.0).q).cwiseAbs().maxCoeff(), 2e-3);
   // The log is stored as for every session.
   const auto log = get(c, "/v1/tracking-sessions/" + id + "/log");
@@ -188,10 +209,8 @@ TEST(RobotEgm, TheEstopReachesTheWireAndTheRobotComesToRest) {
   // send), and every one after it: the robot came to rest within the servo's lag.
   EXPECT_LE(figures["estop"]["effect_time_s"].get<double>() - figures["estop"]["poll_time_s"].get<double>(), 1e-9);
   EXPECT_LE(figures["estop"]["time_to_rest_s"].get<double>(), 0.1);
-  ASSERT_EQ(peer.held_u_rad_s.size(), 6);
-  EXPECT_EQ(peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0);
+  expect_left_safe(peer, figures, 0.1);
   EXPECT_LT(peer.qd.cwiseAbs().maxCoeff(), 0.02);
-  expect_within_limits(peer, figures, 0.1);
   // Latched: no new session is accepted until a reset.
   auto again = c.Post("/v1/tracking-sessions", nlohmann::json{{"optimisation_id", opt}}.dump(), "application/json");
   ASSERT_TRUE(again);
@@ -204,12 +223,9 @@ TEST(RobotEgm, AControllerFallingSilentStopsTheSessionWithTheReason) {
   const int port = free_udp_port();
   auto server = egm_server(dir, port, "0.2");
   auto c = server->client();
-  const std::string opt = optimised(c, plan_body());
   // Silent from 0.3 s of its time on (the session starts within its first few periods).
-  Controller controller(port, [](egm::EgmPeerOptions& po) { po.faults.silent_after_s = 0.3; });
-  const std::string id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
-  const auto job = wait_job(c, id, 30);
-  const auto peer = controller.finish();
+  const auto [id, job, peer] = track_over_egm(c, port, optimised(c, plan_body()),
+                                              [](egm::EgmPeerOptions& po) { po.faults.silent_after_s = 0.3; });
   EXPECT_EQ(job["state"], "failed") << job.dump();
   EXPECT_EQ(job["error"]["code"], "robot_fault") << job.dump();
   EXPECT_NE(job["error"]["detail"].get<std::string>().find("no feedback from the controller for 4 periods"),
@@ -221,9 +237,7 @@ TEST(RobotEgm, AControllerFallingSilentStopsTheSessionWithTheReason) {
   EXPECT_NE(figures["egm"]["fault"].get<std::string>().find("no feedback"), std::string::npos);
   EXPECT_GE(figures["egm"]["max_consecutive_missed"].get<int>(), 4);  // the stop's periods count on
   // The stop went out: the controller holds u = 0 (it received the stop and the last "stay").
-  ASSERT_EQ(peer.held_u_rad_s.size(), 6);
-  EXPECT_EQ(peer.held_u_rad_s.cwiseAbs().maxCoeff(), 0.0);
-  expect_within_limits(peer, figures, 0.3);
+  expect_left_safe(peer, figures, 0.3);
   std::filesystem::remove_all(dir);
 }
 
@@ -232,11 +246,8 @@ TEST(RobotEgm, AControllerNotReadyIsRefusedAndNothingMoves) {
   const int port = free_udp_port();
   auto server = egm_server(dir, port);
   auto c = server->client();
-  const std::string opt = optimised(c, plan_body());
-  Controller controller(port, [](egm::EgmPeerOptions& po) { po.motors = egm::MotorState::kOff; });
-  const std::string id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
-  const auto job = wait_job(c, id, 30);
-  const auto peer = controller.finish();
+  const auto [id, job, peer] = track_over_egm(c, port, optimised(c, plan_body()),
+                                              [](egm::EgmPeerOptions& po) { po.motors = egm::MotorState::kOff; });
   EXPECT_EQ(job["state"], "failed") << job.dump();
   EXPECT_EQ(job["error"]["code"], "robot_refused") << job.dump();
   EXPECT_NE(job["error"]["detail"].get<std::string>().find("motors are off"), std::string::npos) << job.dump();
@@ -334,13 +345,10 @@ TEST(RobotEgm, IdentifyOptimiseTrackThroughTheApiAllOverEgm) {
   nlohmann::json opt_request = {{"path_id", summary["path_id"]}, {"control", "velocity_reference"}};
   opt_request["velocity_reference"] = {{"time_constant_s", 0.004}, {"bound_rad_s", 0.3}};
   const std::string opt = optimised(c, opt_request);
-  Controller controller(port, [&](egm::EgmPeerOptions& po) {
+  const auto [id, job, peer] = track_over_egm(c, port, opt, [&](egm::EgmPeerOptions& po) {
     po.q0.resize(6);
     for (int i = 0; i < 6; ++i) po.q0[i] = q[0][static_cast<std::size_t>(i)].get<double>();
   });
-  const std::string id = post_id(c, "/v1/tracking-sessions", {{"optimisation_id", opt}});
-  const auto job = wait_job(c, id, 30);
-  const auto peer = controller.finish();
   ASSERT_EQ(job["state"], "succeeded") << job.dump().substr(0, 600);
   const auto figures = get(c, "/v1/tracking-sessions/" + id)["figures"];
   std::printf("[server tracking over egm] traverse %.4f s (planned %.4f), tip max %.4f mm, flange max %.4f mm\n",

@@ -658,6 +658,7 @@ components:
         q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
         qd: [0, 0, 0, 0, 0, 0]
         sim_time_s: 0.324
+        robot: {kind: embedded}
     RobotStateBusy:
       summary: The robot in a tracking session
       value: &RobotStateBusy
@@ -667,6 +668,7 @@ components:
         q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
         qd: [0.01, 0, 0, 0, 0, 0]
         sim_time_s: 0.12
+        robot: {kind: embedded}
   schemas:
     Uuid:
       type: string
@@ -1109,19 +1111,19 @@ components:
         raw_rms_deviation_m: {type: number, description: RMS before smoothing.}
         raw_max_deviation_m: {type: number, description: Largest before smoothing.}
         vertical_rms_deviation_m: {type: number, description: RMS vertical distance.}
-        force_within_10pct_fraction: {type: number, description: Share of the slide with the normal force within 10 %.}
+        force_within_10pct_fraction: {type: [number, "null"], description: "Share of the slide with the normal force within 10 % (null over EGM: the contact forces are the simulation's to know)"}
         measured_force_within_10pct_fraction: {type: number, description: The same from the sensor's reading.}
-        vertical_force_within_10pct_fraction: {type: number, description: The same for the vertical force.}
-        normal_force_rms_error_N: {type: number, description: RMS normal force error.}
-        vertical_force_rms_error_N: {type: number, description: RMS vertical force error.}
+        vertical_force_within_10pct_fraction: {type: [number, "null"], description: "The same for the vertical force (null over EGM: the contact forces are the simulation's to know)"}
+        normal_force_rms_error_N: {type: [number, "null"], description: "RMS normal force error (null over EGM: the contact forces are the simulation's to know)"}
+        vertical_force_rms_error_N: {type: [number, "null"], description: "RMS vertical force error (null over EGM: the contact forces are the simulation's to know)"}
         orientation_max_error_rad: {type: number, description: Largest probe orientation error.}
         orientation_rms_error_rad: {type: number, description: RMS probe orientation error.}
         coverage: {type: [number, "null"], minimum: 0, maximum: 1, description: Share of the bar covered.}
         bar_length_m: {type: number, description: Bar length.}
-        friction_angle_mean_rad: {type: number, description: Mean friction angle.}
-        friction_angle_max_rad: {type: number, description: Largest friction angle.}
-        corrected_angle_mean_rad: {type: number, description: Mean angle after the friction correction.}
-        corrected_angle_max_rad: {type: number, description: Largest angle after the correction.}
+        friction_angle_mean_rad: {type: [number, "null"], description: "Mean friction angle (null over EGM: the contact forces are the simulation's to know)"}
+        friction_angle_max_rad: {type: [number, "null"], description: "Largest friction angle (null over EGM: the contact forces are the simulation's to know)"}
+        corrected_angle_mean_rad: {type: [number, "null"], description: "Mean angle after the friction correction (null over EGM: the contact forces are the simulation's to know)"}
+        corrected_angle_max_rad: {type: [number, "null"], description: "Largest angle after the correction (null over EGM: the contact forces are the simulation's to know)"}
         sim_time_s: {type: number, description: Robot time of the session.}
         slide_time_s: {type: number, description: Robot time sliding.}
         wall_time_s: {type: number, description: Wall time.}
@@ -1140,6 +1142,7 @@ components:
         status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped], description: "`completed`: slid to the end of the bar."}
         message: {type: string, description: Why it did not complete.}
         figures: {$ref: "#/components/schemas/IdentificationFigures"}
+        egm: {$ref: "#/components/schemas/EgmLinkFigures"}
         path_id: {type: string, description: The identified path (completed only; the job's own id).}
         links:
           type: object
@@ -1284,6 +1287,7 @@ components:
         time_lost_per_joint_s: {type: array, items: {type: number}, description: Time lost to each joint's limits.}
         slowdowns: {type: array, maxItems: 10, items: {$ref: "#/components/schemas/Slowdown"}, description: "Where time was lost, biggest first."}
         estop: {$ref: "#/components/schemas/TrackingEstop"}
+        egm: {$ref: "#/components/schemas/EgmLinkFigures"}
     TrackingLinks:
       type: object
       description: Where the session's parts are; only those that can be followed now.
@@ -1448,12 +1452,56 @@ components:
         node: {type: string, description: "The owner's node id (optrackd-...), new at every start."}
         url: {type: string, description: "Where the owner listens, as it bound at start-up."}
         here: {type: boolean, description: The node answering is the owner.}
+    RobotTarget:
+      type: object
+      description: >-
+        Which robot this node's sessions drive (its configuration, docs/egm.md §9): the embedded
+        simulated IRB140, or a controller over ABB's Externally Guided Motion, optrackd listening
+        for its messages on host:port (UDP).
+      required: [kind]
+      properties:
+        kind: {type: string, enum: [embedded, egm], description: The embedded simulated robot or one over EGM.}
+        host: {type: string, description: "(egm) The address optrackd listens on."}
+        port: {type: integer, minimum: 1, maximum: 65535, description: "(egm) The UDP port the controller sends to."}
+        max_missed: {type: integer, minimum: 0, description: "(egm) Missed feedback periods in a row held; one more stops the session."}
+        slack_s: {type: number, description: "(egm) A period is missed when its feedback is this late [s]."}
+        connect_timeout_s: {type: number, description: "(egm) How long a session waits for the controller's first message [s]."}
+    EgmLinkFigures:
+      type: object
+      description: >-
+        A tracking or identification session over EGM (docs/egm.md §3, §9, §10): the link's
+        configuration and counters. Every
+        speed reference is checked against the joint velocity limits before it is sent;
+        `clipped_commands` counts those that were not within them (0 for a plan within its bounds).
+      required: [host, port, received, accepted, sent, missed_periods, clipped_commands, max_command_ratio, fault]
+      properties:
+        host: {type: string, description: The address listened on.}
+        port: {type: integer, description: The UDP port listened on.}
+        max_missed: {type: integer, description: Missed periods in a row held.}
+        slack_s: {type: number, description: "Feedback slack per period [s]."}
+        connect_timeout_s: {type: number, description: "Wait for the first message [s]."}
+        received: {type: integer, description: Datagrams read.}
+        accepted: {type: integer, description: Fresh EgmRobot messages.}
+        duplicates: {type: integer, description: Same sequence number as the last accepted.}
+        stale: {type: integer, description: Older than the last accepted.}
+        malformed: {type: integer, description: Not an EgmRobot with header and joints.}
+        lost: {type: integer, description: Sequence numbers skipped.}
+        superseded: {type: integer, description: Accepted but followed by a newer one already queued.}
+        foreign: {type: integer, description: From another address than the controller's.}
+        sent: {type: integer, description: EgmSensor datagrams sent.}
+        send_failed: {type: integer, description: Sends the system refused.}
+        missed_periods: {type: integer, description: Periods without feedback in time.}
+        max_consecutive_missed: {type: integer, description: The longest run of them.}
+        clipped_commands: {type: integer, description: Speed references beyond a velocity limit (clipped).}
+        max_command_ratio: {type: number, description: "Largest |u| / velocity limit sent."}
+        fault: {type: [string, "null"], description: "The robot's fault that stopped the session, or null."}
     RobotState:
       type: object
       description: The robot's mode and last joint state.
-      required: [mode, estop_latched, session, q, qd, sim_time_s]
+      required: [mode, estop_latched, session, q, qd, sim_time_s, robot]
       properties:
         mode: {type: string, enum: [idle, busy, estop], description: "busy: a session runs; estop: latched."}
+        robot: {$ref: "#/components/schemas/RobotTarget"}
         estop_latched: {type: boolean, description: The e-stop is latched.}
         session:
           description: The running session, or null.
@@ -2204,6 +2252,7 @@ paths:
                 q: [0.40, 0.10, 0.31, 0.0, 1.16, 2.94]
                 qd: [0, 0, 0, 0, 0, 0]
                 sim_time_s: 0.324
+                robot: {kind: embedded}
                 canceled_queued_jobs: 0
         "400": {$ref: "#/components/responses/BadRequest"}
         "414": {$ref: "#/components/responses/UriTooLong"}

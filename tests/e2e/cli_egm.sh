@@ -3,7 +3,8 @@
 # speaking EGM over UDP on 127.0.0.1. A velocity-reference plan is tracked through the protocol
 # to the end (the controller in real time; generous slack, the test is about the commands, not
 # the machine's load), every speed reference the peer received was within the velocity limits,
-# and a controller with its motors off is refused (exit 2, the reason named) with nothing moved.
+# and a controller with its motors off is refused (exit 2, the reason named) with nothing moved;
+# then `optrack identify --egm` against `optrack egm-peer --bar` (the identification cell).
 # usage: cli_egm.sh OPTRACK PYTHON3
 set -euo pipefail
 optrack=$1 python=$2
@@ -20,30 +21,44 @@ json.dump({"name": "cli egm", "q": q, "t": [k / 10 for k in range(11)], "control
 PY
 "$optrack" optimise --problem "$tmp/problem.json" --out "$tmp/result.json" > /dev/null
 
+# The port `optrack $2` printed in file $1 once it bound it (process $3), or "" if it ended first.
+listened_port() {
+  local port=""
+  for _ in $(seq 1 3000); do
+    port=$(sed -n "s/^optrack $2: listening for EGM on 127.0.0.1:\([0-9]*\)\$/\1/p" "$1")
+    [ -n "$port" ] && break
+    kill -0 "$3" 2>/dev/null || break
+    sleep 0.01
+  done
+  echo "$port"
+}
+
+# Starts `optrack egm-peer $3` against the port `optrack $1` (process $2) printed in
+# $tmp/$1.err, sends the process signal $4 once the peer runs (optional), waits for that
+# process, stops the peer (its figures in $tmp/peer.json); the process's exit status in $rc.
+with_peer() {
+  local port
+  port=$(listened_port "$tmp/$1.err" "$1" "$2")  # printed first
+  [ -n "$port" ] || { echo "FAIL: $1 printed no port"; cat "$tmp/$1.err"; exit 1; }
+  # shellcheck disable=SC2086
+  "$optrack" egm-peer --port "$port" $3 > "$tmp/peer.json" 2> "$tmp/peer.err" &
+  peer=$!
+  [ -n "${4:-}" ] && kill "-$4" "$2"
+  set +e
+  wait "$2"; rc=$?
+  set -e
+  kill -TERM "$peer"
+  wait "$peer" || { echo "FAIL: egm-peer exit $?"; cat "$tmp/peer.err"; exit 1; }
+  peer=""
+}
+
 # Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options,
 # $2 = a signal sent to track once the peer runs (optional).
 session() {
   "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
     > "$tmp/track.json" 2> "$tmp/track.err" &
-  local track=$!
-  local port=""
-  for _ in $(seq 1 3000); do  # until track has bound its port (it prints it first)
-    port=$(sed -n 's/^optrack track: listening for EGM on 127.0.0.1:\([0-9]*\)$/\1/p' "$tmp/track.err")
-    [ -n "$port" ] && break
-    kill -0 "$track" 2>/dev/null || break
-    sleep 0.01
-  done
-  [ -n "$port" ] || { echo "FAIL: track printed no port"; cat "$tmp/track.err"; exit 1; }
-  # shellcheck disable=SC2086
-  "$optrack" egm-peer --port "$port" --plan "$tmp/result.json" $1 > "$tmp/peer.json" 2> "$tmp/peer.err" &
-  peer=$!
-  [ -n "${2:-}" ] && kill "-$2" "$track"
-  set +e
-  wait "$track"; track_rc=$?
-  set -e
-  kill -TERM "$peer"
-  wait "$peer" || { echo "FAIL: egm-peer exit $?"; cat "$tmp/peer.err"; exit 1; }
-  peer=""
+  with_peer track $! "--plan $tmp/result.json $1" "${2:-}"
+  track_rc=$rc
 }
 
 session ""
@@ -88,4 +103,31 @@ for f in fails: print("FAIL: SIGINT:", f)
 sys.exit(1 if fails else 0)
 PY
 
+# identify --egm against egm-peer --bar (docs/egm.md §10): the force loop over UDP, the JR3's
+# wrench in measuredForce; the path is the in-process identification's within 1 mrad.
+"$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_local.json" > /dev/null
+"$optrack" identify --bar preset:straight --seed 3 --out "$tmp/path_egm.json" --egm 127.0.0.1:0 --egm-slack-s 0.5 \
+  --egm-connect-timeout-s 30 > "$tmp/identify.json" 2> "$tmp/identify.err" &
+with_peer identify $! "--bar preset:straight --sensor-seed 3 --lockstep --lockstep-timeout-s 5"
+ident_rc=$rc
+"$python" - "$tmp/identify.json" "$tmp/peer.json" "$ident_rc" "$tmp/path_local.json" "$tmp/path_egm.json" <<'PY'
+import json, sys
+i = json.load(open(sys.argv[1])); p = json.load(open(sys.argv[2])); rc = int(sys.argv[3])
+fails = []
+def check(what, ok):
+    if not ok: fails.append(what)
+check("identify exit 0 (got %d)" % rc, rc == 0)
+check("completed", i.get("status") == "completed")
+e = i.get("egm", {})
+check("no fault", e.get("fault") is None)
+check("no command clipped", e.get("clipped_commands") == 0)
+check("nothing past a velocity limit reached the controller", p["max_speed_ratio"] <= 1.0)
+if rc == 0:
+    a = json.load(open(sys.argv[4]))["q"]; b = json.load(open(sys.argv[5]))["q"]
+    check("as many path samples", len(a) == len(b))
+    dq = max(abs(x - y) for ra, rb in zip(a, b) for x, y in zip(ra, rb))
+    check("path within 1 mrad of the in-process one (%.3g)" % dq, dq <= 1e-3)
+for f in fails: print("FAIL:", f)
+sys.exit(1 if fails else 0)
+PY
 echo "cli_egm: ok"

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -165,6 +166,32 @@ std::vector<CliOption> egm_cli_options(const std::string& what) {
           {"egm-max-missed", "N",
            "missed periods in a row that hold the last reference; one more stops\nthe session, in [0, 1000]", "3"},
           {"egm-connect-timeout-s", "S", "wait this long for the controller's first message [s], > 0", "5"}};
+}
+
+namespace {
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
+}  // namespace
+
+void catch_stop_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESETHAND;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+int stop_signal() { return g_stop_signal; }
+
+int refuse_egm_options_without_egm(const std::map<std::string, std::string>& flags) {
+  if (flags.count("egm")) return -1;
+  for (const CliOption& o : egm_cli_options("")) {
+    if (o.name != "egm" && flags.count(o.name)) {
+      return fail("--" + o.name + " is an option of --egm (no robot is driven over EGM)");
+    }
+  }
+  return -1;
 }
 
 int open_egm_cli_link(std::map<std::string, std::string>& flags, const std::string& command,

@@ -75,6 +75,16 @@ std::optional<double> true_model_optimum(const api::ProblemRequest& parsed, cons
 /// --egm HOST:PORT with `what` in its help, --egm-slack-s, --egm-max-missed,
 /// --egm-connect-timeout-s.
 std::vector<CliOption> egm_cli_options(const std::string& what);
+/// Ctrl-C or SIGTERM during a session (track, identify) stops it as an e-stop: the robot gets the
+/// hold signal in the next period, the session winds down, figures and log are written. The
+/// handler is reset by the first signal, so a second one ends the process at once (a robot
+/// over EGM then stops on the controller's own communication timeout). stop_signal() is the
+/// signal received, 0 if none.
+void catch_stop_signals();
+int stop_signal();
+/// The --egm-* options without --egm are refused (they would be ignored): the exit status, or
+/// -1 if there is none of them or --egm is given.
+int refuse_egm_options_without_egm(const std::map<std::string, std::string>& flags);
 /// Binds the link those flags ask for (flags["egm"] must be set), for `robot` at `period_s`,
 /// and says where it listens on stderr as `command`; returns -1, or the exit status after
 /// printing the error.

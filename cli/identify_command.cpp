@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <cstdlib>
 #include <fstream>
@@ -160,6 +161,12 @@ int run_identify(int argc, char** argv) {
   options.keep_samples = flags.count("report") > 0;
 
   const engine::RobotDescription robot = api::builtin_robot("irb140");
+  if (const int rc = refuse_egm_options_without_egm(flags); rc >= 0) return rc;
+  // Before the port is printed: whoever starts the controller on it may already stop us.
+  catch_stop_signals();
+  options.observer = [](const sim::IdentificationProgress&, const engine::IdentificationTelemetry&) {
+    return stop_signal() == 0;
+  };
   std::unique_ptr<egm::EgmRobotLink> link;
   if (flags.count("egm")) {
     // The force loop over EGM (docs/egm.md §10): the link bound now, prepared at the approach
@@ -184,7 +191,12 @@ int run_identify(int argc, char** argv) {
   const sim::IdentificationResult result = sim::run_identification(robot, options);
 
   nlohmann::json summary{{"status", engine::to_string(result.status)}};
-  if (!result.message.empty()) summary["message"] = result.message;
+  if (stop_signal() != 0) {
+    summary["message"] = std::string(stop_signal() == SIGINT ? "SIGINT" : "SIGTERM") + ": stopped" +
+                         (result.message.empty() ? "" : "; " + result.message);
+  } else if (!result.message.empty()) {
+    summary["message"] = result.message;
+  }
   if (link) summary["egm"] = egm_cli_json(*link, result.robot_fault);
   const nlohmann::json figures = api::identification_figures_json(result.figures);
   for (const auto& [k, v] : figures.items()) summary[k] = v;

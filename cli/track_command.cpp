@@ -4,7 +4,6 @@
 #include "optrack/api/tracking_json.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
@@ -65,22 +64,6 @@ int load_plan(const std::string& file, TrackedPlan& out) {
 
 namespace {
 
-// Ctrl-C or SIGTERM during a session is an e-stop (docs/egm.md §5): the robot gets the hold
-// signal in the next period, the session winds down and the figures and log are written. The
-// handler is reset by the first signal, so a second one ends the process at once (a robot over
-// EGM then stops on the controller's own communication timeout).
-volatile std::sig_atomic_t g_stop_signal = 0;
-extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
-
-void catch_stop_signals() {
-  struct sigaction sa {};
-  sa.sa_handler = on_stop_signal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESETHAND;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
-
 // --egm: the link to the controller, bound now (so that the port is known before the
 // controller is told to start), prepared by the session at the plan's start (docs/egm.md §4).
 int open_egm_link(std::map<std::string, std::string>& flags, const engine::RigidBodyModel& robot,
@@ -128,8 +111,8 @@ const CliCommand& track_spec() {
          {"reserve", "R", "share of each joint's half torque range kept out of the plan's use, in [0, 0.5)",
           default_text(d.torque_reserve)},
          {"max-deviation-m", "D",
-          "path supervision: stop (the robot holds, robot_fault says why) when the tip is farther\n"
-          "than D from the planned tip path [m], in [0, 1]; 0 = none",
+          "path supervision: stop the session (robot_fault says why) when the tip is farther\n"
+          "than D from the planned tip path [m], in [0, 1]; 0 = none (docs/tracking.md)",
           "0.005 with --egm, none on the simulated robot"},
          {"lambda-law", "ratio|rate|none", "how the path-velocity scaling lambda adapts (docs/tracking.md)",
           "ratio"},
@@ -192,11 +175,7 @@ int run_track(int argc, char** argv) {
     }
     o.max_deviation_m = dev;
   }
-  if (!flags.count("egm")) {
-    for (const char* key : {"egm-slack-s", "egm-max-missed", "egm-connect-timeout-s"}) {
-      if (flags.count(key)) return fail(std::string("--") + key + " is an option of --egm (no robot is driven over EGM)");
-    }
-  }
+  if (const int rc = refuse_egm_options_without_egm(flags); rc >= 0) return rc;
   if (flags.count("lambda-law")) {
     const auto law = api::lambda_law_from_string(flags["lambda-law"]);
     if (!law) return fail("--lambda-law: must be ratio, rate or none");
@@ -230,7 +209,7 @@ int run_track(int argc, char** argv) {
   o.keep_log = flags.count("log") > 0;
   // Before the port is printed: whoever starts the controller on it may already stop us.
   catch_stop_signals();
-  o.estop = [] { return g_stop_signal != 0; };
+  o.estop = [] { return stop_signal() != 0; };
   std::unique_ptr<egm::EgmRobotLink> link;
   if (flags.count("egm")) {
     if (const int rc = open_egm_link(flags, *rb, o, link); rc >= 0) return rc;
@@ -242,8 +221,8 @@ int run_track(int argc, char** argv) {
   // believes the problem's model (separate copies, see tracking_run.hpp).
   sim::TrackingRunResult r =
       sim::run_tracking_session(rb->description(), rb->description(), parsed.problem, solution, o);
-  if (g_stop_signal != 0 && r.estop.triggered) {
-    r.message = std::string(g_stop_signal == SIGINT ? "SIGINT" : "SIGTERM") + ": " + r.message;
+  if (stop_signal() != 0 && r.estop.triggered) {
+    r.message = std::string(stop_signal() == SIGINT ? "SIGINT" : "SIGTERM") + ": " + r.message;
   }
   nlohmann::json out = api::tracking_figures_json(r);
   if (link) out["egm"] = egm_cli_json(*link, r.robot_fault);

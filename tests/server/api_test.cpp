@@ -2,6 +2,7 @@
 // backends (an SQLite file, a PostgreSQL database).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -475,6 +476,34 @@ TEST(ApiQueue, FullQueueAnswers503WithRetryAfter) {
   auto list = body(c.Get("/v1/jobs?page_size=500"));
   EXPECT_EQ(static_cast<int>(list["jobs"].size()), accepted);
   std::filesystem::remove_all(dir);
+}
+
+// /readyz asks the database (at most once a second): with PostgreSQL down it said ready while
+// every write answered 503 (outside check). A server of its own, stopped under the node.
+TEST(ApiReadiness, ReadyzIsNotReadyWhileTheDatabaseIsDown) {
+  auto pg = std::make_unique<PostgresServer>();
+  ServerProcess server(pg->create_database("ready"), {"--workers", "1"});
+  auto c = server.client();
+  auto ready = c.Get("/readyz");
+  ASSERT_TRUE(ready);
+  EXPECT_EQ(ready->status, 200) << ready->body;
+  pg.reset();  // immediate shutdown of the database server
+  int status = 0;
+  std::string last;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < deadline) {  // the answer is cached for a second
+    auto r = c.Get("/readyz");
+    ASSERT_TRUE(r) << "the node stopped answering with its database down";
+    status = r->status;
+    last = r->body;
+    if (status == 503) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(status, 503) << last;
+  EXPECT_EQ(nlohmann::json::parse(last).value("status", ""), "not_ready");
+  auto live = c.Get("/livez");
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->status, 200) << "the process itself is alive";
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, Api, kBothBackends, backend_name);

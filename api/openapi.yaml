@@ -1173,7 +1173,7 @@ components:
       properties:
         optimisation_id: {type: string, description: A succeeded optimisation (404 or 409 otherwise).}
         pace: {type: string, enum: [fast, realtime], description: "fast (default): faster than real time; realtime: one control period per period."}
-        max_deviation_m: {type: number, minimum: 0, maximum: 1, description: "Path supervision [m]: the session stops (status stopped, robot_fault says why, the robot holds) when the tip is farther than this from the planned tip path; 0 = none. Default: 0.005 on a robot driven over EGM, none on the simulated robot."}
+        max_deviation_m: {type: number, minimum: 0, maximum: 1, description: "Path supervision [m]: the session stops (status stopped, robot_fault says why) when the tip is farther than this from the planned tip path; 0 = none. Default: 0.002 on a robot driven over EGM, none on the simulated robot."}
         ring_inner_radius_m: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 0.1, description: "The ring of the paper's path check, as the radial gap between the ring and the bar (the session does not know the bar: ring_min_clearance_m = this - max deviation)."}
         pvc:
           type: object

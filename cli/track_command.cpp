@@ -113,7 +113,7 @@ const CliCommand& track_spec() {
          {"max-deviation-m", "D",
           "path supervision: stop the session (robot_fault says why) when the tip is farther\n"
           "than D from the planned tip path [m], in [0, 1]; 0 = none (docs/tracking.md)",
-          "0.005 with --egm, none on the simulated robot"},
+          "0.002 with --egm, none on the simulated robot"},
          {"lambda-law", "ratio|rate|none", "how the path-velocity scaling lambda adapts (docs/tracking.md)",
           "ratio"},
          {"lambda-min", "L", "floor of lambda, in (0, 1]", default_text(d.pvc.lambda.lambda_min)},

@@ -118,7 +118,10 @@ struct TrackingRunOptions {
   /// for an external robot (`robot` above) and none for the simulated one, whose mismatch
   /// studies may leave the path on purpose; 0 = none.
   std::optional<double> max_deviation_m;
-  static constexpr double kRobotMaxDeviation_m = 0.005;
+  /// 2 mm: at 5 mm a constant 20 ms feedback delay kept the paper's tool oscillating 4.9 mm off
+  /// its path until the session's time limit (21 s); at 2 mm it stopped at 1.07 s. Sessions over
+  /// EGM without faults deviated 0.013-0.45 mm (docs/egm.md §7, §9).
+  static constexpr double kRobotMaxDeviation_m = 0.002;
 
   // --- live hooks ---
   /// After every control period (telemetry, cancellation): false = controlled stop.

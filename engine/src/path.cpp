@@ -447,11 +447,11 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
     double* c = path.coeffs_.data() + static_cast<std::size_t>(k) * kRows * path.dof_;
     const int n = path.dof_;
     for (int j = 0; j < n; ++j) {
-      c[6 * n + j] = 2.0 * c[2 * n + j];
-      c[7 * n + j] = 3.0 * c[3 * n + j];
-      c[8 * n + j] = 4.0 * c[4 * n + j];
-      c[9 * n + j] = 6.0 * c[3 * n + j];
-      c[10 * n + j] = 12.0 * c[4 * n + j];
+      c[kRow2c2 * n + j] = 2.0 * c[2 * n + j];
+      c[kRow3c3 * n + j] = 3.0 * c[3 * n + j];
+      c[kRow4c4 * n + j] = 4.0 * c[4 * n + j];
+      c[kRow6c3 * n + j] = 6.0 * c[3 * n + j];
+      c[kRow12c4 * n + j] = 12.0 * c[4 * n + j];
     }
   }
   return path;
@@ -487,11 +487,11 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives) const {
   const double* c3 = c + 3 * n;
   const double* c4 = c + 4 * n;
   const double* c5 = c + 5 * n;
-  const double* k2 = c + 6 * n;
-  const double* k3 = c + 7 * n;
-  const double* k4 = c + 8 * n;
-  const double* k6 = c + 9 * n;
-  const double* k12 = c + 10 * n;
+  const double* k2 = c + kRow2c2 * n;
+  const double* k3 = c + kRow3c3 * n;
+  const double* k4 = c + kRow4c4 * n;
+  const double* k6 = c + kRow6c3 * n;
+  const double* k12 = c + kRow12c4 * n;
   double* q = out.q.data();
   double* d1 = out.d1.data();
   double* d2 = out.d2.data();

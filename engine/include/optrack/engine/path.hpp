@@ -49,6 +49,8 @@ class JointPath {
   // 6..10 hold 2 c2, 3 c3, 4 c4, 6 c3 and 12 c4, the derivatives' constant products, rounded
   // once as evaluate() would round them (the same values, so the same results to the bit).
   static constexpr int kOrder = 6;
+  static constexpr int kRow2c2 = kOrder, kRow3c3 = kOrder + 1, kRow4c4 = kOrder + 2, kRow6c3 = kOrder + 3,
+                       kRow12c4 = kOrder + 4;
   static constexpr int kRows = kOrder + 5;
   std::vector<double> coeffs_;
   int dof_ = 0;

@@ -92,6 +92,7 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start,
   const auto deadline = std::chrono::steady_clock::now() + seconds(options_.connect_timeout_s);
   int good = 0, messages = 0;
   double first_time = 0.0, last_time = 0.0;
+  std::uint32_t first_seq = 0, last_seq = 0;
   std::string last_reason;
   // At least two messages: the controller's cycle is measured from their clock.
   while (good < options_.settle_messages || messages < 2) {
@@ -104,8 +105,12 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start,
       return "the robot is not ready to move: " + last_reason;
     }
     take(*f);
-    if (messages++ == 0) first_time = f->time_s;
+    if (messages++ == 0) {
+      first_time = f->time_s;
+      first_seq = f->seqno;
+    }
     last_time = f->time_s;
+    last_seq = f->seqno;
     // Answer with "stay where you are" while checking (the controller's EGM expects answers).
     planned_ = f->q_rad;
     u_.setZero();
@@ -134,10 +139,13 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start,
   // One reference per controller cycle: a session period that is not the controller's would
   // run the PVC's clock and its velocity figures off by their ratio (outside check: 8 ms
   // against a 4 ms controller tracked "faster than the time-optimal plan").
-  const double cycle = (last_time - first_time) / (messages - 1);
+  // Per message the controller sent (its sequence numbers): on a loaded machine the answers go
+  // to the newest message and skip the ones queued meanwhile.
+  const std::uint32_t sent = last_seq - first_seq;  // wraps as the controller's counter does
+  const double cycle = sent > 0 ? (last_time - first_time) / sent : 0.0;
   if (!(std::abs(cycle - options_.period_s) <= 0.25 * options_.period_s)) {
     return "the controller sends a message every " + num(cycle * 1e3) + " ms (its clock over " +
-           std::to_string(messages) + " messages), the session's period is " + num(options_.period_s * 1e3) +
+           std::to_string(sent + 1) + " messages), the session's period is " + num(options_.period_s * 1e3) +
            " ms: the period must be the controller's EGM cycle (RobotWare: 4 ms)";
   }
   u_.setZero();

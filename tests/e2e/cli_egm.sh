@@ -55,7 +55,9 @@ with_peer() {
 # Runs `optrack track --egm 127.0.0.1:0` and a peer told the port track printed; $1 = peer options,
 # $2 = a signal sent to track once the peer runs (optional).
 session() {
-  "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 \
+  # The real-time controller on a loaded machine: the path supervision's bound raised with the
+  # slack (the test is about the commands; the supervision has its own tests in egm_tracking_test).
+  "$optrack" track --plan "$tmp/result.json" --egm 127.0.0.1:0 --egm-slack-s 0.2 --egm-connect-timeout-s 30 --max-deviation-m 0.02 \
     > "$tmp/track.json" 2> "$tmp/track.err" &
   with_peer track $! "--plan $tmp/result.json $1" "${2:-}"
   track_rc=$rc

@@ -37,10 +37,17 @@ add_executable(optrack_property_bench property_bench.cpp)
 target_link_libraries(optrack_property_bench PRIVATE optrack_engine)
 target_include_directories(optrack_property_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
 optrack_target_defaults(optrack_property_bench)
+# --- what the dense limit check can miss, against one with 64 points per interval ---
+add_executable(optrack_check_bench check_bench.cpp)
+target_link_libraries(optrack_check_bench PRIVATE optrack_engine nlohmann_json::nlohmann_json)
+target_include_directories(optrack_check_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/engine)
+target_compile_definitions(optrack_check_bench PRIVATE OPTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+optrack_target_defaults(optrack_check_bench)
 if(OPTRACK_BUILD_TESTS)
   add_test(NAME bench_scaling_smoke COMMAND optrack_scaling_bench --quick)
   add_test(NAME bench_property_smoke COMMAND optrack_property_bench --trials 4)
-  set_tests_properties(bench_scaling_smoke bench_property_smoke PROPERTIES TIMEOUT 300)
+  add_test(NAME bench_check_smoke COMMAND optrack_check_bench --trials 4)
+  set_tests_properties(bench_scaling_smoke bench_property_smoke bench_check_smoke PROPERTIES TIMEOUT 300)
 endif()
 
 # --- PVC (engine/pvc, engine/tracking): step cost [us] and tracking real-time factor, IRB140 ---

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -16,6 +17,7 @@ namespace optrack::engine {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kDenser = 8;
 
 // Scale a limit's excess is measured in: the limit's magnitude, else the half range.
 double limit_scale(double limit, double other) {
@@ -24,7 +26,65 @@ double limit_scale(double limit, double other) {
   return half > 0.0 ? half : 1.0;
 }
 
-// The limits of one problem, with the scales applied, and the excess at one state.
+// Two doubles at a time (GCC/Clang vectors, as in path.cpp): every lane is rounded as the
+// scalar expression would be, so the results are those of scalar loops.
+using V2 = double __attribute__((vector_size(16)));
+using M2 = long long __attribute__((vector_size(16)));
+
+V2 load2(const double* p) {
+  V2 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+void store2(double* p, V2 v) { std::memcpy(p, &v, sizeof v); }
+
+// The larger lane by lane; a NaN in v is skipped (v > m is false), as in max_of.
+V2 max2(V2 m, V2 v) { return v > m ? v : m; }
+
+// e[j] = |v[j]| inv[j] - 1 for j < n.
+void scaled_abs_minus_one(const double* v, const double* inv, Eigen::Index n, double* e) {
+  Eigen::Index j = 0;
+  const V2 one = {1.0, 1.0};
+  const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+  for (; j + 2 <= n; j += 2) {
+    store2(e + j, reinterpret_cast<V2>(reinterpret_cast<M2>(load2(v + j)) & mask) * load2(inv + j) - one);
+  }
+  for (; j < n; ++j) e[j] = std::abs(v[j]) * inv[j] - 1.0;
+}
+
+// The largest of e[0..m), NaN skipped, -inf if none.
+double max_of(const double* e, int m) {
+  int r = 0;
+  double worst = -kInf;
+  if (m >= 2) {
+    V2 acc = {-kInf, -kInf};
+    for (; r + 2 <= m; r += 2) acc = max2(acc, load2(e + r));
+    worst = acc[1] > acc[0] ? acc[1] : acc[0];
+  }
+  for (; r < m; ++r) {
+    if (e[r] > worst) worst = e[r];
+  }
+  return worst;
+}
+
+// The first index of e's largest value, -1 if every entry is -inf or NaN.
+int first_max(const double* e, int m) {
+  double worst = -kInf;
+  int at = -1;
+  for (int r = 0; r < m; ++r) {
+    if (e[r] > worst) {
+      worst = e[r];
+      at = r;
+    }
+  }
+  return at;
+}
+
+// The limits of one problem, with the scales applied, and the excess of each of its rows at
+// one state. Rows in the order velocity, acceleration, torque, control (joint by joint, and for
+// the model's outputs the upper bound before the lower), one entry per joint and bound; an
+// absent bound's entry is -inf.
 class Evaluator {
  public:
   explicit Evaluator(const Problem& problem) : problem_(problem) {
@@ -44,60 +104,59 @@ class Evaluator {
     }
     qd_.resize(n);
     qdd_.resize(n);
+    nv_ = static_cast<int>(inv_velocity_.size());
+    na_ = static_cast<int>(inv_acceleration_.size());
+    nt_ = static_cast<int>(torque_.hi.size());
+    nc_ = static_cast<int>(control_.hi.size());
   }
 
-  // Worst relative excess at path coordinate s with speed sdot and acceleration sddot.
-  double excess(double s, double sdot, double sddot, BindingRow& row) {
+  int rows() const { return nv_ + na_ + 2 * nt_ + 2 * nc_; }
+
+  // Every row's relative excess at path coordinate s with speed sdot and acceleration sddot
+  // into e[0..rows()): |q̇| / v - 1 and |q̈| / a - 1 with the reciprocal limits (one rounding
+  // more than a division, far below what the check resolves), then the model's outputs
+  // (τ from the robot's model, velocity references from the control model) against their
+  // bounds. Returns the largest.
+  double excess(double s, double sdot, double sddot, double* e) {
     problem_.path.evaluate(s, point_, 2);
     const double x = sdot * sdot;
     const double* d1 = point_.d1.data();
     const double* d2 = point_.d2.data();
+    double* qd = qd_.data();
+    double* qdd = qdd_.data();
     const Eigen::Index n = point_.d1.size();
-    for (Eigen::Index j = 0; j < n; ++j) {
-      qd_[j] = d1[j] * sdot;
-      qdd_[j] = d1[j] * sddot + d2[j] * x;
+    Eigen::Index j = 0;
+    const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x};
+    for (; j + 2 <= n; j += 2) {
+      const V2 a = load2(d1 + j);
+      store2(qd + j, a * sd);
+      store2(qdd + j, a * sdd + load2(d2 + j) * xx);
     }
-    // |q̇| / v - 1 and |q̈| / a - 1 with the reciprocal limits (one rounding more than a
-    // division, far below what the check resolves); the worst row is decoded once.
-    double worst = -kInf;
-    int worst_j = -1;
-    RowKind worst_kind = RowKind::kVelocity;
-    for (Eigen::Index j = 0; j < inv_velocity_.size(); ++j) {
-      const double e = std::abs(qd_[j]) * inv_velocity_[j] - 1.0;
-      if (e > worst) {
-        worst = e;
-        worst_j = static_cast<int>(j);
-      }
+    for (; j < n; ++j) {
+      qd[j] = d1[j] * sdot;
+      qdd[j] = d1[j] * sddot + d2[j] * x;
     }
-    for (Eigen::Index j = 0; j < inv_acceleration_.size(); ++j) {
-      const double e = std::abs(qdd_[j]) * inv_acceleration_[j] - 1.0;
-      if (e > worst) {
-        worst = e;
-        worst_j = static_cast<int>(j);
-        worst_kind = RowKind::kAcceleration;
-      }
+    scaled_abs_minus_one(qd, inv_velocity_.data(), nv_, e);
+    scaled_abs_minus_one(qdd, inv_acceleration_.data(), na_, e + nv_);
+    double* out = e + nv_ + na_;
+    if (nt_ > 0) {
+      problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
+      out = torque_.excess(value_, out);
     }
-    auto take = [&](double e, RowKind kind, int joint) {
-      if (e > worst) {
-        worst = e;
-        worst_j = joint;
-        worst_kind = kind;
-      }
-    };
-    // Torques from the robot's model, velocity references from the control model.
-    auto bounded = [&](const Bounds& b, const TorqueModel* model, RowKind kind) {
-      if (b.hi.size() == 0) return;
-      model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
-      for (Eigen::Index j = 0; j < value_.size(); ++j) {
-        const int jj = static_cast<int>(j);
-        if (std::isfinite(b.hi[j])) take((value_[j] - b.hi[j]) / b.hi_scale[j], kind, jj);
-        if (std::isfinite(b.lo[j])) take((b.lo[j] - value_[j]) / b.lo_scale[j], kind, jj);
-      }
-    };
-    bounded(torque_, problem_.model.get(), RowKind::kTorque);
-    bounded(control_, problem_.control_model.get(), RowKind::kControl);
-    if (worst_j >= 0) row = {worst_kind, worst_j};
-    return worst;
+    if (nc_ > 0) {
+      problem_.control_model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
+      control_.excess(value_, out);
+    }
+    return max_of(e, rows());
+  }
+
+  BindingRow row(int r) const {
+    if (r < nv_) return {RowKind::kVelocity, r};
+    r -= nv_;
+    if (r < na_) return {RowKind::kAcceleration, r};
+    r -= na_;
+    if (r < 2 * nt_) return {RowKind::kTorque, r / 2};
+    return {RowKind::kControl, (r - 2 * nt_) / 2};
   }
 
  private:
@@ -114,11 +173,20 @@ class Evaluator {
         hi_scale[j] = limit_scale(hi[j], lo[j]);
       }
     }
+    // (value - hi) / scale and (lo - value) / scale per joint into e; returns the end.
+    double* excess(const Eigen::VectorXd& value, double* e) const {
+      for (Eigen::Index j = 0; j < hi.size(); ++j) {
+        *e++ = std::isfinite(hi[j]) ? (value[j] - hi[j]) / hi_scale[j] : -kInf;
+        *e++ = std::isfinite(lo[j]) ? (lo[j] - value[j]) / lo_scale[j] : -kInf;
+      }
+      return e;
+    }
     Eigen::VectorXd lo, hi, lo_scale, hi_scale;
   };
   const Problem& problem_;
   Eigen::VectorXd inv_velocity_, inv_acceleration_;
   Bounds torque_, control_;
+  int nv_ = 0, na_ = 0, nt_ = 0, nc_ = 0;
   PathPoint point_;
   Eigen::VectorXd qd_, qdd_, value_;
 };
@@ -153,78 +221,135 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     throw std::invalid_argument("check_limits: reuse needs one entry per interval");
   }
   Evaluator eval(problem);
-  const int k_max = options.per_interval;
+  // Where ṡ changes by more than a factor of two over an interval (next to rest, where ṡ grows
+  // like the square root of the distance and a row with ṡ or a d·ṡ term is far from a
+  // parabola), kDenser times as many points.
+  const int k_base = options.per_interval, k_dense = kDenser * k_base;
+  const int m = eval.rows();
   intervals.resize(count);
   LimitExcess out;
-  std::vector<double> value(static_cast<std::size_t>(k_max) + 1);
-  std::vector<double> sigma(value.size());
-  BindingRow row;
-  // The points of one interval, in order: the first worst of them is what the whole check
-  // reports if it is the worst overall (strictly greater than every earlier point).
-  auto take = [&](IntervalCheck& iv, double e, double sg) {
-    ++iv.points;
-    if (e > iv.worst) {
-      iv.worst = e;
-      iv.worst_row = row;
-      iv.worst_sigma = sg;
-    }
-  };
+  // Per point of the interval (k = 0 its start node ... k_max its end node): every row's excess
+  // (e), the largest (value), its row (row_at) and its state.
+  std::vector<double> e(static_cast<std::size_t>(k_dense + 2) * static_cast<std::size_t>(std::max(m, 1)));
+  std::vector<double> value(static_cast<std::size_t>(k_dense) + 1);
+  std::vector<SegmentState> state(value.size());
+  std::vector<double> row_max(static_cast<std::size_t>(m));
+  double* const vertex_e = e.data() + static_cast<std::size_t>(k_dense + 1) * m;
+  int k_max = k_base;  // points of the interval at hand
+  const auto at = [&](int k) { return e.data() + static_cast<std::size_t>(k) * m; };
+  // The worst point so far, kept as its state and named at the end (the row of its largest
+  // excess).
+  bool have_worst = false;
+  double worst_s = 0.0, worst_sdot = 0.0, worst_sddot = 0.0;
   auto add = [&](const IntervalCheck& iv, const ProfileSegment& seg) {
     out.points += iv.points;
     out.at_nodes = std::max(out.at_nodes, iv.end_node);
     if (iv.worst > out.relative) {
       out.relative = iv.worst;
-      out.row = iv.worst_row;
       out.s = seg.s0 + iv.worst_sigma;
       out.t = seg.t0 + elapsed_time(seg, iv.worst_sigma);
+      have_worst = true;
+      worst_s = out.s;
+      worst_sdot = iv.worst_sdot;
+      worst_sddot = iv.worst_sddot;
+    }
+  };
+  // The points of one interval, in order: the first worst of them is what the whole check
+  // reports if it is the worst overall (strictly greater than every earlier point).
+  auto take = [&](IntervalCheck& iv, double v, const SegmentState& st) {
+    ++iv.points;
+    if (v > iv.worst) {
+      iv.worst = v;
+      iv.worst_sigma = st.sigma;
+      iv.worst_sdot = st.sdot;
+      iv.worst_sddot = st.sddot;
     }
   };
   // Node 0 first; every interval then evaluates its inside points and its end node, and
-  // hands the end node's value on as the next interval's start.
+  // hands the end node's values on as the next interval's start. After a reused interval the
+  // start node is evaluated again, from the end of the interval before, as a full check
+  // evaluates it (the same values, bit for bit).
+  bool start_known = true;
   {
     const ProfileSegment seg = segment_of(profile, 0);
     const SegmentState st = state_at(seg, 0.0);
     IntervalCheck start;
-    start.end_node = eval.excess(seg.s0, st.sdot, st.sddot, row);
-    take(start, start.end_node, 0.0);
+    start.end_node = eval.excess(seg.s0, st.sdot, st.sddot, at(0));
+    take(start, start.end_node, st);
     add(start, seg);
-    value[k_max] = start.end_node;
   }
   for (std::size_t i = 0; i < count; ++i) {
     const ProfileSegment seg = segment_of(profile, i);
     IntervalCheck& iv = intervals[i];
     if (reuse && (*reuse)[i]) {
       add(iv, seg);
-      value[k_max] = iv.end_node;
+      start_known = false;
       continue;
     }
-    value[0] = value[k_max];
+    if (start_known) {
+      if (i > 0) std::copy_n(at(k_max), m, at(0));
+    } else {
+      const ProfileSegment before = segment_of(profile, i - 1);
+      const SegmentState st = state_at(before, before.h);
+      eval.excess(before.s0 + st.sigma, st.sdot, st.sddot, at(0));
+    }
+    start_known = true;
+    const double x_lo = std::min(profile.x[i], profile.x[i + 1]);
+    const double x_hi = std::max(profile.x[i], profile.x[i + 1]);
+    k_max = x_lo < 0.25 * x_hi ? k_dense : k_base;
     iv = IntervalCheck{};
-    int worst_k = 0;
     for (int k = 1; k <= k_max; ++k) {
-      sigma[k] = seg.h * k / k_max;
-      const SegmentState st = state_at(seg, sigma[k]);
-      value[k] = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
-      take(iv, value[k], st.sigma);
-      if (value[k] > value[worst_k]) worst_k = k;
+      state[k] = state_at(seg, seg.h * k / k_max);
+      value[k] = eval.excess(seg.s0 + state[k].sigma, state[k].sdot, state[k].sddot, at(k));
+      take(iv, value[k], state[k]);
     }
     iv.end_node = value[k_max];
-    double worst = value[worst_k];
-    if (worst_k > 0 && worst_k < k_max && worst > -1e-2) {
-      // The parabola through the worst point and its neighbours peaks at
-      // sigma_k + (h/k_max) (v_{k+1} - v_{k-1}) / (2 (2 v_k - v_{k-1} - v_{k+1})).
-      const double vm = value[worst_k - 1], v0 = value[worst_k], vp = value[worst_k + 1];
+    value[0] = max_of(at(0), m);
+    double worst = max_of(value.data(), k_max + 1);
+    // Between the points: for every row near its limit (largest value above -1e-2), the
+    // parabola through its largest value and the neighbours (at an end: the three points next
+    // to it); the vertex predicted highest over all rows is evaluated. The rows' largest
+    // values first, two rows at a time.
+    for (int r = 0; r + 2 <= m; r += 2) {
+      V2 acc = load2(at(0) + r);
+      for (int k = 1; k <= k_max; ++k) acc = max2(acc, load2(at(k) + r));
+      store2(row_max.data() + r, acc);
+    }
+    if (m % 2 == 1) {
+      double v = at(0)[m - 1];
+      for (int k = 1; k <= k_max; ++k) v = std::max(v, at(k)[m - 1]);
+      row_max[m - 1] = v;
+    }
+    double best = -1e-2, best_sigma = 0.0;
+    for (int r = 0; r < m && k_max >= 2; ++r) {
+      if (!(row_max[r] > -1e-2)) continue;
+      int kr = 0;
+      while (!(at(kr)[r] == row_max[r])) ++kr;
+      const int kc = std::clamp(kr, 1, k_max - 1);
+      const double vm = at(kc - 1)[r], v0 = at(kc)[r], vp = at(kc + 1)[r];
       const double curv = 2.0 * v0 - vm - vp;
-      if (curv > 0.0) {
-        const double offset = 0.5 * (vp - vm) / curv * (seg.h / k_max);
-        const SegmentState st = state_at(seg, sigma[worst_k] + offset);
-        const double e = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, row);
-        take(iv, e, st.sigma);
-        worst = std::max(worst, e);
+      if (!(curv > 0.0)) continue;
+      const double offset = 0.5 * (vp - vm) / curv;  // in point spacings from point kc
+      if (!(std::abs(offset) < 1.0)) continue;
+      const double predicted = v0 + 0.25 * (vp - vm) * offset;
+      if (predicted > best) {
+        best = predicted;
+        best_sigma = seg.h * (kc + offset) / k_max;
       }
+    }
+    if (best > -1e-2) {
+      const SegmentState st = state_at(seg, best_sigma);
+      const double v = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, vertex_e);
+      take(iv, v, st);
+      worst = std::max(worst, v);
     }
     iv.excess = worst;
     add(iv, seg);
+  }
+  if (have_worst) {
+    eval.excess(worst_s, worst_sdot, worst_sddot, vertex_e);
+    const int r = first_max(vertex_e, m);
+    if (r >= 0) out.row = eval.row(r);
   }
   return out;
 }

@@ -13,14 +13,17 @@
 namespace optrack::engine {
 
 struct LimitCheckOptions {
-  /// Evaluation points per interval: its nodes and per_interval - 1 equally spaced inside.
-  int per_interval = 4;
+  /// Evaluation points per interval: its nodes and per_interval - 1 equally spaced inside
+  /// (8 times as many where ṡ changes by more than a factor of two over the interval, next to
+  /// rest). 2 finds within 2e-5 of a limit what 64 find (bench/check_bench.cpp).
+  int per_interval = 2;
 };
 
-/// The worst relative excess over all limits (LimitExcess). Where the worst sampled value of
-/// an interval lies inside it, the vertex of the parabola through it and its neighbours is
-/// evaluated too. interval_excess (optional) receives each interval's worst excess, nodes
-/// included. Throws std::invalid_argument for a malformed profile.
+/// The worst relative excess over all limits (LimitExcess). Between the points, for every row
+/// within 1e-2 of its limit the vertex of the parabola through its largest value and the
+/// neighbours is predicted, and the highest predicted vertex is evaluated too.
+/// interval_excess (optional) receives each interval's worst excess, nodes included. Throws
+/// std::invalid_argument for a malformed profile.
 LimitExcess check_limits(const Problem& problem, const Profile& profile,
                          const LimitCheckOptions& options = {},
                          std::vector<double>* interval_excess = nullptr);
@@ -31,10 +34,11 @@ struct IntervalCheck {
   double excess = -std::numeric_limits<double>::infinity();  ///< worst, both nodes included
   double end_node = -std::numeric_limits<double>::infinity();  ///< at its end node
   /// The first worst of the points evaluated for the interval (its start node is the previous
-  /// interval's): value, limit and σ from the interval's start.
+  /// interval's): value, σ from the interval's start, and the state there (the limit it
+  /// exceeds is decoded from the state only for the worst point of the whole check).
   double worst = -std::numeric_limits<double>::infinity();
-  BindingRow worst_row;
   double worst_sigma = 0.0;
+  double worst_sdot = 0.0, worst_sddot = 0.0;
   int points = 0;  ///< evaluations made for the interval
 };
 

@@ -285,7 +285,11 @@ std::vector<double> graded_grid(int points) {
 }
 
 std::vector<double> merged_grid(std::vector<double> points) {
-  std::sort(points.begin(), points.end());
+  // Callers append a few points to a sorted grid: the sorted prefix is merged with the rest
+  // sorted (the same order as sorting everything, in linear time for a short rest).
+  const auto sorted_end = std::is_sorted_until(points.begin(), points.end());
+  std::sort(sorted_end, points.end());
+  std::inplace_merge(points.begin(), sorted_end, points.end());
   std::vector<double> out;
   out.reserve(points.size());
   for (double v : points) {

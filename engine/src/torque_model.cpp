@@ -25,10 +25,13 @@ void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::Vec
   }
 }
 
-// out = m v, as above.
+// out = m v, as above (each entry summed from 0 in the same order).
 void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
                    Eigen::VectorXd& out) {
-  out.setZero(m.rows());
+  const Eigen::Index n = m.rows();
+  if (out.size() != n) out.resize(n);
+  double* o = out.data();
+  for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0;
   add_small_product(m, diagonal, v, out);
 }
 

@@ -229,7 +229,7 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   intervals.resize(count);
   LimitExcess out;
   // Per point of the interval (k = 0 its start node ... k_max its end node): every row's excess
-  // (e), the largest (value), its row (row_at) and its state.
+  // (e), the largest (value) and the state; per row its largest value over the points.
   std::vector<double> e(static_cast<std::size_t>(k_dense + 2) * static_cast<std::size_t>(std::max(m, 1)));
   std::vector<double> value(static_cast<std::size_t>(k_dense) + 1);
   std::vector<SegmentState> state(value.size());
@@ -324,7 +324,7 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     for (int r = 0; r < m && k_max >= 2; ++r) {
       if (!(row_max[r] > -1e-2)) continue;
       int kr = 0;
-      while (!(at(kr)[r] == row_max[r])) ++kr;
+      while (kr < k_max && !(at(kr)[r] == row_max[r])) ++kr;
       const int kc = std::clamp(kr, 1, k_max - 1);
       const double vm = at(kc - 1)[r], v0 = at(kc)[r], vp = at(kc + 1)[r];
       const double curv = 2.0 * v0 - vm - vp;

@@ -1243,16 +1243,20 @@ void fill_model_values(const Problem& problem, const TorqueModel* model, const P
     return;
   }
   const auto nodes = static_cast<Eigen::Index>(prof.s.size());
-  out.resize(nodes, problem.path.dof());
+  const Eigen::Index n = problem.path.dof();
+  out.resize(nodes, n);
   PathPoint pt;
-  Eigen::VectorXd qd, qdd, value;
+  Eigen::VectorXd qd(n), qdd(n), value;
   for (Eigen::Index i = 0; i < nodes; ++i) {
-    problem.path.evaluate(prof.s[i], pt);
+    problem.path.evaluate(prof.s[i], pt, 2);
     const double sdot = std::sqrt(std::max(prof.x[i], 0.0));
-    qd.noalias() = pt.d1 * sdot;
-    qdd.noalias() = pt.d1 * prof.u[i] + pt.d2 * (sdot * sdot);
+    const double u = prof.u[i], x = sdot * sdot;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      qd[j] = pt.d1[j] * sdot;
+      qdd[j] = pt.d1[j] * u + pt.d2[j] * x;
+    }
     model->inverse_dynamics_into(pt.q, qd, qdd, value);
-    out.row(i) = value.transpose();
+    for (Eigen::Index j = 0; j < n; ++j) out(i, j) = value[j];
   }
 }
 

@@ -146,7 +146,7 @@ void JobQueue::start() {
     if (what.compare(0, cancel.size(), cancel) == 0) {
       // A cancel (or a session's :stop) asked on another node, of a job that may run here.
       std::lock_guard lock(cancel_mutex_);
-      if (auto it = cancel_flags_.find(what.substr(cancel.size())); it != cancel_flags_.end()) *it->second = true;
+      flag_cancel(what.substr(cancel.size()));
     } else if (what != storage::kChanged) {
       wake_workers(true);  // claimable, an e-stop's reset, or "" (anything)
     }
@@ -166,6 +166,12 @@ void JobQueue::stop() {
   maintenance_wake_.notify_all();
   for (auto& t : workers_) t.join();
   workers_.clear();
+  {
+    // Outcomes stored by workers that went on before their commit: reported before the queue
+    // (which their reports use) may go.
+    std::unique_lock lock(pipelined_mutex_);
+    pipelined_done_.wait(lock, [this] { return pipelined_ == 0; });
+  }
   if (maintenance_.joinable()) maintenance_.join();
   jobs_notified_.reset();
   running_ = false;
@@ -241,10 +247,21 @@ storage::CancelOutcome JobQueue::cancel(const std::string& id) {
   } else if (outcome == storage::CancelOutcome::kCanceling) {
     log_transition(log::Level::kInfo, id, kind, storage::JobState::kCanceling);
     std::lock_guard lock(cancel_mutex_);
-    if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
+    flag_cancel(id);
   }
   signal_change(id);
   return outcome;
+}
+
+void JobQueue::flag_cancel(const std::string& id) {
+  if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) {
+    *it->second = true;
+  } else {
+    // Claimed (here or on another node), not registered by its worker yet, or never here:
+    // kept for run_one's registration. Bounded: a lost entry is found by the next heartbeat.
+    if (unregistered_cancels_.size() >= kUnregisteredCancelsKept) unregistered_cancels_.clear();
+    unregistered_cancels_.insert(id);
+  }
 }
 
 void JobQueue::wake_workers(bool all) {
@@ -321,6 +338,7 @@ void JobQueue::worker_loop(int /*index*/) {
       std::lock_guard lock(mutex_);
       seen = work_seq_;
     }
+    release_unstored();
     std::optional<storage::ClaimedJob> job = std::exchange(next, std::nullopt);
     if (!job) {
       try {
@@ -401,10 +419,11 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
   {
     std::lock_guard lock(cancel_mutex_);
     cancel_flags_[job.id] = cancel;
+    // A cancel that arrived between the claim and this registration found no flag to set and
+    // left its id (flag_cancel): honoured now rather than at the next heartbeat, without
+    // reading the row again (a read per job).
+    if (unregistered_cancels_.erase(job.id) != 0) *cancel = true;
   }
-  // A cancel that arrived between the claim and the flag's registration above found no flag
-  // to set; it is in the row, so honour it now rather than at the next heartbeat.
-  if (jobs_.cancel_requested(job.id)) *cancel = true;
   Context ctx(*this, job, cancel, take_prepared(job.id));
   JobOutcome outcome;
   const auto t0 = std::chrono::steady_clock::now();
@@ -444,20 +463,26 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
       }
     } else if (outcome.kind == JobOutcome::Kind::kSucceeded) {
       next = next_claim(job.kind);
+      if (next) pipeline(*next, job, seconds, storage::JobState::kSucceeded, {});
       if (jobs_.succeed(job.id, owner_, job.attempt, outcome.summary_json, outcome.result_json,
                         outcome.result_profile, ctx.unwritten_progress(), next ? &*next : nullptr)) {
-        stats_.succeeded++;
-        logged(log::Level::kInfo, storage::JobState::kSucceeded);
+        if (!next) {
+          stats_.succeeded++;
+          logged(log::Level::kInfo, storage::JobState::kSucceeded);
+        }
       } else {
         lease_lost();
       }
     } else if (outcome.kind == JobOutcome::Kind::kFailed) {
       next = next_claim(job.kind);
+      const std::string code = problem_code(outcome.error_json);
+      if (next) pipeline(*next, job, seconds, storage::JobState::kFailed, code);
       if (jobs_.fail(job.id, owner_, job.attempt, outcome.error_json, non_empty(outcome.summary_json),
                      non_empty(outcome.result_json), ctx.unwritten_progress(), next ? &*next : nullptr)) {
-        stats_.failed++;
-        logged(log::Level::kInfo, storage::JobState::kFailed, {},
-               [&](log::Line& l) { l.field("code", problem_code(outcome.error_json)); });
+        if (!next) {
+          stats_.failed++;
+          logged(log::Level::kInfo, storage::JobState::kFailed, {}, [&](log::Line& l) { l.field("code", code); });
+        }
       } else {
         lease_lost();
       }
@@ -494,7 +519,11 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
       }
     }
   } catch (const storage::StorageFull& e) {
-    if (next) next->claimed.reset();  // undone with the outcome
+    if (next) {
+      next->claimed.reset();  // undone with the outcome
+      if (next->committed) settle_pipelined();  // (never called now)
+      next.reset();
+    }
     // No room for the outcome (a result is large): the job fails with that reason, which is a
     // small write, rather than running again into the same wall. If even that cannot be
     // stored, the lease expires and the rescuer takes it (attempts are bounded).
@@ -517,7 +546,11 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
           .field("error", e2.what());
     }
   } catch (const std::exception& e) {
-    if (next) next->claimed.reset();  // undone with the outcome
+    if (next) {
+      next->claimed.reset();  // undone with the outcome
+      if (next->committed) settle_pipelined();  // (never called now)
+      next.reset();
+    }
     // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
     stats_.storage_faults++;
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
@@ -535,9 +568,80 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
     }
     wake_workers(true);  // a job waiting for the resource may run now
   }
-  signal_change(job.id);
+  // (a pipelined outcome's commit signals the change: readers see nothing new before it)
+  if (!next || !next->committed) signal_change(job.id);
   // (a write that threw claimed nothing: its transaction, the claim's too, was undone)
   return next && next->claimed ? std::move(next->claimed) : std::nullopt;
+}
+
+void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job, double seconds,
+                        storage::JobState state, std::string code) {
+  {
+    std::lock_guard lock(pipelined_mutex_);
+    ++pipelined_;
+  }
+  // What the line and the counters need, copied: the worker runs its next job meanwhile.
+  next.committed = [this, id = job.id, kind = job.kind, attempt = job.attempt, seconds, state,
+                    code = std::move(code)](std::exception_ptr error, bool stored) {
+    // On the committing thread, which may be serving a request: not that request's line.
+    const std::string rid = log::request_id();
+    log::set_request_id({});
+    if (error) {
+      stats_.storage_faults++;
+      std::string what = "unknown";
+      try {
+        std::rethrow_exception(error);
+      } catch (const std::exception& e) {
+        what = e.what();
+      } catch (...) {
+      }
+      log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", id).field("kind", kind)
+          .field("attempt", attempt).field("error", what);
+      if (stored) {
+        // Still running under this process's lease, which the heartbeat would keep renewing:
+        // a worker hands it back (JobQueue::release_unstored), to be run again.
+        std::lock_guard lock(pipelined_mutex_);
+        unstored_.push_back({id, kind, attempt, 0, {}});
+      }
+      wake_workers(true);
+    } else if (stored) {
+      (state == storage::JobState::kSucceeded ? stats_.succeeded : stats_.failed)++;
+      log_transition(log::Level::kInfo, id, kind, state, [&](log::Line& l) {
+        l.field("attempt", attempt).field("ms", seconds * 1e3);
+        if (!code.empty()) l.field("code", code);
+      });
+    }
+    log::set_request_id(rid);
+    signal_change(id);
+    settle_pipelined();
+  };
+}
+
+void JobQueue::settle_pipelined() {
+  std::lock_guard lock(pipelined_mutex_);
+  if (--pipelined_ == 0) pipelined_done_.notify_all();
+}
+
+void JobQueue::release_unstored() {
+  std::vector<storage::ClaimedJob> jobs;
+  {
+    std::lock_guard lock(pipelined_mutex_);
+    jobs.swap(unstored_);
+  }
+  for (const auto& j : jobs) {
+    try {
+      if (const auto state = jobs_.release(j.id, owner_, j.attempt)) {
+        stats_.released++;
+        log_transition(log::Level::kWarn, j.id, j.kind, *state, [&](log::Line& l) {
+          l.field("attempt", j.attempt).field("reason", "outcome_not_stored");
+        });
+      }
+    } catch (const std::exception& e) {
+      stats_.storage_faults++;
+      log::Line(log::Level::kError, "job").field("msg", "release failed").field("id", j.id).field("error", e.what());
+    }
+    signal_change(j.id);
+  }
 }
 
 std::vector<std::string> JobQueue::eligible_kinds() {
@@ -578,9 +682,7 @@ void JobQueue::maintenance_loop() {
       const auto cancel_ids = jobs_.heartbeat(owner_, options_.lease_ms);
       if (!cancel_ids.empty()) {
         std::lock_guard lock(cancel_mutex_);
-        for (const auto& id : cancel_ids) {
-          if (auto it = cancel_flags_.find(id); it != cancel_flags_.end()) *it->second = true;
-        }
+        for (const auto& id : cancel_ids) flag_cancel(id);
       }
       const int64_t now = storage::now_ms();
       if (now - last_rescue >= options_.lease_ms / 2) {

@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -156,6 +157,13 @@ class JobQueue {
   std::optional<storage::ClaimedJob> run_one(const storage::ClaimedJob& job);
   /// The claim to make with the outcome of a job of `kind` (nullopt: none, claim apart).
   std::optional<storage::NextClaim> next_claim(const std::string& kind);
+  /// Makes the outcome's write with `next` pipelined (next.committed): the worker goes on with
+  /// the job it claims as soon as the write's statements have run, and the outcome is logged,
+  /// counted and signalled once its transaction has committed.
+  void pipeline(storage::NextClaim& next, const storage::ClaimedJob& job, double seconds,
+                storage::JobState state, std::string code);
+  void settle_pipelined();  // one pipelined outcome reported (or never to be)
+  void release_unstored();  // hands back jobs whose pipelined outcome failed to commit
   void record_run_time(double seconds);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
@@ -181,6 +189,10 @@ class JobQueue {
   // Cancellation flags of jobs running in this process, set by the maintenance thread.
   std::mutex cancel_mutex_;
   std::map<std::string, std::shared_ptr<std::atomic<bool>>> cancel_flags_;
+  // Ids whose cancel found no flag (a job claimed but not registered yet), for run_one.
+  std::set<std::string> unregistered_cancels_;
+  static constexpr std::size_t kUnregisteredCancelsKept = 1024;
+  void flag_cancel(const std::string& id);  // cancel_mutex_ held
   QueueStats stats_;
   // Submitters' prepared requests of queued jobs (submit), by job id, with their requests' size.
   std::mutex prepared_mutex_;
@@ -199,6 +211,13 @@ class JobQueue {
   std::multimap<std::string, std::condition_variable*> job_waiters_;
   bool concerns(const std::string& id, uint64_t seen) const;  // change_mutex_ held
   storage::Database::Subscription jobs_notified_;  // while started
+  // Pipelined outcomes (pipeline()) not reported yet, and the jobs whose outcome then failed to
+  // commit, to be handed back by a worker (the report runs on the committing thread, which
+  // must not write).
+  std::mutex pipelined_mutex_;
+  std::condition_variable pipelined_done_;
+  int pipelined_ = 0;
+  std::vector<storage::ClaimedJob> unstored_;
 };
 
 }  // namespace optrack::server::jobs

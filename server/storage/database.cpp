@@ -73,6 +73,11 @@ thread_local std::vector<const Database*> t_writing;
 }  // namespace
 
 void Database::write(const std::function<void(Connection&)>& fn) {
+  write(fn, std::function<void(std::exception_ptr)>());
+}
+
+void Database::write(const std::function<void(Connection&)>& fn,
+                     std::function<void(std::exception_ptr)> committed) {
   for (const Database* d : t_writing) {
     if (d == this) throw StorageError("a write transaction inside a write transaction");
   }
@@ -80,10 +85,15 @@ void Database::write(const std::function<void(Connection&)>& fn) {
   struct Done {
     ~Done() { t_writing.pop_back(); }
   } done;
-  backend_->write(fn, [this](const std::function<void(Connection&)>& use) {
+  const auto pooled = [this](const std::function<void(Connection&)>& use) {
     auto c = acquire();
     use(*c);
-  });
+  };
+  if (committed) {
+    backend_->write_then(fn, pooled, std::move(committed));
+  } else {
+    backend_->write(fn, pooled);
+  }
 }
 
 int Database::schema_version() {

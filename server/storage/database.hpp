@@ -14,6 +14,7 @@
 // docs/architecture.md describes the storage.
 #include <condition_variable>
 #include <cstdint>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -172,6 +173,16 @@ class Backend {
   /// connection of the pool to the backends that write on one.
   virtual void write(const std::function<void(Connection&)>& fn,
                      const std::function<void(const std::function<void(Connection&)>&)>& pooled) = 0;
+  /// Database::write with `committed` (its contract): returns once fn has run in the
+  /// transaction, possibly before that transaction commits. This default commits first (the
+  /// PostgreSQL backend: a write is its own transaction on its own connection, nothing to
+  /// overlap), then calls committed(nullptr) on the calling thread.
+  virtual void write_then(const std::function<void(Connection&)>& fn,
+                          const std::function<void(const std::function<void(Connection&)>&)>& pooled,
+                          std::function<void(std::exception_ptr)> committed) {
+    write(fn, pooled);
+    committed(nullptr);
+  }
   /// Calls fn(payload) for the notifications on `channel` until the backend is destroyed
   /// (PostgreSQL: LISTEN on a connection of its own, on a thread it owns and joins; the
   /// LISTEN is done when this returns; a burst of equal payloads is delivered once, and ""
@@ -220,6 +231,21 @@ class Database {
   /// PostgreSQL: BEGIN (READ COMMITTED) ... COMMIT on a pooled connection; concurrent writes
   /// run concurrently, row locks order them.
   void write(const std::function<void(Connection&)>& fn);
+  /// The same, but returning once fn has run in its transaction, not once that transaction
+  /// has committed: what fn wrote is not durable yet, and other connections do not see it
+  /// yet. committed(nullptr) is called once it has committed (durable, visible), or
+  /// committed(error) if the transaction failed after fn ran (then nothing fn wrote was
+  /// kept); if fn throws, or the transaction fails before this returns, the error is
+  /// rethrown here and committed is never called. committed runs on whichever thread commits
+  /// (SQLite: another writer's, or the backend's committer thread), perhaps while this
+  /// thread's next write is being applied: it must be quick and must not write.
+  ///
+  /// For a writer that need not wait for its commit's fsync to go on with work that depends
+  /// on what fn read, such as a worker that stored a job's outcome and claimed its next job
+  /// in one transaction (the next job then runs while the outcome is synced; its own writes
+  /// are committed after it, in order). SQLite: the transaction is committed by another
+  /// thread than this one; PostgreSQL: committed before this returns.
+  void write(const std::function<void(Connection&)>& fn, std::function<void(std::exception_ptr)> committed);
 
   /// Applies the pending migrations in order, each in its own write transaction (under the
   /// lock "migrate", so that nodes starting together apply each once), and records the

@@ -1,6 +1,7 @@
 #include "job_repository.hpp"
 
 #include <limits>
+#include <memory>
 #include <random>
 
 namespace optrack::server::storage {
@@ -321,12 +322,31 @@ bool JobRepository::set_progress(const std::string& id, const std::string& owner
   return ok;
 }
 
+namespace {
+// An outcome's write (succeed, fail): committed before it returns, or, with then_claim's
+// `committed`, once its statements have run (`ok` is their fence's result by then).
+void write_outcome(Database& db, const std::function<void(Connection&)>& write, const bool& ok,
+                   NextClaim* then_claim) {
+  if (!then_claim || !then_claim->committed) {
+    db.write(write);
+    return;
+  }
+  // `ok` is the caller's and may be gone when the commit is reported: its value travels.
+  auto stored = std::make_shared<bool>(false);
+  db.write([&](Connection& c) {
+             write(c);
+             *stored = ok;
+           },
+           [stored, committed = then_claim->committed](std::exception_ptr error) { committed(error, *stored); });
+}
+}  // namespace
+
 bool JobRepository::succeed(const std::string& id, const std::string& owner, int attempt,
                             const std::string& summary_json, const std::string& result_json,
                             std::string_view result_profile,
                             const std::optional<std::string>& progress_json, NextClaim* then_claim) {
   bool ok = false;
-  db_.write([&](Connection& c) {
+  const auto write = [&](Connection& c) {
     const int64_t now = c.now_ms();
     if (then_claim) then_claim->claimed.reset();
     auto& st = c.prepare(std::string(
@@ -348,7 +368,8 @@ bool JobRepository::succeed(const std::string& id, const std::string& owner, int
       notify_changed(c);
     }
     claim_next(c, then_claim);
-  });
+  };
+  write_outcome(db_, write, ok, then_claim);
   return ok;
 }
 
@@ -357,7 +378,7 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
                          const std::optional<std::string>& result_json,
                          const std::optional<std::string>& progress_json, NextClaim* then_claim) {
   bool ok = false;
-  db_.write([&](Connection& c) {
+  const auto write = [&](Connection& c) {
     const int64_t now = c.now_ms();
     if (then_claim) then_claim->claimed.reset();
     auto& st = c.prepare(std::string(
@@ -372,7 +393,8 @@ bool JobRepository::fail(const std::string& id, const std::string& owner, int at
     if (ok && result_json) insert_result(c, id, attempt, *result_json, now);
     if (ok) notify_changed(c);
     claim_next(c, then_claim);
-  });
+  };
+  write_outcome(db_, write, ok, then_claim);
   return ok;
 }
 

@@ -2,8 +2,10 @@
 // Durable job rows (the job queue in docs/architecture.md): claim with a lease, heartbeat,
 // fencing attempt counter on every worker write, rescue of expired leases, result rows
 // written in the same transaction as the terminal state.
-#include <cstdint>
 #include <array>
+#include <cstdint>
+#include <exception>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -66,6 +68,13 @@ struct NextClaim {
   std::vector<std::string> claimable;
   int64_t lease_ms = 0;
   std::optional<ClaimedJob> claimed;  ///< out: the job claimed, if any
+  /// When set, succeed and fail return before their transaction commits, once its statements
+  /// have run (the claim's result is known then), and this is called once it has committed
+  /// (error null) or failed (its error: nothing of it was kept, the claim neither), with
+  /// `stored` what succeed/fail returned (the fence held: the outcome was written). Database::
+  /// write's `committed`: called on the committing thread, quick, no writes. Unset: they
+  /// return committed.
+  std::function<void(std::exception_ptr error, bool stored)> committed;
 };
 
 enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <condition_variable>
 #include <exception>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -189,8 +190,15 @@ class SqliteBackend final : public internal::Backend {
     // itself, as SQLite would have, so that the WAL starts again from its beginning.
     sqlite3_wal_hook(writer_->handle(), &SqliteBackend::wal_hook, this);
     checkpoint_thread_ = std::thread([this] { checkpoint_loop(); });
+    committer_thread_ = std::thread([this] { committer_loop(); });
   }
   ~SqliteBackend() override {
+    {
+      std::lock_guard lock(write_mutex_);
+      closing_ = true;
+    }
+    committer_cv_.notify_all();
+    committer_thread_.join();
     {
       std::lock_guard lock(checkpoint_mutex_);
       stopping_ = true;
@@ -207,53 +215,120 @@ class SqliteBackend final : public internal::Backend {
 
   void write(const std::function<void(Connection&)>& fn,
              const std::function<void(const std::function<void(Connection&)>&)>&) override {
-    Write w{&fn, nullptr};
+    const auto w = std::make_shared<Write>();
+    w->fn = &fn;
     std::unique_lock lock(write_mutex_);
-    waiting_writes_.push_back(&w);
-    while (!w.done) {
+    waiting_writes_.push_back(w);
+    while (!w->done) {
       if (committing_) {
         write_done_.wait(lock);
         continue;
       }
       // This thread commits the writes that are waiting (its own among them), then hands over.
-      committing_ = true;
-      std::vector<Write*> group;
-      group.swap(waiting_writes_);
-      lock.unlock();
-      try {
-        commit_group(group);
-      } catch (...) {
-        // (commit_group hands out the errors of SQLite and of the writes; this is anything
-        // else, such as a failed allocation: no write of the group may be left waiting for it.)
-        for (Write* g : group) {
-          if (!g->error) g->error = std::current_exception();
-        }
-      }
-      lock.lock();
-      for (Write* g : group) g->done = true;
-      committing_ = false;
-      write_done_.notify_all();
+      lead(lock);
     }
-    if (w.error) std::rethrow_exception(w.error);
+    if (w->error) std::rethrow_exception(w->error);
+  }
+
+  // Returns once fn has run in a transaction about to commit; that COMMIT (and its fsync) is
+  // made by another thread: a writer that leads the group, or the committer thread. The
+  // caller's fn is run only while it waits here (a group rolled back by SQLite is run again
+  // before anything is announced), so pointing at it is enough; the Write itself outlives the
+  // call (shared with the group).
+  void write_then(const std::function<void(Connection&)>& fn,
+                  const std::function<void(const std::function<void(Connection&)>&)>&,
+                  std::function<void(std::exception_ptr)> committed) override {
+    const auto w = std::make_shared<Write>();
+    w->fn = &fn;
+    w->committed = std::move(committed);
+    std::unique_lock lock(write_mutex_);
+    waiting_writes_.push_back(w);
+    if (!committing_) committer_cv_.notify_one();
+    write_done_.wait(lock, [&] { return w->applied || w->done; });
+    if (!w->applied && w->error) std::rethrow_exception(w->error);
   }
 
  private:
   struct Write {
-    const std::function<void(Connection&)>* fn;
+    const std::function<void(Connection&)>* fn = nullptr;
     std::exception_ptr error;
     bool done = false;
+    // write_then's: its fn has run and its transaction is being committed (the caller went
+    // on), and what to call once it has (with its error, if it then failed).
+    bool applied = false;
+    std::function<void(std::exception_ptr)> committed;
   };
+  using WritePtr = std::shared_ptr<Write>;
 
-  void commit_group(const std::vector<Write*>& group) {
+  // Commits the waiting writes as one group (with write_mutex_ held in `lock`, released while
+  // committing), then tells their writers, and the committer if write_then's writes wait.
+  void lead(std::unique_lock<std::mutex>& lock) {
+    committing_ = true;
+    std::vector<WritePtr> group;
+    group.swap(waiting_writes_);
+    lock.unlock();
+    try {
+      commit_group(group);
+    } catch (...) {
+      // (commit_group hands out the errors of SQLite and of the writes; this is anything
+      // else, such as a failed allocation: no write of the group may be left waiting for it.)
+      for (const WritePtr& g : group) {
+        if (!g->error) g->error = std::current_exception();
+      }
+    }
+    lock.lock();
+    for (const WritePtr& g : group) g->done = true;
+    committing_ = false;
+    write_done_.notify_all();
+    if (early_waiting()) committer_cv_.notify_one();
+    lock.unlock();
+    // The writers that went on are told here, outside the lock (their callbacks may take
+    // locks of their own); the next group may be committing meanwhile.
+    for (const WritePtr& g : group) {
+      if (g->applied) g->committed(g->error);
+    }
+    lock.lock();
+  }
+
+  // (write_mutex_ held) A write_then's write waits for a group: no caller of its own leads it.
+  bool early_waiting() const {
+    return std::any_of(waiting_writes_.begin(), waiting_writes_.end(),
+                       [](const WritePtr& w) { return static_cast<bool>(w->committed); });
+  }
+
+  // The committer thread: leads a group when one holds write_then's writes and no writer is
+  // committing (writers waiting in write() lead their own groups).
+  void committer_loop() {
+    std::unique_lock lock(write_mutex_);
+    for (;;) {
+      committer_cv_.wait(lock, [this] { return closing_ || (!committing_ && early_waiting()); });
+      if (closing_) return;
+      lead(lock);
+    }
+  }
+
+  // The statements of every write have run: write_then's callers may go on before the COMMIT.
+  void announce_applied(const std::vector<WritePtr>& applied) {
+    bool any = false;
+    {
+      std::lock_guard lock(write_mutex_);
+      for (const WritePtr& w : applied) {
+        if (w->committed) any = w->applied = true;
+      }
+    }
+    if (any) write_done_.notify_all();
+  }
+
+  void commit_group(const std::vector<WritePtr>& group) {
     SqliteConnection& c = *writer_;  // its BEGIN, SAVEPOINT, COMMIT ... are prepared once, then reused
-    std::vector<Write*> todo = group;
+    std::vector<WritePtr> todo = group;
     while (!todo.empty()) {
       const bool alone = todo.size() == 1;
-      std::vector<Write*> applied, again;
+      std::vector<WritePtr> applied, again;
       try {
         c.prepare("BEGIN IMMEDIATE").run();
         for (size_t i = 0; i < todo.size(); ++i) {
-          Write* w = todo[i];
+          const WritePtr& w = todo[i];
           if (!alone) c.prepare("SAVEPOINT w").run();
           try {
             (*w->fn)(c);
@@ -279,13 +354,14 @@ class SqliteBackend final : public internal::Backend {
           if (applied.empty()) {
             c.prepare("ROLLBACK").run();
           } else {
+            announce_applied(applied);
             c.prepare("COMMIT").run();
           }
         }
       } catch (...) {
         // BEGIN, a savepoint or COMMIT failed: nothing of this transaction is kept.
         if (!c.autocommit()) c.rollback();
-        for (Write* w : todo) {
+        for (const WritePtr& w : todo) {
           if (!w->error) w->error = std::current_exception();
         }
         return;
@@ -336,8 +412,13 @@ class SqliteBackend final : public internal::Backend {
   // committed, and the one connection they are written on.
   std::mutex write_mutex_;
   std::condition_variable write_done_;
-  std::vector<Write*> waiting_writes_;
+  std::vector<WritePtr> waiting_writes_;
   bool committing_ = false;
+  // The committer (write_then): commits groups whose writers went on; joined first by the
+  // destructor (no write is under way by then: the Database outlives its users).
+  std::condition_variable committer_cv_;
+  bool closing_ = false;
+  std::thread committer_thread_;
   std::unique_ptr<SqliteConnection> writer_;
   // The checkpoints (wal_hook): their connection, the request, and the thread (joined by the
   // destructor, before the connections close).

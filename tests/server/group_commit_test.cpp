@@ -1,10 +1,13 @@
 // Database::write on both backends: every write returns committed (SQLite: group-committed, a
 // write that throws is undone alone also when others share its transaction; PostgreSQL: each
-// its own transaction, concurrently), a write inside a write is refused, and what was
-// committed is there after re-opening.
+// its own transaction, concurrently), or, given `committed`, returns once applied and is told
+// once committed; a write inside a write is refused, and what was committed is there after
+// re-opening.
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <condition_variable>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -78,6 +81,80 @@ TEST_P(GroupCommit, AWriteInsideAWriteIsRefused) {
                StorageError);
   EXPECT_EQ(count_rows(*db), 0);  // the outer write threw: undone
   db->write([](Connection& c) { insert(c, 0, 3); });  // and the next one goes through
+  EXPECT_EQ(count_rows(*db), 1);
+}
+
+TEST_P(GroupCommit, AWriteThatGoesOnBeforeItsCommitIsToldOnceCommitted) {
+  TestDatabase db(GetParam(), "group", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+  // Writers that go on once their statements have run (Database::write with `committed`) and
+  // writers that wait for the commit, mixed: every write is committed, and every going-on
+  // write is told so once, with no error, when what it wrote can be read elsewhere.
+  constexpr int kThreads = 6, kWrites = 30;
+  std::mutex mutex;
+  std::condition_variable cv;
+  int told = 0, errors = 0;
+  std::vector<std::pair<int64_t, int64_t>> reported;
+  std::atomic<int> refused{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kWrites; ++i) {
+        const auto fn = [&](Connection& c) {
+          insert(c, t, i);
+          if (t == 1 && i % 10 == 3) throw std::runtime_error("refused");  // undone alone
+        };
+        try {
+          if (t % 2 == 0) {
+            db->write(fn);
+          } else {
+            db->write(fn, [&, t, i](std::exception_ptr e) {
+              std::lock_guard lock(mutex);
+              ++told;
+              if (e) ++errors;
+              reported.emplace_back(t, i);
+              cv.notify_all();
+            });
+          }
+        } catch (const std::runtime_error& e) {
+          EXPECT_STREQ(e.what(), "refused");
+          ++refused;
+        }
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  const int going_on = kThreads / 2 * kWrites - refused.load();
+  {
+    std::unique_lock lock(mutex);
+    cv.wait(lock, [&] { return told >= going_on; });
+  }
+  EXPECT_EQ(refused.load(), 3);
+  EXPECT_EQ(errors, 0);
+  EXPECT_EQ(static_cast<int>(reported.size()), going_on);  // once each, only the applied ones
+  for (const auto& [t, i] : reported) {
+    EXPECT_EQ(count_rows(*db, ("thread = " + std::to_string(t) + " AND i = " + std::to_string(i)).c_str()), 1);
+  }
+  EXPECT_EQ(count_rows(*db), kThreads * kWrites - 3);
+  EXPECT_EQ(count_rows(*db, "thread = 1 AND i % 10 = 3"), 0);
+  db.reopen();
+  EXPECT_EQ(count_rows(*db), kThreads * kWrites - 3);
+}
+
+TEST_P(GroupCommit, AGoingOnWriteThatThrowsIsRethrownAndNeverReported) {
+  TestDatabase db(GetParam(), "group", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE t(thread INTEGER, i INTEGER)"); });
+  std::atomic<int> told{0};
+  EXPECT_THROW(db->write(
+                   [](Connection& c) {
+                     insert(c, 0, 1);
+                     throw std::runtime_error("refused");
+                   },
+                   [&](std::exception_ptr) { ++told; }),
+               std::runtime_error);
+  // (what it wrote was undone; the next write goes through)
+  db->write([](Connection& c) { insert(c, 0, 2); });
+  EXPECT_EQ(told.load(), 0);
   EXPECT_EQ(count_rows(*db), 1);
 }
 

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <condition_variable>
+#include <cstring>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -14,6 +15,187 @@
 namespace optrack::server::storage {
 
 namespace {
+
+// --- WAL writes in one system call per commit ---------------------------------------------
+// SQLite writes each WAL frame as two pwrite(2) calls (its 24-byte header, then the page):
+// about 60 per small job, and on this VM a system call costs a few microseconds more than its
+// work (docs/performance.md §4). This VFS is the default one with the WAL file's writes
+// gathered: a write that continues the one before it is appended to a buffer, which goes out
+// in one pwrite before anything else is done with the file (its sync above all, but also a
+// read, a truncation, its size, a file control, its close, a write elsewhere). Nothing else
+// changes: the frames reach the kernel before the sync that makes them durable, as before, and
+// before the commit is published to other connections, which SQLite does after that sync when
+// `synchronous` is FULL (every connection here; with OFF it would publish unsynced frames, so
+// the buffer would have to be flushed at the publication, which a VFS does not see). What a
+// kill -9 may lose is only a transaction whose commit had not returned: one not acknowledged.
+struct BatchedFile {
+  sqlite3_file base;      // methods: kBatchedMethods (or the real file's, not a WAL)
+  sqlite3_file* real;     // the default VFS's file, allocated right after this struct
+  std::string* pending;   // WAL only: bytes not written yet, for the file from `pending_at`
+  sqlite3_int64 pending_at;
+};
+
+constexpr std::size_t kMaxPendingBytes = 1u << 20;
+// The unix VFS writes at most 0x1ffff bytes per pwrite (it masks the size with it: a write of
+// 128 KiB became one of 0 bytes, reported as a full disk), so the pending bytes go out in
+// pieces of 64 KiB.
+constexpr std::size_t kWritePiece = 1u << 16;
+
+int flush(BatchedFile* f) {
+  if (!f->pending || f->pending->empty()) return SQLITE_OK;
+  int rc = SQLITE_OK;
+  for (std::size_t at = 0; at < f->pending->size() && rc == SQLITE_OK; at += kWritePiece) {
+    const std::size_t n = std::min(kWritePiece, f->pending->size() - at);
+    rc = f->real->pMethods->xWrite(f->real, f->pending->data() + at, static_cast<int>(n),
+                                   f->pending_at + static_cast<sqlite3_int64>(at));
+  }
+  f->pending->clear();
+  return rc;
+}
+
+BatchedFile* batched(sqlite3_file* file) { return reinterpret_cast<BatchedFile*>(file); }
+
+int batched_close(sqlite3_file* file) {
+  BatchedFile* f = batched(file);
+  const int flushed = flush(f);
+  const int rc = f->real->pMethods->xClose(f->real);
+  delete f->pending;
+  f->pending = nullptr;
+  return flushed != SQLITE_OK ? flushed : rc;
+}
+int batched_read(sqlite3_file* file, void* buf, int n, sqlite3_int64 off) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xRead(f->real, buf, n, off);
+}
+int batched_write(sqlite3_file* file, const void* buf, int n, sqlite3_int64 off) {
+  BatchedFile* f = batched(file);
+  std::string& p = *f->pending;
+  if (!p.empty() && off != f->pending_at + static_cast<sqlite3_int64>(p.size())) {
+    if (const int rc = flush(f); rc != SQLITE_OK) return rc;  // not the next bytes: in order
+  }
+  if (p.empty()) f->pending_at = off;
+  p.append(static_cast<const char*>(buf), static_cast<std::size_t>(n));
+  return p.size() >= kMaxPendingBytes ? flush(f) : SQLITE_OK;
+}
+int batched_truncate(sqlite3_file* file, sqlite3_int64 size) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xTruncate(f->real, size);
+}
+int batched_sync(sqlite3_file* file, int flags) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xSync(f->real, flags);
+}
+int batched_file_size(sqlite3_file* file, sqlite3_int64* size) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xFileSize(f->real, size);
+}
+int batched_lock(sqlite3_file* file, int lock) { return batched(file)->real->pMethods->xLock(batched(file)->real, lock); }
+int batched_unlock(sqlite3_file* file, int lock) {
+  return batched(file)->real->pMethods->xUnlock(batched(file)->real, lock);
+}
+int batched_check_reserved(sqlite3_file* file, int* out) {
+  return batched(file)->real->pMethods->xCheckReservedLock(batched(file)->real, out);
+}
+int batched_file_control(sqlite3_file* file, int op, void* arg) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xFileControl(f->real, op, arg);
+}
+int batched_sector_size(sqlite3_file* file) { return batched(file)->real->pMethods->xSectorSize(batched(file)->real); }
+int batched_device_characteristics(sqlite3_file* file) {
+  return batched(file)->real->pMethods->xDeviceCharacteristics(batched(file)->real);
+}
+
+// The WAL's methods (version 1: a WAL file has no shared memory or memory map of its own).
+constexpr sqlite3_io_methods kBatchedMethods = {
+    1, batched_close, batched_read, batched_write, batched_truncate, batched_sync, batched_file_size,
+    batched_lock, batched_unlock, batched_check_reserved, batched_file_control, batched_sector_size,
+    batched_device_characteristics, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+
+// Every other file's: the real file's methods, forwarded (version 3, as the unix VFS's).
+sqlite3_file* real_of(sqlite3_file* file) { return batched(file)->real; }
+int forward_close(sqlite3_file* file) { return real_of(file)->pMethods->xClose(real_of(file)); }
+int forward_read(sqlite3_file* file, void* buf, int n, sqlite3_int64 off) {
+  return real_of(file)->pMethods->xRead(real_of(file), buf, n, off);
+}
+int forward_write(sqlite3_file* file, const void* buf, int n, sqlite3_int64 off) {
+  return real_of(file)->pMethods->xWrite(real_of(file), buf, n, off);
+}
+int forward_truncate(sqlite3_file* file, sqlite3_int64 size) {
+  return real_of(file)->pMethods->xTruncate(real_of(file), size);
+}
+int forward_sync(sqlite3_file* file, int flags) { return real_of(file)->pMethods->xSync(real_of(file), flags); }
+int forward_file_size(sqlite3_file* file, sqlite3_int64* size) {
+  return real_of(file)->pMethods->xFileSize(real_of(file), size);
+}
+int forward_file_control(sqlite3_file* file, int op, void* arg) {
+  return real_of(file)->pMethods->xFileControl(real_of(file), op, arg);
+}
+int forward_shm_map(sqlite3_file* file, int page, int size, int extend, void volatile** out) {
+  return real_of(file)->pMethods->xShmMap(real_of(file), page, size, extend, out);
+}
+int forward_shm_lock(sqlite3_file* file, int offset, int n, int flags) {
+  return real_of(file)->pMethods->xShmLock(real_of(file), offset, n, flags);
+}
+void forward_shm_barrier(sqlite3_file* file) { real_of(file)->pMethods->xShmBarrier(real_of(file)); }
+int forward_shm_unmap(sqlite3_file* file, int del) { return real_of(file)->pMethods->xShmUnmap(real_of(file), del); }
+int forward_fetch(sqlite3_file* file, sqlite3_int64 off, int n, void** out) {
+  return real_of(file)->pMethods->xFetch(real_of(file), off, n, out);
+}
+int forward_unfetch(sqlite3_file* file, sqlite3_int64 off, void* p) {
+  return real_of(file)->pMethods->xUnfetch(real_of(file), off, p);
+}
+constexpr sqlite3_io_methods kForwardMethods = {
+    3, forward_close, forward_read, forward_write, forward_truncate, forward_sync, forward_file_size,
+    batched_lock, batched_unlock, batched_check_reserved, forward_file_control, batched_sector_size,
+    batched_device_characteristics, forward_shm_map, forward_shm_lock, forward_shm_barrier,
+    forward_shm_unmap, forward_fetch, forward_unfetch};
+
+sqlite3_vfs* g_default_vfs = nullptr;
+
+int batched_open(sqlite3_vfs*, sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+  BatchedFile* f = batched(file);
+  f->real = reinterpret_cast<sqlite3_file*>(f + 1);
+  f->pending = nullptr;
+  f->pending_at = 0;
+  const int rc = g_default_vfs->xOpen(g_default_vfs, name, f->real, flags, out_flags);
+  if (rc != SQLITE_OK || !f->real->pMethods) {
+    // (SQLite calls xClose only when pMethods is set: the default VFS leaves it null on failure)
+    f->base.pMethods = nullptr;
+    return rc;
+  }
+  if ((flags & SQLITE_OPEN_WAL) != 0) {
+    f->pending = new std::string();
+    f->base.pMethods = &kBatchedMethods;
+  } else {
+    f->base.pMethods = &kForwardMethods;
+  }
+  return SQLITE_OK;
+}
+
+// The VFS's name for sqlite3_open_v2 (registered once; null, the default VFS itself, where
+// that is not the unix VFS with version 3 files this forwards to).
+const char* batched_vfs_name() {
+  static sqlite3_vfs vfs;
+  static std::once_flag once;
+  static bool usable = false;
+  std::call_once(once, [] {
+    g_default_vfs = sqlite3_vfs_find(nullptr);
+    if (!g_default_vfs || std::strcmp(g_default_vfs->zName, "unix") != 0) return;
+    usable = true;
+    vfs = *g_default_vfs;
+    vfs.zName = "optrack-batched-wal";
+    vfs.szOsFile = static_cast<int>(sizeof(BatchedFile)) + g_default_vfs->szOsFile;
+    vfs.xOpen = batched_open;
+    vfs.pNext = nullptr;
+    sqlite3_vfs_register(&vfs, 0);
+  });
+  return usable ? vfs.zName : nullptr;
+}
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
   const std::string text = what + ": " + (db ? sqlite3_errmsg(db) : "no connection");
@@ -98,7 +280,7 @@ class SqliteConnection final : public Connection {
  public:
   SqliteConnection(const std::string& path, int busy_timeout_ms, int64_t max_bytes) {
     const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
-    if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+    if (sqlite3_open_v2(path.c_str(), &db_, flags, batched_vfs_name()) != SQLITE_OK) {
       std::string msg = "open " + path;
       const std::string err = db_ ? sqlite3_errmsg(db_) : "out of memory";
       sqlite3_close(db_);

@@ -2,7 +2,8 @@
 """kill -9 under a burst of concurrent submissions: no acknowledged job is lost.
 
 The writes of optrackd are committed in groups (docs/architecture.md §5.5): concurrent POSTs
-share transactions and fsyncs. Each cycle starts optrackd on a fresh database, has 8 clients
+share transactions and fsyncs, with the workers' outcomes, which are pipelined (a worker runs
+its next job before that commit, §5.2), and the WAL's writes are gathered until each sync. Each cycle starts optrackd on a fresh database, has 8 clients
 POST small optimisations as fast as they are answered, kills the server with SIGKILL after a
 second or so, and checks with SQLite itself that every job answered 202 has its row.
 

@@ -7,6 +7,7 @@
 #include <exception>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -407,16 +408,16 @@ class SqliteBackend final : public internal::Backend {
         continue;
       }
       // This thread commits the writes that are waiting (its own among them), then hands over.
-      lead(lock);
+      lead(lock, /*hand_off=*/false);
     }
     if (w->error) std::rethrow_exception(w->error);
   }
 
   // Returns once fn has run in a transaction about to commit; that COMMIT (and its fsync) is
-  // made by another thread: a writer that leads the group, or the committer thread. The
-  // caller's fn is run only while it waits here (a group rolled back by SQLite is run again
-  // before anything is announced), so pointing at it is enough; the Write itself outlives the
-  // call (shared with the group).
+  // made by another thread: a writer that leads the group, or, when this thread leads it, the
+  // committer thread, to which it hands the open transaction. The caller's fn is run only while
+  // it is here (a group rolled back by SQLite is run again before anything is announced), so
+  // pointing at it is enough; the Write itself outlives the call (shared with the group).
   void write_then(const std::function<void(Connection&)>& fn,
                   const std::function<void(const std::function<void(Connection&)>&)>&,
                   std::function<void(std::exception_ptr)> committed) override {
@@ -425,8 +426,13 @@ class SqliteBackend final : public internal::Backend {
     w->committed = std::move(committed);
     std::unique_lock lock(write_mutex_);
     waiting_writes_.push_back(w);
-    if (!committing_) committer_cv_.notify_one();
-    write_done_.wait(lock, [&] { return w->applied || w->done; });
+    while (!w->applied && !w->done) {
+      if (committing_) {
+        write_done_.wait(lock);
+        continue;
+      }
+      lead(lock, /*hand_off=*/true);
+    }
     if (!w->applied && w->error) std::rethrow_exception(w->error);
   }
 
@@ -441,52 +447,69 @@ class SqliteBackend final : public internal::Backend {
     std::function<void(std::exception_ptr)> committed;
   };
   using WritePtr = std::shared_ptr<Write>;
+  // A group whose statements have run, its transaction open, handed to the committer thread.
+  struct Handed {
+    std::vector<WritePtr> group, applied;
+  };
 
-  // Commits the waiting writes as one group (with write_mutex_ held in `lock`, released while
-  // committing), then tells their writers, and the committer if write_then's writes wait.
-  void lead(std::unique_lock<std::mutex>& lock) {
+  // Runs the waiting writes as one group (with write_mutex_ held in `lock`, released meanwhile)
+  // and commits it, or, with `hand_off`, leaves its COMMIT to the committer thread (the group
+  // stays committing until that is done), then tells the writers.
+  void lead(std::unique_lock<std::mutex>& lock, bool hand_off) {
     committing_ = true;
     std::vector<WritePtr> group;
     group.swap(waiting_writes_);
     lock.unlock();
     try {
-      commit_group(group);
+      std::vector<WritePtr> applied = apply_group(group);
+      if (!applied.empty()) {
+        announce_applied(applied);
+        if (hand_off) {
+          lock.lock();
+          handed_ = Handed{std::move(group), std::move(applied)};
+          committer_cv_.notify_one();
+          return;
+        }
+        commit_open(applied);
+      }
     } catch (...) {
-      // (commit_group hands out the errors of SQLite and of the writes; this is anything
-      // else, such as a failed allocation: no write of the group may be left waiting for it.)
+      // (apply_group hands out the errors of SQLite and of the writes; this is anything else,
+      // such as a failed allocation: no write of the group may be left waiting for it.)
       for (const WritePtr& g : group) {
         if (!g->error) g->error = std::current_exception();
       }
     }
     lock.lock();
+    finish(lock, group);
+  }
+
+  // The committer thread: commits the transactions handed to it.
+  void committer_loop() {
+    std::unique_lock lock(write_mutex_);
+    for (;;) {
+      committer_cv_.wait(lock, [this] { return closing_ || handed_.has_value(); });
+      if (!handed_) return;  // closing, and nothing left to commit
+      Handed h = std::move(*handed_);
+      handed_.reset();
+      lock.unlock();
+      commit_open(h.applied);
+      lock.lock();
+      finish(lock, h.group);
+    }
+  }
+
+  // The group is done (write_mutex_ held in `lock`): its writers are told, the next group may
+  // start, and the writers that went on get their callbacks, outside the lock (they may take
+  // locks of their own; the next group may be committing meanwhile).
+  void finish(std::unique_lock<std::mutex>& lock, const std::vector<WritePtr>& group) {
     for (const WritePtr& g : group) g->done = true;
     committing_ = false;
     write_done_.notify_all();
-    if (early_waiting()) committer_cv_.notify_one();
     lock.unlock();
-    // The writers that went on are told here, outside the lock (their callbacks may take
-    // locks of their own); the next group may be committing meanwhile.
     for (const WritePtr& g : group) {
       if (g->applied) g->committed(g->error);
     }
     lock.lock();
-  }
-
-  // (write_mutex_ held) A write_then's write waits for a group: no caller of its own leads it.
-  bool early_waiting() const {
-    return std::any_of(waiting_writes_.begin(), waiting_writes_.end(),
-                       [](const WritePtr& w) { return static_cast<bool>(w->committed); });
-  }
-
-  // The committer thread: leads a group when one holds write_then's writes and no writer is
-  // committing (writers waiting in write() lead their own groups).
-  void committer_loop() {
-    std::unique_lock lock(write_mutex_);
-    for (;;) {
-      committer_cv_.wait(lock, [this] { return closing_ || (!committing_ && early_waiting()); });
-      if (closing_) return;
-      lead(lock);
-    }
   }
 
   // The statements of every write have run: write_then's callers may go on before the COMMIT.
@@ -501,7 +524,23 @@ class SqliteBackend final : public internal::Backend {
     if (any) write_done_.notify_all();
   }
 
-  void commit_group(const std::vector<WritePtr>& group) {
+  // COMMIT of the transaction apply_group left open; on failure nothing of it is kept, and
+  // each of its writes gets the error.
+  void commit_open(const std::vector<WritePtr>& applied) {
+    SqliteConnection& c = *writer_;
+    try {
+      c.prepare("COMMIT").run();
+    } catch (...) {
+      if (!c.autocommit()) c.rollback();
+      for (const WritePtr& w : applied) {
+        if (!w->error) w->error = std::current_exception();
+      }
+    }
+  }
+
+  // Runs the group's writes in one transaction, each in a savepoint of its own, and returns
+  // those applied, with the transaction left open for their COMMIT (none: nothing is open).
+  std::vector<WritePtr> apply_group(const std::vector<WritePtr>& group) {
     SqliteConnection& c = *writer_;  // its BEGIN, SAVEPOINT, COMMIT ... are prepared once, then reused
     std::vector<WritePtr> todo = group;
     while (!todo.empty()) {
@@ -533,23 +572,20 @@ class SqliteBackend final : public internal::Backend {
           }
         }
         if (!c.autocommit()) {
-          if (applied.empty()) {
-            c.prepare("ROLLBACK").run();
-          } else {
-            announce_applied(applied);
-            c.prepare("COMMIT").run();
-          }
+          if (!applied.empty()) return applied;  // (then `again` is empty: nothing was rolled back)
+          c.prepare("ROLLBACK").run();
         }
       } catch (...) {
-        // BEGIN, a savepoint or COMMIT failed: nothing of this transaction is kept.
+        // BEGIN or a savepoint failed: nothing of this transaction is kept.
         if (!c.autocommit()) c.rollback();
         for (const WritePtr& w : todo) {
           if (!w->error) w->error = std::current_exception();
         }
-        return;
+        return {};
       }
       todo = std::move(again);
     }
+    return {};
   }
 
   static constexpr int kWalCheckpointPages = 1000;         // SQLite's automatic checkpoint's
@@ -596,9 +632,11 @@ class SqliteBackend final : public internal::Backend {
   std::condition_variable write_done_;
   std::vector<WritePtr> waiting_writes_;
   bool committing_ = false;
-  // The committer (write_then): commits groups whose writers went on; joined first by the
-  // destructor (no write is under way by then: the Database outlives its users).
+  // The committer (write_then): commits the groups handed to it; joined first by the
+  // destructor, after what it was handed (no write is under way by then otherwise: the
+  // Database outlives its users).
   std::condition_variable committer_cv_;
+  std::optional<Handed> handed_;
   bool closing_ = false;
   std::thread committer_thread_;
   std::unique_ptr<SqliteConnection> writer_;

@@ -29,6 +29,12 @@ std::string interrupted_problem(bool shutdown) {
       .dump();
 }
 
+std::string storage_full_problem() {
+  return nlohmann::json{{"type", "about:blank"}, {"title", "Insufficient storage"}, {"status", 507},
+                        {"code", "storage_full"}, {"detail", "the job's outcome did not fit in the database"}}
+      .dump();
+}
+
 std::optional<std::string> non_empty(const std::string& s) {
   return s.empty() ? std::nullopt : std::optional<std::string>(s);
 }
@@ -531,12 +537,7 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored: storage full").field("id", job.id)
         .field("kind", job.kind).field("attempt", job.attempt).field("error", e.what());
     try {
-      const std::string problem =
-          nlohmann::json{{"type", "about:blank"}, {"title", "Insufficient storage"}, {"status", 507},
-                         {"code", "storage_full"},
-                         {"detail", "the job's outcome did not fit in the database"}}
-              .dump();
-      if (jobs_.fail(job.id, owner_, job.attempt, problem)) {
+      if (jobs_.fail(job.id, owner_, job.attempt, storage_full_problem())) {
         stats_.failed++;
         logged(log::Level::kWarn, storage::JobState::kFailed, "storage_full", [](log::Line& l) { l.field("code", "storage_full"); });
       }
@@ -589,8 +590,12 @@ void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job
     if (error) {
       stats_.storage_faults++;
       std::string what = "unknown";
+      bool full = false;
       try {
         std::rethrow_exception(error);
+      } catch (const storage::StorageFull& e) {
+        what = e.what();
+        full = true;
       } catch (const std::exception& e) {
         what = e.what();
       } catch (...) {
@@ -599,9 +604,11 @@ void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job
           .field("attempt", attempt).field("error", what);
       if (stored) {
         // Still running under this process's lease, which the heartbeat would keep renewing:
-        // a worker hands it back (JobQueue::release_unstored), to be run again.
+        // a worker hands it back (JobQueue::release_unstored), to be run again, or, when there
+        // was no room for it, fails it with that reason (a small write; run again, it would
+        // meet the same wall), as a synchronous outcome's write does.
         std::lock_guard lock(pipelined_mutex_);
-        unstored_.push_back({id, kind, attempt, 0, {}});
+        unstored_.push_back({{id, kind, attempt, 0, {}}, full});
       }
       wake_workers(true);
     } else if (stored) {
@@ -623,14 +630,22 @@ void JobQueue::settle_pipelined() {
 }
 
 void JobQueue::release_unstored() {
-  std::vector<storage::ClaimedJob> jobs;
+  std::vector<Unstored> jobs;
   {
     std::lock_guard lock(pipelined_mutex_);
     jobs.swap(unstored_);
   }
-  for (const auto& j : jobs) {
+  for (const auto& u : jobs) {
+    const storage::ClaimedJob& j = u.job;
     try {
-      if (const auto state = jobs_.release(j.id, owner_, j.attempt)) {
+      if (u.storage_full) {
+        if (jobs_.fail(j.id, owner_, j.attempt, storage_full_problem())) {
+          stats_.failed++;
+          log_transition(log::Level::kWarn, j.id, j.kind, storage::JobState::kFailed, [&](log::Line& l) {
+            l.field("attempt", j.attempt).field("reason", "storage_full").field("code", "storage_full");
+          });
+        }
+      } else if (const auto state = jobs_.release(j.id, owner_, j.attempt)) {
         stats_.released++;
         log_transition(log::Level::kWarn, j.id, j.kind, *state, [&](log::Line& l) {
           l.field("attempt", j.attempt).field("reason", "outcome_not_stored");

@@ -163,7 +163,7 @@ class JobQueue {
   void pipeline(storage::NextClaim& next, const storage::ClaimedJob& job, double seconds,
                 storage::JobState state, std::string code);
   void settle_pipelined();  // one pipelined outcome reported (or never to be)
-  void release_unstored();  // hands back jobs whose pipelined outcome failed to commit
+  void release_unstored();  // hands back (or fails) jobs whose pipelined outcome failed to commit
   void record_run_time(double seconds);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
@@ -217,7 +217,11 @@ class JobQueue {
   std::mutex pipelined_mutex_;
   std::condition_variable pipelined_done_;
   int pipelined_ = 0;
-  std::vector<storage::ClaimedJob> unstored_;
+  struct Unstored {
+    storage::ClaimedJob job;
+    bool storage_full = false;  ///< failed for want of space: the job fails, not run again
+  };
+  std::vector<Unstored> unstored_;
 };
 
 }  // namespace optrack::server::jobs

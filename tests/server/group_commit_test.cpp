@@ -6,9 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdint>
 #include <condition_variable>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -156,6 +159,76 @@ TEST_P(GroupCommit, AGoingOnWriteThatThrowsIsRethrownAndNeverReported) {
   db->write([](Connection& c) { insert(c, 0, 2); });
   EXPECT_EQ(told.load(), 0);
   EXPECT_EQ(count_rows(*db), 1);
+}
+
+// The SQLite backend gathers a WAL file's consecutive writes and writes them at its sync in
+// pieces of 64 KiB (sqlite_backend.cpp): transactions of every size, around the unix VFS's
+// largest single write (0x1ffff bytes) and beyond the gathering buffer (1 MiB), are read back
+// byte for byte by another connection as soon as they are committed, and after re-opening.
+TEST(SqliteWal, WritesOfAnySizeAreReadBackWholeElsewhereAndAfterReopening) {
+  TestDatabase db(Dialect::kSqlite, "wal", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE b(k INTEGER PRIMARY KEY, v BLOB)"); });
+  const std::vector<std::size_t> sizes = {1, 100, 4096, 65536, 131047, 131048, 131072, 135168,
+                                          600000, 1048576, 1500000, 3000001};
+  const auto bytes = [](std::size_t n, int k) {
+    std::string out(n, '\0');
+    uint32_t x = 2463534242u + static_cast<uint32_t>(k);
+    for (auto& ch : out) {
+      x ^= x << 13;
+      x ^= x >> 17;
+      x ^= x << 5;
+      ch = static_cast<char>(x);
+    }
+    return out;
+  };
+  const auto read_back = [&](int k) {
+    auto c = db->acquire();
+    auto& st = c->prepare("SELECT v FROM b WHERE k = ?1");
+    st.bind(1, static_cast<int64_t>(k));
+    std::optional<std::string> v;
+    if (st.step()) v = st.column_optional_blob(0);
+    st.reset();
+    return v;
+  };
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    const int k = static_cast<int>(i);
+    const std::string v = bytes(sizes[i], k);
+    db->write([&](Connection& c) {
+      auto& st = c.prepare("INSERT INTO b(k, v) VALUES (?1, ?2)");
+      st.bind(1, static_cast<int64_t>(k)).bind_blob(2, v);
+      st.run();
+    });
+    const auto got = read_back(k);  // another connection, right after the commit
+    ASSERT_TRUE(got.has_value()) << sizes[i];
+    EXPECT_TRUE(*got == v) << "size " << sizes[i];
+  }
+  // Several of them in one transaction, then one rewritten in place (SQLite may overwrite a
+  // frame of the transaction it is writing).
+  db->write([&](Connection& c) {
+    for (int k = 100; k < 104; ++k) {
+      const std::string v = bytes(200000, k);
+      auto& st = c.prepare("INSERT INTO b(k, v) VALUES (?1, ?2)");
+      st.bind(1, static_cast<int64_t>(k)).bind_blob(2, v);
+      st.run();
+    }
+    const std::string w = bytes(200000, 7);
+    auto& up = c.prepare("UPDATE b SET v = ?2 WHERE k = ?1");
+    up.bind(1, static_cast<int64_t>(100)).bind_blob(2, w);
+    up.run();
+  });
+  db.reopen();
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    const auto got = read_back(static_cast<int>(i));
+    ASSERT_TRUE(got.has_value());
+    EXPECT_TRUE(*got == bytes(sizes[i], static_cast<int>(i))) << "size " << sizes[i] << " after reopening";
+  }
+  EXPECT_TRUE(*read_back(100) == bytes(200000, 7));
+  for (int k = 101; k < 104; ++k) EXPECT_TRUE(*read_back(k) == bytes(200000, k));
+  auto c = db->acquire();
+  auto& check = c->prepare("PRAGMA integrity_check");
+  ASSERT_TRUE(check.step());
+  EXPECT_EQ(check.column_text(0), "ok");
+  check.reset();
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, GroupCommit, optrack::testing::kBothBackends,

@@ -1,13 +1,15 @@
 // How much the dense limit check (engine/limit_check.hpp, docs/method.md §2.7) can miss: the
 // check as the solvers run it against the same check with 64 points per interval, on the
-// profiles reachability serves for the reference problems (R1, R2, R2 with viscous friction) and
+// profiles reachability serves for the reference problems (R1, R2, R2 with viscous friction),
 // for the seeded random problems of the property test (tests/engine/random_problems.hpp) on
-// several grids. Per check density: the largest shortfall (dense excess minus the check's) and
+// several grids, and for coarsely sampled random paths at coarse grids (sampled_problem). Per check density: the largest shortfall (dense excess minus the check's) and
 // the largest dense excess among profiles the check passed (at most the refinement target
 // 5e-4), which must stay below the guarantee between samples, 1e-3.
 //
 // Usage: optrack_check_bench [--trials N] (default 200)
 #include <algorithm>
+#include <array>
+#include <random>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -45,11 +47,57 @@ void compare(const eng::Problem& p, const eng::Profile& profile, std::vector<Den
     const double miss = truth - c.relative;
     if (miss > d.shortfall) d.shortfall = miss;
     if (c.relative <= 5e-4) d.passed_worst = std::max(d.passed_worst, truth);
+    if (miss > 1e-3 && std::getenv("CHECK_BENCH_DETAIL")) {
+      const auto it = std::upper_bound(profile.s.begin(), profile.s.end(), t.s);
+      const std::size_t i = static_cast<std::size_t>(it - profile.s.begin()) - 1;
+      int inside = 0;
+      for (double k : p.path.knots()) inside += k > profile.s[i] && k < profile.s[i + 1];
+      std::printf("  interval %zu of %zu: s %.6f..%.6f, x %.6g..%.6g, u %.6g..%.6g, %d knots inside\n", i,
+                  profile.s.size() - 1, profile.s[i], profile.s[i + 1], profile.x[i], profile.x[i + 1],
+                  profile.u[i], profile.u[i + 1], inside);
+    }
     if (miss > 1e-5) {
       std::printf("%s: %d per interval found %.3e at s %.6f, 64 found %.3e at s %.6f\n", label.c_str(), d.per_interval,
                   c.relative, c.s, truth, t.s);
     }
   }
+}
+
+// Coarsely sampled paths at coarse grids, after an outside check's generator: 2-4 joints, 6 to
+// 200 samples of sums of sines, velocity limits and most often acceleration limits, 10 to 2000
+// grid points (intervals that span several pieces of the spline).
+eng::Problem sampled_problem(int trial, int& grid) {
+  std::mt19937 rng(static_cast<unsigned>(1000 + trial));
+  const auto uniform = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
+  const auto pick = [&](std::initializer_list<int> v) {
+    return *(v.begin() + std::uniform_int_distribution<int>(0, static_cast<int>(v.size()) - 1)(rng));
+  };
+  const int n = std::uniform_int_distribution<int>(2, 4)(rng);
+  const int samples = pick({6, 10, 30, 200});
+  std::vector<std::array<double, 6>> terms(static_cast<std::size_t>(n));
+  for (auto& t : terms) {
+    t = {uniform(-1, 1), static_cast<double>(std::uniform_int_distribution<int>(1, 6)(rng)), uniform(0, 6.3),
+         uniform(-1, 1), static_cast<double>(std::uniform_int_distribution<int>(1, 6)(rng)), uniform(0, 6.3)};
+  }
+  Eigen::MatrixXd q(samples, n);
+  std::vector<double> s(static_cast<std::size_t>(samples));
+  for (int i = 0; i < samples; ++i) {
+    const double x = static_cast<double>(i) / (samples - 1);
+    s[static_cast<std::size_t>(i)] = x;
+    for (int j = 0; j < n; ++j) {
+      const auto& t = terms[static_cast<std::size_t>(j)];
+      const double wave = t[0] * std::sin(M_PI * t[1] * x + t[2]) + t[3] * std::sin(M_PI * t[4] * x + t[5]);
+      q(i, j) = j == 0 ? x + 0.1 * wave : wave;
+    }
+  }
+  eng::Problem p{eng::JointPath::fit(s, q), nullptr, {}, 0.0, 0.0};
+  Eigen::VectorXd v(n), a(n);
+  for (int j = 0; j < n; ++j) v[j] = uniform(0.5, 4.0);
+  for (int j = 0; j < n; ++j) a[j] = uniform(2.0, 50.0);
+  p.limits.velocity = v;
+  if (uniform(0, 1) < 0.7) p.limits.acceleration = a;
+  grid = pick({10, 20, 50, 100, 2000});
+  return p;
 }
 
 }  // namespace
@@ -81,6 +129,11 @@ int main(int argc, char** argv) {
   for (int trial = 0; trial < trials; ++trial) {
     const eng::Problem p = optrack::test::random_problem(trial);
     for (int g : {50, 137, 500, 2000}) run(p, "trial " + std::to_string(trial), g);
+  }
+  for (int trial = 0; trial < trials; ++trial) {
+    int grid = 0;
+    const eng::Problem p = sampled_problem(trial, grid);
+    run(p, "sampled " + std::to_string(trial), grid);
   }
   std::printf("%d optimal profiles; against the check with 64 points per interval:\n", solves);
   for (const Density& d : densities) {

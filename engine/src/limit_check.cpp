@@ -18,6 +18,10 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kDenser = 8;
+// An interval over several pieces of the path's spline gets at least this many equally
+// spaced points per piece; at most kMaxPieces pieces are counted.
+constexpr int kPerPiece = 1;
+constexpr std::size_t kMaxPieces = 256;
 
 // Scale a limit's excess is measured in: the limit's magnitude, else the half range.
 double limit_scale(double limit, double other) {
@@ -224,18 +228,36 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   // Where ṡ changes by more than a factor of two over an interval (next to rest, where ṡ grows
   // like the square root of the distance and a row with ṡ or a d·ṡ term is far from a
   // parabola), kDenser times as many points.
-  const int k_base = options.per_interval, k_dense = kDenser * k_base;
+  // An interval that spans knots of the path's spline (a coarse grid on a coarsely sampled
+  // path) gets kPerPiece points for each of its pieces if that is more: the limits' values are
+  // smooth on the scale of the pieces, not of the interval (an outside check's velocity-limited
+  // 4-joint path of 30 samples at 10 grid points exceeded a limit by 6.9 % between the points
+  // of an interval over four pieces, and the check found 1.2e-4; bench/check_bench.cpp's
+  // sampled problems).
+  const int k_base = options.per_interval, k_dense = kDenser * std::max(k_base, kPerPiece);
+  const std::vector<double>& knots = problem.path.knots();
+  std::size_t knot = 0;  // the first knot above the interval's start
   const int m = eval.rows();
   intervals.resize(count);
   LimitExcess out;
   // Per point of the interval (k = 0 its start node ... k_max its end node): every row's excess
-  // (e), the largest (value) and the state; per row its largest value over the points.
-  std::vector<double> e(static_cast<std::size_t>(k_dense + 2) * static_cast<std::size_t>(std::max(m, 1)));
-  std::vector<double> value(static_cast<std::size_t>(k_dense) + 1);
-  std::vector<SegmentState> state(value.size());
+  // (e, with one more slot for the vertex), the largest (value) and the state; per row its
+  // largest value over the points. Sized for the interval with the most points so far.
+  std::vector<double> e, value;
+  std::vector<SegmentState> state;
   std::vector<double> row_max(static_cast<std::size_t>(m));
-  double* const vertex_e = e.data() + static_cast<std::size_t>(k_dense + 1) * m;
-  int k_max = k_base;  // points of the interval at hand
+  std::vector<double> sigma;
+  const auto size_for = [&](int points) {
+    const auto k = static_cast<std::size_t>(points);
+    if (value.size() >= k + 1) return;
+    value.resize(k + 1);
+    state.resize(k + 1);
+    sigma.resize(k + 1);
+    e.resize((k + 2) * static_cast<std::size_t>(std::max(m, 1)));
+  };
+  size_for(k_dense + 2);
+  int k_max = k_base;  // equally spaced points of the interval at hand
+  int last = k_max + 2;  // its last point (the end node)
   const auto at = [&](int k) { return e.data() + static_cast<std::size_t>(k) * m; };
   // The worst point so far, kept as its state and named at the end (the row of its largest
   // excess).
@@ -286,60 +308,85 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
       start_known = false;
       continue;
     }
+    // The points of this interval: per piece of the spline it spans, many more next to rest.
+    const double x_lo = std::min(profile.x[i], profile.x[i + 1]);
+    const double x_hi = std::max(profile.x[i], profile.x[i + 1]);
+    const double s_end = seg.s0 + seg.h;
+    while (knot < knots.size() && knots[knot] <= seg.s0) ++knot;
+    std::size_t inside = 0;
+    while (knot + inside < knots.size() && knots[knot + inside] < s_end) ++inside;
+    const int pieces = static_cast<int>(std::min<std::size_t>(inside + 1, kMaxPieces));
+    const int k_next = (x_lo < 0.25 * x_hi ? kDenser : 1) * std::max(k_base, kPerPiece * pieces);
+    // Besides them, one point close to each node (an eighth of the spacing away): a limit can
+    // rise above its bound and fall back onto it at a node within a small part of the interval
+    // (an excess of 5e-3 of a velocity limit 6 % of an interval before the node, where the
+    // equally spaced points saw the limit's value rise towards the node). Points 0 .. last:
+    // the start node, near it, the equally spaced ones, near the end node, the end node.
+    const int next_last = k_next + 2;
+    size_for(next_last);
     if (start_known) {
-      if (i > 0) std::copy_n(at(k_max), m, at(0));
+      if (i > 0) std::copy_n(at(last), m, at(0));
     } else {
       const ProfileSegment before = segment_of(profile, i - 1);
       const SegmentState st = state_at(before, before.h);
       eval.excess(before.s0 + st.sigma, st.sdot, st.sddot, at(0));
     }
     start_known = true;
-    const double x_lo = std::min(profile.x[i], profile.x[i + 1]);
-    const double x_hi = std::max(profile.x[i], profile.x[i + 1]);
-    k_max = x_lo < 0.25 * x_hi ? k_dense : k_base;
+    k_max = k_next;
+    last = next_last;
     iv = IntervalCheck{};
-    for (int k = 1; k <= k_max; ++k) {
-      state[k] = state_at(seg, seg.h * k / k_max);
+    const double near = seg.h / (8.0 * k_max);
+    sigma[0] = 0.0;
+    sigma[1] = near;
+    for (int k = 1; k < k_max; ++k) sigma[k + 1] = seg.h * k / k_max;
+    sigma[last - 1] = seg.h - near;
+    sigma[last] = seg.h;
+    for (int k = 1; k <= last; ++k) {
+      state[k] = state_at(seg, sigma[k]);
       value[k] = eval.excess(seg.s0 + state[k].sigma, state[k].sdot, state[k].sddot, at(k));
       take(iv, value[k], state[k]);
     }
-    iv.end_node = value[k_max];
+    iv.end_node = value[last];
     value[0] = max_of(at(0), m);
-    double worst = max_of(value.data(), k_max + 1);
+    double worst = max_of(value.data(), last + 1);
     // Between the points: for every row near its limit (largest value above -1e-2), the
     // parabola through its largest value and the neighbours (at an end: the three points next
     // to it); the vertex predicted highest over all rows is evaluated. The rows' largest
     // values first, two rows at a time.
     for (int r = 0; r + 2 <= m; r += 2) {
       V2 acc = load2(at(0) + r);
-      for (int k = 1; k <= k_max; ++k) acc = max2(acc, load2(at(k) + r));
+      for (int k = 1; k <= last; ++k) acc = max2(acc, load2(at(k) + r));
       store2(row_max.data() + r, acc);
     }
     if (m % 2 == 1) {
       double v = at(0)[m - 1];
-      for (int k = 1; k <= k_max; ++k) v = std::max(v, at(k)[m - 1]);
+      for (int k = 1; k <= last; ++k) v = std::max(v, at(k)[m - 1]);
       row_max[m - 1] = v;
     }
     double best = -1e-2, best_sigma = 0.0;
-    for (int r = 0; r < m && k_max >= 2; ++r) {
+    for (int r = 0; r < m; ++r) {
       if (!(row_max[r] > -1e-2)) continue;
       int kr = 0;
-      while (kr < k_max && !(at(kr)[r] == row_max[r])) ++kr;
-      const int kc = std::clamp(kr, 1, k_max - 1);
-      const double vm = at(kc - 1)[r], v0 = at(kc)[r], vp = at(kc + 1)[r];
-      const double curv = 2.0 * v0 - vm - vp;
-      if (!(curv > 0.0)) continue;
-      const double offset = 0.5 * (vp - vm) / curv;  // in point spacings from point kc
-      if (!(std::abs(offset) < 1.0)) continue;
-      const double predicted = v0 + 0.25 * (vp - vm) * offset;
+      while (kr < last && !(at(kr)[r] == row_max[r])) ++kr;
+      const int kc = std::clamp(kr, 1, last - 1);
+      // p(σ) = va + d1 (σ - σa) + c (σ - σa)(σ - σb) through the three points; a maximum where
+      // c < 0, at σ* = (σa + σb) / 2 - d1 / (2 c).
+      const double sa = sigma[kc - 1], sb = sigma[kc], sc = sigma[kc + 1];
+      const double va = at(kc - 1)[r], vb = at(kc)[r], vc = at(kc + 1)[r];
+      const double d1 = (vb - va) / (sb - sa), d2 = (vc - vb) / (sc - sb);
+      const double c = (d2 - d1) / (sc - sa);
+      if (!(c < 0.0)) continue;
+      const double vertex = 0.5 * (sa + sb) - d1 / (2.0 * c);
+      if (!(vertex > sa && vertex < sc)) continue;
+      const double predicted = va + d1 * (vertex - sa) + c * (vertex - sa) * (vertex - sb);
       if (predicted > best) {
         best = predicted;
-        best_sigma = seg.h * (kc + offset) / k_max;
+        best_sigma = vertex;
       }
     }
     if (best > -1e-2) {
       const SegmentState st = state_at(seg, best_sigma);
-      const double v = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, vertex_e);
+      const double v = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, at(last + 1));
       take(iv, v, st);
       worst = std::max(worst, v);
     }
@@ -347,8 +394,8 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     add(iv, seg);
   }
   if (have_worst) {
-    eval.excess(worst_s, worst_sdot, worst_sddot, vertex_e);
-    const int r = first_max(vertex_e, m);
+    eval.excess(worst_s, worst_sdot, worst_sddot, at(0));
+    const int r = first_max(at(0), m);
     if (r >= 0) out.row = eval.row(r);
   }
   return out;

@@ -13,10 +13,12 @@
 namespace optrack::engine {
 
 struct LimitCheckOptions {
-  /// Evaluation points per interval: its nodes and per_interval - 1 equally spaced inside
-  /// (8 times as many where ṡ changes by more than a factor of two over the interval, next to
-  /// rest). 2 finds within 2e-5 of a limit what 64 find (bench/check_bench.cpp).
-  int per_interval = 2;
+  /// Evaluation points per interval: its nodes, per_interval - 1 equally spaced inside (at
+  /// least one per piece of the path's spline where the interval spans several, 8 times as many
+  /// where ṡ changes by more than a factor of two over the interval, next to rest), and one
+  /// close to each node. With 3, what the solvers pass was within 5.1e-4 of a limit on a check
+  /// with 64 points per interval, over 993 profiles (bench/check_bench.cpp).
+  int per_interval = 3;
 };
 
 /// The worst relative excess over all limits (LimitExcess). Between the points, for every row

@@ -106,6 +106,12 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
     }
     control_rows_ = dof;
   }
+  for (int j = 0; j < dof; ++j) {
+    if ((torque_rows_ > 0 && problem.model->jumps_at_reversal(j)) ||
+        (control_rows_ > 0 && problem.control_model->jumps_at_reversal(j))) {
+      reversal_joints_.push_back(j);
+    }
+  }
   if (lim.velocity) {
     check_size(*lim.velocity, dof, "velocity");
     for (int j = 0; j < dof; ++j) {

@@ -365,6 +365,7 @@ NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, 
       x_end_(x_end),
       cap_(std::move(cap)) {
   s_ = std::move(s);
+  if (!constraints_.reversal_joints().empty()) reversals_ = reversal_points(s_);
   rows_ = RowBuffers::take();
   rows_.resize(s_.size() * static_cast<std::size_t>(m_));
   for (std::size_t i = 0; i < s_.size(); ++i) evaluate_node(s_[i], &rows_[i * m_]);
@@ -380,6 +381,53 @@ NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, 
   };
   if (x_start_ == 0.0) rest(s_.front(), rest_start_);
   if (x_end_ == 0.0) rest(s_.back(), rest_end_);
+}
+
+std::vector<double> NodalGrid::reversal_points(const std::vector<double>& s) const {
+  // Coulomb friction (docs/method.md §2.2, "Velocity reversals"): where f'_j changes sign the
+  // friction torque of joint j jumps by twice its Coulomb level; between two nodes on either
+  // side the rows of one node hold for one sign only, and the profile, u linear, went over the
+  // torque limit after the reversal (the IRB140 braking at its limit through a reversal of joint
+  // 1: 2.2 % over, the check saw 2e-4). Roots by regula falsi (Illinois) on f'_j alone.
+  const JointPath& path = constraints_.path();
+  std::vector<double> roots;
+  PathPoint p;
+  std::vector<double> d1(s.size() * static_cast<std::size_t>(path.dof()));
+  const auto dof = static_cast<std::size_t>(path.dof());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    path.evaluate(s[i], p, 1);
+    for (std::size_t j = 0; j < dof; ++j) d1[i * dof + j] = p.d1[static_cast<Eigen::Index>(j)];
+  }
+  for (int joint : constraints_.reversal_joints()) {
+    const auto j = static_cast<std::size_t>(joint);
+    for (std::size_t i = 0; i + 1 < s.size(); ++i) {
+      double lo = s[i], hi = s[i + 1];
+      double f_lo = d1[i * dof + j], f_hi = d1[(i + 1) * dof + j];
+      if (!(f_lo * f_hi < 0.0)) continue;
+      int side = 0;
+      double mid = lo;
+      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        path.evaluate(mid, p, 1);
+        const double f = p.d1[joint];
+        if (f == 0.0) break;
+        if ((f < 0.0) == (f_lo < 0.0)) {
+          lo = mid;
+          f_lo = f;
+          if (side == -1) f_hi *= 0.5;
+          side = -1;
+        } else {
+          hi = mid;
+          f_hi = f;
+          if (side == 1) f_lo *= 0.5;
+          side = 1;
+        }
+      }
+      if (std::isfinite(mid) && mid > s.front() && mid < s.back()) roots.push_back(mid);
+    }
+  }
+  std::sort(roots.begin(), roots.end());
+  return roots;
 }
 
 std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double>& s) {
@@ -433,8 +481,9 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
       if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, b_mid / slope});
     }
   }
-  if (roots.empty()) return s;
+  if (roots.empty() && reversals_.empty()) return s;
   std::vector<double> out = s;
+  out.insert(out.end(), reversals_.begin(), reversals_.end());
   const int pieces = kZeroInertiaPieces;
   // A root within a quarter interval of a node replaces that node (short intervals cost
   // digits: u = Δz / H); several roots in one place become one.
@@ -547,6 +596,23 @@ void NodalGrid::evaluate_node(double s, NodeRow* out) {
     bad |= !(a * 0.0 + b * 0.0 + d * 0.0 == 0.0) || lo != lo || hi != hi;
   }
   has_viscous_ |= viscous;
+  if (!reversals_.empty()) {
+    // Within the grid's merge distance of a reversal: the torque and control rows' bounds
+    // tightened to hold on both sides (their a, b, d are continuous there; c jumps).
+    const auto it = std::lower_bound(reversals_.begin(), reversals_.end(), s - 1e-9);
+    if (it != reversals_.end() && *it <= s + 1e-9) {
+      for (const double side : {*it - 1e-9, *it + 1e-9}) {
+        constraints_.evaluate(std::clamp(side, 0.0, 1.0), scratch_);
+        for (int k = 0; k < m_; ++k) {
+          const RowKind kind = constraints_.kind(k);
+          if (kind != RowKind::kTorque && kind != RowKind::kControl) continue;
+          out[k].lo = std::max(out[k].lo, scratch_.lower[k]);
+          out[k].hi = std::min(out[k].hi, scratch_.upper[k]);
+        }
+      }
+      constraints_.evaluate(s, scratch_);  // (the caller's scratch state, as before)
+    }
+  }
   if (!bad || !bad_row_.empty()) return;
   for (int k = 0; k < m_; ++k) {
     if (!std::isfinite(scratch_.a[k]) || !std::isfinite(scratch_.b[k]) ||

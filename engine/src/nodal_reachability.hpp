@@ -115,6 +115,9 @@ class NodalGrid {
  private:
   void evaluate_node(double s, NodeRow* out);
   std::vector<double> with_zero_inertia_points(const std::vector<double>& s);
+  /// Where a joint in constraints_.reversal_joints() reverses between two of the nodes s
+  /// (f'_j changes sign), sorted.
+  std::vector<double> reversal_points(const std::vector<double>& s) const;
   /// Moves to the nodes s, evaluating only new points.
   void rebuild(const std::vector<double>& s);
   void update_caps();
@@ -131,6 +134,9 @@ class NodalGrid {
   bool has_viscous_ = false;
   int given_nodes_ = 0, zero_inertia_nodes_ = 0;
   std::string bad_row_;
+  // Velocity reversals of joints with Coulomb friction: nodes whose torque rows hold for both
+  // signs of the friction (evaluate_node).
+  std::vector<double> reversals_;
   ConstraintRows scratch_;
   PathPoint point_;
 };

@@ -186,6 +186,10 @@ RigidBodyModel::RigidBodyModel(RobotDescription robot, Payload payload,
   }
 }
 
+bool RigidBodyModel::jumps_at_reversal(int joint) const {
+  return joint >= 0 && joint < static_cast<int>(joints_.size()) && joints_[joint].fc > 0.0;
+}
+
 std::unique_ptr<TorqueModel> RigidBodyModel::clone() const {
   return std::make_unique<RigidBodyModel>(*this);
 }

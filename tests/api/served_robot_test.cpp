@@ -75,6 +75,26 @@ TEST(ServedRobot, UserDescribedArmWithGravity) {
   }
 }
 
+// Coulomb friction jumps where a joint reverses. An outside check's 4-joint arm (Coulomb 0.5 N m
+// on every joint) brakes joint 2 at its torque limit through a reversal: with nodes on either
+// side only, the 0.5 ms samples were 7.5e-3 over the limit and the check said 4.6e-4. The
+// reversal is a node whose rows hold for both friction signs (docs/method.md §2.2).
+TEST(ServedRobot, CoulombFrictionThroughAJointReversal) {
+  const nlohmann::json body = read_json("tests/data/coulomb_reversal.json");
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const eng::Problem& p = req.problem;
+  eng::SolveOptions o = req.options;
+  o.method = eng::Method::kReachability;
+  const eng::SolveResult r = eng::solve(p, o);
+  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+  ASSERT_TRUE(r.limit_check.has_value());
+  for (double dt : {0.0005, 0.0001}) {
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
+    EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
+    EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
+  }
+}
+
 // A user's robot whose joints have different kinds of limits: joint 0 alone an acceleration
 // limit, joint 2 no velocity limit. Each limit a joint has is imposed (the others' entries are
 // 1e15, "no limit"), none is dropped because another joint lacks it: the plan's |q̈0| stays

@@ -43,6 +43,10 @@ class PathConstraints {
   /// The velocity rows' bound on x = ṡ² at s, min over the joints of (v scale)² / f'²; +inf
   /// without velocity limits (or where f' = 0). point is scratch for the path evaluation.
   double velocity_cap(double s, PathPoint& point) const;
+  /// Joints whose velocity reversal makes a torque or control row jump (Coulomb friction,
+  /// TorqueModel::jumps_at_reversal), and the path.
+  const std::vector<int>& reversal_joints() const { return reversal_joints_; }
+  const JointPath& path() const { return problem_.path; }
   /// Joint torques tau(s) for given x = sdot^2 and u = sddot (needs a model).
   void torque(double s, double x, double u, Eigen::VectorXd& tau) const;
   /// The control signal u(s) of a velocity-reference problem for given x and u = sddot.
@@ -52,6 +56,7 @@ class PathConstraints {
  private:
   void fill(double s, ConstraintRows& out, bool with_torque) const;
   const Problem& problem_;
+  std::vector<int> reversal_joints_;
   std::vector<RowKind> kind_;
   std::vector<int> joint_;
   // Constant part of each row's bounds: torque rows store torque_min/max (c(s) is

@@ -173,6 +173,7 @@ class RigidBodyModel final : public TorqueModel {
   void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
                          const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override;
   std::unique_ptr<TorqueModel> clone() const override;
+  bool jumps_at_reversal(int joint) const override;
 
   /// Joint-space inertia M(q) [kg m^2] (symmetric positive definite), armature included.
   Eigen::MatrixXd mass_matrix(const Eigen::VectorXd& q) const;

@@ -28,6 +28,9 @@ class TorqueModel {
   virtual void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
                                  const Eigen::VectorXd& fpp, TorqueCoefficients& out) const = 0;
   virtual std::unique_ptr<TorqueModel> clone() const = 0;
+  /// Whether the output jumps where `joint`'s velocity changes sign (Coulomb friction): the
+  /// solvers then make such points of a path nodes with the rows of both sides.
+  virtual bool jumps_at_reversal(int /*joint*/) const { return false; }
 };
 
 /// The paper's eq. (3): tau = M qdd + D qd, constant M (symmetric positive definite) and D.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -94,6 +95,7 @@ int run_server(const Config& config, const std::string& executable_dir) {
   qo.heartbeat_ms = std::max<int64_t>(250, qo.lease_ms / 5);
   qo.max_active = config.queue_max;
   qo.max_attempts = config.max_attempts;
+  qo.start_deadline_ms = std::llround(config.robot_start_deadline_s * 1000.0);
   qo.retention_ms = static_cast<int64_t>(config.retention_h * 3600e3);
   const std::string solver = !config.solver.empty()
                                  ? config.solver

@@ -183,6 +183,11 @@ const std::vector<Setting>& settings() {
     v.push_back(integer("lease_s", &Config::lease_s, 2, 3600,
                         "job lease, seconds, renewed while the job runs; a job whose lease runs "
                         "out (worker lost) is queued again"));
+    v.push_back(real("robot_start_deadline_s", &Config::robot_start_deadline_s, 0.0,
+                     "a robot session (tracking, identification) that has not started this many "
+                     "seconds after its request (workers busy, a restart) never moves: it fails with "
+                     "code start_expired; in [0, 3600]",
+                     3600.0));
     v.push_back(boolean("robot_owner", &Config::robot_owner,
                         "this node owns the robot and runs its sessions; with several nodes on one "
                         "PostgreSQL exactly one is the owner, the others (false) queue session "

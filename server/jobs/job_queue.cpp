@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <sstream>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -26,6 +27,17 @@ std::string interrupted_problem(bool shutdown) {
                         {"detail", std::string(shutdown ? "the server shut down" : "the run lost its lease") +
                                        " during this job; a job with one attempt (a robot session) is never "
                                        "run again"}}
+      .dump();
+}
+
+std::string start_expired_problem(int64_t age_ms, int64_t deadline_ms) {
+  std::ostringstream detail;
+  detail << "not started within " << static_cast<double>(deadline_ms) / 1000.0 << " s of its request ("
+         << static_cast<double>(age_ms) / 1000.0
+         << " s had passed when a worker reached it); nothing moved: a robot session moves only "
+            "right after the request that asked for it, so submit it again";
+  return nlohmann::json{{"type", "about:blank"}, {"title", "Start expired"}, {"status", 503},
+                        {"code", "start_expired"}, {"detail", detail.str()}}
       .dump();
 }
 
@@ -123,7 +135,10 @@ JobQueue::JobQueue(storage::Database& db, QueueOptions options,
                    std::map<std::string, std::unique_ptr<JobRunner>> runners)
     : db_(db), jobs_(db), options_(options), runners_(std::move(runners)),
       owner_("optrackd-" + storage::new_id()) {
-  for (const auto& [kind, runner] : runners_) kinds_.push_back(kind);
+  for (const auto& [kind, runner] : runners_) {
+    kinds_.push_back(kind);
+    if (!runner->rerunnable()) first_kinds_.push_back(kind);
+  }
 }
 
 JobQueue::~JobQueue() { stop(); }
@@ -352,7 +367,7 @@ void JobQueue::worker_loop(int /*index*/) {
         // one step: two workers can never both take a job needing the robot.
         std::lock_guard claim_lock(claim_mutex_);
         const auto kinds = eligible_kinds();
-        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms);
+        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms, first_kinds_);
         if (job) {
           const auto res = runners_.at(job->kind)->resource();
           if (!res.empty()) resource_holders_[res] = job->id;
@@ -401,6 +416,7 @@ std::optional<storage::NextClaim> JobQueue::next_claim(const std::string& kind) 
   storage::NextClaim next;
   next.owner = owner_;
   next.lease_ms = options_.lease_ms;
+  next.first = first_kinds_;
   {
     std::lock_guard claim_lock(claim_mutex_);
     next.eligible = eligible_kinds();
@@ -434,7 +450,15 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
   JobOutcome outcome;
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    outcome = runners_.at(job.kind)->run(ctx);
+    const JobRunner& runner = *runners_.at(job.kind);
+    if (!runner.rerunnable() && job.age_ms > options_.start_deadline_ms) {
+      // Motion starts only when a request asked for it just then (docs/architecture.md §5.3):
+      // a session that waited too long (behind busy workers, a restart) never runs.
+      outcome.kind = JobOutcome::Kind::kFailed;
+      outcome.error_json = start_expired_problem(job.age_ms, options_.start_deadline_ms);
+    } else {
+      outcome = runners_.at(job.kind)->run(ctx);
+    }
   } catch (const std::exception& e) {
     // A runner that throws has hit a fault, not a user error: retry (bounded).
     outcome.kind = JobOutcome::Kind::kRetry;

@@ -71,7 +71,9 @@ class JobRunner {
   /// False for jobs that must never run again once started (robot sessions: motion starts
   /// only when a request asked for it just then). They get one attempt; a run cut short by a
   /// shutdown, a crash or a lost lease ends failed with code `interrupted` instead of being
-  /// queued again, keeping the summary and result the runner returned.
+  /// queued again, keeping the summary and result the runner returned. They are claimed before
+  /// other jobs, and one claimed later than QueueOptions::start_deadline_ms after its request
+  /// is not run: it ends failed with code `start_expired`.
   virtual bool rerunnable() const { return true; }
 };
 
@@ -86,6 +88,9 @@ struct QueueOptions {
   int64_t retry_cap_ms = 60000;
   int64_t retention_ms = 7LL * 24 * 3600 * 1000;  ///< finished jobs kept this long
   int64_t progress_interval_ms = 200;             ///< progress writes at most this often
+  /// A job that must not run again (JobRunner::rerunnable false: a robot session) and has not
+  /// started within this long of its request is never run (code start_expired) [ms].
+  int64_t start_deadline_ms = 5000;
 };
 
 struct QueueStats {
@@ -173,6 +178,7 @@ class JobQueue {
   QueueOptions options_;
   std::map<std::string, std::unique_ptr<JobRunner>> runners_;
   std::vector<std::string> kinds_;
+  std::vector<std::string> first_kinds_;  // claimed before the others: the robot sessions' kinds
   std::vector<std::string> eligible_kinds();  // kinds whose resource is free (claim_mutex_ held)
   mutable std::mutex claim_mutex_;            // claims and resource bookkeeping
   std::map<std::string, std::string> resource_holders_;  // resource -> job id

@@ -211,38 +211,41 @@ std::vector<JobRecord> JobRepository::list(const JobListQuery& q) {
 
 namespace {
 // The claim of claim() and NextClaim, inside a write: the oldest runnable queued job of
-// `kinds`, if its kind is one of `claimable` (all of `kinds` when null).
+// `kinds`, one of `first` before any other, if its kind is one of `claimable` (all of `kinds`
+// when null). (The priority needs no index of its own: the claim sorts the runnable queued rows
+// anyway, run_after_ms being a range of jobs_claim.)
 std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, const std::vector<std::string>& kinds,
-                                   int64_t lease_ms, const std::vector<std::string>* claimable) {
-  std::string in_list, claimable_list;
-  for (size_t i = 0; i < kinds.size(); ++i) in_list += (i ? ",?" : "?") + std::to_string(i + 4);
-  if (claimable) {
-    for (size_t i = 0; i < claimable->size(); ++i) {
-      claimable_list += (i ? ",?" : "?") + std::to_string(i + 4 + kinds.size());
+                                   int64_t lease_ms, const std::vector<std::string>* claimable,
+                                   const std::vector<std::string>& first) {
+  std::optional<ClaimedJob> out;
+  if (kinds.empty() || (claimable && claimable->empty())) return out;
+  std::vector<std::string_view> params;  // ?4 onwards
+  const auto list = [&](const std::vector<std::string>& names) {
+    std::string l;
+    for (const auto& n : names) {
+      params.emplace_back(n);
+      l += (l.empty() ? "?" : ",?") + std::to_string(params.size() + 3);
     }
-  }
+    return l;
+  };
+  const std::string in_list = list(kinds);
+  const std::string claimable_list = claimable ? list(*claimable) : std::string();
+  const std::string order = first.empty() ? "seq" : "CASE WHEN kind IN (" + list(first) + ") THEN 0 ELSE 1 END, seq";
   const std::string sql =
       "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
       "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
-      "IN (" + in_list + ") ORDER BY seq LIMIT 1" +
+      "IN (" + in_list + ") ORDER BY " + order + " LIMIT 1" +
       skip_locked(c) + ") AND state = 'queued' " +
       (claimable ? "AND kind IN (" + claimable_list + ") " : std::string()) +
-      "RETURNING id, kind, attempt, max_attempts, request_json";
-  std::optional<ClaimedJob> out;
-  if (kinds.empty() || (claimable && claimable->empty())) return out;
+      "RETURNING id, kind, attempt, max_attempts, request_json, ?2 - created_ms";
   auto& st = c.prepare(sql);
   const int64_t now = c.now_ms();
   st.bind(1, std::string_view(owner)).bind(2, now).bind(3, lease_ms);
-  for (size_t i = 0; i < kinds.size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view(kinds[i]));
-  if (claimable) {
-    for (size_t i = 0; i < claimable->size(); ++i) {
-      st.bind(static_cast<int>(i + 4 + kinds.size()), std::string_view((*claimable)[i]));
-    }
-  }
+  for (size_t i = 0; i < params.size(); ++i) st.bind(static_cast<int>(i + 4), params[i]);
   if (st.step()) {
     out = ClaimedJob{st.column_text(0), st.column_text(1), static_cast<int>(st.column_int(2)),
-                     static_cast<int>(st.column_int(3)), st.column_text(4)};
+                     static_cast<int>(st.column_int(3)), st.column_text(4), st.column_int(5)};
   }
   st.reset();
   if (out) notify_changed(c);
@@ -251,16 +254,16 @@ std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, cons
 
 void claim_next(Connection& c, NextClaim* next) {
   if (!next) return;
-  next->claimed = claim_in(c, next->owner, next->eligible, next->lease_ms, &next->claimable);
+  next->claimed = claim_in(c, next->owner, next->eligible, next->lease_ms, &next->claimable, next->first);
 }
 }  // namespace
 
 std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
                                                const std::vector<std::string>& kinds,
-                                               int64_t lease_ms) {
+                                               int64_t lease_ms, const std::vector<std::string>& first) {
   std::optional<ClaimedJob> out;
   db_.write([&](Connection& c) {
-    out = claim_in(c, owner, kinds, lease_ms, nullptr);  // (set, not added to: see Database::write)
+    out = claim_in(c, owner, kinds, lease_ms, nullptr, first);  // (set, not added to: see Database::write)
   });
   return out;
 }

@@ -55,6 +55,9 @@ struct ClaimedJob {
   int attempt = 0;
   int max_attempts = 0;
   std::string request_json;
+  /// How long the job had existed when claimed [ms]: the claim's time less created_ms, both by
+  /// the database's clock (a robot session older than its start deadline must not move).
+  int64_t age_ms = 0;
 };
 
 /// A claim made in the transaction of an outcome (succeed's and fail's `then_claim`), so that
@@ -66,6 +69,7 @@ struct NextClaim {
   std::string owner;
   std::vector<std::string> eligible;
   std::vector<std::string> claimable;
+  std::vector<std::string> first;  ///< kinds claimed before any other (claim()'s `first`)
   int64_t lease_ms = 0;
   std::optional<ClaimedJob> claimed;  ///< out: the job claimed, if any
   /// When set, succeed and fail return before their transaction commits, once its statements
@@ -120,9 +124,10 @@ class JobRepository {
   std::optional<JobRecord> get(const std::string& id);
   std::vector<JobRecord> list(const JobListQuery& query);
 
-  /// Claims the oldest runnable queued job of one of `kinds` for `owner`.
+  /// Claims the oldest runnable queued job of one of `kinds` for `owner`, a job of one of
+  /// `first` (robot sessions, which must start soon after their request) before any other.
   std::optional<ClaimedJob> claim(const std::string& owner, const std::vector<std::string>& kinds,
-                                  int64_t lease_ms);
+                                  int64_t lease_ms, const std::vector<std::string>& first = {});
   /// Extends the leases of all of owner's running jobs; returns the ids whose cancellation
   /// was requested. Rows whose lease was lost are not touched.
   std::vector<std::string> heartbeat(const std::string& owner, int64_t lease_ms);

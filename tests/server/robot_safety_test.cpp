@@ -1,10 +1,14 @@
 // The robot comes first, over real HTTP on a real optrackd: an e-stop latches whatever its
 // request looks like; while latched no robot session is accepted and none queued survives the
 // latch (a reset never starts motion); a session cut short by a crash or a shutdown ends
-// `interrupted`, is never run again, and a stopped session keeps its figures and log.
+// `interrupted`, is never run again, and a stopped session keeps its figures and log; a
+// session no worker reached within robot_start_deadline_s of its request never moves, and
+// sessions are claimed before queued optimisations.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
+#include <string>
 
 #include "api_helpers.hpp"
 
@@ -46,6 +50,35 @@ std::string running_realtime_session(httplib::Client& c) {
   const std::string t = post_id(c, "/v1/tracking-sessions",
                                 nlohmann::json{{"optimisation_id", opt["id"]}, {"pace", "realtime"}}.dump());
   return wait_busy(c, t) ? t : std::string();
+}
+
+// Polls job `id` until `done` says so of it (bounded); the job as last read.
+nlohmann::json wait_until(httplib::Client& c, const std::string& id,
+                          const std::function<bool(const nlohmann::json&)>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  nlohmann::json j;
+  while (std::chrono::steady_clock::now() < deadline) {
+    j = get(c, "/v1/jobs/" + id);
+    if (j.is_null() || done(j)) break;
+  }
+  return j;
+}
+
+// An optimisation that keeps the one worker busy until the test cancels it: a weighted
+// collocation (an Ipopt child) on a fine grid, running (null if it never ran).
+nlohmann::json running_heavy_optimisation(httplib::Client& c) {
+  auto heavy = small_problem(400, 1e-2, true);
+  heavy["options"]["grid_points"] = 20000;
+  const std::string id = post_id(c, "/v1/optimisations", heavy.dump());
+  const auto j = wait_until(c, id, [](const nlohmann::json& j) { return j["state"] != "queued"; });
+  EXPECT_EQ(j["state"], "running") << j.dump();
+  return j["state"] == "running" ? j : nlohmann::json();
+}
+
+void cancel(httplib::Client& c, const std::string& id) {
+  auto r = c.Post("/v1/jobs/" + id + ":cancel", "{}", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
 }
 
 void reset(httplib::Client& c) {
@@ -272,6 +305,67 @@ TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
   EXPECT_LE(t_end, deadline + 1.5) << last;
   EXPECT_TRUE(session["figures"]["settle_time_s"].is_number()) << session["figures"].dump();
   EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
+  std::filesystem::remove_all(dir);
+}
+
+// Outside check: a tracking session queued behind 221 optimisations started moving 30.4 s
+// after its request. A robot session that no worker reaches within robot_start_deadline_s of
+// its request (0 here: any wait at all) is never run: it fails start_expired and the robot
+// never moved (no joint state, no robot time: nothing ran on it).
+TEST(RobotSafety, SessionNotStartedWithinItsDeadlineNeverMoves) {
+  const auto dir = temp_dir("start-expired");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "1", "--robot-start-deadline-s", "0"});
+  auto c = server.client();
+  const auto busy = running_heavy_optimisation(c);
+  ASSERT_FALSE(busy.is_null());
+  const std::string busy_id = busy["id"];
+  const std::string session = post_id(c, "/v1/identifications", R"({"bar": "preset:straight"})");
+  const auto queued = get(c, "/v1/jobs/" + session);
+  ASSERT_EQ(queued["state"], "queued") << queued.dump();
+  // The database's clock has gone past the session's request once the busy job has written
+  // anything later (its progress, every 200 ms while it solves): the session is older than 0 s.
+  const std::string created = queued["created_at"];
+  const auto later = wait_until(c, busy_id, [&](const nlohmann::json& j) {
+    return j["done"].get<bool>() || j["updated_at"].get<std::string>() > created;
+  });
+  ASSERT_EQ(later["state"], "running") << later.dump();
+  cancel(c, busy_id);
+  const auto done = wait_job(c, session, 60);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "start_expired") << done.dump();
+  EXPECT_NE(done["error"]["detail"].get<std::string>().find("not started within 0 s of its request"),
+            std::string::npos) << done.dump();
+  EXPECT_NE(done["error"]["detail"].get<std::string>().find("nothing moved"), std::string::npos) << done.dump();
+  EXPECT_EQ(done["attempt"], 1) << done.dump();
+  const auto state = get(c, "/v1/robot/state");
+  EXPECT_EQ(state["mode"], "idle") << state.dump();
+  EXPECT_TRUE(state["q"].empty()) << state.dump();
+  EXPECT_EQ(state["sim_time_s"].get<double>(), 0.0) << state.dump();
+  EXPECT_TRUE(get(c, "/v1/paths")["paths"].empty());
+  std::filesystem::remove_all(dir);
+}
+
+// Robot sessions are claimed before queued optimisations: with the one worker busy, an
+// optimisation queued first and a session after it, the session runs first (and moves, its
+// deadline being generous here), the optimisation only after it.
+TEST(RobotSafety, SessionsAreClaimedBeforeQueuedOptimisations) {
+  const auto dir = temp_dir("session-first");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "1", "--robot-start-deadline-s", "3600"});
+  auto c = server.client();
+  const auto busy = running_heavy_optimisation(c);
+  ASSERT_FALSE(busy.is_null());
+  const std::string optimisation = post_id(c, "/v1/optimisations", small_problem().dump());
+  const std::string session = post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})");
+  ASSERT_EQ(get(c, "/v1/jobs/" + optimisation)["state"], "queued");
+  ASSERT_EQ(get(c, "/v1/jobs/" + session)["state"], "queued");
+  cancel(c, busy["id"]);
+  const auto ran = wait_job(c, session, 60);
+  ASSERT_EQ(ran["state"], "succeeded") << ran.dump();
+  const auto after = wait_job(c, optimisation, 60);
+  ASSERT_EQ(after["state"], "succeeded") << after.dump();
+  // One worker: the optimisation started once the session had ended (RFC 3339, one width).
+  EXPECT_GE(after["started_at"].get<std::string>(), ran["finished_at"].get<std::string>())
+      << ran.dump() << after.dump();
   std::filesystem::remove_all(dir);
 }
 

@@ -259,12 +259,15 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
   std::vector<FieldError> errors;
   ProblemRequest out;
-  out.name = optional_string(j, "name", "", errors).value_or("unnamed");
   if (samples) {
+    out.name = optional_string(j, "name", "", errors).value_or("unnamed");
     out.samples = *samples;
   } else {
+    // The path is the problem's own object: its name is the problem's, read (and checked,
+    // its errors reported once) by parse_path_json.
     try {
       out.samples = parse_path_json(j, "");
+      out.name = out.samples.name;
     } catch (const ValidationError& e) {
       errors.insert(errors.end(), e.errors().begin(), e.errors().end());
     }

@@ -342,6 +342,25 @@ TEST_P(Api, OptimisationValidationAndUnknownPath) {
   EXPECT_EQ(c.Get("/v1/optimisations/00000000-0000-4000-8000-000000000000")->status, 404);
 }
 
+// Outside check: a 100 000-character name was reported twice (the problem's name and its
+// path's, one and the same member), with "(and 1 more)". Each error once.
+TEST_P(Api, OptimisationWithTooLongNameReportsItOnce) {
+  auto c = client();
+  auto bad = small_problem();
+  bad["name"] = std::string(100000, 'n');
+  auto r = c.Post("/v1/optimisations", bad.dump(), "application/json");
+  ASSERT_EQ(r->status, 422) << r->body;
+  const auto p = body(r);
+  EXPECT_EQ(p["code"], "validation_failed");
+  ASSERT_EQ(p["errors"].size(), 1u) << p.dump();
+  EXPECT_EQ(p["errors"][0]["pointer"], "/name");
+  EXPECT_EQ(p["errors"][0]["message"], "must be at most 4096 bytes");
+  EXPECT_EQ(p["detail"].get<std::string>().find("more)"), std::string::npos) << p.dump();
+  // A name at the bound is taken.
+  bad["name"] = std::string(4096, 'n');
+  EXPECT_EQ(c.Post("/v1/optimisations", bad.dump(), "application/json")->status, 202);
+}
+
 TEST_P(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
   auto c = client();
   // Gravity-like constant load bigger than the torque limit: no speed profile exists.

@@ -23,9 +23,9 @@ int fail(const std::string& msg, int code) {
 namespace {
 
 // argv[first..] into flags; --help/-h sets flags["help"]; false (error set) on a stray
-// argument or a missing value.
+// argument, an option `cmd` does not have, or a missing value.
 // `switches`: options that take no value (CliOption::value empty), set to "1" when given.
-bool parse_flags(int argc, char** argv, int first, const std::vector<std::string>& switches,
+bool parse_flags(int argc, char** argv, int first, const CliCommand& cmd, const std::vector<std::string>& switches,
                  std::map<std::string, std::string>& flags, std::string& error) {
   for (int i = first; i < argc; ++i) {
     const std::string a = argv[i];
@@ -38,6 +38,13 @@ bool parse_flags(int argc, char** argv, int first, const std::vector<std::string
       return false;
     }
     const auto eq = a.find('=');
+    const std::string name = a.substr(2, eq == std::string::npos ? std::string::npos : eq - 2);
+    if (std::none_of(cmd.options.begin(), cmd.options.end(), [&](const CliOption& o) { return o.name == name; })) {
+      // Named as what it is, not as an option missing its value (outside check: "--bogus needs
+      // a value").
+      error = "unknown option --" + name + " (optrack " + cmd.name + " --help lists them)";
+      return false;
+    }
     if (eq == std::string::npos && std::find(switches.begin(), switches.end(), a.substr(2)) != switches.end()) {
       flags[a.substr(2)] = "1";
     } else if (eq != std::string::npos) {
@@ -98,16 +105,10 @@ int read_command_flags(int argc, char** argv, const CliCommand& cmd, std::map<st
   for (const CliOption& o : cmd.options) {
     if (o.value.empty()) switches.push_back(o.name);
   }
-  if (!parse_flags(argc, argv, 2, switches, flags, error)) return fail(error + "\n" + text);
+  if (!parse_flags(argc, argv, 2, cmd, switches, flags, error)) return fail(error + "\n" + text);
   if (flags.count("help")) {
     std::cout << text;
     return 0;
-  }
-  // (the key named, not a structured binding: clang before 16 cannot capture one in a lambda)
-  for (const auto& flag : flags) {
-    const std::string& k = flag.first;
-    const bool known = std::any_of(cmd.options.begin(), cmd.options.end(), [&](const CliOption& o) { return o.name == k; });
-    if (!known) return fail("unknown option --" + k + " (optrack " + cmd.name + " --help lists them)");
   }
   return -1;
 }

@@ -61,7 +61,7 @@ const CliCommand& egm_peer_spec() {
          {"delay-s", "S", "test faults: the delay [s], in [0, 10]", "0"},
          {"silent-after-s", "S", "test faults: send nothing from this controller time on [s]", ""},
          {"seed", "N", "seed of the fault draws", "1"}},
-        "Exit status: 0 after a stop, 2 bad input."};
+        "Exit status: 0 after a stop, 1 the UDP socket could not be opened or bound, 2 bad input."};
   }();
   return cmd;
 }

@@ -49,8 +49,8 @@ const CliCommand& identify_spec() {
         "simulated bar (rms/max deviation, force share within 10 %, coverage, real-time factor, ...).\n"
         "With --egm the figures are against the bar as given (those of the contact forces are null)\n"
         "and the object has an \"egm\" member (the link's counters, the fault that stopped it).\n"
-        "Exit status: 0 completed, 2 bad input or a robot that refused to move, 3 the identification\n"
-        "did not complete."};
+        "Exit status: 0 completed, 1 --out or --report could not be written, 2 bad input or a robot\n"
+        "that refused to move, 3 the identification did not complete."};
     for (auto& option : egm_cli_options(
              "run the force loop on a robot over ABB's Externally Guided Motion instead of the\nsimulated "
              "one: it must send the wrist sensor's wrench in every message\n(EgmRobot.measuredForce) and be at rest "
@@ -64,12 +64,14 @@ const CliCommand& identify_spec() {
 
 namespace {
 
-// The whole argument must be a finite number in (lo, hi].
+// The whole argument must be a finite number in (lo, hi], or [lo, hi] with lo_closed; the
+// message gives the range as the help does ("%g": 0.01, not 0.010000).
 bool number(const std::map<std::string, std::string>& flags, const std::string& key, double lo, double hi,
-            double& out, std::string& error) {
+            double& out, std::string& error, bool lo_closed = false) {
   double v = out;
-  if (!number_flag(flags, key, v) || !(v > lo && v <= hi)) {
-    error = "--" + key + ": must be a number in (" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (!number_flag(flags, key, v) || !(lo_closed ? v >= lo : v > lo) || !(v <= hi)) {
+    error = "--" + key + ": must be a number in " + (lo_closed ? "[" : "(") + default_text(lo) + ", " +
+            default_text(hi) + "]";
     return false;
   }
   out = v;
@@ -150,11 +152,9 @@ int run_identify(int argc, char** argv) {
   // --- the task ---
   if (!number(flags, "force-N", 0.0, 100.0, options.normal_force_N, error) ||
       !number(flags, "vertical-force-N", 0.0, 100.0, options.vertical_force_N, error) ||
-      !number(flags, "speed-m-s", 0.0, engine::kMaxSlideSpeed_m_s, options.speed_m_s, error)) {
+      !number(flags, "speed-m-s", engine::kMinSlideSpeed_m_s, engine::kMaxSlideSpeed_m_s, options.speed_m_s,
+              error, true)) {
     return fail(error);
-  }
-  if (options.speed_m_s < engine::kMinSlideSpeed_m_s) {
-    return fail("--speed-m-s: must be at least 0.01 m/s (slower slides are refused: docs/formats.md §5.2)");
   }
   if (!seed_flag(flags, options.seed)) return fail("--seed: must be an integer in [0, 2000000000]");
   options.name = flags.count("name") ? flags["name"] : "identified path (" + options.bar.name + ")";

@@ -69,7 +69,8 @@ const CliCommand& optimise_spec() {
         "Prints one JSON object on stdout: status, traverse_time_s, method, solve_time_s,\n"
         "grid_points, profile_nodes, max_limit_excess (and pure_time_s, pure_time_method with\n"
         "derivative weighting; docs/formats.md §6.2).\n"
-        "Exit status: 0 optimal, 2 bad input, 3 not solved (the status says why)."};
+        "Exit status: 0 optimal, 1 an output file (--out, --trajectory-csv, --plot-dir) could not be\n"
+        "written (the summary is printed before), 2 bad input, 3 not solved (the status says why)."};
   }();
   return cmd;
 }

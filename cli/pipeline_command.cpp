@@ -86,8 +86,8 @@ const CliCommand& pipeline_spec() {
         "velocity-reference: the tracked robot's servo time constant is (1 + F) times 4 ms, in [-0.9, 5]", "0"},
        {"ring-gap-mm", "G", "radial gap between the ring carried along the bar and the bar [mm], > 0",
         default_text(kDefaultRingGapMm)}},
-      "Exit status: 0 every stage succeeded, 2 bad input, 3 a stage failed (reported; the\n"
-      "artefacts of the stages before it are written)."};
+      "Exit status: 0 every stage succeeded, 1 an artefact could not be written, 2 bad input, 3 a\n"
+      "stage failed (reported; the artefacts of the stages before it are written)."};
   return cmd;
 }
 

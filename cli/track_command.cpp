@@ -132,8 +132,8 @@ const CliCommand& track_spec() {
         "clipped, the fault that stopped the session).\n"
         "Ctrl-C or SIGTERM is an e-stop: the robot gets the hold signal in the next period and the\n"
         "figures and log are still written (status \"estopped\"); a second signal ends at once.\n"
-        "Exit status: 0 the end of the path was reached, 2 bad input or a robot that refused to\n"
-        "move, 3 the end was not reached.";
+        "Exit status: 0 the end of the path was reached, 1 --log could not be written, 2 bad input or\n"
+        "a robot that refused to move, 3 the end was not reached.";
     return c;
   }();
   return cmd;

@@ -45,6 +45,22 @@ for bad in "track --plan /nonexistent.json --period-s 0.5:--period-s" \
   check "optrack $args exits 2 (got $rc)" '[ "$rc" -eq 2 ]'
   check "optrack $args names $flag" 'grep -q -- "$flag" <<< "$err"'
 done
+# An unknown option is named as such wherever it stands, even with no value after it (outside
+# check: "--bogus needs a value").
+set +e
+err=$("$optrack" optimise --problem /nonexistent.json --bogus 2>&1 >/dev/null); rc=$?
+set -e
+check "optrack optimise ... --bogus exits 2 (got $rc)" '[ "$rc" -eq 2 ]'
+check "optrack optimise ... --bogus is an unknown option" 'grep -q -- "unknown option --bogus" <<< "$err"'
+check "optrack optimise ... --bogus is not a missing value" '! grep -q "needs a value" <<< "$err"'
+# A range refused is the range the help gives, in the same numbers.
+set +e
+err=$("$optrack" identify --speed-m-s 0.5 2>&1 >/dev/null)
+set -e
+check "identify --speed-m-s 0.5 gives the help's range" 'grep -qF -- "--speed-m-s: must be a number in [0.01, 0.05]" <<< "$err"'
+check "identify --help gives that range" '"$optrack" identify --help | grep -qF "in [0.01, 0.05]"'
+# Every exit status a command can end with is in its help: optimise's unwritable --out is 1.
+check "optrack optimise --help documents exit status 1" '"$optrack" optimise --help | grep -q "1 an output file"'
 set +e
 "$optrack" > /dev/null 2>&1; rc=$?
 set -e

@@ -62,6 +62,11 @@ check "identify --help gives that range" '"$optrack" identify --help | grep -qF 
 # Every exit status a command can end with is in its help: optimise's unwritable --out is 1.
 check "optrack optimise --help documents exit status 1" '"$optrack" optimise --help | grep -q "1 an output file"'
 set +e
+out=$("$optrack" optimise --problem "$(dirname "$0")/../../reference/R2.json" --out /nonexistent/x.json 2>/dev/null); rc=$?
+set -e
+check "optrack optimise --out /nonexistent/x.json exits 1 (got $rc)" '[ "$rc" -eq 1 ]'
+check "optrack optimise --out /nonexistent/x.json printed the summary first" 'grep -q "traverse_time_s" <<< "$out"'
+set +e
 "$optrack" > /dev/null 2>&1; rc=$?
 set -e
 check "optrack without a command exits 2 (got $rc)" '[ "$rc" -eq 2 ]'

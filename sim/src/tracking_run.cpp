@@ -310,8 +310,16 @@ std::vector<PlanObjection> plan_objections(const engine::Problem& problem,
   // be the robot's (to 1e-9); the name, the friction, the tool frame and the payload may differ.
   if (const auto* rb = dynamic_cast<const engine::RigidBodyModel*>(problem.model.get())) {
     if (const std::string why = robot_difference(rb->description(), robot); !why.empty()) {
-      out.push_back({"/model/robot", "the plan is for robot \"" + rb->description().name + "\", not \"" +
-                                         robot.name + "\": " + why});
+      // Named by what differs, the description, not the name: the two are often both "irb140"
+      // (an inline description with other masses read "for robot \"irb140\", not \"irb140\"").
+      const std::string& planned = rb->description().name;
+      out.push_back({"/model/robot", "this robot's description " +
+                                         (planned == robot.name ? std::string()
+                                                                : "(\"" + robot.name + "\") ") +
+                                         "differs from the one the plan was made for" +
+                                         (planned == robot.name ? " (both named \"" + planned + "\")"
+                                                                : " (\"" + planned + "\")") +
+                                         ": " + why});
     }
   }
   // Beyond the robot's limit by more than rounding.

@@ -501,9 +501,18 @@ TEST(TrackingRun, PlansThatDoNotFitTheRobotAreRefusedWithTheirReasons) {
     };
     EXPECT_EQ(with(other).find("/model/robot"), std::string::npos) << with(other);
     other.joints[2].link.mass_kg *= 2.0;
-    EXPECT_NE(with(other).find("/model/robot (the plan is for robot \"big-robot\""), std::string::npos)
+    EXPECT_NE(with(other).find("/model/robot (this robot's description (\"" + f.robot.name +
+                               "\") differs from the one the plan was made for (\"big-robot\"): joint 3's "
+                               "link mass differs"),
+              std::string::npos)
         << with(other);
-    EXPECT_NE(with(other).find("joint 3's link mass differs"), std::string::npos) << with(other);
+    // Named alike (an inline "irb140" with other masses): the description differs, said once.
+    other.name = f.robot.name;
+    EXPECT_NE(with(other).find("/model/robot (this robot's description differs from the one the plan was made "
+                               "for (both named \"" + f.robot.name + "\"): joint 3's link mass differs"),
+              std::string::npos)
+        << with(other);
+    EXPECT_EQ(with(other).find("not \""), std::string::npos) << with(other);
     other = f.robot;
     other.joints[1].origin.xyz_m *= 1.5;
     EXPECT_NE(with(other).find("joint 2's origin differs"), std::string::npos) << with(other);

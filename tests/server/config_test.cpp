@@ -80,6 +80,32 @@ TEST(Config, BadValuesNameTheSetting) {
   }
 }
 
+// A robot session's start deadline (docs/api.md: start_expired): 5 s unless set, by flag or
+// environment, within [0, 3600] s; outside, refused naming the setting.
+TEST(Config, RobotStartDeadline) {
+  std::string help;
+  Config c;
+  ASSERT_TRUE(load_config({}, c, help));
+  EXPECT_EQ(c.robot_start_deadline_s, 5.0);
+  ASSERT_TRUE(load_config({"--robot-start-deadline-s", "0.25"}, c, help));
+  EXPECT_EQ(c.robot_start_deadline_s, 0.25);
+  ::setenv("OPTRACK_ROBOT_START_DEADLINE_S", "0", 1);
+  Config from_env;
+  const bool loaded = load_config({}, from_env, help);
+  ::unsetenv("OPTRACK_ROBOT_START_DEADLINE_S");
+  ASSERT_TRUE(loaded);
+  EXPECT_EQ(from_env.robot_start_deadline_s, 0.0);
+  for (const char* bad : {"-1", "3601", "soon", ""}) {
+    Config d;
+    try {
+      load_config({"--robot-start-deadline-s", bad}, d, help);
+      ADD_FAILURE() << bad << " taken";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("robot_start_deadline_s"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Config, HelpListsEveryFieldWithFlagEnvironmentKeyAndDefault) {
   const auto fields = config_fields();
   ASSERT_GE(fields.size(), 19u);
@@ -139,6 +165,7 @@ TEST(Config, ExampleFileIsAcceptedAndEveryValueArrives) {
   c.queue_max = 99;
   c.lease_s = 99;
   c.robot_owner = false;
+  c.robot_start_deadline_s = 99;
   c.max_attempts = 99;
   c.retention_h = 0.5;
   c.solver = "/no/solver";

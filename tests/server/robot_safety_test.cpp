@@ -65,15 +65,30 @@ nlohmann::json wait_until(httplib::Client& c, const std::string& id,
 }
 
 // An optimisation that keeps the one worker busy until the test cancels it: a weighted
-// collocation (an Ipopt child) on a fine grid, running (null if it never ran).
-nlohmann::json running_heavy_optimisation(httplib::Client& c) {
+// collocation (an Ipopt child) on a fine grid, running ("" if it never ran).
+std::string running_heavy_optimisation(httplib::Client& c) {
   auto heavy = small_problem(400, 1e-2, true);
   heavy["options"]["grid_points"] = 20000;
   const std::string id = post_id(c, "/v1/optimisations", heavy.dump());
   const auto j = wait_until(c, id, [](const nlohmann::json& j) { return j["state"] != "queued"; });
   EXPECT_EQ(j["state"], "running") << j.dump();
-  return j["state"] == "running" ? j : nlohmann::json();
+  return j["state"] == "running" ? id : std::string();
 }
+
+// A server with one worker, kept busy by a heavy optimisation (`busy`, "" if it never ran),
+// robot sessions starting within `deadline_s` of their request.
+struct OneBusyWorker {
+  OneBusyWorker(const std::string& tag, const std::string& deadline_s)
+      : dir(temp_dir(tag)),
+        server((dir / "t.db").string(), {"--workers", "1", "--robot-start-deadline-s", deadline_s}),
+        c(server.client()),
+        busy(running_heavy_optimisation(c)) {}
+  ~OneBusyWorker() { std::filesystem::remove_all(dir); }
+  std::filesystem::path dir;
+  ServerProcess server;
+  httplib::Client c;
+  std::string busy;
+};
 
 void cancel(httplib::Client& c, const std::string& id) {
   auto r = c.Post("/v1/jobs/" + id + ":cancel", "{}", "application/json");
@@ -313,12 +328,10 @@ TEST(RobotSafety, SessionPastItsPlanIsAbortedByTheWatchdog) {
 // its request (0 here: any wait at all) is never run: it fails start_expired and the robot
 // never moved (no joint state, no robot time: nothing ran on it).
 TEST(RobotSafety, SessionNotStartedWithinItsDeadlineNeverMoves) {
-  const auto dir = temp_dir("start-expired");
-  ServerProcess server((dir / "t.db").string(), {"--workers", "1", "--robot-start-deadline-s", "0"});
-  auto c = server.client();
-  const auto busy = running_heavy_optimisation(c);
-  ASSERT_FALSE(busy.is_null());
-  const std::string busy_id = busy["id"];
+  OneBusyWorker f("start-expired", "0");
+  ASSERT_FALSE(f.busy.empty());
+  auto& c = f.c;
+  const std::string& busy_id = f.busy;
   const std::string session = post_id(c, "/v1/identifications", R"({"bar": "preset:straight"})");
   const auto queued = get(c, "/v1/jobs/" + session);
   ASSERT_EQ(queued["state"], "queued") << queued.dump();
@@ -342,23 +355,20 @@ TEST(RobotSafety, SessionNotStartedWithinItsDeadlineNeverMoves) {
   EXPECT_TRUE(state["q"].empty()) << state.dump();
   EXPECT_EQ(state["sim_time_s"].get<double>(), 0.0) << state.dump();
   EXPECT_TRUE(get(c, "/v1/paths")["paths"].empty());
-  std::filesystem::remove_all(dir);
 }
 
 // Robot sessions are claimed before queued optimisations: with the one worker busy, an
 // optimisation queued first and a session after it, the session runs first (and moves, its
 // deadline being generous here), the optimisation only after it.
 TEST(RobotSafety, SessionsAreClaimedBeforeQueuedOptimisations) {
-  const auto dir = temp_dir("session-first");
-  ServerProcess server((dir / "t.db").string(), {"--workers", "1", "--robot-start-deadline-s", "3600"});
-  auto c = server.client();
-  const auto busy = running_heavy_optimisation(c);
-  ASSERT_FALSE(busy.is_null());
+  OneBusyWorker f("session-first", "3600");
+  ASSERT_FALSE(f.busy.empty());
+  auto& c = f.c;
   const std::string optimisation = post_id(c, "/v1/optimisations", small_problem().dump());
   const std::string session = post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})");
   ASSERT_EQ(get(c, "/v1/jobs/" + optimisation)["state"], "queued");
   ASSERT_EQ(get(c, "/v1/jobs/" + session)["state"], "queued");
-  cancel(c, busy["id"]);
+  cancel(c, f.busy);
   const auto ran = wait_job(c, session, 60);
   ASSERT_EQ(ran["state"], "succeeded") << ran.dump();
   const auto after = wait_job(c, optimisation, 60);
@@ -366,7 +376,6 @@ TEST(RobotSafety, SessionsAreClaimedBeforeQueuedOptimisations) {
   // One worker: the optimisation started once the session had ended (RFC 3339, one width).
   EXPECT_GE(after["started_at"].get<std::string>(), ran["finished_at"].get<std::string>())
       << ran.dump() << after.dump();
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -70,7 +70,7 @@ std::string running_heavy_optimisation(httplib::Client& c) {
   auto heavy = small_problem(400, 1e-2, true);
   heavy["options"]["grid_points"] = 20000;
   const std::string id = post_id(c, "/v1/optimisations", heavy.dump());
-  const auto j = wait_until(c, id, [](const nlohmann::json& j) { return j["state"] != "queued"; });
+  const auto j = wait_until(c, id, [](const nlohmann::json& x) { return x["state"] != "queued"; });
   EXPECT_EQ(j["state"], "running") << j.dump();
   return j["state"] == "running" ? id : std::string();
 }

@@ -161,7 +161,10 @@ TEST(IdentifiedPathTracking, TwelveMillisecondPeriod) {
   report("12 ms", r);
   ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
   EXPECT_EQ(r.tracking.torque_violations, 0);
-  EXPECT_LE(r.tracking.max_deviation_m, 1e-3);
+  // 1.03 mm since the plan holds joint 1's torque limit through its reversal (a node with the
+  // rows of both friction signs, docs/method.md §2.2; the plan before went 1.3e-3 over the limit
+  // at 0.5 ms samples and tracked this case at 0.81 mm): 1.1 mm.
+  EXPECT_LE(r.tracking.max_deviation_m, 1.1e-3);
   // Exact model: the wrist's friction flips at 12 ms are no evidence of a model error.
   EXPECT_EQ(r.tracking.lambda_min, 1.0);
   // The speed cap lowered by the joints' lead over their references (pvc.cpp,

@@ -383,6 +383,27 @@ NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, 
   if (x_end_ == 0.0) rest(s_.back(), rest_end_);
 }
 
+namespace {
+
+// One step of regula falsi with the Illinois modification: the bracket [lo, hi] (f_lo, f_hi of
+// opposite signs) shrinks to the side of mid whose sign differs from f, and the end kept twice
+// in a row has its value halved.
+void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, double& f_hi, int& side) {
+  if ((f < 0.0) == (f_lo < 0.0)) {
+    lo = mid;
+    f_lo = f;
+    if (side == -1) f_hi *= 0.5;
+    side = -1;
+  } else {
+    hi = mid;
+    f_hi = f;
+    if (side == 1) f_lo *= 0.5;
+    side = 1;
+  }
+}
+
+}  // namespace
+
 std::vector<double> NodalGrid::reversal_points(const std::vector<double>& s) const {
   // Coulomb friction (docs/method.md §2.2, "Velocity reversals"): where f'_j changes sign the
   // friction torque of joint j jumps by twice its Coulomb level; between two nodes on either
@@ -411,17 +432,7 @@ std::vector<double> NodalGrid::reversal_points(const std::vector<double>& s) con
         path.evaluate(mid, p, 1);
         const double f = p.d1[joint];
         if (f == 0.0) break;
-        if ((f < 0.0) == (f_lo < 0.0)) {
-          lo = mid;
-          f_lo = f;
-          if (side == -1) f_hi *= 0.5;
-          side = -1;
-        } else {
-          hi = mid;
-          f_hi = f;
-          if (side == 1) f_lo *= 0.5;
-          side = 1;
-        }
+        illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
       }
       if (std::isfinite(mid) && mid > s.front() && mid < s.back()) roots.push_back(mid);
     }
@@ -466,17 +477,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
         const double f = scratch_.a[k];
         b_mid = scratch_.b[k];
         if (f == 0.0) break;
-        if ((f < 0.0) == (f_lo < 0.0)) {
-          lo = mid;
-          f_lo = f;
-          if (side == -1) f_hi *= 0.5;
-          side = -1;
-        } else {
-          hi = mid;
-          f_hi = f;
-          if (side == 1) f_lo *= 0.5;
-          side = 1;
-        }
+        illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
       }
       if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, b_mid / slope});
     }

@@ -408,8 +408,9 @@ std::vector<double> NodalGrid::reversal_points(const std::vector<double>& s) con
   // Coulomb friction (docs/method.md §2.2, "Velocity reversals"): where f'_j changes sign the
   // friction torque of joint j jumps by twice its Coulomb level; between two nodes on either
   // side the rows of one node hold for one sign only, and the profile, u linear, went over the
-  // torque limit after the reversal (the IRB140 braking at its limit through a reversal of joint
-  // 1: 2.2 % over, the check saw 2e-4). Roots by regula falsi (Illinois) on f'_j alone.
+  // torque limit after the reversal (an IRB140 path braking at joint 1's limit through its
+  // reversal: 1.3e-3 over at 0.5 ms samples, 2.2e-2 at 10 us, while the check said 2.2e-4).
+  // Roots by regula falsi (Illinois) on f'_j alone.
   const JointPath& path = constraints_.path();
   std::vector<double> roots;
   PathPoint p;

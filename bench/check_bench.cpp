@@ -2,11 +2,13 @@
 // check as the solvers run it against the same check with 64 points per interval, on the
 // profiles reachability serves for the reference problems (R1, R2, R2 with viscous friction),
 // for the seeded random problems of the property test (tests/engine/random_problems.hpp) on
-// several grids, and for coarsely sampled random paths at coarse grids (sampled_problem). Per check density: the largest shortfall (dense excess minus the check's) and
-// the largest dense excess among profiles the check passed (at most the refinement target
-// 5e-4), which must stay below the guarantee between samples, 1e-3.
+// several grids, and for coarsely sampled random paths at coarse grids (sampled_problem). Per
+// check density: the largest shortfall (dense excess minus the check's) and the largest dense
+// excess among profiles the check passed (at most the refinement target 5e-4), which must stay
+// below the guarantee between samples, 1e-3.
 //
 // Usage: optrack_check_bench [--trials N] (default 200)
+//        CHECK_BENCH_DETAIL=1 optrack_check_bench ...  (also the interval of every miss > 1e-3)
 #include <algorithm>
 #include <array>
 #include <random>

@@ -234,13 +234,13 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   // 4-joint path of 30 samples at 10 grid points exceeded a limit by 6.9 % between the points
   // of an interval over four pieces, and the check found 1.2e-4; bench/check_bench.cpp's
   // sampled problems).
-  const int k_base = options.per_interval, k_dense = kDenser * std::max(k_base, kPerPiece);
+  const int k_base = options.per_interval;
   const std::vector<double>& knots = problem.path.knots();
   std::size_t knot = 0;  // the first knot above the interval's start
   const int m = eval.rows();
   intervals.resize(count);
   LimitExcess out;
-  // Per point of the interval (k = 0 its start node ... k_max its end node): every row's excess
+  // Per point of the interval (k = 0 its start node ... last its end node): every row's excess
   // (e, with one more slot for the vertex), the largest (value) and the state; per row its
   // largest value over the points. Sized for the interval with the most points so far.
   std::vector<double> e, value;
@@ -255,7 +255,7 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     sigma.resize(k + 1);
     e.resize((k + 2) * static_cast<std::size_t>(std::max(m, 1)));
   };
-  size_for(k_dense + 2);
+  size_for(k_base + 2);
   int k_max = k_base;  // equally spaced points of the interval at hand
   int last = k_max + 2;  // its last point (the end node)
   const auto at = [&](int k) { return e.data() + static_cast<std::size_t>(k) * m; };

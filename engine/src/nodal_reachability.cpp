@@ -612,7 +612,7 @@ void NodalGrid::evaluate_node(double s, NodeRow* out) {
           out[k].hi = std::min(out[k].hi, scratch_.upper[k]);
         }
       }
-      constraints_.evaluate(s, scratch_);  // (the caller's scratch state, as before)
+      if (bad && bad_row_.empty()) constraints_.evaluate(s, scratch_);  // for the message below
     }
   }
   if (!bad || !bad_row_.empty()) return;

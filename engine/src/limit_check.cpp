@@ -170,22 +170,30 @@ class Evaluator {
     Bounds(const std::optional<Eigen::VectorXd>& min, const std::optional<Eigen::VectorXd>& max, int n)
         : lo(min ? *min : Eigen::VectorXd::Constant(n, -kInf)),
           hi(max ? *max : Eigen::VectorXd::Constant(n, kInf)),
-          lo_scale(n),
-          hi_scale(n) {
+          sides(2 * static_cast<std::size_t>(n)),
+          scales(2 * static_cast<std::size_t>(n)) {
       for (int j = 0; j < n; ++j) {
-        lo_scale[j] = limit_scale(lo[j], hi[j]);
-        hi_scale[j] = limit_scale(hi[j], lo[j]);
+        sides[2 * j] = std::isfinite(hi[j]) ? hi[j] : kInf;
+        sides[2 * j + 1] = std::isfinite(lo[j]) ? lo[j] : -kInf;
+        scales[2 * j] = std::isfinite(hi[j]) ? limit_scale(hi[j], lo[j]) : 1.0;
+        scales[2 * j + 1] = std::isfinite(lo[j]) ? limit_scale(lo[j], hi[j]) : 1.0;
       }
     }
-    // (value - hi) / scale and (lo - value) / scale per joint into e; returns the end.
+    // (value - hi) / scale and (lo - value) / scale per joint into e, both sides of a joint
+    // in one vector; returns the end. An absent side gives -inf (value - inf over a scale of
+    // 1) for a finite value and NaN for a non-finite one, which every maximum skips as it
+    // skips -inf.
     double* excess(const Eigen::VectorXd& value, double* e) const {
-      for (Eigen::Index j = 0; j < hi.size(); ++j) {
-        *e++ = std::isfinite(hi[j]) ? (value[j] - hi[j]) / hi_scale[j] : -kInf;
-        *e++ = std::isfinite(lo[j]) ? (lo[j] - value[j]) / lo_scale[j] : -kInf;
+      const double* v = value.data();
+      for (Eigen::Index j = 0; j < hi.size(); ++j, e += 2) {
+        const V2 a = {v[j], sides[2 * j + 1]}, b = {sides[2 * j], v[j]};
+        store2(e, (a - b) / load2(scales.data() + 2 * j));
       }
       return e;
     }
-    Eigen::VectorXd lo, hi, lo_scale, hi_scale;
+    Eigen::VectorXd lo, hi;
+    // Per joint {hi, lo} and their scales {hi_scale, lo_scale} (1 for an absent side).
+    std::vector<double> sides, scales;
   };
   const Problem& problem_;
   Eigen::VectorXd inv_velocity_, inv_acceleration_;

@@ -25,14 +25,25 @@ void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::Vec
   }
 }
 
-// out = m v, as above (each entry summed from 0 in the same order).
+// out = m v, as above: each entry summed from 0 in the same order (0 + p keeps the sign
+// rules of the sum, +0 for a product of -0), the first column written instead of added.
 void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
                    Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
   if (out.size() != n) out.resize(n);
   double* o = out.data();
-  for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0;
-  add_small_product(m, diagonal, v, out);
+  const double* a = m.data();
+  if (diagonal) {
+    for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0 + a[i * (n + 1)] * v[i];
+    return;
+  }
+  const double v0 = v[0];
+  for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0 + a[i] * v0;
+  for (Eigen::Index j = 1; j < m.cols(); ++j) {
+    const double vj = v[j];
+    const double* col = a + j * n;
+    for (Eigen::Index i = 0; i < n; ++i) o[i] += col[i] * vj;
+  }
 }
 
 }  // namespace

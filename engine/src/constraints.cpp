@@ -141,6 +141,8 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
   // The model is a black box, so probe it at every path knot; solvers also check d at
   // every point they evaluate, so a model whose d vanishes exactly at the knots only is
   // still caught there.
+  needs_position_ = (torque_rows_ > 0 && problem.model->depends_on_position()) ||
+                    (control_rows_ > 0 && problem.control_model->depends_on_position());
   if (torque_rows_ + control_rows_ > 0) {
     ConstraintRows rows;
     for (const double s : problem.path.knots()) {
@@ -167,7 +169,7 @@ double PathConstraints::velocity_cap(double s, PathPoint& point) const {
   for (int r = 0; r < rows(); ++r) {
     if (kind_[r] != RowKind::kVelocity) continue;
     if (!evaluated) {
-      problem_.path.evaluate(s, point, 2);
+      problem_.path.evaluate(s, point, 2, false);
       evaluated = true;
     }
     const double fp = point.d1[joint_[r]];
@@ -178,6 +180,7 @@ double PathConstraints::velocity_cap(double s, PathPoint& point) const {
 
 void PathConstraints::evaluate_at_rest(double s, ConstraintRows& out) const {
   fill(s, out, true);
+  if (!needs_position_) problem_.path.evaluate(s, out.point, 2);  // q for the models' calls
   const int dof = problem_.path.dof();
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(dof);
   // The same for the torque rows (robot model) and the control rows (control model).
@@ -205,7 +208,7 @@ void PathConstraints::fill(double s, ConstraintRows& out, bool with_torque) cons
     out.lower.resize(n);
     out.upper.resize(n);
   }
-  problem_.path.evaluate(s, out.point, 2);
+  problem_.path.evaluate(s, out.point, 2, with_torque && needs_position_);
   const Eigen::VectorXd& fp = out.point.d1;
   const Eigen::VectorXd& fpp = out.point.d2;
   if (torque_rows_ > 0 && with_torque) {

@@ -112,6 +112,8 @@ class Evaluator {
     na_ = static_cast<int>(inv_acceleration_.size());
     nt_ = static_cast<int>(torque_.hi.size());
     nc_ = static_cast<int>(control_.hi.size());
+    position_ = (nt_ > 0 && problem.model->depends_on_position()) ||
+                (nc_ > 0 && problem.control_model->depends_on_position());
   }
 
   int rows() const { return nv_ + na_ + 2 * nt_ + 2 * nc_; }
@@ -122,7 +124,7 @@ class Evaluator {
   // (τ from the robot's model, velocity references from the control model) against their
   // bounds. Returns the largest.
   double excess(double s, double sdot, double sddot, double* e) {
-    problem_.path.evaluate(s, point_, 2);
+    problem_.path.evaluate(s, point_, 2, position_);
     const double x = sdot * sdot;
     const double* d1 = point_.d1.data();
     const double* d2 = point_.d2.data();
@@ -199,6 +201,7 @@ class Evaluator {
   Eigen::VectorXd inv_velocity_, inv_acceleration_;
   Bounds torque_, control_;
   int nv_ = 0, na_ = 0, nt_ = 0, nc_ = 0;
+  bool position_ = true;  // whether a model needs q
   PathPoint point_;
   Eigen::VectorXd qd_, qdd_, value_;
 };

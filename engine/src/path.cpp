@@ -459,7 +459,7 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
 
 int JointPath::dof() const { return dof_; }
 
-void JointPath::evaluate(double s, PathPoint& out, int derivatives) const {
+void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool position) const {
   if (out.q.size() != dof_) out.q.resize(dof_);
   if (out.d1.size() != dof_) out.d1.resize(dof_);
   if (out.d2.size() != dof_) out.d2.resize(dof_);
@@ -510,15 +510,19 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives) const {
   const auto store = [](double* p, V2 v) { std::memcpy(p, &v, sizeof v); };
   const V2 tv = {t, t}, t5v = {t5, t5}, t20v = {t20, t20};
   int j = 0;
-  for (; j + 2 <= n; j += 2) {
+  if (position) {
+    for (; j + 2 <= n; j += 2) {
+      store(q + j, load(c0 + j) + tv * (load(c1 + j) +
+                                        tv * (load(c2 + j) + tv * (load(c3 + j) + tv * (load(c4 + j) + tv * load(c5 + j))))));
+    }
+    for (; j < n; ++j) q[j] = c0[j] + t * (c1[j] + t * (c2[j] + t * (c3[j] + t * (c4[j] + t * c5[j]))));
+  }
+  for (j = 0; j + 2 <= n; j += 2) {
     const V2 v5 = load(c5 + j), vk2 = load(k2 + j);
-    store(q + j, load(c0 + j) + tv * (load(c1 + j) +
-                                      tv * (load(c2 + j) + tv * (load(c3 + j) + tv * (load(c4 + j) + tv * v5)))));
     store(d1 + j, load(c1 + j) + tv * (vk2 + tv * (load(k3 + j) + tv * (load(k4 + j) + t5v * v5))));
     store(d2 + j, vk2 + tv * (load(k6 + j) + tv * (load(k12 + j) + t20v * v5)));
   }
   for (; j < n; ++j) {
-    q[j] = c0[j] + t * (c1[j] + t * (c2[j] + t * (c3[j] + t * (c4[j] + t * c5[j]))));
     d1[j] = c1[j] + t * (k2[j] + t * (k3[j] + t * (k4[j] + t5 * c5[j])));
     d2[j] = k2[j] + t * (k6[j] + t * (k12[j] + t20 * c5[j]));
   }

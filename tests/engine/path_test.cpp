@@ -169,6 +169,23 @@ TEST(JointPath, EvaluateIsAllocationFreeOnceSized) {
   EXPECT_EQ(data[3], p.d3.data());
 }
 
+TEST(JointPath, EvaluateWithoutPositionGivesTheSameDerivativesAndKeepsQ) {
+  // position = false (kinematic rows, position-independent models) computes f' and f'' as the
+  // full evaluation does, to the bit, and leaves q and the third derivative as they were.
+  const JointPath path = JointPath::fit({}, SinPath::samples(uniform(50)));
+  for (double x : {0.0, 0.013, 0.31, 0.5, 0.77, 1.0}) {
+    PathPoint full, partial;
+    path.evaluate(x, full, 2);
+    path.evaluate(0.9, partial, 3);
+    const Eigen::VectorXd q_before = partial.q, d3_before = partial.d3;
+    path.evaluate(x, partial, 2, false);
+    EXPECT_EQ(partial.d1, full.d1) << x;
+    EXPECT_EQ(partial.d2, full.d2) << x;
+    EXPECT_EQ(partial.q, q_before) << x;
+    EXPECT_EQ(partial.d3, d3_before) << x;
+  }
+}
+
 TEST(JointPath, SmoothingReducesNoise) {
   const int m = 501;
   const std::vector<double> s = uniform(m);

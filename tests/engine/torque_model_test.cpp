@@ -27,6 +27,17 @@ TEST(ConstantModel, PathCoefficientsMatchInverseDynamics) {
   EXPECT_LT((tau - tau_path).cwiseAbs().maxCoeff(), 1e-14);
 }
 
+TEST(ConstantModel, DoesNotDependOnPosition) {
+  // The limit check and the constraint rows skip evaluating q for it: its torques must not
+  // change with q.
+  const Eigen::MatrixXd m = (Eigen::MatrixXd(2, 2) << 1.0, 0.1, 0.1, 0.5).finished();
+  const ConstantModel model(m, Eigen::MatrixXd::Identity(2, 2) * 0.3);
+  EXPECT_FALSE(model.depends_on_position());
+  const Eigen::Vector2d qd(0.4, -1.2), qdd(2.0, 0.5);
+  EXPECT_EQ(model.inverse_dynamics(Eigen::Vector2d(0.0, 0.0), qd, qdd),
+            model.inverse_dynamics(Eigen::Vector2d(1e3, -7.0), qd, qdd));
+}
+
 TEST(ConstantModel, RejectsIndefiniteInertia) {
   Eigen::MatrixXd m(2, 2);
   m << 1.0, 2.0, 2.0, 1.0;

@@ -65,6 +65,8 @@ class PathConstraints {
   int torque_rows_ = 0;
   int control_rows_ = 0;
   bool has_viscous_ = false;
+  // Whether a model's rows depend on q (else the rows need only f' and f'').
+  bool needs_position_ = false;
 };
 
 }  // namespace optrack::engine

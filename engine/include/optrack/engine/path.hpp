@@ -35,8 +35,10 @@ class JointPath {
 
   int dof() const;
   /// Evaluates f and its derivatives at s (clamped to [0, 1]); with derivatives = 2 the third
-  /// is left as it was (the constraint rows and the limit check need f, f', f'' only).
-  void evaluate(double s, PathPoint& out, int derivatives = 3) const;
+  /// is left as it was (the constraint rows and the limit check need f, f', f'' only), with
+  /// position = false f itself (kinematic limits and position-independent models need f', f''
+  /// only).
+  void evaluate(double s, PathPoint& out, int derivatives = 3, bool position = true) const;
   PathPoint evaluate(double s) const;
   /// The (rescaled) sample abscissae the spline was fitted on.
   const std::vector<double>& knots() const { return knots_; }

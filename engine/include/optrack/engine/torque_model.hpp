@@ -31,6 +31,8 @@ class TorqueModel {
   /// Whether the output jumps where `joint`'s velocity changes sign (Coulomb friction): the
   /// solvers then make such points of a path nodes with the rows of both sides.
   virtual bool jumps_at_reversal(int /*joint*/) const { return false; }
+  /// Whether the output depends on q (false lets callers skip evaluating the path's position).
+  virtual bool depends_on_position() const { return true; }
 };
 
 /// The paper's eq. (3): tau = M qdd + D qd, constant M (symmetric positive definite) and D.
@@ -46,6 +48,7 @@ class ConstantModel final : public TorqueModel {
   void path_coefficients(const Eigen::VectorXd& q, const Eigen::VectorXd& fp,
                          const Eigen::VectorXd& fpp, TorqueCoefficients& out) const override;
   std::unique_ptr<TorqueModel> clone() const override;
+  bool depends_on_position() const override { return false; }
   const Eigen::MatrixXd& inertia() const { return inertia_; }
   const Eigen::MatrixXd& viscous() const { return viscous_; }
 

@@ -1278,7 +1278,7 @@ constexpr double kSampleTolerance = 1e-3;
 // Intervals whose dense check exceeds this are halved; the margin to kSampleTolerance covers
 // what the check's evaluation points can miss between them.
 constexpr double kRefineExcess = 5e-4;
-constexpr int kMaxRefinements = 8;
+constexpr int kMaxRefinements = 16;
 // A refinement keeps the check of an interval that was not split and whose nodes' x and u
 // moved by at most this fraction: the check's value then moves by about as much (its rows are
 // linear in u and x and in sqrt(x)), far below what the check resolves. The split moves the

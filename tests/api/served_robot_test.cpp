@@ -95,6 +95,30 @@ TEST(ServedRobot, CoulombFrictionThroughAJointReversal) {
   }
 }
 
+// Coupled inertia with one tight and one loose torque limit (tests/data/coupled_inertia_zi*.json):
+// at a zero-inertia point of the tight row the optimal profile dips through a notch about 1e-6
+// of s wide, braked and driven by the loose row. Eight refinement rounds were not enough (0.1
+// to 0.4 % over, numerical_error); the solve must be optimal at default settings, hold the
+// limits on its 0.5 ms samples, and agree with collocation, the independent second method.
+TEST(ServedRobot, CoupledInertiaThroughAZeroInertiaNotch) {
+  for (const char* file : {"tests/data/coupled_inertia_zi.json", "tests/data/coupled_inertia_zi_viscous.json"}) {
+    SCOPED_TRACE(file);
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json(file));
+    const eng::Problem& p = req.problem;
+    const eng::SolveResult r = eng::solve(p, req.options);
+    ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+    ASSERT_TRUE(r.limit_check.has_value());
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, 0.0005));
+    EXPECT_LE(samples.relative, 1e-3) << samples.where;
+    EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << samples.where;
+    eng::SolveOptions o = req.options;
+    o.method = eng::Method::kCollocation;
+    const eng::SolveResult c = eng::solve(p, o);
+    ASSERT_EQ(c.status, eng::SolveStatus::kOptimal) << c.message;
+    EXPECT_NEAR(c.traverse_time_s, r.traverse_time_s, 1e-3 * r.traverse_time_s);
+  }
+}
+
 // A user's robot whose joints have different kinds of limits: joint 0 alone an acceleration
 // limit, joint 2 no velocity limit. Each limit a joint has is imposed (the others' entries are
 // 1e15, "no limit"), none is dropped because another joint lacks it: the plan's |q̈0| stays

@@ -57,10 +57,12 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <new>
 #include <optional>
 #include <stdexcept>
+#include <type_traits>
 
 namespace optrack::engine::internal {
 namespace {
@@ -301,6 +303,8 @@ std::vector<double> merged_grid(std::vector<double> points) {
 
 // --- NodalGrid ------------------------------------------------------------------------------
 
+static_assert(std::is_trivially_copyable_v<NodeRow>, "NodalGrid::rebuild copies rows by memcpy");
+
 // Row arrays reused by the solves of one thread. A 2000-point grid's rows are about 1 MB, and
 // a solve needs two or three such arrays; allocated fresh, they were first touched page by
 // page and the page faults took half of a reachability solve on the development machine
@@ -525,19 +529,20 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
 
 void NodalGrid::rebuild(const std::vector<double>& s) {
   // Nodes present before keep their rows, intervals that are unchanged their midpoint data.
+  // Sized first and filled node by node: an old node's rows by one memcpy (NodeRow is
+  // trivially copyable; inserting ranges into the custom-allocator vector copied element by
+  // element).
   RowArray rows = RowBuffers::take();
-  rows.reserve(s.size() * static_cast<std::size_t>(m_));
+  const auto m = static_cast<std::size_t>(m_);
+  rows.resize(s.size() * m);
   std::vector<int> old_index(s.size(), -1);
-  std::vector<NodeRow> fresh(m_);
   for (std::size_t i = 0, j = 0; i < s.size(); ++i) {
     while (j < s_.size() && s_[j] < s[i]) ++j;
     if (j < s_.size() && s_[j] == s[i]) {
       old_index[i] = static_cast<int>(j);
-      rows.insert(rows.end(), rows_.begin() + static_cast<std::ptrdiff_t>(j) * m_,
-                  rows_.begin() + static_cast<std::ptrdiff_t>(j + 1) * m_);
+      std::memcpy(rows.data() + i * m, rows_.data() + j * m, m * sizeof(NodeRow));
     } else {
-      evaluate_node(s[i], fresh.data());
-      rows.insert(rows.end(), fresh.begin(), fresh.end());
+      evaluate_node(s[i], rows.data() + i * m);
     }
   }
   std::vector<double> vcap_nodes(s.size()), vcap_mids(s.size() - 1), xo_lo(s.size()), xo_hi(s.size());

@@ -46,17 +46,6 @@ void store2(double* p, V2 v) { std::memcpy(p, &v, sizeof v); }
 // The larger lane by lane; a NaN in v is skipped (v > m is false), as in max_of.
 V2 max2(V2 m, V2 v) { return v > m ? v : m; }
 
-// e[j] = |v[j]| inv[j] - 1 for j < n.
-void scaled_abs_minus_one(const double* v, const double* inv, Eigen::Index n, double* e) {
-  Eigen::Index j = 0;
-  const V2 one = {1.0, 1.0};
-  const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
-  for (; j + 2 <= n; j += 2) {
-    store2(e + j, reinterpret_cast<V2>(reinterpret_cast<M2>(load2(v + j)) & mask) * load2(inv + j) - one);
-  }
-  for (; j < n; ++j) e[j] = std::abs(v[j]) * inv[j] - 1.0;
-}
-
 // The largest of e[0..m), NaN skipped, -inf if none.
 double max_of(const double* e, int m) {
   int r = 0;
@@ -131,29 +120,61 @@ class Evaluator {
     double* qd = qd_.data();
     double* qdd = qdd_.data();
     const Eigen::Index n = point_.d1.size();
+    // q̇, q̈ and the kinematic rows (each present for every joint or for none) in one pass,
+    // with their running maximum; the model's rows after it.
+    double* ev = nv_ > 0 ? e : nullptr;
+    double* ea = na_ > 0 ? e + nv_ : nullptr;
+    const double* iv = inv_velocity_.data();
+    const double* ia = inv_acceleration_.data();
+    const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x}, one = {1.0, 1.0};
+    const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+    const auto abs2 = [&](V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & mask); };
+    V2 acc = {-kInf, -kInf};
     Eigen::Index j = 0;
-    const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x};
     for (; j + 2 <= n; j += 2) {
       const V2 a = load2(d1 + j);
-      store2(qd + j, a * sd);
-      store2(qdd + j, a * sdd + load2(d2 + j) * xx);
+      const V2 vd = a * sd, vdd = a * sdd + load2(d2 + j) * xx;
+      store2(qd + j, vd);
+      store2(qdd + j, vdd);
+      if (ev) {
+        const V2 r = abs2(vd) * load2(iv + j) - one;
+        store2(ev + j, r);
+        acc = max2(acc, r);
+      }
+      if (ea) {
+        const V2 r = abs2(vdd) * load2(ia + j) - one;
+        store2(ea + j, r);
+        acc = max2(acc, r);
+      }
     }
+    double worst = acc[1] > acc[0] ? acc[1] : acc[0];
     for (; j < n; ++j) {
       qd[j] = d1[j] * sdot;
       qdd[j] = d1[j] * sddot + d2[j] * x;
+      if (ev) {
+        ev[j] = std::abs(qd[j]) * iv[j] - 1.0;
+        if (ev[j] > worst) worst = ev[j];
+      }
+      if (ea) {
+        ea[j] = std::abs(qdd[j]) * ia[j] - 1.0;
+        if (ea[j] > worst) worst = ea[j];
+      }
     }
-    scaled_abs_minus_one(qd, inv_velocity_.data(), nv_, e);
-    scaled_abs_minus_one(qdd, inv_acceleration_.data(), na_, e + nv_);
-    double* out = e + nv_ + na_;
-    if (nt_ > 0) {
-      problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
-      out = torque_.excess(value_, out);
+    if (nt_ + nc_ > 0) {
+      double* out = e + nv_ + na_;
+      V2 model_acc = {-kInf, -kInf};
+      if (nt_ > 0) {
+        problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
+        out = torque_.excess(value_, out, model_acc);
+      }
+      if (nc_ > 0) {
+        problem_.control_model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
+        control_.excess(value_, out, model_acc);
+      }
+      const double w = model_acc[1] > model_acc[0] ? model_acc[1] : model_acc[0];
+      if (w > worst) worst = w;
     }
-    if (nc_ > 0) {
-      problem_.control_model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
-      control_.excess(value_, out);
-    }
-    return max_of(e, rows());
+    return worst;
   }
 
   BindingRow row(int r) const {
@@ -185,11 +206,14 @@ class Evaluator {
     // in one vector; returns the end. An absent side gives -inf (value - inf over a scale of
     // 1) for a finite value and NaN for a non-finite one, which every maximum skips as it
     // skips -inf.
-    double* excess(const Eigen::VectorXd& value, double* e) const {
+    // acc: their running maximum, lane by lane.
+    double* excess(const Eigen::VectorXd& value, double* e, V2& acc) const {
       const double* v = value.data();
       for (Eigen::Index j = 0; j < hi.size(); ++j, e += 2) {
         const V2 a = {v[j], sides[2 * j + 1]}, b = {sides[2 * j], v[j]};
-        store2(e, (a - b) / load2(scales.data() + 2 * j));
+        const V2 r = (a - b) / load2(scales.data() + 2 * j);
+        store2(e, r);
+        acc = max2(acc, r);
       }
       return e;
     }

@@ -139,6 +139,10 @@ JobQueue::JobQueue(storage::Database& db, QueueOptions options,
     kinds_.push_back(kind);
     if (!runner->rerunnable()) first_kinds_.push_back(kind);
   }
+  claim_skip_ = [this] {
+    std::lock_guard lock(cancel_mutex_);
+    return std::vector<std::string>(undone_claims_.begin(), undone_claims_.end());
+  };
 }
 
 JobQueue::~JobQueue() { stop(); }
@@ -367,7 +371,7 @@ void JobQueue::worker_loop(int /*index*/) {
         // one step: two workers can never both take a job needing the robot.
         std::lock_guard claim_lock(claim_mutex_);
         const auto kinds = eligible_kinds();
-        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms, first_kinds_);
+        if (!kinds.empty()) job = jobs_.claim(owner_, kinds, options_.lease_ms, first_kinds_, &claim_skip_);
         if (job) {
           const auto res = runners_.at(job->kind)->resource();
           if (!res.empty()) resource_holders_[res] = job->id;
@@ -405,8 +409,19 @@ void JobQueue::worker_loop(int /*index*/) {
       log::Line(log::Level::kError, "job").field("msg", "release failed").field("id", next->id).field("error", e.what());
     }
     take_prepared(next->id);
+    end_undone_claim(next->id);
     signal_change(next->id);
   }
+}
+
+void JobQueue::end_undone_claim(const std::string& id) {
+  bool ended = false;
+  {
+    std::lock_guard lock(cancel_mutex_);
+    ended = undone_claims_.erase(id) != 0;
+    if (ended) unregistered_cancels_.erase(id);  // (a run that never started left it)
+  }
+  if (ended) wake_workers(true);  // claimable here again
 }
 
 std::optional<storage::NextClaim> JobQueue::next_claim(const std::string& kind) {
@@ -417,6 +432,7 @@ std::optional<storage::NextClaim> JobQueue::next_claim(const std::string& kind) 
   next.owner = owner_;
   next.lease_ms = options_.lease_ms;
   next.first = first_kinds_;
+  next.skip = &claim_skip_;
   {
     std::lock_guard claim_lock(claim_mutex_);
     next.eligible = eligible_kinds();
@@ -535,9 +551,7 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
         lease_lost();
       }
     } else {
-      const double p = std::pow(static_cast<double>(job.attempt), 4.0);
-      const int64_t delay = std::min<int64_t>(
-          options_.retry_cap_ms, static_cast<int64_t>(static_cast<double>(options_.retry_base_ms) * p));
+      const int64_t delay = retry_delay_ms(job.attempt);
       if (const auto state = jobs_.retry(job.id, owner_, job.attempt, outcome.error_json, delay)) {
         stats_.retried++;
         logged(log::Level::kWarn, *state, "retry", [&](log::Line& l) {
@@ -576,15 +590,21 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
       if (next->committed) settle_pipelined();  // (never called now)
       next.reset();
     }
-    // The final write failed (storage fault): the lease expires and the rescuer re-queues it.
+    // The final write failed (storage fault): the job is still running under this process's
+    // lease, which the heartbeat does not renew (only the jobs running here). It is handed back
+    // at once as a retry (the attempt counted, so that a fault that stays cannot run it
+    // forever; a robot session's one attempt is used up: it fails); if that cannot be stored
+    // either, its lease expires and the rescuer takes it.
     stats_.storage_faults++;
     log::Line(log::Level::kError, "job").field("msg", "outcome not stored").field("id", job.id)
         .field("kind", job.kind).field("attempt", job.attempt).field("error", e.what());
+    hand_back(job, e.what());
   }
   {
     std::lock_guard lock(cancel_mutex_);
     cancel_flags_.erase(job.id);
   }
+  end_undone_claim(job.id);
   const auto res = runners_.at(job.kind)->resource();
   if (!res.empty()) {
     {
@@ -599,6 +619,30 @@ std::optional<storage::ClaimedJob> JobQueue::run_one(const storage::ClaimedJob& 
   return next && next->claimed ? std::move(next->claimed) : std::nullopt;
 }
 
+int64_t JobQueue::retry_delay_ms(int attempt) const {
+  const double p = std::pow(static_cast<double>(attempt), 4.0);
+  return std::min<int64_t>(options_.retry_cap_ms,
+                           static_cast<int64_t>(static_cast<double>(options_.retry_base_ms) * p));
+}
+
+void JobQueue::hand_back(const storage::ClaimedJob& job, const std::string& what) {
+  const int64_t delay = retry_delay_ms(job.attempt);
+  try {
+    if (const auto state = jobs_.retry(job.id, owner_, job.attempt,
+                                       internal_problem(std::string("its outcome was not stored: ") + what), delay)) {
+      stats_.retried++;
+      log_transition(log::Level::kWarn, job.id, job.kind, *state, [&](log::Line& l) {
+        l.field("attempt", job.attempt).field("reason", "outcome_not_stored");
+        if (*state == storage::JobState::kQueued) l.field("retry_in_ms", delay);
+      });
+    }
+  } catch (const std::exception& e) {
+    stats_.storage_faults++;
+    log::Line(log::Level::kError, "job").field("msg", "hand-back not stored either: its lease expires")
+        .field("id", job.id).field("error", e.what());
+  }
+}
+
 void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job, double seconds,
                         storage::JobState state, std::string code) {
   {
@@ -607,7 +651,7 @@ void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job
   }
   // What the line and the counters need, copied: the worker runs its next job meanwhile.
   next.committed = [this, id = job.id, kind = job.kind, attempt = job.attempt, seconds, state,
-                    code = std::move(code)](std::exception_ptr error, bool stored) {
+                    code = std::move(code)](std::exception_ptr error, bool stored, const std::string& claimed_id) {
     // On the committing thread, which may be serving a request: not that request's line.
     const std::string rid = log::request_id();
     log::set_request_id({});
@@ -633,6 +677,15 @@ void JobQueue::pipeline(storage::NextClaim& next, const storage::ClaimedJob& job
         // meet the same wall), as a synchronous outcome's write does.
         std::lock_guard lock(pipelined_mutex_);
         unstored_.push_back({{id, kind, attempt, 0, {}}, full});
+      }
+      if (!claimed_id.empty()) {
+        // The job claimed with it is queued again, and a worker here already runs it: that run
+        // stops (its writes find their fence broken), and until it has ended no claim of this
+        // process takes the job (this runs before any later write: Database::write), which
+        // would run it a second time, at once and under the same (owner, attempt).
+        std::lock_guard lock(cancel_mutex_);
+        undone_claims_.insert(claimed_id);
+        flag_cancel(claimed_id);
       }
       wake_workers(true);
     } else if (stored) {
@@ -718,7 +771,14 @@ void JobQueue::maintenance_loop() {
       return;
     }
     try {
-      const auto cancel_ids = jobs_.heartbeat(owner_, options_.lease_ms);
+      // Only the leases of the jobs running here: one whose outcome could not be stored (and
+      // not handed back either) is not, and its lease expires for the rescuer.
+      std::vector<std::string> running_here;
+      {
+        std::lock_guard lock(cancel_mutex_);
+        for (const auto& [id, flag] : cancel_flags_) running_here.push_back(id);
+      }
+      const auto cancel_ids = jobs_.heartbeat(owner_, options_.lease_ms, &running_here);
       if (!cancel_ids.empty()) {
         std::lock_guard lock(cancel_mutex_);
         for (const auto& id : cancel_ids) flag_cancel(id);

@@ -170,6 +170,10 @@ class JobQueue {
   void settle_pipelined();  // one pipelined outcome reported (or never to be)
   void release_unstored();  // hands back (or fails) jobs whose pipelined outcome failed to commit
   void record_run_time(double seconds);
+  int64_t retry_delay_ms(int attempt) const;  // base * attempt^4, capped
+  /// A job whose outcome could not be stored, still running under this process's lease:
+  /// queued again as a retry (failed when its attempts are used up).
+  void hand_back(const storage::ClaimedJob& job, const std::string& what);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
 
@@ -199,6 +203,13 @@ class JobQueue {
   std::set<std::string> unregistered_cancels_;
   static constexpr std::size_t kUnregisteredCancelsKept = 1024;
   void flag_cancel(const std::string& id);  // cancel_mutex_ held
+  // Jobs claimed with a pipelined outcome whose COMMIT failed (the claim undone with it: the
+  // job is queued again) while a worker here runs them (told to stop, as by a cancel): no
+  // claim of this process takes them until that run has ended (claim_skip_, asked inside each
+  // claim's transaction), so that two workers never run one job at once under one fence.
+  std::set<std::string> undone_claims_;  // under cancel_mutex_
+  std::function<std::vector<std::string>()> claim_skip_;
+  void end_undone_claim(const std::string& id);  // that run ended (or never started)
   QueueStats stats_;
   // Submitters' prepared requests of queued jobs (submit), by job id, with their requests' size.
   std::mutex prepared_mutex_;

@@ -238,7 +238,9 @@ class Database {
   /// kept); if fn throws, or the transaction fails before this returns, the error is
   /// rethrown here and committed is never called. committed runs on whichever thread commits
   /// (SQLite: another writer's, or the backend's committer thread), perhaps while this
-  /// thread's next write is being applied: it must be quick and must not write.
+  /// thread's next write is being applied: it must be quick and must not write. A
+  /// committed(error) runs before any later transaction of this Database begins, so that what
+  /// it records (a job claimed in the failed transaction, say) is seen by every later write.
   ///
   /// For a writer that need not wait for its commit's fsync to go on with work that depends
   /// on what fn read, such as a worker that stored a job's outcome and claimed its next job

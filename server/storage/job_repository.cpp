@@ -216,9 +216,13 @@ namespace {
 // anyway, run_after_ms being a range of jobs_claim.)
 std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, const std::vector<std::string>& kinds,
                                    int64_t lease_ms, const std::vector<std::string>* claimable,
-                                   const std::vector<std::string>& first) {
+                                   const std::vector<std::string>& first,
+                                   const std::function<std::vector<std::string>()>* skip) {
   std::optional<ClaimedJob> out;
   if (kinds.empty() || (claimable && claimable->empty())) return out;
+  // (asked here, inside the transaction: a claim undone by a failed COMMIT is reported before
+  // this transaction began, Database::write)
+  const std::vector<std::string> skipped = skip && *skip ? (*skip)() : std::vector<std::string>();
   std::vector<std::string_view> params;  // ?4 onwards
   const auto list = [&](const std::vector<std::string>& names) {
     std::string l;
@@ -231,11 +235,12 @@ std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, cons
   const std::string in_list = list(kinds);
   const std::string claimable_list = claimable ? list(*claimable) : std::string();
   const std::string order = first.empty() ? "seq" : "CASE WHEN kind IN (" + list(first) + ") THEN 0 ELSE 1 END, seq";
+  const std::string not_skipped = skipped.empty() ? std::string() : " AND id NOT IN (" + list(skipped) + ")";
   const std::string sql =
       "UPDATE jobs SET state = 'running', attempt = attempt + 1, lease_owner = ?1, "
       "lease_expires_ms = ?2 + ?3, started_ms = coalesce(started_ms, ?2), updated_ms = ?2 "
       "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND run_after_ms <= ?2 AND kind "
-      "IN (" + in_list + ") ORDER BY " + order + " LIMIT 1" +
+      "IN (" + in_list + ")" + not_skipped + " ORDER BY " + order + " LIMIT 1" +
       skip_locked(c) + ") AND state = 'queued' " +
       (claimable ? "AND kind IN (" + claimable_list + ") " : std::string()) +
       "RETURNING id, kind, attempt, max_attempts, request_json, ?2 - created_ms";
@@ -254,28 +259,39 @@ std::optional<ClaimedJob> claim_in(Connection& c, const std::string& owner, cons
 
 void claim_next(Connection& c, NextClaim* next) {
   if (!next) return;
-  next->claimed = claim_in(c, next->owner, next->eligible, next->lease_ms, &next->claimable, next->first);
+  next->claimed = claim_in(c, next->owner, next->eligible, next->lease_ms, &next->claimable, next->first, next->skip);
 }
 }  // namespace
 
 std::optional<ClaimedJob> JobRepository::claim(const std::string& owner,
                                                const std::vector<std::string>& kinds,
-                                               int64_t lease_ms, const std::vector<std::string>& first) {
+                                               int64_t lease_ms, const std::vector<std::string>& first,
+                                               const std::function<std::vector<std::string>()>* skip) {
   std::optional<ClaimedJob> out;
   db_.write([&](Connection& c) {
-    out = claim_in(c, owner, kinds, lease_ms, nullptr, first);  // (set, not added to: see Database::write)
+    out = claim_in(c, owner, kinds, lease_ms, nullptr, first, skip);  // (set, not added to: see Database::write)
   });
   return out;
 }
 
-std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int64_t lease_ms) {
+std::vector<std::string> JobRepository::heartbeat(const std::string& owner, int64_t lease_ms,
+                                                  const std::vector<std::string>* ids) {
   std::vector<std::string> cancel;
+  if (ids && ids->empty()) return cancel;
+  std::string only;
+  if (ids) {
+    for (std::size_t i = 0; i < ids->size(); ++i) only += (i ? ",?" : "?") + std::to_string(i + 4);
+    only = " AND id IN (" + only + ")";
+  }
   db_.write([&](Connection& c) {
     cancel.clear();
     auto& st = c.prepare(
         "UPDATE jobs SET lease_expires_ms = ?2 + ?3 WHERE lease_owner = ?1 AND state IN "
-        "('running','canceling') AND lease_expires_ms >= ?2 RETURNING id, cancel_requested");
+        "('running','canceling') AND lease_expires_ms >= ?2" + only + " RETURNING id, cancel_requested");
     st.bind(1, std::string_view(owner)).bind(2, c.now_ms()).bind(3, lease_ms);
+    if (ids) {
+      for (std::size_t i = 0; i < ids->size(); ++i) st.bind(static_cast<int>(i + 4), std::string_view((*ids)[i]));
+    }
     while (st.step()) {
       if (st.column_int(1) != 0) cancel.push_back(st.column_text(0));
     }
@@ -334,13 +350,21 @@ void write_outcome(Database& db, const std::function<void(Connection&)>& write, 
     db.write(write);
     return;
   }
-  // `ok` is the caller's and may be gone when the commit is reported: its value travels.
-  auto stored = std::make_shared<bool>(false);
+  // `ok` and the claim are the caller's and may be gone when the commit is reported: what
+  // the report needs of them travels.
+  struct Report {
+    bool stored = false;
+    std::string claimed_id;
+  };
+  auto report = std::make_shared<Report>();
   db.write([&](Connection& c) {
              write(c);
-             *stored = ok;
+             report->stored = ok;
+             report->claimed_id = then_claim->claimed ? then_claim->claimed->id : std::string();
            },
-           [stored, committed = then_claim->committed](std::exception_ptr error) { committed(error, *stored); });
+           [report, committed = then_claim->committed](std::exception_ptr error) {
+             committed(error, report->stored, report->claimed_id);
+           });
 }
 }  // namespace
 

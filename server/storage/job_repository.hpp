@@ -75,10 +75,13 @@ struct NextClaim {
   /// When set, succeed and fail return before their transaction commits, once its statements
   /// have run (the claim's result is known then), and this is called once it has committed
   /// (error null) or failed (its error: nothing of it was kept, the claim neither), with
-  /// `stored` what succeed/fail returned (the fence held: the outcome was written). Database::
-  /// write's `committed`: called on the committing thread, quick, no writes. Unset: they
-  /// return committed.
-  std::function<void(std::exception_ptr error, bool stored)> committed;
+  /// `stored` what succeed/fail returned (the fence held: the outcome was written) and
+  /// `claimed_id` the id of the job claimed in it ("" for none). Database::write's
+  /// `committed`: called on the committing thread, quick, no writes; a failure is reported
+  /// before any later write of the process runs. Unset: they return committed.
+  std::function<void(std::exception_ptr error, bool stored, const std::string& claimed_id)> committed;
+  /// When set, the ids the claim must not take, asked inside its transaction (claim()'s `skip`).
+  const std::function<std::vector<std::string>()>* skip = nullptr;
 };
 
 enum class CancelOutcome { kNotFound, kCanceled, kCanceling, kAlreadyTerminal };
@@ -126,11 +129,17 @@ class JobRepository {
 
   /// Claims the oldest runnable queued job of one of `kinds` for `owner`, a job of one of
   /// `first` (robot sessions, which must start soon after their request) before any other.
+  /// `skip`, when given, names jobs not to take, asked inside the claim's transaction (a
+  /// worker of this process still runs them under a claim that was undone: JobQueue).
   std::optional<ClaimedJob> claim(const std::string& owner, const std::vector<std::string>& kinds,
-                                  int64_t lease_ms, const std::vector<std::string>& first = {});
-  /// Extends the leases of all of owner's running jobs; returns the ids whose cancellation
-  /// was requested. Rows whose lease was lost are not touched.
-  std::vector<std::string> heartbeat(const std::string& owner, int64_t lease_ms);
+                                  int64_t lease_ms, const std::vector<std::string>& first = {},
+                                  const std::function<std::vector<std::string>()>* skip = nullptr);
+  /// Extends the leases of owner's running jobs (only those of `ids` when given: the jobs the
+  /// caller still runs, so that a job it no longer runs, whose outcome could not be stored,
+  /// lets its lease expire and is rescued); returns the ids whose cancellation was requested.
+  /// Rows whose lease was lost are not touched.
+  std::vector<std::string> heartbeat(const std::string& owner, int64_t lease_ms,
+                                     const std::vector<std::string>* ids = nullptr);
   /// Fenced progress write; false if the lease was lost.
   bool set_progress(const std::string& id, const std::string& owner, int attempt,
                     const std::string& progress_json);

@@ -500,14 +500,24 @@ class SqliteBackend final : public internal::Backend {
 
   // The group is done (write_mutex_ held in `lock`): its writers are told, the next group may
   // start, and the writers that went on get their callbacks, outside the lock (they may take
-  // locks of their own; the next group may be committing meanwhile).
+  // locks of their own; the next group may be committing meanwhile). A writer that went on
+  // and whose transaction failed is told before the next group starts: what it went on with
+  // rests on writes that are undone now (a job claimed in them, which JobQueue must not let
+  // another of its writes claim while that writer still runs it, docs/architecture.md §5.2).
   void finish(std::unique_lock<std::mutex>& lock, const std::vector<WritePtr>& group) {
+    if (std::any_of(group.begin(), group.end(), [](const WritePtr& g) { return g->applied && g->error; })) {
+      lock.unlock();
+      for (const WritePtr& g : group) {
+        if (g->applied && g->error) g->committed(g->error);
+      }
+      lock.lock();
+    }
     for (const WritePtr& g : group) g->done = true;
     committing_ = false;
     write_done_.notify_all();
     lock.unlock();
     for (const WritePtr& g : group) {
-      if (g->applied) g->committed(g->error);
+      if (g->applied && !g->error) g->committed(nullptr);
     }
     lock.lock();
   }

@@ -232,6 +232,10 @@ class ScriptedRunner : public optrack::server::jobs::JobRunner {
     std::lock_guard lock(mutex_);
     return runs_;
   }
+  bool wait_runs(int n) {  // runs started so far, at once or one after the other
+    std::unique_lock lock(mutex_);
+    return cv_.wait_for(lock, std::chrono::seconds(10), [&] { return runs_ >= n; });
+  }
   int max_running() {
     std::lock_guard lock(mutex_);
     return max_running_;
@@ -460,6 +464,126 @@ TEST_P(JobQueueTest, ABusyQueueRunsEveryJobOnceWithClaimsInItsOutcomes) {
     EXPECT_EQ(done.attempt, 1) << id;
   }
   EXPECT_EQ(runner->runs(), 60);
+  queue.stop();
+}
+
+// --- storage faults in a job's outcome (SQLite: the pipelined COMMIT is its backend's) ------
+
+// Waits (bounded) until the queue has counted `n` storage faults.
+bool wait_storage_faults(jobs::JobQueue& queue, int64_t n) {
+  uint64_t seen = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (queue.stats().storage_faults.load() < n) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    seen = queue.wait_for_change(seen, 50);
+  }
+  return true;
+}
+
+// The COMMIT carrying a worker's next claim (its previous job's outcome with the claim of the
+// next, docs/architecture.md §5.2) fails after that worker has started the next job: the claim
+// is undone and the job queued again, but it must not be claimed and run by the other worker
+// while the first still runs it (both would hold the same owner and attempt, so neither's
+// writes would be fenced off). The COMMIT is made to fail by a deferred foreign key that a
+// trigger breaks whenever a `victim` job is claimed, until the test drops it.
+TEST(JobQueueFaults, AJobWhosePipelinedClaimFailedToCommitIsNeverRunTwiceAtOnce) {
+  Db db(storage::Dialect::kSqlite, "queue-undone-claim");
+  db->write([](storage::Connection& c) {
+    c.exec("CREATE TABLE trap_refs(job_id TEXT REFERENCES jobs(id) DEFERRABLE INITIALLY DEFERRED);"
+           "CREATE TRIGGER trap AFTER UPDATE OF state ON jobs WHEN NEW.kind = 'victim' AND "
+           "NEW.state = 'running' BEGIN INSERT INTO trap_refs VALUES ('no such job'); END;");
+  });
+  jobs::QueueOptions o;
+  o.workers = 2;
+  o.poll_ms = 60000;  // every claim below comes from a wake-up, none from a poll
+  auto* first = new ScriptedRunner(ScriptedRunner::Mode::kSucceed);
+  auto* victim = new ScriptedRunner(ScriptedRunner::Mode::kBlock);
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["first"].reset(first);
+  runners["victim"].reset(victim);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  const auto a = queue.submit("first", "{}", std::nullopt);
+  const auto b = queue.submit("victim", "{}", std::nullopt);
+  ASSERT_TRUE(a && b);
+  queue.start();
+  // A's outcome with B's claim cannot commit; the worker has started B by then.
+  ASSERT_TRUE(victim->wait_runs(1));
+  ASSERT_TRUE(wait_storage_faults(queue, 1));
+  db->write([](storage::Connection& c) { c.exec("DROP TRIGGER trap"); });
+  queue.notify();
+  // A runs again (its outcome was lost), and B is claimed again once the first run of it has
+  // stopped, never beside it.
+  ASSERT_TRUE(victim->wait_runs(2));
+  victim->release();
+  const auto done_a = wait_terminal(*db, queue, a->id);
+  const auto done_b = wait_terminal(*db, queue, b->id);
+  EXPECT_EQ(done_a.state, JobState::kSucceeded);
+  EXPECT_EQ(done_b.state, JobState::kSucceeded);
+  EXPECT_EQ(victim->max_running(), 1) << "B ran on two workers at once";
+  EXPECT_EQ(done_b.attempt, 1) << "the undone claim did not count";
+  queue.stop();
+}
+
+// An outcome's ordinary write fails (here: a trigger refuses the first attempt's success): the
+// job, still running under this process's lease, is handed back as a retry and runs again,
+// rather than staying `running` for as long as the process lives (the heartbeat renewed its
+// lease). A job needing a resource writes its outcome alone (no next claim rides with it).
+TEST(JobQueueFaults, AJobWhoseOutcomeWasNotStoredIsRetriedNotLeftRunning) {
+  Db db(storage::Dialect::kSqlite, "queue-lost-outcome");
+  db->write([](storage::Connection& c) {
+    c.exec("CREATE TRIGGER refuse BEFORE UPDATE OF state ON jobs WHEN NEW.kind = 'held' AND "
+           "NEW.state = 'succeeded' AND OLD.attempt = 1 BEGIN SELECT RAISE(ABORT, 'injected fault'); END;");
+  });
+  jobs::QueueOptions o;
+  o.workers = 2;
+  o.poll_ms = 20;  // (a retry is due after its backoff: found by a poll)
+  o.retry_base_ms = 1;
+  o.heartbeat_ms = 50;  // many heartbeats while it would have stayed running
+  auto* held = new ScriptedRunner(ScriptedRunner::Mode::kSucceed, "r");
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["held"].reset(held);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  queue.start();
+  const auto j = queue.submit("held", "{}", std::nullopt);
+  ASSERT_TRUE(j);
+  const auto done = wait_terminal(*db, queue, j->id);
+  EXPECT_EQ(done.state, JobState::kSucceeded);
+  EXPECT_EQ(done.attempt, 2);
+  EXPECT_EQ(held->runs(), 2);
+  EXPECT_EQ(queue.stats().storage_faults.load(), 1);
+  EXPECT_EQ(queue.stats().retried.load(), 1);
+  queue.stop();
+}
+
+// Both the outcome and its hand-back fail (the storage refuses every write of the first
+// attempt's end): the heartbeat no longer renews that lease, which expires, and the rescuer
+// queues the job again.
+TEST(JobQueueFaults, AJobWhoseOutcomeAndHandBackFailedIsRescuedOnceItsLeaseExpires) {
+  Db db(storage::Dialect::kSqlite, "queue-lost-hand-back");
+  db->write([](storage::Connection& c) {
+    c.exec("CREATE TABLE refusing(on_ INTEGER); INSERT INTO refusing VALUES (1);"
+           "CREATE TRIGGER refuse BEFORE UPDATE OF state ON jobs WHEN NEW.kind = 'held' AND "
+           "OLD.state = 'running' AND EXISTS (SELECT 1 FROM refusing) "
+           "BEGIN SELECT RAISE(ABORT, 'injected fault'); END;");
+  });
+  jobs::QueueOptions o;
+  o.workers = 1;
+  o.poll_ms = 20;
+  o.lease_ms = 600;
+  o.heartbeat_ms = 50;
+  auto* held = new ScriptedRunner(ScriptedRunner::Mode::kSucceed, "r");
+  std::map<std::string, std::unique_ptr<jobs::JobRunner>> runners;
+  runners["held"].reset(held);
+  jobs::JobQueue queue(*db, o, std::move(runners));
+  queue.start();
+  const auto j = queue.submit("held", "{}", std::nullopt);
+  ASSERT_TRUE(j);
+  ASSERT_TRUE(wait_storage_faults(queue, 2));  // the outcome, then its hand-back
+  db->write([](storage::Connection& c) { c.exec("DELETE FROM refusing"); });
+  const auto done = wait_terminal(*db, queue, j->id);
+  EXPECT_EQ(done.state, JobState::kSucceeded);
+  EXPECT_EQ(done.attempt, 2) << "rescued (counted), then run again";
+  EXPECT_EQ(held->runs(), 2);
   queue.stop();
 }
 

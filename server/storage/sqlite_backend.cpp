@@ -2,6 +2,7 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <cstring>
 #include <exception>
@@ -29,12 +30,33 @@ namespace {
 // `synchronous` is FULL (every connection here; with OFF it would publish unsynced frames, so
 // the buffer would have to be flushed at the publication, which a VFS does not see). What a
 // kill -9 may lose is only a transaction whose commit had not returned: one not acknowledged.
+//
+// The checkpoints' connection has a VFS of its own (kCheckpointerVfs), which also gathers its
+// writes to the database file and reads the WAL ahead. A checkpoint copies each page of the
+// WAL into the database file with one pread and one pwrite of 4 KiB (about 16 of each per
+// small job, most of the process's system calls, docs/performance.md §4.2); it goes through the
+// pages in the order of their numbers, and the pages a job added are consecutive in both files.
+// Its writes to the database file are gathered as the WAL's are (they reach the kernel before
+// the checkpoint's sync of that file, which comes before the checkpoint records what it copied:
+// no reader looks for those pages in the database file before). Its reads of the WAL fetch 64
+// KiB at once and serve the frames that fall in them, within one checkpoint only
+// (g_checkpoint_epoch, bumped before and after each): the frames a checkpoint copies were
+// committed, hence written and synced, before it began, and no writer starts the WAL again
+// while it runs (SQLite does so only once every frame is copied), so the bytes read for them
+// are theirs; bytes read beyond them (frames being appended) are never served.
 struct BatchedFile {
   sqlite3_file base;      // methods: kBatchedMethods (or the real file's, not a WAL)
   sqlite3_file* real;     // the default VFS's file, allocated right after this struct
-  std::string* pending;   // WAL only: bytes not written yet, for the file from `pending_at`
+  std::string* pending;   // WAL (checkpointer: also the database file): bytes not written yet, from `pending_at`
   sqlite3_int64 pending_at;
+  std::string* ahead;     // the checkpointer's WAL: bytes read ahead, from `ahead_at`, in checkpoint `ahead_epoch`
+  sqlite3_int64 ahead_at;
+  uint64_t ahead_epoch;
+  sqlite3_int64 ahead_end;  // the WAL's size when that checkpoint first read it (reads never pass it)
 };
+
+std::atomic<uint64_t> g_checkpoint_epoch{1};
+constexpr std::size_t kReadAheadBytes = 1u << 16;
 
 constexpr std::size_t kMaxPendingBytes = 1u << 20;
 // The unix VFS writes at most 0x1ffff bytes per pwrite (it masks the size with it: a write of
@@ -56,21 +78,60 @@ int flush(BatchedFile* f) {
 
 BatchedFile* batched(sqlite3_file* file) { return reinterpret_cast<BatchedFile*>(file); }
 
+void drop_ahead(BatchedFile* f) {
+  if (f->ahead) f->ahead_epoch = 0;
+}
+
 int batched_close(sqlite3_file* file) {
   BatchedFile* f = batched(file);
   const int flushed = flush(f);
   const int rc = f->real->pMethods->xClose(f->real);
   delete f->pending;
   f->pending = nullptr;
+  delete f->ahead;
+  f->ahead = nullptr;
   return flushed != SQLITE_OK ? flushed : rc;
+}
+// The checkpointer's WAL read (see above): from the bytes read ahead in this checkpoint, or
+// 64 KiB (at most to the size the WAL had) read from `off` on.
+int read_ahead(BatchedFile* f, void* buf, int n, sqlite3_int64 off) {
+  const uint64_t epoch = g_checkpoint_epoch.load(std::memory_order_acquire);
+  std::string& a = *f->ahead;
+  const auto size = static_cast<sqlite3_int64>(a.size());
+  if (f->ahead_epoch == epoch && off >= f->ahead_at && off + n <= f->ahead_at + size) {
+    std::memcpy(buf, a.data() + (off - f->ahead_at), static_cast<std::size_t>(n));
+    return SQLITE_OK;
+  }
+  if (f->ahead_epoch != epoch) {
+    f->ahead_epoch = 0;
+    if (const int rc = f->real->pMethods->xFileSize(f->real, &f->ahead_end); rc != SQLITE_OK) return rc;
+  }
+  const sqlite3_int64 want = std::min<sqlite3_int64>(static_cast<sqlite3_int64>(kReadAheadBytes), f->ahead_end - off);
+  if (want <= n) {
+    f->ahead_epoch = epoch;  // (the size stays this checkpoint's)
+    a.clear();
+    return f->real->pMethods->xRead(f->real, buf, n, off);
+  }
+  a.resize(static_cast<std::size_t>(want));
+  const int rc = f->real->pMethods->xRead(f->real, a.data(), static_cast<int>(want), off);
+  if (rc != SQLITE_OK) {  // (a short read included: the plain read says what there is)
+    a.clear();
+    return f->real->pMethods->xRead(f->real, buf, n, off);
+  }
+  f->ahead_at = off;
+  f->ahead_epoch = epoch;
+  std::memcpy(buf, a.data(), static_cast<std::size_t>(n));
+  return SQLITE_OK;
 }
 int batched_read(sqlite3_file* file, void* buf, int n, sqlite3_int64 off) {
   BatchedFile* f = batched(file);
   if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  if (f->ahead) return read_ahead(f, buf, n, off);
   return f->real->pMethods->xRead(f->real, buf, n, off);
 }
 int batched_write(sqlite3_file* file, const void* buf, int n, sqlite3_int64 off) {
   BatchedFile* f = batched(file);
+  drop_ahead(f);
   std::string& p = *f->pending;
   if (!p.empty() && off != f->pending_at + static_cast<sqlite3_int64>(p.size())) {
     if (const int rc = flush(f); rc != SQLITE_OK) return rc;  // not the next bytes: in order
@@ -81,6 +142,7 @@ int batched_write(sqlite3_file* file, const void* buf, int n, sqlite3_int64 off)
 }
 int batched_truncate(sqlite3_file* file, sqlite3_int64 size) {
   BatchedFile* f = batched(file);
+  drop_ahead(f);
   if (const int rc = flush(f); rc != SQLITE_OK) return rc;
   return f->real->pMethods->xTruncate(f->real, size);
 }
@@ -94,9 +156,15 @@ int batched_file_size(sqlite3_file* file, sqlite3_int64* size) {
   if (const int rc = flush(f); rc != SQLITE_OK) return rc;
   return f->real->pMethods->xFileSize(f->real, size);
 }
-int batched_lock(sqlite3_file* file, int lock) { return batched(file)->real->pMethods->xLock(batched(file)->real, lock); }
+int batched_lock(sqlite3_file* file, int lock) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xLock(f->real, lock);
+}
 int batched_unlock(sqlite3_file* file, int lock) {
-  return batched(file)->real->pMethods->xUnlock(batched(file)->real, lock);
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xUnlock(f->real, lock);
 }
 int batched_check_reserved(sqlite3_file* file, int* out) {
   return batched(file)->real->pMethods->xCheckReservedLock(batched(file)->real, out);
@@ -150,19 +218,46 @@ int forward_fetch(sqlite3_file* file, sqlite3_int64 off, int n, void** out) {
 int forward_unfetch(sqlite3_file* file, sqlite3_int64 off, void* p) {
   return real_of(file)->pMethods->xUnfetch(real_of(file), off, p);
 }
+// The checkpointer's database file: its writes gathered (kBatchedMethods' own), the rest
+// forwarded, anything that may publish or read what was written flushing them first.
+int batched_shm_lock(sqlite3_file* file, int offset, int n, int flags) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xShmLock(f->real, offset, n, flags);
+}
+void batched_shm_barrier(sqlite3_file* file) {
+  BatchedFile* f = batched(file);
+  flush(f);  // (a barrier has no result: a failed write shows at the sync)
+  f->real->pMethods->xShmBarrier(f->real);
+}
+int batched_fetch(sqlite3_file* file, sqlite3_int64 off, int n, void** out) {
+  BatchedFile* f = batched(file);
+  if (const int rc = flush(f); rc != SQLITE_OK) return rc;
+  return f->real->pMethods->xFetch(f->real, off, n, out);
+}
 constexpr sqlite3_io_methods kForwardMethods = {
     3, forward_close, forward_read, forward_write, forward_truncate, forward_sync, forward_file_size,
     batched_lock, batched_unlock, batched_check_reserved, forward_file_control, batched_sector_size,
     batched_device_characteristics, forward_shm_map, forward_shm_lock, forward_shm_barrier,
     forward_shm_unmap, forward_fetch, forward_unfetch};
 
+constexpr sqlite3_io_methods kBatchedDbMethods = {
+    3, batched_close, batched_read, batched_write, batched_truncate, batched_sync, batched_file_size,
+    batched_lock, batched_unlock, batched_check_reserved, batched_file_control, batched_sector_size,
+    batched_device_characteristics, forward_shm_map, batched_shm_lock, batched_shm_barrier,
+    forward_shm_unmap, batched_fetch, forward_unfetch};
+
 sqlite3_vfs* g_default_vfs = nullptr;
 
-int batched_open(sqlite3_vfs*, sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+int open_file(sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags, bool checkpointer) {
   BatchedFile* f = batched(file);
   f->real = reinterpret_cast<sqlite3_file*>(f + 1);
   f->pending = nullptr;
   f->pending_at = 0;
+  f->ahead = nullptr;
+  f->ahead_at = 0;
+  f->ahead_epoch = 0;
+  f->ahead_end = 0;
   const int rc = g_default_vfs->xOpen(g_default_vfs, name, f->real, flags, out_flags);
   if (rc != SQLITE_OK || !f->real->pMethods) {
     // (SQLite calls xClose only when pMethods is set: the default VFS leaves it null on failure)
@@ -171,17 +266,28 @@ int batched_open(sqlite3_vfs*, sqlite3_filename name, sqlite3_file* file, int fl
   }
   if ((flags & SQLITE_OPEN_WAL) != 0) {
     f->pending = new std::string();
+    if (checkpointer) f->ahead = new std::string();
     f->base.pMethods = &kBatchedMethods;
+  } else if (checkpointer && (flags & SQLITE_OPEN_MAIN_DB) != 0 && f->real->pMethods->iVersion >= 3) {
+    f->pending = new std::string();
+    f->base.pMethods = &kBatchedDbMethods;
   } else {
     f->base.pMethods = &kForwardMethods;
   }
   return SQLITE_OK;
 }
+int batched_open(sqlite3_vfs*, sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+  return open_file(name, file, flags, out_flags, false);
+}
+int checkpointer_open(sqlite3_vfs*, sqlite3_filename name, sqlite3_file* file, int flags, int* out_flags) {
+  return open_file(name, file, flags, out_flags, true);
+}
 
-// The VFS's name for sqlite3_open_v2 (registered once; null, the default VFS itself, where
-// that is not the unix VFS with version 3 files this forwards to).
-const char* batched_vfs_name() {
-  static sqlite3_vfs vfs;
+// The VFSs' names for sqlite3_open_v2 (registered once; null, the default VFS itself, where
+// that is not the unix VFS with version 3 files this forwards to): every connection's, and
+// the checkpoints' connection's.
+const char* vfs_name(bool checkpointer) {
+  static sqlite3_vfs vfs, checkpointer_vfs;
   static std::once_flag once;
   static bool usable = false;
   std::call_once(once, [] {
@@ -194,8 +300,13 @@ const char* batched_vfs_name() {
     vfs.xOpen = batched_open;
     vfs.pNext = nullptr;
     sqlite3_vfs_register(&vfs, 0);
+    checkpointer_vfs = vfs;
+    checkpointer_vfs.zName = "optrack-checkpointer";
+    checkpointer_vfs.xOpen = checkpointer_open;
+    sqlite3_vfs_register(&checkpointer_vfs, 0);
   });
-  return usable ? vfs.zName : nullptr;
+  if (!usable) return nullptr;
+  return checkpointer ? checkpointer_vfs.zName : vfs.zName;
 }
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
@@ -279,9 +390,11 @@ class SqliteStatement final : public Statement {
 
 class SqliteConnection final : public Connection {
  public:
-  SqliteConnection(const std::string& path, int busy_timeout_ms, int64_t max_bytes) {
+  /// `checkpointer`: the connection of the checkpoints (its VFS reads the WAL ahead and
+  /// gathers its writes to the database file; it runs nothing else).
+  SqliteConnection(const std::string& path, int busy_timeout_ms, int64_t max_bytes, bool checkpointer = false) {
     const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
-    if (sqlite3_open_v2(path.c_str(), &db_, flags, batched_vfs_name()) != SQLITE_OK) {
+    if (sqlite3_open_v2(path.c_str(), &db_, flags, vfs_name(checkpointer)) != SQLITE_OK) {
       std::string msg = "open " + path;
       const std::string err = db_ ? sqlite3_errmsg(db_) : "out of memory";
       sqlite3_close(db_);
@@ -362,7 +475,7 @@ class SqliteBackend final : public internal::Backend {
         writer_(std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms,
                                                    options_.max_bytes)),
         checkpointer_(std::make_unique<SqliteConnection>(options_.path, options_.busy_timeout_ms,
-                                                         options_.max_bytes)) {
+                                                         options_.max_bytes, /*checkpointer=*/true)) {
     // Checkpoints off the commit path. SQLite's automatic checkpoint runs inside the commit
     // that takes the WAL past 1000 pages: that commit, and every write of this process queued
     // behind it (group commit), waits while some 1000 pages are copied into the database file
@@ -629,8 +742,11 @@ class SqliteBackend final : public internal::Backend {
       if (stopping_) return;
       checkpoint_wanted_ = false;
       lock.unlock();
-      // A failure (busy, I/O) leaves the frames in the WAL for the next one.
+      // A failure (busy, I/O) leaves the frames in the WAL for the next one. What the
+      // connection's WAL read ahead serves this checkpoint only (the epoch, above).
+      g_checkpoint_epoch.fetch_add(1, std::memory_order_release);
       sqlite3_wal_checkpoint_v2(checkpointer_->handle(), nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+      g_checkpoint_epoch.fetch_add(1, std::memory_order_release);
       lock.lock();
     }
   }

@@ -231,5 +231,76 @@ TEST(SqliteWal, WritesOfAnySizeAreReadBackWholeElsewhereAndAfterReopening) {
   check.reset();
 }
 
+// The checkpoints' connection reads the WAL 64 KiB ahead and gathers its writes to the
+// database file (sqlite_backend.cpp): across many checkpoints and several restarts of the WAL
+// (some 9,000 frames of rows added, at times rewritten in place, and small rows updated all
+// over), every row is read back byte for byte by another connection while the writes go on,
+// and, once the WAL is checkpointed to its end and emptied, from the database file alone.
+TEST(SqliteWal, PagesCopiedByCheckpointsAreReadBackWholeAcrossWalRestarts) {
+  TestDatabase db(Dialect::kSqlite, "wal-checkpoints", false);
+  db->write([](Connection& c) { c.exec("CREATE TABLE b(k INTEGER PRIMARY KEY, v BLOB, n INTEGER)"); });
+  const auto bytes = [](std::size_t n, int k, int version) {
+    std::string out(n, '\0');
+    uint32_t x = 2463534242u + static_cast<uint32_t>(k) * 7919u + static_cast<uint32_t>(version);
+    for (auto& ch : out) {
+      x ^= x << 13;
+      x ^= x >> 17;
+      x ^= x << 5;
+      ch = static_cast<char>(x);
+    }
+    return out;
+  };
+  const auto size_of = [](int k) { return static_cast<std::size_t>(100 + (k * 7717) % 40000); };
+  std::vector<int> version;  // of each row's bytes
+  const auto check_all = [&](const char* when) {
+    auto c = db->acquire();
+    auto& st = c->prepare("SELECT k, v, n FROM b ORDER BY k");
+    std::size_t rows = 0;
+    while (st.step()) {
+      const int k = static_cast<int>(st.column_int(0));
+      ASSERT_LT(static_cast<std::size_t>(k), version.size());
+      EXPECT_TRUE(*st.column_optional_blob(1) == bytes(size_of(k), k, version[k])) << "row " << k << " " << when;
+      EXPECT_EQ(st.column_int(2), version[k]) << when;
+      ++rows;
+    }
+    st.reset();
+    EXPECT_EQ(rows, version.size()) << when;
+  };
+  for (int t = 0; t < 900; ++t) {
+    db->write([&](Connection& c) {
+      const int k = static_cast<int>(version.size());
+      auto& ins = c.prepare("INSERT INTO b(k, v, n) VALUES (?1, ?2, 0)");
+      const std::string v = bytes(size_of(k), k, 0);
+      ins.bind(1, static_cast<int64_t>(k)).bind_blob(2, v);
+      ins.run();
+      // An older row rewritten (a page of the middle of the file), every third transaction.
+      if (t % 3 == 0 && k > 0) {
+        const int old = (t * 131) % k;
+        const std::string w = bytes(size_of(old), old, version[old] + 1);
+        auto& up = c.prepare("UPDATE b SET v = ?2, n = ?3 WHERE k = ?1");
+        up.bind(1, static_cast<int64_t>(old)).bind_blob(2, w).bind(3, static_cast<int64_t>(version[old] + 1));
+        up.run();
+      }
+    });
+    // (what the write did, once it committed)
+    const int k = static_cast<int>(version.size());
+    version.push_back(0);
+    if (t % 3 == 0 && k > 0) ++version[(t * 131) % k];
+    if (t % 150 == 149) check_all("while writing");
+  }
+  {
+    auto c = db->acquire();
+    c->exec("PRAGMA wal_checkpoint(TRUNCATE)");
+  }
+  check_all("from the database file");
+  db.reopen();
+  check_all("after reopening");
+  auto c = db->acquire();
+  auto& check = c->prepare("PRAGMA integrity_check");
+  ASSERT_TRUE(check.step());
+  EXPECT_EQ(check.column_text(0), "ok");
+  check.reset();
+}
+
 INSTANTIATE_TEST_SUITE_P(Backends, GroupCommit, optrack::testing::kBothBackends,
                          optrack::testing::backend_name);

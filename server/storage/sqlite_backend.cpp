@@ -720,12 +720,20 @@ class SqliteBackend final : public internal::Backend {
   static constexpr int kWalInlineCheckpointPages = 4000;
 
   // After every commit of the writer, with the pages the WAL now holds (inside the commit:
-  // only signals, except when the checkpoint thread fell far behind).
+  // only signals, except when the checkpoint thread fell far behind). The thread is signalled
+  // at 1000 pages and then at every further 1000, not at every commit past 1000: its checkpoint
+  // runs beside the writes and so never copies the WAL to its very end, the WAL starts again
+  // only from the writer's own checkpoint at 4000, and in between every commit signalled it:
+  // 1.5 wake-ups and checkpoints per small job, each copying the few pages committed since
+  // the one before (the pages every job changes, such as the jobs table's and its indexes',
+  // once per commit instead of once per 1000 pages) and taking its locks.
   static int wal_hook(void* self, sqlite3* db, const char*, int pages) {
     auto* b = static_cast<SqliteBackend*>(self);
+    if (pages < b->checkpoint_signalled_at_) b->checkpoint_signalled_at_ = 0;  // the WAL started again
     if (pages >= kWalInlineCheckpointPages) {
       sqlite3_wal_checkpoint_v2(db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
-    } else if (pages >= kWalCheckpointPages) {
+    } else if (pages >= kWalCheckpointPages && pages >= b->checkpoint_signalled_at_ + kWalCheckpointPages) {
+      b->checkpoint_signalled_at_ = pages;
       {
         std::lock_guard lock(b->checkpoint_mutex_);
         b->checkpoint_wanted_ = true;
@@ -772,6 +780,7 @@ class SqliteBackend final : public internal::Backend {
   std::mutex checkpoint_mutex_;
   std::condition_variable checkpoint_cv_;
   bool checkpoint_wanted_ = false;
+  int checkpoint_signalled_at_ = 0;  // the WAL's pages when the thread was last signalled (wal_hook: the writer's)
   bool stopping_ = false;
   std::thread checkpoint_thread_;
 };

@@ -109,7 +109,7 @@ class JobQueue::Context final : public JobContext {
       } else {
         unwritten_.reset();
         if (!q_.jobs_.set_progress(job_.id, q_.owner_, job_.attempt, p)) lease_lost_ = true;
-        q_.signal_change(job_.id);
+        q_.signal_change(job_.id, /*may_end=*/false);
       }
     }
     return !should_stop();
@@ -230,7 +230,7 @@ std::optional<storage::JobRecord> JobQueue::submit(const std::string& kind,
   if (rec) {
     log_transition(log::Level::kInfo, rec->id, kind, storage::JobState::kQueued);
     wake_workers(false);
-    signal_change(rec->id);
+    signal_change(rec->id, /*may_end=*/false);
   }
   return rec;
 }
@@ -308,15 +308,16 @@ void JobQueue::notify() {
 
 void JobQueue::signal_change() { signal_change(std::string()); }
 
-void JobQueue::signal_change(const std::string& id) {
+void JobQueue::signal_change(const std::string& id, bool may_end) {
   bool others = false;
   {
     std::lock_guard lock(change_mutex_);
     ++change_seq_;
     changed_ids_[change_seq_ % kChangesKept] = id;
+    changed_may_end_[change_seq_ % kChangesKept] = may_end;
     if (id.empty()) {
       for (const auto& [job, cv] : job_waiters_) cv->notify_one();
-    } else {
+    } else if (may_end) {
       for (auto [it, end] = job_waiters_.equal_range(id); it != end; ++it) it->second->notify_one();
     }
     others = change_waiters_ > 0;
@@ -337,7 +338,7 @@ bool JobQueue::concerns(const std::string& id, uint64_t seen) const {
   if (change_seq_ - seen > kChangesKept) return true;  // (0 - 1 too: the caller saw none yet)
   for (uint64_t q = seen + 1; q <= change_seq_; ++q) {
     const std::string& changed = changed_ids_[q % kChangesKept];
-    if (changed.empty() || changed == id) return true;
+    if (changed.empty() || (changed == id && changed_may_end_[q % kChangesKept])) return true;
   }
   return false;
 }
@@ -386,7 +387,8 @@ void JobQueue::worker_loop(int /*index*/) {
       log_transition(log::Level::kInfo, job->id, job->kind, storage::JobState::kRunning, [&](log::Line& l) {
         l.field("attempt", job->attempt).field("max_attempts", job->max_attempts);
       });
-      signal_change(job->id);
+      // (its long polls wait for its end: a start does not wake them, docs/architecture.md §5.2)
+      signal_change(job->id, /*may_end=*/false);
       next = run_one(*job);
       continue;
     }

@@ -144,14 +144,16 @@ class JobQueue {
   uint64_t purges() const { return purges_.load(); }
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
-  /// The same for one job: returns once a change after `seen` concerns job `id` (its own, or
-  /// one that may concern any job), or after the timeout, so that a long poll of one job does
-  /// not read it again for every other job's change.
+  /// The same for one job, for a long poll waiting for it to end: returns once a change after
+  /// `seen` may have ended job `id` (any change of it but its creation, its start and its
+  /// progress, or one that may concern any job), or after the timeout, so that a long poll of
+  /// one job does not read it again for every other job's change, nor for its own start.
   uint64_t wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms);
   /// Any job may have changed (or the queue stops).
   void signal_change();
-  /// Job `id` changed.
-  void signal_change(const std::string& id);
+  /// Job `id` changed; `may_end` false: it did not end (created, started, progress), which
+  /// wakes wait_for_change but not wait_for_job_change.
+  void signal_change(const std::string& id, bool may_end = true);
 
  private:
   class Context;
@@ -221,6 +223,7 @@ class JobQueue {
   // The job of each of the last kChangesKept changes, by change_seq_ % kChangesKept ("" = any).
   static constexpr uint64_t kChangesKept = 64;
   std::string changed_ids_[kChangesKept];
+  bool changed_may_end_[kChangesKept]{};  // ... and whether it may have ended that job
   // Who waits (under change_mutex_): wait_for_change's callers on change_cv_, counted; each
   // wait_for_job_change on a condition variable of its own, by job id, so that a job's change
   // wakes its own long polls and not every other job's.

@@ -587,7 +587,8 @@ TEST(JobQueueFaults, AJobWhoseOutcomeAndHandBackFailedIsRescuedOnceItsLeaseExpir
   queue.stop();
 }
 
-// A long poll of one job returns for that job's change, not for other jobs' ones.
+// A long poll of one job returns for that job's change that may have ended it, not for other jobs' changes
+// nor for its own start or progress.
 TEST(JobQueueWaits, AWaitForOneJobSleepsThroughOtherJobsChanges) {
   Db db(storage::Dialect::kSqlite, "queue-waits");
   jobs::JobQueue queue(*db, jobs::QueueOptions{}, {});
@@ -600,11 +601,12 @@ TEST(JobQueueWaits, AWaitForOneJobSleepsThroughOtherJobsChanges) {
     returned_after_own = own_change_sent.load();
   });
   for (int i = 0; i < 10; ++i) queue.signal_change("b");
+  queue.signal_change("a", /*may_end=*/false);  // its start or progress: a long poll waits for its end
   own_change_sent = true;
   queue.signal_change("a");
   waiter.join();
-  EXPECT_TRUE(returned_after_own) << "woken for another job's change";
-  EXPECT_GE(returned_seq, seen + 11);
+  EXPECT_TRUE(returned_after_own) << "woken for another job's change, or its own start";
+  EXPECT_GE(returned_seq, seen + 12);
   // A change that may concern any job (a rescue, a stop, another node's write) wakes it too.
   const uint64_t now = queue.wait_for_change(0, 0);
   queue.signal_change();

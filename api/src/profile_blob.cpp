@@ -43,7 +43,46 @@ unsigned byte_count(uint64_t z) { return static_cast<unsigned>((std::bit_width(z
 // fewest bytes), then a nibble per value (the low one first) with the byte count 0-8 of its
 // zig-zagged residual, then the residuals' bytes (little-endian, only as many as counted).
 // Speed profiles are smooth in s: a smooth profile's column takes about half of its 8 n bytes.
-// (On the worker's path: a few integer operations per value, no allocation beyond `out`.)
+// (On the worker's path: a few integer operations per value, no allocation beyond `out`; the
+// values go two at a time, one nibble byte each, with the order's prediction fixed in the
+// loop: 0.71 M instructions per small job before, docs/performance.md §4.2.)
+template <int kOrder>
+char* put_residuals(const double* v, std::size_t n, unsigned char* nibbles, char* w) {
+  const auto bits = [v](std::size_t i) { return std::bit_cast<uint64_t>(v[i]); };
+  const auto residual = [&](std::size_t i) -> uint64_t {
+    if constexpr (kOrder == 0) {
+      return zigzag(bits(i));
+    } else {
+      if (i < static_cast<std::size_t>(kOrder)) {  // the first values: the neighbours they have
+        uint64_t b[kMaxOrder];
+        for (std::size_t k = 0; k <= i; ++k) b[k] = bits(k);
+        return zigzag(bits(i) - predict(b, i, kOrder));
+      }
+      if constexpr (kOrder == 1) return zigzag(bits(i) - bits(i - 1));
+      if constexpr (kOrder == 2) return zigzag(bits(i) - (2 * bits(i - 1) - bits(i - 2)));
+      return zigzag(bits(i) - (3 * bits(i - 1) - 3 * bits(i - 2) + bits(i - 3)));
+    }
+  };
+  std::size_t i = 0;
+  for (; i + 1 < n; i += 2) {
+    const uint64_t z0 = residual(i), z1 = residual(i + 1);
+    const unsigned c0 = byte_count(z0), c1 = byte_count(z1);
+    nibbles[i / 2] = static_cast<unsigned char>(c0 | (c1 << 4));
+    std::memcpy(w, &z0, sizeof z0);
+    w += c0;
+    std::memcpy(w, &z1, sizeof z1);
+    w += c1;
+  }
+  if (i < n) {
+    const uint64_t z = residual(i);
+    const unsigned c = byte_count(z);
+    nibbles[i / 2] = static_cast<unsigned char>(c);
+    std::memcpy(w, &z, sizeof z);
+    w += c;
+  }
+  return w;
+}
+
 void put_column(std::string& out, const double* v, std::size_t n) {
   const auto bits = [v](std::size_t i) { return std::bit_cast<uint64_t>(v[i]); };
   // The order: the fewest bytes on every 4th value (the bytes of a smooth column vary slowly).
@@ -64,37 +103,15 @@ void put_column(std::string& out, const double* v, std::size_t n) {
   char* const base = out.data() + at;
   base[0] = static_cast<char>(order);
   auto* const nibbles = reinterpret_cast<unsigned char*>(base + 1);
-  std::memset(nibbles, 0, nibble_bytes);
-  char* w = base + 1 + nibble_bytes;
-  const auto emit = [&](std::size_t i, uint64_t prediction) {
-    const uint64_t z = zigzag(bits(i) - prediction);
-    const unsigned count = byte_count(z);
-    nibbles[i / 2] = static_cast<unsigned char>(nibbles[i / 2] | (count << (4 * (i % 2))));
-    std::memcpy(w, &z, sizeof z);
-    w += count;
-  };
-  // The first values with the neighbours they have, then one loop per order (no switch per value).
-  std::size_t i = 0;
-  for (; i < std::min<std::size_t>(n, kMaxOrder); ++i) {
-    uint64_t b[kMaxOrder];
-    for (std::size_t k = 0; k <= i; ++k) b[k] = bits(k);
-    emit(i, predict(b, i, order));
-  }
+  char* const w = base + 1 + nibble_bytes;
+  char* end = w;
   switch (order) {
-    case 0:
-      for (; i < n; ++i) emit(i, 0);
-      break;
-    case 1:
-      for (; i < n; ++i) emit(i, bits(i - 1));
-      break;
-    case 2:
-      for (; i < n; ++i) emit(i, 2 * bits(i - 1) - bits(i - 2));
-      break;
-    default:
-      for (; i < n; ++i) emit(i, 3 * bits(i - 1) - 3 * bits(i - 2) + bits(i - 3));
-      break;
+    case 0: end = put_residuals<0>(v, n, nibbles, w); break;
+    case 1: end = put_residuals<1>(v, n, nibbles, w); break;
+    case 2: end = put_residuals<2>(v, n, nibbles, w); break;
+    default: end = put_residuals<3>(v, n, nibbles, w); break;
   }
-  out.resize(static_cast<std::size_t>(w - out.data()));
+  out.resize(static_cast<std::size_t>(end - out.data()));
 }
 
 class Reader {

@@ -104,6 +104,63 @@ std::string without_library_tag(const std::string& what) {
 }
 }  // namespace
 
+namespace {
+
+// The document of a request body, as nlohmann's parser builds it, refusing nesting deeper than
+// 32 and a name twice in one object. The depth is the one nlohmann's callback parser reported
+// (and that was checked before): the containers open at an event, counted before a container
+// opens, so that 33 nested empty arrays pass and 34 do not, as before.
+class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> {
+  using Base = nlohmann::detail::json_sax_dom_parser<nlohmann::json>;
+
+ public:
+  explicit BodyParser(nlohmann::json& out) : Base(out, true) {}
+  bool null() { return deep() || Base::null(); }
+  bool boolean(bool v) { return deep() || Base::boolean(v); }
+  bool number_integer(number_integer_t v) { return deep() || Base::number_integer(v); }
+  bool number_unsigned(number_unsigned_t v) { return deep() || Base::number_unsigned(v); }
+  bool number_float(number_float_t v, const string_t& text) { return deep() || Base::number_float(v, text); }
+  bool string(string_t& v) { return deep() || Base::string(v); }
+  bool binary(binary_t& v) { return deep() || Base::binary(v); }
+  bool start_object(std::size_t n) {
+    deep();
+    ++open_;
+    names_.emplace_back();
+    return Base::start_object(n);
+  }
+  bool key(string_t& k) {
+    deep();
+    if (!names_.back().insert(k).second) {
+      throw api::ApiError(400, "malformed_json", "Malformed JSON", "duplicate name \"" + k + "\" in an object");
+    }
+    return Base::key(k);
+  }
+  bool end_object() {
+    --open_;
+    names_.pop_back();
+    return Base::end_object();
+  }
+  bool start_array(std::size_t n) {
+    deep();
+    ++open_;
+    return Base::start_array(n);
+  }
+  bool end_array() {
+    --open_;
+    return Base::end_array();
+  }
+
+ private:
+  bool deep() const {  // (false, or it throws)
+    if (open_ > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
+    return false;
+  }
+  int open_ = 0;
+  std::vector<std::set<std::string>> names_;  // the names seen in each object still open
+};
+
+}  // namespace
+
 nlohmann::json parse_json_body(const httplib::Request& req) {
   if (req.body.empty()) return nlohmann::json::object();
   const std::string type = req.get_header_value("Content-Type");
@@ -115,23 +172,14 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
   }
   // Depth limit: deeply nested input is never valid here and can exhaust the stack.
   // Duplicate names are refused: which one counts is unspecified (RFC 8259 §4), and nlohmann
-  // silently kept the last, so a body could say two things at once. `names` holds the names
-  // seen in each object still open.
-  std::vector<std::set<std::string>> names;
+  // silently kept the last, so a body could say two things at once. Checked as the document is
+  // built (BodyParser), without nlohmann's callback parser: the same document and the same
+  // errors, in fewer instructions (docs/performance.md §4.2).
+  nlohmann::json body;
+  BodyParser sax(body);
   try {
-    return nlohmann::json::parse(req.body, [&names](int d, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
-      if (d > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
-      using E = nlohmann::json::parse_event_t;
-      if (event == E::object_start) {
-        names.emplace_back();
-      } else if (event == E::object_end) {
-        names.pop_back();
-      } else if (event == E::key && !names.back().insert(parsed.get<std::string>()).second) {
-        throw api::ApiError(400, "malformed_json", "Malformed JSON",
-                            "duplicate name \"" + parsed.get<std::string>() + "\" in an object");
-      }
-      return true;
-    });
+    nlohmann::json::sax_parse(req.body, &sax);
+    return body;
   } catch (const nlohmann::json::parse_error& e) {
     throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
   } catch (const nlohmann::json::out_of_range& e) {

@@ -176,19 +176,21 @@ api::ProblemRequest load_problem(storage::Database& db, const nlohmann::json& re
   return api::parse_problem(request);
 }
 
-storage::JobRecord OptimisationService::submit(const nlohmann::json& request) {
+storage::JobRecord OptimisationService::submit(nlohmann::json request) {
   // Validate now: bad input is answered with 4xx and changes nothing. An inline request's
-  // parse is handed to the runner (PreparedOptimisation).
+  // parse is handed to the runner (PreparedOptimisation), with the request itself (moved, not
+  // copied: it is the stored text's document).
   auto prepared = std::make_shared<PreparedOptimisation>();
   prepared->parsed = load_problem(db_, request);
+  const std::string text = request.dump();
   std::optional<std::string> path_id;
   if (request.contains("path_id")) {
     path_id = request["path_id"].get<std::string>();
     prepared.reset();
   } else {
-    prepared->request = request;
+    prepared->request = std::move(request);
   }
-  auto rec = queue_.submit(kOptimisationKind, request.dump(), path_id, std::move(prepared));
+  auto rec = queue_.submit(kOptimisationKind, text, path_id, std::move(prepared));
   if (!rec) {
     throw api::ApiError(503, "queue_full", "The job queue is full",
                         "at most " + std::to_string(queue_.options().max_active) +

@@ -35,7 +35,7 @@ class OptimisationService {
  public:
   OptimisationService(storage::Database& db, JobQueue& queue) : db_(db), queue_(queue) {}
   /// Validates (422 with pointers), checks path_id (404), enqueues (503 queue_full).
-  storage::JobRecord submit(const nlohmann::json& request);
+  storage::JobRecord submit(nlohmann::json request);
   /// The optimisation job (404 optimisation_not_found if none).
   storage::JobRecord get(const std::string& id);
   /// GET /v1/optimisations/{id}: request and result summary of the job.

@@ -144,14 +144,16 @@ class JobQueue {
   uint64_t purges() const { return purges_.load(); }
   /// Bumped on every state/progress change this process makes (for long-poll / SSE wake-ups).
   uint64_t wait_for_change(uint64_t seen, int64_t timeout_ms);
-  /// The same for one job: returns once a change after `seen` concerns job `id` (its own, or
-  /// one that may concern any job), or after the timeout, so that a long poll of one job does
-  /// not read it again for every other job's change.
+  /// The same for one job, for a long poll waiting for it to end: returns once a change after
+  /// `seen` may have ended job `id` (any change of it but its creation, its start and its
+  /// progress, or one that may concern any job), or after the timeout, so that a long poll of
+  /// one job does not read it again for every other job's change, nor for its own start.
   uint64_t wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms);
   /// Any job may have changed (or the queue stops).
   void signal_change();
-  /// Job `id` changed.
-  void signal_change(const std::string& id);
+  /// Job `id` changed; `may_end` false: it did not end (created, started, progress), which
+  /// wakes wait_for_change but not wait_for_job_change.
+  void signal_change(const std::string& id, bool may_end = true);
 
  private:
   class Context;
@@ -170,6 +172,10 @@ class JobQueue {
   void settle_pipelined();  // one pipelined outcome reported (or never to be)
   void release_unstored();  // hands back (or fails) jobs whose pipelined outcome failed to commit
   void record_run_time(double seconds);
+  int64_t retry_delay_ms(int attempt) const;  // base * attempt^4, capped
+  /// A job whose outcome could not be stored, still running under this process's lease:
+  /// queued again as a retry (failed when its attempts are used up).
+  void hand_back(const storage::ClaimedJob& job, const std::string& what);
   std::shared_ptr<void> take_prepared(const std::string& id);
   void wake_workers(bool all);
 
@@ -199,6 +205,13 @@ class JobQueue {
   std::set<std::string> unregistered_cancels_;
   static constexpr std::size_t kUnregisteredCancelsKept = 1024;
   void flag_cancel(const std::string& id);  // cancel_mutex_ held
+  // Jobs claimed with a pipelined outcome whose COMMIT failed (the claim undone with it: the
+  // job is queued again) while a worker here runs them (told to stop, as by a cancel): no
+  // claim of this process takes them until that run has ended (claim_skip_, asked inside each
+  // claim's transaction), so that two workers never run one job at once under one fence.
+  std::set<std::string> undone_claims_;  // under cancel_mutex_
+  std::function<std::vector<std::string>()> claim_skip_;
+  void end_undone_claim(const std::string& id);  // that run ended (or never started)
   QueueStats stats_;
   // Submitters' prepared requests of queued jobs (submit), by job id, with their requests' size.
   std::mutex prepared_mutex_;
@@ -210,6 +223,7 @@ class JobQueue {
   // The job of each of the last kChangesKept changes, by change_seq_ % kChangesKept ("" = any).
   static constexpr uint64_t kChangesKept = 64;
   std::string changed_ids_[kChangesKept];
+  bool changed_may_end_[kChangesKept]{};  // ... and whether it may have ended that job
   // Who waits (under change_mutex_): wait_for_change's callers on change_cv_, counted; each
   // wait_for_job_change on a condition variable of its own, by job id, so that a job's change
   // wakes its own long polls and not every other job's.

@@ -1,5 +1,6 @@
 #include "identification.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <optional>
 
@@ -19,7 +20,11 @@ class IdentificationRunner final : public JobRunner {
  public:
   IdentificationRunner(storage::Database& db, RobotService& robot) : db_(db), robot_(robot) {}
   std::string resource() const override { return kRobotResource; }
-  bool can_start() const override { return !robot_.estopped(); }
+  bool can_start() const override {
+    const auto generation = robot_.generation_if_clear();
+    if (generation) claimed_generation_ = *generation;
+    return generation.has_value();
+  }
   bool runs_here() const override { return robot_.runs_sessions(); }
   bool rerunnable() const override { return false; }
 
@@ -56,8 +61,10 @@ class IdentificationRunner final : public JobRunner {
     // instant that saw it (the run ends there: no further reference reaches the robot).
     enum class Stop { kNone, kEstop, kCancel } stop = Stop::kNone;
     double estop_latency_ms = 0.0;
+    // Any latch since the claim counts, also one already reset (tracking.cpp).
+    const uint64_t generation = claimed_generation_.load();
     options.observer = [&](const sim::IdentificationProgress& now, const engine::IdentificationTelemetry& tel) {
-      if (robot_.estopped()) {
+      if (robot_.estopped() || robot_.generation() != generation) {
         estop_latency_ms = std::chrono::duration<double, std::milli>(
                                std::chrono::steady_clock::now() - robot_.latched_at())
                                .count();
@@ -128,6 +135,8 @@ class IdentificationRunner final : public JobRunner {
  private:
   storage::Database& db_;
   RobotService& robot_;
+  // The e-stop's generation when the running session was claimed (can_start()).
+  mutable std::atomic<uint64_t> claimed_generation_{0};
 };
 
 }  // namespace

@@ -742,7 +742,8 @@ std::vector<std::string> JobQueue::eligible_kinds() {
   std::vector<std::string> out;
   for (const auto& [kind, runner] : runners_) {
     const auto res = runner->resource();
-    if (runner->runs_here() && runner->can_start() && (res.empty() || !resource_holders_.count(res))) {
+    // The resource first: can_start() is not asked while a job holds it (JobRunner::can_start).
+    if (runner->runs_here() && (res.empty() || !resource_holders_.count(res)) && runner->can_start()) {
       out.push_back(kind);
     }
   }

@@ -63,7 +63,10 @@ class JobRunner {
   /// while another job holds the resource. Empty = none.
   virtual std::string resource() const { return {}; }
   /// False while jobs of this kind must not start (e.g. the robot's e-stop is latched); they
-  /// stay queued and are claimed once it turns true (after JobQueue::notify()).
+  /// stay queued and are claimed once it turns true (after JobQueue::notify()). Called under
+  /// the queue's claim lock and, for a kind with a resource, only while the resource is free:
+  /// the last call before a job of the kind is claimed is the one its claim followed (robot
+  /// sessions note the e-stop's generation there).
   virtual bool can_start() const { return true; }
   /// False on a node that never runs jobs of this kind (robot sessions on a node that does not
   /// own the robot): they are not claimed here, nor failed here at start-up (JobQueue::start).

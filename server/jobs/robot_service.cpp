@@ -65,6 +65,12 @@ uint64_t RobotService::generation() const {
   return generation_;
 }
 
+std::optional<uint64_t> RobotService::generation_if_clear() const {
+  std::lock_guard lock(latch_mutex_);
+  if (estop_.load()) return std::nullopt;
+  return generation_;
+}
+
 bool RobotService::reset_if(uint64_t generation) {
   std::lock_guard lock(latch_mutex_);
   return generation_ == generation && estop_.exchange(false);

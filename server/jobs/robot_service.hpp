@@ -66,6 +66,10 @@ class RobotService {
   /// Counts the latches: reset_if(generation()) clears the latch unless another one came since.
   uint64_t generation() const;
   bool reset_if(uint64_t generation);
+  /// The generation, read together with the latch: empty while latched. A session runner
+  /// takes it when its job is claimed (JobRunner::can_start) and stops at any later latch,
+  /// even one reset before the session looked (an e-stop during its start-up).
+  std::optional<uint64_t> generation_if_clear() const;
   bool estopped() const { return estop_.load(); }
   /// Sleeps until `deadline` or the e-stop, whichever comes first (a session pacing itself to
   /// the wall clock sees the latch at once, not at the end of its period). True if latched.

@@ -1,5 +1,6 @@
 #include "tracking.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <optional>
@@ -132,7 +133,11 @@ class TrackingRunner final : public JobRunner {
         solver_path_(std::move(solver_path)),
         solver_timeout_s_(solver_timeout_s) {}
   std::string resource() const override { return kRobotResource; }
-  bool can_start() const override { return !robot_.estopped(); }
+  bool can_start() const override {
+    const auto generation = robot_.generation_if_clear();
+    if (generation) claimed_generation_ = *generation;
+    return generation.has_value();
+  }
   bool runs_here() const override { return robot_.runs_sessions(); }
   bool rerunnable() const override { return false; }
 
@@ -233,9 +238,12 @@ class TrackingRunner final : public JobRunner {
     };
     // The e-stop's latency: from the latch (RobotService::estop) to the control instant that
     // saw it, whose period already goes to the drives with the e-stop torques.
+    // Any latch since the claim counts, also one already reset (an e-stop during the start-up,
+    // reset before the first period looked: outside check, 2026-12-18).
     std::optional<double> estop_latency_ms;
-    o.estop = [this, &estop_latency_ms] {
-      if (!robot_.estopped()) return false;
+    const uint64_t generation = claimed_generation_.load();
+    o.estop = [this, &estop_latency_ms, generation] {
+      if (!robot_.estopped() && robot_.generation() == generation) return false;
       if (!estop_latency_ms) {
         estop_latency_ms = std::chrono::duration<double, std::milli>(
                                std::chrono::steady_clock::now() - robot_.latched_at())
@@ -319,6 +327,8 @@ class TrackingRunner final : public JobRunner {
   TelemetryHub& telemetry_;
   std::string solver_path_;
   int solver_timeout_s_;
+  // The e-stop's generation when the running session was claimed (can_start()).
+  mutable std::atomic<uint64_t> claimed_generation_{0};
 };
 
 }  // namespace

@@ -6,9 +6,13 @@
 // sessions are claimed before queued optimisations.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "api_helpers.hpp"
 
@@ -253,6 +257,65 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
   ASSERT_EQ(after["qd"].size(), 6u) << after.dump();
   for (const auto& v : after["qd"]) EXPECT_LT(std::abs(v.get<double>()), 1e-2) << after.dump();
   reset(c);
+  std::filesystem::remove_all(dir);
+}
+
+// An e-stop during a session's start-up, reset at once, still stops the session before it moves
+// (outside check, 2026-12-18: a reset within ~20 ms let the session run its whole path, since
+// the session only looked at the latch's state). The start-up is held open by the true-model
+// solve a session with a model error makes before it moves, on a plan of 100,000 points; the
+// e-stop and the reset both come while the job runs and the robot is not yet its.
+TEST(RobotSafety, EstopDuringStartUpStopsTheSessionEvenIfResetAtOnce) {
+  const auto dir = temp_dir("estop-startup");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
+  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
+  const nlohmann::json opt_request{{"path_id", ident["summary"]["path_id"]},
+                                   {"limits", {{"velocity_scale", 0.2}}},
+                                   {"options", {{"grid_points", 100000}}}};
+  const auto opt = wait_job(c, post_id(c, "/v1/optimisations", opt_request.dump()), 120);
+  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
+  const std::string t = post_id(c, "/v1/tracking-sessions",
+                                nlohmann::json{{"optimisation_id", opt["id"]},
+                                               {"disturbances", {{"inertia_error", 0.2}}}}.dump());
+  // Claimed, and not yet on the robot (a session takes it after the solve: robot state busy).
+  const auto starting = wait_until(c, t, [](const nlohmann::json& j) { return j["state"] != "queued"; });
+  ASSERT_EQ(starting["state"], "running") << starting.dump();
+  ASSERT_NE(get(c, "/v1/robot/state")["mode"], "busy") << "the session was on the robot already";
+  ASSERT_EQ(c.Post("/v1/robot/state:estop")->status, 200);
+  reset(c);
+  const auto still = get(c, "/v1/robot/state");
+  ASSERT_EQ(still["mode"], "idle") << "the start-up ended before the e-stop and the reset: " << still.dump();
+  const auto done = wait_job(c, t, 120);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "estop") << done.dump();
+  const auto session = get(c, "/v1/tracking-sessions/" + t);
+  EXPECT_FALSE(session["figures"]["reached_end"].get<bool>()) << session.dump();
+  // Seen at the first control instant, before any command reached the drives, with the arm at
+  // rest: the joints' logged positions stay where the session found them (the hold's sag only).
+  EXPECT_EQ(session["figures"]["estop"]["poll_time_s"].get<double>(), 0.0) << session.dump();
+  EXPECT_EQ(session["figures"]["estop"]["speed_at_estop_rad_s"].get<double>(), 0.0) << session.dump();
+  auto log = c.Get("/v1/tracking-sessions/" + t + "/log.csv");
+  ASSERT_EQ(log->status, 200) << log->body;
+  std::istringstream lines(log->body);
+  std::string line;
+  std::getline(lines, line);  // header: t,sigma,...,q1..q6 (columns 11-16)
+  std::vector<double> q0;
+  double moved = 0.0;
+  while (std::getline(lines, line)) {
+    std::vector<double> cells;
+    std::istringstream row(line);
+    for (std::string cell; std::getline(row, cell, ',');) cells.push_back(std::strtod(cell.c_str(), nullptr));
+    if (cells.size() < 16) continue;
+    const std::vector<double> q(cells.begin() + 10, cells.begin() + 16);
+    if (q0.empty()) q0 = q;
+    for (std::size_t i = 0; i < q.size(); ++i) moved = std::max(moved, std::abs(q[i] - q0[i]));
+  }
+  EXPECT_FALSE(q0.empty()) << log->body.substr(0, 2000);
+  // 1.2e-5 rad measured: the hold of an arm 20 % heavier than its model settling; the first
+  // period of the plan alone moves the reference by 3.8e-3 of the path.
+  EXPECT_LT(moved, 1e-4) << "the arm moved after the e-stop (rad)\n" << log->body.substr(0, 2000);
   std::filesystem::remove_all(dir);
 }
 

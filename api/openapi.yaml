@@ -2229,7 +2229,9 @@ paths:
         new ones are refused with 409 `estop_latched`. Any node takes it: the latch is stored
         and every node, the robot's owner first of all, latches when notified. On a node that
         does not own the robot, a latch the database did not take answers 503
-        `estop_not_stored` (latched on that node only: e-stop on the owner).
+        `estop_not_stored` (latched on that node only: e-stop on the owner). It needs no API
+        token, nor does a wrong one stop it (its reset needs the token).
+      security: []
       requestBody:
         required: false
         description: Anything (or nothing); it is not read.

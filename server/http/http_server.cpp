@@ -332,7 +332,12 @@ struct HttpServer::Impl : internal::Router {
       if ((req.method == "GET" || req.method == "HEAD" || req.method == "OPTIONS") && announces_body(req)) {
         res.set_header("Connection", "close");  // httplib leaves these bodies unread
       }
-      if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0) {
+      // The e-stop needs no token: like the red button on a teach pendant it is always there,
+      // and stopping the robot is never the unsafe direction (outside check, 2026-12-18: with
+      // a token configured, the dashboard's E-STOP was refused 401 on a fresh browser). Its
+      // reset needs one.
+      if (options.api_token.empty() || req.path.rfind("/v1/", 0) != 0 ||
+          (req.method == "POST" && req.path == kEstopPath)) {
         return httplib::Server::HandlerResponse::Unhandled;
       }
       // RFC 7235 §2.1: the scheme name is case-insensitive ("bearer", "BEARER").

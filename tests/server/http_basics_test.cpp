@@ -312,6 +312,35 @@ TEST(HttpAuth, TokenRequiredOnV1ButNotOnHealth) {
   std::filesystem::remove_all(dir);
 }
 
+// The e-stop needs no token (the red button is always there; outside check 2026-12-18: the
+// dashboard's E-STOP was refused 401 on a fresh browser); its reset and every other robot route
+// do.
+TEST(HttpAuth, EstopNeedsNoTokenItsResetDoes) {
+  const auto dir = optrack::testing::temp_dir("auth-estop");
+  ServerProcess server((dir / "t.db").string(), {"--api-token", "s3cret-token-value"});
+  auto c = server.client();
+  const httplib::Headers auth{{"Authorization", "Bearer s3cret-token-value"}};
+  for (const httplib::Headers& h : {httplib::Headers{}, httplib::Headers{{"Authorization", "Bearer wrong"}}}) {
+    auto e = c.Post("/v1/robot/state:estop", h, "", "application/json");
+    ASSERT_TRUE(e);
+    EXPECT_EQ(e->status, 200) << e->body;
+  }
+  auto state = c.Get("/v1/robot/state", auth);
+  ASSERT_TRUE(state);
+  EXPECT_EQ(nlohmann::json::parse(state->body)["estop_latched"], true) << state->body;
+  auto reset = c.Post("/v1/robot/state:reset", "{}", "application/json");
+  ASSERT_TRUE(reset);
+  EXPECT_EQ(reset->status, 401);
+  auto read = c.Get("/v1/robot/state");
+  ASSERT_TRUE(read);
+  EXPECT_EQ(read->status, 401);
+  auto reset_ok = c.Post("/v1/robot/state:reset", auth, "{}", "application/json");
+  ASSERT_TRUE(reset_ok);
+  EXPECT_EQ(reset_ok->status, 200) << reset_ok->body;
+  EXPECT_EQ(server.stop(SIGTERM), 0);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(HttpAuth, BearerSchemeIsCaseInsensitiveTheTokenIsNot) {
   const auto dir = optrack::testing::temp_dir("authcase");
   ServerProcess server((dir / "t.db").string(), {"--api-token", "s3cret-token-value"});

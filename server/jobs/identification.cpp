@@ -55,6 +55,7 @@ class IdentificationRunner final : public JobRunner {
         return link.get();
       };
     }
+    if (ctx.should_stop()) return {JobOutcome::Kind::kStopped, {}, {}, {}};  // before it moves
     robot_.begin_session(ctx.id(), kIdentificationKind);
     long long period = 0;
     // Why the observer ended the run, and the e-stop's latency: from the latch to the control

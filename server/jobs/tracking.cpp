@@ -251,6 +251,9 @@ class TrackingRunner final : public JobRunner {
       }
       return true;
     };
+    // A cancel or stop that came during the start-up ends the session before it moves (outside
+    // check: a :stop 0 ms after the request still moved the arm 1.3 mrad, to s-dot 0.72).
+    if (ctx.should_stop()) return {JobOutcome::Kind::kStopped, {}, {}, {}};
     robot_.begin_session(ctx.id(), kTrackingKind);
     telemetry_.open(ctx.id());
     const auto result = sim::run_tracking_session(robot, robot, plan.parsed.problem, plan.solution, o);

@@ -265,24 +265,34 @@ TEST(RobotSafety, EstoppedTrackingSessionKeepsFiguresAndLogAndStateIsLive) {
 // the session only looked at the latch's state). The start-up is held open by the true-model
 // solve a session with a model error makes before it moves, on a plan of 100,000 points; the
 // e-stop and the reset both come while the job runs and the robot is not yet its.
-TEST(RobotSafety, EstopDuringStartUpStopsTheSessionEvenIfResetAtOnce) {
-  const auto dir = temp_dir("estop-startup");
-  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
-  auto c = server.client();
+// A tracking session in its start-up: claimed, and not yet on the robot (a session takes it
+// after the true-model solve that a model error makes, here of a 100,000-point plan: robot state
+// busy then); "" if none could be caught.
+std::string session_in_start_up(httplib::Client& c) {
   const auto ident = wait_job(c, post_id(c, "/v1/identifications", R"({"bar": "preset:straight", "seed": 3})"), 60);
-  ASSERT_EQ(ident["state"], "succeeded") << ident.dump();
+  EXPECT_EQ(ident["state"], "succeeded") << ident.dump();
   const nlohmann::json opt_request{{"path_id", ident["summary"]["path_id"]},
                                    {"limits", {{"velocity_scale", 0.2}}},
                                    {"options", {{"grid_points", 100000}}}};
   const auto opt = wait_job(c, post_id(c, "/v1/optimisations", opt_request.dump()), 120);
-  ASSERT_EQ(opt["state"], "succeeded") << opt.dump();
+  EXPECT_EQ(opt["state"], "succeeded") << opt.dump();
+  if (opt["state"] != "succeeded") return {};
   const std::string t = post_id(c, "/v1/tracking-sessions",
                                 nlohmann::json{{"optimisation_id", opt["id"]},
                                                {"disturbances", {{"inertia_error", 0.2}}}}.dump());
-  // Claimed, and not yet on the robot (a session takes it after the solve: robot state busy).
   const auto starting = wait_until(c, t, [](const nlohmann::json& j) { return j["state"] != "queued"; });
-  ASSERT_EQ(starting["state"], "running") << starting.dump();
-  ASSERT_NE(get(c, "/v1/robot/state")["mode"], "busy") << "the session was on the robot already";
+  EXPECT_EQ(starting["state"], "running") << starting.dump();
+  const auto robot = get(c, "/v1/robot/state");
+  EXPECT_NE(robot["mode"], "busy") << "the session was on the robot already";
+  return starting["state"] == "running" && robot["mode"] != "busy" ? t : std::string();
+}
+
+TEST(RobotSafety, EstopDuringStartUpStopsTheSessionEvenIfResetAtOnce) {
+  const auto dir = temp_dir("estop-startup");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const std::string t = session_in_start_up(c);
+  ASSERT_FALSE(t.empty());
   ASSERT_EQ(c.Post("/v1/robot/state:estop")->status, 200);
   reset(c);
   const auto still = get(c, "/v1/robot/state");
@@ -316,6 +326,29 @@ TEST(RobotSafety, EstopDuringStartUpStopsTheSessionEvenIfResetAtOnce) {
   // 1.2e-5 rad measured: the hold of an arm 20 % heavier than its model settling; the first
   // period of the plan alone moves the reference by 3.8e-3 of the path.
   EXPECT_LT(moved, 1e-4) << "the arm moved after the e-stop (rad)\n" << log->body.substr(0, 2000);
+  std::filesystem::remove_all(dir);
+}
+
+// A :stop during the start-up ends the session before it moves (outside check: a :stop 0 ms
+// after the request moved the arm 1.3 mrad, to s-dot 0.72): canceled, nothing logged, the robot
+// never taken.
+TEST(RobotSafety, StopDuringStartUpEndsTheSessionBeforeItMoves) {
+  const auto dir = temp_dir("stop-startup");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2"});
+  auto c = server.client();
+  const std::string t = session_in_start_up(c);
+  ASSERT_FALSE(t.empty());
+  const auto before = get(c, "/v1/robot/state");  // as the identification left it
+  auto r = c.Post("/v1/tracking-sessions/" + t + ":stop", "{}", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  const auto done = wait_job(c, t, 120);
+  EXPECT_EQ(done["state"], "canceled") << done.dump();
+  const auto state = get(c, "/v1/robot/state");
+  EXPECT_EQ(state["mode"], "idle") << state.dump();
+  // No session took the robot: its reported state is still the identification's.
+  EXPECT_EQ(state["sim_time_s"], before["sim_time_s"]) << state.dump();
+  EXPECT_EQ(state["q"], before["q"]) << state.dump();
   std::filesystem::remove_all(dir);
 }
 

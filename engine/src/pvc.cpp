@@ -345,6 +345,8 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   e_dot_.setZero(n_);
   accel_.setZero(n_);
   accel2_.setZero(n_);
+  joint_accel0_.setZero(n_);
+  joint_speed_predicted_.setZero(n_);
   tmp_.setZero(n_);
   tmp2_.setZero(n_);
   qd_zero_.setZero(n_);
@@ -469,6 +471,7 @@ void PathVelocityController::reset(double sigma, double sigma_dot, double lambda
   reference_lambda_ = -1.0;  // forces the rebuild
   refresh_reference(true);
   have_prev_ = false;
+  have_joint_prediction_ = false;
   hint_ = 0;
   integral_.setZero();
   counters_ = PvcCounters{};
@@ -496,6 +499,7 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     }
     tmp_ = q;
     tmp2_ = qd;
+    joint_accel0_ = accel_;  // the joints' predicted acceleration is f' sigma_ddot + this
     inverse_dynamics(tmp_, tmp2_, accel_, r.beta2);
     inverse_dynamics(tmp_, tmp2_, accel2_, r.beta1);
     r.beta1 -= r.beta2;
@@ -584,8 +588,8 @@ void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double&
   if (!has_acc && !has_vel) return;
   double khi = kInf;
   const double sd2 = sigma_dot_ * sigma_dot_;
-  double sd_max = kInf;
-  int acc_joint = -1, cap_joint = -1;
+  double sd_max = kInf, joint_hi = kInf;
+  int acc_joint = -1, cap_joint = -1, joint_cap = -1;
   for (int i = 0; i < n_; ++i) {
     const double fp = point_.d1[i];
     if (std::abs(fp) <= 1e-12) continue;
@@ -623,6 +627,29 @@ void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double&
         cap_joint = i;
       }
     }
+    // The joints themselves: with computed torque the command makes joint i accelerate by
+    // f'_i sigma_ddot + w_i over the period (w_i: f''_i sigma_dot^2 and the feedback on its
+    // errors), so its speed at the period's end is qd_i + h (f'_i sigma_ddot + w_i). The cap
+    // on the reference alone let a joint that lagged in position (torque-limited into a
+    // velocity limit) run past its limit while its feedback closed the lag: +0.4 % at
+    // velocity_scale 0.5 with the exact model (outside check). Bounded in the direction the
+    // path moves the joint (an upper end of sigma_ddot, like the reference's cap).
+    if (options_.inner_loop == InnerLoop::kComputedTorque) {
+      const double h = options_.period_s;
+      for (int i = 0; i < n_; ++i) {
+        const double fp = point_.d1[i];
+        if (std::abs(fp) <= 1e-12) continue;
+        const double dir = fp > 0.0 ? 1.0 : -1.0;
+        // What the last period's prediction missed (the filtered residual the disturbance
+        // compensation adds, a model error), when the joint came out faster than predicted.
+        const double missed = have_joint_prediction_ ? std::max(dir * (qd[i] - joint_speed_predicted_[i]), 0.0) : 0.0;
+        const double jhi = (options_.velocity_limit[i] - dir * (qd[i] + h * joint_accel0_[i]) - missed) / (h * std::abs(fp));
+        if (jhi < joint_hi) {
+          joint_hi = jhi;
+          joint_cap = i;
+        }
+      }
+    }
   }
   if (khi >= lo) {
     if (khi < hi) {
@@ -637,8 +664,12 @@ void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double&
   // runs faster than the joints may; the torque then saturates at the drives' limits. Ranked
   // below them, a 20 kg payload let the reference run at 2.7 times the cap, its joints at up
   // to twice their speed limits (outside check #3).
-  if (has_vel && std::isfinite(sd_max)) {
-    const double vhi = (sd_max - sigma_dot_) / options_.period_s;
+  if (has_vel && (std::isfinite(sd_max) || std::isfinite(joint_hi))) {
+    double vhi = (sd_max - sigma_dot_) / options_.period_s;
+    if (joint_hi < vhi) {
+      vhi = joint_hi;
+      cap_joint = joint_cap;
+    }
     if (vhi < hi) {
       hi = vhi;
       step_.upper = {BoundSource::Kind::kSpeedCap, cap_joint};
@@ -948,6 +979,8 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   }
   r.sigma_ddot = a;
   r.qdd_ref = point_.d1 * a + point_.d2 * (sigma_dot_ * sigma_dot_);
+  have_joint_prediction_ = options_.inner_loop == InnerLoop::kComputedTorque && !r.flags.finished && !r.flags.start_hold;
+  if (have_joint_prediction_) joint_speed_predicted_ = qd + h * (point_.d1 * a + joint_accel0_);
 
   // Torque, and the safety net: never command beyond the hard limits (docs/method.md §5.4).
   r.tau = r.beta1 * a + r.beta2;

@@ -454,6 +454,9 @@ class PathVelocityController {
   PathPoint point_;
   PathPoint point_ahead_;  // f' one period ahead (velocity cap of kinematic_bounds)
   Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
+  Eigen::VectorXd joint_accel0_;  // the sigma_ddot-free part of the joints' commanded acceleration
+  Eigen::VectorXd joint_speed_predicted_;  // the joints' speeds predicted for this period's end
+  bool have_joint_prediction_ = false;
   PvcStep step_;
 };
 

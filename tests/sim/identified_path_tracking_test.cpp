@@ -33,6 +33,7 @@ struct Fixture {
   optrack::engine::SolveResult plan;
   optrack::engine::RobotDescription robot;
   double pure_time_s = 0.0;
+  nlohmann::json path;  // the identified path (q, t)
 };
 
 const Fixture& fixture() {
@@ -47,6 +48,7 @@ const Fixture& fixture() {
       throw std::runtime_error("identification failed: " + ir.message);
     }
     const nlohmann::json path = optrack::api::identified_path_json(ir.path);
+    fx->path = {{"q", path["q"]}, {"t", path["t"]}};
     const nlohmann::json body = {{"name", "identified"},
                                  {"q", path["q"]},
                                  {"t", path["t"]},
@@ -105,6 +107,65 @@ TEST(IdentifiedPathTracking, ExactModelMeetsTheTargets) {
   // With the exact model the sampling lag at the start is no evidence of a slow robot.
   EXPECT_EQ(r.tracking.lambda_min, 1.0);
 }
+
+// A user who asks for 50 % speed (limits.velocity_scale 0.5) never sees a joint above 50 %
+// of its rated speed: with the exact model every period's mean speed, recomputed from the
+// log's measured positions, is within the planner's own tolerance (1e-3 of the limit,
+// docs/method.md §2.7) of the *scaled* limit. The pure plan at 0.5 is torque-limited into
+// its velocity limits within a few periods; before the speed cap took the joints' predicted
+// speeds (reference + feedback) into account, joint 1 ran at 1.0040 of its scaled limit
+// there while its feedback closed the lag (outside check), the weighted plan's joint 6 at
+// 1.0014.
+class IdentifiedPathScaledSpeed : public ::testing::TestWithParam<double> {};
+
+TEST_P(IdentifiedPathScaledSpeed, TrackedJointSpeedsKeepToTheScaledLimits) {
+  const Fixture& f = fixture();
+  const double weight = GetParam();
+  constexpr double kScale = 0.5;
+  nlohmann::json body = f.path;
+  body["name"] = "identified, 50 % speed";
+  body["model"] = {{"robot", "irb140"}};
+  body["limits"] = {{"velocity_scale", kScale}};
+  if (weight > 0.0) body["options"] = {{"derivative_weight", weight}};
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const auto plan = optrack::engine::solve(req.problem, req.options);
+  ASSERT_EQ(plan.status, optrack::engine::SolveStatus::kOptimal) << plan.message;
+  const TrackingRunResult r = optrack::sim::run_tracking_session(f.robot, f.robot, req.problem, plan, TrackingRunOptions{});
+  report(weight > 0.0 ? "50 % speed, weighted" : "50 % speed, pure", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  const auto& lim = req.problem.limits;
+  ASSERT_TRUE(lim.velocity.has_value());
+  ASSERT_EQ(lim.velocity_scale, kScale);
+  Eigen::VectorXd rated(6);
+  for (int i = 0; i < 6; ++i) rated[i] = f.robot.joints[i].limits.velocity;
+  const Eigen::VectorXd v = *lim.velocity * lim.velocity_scale;
+  ASSERT_TRUE(v.isApprox(kScale * rated)) << "the plan's limits are the robot's own at 50 %";
+  const auto& log = r.tracking.log;
+  ASSERT_GT(log.size(), 50u);
+  double worst = 0.0;
+  int worst_joint = -1;
+  std::size_t worst_period = 0;
+  for (std::size_t k = 1; k < log.size(); ++k) {
+    const double h = log[k].t_s - log[k - 1].t_s;
+    ASSERT_GT(h, 0.0);
+    for (int i = 0; i < 6; ++i) {
+      const double ratio = std::abs(log[k].q[i] - log[k - 1].q[i]) / h / v[i];
+      if (ratio > worst) {
+        worst = ratio;
+        worst_joint = i + 1;
+        worst_period = k - 1;
+      }
+    }
+  }
+  std::printf("  joints' period-mean speeds at most %.5f of the scaled limit (joint %d, t = %.3f s)\n", worst,
+              worst_joint, log[worst_period].t_s);
+  EXPECT_LE(worst, 1.0 + 1e-3) << "joint " << worst_joint << " at t = " << log[worst_period].t_s << " s";
+  EXPECT_GT(worst, 0.98) << "the plan is at its velocity limits for much of the path";
+  EXPECT_NEAR(r.tracking.max_velocity_ratio, worst, 1e-9) << "the figure is against the scaled limits";
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(PureAndWeighted, IdentifiedPathScaledSpeed, ::testing::Values(0.0, kPipelineWeight));
 
 class IdentifiedPathMismatch : public ::testing::TestWithParam<int> {};
 

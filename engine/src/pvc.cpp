@@ -581,6 +581,9 @@ void PathVelocityController::torque_bounds(double& lo, double& hi, BoundSource& 
 // speed cap ranks above them (below).
 // How much of a joint's lead over its reference speed the speed cap takes off (see below).
 constexpr double kLeadFactor = 2.0;
+// The share of its velocity limit at which the path drives a joint for the speed cap to bound
+// the joint's own predicted speed as well (below).
+constexpr double kJointCapShare = 0.5;
 
 void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double& lo, double& hi) {
   const bool has_acc = options_.acceleration_limit.size() == n_;
@@ -633,19 +636,22 @@ void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double&
     // on the reference alone let a joint that lagged in position (torque-limited into a
     // velocity limit) run past its limit while its feedback closed the lag: +0.4 % at
     // velocity_scale 0.5 with the exact model (outside check). Bounded in the direction the
-    // path moves the joint (an upper end of sigma_ddot, like the reference's cap).
+    // path moves the joint (an upper end of sigma_ddot, like the reference's cap), only for a
+    // joint the path drives at half its limit or more (where sigma_ddot governs its speed: a
+    // joint nearly at rest on the path, whose feedback and friction dominate its speed, once
+    // stalled a 2 % speed pass) and never below the no-reverse guard.
     if (options_.inner_loop == InnerLoop::kComputedTorque) {
       const double h = options_.period_s;
       for (int i = 0; i < n_; ++i) {
         const double fp = point_.d1[i];
-        if (std::abs(fp) <= 1e-12) continue;
+        if (std::abs(fp) <= 1e-12 || !(std::abs(fp) * sigma_dot_ >= kJointCapShare * options_.velocity_limit[i])) continue;
         const double dir = fp > 0.0 ? 1.0 : -1.0;
         // What the last period's prediction missed (the filtered residual the disturbance
         // compensation adds, a model error), when the joint came out faster than predicted.
         const double missed = have_joint_prediction_ ? std::max(dir * (qd[i] - joint_speed_predicted_[i]), 0.0) : 0.0;
         const double jhi = (options_.velocity_limit[i] - dir * (qd[i] + h * joint_accel0_[i]) - missed) / (h * std::abs(fp));
         if (jhi < joint_hi) {
-          joint_hi = jhi;
+          joint_hi = std::max(jhi, -sigma_dot_ / h);
           joint_cap = i;
         }
       }

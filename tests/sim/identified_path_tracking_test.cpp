@@ -167,6 +167,57 @@ TEST_P(IdentifiedPathScaledSpeed, TrackedJointSpeedsKeepToTheScaledLimits) {
 
 INSTANTIATE_TEST_SUITE_P(PureAndWeighted, IdentifiedPathScaledSpeed, ::testing::Values(0.0, kPipelineWeight));
 
+// The pure plan of the identified path at full speed, exact model, with the PVC settings of an
+// outside check (2026-12-18) that took joints past their rated speed: a 20 ms period (1.096,
+// joint 6), 13 ms (1.038), a torque reserve of 0.3 (1.021). Every logged period's mean speed
+// must keep to the rated limit within the planner's 1e-3.
+struct PvcSetting {
+  const char* name;
+  double period_s, reserve;
+};
+
+class IdentifiedPathPvcSettings : public ::testing::TestWithParam<PvcSetting> {};
+
+TEST_P(IdentifiedPathPvcSettings, TrackedJointSpeedsKeepToTheRatedLimits) {
+  const Fixture& f = fixture();
+  const PvcSetting setting = GetParam();
+  nlohmann::json body = f.path;
+  body["name"] = "identified, pure";
+  body["model"] = {{"robot", "irb140"}};
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const auto plan = optrack::engine::solve(req.problem, req.options);
+  ASSERT_EQ(plan.status, optrack::engine::SolveStatus::kOptimal) << plan.message;
+  TrackingRunOptions o;
+  o.period_s = setting.period_s;
+  o.torque_reserve = setting.reserve;
+  const TrackingRunResult r = optrack::sim::run_tracking_session(f.robot, f.robot, req.problem, plan, o);
+  report(setting.name, r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  const auto& log = r.tracking.log;
+  ASSERT_GT(log.size(), 10u);
+  double worst = 0.0;
+  for (std::size_t k = 1; k < log.size(); ++k) {
+    const double h = log[k].t_s - log[k - 1].t_s;
+    for (int i = 0; i < 6; ++i) {
+      worst = std::max(worst, std::abs(log[k].q[i] - log[k - 1].q[i]) / h / f.robot.joints[i].limits.velocity);
+    }
+  }
+  EXPECT_LE(worst, 1.0 + 1e-3);
+  EXPECT_NEAR(r.tracking.max_velocity_ratio, worst, 1e-9);
+  EXPECT_EQ(r.tracking.velocity_excess_periods, 0);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(OutsideCheck, IdentifiedPathPvcSettings,
+                         ::testing::Values(PvcSetting{"period 20 ms", 0.02, 0.0},
+                                           PvcSetting{"period 13 ms", 0.013, 0.0},
+                                           PvcSetting{"torque reserve 0.3", 0.004, 0.3}),
+                         [](const auto& param_info) {
+                           return std::string(param_info.param.period_s == 0.02    ? "Period20ms"
+                                              : param_info.param.period_s == 0.013 ? "Period13ms"
+                                                                             : "Reserve03");
+                         });
+
 class IdentifiedPathMismatch : public ::testing::TestWithParam<int> {};
 
 TEST_P(IdentifiedPathMismatch, EndReachedWithinTolerances) {

@@ -182,7 +182,8 @@ components:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
     BadRequest:
       description: >-
-        Malformed request: unreadable framing or body (`bad_request`), malformed JSON
+        Malformed request: unreadable framing or body, or a body that is not the object an
+        EmptyObject route takes (`bad_request`), malformed JSON (nesting deeper than 32 included)
         (`malformed_json`), or a bad query parameter or header (`invalid_format`,
         `invalid_page_size`, `invalid_page_token`, `invalid_order`, `invalid_filter`, `invalid_wait`, `invalid_dt`,
         `invalid_include`, `invalid_idempotency_key`, `repeated_parameter`: a query parameter given twice).
@@ -281,7 +282,7 @@ components:
           schema: {$ref: "#/components/schemas/Problem"}
           example: {type: https://optrack.dev/problems/payload_too_large, title: Request body too large, status: 413, code: payload_too_large, detail: the limit is 8388608 bytes}
     UnsupportedMediaType:
-      description: "`unsupported_media_type`: a body that is not application/json (a path also takes text/csv)."
+      description: "`unsupported_media_type`: a body that is not application/json (any case, any parameters; form-urlencoded is read as JSON, other JSON types such as text/json are refused; a path also takes text/csv)."
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
       content:
@@ -303,13 +304,13 @@ components:
             detail: "/force_N: must be in (0, 100]"
             errors: [{pointer: /force_N, message: "must be in (0, 100]"}]
     TooManySamples:
-      description: "`too_many_samples`: dt is so small that the download would exceed 100,000 samples (the detail gives the smallest dt that fits)."
+      description: "`too_many_samples`: dt is so small that the download would exceed 100,000 samples (the detail gives the smallest dt that fits, rounded up; for a trajectory longer than 99,998 s, which no dt up to 1 s fits, it points at the profile instead)."
       headers:
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}
       content:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
-          example: {type: https://optrack.dev/problems/too_many_samples, title: Too many samples, status: 422, code: too_many_samples, detail: "dt must be at least 1.6e-05 s for this trajectory"}
+          example: {type: https://optrack.dev/problems/too_many_samples, title: Too many samples, status: 422, code: too_many_samples, detail: "dt = 1e-06 s gives 1.65e+06 samples for the 1.64741 s traverse; at most 100000 per download: use dt >= 1.65e-05 s"}
     StorageFull:
       description: >-
         `storage_full`: no room in the database (a full disk or its `db_max_mb` limit); nothing
@@ -680,7 +681,7 @@ components:
       description: UTC, RFC 3339 with milliseconds.
     EmptyObject:
       type: object
-      description: An empty JSON object (or no body); its members are ignored.
+      description: An empty JSON object (or no body); its members are ignored. JSON that is not an object is 400 `bad_request`.
     Liveness:
       type: object
       description: The process answers.
@@ -1006,7 +1007,7 @@ components:
       properties:
         status: {type: string, enum: [optimal, infeasible, iteration_limit, time_limit, cancelled, numerical_error, unsupported], description: The solver's outcome.}
         method: {type: string, enum: [reachability, collocation], description: The solver used.}
-        traverse_time_s: {type: [number, "null"], description: "Time along the path of the served profile; null when the solve produced none (a failed or infeasible solve)."}
+        traverse_time_s: {type: [number, "null"], description: "Time along the path of the served profile; null unless status is optimal (a failed solve serves no profile, even one it computed and refused)."}
         pure_time_s: {type: number, description: The unweighted time-optimal time.}
         pure_time_method: {type: string, enum: [reachability, collocation], description: "the method that computed pure_time_s"}
         solve_time_s: {type: number, description: Wall time of the solve.}
@@ -1139,7 +1140,7 @@ components:
       description: An identification's outcome (the job's `summary` and the identification's `result`).
       required: [status, figures]
       properties:
-        status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped], description: "`completed`: slid to the end of the bar."}
+        status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped, bar_not_covered], description: "`completed`: slid to the end of the bar, covering at least 90 % of the bar ahead of the approach; `bar_not_covered`: it ended short of that (the probe lost the bar; the job fails identification_failed, no path stored)."}
         message: {type: string, description: Why it did not complete.}
         figures: {$ref: "#/components/schemas/IdentificationFigures"}
         egm: {$ref: "#/components/schemas/EgmLinkFigures"}
@@ -1774,7 +1775,9 @@ paths:
               type: string
               description: >-
                 Header `t,q1,...,qn` (time stamps), `s,q1,...` (path coordinate) or `q1,...`,
-                then one row per sample; 1 to 12 joint columns, at least 4 rows.
+                then one row per sample of finite decimal numbers (no hex, `inf` or `nan`; a
+                cell that is not is 422 `validation_failed` at `/line/<n>`, naming the column);
+                1 to 12 joint columns, at least 4 rows.
             example: "t,q1,q2\n0,0,0\n0.1,0.1,0.2\n0.2,0.3,0.3\n0.3,0.4,0.5\n"
       responses:
         "201":

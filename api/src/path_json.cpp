@@ -28,6 +28,36 @@ void check_increasing(const std::vector<double>& v, const std::string& ptr, int 
 
 bool joint_position_in_range(double v) { return std::abs(v) <= kMaxJointPositionRad; }
 
+// A decimal number as docs/formats.md §4 asks for: [+-] digits [. digits] [e [+-] digits] (or
+// .digits), and nothing else; strtod alone would also take hex ("0x10", "0x1p3"), "inf",
+// "nan" and "infinity".
+bool is_decimal_number(const std::string& c) {
+  size_t i = 0;
+  if (i < c.size() && (c[i] == '+' || c[i] == '-')) ++i;
+  auto digits = [&] {
+    const size_t from = i;
+    while (i < c.size() && c[i] >= '0' && c[i] <= '9') ++i;
+    return i - from;
+  };
+  size_t mantissa = digits();
+  if (i < c.size() && c[i] == '.') {
+    ++i;
+    mantissa += digits();
+  }
+  if (mantissa == 0) return false;
+  if (i < c.size() && (c[i] == 'e' || c[i] == 'E')) {
+    ++i;
+    if (i < c.size() && (c[i] == '+' || c[i] == '-')) ++i;
+    if (digits() == 0) return false;
+  }
+  return i == c.size();
+}
+
+// The CSV column of the cell at `index` of a row: the header's name for it.
+std::string column_name(const std::vector<std::string>& header, size_t index) {
+  return index < header.size() ? header[index] : "column " + std::to_string(index + 1);
+}
+
 const std::string kRangeMessage = "must be at most 10000 rad in magnitude";
 
 }  // namespace
@@ -99,12 +129,15 @@ PathSamples parse_path_csv(const std::string& text) {
     std::stringstream ls(line);
     std::string cell;
     while (std::getline(ls, cell, ',')) {
-      char* end = nullptr;
-      const double v = std::strtod(cell.c_str(), &end);
-      while (end && (*end == ' ' || *end == '\r')) ++end;
-      // (end compared with the cell's end, not with '\0': strtod stops at an embedded NUL)
-      if (cell.empty() || end != cell.c_str() + cell.size() || !std::isfinite(v)) {
-        throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no), "not a finite number: '" + cell + "'"}});
+      // Spaces around a number and the CR of CRLF files are accepted, nothing else around it.
+      const auto first = cell.find_first_not_of(" \r");
+      const auto last = cell.find_last_not_of(" \r");
+      const std::string number = first == std::string::npos ? std::string() : cell.substr(first, last - first + 1);
+      const double v = is_decimal_number(number) ? std::strtod(number.c_str(), nullptr) : 0.0;
+      if (!is_decimal_number(number) || !std::isfinite(v)) {
+        throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no),
+                                                       column_name(header, row.size()) +
+                                                           ": not a finite decimal number: '" + cell + "'"}});
       }
       if (row.size() >= first_q && !joint_position_in_range(v)) {
         throw ValidationError(std::vector<FieldError>{{"/line/" + std::to_string(line_no), "q" +

@@ -489,9 +489,11 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
 nlohmann::json summary_json(const engine::SolveResult& r, double solve_time_s) {
   nlohmann::json j{{"status", engine::to_string(r.status)},
                    {"method", engine::to_string(r.method)},
-                   // null without a profile (a failed solve has no time to report)
-                   {"traverse_time_s", r.profile.s.empty() ? nlohmann::json(nullptr)
-                                                           : nlohmann::json(r.traverse_time_s)},
+                   // null unless optimal (docs/formats.md §6.2): a failed solve serves no
+                   // profile, even one that it computed and then refused (its own limit check)
+                   {"traverse_time_s", r.status != engine::SolveStatus::kOptimal || r.profile.s.empty()
+                                           ? nlohmann::json(nullptr)
+                                           : nlohmann::json(r.traverse_time_s)},
                    {"solve_time_s", solve_time_s},
                    {"grid_points", r.stats.grid_points},
                    {"iterations", r.stats.iterations}};

@@ -199,6 +199,7 @@ const char* to_string(IdentificationStatus s) {
     case IdentificationStatus::kSensorSaturated: return "sensor_saturated";
     case IdentificationStatus::kStartUnreachable: return "start_unreachable";
     case IdentificationStatus::kStopped: return "stopped";
+    case IdentificationStatus::kBarNotCovered: return "bar_not_covered";
   }
   return "unknown";
 }

@@ -884,7 +884,9 @@ struct Passes {
   }
 
   // The greedy pass. Returns false if the start speed is outside what can reach the end
-  // (start_excess > 0: too fast, < 0: too slow), or true with z, u, x filled.
+  // (start_excess > 0: too fast, < 0: too slow, 0: outside the limits at s = 0 itself, where
+  // no path acceleration keeps them; unbounded: no limit bounds the speed), or true with z,
+  // u, x filled.
   bool forward(double& start_excess, bool& unbounded) {
     unbounded = false;
     start_excess = 0.0;
@@ -899,7 +901,7 @@ struct Passes {
     const double xs = g.x_start();
     const double h0 = h(0);
     if (!boundary_u(0, xs, u0_lo, u0_hi)) {
-      start_excess = -1.0;
+      start_excess = 0.0;
       return false;
     }
     const double z_lo = std::max(k_lo[0], xs + h0 * u0_lo);
@@ -1157,11 +1159,28 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
                          format_double(std::sqrt(std::max(p.k_hi[0], 0.0))) +
                          " can be brought to the end of the path within the limits");
     }
+    if (start_excess < 0.0) {
+      return failure(SolveStatus::kInfeasible,
+                     "infeasible: sdot_start = " + format_double(problem.sdot_start) +
+                         " is too slow: no path acceleration within the limits at s = 0 reaches a "
+                         "speed from which the end of the path can be reached");
+    }
+    // The start state itself breaks the limits at s = 0: above the joints' velocity limits
+    // (too fast, outside check oc12 was told "too slow" of sdot_start = 100), or, within them,
+    // no path acceleration keeps the other limits (at rest: a joint that cannot be held).
+    const double cap = std::min(g.x_cap(0), g.velocity_cap_node(0));
+    if (g.x_start() > cap) {
+      return failure(SolveStatus::kInfeasible,
+                     "infeasible: sdot_start = " + format_double(problem.sdot_start) +
+                         " is too fast: above the velocity limits at s = 0, which allow at most about " +
+                         format_double(std::sqrt(cap)));
+    }
     return failure(SolveStatus::kInfeasible,
                    explain_infeasible(problem, g, 0,
                                       "infeasible: sdot_start = " +
                                           format_double(problem.sdot_start) +
-                                          " is too slow or outside the limits at s = 0"));
+                                          " is outside the limits at s = 0: no path acceleration "
+                                          "there keeps them"));
   }
   return std::nullopt;
 }

@@ -107,29 +107,20 @@ std::string without_library_tag(const std::string& what) {
 namespace {
 
 // The document of a request body, as nlohmann's parser builds it, refusing nesting deeper than
-// 32 and a name twice in one object. The depth is the one nlohmann's callback parser reported
-// (and that was checked before): the containers open at an event, counted before a container
-// opens, so that 33 nested empty arrays pass and 34 do not, as before.
+// 32 (docs/api.md: 32 containers inside one another pass, the 33rd is refused as it opens; it
+// let 33 pass before, outside check oc12) and a name twice in one object.
 class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> {
   using Base = nlohmann::detail::json_sax_dom_parser<nlohmann::json>;
 
  public:
+  static constexpr int kMaxDepth = 32;
   explicit BodyParser(nlohmann::json& out) : Base(out, true) {}
-  bool null() { return deep() || Base::null(); }
-  bool boolean(bool v) { return deep() || Base::boolean(v); }
-  bool number_integer(number_integer_t v) { return deep() || Base::number_integer(v); }
-  bool number_unsigned(number_unsigned_t v) { return deep() || Base::number_unsigned(v); }
-  bool number_float(number_float_t v, const string_t& text) { return deep() || Base::number_float(v, text); }
-  bool string(string_t& v) { return deep() || Base::string(v); }
-  bool binary(binary_t& v) { return deep() || Base::binary(v); }
   bool start_object(std::size_t n) {
-    deep();
-    ++open_;
+    open();
     names_.emplace_back();
     return Base::start_object(n);
   }
   bool key(string_t& k) {
-    deep();
     if (!names_.back().insert(k).second) {
       throw api::ApiError(400, "malformed_json", "Malformed JSON", "duplicate name \"" + k + "\" in an object");
     }
@@ -141,8 +132,7 @@ class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> 
     return Base::end_object();
   }
   bool start_array(std::size_t n) {
-    deep();
-    ++open_;
+    open();
     return Base::start_array(n);
   }
   bool end_array() {
@@ -151,9 +141,9 @@ class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> 
   }
 
  private:
-  bool deep() const {  // (false, or it throws)
-    if (open_ > 32) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
-    return false;
+  void open() {
+    if (open_ >= kMaxDepth) throw api::ApiError(400, "malformed_json", "Malformed JSON", "nesting deeper than 32");
+    ++open_;
   }
   int open_ = 0;
   std::vector<std::set<std::string>> names_;  // the names seen in each object still open
@@ -161,12 +151,23 @@ class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> 
 
 }  // namespace
 
+std::string media_type(const httplib::Request& req) {
+  std::string type = req.get_header_value("Content-Type");
+  type = type.substr(0, type.find(';'));
+  type.erase(0, type.find_first_not_of(" \t"));
+  type.erase(type.find_last_not_of(" \t") + 1);
+  std::transform(type.begin(), type.end(), type.begin(), [](unsigned char c) { return std::tolower(c); });
+  return type;
+}
+
 nlohmann::json parse_json_body(const httplib::Request& req) {
   if (req.body.empty()) return nlohmann::json::object();
-  const std::string type = req.get_header_value("Content-Type");
-  if (!type.empty() && type.find("json") == std::string::npos &&
-      type.find("application/x-www-form-urlencoded") == std::string::npos) {
-    // curl -d sends form-urlencoded by default; we accept it as JSON text.
+  // application/json, its parameters aside and in any case (RFC 9110 §8.3.1); no other JSON
+  // type (text/json, application/merge-patch+json: their meaning is not this API's). curl -d
+  // sends form-urlencoded by default; we accept it as JSON text (docs/api.md).
+  const std::string type = media_type(req);
+  if (!req.get_header_value("Content-Type").empty() && type != "application/json" &&
+      type != "application/x-www-form-urlencoded") {
     throw api::ApiError(415, "unsupported_media_type", "Unsupported media type",
                         "send application/json");
   }
@@ -187,6 +188,16 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
     // field of a valid body; it surfaced as 422 with the library's own text (outside check #14).
     throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
   }
+}
+
+nlohmann::json parse_empty_object_body(const httplib::Request& req) {
+  nlohmann::json body = parse_json_body(req);
+  if (!body.is_object()) {
+    throw api::ApiError(api::ProblemDetails{400, "bad_request", "Malformed request",
+                                            "the body of this route is a JSON object ({}) or nothing",
+                                            {{"/", "must be an object"}}});
+  }
+  return body;
 }
 
 namespace {

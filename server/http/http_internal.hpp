@@ -77,8 +77,15 @@ using StreamStep = std::function<bool(EventWriter& out, bool& done)>;
 /// release of the stream's slot however it ends.
 void serve_event_stream(Context ctx, httplib::Response& res, StreamStep step);
 
-/// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415.
+/// The request's media type: Content-Type without its parameters, trimmed, in lower case
+/// ("" without one).
+std::string media_type(const httplib::Request& req);
+/// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415. Taken:
+/// application/json (any parameters, any case), form-urlencoded (curl -d), no Content-Type.
 nlohmann::json parse_json_body(const httplib::Request& req);
+/// parse_json_body for the routes whose body is the schema EmptyObject (state:reset, :cancel,
+/// :stop): anything but an object (`[1]`, `null`, `"reset"`) is 400 bad_request.
+nlohmann::json parse_empty_object_body(const httplib::Request& req);
 /// Content negotiation, before a route's handler runs: every route serves one media type,
 /// named by its template (".csv" → text/csv, "/events" → text/event-stream, "/metrics" →
 /// text/plain, ".yaml" → application/yaml, else application/json). A `format` query parameter

@@ -49,7 +49,7 @@ void add_job_routes(Router& router, Context ctx) {
   });
 
   router.add("POST", "/v1/jobs/{id}:cancel", [ctx](const httplib::Request& req, httplib::Response& res) {
-    (void)parse_json_body(req);
+    (void)parse_empty_object_body(req);
     const auto rec = jobs::cancel_job(ctx.services.db, ctx.services.queue, req.matches[1]);
     res.set_header("Location", "/v1/jobs/" + rec.id);
     write_json(res, 202, job_to_json(rec));

@@ -18,7 +18,7 @@ std::optional<double> parse_dt(const httplib::Request& req) {
   const std::string v = req.get_param_value("dt");
   char* end = nullptr;
   const double dt = std::strtod(v.c_str(), &end);
-  if (v.empty() || end != v.c_str() + v.size() || !(dt > 0 && dt <= 1)) {
+  if (v.empty() || end != v.c_str() + v.size() || !(dt > 0 && dt <= jobs::kMaxTrajectoryDt)) {
     throw api::ApiError(api::ProblemDetails{400, "invalid_dt", "Invalid dt", "dt is a period in (0, 1] s",
                                             {{"/dt", "must be a number in (0, 1]"}}});
   }

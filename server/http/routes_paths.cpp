@@ -38,8 +38,7 @@ std::string representation_etag(const std::string& etag, std::string_view repres
 
 void add_path_routes(Router& router, Context ctx) {
   router.add("POST", "/v1/paths", idempotent(ctx, [ctx](const httplib::Request& req, httplib::Response& res) {
-    const std::string type = req.get_header_value("Content-Type");
-    const api::PathSamples p = type.find("text/csv") != std::string::npos
+    const api::PathSamples p = media_type(req) == "text/csv"
                                    ? api::parse_path_csv(req.body)
                                    : api::parse_path_json(parse_json_body(req));
     const auto rec = jobs::create_path(ctx.services.db, p);

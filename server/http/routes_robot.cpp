@@ -63,7 +63,7 @@ void add_robot_routes(Router& router, Context ctx) {
              BodyUse::kIgnore);
   router.add("POST", "/v1/robot/state:reset",
              [ctx](const httplib::Request& req, httplib::Response& res) {
-               (void)parse_json_body(req);
+               (void)parse_empty_object_body(req);
                if (!jobs::reset_estop(ctx.services.queue, ctx.services.robot)) {
                  throw api::ApiError(409, "estop_not_latched", "No e-stop to reset",
                                      "the robot is not in e-stop");

@@ -54,7 +54,7 @@ void add_tracking_routes(Router& router, Context ctx) {
   }
   router.add("POST", "/v1/tracking-sessions/{id}:stop",
              [ctx](const httplib::Request& req, httplib::Response& res) {
-               (void)parse_json_body(req);
+               (void)parse_empty_object_body(req);
                const std::string id = req.matches[1];
                const auto rec = require_session(ctx, id);
                if (rec.terminal()) {

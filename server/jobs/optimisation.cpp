@@ -1,5 +1,6 @@
 #include "optimisation.hpp"
 
+#include <cmath>
 #include <cstdio>
 
 #include <chrono>
@@ -257,14 +258,29 @@ OptimisationService::SampledTrajectory OptimisationService::trajectory(const std
   // would otherwise ask for an infinite body, a 1e-6 s one for hundreds of megabytes).
   const double samples = sol.traverse_time_s / period + 2.0;
   if (!(samples <= static_cast<double>(kMaxTrajectorySamples))) {
-    char detail[200];
-    std::snprintf(detail, sizeof detail,
-                  "dt = %g s gives %.3g samples for the %.6g s traverse; at most %d per download "
-                  "(dt >= %.3g s)",
-                  period, samples, sol.traverse_time_s, kMaxTrajectorySamples,
-                  sol.traverse_time_s / (kMaxTrajectorySamples - 2));
-    throw api::ApiError(api::ProblemDetails{422, "too_many_samples", "Too many trajectory samples", detail,
-                                            {{"/dt", "too small for this trajectory"}}});
+    // The advice is one the client can follow (outside check oc12 was told "dt >= 34.6 s" with
+    // dt capped at 1 s, and "dt >= 0.001 s" where 0.001 s still gave too many): the smallest
+    // dt that fits, rounded up to three digits, while it is within the cap, else the profile.
+    const double fits = sol.traverse_time_s / (kMaxTrajectorySamples - 2);
+    const double unit = std::pow(10.0, std::floor(std::log10(fits)) - 2);
+    const double smallest = std::ceil(fits / unit) * unit;
+    char detail[400];
+    if (smallest <= kMaxTrajectoryDt) {
+      std::snprintf(detail, sizeof detail,
+                    "dt = %g s gives %.3g samples for the %.6g s traverse; at most %d per download: "
+                    "use dt >= %.3g s",
+                    period, samples, sol.traverse_time_s, kMaxTrajectorySamples, smallest);
+    } else {
+      std::snprintf(detail, sizeof detail,
+                    "dt = %g s gives %.3g samples for the %.6g s traverse; at most %d per download, "
+                    "more than even the largest dt (%g s) keeps under: download the profile over s "
+                    "instead (/v1/optimisations/%s/profile or profile.csv)",
+                    period, samples, sol.traverse_time_s, kMaxTrajectorySamples, kMaxTrajectoryDt, id.c_str());
+    }
+    throw api::ApiError(api::ProblemDetails{
+        422, "too_many_samples", "Too many trajectory samples", detail,
+        {{"/dt", smallest <= kMaxTrajectoryDt ? "too small for this trajectory"
+                                              : "no dt up to the largest allowed fits this trajectory"}}});
   }
   return {engine::sample_trajectory(parsed.problem, sol.profile, period), period};
 }

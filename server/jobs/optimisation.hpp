@@ -16,6 +16,8 @@ namespace optrack::server::jobs {
 inline constexpr const char* kOptimisationKind = "optimisation";
 /// Most samples one trajectory download may have (422 too_many_samples beyond).
 inline constexpr int kMaxTrajectorySamples = 100'000;
+/// The largest sampling period of a download (?dt=, options.sample_period_s) [s].
+inline constexpr double kMaxTrajectoryDt = 1.0;
 
 /// Builds the problem a job solves from its stored request (+ the stored path it names).
 /// Throws api::ValidationError / api::ApiError (404 path_not_found).

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <numbers>
@@ -417,6 +418,23 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
     fig.covered_from_m = smin;
     fig.covered_to_m = smax;
     fig.coverage = std::max(0.0, smax - smin) / truth_bar.length_m();
+    // The controller takes a drop of the forces for the bar's end; a probe that lost the bar
+    // on the way "completes" too (outside check oc12: 6.6 % of a bar through the robot's base).
+    // Measured on the bar ahead of the approach start, the way the path went (the whole bar
+    // from the derived approach, which starts 1 mm along it).
+    if (result.status == engine::IdentificationStatus::kCompleted) {
+      const double s0 = truth_bar.closest(approach.start_m).s_m;
+      const double ahead = (smax - s0 >= s0 - smin) ? truth_bar.length_m() - s0 : s0;
+      if (ahead > 0.0 && smax - smin < engine::kMinIdentificationCoverage * ahead) {
+        char msg[240];
+        std::snprintf(msg, sizeof msg,
+                      "the path covers %.3g m of the %.3g m of bar ahead of the approach (%.1f %%), less "
+                      "than %.0f %%: the probe lost the bar before its end",
+                      smax - smin, ahead, 100.0 * (smax - smin) / ahead, 100.0 * engine::kMinIdentificationCoverage);
+        result.status = engine::IdentificationStatus::kBarNotCovered;
+        result.message = msg;
+      }
+    }
   } else if (result.status == engine::IdentificationStatus::kCompleted) {
     result.status = engine::IdentificationStatus::kSlideLimit;
     result.message = "the slide produced fewer than 4 samples";

@@ -143,6 +143,20 @@ TEST_P(Api, PathValidationNamesTheField) {
   EXPECT_EQ(body(s_bad)["errors"][0]["pointer"], "/s/2");
   auto csv_bad = c.Post("/v1/paths", "q1,q2\n0,1\n0,x\n", "text/csv");
   EXPECT_EQ(csv_bad->status, 422);
+  // Finite decimal numbers only (docs/formats.md §4): strtod's hex, infinities and NaNs are
+  // refused, naming the line and the column (outside check oc12: 0x10 was stored as 16).
+  for (const std::string cell : {"0x10", "0x1p3", "inf", "-inf", "nan", "infinity", "NAN", "1e400", "1.5x", "."}) {
+    auto r = c.Post("/v1/paths", "t,q1\n0,0\n0.1," + cell + "\n0.2,1\n0.3,2\n", "text/csv");
+    ASSERT_EQ(r->status, 422) << cell << " " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+    const auto p = body(r);
+    EXPECT_EQ(p["errors"][0]["pointer"], "/line/3") << cell;
+    EXPECT_NE(p["errors"][0]["message"].get<std::string>().find("q1"), std::string::npos) << p.dump();
+  }
+  auto decimal = c.Post("/v1/paths", "t,q1\n0, 0\n0.1,+.5\r\n0.2,1E-1\n0.3,-2.\n", "text/csv");
+  ASSERT_EQ(decimal->status, 201) << decimal->body;
+  EXPECT_EQ(get(c, "/v1/paths/" + body(decimal)["id"].get<std::string>() + "/samples")["q"],
+            nlohmann::json::parse("[[0], [0.5], [0.1], [-2]]"));
   // Nothing was stored by the failed requests.
   const auto list = body(c.Get("/v1/paths?page_size=500"));
   for (const auto& item : list["paths"]) EXPECT_NE(item["sample_count"], 2);
@@ -298,6 +312,42 @@ TEST_P(Api, OptimisationInlineSucceedsWithTrajectory) {
   EXPECT_TRUE(found) << list->body;
 }
 
+// too_many_samples advises what the client can do (outside check oc12: "dt >= 34.6 s" with dt
+// capped at 1 s): the smallest dt that fits, rounded up so that it does fit, or, for a
+// trajectory no dt up to 1 s keeps under the cap, the profile.
+TEST_P(Api, TooManySamplesAdvisesADtThatFitsOrTheProfile) {
+  auto c = client();
+  auto slow = [&](double velocity) {
+    const auto done = wait_job(c, post_id(c, "/v1/optimisations",
+                                          nlohmann::json{{"q", {{0}, {0.3}, {0.6}, {1}}},
+                                                         {"limits", {{"velocity", {velocity}}}}}.dump()));
+    EXPECT_EQ(done["state"], "succeeded") << done.dump();
+    return done;
+  };
+  // About 100 s: 1e-4 s is too fine, the advice (dt >= 0.00101 s) fits, as does 1 s.
+  const auto hundred = slow(0.01);
+  const std::string id = hundred["id"];
+  auto fine = c.Get("/v1/optimisations/" + id + "/trajectory?dt=0.0001");
+  ASSERT_EQ(fine->status, 422) << fine->body;
+  const std::string detail = body(fine)["detail"];
+  const auto at = detail.find("dt >= ");
+  ASSERT_NE(at, std::string::npos) << detail;
+  const std::string advised = detail.substr(at + 6, detail.find(' ', at + 6) - at - 6);
+  EXPECT_LE(std::stod(advised), 1.0) << detail;
+  EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/trajectory.csv?dt=" + advised)->status, 200) << advised;
+  // About 1e6 s: no dt up to 1 s fits; the detail says so and names the profile, which serves.
+  const auto million = slow(1e-6);
+  const std::string long_id = million["id"];
+  for (const std::string q : {"?dt=1", ""}) {
+    auto r = c.Get("/v1/optimisations/" + long_id + "/trajectory" + q);
+    ASSERT_EQ(r->status, 422) << r->body;
+    const std::string d = body(r)["detail"];
+    EXPECT_EQ(d.find("dt >="), std::string::npos) << d;
+    EXPECT_NE(d.find("/v1/optimisations/" + long_id + "/profile"), std::string::npos) << d;
+  }
+  EXPECT_EQ(c.Get("/v1/optimisations/" + long_id + "/profile.csv")->status, 200);
+}
+
 TEST_P(Api, OptimisationFromStoredPathAndPathInUse) {
   auto c = client();
   auto problem = small_problem(60, 1e-3);  // weighted → collocation in the solver process
@@ -377,6 +427,51 @@ TEST_P(Api, InfeasibleProblemFailsAtOnceWithUsefulProblem) {
   EXPECT_TRUE(done["summary"]["traverse_time_s"].is_null()) << done["summary"].dump();
   auto dl = c.Get("/v1/optimisations/" + done["id"].get<std::string>() + "/trajectory");
   EXPECT_EQ(dl->status, 409);
+}
+
+// An infeasible start speed is named for what it is (outside check oc12: sdot_start = 100
+// above a velocity limit was "too slow"): too fast above the velocity limits or beyond what
+// can brake, too slow below what the end needs.
+TEST_P(Api, InfeasibleStartSpeedSaysTooFastOrTooSlowAsItIs) {
+  auto c = client();
+  const nlohmann::json q = {{0}, {0.3}, {0.6}, {1}};
+  struct Case {
+    nlohmann::json limits, boundary;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {{{"velocity", {2}}}, {{"sdot_start", 100}}, "sdot_start = 100 is too fast"},
+      {{{"velocity", {2}}, {"acceleration", {8}}}, {{"sdot_start", 100}}, "sdot_start = 100 is too fast"},
+      {{{"acceleration", {8}}}, {{"sdot_start", 100}}, "sdot_start = 100 is too fast"},
+      {{{"acceleration", {8}}}, {{"sdot_end", 10}}, "sdot_start = 0 is too slow"}};
+  for (const auto& k : cases) {
+    const nlohmann::json request{{"q", q}, {"limits", k.limits}, {"boundary", k.boundary}};
+    const auto done = wait_job(c, post_id(c, "/v1/optimisations", request.dump()));
+    ASSERT_EQ(done["state"], "failed") << request.dump() << " " << done.dump();
+    EXPECT_EQ(done["error"]["code"], "infeasible") << request.dump();
+    const std::string message = done["summary"]["message"];
+    EXPECT_NE(message.find(k.says), std::string::npos) << request.dump() << ": " << message;
+    EXPECT_EQ(message.find(k.says.ends_with("fast") ? "slow" : "fast"), std::string::npos) << message;
+  }
+}
+
+TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {
+  auto c = client();
+  // A 1-joint reversal that reachability computes a profile for and then refuses by its own
+  // limit check (numerical_error, outside check oc12): the job failed, so no time, in the job's
+  // summary and in the optimisation's result alike (docs/formats.md §6.2).
+  const std::string id = post_id(c, "/v1/optimisations",
+                                 R"({"q": [[0], [1], [0.2], [0.8]], "model": {"inertia": [[1]]},
+                                     "limits": {"torque_min": [-5], "torque_max": [5]},
+                                     "options": {"method": "reachability"}})");
+  const auto done = wait_job(c, id);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["summary"]["status"], "numerical_error") << done.dump();
+  EXPECT_TRUE(done["summary"].contains("max_limit_excess")) << done.dump();  // a profile was computed
+  EXPECT_TRUE(done["summary"]["traverse_time_s"].is_null()) << done["summary"].dump();
+  const auto view = get(c, "/v1/optimisations/" + id);
+  EXPECT_TRUE(view["result"]["traverse_time_s"].is_null()) << view.dump();
+  EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/profile")->status, 409);
 }
 
 TEST_P(Api, CancelQueuedRunningAndTerminal) {

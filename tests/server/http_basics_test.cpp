@@ -253,6 +253,60 @@ TEST_F(HttpBasics, MalformedJsonIs400) {
   EXPECT_EQ(problem(big)["detail"], "number overflow parsing '1e400'");
 }
 
+// docs/api.md: nesting deeper than 32 is malformed. 32 arrays or objects inside one another
+// are read (and then refused as a path, 422), the 33rd is not (outside check oc12: 33 passed).
+TEST_F(HttpBasics, NestingOf32IsReadAnd33IsMalformed) {
+  auto c = server_->client();
+  auto arrays = [](int n, const std::string& inside) { return std::string(n, '[') + inside + std::string(n, ']'); };
+  auto objects = [](int n) {
+    std::string s;
+    for (int i = 0; i < n; ++i) s += "{\"a\":";
+    s += "1";
+    return s + std::string(n, '}');
+  };
+  for (const std::string& b : {arrays(32, ""), arrays(32, "1"), objects(32)}) {
+    auto r = c.Post("/v1/paths", b, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 422) << b << " " << r->body;
+    EXPECT_EQ(problem(r)["code"], "validation_failed") << b;
+  }
+  for (const std::string& b : {arrays(33, ""), arrays(33, "1"), objects(33)}) {
+    auto r = c.Post("/v1/paths", b, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 400) << b << " " << r->body;
+    EXPECT_EQ(problem(r)["code"], "malformed_json") << b;
+    EXPECT_EQ(problem(r)["detail"], "nesting deeper than 32") << b;
+  }
+}
+
+// Request bodies are application/json (RFC 9110 §8.3.1: case-insensitive, with parameters),
+// form-urlencoded (curl -d) or untyped; other JSON media types are 415 (outside check oc12:
+// APPLICATION/JSON was 415 while text/json and merge-patch+json were read). A body that is
+// read is then refused as a path (422): nothing is stored either way.
+TEST_F(HttpBasics, RequestMediaTypeIsApplicationJsonInAnyCase) {
+  auto c = server_->client();
+  const std::string invalid_path = R"({"q": []})";
+  for (const char* type : {"application/json", "APPLICATION/JSON", "Application/Json; charset=UTF-8",
+                           "application/json;charset=utf-8", " application/json ; charset=utf-8",
+                           "application/x-www-form-urlencoded"}) {
+    auto r = c.Post("/v1/paths", invalid_path, type);
+    ASSERT_TRUE(r) << type;
+    EXPECT_EQ(r->status, 422) << type << " " << r->body;
+  }
+  for (const char* type : {"text/json", "application/merge-patch+json", "application/problem+json",
+                           "application/jsonx", "text/plain", "application/json-seq"}) {
+    auto r = c.Post("/v1/paths", invalid_path, type);
+    ASSERT_TRUE(r) << type;
+    EXPECT_EQ(r->status, 415) << type << " " << r->body;
+    EXPECT_EQ(problem(r)["code"], "unsupported_media_type") << type;
+  }
+  // A path's CSV alike: TEXT/CSV is CSV.
+  auto csv = c.Post("/v1/paths", "q1\n0\n1\n", "TEXT/CSV; charset=utf-8");
+  ASSERT_TRUE(csv);
+  EXPECT_EQ(csv->status, 422) << csv->body;
+  EXPECT_EQ(problem(csv)["errors"][0]["message"], "needs at least 4 samples") << csv->body;
+}
+
 TEST_F(HttpBasics, RepeatedQueryParameterIs400AndChangesNothing) {
   auto c = server_->client();
   auto r = c.Get("/v1/jobs?page_size=1&page_size=abc");

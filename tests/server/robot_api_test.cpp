@@ -24,6 +24,39 @@ TEST(RobotApi, DescriptionAndIdleState) {
   std::filesystem::remove_all(dir);
 }
 
+// A probe that loses the bar takes the drop of the forces for the bar's end; a run that covers
+// less than 90 % of the bar ahead of its approach is bar_not_covered and fails
+// identification_failed with no path stored (outside check oc12: a bar through the robot's
+// base was "completed"/"succeeded" at coverage 0.066). A good bar still succeeds.
+TEST(RobotApi, IdentificationThatLostTheBarFailsAndStoresNoPath) {
+  const auto dir = temp_dir("ident-lost");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const std::string lost = post_id(c, "/v1/identifications",
+                                   R"({"bar": {"centerline_m": [[0, -0.3, 0.3], [0, 0.3, 0.3]]}, "speed_m_s": 0.05})");
+  const auto job = wait_job(c, lost, 60);
+  ASSERT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_EQ(job["error"]["code"], "identification_failed") << job.dump();
+  EXPECT_EQ(job["summary"]["status"], "bar_not_covered") << job.dump();
+  EXPECT_FALSE(job["summary"].contains("path_id")) << job.dump();
+  const auto coverage = job["summary"]["figures"]["coverage"];
+  ASSERT_TRUE(coverage.is_number()) << job.dump();  // the figures of what it measured stay
+  EXPECT_LT(coverage.get<double>(), 0.9);
+  EXPECT_NE(job["summary"]["message"].get<std::string>().find("lost the bar"), std::string::npos) << job.dump();
+  EXPECT_EQ(c.Get("/v1/paths/" + lost)->status, 404);
+  EXPECT_EQ(get(c, "/v1/identifications/" + lost)["result"]["status"], "bar_not_covered");
+
+  const std::string good = post_id(c, "/v1/identifications",
+                                   R"({"bar": {"centerline_m": [[0.45, -0.2, 0.35], [0.5, 0.0, 0.35], [0.45, 0.2, 0.35]]},
+                                       "speed_m_s": 0.05})");
+  const auto ok = wait_job(c, good, 60);
+  ASSERT_EQ(ok["state"], "succeeded") << ok.dump();
+  EXPECT_EQ(ok["summary"]["status"], "completed");
+  EXPECT_GE(ok["summary"]["figures"]["coverage"].get<double>(), 0.9);
+  EXPECT_EQ(c.Get("/v1/paths/" + good)->status, 200);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(RobotApi, IdentificationStoresItsPathAndEstopLatches) {
   const auto dir = temp_dir("ident");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});

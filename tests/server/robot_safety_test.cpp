@@ -130,6 +130,39 @@ TEST(RobotSafety, EstopLatchesWhateverTheRequestCarries) {
   std::filesystem::remove_all(dir);
 }
 
+// The reset's body is an EmptyObject (api/openapi.yaml): an object (members ignored) or none;
+// any other JSON is 400 bad_request and leaves the latch as it was (outside check oc12: `[1]`,
+// `null` and `"reset"` cleared it). :cancel and :stop take the same body and refuse the same.
+TEST(RobotSafety, ResetWithABodyThatIsNotAnObjectIsRefusedAndLeavesTheLatch) {
+  const auto dir = temp_dir("reset-body");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  ASSERT_EQ(c.Post("/v1/robot/state:estop")->status, 200);
+  for (const std::string b : {"[1]", "null", "\"reset\"", "[]", "0", "true"}) {
+    auto r = c.Post("/v1/robot/state:reset", b, "application/json");
+    ASSERT_TRUE(r) << b;
+    EXPECT_EQ(r->status, 400) << b << ": " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json") << b;
+    EXPECT_EQ(body(r)["code"], "bad_request") << b;
+    EXPECT_TRUE(get(c, "/v1/robot/state")["estop_latched"].get<bool>()) << b;
+  }
+  // An object, whatever its members, or no body at all, resets.
+  auto members = c.Post("/v1/robot/state:reset", R"({"force": true})", "application/json");
+  ASSERT_TRUE(members);
+  EXPECT_EQ(members->status, 200) << members->body;
+  EXPECT_FALSE(get(c, "/v1/robot/state")["estop_latched"].get<bool>());
+  ASSERT_EQ(c.Post("/v1/robot/state:estop")->status, 200);
+  auto bare = c.Post("/v1/robot/state:reset");
+  ASSERT_TRUE(bare);
+  EXPECT_EQ(bare->status, 200) << bare->body;
+  EXPECT_FALSE(get(c, "/v1/robot/state")["estop_latched"].get<bool>());
+  // The other EmptyObject bodies: a cancel of an unknown job is refused for its body first.
+  auto cancel = c.Post("/v1/jobs/nope:cancel", "[1]", "application/json");
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->status, 400) << cancel->body;
+  EXPECT_EQ(c.Post("/v1/jobs/nope:cancel", "{}", "application/json")->status, 404);
+  std::filesystem::remove_all(dir);
+}
 TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
   const auto dir = temp_dir("estop-queue");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});

@@ -218,7 +218,13 @@ enum class IdentificationStatus {
   kSensorSaturated,
   kStartUnreachable, ///< no joint configuration reaches the approach start (set by the run)
   kStopped,          ///< stopped by the run's caller before the end (set by the run)
+  kBarNotCovered,    ///< "completed" along less than kMinIdentificationCoverage of the bar
+                     ///< ahead of the approach (the probe lost it; set by the run)
 };
+/// The least share of the bar ahead of the approach start that a completed run must cover
+/// (docs/formats.md §5.3): real runs of the presets cover at least 0.996 (0.01-0.05 m/s), a
+/// probe that lost the bar (a force drop taken for its end) far less (0.066 through the base).
+inline constexpr double kMinIdentificationCoverage = 0.9;
 const char* to_string(IdentificationPhase phase);
 const char* to_string(IdentificationStatus status);
 

@@ -146,12 +146,12 @@ TEST_P(Api, PathValidationNamesTheField) {
   // Finite decimal numbers only (docs/formats.md §4): strtod's hex, infinities and NaNs are
   // refused, naming the line and the column (outside check oc12: 0x10 was stored as 16).
   for (const std::string cell : {"0x10", "0x1p3", "inf", "-inf", "nan", "infinity", "NAN", "1e400", "1.5x", "."}) {
-    auto r = c.Post("/v1/paths", "t,q1\n0,0\n0.1," + cell + "\n0.2,1\n0.3,2\n", "text/csv");
-    ASSERT_EQ(r->status, 422) << cell << " " << r->body;
-    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
-    const auto p = body(r);
-    EXPECT_EQ(p["errors"][0]["pointer"], "/line/3") << cell;
-    EXPECT_NE(p["errors"][0]["message"].get<std::string>().find("q1"), std::string::npos) << p.dump();
+    auto refused = c.Post("/v1/paths", "t,q1\n0,0\n0.1," + cell + "\n0.2,1\n0.3,2\n", "text/csv");
+    ASSERT_EQ(refused->status, 422) << cell << " " << refused->body;
+    EXPECT_EQ(refused->get_header_value("Content-Type"), "application/problem+json");
+    const auto problem = body(refused);
+    EXPECT_EQ(problem["errors"][0]["pointer"], "/line/3") << cell;
+    EXPECT_NE(problem["errors"][0]["message"].get<std::string>().find("q1"), std::string::npos) << problem.dump();
   }
   auto decimal = c.Post("/v1/paths", "t,q1\n0, 0\n0.1,+.5\r\n0.2,1E-1\n0.3,-2.\n", "text/csv");
   ASSERT_EQ(decimal->status, 201) << decimal->body;

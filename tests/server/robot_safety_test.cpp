@@ -156,11 +156,13 @@ TEST(RobotSafety, ResetWithABodyThatIsNotAnObjectIsRefusedAndLeavesTheLatch) {
   ASSERT_TRUE(bare);
   EXPECT_EQ(bare->status, 200) << bare->body;
   EXPECT_FALSE(get(c, "/v1/robot/state")["estop_latched"].get<bool>());
-  // The other EmptyObject bodies: a cancel of an unknown job is refused for its body first.
-  auto cancel = c.Post("/v1/jobs/nope:cancel", "[1]", "application/json");
-  ASSERT_TRUE(cancel);
-  EXPECT_EQ(cancel->status, 400) << cancel->body;
-  EXPECT_EQ(c.Post("/v1/jobs/nope:cancel", "{}", "application/json")->status, 404);
+  // The other EmptyObject bodies: a cancel of a finished job is refused for its body first.
+  const std::string job = post_id(c, "/v1/optimisations", small_problem().dump());
+  ASSERT_EQ(wait_job(c, job)["state"], "succeeded");
+  auto cancel_reply = c.Post("/v1/jobs/" + job + ":cancel", "[1]", "application/json");
+  ASSERT_TRUE(cancel_reply);
+  EXPECT_EQ(cancel_reply->status, 400) << cancel_reply->body;
+  EXPECT_EQ(c.Post("/v1/jobs/" + job + ":cancel", "{}", "application/json")->status, 409);
   std::filesystem::remove_all(dir);
 }
 TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {

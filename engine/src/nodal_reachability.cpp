@@ -1160,10 +1160,13 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
                          " can be brought to the end of the path within the limits");
     }
     if (start_excess < 0.0) {
+      // (a stretch ahead where a joint cannot be held at rest is named first, as before)
       return failure(SolveStatus::kInfeasible,
-                     "infeasible: sdot_start = " + format_double(problem.sdot_start) +
-                         " is too slow: no path acceleration within the limits at s = 0 reaches a "
-                         "speed from which the end of the path can be reached");
+                     explain_infeasible(problem, g, 0,
+                                        "infeasible: sdot_start = " + format_double(problem.sdot_start) +
+                                            " is too slow: no path acceleration within the limits at "
+                                            "s = 0 reaches a speed from which the end of the path "
+                                            "can be reached"));
     }
     // The start state itself breaks the limits at s = 0: above the joints' velocity limits
     // (too fast, outside check oc12 was told "too slow" of sdot_start = 100), or, within them,

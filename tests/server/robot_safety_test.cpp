@@ -365,8 +365,8 @@ TEST(RobotSafety, EstopDuringStartUpStopsTheSessionEvenIfResetAtOnce) {
 }
 
 // A :stop during the start-up ends the session before it moves (outside check: a :stop 0 ms
-// after the request moved the arm 1.3 mrad, to s-dot 0.72): canceled, nothing logged, the robot
-// never taken.
+// after the request moved the arm 1.3 mrad, to s-dot 0.72): canceled, the robot never taken (its
+// reported state is still the one the identification left).
 TEST(RobotSafety, StopDuringStartUpEndsTheSessionBeforeItMoves) {
   const auto dir = temp_dir("stop-startup");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});

@@ -27,6 +27,17 @@ void add_small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::Vec
 
 // out = m v, as above: each entry summed from 0 in the same order (0 + p keeps the sign
 // rules of the sum, +0 for a product of -0), the first column written instead of added.
+// The same sums for a size known at compile time (unrolled, without the loops' set-up).
+template <int N>
+void fixed_product(const double* __restrict a, const double* __restrict v, double* __restrict o) {
+  double acc[N];
+  for (int i = 0; i < N; ++i) acc[i] = 0.0 + a[i] * v[0];
+  for (int j = 1; j < N; ++j) {
+    for (int i = 0; i < N; ++i) acc[i] += a[j * N + i] * v[j];
+  }
+  for (int i = 0; i < N; ++i) o[i] = acc[i];
+}
+
 void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
                    Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
@@ -36,6 +47,12 @@ void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorX
   if (diagonal) {
     for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0 + a[i * (n + 1)] * v[i];
     return;
+  }
+  switch (n) {
+    case 2: return fixed_product<2>(a, v.data(), o);
+    case 3: return fixed_product<3>(a, v.data(), o);
+    case 6: return fixed_product<6>(a, v.data(), o);
+    default: break;
   }
   const double v0 = v[0];
   for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0 + a[i] * v0;

@@ -84,6 +84,9 @@ constexpr int kMaxRelaxations = 12;
 // Intervals next to a zero-inertia point are split into this many pieces (see
 // with_zero_inertia_points).
 constexpr int kZeroInertiaPieces = 8;
+// A root's pieces are left out where the other rows cap x below this share of the root's row's
+// bound on x (with_zero_inertia_points).
+constexpr double kZeroInertiaSlack = 0.95;
 const char* const kCancelledMessage = "reachability: cancelled by the caller";
 
 // A row of one stage in the stage variables: lo <= alpha u + beta z <= hi.
@@ -458,8 +461,29 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   // acceleration limit of R1). So the root becomes a node (where the row is an exact bound on
   // x) and the nodes on that side closer to it than 2 |ρ| h_{j-1} are removed, which keeps
   // the coefficient at least half of a_k. Roots are found by regula falsi (Illinois).
+  // A root whose row cannot bind there gets no pieces (only the node): where the other rows
+  // at the root admit no x above kZeroInertiaSlack of the row's own bound on x, the row is
+  // slack at the root and near it (its u coefficient small, its x term below its limit), so
+  // the pass is not led by it where its coefficient vanishes; the dense check and its
+  // refinement still look at every interval.
   struct Root {
-    double s, rho;
+    double s;
+    bool pieces;
+  };
+  std::vector<NodeRow> others;
+  Polygon polygon;
+  const auto binds_at = [&](double at, int k) {
+    constraints_.evaluate(at, scratch_);
+    const double b = scratch_.b[k];
+    const double bound = b > 0.0 ? scratch_.upper[k] / b : b < 0.0 ? scratch_.lower[k] / b : kInf;
+    if (!(bound < kInf)) return false;  // no bound on x from this row at its root
+    others.clear();
+    for (int q = 0; q < m_; ++q) {
+      if (q == k) continue;
+      others.push_back({scratch_.a[q], scratch_.b[q], scratch_.d[q], scratch_.lower[q], scratch_.upper[q]});
+    }
+    const double cap = max_velocity(others.data(), m_ - 1, 0.0, polygon);
+    return !(cap < kZeroInertiaSlack * bound);
   };
   std::vector<Root> roots;
   const int n = static_cast<int>(s.size());
@@ -469,7 +493,6 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
       double lo = s[i], hi = s[i + 1];
       double f_lo = row(i, k).a, f_hi = row(i + 1, k).a;
       if (!(f_lo * f_hi < 0.0)) continue;
-      const double slope = (f_hi - f_lo) / (hi - lo);
       int side = 0;
       double mid = lo, b_mid = 0.5 * (row(i, k).b + row(i + 1, k).b);
       for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
@@ -484,7 +507,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
         if (f == 0.0) break;
         illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
       }
-      if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, b_mid / slope});
+      if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, binds_at(mid, k)});
     }
   }
   if (roots.empty() && reversals_.empty()) return s;
@@ -494,6 +517,10 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   // A root within a quarter interval of a node replaces that node (short intervals cost
   // digits: u = Δz / H); several roots in one place become one.
   std::vector<char> moved(s.size(), 0);
+  // Several roots in one place (rows of several joints) get pieces if one of them binds.
+  for (std::size_t k = roots.size(); k-- > 1;) {
+    if (roots[k].s - roots[k - 1].s < 1e-9 && roots[k].pieces) roots[k - 1].pieces = true;
+  }
   double last_root = -1.0;
   for (const Root& r : roots) {
     if (!(r.s > s.front() && r.s < s.back()) || r.s - last_root < 1e-9) continue;
@@ -510,6 +537,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
       right = s[i + 2];
     }
     out.push_back(r.s);
+    if (!r.pieces) continue;
     // The intervals on either side of the root, and their outer neighbours, into pieces.
     const auto at = [&](std::size_t k) { return s[std::min(k, s.size() - 1)]; };
     const double lo = left == s[i] ? at(i == 0 ? 0 : i - 1) : at(i < 2 ? 0 : i - 2);

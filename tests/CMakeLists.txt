@@ -105,6 +105,11 @@ foreach(block quickstart pipeline)
             $<TARGET_FILE:optrack> ${PROJECT_SOURCE_DIR} ${block})
   set_tests_properties(e2e_readme_${block} PROPERTIES TIMEOUT 300)
 endforeach()
+# docs/api.md's curl examples, run in order against a fresh server (tests/e2e/api_doc_blocks.py).
+add_test(NAME e2e_api_doc_examples
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/api_doc_blocks.py $<TARGET_FILE:optrackd>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(e2e_api_doc_examples PROPERTIES TIMEOUT 450)
 # Slow, idle and greedy clients: request deadline, per-client cap, probes answered meanwhile.
 add_test(NAME e2e_slow_clients
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/slow_clients.py $<TARGET_FILE:optrackd>)

@@ -99,9 +99,13 @@ class OptimisationRunner final : public JobRunner {
       // Reachability is pure Eigen code: safe on any thread, milliseconds, no child needed.
       const auto out = api::solve_request(parsed, [&](double f, int it) {
         return ctx.progress(f, "solving", it);
-      });
-      return outcome_from_solution(api::solved_problem_json(inline_request, parsed),
-                                   api::summary_json(out.result, out.solve_time_s), out.result.profile);
+      }, api::Fallback::kNever);
+      // Method auto on a path that stops: collocation, in the solver child like every other
+      // collocation solve (it repeats the milliseconds of reachability and goes on).
+      if (!api::needs_collocation(parsed, out.result)) {
+        return outcome_from_solution(api::solved_problem_json(inline_request, parsed),
+                                     api::summary_json(out.result, out.solve_time_s), out.result.profile);
+      }
     }
     const auto r = run_solver_process(
         options_.solver_path, inline_request,

@@ -458,20 +458,43 @@ TEST_P(Api, InfeasibleStartSpeedSaysTooFastOrTooSlowAsItIs) {
 TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {
   auto c = client();
   // A 1-joint reversal that reachability computes a profile for and then refuses by its own
-  // limit check (numerical_error, outside check oc12): the job failed, so no time, in the job's
-  // summary and in the optimisation's result alike (docs/formats.md §6.2).
+  // limit check (outside check oc12): the path stops there, so it answers unsupported, naming
+  // the stop. The job failed, so no time, in the job's summary and in the optimisation's
+  // result alike (docs/formats.md §6.2).
   const std::string id = post_id(c, "/v1/optimisations",
                                  R"({"q": [[0], [1], [0.2], [0.8]], "model": {"inertia": [[1]]},
                                      "limits": {"torque_min": [-5], "torque_max": [5]},
                                      "options": {"method": "reachability"}})");
   const auto done = wait_job(c, id);
   ASSERT_EQ(done["state"], "failed") << done.dump();
-  EXPECT_EQ(done["summary"]["status"], "numerical_error") << done.dump();
+  EXPECT_EQ(done["summary"]["status"], "unsupported") << done.dump();
+  EXPECT_NE(done["summary"].value("message", "").find("the path stops at s = 0.265"), std::string::npos)
+      << done.dump();
   EXPECT_TRUE(done["summary"].contains("max_limit_excess")) << done.dump();  // a profile was computed
   EXPECT_TRUE(done["summary"]["traverse_time_s"].is_null()) << done["summary"].dump();
   const auto view = get(c, "/v1/optimisations/" + id);
   EXPECT_TRUE(view["result"]["traverse_time_s"].is_null()) << view.dump();
   EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/profile")->status, 409);
+}
+
+TEST_P(Api, MethodAutoSolvesAPathThatStopsByCollocation) {
+  auto c = client();
+  // Out and back on one joint (f' = 0 at two points): reachability cannot take the stops, so
+  // method auto (the default) goes on to collocation, in the solver child, and says why. The
+  // served samples hold the limits (the result's own check).
+  const std::string id = post_id(c, "/v1/optimisations",
+                                 R"({"q": [[0], [1], [0.2], [0.8]], "model": {"inertia": [[1]]},
+                                     "limits": {"torque_min": [-5], "torque_max": [5]}})");
+  const auto done = wait_job(c, id);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const auto& summary = done["summary"];
+  EXPECT_EQ(summary["status"], "optimal") << summary.dump();
+  EXPECT_EQ(summary["method"], "collocation") << summary.dump();
+  EXPECT_EQ(summary.value("solver_detail", "").rfind("auto: the path stops at s = 0.265", 0), 0u)
+      << summary.dump();
+  EXPECT_LE(summary["max_limit_excess"]["relative"].get<double>(), 1e-3) << summary.dump();
+  // `optrack optimise` on the same problem (its own fallback, in process): 2.54702 s.
+  EXPECT_NEAR(summary["traverse_time_s"].get<double>(), 2.547, 2e-3) << summary.dump();
 }
 
 TEST_P(Api, CancelQueuedRunningAndTerminal) {

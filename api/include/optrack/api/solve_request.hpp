@@ -17,9 +17,21 @@ struct SolveOutput {
   nlohmann::json full(const nlohmann::json& request, const ProblemRequest& parsed) const;
 };
 
-/// Solves a parsed request. `progress` may cancel (return false).
-SolveOutput solve_request(const ProblemRequest& parsed,
-                          const engine::ProgressFn& progress = {});
+/// Whether method `auto` may go on to collocation in this process when reachability cannot take
+/// the path (a point where it stops, engine::SolveResult::path_stop_s). The server's in-process
+/// reachability solves say kNever and hand such a request to its solver child, which says
+/// kInProcess (Ipopt runs only in a child there, docs/architecture.md §6).
+enum class Fallback { kInProcess, kNever };
+
+/// Solves a parsed request. `progress` may cancel (return false). With method `auto`, a path
+/// that stops is solved by collocation (fallback permitting); its solver_detail begins with
+/// the reason.
+SolveOutput solve_request(const ProblemRequest& parsed, const engine::ProgressFn& progress = {},
+                          Fallback fallback = Fallback::kInProcess);
+
+/// True if a result of method `auto` needs collocation: reachability could not take a point
+/// where the path stops.
+bool needs_collocation(const ProblemRequest& parsed, const engine::SolveResult& result);
 
 /// The method `auto` resolves to for this request (reachability or collocation).
 engine::Method resolved_method(const ProblemRequest& parsed);

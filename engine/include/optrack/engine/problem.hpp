@@ -146,6 +146,9 @@ struct SolveResult {
   /// The profile's own check (optimal results): the dense re-evaluation of limit_check.hpp.
   std::optional<LimitExcess> limit_check;
   SolverStats stats;
+  /// Set with kUnsupported when the method could not take a point where the path stops
+  /// (f' = 0 for every joint at once): where (method auto then solves by collocation).
+  std::optional<double> path_stop_s;
 };
 
 /// Progress callback: fraction in [0, 1], iteration; return false to cancel.

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <string_view>
@@ -218,22 +219,44 @@ void refuse(int sock, int cap) {
   (void)::send(sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
-// True if the connection's first request is an e-stop (`POST /v1/robot/state:estop`), peeked
-// at without consuming it, waiting at most one second for its first bytes.
-bool is_estop_request(int sock) {
-  static constexpr std::string_view kLine = "POST /v1/robot/state:estop";
-  const auto deadline = Clock::now() + std::chrono::seconds(1);
-  char buf[kLine.size() + 1];
+// Whether `got`, the first bytes of a connection, open an e-stop's request line: `POST
+// /v1/robot/state:estop` followed by ' ' or '?', the target also in absolute form (`POST
+// http://host:port/v1/robot/state:estop`, RFC 9112 §3.2.2). kMore: a prefix of one so far.
+enum class Peeked { kYes, kNo, kMore };
+Peeked estop_line(std::string_view got) {
+  static constexpr std::string_view kMethod = "POST ", kScheme = "http://", kPath = "/v1/robot/state:estop";
+  if (got.size() < kMethod.size()) return kMethod.starts_with(got) ? Peeked::kMore : Peeked::kNo;
+  if (!got.starts_with(kMethod)) return Peeked::kNo;
+  got.remove_prefix(kMethod.size());
+  if (!got.empty() && got[0] != '/') {
+    for (std::size_t i = 0; i < std::min(got.size(), kScheme.size()); ++i) {
+      if (std::tolower(static_cast<unsigned char>(got[i])) != kScheme[i]) return Peeked::kNo;
+    }
+    if (got.size() <= kScheme.size()) return Peeked::kMore;
+    got.remove_prefix(kScheme.size());
+    const std::size_t end = got.find_first_of("/ ?");
+    if (end == std::string_view::npos) return got.size() < 256 ? Peeked::kMore : Peeked::kNo;
+    if (end == 0 || got[end] != '/') return Peeked::kNo;
+    got.remove_prefix(end);
+  }
+  if (got.size() <= kPath.size()) return kPath.starts_with(got) ? Peeked::kMore : Peeked::kNo;
+  if (!got.starts_with(kPath)) return Peeked::kNo;
+  return got[kPath.size()] == ' ' || got[kPath.size()] == '?' ? Peeked::kYes : Peeked::kNo;
+}
+
+// True if the connection's first request is an e-stop (estop_line), peeked at without
+// consuming it, waiting at most `wait` for its first bytes.
+bool is_estop_request(int sock, std::chrono::milliseconds wait) {
+  const auto deadline = Clock::now() + wait;
+  char buf[320];
   for (;;) {
     if (poll_for(sock, POLLIN, until(deadline)) <= 0) return false;
     const ssize_t n = ::recv(sock, buf, sizeof buf, MSG_PEEK | MSG_DONTWAIT);
     if (n <= 0 && !(n < 0 && (errno == EINTR || errno == EAGAIN))) return false;
     const auto got = static_cast<std::size_t>(std::max<ssize_t>(n, 0));
-    if (std::string_view(buf, std::min(got, kLine.size())) != kLine.substr(0, std::min(got, kLine.size()))) {
-      return false;
-    }
-    if (got > kLine.size()) return buf[kLine.size()] == ' ' || buf[kLine.size()] == '?';
-    if (Clock::now() >= deadline) return false;
+    const Peeked p = estop_line(std::string_view(buf, got));
+    if (p != Peeked::kMore) return p == Peeked::kYes;
+    if (got == sizeof buf || Clock::now() >= deadline) return false;
     // A prefix of the line so far: wait for more (poll returns at once while the peeked bytes
     // are unread, so sleep a little instead of spinning).
     if (got > 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
@@ -244,10 +267,15 @@ bool is_estop_request(int sock) {
 
 // --- the pool -------------------------------------------------------------------------------
 
+namespace {
+thread_local bool t_spare = false;
+}
+
 GrowingPool::GrowingPool(std::size_t min_threads, std::size_t max_threads,
-                         std::chrono::seconds idle_exit)
+                         std::chrono::seconds idle_exit, std::size_t spare_threads)
     : min_(std::max<std::size_t>(1, min_threads)),
       max_(std::max(max_threads, std::max<std::size_t>(1, min_threads))),
+      spare_max_(spare_threads),
       idle_exit_(idle_exit) {
   // The minimum starts at once: a burst of connections then waits for no thread start. They
   // count as idle from here, so that enqueue() does not start more for work they will take.
@@ -262,19 +290,47 @@ GrowingPool::GrowingPool(std::size_t min_threads, std::size_t max_threads,
 
 GrowingPool::~GrowingPool() { shutdown(); }
 
+bool GrowingPool::on_spare_thread() { return t_spare; }
+
+void GrowingPool::start_thread(bool spare) {
+  std::thread t = spare ? std::thread([this] { spare_work(); }) : std::thread([this] { work(/*counted_idle=*/false); });
+  if (spare) ++spares_;
+  const auto id = t.get_id();
+  running_.emplace(id, std::move(t));
+}
+
 void GrowingPool::enqueue(std::function<void()> fn) {
+  bool to_spare = false;
   {
     std::lock_guard lock(mutex_);
-    jobs_.push_back(std::move(fn));
+    jobs_.push_back({std::move(fn), true});
+    ++fresh_;
     join_finished();
     // Every queued job has an idle thread to take it, or a new one starts (up to max_).
-    if (jobs_.size() > idle_ && running_.size() < max_) {
-      std::thread t([this] { work(/*counted_idle=*/false); });
-      const auto id = t.get_id();
-      running_.emplace(id, std::move(t));
+    const std::size_t ordinary = running_.size() - spares_;
+    if (jobs_.size() > idle_) {
+      if (ordinary < max_) {
+        start_thread(false);
+      } else {
+        // Saturated: the task waits for an ordinary thread, and a spare one looks at it now.
+        to_spare = spare_max_ > 0;
+        if (fresh_ > spare_idle_ && spares_ < spare_max_) start_thread(true);
+      }
     }
   }
   cv_.notify_one();
+  if (to_spare) spare_cv_.notify_one();
+}
+
+bool GrowingPool::enqueue_ordinary(std::function<void()> fn) {
+  {
+    std::lock_guard lock(mutex_);
+    if (shutdown_) return false;
+    jobs_.push_back({std::move(fn), false});
+    if (jobs_.size() > idle_ && running_.size() - spares_ < max_) start_thread(false);
+  }
+  cv_.notify_one();
+  return true;
 }
 
 void GrowingPool::shutdown() {
@@ -284,6 +340,7 @@ void GrowingPool::shutdown() {
     shutdown_ = true;
   }
   cv_.notify_all();
+  spare_cv_.notify_all();
   // Threads leave running_ as they end; wait for them outside the lock. (running_ is read
   // under the lock only: ThreadSanitizer caught the check after unlock() racing with work().)
   for (;;) {
@@ -304,9 +361,23 @@ std::size_t GrowingPool::threads() const {
   return running_.size();
 }
 
+std::size_t GrowingPool::spare_threads() const {
+  std::lock_guard lock(mutex_);
+  return spares_;
+}
+
 void GrowingPool::join_finished() {
   for (auto& t : finished_) t.join();
   finished_.clear();
+}
+
+void GrowingPool::retire_this_thread() {
+  // Hand this thread's handle to whoever joins next (enqueue or shutdown).
+  const auto it = running_.find(std::this_thread::get_id());
+  if (it != running_.end()) {
+    finished_.push_back(std::move(it->second));
+    running_.erase(it);
+  }
 }
 
 void GrowingPool::work(bool counted_idle) {
@@ -318,22 +389,43 @@ void GrowingPool::work(bool counted_idle) {
         cv_.wait_for(lock, idle_exit_, [this] { return shutdown_ || !jobs_.empty(); });
     --idle_;
     if (!jobs_.empty()) {
-      std::function<void()> fn = std::move(jobs_.front());
+      Task task = std::move(jobs_.front());
       jobs_.pop_front();
+      if (task.fresh) --fresh_;
       lock.unlock();
-      fn();
+      task.fn();
       lock.lock();
       continue;
     }
     if (shutdown_) break;
-    if (!woken && running_.size() > min_) break;  // idle too long, and enough others
+    if (!woken && running_.size() - spares_ > min_) break;  // idle too long, and enough others
   }
-  // Hand this thread's handle to whoever joins next (enqueue or shutdown).
-  const auto it = running_.find(std::this_thread::get_id());
-  if (it != running_.end()) {
-    finished_.push_back(std::move(it->second));
-    running_.erase(it);
+  retire_this_thread();
+}
+
+void GrowingPool::spare_work() {
+  t_spare = true;
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    ++spare_idle_;
+    // Only while the ordinary threads cannot take the fresh tasks (more queued than idle).
+    const bool woken = spare_cv_.wait_for(lock, idle_exit_, [this] {
+      return shutdown_ || (fresh_ > 0 && jobs_.size() > idle_);
+    });
+    --spare_idle_;
+    if (shutdown_) break;
+    if (!woken) break;  // spare threads end when idle: none is kept
+    const auto it = std::find_if(jobs_.begin(), jobs_.end(), [](const Task& t) { return t.fresh; });
+    if (it == jobs_.end()) continue;
+    Task task = std::move(*it);
+    jobs_.erase(it);
+    --fresh_;
+    lock.unlock();
+    task.fn();
+    lock.lock();
   }
+  --spares_;
+  retire_this_thread();
 }
 
 // --- the server -----------------------------------------------------------------------------
@@ -341,6 +433,16 @@ void GrowingPool::work(bool counted_idle) {
 void GuardedServer::raise_backlog() {
   const socket_t sock = svr_sock_;
   if (sock != INVALID_SOCKET) ::listen(sock, SOMAXCONN);  // Linux: updates the backlog
+}
+
+void GuardedServer::use_pool(std::size_t min_threads, std::size_t max_threads, std::size_t spare_threads,
+                             std::chrono::milliseconds spare_wait) {
+  spare_wait_ = spare_wait;
+  new_task_queue = [this, min_threads, max_threads, spare_threads] {
+    auto* pool = new GrowingPool(min_threads, max_threads, std::chrono::seconds(60), spare_threads);
+    pool_ = pool;
+    return pool;
+  };
 }
 
 int GuardedServer::connections_from(const std::string& address) const {
@@ -363,7 +465,38 @@ void GuardedServer::release(const std::string& address) {
   if (it != clients_.end() && --it->second <= 0) clients_.erase(it);
 }
 
+// One request, an e-stop's, then the connection closes.
+bool GuardedServer::serve_estop(socket_t sock, const sockaddr_storage& peer) {
+  DeadlineStream strm(sock, limits_, peer);
+  strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
+  bool connection_closed = false;
+  const bool ret = process_request(strm, /*close_connection=*/true, connection_closed, nullptr);
+  (void)strm.flush();
+  return ret;
+}
+
 bool GuardedServer::process_and_close_socket(socket_t sock) {
+  if (GrowingPool::on_spare_thread()) {
+    // Every ordinary thread is busy (held by long polls, event streams, slow clients): this
+    // new connection is triaged on a spare thread. An e-stop is served here at once, whatever
+    // the others hold (docs/api.md: "always there"); anything else goes back, unread, to wait
+    // for an ordinary thread as it would have without spares.
+    if (!is_estop_request(sock, spare_wait_)) {
+      GrowingPool* pool = pool_.load();
+      if (pool && pool->enqueue_ordinary([this, sock] { process_and_close_socket(sock); })) return true;
+    } else {
+      sockaddr_storage peer{};
+      socklen_t len = sizeof peer;
+      (void)::getpeername(sock, reinterpret_cast<sockaddr*>(&peer), &len);
+      const bool ret = serve_estop(sock, peer);
+      ::shutdown(sock, SHUT_RDWR);
+      ::close(sock);
+      return ret;
+    }
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+    return false;
+  }
   std::string address;
   int port = 0;
   sockaddr_storage peer{};
@@ -376,11 +509,8 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     // Over the client's cap only an e-stop is still served, on this connection alone: the
     // operator is never locked out of it by the client's own long polls, streams or a stuck
     // tab (docs/architecture.md §5.3). Anything else is refused unread.
-    if (is_estop_request(sock)) {
-      DeadlineStream strm(sock, limits_, peer);
-      strm.start_request(Clock::now() + std::chrono::seconds(limits_.request_timeout_s));
-      bool connection_closed = false;
-      ret = process_request(strm, /*close_connection=*/true, connection_closed, nullptr);
+    if (is_estop_request(sock, std::chrono::seconds(1))) {
+      ret = serve_estop(sock, peer);
     } else {
       refuse(sock, limits_.max_connections_per_client);
     }

@@ -196,6 +196,20 @@ void read_body(const httplib::Request& req, httplib::Response& res, const httpli
   throw api::ApiError(*problem);
 }
 
+// An absolute-form target's path (`http://authority/path` → `/path`, `/` if none); others
+// unchanged. httplib has parsed the query off already.
+void absolute_to_origin_form(httplib::Request& req) {
+  constexpr std::string_view kScheme = "http://";
+  std::string& path = req.path;
+  if (path.size() <= kScheme.size() || path[0] == '/' ||
+      strncasecmp(path.c_str(), kScheme.data(), kScheme.size()) != 0) {
+    return;
+  }
+  const std::size_t slash = path.find('/', kScheme.size());
+  if (slash == kScheme.size()) return;  // no authority: not a URI this server takes apart
+  path = slash == std::string::npos ? std::string("/") : path.substr(slash);
+}
+
 }  // namespace
 
 struct HttpServer::Impl : internal::Router {
@@ -279,10 +293,12 @@ struct HttpServer::Impl : internal::Router {
 
   void configure() {
     // One thread per connection, started on demand (docs/architecture.md §5.6).
-    server.new_task_queue = [n = options.threads] {
-      return new internal::GrowingPool(std::min<std::size_t>(64, static_cast<std::size_t>(n)),
-                                       static_cast<std::size_t>(n));
-    };
+    // Beyond them, while every one is busy, up to kSpareThreads spare threads look at each new
+    // connection: an e-stop is served there at once, anything else waits for a thread as before
+    // (the e-stop was answered only after 5 s or more with every thread held, outside check).
+    constexpr std::size_t kSpareThreads = 8;
+    const auto n = static_cast<std::size_t>(options.threads);
+    server.use_pool(std::min<std::size_t>(64, n), n, kSpareThreads, std::chrono::milliseconds(250));
     // TCP_NODELAY: httplib writes headers and body separately, and Nagle's algorithm with
     // delayed ACKs put a 40 ms floor under every keep-alive request (540 → 20 000 req/s here).
     server.set_tcp_nodelay(true);
@@ -303,6 +319,11 @@ struct HttpServer::Impl : internal::Router {
 
     server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       open_scope(req);
+      // RFC 9112 §3.2.2: a server MUST accept the absolute form of a request target
+      // (`POST http://host:port/v1/robot/state:estop`); httplib leaves it whole in the path
+      // (the e-stop was 404 route_not_found, outside check). Routed by its path; its authority
+      // is taken like a Host header, which this server does not vet either.
+      absolute_to_origin_form(const_cast<httplib::Request&>(req));
       // Range requests are ignored (RFC 9110 §14.2 allows it): every answer is the whole
       // representation. httplib would cut a JSON body to the range and still say 200, or say
       // 206 over a streamed body without Content-Range. The request object is httplib's own,

@@ -52,4 +52,40 @@ TEST(GrowingPool, TheMinimumRunsBeforeAnyTaskAndMoreStartOnDemand) {
   EXPECT_EQ(pool.threads(), 0u);
 }
 
+TEST(GrowingPool, ASpareThreadTakesANewTaskWhileEveryThreadIsBusy) {
+  // At its maximum, with every thread busy, a new task is also offered to a spare thread (the
+  // server's triage of a new connection: an e-stop served there). A task handed back with
+  // enqueue_ordinary waits for an ordinary thread. No spares: the new task waits too.
+  GrowingPool pool(1, 2, std::chrono::seconds(60), /*spare_threads=*/1);
+  std::atomic<bool> release{false};
+  std::atomic<int> holding{0};
+  for (int i = 0; i < 2; ++i) {
+    pool.enqueue([&] {
+      EXPECT_FALSE(GrowingPool::on_spare_thread());
+      holding.fetch_add(1);
+      while (!release.load()) std::this_thread::yield();
+    });
+  }
+  while (holding.load() < 2) std::this_thread::yield();
+  EXPECT_EQ(pool.spare_threads(), 0u);
+  std::atomic<bool> on_spare{false}, handed_back_ran{false}, triaged{false};
+  pool.enqueue([&] {
+    on_spare = GrowingPool::on_spare_thread();
+    EXPECT_TRUE(pool.enqueue_ordinary([&] {
+      EXPECT_FALSE(GrowingPool::on_spare_thread());
+      handed_back_ran = true;
+    }));
+    triaged = true;
+  });
+  while (!triaged.load()) std::this_thread::yield();  // ran though both threads are held
+  EXPECT_TRUE(on_spare.load());
+  EXPECT_EQ(pool.spare_threads(), 1u);
+  EXPECT_FALSE(handed_back_ran.load());  // no ordinary thread free for it yet
+  release = true;
+  while (!handed_back_ran.load()) std::this_thread::yield();
+  pool.shutdown();
+  EXPECT_EQ(pool.threads(), 0u);
+  EXPECT_FALSE(pool.enqueue_ordinary([] {}));  // shut down: refused, not queued
+}
+
 }  // namespace

@@ -6,6 +6,11 @@
 // sessions are claimed before queued optimisations.
 #include <gtest/gtest.h>
 
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -507,6 +512,114 @@ TEST(RobotSafety, SessionsAreClaimedBeforeQueuedOptimisations) {
   // One worker: the optimisation started once the session had ended (RFC 3339, one width).
   EXPECT_GE(after["started_at"].get<std::string>(), ran["finished_at"].get<std::string>())
       << ran.dump() << after.dump();
+}
+
+// --- every HTTP thread held (outside check oc13 #2) ----------------------------------------
+
+// A raw loopback connection to `port` (reads time out after 120 s, so that a test that fails
+// cannot hang), -1 if none.
+int connect_raw(int port) {
+  const int sock = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (sock < 0) return -1;
+  timeval tv{120, 0};
+  ::setsockopt(sock, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(sock);
+    return -1;
+  }
+  return sock;
+}
+
+// Sends `bytes` on a new connection to `port`; the socket (-1 if it could not).
+int send_raw(int port, const std::string& bytes) {
+  const int sock = connect_raw(port);
+  if (sock >= 0 && ::send(sock, bytes.data(), bytes.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(bytes.size())) {
+    ::close(sock);
+    return -1;
+  }
+  return sock;
+}
+
+// The status line of the response coming on `sock` (read up to its end), "" if none came.
+std::string status_line(int sock) {
+  std::string in;
+  char buf[1024];
+  while (in.find("\r\n") == std::string::npos) {
+    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+    if (n <= 0) return {};
+    in.append(buf, static_cast<size_t>(n));
+  }
+  return in.substr(0, in.find("\r\n"));
+}
+
+// The e-stop is served on a fresh connection while every HTTP thread is held: event streams on
+// both threads (--http-threads 2, each stream's answer read, so both are being served), long
+// polls and clients that never finish their headers queued behind them. It latched only once a
+// thread came free, here once the session had reached its end (succeeded): the outside check
+// saw 5.1-5.7 s with 512 threads held by 558 long polls. Now a spare thread triages the new
+// connection (server/http/guarded_server.hpp) and the session ends with the e-stop.
+TEST(RobotSafety, EstopIsServedWhileEveryHttpThreadIsHeld) {
+  if (std::getenv("OPTRACK_TEST_OPTRACKD")) GTEST_SKIP() << "optrackd's own connections, not a proxy's";
+  const auto dir = temp_dir("estop-held");
+  ServerProcess server((dir / "t.db").string(), {"--workers", "2", "--http-threads", "2"});
+  auto c = server.client();
+  const std::string t = running_realtime_session(c);
+  ASSERT_FALSE(t.empty());
+  std::vector<int> held;
+  for (int i = 0; i < 2; ++i) {
+    const int s = send_raw(server.port(), "GET /v1/jobs/" + t + "/events HTTP/1.1\r\nHost: x\r\n\r\n");
+    ASSERT_GE(s, 0);
+    held.push_back(s);
+    ASSERT_EQ(status_line(s), "HTTP/1.1 200 OK");  // this stream holds a thread until the session ends
+  }
+  for (int i = 0; i < 3; ++i) {
+    held.push_back(send_raw(server.port(), "GET /v1/jobs/" + t + "?wait=30 HTTP/1.1\r\nHost: x\r\n\r\n"));
+    held.push_back(send_raw(server.port(), "GET /livez HTTP/1.1\r\nHost: x\r\n"));  // never finished
+    held.push_back(connect_raw(server.port()));  // says nothing
+  }
+  for (const int s : held) ASSERT_GE(s, 0);
+  const int estop = send_raw(server.port(), "POST /v1/robot/state:estop HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+  ASSERT_GE(estop, 0);
+  EXPECT_EQ(status_line(estop), "HTTP/1.1 200 OK");
+  ::close(estop);
+  for (const int s : held) ::close(s);  // the threads come free
+  const auto done = wait_job(c, t, 60);
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "estop") << done.dump();
+  EXPECT_FALSE(get(c, "/v1/tracking-sessions/" + t)["figures"]["reached_end"].get<bool>());
+  EXPECT_TRUE(get(c, "/v1/robot/state")["estop_latched"].get<bool>());
+  reset(c);
+  std::filesystem::remove_all(dir);
+}
+
+// RFC 9112 §3.2.2: a server MUST accept a request target in absolute form. The e-stop in that
+// form was 404 route_not_found and did not latch (outside check oc13 #7); any route takes it,
+// the scheme in any case, the authority like a Host header.
+TEST(RobotSafety, EstopTakesAnAbsoluteFormTarget) {
+  if (std::getenv("OPTRACK_TEST_OPTRACKD")) GTEST_SKIP() << "optrackd's own parsing, not a proxy's";
+  const auto dir = temp_dir("estop-absolute");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  const std::string authority = "127.0.0.1:" + std::to_string(server.port());
+  for (const std::string scheme : {"http://", "HTTP://"}) {
+    const int s = send_raw(server.port(), "POST " + scheme + authority +
+                                              "/v1/robot/state:estop HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+    ASSERT_GE(s, 0);
+    EXPECT_EQ(status_line(s), "HTTP/1.1 200 OK") << scheme;
+    ::close(s);
+    EXPECT_TRUE(get(c, "/v1/robot/state")["estop_latched"].get<bool>()) << scheme;
+    reset(c);
+  }
+  const int s = send_raw(server.port(), "GET http://" + authority +
+                                            "/v1/robot/state HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  ASSERT_GE(s, 0);
+  EXPECT_EQ(status_line(s), "HTTP/1.1 200 OK");
+  ::close(s);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

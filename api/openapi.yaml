@@ -1520,8 +1520,12 @@ components:
             - {type: "null"}
             - {$ref: "#/components/schemas/RobotOwner"}
         canceled_queued_jobs:
-          type: integer
-          description: "(`:estop` only) queued robot sessions the latch canceled: none may start after a reset."
+          type: [integer, "null"]
+          description: "(`:estop` only) queued robot sessions the latch canceled: none may start after a reset. Null when the sweep, made once the latch is stored, was not made within the e-stop's wait for the database (0.3 s)."
+        estop_stored:
+          type: string
+          enum: [database, local, none]
+          description: "(`:estop` only) where this node keeps the latch: `database` (every node reads it), `local` (this node's latch file, fsync'd; the database retried until it takes it), `none` (in memory only: the latch file could not be written; answered 503 `estop_not_stored`).
     JobKind:
       type: string
       description: What a job does.
@@ -2229,11 +2233,16 @@ paths:
       description: >-
         Latches whatever the request carries: no body, any content type, malformed JSON, any
         Accept (the body is not even read). Queued robot sessions are canceled; while latched,
-        new ones are refused with 409 `estop_latched`. Any node takes it: the latch is stored
-        and every node, the robot's owner first of all, latches when notified. On a node that
-        does not own the robot, a latch the database did not take answers 503
-        `estop_not_stored` (latched on that node only: e-stop on the owner). It needs no API
-        token, nor does a wrong one stop it (its reset needs the token).
+        new ones are refused with 409 `estop_latched`. Any node takes it: the latch is set in
+        memory at once, written to the node's latch file (fsync'd), and stored in the database,
+        and every node, the robot's owner first of all, latches when notified. The answer waits
+        at most 0.3 s for the database and says where the latch is kept (`estop_stored`): 200
+        when it is in the database, or (on the node that owns the robot) in the latch file, the
+        database retried until it takes it; 503 `estop_not_stored`, with the same members,
+        on a node that does not own the robot while the database has not taken it (the owner
+        may not have it: e-stop on the owner), and on any node whose latch file could not be
+        written either. It needs no API token, nor does a wrong one stop it (its reset needs the
+        token).
       security: []
       requestBody:
         required: false
@@ -2258,6 +2267,7 @@ paths:
                 qd: [0, 0, 0, 0, 0, 0]
                 sim_time_s: 0.324
                 robot: {kind: embedded}
+                estop_stored: database
                 canceled_queued_jobs: 0
         "400": {$ref: "#/components/responses/BadRequest"}
         "414": {$ref: "#/components/responses/UriTooLong"}

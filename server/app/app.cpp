@@ -136,7 +136,12 @@ int run_server(const Config& config, const std::string& executable_dir) {
   http::HttpServer server(ho, http::Services{db, queue, robot, telemetry, ready});
   const int port = server.bind();
   const std::string url = "http://" + config.host + ":" + std::to_string(port);
-  jobs::RobotNode robot_node(db, robot, queue, {config.robot_owner, queue.owner(), url, qo.lease_ms});
+  // The local e-stop latch file (docs/api.md, "The e-stop's latch"): beside the SQLite file,
+  // or as configured; a PostgreSQL node without one uses data/optrackd.estop.
+  std::string latch_file = config.estop_latch_file;
+  if (latch_file.empty()) latch_file = storage::is_postgres_url(config.db) ? "data/optrackd.estop" : config.db + ".estop";
+  if (const std::filesystem::path lf(latch_file); lf.has_parent_path()) std::filesystem::create_directories(lf.parent_path());
+  jobs::RobotNode robot_node(db, robot, queue, {config.robot_owner, queue.owner(), url, qo.lease_ms, latch_file});
   robot_node.start();
   queue.start();
 
@@ -145,8 +150,14 @@ int run_server(const Config& config, const std::string& executable_dir) {
     sigwait(&signals, &sig);
     log::Line(log::Level::kInfo, "server").field("state", "draining")
         .field("signal", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    // The listener stays open through the drain: /readyz answers 503 draining, and an e-stop
+    // is taken, kept and stored until the process can no longer act (its sessions ended, its
+    // e-stops stored or in the latch file, the robot given up); then it closes, and only the
+    // threads' joins and the database's close remain.
     server.set_draining(true);
     queue.stop();   // running jobs are asked to stop and handed back to the queue
+    (void)robot_node.flush(std::chrono::seconds(2));  // a latch not stored by then stays in the file
+    robot_node.give_up();
     server.stop();
   });
   std::cout << "listening on " << url << std::endl;

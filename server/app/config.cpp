@@ -193,6 +193,12 @@ const std::vector<Setting>& settings() {
                         "PostgreSQL exactly one is the owner, the others (false) queue session "
                         "requests for it and pass e-stops on to it"));
     v.push_back(with_default(
+        text("estop_latch_file", &Config::estop_latch_file, "FILE",
+             "the local e-stop latch file: written (fsync'd) at every e-stop before it is answered, "
+             "removed once the database holds the latch; a node that finds it at start starts "
+             "latched (docs/api.md, \"The e-stop's latch\"). Give each node on one machine its own"),
+        "beside the SQLite file (DB.estop); with PostgreSQL data/optrackd.estop"));
+    v.push_back(with_default(
         text("robot_egm_host", &Config::robot_egm_host, "HOST",
              "drive a robot over ABB's Externally Guided Motion instead of the embedded simulated "
              "IRB140: listen on this address (0.0.0.0: every interface) for the controller's EGM "

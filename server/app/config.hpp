@@ -28,6 +28,7 @@ struct Config {
   int queue_max = 10000;             ///< OPTRACK_QUEUE_MAX: queued+running bound (503 beyond)
   int lease_s = 15;                  ///< OPTRACK_LEASE_S
   double robot_start_deadline_s = 5.0;  ///< OPTRACK_ROBOT_START_DEADLINE_S: a robot session not started this long after its request never moves
+  std::string estop_latch_file;      ///< OPTRACK_ESTOP_LATCH_FILE: the local e-stop latch file ("" = beside the SQLite file, or data/optrackd.estop)
   bool robot_owner = true;           ///< OPTRACK_ROBOT_OWNER / --robot-owner: this node runs the robot's sessions
   // The robot: the embedded simulated IRB140 unless robot_egm_host is set, then a controller
   // over ABB's EGM (docs/egm.md §9). In the config file also {"robot": {"egm": {"host", ...}}}.

@@ -55,10 +55,36 @@ void add_robot_routes(Router& router, Context ctx) {
                // Latched whatever the body or its content type (none, text, malformed JSON,
                // broken framing, too large): an e-stop is never refused for its form, so its
                // body is not even read.
-               const int canceled = jobs::latch_estop(ctx.services.queue, ctx.services.robot);
+               const auto out = jobs::latch_estop(ctx.services.queue, ctx.services.robot);
                nlohmann::json body = state_json(ctx.services.robot);
-               body["canceled_queued_jobs"] = canceled;
-               write_json(res, 200, body);
+               body["estop_latched"] = true;  // this node's latch, whatever a reset did since
+               body["estop_stored"] = out.stored;
+               body["canceled_queued_jobs"] = out.canceled ? nlohmann::json(*out.canceled) : nlohmann::json(nullptr);
+               // 200: the robot this node drives is stopped and the latch outlives a restart (in
+               // the database, or in this node's latch file while the database is retried). A
+               // node that does not own the robot answers 200 only once the database has it
+               // (the owner hears it from there); else 503, the same members in the problem.
+               const bool ok = out.stored == "database" || (out.stored == "local" && out.owner) ||
+                               ctx.services.robot.node() == nullptr;
+               if (ok) {
+                 write_json(res, 200, body);
+                 return;
+               }
+               nlohmann::json problem =
+                   api::ProblemDetails{503, "estop_not_stored", "E-stop latched but not stored in the database",
+                                       out.stored == "local"
+                                           ? "latched on this node and kept in its latch file, the database "
+                                             "retried; the node that owns the robot may not have it: e-stop "
+                                             "on that node"
+                                           : "latched on this node only, in memory (its latch file could not be "
+                                             "written), the database retried: it is lost if this node stops "
+                                             "first; e-stop again, or on the node that owns the robot",
+                                       {}}
+                       .to_json();
+               for (const auto& [k, v] : body.items()) problem[k] = v;
+               res.set_header("Retry-After", "1");
+               res.status = 503;
+               res.set_content(problem.dump(), "application/problem+json");
              },
              BodyUse::kIgnore);
   router.add("POST", "/v1/robot/state:reset",

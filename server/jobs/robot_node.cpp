@@ -1,7 +1,14 @@
 #include "robot_node.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <stdexcept>
 
 #include "identification.hpp"
@@ -32,10 +39,10 @@ RobotNode::RobotNode(storage::Database& db, RobotService& robot, JobQueue& queue
   robot_.attach(this);
 }
 
-RobotNode::~RobotNode() {
+void RobotNode::give_up() {
   {
     std::lock_guard lock(mutex_);
-    stopping_ = true;
+    heartbeat_stopping_ = true;
   }
   wake_.notify_all();
   if (heartbeat_.joinable()) heartbeat_.join();
@@ -47,6 +54,16 @@ RobotNode::~RobotNode() {
       log::Line(log::Level::kWarn, "robot").field("msg", "robot not given up; its claim lapses").field("error", e.what());
     }
   }
+}
+
+RobotNode::~RobotNode() {
+  give_up();
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  store_wake_.notify_all();
+  if (store_.joinable()) store_.join();  // a latch still pending stays in the latch file
   robot_.attach(nullptr);
 }
 
@@ -73,11 +90,31 @@ void RobotNode::start() {
     }
     owner_ = true;
   }
+  if (!options_.latch_file.empty()) {
+    std::error_code ec;
+    if (std::filesystem::exists(options_.latch_file, ec)) {
+      // An e-stop answered before the last stop whose latch the database may not have: latched
+      // here, and stored by the store thread (which then removes the file).
+      int64_t at = wall_us();
+      std::ifstream(options_.latch_file) >> at;
+      robot_.estop();
+      {
+        std::lock_guard lock(mutex_);
+        pending_ = true;
+        pending_at_us_ = at;
+        ++requested_;
+      }
+      log::Line(log::Level::kWarn, "robot").field("msg", "the e-stop is latched (latch file): storing it; "
+                                                         "POST /v1/robot/state:reset to run sessions")
+          .field("file", options_.latch_file);
+    }
+  }
   if (repo_.latched()) {
     robot_.estop();
     log::Line(log::Level::kWarn, "robot").field("msg", "the e-stop is latched (stored): POST /v1/robot/state:reset to run sessions");
   }
   log::Line(log::Level::kInfo, "robot").field("owner", owner_.load()).field("node", options_.node);
+  store_ = std::thread([this] { store_loop(); });
   // SQLite is this process alone: no other node latches, resets or claims the robot.
   if (db_.dialect() == storage::Dialect::kSqlite) return;
   subscription_ = db_.subscribe(storage::kJobsChannel, [this](const std::string& p) { on_notification(p); });
@@ -113,8 +150,8 @@ void RobotNode::heartbeat_loop() {
     bool reset_seen = false;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait_for(lock, beat, [&] { return stopping_ || sync_; });
-      if (stopping_) return;
+      wake_.wait_for(lock, beat, [&] { return heartbeat_stopping_ || sync_; });
+      if (heartbeat_stopping_) return;
       sync_ = false;
       reset_seen = std::exchange(reset_seen_, false);
     }
@@ -128,7 +165,8 @@ void RobotNode::heartbeat_loop() {
       if (stored && !robot_.estopped()) {
         robot_.estop();
         log::Line(log::Level::kWarn, "robot").field("msg", "e-stop latched (stored by another node)");
-      } else if (!stored && reset_seen && robot_.reset_if(generation)) {
+      } else if (!stored && reset_seen && !store_pending() && robot_.reset_if(generation)) {
+        // (a latch of this node not yet stored is not the one reset: it stays, and is stored)
         log::Line(log::Level::kInfo, "robot").field("msg", "e-stop reset (by another node)");
         queue_.notify();
       }
@@ -142,27 +180,191 @@ void RobotNode::heartbeat_loop() {
   }
 }
 
-bool RobotNode::latch() {
-  const int64_t at = wall_us();
-  robot_.estop();
-  if (db_.dialect() == storage::Dialect::kPostgres) {
-    // The other nodes first (the owner latches on it), then the durable latch.
-    try {
-      repo_.announce_latch(at);
-    } catch (const std::exception& e) {
-      log::Line(log::Level::kWarn, "robot").field("msg", "e-stop not announced; storing it").field("error", e.what());
-    }
+const char* RobotNode::to_string(Stored stored) {
+  switch (stored) {
+    case Stored::kDatabase: return "database";
+    case Stored::kLocal: return "local";
+    case Stored::kNone: break;
   }
-  try {
-    repo_.latch(options_.node, at);
-    return true;
-  } catch (const std::exception& e) {
-    log::Line(log::Level::kError, "robot").field("msg", "e-stop latched here but not stored").field("error", e.what());
+  return "none";
+}
+
+bool RobotNode::write_latch_file(int64_t at_us) {
+  if (options_.latch_file.empty()) return false;
+  // Written beside, fsync'd, renamed over, and the directory fsync'd: after a crash the file is
+  // there whole or not at all (it is read only for its existence and time).
+  const std::filesystem::path file(options_.latch_file);
+  const std::string tmp = options_.latch_file + ".tmp";
+  const std::string text = std::to_string(at_us) + "\n";
+  std::string error;
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    error = std::string("open: ") + std::strerror(errno);
+  } else {
+    const bool ok = ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size()) && ::fsync(fd) == 0;
+    if (!ok) error = std::string("write: ") + std::strerror(errno);
+    ::close(fd);
+    if (ok && ::rename(tmp.c_str(), options_.latch_file.c_str()) != 0) error = std::string("rename: ") + std::strerror(errno);
+  }
+  if (error.empty()) {
+    const std::string dir = file.has_parent_path() ? file.parent_path().string() : std::string(".");
+    const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dfd < 0 || ::fsync(dfd) != 0) error = std::string("fsync of the directory: ") + std::strerror(errno);
+    if (dfd >= 0) ::close(dfd);
+  }
+  if (!error.empty()) {
+    log::Line(log::Level::kError, "robot").field("msg", "e-stop latch file not written").field("file", options_.latch_file)
+        .field("error", error);
     return false;
+  }
+  return true;
+}
+
+void RobotNode::remove_latch_file() {
+  if (options_.latch_file.empty()) return;
+  if (::unlink(options_.latch_file.c_str()) != 0 && errno != ENOENT) {
+    throw std::runtime_error("the latch file " + options_.latch_file + " could not be removed: " + std::strerror(errno));
+  }
+  const std::filesystem::path file(options_.latch_file);
+  const std::string dir = file.has_parent_path() ? file.parent_path().string() : std::string(".");
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
   }
 }
 
-void RobotNode::store_reset() { (void)repo_.reset(options_.node); }
+RobotNode::LatchOutcome RobotNode::latch(std::chrono::milliseconds wait) {
+  const int64_t at = wall_us();
+  robot_.estop();  // motion stops now, whatever the storage does
+  uint64_t ticket = 0;
+  bool local = false;
+  {
+    std::lock_guard file(file_mutex_);
+    local = write_latch_file(at);
+    std::lock_guard lock(mutex_);
+    if (!pending_) pending_at_us_ = at;
+    pending_ = true;
+    ticket = ++requested_;
+  }
+  store_wake_.notify_all();
+  std::unique_lock lock(mutex_);
+  const uint64_t failures = failures_;
+  store_done_.wait_for(lock, wait, [&] {
+    return stored_ >= ticket || (failures_ != failures && failed_ticket_ >= ticket);
+  });
+  LatchOutcome out;
+  if (stored_ >= ticket) {
+    out.stored = Stored::kDatabase;
+    out.canceled = canceled_;
+  } else {
+    out.stored = local ? Stored::kLocal : Stored::kNone;
+  }
+  return out;
+}
+
+void RobotNode::store_loop() {
+  bool failing = false;
+  for (;;) {
+    uint64_t ticket = 0;
+    int64_t at = 0;
+    {
+      std::unique_lock lock(mutex_);
+      store_wake_.wait(lock, [&] { return stopping_ || pending_; });
+      if (stopping_) return;
+      ticket = requested_;
+      at = pending_at_us_;
+    }
+    bool ok = false;
+    std::optional<int> canceled;
+    {
+      std::lock_guard store(store_mutex_);
+      {
+        std::lock_guard lock(mutex_);
+        if (!pending_) continue;  // a reset came first
+      }
+      if (db_.dialect() == storage::Dialect::kPostgres) {
+        // The other nodes first (the owner latches on it), then the durable latch.
+        try {
+          repo_.announce_latch(at);
+        } catch (const std::exception& e) {
+          log::Line(log::Level::kWarn, "robot").field("msg", "e-stop not announced; storing it").field("error", e.what());
+        }
+      }
+      try {
+        repo_.latch(options_.node, at);
+        ok = true;
+      } catch (const std::exception& e) {
+        if (!failing) {
+          log::Line(log::Level::kError, "robot").field("msg", "e-stop latched here but not stored in the database; retrying")
+              .field("error", e.what());
+        }
+      }
+      if (ok) {
+        try {
+          canceled = queue_.cancel_queued_needing(kRobotResource);
+        } catch (const std::exception&) {
+          // The queued jobs cannot start while latched; reset_estop() sweeps again.
+        }
+        queue_.notify();
+        std::lock_guard file(file_mutex_);
+        bool newer = false;
+        {
+          std::lock_guard lock(mutex_);
+          newer = requested_ != ticket;
+        }
+        if (!newer) {
+          try {
+            remove_latch_file();  // the database holds the latch now
+          } catch (const std::exception& e) {
+            log::Line(log::Level::kWarn, "robot").field("msg", "latch file left (harmless: the database holds the latch)")
+                .field("error", e.what());
+          }
+        }
+      }
+    }
+    std::unique_lock lock(mutex_);
+    if (ok) {
+      if (failing) log::Line(log::Level::kInfo, "robot").field("msg", "e-stop latch stored in the database");
+      failing = false;
+      stored_ = std::max(stored_, ticket);
+      canceled_ = canceled;
+      if (requested_ == ticket) pending_ = false;
+      store_done_.notify_all();
+    } else {
+      failing = true;
+      ++failures_;
+      failed_ticket_ = ticket;
+      store_done_.notify_all();
+      store_wake_.wait_for(lock, std::chrono::milliseconds(500), [&] { return stopping_; });
+    }
+  }
+}
+
+bool RobotNode::store_pending() {
+  std::lock_guard lock(mutex_);
+  return pending_;
+}
+
+bool RobotNode::flush(std::chrono::milliseconds wait) {
+  std::unique_lock lock(mutex_);
+  return store_done_.wait_for(lock, wait, [&] { return !pending_; });
+}
+
+void RobotNode::store_reset() {
+  std::lock_guard store(store_mutex_);  // after any write of the latch under way
+  uint64_t seen = 0;
+  {
+    std::lock_guard lock(mutex_);
+    seen = requested_;
+  }
+  (void)repo_.reset(options_.node);  // throws, the latch staying
+  std::lock_guard file(file_mutex_);
+  std::lock_guard lock(mutex_);
+  if (requested_ != seen) return;  // an e-stop came meanwhile: its latch and file stay
+  pending_ = false;
+  remove_latch_file();
+}
 
 bool RobotNode::stored_latched() { return repo_.latched(); }
 

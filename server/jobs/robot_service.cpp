@@ -130,40 +130,46 @@ storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, co
   return *rec;
 }
 
-int latch_estop(JobQueue& queue, RobotService& robot) {
+EstopOutcome latch_estop(JobQueue& queue, RobotService& robot) {
   RobotNode* node = robot.node();
-  // Latched here first, whatever else fails; then stored, which every node hears.
-  bool stored = true;
+  EstopOutcome out;
   if (node != nullptr) {
-    stored = node->latch();
-  } else {
-    robot.estop();
+    // Latched here first, whatever else fails; then kept locally, then stored, which every
+    // node hears; the sweep follows the store (its thread, never this request's wait).
+    const auto r = node->latch(kEstopStoreWait);
+    out.stored = RobotNode::to_string(r.stored);
+    out.canceled = r.canceled;
+    out.owner = node->owner();
+    return out;
   }
-  int canceled = 0;
+  robot.estop();  // no storage (the fuzzers): nothing to keep
   try {
-    canceled = queue.cancel_queued_needing(kRobotResource);
+    out.canceled = queue.cancel_queued_needing(kRobotResource);
   } catch (const std::exception&) {
     // Storage trouble must not undo the latch; the queued jobs cannot start while latched,
     // and reset_estop() sweeps again before it clears the latch.
   }
   queue.notify();
-  if (!stored && !node->owner()) {
-    // The robot is another node's, and it may not have heard: say so rather than 200.
-    throw api::ApiError(503, "estop_not_stored", "E-stop latched on this node only",
-                        "the database did not take the latch, so the node that owns the robot may "
-                        "not have it: e-stop on that node");
-  }
-  return canceled;
+  return out;
 }
 
 bool reset_estop(JobQueue& queue, RobotService& robot) {
   RobotNode* node = robot.node();
+  if (node != nullptr && node->store_pending()) {
+    // The latch this node answered is not in the database yet: a reset stored now would be
+    // undone by it, and a restart would latch again from the latch file.
+    throw api::ApiError(503, "estop_not_stored", "The e-stop's latch is not stored yet",
+                        "the database has not taken this node's latch (it is retried): the reset is "
+                        "refused until it has");
+  }
   const bool stored = node != nullptr && node->stored_latched();
   if (!robot.estopped() && !stored) return false;
+  const uint64_t generation = robot.generation();
   // Throws (and the latch stays) if the sweep cannot be made: nothing queued may start.
   (void)queue.cancel_queued_needing(kRobotResource);
   if (node != nullptr) node->store_reset();  // throws, the latch staying, if not stored
-  (void)robot.reset();
+  // A latch that came since (another e-stop) stays: it is its own, stored by its own.
+  (void)robot.reset_if(generation);
   queue.notify();
   return true;
 }

@@ -122,15 +122,31 @@ storage::JobRecord submit_robot_session(JobQueue& queue, RobotService& robot, co
 /// broke the request schemas, whose members are not nullable, outside check #13).
 std::string stored_request(const nlohmann::json& request);
 
-/// The e-stop as the API gives it: latch first (whatever else fails), store the latch (every
-/// node latches when it is notified), then cancel every queued robot job, then wake the queue.
-/// Returns how many queued jobs were canceled. On a node that does not own the robot, a latch
-/// that could not be stored throws 503 `estop_not_stored` (latched here, maybe not on the owner).
-int latch_estop(JobQueue& queue, RobotService& robot);
+/// What an e-stop did (latch_estop): where its latch is kept (`estop_stored`: "database", or
+/// "local" in the node's latch file while the database is retried, or "none": in memory only),
+/// the queued robot jobs its sweep canceled (empty when the sweep was not made in time), and
+/// whether this node owns the robot (its session stopped here).
+struct EstopOutcome {
+  std::string stored = "none";
+  std::optional<int> canceled;
+  bool owner = true;
+};
+
+/// How long an e-stop waits for the database before it is answered with the latch kept locally
+/// (the robot stops before any of it, at once).
+inline constexpr std::chrono::milliseconds kEstopStoreWait{300};
+
+/// The e-stop as the API gives it: latched first (whatever else fails; a running session stops
+/// within one control period), the latch file written, then stored (every node latches when it
+/// is notified) and the queued robot jobs canceled by the node's store thread, which retries
+/// until the database takes the latch; waits at most kEstopStoreWait for the database.
+EstopOutcome latch_estop(JobQueue& queue, RobotService& robot);
 
 /// Clears a latched e-stop (here or stored) after sweeping the queue once more (a sweep the latch
 /// could not make for a storage fault), and stores the reset (every node clears its latch when
-/// notified); throws, leaving the latch, if the sweep or the store fails. False if not latched.
+/// notified) and removes the node's latch file; throws, leaving the latch, if the sweep or the
+/// store fails (503 `estop_not_stored` while this node's latch is not yet in the database). A
+/// latch that came during the reset stays. False if not latched.
 bool reset_estop(JobQueue& queue, RobotService& robot);
 
 }  // namespace optrack::server::jobs

@@ -173,7 +173,8 @@ optrack_add_server_test(server_robot_api_test SOURCES server/robot_api_test.cpp)
 optrack_add_server_test(server_robot_safety_test SOURCES server/robot_safety_test.cpp)
 # The e-stop's latch with the database locked, across kill -9 and a SIGTERM drain (outside check
 # oc13): a real SQLite file, a second connection holding its write lock.
-optrack_add_server_test(server_estop_durability_test SOURCES server/estop_durability_test.cpp LIBS SQLite::SQLite3)
+optrack_add_server_test(server_estop_durability_test SOURCES server/estop_durability_test.cpp ${OPTRACK_PG_TEST_SOURCES}
+  LIBS SQLite::SQLite3 PkgConfig::LIBPQ)
 # optrackd with robot_egm_* against the simulated controller on loopback (issue 18, docs/egm.md §9).
 optrack_add_server_test(server_robot_egm_test SOURCES server/robot_egm_test.cpp LIBS optrack_egm_peer optrack_api
   Threads::Threads)

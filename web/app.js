@@ -505,7 +505,8 @@ function wire() {
   $('#estop').addEventListener('click', async () => {
     try {
       const r = await post('/v1/robot/state:estop');
-      say(`E-stop latched${r.canceled_queued_jobs ? `; ${r.canceled_queued_jobs} queued session(s) canceled` : ''}.`, 'error');
+      const kept = r.estop_stored === 'local' ? ' (kept in this node\'s latch file: the database has not taken it yet)' : '';
+      say(`E-stop latched${kept}${r.canceled_queued_jobs ? `; ${r.canceled_queued_jobs} queued session(s) canceled` : ''}.`, 'error');
     } catch (e) { say(`E-stop request failed: ${e.message}`, 'error'); }
   });
   $('#reset').addEventListener('click', async () => {

@@ -7,6 +7,9 @@
 //    process starts latched, refuses sessions, stores the latch once the database is free and
 //    removes the file. A reset is refused while the latch is not stored.
 //  - With the database free the latch is stored there and no latch file is left.
+//  - Two nodes on PostgreSQL, the database stopped under them: both answer at once with the
+//    same members (estop_latched, estop_stored "local"), the owner 200 (its robot stopped),
+//    the other node 503 estop_not_stored (the owner may not have it); each keeps its latch file.
 //  - During a SIGTERM drain the listener stays open: /readyz answers 503 draining and an
 //    e-stop is taken (and holds after the restart).
 #include <gtest/gtest.h>
@@ -18,6 +21,7 @@
 #include <string>
 
 #include "api_helpers.hpp"
+#include "../common/postgres_server.hpp"
 
 using namespace optrack::testing;
 
@@ -202,5 +206,50 @@ TEST(EstopDurability, EstopDuringTheDrainIsTakenAndHoldsAfterTheRestart) {
   auto c2 = server.client();
   EXPECT_TRUE(get(c2, "/v1/robot/state")["estop_latched"].get<bool>());
   server.stop(SIGKILL);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(EstopDurability, DatabaseDownOwnerAndOtherNodeAnswerTheSameMembersAndKeepTheirLatchFiles) {
+  auto pg = std::make_unique<PostgresServer>();
+  const std::string url = pg->create_database("estop");
+  const auto dir = temp_dir("estop-pg");
+  const auto owner_file = dir / "owner.estop", other_file = dir / "other.estop";
+  ServerProcess owner(url, {"--estop-latch-file", owner_file.string()});
+  ServerProcess other(url, {"--robot-owner", "false", "--estop-latch-file", other_file.string()});
+  auto a = owner.client();
+  auto b = other.client();
+  pg.reset();  // immediate shutdown of the database server
+
+  struct Node {
+    const char* name;
+    httplib::Client& c;
+    std::filesystem::path file;
+    int status;
+  };
+  for (Node n : {Node{"owner", a, owner_file, 200}, Node{"other node", b, other_file, 503}}) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto r = n.c.Post("/v1/robot/state:estop");
+    const double answered_s = seconds_since(t0);
+    ASSERT_TRUE(r) << n.name;
+    EXPECT_EQ(r->status, n.status) << n.name << ": " << r->body;
+    const auto e = body(r);
+    EXPECT_TRUE(e["estop_latched"].get<bool>()) << n.name << ": " << e.dump();
+    EXPECT_EQ(e["estop_stored"], "local") << n.name << ": " << e.dump();
+    if (n.status == 503) EXPECT_EQ(e["code"], "estop_not_stored") << e.dump();
+    EXPECT_LT(answered_s, 2.0) << n.name;
+    std::printf("%s: e-stop answered %d in %.3f s with the database down\n", n.name, r->status, answered_s);
+    EXPECT_TRUE(std::filesystem::exists(n.file)) << n.name;
+    EXPECT_TRUE(get(n.c, "/v1/robot/state")["estop_latched"].get<bool>()) << n.name;
+    // No reset while the latch is not stored.
+    auto rr = n.c.Post("/v1/robot/state:reset", "{}", "application/json");
+    ASSERT_TRUE(rr);
+    EXPECT_EQ(rr->status, 503) << n.name << ": " << rr->body;
+  }
+  owner.stop(SIGKILL);
+  other.stop(SIGKILL);
+  // Each node finds its file at its next start (the restart with the database back is the
+  // SQLite test's: this server is gone with its data).
+  EXPECT_TRUE(std::filesystem::exists(owner_file));
+  EXPECT_TRUE(std::filesystem::exists(other_file));
   std::filesystem::remove_all(dir);
 }

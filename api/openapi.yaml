@@ -337,7 +337,9 @@ components:
     ServerError:
       description: >-
         `internal_error` (500, no internals in the body) or `storage_unavailable` (503, the
-        database failing for a moment, with `Retry-After`).
+        database failing for a moment, with `Retry-After`); on `:estop` and `:reset` also
+        `estop_not_stored` (503: the e-stop's latch is not in the database yet; docs/api.md,
+        "The e-stop's latch").
       headers:
         Retry-After: {$ref: "#/components/headers/RetryAfterOn503"}
         X-Request-Id: {$ref: "#/components/headers/XRequestId"}

@@ -237,7 +237,7 @@ void RobotNode::remove_latch_file() {
 RobotNode::LatchOutcome RobotNode::latch(std::chrono::milliseconds wait) {
   const int64_t at = wall_us();
   robot_.estop();  // motion stops now, whatever the storage does
-  uint64_t ticket = 0;
+  uint64_t ticket = 0, failures = 0;
   bool local = false;
   {
     std::lock_guard file(file_mutex_);
@@ -246,10 +246,10 @@ RobotNode::LatchOutcome RobotNode::latch(std::chrono::milliseconds wait) {
     if (!pending_) pending_at_us_ = at;
     pending_ = true;
     ticket = ++requested_;
+    failures = failures_;  // (before the store thread can try: a quick failure is seen)
   }
   store_wake_.notify_all();
   std::unique_lock lock(mutex_);
-  const uint64_t failures = failures_;
   store_done_.wait_for(lock, wait, [&] {
     return stored_ >= ticket || (failures_ != failures && failed_ticket_ >= ticket);
   });

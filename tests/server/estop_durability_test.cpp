@@ -157,7 +157,9 @@ TEST(EstopDurability, FreeDatabaseStoresTheLatchAndLeavesNoLatchFile) {
   // "database" unless the machine is so loaded that the commit took longer than the 0.3 s the
   // e-stop waits for it; then "local", and stored just after.
   EXPECT_TRUE(e["estop_stored"] == "database" || e["estop_stored"] == "local") << e.dump();
-  if (e["estop_stored"] == "database") EXPECT_TRUE(e["canceled_queued_jobs"].is_number_integer()) << e.dump();
+  if (e["estop_stored"] == "database") {
+    EXPECT_TRUE(e["canceled_queued_jobs"].is_number_integer()) << e.dump();
+  }
   WriteLock reader(db);
   EXPECT_TRUE(eventually([&] { return reader.stored_latched() && !std::filesystem::exists(latch_file); }));
   server.stop(SIGKILL);
@@ -235,7 +237,9 @@ TEST(EstopDurability, DatabaseDownOwnerAndOtherNodeAnswerTheSameMembersAndKeepTh
     const auto e = body(r);
     EXPECT_TRUE(e["estop_latched"].get<bool>()) << n.name << ": " << e.dump();
     EXPECT_EQ(e["estop_stored"], "local") << n.name << ": " << e.dump();
-    if (n.status == 503) EXPECT_EQ(e["code"], "estop_not_stored") << e.dump();
+    if (n.status == 503) {
+      EXPECT_EQ(e["code"], "estop_not_stored") << e.dump();
+    }
     EXPECT_LT(answered_s, 2.0) << n.name;
     std::printf("%s: e-stop answered %d in %.3f s with the database down\n", n.name, r->status, answered_s);
     EXPECT_TRUE(std::filesystem::exists(n.file)) << n.name;

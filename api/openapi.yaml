@@ -1527,7 +1527,7 @@ components:
         estop_stored:
           type: string
           enum: [database, local, none]
-          description: "(`:estop` only) where this node keeps the latch: `database` (every node reads it), `local` (this node's latch file, fsync'd; the database retried until it takes it), `none` (in memory only: the latch file could not be written; answered 503 `estop_not_stored`).
+          description: "(`:estop` only) where this node keeps the latch: `database` (every node reads it), `local` (this node's latch file, fsync'd; the database retried until it takes it), `none` (in memory only: the latch file could not be written; answered 503 `estop_not_stored`)."
     JobKind:
       type: string
       description: What a job does.

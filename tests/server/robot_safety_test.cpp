@@ -186,8 +186,11 @@ TEST(RobotSafety, LatchCancelsQueuedSessionsAndRefusesNewOnes) {
 
   auto es = c.Post("/v1/robot/state:estop");
   ASSERT_EQ(es->status, 200) << es->body;
-  EXPECT_EQ(body(es)["canceled_queued_jobs"], 1);
-  EXPECT_EQ(get(c, "/v1/jobs/" + b)["state"], "canceled");
+  // 1, or null where the cancel's commit took longer than the answer waits for the database
+  // (0.3 s, docs/api.md "The e-stop's latch"; a loaded machine): b ends canceled either way.
+  const auto canceled = body(es)["canceled_queued_jobs"];
+  EXPECT_TRUE(canceled == 1 || canceled.is_null()) << es->body;
+  EXPECT_EQ(wait_job(c, b, 60)["state"], "canceled");
   const auto done_a = wait_job(c, a, 60);
   EXPECT_EQ(done_a["state"], "failed") << done_a.dump();
   EXPECT_EQ(done_a["error"]["code"], "estop");

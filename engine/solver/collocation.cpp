@@ -35,6 +35,7 @@
 //   profile, because a non-converged interior-point iterate violates the torque limits.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -263,12 +264,27 @@ void start_scales(const RadauTranscription& tr, const std::vector<double>& z0, d
 
 // The collocation's x(s): per element the cubic through its four state nodes (its start, the
 // two interior Radau points and its end), clamped at 0. The cap of the served profile.
+//
+// Between two state nodes the cubic is an interpolant the NLP never sees: x >= 0 and every
+// row hold at the nodes only. On a coarse grid it can fall far below both nodes, even below
+// zero, and the cap then stops the served profile there (docs/method.md §2.3, "The served
+// profile": an outside check's 3-joint gravity problem at 10 grid points, whose last element's
+// cubic through x = 0.87, 1.25, 0.38, 0 crossed zero at s = 0.9815 and came back to 0 at s = 1,
+// was served as "infeasible: the speed must be zero near s = 0.981292" although reachability
+// and collocation at 12 or more points solve it). So on a stretch between two state nodes where
+// the cubic falls below half the chord through them, the cap is the chord. On R1, R2, R2 with
+// friction and the IRB140 on R1's path at 10 to 50 and 201 points, and on the Coulomb and
+// coupled-inertia test problems at 201, the cubic stays above 0.8 of the chord everywhere:
+// their caps, and results, are unchanged.
 class CollocationCurve {
  public:
   CollocationCurve(const RadauTranscription& tr, const std::vector<double>& z)
-      : boundaries_(tr.elements() + 1), x_(tr.num_nodes()) {
+      : boundaries_(tr.elements() + 1), x_(tr.num_nodes()), chord_(tr.num_nodes() - 1, 0) {
     for (int e = 0; e <= tr.elements(); ++e) boundaries_[e] = tr.node_s(3 * e);
     for (int n = 0; n < tr.num_nodes(); ++n) x_[n] = std::max(0.0, tr.node_x(z.data(), n));
+    for (int e = 0; e < tr.elements(); ++e) {
+      for (int j = 0; j < 3; ++j) chord_[3 * e + j] = cubic_below_half_chord(e, j) ? 1 : 0;
+    }
   }
   double operator()(double s) const {
     const auto it = std::upper_bound(boundaries_.begin(), boundaries_.end(), s);
@@ -277,15 +293,12 @@ class CollocationCurve {
     const double h = boundaries_[e + 1] - boundaries_[e];
     const double t = (s - boundaries_[e]) / h;
     const auto& tau = internal::radau_nodes();
-    double x = 0.0;
-    for (int j = 0; j < 4; ++j) {
-      double l = 1.0;
-      for (int k = 0; k < 4; ++k) {
-        if (k != j) l *= (t - tau[k]) / (tau[j] - tau[k]);
-      }
-      x += l * x_[3 * e + j];
+    const int j = t < tau[1] ? 0 : (t < tau[2] ? 1 : 2);
+    if (chord_[3 * e + j]) {
+      const double w = std::clamp((t - tau[j]) / (tau[j + 1] - tau[j]), 0.0, 1.0);
+      return x_[3 * e + j] + w * (x_[3 * e + j + 1] - x_[3 * e + j]);
     }
-    return std::max(x, 0.0);
+    return std::max(cubic(e, t), 0.0);
   }
   // The served profile's grid: the collocation's state nodes and reachability's default graded
   // grid (the served representation needs the finer grid for reachability's accuracy).
@@ -296,27 +309,101 @@ class CollocationCurve {
   }
 
  private:
+  // Element e's cubic at t in [0, 1] (Lagrange form through tau = 0, c1, c2, 1).
+  double cubic(int e, double t) const {
+    const auto& tau = internal::radau_nodes();
+    double x = 0.0;
+    for (int j = 0; j < 4; ++j) {
+      double l = 1.0;
+      for (int k = 0; k < 4; ++k) {
+        if (k != j) l *= (t - tau[k]) / (tau[j] - tau[k]);
+      }
+      x += l * x_[3 * e + j];
+    }
+    return x;
+  }
+  // Whether element e's cubic falls below half the chord between its nodes j and j + 1
+  // anywhere between them. p = cubic - chord / 2 is a cubic in t, x_j / 2 and x_{j+1} / 2 >= 0
+  // at the ends, so its minimum below zero can only be at a root of p' inside: p's monomial
+  // coefficients from four values, then the quadratic p' = 0 solved exactly.
+  bool cubic_below_half_chord(int e, int j) const {
+    const auto& tau = internal::radau_nodes();
+    const double ta = tau[j], tb = tau[j + 1];
+    const double xa = x_[3 * e + j], xb = x_[3 * e + j + 1];
+    const auto p = [&](double t) { return cubic(e, t) - 0.5 * (xa + (xb - xa) * (t - ta) / (tb - ta)); };
+    // Newton's divided differences of p on tau, expanded to c0 + c1 t + c2 t^2 + c3 t^3.
+    std::array<double, 4> d{};
+    for (int k = 0; k < 4; ++k) d[k] = p(tau[k]);
+    for (int level = 1; level < 4; ++level) {
+      for (int k = 3; k >= level; --k) d[k] = (d[k] - d[k - 1]) / (tau[k] - tau[k - level]);
+    }
+    // p = d0 + d1 t + d2 t (t - c1) + d3 t (t - c1)(t - c2)  (tau[0] = 0)
+    const double c1 = tau[1], c2 = tau[2];
+    const double k1 = d[1] - d[2] * c1 + d[3] * c1 * c2;
+    const double k2 = d[2] - d[3] * (c1 + c2);
+    const double k3 = d[3];
+    // p'(t) = k1 + 2 k2 t + 3 k3 t^2
+    std::array<double, 2> roots{};
+    int count = 0;
+    if (k3 == 0.0) {
+      if (k2 != 0.0) roots[count++] = -k1 / (2.0 * k2);
+    } else {
+      const double disc = k2 * k2 - 3.0 * k3 * k1;
+      if (disc >= 0.0) {
+        const double q = -(k2 + std::copysign(std::sqrt(disc), k2));  // stable roots of 3k3 t^2 + 2k2 t + k1
+        if (q != 0.0) {
+          roots[count++] = q / (3.0 * k3);
+          roots[count++] = k1 / q;
+        } else {
+          roots[count++] = 0.0;
+        }
+      }
+    }
+    for (int r = 0; r < count; ++r) {
+      if (roots[r] > ta && roots[r] < tb && p(roots[r]) < 0.0) return true;
+    }
+    return false;
+  }
+
   std::vector<double> boundaries_;
   std::vector<double> x_;
+  std::vector<char> chord_;  // per stretch between consecutive state nodes: the cap is the chord
 };
 
 // The collocation solution in the served representation (see the top of this file).
 // progress: only its cancellation, reported at `fraction` (where the Ipopt solve ended).
+// reachability: the status of reachability's solve of the same problem (the warm start). Ipopt
+// has solved the discretised problem; if no served profile under its solution holds the limits,
+// the result is infeasible only when reachability, too, found the path infeasible, and
+// numerical_error otherwise, with the advice that the grid is too coarse (it once said
+// "infeasible" of a path reachability solves, see CollocationCurve).
 void serve(const Problem& problem, const PathConstraints& constraints,
-           const RadauTranscription& tr, const std::vector<double>& z, SolveResult& result,
-           const ProgressFn& progress, double fraction) {
+           const RadauTranscription& tr, const std::vector<double>& z, SolveStatus reachability,
+           SolveResult& result, const ProgressFn& progress, double fraction) {
   const CollocationCurve curve(tr, z);
   internal::NodalGrid grid(constraints, CollocationCurve::serving_grid(tr),
                            problem.sdot_start * problem.sdot_start,
                            problem.sdot_end * problem.sdot_end,
                            [curve](double s) { return curve(s); });
   const std::string ipopt = result.stats.detail;
+  result.stats.detail.clear();
   const ProgressFn at_end = [&progress, fraction](double, int round) {
     return progress(fraction, round);
   };
   internal::solve_and_check(problem, grid, "served on the collocation's nodes", result, true,
                             progress ? at_end : ProgressFn{});
   const double own = tr.segment_time(z.data());
+  if (result.status == SolveStatus::kInfeasible && reachability != SolveStatus::kInfeasible) {
+    result.status = SolveStatus::kNumericalError;
+    result.message =
+        "collocation on " + std::to_string(tr.elements()) +
+        " elements: Ipopt solved the discretised problem, but no profile under its "
+        "solution holds the limits (" + result.message + "); the path is not " +
+        (reachability == SolveStatus::kOptimal ? "infeasible (reachability solves it)"
+                                               : "known to be infeasible") +
+        ": the grid is too coarse for it, use more grid points (default 201) or reachability";
+  }
+  if (result.stats.detail.empty()) result.stats.detail = "not served";
   result.stats.detail = ipopt + "; " + result.stats.detail + "; collocation's own time " +
                         std::to_string(own) + " s";
 }
@@ -475,7 +562,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
       result.pure_time_method = Method::kCollocation;
       // The pure profile in the served representation, kept beside the weighted one.
       SolveResult pure_served;
-      serve(problem, constraints, pure, first.z, pure_served, progress, 0.5);
+      serve(problem, constraints, pure, first.z, ws.reachability_status, pure_served, progress, 0.5);
       if (pure_served.status == SolveStatus::kOptimal) result.pure_profile = std::move(pure_served.profile);
       z0 = first.z;
     } else if (reachability_pure) {
@@ -536,7 +623,7 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   }
   double objective = 0.0;
   final_tr->objective(final_run->z.data(), objective);
-  serve(problem, constraints, *final_tr, final_run->z, result, progress, 1.0);
+  serve(problem, constraints, *final_tr, final_run->z, ws.reachability_status, result, progress, 1.0);
   result.stats.objective = objective;
   return result;
 }

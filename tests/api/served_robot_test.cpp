@@ -78,20 +78,74 @@ TEST(ServedRobot, UserDescribedArmWithGravity) {
 // Coulomb friction jumps where a joint reverses. An outside check's 4-joint arm (Coulomb 0.5 N m
 // on every joint) brakes joint 2 at its torque limit through a reversal: with nodes on either
 // side only, the 0.5 ms samples were 7.5e-3 over the limit and the check said 4.6e-4. The
-// reversal is a node whose rows hold for both friction signs (docs/method.md §2.2).
+// reversal is a node whose rows hold for both friction signs (docs/method.md §2.2), on
+// reachability's grid and on the grid collocation is served on alike; tests/data/
+// irb140_coulomb_reversal.json is the IRB140 braking joint 1 at -400 N m through its reversal
+// (without the reversal nodes both methods end numerical_error there, 1.35e-2 over). Both
+// methods' nodes hold to 1e-9, their samples from 0.5 ms to 1e-3, and their own check is not
+// below what the samples show at 0.5 ms, 0.1 ms or 10 us.
 TEST(ServedRobot, CoulombFrictionThroughAJointReversal) {
-  const nlohmann::json body = read_json("tests/data/coulomb_reversal.json");
-  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  for (const char* file : {"tests/data/coulomb_reversal.json", "tests/data/irb140_coulomb_reversal.json"}) {
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json(file));
+    const eng::Problem& p = req.problem;
+    for (auto m : {eng::Method::kReachability, eng::Method::kCollocation}) {
+      SCOPED_TRACE(std::string(file) + " / " + eng::to_string(m));
+      eng::SolveOptions o = req.options;
+      o.method = m;
+      const eng::SolveResult r = eng::solve(p, o);
+      ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+      ASSERT_TRUE(r.limit_check.has_value());
+      const auto nodes = optrack::test::node_excess(p, r.profile);
+      EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
+      for (double dt : {0.0005, 0.0001, 0.00001}) {
+        const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
+        std::printf("    %-40s %-13s dt %.0e  T = %.6f  nodes %+.1e  samples %+.2e  own check %+.2e\n",
+                    file + 11, eng::to_string(m), dt, r.traverse_time_s, nodes.relative,
+                    samples.relative, r.limit_check->relative);
+        if (dt >= 0.0005) {
+          EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
+        }
+        EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
+      }
+    }
+  }
+}
+
+// A coarse collocation grid on a 3-joint arm with gravity and friction (tests/data/
+// colloc_coarse_grid.json, an outside check's): at 10 and 11 points the last element's cubic
+// crossed zero before the rest end, the served profile had to stop there, and the result said
+// "infeasible" of a path reachability solves. On a stretch where the cubic falls below half its
+// chord the served profile's cap is the chord (docs/method.md §2.3): optimal, within the limits,
+// and never faster than reachability's optimum (measured 1.9 % and 2.1 % slower: 9 and 10 elements).
+TEST(ServedRobot, CoarseCollocationGridIsServedNotCalledInfeasible) {
+  const optrack::api::ProblemRequest req =
+      optrack::api::parse_problem(read_json("tests/data/colloc_coarse_grid.json"));
   const eng::Problem& p = req.problem;
-  eng::SolveOptions o = req.options;
-  o.method = eng::Method::kReachability;
-  const eng::SolveResult r = eng::solve(p, o);
-  ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
-  ASSERT_TRUE(r.limit_check.has_value());
-  for (double dt : {0.0005, 0.0001}) {
-    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
-    EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
-    EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
+  eng::SolveOptions ro = req.options;
+  ro.method = eng::Method::kReachability;
+  ro.grid_points = 0;
+  const eng::SolveResult best = eng::solve(p, ro);
+  ASSERT_EQ(best.status, eng::SolveStatus::kOptimal) << best.message;
+  for (int grid : {10, 11}) {
+    SCOPED_TRACE(grid);
+    eng::SolveOptions o = req.options;
+    o.method = eng::Method::kCollocation;
+    o.grid_points = grid;
+    const eng::SolveResult r = eng::solve(p, o);
+    ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
+    ASSERT_TRUE(r.limit_check.has_value());
+    EXPECT_LE(r.limit_check->relative, 1e-3);
+    const auto nodes = optrack::test::node_excess(p, r.profile);
+    EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
+    for (double dt : {0.0005, 0.004}) {
+      const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
+      EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
+      EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
+    }
+    EXPECT_GE(r.traverse_time_s, best.traverse_time_s * (1.0 - 1e-5));
+    EXPECT_LE(r.traverse_time_s, best.traverse_time_s * 1.05);
+    std::printf("    grid %d  T = %.6f (reachability %.6f)  nodes %+.1e  own check %+.2e\n", grid,
+                r.traverse_time_s, best.traverse_time_s, nodes.relative, r.limit_check->relative);
   }
 }
 
@@ -188,3 +242,4 @@ TEST(ServedProfile, ResultsStoredBeforeTheRepresentationAreReadWithXLinear) {
 }
 
 }  // namespace
+

@@ -398,10 +398,11 @@ void serve(const Problem& problem, const PathConstraints& constraints,
     result.message =
         "collocation on " + std::to_string(tr.elements()) +
         " elements: Ipopt solved the discretised problem, but no profile under its "
-        "solution holds the limits (" + result.message + "); the path is not " +
-        (reachability == SolveStatus::kOptimal ? "infeasible (reachability solves it)"
-                                               : "known to be infeasible") +
-        ": the grid is too coarse for it, use more grid points (default 201) or reachability";
+        "solution holds the limits (" + result.message + "); " +
+        (reachability == SolveStatus::kOptimal
+             ? "the path is not infeasible (reachability solves it): the grid is too coarse for it"
+             : "reachability did not find the path infeasible either: the grid may be too coarse") +
+        ", use more grid points (default 201) or reachability";
   }
   if (result.stats.detail.empty()) result.stats.detail = "not served";
   result.stats.detail = ipopt + "; " + result.stats.detail + "; collocation's own time " +

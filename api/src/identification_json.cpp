@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <numbers>
 
 #include "json_util.hpp"
 
@@ -75,10 +77,27 @@ sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
     }
   }
   if (!errors.empty()) throw ValidationError(std::move(errors));
+  std::optional<sim::BarGeometry> geometry;
   try {
-    sim::BarGeometry check(bar);  // the simulation's own validation (coincident points, ...)
+    geometry.emplace(bar);  // the simulation's own validation (coincident points, ...)
   } catch (const std::invalid_argument& e) {
     throw ValidationError(std::vector<FieldError>{{ptr, e.what()}});
+  }
+  try {
+    // The approach must be one the run can set up (docs/formats.md §5.1): the derived one needs
+    // a bar that does not start vertical (no side to approach from), a given one a search
+    // direction with a horizontal part (the probe's arm is laid along it). Refused here, not
+    // failed at run time.
+    if (!bar.approach) {
+      const sim::ProbeGeometry probe;
+      (void)sim::derived_approach(*geometry, probe.stick_radius_m, probe.nominal_bar_radius_m);
+    } else if (Eigen::Vector2d(bar.approach->search_direction.x(), bar.approach->search_direction.y()).norm() <
+               1e-6 * bar.approach->search_direction.norm()) {
+      throw ValidationError(std::vector<FieldError>{
+          {ptr + "/approach/search_direction", "must not be vertical: the probe searches sideways for the bar"}});
+    }
+  } catch (const std::invalid_argument& e) {
+    throw ValidationError(std::vector<FieldError>{{ptr + "/centerline_m", e.what()}});
   }
   return bar;
 }
@@ -107,6 +126,25 @@ sim::IdentificationRunOptions parse_identification_request(const nlohmann::json&
       errors.push_back({"/speed_m_s", "must be in [0.01, 0.05] m/s (slower and faster slides are refused: docs/formats.md §5.2)"});
     }
     o.speed_m_s = *v;
+  }
+  if (errors.empty()) {
+    // The slide is horizontal (along up x n_hat) and the vertical force loop follows the bar's
+    // height, its output bounded by max_correction_speed_m_s: a bar rising more steeply than
+    // atan(that / speed_m_s) from the horizontal outruns it, and the probe cannot follow it
+    // (docs/formats.md §5.1; outside check oc13: a bar of 83 deg slid 597 s off it). Measured on
+    // the chain the simulation builds.
+    const double steepest = sim::steepest_rise_rad(sim::BarGeometry(o.bar));
+    const double bound = std::atan(engine::IdentificationOptions{}.max_correction_speed_m_s / o.speed_m_s);
+    if (steepest > bound) {
+      char msg[320];
+      std::snprintf(msg, sizeof msg,
+                    "rises at up to %.1f deg from the horizontal; at %.3g m/s the probe follows at most %.1f deg "
+                    "(the slide is horizontal, the vertical force loop follows the height at up to %.3g m/s: "
+                    "docs/formats.md §5.1)",
+                    steepest * 180.0 / std::numbers::pi, o.speed_m_s, bound * 180.0 / std::numbers::pi,
+                    engine::IdentificationOptions{}.max_correction_speed_m_s);
+      errors.push_back({"/bar/centerline_m", msg});
+    }
   }
   if (auto s = internal::optional_int(j, "seed", "", errors, 0, static_cast<int>(kMaxSeed))) o.seed = static_cast<std::uint64_t>(*s);
   if (auto n = internal::optional_string(j, "name", "", errors)) o.name = *n;

@@ -5,6 +5,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "json_util.hpp"
 #include "optrack/api/robot_json.hpp"
@@ -422,8 +423,17 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     } else {
       out.problem.sdot_start = optional_number(*b, "sdot_start", "/boundary", errors).value_or(0.0);
       out.problem.sdot_end = optional_number(*b, "sdot_end", "/boundary", errors).value_or(0.0);
-      if (out.problem.sdot_start < 0) errors.push_back({"/boundary/sdot_start", "must be >= 0"});
-      if (out.problem.sdot_end < 0) errors.push_back({"/boundary/sdot_end", "must be >= 0"});
+      // The methods work on x = sdot^2 (docs/method.md §1.2): a speed whose square is not a finite
+      // double (above 1.34e154) cannot be a boundary of either (outside check oc13: sdot_end
+      // 1e300 was accepted and the collocation job failed 500 solver_error).
+      for (const auto& [value, key] : {std::pair{out.problem.sdot_start, "/boundary/sdot_start"},
+                                       std::pair{out.problem.sdot_end, "/boundary/sdot_end"}}) {
+        if (value < 0) {
+          errors.push_back({key, "must be >= 0"});
+        } else if (!std::isfinite(value * value)) {
+          errors.push_back({key, "must be at most 1.34e154: its square (the speed variable x = sdot^2) must be finite"});
+        }
+      }
     }
   }
 

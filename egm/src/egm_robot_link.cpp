@@ -89,7 +89,18 @@ void EgmRobotLink::take(const EgmFeedback& f) {
 std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start, bool require_force) {
   require_force_ = require_force;
   if (q_start.size() != dof()) return "the plan has " + std::to_string(q_start.size()) + " joints, the link " + std::to_string(dof());
-  const auto deadline = std::chrono::steady_clock::now() + seconds(options_.connect_timeout_s);
+  start_expired_ = false;
+  // The wait is bounded by the session's start deadline too: a controller that answers after
+  // it must not start moving (outside check oc13: first message 20 s after the request with a
+  // 60 s connect timeout, and the plan was tracked though the deadline was 5 s).
+  const auto connect_by = std::chrono::steady_clock::now() + seconds(options_.connect_timeout_s);
+  const bool start_bound = start_deadline_ < connect_by;
+  const auto deadline = start_bound ? start_deadline_ : connect_by;
+  const auto expired = [this] {
+    start_expired_ = true;
+    return std::string("the controller was not ready to move before the session's start deadline (motion starts "
+                       "only right after the request that asked for it): nothing moved, submit it again");
+  };
   int good = 0, messages = 0;
   double first_time = 0.0, last_time = 0.0;
   std::uint32_t first_seq = 0, last_seq = 0;
@@ -98,6 +109,7 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start,
   while (good < options_.settle_messages || messages < 2) {
     const std::optional<EgmFeedback> f = link_.receive(deadline);
     if (!f) {
+      if (start_bound) return expired();
       if (link_.counters().accepted == 0) {
         return "no EGM message from the controller on UDP port " + std::to_string(local_port()) + " within " +
                num(options_.connect_timeout_s) + " s (is EGMRunJoint running, and the UdpUc device's remote address this host and port?)";
@@ -148,6 +160,7 @@ std::optional<std::string> EgmRobotLink::prepare(const Eigen::VectorXd& q_start,
            std::to_string(sent + 1) + " messages), the session's period is " + num(options_.period_s * 1e3) +
            " ms: the period must be the controller's EGM cycle (RobotWare: 4 ms)";
   }
+  if (std::chrono::steady_clock::now() > start_deadline_) return expired();
   u_.setZero();
   planned_ = q_;
   return std::nullopt;

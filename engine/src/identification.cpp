@@ -171,6 +171,8 @@ void IdentificationOptions::validate() const {
   if (end_samples < 1) fail("end_samples", "must be >= 1");
   if (arm_samples < 1) fail("arm_samples", "must be >= 1");
   if (latency_samples < 0) fail("latency_samples", "must be >= 0");
+  positive(contact_lost_s, "contact_lost_s");
+  positive(max_tilt_rad, "max_tilt_rad");
   if (!(end_keep_fraction > end_force_fraction && end_keep_fraction <= 1.0)) {
     fail("end_keep_fraction", "must be in (end_force_fraction, 1]");
   }
@@ -200,6 +202,9 @@ const char* to_string(IdentificationStatus s) {
     case IdentificationStatus::kStartUnreachable: return "start_unreachable";
     case IdentificationStatus::kStopped: return "stopped";
     case IdentificationStatus::kBarNotCovered: return "bar_not_covered";
+    case IdentificationStatus::kContactLost: return "contact_lost";
+    case IdentificationStatus::kProbeOffBar: return "probe_off_bar";
+    case IdentificationStatus::kOrientationOff: return "orientation_off";
   }
   return "unknown";
 }
@@ -384,6 +389,7 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
       if (f_p.norm() > o.contact_threshold_N) {
         int_n_ = int_r_ = 0.0;
         settled_for_ = 0.0;
+        lost_for_ = 0.0;
         contact_t0_ = t_;
         begin_phase(IdentificationPhase::kSettle);
       } else if ((p_tcp - search_start_).norm() > o.max_search_distance_m) {
@@ -415,7 +421,22 @@ const IdentificationCommand& IdentificationController::update(const Eigen::Vecto
         w += -u_rot * z_s;
       }
 
-      if (phase_ == IdentificationPhase::kSettle) {
+      // Supervision (docs/method.md §4.5): the contact, once found, must stay. A force below
+      // the end detector's fraction of its reference (the vertical one once its ramp is over)
+      // for longer than contact_lost_s ends the run: the end detector, armed, would have taken
+      // it for the bar's end after end_samples; not armed (the contact never established, or
+      // lost while it was being established) the probe would otherwise slide on, force
+      // controlling nothing, until the time limit (outside check oc13: 597 s, 0.45 m off).
+      // The sensor axis must also stay near its direction at rest (the tilt loop holds it).
+      const bool lost = f_normal < o.end_force_fraction * o.normal_force_N ||
+                        (ramp_v >= 1.0 && f_vertical < o.end_force_fraction * o.vertical_force_N);
+      lost_for_ = lost ? lost_for_ + dt : 0.0;
+      const double tilt = std::atan2(z_s.cross(z_rest_).norm(), z_s.dot(z_rest_));
+      if (tilt > o.max_tilt_rad) {
+        finish(IdentificationStatus::kOrientationOff);
+      } else if (lost_for_ > o.contact_lost_s + 1e-12) {
+        finish(IdentificationStatus::kContactLost);
+      } else if (phase_ == IdentificationPhase::kSettle) {
         // At rest the two contacts' static friction makes the loads hunt (each loop's motion
         // is resisted by friction at the other contact), so "settled" is loose; sliding
         // turns the friction kinetic and the loops then settle properly.

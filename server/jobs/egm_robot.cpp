@@ -31,6 +31,10 @@ api::ProblemDetails robot_refused_problem(const std::string& reason) {
   return {409, "robot_refused", "The robot is not ready to move", reason, {}};
 }
 
+api::ProblemDetails late_controller_problem(const std::string& reason) {
+  return {503, "start_expired", "Start expired", reason, {}};
+}
+
 api::ProblemDetails robot_fault_problem(const std::string& reason) {
   return {409, "robot_fault", "The robot stopped the session", "the session stopped on a robot fault: " + reason, {}};
 }

@@ -25,6 +25,9 @@ std::unique_ptr<egm::EgmRobotLink> open_egm_robot(const RobotTarget& target, con
 nlohmann::json egm_session_json(const RobotTarget& target, const egm::EgmRobotLink& link);
 /// 409 robot_refused: the controller was not ready to move (nothing moved).
 api::ProblemDetails robot_refused_problem(const std::string& reason);
+/// 503 start_expired: the controller was not ready before the session's start deadline
+/// (EgmRobotLink::start_expired), so nothing moved; the queue's own code for a late start.
+api::ProblemDetails late_controller_problem(const std::string& reason);
 /// 409 robot_fault: the robot could not be driven any more and the session was stopped.
 api::ProblemDetails robot_fault_problem(const std::string& reason);
 

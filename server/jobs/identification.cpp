@@ -47,6 +47,7 @@ class IdentificationRunner final : public JobRunner {
       api::ProblemDetails problem;
       link = open_egm_robot(robot_.target(), robot, 0.004, &problem);
       if (!link) return {JobOutcome::Kind::kFailed, {}, {}, problem.to_json().dump()};
+      link->set_start_deadline(ctx.start_deadline());  // no motion later than the start deadline
       options.robot = [&link](const Eigen::VectorXd& start_q, std::string& refusal) -> engine::ForceRobot* {
         if (auto why = link->prepare(start_q, /*require_force=*/true)) {
           refusal = *why;
@@ -109,7 +110,9 @@ class IdentificationRunner final : public JobRunner {
     }
     if (stop == Stop::kCancel) return {JobOutcome::Kind::kStopped, summary.dump(), stored(summary), {}};
     if (!result.robot_refusal.empty()) {
-      return {JobOutcome::Kind::kFailed, summary.dump(), {}, robot_refused_problem(result.robot_refusal).to_json().dump()};
+      const api::ProblemDetails problem = link && link->start_expired() ? late_controller_problem(result.robot_refusal)
+                                                                        : robot_refused_problem(result.robot_refusal);
+      return {JobOutcome::Kind::kFailed, summary.dump(), {}, problem.to_json().dump()};
     }
     if (!result.robot_fault.empty()) {
       return {JobOutcome::Kind::kFailed, summary.dump(), stored(summary),

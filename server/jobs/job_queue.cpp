@@ -84,8 +84,11 @@ class JobQueue::Context final : public JobContext {
   Context(JobQueue& q, const storage::ClaimedJob& job, std::shared_ptr<std::atomic<bool>> cancel,
           std::shared_ptr<void> prepared)
       : q_(q), job_(job), cancel_(std::move(cancel)), prepared_(std::move(prepared)),
-        started_ms_(storage::now_ms()) {}
+        started_ms_(storage::now_ms()),
+        start_deadline_(std::chrono::steady_clock::now() +
+                        std::chrono::milliseconds(q.options_.start_deadline_ms - job.age_ms)) {}
   std::shared_ptr<void> take_prepared() override { return std::move(prepared_); }
+  std::chrono::steady_clock::time_point start_deadline() const override { return start_deadline_; }
   const std::string& id() const override { return job_.id; }
   int attempt() const override { return job_.attempt; }
   const std::string& request_json() const override { return job_.request_json; }
@@ -126,6 +129,7 @@ class JobQueue::Context final : public JobContext {
   std::shared_ptr<void> prepared_;
   std::atomic<bool> lease_lost_{false};
   int64_t started_ms_;
+  std::chrono::steady_clock::time_point start_deadline_;
   int64_t last_write_ms_ = 0;
   std::string last_phase_;
   std::optional<std::string> unwritten_;

@@ -3,6 +3,7 @@
 // with a lease; one maintenance thread heartbeats the leases, notices cancellations, rescues
 // expired leases and purges old finished jobs. Job kinds are pluggable runners.
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -36,6 +37,12 @@ class JobContext {
   /// `prepared`), handed over once; null when there is none (then the runner makes it from
   /// request_json()).
   virtual std::shared_ptr<void> take_prepared() { return nullptr; }
+  /// The latest instant a robot session may start moving: QueueOptions::start_deadline_ms after
+  /// its request (docs/api.md, start_expired). A runner that waits for its robot (a controller
+  /// over EGM) waits no longer than this. max() for jobs that do not move a robot.
+  virtual std::chrono::steady_clock::time_point start_deadline() const {
+    return std::chrono::steady_clock::time_point::max();
+  }
 };
 
 struct JobOutcome {

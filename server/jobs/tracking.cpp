@@ -167,6 +167,7 @@ class TrackingRunner final : public JobRunner {
       api::ProblemDetails problem;
       link = open_egm_robot(target, robot, o.period_s, &problem);
       if (!link) return {JobOutcome::Kind::kFailed, {}, {}, problem.to_json().dump()};
+      link->set_start_deadline(ctx.start_deadline());  // no motion later than the start deadline
       o.robot = [inner = egm::session_robot(*link), &refused](const Eigen::VectorXd& q_start,
                                                               engine::ControlSignal control,
                                                               std::string& refusal) -> engine::RobotInterface* {
@@ -278,7 +279,9 @@ class TrackingRunner final : public JobRunner {
       // The controller refused before any motion (docs/egm.md §4): nothing moved.
       figures["reached_end"] = false;
       figures["planned_time_s"] = plan.solution.traverse_time_s;
-      return {JobOutcome::Kind::kFailed, figures.dump(), {}, robot_refused_problem(*refused).to_json().dump()};
+      const api::ProblemDetails problem =
+          link && link->start_expired() ? late_controller_problem(*refused) : robot_refused_problem(*refused);
+      return {JobOutcome::Kind::kFailed, figures.dump(), {}, problem.to_json().dump()};
     }
     if (result.status == sim::TrackingRunStatus::kError) {
       return {JobOutcome::Kind::kFailed, figures.dump(), {},

@@ -211,6 +211,16 @@ BarClosest BarGeometry::closest(const Eigen::Vector3d& p) const {
   return best;
 }
 
+double steepest_rise_rad(const BarGeometry& bar) {
+  double steepest = 0.0;
+  const auto& c = bar.chain();
+  for (std::size_t k = 0; k + 1 < c.size(); ++k) {
+    const Eigen::Vector3d e = c[k + 1] - c[k];
+    steepest = std::max(steepest, std::atan2(std::abs(e.z()), std::hypot(e.x(), e.y())));
+  }
+  return steepest;
+}
+
 std::vector<std::string> preset_bar_names() { return {"paper", "straight", "s-curve", "arc"}; }
 
 BarSpec preset_bar(std::string_view name) {

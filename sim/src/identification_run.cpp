@@ -9,8 +9,10 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 namespace optrack::sim {
@@ -237,12 +239,51 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   const auto wall0 = std::chrono::steady_clock::now();
   const double cpu0 = thread_cpu_s();
   bool stopped = false;
+  // Supervision against the bar (IdentificationSupervision): the status and why, once it failed.
+  std::optional<engine::IdentificationStatus> supervised;
+  std::string supervised_why;
+  std::optional<double> orientation_at_contact;
+  const IdentificationSupervision& sup = opt.supervision;
+  if (!(sup.max_off_bar_m > 0.0) || !(sup.max_orientation_error_rad > 0.0)) {
+    throw std::invalid_argument("IdentificationRunOptions::supervision: bounds must be > 0");
+  }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   while (!ctl.done() && bot->time_s() - t_begin < opt.max_sim_time_s) {
     const Eigen::VectorXd q = bot->q();
     const double t_now = bot->time_s() - t_begin;
     const engine::IdentificationCommand& cmd = ctl.update(q, bot->wrench(), bot->wrench_saturated());
     const engine::IdentificationTelemetry& tel = ctl.telemetry();
+    // From first contact on (settle, slide) the probe must stay at the bar.
+    std::optional<Truth> truth;
+    if (tel.phase == engine::IdentificationPhase::kSettle || tel.phase == engine::IdentificationPhase::kSlide) {
+      truth = truth_of(truth_bar, tel.tcp, up, r_stick, r_nominal);
+      // Off the bar: the TCP's distance from the bar's axis (its nearest point, an end's too:
+      // riding round an end cap is on the bar) against the touching distance, bar radius plus
+      // stick radius. The orientation only where the bar has a side (not round its ends, where
+      // the nearest point is the end and its "normal" turns with the probe).
+      const double reach = truth_bar.radius_m() + r_stick;
+      const double off = std::abs(std::hypot(truth->lateral + reach, truth->vertical) - reach);
+      const bool interior = truth->s > reach && truth->s < truth_bar.length_m() - reach;
+      if (!orientation_at_contact) orientation_at_contact = std::abs(truth->orientation);
+      char why[240] = "";
+      if (off > sup.max_off_bar_m) {
+        supervised = engine::IdentificationStatus::kProbeOffBar;
+        std::snprintf(why, sizeof why,
+                      "the probe left the bar at t = %.3f s: %.4g m from touching it (%.4g m sideways, %.4g m "
+                      "vertically; bound %.3g m)",
+                      t_now, off, truth->lateral, truth->vertical, sup.max_off_bar_m);
+      } else if (interior && std::abs(truth->orientation) > *orientation_at_contact + sup.max_orientation_error_rad) {
+        supervised = engine::IdentificationStatus::kOrientationOff;
+        std::snprintf(why, sizeof why,
+                      "the probe turned away from the bar's normal at t = %.3f s: %.3f rad, %.3f rad at first "
+                      "contact (bound %.3g rad more)",
+                      t_now, truth->orientation, *orientation_at_contact, sup.max_orientation_error_rad);
+      }
+      if (supervised) {
+        supervised_why = why;
+        break;  // this period's reference is not sent: the robot holds where it is
+      }
+    }
     if (tel.log_sample) {
       if (slide_start < 0.0) slide_start = t_now;
       slide_end = t_now;
@@ -254,7 +295,7 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
       smp.measured_force_N = tel.force_N;
       smp.measured_normal_N = tel.normal_force_N;
       smp.measured_vertical_N = tel.vertical_force_N;
-      const Truth tr = truth_of(truth_bar, tel.tcp, up, r_stick, r_nominal);
+      const Truth tr = truth ? *truth : truth_of(truth_bar, tel.tcp, up, r_stick, r_nominal);
       smp.lateral_deviation_m = tr.lateral;
       smp.vertical_deviation_m = tr.vertical;
       smp.orientation_error_rad = tr.orientation;
@@ -291,6 +332,22 @@ IdentificationResult run_identification(const engine::RobotDescription& robot, c
   const double cpu1 = thread_cpu_s();
   result.status = ctl.done() ? ctl.status() : engine::IdentificationStatus::kSlideLimit;
   if (!ctl.done()) result.message = "max_sim_time_s reached";
+  if (supervised) {
+    result.status = *supervised;
+    result.message = supervised_why;
+  } else if (ctl.done() && ctl.status() == engine::IdentificationStatus::kContactLost) {
+    char msg[200];
+    std::snprintf(msg, sizeof msg,
+                  "the contact was lost at t = %.3f s: a contact force below %.0f %% of its reference for %.3g s "
+                  "after first contact",
+                  bot->time_s() - t_begin, 100.0 * co.end_force_fraction, co.contact_lost_s);
+    result.message = msg;
+  } else if (ctl.done() && ctl.status() == engine::IdentificationStatus::kOrientationOff) {
+    char msg[200];
+    std::snprintf(msg, sizeof msg, "the tool tilted more than %.3g rad from its orientation at rest (t = %.3f s)",
+                  co.max_tilt_rad, bot->time_s() - t_begin);
+    result.message = msg;
+  }
   if (stopped) {
     result.status = engine::IdentificationStatus::kStopped;
     result.message = !result.robot_fault.empty()

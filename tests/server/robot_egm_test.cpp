@@ -256,6 +256,39 @@ TEST(RobotEgm, AControllerNotReadyIsRefusedAndNothingMoves) {
   std::filesystem::remove_all(dir);
 }
 
+// A controller that answers after the session's start deadline must not start it (outside
+// check oc13: connect timeout 60 s, the controller's first message 20 s after the request, and
+// the whole plan was tracked though a session not started robot_start_deadline_s after its
+// request "never moves"). The link's wait for the controller is bounded by the remaining start
+// deadline: with no controller the session fails start_expired at the deadline, not at the
+// 60 s connect timeout, and the robot is free again (a controller coming later finds no link).
+TEST(RobotEgm, AControllerLaterThanTheStartDeadlineNeverMoves) {
+  const auto dir = temp_dir("egm-late");
+  const int port = free_udp_port();
+  ServerProcess server((dir / "t.db").string(),
+                       {"--robot-egm-host", "127.0.0.1", "--robot-egm-port", std::to_string(port), "--robot-egm-slack-s",
+                        "0.5", "--robot-egm-connect-timeout-s", "60", "--robot-start-deadline-s", "2"});
+  auto c = server.client();
+  const std::string opt = optimised(c, plan_body());
+  for (const char* route : {"/v1/tracking-sessions", "/v1/identifications"}) {
+    SCOPED_TRACE(route);
+    const auto t0 = std::chrono::steady_clock::now();
+    const nlohmann::json body = std::string(route) == "/v1/identifications"
+                                    ? nlohmann::json{{"bar", "preset:straight"}, {"seed", 3}}
+                                    : nlohmann::json{{"optimisation_id", opt}};
+    const std::string id = post_id(c, route, body);
+    const auto job = wait_job(c, id, 60);
+    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(job["state"], "failed") << job.dump();
+    EXPECT_EQ(job["error"]["code"], "start_expired") << job.dump();
+    EXPECT_NE(job["error"]["detail"].get<std::string>().find("start deadline"), std::string::npos) << job.dump();
+    EXPECT_LT(took_s, 30.0) << "the wait was the connect timeout's (60 s), not the start deadline's (2 s)";
+    // The session is over: the robot is free, nothing of it waits for a controller coming later.
+    EXPECT_NE(get(c, "/v1/robot/state")["mode"], "busy");
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(RobotEgm, WhatCannotGoOverEgmIsRefusedAtSubmission) {
   const auto dir = temp_dir("egm-submit");
   const int port = free_udp_port();

@@ -21,6 +21,7 @@
 // velocity limits and clipped (counted: clipped_commands(); a PVC within its bounds never
 // triggers it).
 #include <Eigen/Core>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -80,6 +81,13 @@ class EgmRobotLink final : public engine::RobotInterface, public engine::ForceRo
   /// With `require_force`, a controller whose messages carry no measured force (six values in
   /// EgmRobot.measuredForce) is refused too.
   std::optional<std::string> prepare(const Eigen::VectorXd& q_start, bool require_force = false);
+  /// The latest instant motion may start (a server session's robot_start_deadline_s after its
+  /// request, docs/api.md): prepare() waits for the controller no longer than this, and refuses
+  /// when the checks end after it; start_expired() then says so. Unset: no bound but
+  /// connect_timeout_s.
+  void set_start_deadline(std::chrono::steady_clock::time_point deadline) { start_deadline_ = deadline; }
+  /// The last prepare() refused because the start deadline passed (nothing moved).
+  bool start_expired() const { return start_expired_; }
 
   // engine::Plant / RobotInterface
   int dof() const override { return link_.dof(); }
@@ -123,6 +131,8 @@ class EgmRobotLink final : public engine::RobotInterface, public engine::ForceRo
   bool started_ = false, stepping_ = false;
   bool position_mode_ = false;  // ForceRobot::command was used: planned joints are the references
   bool require_force_ = false;
+  std::chrono::steady_clock::time_point start_deadline_ = std::chrono::steady_clock::time_point::max();
+  bool start_expired_ = false;
   engine::Wrench wrench_;
   std::optional<std::string> fault_;
   long missed_total_ = 0, clipped_ = 0;

@@ -200,6 +200,17 @@ struct IdentificationOptions {
   /// Periods of measurement latency (sensor sample delay + filter): trimmed with the
   /// end-detection samples from the end of the logged slide.
   int latency_samples = 2;
+  // --- supervision (docs/method.md §4.5): a run that has lost the bar stops at once ---
+  /// After first contact, a contact force below end_force_fraction of its reference (the
+  /// normal force; the vertical one too once its ramp is over) for longer than this ends the
+  /// run kContactLost [s]. Once the end detector is armed the same drop ends the slide after
+  /// end_samples (the bar's end) long before; this catches a contact that was never
+  /// established or came off before. Normal runs of the presets (0.01-0.05 m/s, seeds 1-3,
+  /// forces 1-100 N): at most 0.044 s (docs/method.md §4.5).
+  double contact_lost_s = 0.5;
+  /// The sensor axis may tilt this far from its direction at rest [rad] (the tilt loop holds it;
+  /// normal runs at most 0.031 rad, at 100 N); beyond it the run ends kOrientationOff.
+  double max_tilt_rad = 0.3;
   DlsOptions dls;
   /// Throws std::invalid_argument naming the field.
   void validate() const;
@@ -220,6 +231,10 @@ enum class IdentificationStatus {
   kStopped,          ///< stopped by the run's caller before the end (set by the run)
   kBarNotCovered,    ///< "completed" along less than kMinIdentificationCoverage of the bar
                      ///< ahead of the approach (the probe lost it; set by the run)
+  kContactLost,      ///< after first contact, no contact for longer than contact_lost_s
+  kProbeOffBar,      ///< the probe left the tolerance around the bar (set by the run)
+  kOrientationOff,   ///< the tool tilted beyond max_tilt_rad, or turned away from the bar's
+                     ///< normal beyond the run's bound (set by the run)
 };
 /// The least share of the bar ahead of the approach start that a completed run must cover
 /// (docs/formats.md §5.3): real runs of the presets cover at least 0.996 (0.01-0.05 m/s), a
@@ -308,6 +323,7 @@ class IdentificationController {
   int slide_samples_ = 0;
   int last_good_sample_ = 0;
   double contact_t0_ = 0.0;
+  double lost_for_ = 0.0;  // time the contact has been lost (supervision)
   int end_trim_ = 0;
   Eigen::Vector3d retract_dir_ = Eigen::Vector3d::Zero();
   Jacobian jac_;

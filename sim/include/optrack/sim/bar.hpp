@@ -83,6 +83,10 @@ class BarGeometry {
   double min_radius_m_ = 0.0;
 };
 
+/// The steepest rise of the bar's axis (its chain's segments) from the horizontal plane of the
+/// robot base [rad], in [0, pi/2]: 0 for a bar in a horizontal plane.
+double steepest_rise_rad(const BarGeometry& bar);
+
 /// Names of the built-in bars ("paper", "straight", "s-curve", "arc").
 std::vector<std::string> preset_bar_names();
 /// A built-in bar by name (without the "preset:" prefix). Unknown names throw

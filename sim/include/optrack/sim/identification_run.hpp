@@ -39,6 +39,24 @@ struct IdentificationProgress {
   double bar_length_m = 0.0;  ///< the bar's length (for progress)
 };
 
+/// Online supervision of the slide against the bar (docs/method.md §4.5): the run stops the
+/// robot (this period's reference is not sent; over EGM the link holds it where it is) and ends
+/// with the status named as soon as, from first contact on (settle, slide),
+///  - the TCP is farther than max_off_bar_m from touching the bar: | |TCP - nearest axis point|
+///    - (bar radius + stick radius) | (an end's nearest point too): kProbeOffBar;
+///  - where the bar has a side (the nearest point not within that touching distance of an end),
+///    the probe's arm has turned away from the bar's inward normal, about the vertical, by more
+///    than max_orientation_error_rad beyond its angle at first contact: kOrientationOff.
+/// Over EGM the bar is the request's (nominal) one, which must then be where the real bar is
+/// within these bounds. The bounds against the normal runs (docs/method.md §4.5): the presets
+/// at 0.01-0.05 m/s, seeds 1-3, forces 1-100 N came at most 3.0 mm from touching (arc, 100 N,
+/// riding the end cap; 0.4 mm elsewhere) and 0.97 rad off the normal (1 N, below the torque
+/// loop's 2 N contact threshold, so the probe never turns; 0.094 rad at 10-100 N).
+struct IdentificationSupervision {
+  double max_off_bar_m = 0.02;
+  double max_orientation_error_rad = 1.5;
+};
+
 struct IdentificationRunOptions {
   BarSpec bar;                         ///< the bar (its approach, or a derived one)
   double normal_force_N = 10.0;        ///< F_ref against the bar's side
@@ -55,6 +73,7 @@ struct IdentificationRunOptions {
   /// direction, slide direction, forces, speed) are filled in by the run.
   engine::IdentificationOptions controller;
   double max_sim_time_s = 600.0;
+  IdentificationSupervision supervision;
   /// Identified path: zero-phase smoothing half-width [s] and output sample period [s].
   double path_smoothing_s = 0.02;
   double path_period_s = 0.02;

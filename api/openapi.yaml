@@ -1140,7 +1140,7 @@ components:
       description: An identification's outcome (the job's `summary` and the identification's `result`).
       required: [status, figures]
       properties:
-        status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped, bar_not_covered], description: "`completed`: slid to the end of the bar, covering at least 90 % of the bar ahead of the approach; `bar_not_covered`: it ended short of that (the probe lost the bar; the job fails identification_failed, no path stored)."}
+        status: {type: string, enum: [running, completed, contact_not_found, settle_timeout, slide_limit, sensor_saturated, start_unreachable, stopped, bar_not_covered, contact_lost, probe_off_bar, orientation_off], description: "`completed`: slid to the end of the bar, covering at least 90 % of the bar ahead of the approach; `bar_not_covered`: it ended short of that (the probe lost the bar; the job fails identification_failed, no path stored); `contact_lost`, `probe_off_bar`, `orientation_off`: stopped by the supervision as soon as the probe lost the bar (docs/method.md §4.5; identification_failed, no path stored)."}
         message: {type: string, description: Why it did not complete.}
         figures: {$ref: "#/components/schemas/IdentificationFigures"}
         egm: {$ref: "#/components/schemas/EgmLinkFigures"}

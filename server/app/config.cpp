@@ -211,7 +211,8 @@ const std::vector<Setting>& settings() {
                      10.0, true));
     v.push_back(real("robot_egm_connect_timeout_s", &Config::robot_egm_connect_timeout_s, 0.0,
                      "with robot_egm_host: a session waits this many seconds for the controller's first "
-                     "message before it is refused, in (0, 3600]",
+                     "message before it is refused, in (0, 3600]; never past the session's "
+                     "robot_start_deadline_s after its request (then it fails start_expired, unmoved)",
                      3600.0, true));
     v.push_back(integer("max_attempts", &Config::max_attempts, 1, 100,
                         "attempts per job when infrastructure fails (solver crash, lost worker); "

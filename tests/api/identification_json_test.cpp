@@ -92,3 +92,41 @@ TEST(IdentificationJson, RefusesNamesLongerThan4096Bytes) {
 }
 
 }  // namespace
+
+namespace {
+
+// Bars the method cannot follow are refused at submission (outside check oc13): an exactly
+// vertical bar was accepted and its job failed 500 internal_error (the derived approach has no
+// side to come from); a steep one slid 597 s off the bar. The slide is horizontal and the
+// vertical force loop follows the height at most at max_correction_speed_m_s (0.02 m/s), so a
+// bar rising more steeply than atan(0.02 / speed) is refused: 45 deg at 0.02 m/s, 21.8 deg at
+// 0.05 m/s.
+TEST(IdentificationJson, RefusesBarsTooSteepForTheSlide) {
+  expect_refused(json::parse(R"({"centerline_m": [[0.5, 0, 0.2], [0.5, 0, 0.6]]})"), "/bar/centerline_m");
+  expect_refused(json::parse(R"({"centerline_m": [[0.5, 0, 0.2], [0.5, 0.1, 0.2]],
+                                 "approach": {"start_m": [0.48, 0, 0.19], "search_direction": [0, 0, 1]}})"),
+                 "/bar/approach/search_direction");
+  const auto refused = [](const json& request) {
+    try {
+      (void)optrack::api::parse_identification_request(request);
+      ADD_FAILURE() << "accepted " << request.dump();
+    } catch (const ValidationError& e) {
+      ASSERT_FALSE(e.errors().empty());
+      EXPECT_EQ(e.errors()[0].pointer, "/bar/centerline_m") << e.what();
+      EXPECT_NE(std::string(e.what()).find("deg"), std::string::npos) << e.what();
+    }
+  };
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0, 0.6]]}})"));
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0.05, 0.6]]}})"));
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0.0001, 0.6]]}})"));
+  // 30 deg: within the 45 deg of 0.02 m/s, beyond the 21.8 deg of 0.05 m/s.
+  const json rising = json::parse(R"({"centerline_m": [[0.5, -0.1, 0.3], [0.5, 0.1, 0.41547]]})");
+  EXPECT_NO_THROW((void)optrack::api::parse_identification_request(json{{"bar", rising}, {"speed_m_s", 0.02}}));
+  refused(json{{"bar", rising}, {"speed_m_s", 0.05}});
+  for (const char* preset : {"preset:paper", "preset:straight", "preset:s-curve", "preset:arc"}) {
+    EXPECT_NO_THROW((void)optrack::api::parse_identification_request(json{{"bar", preset}, {"speed_m_s", 0.05}}))
+        << preset;
+  }
+}
+
+}  // namespace

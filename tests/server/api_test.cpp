@@ -455,6 +455,27 @@ TEST_P(Api, InfeasibleStartSpeedSaysTooFastOrTooSlowAsItIs) {
   }
 }
 
+// A boundary speed whose square is not a finite double is refused at submission (outside check
+// oc13: sdot_end 1e300 was accepted and the collocation job failed 500 solver_error, no summary):
+// both methods work on x = sdot^2.
+TEST_P(Api, BoundarySpeedWhoseSquareIsNotFiniteIsRefused) {
+  auto c = client();
+  for (const char* key : {"sdot_start", "sdot_end"}) {
+    for (const char* method : {"collocation", "reachability"}) {
+      const nlohmann::json request{{"q", {{0}, {0.3}, {0.6}, {1}}},
+                                   {"limits", {{"velocity", {1}}, {"acceleration", {2}}}},
+                                   {"boundary", {{key, 1e300}}},
+                                   {"options", {{"method", method}}}};
+      auto r = c.Post("/v1/optimisations", request.dump(), "application/json");
+      ASSERT_TRUE(r);
+      EXPECT_EQ(r->status, 422) << key << " " << method << ": " << r->body;
+      const auto problem = nlohmann::json::parse(r->body);
+      EXPECT_EQ(problem["code"], "validation_failed");
+      EXPECT_EQ(problem["errors"][0]["pointer"], std::string("/boundary/") + key) << r->body;
+    }
+  }
+}
+
 TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {
   auto c = client();
   // A 1-joint reversal that reachability computes a profile for and then refuses by its own

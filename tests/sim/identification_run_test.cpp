@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 #include "optrack/api/robot_json.hpp"
 
@@ -118,6 +119,57 @@ TEST(IdentificationRun, UnreachableStartIsReported) {
   o.bar.centerline_m = {Eigen::Vector3d(1.5, 0.0, 0.35), Eigen::Vector3d(1.5, 0.1, 0.35)};
   const IdentificationResult r = run(o);
   EXPECT_EQ(r.status, IdentificationStatus::kStartUnreachable);
+}
+
+// Online supervision (docs/method.md §4.5, outside check oc13): a probe that does not get along
+// the bar used to force-control the arm until max_sim_time_s (597 s of slide, 0.45 m off the
+// bar, the tool turned round). Now the run stops within a short bound of losing the bar, with a
+// specific status, and the probe never got far from it. The steep bars are refused at
+// submission by the API (identification_json); the run itself still supervises them.
+TEST(IdentificationRun, AProbeThatLosesTheBarIsStoppedAtOnce) {
+  struct Case {
+    const char* what;
+    std::vector<Eigen::Vector3d> centerline;
+  };
+  const std::vector<Case> cases = {
+      {"steep 0.4 m", {Eigen::Vector3d(0.5, 0.0, 0.2), Eigen::Vector3d(0.5, 0.05, 0.6)}},
+      {"nearly vertical", {Eigen::Vector3d(0.5, 0.0, 0.2), Eigen::Vector3d(0.5, 0.0001, 0.6)}},
+      {"2 mm", {Eigen::Vector3d(0.5, -0.001, 0.35), Eigen::Vector3d(0.5, 0.001, 0.35)}},
+  };
+  for (const Case& k : cases) {
+    SCOPED_TRACE(k.what);
+    IdentificationRunOptions o;
+    o.bar = optrack::sim::preset_bar("straight");
+    o.bar.centerline_m = k.centerline;
+    const IdentificationResult r = run(o);
+    EXPECT_TRUE(r.status == IdentificationStatus::kContactLost || r.status == IdentificationStatus::kProbeOffBar ||
+                r.status == IdentificationStatus::kOrientationOff)
+        << optrack::engine::to_string(r.status) << ": " << r.message;
+    EXPECT_FALSE(r.message.empty());
+    // Within seconds of robot time, not at the 600 s limit.
+    EXPECT_LT(r.figures.sim_time_s, 10.0) << r.message;
+    // The probe was never far from the bar: at most the off-bar bound (20 mm) plus a period's
+    // motion past it.
+    for (const auto& smp : r.samples) {
+      ASSERT_LT(std::hypot(smp.lateral_deviation_m + 0.014, smp.vertical_deviation_m) - 0.014, 0.021) << smp.t_s;
+    }
+  }
+}
+
+// The normal runs keep a wide margin to the supervision's bounds (the survey of docs/method.md
+// §4.5): here the straight preset at the fastest slide and the largest forces, the runs where
+// the measured figures came closest (3 mm from touching at the arc's end cap, 0.04 s of low
+// force, 0.03 rad of tilt).
+TEST(IdentificationRun, NormalRunsStayWellWithinTheSupervision) {
+  IdentificationRunOptions o;
+  o.bar = optrack::sim::preset_bar("s-curve");
+  o.normal_force_N = 100.0;
+  o.vertical_force_N = 100.0;
+  o.speed_m_s = 0.05;
+  o.keep_samples = false;
+  const IdentificationResult r = run(o);
+  ASSERT_EQ(r.status, IdentificationStatus::kCompleted) << r.message;
+  EXPECT_GE(r.figures.coverage, 0.98);
 }
 
 }  // namespace

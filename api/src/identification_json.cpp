@@ -96,8 +96,11 @@ sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
       throw ValidationError(std::vector<FieldError>{
           {ptr + "/approach/search_direction", "must not be vertical: the probe searches sideways for the bar"}});
     }
-  } catch (const std::invalid_argument& e) {
-    throw ValidationError(std::vector<FieldError>{{ptr + "/centerline_m", e.what()}});
+  } catch (const std::invalid_argument&) {
+    throw ValidationError(std::vector<FieldError>{
+        {ptr + "/centerline_m",
+         "must not start vertical: the derived approach comes at the bar from its side, and a vertical bar "
+         "has none the probe can slide along (docs/formats.md §5.1)"}});
   }
   return bar;
 }

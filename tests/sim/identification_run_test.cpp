@@ -157,15 +157,13 @@ TEST(IdentificationRun, AProbeThatLosesTheBarIsStoppedAtOnce) {
 }
 
 // The normal runs keep a wide margin to the supervision's bounds (the survey of docs/method.md
-// §4.5): here the straight preset at the fastest slide and the largest forces, the runs where
-// the measured figures came closest (3 mm from touching at the arc's end cap, 0.04 s of low
-// force, 0.03 rad of tilt).
+// §4.5): here the run that came closest, preset:arc at the largest forces (3 mm from touching
+// round the end cap, 0.04 s of low force, 0.031 rad of tilt), still completes.
 TEST(IdentificationRun, NormalRunsStayWellWithinTheSupervision) {
   IdentificationRunOptions o;
-  o.bar = optrack::sim::preset_bar("s-curve");
+  o.bar = optrack::sim::preset_bar("arc");
   o.normal_force_N = 100.0;
   o.vertical_force_N = 100.0;
-  o.speed_m_s = 0.05;
   o.keep_samples = false;
   const IdentificationResult r = run(o);
   ASSERT_EQ(r.status, IdentificationStatus::kCompleted) << r.message;

@@ -106,17 +106,17 @@ TEST(IdentificationJson, RefusesBarsTooSteepForTheSlide) {
   expect_refused(json::parse(R"({"centerline_m": [[0.5, 0, 0.2], [0.5, 0.1, 0.2]],
                                  "approach": {"start_m": [0.48, 0, 0.19], "search_direction": [0, 0, 1]}})"),
                  "/bar/approach/search_direction");
-  const auto refused = [](const json& request) {
+  const auto refused = [](const json& request, const std::string& says = "deg from the horizontal") {
     try {
       (void)optrack::api::parse_identification_request(request);
       ADD_FAILURE() << "accepted " << request.dump();
     } catch (const ValidationError& e) {
       ASSERT_FALSE(e.errors().empty());
       EXPECT_EQ(e.errors()[0].pointer, "/bar/centerline_m") << e.what();
-      EXPECT_NE(std::string(e.what()).find("deg"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
     }
   };
-  refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0, 0.6]]}})"));
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0, 0.6]]}})"), "must not start vertical");
   refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0.05, 0.6]]}})"));
   refused(json::parse(R"({"bar": {"centerline_m": [[0.5, 0, 0.2], [0.5, 0.0001, 0.6]]}})"));
   // 30 deg: within the 45 deg of 0.02 m/s, beyond the 21.8 deg of 0.05 m/s.

@@ -63,12 +63,16 @@ class Controller {
 };
 
 // optrackd whose robot is the controller at `port`; slack 0.5 s as egm_session's link options
-// (in lockstep a late answer is the machine's load, not the protocol's), unless given.
+// (in lockstep a late answer is the machine's load, not the protocol's), unless given. The start
+// deadline is 15 s: the connect wait now ends at it (docs/egm.md §9.2), and a lockstep peer
+// whose first message went out before the session bound its port sends again only after its
+// lockstep timeout (5 s), past the default 5 s deadline; a real controller sends every 4 ms.
 std::unique_ptr<ServerProcess> egm_server(const std::filesystem::path& dir, int port, const std::string& slack = "0.5") {
   return std::make_unique<ServerProcess>((dir / "t.db").string(),
                                          std::vector<std::string>{"--robot-egm-host", "127.0.0.1", "--robot-egm-port",
                                                                   std::to_string(port), "--robot-egm-slack-s", slack,
-                                                                  "--robot-egm-connect-timeout-s", "10"});
+                                                                  "--robot-egm-connect-timeout-s", "10",
+                                                                  "--robot-start-deadline-s", "15"});
 }
 
 std::string post_id(httplib::Client& c, const std::string& url, const nlohmann::json& request) {

@@ -5,6 +5,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "json_util.hpp"
 #include "optrack/api/robot_json.hpp"
@@ -678,8 +679,8 @@ std::string trajectory_csv(const engine::Trajectory& tr) {
   return out;
 }
 
-nlohmann::json solved_problem_json(const nlohmann::json& request, const ProblemRequest& parsed) {
-  nlohmann::json problem = request;
+nlohmann::json solved_problem_json(nlohmann::json request, const ProblemRequest& parsed) {
+  nlohmann::json problem = std::move(request);
   // The problem as solved: samples always inline, defaults made explicit.
   const auto samples = path_to_json(parsed.samples);
   for (const char* k : {"q", "s", "t"}) {

@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 
 namespace optrack::api {
@@ -83,7 +84,25 @@ char* put_residuals(const double* v, std::size_t n, unsigned char* nibbles, char
   return w;
 }
 
-void put_column(std::string& out, const double* v, std::size_t n) {
+// Room for a column's worst case, reused from one column to the next and never zero-filled
+// (resizing the string by as much zero-filled 8 n bytes per column only for most of them to
+// be cut again: 0.1 M instructions of memset per small job).
+class ColumnRoom {
+ public:
+  char* get(std::size_t bytes) {
+    if (bytes > size_) {
+      room_ = std::make_unique_for_overwrite<char[]>(bytes);
+      size_ = bytes;
+    }
+    return room_.get();
+  }
+
+ private:
+  std::unique_ptr<char[]> room_;
+  std::size_t size_ = 0;
+};
+
+void put_column(std::string& out, const double* v, std::size_t n, ColumnRoom& room) {
   const auto bits = [v](std::size_t i) { return std::bit_cast<uint64_t>(v[i]); };
   // The order: the fewest bytes on every 4th value (the bytes of a smooth column vary slowly).
   std::array<uint64_t, kMaxOrder + 1> cost{};
@@ -95,12 +114,11 @@ void put_column(std::string& out, const double* v, std::size_t n) {
     cost[3] += byte_count(zigzag(x - 3 * p1 + 3 * p2 - p3));
   }
   const int order = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
-  const std::size_t at = out.size();
   const std::size_t nibble_bytes = (n + 1) / 2;
   // Room for the worst case: each residual is stored as 8 bytes, of which only its count are
-  // kept (the next one's overwrite the rest), then the string is cut to what was written.
-  out.resize(at + 1 + nibble_bytes + 8 * n + 8);
-  char* const base = out.data() + at;
+  // kept (the next one's overwrite the rest); what was written is then appended. Every byte
+  // up to the end is written: the order, a nibble byte per two values, the residuals.
+  char* const base = room.get(1 + nibble_bytes + 8 * n + 8);
   base[0] = static_cast<char>(order);
   auto* const nibbles = reinterpret_cast<unsigned char*>(base + 1);
   char* const w = base + 1 + nibble_bytes;
@@ -111,7 +129,7 @@ void put_column(std::string& out, const double* v, std::size_t n) {
     case 2: end = put_residuals<2>(v, n, nibbles, w); break;
     default: end = put_residuals<3>(v, n, nibbles, w); break;
   }
-  out.resize(static_cast<std::size_t>(end - out.data()));
+  out.append(base, static_cast<std::size_t>(end - base));
 }
 
 class Reader {
@@ -190,8 +208,8 @@ Eigen::MatrixXd read_matrix_v1(Reader& in, uint32_t rows, uint32_t cols) {
 }
 
 // OTP2: a matrix column by column (a joint's torques are smooth along the path, a row's are not).
-void put_matrix(std::string& out, const Eigen::MatrixXd& m) {
-  for (Eigen::Index c = 0; c < m.cols(); ++c) put_column(out, m.col(c).data(), static_cast<std::size_t>(m.rows()));
+void put_matrix(std::string& out, const Eigen::MatrixXd& m, ColumnRoom& room) {
+  for (Eigen::Index c = 0; c < m.cols(); ++c) put_column(out, m.col(c).data(), static_cast<std::size_t>(m.rows()), room);
 }
 
 Eigen::MatrixXd read_matrix(Reader& in, uint32_t rows, uint32_t cols) {
@@ -271,8 +289,9 @@ std::string encode_profile(const engine::Profile& p) {
   }
   const bool has_control = p.control.size() > 0;
   out += static_cast<char>((p.linear_x ? 1 : 0) | (has_control ? 2 : 0));
-  for (const auto* v : {&p.s, &p.x, &p.u, &p.t}) put_column(out, v->data(), v->size());
-  put_matrix(out, p.tau);
+  ColumnRoom room;
+  for (const auto* v : {&p.s, &p.x, &p.u, &p.t}) put_column(out, v->data(), v->size(), room);
+  put_matrix(out, p.tau, room);
   // The active limits in runs of equal entries (a limit stays active over whole arcs: a
   // profile of 2000 nodes has a handful of runs).
   const auto code = [](const std::optional<engine::BindingRow>& a) {
@@ -296,7 +315,7 @@ std::string encode_profile(const engine::Profile& p) {
   if (has_control) {
     put_u32(out, static_cast<uint32_t>(p.control.rows()));
     put_u32(out, static_cast<uint32_t>(p.control.cols()));
-    put_matrix(out, p.control);
+    put_matrix(out, p.control, room);
   }
   return out;
 }

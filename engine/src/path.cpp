@@ -61,8 +61,15 @@ int find_span(const std::vector<double>& knots, int degree, int ncoef, double x)
 
 // Values and derivatives 0..nder of the degree+1 basis functions N_{span-degree+j}, j =
 // 0..degree, at x. The NURBS Book, A2.3 (Cox-de Boor with the derivative recurrence).
-void basis_derivs(const std::vector<double>& knots, int span, double x, int degree, int nder,
-                  BasisDerivs& ders) {
+// Written once for degree and nder known at compile time (kDegree, kNder >= 0) and at run
+// time (-1): the same operations in the same order either way, so the same bits; the fixed
+// ones (a quintic's values, third and all derivatives) let the compiler unroll the loops
+// (the fit's conversion to the power basis below was a quarter of the fit's instructions).
+template <int kDegree, int kNder>
+void basis_derivs_impl(const std::vector<double>& knots, int span, double x, int degree_arg,
+                       int nder_arg, BasisDerivs& ders) {
+  const int degree = kDegree >= 0 ? kDegree : degree_arg;
+  const int nder = kNder >= 0 ? kNder : nder_arg;
   std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> ndu{};
   std::array<double, kMaxDegree + 1> left{}, right{};
   std::array<std::array<double, kMaxDegree + 1>, 2> a{};
@@ -112,6 +119,16 @@ void basis_derivs(const std::vector<double>& knots, int span, double x, int degr
   }
 }
 
+void basis_derivs(const std::vector<double>& knots, int span, double x, int degree, int nder,
+                  BasisDerivs& ders) {
+  if (degree == kMaxDegree && nder == 0) return basis_derivs_impl<kMaxDegree, 0>(knots, span, x, degree, nder, ders);
+  if (degree == kMaxDegree && nder == 3) return basis_derivs_impl<kMaxDegree, 3>(knots, span, x, degree, nder, ders);
+  if (degree == kMaxDegree && nder == kMaxDegree) {
+    return basis_derivs_impl<kMaxDegree, kMaxDegree>(knots, span, x, degree, nder, ders);
+  }
+  basis_derivs_impl<-1, -1>(knots, span, x, degree, nder, ders);
+}
+
 struct BSpline {
   int degree = 0;
   std::vector<double> knots;   // size ncoef + degree + 1, clamped (end multiplicity degree+1)
@@ -146,6 +163,45 @@ Eigen::SparseMatrix<double> collocation(const BSpline& spline, const std::vector
   return b;
 }
 
+// The fill-reducing column ordering and the column elimination tree of a SparseLU
+// factorisation (analyzePattern) depend on the matrix's pattern only, and factorize() reads
+// nothing else of that analysis: compute() is analyzePattern() then factorize(). Half of the
+// interpolating fit's instructions were the analysis (COLAMD, elimination tree, postorder:
+// 0.16 M of 0.66 M per 60-sample fit, docs/performance.md §4.3), for a pattern that is the
+// same for every path of as many samples. A thread keeps the analysis of its last pattern and
+// hands it to the next factorisation of the same pattern (compared entry by entry), so the
+// factors, and so every coefficient of the spline, are the bits compute() gives.
+struct PatternCache {
+  std::vector<int> outer, inner;  // the pattern analysed (compressed column storage)
+  Eigen::VectorXi perm_c, etree;  // its analysis
+};
+
+class CachedPatternLU : public Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> {
+ public:
+  void analyze(const Eigen::SparseMatrix<double>& b, PatternCache& cache) {
+    const auto n = static_cast<std::size_t>(b.cols());
+    const auto nnz = static_cast<std::size_t>(b.nonZeros());
+    const int* outer = b.outerIndexPtr();
+    const int* inner = b.innerIndexPtr();
+    if (b.isCompressed() && cache.outer.size() == n + 1 && cache.inner.size() == nnz &&
+        std::equal(outer, outer + n + 1, cache.outer.begin()) &&
+        std::equal(inner, inner + nnz, cache.inner.begin())) {
+      m_perm_c.indices() = cache.perm_c;
+      m_etree = cache.etree;
+      m_analysisIsOk = true;
+      return;
+    }
+    analyzePattern(b);
+    // Larger patterns are analysed afresh each time rather than held by every thread.
+    constexpr std::size_t kMaxCachedColumns = 4096;
+    if (!b.isCompressed() || n > kMaxCachedColumns) return;
+    cache.outer.assign(outer, outer + n + 1);
+    cache.inner.assign(inner, inner + nnz);
+    cache.perm_c = m_perm_c.indices();
+    cache.etree = m_etree;
+  }
+};
+
 BSpline interpolate(const std::vector<double>& s, const Eigen::MatrixXd& y) {
   const int m = static_cast<int>(s.size());
   BSpline spline;
@@ -161,8 +217,12 @@ BSpline interpolate(const std::vector<double>& s, const Eigen::MatrixXd& y) {
   const Eigen::SparseMatrix<double> b = collocation(spline, s);
   // B-spline collocation matrices are totally positive and banded; partial pivoting is
   // not needed for stability but SparseLU is robust and fast enough (fit is done once).
-  Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> lu;
-  lu.compute(b);
+  // The pattern's analysis is that of the thread's previous fit when the pattern is the same
+  // (it is a function of the sample count alone), which leaves the factors as they were.
+  thread_local PatternCache cache;
+  CachedPatternLU lu;
+  lu.analyze(b, cache);
+  lu.factorize(b);
   if (lu.info() != Eigen::Success) {
     throw std::invalid_argument("samples: interpolation system is singular (s too clustered?)");
   }

@@ -100,7 +100,7 @@ class OptimisationRunner final : public JobRunner {
       const auto out = api::solve_request(parsed, [&](double f, int it) {
         return ctx.progress(f, "solving", it);
       });
-      return outcome_from_solution(api::solved_problem_json(inline_request, parsed),
+      return outcome_from_solution(api::solved_problem_json(std::move(inline_request), parsed),
                                    api::summary_json(out.result, out.solve_time_s), out.result.profile);
     }
     const auto r = run_solver_process(

@@ -291,6 +291,14 @@ const char* vfs_name(bool checkpointer) {
   static std::once_flag once;
   static bool usable = false;
   std::call_once(once, [] {
+    // No memory statistics (before SQLite initialises, which the look-up below does): with
+    // them every sqlite3_malloc and sqlite3_free of every connection takes one process-wide
+    // mutex to count the bytes (SQLITE_DEFAULT_MEMSTATUS; Debian's build also has no
+    // lookaside, so a statement's step allocates through it), which the writer, the
+    // checkpointer and the readers of the HTTP threads contended for, and nothing here reads
+    // the counts (sqlite3_memory_used, soft heap limits). SQLITE_MISUSE, if something else
+    // initialised SQLite first, leaves them on: nothing else changes.
+    sqlite3_config(SQLITE_CONFIG_MEMSTATUS, 0);
     g_default_vfs = sqlite3_vfs_find(nullptr);
     if (!g_default_vfs || std::strcmp(g_default_vfs->zName, "unix") != 0) return;
     usable = true;

@@ -6,10 +6,12 @@
 #include <Eigen/QR>
 
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 using optrack::engine::JointPath;
 using optrack::engine::PathFitOptions;
@@ -183,6 +185,57 @@ TEST(JointPath, EvaluateWithoutPositionGivesTheSameDerivativesAndKeepsQ) {
     EXPECT_EQ(partial.d2, full.d2) << x;
     EXPECT_EQ(partial.q, q_before) << x;
     EXPECT_EQ(partial.d3, d3_before) << x;
+  }
+}
+
+TEST(JointPath, FitAfterAnotherOfTheSameSizeGivesTheSameBits) {
+  // A thread reuses the pattern analysis of its previous interpolating fit of as many samples
+  // (engine/src/path.cpp): the spline must be the one a fresh thread fits, to the bit.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const auto random_fit = [&](int m, int dof) {
+    std::vector<double> s(static_cast<std::size_t>(m));
+    double at = 0.0;
+    for (auto& x : s) x = at += 0.5 + 0.5 * (u(rng) + 1.0);
+    Eigen::MatrixXd q(m, dof);
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < dof; ++j) q(i, j) = std::sin(3.0 * s[i] / at + j) + 1e-3 * u(rng);
+    }
+    return std::make_pair(s, q);
+  };
+  const auto values = [](const JointPath& path) {
+    std::vector<double> v;
+    for (int k = 0; k <= 400; ++k) {
+      const PathPoint p = path.evaluate(k / 400.0);
+      for (const auto* x : {&p.q, &p.d1, &p.d2, &p.d3}) v.insert(v.end(), x->data(), x->data() + x->size());
+    }
+    return v;
+  };
+  for (int m : {6, 7, 8, 60, 61, 333}) {
+    for (int dof : {1, 2, 6}) {
+      const auto first = random_fit(m, dof);
+      const auto second = random_fit(m, dof);
+      std::vector<double> reused, fresh;
+      std::thread([&] {
+        (void)JointPath::fit(first.first, first.second);
+        reused = values(JointPath::fit(second.first, second.second));
+      }).join();
+      std::thread([&] { fresh = values(JointPath::fit(second.first, second.second)); }).join();
+      ASSERT_EQ(reused.size(), fresh.size());
+      EXPECT_EQ(0, std::memcmp(reused.data(), fresh.data(), fresh.size() * sizeof(double))) << m << " " << dof;
+    }
+  }
+  // Sizes alternating on one thread: each fit still matches a fresh thread's.
+  std::vector<std::pair<std::vector<double>, Eigen::MatrixXd>> paths;
+  for (int m : {60, 61, 60, 9, 60}) paths.push_back(random_fit(m, 2));
+  std::vector<std::vector<double>> along;
+  std::thread([&] {
+    for (const auto& p : paths) along.push_back(values(JointPath::fit(p.first, p.second)));
+  }).join();
+  for (std::size_t k = 0; k < paths.size(); ++k) {
+    std::vector<double> fresh;
+    std::thread([&] { fresh = values(JointPath::fit(paths[k].first, paths[k].second)); }).join();
+    EXPECT_EQ(0, std::memcmp(along[k].data(), fresh.data(), fresh.size() * sizeof(double))) << k;
   }
 }
 

@@ -72,8 +72,9 @@ class TrajectoryStream {
 /// options) and the solution, so that later steps need nothing else.
 nlohmann::json full_result_json(const nlohmann::json& request, const ProblemRequest& parsed,
                                 const engine::SolveResult& result, double solve_time_s);
-/// The "problem" member of full_result_json: the problem as solved.
-nlohmann::json solved_problem_json(const nlohmann::json& request, const ProblemRequest& parsed);
+/// The "problem" member of full_result_json: the problem as solved. `request` by value: a
+/// caller done with its request moves it in rather than having it copied.
+nlohmann::json solved_problem_json(nlohmann::json request, const ProblemRequest& parsed);
 /// Reads back the solution part of full_result_json (for downloads and tracking). With
 /// `profile`, the solution's profile is that one (it has no "profile" member then).
 engine::SolveResult solution_from_json(const nlohmann::json& solution, const engine::Profile* profile = nullptr);

@@ -84,6 +84,7 @@ endfunction()
 optrack_add_server_test(server_http_basics_test SOURCES server/http_basics_test.cpp)
 optrack_add_server_test(server_growing_pool_test SOURCES server/growing_pool_test.cpp LIBS optrack_http)
 optrack_add_test(server_job_json_test SOURCES server/job_json_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
+optrack_add_test(server_json_body_test SOURCES server/json_body_test.cpp LIBS optrack_http PkgConfig::HTTPLIB)
 # Storage and queue tests run on both backends; PostgreSQL is a real server each test binary
 # starts (common/postgres_server.cpp: initdb + postgres from Debian's postgresql, loopback).
 set(OPTRACK_PG_TEST_SOURCES common/postgres_server.cpp)

@@ -1,4 +1,7 @@
 #include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
 #include <string_view>
 #include <cstdlib>
 #include <set>
@@ -149,7 +152,186 @@ class BodyParser : public nlohmann::detail::json_sax_dom_parser<nlohmann::json> 
   std::vector<std::set<std::string>> names_;  // the names seen in each object still open
 };
 
+// A reader of the plain JSON that request bodies are (numbers, ASCII strings without escapes,
+// objects, arrays, literals), driving the same BodyParser as nlohmann's sax_parse does, with
+// the same events in the same order: nlohmann's lexer took 0.33 M instructions for the small
+// job's 4 kB body (docs/performance.md §4.3), copying every character of a number into a
+// token before its strtod. It reads the document whole or not at all: at anything it does
+// not take itself (an escape, a byte outside printable ASCII, an integer of 19 digits or
+// more, a number from_chars does not give as a finite double, a syntax error, an error of
+// BodyParser's) it gives up, and the body is parsed again from its start by nlohmann, whose
+// document or error is the answer, as before. What it reads is a document nlohmann reads the
+// same: RFC 8259's grammar, nlohmann's number types (an integer token as int64 when negative,
+// as uint64 otherwise, anything else a double, correctly rounded by from_chars as by strtod),
+// whitespace of space, tab, CR and LF, nothing but whitespace after the value.
+class PlainJsonReader {
+ public:
+  PlainJsonReader(std::string_view text, BodyParser& sax) : p_(text.data()), end_(text.data() + text.size()), sax_(sax) {}
+
+  // True if the whole text was read (the document is then in the parser's output).
+  bool read() {
+    if (!value()) return false;
+    skip_space();
+    return p_ == end_;
+  }
+
+ private:
+  void skip_space() {
+    while (p_ != end_ && (*p_ == ' ' || *p_ == '\n' || *p_ == '\r' || *p_ == '\t')) ++p_;
+  }
+  bool literal(std::string_view word) {
+    if (static_cast<std::size_t>(end_ - p_) < word.size() || std::string_view(p_, word.size()) != word) return false;
+    p_ += word.size();
+    return true;
+  }
+  // A string of printable ASCII without escapes, into text_.
+  bool string() {
+    ++p_;  // the opening quote
+    const char* from = p_;
+    while (p_ != end_ && *p_ != '"') {
+      const auto c = static_cast<unsigned char>(*p_);
+      if (c < 0x20 || c >= 0x7F || c == '\\') return false;
+      ++p_;
+    }
+    if (p_ == end_) return false;
+    text_.assign(from, p_);
+    ++p_;
+    return true;
+  }
+  static bool digit(char c) { return c >= '0' && c <= '9'; }
+  bool number() {
+    const char* from = p_;
+    const bool negative = *p_ == '-';
+    if (negative) ++p_;
+    if (p_ == end_ || !digit(*p_)) return false;
+    if (*p_ == '0') {
+      ++p_;
+    } else {
+      while (p_ != end_ && digit(*p_)) ++p_;
+    }
+    bool integer = true;
+    if (p_ != end_ && *p_ == '.') {
+      integer = false;
+      ++p_;
+      if (p_ == end_ || !digit(*p_)) return false;
+      while (p_ != end_ && digit(*p_)) ++p_;
+    }
+    if (p_ != end_ && (*p_ == 'e' || *p_ == 'E')) {
+      integer = false;
+      ++p_;
+      if (p_ != end_ && (*p_ == '+' || *p_ == '-')) ++p_;
+      if (p_ == end_ || !digit(*p_)) return false;
+      while (p_ != end_ && digit(*p_)) ++p_;
+    }
+    if (integer) {
+      const char* digits = from + (negative ? 1 : 0);
+      if (p_ - digits > 18) return false;  // (no overflow below 19 digits)
+      uint64_t v = 0;
+      for (const char* d = digits; d != p_; ++d) v = v * 10 + static_cast<uint64_t>(*d - '0');
+      if (negative) return sax_.number_integer(-static_cast<int64_t>(v));
+      return sax_.number_unsigned(v);
+    }
+    double v = 0.0;
+    const auto [at, ec] = std::from_chars(from, p_, v);
+    if (ec != std::errc() || at != p_ || !std::isfinite(v)) return false;
+    text_.clear();
+    return sax_.number_float(v, text_);
+  }
+  bool value() {
+    skip_space();
+    if (p_ == end_) return false;
+    switch (*p_) {
+      case '{': {
+        ++p_;
+        if (!sax_.start_object(static_cast<std::size_t>(-1))) return false;
+        skip_space();
+        if (p_ != end_ && *p_ == '}') {
+          ++p_;
+          return sax_.end_object();
+        }
+        while (true) {
+          skip_space();
+          if (p_ == end_ || *p_ != '"' || !string() || !sax_.key(text_)) return false;
+          skip_space();
+          if (p_ == end_ || *p_ != ':') return false;
+          ++p_;
+          if (!value()) return false;
+          skip_space();
+          if (p_ == end_) return false;
+          if (*p_ == ',') {
+            ++p_;
+            continue;
+          }
+          if (*p_ != '}') return false;
+          ++p_;
+          return sax_.end_object();
+        }
+      }
+      case '[': {
+        ++p_;
+        if (!sax_.start_array(static_cast<std::size_t>(-1))) return false;
+        skip_space();
+        if (p_ != end_ && *p_ == ']') {
+          ++p_;
+          return sax_.end_array();
+        }
+        while (true) {
+          if (!value()) return false;
+          skip_space();
+          if (p_ == end_) return false;
+          if (*p_ == ',') {
+            ++p_;
+            continue;
+          }
+          if (*p_ != ']') return false;
+          ++p_;
+          return sax_.end_array();
+        }
+      }
+      case '"':
+        return string() && sax_.string(text_);
+      case 't':
+        return literal("true") && sax_.boolean(true);
+      case 'f':
+        return literal("false") && sax_.boolean(false);
+      case 'n':
+        return literal("null") && sax_.null();
+      default:
+        return (*p_ == '-' || digit(*p_)) && number();
+    }
+  }
+
+  const char* p_;
+  const char* end_;
+  BodyParser& sax_;
+  std::string text_;
+};
+
 }  // namespace
+
+nlohmann::json parse_json_text(const std::string& text) {
+  {
+    nlohmann::json body;
+    BodyParser sax(body);
+    try {
+      if (PlainJsonReader(text, sax).read()) return body;
+    } catch (const api::ApiError&) {
+      // (BodyParser's refusal: nlohmann's parse below meets it too, or an error before it)
+    }
+  }
+  nlohmann::json body;
+  BodyParser sax(body);
+  try {
+    nlohmann::json::sax_parse(text, &sax);
+    return body;
+  } catch (const nlohmann::json::parse_error& e) {
+    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
+  } catch (const nlohmann::json::out_of_range& e) {
+    // A number beyond the range of a double (1e400) is malformed JSON for this API, not a
+    // field of a valid body; it surfaced as 422 with the library's own text (outside check #14).
+    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
+  }
+}
 
 std::string media_type(const httplib::Request& req) {
   std::string type = req.get_header_value("Content-Type");
@@ -175,19 +357,9 @@ nlohmann::json parse_json_body(const httplib::Request& req) {
   // Duplicate names are refused: which one counts is unspecified (RFC 8259 §4), and nlohmann
   // silently kept the last, so a body could say two things at once. Checked as the document is
   // built (BodyParser), without nlohmann's callback parser: the same document and the same
-  // errors, in fewer instructions (docs/performance.md §4.2).
-  nlohmann::json body;
-  BodyParser sax(body);
-  try {
-    nlohmann::json::sax_parse(req.body, &sax);
-    return body;
-  } catch (const nlohmann::json::parse_error& e) {
-    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
-  } catch (const nlohmann::json::out_of_range& e) {
-    // A number beyond the range of a double (1e400) is malformed JSON for this API, not a
-    // field of a valid body; it surfaced as 422 with the library's own text (outside check #14).
-    throw api::ApiError(400, "malformed_json", "Malformed JSON", without_library_tag(e.what()));
-  }
+  // errors, in fewer instructions (docs/performance.md §4.2), most bodies read without
+  // nlohmann's lexer (parse_json_text, §4.3).
+  return parse_json_text(req.body);
 }
 
 nlohmann::json parse_empty_object_body(const httplib::Request& req) {

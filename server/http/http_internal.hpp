@@ -83,6 +83,8 @@ std::string media_type(const httplib::Request& req);
 /// Parses a JSON request body (an empty body counts as {}); throws ApiError 400/415. Taken:
 /// application/json (any parameters, any case), form-urlencoded (curl -d), no Content-Type.
 nlohmann::json parse_json_body(const httplib::Request& req);
+/// parse_json_body's reading of the text: the document, or ApiError 400 malformed_json.
+nlohmann::json parse_json_text(const std::string& text);
 /// parse_json_body for the routes whose body is the schema EmptyObject (state:reset, :cancel,
 /// :stop): anything but an object (`[1]`, `null`, `"reset"`) is 400 bad_request.
 nlohmann::json parse_empty_object_body(const httplib::Request& req);

@@ -103,7 +103,7 @@ class OptimisationRunner final : public JobRunner {
       // Method auto on a path that stops: collocation, in the solver child like every other
       // collocation solve (it repeats the milliseconds of reachability and goes on).
       if (!api::needs_collocation(parsed, out.result)) {
-        return outcome_from_solution(api::solved_problem_json(inline_request, parsed),
+        return outcome_from_solution(api::solved_problem_json(std::move(inline_request), parsed),
                                      api::summary_json(out.result, out.solve_time_s), out.result.profile);
       }
     }

@@ -938,8 +938,8 @@ components:
       type: object
       description: Path speed at the ends (default 0, at rest).
       properties:
-        sdot_start: {type: number, minimum: 0, maximum: 1.34e154, description: "ds/dt at the start; its square must be finite (at most 1.34e154)."}
-        sdot_end: {type: number, minimum: 0, maximum: 1.34e154, description: "ds/dt at the end; its square must be finite (at most 1.34e154)."}
+        sdot_start: {type: number, minimum: 0, maximum: 1.34e+154, description: "ds/dt at the start; its square must be finite (at most 1.34e154)."}
+        sdot_end: {type: number, minimum: 0, maximum: 1.34e+154, description: "ds/dt at the end; its square must be finite (at most 1.34e154)."}
     OptimisationSettings:
       type: object
       description: What an optimisation request has besides its path (the problem file's fields).

@@ -94,11 +94,15 @@ struct StageRow {
   double alpha, beta, lo, hi;
 };
 
+}  // namespace
+
 std::string format_double(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6g", v);
   return buf;
 }
+
+namespace {
 
 // The polygon { (u, z) : lo <= alpha u + beta z <= hi for every row } of one stage, kept as
 // the bounds it puts on u, each scaled by 1/|alpha| to a unit u coefficient (scaling by a

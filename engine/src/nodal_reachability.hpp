@@ -19,6 +19,9 @@
 
 namespace optrack::engine::internal {
 
+/// A double as messages print it (%.6g).
+std::string format_double(double v);
+
 /// Default grid of reachability (points = intervals + 1).
 constexpr int kReachabilityDefaultGrid = 2000;
 

@@ -2,7 +2,6 @@
 // the graded grid, then the passes and the check of nodal_reachability.cpp.
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -72,12 +71,6 @@ std::optional<double> path_stop(const JointPath& path) {
   return std::nullopt;
 }
 
-std::string format_s(double s) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", s);
-  return buf;
-}
-
 }  // namespace
 
 SolveResult solve_reachability(const Problem& problem, const SolveOptions& options,
@@ -105,7 +98,7 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
     if (const auto stop = path_stop(problem.path)) {
       result.status = SolveStatus::kUnsupported;
       result.path_stop_s = *stop;
-      result.message = "the path stops at s = " + format_s(*stop) +
+      result.message = "the path stops at s = " + internal::format_double(*stop) +
                        " (f' = 0 for every joint at once), which reachability cannot take; "
                        "collocation can (method auto uses it then). Reachability ended: " +
                        result.message;

@@ -14,7 +14,8 @@ import os
 import re
 import subprocess
 import sys
-import tempfile
+
+from doc_server import doc_server
 
 optrackd, root = sys.argv[1:3]
 root = os.path.abspath(root)
@@ -28,26 +29,15 @@ assert {"OPT_ID", "IDENT_ID", "TRACK_ID"} <= set(ids), ids
 check = "".join(
     f'[[ ${v} =~ ^[0-9a-f]{{8}}-[0-9a-f-]{{27}}$ ]] || {{ echo "{v} is \\"${v}\\""; exit 3; }}\n' for v in ids)
 
-with tempfile.TemporaryDirectory() as tmp:
-    os.symlink(os.path.join(root, "reference"), os.path.join(tmp, "reference"))
-    server = subprocess.Popen([optrackd, "--port", "0", "--db", os.path.join(tmp, "optrack.db")],
-                              stdout=subprocess.PIPE, stderr=open(os.path.join(tmp, "server.log"), "w"),
-                              text=True)
-    try:
-        line = server.stdout.readline()
-        assert "listening on " in line, f"optrackd said {line!r}"
-        base = line.strip().split("listening on ")[1]
-        run = subprocess.run(["bash", "-eu", "-c", script + "\n" + check], cwd=tmp,
-                             env=dict(os.environ, BASE=base), stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True, timeout=400)
-        print(run.stdout[-4000:], end="")
-        assert run.returncode == 0, f"the examples failed (exit {run.returncode})"
-        svgs = sorted(f for f in os.listdir(tmp) if f.endswith(".svg"))
-        assert len(svgs) >= 8, svgs
-        for f in svgs:
-            head = open(os.path.join(tmp, f), "rb").read(200)
-            assert head.lstrip().startswith((b"<svg", b"<?xml")), f"{f} is not an SVG: {head[:120]!r}"
-        print(f"api.md: {len(blocks[: last + 1])} blocks, ids {', '.join(ids)}, {len(svgs)} figures: ok")
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+with doc_server(optrackd, root) as (tmp, base):
+    run = subprocess.run(["bash", "-eu", "-c", script + "\n" + check], cwd=tmp,
+                         env=dict(os.environ, BASE=base), stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, timeout=400)
+    print(run.stdout[-4000:], end="")
+    assert run.returncode == 0, f"the examples failed (exit {run.returncode})"
+    svgs = sorted(f for f in os.listdir(tmp) if f.endswith(".svg"))
+    assert len(svgs) >= 8, svgs
+    for f in svgs:
+        head = open(os.path.join(tmp, f), "rb").read(200)
+        assert head.lstrip().startswith((b"<svg", b"<?xml")), f"{f} is not an SVG: {head[:120]!r}"
+    print(f"api.md: {len(blocks[: last + 1])} blocks, ids {', '.join(ids)}, {len(svgs)} figures: ok")

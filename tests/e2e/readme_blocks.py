@@ -16,8 +16,9 @@ import os
 import re
 import subprocess
 import sys
-import tempfile
 import urllib.request
+
+from doc_server import doc_server
 
 optrackd, cli, root, block = sys.argv[1:5]
 root = os.path.abspath(root)
@@ -43,42 +44,31 @@ def pattern(line):
 expected = [l[4:] for l in script.splitlines() if l.startswith("#   ")]
 assert expected, "the block shows no output"
 
-with tempfile.TemporaryDirectory() as tmp:
-    os.symlink(os.path.join(root, "reference"), os.path.join(tmp, "reference"))
-    server = subprocess.Popen([optrackd, "--port", "0", "--db", os.path.join(tmp, "optrack.db")],
-                              stdout=subprocess.PIPE, stderr=open(os.path.join(tmp, "server.log"), "w"),
-                              text=True)
-    try:
-        line = server.stdout.readline()
-        assert "listening on " in line, f"optrackd said {line!r}"
-        base = line.strip().split("listening on ")[1]
-        env = dict(os.environ, OPTRACK_URL=base)
-        run = subprocess.run(["bash", "-eu", "-c", script], cwd=tmp, env=env, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True, timeout=240)
-        actual = run.stdout.splitlines()
-        print(run.stdout, end="")
-        assert run.returncode == 0, f"the block failed (exit {run.returncode})"
-        assert len(actual) == len(expected), f"{len(actual)} lines printed, the README shows {len(expected)}"
-        for i, (a, e) in enumerate(zip(actual, expected), 1):
-            assert pattern(e).match(a), f"line {i}: printed\n  {a}\nthe README shows\n  {e}"
-        if block == "quickstart":
-            job = json.loads(next(a for a in actual if a.startswith('{"state"')))
-            served = job["summary"]["traverse_time_s"]
-            stated = re.search(r"The traverse time is ([0-9.]+) s", readme).group(1)
-            assert f"{served:.{len(stated.split('.')[1])}f}" == stated, (served, stated)
-            ref = json.load(open(os.path.join(root, "reference", "R2.json")))["reference"]["traverse_time_s"]
-            assert abs(served / ref - 1) < 1e-5, (served, ref)
-            out = subprocess.run([cli, "optimise", "--problem", os.path.join(root, "reference", "R2.json")],
-                                 check=True, stdout=subprocess.PIPE, text=True).stdout
-            assert json.loads(out)["traverse_time_s"] == served, (out, served)
-            # The whole trajectory download: 4 ms samples from 0 to exactly T.
-            job_id = re.search(r"202 /v1/jobs/([0-9a-f-]{36})", run.stdout).group(1)
-            with urllib.request.urlopen(f"{base}/v1/optimisations/{job_id}/trajectory.csv?dt=0.004") as r:
-                rows = r.read().decode().splitlines()[1:]
-            t_last = float(rows[-1].split(",")[0])
-            assert abs(t_last - served) < 1e-12, (t_last, served)
-            assert len(rows) in (int(served / 0.004) + 1, int(served / 0.004) + 2), len(rows)
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+with doc_server(optrackd, root) as (tmp, base):
+    env = dict(os.environ, OPTRACK_URL=base)
+    run = subprocess.run(["bash", "-eu", "-c", script], cwd=tmp, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, timeout=240)
+    actual = run.stdout.splitlines()
+    print(run.stdout, end="")
+    assert run.returncode == 0, f"the block failed (exit {run.returncode})"
+    assert len(actual) == len(expected), f"{len(actual)} lines printed, the README shows {len(expected)}"
+    for i, (a, e) in enumerate(zip(actual, expected), 1):
+        assert pattern(e).match(a), f"line {i}: printed\n  {a}\nthe README shows\n  {e}"
+    if block == "quickstart":
+        job = json.loads(next(a for a in actual if a.startswith('{"state"')))
+        served = job["summary"]["traverse_time_s"]
+        stated = re.search(r"The traverse time is ([0-9.]+) s", readme).group(1)
+        assert f"{served:.{len(stated.split('.')[1])}f}" == stated, (served, stated)
+        ref = json.load(open(os.path.join(root, "reference", "R2.json")))["reference"]["traverse_time_s"]
+        assert abs(served / ref - 1) < 1e-5, (served, ref)
+        out = subprocess.run([cli, "optimise", "--problem", os.path.join(root, "reference", "R2.json")],
+                             check=True, stdout=subprocess.PIPE, text=True).stdout
+        assert json.loads(out)["traverse_time_s"] == served, (out, served)
+        # The whole trajectory download: 4 ms samples from 0 to exactly T.
+        job_id = re.search(r"202 /v1/jobs/([0-9a-f-]{36})", run.stdout).group(1)
+        with urllib.request.urlopen(f"{base}/v1/optimisations/{job_id}/trajectory.csv?dt=0.004") as r:
+            rows = r.read().decode().splitlines()[1:]
+        t_last = float(rows[-1].split(",")[0])
+        assert abs(t_last - served) < 1e-12, (t_last, served)
+        assert len(rows) in (int(served / 0.004) + 1, int(served / 0.004) + 2), len(rows)
 print(f"README block '{block}': {len(expected)} output lines as shown")

@@ -438,20 +438,31 @@ std::vector<double> with_zero_inertia_boundaries(const PathConstraints& c, std::
       roots.push_back(0.5 * (lo + hi));
     }
   }
-  std::vector<double> extra;
+  // Roots of several rows closer than 1e-5 of an element are one (two of them 2.9e-9 apart
+  // once made an element of that length from their added boundaries, and the served profile's
+  // nodes in it 1.9e-9 over their rows); an added boundary within 1e-3 of an element of
+  // another boundary is left out.
+  std::sort(roots.begin(), roots.end());
+  std::vector<std::pair<double, double>> extra;  // boundary, its root's element length
+  double last = -1.0;
   for (double r : roots) {
     const auto it = std::lower_bound(b.begin() + 1, b.end() - 1, r);
     std::size_t i = static_cast<std::size_t>(it - b.begin());
     if (i > 1 && r - b[i - 1] < b[i] - r) --i;
     if (i < 1 || i + 1 >= b.size()) continue;
     const double h = 0.5 * (b[i + 1] - b[i - 1]);
+    if (r - last < 1e-5 * h) continue;
+    last = r;
     b[i] = r;
-    extra.push_back(r - 0.5 * h);
-    extra.push_back(r + 0.5 * h);
+    extra.emplace_back(r - 0.5 * h, h);
+    extra.emplace_back(r + 0.5 * h, h);
   }
-  for (double e : extra) {
-    if (e > 0.0 && e < 1.0) b.push_back(e);
+  const std::size_t given = b.size();
+  for (const auto& [e, h] : extra) {
+    if (!(e > 0.0 && e < 1.0)) continue;
+    if (std::none_of(b.begin(), b.end(), [&](double p) { return std::abs(p - e) < 1e-3 * h; })) b.push_back(e);
   }
+  std::sort(b.begin() + static_cast<std::ptrdiff_t>(given), b.end());
   return internal::merged_grid(std::move(b));
 }
 

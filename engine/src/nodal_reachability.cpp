@@ -79,6 +79,9 @@ constexpr double kActiveTol = 1e-6;
 // Linearisation of d sqrt(x): passes stop when its error is below this fraction of the bound.
 constexpr double kLinearisationTol = 1e-13;
 constexpr int kMaxLinearisationPasses = 40;
+// A linearisation pass whose error is not below the previous pass's halves the step towards
+// the profile (down to kMinDamping).
+constexpr double kMinDamping = 1.0 / 64.0;
 // Linearised passes that found no profile and were retried with lower linearisation points.
 constexpr int kMaxRelaxations = 12;
 // Intervals next to a zero-inertia point are split into this many pieces (see
@@ -87,6 +90,14 @@ constexpr int kZeroInertiaPieces = 8;
 // A root's pieces are left out where the other rows cap x below this share of the root's row's
 // bound on x (with_zero_inertia_points).
 constexpr double kZeroInertiaSlack = 0.95;
+// Zero-inertia roots (and reversals) closer than this fraction of their grid interval are one
+// node: an interval H costs about eps h / H of the rows at its nodes (u = Δz / H; measured
+// 4e-9 at H = 3e-8 h).
+constexpr double kRootMerge = 1e-7;
+// Roots a new node is kept clear of (NodalGrid::clear_of_roots): those within this many of
+// the node's intervals, of rows with b / a' up to kRootMaxRho.
+constexpr double kRootReach = 16.0;
+constexpr double kRootMaxRho = 8.0;
 const char* const kCancelledMessage = "reachability: cancelled by the caller";
 
 // A row of one stage in the stage variables: lo <= alpha u + beta z <= hi.
@@ -381,6 +392,7 @@ NodalGrid::NodalGrid(const PathConstraints& constraints, std::vector<double> s, 
   rows_.resize(s_.size() * static_cast<std::size_t>(m_));
   for (std::size_t i = 0; i < s_.size(); ++i) evaluate_node(s_[i], &rows_[i * m_]);
   given_nodes_ = nodes();
+  given_s_ = s_;
   rebuild(with_zero_inertia_points(s_));
   zero_inertia_nodes_ = nodes() - given_nodes_;
   auto rest = [&](double at, std::vector<NodeRow>& out) {
@@ -463,8 +475,9 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   // which vanishes at |s_j - s*| = ρ h_{j-1}: there the row stops bounding u_j, and the greedy
   // pass zig-zags u with x over the row's bound between the nodes (measured 5.7e-3 of an
   // acceleration limit of R1). So the root becomes a node (where the row is an exact bound on
-  // x) and the nodes on that side closer to it than 2 |ρ| h_{j-1} are removed, which keeps
-  // the coefficient at least half of a_k. Roots are found by regula falsi (Illinois).
+  // x), with the intervals around it in pieces; a grid that fails is solved once more with its
+  // added nodes kept clear of where the coefficient vanishes (clear_of_roots, solve_and_check).
+  // Roots are found by regula falsi (Illinois).
   // A root whose row cannot bind there gets no pieces (only the node): where the other rows
   // at the root admit no x above kZeroInertiaSlack of the row's own bound on x, the row is
   // slack at the root and near it (its u coefficient small, its x term below its limit), so
@@ -473,6 +486,7 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   struct Root {
     double s;
     bool pieces;
+    double rho;  // b_k / a_k' at the root
   };
   std::vector<NodeRow> others;
   Polygon polygon;
@@ -511,7 +525,23 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
         if (f == 0.0) break;
         illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
       }
-      if (std::isfinite(mid) && std::isfinite(b_mid)) roots.push_back({mid, binds_at(mid, k)});
+      if (std::isfinite(mid) && std::isfinite(b_mid)) {
+        // a' at the root by a central difference over 1e-4 of the interval (clear_of_roots'
+        // rho, only needed when it is on)
+        const double eps = 1e-4 * (s[i + 1] - s[i]);
+        double a_side[2] = {0.0, 0.0};
+        for (int side_k = 0; side_k < 2 && clear_; ++side_k) {
+          const double at = side_k == 0 ? mid - eps : mid + eps;
+          if (constraints_.kind(k) == RowKind::kAcceleration) {
+            constraints_.evaluate_kinematic(at, scratch_);
+          } else {
+            constraints_.evaluate(at, scratch_);
+          }
+          a_side[side_k] = scratch_.a[k];
+        }
+        const double rho = clear_ ? b_mid * 2.0 * eps / (a_side[1] - a_side[0]) : 0.0;
+        roots.push_back({mid, binds_at(mid, k), rho});
+      }
     }
   }
   if (roots.empty() && reversals_.empty()) return s;
@@ -521,16 +551,45 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   // A root within a quarter interval of a node replaces that node (short intervals cost
   // digits: u = Δz / H); several roots in one place become one.
   std::vector<char> moved(s.size(), 0);
-  // Several roots in one place (rows of several joints) get pieces if one of them binds.
-  for (std::size_t k = roots.size(); k-- > 1;) {
-    if (roots[k].s - roots[k - 1].s < 1e-9 && roots[k].pieces) roots[k - 1].pieces = true;
+  std::vector<double> piece_points;
+  zi_roots_.clear();
+  // Several roots in one place (rows of several joints, closer than kRootMerge of their
+  // interval) are one node, with pieces if one of them binds: two nodes a few 1e-9 apart
+  // would cost the digits u = Δz / H keeps (measured: nodes 4e-9 over their rows).
+  const auto interval_of = [&](double at) {
+    return static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), at) - s.begin()) - 1;
+  };
+  std::sort(roots.begin(), roots.end(), [](const Root& a, const Root& b) { return a.s < b.s; });
+  std::vector<Root> merged;
+  for (Root r : roots) {
+    if (!(r.s > s.front() && r.s < s.back())) continue;
+    const std::size_t i = interval_of(r.s);
+    const double merge = std::max(1e-9, kRootMerge * (s[i + 1] - s[i]));
+    // A joint's reversal (a node already, where Coulomb friction changes sign) that close is
+    // the root's node.
+    const auto rev = std::lower_bound(reversals_.begin(), reversals_.end(), r.s - merge);
+    if (rev != reversals_.end() && *rev < r.s + merge) r.s = *rev;
+    if (!merged.empty() && r.s - merged.back().s < merge) {
+      merged.back().pieces = merged.back().pieces || r.pieces;
+      zi_roots_.push_back({merged.back().s, r.rho});
+      continue;
+    }
+    merged.push_back(r);
+    zi_roots_.push_back({r.s, r.rho});
   }
-  double last_root = -1.0;
-  for (const Root& r : roots) {
-    if (!(r.s > s.front() && r.s < s.back()) || r.s - last_root < 1e-9) continue;
-    last_root = r.s;
-    const auto it = std::upper_bound(s.begin(), s.end(), r.s);
-    const std::size_t i = static_cast<std::size_t>(it - s.begin()) - 1;  // s[i] <= root < s[i+1]
+  std::sort(zi_roots_.begin(), zi_roots_.end(), [](const ZiRoot& a, const ZiRoot& b) { return a.s < b.s; });
+  // A given node (not an end) that close to a reversal is that point: a few 1e-9 between two
+  // nodes cost the digits u = Δz / H keeps. (A root replaces the given node within a quarter
+  // interval of it, below.)
+  for (std::size_t i = 1; i + 1 < s.size() && !reversals_.empty(); ++i) {
+    const auto it = std::lower_bound(reversals_.begin(), reversals_.end(), s[i]);
+    double gap = kInf;
+    if (it != reversals_.end()) gap = *it - s[i];
+    if (it != reversals_.begin()) gap = std::min(gap, s[i] - *std::prev(it));
+    if (gap > 0.0 && gap < std::max(1e-9, kRootMerge * 0.5 * (s[i + 1] - s[i - 1]))) moved[i] = 1;
+  }
+  for (const Root& r : merged) {
+    const std::size_t i = interval_of(r.s);  // s[i] <= root < s[i+1]
     const double h = s[i + 1] - s[i];
     double left = s[i], right = s[i + 1];
     if (r.s - s[i] < 0.25 * h && i > 0 && !moved[i]) {
@@ -548,7 +607,10 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
     const double hi = right == s[i + 1] ? at(i + 2) : at(i + 3);
     for (const auto& [a, b] : {std::pair{lo, left}, std::pair{left, r.s}, std::pair{r.s, right},
                                std::pair{right, hi}}) {
-      for (int k = 1; k < pieces; ++k) out.push_back(a + (b - a) * k / pieces);
+      for (int k = 1; k < pieces; ++k) {
+        out.push_back(a + (b - a) * k / pieces);
+        piece_points.push_back(out.back());
+      }
     }
   }
   std::vector<double> kept;
@@ -556,7 +618,57 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   for (std::size_t k = 0; k < out.size(); ++k) {
     if (k >= s.size() || !moved[k]) kept.push_back(out[k]);
   }
-  return merged_grid(std::move(kept));
+  std::vector<double> grid = merged_grid(std::move(kept));
+  std::sort(piece_points.begin(), piece_points.end());
+  for (std::size_t j = 1; j + 1 < grid.size(); ++j) {
+    if (std::binary_search(piece_points.begin(), piece_points.end(), grid[j])) {
+      grid[j] = clear_of_roots(grid[j - 1], grid[j], grid[j + 1]);
+    }
+  }
+  return grid;
+}
+
+double NodalGrid::clear_of_roots(double prev, double c, double next) const {
+  // Node c after node prev, before a zero-inertia root s* of a row with rho = b / a' > 0: its
+  // stage coefficient on u is a_k + h b_k = a' (rho h - delta) with h = c - prev and
+  // delta = s* - c, which vanishes at delta = rho h (a node halfway between its neighbour and
+  // the root when rho = 1, as every acceleration row has: b = f'' = a'). There the row stops
+  // bounding u at the node and the greedy pass can put any u there: a zig-zag the dense check
+  // sees, and with viscous friction a linearisation that jumps between two profiles (measured:
+  // errors 3.10e-5 and 3.48e-5 in turn for 40 passes). So a new node is kept where
+  // |rho h / delta - 1| >= 1/2 for every root within reach, or moved (within its neighbours)
+  // to the nearer of rho h / delta = 0.4 and 2.5 that is. (A root with rho < 0 has the
+  // vanishing coefficient on its other side, at the node after it, whose ratio is -rho
+  // wherever it is: not helped by moving nodes.)
+  if (!clear_ || zi_roots_.empty()) return c;
+  const auto first = std::upper_bound(zi_roots_.begin(), zi_roots_.end(), c,
+                                      [](double v, const ZiRoot& r) { return v < r.s; });
+  const double reach = kRootReach * (c - prev);
+  auto last = first;
+  while (last != zi_roots_.end() && last->s - c <= reach) ++last;
+  if (first == last) return c;
+  const double margin = 0.05 * (next - prev);
+  const auto clear = [&](double at) {
+    if (!(at > prev + margin && at < next - margin)) return false;
+    for (auto r = first; r != last; ++r) {
+      if (!(r->rho > 0.0 && r->rho <= kRootMaxRho) || !(r->s > at)) continue;
+      if (std::abs(r->rho * (at - prev) / (r->s - at) - 1.0) < 0.5) return false;
+    }
+    return true;
+  };
+  if (clear(c)) return c;
+  double best = c, best_move = kInf;
+  for (auto r = first; r != last; ++r) {
+    if (!(r->rho > 0.0 && r->rho <= kRootMaxRho)) continue;
+    for (const double q : {2.5, 0.4}) {
+      const double at = (q * r->s + r->rho * prev) / (q + r->rho);
+      if (std::abs(at - c) < best_move && clear(at)) {
+        best = at;
+        best_move = std::abs(at - c);
+      }
+    }
+  }
+  return best;
 }
 
 void NodalGrid::rebuild(const std::vector<double>& s) {
@@ -675,13 +787,23 @@ void NodalGrid::update_caps() {
   }
 }
 
+bool NodalGrid::keep_clear_of_roots() {
+  if (clear_ || zi_roots_.empty()) return false;
+  clear_ = true;
+  rebuild(given_s_);  // with_zero_inertia_points reads the given nodes' rows
+  rebuild(with_zero_inertia_points(given_s_));
+  zero_inertia_nodes_ = nodes() - given_nodes_;
+  return true;
+}
+
 void NodalGrid::split(const std::vector<int>& pieces) {
   std::vector<double> s;
   s.reserve(2 * s_.size());
   for (std::size_t i = 0; i < s_.size(); ++i) {
     s.push_back(s_[i]);
     if (i + 1 == s_.size()) break;
-    for (int k = 1; k < pieces[i]; ++k) s.push_back(s_[i] + (s_[i + 1] - s_[i]) * k / pieces[i]);
+    const auto at = [&](int k) { return k == pieces[i] ? s_[i + 1] : s_[i] + (s_[i + 1] - s_[i]) * k / pieces[i]; };
+    for (int k = 1; k < pieces[i]; ++k) s.push_back(clear_of_roots(s.back(), at(k), at(k + 1)));
   }
   rebuild(s);
 }
@@ -1243,6 +1365,7 @@ NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm
   }
   p.prepare(linearised, true);
   int relaxations = 0;
+  double damping = 1.0, last_error = kInf;
   for (;;) {
     ++passes;
     if (auto failed = run_passes(problem, p)) {
@@ -1258,14 +1381,26 @@ NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm
     }
     if (keep_going && !keep_going()) return failure(SolveStatus::kCancelled, kCancelledMessage);
     if (!g.has_viscous()) break;
-    if (linearised && p.linearisation_error() <= kLinearisationTol) break;
+    const double error = linearised ? p.linearisation_error() : kInf;
+    if (error <= kLinearisationTol) break;
     if (passes >= kMaxLinearisationPasses) {
       return failure(SolveStatus::kNumericalError,
                      "reachability: the viscous-friction linearisation did not converge in " +
                          std::to_string(passes) + " passes (error " +
                          format_double(p.linearisation_error()) + ")");
     }
-    p.x_bar = p.x;
+    // The next linearisation point is the profile, or a step towards it once the error stops
+    // falling: a greedy profile can jump between two shapes (which row leads near a switch),
+    // and the undamped iteration then cycles between them (measured: errors 3.10e-5 and
+    // 3.48e-5 in turn for 40 passes on a 3-joint robot with viscous friction). The fixed
+    // point, where x = x̄ at every node, is the same.
+    if (error >= last_error) damping = std::max(0.5 * damping, kMinDamping);
+    last_error = error;
+    if (damping == 1.0 || !linearised) {
+      p.x_bar = p.x;
+    } else {
+      for (int j = 0; j <= p.n; ++j) p.x_bar[j] += damping * (p.x[j] - p.x_bar[j]);
+    }
     linearised = true;
     p.prepare(true, false);
   }
@@ -1429,8 +1564,10 @@ std::string detail_line(const std::string& label, const NodalGrid& grid, int ini
 
 }  // namespace
 
-void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
-                     SolveResult& result, bool reuse_rounds, const ProgressFn& progress) {
+namespace {
+
+void solve_and_check_on(const Problem& problem, NodalGrid& grid, const std::string& label,
+                        SolveResult& result, bool reuse_rounds, const ProgressFn& progress) {
   const int initial = grid.nodes();
   const long long node_budget = std::max<long long>(initial, kRefinementNodes);
   int refinements = 0;
@@ -1552,6 +1689,24 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
                     " after " + std::to_string(refinements) + " refinements" + stopped);
   }
   result.status = SolveStatus::kOptimal;
+}
+
+}  // namespace
+
+void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string& label,
+                     SolveResult& result, bool reuse_rounds, const ProgressFn& progress) {
+  const SolveResult before = result;
+  solve_and_check_on(problem, grid, label, result, reuse_rounds, progress);
+  // A grid whose nodes sit where a zero-inertia root's row loses its u coefficient can fail
+  // (the linearisation of viscous friction jumping between two profiles, nodes or samples
+  // over): once more on the given nodes with every added node clear of the roots
+  // (NodalGrid::clear_of_roots). Only then: on the grids that succeed it costs 10-20 % more
+  // work (more refinement), and their times are within 3e-8 s of each other.
+  if (result.status != SolveStatus::kNumericalError || !grid.keep_clear_of_roots()) return;
+  const std::string first = result.message;
+  result = before;
+  solve_and_check_on(problem, grid, label, result, reuse_rounds, progress);
+  result.stats.detail += "; nodes kept clear of zero-inertia roots after the first grid ended: " + first;
 }
 
 }  // namespace optrack::engine::internal

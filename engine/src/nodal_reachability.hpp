@@ -84,8 +84,14 @@ class NodalGrid {
   ~NodalGrid();
   NodalGrid(const NodalGrid&) = delete;
   NodalGrid& operator=(const NodalGrid&) = delete;
-  /// Splits interval i into pieces[i] equal intervals (1: unchanged).
+  /// Splits interval i into pieces[i] equal intervals (1: unchanged; new nodes kept clear of
+  /// the zero-inertia roots once keep_clear_of_roots() was called).
   void split(const std::vector<int>& pieces);
+  /// Goes back to the nodes given to the constructor, now with every node the grid adds kept
+  /// clear of the zero-inertia roots (clear_of_roots in nodal_reachability.cpp). False, and
+  /// nothing changed, if it already is or there are no such roots.
+  bool keep_clear_of_roots();
+  bool clear_of_roots_kept() const { return clear_; }
 
   const PathConstraints& constraints() const { return constraints_; }
   const std::vector<double>& s() const { return s_; }
@@ -118,6 +124,9 @@ class NodalGrid {
  private:
   void evaluate_node(double s, NodeRow* out);
   std::vector<double> with_zero_inertia_points(const std::vector<double>& s);
+  /// Where a new node between prev and next, nominally at c, goes: away from where a
+  /// zero-inertia root's row loses its u coefficient at it (nodal_reachability.cpp).
+  double clear_of_roots(double prev, double c, double next) const;
   /// Where a joint in constraints_.reversal_joints() reverses between two of the nodes s
   /// (f'_j changes sign), sorted.
   std::vector<double> reversal_points(const std::vector<double>& s) const;
@@ -140,6 +149,13 @@ class NodalGrid {
   // Velocity reversals of joints with Coulomb friction: nodes whose torque rows hold for both
   // signs of the friction (evaluate_node).
   std::vector<double> reversals_;
+  // The zero-inertia roots that are nodes, sorted, each with its row's b / a' there.
+  struct ZiRoot {
+    double s, rho;
+  };
+  std::vector<ZiRoot> zi_roots_;
+  std::vector<double> given_s_;
+  bool clear_ = false;
   ConstraintRows scratch_;
   PathPoint point_;
 };

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "optrack/api/problem_json.hpp"
 #include "optrack/engine/solve.hpp"
@@ -107,6 +108,56 @@ TEST(ServedRobot, CoulombFrictionThroughAJointReversal) {
         }
         EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
       }
+    }
+  }
+}
+
+// Random arms with gravity, viscous and Coulomb friction (tests/data/random_arm_*.json, from a
+// sweep of random robots) that failed numerical_error at some grids: nodes 3-5e-9 over their
+// rows where two zero-inertia roots, or a root and a joint's reversal, were nodes a few 1e-9
+// apart (reachability, and collocation's mesh, whose added boundaries made an element that
+// long); and the viscous-friction linearisation cycling between two profiles for 40 passes
+// where a node sat halfway between its neighbour and a root, where the root's row loses its
+// u coefficient (docs/method.md §2.2). Every grid here is optimal with the nodes to 1e-9 and
+// the samples to 1e-3, and never faster than the default grid's optimum by more than 1e-4.
+TEST(ServedRobot, RandomArmsAtCoarseAndDefaultGrids) {
+  struct Case {
+    const char* file;
+    eng::Method method;
+    std::vector<int> grids;
+  };
+  const std::vector<Case> cases{
+      {"tests/data/random_arm_p02.json", eng::Method::kReachability, {10, 11, 0}},
+      {"tests/data/random_arm_p09.json", eng::Method::kReachability, {11, 16, 50, 0}},
+      {"tests/data/random_arm_p09.json", eng::Method::kCollocation, {10, 13}},
+      {"tests/data/random_arm_p10.json", eng::Method::kCollocation, {23}},
+      {"tests/data/random_arm_p17.json", eng::Method::kReachability, {10, 13, 16, 23, 50}},
+      {"tests/data/random_arm_p17.json", eng::Method::kCollocation, {11, 23, 0}},
+  };
+  for (const Case& c : cases) {
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json(c.file));
+    const eng::Problem& p = req.problem;
+    eng::SolveOptions best_o = req.options;
+    best_o.method = eng::Method::kReachability;
+    const eng::SolveResult best = eng::solve(p, best_o);
+    ASSERT_EQ(best.status, eng::SolveStatus::kOptimal) << c.file << ": " << best.message;
+    for (int grid : c.grids) {
+      SCOPED_TRACE(std::string(c.file) + " / " + eng::to_string(c.method) + " / grid " + std::to_string(grid));
+      eng::SolveOptions o = req.options;
+      o.method = c.method;
+      o.grid_points = grid;
+      const eng::SolveResult r = eng::solve(p, o);
+      ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
+      ASSERT_TRUE(r.limit_check.has_value());
+      EXPECT_LE(r.limit_check->relative, 1e-3);
+      const auto nodes = optrack::test::node_excess(p, r.profile);
+      EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
+      const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, 0.0005));
+      EXPECT_LE(samples.relative, 1e-3) << samples.where;
+      EXPECT_GE(r.traverse_time_s, best.traverse_time_s * (1.0 - 1e-4));
+      std::printf("    %-32s %-13s grid %4d  T = %.6f (default reachability %.6f)  nodes %+.1e  samples %+.2e\n",
+                  c.file + 11, eng::to_string(c.method), grid, r.traverse_time_s, best.traverse_time_s,
+                  nodes.relative, samples.relative);
     }
   }
 }

@@ -1394,7 +1394,7 @@ NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm
     // and the undamped iteration then cycles between them (measured: errors 3.10e-5 and
     // 3.48e-5 in turn for 40 passes on a 3-joint robot with viscous friction). The fixed
     // point, where x = x̄ at every node, is the same.
-    if (error >= last_error) damping = std::max(0.5 * damping, kMinDamping);
+    if (linearised && error >= last_error) damping = std::max(0.5 * damping, kMinDamping);
     last_error = error;
     if (damping == 1.0 || !linearised) {
       p.x_bar = p.x;

@@ -54,6 +54,7 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -411,6 +412,42 @@ namespace {
 // One step of regula falsi with the Illinois modification: the bracket [lo, hi] (f_lo, f_hi of
 // opposite signs) shrinks to the side of mid whose sign differs from f, and the end kept twice
 // in a row has its value halved.
+void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, double& f_hi, int& side);
+
+// Whether a function with values f0, f1 and slopes m0, m1 at the ends of an interval of length
+// h, of one sign at both ends, may cross zero twice inside it: its cubic Hermite interpolant
+// does at one of seven inner points. A coarse grid's interval can hold two roots of a row's
+// a_k or of a joint's f'_j (both ends then of one sign): a grid of 10 points on a random arm
+// missed a joint's two reversals that way, and its refinement halved the intervals next to
+// them down to 5e-14 of s, nodes 4.7e-6 over their rows.
+bool may_cross_twice(double f0, double m0, double f1, double m1, double h) {
+  if (!(f0 * f1 > 0.0) || !std::isfinite(m0) || !std::isfinite(m1)) return false;
+  for (int k = 1; k < 8; ++k) {
+    const double t = k / 8.0, t2 = t * t, t3 = t2 * t;
+    const double p = (2 * t3 - 3 * t2 + 1) * f0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * f1 +
+                     (t3 - t2) * h * m1;
+    if (p * f0 < 0.0) return true;
+  }
+  return false;
+}
+
+// Sub-intervals of [lo, hi] over which value(s) changes sign, from a scan at kRootScan equal
+// steps (values at the ends given).
+constexpr int kRootScan = 16;
+template <class Value>
+std::vector<std::array<double, 4>> sign_changes(double lo, double hi, double f_lo, double f_hi, Value value) {
+  std::vector<std::array<double, 4>> out;
+  double a = lo, fa = f_lo;
+  for (int k = 1; k <= kRootScan; ++k) {
+    const double b = k == kRootScan ? hi : lo + (hi - lo) * k / kRootScan;
+    const double fb = k == kRootScan ? f_hi : value(b);
+    if (fa * fb < 0.0) out.push_back({a, b, fa, fb});
+    a = b;
+    fa = fb;
+  }
+  return out;
+}
+
 void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, double& f_hi, int& side) {
   if ((f < 0.0) == (f_lo < 0.0)) {
     lo = mid;
@@ -437,28 +474,58 @@ std::vector<double> NodalGrid::reversal_points(const std::vector<double>& s) con
   const JointPath& path = constraints_.path();
   std::vector<double> roots;
   PathPoint p;
+  // Scanned on the nodes and at quarters of the spline's pieces: f'_j is a quartic on each
+  // piece, and a coarse grid's interval can hold several of its roots.
+  std::vector<double> scan = s;
+  const auto& knots = path.knots();
+  for (std::size_t k = 0; k + 1 < knots.size(); ++k) {
+    for (int q = 1; q < 4; ++q) scan.push_back(knots[k] + (knots[k + 1] - knots[k]) * q / 4.0);
+    if (k > 0) scan.push_back(knots[k]);
+  }
+  std::sort(scan.begin(), scan.end());
+  scan.erase(std::unique(scan.begin(), scan.end()), scan.end());
+  return reversal_roots(scan, s.front(), s.back());
+}
+
+std::vector<double> NodalGrid::reversal_roots(const std::vector<double>& s, double first, double last) const {
+  const JointPath& path = constraints_.path();
+  std::vector<double> roots;
+  PathPoint p;
   std::vector<double> d1(s.size() * static_cast<std::size_t>(path.dof()));
   const auto dof = static_cast<std::size_t>(path.dof());
+  std::vector<double> d2(d1.size());
   for (std::size_t i = 0; i < s.size(); ++i) {
-    path.evaluate(s[i], p, 1);
-    for (std::size_t j = 0; j < dof; ++j) d1[i * dof + j] = p.d1[static_cast<Eigen::Index>(j)];
+    path.evaluate(s[i], p, 2, false);
+    for (std::size_t j = 0; j < dof; ++j) {
+      d1[i * dof + j] = p.d1[static_cast<Eigen::Index>(j)];
+      d2[i * dof + j] = p.d2[static_cast<Eigen::Index>(j)];
+    }
   }
   for (int joint : constraints_.reversal_joints()) {
     const auto j = static_cast<std::size_t>(joint);
+    const auto f1 = [&](double at) {
+      path.evaluate(at, p, 1, false);
+      return p.d1[joint];
+    };
     for (std::size_t i = 0; i + 1 < s.size(); ++i) {
-      double lo = s[i], hi = s[i + 1];
-      double f_lo = d1[i * dof + j], f_hi = d1[(i + 1) * dof + j];
-      if (!(f_lo * f_hi < 0.0)) continue;
-      int side = 0;
-      double mid = lo;
-      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
-        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
-        path.evaluate(mid, p, 1);
-        const double f = p.d1[joint];
-        if (f == 0.0) break;
-        illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
+      const double f_0 = d1[i * dof + j], f_1 = d1[(i + 1) * dof + j];
+      std::vector<std::array<double, 4>> brackets;
+      if (f_0 * f_1 < 0.0) {
+        brackets.push_back({s[i], s[i + 1], f_0, f_1});
+      } else if (may_cross_twice(f_0, d2[i * dof + j], f_1, d2[(i + 1) * dof + j], s[i + 1] - s[i])) {
+        brackets = sign_changes(s[i], s[i + 1], f_0, f_1, f1);
       }
-      if (std::isfinite(mid) && mid > s.front() && mid < s.back()) roots.push_back(mid);
+      for (auto [lo, hi, f_lo, f_hi] : brackets) {
+        int side = 0;
+        double mid = lo;
+        for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+          mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+          const double f = f1(mid);
+          if (f == 0.0) break;
+          illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
+        }
+        if (std::isfinite(mid) && mid > first && mid < last) roots.push_back(mid);
+      }
     }
   }
   std::sort(roots.begin(), roots.end());
@@ -508,38 +575,37 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
   for (int i = 0; i + 1 < n; ++i) {
     for (int k = 0; k < m_; ++k) {
       if (constraints_.kind(k) == RowKind::kVelocity) continue;
-      double lo = s[i], hi = s[i + 1];
-      double f_lo = row(i, k).a, f_hi = row(i + 1, k).a;
-      if (!(f_lo * f_hi < 0.0)) continue;
-      int side = 0;
-      double mid = lo, b_mid = 0.5 * (row(i, k).b + row(i + 1, k).b);
-      for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
-        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+      const auto a_at = [&](double at) {
         if (constraints_.kind(k) == RowKind::kAcceleration) {
-          constraints_.evaluate_kinematic(mid, scratch_);
+          constraints_.evaluate_kinematic(at, scratch_);
         } else {
-          constraints_.evaluate(mid, scratch_);
+          constraints_.evaluate(at, scratch_);
         }
-        const double f = scratch_.a[k];
-        b_mid = scratch_.b[k];
-        if (f == 0.0) break;
-        illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
+        return scratch_.a[k];
+      };
+      const double a_0 = row(i, k).a, a_1 = row(i + 1, k).a;
+      std::vector<std::array<double, 4>> brackets;
+      // (b_k is a_k' for an acceleration row, and close to it for a torque row: rho ~ 1)
+      if (a_0 * a_1 < 0.0) {
+        brackets.push_back({s[i], s[i + 1], a_0, a_1});
+      } else if (may_cross_twice(a_0, row(i, k).b, a_1, row(i + 1, k).b, s[i + 1] - s[i])) {
+        brackets = sign_changes(s[i], s[i + 1], a_0, a_1, a_at);
       }
-      if (std::isfinite(mid) && std::isfinite(b_mid)) {
+      for (auto [lo, hi, f_lo, f_hi] : brackets) {
+        int side = 0;
+        double mid = lo, b_mid = 0.5 * (row(i, k).b + row(i + 1, k).b);
+        for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+          mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+          const double f = a_at(mid);
+          b_mid = scratch_.b[k];
+          if (f == 0.0) break;
+          illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
+        }
+        if (!(std::isfinite(mid) && std::isfinite(b_mid))) continue;
         // a' at the root by a central difference over 1e-4 of the interval (clear_of_roots'
         // rho, only needed when it is on)
         const double eps = 1e-4 * (s[i + 1] - s[i]);
-        double a_side[2] = {0.0, 0.0};
-        for (int side_k = 0; side_k < 2 && clear_; ++side_k) {
-          const double at = side_k == 0 ? mid - eps : mid + eps;
-          if (constraints_.kind(k) == RowKind::kAcceleration) {
-            constraints_.evaluate_kinematic(at, scratch_);
-          } else {
-            constraints_.evaluate(at, scratch_);
-          }
-          a_side[side_k] = scratch_.a[k];
-        }
-        const double rho = clear_ ? b_mid * 2.0 * eps / (a_side[1] - a_side[0]) : 0.0;
+        const double rho = clear_ ? b_mid * 2.0 * eps / (a_at(mid + eps) - a_at(mid - eps)) : 0.0;
         roots.push_back({mid, binds_at(mid, k), rho});
       }
     }

@@ -130,6 +130,8 @@ class NodalGrid {
   /// Where a joint in constraints_.reversal_joints() reverses between two of the nodes s
   /// (f'_j changes sign), sorted.
   std::vector<double> reversal_points(const std::vector<double>& s) const;
+  /// The reversals found between consecutive points of the scan s, inside (first, last).
+  std::vector<double> reversal_roots(const std::vector<double>& s, double first, double last) const;
   /// Moves to the nodes s, evaluating only new points.
   void rebuild(const std::vector<double>& s);
   void update_caps();

@@ -116,9 +116,11 @@ TEST(ServedRobot, CoulombFrictionThroughAJointReversal) {
 // sweep of random robots) that failed numerical_error at some grids: nodes 3-5e-9 over their
 // rows where two zero-inertia roots, or a root and a joint's reversal, were nodes a few 1e-9
 // apart (reachability, and collocation's mesh, whose added boundaries made an element that
-// long); and the viscous-friction linearisation cycling between two profiles for 40 passes
+// long); the viscous-friction linearisation cycling between two profiles for 40 passes
 // where a node sat halfway between its neighbour and a root, where the root's row loses its
-// u coefficient (docs/method.md §2.2). Every grid here is optimal with the nodes to 1e-9 and
+// u coefficient (docs/method.md §2.2); and two reversals of a joint, or two roots of a row, in
+// one interval of a coarse grid, missed (f'_j or a_k of one sign at both ends), the
+// refinement then halving intervals next to them to 5e-14 of s (g105, g115). Every grid here is optimal with the nodes to 1e-9 and
 // the samples to 1e-3, and never faster than the default grid's optimum by more than 1e-4.
 TEST(ServedRobot, RandomArmsAtCoarseAndDefaultGrids) {
   struct Case {
@@ -133,6 +135,8 @@ TEST(ServedRobot, RandomArmsAtCoarseAndDefaultGrids) {
       {"tests/data/random_arm_p10.json", eng::Method::kCollocation, {23}},
       {"tests/data/random_arm_p17.json", eng::Method::kReachability, {10, 13, 16, 23, 50}},
       {"tests/data/random_arm_p17.json", eng::Method::kCollocation, {11, 23, 0}},
+      {"tests/data/random_arm_g105.json", eng::Method::kReachability, {10}},
+      {"tests/data/random_arm_g115.json", eng::Method::kReachability, {10, 13, 16, 50}},
   };
   for (const Case& c : cases) {
     const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json(c.file));

@@ -631,6 +631,16 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
       final_run->z.empty() ? SolveStatus::kNumericalError : final_run->status;
   if (result.status != SolveStatus::kOptimal) {
     result.message = "collocation (Ipopt): " + describe(*final_run);
+    // Ipopt's "infeasible" is local (its restoration phase found no feasible point from where it
+    // was); a problem reachability has solved is not infeasible (an outside check's 1-joint
+    // path that nearly stops was called infeasible after 641 iterations).
+    if (result.status == SolveStatus::kInfeasible && ws.reachability_status != SolveStatus::kInfeasible) {
+      result.status = SolveStatus::kNumericalError;
+      result.message += ws.reachability_status == SolveStatus::kOptimal
+                            ? "; the problem is not infeasible: reachability solves it (T = " +
+                                  internal::format_double(ws.reachability_time_s) + " s)"
+                            : "; reachability did not find the problem infeasible either";
+    }
     return result;
   }
   double objective = 0.0;

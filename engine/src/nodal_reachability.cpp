@@ -75,6 +75,16 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // then turn that rounding into a large spurious bound on u. Relaxing each row by 1e-11 of its
 // magnitude dominates the rounding (~1e-16) and costs at most that much of a violation.
 constexpr double kForwardRelax = 1e-11;
+// ... but at most 1e-10 of the bound itself where the row's terms cancel (a path that nearly
+// stops: f' at 0.8 % of its largest, x 1.6e4, |b z| 3000 times the acceleration limit; 1e-11
+// of the terms put the nodes 3.1e-8 over that limit), unless 1e-14 of the terms (45 ulps), more
+// than their rounding, is more.
+constexpr double kForwardRelaxOfBound = 1e-10;
+constexpr double kForwardRelaxFloor = 1e-14;
+double forward_relax(double bound, double bz) {
+  const double mag = std::abs(bound) + std::abs(bz);
+  return std::min(kForwardRelax * mag, std::max(kForwardRelaxOfBound * std::abs(bound), kForwardRelaxFloor * mag));
+}
 // Normalised slack below which a row counts as binding (Profile::active).
 constexpr double kActiveTol = 1e-6;
 // Linearisation of d sqrt(x): passes stop when its error is below this fraction of the bound.
@@ -422,6 +432,11 @@ void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, d
 // them down to 5e-14 of s, nodes 4.7e-6 over their rows.
 bool may_cross_twice(double f0, double m0, double f1, double m1, double h) {
   if (!(f0 * f1 > 0.0) || !std::isfinite(m0) || !std::isfinite(m1)) return false;
+  // The interpolant is the chord plus t (1 - t) times a difference of the end slopes' lines and
+  // the chord: within a quarter of h max|m| + |f1 - f0| of the chord, which is of one sign.
+  if (std::min(std::abs(f0), std::abs(f1)) > 0.25 * (h * std::max(std::abs(m0), std::abs(m1)) + std::abs(f1 - f0))) {
+    return false;
+  }
   for (int k = 1; k < 8; ++k) {
     const double t = k / 8.0, t2 = t * t, t3 = t2 * t;
     const double p = (2 * t3 - 3 * t2 + 1) * f0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * f1 +
@@ -1181,10 +1196,10 @@ struct Passes {
       for (int k = 0; k < m; ++k) {
         const StageRow r = stage(j, k);
         if (r.alpha > 0.0 && r.hi < kInf) {
-          const double num = r.hi - r.beta * zp + kForwardRelax * (std::abs(r.hi) + std::abs(r.beta * zp));
+          const double num = r.hi - r.beta * zp + forward_relax(r.hi, r.beta * zp);
           if (num < u_hi * r.alpha) u_hi = std::min(u_hi, num / r.alpha);
         } else if (r.alpha < 0.0 && r.lo > -kInf) {
-          const double num = r.lo - r.beta * zp - kForwardRelax * (std::abs(r.lo) + std::abs(r.beta * zp));
+          const double num = r.lo - r.beta * zp - forward_relax(r.lo, r.beta * zp);
           if (num > u_hi * r.alpha) u_hi = std::min(u_hi, num / r.alpha);
         }
       }
@@ -1408,6 +1423,45 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
   return std::nullopt;
 }
 
+
+// The passes relax each row by up to 1e-11 of its terms (kForwardRelax) and derive u from z
+// over short intervals; where a row's terms cancel (a path that nearly stops: a u and b x
+// each 3000 times the bound) that leaves the interior nodes up to 1.2e-9 of the bound over it
+// (an outside check: 26 of 220 random problems `numerical_error` so, before forward_relax).
+// Such a node's u is moved into the interval its rows allow at its x when the move changes
+// the row by no more than that relaxation (1e-11 of its terms) and x_{i+1} - x_i = h (u_i +
+// u_{i+1}) by no more than 8 ulps of the x there. A larger excess is left for the check to
+// report.
+void polish_nodes(const NodalGrid& g, Profile& prof) {
+  const int n = g.nodes() - 1;
+  const int m = g.rows();
+  for (int i = 1; i < n; ++i) {
+    const double x = prof.x[i], w = std::sqrt(x), u = prof.u[i];
+    bool over = false;
+    for (int k = 0; k < m; ++k) {
+      const NodeRow& r = g.row(i, k);
+      const double v = r.a * u + r.b * x + r.d * w;
+      over = over || ((v > r.hi || v < r.lo) && r.a != 0.0);
+    }
+    if (!over) continue;
+    double lo = -kInf, hi = kInf, allowed = 0.0;
+    for (int k = 0; k < m; ++k) {
+      const NodeRow& r = g.row(i, k);
+      if (r.a == 0.0) continue;
+      const double rest = r.b * x + r.d * w;
+      allowed = std::max(allowed, kForwardRelax * (std::abs(r.a * u) + std::abs(rest)) / std::abs(r.a));
+      hi = std::min(hi, (r.a > 0.0 ? r.hi - rest : r.lo - rest) / r.a);
+      lo = std::max(lo, (r.a > 0.0 ? r.lo - rest : r.hi - rest) / r.a);
+    }
+    if (!(lo <= hi)) continue;
+    // ... and by no more than the rounding of the x next to it over the longer interval
+    const double h = std::max(prof.s[i] - prof.s[i - 1], prof.s[i + 1] - prof.s[i]);
+    const double x_near = std::max({prof.x[i - 1], x, prof.x[i + 1]});
+    allowed = std::min(allowed, 8.0 * std::numeric_limits<double>::epsilon() * x_near / h);
+    const double target = std::clamp(u, lo, hi);
+    if (std::abs(target - u) <= allowed) prof.u[i] = target;
+  }
+}
 
 // keep_going (may be empty) is asked after every pass: false ends the solve as cancelled.
 NodalOutcome solve_passes(const Problem& problem, Passes& p, const Profile* warm,
@@ -1734,6 +1788,11 @@ void solve_and_check_on(const Problem& problem, NodalGrid& grid, const std::stri
     }
     grid.split(pieces);
     ++refinements;
+  }
+  if (check.at_nodes > kNodeTolerance) {
+    // The nodes' u within the rounding of the recursion (polish_nodes), then the check again.
+    polish_nodes(grid, out.profile);
+    if (fill_times(out.profile)) check = check_limits(problem, out.profile, {}, checks, nullptr);
   }
   assess_nodes(grid, out);
   result.profile = std::move(out.profile);

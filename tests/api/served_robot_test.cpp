@@ -166,6 +166,46 @@ TEST(ServedRobot, RandomArmsAtCoarseAndDefaultGrids) {
   }
 }
 
+// Paths that nearly stop (an outside check's): one joint whose f' dips to 0.8 % of its largest
+// (q = 4 ((s - 1/2)^3 + 0.002 (s - 1/2))), with a torque or an acceleration limit, ended
+// numerical_error at the default grid, "nodes 3.1e-08 over" while the rows said 1e-11: the
+// forward pass relaxed each row by 1e-11 of its terms, which cancel there (a u and b x each
+// 3000 times the limit; docs/method.md §2.2). Now optimal, the nodes to 1e-9 of the limit, the
+// samples to 1e-3. And tests/data/nearstop_1joint_400.json, which Ipopt called infeasible
+// after 641 iterations: a problem reachability does not find infeasible is not `infeasible`.
+TEST(ServedRobot, PathsThatNearlyStop) {
+  nlohmann::json s = nlohmann::json::array(), q = nlohmann::json::array();
+  for (int k = 0; k < 30; ++k) {
+    const double v = k / 29.0;
+    s.push_back(v);
+    q.push_back({4.0 * (std::pow(v - 0.5, 3) + 0.002 * (v - 0.5))});
+  }
+  for (const bool torque : {true, false}) {
+    nlohmann::json body{{"name", torque ? "near stop, torque" : "near stop, acceleration"}, {"s", s}, {"q", q}};
+    if (torque) {
+      body["model"] = {{"inertia", {{1.0}}}};
+      body["limits"] = {{"torque_min", {-1.0}}, {"torque_max", {1.0}}};
+    } else {
+      body["limits"] = {{"acceleration", {1.0}}};
+    }
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+    const eng::Problem& p = req.problem;
+    const eng::SolveResult r = eng::solve(p, req.options);
+    SCOPED_TRACE(body["name"].get<std::string>());
+    ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+    const auto nodes = optrack::test::node_excess(p, r.profile);
+    EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, 0.0005));
+    EXPECT_LE(samples.relative, 1e-3) << samples.where;
+    EXPECT_NEAR(r.traverse_time_s, 2.00798, 1e-4);
+  }
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json("tests/data/nearstop_1joint_400.json"));
+  eng::SolveOptions o = req.options;
+  o.method = eng::Method::kCollocation;
+  const eng::SolveResult r = eng::solve(req.problem, o);
+  EXPECT_NE(r.status, eng::SolveStatus::kInfeasible) << r.message;
+}
+
 // A coarse collocation grid on a 3-joint arm with gravity and friction (tests/data/
 // colloc_coarse_grid.json, an outside check's): at 10 and 11 points the last element's cubic
 // crossed zero before the rest end, the served profile had to stop there, and the result said

@@ -95,6 +95,7 @@ class Evaluator {
       if (!problem.control_model) throw std::invalid_argument("control limits without a control model");
       control_ = Bounds(lim.control_min, lim.control_max, n);
     }
+    point_q_.setZero(n);
     qd_.resize(n);
     qdd_.resize(n);
     nv_ = static_cast<int>(inv_velocity_.size());
@@ -113,13 +114,60 @@ class Evaluator {
   // (τ from the robot's model, velocity references from the control model) against their
   // bounds. Returns the largest.
   double excess(double s, double sdot, double sddot, double* e) {
-    problem_.path.evaluate(s, point_, 2, position_);
+    const SegmentState st{0.0, 0.0, sdot, sddot};
+    double value = 0.0;
+    excess_many(&s, &st, 1, e, &value);
+    return value;
+  }
+
+  // excess() at count points (s[k], with st[k]'s sdot and sddot) into e + k * rows() and
+  // value[k], in order: the path evaluated at all of them first (JointPath::evaluate_many: the
+  // values evaluate() gives, without its per-call checks), then each point's rows, the model
+  // called point after point as before.
+  void excess_many(const double* s, const SegmentState* st, int count, double* e, double* value) {
+    const auto n = static_cast<std::size_t>(problem_.path.dof());
+    const std::size_t need = static_cast<std::size_t>(count) * n;
+    if (d1_.size() < need) {
+      d1_.resize(need);
+      d2_.resize(need);
+      if (position_) q_.resize(need);
+    }
+    problem_.path.evaluate_many(s, count, position_ ? q_.data() : nullptr, d1_.data(), d2_.data(), interval_);
+    // Bounds of another size than the path's joint count (a malformed problem) take the
+    // loops with the count known at run time only.
+    const auto sized = [&](int rows_of_kind) { return rows_of_kind == 0 || static_cast<std::size_t>(rows_of_kind) == n; };
+    switch (sized(nt_) && sized(nc_) ? n : 0) {
+      case 1: return rows_many<1>(st, count, e, value);
+      case 2: return rows_many<2>(st, count, e, value);
+      case 3: return rows_many<3>(st, count, e, value);
+      case 4: return rows_many<4>(st, count, e, value);
+      case 6: return rows_many<6>(st, count, e, value);
+      case 7: return rows_many<7>(st, count, e, value);
+      default: return rows_many<0>(st, count, e, value);
+    }
+  }
+
+ private:
+  // The rows of the points whose f, f' and f'' excess_many() evaluated; kDof > 0: the joint
+  // count known at compile time (the same operations, the joints' loops unrolled).
+  template <int kDof>
+  void rows_many(const SegmentState* st, int count, double* e, double* value) {
+    const auto n = static_cast<std::size_t>(kDof > 0 ? kDof : problem_.path.dof());
+    const auto m = static_cast<std::size_t>(rows());
+    for (int k = 0; k < count; ++k) {
+      const std::size_t at = static_cast<std::size_t>(k) * n;
+      if (position_) std::copy_n(q_.data() + at, n, point_q_.data());
+      value[k] = rows_at<kDof>(d1_.data() + at, d2_.data() + at, st[k].sdot, st[k].sddot, e + k * m);
+    }
+  }
+
+  // One point's rows from f' and f'' there (f in point_q_ when a model needs it).
+  template <int kDof>
+  double rows_at(const double* d1, const double* d2, double sdot, double sddot, double* e) {
     const double x = sdot * sdot;
-    const double* d1 = point_.d1.data();
-    const double* d2 = point_.d2.data();
     double* qd = qd_.data();
     double* qdd = qdd_.data();
-    const Eigen::Index n = point_.d1.size();
+    const Eigen::Index n = kDof > 0 ? kDof : qd_.size();
     // q̇, q̈ and the kinematic rows (each present for every joint or for none) in one pass,
     // with their running maximum; the model's rows after it.
     double* ev = nv_ > 0 ? e : nullptr;
@@ -164,12 +212,12 @@ class Evaluator {
       double* out = e + nv_ + na_;
       V2 model_acc = {-kInf, -kInf};
       if (nt_ > 0) {
-        problem_.model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
-        out = torque_.excess(value_, out, model_acc);
+        problem_.model->inverse_dynamics_into(point_q_, qd_, qdd_, value_);
+        out = torque_.excess<kDof>(value_, out, model_acc);
       }
       if (nc_ > 0) {
-        problem_.control_model->inverse_dynamics_into(point_.q, qd_, qdd_, value_);
-        control_.excess(value_, out, model_acc);
+        problem_.control_model->inverse_dynamics_into(point_q_, qd_, qdd_, value_);
+        control_.excess<kDof>(value_, out, model_acc);
       }
       const double w = model_acc[1] > model_acc[0] ? model_acc[1] : model_acc[0];
       if (w > worst) worst = w;
@@ -177,6 +225,7 @@ class Evaluator {
     return worst;
   }
 
+ public:
   BindingRow row(int r) const {
     if (r < nv_) return {RowKind::kVelocity, r};
     r -= nv_;
@@ -207,9 +256,12 @@ class Evaluator {
     // 1) for a finite value and NaN for a non-finite one, which every maximum skips as it
     // skips -inf.
     // acc: their running maximum, lane by lane.
+    // kDof > 0: the joint count (that of the path; a model's output has as many entries).
+    template <int kDof>
     double* excess(const Eigen::VectorXd& value, double* e, V2& acc) const {
       const double* v = value.data();
-      for (Eigen::Index j = 0; j < hi.size(); ++j, e += 2) {
+      const Eigen::Index n = kDof > 0 ? kDof : hi.size();
+      for (Eigen::Index j = 0; j < n; ++j, e += 2) {
         const V2 a = {v[j], sides[2 * j + 1]}, b = {sides[2 * j], v[j]};
         const V2 r = (a - b) / load2(scales.data() + 2 * j);
         store2(e, r);
@@ -226,8 +278,11 @@ class Evaluator {
   Bounds torque_, control_;
   int nv_ = 0, na_ = 0, nt_ = 0, nc_ = 0;
   bool position_ = true;  // whether a model needs q
-  PathPoint point_;
-  Eigen::VectorXd qd_, qdd_, value_;
+  int interval_ = -1;     // the path's interval of the last point (JointPath::evaluate_many)
+  // f, f' and f'' of the points at hand (point after point), f of the one at hand as a model
+  // takes it, q̇ and q̈ there.
+  std::vector<double> q_, d1_, d2_;
+  Eigen::VectorXd point_q_, qd_, qdd_, value_;
 };
 
 void check_profile(const Profile& p) {
@@ -281,13 +336,14 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   std::vector<double> e, value;
   std::vector<SegmentState> state;
   std::vector<double> row_max(static_cast<std::size_t>(m));
-  std::vector<double> sigma;
+  std::vector<double> sigma, at_s;
   const auto size_for = [&](int points) {
     const auto k = static_cast<std::size_t>(points);
     if (value.size() >= k + 1) return;
     value.resize(k + 1);
     state.resize(k + 1);
     sigma.resize(k + 1);
+    at_s.resize(k + 1);
     e.resize((k + 2) * static_cast<std::size_t>(std::max(m, 1)));
   };
   size_for(k_base + 2);
@@ -376,11 +432,12 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     for (int k = 1; k < k_max; ++k) sigma[k + 1] = seg.h * k / k_max;
     sigma[last - 1] = seg.h - near;
     sigma[last] = seg.h;
-    for (int k = 1; k <= last; ++k) {
-      state[k] = state_at(seg, sigma[k]);
-      value[k] = eval.excess(seg.s0 + state[k].sigma, state[k].sdot, state[k].sddot, at(k));
-      take(iv, value[k], state[k]);
-    }
+    // The points' states, then their rows (the path at all of them at once), then their
+    // findings in order: what evaluating and taking them one by one gave.
+    states_at(seg, sigma.data() + 1, last, state.data() + 1);
+    for (int k = 1; k <= last; ++k) at_s[k] = seg.s0 + state[k].sigma;
+    eval.excess_many(at_s.data() + 1, state.data() + 1, last, at(1), value.data() + 1);
+    for (int k = 1; k <= last; ++k) take(iv, value[k], state[k]);
     iv.end_node = value[last];
     value[0] = max_of(at(0), m);
     double worst = max_of(value.data(), last + 1);

@@ -519,27 +519,34 @@ JointPath JointPath::fit(const std::vector<double>& s_in, const Eigen::MatrixXd&
 
 int JointPath::dof() const { return dof_; }
 
-void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool position) const {
-  if (out.q.size() != dof_) out.q.resize(dof_);
-  if (out.d1.size() != dof_) out.d1.resize(dof_);
-  if (out.d2.size() != dof_) out.d2.resize(dof_);
-  if (out.d3.size() != dof_) out.d3.resize(dof_);
+namespace {
+
+// One point of a JointPath (evaluate() and evaluate_many()): the interval of s, then the
+// Horner forms; q (when not null), d1, d2 and d3 (when not null) written. Inlined into both,
+// so both run the same operations in the same order.
+// kDof > 0: the joint count known at compile time (the loops over the joints unrolled: the same
+// operations in the same order as for a count known at run time only, kDof = 0).
+template <int kDof>
+[[gnu::always_inline]] inline void evaluate_point(const std::vector<double>& knots, const double* coeffs,
+                                                  const int (&row)[6], int dof_arg, double s, int& interval,
+                                                  double* q, double* d1, double* d2, double* d3) {
+  const int dof = kDof > 0 ? kDof : dof_arg;
   s = std::clamp(s, 0.0, 1.0);
-  const int nseg = static_cast<int>(knots_.size()) - 1;
-  // The interval upper_bound would give: knots_[seg] <= s < knots_[seg + 1], the last one
+  const int nseg = static_cast<int>(knots.size()) - 1;
+  // The interval upper_bound would give: knots[seg] <= s < knots[seg + 1], the last one
   // closed at s = 1.
   const auto holds = [&](int k) {
-    return k >= 0 && k < nseg && knots_[k] <= s && (k + 1 == nseg || s < knots_[k + 1]);
+    return k >= 0 && k < nseg && knots[k] <= s && (k + 1 == nseg || s < knots[k + 1]);
   };
-  int seg = out.interval;
+  int seg = interval;
   if (!holds(seg) && !holds(++seg)) {
-    seg = static_cast<int>(std::upper_bound(knots_.begin(), knots_.end(), s) - knots_.begin()) - 1;
+    seg = static_cast<int>(std::upper_bound(knots.begin(), knots.end(), s) - knots.begin()) - 1;
     seg = std::clamp(seg, 0, nseg - 1);
   }
-  out.interval = seg;
-  const double t = s - knots_[seg];
-  const double* c = coeffs_.data() + static_cast<std::size_t>(seg) * kRows * dof_;
-  const int n = dof_;
+  interval = seg;
+  const double t = s - knots[seg];
+  const double* c = coeffs + static_cast<std::size_t>(seg) * row[0] * dof;
+  const int n = dof;
   const double t5 = t * 5.0, t20 = t * 20.0;
   const double* c0 = c;
   const double* c1 = c + n;
@@ -547,14 +554,11 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool positio
   const double* c3 = c + 3 * n;
   const double* c4 = c + 4 * n;
   const double* c5 = c + 5 * n;
-  const double* k2 = c + kRow2c2 * n;
-  const double* k3 = c + kRow3c3 * n;
-  const double* k4 = c + kRow4c4 * n;
-  const double* k6 = c + kRow6c3 * n;
-  const double* k12 = c + kRow12c4 * n;
-  double* q = out.q.data();
-  double* d1 = out.d1.data();
-  double* d2 = out.d2.data();
+  const double* k2 = c + row[1] * n;
+  const double* k3 = c + row[2] * n;
+  const double* k4 = c + row[3] * n;
+  const double* k6 = c + row[4] * n;
+  const double* k12 = c + row[5] * n;
   // The Horner forms
   //   q   = c0 + t (c1 + t (c2 + t (c3 + t (c4 + t c5))))
   //   q'  = c1 + t (2 c2 + t (3 c3 + t (4 c4 + (5 t) c5)))
@@ -570,7 +574,7 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool positio
   const auto store = [](double* p, V2 v) { std::memcpy(p, &v, sizeof v); };
   const V2 tv = {t, t}, t5v = {t5, t5}, t20v = {t20, t20};
   int j = 0;
-  if (position) {
+  if (q) {
     for (; j + 2 <= n; j += 2) {
       store(q + j, load(c0 + j) + tv * (load(c1 + j) +
                                         tv * (load(c2 + j) + tv * (load(c3 + j) + tv * (load(c4 + j) + tv * load(c5 + j))))));
@@ -586,10 +590,56 @@ void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool positio
     d1[j] = c1[j] + t * (k2[j] + t * (k3[j] + t * (k4[j] + t5 * c5[j])));
     d2[j] = k2[j] + t * (k6[j] + t * (k12[j] + t20 * c5[j]));
   }
-  if (derivatives < 3) return;
+  if (!d3) return;
   // q''' = 6 c3 + t (24 c4 + (60 t) c5)
-  double* d3 = out.d3.data();
   for (j = 0; j < n; ++j) d3[j] = k6[j] + t * (24.0 * c4[j] + t * 60.0 * c5[j]);
+}
+
+template <int kDof>
+void evaluate_many_impl(const std::vector<double>& knots, const double* coeffs, const int (&row)[6], int dof,
+                        const double* s, int count, double* q, double* d1, double* d2, int& interval) {
+  const auto n = static_cast<std::size_t>(kDof > 0 ? kDof : dof);
+  for (int k = 0; k < count; ++k) {
+    const auto at = static_cast<std::size_t>(k) * n;
+    evaluate_point<kDof>(knots, coeffs, row, dof, s[k], interval, q ? q + at : nullptr, d1 + at, d2 + at, nullptr);
+  }
+}
+
+}  // namespace
+
+void JointPath::evaluate(double s, PathPoint& out, int derivatives, bool position) const {
+  if (out.q.size() != dof_) out.q.resize(dof_);
+  if (out.d1.size() != dof_) out.d1.resize(dof_);
+  if (out.d2.size() != dof_) out.d2.resize(dof_);
+  if (out.d3.size() != dof_) out.d3.resize(dof_);
+  static constexpr int kRowOf[6] = {kRows, kRow2c2, kRow3c3, kRow4c4, kRow6c3, kRow12c4};
+  double* const q = position ? out.q.data() : nullptr;
+  double* const d3 = derivatives < 3 ? nullptr : out.d3.data();
+  const double* c = coeffs_.data();
+  switch (dof_) {
+    case 1: return evaluate_point<1>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    case 2: return evaluate_point<2>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    case 3: return evaluate_point<3>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    case 4: return evaluate_point<4>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    case 6: return evaluate_point<6>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    case 7: return evaluate_point<7>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+    default: return evaluate_point<0>(knots_, c, kRowOf, dof_, s, out.interval, q, out.d1.data(), out.d2.data(), d3);
+  }
+}
+
+void JointPath::evaluate_many(const double* s, int count, double* q, double* d1, double* d2,
+                              int& interval) const {
+  static constexpr int kRowOf[6] = {kRows, kRow2c2, kRow3c3, kRow4c4, kRow6c3, kRow12c4};
+  const double* c = coeffs_.data();
+  switch (dof_) {
+    case 1: return evaluate_many_impl<1>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    case 2: return evaluate_many_impl<2>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    case 3: return evaluate_many_impl<3>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    case 4: return evaluate_many_impl<4>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    case 6: return evaluate_many_impl<6>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    case 7: return evaluate_many_impl<7>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+    default: return evaluate_many_impl<0>(knots_, c, kRowOf, dof_, s, count, q, d1, d2, interval);
+  }
 }
 
 PathPoint JointPath::evaluate(double s) const {

@@ -55,10 +55,12 @@ ProfileSegment segment_of(const Profile& p, std::size_t i) {
   return seg;
 }
 
-SegmentState state_at(const ProfileSegment& seg, double sigma) {
+namespace {
+
+// state_at with the segment's curvature c = seg.curvature() given (states_at computes it once).
+[[gnu::always_inline]] inline SegmentState state_with(const ProfileSegment& seg, double c, double sigma) {
   SegmentState st;
   st.sigma = std::clamp(sigma, 0.0, seg.h);
-  const double c = seg.curvature();
   if (st.sigma == seg.h) {
     st.x = seg.x1;  // exactly the node value (no rounding of the quadratic)
     st.sddot = seg.u1;
@@ -68,6 +70,15 @@ SegmentState state_at(const ProfileSegment& seg, double sigma) {
   }
   st.sdot = std::sqrt(st.x);
   return st;
+}
+
+}  // namespace
+
+SegmentState state_at(const ProfileSegment& seg, double sigma) { return state_with(seg, seg.curvature(), sigma); }
+
+void states_at(const ProfileSegment& seg, const double* sigma, int count, SegmentState* out) {
+  const double c = seg.curvature();
+  for (int k = 0; k < count; ++k) out[k] = state_with(seg, c, sigma[k]);
 }
 
 double elapsed_time(const ProfileSegment& seg, double sigma) {

@@ -40,6 +40,12 @@ class JointPath {
   /// only).
   void evaluate(double s, PathPoint& out, int derivatives = 3, bool position = true) const;
   PathPoint evaluate(double s) const;
+  /// f' and f'' (and f where q is not null) at count values of s, in the order given, into
+  /// arrays of count * dof() entries, point after point (d1[k * dof() + j]): each point's
+  /// values are evaluate()'s to the bit (the same code), without its per-call checks.
+  /// interval: as PathPoint::interval (updated; any value is safe). For the dense limit check,
+  /// which evaluates the points of one profile interval together.
+  void evaluate_many(const double* s, int count, double* q, double* d1, double* d2, int& interval) const;
   /// The (rescaled) sample abscissae the spline was fitted on.
   const std::vector<double>& knots() const { return knots_; }
 

@@ -24,6 +24,8 @@ struct SegmentState {
   double sigma = 0.0, x = 0.0, sdot = 0.0, sddot = 0.0;
 };
 SegmentState state_at(const ProfileSegment& seg, double sigma);
+/// state_at at count values of σ of one segment into out (the same states to the bit).
+void states_at(const ProfileSegment& seg, const double* sigma, int count, SegmentState* out);
 
 /// Exact time to traverse [0, sigma] of a segment, ∫ dσ / sqrt(x(σ)) (docs/method.md §1.2):
 /// with S = sqrt(x(0)) + sqrt(x(σ)), k = sqrt|c| and r = k σ / S,

@@ -351,16 +351,19 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
   int last = k_max + 2;  // its last point (the end node)
   const auto at = [&](int k) { return e.data() + static_cast<std::size_t>(k) * m; };
   // The worst point so far, kept as its state and named at the end (the row of its largest
-  // excess).
+  // excess), with its interval and σ there for its time (computed once, at the end: the same
+  // value as when it was found).
   bool have_worst = false;
-  double worst_s = 0.0, worst_sdot = 0.0, worst_sddot = 0.0;
-  auto add = [&](const IntervalCheck& iv, const ProfileSegment& seg) {
+  double worst_s = 0.0, worst_sdot = 0.0, worst_sddot = 0.0, worst_sigma = 0.0;
+  std::size_t worst_interval = 0;
+  auto add = [&](const IntervalCheck& iv, std::size_t interval, const ProfileSegment& seg) {
     out.points += iv.points;
     out.at_nodes = std::max(out.at_nodes, iv.end_node);
     if (iv.worst > out.relative) {
       out.relative = iv.worst;
       out.s = seg.s0 + iv.worst_sigma;
-      out.t = seg.t0 + elapsed_time(seg, iv.worst_sigma);
+      worst_interval = interval;
+      worst_sigma = iv.worst_sigma;
       have_worst = true;
       worst_s = out.s;
       worst_sdot = iv.worst_sdot;
@@ -389,13 +392,13 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     IntervalCheck start;
     start.end_node = eval.excess(seg.s0, st.sdot, st.sddot, at(0));
     take(start, start.end_node, st);
-    add(start, seg);
+    add(start, 0, seg);
   }
   for (std::size_t i = 0; i < count; ++i) {
     const ProfileSegment seg = segment_of(profile, i);
     IntervalCheck& iv = intervals[i];
     if (reuse && (*reuse)[i]) {
-      add(iv, seg);
+      add(iv, i, seg);
       start_known = false;
       continue;
     }
@@ -483,9 +486,11 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
       worst = std::max(worst, v);
     }
     iv.excess = worst;
-    add(iv, seg);
+    add(iv, i, seg);
   }
   if (have_worst) {
+    const ProfileSegment seg = segment_of(profile, worst_interval);
+    out.t = seg.t0 + elapsed_time(seg, worst_sigma);
     eval.excess(worst_s, worst_sdot, worst_sddot, at(0));
     const int r = first_max(at(0), m);
     if (r >= 0) out.row = eval.row(r);

@@ -314,18 +314,22 @@ void JobQueue::signal_change() { signal_change(std::string()); }
 
 void JobQueue::signal_change(const std::string& id, bool may_end) {
   bool others = false;
+  std::vector<std::shared_ptr<std::condition_variable>> woken;
   {
     std::lock_guard lock(change_mutex_);
     ++change_seq_;
     changed_ids_[change_seq_ % kChangesKept] = id;
     changed_may_end_[change_seq_ % kChangesKept] = may_end;
     if (id.empty()) {
-      for (const auto& [job, cv] : job_waiters_) cv->notify_one();
+      for (const auto& [job, cv] : job_waiters_) woken.push_back(cv);
     } else if (may_end) {
-      for (auto [it, end] = job_waiters_.equal_range(id); it != end; ++it) it->second->notify_one();
+      for (auto [it, end] = job_waiters_.equal_range(id); it != end; ++it) woken.push_back(it->second);
     }
     others = change_waiters_ > 0;
   }
+  // Notified once change_mutex_ is released (the change is in change_seq_, which the waiters
+  // test under it, so none misses it): woken under it, a waiter blocked on it at once.
+  for (const auto& cv : woken) cv->notify_one();
   if (others) change_cv_.notify_all();
 }
 
@@ -348,13 +352,15 @@ bool JobQueue::concerns(const std::string& id, uint64_t seen) const {
 }
 
 uint64_t JobQueue::wait_for_job_change(const std::string& id, uint64_t seen, int64_t timeout_ms) {
-  std::condition_variable cv;  // notified by signal_change for this job, or for any
+  // Notified by signal_change for this job, or for any (shared: it may notify it after this
+  // call returned).
+  const auto cv = std::make_shared<std::condition_variable>();
   std::unique_lock lock(change_mutex_);
-  const auto registered = job_waiters_.emplace(id, &cv);
+  const auto registered = job_waiters_.emplace(id, cv);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   while (!stopping_.load() && !concerns(id, seen)) {
     seen = change_seq_;  // those seen so far were other jobs'
-    if (!cv.wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
+    if (!cv->wait_until(lock, deadline, [&] { return change_seq_ != seen || stopping_.load(); })) break;
   }
   job_waiters_.erase(registered);
   return change_seq_;

@@ -238,7 +238,9 @@ class JobQueue {
   // wait_for_job_change on a condition variable of its own, by job id, so that a job's change
   // wakes its own long polls and not every other job's.
   int change_waiters_ = 0;
-  std::multimap<std::string, std::condition_variable*> job_waiters_;
+  // Shared with signal_change, which notifies them after releasing change_mutex_ (a waiter
+  // woken while it is held would block on it at once, and be woken again at its release).
+  std::multimap<std::string, std::shared_ptr<std::condition_variable>> job_waiters_;
   bool concerns(const std::string& id, uint64_t seen) const;  // change_mutex_ held
   storage::Database::Subscription jobs_notified_;  // while started
   // Pipelined outcomes (pipeline()) not reported yet, and the jobs whose outcome then failed to

@@ -635,8 +635,10 @@ class SqliteBackend final : public internal::Backend {
     }
     for (const WritePtr& g : group) g->done = true;
     committing_ = false;
-    write_done_.notify_all();
     lock.unlock();
+    // After the release: the writers test done and committing_ under write_mutex_, so none
+    // misses this, and one woken while it is held would block on it at once.
+    write_done_.notify_all();
     for (const WritePtr& g : group) {
       if (g->applied && !g->error) g->committed(nullptr);
     }

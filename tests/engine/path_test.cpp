@@ -318,3 +318,38 @@ TEST(JointPath, RejectsBadInput) {
   expect_invalid([&] { JointPath::fit({}, q5, PathFitOptions{-1.0}); }, "options.smoothing");
   expect_invalid([&] { JointPath::fit({}, q5, PathFitOptions{NAN}); }, "options.smoothing");
 }
+
+TEST(JointPath, EvaluateManyGivesEvaluatesBits) {
+  // evaluate_many (the dense limit check's batched evaluation; its loops are compiled for
+  // several joint counts) gives what evaluate() gives at every point, to the bit, for joint
+  // counts with and without a compiled loop, s outside [0, 1], at knots and NaN included.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  for (int dof = 1; dof <= 9; ++dof) {
+    Eigen::MatrixXd q(30, dof);
+    for (int i = 0; i < 30; ++i) {
+      for (int j = 0; j < dof; ++j) q(i, j) = std::sin((j + 1) * 0.2 * i) + 0.1 * uni(rng);
+    }
+    const JointPath path = JointPath::fit({}, q);
+    std::vector<double> s = {0.0, 1.0, -0.25, 1.5, path.knots()[3], path.knots()[17], std::nan("")};
+    for (int k = 0; k < 200; ++k) s.push_back(k % 3 == 0 ? 0.5 * (uni(rng) + 1.0) : k / 199.0);
+    const auto count = static_cast<int>(s.size());
+    const auto n = static_cast<std::size_t>(dof);
+    std::vector<double> qm(s.size() * n), d1(s.size() * n), d2(s.size() * n);
+    int interval = -1;
+    path.evaluate_many(s.data(), count, qm.data(), d1.data(), d2.data(), interval);
+    std::vector<double> d1_only(s.size() * n), d2_only(s.size() * n);
+    interval = 5;
+    path.evaluate_many(s.data(), count, nullptr, d1_only.data(), d2_only.data(), interval);
+    PathPoint p;
+    for (int k = 0; k < count; ++k) {
+      path.evaluate(s[k], p, 2);
+      const std::size_t at = static_cast<std::size_t>(k) * n;
+      EXPECT_EQ(std::memcmp(p.q.data(), qm.data() + at, n * sizeof(double)), 0) << dof << " joints, s " << s[k];
+      EXPECT_EQ(std::memcmp(p.d1.data(), d1.data() + at, n * sizeof(double)), 0) << dof << " joints, s " << s[k];
+      EXPECT_EQ(std::memcmp(p.d2.data(), d2.data() + at, n * sizeof(double)), 0) << dof << " joints, s " << s[k];
+      EXPECT_EQ(std::memcmp(p.d1.data(), d1_only.data() + at, n * sizeof(double)), 0) << dof << " joints";
+      EXPECT_EQ(std::memcmp(p.d2.data(), d2_only.data() + at, n * sizeof(double)), 0) << dof << " joints";
+    }
+  }
+}

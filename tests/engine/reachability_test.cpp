@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <numbers>
 #include <stdexcept>
@@ -18,6 +19,7 @@
 #include "optrack/engine/constraints.hpp"
 #include "optrack/engine/limit_check.hpp"
 #include "optrack/engine/solve.hpp"
+#include "optrack/engine/speed_profile.hpp"
 #include "reference_problem.hpp"
 #include "served_check.hpp"
 
@@ -541,4 +543,21 @@ TEST(Reachability, BrokenContractsThrow) {
   auto negative = torque_problem(1.0, optrack::test::unit_inertia(), -1.0, 1.0);
   negative.sdot_end = -1.0;
   EXPECT_THROW(solve_on(negative, 0), std::invalid_argument);
+}
+
+TEST(SpeedProfile, StatesAtGivesStateAtsBits) {
+  // states_at (the dense limit check's states of an interval's points, its curvature computed
+  // once) gives state_at's values to the bit, the clamped ends and the node included.
+  for (const eng::ProfileSegment seg : {eng::ProfileSegment{0.1, 0.01, 4.0, -3.0, 3.9, -7.0, 0.5},
+                                        eng::ProfileSegment{0.0, 0.002, 0.0, 2.5, 0.0101, 2.55, 0.0},
+                                        eng::ProfileSegment{0.3, 0.05, 1.0, 1e-3, 1.0, 1e-3, 0.0}}) {
+    std::vector<double> sigma = {-1.0, 0.0, seg.h / 24.0, seg.h / 3.0, 0.5 * seg.h, seg.h * 2.0 / 3.0,
+                                 seg.h - seg.h / 24.0, seg.h, 2.0 * seg.h};
+    std::vector<eng::SegmentState> many(sigma.size());
+    eng::states_at(seg, sigma.data(), static_cast<int>(sigma.size()), many.data());
+    for (std::size_t k = 0; k < sigma.size(); ++k) {
+      const eng::SegmentState one = eng::state_at(seg, sigma[k]);
+      EXPECT_EQ(std::memcmp(&one, &many[k], sizeof one), 0) << k;
+    }
+  }
 }

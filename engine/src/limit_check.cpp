@@ -124,7 +124,9 @@ class Evaluator {
   // value[k], in order: the path evaluated at all of them first (JointPath::evaluate_many: the
   // values evaluate() gives, without its per-call checks), then each point's rows, the model
   // called point after point as before.
-  void excess_many(const double* s, const SegmentState* st, int count, double* e, double* value) {
+  // With e0, point 0's rows go there and point k's (k >= 1) to e + (k - 1) * rows().
+  void excess_many(const double* s, const SegmentState* st, int count, double* e, double* value,
+                   double* e0 = nullptr) {
     const auto n = static_cast<std::size_t>(problem_.path.dof());
     const std::size_t need = static_cast<std::size_t>(count) * n;
     if (d1_.size() < need) {
@@ -137,13 +139,13 @@ class Evaluator {
     // loops with the count known at run time only.
     const auto sized = [&](int rows_of_kind) { return rows_of_kind == 0 || static_cast<std::size_t>(rows_of_kind) == n; };
     switch (sized(nt_) && sized(nc_) ? n : 0) {
-      case 1: return rows_many<1>(st, count, e, value);
-      case 2: return rows_many<2>(st, count, e, value);
-      case 3: return rows_many<3>(st, count, e, value);
-      case 4: return rows_many<4>(st, count, e, value);
-      case 6: return rows_many<6>(st, count, e, value);
-      case 7: return rows_many<7>(st, count, e, value);
-      default: return rows_many<0>(st, count, e, value);
+      case 1: return rows_many<1>(st, count, e, value, e0);
+      case 2: return rows_many<2>(st, count, e, value, e0);
+      case 3: return rows_many<3>(st, count, e, value, e0);
+      case 4: return rows_many<4>(st, count, e, value, e0);
+      case 6: return rows_many<6>(st, count, e, value, e0);
+      case 7: return rows_many<7>(st, count, e, value, e0);
+      default: return rows_many<0>(st, count, e, value, e0);
     }
   }
 
@@ -151,13 +153,15 @@ class Evaluator {
   // The rows of the points whose f, f' and f'' excess_many() evaluated; kDof > 0: the joint
   // count known at compile time (the same operations, the joints' loops unrolled).
   template <int kDof>
-  void rows_many(const SegmentState* st, int count, double* e, double* value) {
+  void rows_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
     const auto n = static_cast<std::size_t>(kDof > 0 ? kDof : problem_.path.dof());
     const auto m = static_cast<std::size_t>(rows());
+    if (e0) e -= m;
     for (int k = 0; k < count; ++k) {
       const std::size_t at = static_cast<std::size_t>(k) * n;
       if (position_) std::copy_n(q_.data() + at, n, point_q_.data());
-      value[k] = rows_at<kDof>(d1_.data() + at, d2_.data() + at, st[k].sdot, st[k].sddot, e + k * m);
+      double* const ek = e0 && k == 0 ? e0 : e + k * m;
+      value[k] = rows_at<kDof>(d1_.data() + at, d2_.data() + at, st[k].sdot, st[k].sddot, ek);
     }
   }
 
@@ -394,10 +398,33 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     take(start, start.end_node, st);
     add(start, 0, seg);
   }
+  // An interval's vertex (the point between its points where a row's parabola peaks) is
+  // evaluated with the next interval's points, as the first of them (the path at all of them
+  // at once; the models called in the order of a check point by point: the interval's points,
+  // its vertex, the next interval's points), and the interval is added after it; alone before
+  // a reused interval and after the last.
+  struct Pending {
+    IntervalCheck* iv = nullptr;  // none pending
+    std::size_t interval = 0;
+    ProfileSegment seg;
+    SegmentState st;
+    double s = 0.0, worst = 0.0;
+  } pending;
+  std::vector<double> vertex_rows(static_cast<std::size_t>(std::max(m, 1)));
+  const auto finish_pending = [&](double v) {
+    take(*pending.iv, v, pending.st);
+    pending.iv->excess = std::max(pending.worst, v);
+    add(*pending.iv, pending.interval, pending.seg);
+    pending.iv = nullptr;
+  };
+  const auto flush_pending = [&] {
+    if (pending.iv) finish_pending(eval.excess(pending.s, pending.st.sdot, pending.st.sddot, vertex_rows.data()));
+  };
   for (std::size_t i = 0; i < count; ++i) {
     const ProfileSegment seg = segment_of(profile, i);
     IntervalCheck& iv = intervals[i];
     if (reuse && (*reuse)[i]) {
+      flush_pending();
       add(iv, i, seg);
       start_known = false;
       continue;
@@ -439,7 +466,14 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     // findings in order: what evaluating and taking them one by one gave.
     states_at(seg, sigma.data() + 1, last, state.data() + 1);
     for (int k = 1; k <= last; ++k) at_s[k] = seg.s0 + state[k].sigma;
-    eval.excess_many(at_s.data() + 1, state.data() + 1, last, at(1), value.data() + 1);
+    if (pending.iv) {
+      at_s[0] = pending.s;
+      state[0] = pending.st;
+      eval.excess_many(at_s.data(), state.data(), last + 1, at(1), value.data(), vertex_rows.data());
+      finish_pending(value[0]);
+    } else {
+      eval.excess_many(at_s.data() + 1, state.data() + 1, last, at(1), value.data() + 1);
+    }
     for (int k = 1; k <= last; ++k) take(iv, value[k], state[k]);
     iv.end_node = value[last];
     value[0] = max_of(at(0), m);
@@ -481,13 +515,13 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     }
     if (best > -1e-2) {
       const SegmentState st = state_at(seg, best_sigma);
-      const double v = eval.excess(seg.s0 + st.sigma, st.sdot, st.sddot, at(last + 1));
-      take(iv, v, st);
-      worst = std::max(worst, v);
+      pending = Pending{&iv, i, seg, st, seg.s0 + st.sigma, worst};
+      continue;
     }
     iv.excess = worst;
     add(iv, i, seg);
   }
+  flush_pending();
   if (have_worst) {
     const ProfileSegment seg = segment_of(profile, worst_interval);
     out.t = seg.t0 + elapsed_time(seg, worst_sigma);

@@ -40,6 +40,8 @@ sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
   }
   if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{ptr, "must be \"preset:NAME\" or a bar object"}});
   std::vector<FieldError> errors;
+  // Strict (docs/api.md, "Strict objects"): the bar is where the robot presses and slides.
+  internal::check_known_members(j, {"name", "centerline_m", "radius_m", "friction", "approach"}, ptr, errors);
   sim::BarSpec bar;
   bar.name = internal::optional_string(j, "name", ptr, errors).value_or("bar");
   const Eigen::MatrixXd c = internal::required_matrix(j, "centerline_m", ptr, errors, 10000, 3);
@@ -63,6 +65,7 @@ sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
     if (!a.is_object()) {
       errors.push_back({aptr, "must be an object"});
     } else {
+      internal::check_known_members(a, {"start_m", "search_direction", "slide_direction"}, aptr, errors);
       sim::BarApproach ap;
       auto start = vec3(a, "start_m", aptr, errors, true);
       auto dir = vec3(a, "search_direction", aptr, errors, true);
@@ -108,6 +111,9 @@ sim::BarSpec parse_bar_json(const nlohmann::json& j, const std::string& ptr) {
 sim::IdentificationRunOptions parse_identification_request(const nlohmann::json& j) {
   if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
   std::vector<FieldError> errors;
+  // Strict (docs/api.md, "Strict objects"): each member sets how the robot presses and moves
+  // ("force": 50 for force_N would have run at the default 10 N).
+  internal::check_known_members(j, {"bar", "force_N", "vertical_force_N", "speed_m_s", "seed", "name"}, "", errors);
   sim::IdentificationRunOptions o;
   try {
     o.bar = parse_bar_json(j.contains("bar") && !j["bar"].is_null() ? j["bar"] : nlohmann::json("preset:paper"));

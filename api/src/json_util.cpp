@@ -8,6 +8,25 @@ bool finite_number(const nlohmann::json& v) {
   return v.is_number() && std::isfinite(v.get<double>());
 }
 
+void check_known_members(const nlohmann::json& obj, std::initializer_list<const char*> known,
+                         const std::string& base, std::vector<FieldError>& errors) {
+  if (!obj.is_object()) return;
+  for (const auto& [key, value] : obj.items()) {
+    bool found = false;
+    for (const char* k : known) found = found || key == k;
+    if (found) continue;
+    // The member's name in the pointer (RFC 6901: ~ as ~0, / as ~1), and quoted in the message.
+    std::string token;
+    for (const char ch : key) token += ch == '~' ? std::string("~0") : ch == '/' ? std::string("~1") : std::string(1, ch);
+    std::string names;
+    for (const char* k : known) names += (names.empty() ? "" : ", ") + std::string(k);
+    const std::string shown = key.size() > 64 ? key.substr(0, 64) + "..." : key;
+    errors.push_back({base + "/" + token, "unknown member '" + shown + "' (known: " + names +
+                                              "); this object configures the robot's motion, so a "
+                                              "member it does not know is refused, not ignored"});
+  }
+}
+
 std::optional<std::string> optional_string(const nlohmann::json& j, const char* key,
                                            const std::string& base, std::vector<FieldError>& errors) {
   const auto it = j.find(key);

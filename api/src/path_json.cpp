@@ -1,6 +1,8 @@
 #include "optrack/api/path_json.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "json_util.hpp"
@@ -62,6 +64,21 @@ const std::string kRangeMessage = "must be at most 10000 rad in magnitude";
 
 }  // namespace
 
+std::optional<FieldError> path_motion_error(const Eigen::MatrixXd& q, const std::string& pointer) {
+  if (q.rows() == 0 || q.cols() == 0) return std::nullopt;
+  const double extent = (q.colwise().maxCoeff() - q.colwise().minCoeff()).maxCoeff();
+  const double magnitude = q.cwiseAbs().maxCoeff();
+  const double threshold = kMinPathExtentRelative * std::max(1.0, magnitude);
+  if (extent > threshold) return std::nullopt;
+  char msg[400];
+  std::snprintf(msg, sizeof msg,
+                "the path does not move: its samples span %.3g rad at most in any joint, not more than "
+                "1e-9 x max(1 rad, largest |q|) = %.3g rad (docs/formats.md §4); a path with no motion "
+                "has no traverse time to optimise",
+                extent, threshold);
+  return FieldError{pointer, msg};
+}
+
 PathSamples parse_path_json(const nlohmann::json& j, const std::string& base) {
   std::vector<FieldError> errors;
   PathSamples p;
@@ -81,6 +98,7 @@ PathSamples parse_path_json(const nlohmann::json& j, const std::string& base) {
   p.s = internal::optional_vector(j, "s", base, errors, kMaxSamples);
   p.t = internal::optional_vector(j, "t", base, errors, kMaxSamples);
   if (errors.empty()) {
+    if (auto e = path_motion_error(p.q, base + "/q")) errors.push_back(std::move(*e));
     check_increasing(p.s, base + "/s", p.count(), errors);
     check_increasing(p.t, base + "/t", p.count(), errors);
   }
@@ -97,6 +115,9 @@ PathSamples parse_path_csv(const std::string& text) {
   p.source = "upload";
   if (!std::getline(in, line)) throw ValidationError(std::vector<FieldError>{{"/", "empty CSV body"}});
   std::vector<std::string> header;
+  if (const auto last = line.find_last_not_of(" \r"); last != std::string::npos && line[last] == ',') {
+    throw ValidationError(std::vector<FieldError>{{"/header", "ends with an empty column name (a trailing comma)"}});
+  }
   {
     std::stringstream hs(line);
     std::string cell;
@@ -125,6 +146,14 @@ PathSamples parse_path_csv(const std::string& text) {
   while (std::getline(in, line)) {
     ++line_no;
     if (line.empty() || line == "\r") continue;
+    // std::getline drops an empty last field ("0," read as one cell): a row ending in a comma
+    // has one more, empty, field than it shows, and is refused (docs/formats.md §4).
+    if (const auto last = line.find_last_not_of(" \r"); last != std::string::npos && line[last] == ',') {
+      throw ValidationError(std::vector<FieldError>{
+          {"/line/" + std::to_string(line_no),
+           "ends with an empty field (a trailing comma): each row has exactly " + std::to_string(header.size()) +
+               " comma-separated numbers, like the header"}});
+    }
     std::vector<double> row;
     std::stringstream ls(line);
     std::string cell;
@@ -159,6 +188,7 @@ PathSamples parse_path_csv(const std::string& text) {
     if (has_s) p.s.push_back(rows[r][0]);
     for (int c = 0; c < dof; ++c) p.q(static_cast<Eigen::Index>(r), c) = rows[r][first_q + static_cast<size_t>(c)];
   }
+  if (auto e = path_motion_error(p.q, "/")) errors.push_back(std::move(*e));
   check_increasing(p.s, "/s", p.count(), errors);
   check_increasing(p.t, "/t", p.count(), errors);
   if (!errors.empty()) throw ValidationError(std::move(errors));

@@ -1,6 +1,8 @@
 #include "optrack/api/problem_json.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -121,6 +123,7 @@ void parse_control(const nlohmann::json& j, int dof, ProblemRequest& out,
   }
   if (dof <= 0) return;
   const nlohmann::json& o = *vr;
+  internal::check_known_members(o, {"time_constant_s", "M_s", "D", "servo_model", "bound_rad_s"}, base, errors);
   const auto given = [&o](const char* k) { return o.contains(k) && !o[k].is_null(); };
   const int sources = (given("time_constant_s") ? 1 : 0) + (given("M_s") ? 1 : 0) + (given("servo_model") ? 1 : 0);
   Eigen::VectorXd m, d = Eigen::VectorXd::Ones(dof);
@@ -170,6 +173,33 @@ void parse_control(const nlohmann::json& j, int dof, ProblemRequest& out,
   }
   out.problem.limits.control_min = -*bound;
   out.problem.limits.control_max = *bound;
+}
+
+// Viscous friction dissipates: qd' D qd >= 0 for every joint velocity qd, i.e. the symmetric
+// part (D + D')/2 is positive semidefinite, and in particular no diagonal entry is negative
+// (docs/formats.md §2.2). A negative one (outside check oc14: [[-5]]) is a motor that pushes
+// harder the faster it goes; it was accepted and planned for.
+void check_viscous(const Eigen::MatrixXd& d, std::vector<FieldError>& errors) {
+  for (Eigen::Index i = 0; i < d.rows(); ++i) {
+    if (d(i, i) < 0.0) {
+      errors.push_back({"/model/viscous/" + std::to_string(i) + "/" + std::to_string(i),
+                        "must be >= 0: a viscous friction coefficient is never negative (friction takes energy "
+                        "out of the motion, it does not add it)"});
+      return;
+    }
+  }
+  if (d.rows() < 2) return;
+  const Eigen::MatrixXd sym = 0.5 * (d + d.transpose());
+  const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(sym, Eigen::EigenvaluesOnly).eigenvalues()(0);
+  // Rounding: a PSD matrix's computed eigenvalues may be a few ulps of its size below 0.
+  if (smallest < -1e-12 * sym.cwiseAbs().maxCoeff()) {
+    char msg[300];
+    std::snprintf(msg, sizeof msg,
+                  "must be positive semidefinite (qd' D qd >= 0 for every qd: friction never adds energy); "
+                  "the smallest eigenvalue of (D + D')/2 is %.6g",
+                  smallest);
+    errors.push_back({"/model/viscous", msg});
+  }
 }
 
 engine::Method parse_method(const std::string& m, std::vector<FieldError>& errors) {
@@ -263,6 +293,8 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   if (samples) {
     out.name = optional_string(j, "name", "", errors).value_or("unnamed");
     out.samples = *samples;
+    // A stored path that does not move (stored before such paths were refused, docs/formats.md §4).
+    if (auto e = path_motion_error(samples->q, "/path_id")) errors.push_back(std::move(*e));
   } else {
     // The path is the problem's own object: its name is the problem's, read (and checked,
     // its errors reported once) by parse_path_json.
@@ -292,6 +324,19 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   }
   const bool has_inertia = model.is_object() && model.contains("inertia") && !model["inertia"].is_null();
   const bool has_robot = model.is_object() && model.contains("robot") && !model["robot"].is_null();
+  if (model.is_object()) {
+    // Strict (docs/api.md, "Strict objects"): the model is what the plan, and then the robot,
+    // moves by. A member of the other kind of model was dropped without a word ("payload"
+    // with no robot planned for the default robot without it).
+    internal::check_known_members(model, {"inertia", "viscous", "robot", "payload", "armature"}, "/model", errors);
+    const auto given = [&model](const char* k) { return model.contains(k) && !model[k].is_null(); };
+    for (const char* k : {"payload", "armature"}) {
+      if (given(k) && !has_robot) errors.push_back({std::string("/model/") + k, "only with model.robot (a rigid-body model)"});
+    }
+    if (given("viscous") && !has_inertia) {
+      errors.push_back({"/model/viscous", "only with model.inertia (the constant model)"});
+    }
+  }
   if (!has_inertia && !has_robot && !has_limits) {
     // An identified path with nothing else: the built-in robot with its own limits.
     model = nlohmann::json{{"robot", "irb140"}};
@@ -333,6 +378,7 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   } else if (has_inertia) {
     const Eigen::MatrixXd m = optional_matrix(model, "inertia", "/model", errors, 64, 64);
     const Eigen::MatrixXd d = optional_matrix(model, "viscous", "/model", errors, 64, 64);
+    if (errors.empty() && d.size() > 0 && d.rows() == d.cols()) check_viscous(d, errors);
     if (errors.empty()) {
       try {
         out.problem.model = std::make_unique<engine::ConstantModel>(m, d);
@@ -354,6 +400,12 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
   // --- limits ---
   auto& lim = out.problem.limits;
   bool torque_refused = false;  // a torque vector with its own error: not "go together" too
+  if (limits_it != j.end() && limits_it->is_object()) {
+    // Strict (docs/api.md, "Strict objects"): "velocity_scal": 0.3 planned at full speed.
+    internal::check_known_members(*limits_it, {"velocity", "acceleration", "torque_min", "torque_max",
+                                               "velocity_scale", "acceleration_scale"},
+                                  "/limits", errors);
+  }
   if (limits_it != j.end() && !limits_it->is_null() && !limits_it->is_object()) {
     errors.push_back({"/limits", "must be an object"});
   } else if (has_limits && dof > 0) {
@@ -421,6 +473,7 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     if (!b->is_object()) {
       errors.push_back({"/boundary", "must be an object"});
     } else {
+      internal::check_known_members(*b, {"sdot_start", "sdot_end"}, "/boundary", errors);
       out.problem.sdot_start = optional_number(*b, "sdot_start", "/boundary", errors).value_or(0.0);
       out.problem.sdot_end = optional_number(*b, "sdot_end", "/boundary", errors).value_or(0.0);
       // The methods work on x = sdot^2 (docs/method.md §1.2): a speed whose square is not a finite
@@ -442,6 +495,10 @@ ProblemRequest parse_problem(const nlohmann::json& j, const PathSamples* samples
     if (!o->is_object()) {
       errors.push_back({"/options", "must be an object"});
     } else {
+      internal::check_known_members(*o, {"method", "grid_points", "derivative_weight", "derivative_form",
+                                         "sample_period_s", "max_iterations", "max_cpu_time_s", "tolerance",
+                                         "path_smoothing"},
+                                    "/options", errors);
       if (auto m = optional_string(*o, "method", "/options", errors)) out.options.method = parse_method(*m, errors);
       if (auto g = optional_int(*o, "grid_points", "/options", errors, 10, 100000)) out.options.grid_points = *g;
       if (auto w = optional_number(*o, "derivative_weight", "/options", errors)) {

@@ -72,6 +72,12 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
   if (!j.is_object()) throw ValidationError(std::vector<FieldError>{{"/", "must be a JSON object"}});
   std::vector<FieldError> errors;
   TrackingRequest r;
+  // Strict (docs/api.md, "Strict objects"): every member moves or supervises the robot, and a
+  // misspelt one ("max_deviation", "pvc": {"torque_reserv": 0.3}) left the robot moving without
+  // the supervision or reserve asked for (outside check oc14).
+  internal::check_known_members(j, {"optimisation_id", "pace", "max_deviation_m", "ring_inner_radius_m", "pvc",
+                                    "disturbances"},
+                                "", errors);
   r.optimisation_id = internal::optional_string(j, "optimisation_id", "", errors).value_or("");
   if (r.optimisation_id.empty()) errors.push_back({"/optimisation_id", "is required"});
   auto& o = r.options;
@@ -79,6 +85,9 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
     if (!p->is_object()) {
       errors.push_back({"/pvc", "must be an object"});
     } else {
+      internal::check_known_members(*p, {"alpha", "torque_reserve", "period_s", "lambda_law", "lambda_min",
+                                         "disturbance_compensation"},
+                                    "/pvc", errors);
       if (auto a = internal::optional_number(*p, "alpha", "/pvc", errors)) {
         if (!(*a > 0 && *a <= 1000)) errors.push_back({"/pvc/alpha", "must be in (0, 1000]"});
         o.alpha = *a;
@@ -119,6 +128,9 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
     if (!d->is_object()) {
       errors.push_back({"/disturbances", "must be an object"});
     } else {
+      internal::check_known_members(*d, {"payload_kg", "payload_com_m", "inertia_error", "friction_error",
+                                         "servo_time_constant_error", "torque_pulses"},
+                                    "/disturbances", errors);
       if (auto m = internal::optional_number(*d, "payload_kg", "/disturbances", errors)) {
         if (!tracking_range::payload_kg(*m)) errors.push_back({"/disturbances/payload_kg", "must be in [0, 20] kg"});
         o.payload.mass_kg = *m;
@@ -154,6 +166,7 @@ TrackingRequest parse_tracking_request(const nlohmann::json& j, int dof) {
               errors.push_back({ptr, "must be an object"});
               continue;
             }
+            internal::check_known_members(e, {"start_s", "duration_s", "torque_N_m"}, ptr, errors);
             engine::TorquePulse pulse;
             pulse.start_s = internal::optional_number(e, "start_s", ptr, errors).value_or(-1);
             pulse.duration_s = internal::optional_number(e, "duration_s", ptr, errors).value_or(-1);

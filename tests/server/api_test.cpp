@@ -162,6 +162,69 @@ TEST_P(Api, PathValidationNamesTheField) {
   for (const auto& item : list["paths"]) EXPECT_NE(item["sample_count"], 2);
 }
 
+// Outside check oc14: a path with no motion (all samples equal) was solved "optimal" in an
+// arbitrary 1e-4 s, a 1e-320 rad wide one "unbounded". Both, as JSON, CSV or a problem's
+// inline samples, are refused at submission (docs/formats.md §4), and nothing is stored or queued.
+TEST_P(Api, PathThatDoesNotMoveIsRefusedAtSubmission) {
+  auto c = client();
+  const auto count = [&](const std::string& list, const char* member) {
+    return body(c.Get(list + "?page_size=500"))[member].size();
+  };
+  const auto paths_before = count("/v1/paths", "paths");
+  const auto jobs_before = count("/v1/jobs", "jobs");
+  const auto expect_still = [](const httplib::Result& r, const std::string& pointer, const std::string& what) {
+    ASSERT_TRUE(r) << what;
+    ASSERT_EQ(r->status, 422) << what << ": " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+    const auto p = nlohmann::json::parse(r->body);
+    EXPECT_EQ(p["code"], "validation_failed") << what;
+    EXPECT_EQ(p["errors"][0]["pointer"], pointer) << what << ": " << r->body;
+    EXPECT_NE(p["errors"][0]["message"].get<std::string>().find("does not move"), std::string::npos) << r->body;
+  };
+  const nlohmann::json equal = {{0.3, -1.2}, {0.3, -1.2}, {0.3, -1.2}, {0.3, -1.2}, {0.3, -1.2}};
+  const nlohmann::json denormal = {{0.0}, {1e-320}, {2e-320}, {3e-320}, {4e-320}};
+  // Below 1e-9 of the samples' magnitude: 1000 rad give or take a picoradian.
+  const nlohmann::json relative = {{1000.0}, {1000.0 + 1e-7}, {1000.0}, {1000.0 + 2e-7}};
+  for (const auto& [q, what] : {std::pair{equal, "all equal"}, std::pair{denormal, "1e-320 wide"},
+                                std::pair{relative, "1e-7 at 1000 rad"}}) {
+    expect_still(c.Post("/v1/paths", nlohmann::json{{"q", q}}.dump(), "application/json"), "/q", what);
+    auto problem = small_problem();
+    problem["q"] = q;
+    problem["model"] = {{"inertia", q[0].size() == 2 ? nlohmann::json{{1.0, 0.0}, {0.0, 1.0}} : nlohmann::json{{1.0}}}};
+    problem["limits"] = {{"velocity", nlohmann::json::array()}};
+    problem["limits"]["velocity"] = std::vector<double>(q[0].size(), 1.0);
+    expect_still(c.Post("/v1/optimisations", problem.dump(), "application/json"), "/q", what);
+  }
+  expect_still(c.Post("/v1/paths", "t,q1,q2\n0,0.5,0.5\n0.1,0.5,0.5\n0.2,0.5,0.5\n0.3,0.5,0.5\n", "text/csv"), "/",
+               "csv all equal");
+  // A path that moves a little (a microradian) is a path.
+  auto small = c.Post("/v1/paths", R"({"q": [[0.3], [0.3000005], [0.300001], [0.3000015]]})", "application/json");
+  EXPECT_EQ(small->status, 201) << small->body;
+  EXPECT_EQ(count("/v1/paths", "paths"), paths_before + 1);
+  EXPECT_EQ(count("/v1/jobs", "jobs"), jobs_before);
+}
+
+// docs/formats.md §4: "as many finite decimal numbers as the header has columns"; std::getline
+// dropped the empty field after a trailing comma and "0," was read as "0" (outside check oc14).
+TEST_P(Api, CsvRowWithATrailingEmptyFieldIsRefusedNamingTheLine) {
+  auto c = client();
+  const auto paths_before = body(c.Get("/v1/paths?page_size=500"))["paths"].size();
+  for (const auto& [csv, pointer] :
+       {std::pair<std::string, std::string>{"q1\n0,\n1,\n2,\n3,\n", "/line/2"},
+        std::pair<std::string, std::string>{"t,q1\n0,0\n0.1,1\n0.2,2,\n0.3,3\n", "/line/4"},
+        std::pair<std::string, std::string>{"t,q1\r\n0,0\r\n0.1,1, \r\n0.2,2\r\n0.3,3\r\n", "/line/3"},
+        std::pair<std::string, std::string>{"t,q1,\n0,0\n0.1,1\n0.2,2\n0.3,3\n", "/header"}}) {
+    auto r = c.Post("/v1/paths", csv, "text/csv");
+    ASSERT_EQ(r->status, 422) << csv << " " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+    const auto p = body(r);
+    EXPECT_EQ(p["code"], "validation_failed");
+    EXPECT_EQ(p["errors"][0]["pointer"], pointer) << r->body;
+    EXPECT_NE(p["errors"][0]["message"].get<std::string>().find("trailing comma"), std::string::npos) << r->body;
+  }
+  EXPECT_EQ(body(c.Get("/v1/paths?page_size=500"))["paths"].size(), paths_before);
+}
+
 TEST_P(Api, PathsPaginate) {
   auto c = client();
   std::set<std::string> created;
@@ -474,6 +537,66 @@ TEST_P(Api, BoundarySpeedWhoseSquareIsNotFiniteIsRefused) {
       EXPECT_EQ(problem["errors"][0]["pointer"], std::string("/boundary/") + key) << r->body;
     }
   }
+}
+
+// Viscous friction takes energy out of the motion (docs/formats.md §2.2): a negative
+// coefficient, or a matrix whose symmetric part is not positive semidefinite, is refused
+// (outside check oc14: "viscous": [[-5]] was accepted and planned for); nothing is queued.
+TEST_P(Api, ViscousFrictionThatAddsEnergyIsRefused) {
+  auto c = client();
+  const auto jobs_before = body(c.Get("/v1/jobs?page_size=500"))["jobs"].size();
+  for (const auto& [viscous, pointer] :
+       {std::pair{nlohmann::json{{-0.3, 0.0}, {0.0, 0.2}}, "/model/viscous/0/0"},
+        std::pair{nlohmann::json{{0.3, 0.0}, {0.0, -1e-9}}, "/model/viscous/1/1"},
+        std::pair{nlohmann::json{{0.1, 1.0}, {1.0, 0.1}}, "/model/viscous"}}) {  // eigenvalues 1.1 and -0.9
+    auto problem = small_problem();
+    problem["model"]["viscous"] = viscous;
+    auto r = c.Post("/v1/optimisations", problem.dump(), "application/json");
+    ASSERT_EQ(r->status, 422) << viscous.dump() << " " << r->body;
+    const auto p = body(r);
+    EXPECT_EQ(p["code"], "validation_failed");
+    EXPECT_EQ(p["errors"][0]["pointer"], pointer) << r->body;
+  }
+  EXPECT_EQ(body(c.Get("/v1/jobs?page_size=500"))["jobs"].size(), jobs_before);
+  // Dissipative though not symmetric (its skew part does no work): taken.
+  auto problem = small_problem();
+  problem["model"]["viscous"] = {{0.3, 0.2}, {-0.2, 0.2}};
+  const std::string id = post_id(c, "/v1/optimisations", problem.dump());
+  EXPECT_EQ(wait_job(c, id)["state"], "succeeded");
+}
+
+// The objects that set what a plan, and so the robot, does are strict (docs/api.md, "Strict
+// objects"): "velocity_scal" planned at full speed. The problem's own top level is not (its
+// "description" and "reference" are free).
+TEST_P(Api, UnknownMembersOfAProblemsSettingsAreRefused) {
+  auto c = client();
+  const auto jobs_before = body(c.Get("/v1/jobs?page_size=500"))["jobs"].size();
+  const auto with = [](const char* object, const char* key) {
+    auto p = small_problem();
+    p[object][key] = 0.3;
+    return p;
+  };
+  for (const auto& [problem, pointer] :
+       {std::pair{with("limits", "velocity_scal"), "/limits/velocity_scal"},
+        std::pair{with("options", "grid"), "/options/grid"},
+        std::pair{with("boundary", "sdot_stop"), "/boundary/sdot_stop"},
+        std::pair{with("model", "payload_kg"), "/model/payload_kg"}}) {
+    auto r = c.Post("/v1/optimisations", problem.dump(), "application/json");
+    ASSERT_EQ(r->status, 422) << r->body;
+    const auto p = body(r);
+    EXPECT_EQ(p["errors"][0]["pointer"], pointer) << r->body;
+    EXPECT_NE(p["errors"][0]["message"].get<std::string>().find("unknown member"), std::string::npos) << r->body;
+  }
+  auto payload = small_problem();
+  payload["model"]["payload"] = {{"mass_kg", 1.0}};
+  auto r = c.Post("/v1/optimisations", payload.dump(), "application/json");
+  ASSERT_EQ(r->status, 422) << r->body;
+  EXPECT_EQ(body(r)["errors"][0]["pointer"], "/model/payload");
+  EXPECT_EQ(body(c.Get("/v1/jobs?page_size=500"))["jobs"].size(), jobs_before);
+  auto free_text = small_problem();
+  free_text["description"] = "any text";
+  free_text["reference"] = {{"traverse_time_s", 1.0}};
+  EXPECT_FALSE(post_id(c, "/v1/optimisations", free_text.dump()).empty());
 }
 
 TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {

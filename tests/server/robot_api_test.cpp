@@ -2,6 +2,8 @@
 // latched e-stop, and an identification that stores its path.
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include "api_helpers.hpp"
 
 using namespace optrack::testing;
@@ -134,6 +136,77 @@ namespace {
 
 // The paper's pipeline over the API: identify → optimise the identified path (built-in IRB140,
 // its own limits) → track it with PVC on the simulated robot, with telemetry and the log.
+// Outside check oc14: misspelt safety keys ("max_deviation" for max_deviation_m, "pvc":
+// {"torque_reserv": 0.3}) were ignored and the robot moved without the supervision or reserve
+// asked for. The session and identification requests are strict (docs/api.md, "Strict
+// objects"): 422 naming the member and the known ones; nothing is queued and nothing moves.
+TEST(RobotApi, MisspeltSessionKeysAreRefusedAndNothingMoves) {
+  const auto dir = temp_dir("typo-keys");
+  ServerProcess server((dir / "t.db").string());
+  auto c = server.client();
+  nlohmann::json q = nlohmann::json::array();
+  for (int i = 0; i < 20; ++i) {
+    const double s = i / 19.0;
+    q.push_back({0.2 * s, 0.1 * s, -0.1 * s, 0.2 * s, 0.1 * s, 0.3 * s});
+  }
+  const std::string opt_id = post_id(c, "/v1/optimisations", nlohmann::json{{"q", q}}.dump());
+  ASSERT_EQ(wait_job(c, opt_id, 60)["state"], "succeeded");
+  const auto sessions = [&] { return body(c.Get("/v1/jobs?kind=tracking&page_size=500"))["jobs"].size(); };
+  const auto identifications = [&] {
+    return body(c.Get("/v1/jobs?kind=identification&page_size=500"))["jobs"].size();
+  };
+  const nlohmann::json id = opt_id;
+  for (const auto& [request, pointer, known] :
+       {std::tuple{nlohmann::json{{"optimisation_id", id}, {"max_deviation", 0.001}}, "/max_deviation", "max_deviation_m"},
+        std::tuple{nlohmann::json{{"optimisation_id", id}, {"pvc", {{"torque_reserv", 0.3}}}}, "/pvc/torque_reserv",
+                   "torque_reserve"},
+        std::tuple{nlohmann::json{{"optimisation_id", id}, {"disturbance", {{"payload_kg", 5}}}}, "/disturbance",
+                   "disturbances"},
+        std::tuple{nlohmann::json{{"optimisation_id", id}, {"disturbances", {{"payload", 5}}}}, "/disturbances/payload",
+                   "payload_kg"},
+        std::tuple{nlohmann::json{{"optimisation_id", id},
+                                  {"disturbances",
+                                   {{"torque_pulses", {{{"start_s", 0}, {"duration_s", 0.01},
+                                                        {"torque_N_m", {1, 0, 0, 0, 0, 0}}, {"joint", 1}}}}}}},
+                   "/disturbances/torque_pulses/0/joint", "torque_N_m"},
+        std::tuple{nlohmann::json{{"optimisation_id", id}, {"pvc", {{"torque_reserve", 0.3}}}, {"pvcc", nlohmann::json::object()}},
+                   "/pvcc", "pvc"}}) {
+    auto r = c.Post("/v1/tracking-sessions", request.dump(), "application/json");
+    ASSERT_EQ(r->status, 422) << request.dump() << " " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+    const auto p = body(r);
+    EXPECT_EQ(p["code"], "validation_failed");
+    ASSERT_EQ(p["errors"].size(), 1u) << r->body;
+    EXPECT_EQ(p["errors"][0]["pointer"], pointer);
+    const std::string message = p["errors"][0]["message"];
+    EXPECT_NE(message.find("unknown member"), std::string::npos) << message;
+    EXPECT_NE(message.find(known), std::string::npos) << message;  // the known ones are listed
+  }
+  for (const auto& [request, pointer] :
+       {std::pair{nlohmann::json{{"force", 50}}, "/force"},
+        std::pair{nlohmann::json{{"bar", {{"centerline_m", {{0.45, -0.2, 0.35}, {0.5, 0.0, 0.35}}}, {"radius", 0.02}}}},
+                  "/bar/radius"},
+        std::pair{nlohmann::json{{"bar", {{"centerline_m", {{0.45, -0.2, 0.35}, {0.5, 0.0, 0.35}}},
+                                          {"approach", {{"start_m", {0.42, -0.2, 0.34}},
+                                                        {"search_direction", {1, 0, 0}},
+                                                        {"slide", {0, 1, 0}}}}}}},
+                  "/bar/approach/slide"}}) {
+    auto r = c.Post("/v1/identifications", request.dump(), "application/json");
+    ASSERT_EQ(r->status, 422) << request.dump() << " " << r->body;
+    EXPECT_EQ(body(r)["errors"][0]["pointer"], pointer) << r->body;
+  }
+  EXPECT_EQ(sessions(), 0u);
+  EXPECT_EQ(identifications(), 0u);
+  EXPECT_EQ(get(c, "/v1/robot/state")["mode"], "idle");
+  // Spelt right, the same session runs, with its reserve.
+  const std::string tid = post_id(c, "/v1/tracking-sessions",
+                                  nlohmann::json{{"optimisation_id", id}, {"pvc", {{"torque_reserve", 0.2}}},
+                                                 {"max_deviation_m", 0.05}}
+                                      .dump());
+  EXPECT_EQ(wait_job(c, tid, 60)["state"], "succeeded");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(RobotApi, IdentifyOptimiseTrackOverHttp) {
   const auto dir = temp_dir("pipeline");
   ServerProcess server((dir / "t.db").string(), {"--workers", "2"});

@@ -18,6 +18,11 @@ constexpr int kMaxSamples = 200000;
 /// inf and NaN let a solve report "optimal" with T = 0 (q = 1e308 did).
 constexpr double kMaxJointPositionRad = 1e4;
 
+/// A path whose samples span less than this times max(1 rad, the largest |q|) in every joint
+/// does not move and is refused (docs/formats.md §4): all samples equal had a spline with no
+/// derivative at all and a solve "optimal" in 1e-4 s, a 1e-320 rad wide one "unbounded".
+constexpr double kMinPathExtentRelative = 1e-9;
+
 struct PathSamples {
   std::string name;
   std::string source;               ///< free text: "upload", "identification:<id>", ...
@@ -34,6 +39,9 @@ struct PathSamples {
 /// Throws ValidationError.
 PathSamples parse_path_json(const nlohmann::json& j, const std::string& base = "");
 PathSamples parse_path_csv(const std::string& text);
+/// The error of a path that does not move (kMinPathExtentRelative), at `pointer`; nullopt if it
+/// moves (or has no samples).
+std::optional<FieldError> path_motion_error(const Eigen::MatrixXd& q, const std::string& pointer);
 nlohmann::json path_to_json(const PathSamples& p);
 std::string path_to_csv(const PathSamples& p);
 

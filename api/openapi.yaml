@@ -31,6 +31,12 @@ info:
       unknown path is `404 route_not_found`.
     - **Idempotency**: the POSTs that create something take an optional `Idempotency-Key`
       header; a replay carries `Idempotent-Replayed: true`.
+    - **Unknown members** of a request are ignored, except in the objects that set what the
+      robot does (docs/api.md, "Strict objects"): the tracking and identification requests
+      with their `pvc`, `disturbances`, torque pulses, bar and approach, and an optimisation's
+      `model`, `limits`, `boundary`, `options` and `velocity_reference`. These have
+      `additionalProperties: false` here, and an unknown member is 422 `validation_failed` at
+      its pointer, the message naming the known ones.
     - **Authentication**: with an API token configured, every `/v1` route needs
       `Authorization: Bearer <token>` (401 otherwise); the health routes never do.
 servers:
@@ -721,7 +727,7 @@ components:
       type: array
       minItems: 4
       maxItems: 200000
-      description: "Joint positions [rad], one row per sample; every row as long as the first (1 to 12 joints), |q| <= 10000."
+      description: "Joint positions [rad], one row per sample; every row as long as the first (1 to 12 joints), |q| <= 10000. The path must move: samples that span at most 1e-9 x max(1 rad, largest |q|) in every joint (all equal, say) are 422 `validation_failed` at `/q` (docs/formats.md §4)."
       items:
         type: array
         minItems: 1
@@ -776,6 +782,7 @@ components:
         at most 1e15 in magnitude (422 naming the entry otherwise). Without any
         of the four arrays (absent, or only the scales given) a rigid-body robot's own limits
         are used, times the scales.
+      additionalProperties: false
       properties:
         velocity: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0, maximum: 1.0e+15}, description: "Joint speed limits [rad/s]."}
         acceleration: {type: [array, "null"], items: {type: number, exclusiveMinimum: 0, maximum: 1.0e+15}, description: "Joint acceleration limits [rad/s²]."}
@@ -868,13 +875,15 @@ components:
       type: object
       description: "A constant model: tau = M sddot-terms with a constant inertia matrix and optional viscous friction."
       required: [inertia]
+      additionalProperties: false
       properties:
         inertia: {type: array, items: {type: array, items: {type: number}}, description: "n x n inertia matrix."}
-        viscous: {type: [array, "null"], items: {type: array, items: {type: number}}, description: "n x n viscous friction matrix, or null."}
+        viscous: {type: [array, "null"], items: {type: array, items: {type: number}}, description: "n x n viscous friction matrix D [N m s/rad], or null (zero). It must dissipate: (D + D^T)/2 positive semidefinite, so no diagonal entry negative (422 at `/model/viscous/i/i` or `/model/viscous` otherwise; docs/formats.md §2.2)."}
     RigidBodyModel:
       type: object
       description: "A rigid-body model: the built-in IRB140 (`robot: irb140`, the default) or a robot description."
       not: {required: [inertia]}
+      additionalProperties: false
       properties:
         robot:
           description: '"irb140" or a robot description.'
@@ -900,6 +909,7 @@ components:
         |u_i| <= bound_rad_s. The model and limits of the problem remain the robot's and bound
         the plan too (docs/formats.md §2.8).
       required: [bound_rad_s]
+      additionalProperties: false
       properties:
         time_constant_s: {type: number, exclusiveMinimum: 0, maximum: 10, description: "M = T, D = 1 on every joint [s]."}
         M_s:
@@ -921,6 +931,7 @@ components:
     Options:
       type: object
       description: Solver options.
+      additionalProperties: false
       properties:
         method: {type: string, enum: [auto, reachability, collocation], description: "auto: reachability, or collocation with derivative_weight > 0."}
         grid_points: {type: integer, minimum: 10, maximum: 100000, description: Grid of the solve (default 2000).}
@@ -937,6 +948,7 @@ components:
     Boundary:
       type: object
       description: Path speed at the ends (default 0, at rest).
+      additionalProperties: false
       properties:
         sdot_start: {type: number, minimum: 0, maximum: 1.34e+154, description: "ds/dt at the start; its square must be finite (at most 1.34e154)."}
         sdot_end: {type: number, minimum: 0, maximum: 1.34e+154, description: "ds/dt at the end; its square must be finite (at most 1.34e154)."}
@@ -1079,6 +1091,7 @@ components:
       type: object
       description: A bar of your own (docs/formats.md); at most 10 m long.
       required: [centerline_m]
+      additionalProperties: false
       properties:
         name: {type: string, description: 'Default "bar".'}
         centerline_m: {type: array, minItems: 2, maxItems: 10000, items: {type: array, items: {type: number}, minItems: 3, maxItems: 3}, description: Centre line points in the robot base frame.}
@@ -1087,13 +1100,15 @@ components:
         approach:
           type: object
           description: Where the probe starts and searches for the bar.
+          additionalProperties: false
           properties:
             start_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: Start point.}
             search_direction: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: Direction to search in.}
             slide_direction: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: Direction to slide in.}
     IdentificationRequest:
       type: object
-      description: An identification session. A member given as null means the same as one left out (its default); a stored request is served back without it.
+      description: 'An identification session. A member given as null means the same as one left out (its default); a stored request is served back without it. Strict, with its bar and approach (docs/api.md, "Strict objects"): an unknown member is 422 naming it and the known ones.'
+      additionalProperties: false
       properties:
         name: {type: [string, "null"], description: Name of the identified path.}
         bar:
@@ -1171,8 +1186,13 @@ components:
         result: {$ref: "#/components/schemas/IdentificationSummary"}
     TrackingRequest:
       type: object
-      description: A tracking session of a succeeded optimisation's plan.
+      description: >-
+        A tracking session of a succeeded optimisation's plan. Strict, with its `pvc`,
+        `disturbances` and torque pulses (docs/api.md, "Strict objects"): an unknown member (a
+        misspelt `max_deviation` for `max_deviation_m`, say) is 422 naming it and the known
+        ones, checked before anything else, so nothing is queued and nothing moves.
       required: [optimisation_id]
+      additionalProperties: false
       properties:
         optimisation_id: {type: string, description: A succeeded optimisation (404 or 409 otherwise).}
         pace: {type: string, enum: [fast, realtime], description: "fast (default): faster than real time; realtime: one control period per period."}
@@ -1181,6 +1201,7 @@ components:
         pvc:
           type: object
           description: Path Velocity Control settings (docs/tracking.md).
+          additionalProperties: false
           properties:
             alpha: {type: number, exclusiveMinimum: 0, maximum: 1000, description: Path-velocity feedback gain.}
             torque_reserve: {type: number, minimum: 0, exclusiveMaximum: 0.5, description: Share of the torque range kept for feedback.}
@@ -1196,6 +1217,7 @@ components:
         disturbances:
           type: object
           description: How the simulated robot differs from the plan's model.
+          additionalProperties: false
           properties:
             payload_kg: {type: number, minimum: 0, maximum: 20, description: Unmodelled payload.}
             payload_com_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3, description: Its centre of mass.}
@@ -1210,6 +1232,7 @@ components:
                 type: object
                 description: One pulse.
                 required: [start_s, duration_s, torque_N_m]
+                additionalProperties: false
                 properties:
                   start_s: {type: number, minimum: 0, maximum: 3600, description: Start time.}
                   duration_s: {type: number, exclusiveMinimum: 0, maximum: 3600, description: Duration.}
@@ -1781,9 +1804,11 @@ paths:
               type: string
               description: >-
                 Header `t,q1,...,qn` (time stamps), `s,q1,...` (path coordinate) or `q1,...`,
-                then one row per sample of finite decimal numbers (no hex, `inf` or `nan`; a
-                cell that is not is 422 `validation_failed` at `/line/<n>`, naming the column);
-                1 to 12 joint columns, at least 4 rows.
+                then one row per sample of exactly as many finite decimal numbers as the header
+                has columns (no hex, `inf` or `nan`; a cell that is not is 422
+                `validation_failed` at `/line/<n>`, naming the column; a row or header ending in
+                a comma, an empty last field, likewise); 1 to 12 joint columns, at least 4 rows;
+                a path that does not move (below) is refused at `/`.
             example: "t,q1,q2\n0,0,0\n0.1,0.1,0.2\n0.2,0.3,0.3\n0.3,0.4,0.5\n"
       responses:
         "201":

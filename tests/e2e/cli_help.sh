@@ -53,6 +53,15 @@ set -e
 check "optrack optimise ... --bogus exits 2 (got $rc)" '[ "$rc" -eq 2 ]'
 check "optrack optimise ... --bogus is an unknown option" 'grep -q -- "unknown option --bogus" <<< "$err"'
 check "optrack optimise ... --bogus is not a missing value" '! grep -q "needs a value" <<< "$err"'
+# Misspelt safety settings of a session are refused before the plan is read, not ignored
+# (outside check oc14: the API's "max_deviation" ran without supervision).
+for typo in max-deviation torque-reserve max-deviation_m; do
+  set +e
+  err=$("$optrack" track --plan /nonexistent.json --$typo 0.001 2>&1 >/dev/null); rc=$?
+  set -e
+  check "optrack track --$typo exits 2 (got $rc)" '[ "$rc" -eq 2 ]'
+  check "optrack track --$typo is an unknown option" 'grep -q -- "unknown option --$typo" <<< "$err"'
+done
 # A range refused is the range the help gives, in the same numbers.
 set +e
 err=$("$optrack" identify --speed-m-s 0.5 2>&1 >/dev/null)

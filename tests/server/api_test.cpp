@@ -190,8 +190,9 @@ TEST_P(Api, PathThatDoesNotMoveIsRefusedAtSubmission) {
     expect_still(c.Post("/v1/paths", nlohmann::json{{"q", q}}.dump(), "application/json"), "/q", what);
     auto problem = small_problem();
     problem["q"] = q;
-    problem["model"] = {{"inertia", q[0].size() == 2 ? nlohmann::json{{1.0, 0.0}, {0.0, 1.0}} : nlohmann::json{{1.0}}}};
-    problem["limits"] = {{"velocity", nlohmann::json::array()}};
+    problem["model"] = nlohmann::json::object();
+    problem["model"]["inertia"] = nlohmann::json::parse(q[0].size() == 2 ? "[[1, 0], [0, 1]]" : "[[1]]");
+    problem["limits"] = nlohmann::json::object();
     problem["limits"]["velocity"] = std::vector<double>(q[0].size(), 1.0);
     expect_still(c.Post("/v1/optimisations", problem.dump(), "application/json"), "/q", what);
   }

@@ -130,3 +130,38 @@ TEST(IdentificationJson, RefusesBarsTooSteepForTheSlide) {
 }
 
 }  // namespace
+
+namespace {
+
+// The request, the bar object and its approach are strict (docs/api.md, "Strict objects"): a
+// misspelt member is refused at its pointer, naming the known ones, not left at its default
+// (outside check oc14 on the tracking request; "force": 50 would slide at 10 N).
+TEST(IdentificationJson, UnknownMembersAreRefusedNamingTheKnownOnes) {
+  const auto refused = [](const json& request, const std::string& pointer, const std::string& known) {
+    try {
+      (void)optrack::api::parse_identification_request(request);
+      ADD_FAILURE() << "accepted: " << request.dump();
+    } catch (const ValidationError& e) {
+      ASSERT_EQ(e.errors().size(), 1u) << e.what();
+      EXPECT_EQ(e.errors()[0].pointer, pointer) << e.what();
+      EXPECT_NE(e.errors()[0].message.find("unknown member"), std::string::npos) << e.what();
+      EXPECT_NE(e.errors()[0].message.find(known), std::string::npos) << e.what();
+    }
+  };
+  refused(json::parse(R"({"force": 50})"), "/force", "force_N");
+  refused(json::parse(R"({"speed": 0.05, "seed": 2})"), "/speed", "speed_m_s");
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.45, -0.2, 0.35], [0.5, 0.0, 0.35]], "radius": 0.02}})"),
+          "/bar/radius", "radius_m");
+  refused(json::parse(R"({"bar": {"centerline_m": [[0.45, -0.2, 0.35], [0.5, 0.0, 0.35]],
+                                  "approach": {"start_m": [0.42, -0.2, 0.34], "search_direction": [1, 0, 0],
+                                               "slide": [0, 1, 0]}}})"),
+          "/bar/approach/slide", "slide_direction");
+  // An RFC 6901 pointer for a name with / and ~ in it.
+  refused(json{{"a/b~c", 1}}, "/a~1b~0c", "force_N");
+  // Known members, and null ones, still pass.
+  EXPECT_NO_THROW((void)optrack::api::parse_identification_request(
+      json::parse(R"({"bar": "preset:paper", "force_N": 10, "vertical_force_N": null, "speed_m_s": 0.02,
+                      "seed": 1, "name": "x"})")));
+}
+
+}  // namespace

@@ -1828,10 +1828,16 @@ void solve_and_check(const Problem& problem, NodalGrid& grid, const std::string&
   // (NodalGrid::clear_of_roots). Only then: on the grids that succeed it costs 10-20 % more
   // work (more refinement), and their times are within 3e-8 s of each other.
   if (result.status != SolveStatus::kNumericalError || !grid.keep_clear_of_roots()) return;
-  const std::string first = result.message;
+  SolveResult first = std::move(result);
   result = before;
   solve_and_check_on(problem, grid, label, result, reuse_rounds, progress);
-  result.stats.detail += "; nodes kept clear of zero-inertia roots after the first grid ended: " + first;
+  if (result.status == SolveStatus::kOptimal || result.status == SolveStatus::kCancelled) {
+    result.stats.detail += "; nodes kept clear of zero-inertia roots after the first grid ended: " + first.message;
+    return;
+  }
+  // Both failed: the first grid's result (its profile and check) is the answer.
+  first.stats.detail += "; a second grid with nodes kept clear of zero-inertia roots ended too: " + result.message;
+  result = std::move(first);
 }
 
 }  // namespace optrack::engine::internal

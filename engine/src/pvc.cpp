@@ -347,6 +347,13 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   accel2_.setZero(n_);
   joint_accel0_.setZero(n_);
   joint_speed_predicted_.setZero(n_);
+  accel_fb_.setZero(n_);
+  beta2_fb_.setZero(n_);
+  beta2_full_.setZero(n_);
+  beta2_s_.setZero(n_);
+  jc_base_.setZero(n_);
+  jc_slope_.setZero(n_);
+  jc_on_.setZero(n_);
   tmp_.setZero(n_);
   tmp2_.setZero(n_);
   qd_zero_.setZero(n_);
@@ -493,8 +500,8 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
   PvcStep& r = step_;
   if (options_.inner_loop == InnerLoop::kComputedTorque) {
     for (int i = 0; i < n_; ++i) {
-      accel_[i] = point_.d2[i] * sd2 + kp_[i] * r.error[i] + kv_[i] * e_dot_[i] +
-                  ki_[i] * integral_[i];
+      accel_fb_[i] = kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i];
+      accel_[i] = point_.d2[i] * sd2 + accel_fb_[i];
       accel2_[i] = accel_[i] + point_.d1[i];
     }
     tmp_ = q;
@@ -503,6 +510,11 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     inverse_dynamics(tmp_, tmp2_, accel_, r.beta2);
     inverse_dynamics(tmp_, tmp2_, accel2_, r.beta1);
     r.beta1 -= r.beta2;
+    // The feedback's share of beta2, M(q) (kp e + kv e_dot + ki int e), by a third pass
+    // (ID is affine in qdd): what a step scales down when the bounds cross (step(), 3.).
+    for (int i = 0; i < n_; ++i) accel2_[i] = point_.d2[i] * sd2;
+    inverse_dynamics(tmp_, tmp2_, accel2_, beta2_fb_);
+    beta2_fb_ = r.beta2 - beta2_fb_;
     // Coulomb feed-forward with the sign of the *reference* velocity, as industrial drives do:
     // with the measured sign it flips with every sign change of a joint that is reversing or
     // at rest, and the inner loop chatters (docs/method.md §6.3). Known exactly only for the
@@ -521,8 +533,10 @@ void PathVelocityController::compute_betas(const Eigen::Ref<const Eigen::VectorX
     for (int i = 0; i < n_; ++i) {
       // The model's Coulomb term at qd_ref (its sign) made smooth as in the computed torque.
       const double coulomb = rigid_ != nullptr ? coulomb_[i] * (coulomb_direction(r.qd_ref[i]) - sign(r.qd_ref[i])) : 0.0;
-      r.beta2[i] += kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i] + coulomb;
+      beta2_fb_[i] = kp_[i] * r.error[i] + kv_[i] * e_dot_[i] + ki_[i] * integral_[i];
+      r.beta2[i] += beta2_fb_[i] + coulomb;
     }
+    accel_fb_.setZero();
   }
 }
 
@@ -539,20 +553,22 @@ double PathVelocityController::coulomb_direction(double qd_ref) const {
 // inside [tau~min, tau~max]; intersected over the joints. A joint with beta1 ~ 0 does not
 // constrain sigma_ddot (docs/method.md §5.4); if its beta2 is outside the range anyway, no
 // sigma_ddot can help it, which is flagged.
-void PathVelocityController::torque_bounds(double& lo, double& hi, BoundSource& lo_src,
-                                           BoundSource& hi_src) {
+void PathVelocityController::torque_bounds(const Eigen::VectorXd& beta2, double& lo, double& hi,
+                                           BoundSource& lo_src, BoundSource& hi_src,
+                                           bool* singular_out) const {
   lo = -kInf;
   hi = kInf;
   lo_src = hi_src = BoundSource::none();
+  if (singular_out != nullptr) *singular_out = false;
   const PvcStep& r = step_;
   for (int i = 0; i < n_; ++i) {
-    const double b1 = r.beta1[i], b2 = r.beta2[i];
+    const double b1 = r.beta1[i], b2 = beta2[i];
     const double hr = half_range_[i];
     if (!std::isfinite(hr)) {
       // A one-sided or absent limit: still a bound, but no meaningful "~0" test scale.
       if (b1 == 0.0) continue;
     } else if (std::abs(b1) <= options_.beta1_epsilon * hr) {
-      if (b2 > tau_hi_[i] || b2 < tau_lo_[i]) step_.flags.singular_out_of_range = true;
+      if ((b2 > tau_hi_[i] || b2 < tau_lo_[i]) && singular_out != nullptr) *singular_out = true;
       continue;
     }
     double l = (tau_lo_[i] - b2) / b1;
@@ -585,106 +601,142 @@ constexpr double kLeadFactor = 2.0;
 // the joint's own predicted speed as well (below).
 constexpr double kJointCapShare = 0.5;
 
-void PathVelocityController::kinematic_bounds(const Eigen::VectorXd& qd, double& lo, double& hi) {
+void PathVelocityController::speed_cap_rows(const Eigen::VectorXd& qd) {
   const bool has_acc = options_.acceleration_limit.size() == n_;
   const bool has_vel = options_.velocity_limit.size() == n_;
+  acc_hi_ = kInf;
+  acc_joint_ = -1;
+  sd_max_ = kInf;
+  sd_max_joint_ = -1;
+  jc_on_.setZero();
   if (!has_acc && !has_vel) return;
-  double khi = kInf;
   const double sd2 = sigma_dot_ * sigma_dot_;
-  double sd_max = kInf, joint_hi = kInf;
-  int acc_joint = -1, cap_joint = -1, joint_cap = -1;
-  for (int i = 0; i < n_; ++i) {
+  for (int i = 0; i < n_ && has_acc; ++i) {
     const double fp = point_.d1[i];
     if (std::abs(fp) <= 1e-12) continue;
-    if (has_acc) {
-      const double a = options_.acceleration_limit[i];
-      double l = (-a - point_.d2[i] * sd2) / fp;
-      double u = (a - point_.d2[i] * sd2) / fp;
-      if (fp < 0.0) std::swap(l, u);
-      if (u < khi) {
-        khi = u;
-        acc_joint = i;
-      }
+    const double a = options_.acceleration_limit[i];
+    double l = (-a - point_.d2[i] * sd2) / fp;
+    double u = (a - point_.d2[i] * sd2) / fp;
+    if (fp < 0.0) std::swap(l, u);
+    if (u < acc_hi_) {
+      acc_hi_ = u;
+      acc_joint_ = i;
     }
   }
-  if (has_vel) {
-    // The speed cap is for the end of the period, so it is taken where the reference will
-    // be then (sigma + sigma_dot h). Taken at the current sigma it lags a rising limit curve
-    // by a period and overshoots a falling one (docs/method.md §6.3).
-    // A joint that runs ahead of its reference (it lags and catches up, or carries more than
-    // the model knows) keeps that lead into the next period, and it grows there: its cap is
-    // lowered by twice the lead, so that the joint, not only its reference, stays within its
-    // limit. The README pipeline's joint 1 (periods' mean speeds from the log): with the
-    // reference exactly on its cap +0.46 % with the exact model and +5.3 % at a 6 kg payload;
-    // with the lead once 0.15 % and 1.2 %; twice, 0 and 0 (joint 6: 0.3 % in one period), for
-    // +0.3 % of traverse time (outside check #4).
-    path_.evaluate(std::min(1.0, sigma_ + sigma_dot_ * options_.period_s), point_ahead_);
-    for (int i = 0; i < n_; ++i) {
-      const double fp = point_ahead_.d1[i];
-      if (std::abs(fp) <= 1e-12) continue;
-      const double ref = point_.d1[i] * sigma_dot_;
-      const double lead = ref >= 0.0 ? qd[i] - ref : ref - qd[i];
-      const double v = options_.velocity_limit[i] - std::clamp(kLeadFactor * lead, 0.0, options_.velocity_limit[i]);
-      if (v / std::abs(fp) < sd_max) {
-        sd_max = v / std::abs(fp);
-        cap_joint = i;
-      }
-    }
-    // The joints themselves: with computed torque the command makes joint i accelerate by
-    // f'_i sigma_ddot + w_i over the period (w_i: f''_i sigma_dot^2 and the feedback on its
-    // errors), so its speed at the period's end is qd_i + h (f'_i sigma_ddot + w_i). The cap
-    // on the reference alone let a joint that lagged in position (torque-limited into a
-    // velocity limit) run past its limit while its feedback closed the lag: +0.4 % at
-    // velocity_scale 0.5 with the exact model (outside check). Bounded in the direction the
-    // path moves the joint (an upper end of sigma_ddot, like the reference's cap), only for a
-    // joint the path drives at half its limit or more (where sigma_ddot governs its speed: a
-    // joint nearly at rest on the path, whose feedback and friction dominate its speed, once
-    // stalled a 2 % speed pass) and never below the no-reverse guard.
-    if (options_.inner_loop == InnerLoop::kComputedTorque) {
-      const double h = options_.period_s;
-      for (int i = 0; i < n_; ++i) {
-        const double fp = point_.d1[i];
-        if (std::abs(fp) <= 1e-12 || !(std::abs(fp) * sigma_dot_ >= kJointCapShare * options_.velocity_limit[i])) continue;
-        const double dir = fp > 0.0 ? 1.0 : -1.0;
-        // What the last period's prediction missed (the filtered residual the disturbance
-        // compensation adds, a model error), when the joint came out faster than predicted.
-        const double missed = have_joint_prediction_ ? std::max(dir * (qd[i] - joint_speed_predicted_[i]), 0.0) : 0.0;
-        const double jhi = (options_.velocity_limit[i] - dir * (qd[i] + h * joint_accel0_[i]) - missed) / (h * std::abs(fp));
-        if (jhi < joint_hi) {
-          joint_hi = std::max(jhi, -sigma_dot_ / h);
-          joint_cap = i;
-        }
-      }
+  if (!has_vel) return;
+  // The speed cap is for the end of the period, so it is taken where the reference will
+  // be then (sigma + sigma_dot h). Taken at the current sigma it lags a rising limit curve
+  // by a period and overshoots a falling one (docs/method.md §6.3).
+  // A joint that runs ahead of its reference (it lags and catches up, or carries more than
+  // the model knows) keeps that lead into the next period, and it grows there: its cap is
+  // lowered by twice the lead, so that the joint, not only its reference, stays within its
+  // limit. The README pipeline's joint 1 (periods' mean speeds from the log): with the
+  // reference exactly on its cap +0.46 % with the exact model and +5.3 % at a 6 kg payload;
+  // with the lead once 0.15 % and 1.2 %; twice, 0 and 0 (joint 6: 0.3 % in one period), for
+  // +0.3 % of traverse time (outside check #4).
+  path_.evaluate(std::min(1.0, sigma_ + sigma_dot_ * options_.period_s), point_ahead_);
+  for (int i = 0; i < n_; ++i) {
+    const double fp = point_ahead_.d1[i];
+    if (std::abs(fp) <= 1e-12) continue;
+    const double ref = point_.d1[i] * sigma_dot_;
+    const double lead = ref >= 0.0 ? qd[i] - ref : ref - qd[i];
+    const double v = options_.velocity_limit[i] - std::clamp(kLeadFactor * lead, 0.0, options_.velocity_limit[i]);
+    if (v / std::abs(fp) < sd_max_) {
+      sd_max_ = v / std::abs(fp);
+      sd_max_joint_ = i;
     }
   }
-  if (khi >= lo) {
-    if (khi < hi) {
-      hi = khi;
-      step_.upper = {BoundSource::Kind::kAcceleration, acc_joint};
-    }
-  } else {
-    step_.flags.kinematic_conflict = true;
+  // The joints themselves: with computed torque the command makes joint i accelerate by
+  // f'_i sigma_ddot + w_i over the period (w_i: f''_i sigma_dot^2 and the share s of the
+  // feedback on its errors), so its speed at the period's end is qd_i + h (f'_i sigma_ddot +
+  // w_i). The cap on the reference alone let a joint that lagged in position (torque-limited
+  // into a velocity limit) run past its limit while its feedback closed the lag: +0.4 % at
+  // velocity_scale 0.5 with the exact model (outside check). Bounded in the direction the
+  // path moves the joint (an upper end of sigma_ddot, like the reference's cap), only for a
+  // joint the path drives at half its limit or more (where sigma_ddot governs its speed: a
+  // joint nearly at rest on the path, whose feedback and friction dominate its speed, once
+  // stalled a 2 % speed pass) and never below the no-reverse guard. Linear in s:
+  // jc_base - s jc_slope.
+  if (options_.inner_loop != InnerLoop::kComputedTorque) return;
+  const double h = options_.period_s;
+  for (int i = 0; i < n_; ++i) {
+    const double fp = point_.d1[i];
+    if (std::abs(fp) <= 1e-12 || !(std::abs(fp) * sigma_dot_ >= kJointCapShare * options_.velocity_limit[i])) continue;
+    const double dir = fp > 0.0 ? 1.0 : -1.0;
+    // What the last period's prediction missed (the filtered residual the disturbance
+    // compensation adds, a model error), when the joint came out faster than predicted.
+    const double missed = have_joint_prediction_ ? std::max(dir * (qd[i] - joint_speed_predicted_[i]), 0.0) : 0.0;
+    const double ff = joint_accel0_[i] - accel_fb_[i];
+    jc_base_[i] = (options_.velocity_limit[i] - dir * (qd[i] + h * ff) - missed) / (h * std::abs(fp));
+    jc_slope_[i] = dir * accel_fb_[i] / std::abs(fp);
+    jc_on_[i] = 1;
   }
-  // The speed cap outranks the torque bounds: where braking to it needs more torque than
-  // the bounds allow (or no sigma_ddot is torque-feasible at all), the reference still never
-  // runs faster than the joints may; the torque then saturates at the drives' limits. Ranked
-  // below them, a 20 kg payload let the reference run at 2.7 times the cap, its joints at up
-  // to twice their speed limits (outside check #3).
-  if (has_vel && (std::isfinite(sd_max) || std::isfinite(joint_hi))) {
-    double vhi = (sd_max - sigma_dot_) / options_.period_s;
-    if (joint_hi < vhi) {
-      vhi = joint_hi;
-      cap_joint = joint_cap;
+}
+
+// The upper sigma_ddot bound of the speed caps with the share s of the feedback (+inf
+// without velocity limits); `joint` the joint that sets it.
+double PathVelocityController::speed_cap(double s, int& joint) const {
+  joint = -1;
+  if (options_.velocity_limit.size() != n_) return kInf;
+  double vhi = std::isfinite(sd_max_) ? (sd_max_ - sigma_dot_) / options_.period_s : kInf;
+  joint = sd_max_joint_;
+  const double guard = -sigma_dot_ / options_.period_s;
+  for (int i = 0; i < n_; ++i) {
+    if (!jc_on_[i]) continue;
+    const double jhi = std::max(jc_base_[i] - s * jc_slope_[i], guard);
+    if (jhi < vhi) {
+      vhi = jhi;
+      joint = i;
     }
-    if (vhi < hi) {
-      hi = vhi;
-      step_.upper = {BoundSource::Kind::kSpeedCap, cap_joint};
-    }
-    if (vhi < lo) {
-      lo = vhi;
-      step_.lower = {BoundSource::Kind::kSpeedCap, cap_joint};
+  }
+  return vhi;
+}
+
+// How far the torque rows (eqs. 15-17 on tau~) and the speed caps are from meeting with the
+// share s of the feedback: max lower end - min upper end (<= 0: they meet). Convex in s (a
+// max of linear functions minus a min of linear ones). A joint with beta1 ~ 0 whose torque is
+// outside tau~ counts as a crossing of its own half range.
+double PathVelocityController::feasibility_gap(double s) {
+  beta2_s_ = beta2_full_ - (1.0 - s) * beta2_fb_;
+  double lo, hi;
+  BoundSource a, b;
+  bool singular = false;
+  torque_bounds(beta2_s_, lo, hi, a, b, &singular);
+  int joint;
+  hi = std::min(hi, speed_cap(s, joint));
+  double gap = lo - hi;
+  if (singular) gap = std::max(gap, 0.0) + 1.0;
+  return std::isnan(gap) ? kInf : gap;
+}
+
+// Optional joint velocity and acceleration limits (docs/method.md §5.7), applied to
+// [lo, hi] with the share s of the feedback. The acceleration ends rank below the torque
+// limits: if they leave no torque-feasible sigma_ddot they are dropped for the step and
+// flagged. The speed cap ranks above them: s was chosen so that it meets the torque rows
+// wherever it can (step(), 3.); where it cannot, the reference still never runs faster than
+// the joints may and the torque saturates at tau~.
+void PathVelocityController::kinematic_bounds(double s, double& lo, double& hi) {
+  if (options_.acceleration_limit.size() == n_) {
+    if (acc_hi_ >= lo) {
+      if (acc_hi_ < hi) {
+        hi = acc_hi_;
+        step_.upper = {BoundSource::Kind::kAcceleration, acc_joint_};
+      }
+    } else {
       step_.flags.kinematic_conflict = true;
     }
+  }
+  int cap_joint = -1;
+  const double vhi = speed_cap(s, cap_joint);
+  if (!std::isfinite(vhi)) return;
+  if (vhi < hi) {
+    hi = vhi;
+    step_.upper = {BoundSource::Kind::kSpeedCap, cap_joint};
+  }
+  if (vhi < lo) {
+    lo = vhi;
+    step_.lower = {BoundSource::Kind::kSpeedCap, cap_joint};
+    step_.flags.kinematic_conflict = true;
   }
 }
 
@@ -909,14 +961,59 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
 
   // 3. Bounds (paper eqs. 15-17), crossed bounds (docs/method.md §5.4).
   double lo, hi;
-  torque_bounds(lo, hi, r.lower, r.upper);
+  torque_bounds(r.beta2, lo, hi, r.lower, r.upper, &r.flags.singular_out_of_range);
   r.torque_bound_min = lo;
   r.torque_bound_max = hi;
-  if (lo > hi) {
-    r.flags.crossed = true;
-    r.crossing_excess = min_max_excess(lo, hi, r.lower, r.upper);
+  r.flags.crossed = lo > hi;
+  // Where the torque rows cross, or the speed caps fall below them, with the full feedback on
+  // the joint errors, no sigma_ddot keeps both the torques within tau~ and the joints within
+  // their speeds. The feedback is then scaled down to the largest share s at which they meet
+  // (feasibility_gap is convex in s: its minimum, then bisection between it and 1). The
+  // torque is still the model's computed torque for what the joints are asked to do, so the
+  // predicted accelerations, and with them the speed caps, hold; with an exact model nothing
+  // is clamped. Before, the min-max choice let the torques leave tau~ (clamped at the hard
+  // limits, which the inertia coupling turned into other joints' speeding: 1.023 of a speed
+  // limit) and picked accelerations the PVC had not asked for (+115 1/s^2 against its
+  // -86: the reference rose above its braking curve and arrived at the end with speed).
+  double s_fb = 1.0;
+  speed_cap_rows(qd);
+  beta2_full_ = r.beta2;
+  if (!r.flags.finished && !r.flags.start_hold && feasibility_gap(1.0) > 0.0) {
+    // Ternary search for the least gap, then the largest feasible share above it.
+    double a = 0.0, b = 1.0;
+    for (int it = 0; it < 40; ++it) {
+      const double m1 = a + (b - a) / 3.0, m2 = b - (b - a) / 3.0;
+      if (feasibility_gap(m1) <= feasibility_gap(m2)) b = m2; else a = m1;
+    }
+    double best = feasibility_gap(0.0) <= 0.0 ? 0.0 : 0.5 * (a + b);
+    if (feasibility_gap(best) <= 0.0) {
+      double ok = best, bad = 1.0;
+      for (int it = 0; it < 40; ++it) {
+        const double mid = 0.5 * (ok + bad);
+        (feasibility_gap(mid) <= 0.0 ? ok : bad) = mid;
+      }
+      best = ok;
+    }
+    s_fb = best;
+    r.flags.feedback_reduced = true;
+    r.beta2 = beta2_full_ - (1.0 - s_fb) * beta2_fb_;
+    joint_accel0_ -= (1.0 - s_fb) * accel_fb_;
+    torque_bounds(r.beta2, lo, hi, r.lower, r.upper);
   }
-  kinematic_bounds(qd, lo, hi);
+  r.feedback_scale = s_fb;
+  if (lo > hi) {
+    // Nothing meets even without feedback (a robot far from its model, or a reference above
+    // what the torques can brake from): never faster than the sigma_ddot of least normalised
+    // excess, but braking as the PVC asks if it asks for more (down to the no-reverse guard),
+    // the torque clamped to tau~ below. Taking the least excess also when the PVC brakes drove
+    // the path speed up (+115 1/s^2 against -86) and further above the braking curve.
+    r.crossing_excess = min_max_excess(lo, hi, r.lower, r.upper);
+    if (!r.flags.stopping) {
+      lo = -kInf;
+      r.lower = BoundSource::none();
+    }
+  }
+  kinematic_bounds(s_fb, lo, hi);
   // Never reverse along the path: sigma_ddot >= -sigma_dot / h, unless the torque limits need
   // more braking than that (they win: sigma then stops inside the period, see integrate()).
   const double guard = -sigma_dot_ / h;
@@ -988,22 +1085,23 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   have_joint_prediction_ = options_.inner_loop == InnerLoop::kComputedTorque && !r.flags.finished && !r.flags.start_hold;
   if (have_joint_prediction_) joint_speed_predicted_ = qd + h * (point_.d1 * a + joint_accel0_);
 
-  // Torque, and the safety net: never command beyond the hard limits (docs/method.md §5.4).
+  // Torque, and the safety net: never command beyond the reserve-reduced limits tau~
+  // (docs/method.md §5.4, §5.8; the reserve is kept, not only planned with).
   r.tau = r.beta1 * a + r.beta2;
   for (int i = 0; i < n_; ++i) {
     // Rounding of beta1 * bound + beta2 lands within ~1e-15 of the limit: clamp it silently,
     // count only real excesses.
     const double tol_clamp = std::isfinite(half_range_[i]) ? 1e-9 * half_range_[i] : 0.0;
-    if (r.tau[i] > tau_max_[i] + tol_clamp || r.tau[i] < tau_min_[i] - tol_clamp) {
+    if (r.tau[i] > tau_hi_[i] + tol_clamp || r.tau[i] < tau_lo_[i] - tol_clamp) {
       r.flags.torque_clamped = true;
     }
-    r.tau[i] = std::clamp(r.tau[i], tau_min_[i], tau_max_[i]);
+    r.tau[i] = std::clamp(r.tau[i], tau_lo_[i], tau_hi_[i]);
     const double tol = std::isfinite(half_range_[i]) ? 1e-6 * half_range_[i] : 0.0;
     r.at_limit[i] = r.tau[i] >= tau_hi_[i] - tol ? 1 : (r.tau[i] <= tau_lo_[i] + tol ? -1 : 0);
   }
 
   // Integral of the joint errors, frozen while the torque cannot follow (anti-windup).
-  if (!r.flags.torque_clamped && !r.flags.crossed) {
+  if (!r.flags.torque_clamped && !r.flags.crossed && !r.flags.feedback_reduced) {
     for (int i = 0; i < n_; ++i) {
       if (ki_[i] > 0.0) {
         integral_[i] = std::clamp(integral_[i] + h * r.error[i], -z_max_[i], z_max_[i]);
@@ -1039,6 +1137,7 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   counters_.clipped_upper += r.flags.clipped_upper;
   counters_.clipped_lower += r.flags.clipped_lower;
   counters_.crossed += r.flags.crossed;
+  counters_.feedback_reduced += r.flags.feedback_reduced;
   counters_.torque_clamped += r.flags.torque_clamped;
   counters_.guard_overridden += r.flags.guard_overridden;
   counters_.singular_out_of_range += r.flags.singular_out_of_range;

@@ -95,10 +95,12 @@ TcpPath::TcpPath(const JointPath& path, const RigidBodyModel& kinematics, int sa
     path.evaluate(static_cast<double>(k) / (samples - 1), p);
     points_[static_cast<std::size_t>(k)] = kinematics.tool_pose(p.q) * point_in_tool_m;
   }
+  build_blocks();
 }
 
 TcpPath::TcpPath(std::vector<Eigen::Vector3d> points) : points_(std::move(points)) {
   if (points_.size() < 2) fail("points", "must be >= 2");
+  build_blocks();
 }
 
 void TcpPath::distances_of(const std::vector<Eigen::Vector3d>& other, double& rms, double& max) const {
@@ -134,51 +136,61 @@ double TcpPath::segment_distance(std::size_t k, const Eigen::Vector3d& p, double
   return (a + f * d - p).norm();
 }
 
+// Bounding spheres of kBlock consecutive segments: a block whose sphere is further from p
+// than the best distance so far cannot hold the closest point, so the search below is global
+// (exact) at about the cost of a local one.
+void TcpPath::build_blocks() {
+  const std::size_t segments = points_.size() - 1;
+  blocks_.clear();
+  for (std::size_t b0 = 0; b0 < segments; b0 += kBlock) {
+    const std::size_t b1 = std::min(b0 + kBlock, segments);  // points b0 .. b1
+    Eigen::Vector3d lo = points_[b0], hi = points_[b0];
+    for (std::size_t k = b0; k <= b1; ++k) {
+      lo = lo.cwiseMin(points_[k]);
+      hi = hi.cwiseMax(points_[k]);
+    }
+    const Eigen::Vector3d c = 0.5 * (lo + hi);
+    double r = 0.0;
+    for (std::size_t k = b0; k <= b1; ++k) r = std::max(r, (points_[k] - c).norm());
+    blocks_.push_back({c, r});
+  }
+}
+
 double TcpPath::distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest,
                          double* beyond_end) const {
   const std::size_t segments = points_.size() - 1;
   double best = std::numeric_limits<double>::infinity(), best_frac = 0.0, frac = 0.0;
   std::size_t best_k = 0;
-  if (hint >= segments) {
-    for (std::size_t k = 0; k < segments; ++k) {
-      const double d = segment_distance(k, p, frac);
-      if (d < best) {
-        best = d;
-        best_k = k;
-        best_frac = frac;
-      }
+  auto try_segment = [&](std::size_t k) {
+    const double d = segment_distance(k, p, frac);
+    if (d < best) {
+      best = d;
+      best_k = k;
+      best_frac = frac;
     }
-  } else {
-    // Walk outwards from the hint in both directions while the distance falls; a window of
-    // kLook segments beyond the last improvement rides over local wiggles of the polyline.
-    constexpr std::size_t kLook = 16;
-    best = segment_distance(hint, p, best_frac);
-    best_k = hint;
-    for (std::size_t k = hint + 1, since = 0; k < segments && since < kLook; ++k, ++since) {
-      const double d = segment_distance(k, p, frac);
-      if (d < best) {
-        best = d;
-        best_k = k;
-        best_frac = frac;
-        since = 0;
-      }
-    }
-    for (std::size_t k = hint, since = 0; k-- > 0 && since < kLook; ++since) {
-      const double d = segment_distance(k, p, frac);
-      if (d < best) {
-        best = d;
-        best_k = k;
-        best_frac = frac;
-        since = 0;
-      }
-    }
+  };
+  // The hint's neighbourhood first (usually the answer, so that most blocks are pruned), then
+  // every block that may hold a closer point. A walk from the hint alone stopped in a local
+  // minimum of a curved or folded tip path and reported 322 mm for a tip 1 mm from the path
+  // (outside check, 2026-12-18).
+  if (hint < segments) {
+    const std::size_t from = hint >= 8 ? hint - 8 : 0, to = std::min(segments, hint + 24);
+    for (std::size_t k = from; k < to; ++k) try_segment(k);
+  }
+  for (std::size_t b = 0; b < blocks_.size(); ++b) {
+    if ((p - blocks_[b].centre).norm() - blocks_[b].radius >= best) continue;
+    const std::size_t b0 = b * kBlock, b1 = std::min(b0 + kBlock, segments);
+    for (std::size_t k = b0; k < b1; ++k) try_segment(k);
   }
   hint = best_k;
-  // The search uses the plain polyline distance (an end tangent's extension may pass close to
-  // other parts of a curved path); only the closest segment is then taken as extended.
-  double beyond = 0.0;
-  best = segment_distance(best_k, p, best_frac, &beyond);
-  if (beyond_end != nullptr) *beyond_end = beyond;
+  // The distance is to the path itself (its ends are ends: a tip that runs past the end of the
+  // path is that far from it). How far beyond an end it went along the end's tangent is
+  // reported apart (the closest segment, if it is the first or the last, taken as extended).
+  if (beyond_end != nullptr) {
+    double beyond = 0.0, f = 0.0;
+    segment_distance(best_k, p, f, &beyond);
+    *beyond_end = beyond;
+  }
   if (s_closest != nullptr) {
     *s_closest = (static_cast<double>(best_k) + best_frac) / static_cast<double>(segments);
   }

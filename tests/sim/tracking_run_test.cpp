@@ -5,8 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <functional>
 #include <memory>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "optrack/api/problem_json.hpp"
@@ -679,4 +684,182 @@ TEST(TipDeviation, EveryTrackingResultSplitsTheDeviationAtTheTip) {
   EXPECT_DOUBLE_EQ(flange.tracking.max_deviation_m, plain.tracking.flange_deviation_max_m);
   EXPECT_DOUBLE_EQ(flange.tracking.rms_deviation_m, plain.tracking.flange_deviation_rms_m);
   EXPECT_DOUBLE_EQ(flange.tracking.traverse_time_s, plain.tracking.traverse_time_s);  // measuring moves nothing
+}
+
+// --- Limits and deviation on exact-model plans of the IRB140 (outside check 2026-12-18) -----
+
+namespace limits {
+
+// A problem of tests/data (the built-in IRB140, its own limits), its time-optimal plan, and
+// the exact-model session on the Bullet robot.
+struct Run {
+  optrack::api::ProblemRequest request;
+  optrack::engine::SolveResult plan;
+  optrack::engine::RobotDescription robot;
+  TrackingRunResult result;
+};
+
+optrack::api::ProblemRequest load(const nlohmann::json& body) { return optrack::api::parse_problem(body); }
+
+nlohmann::json data(const std::string& name) {
+  std::ifstream in(std::string(OPTRACK_SOURCE_DIR) + "/tests/data/" + name);
+  if (!in) throw std::runtime_error("missing tests/data/" + name);
+  return nlohmann::json::parse(in);
+}
+
+Run run_exact(const nlohmann::json& body, TrackingRunOptions o = {}) {
+  Run r;
+  r.request = load(body);
+  r.plan = optrack::engine::solve(r.request.problem, r.request.options);
+  r.robot = dynamic_cast<const RigidBodyModel&>(*r.request.problem.model).description();
+  r.result = optrack::sim::run_tracking_session(r.robot, r.robot, r.request.problem, r.plan, o);
+  return r;
+}
+
+// The checker's wavy line (repro/trk_exact_pure.sh): 21 samples, every joint moving, a sine on
+// each; its pure plan makes the torque bounds cross on an exact model.
+nlohmann::json wavy_line() {
+  nlohmann::json q = nlohmann::json::array();
+  const double q0[6] = {0, 0, 0, 0, 0.5, 0}, q1[6] = {0.6, 0.4, -0.3, 0.5, 1.0, 0.8};
+  const int m = 21;
+  for (int k = 0; k < m; ++k) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int j = 0; j < 6; ++j) {
+      row.push_back(q0[j] + (q1[j] - q0[j]) * k / (m - 1) + 0.05 * std::sin(2.0 * std::numbers::pi * k / (m - 1) * (j + 1)));
+    }
+    q.push_back(row);
+  }
+  return {{"name", "trk line"}, {"q", q}, {"model", {{"robot", "irb140"}}}};
+}
+
+// The largest period-mean joint speed from the logged positions, relative to the plan's limits.
+double max_speed_ratio(const Run& r) {
+  const auto& lim = r.request.problem.limits;
+  const Eigen::VectorXd v = *lim.velocity * lim.velocity_scale;
+  const auto& log = r.result.tracking.log;
+  double worst = 0.0;
+  for (std::size_t k = 1; k < log.size(); ++k) {
+    const double h = log[k].t_s - log[k - 1].t_s;
+    worst = std::max(worst, ((log[k].q - log[k - 1].q).cwiseAbs().array() / h / v.array()).maxCoeff());
+  }
+  return worst;
+}
+
+// The largest commanded |tau - mid| over the half range, per run.
+double max_torque_share(const Run& r) {
+  const auto& lim = r.request.problem.limits;
+  const Eigen::VectorXd mid = 0.5 * (*lim.torque_max + *lim.torque_min);
+  const Eigen::VectorXd half = 0.5 * (*lim.torque_max - *lim.torque_min);
+  double worst = 0.0;
+  for (const auto& s : r.result.tracking.log) {
+    worst = std::max(worst, ((s.tau - mid).cwiseAbs().array() / half.array()).maxCoeff());
+  }
+  return worst;
+}
+
+}  // namespace limits
+
+// Defect 1 of the check: where the torque rows crossed, the torques were clamped at the hard
+// limits and the inertia coupling drove another joint past its rated speed (1.0229 on this
+// path, joint 3, with 0.71 then 0.22 of its torque). The period-mean speeds from the logged
+// positions stay within the limits (1e-3: the planner's own tolerance, docs/method.md §2.7).
+TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
+  for (const char* name : {"trk_irb_rand8.json", "trk_irb_rand14.json"}) {
+    const limits::Run r = limits::run_exact(limits::data(name));
+    report(name, r.result);
+    ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
+    const double worst = limits::max_speed_ratio(r);
+    std::printf("  %s: period-mean joint speed at most %.5f of its limit\n", name, worst);
+    EXPECT_LE(worst, 1.0 + 1e-3) << name;
+    EXPECT_NEAR(r.result.tracking.max_velocity_ratio, worst, 1e-9);
+    EXPECT_EQ(r.result.tracking.torque_violations, 0);
+  }
+}
+
+// Defect 4: with a torque reserve every commanded torque stays within (1 - reserve) of each
+// joint's half range about its middle (docs/formats.md §7.1, docs/method.md §5.8), on a plan
+// made with the full limits (the speed cap and the crossings used to command the full limits).
+TEST(TrackingRunLimits, TorqueReserveIsKeptOnAPlanMadeWithTheFullLimits) {
+  TrackingRunOptions o;
+  o.torque_reserve = 0.3;
+  const limits::Run r = limits::run_exact(limits::wavy_line(), o);
+  report("reserve 0.3", r.result);
+  ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
+  const double worst = limits::max_torque_share(r);
+  std::printf("  commanded torque at most %.6f of the half range (bound %.3f)\n", worst, 1.0 - o.torque_reserve);
+  EXPECT_LE(worst, 1.0 - o.torque_reserve + 1e-9);
+  EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-3);
+}
+
+// Defect 3: crossed bounds on an exact model forced the path speed up (+115 1/s^2 where the
+// PVC asked for -86; sigma_dot^2 17 against a reference of 7-9), then a stop mid-path, 20 mm
+// off the path; on another path sigma snapped from 0.99 at speed 1.7 to the end and the arm
+// overshot by 15 mm. Now the feedback gives way, the command is the PVC's: the path speed stays
+// near the reference, the end is reached without speed, the tip stays on the path.
+TEST(TrackingRunLimits, CrossedBoundsOnAnExactModelBrakeAlongThePath) {
+  for (const bool wavy : {true, false}) {
+    const limits::Run r = wavy ? limits::run_exact(limits::wavy_line())
+                               : limits::run_exact(limits::data("trk_irb_rand14.json"));
+    const auto& t = r.result.tracking;
+    report(wavy ? "wavy line" : "irb_rand14", r.result);
+    ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
+    double worst_x = 0.0;  // sigma_dot^2 above the reference, in units of the plan's largest x0
+    const double x_max = r.plan.profile.x.empty() ? 1.0 : *std::max_element(r.plan.profile.x.begin(), r.plan.profile.x.end());
+    for (const auto& s : t.log) worst_x = std::max(worst_x, (s.sigma_dot * s.sigma_dot - s.x_ref) / x_max);
+    std::printf("  sigma_dot^2 at most %.4f of max x0 above the reference; end speed %.4f; overshoot %.3f mm; "
+                "tracking deviation %.3f mm; feedback reduced in %ld steps, clamped %ld\n",
+                worst_x, t.end_speed, 1e3 * t.max_end_overshoot_m, 1e3 * t.tracking_deviation_max_m,
+                t.counters.feedback_reduced, t.counters.torque_clamped);
+    EXPECT_LE(worst_x, 0.05);
+    EXPECT_LE(t.end_speed, 0.05);
+    EXPECT_LE(t.max_end_overshoot_m, 1e-3);
+    EXPECT_LE(t.tracking_deviation_max_m, 5e-3);
+    EXPECT_LE(t.traverse_time_s, 1.05 * t.planned_time_s);
+    EXPECT_EQ(t.counters.torque_clamped, 0);
+    EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-3);
+  }
+}
+
+// Defect 2: the served deviation (log deviation_m, tracking_deviation_max_m) is the tip's
+// distance to the planned tip path (docs/formats.md §7.3), recomputed here independently: the
+// forward kinematics of the logged q, against a polyline of 20 000 points of the plan's path
+// with its ends as ends. The walk from the last closest segment reported 322 mm for a tip 1 mm
+// off the path on irb_rand9, and the end tangent's extension hid a 15 mm end overshoot on
+// irb_rand14.
+TEST(TipDeviation, TheLoggedDeviationIsTheDistanceToThePlannedTipPath) {
+  const Eigen::Vector3d tip_point = optrack::sim::make_probe_tool().tcp.translation();
+  for (const char* name : {"trk_irb_rand9.json", "trk_irb_rand14.json"}) {
+    const limits::Run r = limits::run_exact(limits::data(name));
+    ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
+    const RigidBodyModel model(r.robot);
+    const int n = 20000;
+    std::vector<Eigen::Vector3d> pts(n);
+    for (int k = 0; k < n; ++k) pts[k] = model.tool_pose(r.request.problem.path.evaluate(double(k) / (n - 1)).q) * tip_point;
+    auto distance = [&](const Eigen::Vector3d& p) {
+      double best = 1e300;
+      for (int k = 0; k + 1 < n; ++k) {
+        const Eigen::Vector3d d = pts[k + 1] - pts[k];
+        const double f = d.squaredNorm() > 0.0 ? std::clamp((p - pts[k]).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+        best = std::min(best, (pts[k] + f * d - p).norm());
+      }
+      return best;
+    };
+    double worst = 0.0, largest = 0.0, logged_max = 0.0;
+    const auto& log = r.result.tracking.log;
+    ASSERT_GT(log.size(), 10u);
+    for (std::size_t k = 0; k < log.size(); k += 2) {
+      const Eigen::Vector3d p = model.tool_pose(log[k].q) * tip_point;
+      ASSERT_NEAR((p - log[k].tcp_m).norm(), 0.0, 1e-9);
+      const double d = distance(p);
+      worst = std::max(worst, std::abs(d - log[k].deviation_m));
+      largest = std::max(largest, d);
+      logged_max = std::max(logged_max, log[k].deviation_m);
+    }
+    std::printf("  %s: independent distance at most %.4f mm, logged %.4f mm, figure %.4f mm, largest difference %.2e m\n",
+                name, 1e3 * largest, 1e3 * logged_max, 1e3 * r.result.tracking.tracking_deviation_max_m, worst);
+    EXPECT_LE(worst, 1e-6) << name;
+    // The 1 kHz figure is at least the periods' largest and no larger than the path allows.
+    EXPECT_GE(r.result.tracking.tracking_deviation_max_m, logged_max);
+    EXPECT_LE(r.result.tracking.tracking_deviation_max_m, largest + 5e-3);
+  }
 }

@@ -271,8 +271,11 @@ struct PvcOptions {
 struct PvcFlags {
   bool clipped_upper = false;     ///< the upper bound reduced the command (accelerating side)
   bool clipped_lower = false;     ///< the lower bound raised the command (braking side)
-  bool crossed = false;           ///< torque bounds crossed: min-max choice (docs/method.md §5.4)
-  bool torque_clamped = false;    ///< tau clamped to the hard limits (safety net, counted)
+  bool crossed = false;           ///< torque bounds crossed with the full feedback (docs/method.md §5.4)
+  /// The feedback on the joint errors was scaled down (PvcStep::feedback_scale < 1) so that
+  /// the torque rows and the speed caps meet (docs/method.md §5.4).
+  bool feedback_reduced = false;
+  bool torque_clamped = false;    ///< tau clamped to tau~ (safety net when nothing is feasible, counted)
   bool guard_overridden = false;  ///< torque needs sigma_ddot < -sigma_dot/h: sigma stops within h
   bool singular_out_of_range = false;  ///< a joint with beta1 ~ 0 has beta2 outside tau~
   bool kinematic_conflict = false;  ///< velocity/acceleration limits dropped for this step
@@ -289,7 +292,7 @@ struct PvcFlags {
 /// Counts of the flags over a run (one per step in which the flag was set).
 struct PvcCounters {
   long steps = 0;
-  long clipped_upper = 0, clipped_lower = 0, crossed = 0, torque_clamped = 0;
+  long clipped_upper = 0, clipped_lower = 0, crossed = 0, torque_clamped = 0, feedback_reduced = 0;
   long guard_overridden = 0, singular_out_of_range = 0, creeping = 0, start_hold = 0;
   long kinematic_conflict = 0;
   long lambda_cuts = 0;  ///< steps in which lambda was lowered
@@ -332,6 +335,11 @@ struct PvcStep {
   /// If crossed: the smallest normalised excess w (fraction of half range) of the chosen
   /// torque over tau~ (the min-max choice of docs/method.md §5.4); 0 otherwise.
   double crossing_excess = 0.0;
+  /// The share s in [0, 1] of the feedback on the joint errors (PID terms of beta2 and of the
+  /// joints' predicted accelerations) that this step used: 1 unless the torque rows and the
+  /// speed caps cross with the full feedback; then the largest s at which they meet (0 and the
+  /// least crossing if none does; docs/method.md §5.4).
+  double feedback_scale = 1.0;
   double lambda = 1.0;         ///< lambda used in this step
   double x_ref = 0.0;          ///< lambda x0(sigma) [1/s^2]
   double u_ref = 0.0;          ///< lambda u0(sigma) [1/s^2]
@@ -402,11 +410,15 @@ class PathVelocityController {
                         const Eigen::VectorXd& qdd, Eigen::VectorXd& tau) const;
   void compute_betas(const Eigen::Ref<const Eigen::VectorXd>& q,
                      const Eigen::Ref<const Eigen::VectorXd>& qd);
-  void torque_bounds(double& lo, double& hi, BoundSource& lo_src, BoundSource& hi_src);
+  void torque_bounds(const Eigen::VectorXd& beta2, double& lo, double& hi, BoundSource& lo_src,
+                     BoundSource& hi_src, bool* singular_out = nullptr) const;
+  void speed_cap_rows(const Eigen::VectorXd& qd);
+  double speed_cap(double s, int& joint) const;
+  double feasibility_gap(double s);
   static double sign(double v);
   double coulomb_direction(double qd_ref) const;
   double min_max_excess(double& lo, double& hi, BoundSource& lo_src, BoundSource& hi_src) const;
-  void kinematic_bounds(const Eigen::VectorXd& qd, double& lo, double& hi);
+  void kinematic_bounds(double s, double& lo, double& hi);
   void update_lambda(double x0, double u0);
   void integrate();
 
@@ -455,6 +467,17 @@ class PathVelocityController {
   PathPoint point_ahead_;  // f' one period ahead (velocity cap of kinematic_bounds)
   Eigen::VectorXd e_dot_, accel_, accel2_, tmp_, tmp2_, qd_zero_;
   Eigen::VectorXd joint_accel0_;  // the sigma_ddot-free part of the joints' commanded acceleration
+  Eigen::VectorXd accel_fb_;      // its feedback part (PID on the joint errors) [rad/s^2]
+  Eigen::VectorXd beta2_fb_;      // the feedback part of beta2 [N m]
+  Eigen::VectorXd beta2_full_, beta2_s_;  // beta2 with the full / a scaled feedback
+  // Speed caps of the step (speed_cap_rows): the reference's sigma_dot cap, and per joint
+  // the sigma_ddot bound of its predicted speed, jc_base - s jc_slope (jc_on: applies).
+  double sd_max_ = 0.0;
+  int sd_max_joint_ = -1;
+  double acc_hi_ = 0.0;
+  int acc_joint_ = -1;
+  Eigen::VectorXd jc_base_, jc_slope_;
+  Eigen::VectorXi jc_on_;
   Eigen::VectorXd joint_speed_predicted_;  // the joints' speeds predicted for this period's end
   bool have_joint_prediction_ = false;
   PvcStep step_;

@@ -55,12 +55,11 @@ class TcpPath {
           const Eigen::Vector3d& point_in_tool_m = Eigen::Vector3d::Zero());
   /// The polyline through given points (>= 2), e.g. the identified samples' tips.
   explicit TcpPath(std::vector<Eigen::Vector3d> points);
-  /// Perpendicular distance [m] from p to the path, the closest point's path coordinate in
-  /// *s_closest. The path is extended along its end tangents, so that a TCP that overshoots
-  /// an end along the path is not counted as off the path; how far beyond the end (or before
-  /// the start) it is goes to *beyond_end [m] (0 inside). `hint` caches the segment between
-  /// calls (start with kNoHint: global search); the local search walks outwards from it while
-  /// the distance keeps falling.
+  /// Distance [m] from p to the path (the closest point of the polyline, its ends included:
+  /// a TCP that overshoots an end is that far off the path), the closest point's path
+  /// coordinate in *s_closest. How far beyond the end (or before the start) it is along the
+  /// end's tangent goes to *beyond_end [m] (0 inside). The search is global and exact;
+  /// `hint` (the last closest segment; kNoHint at first) only makes it faster.
   static constexpr std::size_t kNoHint = static_cast<std::size_t>(-1);
   double distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest = nullptr,
                   double* beyond_end = nullptr) const;
@@ -73,7 +72,14 @@ class TcpPath {
  private:
   double segment_distance(std::size_t k, const Eigen::Vector3d& p, double& frac,
                           double* beyond = nullptr) const;
+  void build_blocks();
+  static constexpr std::size_t kBlock = 32;  // segments per bounding sphere
+  struct Block {
+    Eigen::Vector3d centre;
+    double radius;
+  };
   std::vector<Eigen::Vector3d> points_;
+  std::vector<Block> blocks_;
 };
 
 /// Where a configuration is against the path (docs/tracking.md, "Deviation"): the distance of

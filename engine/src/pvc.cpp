@@ -667,7 +667,13 @@ void PathVelocityController::speed_cap_rows(const Eigen::VectorXd& qd) {
     // compensation adds, a model error), when the joint came out faster than predicted.
     const double missed = have_joint_prediction_ ? std::max(dir * (qd[i] - joint_speed_predicted_[i]), 0.0) : 0.0;
     const double ff = joint_accel0_[i] - accel_fb_[i];
-    jc_base_[i] = (options_.velocity_limit[i] - dir * (qd[i] + h * ff) - missed) / (h * std::abs(fp));
+    // A joint that starts the period over its limit (its last period's speed rose inside the
+    // period more than predicted at its start) must end it as far under, so that the period's
+    // mean speed, which is what the logged positions show, is within the limit too (the
+    // checker's irb_rand8: joint 3 at 1.014 of its limit for one period without this).
+    const double v_lim = options_.velocity_limit[i];
+    const double target = v_lim - std::max(dir * qd[i] - v_lim, 0.0);
+    jc_base_[i] = (target - dir * (qd[i] + h * ff) - missed) / (h * std::abs(fp));
     jc_slope_[i] = dir * accel_fb_[i] / std::abs(fp);
     jc_on_[i] = 1;
   }

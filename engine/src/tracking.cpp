@@ -183,14 +183,12 @@ double TcpPath::distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_
     for (std::size_t k = b0; k < b1; ++k) try_segment(k);
   }
   hint = best_k;
-  // The distance is to the path itself (its ends are ends: a tip that runs past the end of the
-  // path is that far from it). How far beyond an end it went along the end's tangent is
-  // reported apart (the closest segment, if it is the first or the last, taken as extended).
-  if (beyond_end != nullptr) {
-    double beyond = 0.0, f = 0.0;
-    segment_distance(best_k, p, f, &beyond);
-    *beyond_end = beyond;
-  }
+  // The search uses the plain polyline distance (an end tangent's extension may pass close to
+  // other parts of a curved path); only the closest segment is then taken as extended, so that
+  // a tip that overshoots an end along the path counts as beyond it (*beyond_end), not off it.
+  double beyond = 0.0;
+  best = segment_distance(best_k, p, best_frac, &beyond);
+  if (beyond_end != nullptr) *beyond_end = beyond;
   if (s_closest != nullptr) {
     *s_closest = (static_cast<double>(best_k) + best_frac) / static_cast<double>(segments);
   }

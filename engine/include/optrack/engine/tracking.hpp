@@ -55,11 +55,12 @@ class TcpPath {
           const Eigen::Vector3d& point_in_tool_m = Eigen::Vector3d::Zero());
   /// The polyline through given points (>= 2), e.g. the identified samples' tips.
   explicit TcpPath(std::vector<Eigen::Vector3d> points);
-  /// Distance [m] from p to the path (the closest point of the polyline, its ends included:
-  /// a TCP that overshoots an end is that far off the path), the closest point's path
-  /// coordinate in *s_closest. How far beyond the end (or before the start) it is along the
-  /// end's tangent goes to *beyond_end [m] (0 inside). The search is global and exact;
-  /// `hint` (the last closest segment; kNoHint at first) only makes it faster.
+  /// Perpendicular distance [m] from p to the path, the closest point's path coordinate in
+  /// *s_closest. The path is extended along its end tangents, so that a TCP that overshoots
+  /// an end along the path is not counted as off the path; how far beyond the end (or before
+  /// the start) it is goes to *beyond_end [m] (0 inside). The search for the closest segment
+  /// is global and exact; `hint` (the last closest segment; kNoHint at first) only makes it
+  /// faster.
   static constexpr std::size_t kNoHint = static_cast<std::size_t>(-1);
   double distance(const Eigen::Vector3d& p, std::size_t& hint, double* s_closest = nullptr,
                   double* beyond_end = nullptr) const;

@@ -422,8 +422,6 @@ namespace {
 // One step of regula falsi with the Illinois modification: the bracket [lo, hi] (f_lo, f_hi of
 // opposite signs) shrinks to the side of mid whose sign differs from f, and the end kept twice
 // in a row has its value halved.
-void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, double& f_hi, int& side);
-
 // Whether a function with values f0, f1 and slopes m0, m1 at the ends of an interval of length
 // h, of one sign at both ends, may cross zero twice inside it: its cubic Hermite interpolant
 // does at one of seven inner points. A coarse grid's interval can hold two roots of a row's
@@ -475,6 +473,24 @@ void illinois_step(double mid, double f, double& lo, double& hi, double& f_lo, d
     if (side == 1) f_lo *= 0.5;
     side = 1;
   }
+}
+
+// The root of value in the bracket [lo, hi] (f_lo, f_hi of opposite signs) by regula falsi
+// (Illinois), to 1e-14 of s or 60 steps; `evaluated` says whether value was called (its last
+// call was then at the root returned).
+template <class Value>
+double illinois_root(double lo, double hi, double f_lo, double f_hi, Value value, bool& evaluated) {
+  int side = 0;
+  double mid = lo;
+  evaluated = false;
+  for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
+    mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+    const double f = value(mid);
+    evaluated = true;
+    if (f == 0.0) break;
+    illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
+  }
+  return mid;
 }
 
 }  // namespace
@@ -530,15 +546,9 @@ std::vector<double> NodalGrid::reversal_roots(const std::vector<double>& s, doub
       } else if (may_cross_twice(f_0, d2[i * dof + j], f_1, d2[(i + 1) * dof + j], s[i + 1] - s[i])) {
         brackets = sign_changes(s[i], s[i + 1], f_0, f_1, f1);
       }
-      for (auto [lo, hi, f_lo, f_hi] : brackets) {
-        int side = 0;
-        double mid = lo;
-        for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
-          mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
-          const double f = f1(mid);
-          if (f == 0.0) break;
-          illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
-        }
+      for (const auto& [lo, hi, f_lo, f_hi] : brackets) {
+        bool evaluated = false;
+        const double mid = illinois_root(lo, hi, f_lo, f_hi, f1, evaluated);
         if (std::isfinite(mid) && mid > first && mid < last) roots.push_back(mid);
       }
     }
@@ -606,16 +616,10 @@ std::vector<double> NodalGrid::with_zero_inertia_points(const std::vector<double
       } else if (may_cross_twice(a_0, row(i, k).b, a_1, row(i + 1, k).b, s[i + 1] - s[i])) {
         brackets = sign_changes(s[i], s[i + 1], a_0, a_1, a_at);
       }
-      for (auto [lo, hi, f_lo, f_hi] : brackets) {
-        int side = 0;
-        double mid = lo, b_mid = 0.5 * (row(i, k).b + row(i + 1, k).b);
-        for (int it = 0; it < 60 && hi - lo > 1e-14; ++it) {
-          mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
-          const double f = a_at(mid);
-          b_mid = scratch_.b[k];
-          if (f == 0.0) break;
-          illinois_step(mid, f, lo, hi, f_lo, f_hi, side);
-        }
+      for (const auto& [lo, hi, f_lo, f_hi] : brackets) {
+        bool evaluated = false;
+        const double mid = illinois_root(lo, hi, f_lo, f_hi, a_at, evaluated);
+        const double b_mid = evaluated ? scratch_.b[k] : 0.5 * (row(i, k).b + row(i + 1, k).b);
         if (!(std::isfinite(mid) && std::isfinite(b_mid))) continue;
         // a' at the root by a central difference over 1e-4 of the interval (clear_of_roots'
         // rho, only needed when it is on)

@@ -91,7 +91,6 @@ class NodalGrid {
   /// clear of the zero-inertia roots (clear_of_roots in nodal_reachability.cpp). False, and
   /// nothing changed, if it already is or there are no such roots.
   bool keep_clear_of_roots();
-  bool clear_of_roots_kept() const { return clear_; }
 
   const PathConstraints& constraints() const { return constraints_; }
   const std::vector<double>& s() const { return s_; }

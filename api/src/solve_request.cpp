@@ -29,7 +29,7 @@ SolveOutput solve_request(const ProblemRequest& parsed, const engine::ProgressFn
     std::snprintf(at, sizeof at, "%.6g", *out.result.path_stop_s);
     out.result = engine::solve(parsed.problem, options, progress);
     out.result.stats.detail = std::string("auto: the path stops at s = ") + at +
-                              " (f' = 0 for every joint), which reachability cannot take; collocation: " +
+                              " (f' = 0 for every joint), which reachability could not take even with the stops as nodes; collocation: " +
                               out.result.stats.detail;
   }
   out.solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -392,6 +392,30 @@ void serve(const Problem& problem, const PathConstraints& constraints,
   };
   internal::solve_and_check(problem, grid, "served on the collocation's nodes", result, true,
                             progress ? at_end : ProgressFn{});
+  if (result.status == SolveStatus::kNumericalError) {
+    // A path that stops (docs/method.md §2.2, "Paths that stop"): served once more with the
+    // stops as nodes and the control points beside them capped.
+    const std::vector<double> stops = internal::path_stops(problem.path);
+    if (!stops.empty()) {
+      SolveResult again = result;
+      again.message.clear();
+      again.stats.detail.clear();
+      internal::NodalGrid stopped(constraints, CollocationCurve::serving_grid(tr),
+                                  problem.sdot_start * problem.sdot_start,
+                                  problem.sdot_end * problem.sdot_end,
+                                  [curve](double s) { return curve(s); });
+      stopped.set_stops(stops);
+      internal::solve_and_check(problem, stopped,
+                                "served on the collocation's nodes with the path's " +
+                                    std::to_string(stops.size()) + " stops as nodes",
+                                again, true, progress ? at_end : ProgressFn{});
+      if (again.status == SolveStatus::kOptimal || again.status == SolveStatus::kCancelled) {
+        result = std::move(again);
+      } else {
+        result.stats.detail += "; with the stops as nodes: " + again.message;
+      }
+    }
+  }
   const double own = tr.segment_time(z.data());
   if (result.status == SolveStatus::kInfeasible && reachability != SolveStatus::kInfeasible) {
     result.status = SolveStatus::kNumericalError;

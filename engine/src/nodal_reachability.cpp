@@ -286,6 +286,47 @@ double max_velocity(const NodeRow* rows, int m, double w, Polygon& polygon) {
 
 }  // namespace
 
+// (nodal_reachability.hpp)
+std::vector<double> path_stops(const JointPath& path) {
+  constexpr int kSamples = 4000;
+  PathPoint point;
+  const auto speed = [&](double s) {
+    path.evaluate(s, point, 2, false);
+    return point.d1.cwiseAbs().maxCoeff();
+  };
+  std::vector<double> v(kSamples + 1);
+  double top = 0.0;
+  for (int i = 0; i <= kSamples; ++i) {
+    v[i] = speed(static_cast<double>(i) / kSamples);
+    top = std::max(top, v[i]);
+  }
+  std::vector<double> stops;
+  if (!(top > 0.0) || !std::isfinite(top)) return stops;
+  constexpr double kGolden = 0.6180339887498949;
+  for (int i = 0; i <= kSamples; ++i) {
+    const bool minimum = (i == 0 || v[i] <= v[i - 1]) && (i == kSamples || v[i] <= v[i + 1]);
+    if (!minimum || v[i] > 0.05 * top) continue;
+    double a = static_cast<double>(std::max(i - 1, 0)) / kSamples;
+    double b = static_cast<double>(std::min(i + 1, kSamples)) / kSamples;
+    double c = b - kGolden * (b - a), d = a + kGolden * (b - a);
+    double fc = speed(c), fd = speed(d);
+    for (int it = 0; it < 80 && b - a > 1e-15; ++it) {
+      if (fc <= fd) {
+        b = d, d = c, fd = fc;
+        c = b - kGolden * (b - a), fc = speed(c);
+      } else {
+        a = c, c = d, fc = fd;
+        d = a + kGolden * (b - a), fd = speed(d);
+      }
+    }
+    const double at = fc <= fd ? c : d;
+    if (std::min({fc, fd, v[i]}) <= 1e-9 * top && (stops.empty() || at > stops.back() + 1e-9)) {
+      stops.push_back(at);
+    }
+  }
+  return stops;
+}
+
 // --- the graded grid ------------------------------------------------------------------------
 
 // Grid. The segment time is exact for the quadratic x of an interval, but where x -> 0 (rest
@@ -865,11 +906,65 @@ void NodalGrid::update_caps() {
   const int n = nodes();
   x_cap_.assign(n, kInf);
   z_cap_.assign(n - 1, kInf);
-  if (!cap_) return;
-  for (int i = 0; i < n; ++i) x_cap_[i] = cap_(s_[i]);
-  for (int i = 0; i + 1 < n; ++i) {
-    z_cap_[i] = control_point_cap(x_cap_[i], cap_(0.5 * (s_[i] + s_[i + 1])), x_cap_[i + 1]);
+  if (cap_) {
+    for (int i = 0; i < n; ++i) x_cap_[i] = cap_(s_[i]);
+    for (int i = 0; i + 1 < n; ++i) {
+      z_cap_[i] = control_point_cap(x_cap_[i], cap_(0.5 * (s_[i] + s_[i + 1])), x_cap_[i + 1]);
+    }
   }
+  // Paths that stop (docs/method.md §2.2). At a stop s* every row's u coefficient vanishes
+  // (a_k = M f' + ... with f' = 0), so the node's rows bound x_* <= c alone, and in the stage
+  // variables they bound u only through x_* = z + h u: the greedy pass could come in with
+  // the control point before the stop near 2c and leave with the one after it near 0, a
+  // zig-zag whose curve x(s) is far over the rows between the nodes (measured: 700 times an
+  // acceleration limit on a 1-joint out-and-back path, refinement not converging because the
+  // picture repeats at every scale). The true profile passes the stop at x ~ c with a finite
+  // slope; capping both control points at c pins u_* to |u_*| <= (c - x_*) / h and costs
+  // O(h) of x on two intervals.
+  Polygon polygon;
+  std::vector<NodeRow> at_stop;
+  for (const double at : stops_) {
+    const auto it = std::lower_bound(s_.begin(), s_.end(), at);
+    if (it == s_.end() || *it != at) continue;
+    const auto j = static_cast<int>(it - s_.begin());
+    // c from the rows with their u and sqrt(x) terms dropped (f' = 0 there; what rounding
+    // leaves of a_k, 1e-14 of it, would otherwise let any x through).
+    at_stop.assign(&rows_[static_cast<std::size_t>(j) * m_], &rows_[static_cast<std::size_t>(j) * m_] + m_);
+    for (NodeRow& r : at_stop) r.a = r.d = 0.0;
+    const double c = max_velocity(at_stop.data(), m_, 0.0, polygon);
+    if (!(c > 0.0 && c < kInf)) continue;
+    x_cap_[j] = std::min(x_cap_[j], c);
+    if (j > 0) z_cap_[j - 1] = std::min(z_cap_[j - 1], c);
+    if (j + 1 < n) z_cap_[j] = std::min(z_cap_[j], c);
+  }
+}
+
+std::vector<double> NodalGrid::with_stops(const std::vector<double>& s) {
+  std::vector<double> out = s;
+  stops_.clear();
+  for (const double at : stops_wanted_) {
+    if (!(at > s.front() && at < s.back())) continue;
+    const auto it = std::lower_bound(s.begin(), s.end(), at);
+    const std::size_t i = static_cast<std::size_t>(it - s.begin());  // s[i-1] < at <= s[i]
+    const double merge = std::max(1e-9, kRootMerge * (s[i] - s[i - 1]));
+    if (s[i] - at < merge && i + 1 < s.size()) {
+      stops_.push_back(s[i]);
+    } else if (at - s[i - 1] < merge && i > 1) {
+      stops_.push_back(s[i - 1]);
+    } else {
+      out.push_back(at);
+      stops_.push_back(at);
+    }
+  }
+  std::sort(out.begin(), out.end());
+  std::sort(stops_.begin(), stops_.end());
+  return out;
+}
+
+void NodalGrid::set_stops(const std::vector<double>& stops) {
+  stops_wanted_ = stops;
+  std::sort(stops_wanted_.begin(), stops_wanted_.end());
+  rebuild(with_stops(s_));
 }
 
 bool NodalGrid::keep_clear_of_roots() {
@@ -878,6 +973,7 @@ bool NodalGrid::keep_clear_of_roots() {
   rebuild(given_s_);  // with_zero_inertia_points reads the given nodes' rows
   rebuild(with_zero_inertia_points(given_s_));
   zero_inertia_nodes_ = nodes() - given_nodes_;
+  if (!stops_wanted_.empty()) rebuild(with_stops(s_));
   return true;
 }
 

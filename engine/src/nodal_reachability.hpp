@@ -33,6 +33,11 @@ std::vector<double> graded_grid(int points);
 /// from a union of grids.
 std::vector<double> merged_grid(std::vector<double> points);
 
+/// Where the path stops, f'(s) = 0 for every joint at once, sorted (docs/method.md §2.2,
+/// "Paths that stop"): the local minima of max_j |f'_j| on 4000 intervals, narrowed by golden
+/// section (max_j |f'_j| is V-shaped there), below 1e-9 of its largest.
+std::vector<double> path_stops(const JointPath& path);
+
 /// One row at one node in the node's own variables: lo <= a u + b x + d sqrt(x) <= hi.
 struct NodeRow {
   double a = 0.0, b = 0.0, d = 0.0, lo = 0.0, hi = 0.0;
@@ -91,6 +96,14 @@ class NodalGrid {
   /// clear of the zero-inertia roots (clear_of_roots in nodal_reachability.cpp). False, and
   /// nothing changed, if it already is or there are no such roots.
   bool keep_clear_of_roots();
+  /// Points where the path stops (f' = 0 for every joint at once; docs/method.md §2.2, "Paths
+  /// that stop") become nodes (a node within the root merge distance is the stop's), and the
+  /// control points of the two intervals beside each are capped by the largest x that node's
+  /// rows admit (update_caps in nodal_reachability.cpp). Kept through split() and
+  /// keep_clear_of_roots().
+  void set_stops(const std::vector<double>& stops);
+  /// The stop nodes set_stops made, in s.
+  const std::vector<double>& stops() const { return stops_; }
 
   const PathConstraints& constraints() const { return constraints_; }
   const std::vector<double>& s() const { return s_; }
@@ -156,6 +169,10 @@ class NodalGrid {
   };
   std::vector<ZiRoot> zi_roots_;
   std::vector<double> given_s_;
+  std::vector<double> stops_;  // the stop nodes' s (set_stops)
+  std::vector<double> stops_wanted_;  // the stops as given
+  /// s with the stops in it: a node within the merge distance of a stop is its node.
+  std::vector<double> with_stops(const std::vector<double>& s);
   bool clear_ = false;
   ConstraintRows scratch_;
   PathPoint point_;

@@ -2,7 +2,6 @@
 // the graded grid, then the passes and the check of nodal_reachability.cpp.
 #include <algorithm>
 #include <cmath>
-#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -31,46 +30,6 @@ void check_contract(const Problem& problem, int points) {
   }
 }
 
-// A point where the path stops, f'(s) = 0 for every joint at once, if it has one (docs/method.md
-// §2.2, "Known limitations"): a local minimum of max_j |f'_j| on 4000 intervals, narrowed by
-// golden section (max_j |f'_j| is V-shaped there), below 1e-9 of the largest.
-std::optional<double> path_stop(const JointPath& path) {
-  constexpr int kSamples = 4000;
-  PathPoint point;
-  const auto speed = [&](double s) {
-    path.evaluate(s, point, 2, false);
-    return point.d1.cwiseAbs().maxCoeff();
-  };
-  std::vector<double> v(kSamples + 1);
-  double top = 0.0;
-  for (int i = 0; i <= kSamples; ++i) {
-    v[i] = speed(static_cast<double>(i) / kSamples);
-    top = std::max(top, v[i]);
-  }
-  if (!(top > 0.0) || !std::isfinite(top)) return std::nullopt;
-  constexpr double kGolden = 0.6180339887498949;
-  for (int i = 0; i <= kSamples; ++i) {
-    const bool minimum = (i == 0 || v[i] <= v[i - 1]) && (i == kSamples || v[i] <= v[i + 1]);
-    if (!minimum || v[i] > 0.05 * top) continue;
-    double a = static_cast<double>(std::max(i - 1, 0)) / kSamples;
-    double b = static_cast<double>(std::min(i + 1, kSamples)) / kSamples;
-    double c = b - kGolden * (b - a), d = a + kGolden * (b - a);
-    double fc = speed(c), fd = speed(d);
-    for (int it = 0; it < 80 && b - a > 1e-15; ++it) {
-      if (fc <= fd) {
-        b = d, d = c, fd = fc;
-        c = b - kGolden * (b - a), fc = speed(c);
-      } else {
-        a = c, c = d, fc = fd;
-        d = a + kGolden * (b - a), fd = speed(d);
-      }
-    }
-    const double at = fc <= fd ? c : d;
-    if (std::min({fc, fd, v[i]}) <= 1e-9 * top) return at;
-  }
-  return std::nullopt;
-}
-
 }  // namespace
 
 SolveResult solve_reachability(const Problem& problem, const SolveOptions& options,
@@ -88,20 +47,44 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
   check_contract(problem, points);
   result.stats.grid_points = points;
   const PathConstraints constraints(problem);
-  internal::NodalGrid grid(constraints, internal::graded_grid(points), problem.sdot_start * problem.sdot_start,
-                           problem.sdot_end * problem.sdot_end);
-  internal::solve_and_check(problem, grid, "reachability (rows at the nodes, u linear)", result,
-                            true, progress);
+  {
+    internal::NodalGrid grid(constraints, internal::graded_grid(points), problem.sdot_start * problem.sdot_start,
+                             problem.sdot_end * problem.sdot_end);
+    internal::solve_and_check(problem, grid, "reachability (rows at the nodes, u linear)", result,
+                              true, progress);
+  }
   if (result.status == SolveStatus::kNumericalError) {
-    // Where the path stops every row loses its u term at once; the passes and the check's
-    // refinement do not converge there (docs/method.md §2.2): say so instead.
-    if (const auto stop = path_stop(problem.path)) {
+    // Where the path stops every row loses its u term at once (docs/method.md §2.2, "Paths
+    // that stop"): solved once more with the stops as nodes and the control points beside
+    // them capped; if that fails too, `unsupported`, naming the first stop.
+    const std::vector<double> stops = internal::path_stops(problem.path);
+    if (!stops.empty()) {
+      std::string at;
+      for (const double s : stops) at += (at.empty() ? "" : ", ") + internal::format_double(s);
+      const std::string first = result.message;
+      SolveResult again;
+      again.method = Method::kReachability;
+      again.stats.grid_points = points;
+      {
+        internal::NodalGrid stopped(constraints, internal::graded_grid(points),
+                                    problem.sdot_start * problem.sdot_start,
+                                    problem.sdot_end * problem.sdot_end);
+        stopped.set_stops(stops);
+        internal::solve_and_check(problem, stopped,
+                                  "reachability (rows at the nodes, u linear; the path stops at s = " +
+                                      at + ", the control points beside each capped)",
+                                  again, true, progress);
+      }
+      if (again.status == SolveStatus::kOptimal || again.status == SolveStatus::kCancelled ||
+          again.status == SolveStatus::kInfeasible) {
+        return again;
+      }
       result.status = SolveStatus::kUnsupported;
-      result.path_stop_s = *stop;
-      result.message = "the path stops at s = " + internal::format_double(*stop) +
-                       " (f' = 0 for every joint at once), which reachability cannot take; "
+      result.path_stop_s = stops.front();
+      result.message = "the path stops at s = " + at +
+                       " (f' = 0 for every joint at once), which reachability could not take; "
                        "collocation can (method auto uses it then). Reachability ended: " +
-                       result.message;
+                       first + "; with the stops as nodes: " + again.message;
     }
   }
   return result;

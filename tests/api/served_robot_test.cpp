@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,20 @@ namespace {
 nlohmann::json read_json(const std::string& relative) {
   std::ifstream in(std::string(OPTRACK_SOURCE_DIR) + "/" + relative);
   return nlohmann::json::parse(in);
+}
+
+// What a user checks of an optimal result from its served samples: the nodes within 1e-9 of
+// every limit, the samples at 0.5 ms and 4 ms within 1e-3, and the result's own check never
+// below what the samples show (to 3e-5). Returns the nodes' excess.
+double expect_served_within_limits(const eng::Problem& p, const eng::SolveResult& r) {
+  const auto nodes = optrack::test::node_excess(p, r.profile);
+  EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
+  for (double dt : {0.0005, 0.004}) {
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
+    EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
+    EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
+  }
+  return nodes.relative;
 }
 
 nlohmann::json irb140_on_r1_path() {
@@ -206,6 +221,64 @@ TEST(ServedRobot, PathsThatNearlyStop) {
   EXPECT_NE(r.status, eng::SolveStatus::kInfeasible) << r.message;
 }
 
+// Paths that stop (f' = 0 for every joint at once; docs/method.md §2.2, "Paths that stop"). A
+// 1-joint out-and-back path, and two outside-check problems whose splines through samples at
+// random time stamps stop 15 and 17 times (6 joints, torque limits; 4 joints, velocity and
+// acceleration limits). Reachability answered `unsupported` (700 times the acceleration limit
+// between the nodes after 16 refinements: the greedy pass came into a stop with the control
+// point near twice the stop's bound on x and left it near zero); with the stops as nodes and
+// the control points beside them capped it is optimal, the nodes to 1e-9 and the served
+// samples to 1e-3, and on the out-and-back path T converges with the grid (5.6950346 /
+// 5.6950131 / 5.6950102 / 5.6950100 s at 500 / 2000 / 8000 / 32000 points). Collocation, the
+// second method, lands above it.
+TEST(ServedRobot, PathsThatStop) {
+  struct Case {
+    std::string name;
+    nlohmann::json body;
+    std::vector<int> grids;
+  };
+  const nlohmann::json out_and_back = nlohmann::json::array({{0.0}, {1.0}, {0.2}, {0.8}});
+  std::vector<Case> cases{
+      {"out and back, acceleration", {{"q", out_and_back}, {"limits", {{"acceleration", {1.0}}}}}, {500, 0, 8000}},
+      {"out and back, torque",
+       {{"q", out_and_back}, {"model", {{"inertia", {{1.0}}}}}, {"limits", {{"torque_min", {-5.0}}, {"torque_max", {5.0}}}}},
+       {0}},
+      {"tests/data/stops_6joint_p37.json", read_json("tests/data/stops_6joint_p37.json"), {0}},
+      {"tests/data/stops_4joint_p44.json", read_json("tests/data/stops_4joint_p44.json"), {0}},
+  };
+  for (const Case& c : cases) {
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(c.body);
+    const eng::Problem& p = req.problem;
+    double previous = std::numeric_limits<double>::infinity(), reach_default = 0.0;
+    for (const eng::Method m : {eng::Method::kReachability, eng::Method::kCollocation}) {
+      for (int grid : m == eng::Method::kReachability ? c.grids : std::vector<int>{0}) {
+        SCOPED_TRACE(c.name + " / " + eng::to_string(m) + " / grid " + std::to_string(grid));
+        eng::SolveOptions o = req.options;
+        o.method = m;
+        o.grid_points = grid;
+        const eng::SolveResult r = eng::solve(p, o);
+        ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
+        ASSERT_TRUE(r.limit_check.has_value());
+        const double nodes = expect_served_within_limits(p, r);
+        std::printf("    %-34s %-13s grid %5d  T = %.7f  nodes %+.1e  check %+.2e\n", c.name.c_str(),
+                    eng::to_string(m), grid, r.traverse_time_s, nodes, r.limit_check->relative);
+        if (m == eng::Method::kReachability) {
+          EXPECT_NE(r.stats.detail.find("the path stops at s = "), std::string::npos) << r.stats.detail;
+          EXPECT_LT(r.traverse_time_s, previous);  // the grids in increasing order
+          previous = r.traverse_time_s;
+          if (grid == 0) reach_default = r.traverse_time_s;
+          if (c.name == "out and back, acceleration") {
+            EXPECT_NEAR(r.traverse_time_s, 5.69501, (grid == 500 ? 1e-4 : 1e-5) * 5.69501);
+            EXPECT_GE(r.traverse_time_s, 5.69501 * (1.0 - 1e-7));
+          }
+        } else {
+          EXPECT_GE(r.traverse_time_s, reach_default * (1.0 - 1e-5));
+        }
+      }
+    }
+  }
+}
+
 // A coarse collocation grid on a 3-joint arm with gravity and friction (tests/data/
 // colloc_coarse_grid.json, an outside check's): at 10 and 11 points the last element's cubic
 // crossed zero before the rest end, the served profile had to stop there, and the result said
@@ -230,17 +303,11 @@ TEST(ServedRobot, CoarseCollocationGridIsServedNotCalledInfeasible) {
     ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message << " / " << r.stats.detail;
     ASSERT_TRUE(r.limit_check.has_value());
     EXPECT_LE(r.limit_check->relative, 1e-3);
-    const auto nodes = optrack::test::node_excess(p, r.profile);
-    EXPECT_LE(nodes.relative, 1e-9) << nodes.where;
-    for (double dt : {0.0005, 0.004}) {
-      const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, dt));
-      EXPECT_LE(samples.relative, 1e-3) << "dt " << dt << ": " << samples.where;
-      EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << "dt " << dt << ": " << samples.where;
-    }
+    const double nodes = expect_served_within_limits(p, r);
     EXPECT_GE(r.traverse_time_s, best.traverse_time_s * (1.0 - 1e-5));
     EXPECT_LE(r.traverse_time_s, best.traverse_time_s * 1.05);
     std::printf("    grid %d  T = %.6f (reachability %.6f)  nodes %+.1e  own check %+.2e\n", grid,
-                r.traverse_time_s, best.traverse_time_s, nodes.relative, r.limit_check->relative);
+                r.traverse_time_s, best.traverse_time_s, nodes, r.limit_check->relative);
   }
 }
 

@@ -602,18 +602,18 @@ TEST_P(Api, UnknownMembersOfAProblemsSettingsAreRefused) {
 
 TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {
   auto c = client();
-  // A 1-joint reversal that reachability computes a profile for and then refuses by its own
-  // limit check (outside check oc12): the path stops there, so it answers unsupported, naming
-  // the stop. The job failed, so no time, in the job's summary and in the optimisation's
-  // result alike (docs/formats.md §6.2).
-  const std::string id = post_id(c, "/v1/optimisations",
-                                 R"({"q": [[0], [1], [0.2], [0.8]], "model": {"inertia": [[1]]},
-                                     "limits": {"torque_min": [-5], "torque_max": [5]},
-                                     "options": {"method": "reachability"}})");
+  // A profile that reachability computes and then refuses by its own limit check: an outside
+  // check's 2-joint problem with a near-singular inertia (tests/data/nodes_cancel_p79.json),
+  // whose torque of joint 0 cancels at some nodes from terms 1e7 times its limit, below what
+  // double precision resolves (docs/method.md §2.2, "Paths that nearly stop"): the nodes 8.8e-9
+  // over, `numerical_error`. The job failed, so no time, in the job's summary and in the
+  // optimisation's result alike (docs/formats.md §6.2). (Until the stops became nodes this was
+  // the 1-joint out-and-back path below.)
+  const std::string id = post_id(c, "/v1/optimisations", R"({"q":[[0.1606468246640535,0.056362720003489714],[0.04163235554606426,0.2151625969998215],[-0.16466949996346347,0.3677392180760265],[-0.4265776228236821,0.5122197772379085],[-0.688671112601267,0.6480321114995143],[-0.8941902712237948,0.776030011101813],[-1.0080679086488387,0.8983476554826058],[-1.0313129253488753,1.0180034853170035],[-1.0009405726183258,1.1383240519133824],[-0.9754527247145942,1.262296427263566],[-1.0116809008702128,1.3919755413311696],[-1.1422783122053837,1.5280660037242404]],"s":[0.0,0.09090909090909091,0.18181818181818182,0.2727272727272727,0.36363636363636365,0.45454545454545453,0.5454545454545454,0.6363636363636364,0.7272727272727273,0.8181818181818182,0.9090909090909091,1.0],"model":{"inertia":[[5.669421388585788,4.954984427213194],[4.954984427213194,4.330579611414211]]},"limits":{"torque_min":[-0.15509453651841332,-5.649781620079004],"torque_max":[0.15509453651841332,5.649781620079004]},"options":{"method":"reachability"}})");
   const auto done = wait_job(c, id);
   ASSERT_EQ(done["state"], "failed") << done.dump();
-  EXPECT_EQ(done["summary"]["status"], "unsupported") << done.dump();
-  EXPECT_NE(done["summary"].value("message", "").find("the path stops at s = 0.265"), std::string::npos)
+  EXPECT_EQ(done["summary"]["status"], "numerical_error") << done.dump();
+  EXPECT_NE(done["summary"].value("message", "").find("the profile's nodes exceed the limits by"), std::string::npos)
       << done.dump();
   EXPECT_TRUE(done["summary"].contains("max_limit_excess")) << done.dump();  // a profile was computed
   EXPECT_TRUE(done["summary"]["traverse_time_s"].is_null()) << done["summary"].dump();
@@ -622,11 +622,11 @@ TEST_P(Api, FailedSolveThatComputedAProfileReportsNoTime) {
   EXPECT_EQ(c.Get("/v1/optimisations/" + id + "/profile")->status, 409);
 }
 
-TEST_P(Api, MethodAutoSolvesAPathThatStopsByCollocation) {
+TEST_P(Api, MethodAutoSolvesAPathThatStops) {
   auto c = client();
-  // Out and back on one joint (f' = 0 at two points): reachability cannot take the stops, so
-  // method auto (the default) goes on to collocation, in the solver child, and says why. The
-  // served samples hold the limits (the result's own check).
+  // Out and back on one joint (f' = 0 at two points): reachability's first grid fails at the
+  // stops, so it solves once more with them as nodes (docs/method.md §2.2, "Paths that stop")
+  // and says so. The served samples hold the limits (the result's own check).
   const std::string id = post_id(c, "/v1/optimisations",
                                  R"({"q": [[0], [1], [0.2], [0.8]], "model": {"inertia": [[1]]},
                                      "limits": {"torque_min": [-5], "torque_max": [5]}})");
@@ -634,12 +634,12 @@ TEST_P(Api, MethodAutoSolvesAPathThatStopsByCollocation) {
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
   const auto& summary = done["summary"];
   EXPECT_EQ(summary["status"], "optimal") << summary.dump();
-  EXPECT_EQ(summary["method"], "collocation") << summary.dump();
-  EXPECT_EQ(summary.value("solver_detail", "").rfind("auto: the path stops at s = 0.265", 0), 0u)
+  EXPECT_EQ(summary["method"], "reachability") << summary.dump();
+  EXPECT_NE(summary.value("solver_detail", "").find("the path stops at s = 0.265395, 0.776272"), std::string::npos)
       << summary.dump();
   EXPECT_LE(summary["max_limit_excess"]["relative"].get<double>(), 1e-3) << summary.dump();
-  // `optrack optimise` on the same problem (its own fallback, in process): 2.54702 s.
-  EXPECT_NEAR(summary["traverse_time_s"].get<double>(), 2.547, 2e-3) << summary.dump();
+  // `optrack optimise` on the same problem: 2.546887 s (collocation 2.54702 s).
+  EXPECT_NEAR(summary["traverse_time_s"].get<double>(), 2.546887, 1e-5) << summary.dump();
 }
 
 TEST_P(Api, CancelQueuedRunningAndTerminal) {

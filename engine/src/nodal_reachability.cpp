@@ -286,7 +286,8 @@ double max_velocity(const NodeRow* rows, int m, double w, Polygon& polygon) {
 
 }  // namespace
 
-// (nodal_reachability.hpp)
+// Where the path stops (nodal_reachability.hpp): max_j |f'_j| on a uniform scan, each local
+// minimum below 5 % of the largest narrowed by golden section.
 std::vector<double> path_stops(const JointPath& path) {
   constexpr int kSamples = 4000;
   PathPoint point;

@@ -75,10 +75,8 @@ SolveResult solve_reachability(const Problem& problem, const SolveOptions& optio
                                       at + ", the control points beside each capped)",
                                   again, true, progress);
       }
-      if (again.status == SolveStatus::kOptimal || again.status == SolveStatus::kCancelled ||
-          again.status == SolveStatus::kInfeasible) {
-        return again;
-      }
+      // (Not `infeasible` from the second grid: its caps only take x away.)
+      if (again.status == SolveStatus::kOptimal || again.status == SolveStatus::kCancelled) return again;
       result.status = SolveStatus::kUnsupported;
       result.path_stop_s = stops.front();
       result.message = "the path stops at s = " + at +

@@ -521,6 +521,10 @@ int JointPath::dof() const { return dof_; }
 
 namespace {
 
+// Intervals evaluate_point() tries after the one of the last point and the next, before its
+// binary search.
+constexpr int kForwardScan = 6;
+
 // One point of a JointPath (evaluate() and evaluate_many()): the interval of s, then the
 // Horner forms; q (when not null), d1, d2 and d3 (when not null) written. Inlined into both,
 // so both run the same operations in the same order.
@@ -540,8 +544,21 @@ template <int kDof>
   };
   int seg = interval;
   if (!holds(seg) && !holds(++seg)) {
-    seg = static_cast<int>(std::upper_bound(knots.begin(), knots.end(), s) - knots.begin()) - 1;
-    seg = std::clamp(seg, 0, nseg - 1);
+    // Further along s: a grid coarser than the path's samples (500 points on 1000 samples)
+    // steps over one interval or more from node to node, and the binary search's branches
+    // are unpredictable. A few intervals on first; the interval found is the same.
+    int k = nseg, scan_end = nseg;
+    if (seg >= 0 && seg < nseg && knots[seg] <= s) {
+      k = seg + 1;
+      scan_end = std::min(nseg, k + kForwardScan);
+    }
+    while (k < scan_end && !holds(k)) ++k;
+    if (k < scan_end) {
+      seg = k;
+    } else {
+      seg = static_cast<int>(std::upper_bound(knots.begin(), knots.end(), s) - knots.begin()) - 1;
+      seg = std::clamp(seg, 0, nseg - 1);
+    }
   }
   interval = seg;
   const double t = s - knots[seg];

@@ -481,16 +481,15 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     // Between the points: for every row near its limit (largest value above -1e-2), the
     // parabola through its largest value and the neighbours (at an end: the three points next
     // to it); the vertex predicted highest over all rows is evaluated. The rows' largest
-    // values first, two rows at a time.
-    for (int r = 0; r + 2 <= m; r += 2) {
-      V2 acc = load2(at(0) + r);
-      for (int k = 1; k <= last; ++k) acc = max2(acc, load2(at(k) + r));
-      store2(row_max.data() + r, acc);
-    }
-    if (m % 2 == 1) {
-      double v = at(0)[m - 1];
-      for (int k = 1; k <= last; ++k) v = std::max(v, at(k)[m - 1]);
-      row_max[m - 1] = v;
+    // values first, two rows at a time, point after point: each row's maximum over the
+    // points in the points' order as before, the rows' chains side by side (a row's chain
+    // after another's waited on each maximum's latency).
+    const int m_even = m - m % 2;
+    std::copy_n(at(0), m, row_max.data());
+    for (int k = 1; k <= last; ++k) {
+      const double* ek = at(k);
+      for (int r = 0; r < m_even; r += 2) store2(row_max.data() + r, max2(load2(row_max.data() + r), load2(ek + r)));
+      if (m_even < m) row_max[m - 1] = std::max(row_max[m - 1], ek[m - 1]);
     }
     double best = -1e-2, best_sigma = 0.0;
     for (int r = 0; r < m; ++r) {

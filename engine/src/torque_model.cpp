@@ -38,6 +38,13 @@ void fixed_product(const double* __restrict a, const double* __restrict v, doubl
   for (int i = 0; i < N; ++i) o[i] = acc[i];
 }
 
+// The diagonal case: o_i = 0 + m_ii v_i, unrolled for a size known at compile time (the
+// dense check calls it at every point: R2 at 500 points about 7000 times).
+template <int N>
+void diagonal_product(const double* __restrict a, const double* __restrict v, double* __restrict o) {
+  for (int i = 0; i < N; ++i) o[i] = 0.0 + a[i * (N + 1)] * v[i];
+}
+
 void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorXd& v,
                    Eigen::VectorXd& out) {
   const Eigen::Index n = m.rows();
@@ -45,6 +52,12 @@ void small_product(const Eigen::MatrixXd& m, bool diagonal, const Eigen::VectorX
   double* o = out.data();
   const double* a = m.data();
   if (diagonal) {
+    switch (n) {
+      case 2: return diagonal_product<2>(a, v.data(), o);
+      case 3: return diagonal_product<3>(a, v.data(), o);
+      case 6: return diagonal_product<6>(a, v.data(), o);
+      default: break;
+    }
     for (Eigen::Index i = 0; i < n; ++i) o[i] = 0.0 + a[i * (n + 1)] * v[i];
     return;
   }

@@ -157,11 +157,71 @@ class Evaluator {
     const auto n = static_cast<std::size_t>(kDof > 0 ? kDof : problem_.path.dof());
     const auto m = static_cast<std::size_t>(rows());
     if (e0) e -= m;
+    if constexpr (kDof > 0) {
+      if (nt_ + nc_ == 0 && (nv_ == 0 || nv_ == kDof) && (na_ == 0 || na_ == kDof)) {
+        // kinematic rows only (no model to hand q̇ and q̈ to)
+        if (nv_ > 0 && na_ > 0) return kinematic_many<kDof, true, true>(st, count, e, value, e0);
+        if (nv_ > 0) return kinematic_many<kDof, true, false>(st, count, e, value, e0);
+        if (na_ > 0) return kinematic_many<kDof, false, true>(st, count, e, value, e0);
+      }
+    }
     for (int k = 0; k < count; ++k) {
       const std::size_t at = static_cast<std::size_t>(k) * n;
       if (position_) std::copy_n(q_.data() + at, n, point_q_.data());
       double* const ek = e0 && k == 0 ? e0 : e + k * m;
       value[k] = rows_at<kDof>(d1_.data() + at, d2_.data() + at, st[k].sdot, st[k].sddot, ek);
+    }
+  }
+
+  // rows_many() without a model: each point's velocity and acceleration rows (kV, kA: which
+  // are present, for every joint) and their maximum, the operations of rows_at() in its order,
+  // without q̇ and q̈ kept for a model and with the loop's invariants out of it.
+  template <int kDof, bool kV, bool kA>
+  void kinematic_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
+    constexpr int n = kDof;
+    constexpr int ma = (kV ? n : 0) + (kA ? n : 0);
+    const double* __restrict iv = inv_velocity_.data();
+    const double* __restrict ia = inv_acceleration_.data();
+    const double* d1_all = d1_.data();
+    const double* d2_all = d2_.data();
+    const V2 one = {1.0, 1.0};
+    const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+    const auto abs2 = [&](V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & mask); };
+    for (int k = 0; k < count; ++k) {
+      const double* d1 = d1_all + static_cast<std::size_t>(k) * n;
+      const double* d2 = d2_all + static_cast<std::size_t>(k) * n;
+      double* const ek = e0 && k == 0 ? e0 : e + static_cast<std::size_t>(k) * ma;
+      double* const ev = ek;
+      double* const ea = ek + (kV ? n : 0);
+      const double sdot = st[k].sdot, sddot = st[k].sddot, x = sdot * sdot;
+      const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x};
+      V2 acc = {-kInf, -kInf};
+      int j = 0;
+      for (; j + 2 <= n; j += 2) {
+        const V2 a = load2(d1 + j);
+        if constexpr (kV) {
+          const V2 r = abs2(a * sd) * load2(iv + j) - one;
+          store2(ev + j, r);
+          acc = max2(acc, r);
+        }
+        if constexpr (kA) {
+          const V2 r = abs2(a * sdd + load2(d2 + j) * xx) * load2(ia + j) - one;
+          store2(ea + j, r);
+          acc = max2(acc, r);
+        }
+      }
+      double worst = acc[1] > acc[0] ? acc[1] : acc[0];
+      for (; j < n; ++j) {
+        if constexpr (kV) {
+          ev[j] = std::abs(d1[j] * sdot) * iv[j] - 1.0;
+          if (ev[j] > worst) worst = ev[j];
+        }
+        if constexpr (kA) {
+          ea[j] = std::abs(d1[j] * sddot + d2[j] * x) * ia[j] - 1.0;
+          if (ea[j] > worst) worst = ea[j];
+        }
+      }
+      value[k] = worst;
     }
   }
 

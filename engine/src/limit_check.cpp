@@ -61,6 +61,31 @@ double max_of(const double* e, int m) {
   return worst;
 }
 
+// Each row's largest value over `points` points of m rows each (e, point after point) into
+// out, two rows at a time, the points in order (a NaN skipped after the first point, as in
+// max2). kM > 0: m known at compile time (even), the rows' maxima held in registers.
+template <int kM>
+void rows_max(const double* e, int points, double* out, int m_arg = kM) {
+  if constexpr (kM > 0) {
+    static_assert(kM % 2 == 0);
+    V2 acc[kM / 2];
+    for (int r = 0; r < kM / 2; ++r) acc[r] = load2(e + 2 * r);
+    for (int k = 1; k < points; ++k) {
+      const double* ek = e + static_cast<std::size_t>(k) * kM;
+      for (int r = 0; r < kM / 2; ++r) acc[r] = max2(acc[r], load2(ek + 2 * r));
+    }
+    for (int r = 0; r < kM / 2; ++r) store2(out + 2 * r, acc[r]);
+  } else {
+    const int m = m_arg, m_even = m - m % 2;
+    std::copy_n(e, m, out);
+    for (int k = 1; k < points; ++k) {
+      const double* ek = e + static_cast<std::size_t>(k) * m;
+      for (int r = 0; r < m_even; r += 2) store2(out + r, max2(load2(out + r), load2(ek + r)));
+      if (m_even < m) out[m - 1] = std::max(out[m - 1], ek[m - 1]);
+    }
+  }
+}
+
 // The first index of e's largest value, -1 if every entry is -inf or NaN.
 int first_max(const double* e, int m) {
   double worst = -kInf;
@@ -544,12 +569,11 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     // values first, two rows at a time, point after point: each row's maximum over the
     // points in the points' order as before, the rows' chains side by side (a row's chain
     // after another's waited on each maximum's latency).
-    const int m_even = m - m % 2;
-    std::copy_n(at(0), m, row_max.data());
-    for (int k = 1; k <= last; ++k) {
-      const double* ek = at(k);
-      for (int r = 0; r < m_even; r += 2) store2(row_max.data() + r, max2(load2(row_max.data() + r), load2(ek + r)));
-      if (m_even < m) row_max[m - 1] = std::max(row_max[m - 1], ek[m - 1]);
+    switch (m) {
+      case 6: rows_max<6>(at(0), last + 1, row_max.data()); break;
+      case 12: rows_max<12>(at(0), last + 1, row_max.data()); break;
+      case 24: rows_max<24>(at(0), last + 1, row_max.data()); break;
+      default: rows_max<0>(at(0), last + 1, row_max.data(), m); break;
     }
     double best = -1e-2, best_sigma = 0.0;
     for (int r = 0; r < m; ++r) {

@@ -12,6 +12,7 @@
 
 #include "optrack/engine/path.hpp"
 #include "optrack/engine/speed_profile.hpp"
+#include "optrack/engine/torque_model.hpp"
 
 namespace optrack::engine {
 namespace {
@@ -129,6 +130,18 @@ class Evaluator {
     nc_ = static_cast<int>(control_.hi.size());
     position_ = (nt_ > 0 && problem.model->depends_on_position()) ||
                 (nc_ > 0 && problem.control_model->depends_on_position());
+    // A constant diagonal inertia without viscous friction (ConstantModel): τ_j = 0 + M_jj q̈_j,
+    // what its inverse_dynamics_into() computes, in the rows' own loop.
+    if (nt_ == n && nc_ == 0) {
+      if (const auto* cm = dynamic_cast<const ConstantModel*>(problem.model.get())) {
+        const Eigen::MatrixXd& mi = cm->inertia();
+        if (mi.rows() == n && (mi - Eigen::MatrixXd(mi.diagonal().asDiagonal())).cwiseAbs().maxCoeff() == 0.0 &&
+            !(cm->viscous().array() != 0.0).any()) {
+          diagonal_inertia_.resize(static_cast<std::size_t>(n));
+          for (int j = 0; j < n; ++j) diagonal_inertia_[j] = mi(j, j);
+        }
+      }
+    }
   }
 
   int rows() const { return nv_ + na_ + 2 * nt_ + 2 * nc_; }
@@ -189,6 +202,12 @@ class Evaluator {
         if (nv_ > 0) return kinematic_many<kDof, true, false>(st, count, e, value, e0);
         if (na_ > 0) return kinematic_many<kDof, false, true>(st, count, e, value, e0);
       }
+      if (!diagonal_inertia_.empty() && (nv_ == 0 || nv_ == kDof) && (na_ == 0 || na_ == kDof)) {
+        if (nv_ > 0 && na_ > 0) return diagonal_many<kDof, true, true>(st, count, e, value, e0);
+        if (nv_ > 0) return diagonal_many<kDof, true, false>(st, count, e, value, e0);
+        if (na_ > 0) return diagonal_many<kDof, false, true>(st, count, e, value, e0);
+        return diagonal_many<kDof, false, false>(st, count, e, value, e0);
+      }
     }
     for (int k = 0; k < count; ++k) {
       const std::size_t at = static_cast<std::size_t>(k) * n;
@@ -246,6 +265,69 @@ class Evaluator {
           if (ea[j] > worst) worst = ea[j];
         }
       }
+      value[k] = worst;
+    }
+  }
+
+  // rows_many() with a constant diagonal inertia (diagonal_inertia_) and no control model:
+  // the kinematic rows as kinematic_many() computes them, then the torque rows from
+  // τ_j = 0 + M_jj q̈_j, what rows_at() gets from the model, with the same maxima in the same
+  // order.
+  template <int kDof, bool kV, bool kA>
+  void diagonal_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
+    constexpr int n = kDof;
+    const int m = rows();
+    const double* __restrict iv = inv_velocity_.data();
+    const double* __restrict ia = inv_acceleration_.data();
+    const double* __restrict mjj = diagonal_inertia_.data();
+    const double* d1_all = d1_.data();
+    const double* d2_all = d2_.data();
+    const V2 one = {1.0, 1.0};
+    const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+    const auto abs2 = [&](V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & mask); };
+    double tau[n];
+    for (int k = 0; k < count; ++k) {
+      const double* d1 = d1_all + static_cast<std::size_t>(k) * n;
+      const double* d2 = d2_all + static_cast<std::size_t>(k) * n;
+      double* const ek = e0 && k == 0 ? e0 : e + static_cast<std::size_t>(k) * m;
+      double* const ev = ek;
+      double* const ea = ek + (kV ? n : 0);
+      const double sdot = st[k].sdot, sddot = st[k].sddot, x = sdot * sdot;
+      const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x};
+      V2 acc = {-kInf, -kInf};
+      int j = 0;
+      for (; j + 2 <= n; j += 2) {
+        const V2 a = load2(d1 + j);
+        const V2 vdd = a * sdd + load2(d2 + j) * xx;
+        store2(tau + j, V2{0.0, 0.0} + load2(mjj + j) * vdd);
+        if constexpr (kV) {
+          const V2 r = abs2(a * sd) * load2(iv + j) - one;
+          store2(ev + j, r);
+          acc = max2(acc, r);
+        }
+        if constexpr (kA) {
+          const V2 r = abs2(vdd) * load2(ia + j) - one;
+          store2(ea + j, r);
+          acc = max2(acc, r);
+        }
+      }
+      double worst = acc[1] > acc[0] ? acc[1] : acc[0];
+      for (; j < n; ++j) {
+        const double qdd = d1[j] * sddot + d2[j] * x;
+        tau[j] = 0.0 + mjj[j] * qdd;
+        if constexpr (kV) {
+          ev[j] = std::abs(d1[j] * sdot) * iv[j] - 1.0;
+          if (ev[j] > worst) worst = ev[j];
+        }
+        if constexpr (kA) {
+          ea[j] = std::abs(qdd) * ia[j] - 1.0;
+          if (ea[j] > worst) worst = ea[j];
+        }
+      }
+      V2 model_acc = {-kInf, -kInf};
+      torque_.excess_of<kDof>(tau, ek + (kV ? n : 0) + (kA ? n : 0), model_acc);
+      const double w = model_acc[1] > model_acc[0] ? model_acc[1] : model_acc[0];
+      if (w > worst) worst = w;
       value[k] = worst;
     }
   }
@@ -348,7 +430,10 @@ class Evaluator {
     // kDof > 0: the joint count (that of the path; a model's output has as many entries).
     template <int kDof>
     double* excess(const Eigen::VectorXd& value, double* e, V2& acc) const {
-      const double* v = value.data();
+      return excess_of<kDof>(value.data(), e, acc);
+    }
+    template <int kDof>
+    double* excess_of(const double* v, double* e, V2& acc) const {
       const Eigen::Index n = kDof > 0 ? kDof : hi.size();
       for (Eigen::Index j = 0; j < n; ++j, e += 2) {
         const V2 a = {v[j], sides[2 * j + 1]}, b = {sides[2 * j], v[j]};
@@ -372,6 +457,9 @@ class Evaluator {
   // takes it, q̇ and q̈ there.
   std::vector<double> q_, d1_, d2_;
   Eigen::VectorXd point_q_, qd_, qdd_, value_;
+  // M's diagonal when the torque model is a constant diagonal inertia without viscous
+  // friction and there is no control model; empty otherwise.
+  std::vector<double> diagonal_inertia_;
 };
 
 void check_profile(const Profile& p) {

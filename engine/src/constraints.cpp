@@ -143,7 +143,16 @@ PathConstraints::PathConstraints(const Problem& problem) : problem_(problem) {
   // still caught there.
   needs_position_ = (torque_rows_ > 0 && problem.model->depends_on_position()) ||
                     (control_rows_ > 0 && problem.control_model->depends_on_position());
-  if (torque_rows_ + control_rows_ > 0) {
+  // A constant model without viscous friction sets d to zero (ConstantModel::path_coefficients),
+  // so the probe could find nothing there: it is skipped for such models (R2 at 500 points: 7 %
+  // of the solve's instructions).
+  const auto d_is_zero = [&](const TorqueModel& model) {
+    const auto* constant = dynamic_cast<const ConstantModel*>(&model);
+    return constant != nullptr && constant->dof() == dof && !(constant->viscous().array() != 0.0).any();
+  };
+  const bool probe = (torque_rows_ > 0 && !d_is_zero(*problem.model)) ||
+                     (control_rows_ > 0 && !d_is_zero(*problem.control_model));
+  if (probe) {
     ConstraintRows rows;
     for (const double s : problem.path.knots()) {
       evaluate(s, rows);

@@ -616,7 +616,15 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     // (an excess of 5e-3 of a velocity limit 6 % of an interval before the node, where the
     // equally spaced points saw the limit's value rise towards the node). Points 0 .. last:
     // the start node, near it, the equally spaced ones, near the end node, the end node.
-    const int next_last = k_next + 2;
+    // Next to rest (one end's x below a quarter of the other's) also k_next points graded
+    // towards the slow end, σ = h (k / k_next)²: equally spaced in time there, where ṡ grows
+    // like √σ and a row with a d·ṡ term (viscous friction) rises like √σ against a u term
+    // falling linearly. Equally spaced points missed such a peak 0.1 % of the interval from
+    // rest, 3 ms into the motion (an outside check's 3-joint arm with gravity and viscous
+    // friction at 10-15 grid points: the check said 2.6e-4, the samples 3.9e-4).
+    const bool rest_side = x_lo < 0.25 * x_hi;
+    const int graded = rest_side ? k_next - 1 : 0;
+    const int next_last = k_next + 2 + graded;
     size_for(next_last);
     if (start_known) {
       if (i > 0) std::copy_n(at(last), m, at(0));
@@ -633,6 +641,14 @@ LimitExcess check_limits(const Problem& problem, const Profile& profile,
     sigma[0] = 0.0;
     sigma[1] = near;
     for (int k = 1; k < k_max; ++k) sigma[k + 1] = seg.h * k / k_max;
+    if (graded > 0) {
+      const bool slow_start = profile.x[i] <= profile.x[i + 1];
+      for (int k = 1; k <= graded; ++k) {
+        const double r = static_cast<double>(k) / k_max, g = seg.h * r * r;
+        sigma[k_max + k] = slow_start ? g : seg.h - g;
+      }
+      std::sort(sigma.begin() + 1, sigma.begin() + last - 1);
+    }
     sigma[last - 1] = seg.h - near;
     sigma[last] = seg.h;
     // The points' states, then their rows (the path at all of them at once), then their

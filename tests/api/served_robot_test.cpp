@@ -279,6 +279,36 @@ TEST(ServedRobot, PathsThatStop) {
   }
 }
 
+// Next to rest (tests/data/arm3_rest_peak.json, an outside check's 3-joint arm with gravity,
+// viscous and Coulomb friction): ṡ grows like the square root of the distance, so a row with
+// viscous friction peaks within the first 0.1 % of the first interval of a coarse grid, 3 ms
+// into the motion, where the check's equally spaced points did not look: it reported 2.6e-4
+// of a torque limit while the served samples every 10 µs showed 3.9e-4 (and named a velocity
+// row at other grids). The check's points there are now also graded in time (docs/method.md
+// §2.7): its value within 3e-5 of the samples' at 10 µs, the same joint and kind.
+TEST(ServedRobot, CheckSeesThePeakJustAfterRest) {
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json("tests/data/arm3_rest_peak.json"));
+  const eng::Problem& p = req.problem;
+  for (int grid : {10, 14, 15}) {
+    SCOPED_TRACE(grid);
+    eng::SolveOptions o = req.options;
+    o.method = eng::Method::kReachability;
+    o.grid_points = grid;
+    const eng::SolveResult r = eng::solve(p, o);
+    ASSERT_EQ(r.status, eng::SolveStatus::kOptimal) << r.message;
+    ASSERT_TRUE(r.limit_check.has_value());
+    const auto samples = optrack::test::sample_excess(p, eng::sample_trajectory(p, r.profile, 1e-5));
+    std::printf("    grid %d  check %.4e (%s)  samples at 10 us %.4e (%s)\n", grid, r.limit_check->relative,
+                r.limit_check->row ? eng::to_string(r.limit_check->row->kind) : "-", samples.relative,
+                samples.where.c_str());
+    EXPECT_LE(samples.relative, 1e-3) << samples.where;
+    EXPECT_GE(r.limit_check->relative, samples.relative - 3e-5) << samples.where;
+    ASSERT_TRUE(r.limit_check->row.has_value());
+    EXPECT_EQ(r.limit_check->row->kind, eng::RowKind::kTorque);
+    EXPECT_EQ(r.limit_check->row->joint, 0);
+  }
+}
+
 // A coarse collocation grid on a 3-joint arm with gravity and friction (tests/data/
 // colloc_coarse_grid.json, an outside check's): at 10 and 11 points the last element's cubic
 // crossed zero before the rest end, the served profile had to stop there, and the result said

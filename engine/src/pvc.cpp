@@ -347,6 +347,12 @@ PathVelocityController::PathVelocityController(JointPath path, NominalProfile no
   accel2_.setZero(n_);
   joint_accel0_.setZero(n_);
   joint_speed_predicted_.setZero(n_);
+  for (Eigen::MatrixXd* m : {&mass_, &mass_mid_, &mass_inv_, &rows_, &corr_rows_}) m->setZero(n_, n_);
+  ldlt_ = Eigen::LDLT<Eigen::MatrixXd>(n_);
+  for (Eigen::VectorXd* v : {&z_, &z_prev_, &row_hi_, &row_lo_, &z_lo_, &z_hi_, &corr_box_, &fs_id0_, &fs_id1_,
+                             &fs_acc_, &fs_y_, &fs_q_, &fs_qd_, &fs_a0_, &fs_dv_}) {
+    v->setZero(n_);
+  }
   accel_fb_.setZero(n_);
   beta2_fb_.setZero(n_);
   beta2_full_.setZero(n_);
@@ -746,6 +752,124 @@ void PathVelocityController::kinematic_bounds(double s, double& lo, double& hi) 
   }
 }
 
+// The clamp of a torque that leaves tau~ (step(), where nothing meets: a reference above what
+// the torques can hold on the path). Clamped joint by joint, the torque no longer makes the
+// joints accelerate as the speed caps predicted: the clamped joints lag and, through the
+// inertia coupling M(q), the others speed on. On the checker's irb_rand8 (exact model, pure
+// plan) joint 2 was clamped at 400 N m and joint 3, capped to end the period at 4.504 rad/s,
+// ran its period at 1.014 of its limit; on irb_rand2 joint 6 at 1.0038. Instead the torque
+// is the point of tau~ nearest the computed torque (each joint's difference in its half
+// range) at which every joint's speed at the period's end, predicted with the model's M(q)
+// from the computed torque's accelerations, is within its limit (a joint that starts over
+// it ending as far under, as in speed_cap_rows): a box and one slab per joint, projected on
+// by Dykstra's algorithm (exact for an intersection of convex sets). The path is left
+// either way (no torque in tau~ holds it); this way it is left within the joints' speeds.
+// Returns false, leaving the plain clamp, where no torque in tau~ keeps every speed (or
+// without velocity limits or the computed-torque prediction).
+bool PathVelocityController::clamp_keeping_speeds(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                                  const Eigen::Ref<const Eigen::VectorXd>& qd) {
+  PvcStep& r = step_;
+  if (options_.velocity_limit.size() != n_ || !have_joint_prediction_) return false;
+  for (int i = 0; i < n_; ++i) {
+    if (!std::isfinite(half_range_[i]) || !(half_range_[i] > 0.0)) return false;
+  }
+  const double h = options_.period_s;
+  fs_q_ = q;
+  fs_qd_ = qd;
+  mass_at(fs_q_, fs_qd_, mass_, fs_id0_);
+  ldlt_.compute(mass_);
+  if (ldlt_.info() != Eigen::Success) return false;
+  mass_inv_.setIdentity();
+  ldlt_.solveInPlace(mass_inv_);
+  if (!mass_inv_.allFinite()) return false;
+  // z = (tau - tau_d) / half range; the predicted end speeds are v0 + rows z.
+  rows_.noalias() = h * mass_inv_ * half_range_.asDiagonal();
+  for (int i = 0; i < n_; ++i) {
+    const double v0 = joint_speed_predicted_[i];  // qd + h (f' sigma_ddot + w): tau_d's
+    const double v = options_.velocity_limit[i];
+    row_hi_[i] = v - std::max(qd[i] - v, 0.0) - v0;
+    row_lo_[i] = -(v - std::max(-qd[i] - v, 0.0)) - v0;
+    z_lo_[i] = (tau_lo_[i] - r.tau[i]) / half_range_[i];
+    z_hi_[i] = (tau_hi_[i] - r.tau[i]) / half_range_[i];
+  }
+  project_onto_speed_slabs();
+  // The torque is held over the period while the state moves: the acceleration at the
+  // period's middle (the model's forward dynamics of the held torque at the state predicted
+  // there) gives the end speed to second order; the slabs are moved by what it adds to the
+  // start's, and the projection is made again. On irb_rand8 the first-order prediction alone
+  // left joint 3 at 1.00014 of its limit (3.3e-3 rad/s faster at the period's end than
+  // predicted).
+  fs_id1_ = r.tau + half_range_.cwiseProduct(z_);  // the torque found
+  fs_y_ = fs_id1_ - fs_id0_;
+  fs_a0_.noalias() = mass_inv_ * fs_y_;  // its acceleration at the start, by the model
+  fs_q_ = q + 0.5 * h * qd + 0.125 * h * h * fs_a0_;
+  fs_qd_ = qd + 0.5 * h * fs_a0_;
+  fs_acc_ = fs_id1_;  // mass_at overwrites fs_id1_
+  mass_at(fs_q_, fs_qd_, mass_mid_, fs_y_);
+  fs_y_ = fs_acc_ - fs_y_;
+  ldlt_.compute(mass_mid_);
+  if (ldlt_.info() == Eigen::Success) {
+    ldlt_.solveInPlace(fs_y_);  // the acceleration at the middle
+    if (fs_y_.allFinite()) {
+      fs_dv_ = h * (fs_y_ - fs_a0_);
+      row_hi_ -= fs_dv_;
+      row_lo_ -= fs_dv_;
+      project_onto_speed_slabs();
+    }
+  }
+  // Feasible to rounding (the slabs in speed: 1e-9 rad/s)?
+  fs_dv_.noalias() = rows_ * z_;
+  for (int i = 0; i < n_; ++i) {
+    if (fs_dv_[i] > row_hi_[i] + 1e-9 || fs_dv_[i] < row_lo_[i] - 1e-9) return false;
+  }
+  r.tau += half_range_.cwiseProduct(z_);
+  joint_speed_predicted_ += fs_dv_;  // first order, as every period's (speed_cap_rows' "missed")
+  return true;
+}
+
+// M(q) and the rest of the model's torque at (q, qd): ID is affine in qdd, so
+// ID(q, qd, e_k) - ID(q, qd, 0) = M e_k (n + 1 Newton-Euler passes).
+void PathVelocityController::mass_at(const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                     Eigen::MatrixXd& mass, Eigen::VectorXd& rest) {
+  accel2_.setZero();
+  inverse_dynamics(q, qd, accel2_, rest);
+  for (int k = 0; k < n_; ++k) {
+    accel2_.setZero();
+    accel2_[k] = 1.0;
+    inverse_dynamics(q, qd, accel2_, tmp_);
+    mass.col(k) = tmp_ - rest;
+  }
+}
+
+// Dykstra's cyclic projections of z = 0 (the computed torque) onto the box [z_lo, z_hi] and the
+// slabs row_lo <= rows z <= row_hi: the nearest point of their intersection (where it is not
+// empty); the result clamped to the box.
+void PathVelocityController::project_onto_speed_slabs() {
+  z_.setZero();
+  corr_box_.setZero();
+  corr_rows_.setZero();  // column i: slab i's correction
+  bool converged = false;
+  for (int it = 0; it < 20000 && !converged; ++it) {
+    z_prev_ = z_;
+    fs_y_ = z_ + corr_box_;
+    z_ = fs_y_.cwiseMax(z_lo_).cwiseMin(z_hi_);
+    corr_box_ = fs_y_ - z_;
+    for (int i = 0; i < n_; ++i) {
+      fs_y_ = z_ + corr_rows_.col(i);
+      const double d = rows_.row(i).dot(fs_y_);
+      const double nn = rows_.row(i).squaredNorm();
+      z_ = fs_y_;
+      if (nn > 0.0) {
+        if (d > row_hi_[i]) z_ -= ((d - row_hi_[i]) / nn) * rows_.row(i).transpose();
+        else if (d < row_lo_[i]) z_ += ((row_lo_[i] - d) / nn) * rows_.row(i).transpose();
+      }
+      corr_rows_.col(i) = fs_y_ - z_;
+    }
+    converged = (z_ - z_prev_).cwiseAbs().maxCoeff() < 1e-13;
+  }
+  z_ = z_.cwiseMax(z_lo_).cwiseMin(z_hi_);
+}
+
 // Crossed bounds (docs/method.md §5.4): the sigma_ddot that minimises the largest normalised
 // excess max_i excess_i / half_range_i over tau~. Widening every joint's tau~ by
 // w half_range_i moves its bounds outward by w c_i, c_i = half_range_i / |beta1_i|, so the
@@ -1101,6 +1225,12 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
     if (r.tau[i] > tau_hi_[i] + tol_clamp || r.tau[i] < tau_lo_[i] - tol_clamp) {
       r.flags.torque_clamped = true;
     }
+  }
+  // A torque that must be clamped no longer gives the accelerations the speed caps predicted:
+  // clamping each joint on its own let the inertia coupling run other joints past their
+  // speeds (docs/method.md §5.4). The clamp then keeps every joint's predicted speed too.
+  if (r.flags.torque_clamped) clamp_keeping_speeds(q, qd);
+  for (int i = 0; i < n_; ++i) {
     r.tau[i] = std::clamp(r.tau[i], tau_lo_[i], tau_hi_[i]);
     const double tol = std::isfinite(half_range_[i]) ? 1e-6 * half_range_[i] : 0.0;
     r.at_limit[i] = r.tau[i] >= tau_hi_[i] - tol ? 1 : (r.tau[i] <= tau_lo_[i] + tol ? -1 : 0);

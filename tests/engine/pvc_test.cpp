@@ -731,6 +731,36 @@ TEST(Pvc, StepDoesNotAllocateWithARigidBodyModel) {
   EXPECT_TRUE(pvc.reached_end());
 }
 
+// The clamp that keeps the joints' speeds (a torque that must leave tau~, docs/method.md §5.4)
+// is allocation-free too: the plan made with the full limits, the controller given 45 % of
+// them, so that the torque rows cross on the way and the torque is clamped.
+TEST(Pvc, StepDoesNotAllocateWhenItMustClampTheTorque) {
+#ifdef OPTRACK_TSAN
+  GTEST_SKIP() << "allocations are not counted under ThreadSanitizer";
+#endif
+  const TwoLinkCase c = standard_arm();
+  const SolveResult plan_result = two_link_plan(c, c.robot);
+  const RigidBodyModel model(c.robot);
+  PvcOptions o = two_link_options(c).pvc;
+  o.torque_min *= 0.45;
+  o.torque_max *= 0.45;
+  o.velocity_limit = Eigen::Vector2d(2.0, 2.0);
+  PathVelocityController pvc(c.path, NominalProfile::from_profile(plan_result.profile), model, o);
+  PathPoint p = c.path.evaluate(0.0);
+  Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(2);
+  const long before = g_allocations.load();
+  long steps = 0;
+  while (!pvc.finished() && steps < 10000) {
+    pvc.step(q, qd);
+    c.path.evaluate(pvc.sigma(), p);
+    q = p.q;
+    qd = p.d1 * pvc.sigma_dot();
+    ++steps;
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0) << "over " << steps << " steps";
+  EXPECT_GT(pvc.counters().torque_clamped, 0) << "the case this covers";
+}
+
 TEST(Pvc, RejectsInconsistentArguments) {
   const JointPath path = line_path(1.0);
   const RigidBodyModel model(inertia_robot(1.0));

@@ -764,8 +764,7 @@ double max_torque_share(const Run& r) {
 // path, joint 3, with 0.71 then 0.22 of its torque; 1.0201 on irb_rand6). The period-mean speeds from the logged
 // positions stay within the limits (1e-3: the planner's own tolerance, docs/method.md §2.7).
 TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
-  // irb_rand8 of the check (/work/oc14/repro; 1.0229 before) still reaches 1.014 in one
-  // period: not covered yet.
+  // irb_rand8 and irb_rand2, where the torque had to be clamped, have their own test below.
   for (const char* name : {"trk_irb_rand6.json", "trk_irb_rand14.json"}) {
     const limits::Run r = limits::run_exact(limits::data(name));
     report(name, r.result);
@@ -775,6 +774,51 @@ TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
     EXPECT_LE(worst, 1.0 + 1e-3) << name;
     EXPECT_NEAR(r.result.tracking.max_velocity_ratio, worst, 1e-9);
     EXPECT_EQ(r.result.tracking.torque_violations, 0);
+  }
+}
+
+// The rest of defect 1 (trk_overspeed.sh): on irb_rand8 and irb_rand2 the reference rises above
+// what the torques can hold on the path (a sampling lag at a dip of the plan's speed, with an
+// exact model), the torque must be clamped to tau~, and clamped joint by joint it no longer
+// made the joints accelerate as the speed caps predicted: joint 3 of irb_rand8 ran one period
+// at 1.0142 of its rated speed, joint 6 of irb_rand2 at 1.0038. The clamp now keeps every
+// joint's predicted speed (PathVelocityController::clamp_keeping_speeds). Checked as a user
+// would, from the log alone: each period's mean speed from consecutive logged q, and each
+// logged (measured) joint speed, against the plan's limits, with no tolerance beyond rounding.
+TEST(TrackingRunLimits, AClampedTorqueKeepsEveryJointWithinItsSpeedLimit) {
+  for (const char* name : {"trk_irb_rand8.json", "trk_irb_rand2.json"}) {
+    const limits::Run r = limits::run_exact(limits::data(name));
+    const auto& t = r.result.tracking;
+    report(name, r.result);
+    ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
+    // The case this covers: the torque was clamped somewhere on the way.
+    EXPECT_GT(t.counters.torque_clamped, 0) << name;
+    const auto& lim = r.request.problem.limits;
+    const Eigen::VectorXd v = *lim.velocity * lim.velocity_scale;
+    ASSERT_GE(t.log.size(), 2u);
+    double worst_mean = 0.0, worst_logged = 0.0;
+    for (std::size_t k = 0; k < t.log.size(); ++k) {
+      const auto& s = t.log[k];
+      for (Eigen::Index j = 0; j < v.size(); ++j) {
+        const double logged = std::abs(s.qd[j]) / v[j];
+        worst_logged = std::max(worst_logged, logged);
+        EXPECT_LE(logged, 1.0 + 1e-9) << name << " t = " << s.t_s << " joint " << j + 1;
+        if (k == 0) continue;
+        const double dt = s.t_s - t.log[k - 1].t_s;
+        const double mean = std::abs(s.q[j] - t.log[k - 1].q[j]) / dt / v[j];
+        worst_mean = std::max(worst_mean, mean);
+        EXPECT_LE(mean, 1.0 + 1e-9) << name << " period from t = " << t.log[k - 1].t_s << " joint " << j + 1;
+      }
+    }
+    std::printf("  %s: period-mean joint speed at most %.5f of its limit, logged speed %.5f\n", name, worst_mean,
+                worst_logged);
+    EXPECT_EQ(t.velocity_excess_periods, 0) << name;
+    EXPECT_EQ(t.torque_violations, 0) << name;
+    EXPECT_LE(limits::max_torque_share(r), 1.0 + 1e-9) << name;
+    // Still on the path and on time (measured: 1.7 / 5.9 mm, +5.8 / +4.0 % over the plan; before
+    // the clamp kept the speeds 1.6 / 5.4 mm and +5.0 / +3.6 %).
+    EXPECT_LE(t.tracking_deviation_max_m, 7e-3) << name;
+    EXPECT_LE(t.traverse_time_s, 1.07 * t.planned_time_s) << name;
   }
 }
 

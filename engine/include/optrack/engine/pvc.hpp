@@ -9,6 +9,7 @@
 // allocate once the controller is constructed (all scratch vectors are members; checked by
 // pvc_test), so it can run in a real-time loop; other TorqueModels allocate in their
 // inverse_dynamics. One controller instance serves one tracking run; it is not thread-safe.
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <cstddef>
 #include <memory>
@@ -480,6 +481,17 @@ class PathVelocityController {
   Eigen::VectorXi jc_on_;
   Eigen::VectorXd joint_speed_predicted_;  // the joints' speeds predicted for this period's end
   bool have_joint_prediction_ = false;
+  // The speed-keeping clamp (clamp_keeping_speeds): M(q) at the period's start and middle,
+  // the start's inverse, the slabs' rows and Dykstra's corrections; sized in the constructor.
+  Eigen::MatrixXd mass_, mass_mid_, mass_inv_, rows_, corr_rows_;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  Eigen::VectorXd z_, z_prev_, row_hi_, row_lo_, z_lo_, z_hi_, corr_box_, fs_id0_, fs_id1_, fs_acc_,
+      fs_y_, fs_q_, fs_qd_, fs_a0_, fs_dv_;
+  void mass_at(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, Eigen::MatrixXd& mass,
+               Eigen::VectorXd& rest);
+  void project_onto_speed_slabs();
+  bool clamp_keeping_speeds(const Eigen::Ref<const Eigen::VectorXd>& q,
+                            const Eigen::Ref<const Eigen::VectorXd>& qd);
   PvcStep step_;
 };
 

@@ -9,11 +9,13 @@
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "optrack/api/identification_json.hpp"
 #include "optrack/api/problem_json.hpp"
 #include "optrack/api/robot_json.hpp"
 #include "optrack/api/tracking_json.hpp"
+#include "optrack/engine/path.hpp"
 #include "optrack/engine/robot.hpp"
 #include "optrack/engine/solve.hpp"
 #include "optrack/sim/bar.hpp"
@@ -166,6 +168,77 @@ TEST_P(IdentifiedPathScaledSpeed, TrackedJointSpeedsKeepToTheScaledLimits) {
 }
 
 INSTANTIATE_TEST_SUITE_P(PureAndWeighted, IdentifiedPathScaledSpeed, ::testing::Values(0.0, kPipelineWeight));
+
+// Scaled acceleration limits (docs/tracking.md, "Scaled limits"): the plan holds them; tracking
+// caps the reference's sigma_ddot by them from above only, so that the reference never
+// accelerates a joint faster than the plan allowed, and by design neither braking nor the
+// feedback on the joints' errors is limited by them (a stop, the speed caps and the path's end
+// need the deceleration the torques give; the torque and speed limits are the robot's). Checked
+// from the log: at every period's start the reference's acceleration f' sigma_ddot + f''
+// sigma_dot^2 of each joint, in the direction the path moves it, is within the scaled limit
+// (except where the limits were dropped for the torques, kinematic_conflict); the two-sided
+// figures (second differences of the logged q_ref and q) are printed and bounded as measured,
+// since they are not held (measured 1.08 and 1.38 of the scaled limit, joint 6).
+TEST(IdentifiedPathScaledAcceleration, TheReferenceKeepsToTheScaledAccelerationLimitsFromAbove) {
+  const Fixture& f = fixture();
+  constexpr double kScale = 0.5;
+  const std::vector<double> placeholder = {20, 20, 25, 50, 50, 70};  // models/irb140.json, rad/s^2
+  std::vector<double> rated(6);
+  for (int i = 0; i < 6; ++i) rated[static_cast<std::size_t>(i)] = f.robot.joints[i].limits.velocity;
+  nlohmann::json body = f.path;
+  body["name"] = "identified, 50 % speed and acceleration";
+  body["model"] = {{"robot", "irb140"}};
+  body["limits"] = {{"velocity", rated},
+                    {"acceleration", placeholder},
+                    {"velocity_scale", kScale},
+                    {"acceleration_scale", kScale}};
+  const optrack::api::ProblemRequest req = optrack::api::parse_problem(body);
+  const auto plan = optrack::engine::solve(req.problem, req.options);
+  ASSERT_EQ(plan.status, optrack::engine::SolveStatus::kOptimal) << plan.message;
+  const TrackingRunResult r = optrack::sim::run_tracking_session(f.robot, f.robot, req.problem, plan, TrackingRunOptions{});
+  report("50 % speed and acceleration, pure", r);
+  ASSERT_EQ(r.status, TrackingRunStatus::kReachedEnd) << r.message;
+  const auto& lim = req.problem.limits;
+  ASSERT_TRUE(lim.acceleration.has_value());
+  const Eigen::VectorXd a_lim = *lim.acceleration * lim.acceleration_scale;
+  const auto& log = r.tracking.log;
+  ASSERT_GT(log.size(), 50u);
+  double worst_cap = 0.0, worst_ref = 0.0, worst_q = 0.0, near = 0.0;
+  long checked = 0;
+  optrack::engine::PathPoint p;
+  for (std::size_t k = 0; k < log.size(); ++k) {
+    const auto& s = log[k];
+    if (s.sigma >= 1.0 || s.flags.start_hold || s.flags.finished || s.flags.kinematic_conflict) continue;
+    req.problem.path.evaluate(s.sigma, p);
+    for (int i = 0; i < 6; ++i) {
+      if (std::abs(p.d1[i]) <= 1e-12) continue;
+      const double dir = p.d1[i] > 0.0 ? 1.0 : -1.0;
+      const double acc = dir * (p.d1[i] * s.sigma_ddot + p.d2[i] * s.sigma_dot * s.sigma_dot) / a_lim[i];
+      worst_cap = std::max(worst_cap, acc);
+      near = std::max(near, std::abs(acc));
+    }
+    ++checked;
+    if (k == 0 || k + 1 >= log.size() || log[k + 1].sigma >= 1.0) continue;
+    const double h = s.t_s - log[k - 1].t_s;
+    for (int i = 0; i < 6; ++i) {
+      const double ref = (log[k + 1].q_ref[i] - 2.0 * s.q_ref[i] + log[k - 1].q_ref[i]) / (h * h);
+      const double q = (log[k + 1].q[i] - 2.0 * s.q[i] + log[k - 1].q[i]) / (h * h);
+      worst_ref = std::max(worst_ref, std::abs(ref) / a_lim[i]);
+      worst_q = std::max(worst_q, std::abs(q) / a_lim[i]);
+    }
+  }
+  std::printf("  reference's acceleration in the path's direction at most %.6f of the scaled limit (%ld periods); "
+              "two-sided, second differences: q_ref %.3f, q %.3f\n",
+              worst_cap, checked, worst_ref, worst_q);
+  EXPECT_GT(checked, 50);
+  EXPECT_LE(worst_cap, 1.0 + 1e-9);
+  EXPECT_GT(near, 0.9) << "the plan uses its scaled acceleration limits";
+  // Not held, by design (docs/tracking.md): bounded as measured, so that a change shows.
+  EXPECT_LE(worst_ref, 1.2);
+  EXPECT_LE(worst_q, 1.6);
+  EXPECT_LE(r.tracking.max_velocity_ratio, 1.0 + 1e-3);
+  EXPECT_EQ(r.tracking.torque_violations, 0);
+}
 
 // The pure plan of the identified path at full speed, exact model, with the PVC settings of an
 // outside check (2026-12-18) that took joints past their rated speed: a 20 ms period (1.096,

@@ -817,11 +817,41 @@ bool PathVelocityController::clamp_keeping_speeds(const Eigen::Ref<const Eigen::
       project_onto_speed_slabs();
     }
   }
-  // Feasible to rounding (the slabs in speed: 1e-9 rad/s)?
-  fs_dv_.noalias() = rows_ * z_;
-  for (int i = 0; i < n_; ++i) {
-    if (fs_dv_[i] > row_hi_[i] + 1e-9 || fs_dv_[i] < row_lo_[i] - 1e-9) return false;
+  // Feasible to rounding (the slabs in speed: 1e-9 rad/s)? Where no torque in tau~ keeps every
+  // speed (the arm cannot be held: an exact-model run forced to rest where the torques could
+  // not hold it ran joint 3 at 1.18 of its limit with the plain clamp), the torque in tau~ of
+  // least squared speed excess (each in its joint's limit) instead: projected gradient from
+  // the projection's point, kept only if its largest excess is below the plain clamp's.
+  auto worst_excess = [this](const Eigen::VectorXd& z) {
+    double w = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      const double d = rows_.row(i).dot(z);
+      w = std::max(w, std::max(d - row_hi_[i], row_lo_[i] - d) / options_.velocity_limit[i]);
+    }
+    return w;
+  };
+  if (worst_excess(z_) > 1e-9) {
+    double lip = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      lip += rows_.row(i).squaredNorm() / (options_.velocity_limit[i] * options_.velocity_limit[i]);
+    }
+    const double step = lip > 0.0 ? 0.5 / lip : 0.0;
+    for (int it = 0; it < 5000 && step > 0.0; ++it) {
+      fs_y_.setZero();
+      for (int i = 0; i < n_; ++i) {
+        const double d = rows_.row(i).dot(z_);
+        const double v = d > row_hi_[i] ? d - row_hi_[i] : (d < row_lo_[i] ? d - row_lo_[i] : 0.0);
+        const double w = 1.0 / (options_.velocity_limit[i] * options_.velocity_limit[i]);
+        fs_y_ += (2.0 * w * v) * rows_.row(i).transpose();
+      }
+      z_prev_ = z_;
+      z_ = (z_ - step * fs_y_).cwiseMax(z_lo_).cwiseMin(z_hi_);
+      if ((z_ - z_prev_).cwiseAbs().maxCoeff() < 1e-13) break;
+    }
+    fs_a0_ = Eigen::VectorXd::Zero(n_).cwiseMax(z_lo_).cwiseMin(z_hi_);  // the plain clamp
+    if (!(worst_excess(z_) < worst_excess(fs_a0_))) return false;
   }
+  fs_dv_.noalias() = rows_ * z_;
   r.tau += half_range_.cwiseProduct(z_);
   joint_speed_predicted_ += fs_dv_;  // first order, as every period's (speed_cap_rows' "missed")
   return true;
@@ -1218,6 +1248,39 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   // Torque, and the safety net: never command beyond the reserve-reduced limits tau~
   // (docs/method.md §5.4, §5.8; the reserve is kept, not only planned with).
   r.tau = r.beta1 * a + r.beta2;
+  // Every joint's own speed at the period's end. The speed caps bound sigma_ddot for the joints
+  // the path drives at half their limit or more; a joint that the feedback on its errors
+  // drives (the path stopped, or barely moving it) was bounded by nothing: on an exact-model
+  // run whose path speed was braked to 0 where the torques could not hold the arm, joint 3's
+  // feedback ran it at 1.18 of its limit while sigma stood still. Where a joint's predicted
+  // speed (the computed torque's acceleration, to first order as the caps') would end the
+  // period over its limit (one that starts over it: as far under), its commanded acceleration
+  // is cut to what ends it at the limit, the torque changed by M(q) times the cut (the model's
+  // computed torque for it); the clamp below keeps the speeds too if that leaves tau~. (The
+  // held torque's drift inside the period is not predicted here: cutting to a second-order
+  // prediction of it, as the clamp does, made the identified path at velocity_scale 0.5
+  // worse, 1.0007 of a limit where it was 1.000001 (weighted plan), and cost the pure plan
+  // 0.35 % of time.)
+  if (have_joint_prediction_ && options_.velocity_limit.size() == n_) {
+    bool cut = false;
+    for (int i = 0; i < n_; ++i) {
+      const double vl = options_.velocity_limit[i];
+      const double top = vl - std::max(qd[i] - vl, 0.0), bottom = -(vl - std::max(-qd[i] - vl, 0.0));
+      const double pred = joint_speed_predicted_[i];
+      fs_dv_[i] = pred > top ? top - pred : (pred < bottom ? bottom - pred : 0.0);
+      cut |= fs_dv_[i] != 0.0;
+    }
+    if (cut) {
+      fs_q_ = q;
+      fs_qd_ = qd;
+      mass_at(fs_q_, fs_qd_, mass_, fs_id0_);
+      fs_y_ = fs_dv_ / h;
+      fs_a0_.noalias() = mass_ * fs_y_;
+      r.tau += fs_a0_;
+      joint_speed_predicted_ += fs_dv_;
+      r.flags.feedback_reduced = true;  // the integral is frozen meanwhile
+    }
+  }
   for (int i = 0; i < n_; ++i) {
     // Rounding of beta1 * bound + beta2 lands within ~1e-15 of the limit: clamp it silently,
     // count only real excesses.

@@ -785,8 +785,16 @@ TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
 // joint's predicted speed (PathVelocityController::clamp_keeping_speeds). Checked as a user
 // would, from the log alone: each period's mean speed from consecutive logged q, and each
 // logged (measured) joint speed, against the plan's limits, with no tolerance beyond rounding.
+//
+// trk_rand17.json (a random smooth IRB140 path of this session's own check, the same kind): the
+// path speed was braked to 0 where the torques could not hold the arm, and joint 3, driven by
+// the feedback on its errors alone (no speed cap, since the path did not move it), ran at 1.18
+// of its limit. Every joint's predicted speed now bounds its commanded acceleration. That run
+// still leaves the path by 51 mm (a known defect: the reference rises above what the torques
+// can hold, see docs/tracking.md), so its deviation and time are not asserted here.
 TEST(TrackingRunLimits, AClampedTorqueKeepsEveryJointWithinItsSpeedLimit) {
-  for (const char* name : {"trk_irb_rand8.json", "trk_irb_rand2.json"}) {
+  for (const char* name : {"trk_irb_rand8.json", "trk_irb_rand2.json", "trk_rand17.json"}) {
+    const bool on_path = std::string(name) != "trk_rand17.json";
     const limits::Run r = limits::run_exact(limits::data(name));
     const auto& t = r.result.tracking;
     report(name, r.result);
@@ -817,6 +825,7 @@ TEST(TrackingRunLimits, AClampedTorqueKeepsEveryJointWithinItsSpeedLimit) {
     EXPECT_LE(limits::max_torque_share(r), 1.0 + 1e-9) << name;
     // Still on the path and on time (measured: 1.7 / 5.9 mm, +5.8 / +4.0 % over the plan; before
     // the clamp kept the speeds 1.6 / 5.4 mm and +5.0 / +3.6 %).
+    if (!on_path) continue;
     EXPECT_LE(t.tracking_deviation_max_m, 7e-3) << name;
     EXPECT_LE(t.traverse_time_s, 1.07 * t.planned_time_s) << name;
   }

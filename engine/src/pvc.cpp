@@ -1251,8 +1251,8 @@ const PvcStep& PathVelocityController::step(const Eigen::Ref<const Eigen::Vector
   // Every joint's own speed at the period's end. The speed caps bound sigma_ddot for the joints
   // the path drives at half their limit or more; a joint that the feedback on its errors
   // drives (the path stopped, or barely moving it) was bounded by nothing: on an exact-model
-  // run whose path speed was braked to 0 where the torques could not hold the arm, joint 3's
-  // feedback ran it at 1.18 of its limit while sigma stood still. Where a joint's predicted
+  // run whose path speed was braked to 0 with joint 2's torque at its limit (trk_rand17),
+  // joint 3's feedback ran it at 1.18 of its limit while sigma stood still. Where a joint's predicted
   // speed (the computed torque's acceleration, to first order as the caps') would end the
   // period over its limit (one that starts over it: as far under), its commanded acceleration
   // is cut to what ends it at the limit, the torque changed by M(q) times the cut (the model's

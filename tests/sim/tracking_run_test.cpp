@@ -787,9 +787,9 @@ TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
 // logged (measured) joint speed, against the plan's limits, with no tolerance beyond rounding.
 //
 // trk_rand17.json (a random smooth IRB140 path of this session's own check, the same kind): the
-// path speed was braked to 0 where the torques could not hold the arm, and joint 3, driven by
-// the feedback on its errors alone (no speed cap, since the path did not move it), ran at 1.18
-// of its limit. Every joint's predicted speed now bounds its commanded acceleration. That run
+// reference rose far above what the torques hold on the path, the path speed was braked to 0
+// with joint 2's torque at its limit, and joint 3, driven by the feedback on its errors alone
+// (no speed cap, since the path did not move it), ran at 1.18 of its limit. Every joint's predicted speed now bounds its commanded acceleration. That run
 // still leaves the path by 51 mm (a known defect: the reference rises above what the torques
 // can hold, see docs/tracking.md), so its deviation and time are not asserted here.
 TEST(TrackingRunLimits, AClampedTorqueKeepsEveryJointWithinItsSpeedLimit) {
@@ -863,8 +863,9 @@ TEST(TrackingRunLimits, CrossedBoundsOnAnExactModelBrakeAlongThePath) {
                 t.end_speed, 1e3 * t.max_end_overshoot_m, 1e3 * t.tracking_deviation_max_m,
                 t.counters.feedback_reduced, t.counters.torque_clamped);
     // Before: wavy line +10.6 %, 20.5 mm, a stop mid-path; irb_rand14 end speed 1.36, 14.8 mm
-    // past the end. Now (measured) +4.5 % / +0.4 %, 2.7 / 2.5 mm, end speed 0.33 / 0.23, 1.9 /
-    // 0.8 mm past the end.
+    // past the end. Now (measured) +3.6 % / +0.4 %, 2.7 / 2.5 mm, end speed 0.35 / 0.23, 2.0 /
+    // 0.8 mm past the end (the wavy line +4.5 %, 0.33 and 1.9 mm before every joint's predicted
+    // speed bounded its acceleration).
     EXPECT_LE(t.end_speed, 0.5);
     EXPECT_LE(t.max_end_overshoot_m, 3e-3);
     EXPECT_LE(t.tracking_deviation_max_m, 4e-3);

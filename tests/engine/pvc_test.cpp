@@ -761,6 +761,71 @@ TEST(Pvc, StepDoesNotAllocateWhenItMustClampTheTorque) {
   EXPECT_GT(pvc.counters().torque_clamped, 0) << "the case this covers";
 }
 
+// Where no torque within tau~ keeps every joint's speed (a joint measured at three times its
+// limit, against the path: ending the period as far under needs far more braking than the
+// torques give), the
+// clamp commands the torque of least squared speed excess within tau~. Checked independently
+// on the 2-link arm: the model's end-of-period speeds q_dot + h M(q)^-1 (tau - n(q, q_dot)) for
+// a 401 x 401 grid over tau~ give no torque that keeps both speeds, and none with a smaller
+// excess than the commanded torque's (to the grid's resolution).
+TEST(Pvc, AJointFarOverItsSpeedGetsTheTorqueOfLeastSpeedExcess) {
+  const TwoLinkCase c = standard_arm();
+  const SolveResult plan_result = two_link_plan(c, c.robot);
+  const RigidBodyModel model(c.robot);
+  PvcOptions o = two_link_options(c).pvc;
+  o.velocity_limit = Eigen::Vector2d(3.0, 3.0);
+  const NominalProfile nominal = NominalProfile::from_profile(plan_result.profile);
+  PathVelocityController pvc(c.path, nominal, model, o);
+  const double sigma = 0.3, sigma_dot = std::sqrt(nominal.at(sigma).x);
+  pvc.reset(sigma, sigma_dot, 1.0);
+  const PathPoint p = c.path.evaluate(sigma);
+  Eigen::VectorXd qd = p.d1 * sigma_dot;
+  qd[0] = -3.0 * o.velocity_limit[0];
+  const PvcStep& st = pvc.step(p.q, qd);
+  const Eigen::VectorXd lo = pvc.reduced_torque_min(), hi = pvc.reduced_torque_max();
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_GE(st.tau[i], lo[i] - 1e-9);
+    EXPECT_LE(st.tau[i], hi[i] + 1e-9);
+  }
+  const double h = o.period_s;
+  const Eigen::MatrixXd m_inv = model.mass_matrix(p.q).inverse();
+  const Eigen::VectorXd rest = model.inverse_dynamics(p.q, qd, Eigen::VectorXd::Zero(2));
+  // The controller's slabs: end at the limit, or as far under it as a joint starts over it.
+  auto excess = [&](const Eigen::VectorXd& tau) {
+    const Eigen::VectorXd v = qd + h * m_inv * (tau - rest);
+    double sum = 0.0;
+    for (int i = 0; i < 2; ++i) {
+      const double vl = o.velocity_limit[i];
+      const double top = vl - std::max(qd[i] - vl, 0.0), bottom = -(vl - std::max(-qd[i] - vl, 0.0));
+      const double e = v[i] > top ? v[i] - top : (v[i] < bottom ? bottom - v[i] : 0.0);
+      sum += (e / vl) * (e / vl);
+    }
+    return sum;
+  };
+  double best = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd tau(2);
+  constexpr int kGrid = 400;
+  for (int a = 0; a <= kGrid; ++a) {
+    for (int b = 0; b <= kGrid; ++b) {
+      tau << lo[0] + (hi[0] - lo[0]) * a / kGrid, lo[1] + (hi[1] - lo[1]) * b / kGrid;
+      best = std::min(best, excess(tau));
+    }
+  }
+  const double mine = excess(st.tau);
+  std::printf("  least squared speed excess on the grid %.6g, the commanded torque's %.6g (tau %.2f, %.2f)\n", best,
+              mine, st.tau[0], st.tau[1]);
+  EXPECT_GT(best, 1e-6) << "the case this covers: no torque in tau~ keeps both speeds";
+  EXPECT_LE(mine, best * (1.0 + 1e-3) + 1e-9);
+  EXPECT_TRUE(st.flags.torque_clamped);
+  // Without velocity limits the same state gets the plain clamp of the computed torque, which
+  // brakes joint 1 less (64.9 against 80 N m when measured).
+  PvcOptions plain_options = o;
+  plain_options.velocity_limit.resize(0);
+  PathVelocityController plain(c.path, nominal, model, plain_options);
+  plain.reset(sigma, sigma_dot, 1.0);
+  EXPECT_LT(mine, excess(plain.step(p.q, qd).tau));
+}
+
 TEST(Pvc, RejectsInconsistentArguments) {
   const JointPath path = line_path(1.0);
   const RigidBodyModel model(inertia_robot(1.0));

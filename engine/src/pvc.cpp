@@ -606,6 +606,12 @@ constexpr double kLeadFactor = 2.0;
 // The share of its velocity limit at which the path drives a joint for the speed cap to bound
 // the joint's own predicted speed as well (below).
 constexpr double kJointCapShare = 0.5;
+// The share of its limit a joint's own speed cap keeps free for what its first-order end-speed
+// prediction misses: the held torque's acceleration drifts inside the period as the state
+// moves, and the last period's miss (below) lags a drift that grows. Without it joint 6 of the
+// identified path at velocity_scale 0.5 (pure plan, exact model) ran one period at 1.000038 of
+// its limit, cruising on its cap while its feedback closed a 0.4 mrad lag.
+constexpr double kDriftMargin = 2e-4;
 
 void PathVelocityController::speed_cap_rows(const Eigen::VectorXd& qd) {
   const bool has_acc = options_.acceleration_limit.size() == n_;
@@ -678,7 +684,7 @@ void PathVelocityController::speed_cap_rows(const Eigen::VectorXd& qd) {
     // mean speed, which is what the logged positions show, is within the limit too (the
     // checker's irb_rand8: joint 3 at 1.014 of its limit for one period without this).
     const double v_lim = options_.velocity_limit[i];
-    const double target = v_lim - std::max(dir * qd[i] - v_lim, 0.0);
+    const double target = (1.0 - kDriftMargin) * v_lim - std::max(dir * qd[i] - v_lim, 0.0);
     jc_base_[i] = (target - dir * (qd[i] + h * ff) - missed) / (h * std::abs(fp));
     jc_slope_[i] = dir * accel_fb_[i] / std::abs(fp);
     jc_on_[i] = 1;

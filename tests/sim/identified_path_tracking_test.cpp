@@ -112,8 +112,9 @@ TEST(IdentifiedPathTracking, ExactModelMeetsTheTargets) {
 
 // A user who asks for 50 % speed (limits.velocity_scale 0.5) never sees a joint above 50 %
 // of its rated speed: with the exact model every period's mean speed, recomputed from the
-// log's measured positions, is within the planner's own tolerance (1e-3 of the limit,
-// docs/method.md §2.7) of the *scaled* limit. The pure plan at 0.5 is torque-limited into
+// log's measured positions, is within the *scaled* limit (to rounding; the planner's own
+// tolerance of 1e-3, docs/method.md §2.7, was allowed until the joints' own caps kept a margin
+// for the held torque's drift: 1.000038 on the pipeline's identification before). The pure plan at 0.5 is torque-limited into
 // its velocity limits within a few periods; before the speed cap took the joints' predicted
 // speeds (reference + feedback) into account, joint 1 ran at 1.0040 of its scaled limit
 // there while its feedback closed the lag (outside check), the weighted plan's joint 6 at
@@ -161,7 +162,7 @@ TEST_P(IdentifiedPathScaledSpeed, TrackedJointSpeedsKeepToTheScaledLimits) {
   }
   std::printf("  joints' period-mean speeds at most %.5f of the scaled limit (joint %d, t = %.3f s)\n", worst,
               worst_joint, log[worst_period].t_s);
-  EXPECT_LE(worst, 1.0 + 1e-3) << "joint " << worst_joint << " at t = " << log[worst_period].t_s << " s";
+  EXPECT_LE(worst, 1.0 + 1e-9) << "joint " << worst_joint << " at t = " << log[worst_period].t_s << " s";
   EXPECT_GT(worst, 0.98) << "the plan is at its velocity limits for much of the path";
   EXPECT_NEAR(r.tracking.max_velocity_ratio, worst, 1e-9) << "the figure is against the scaled limits";
   EXPECT_EQ(r.tracking.torque_violations, 0);
@@ -236,14 +237,14 @@ TEST(IdentifiedPathScaledAcceleration, TheReferenceKeepsToTheScaledAccelerationL
   // Not held, by design (docs/tracking.md): bounded as measured, so that a change shows.
   EXPECT_LE(worst_ref, 1.2);
   EXPECT_LE(worst_q, 1.6);
-  EXPECT_LE(r.tracking.max_velocity_ratio, 1.0 + 1e-3);
+  EXPECT_LE(r.tracking.max_velocity_ratio, 1.0 + 1e-9);
   EXPECT_EQ(r.tracking.torque_violations, 0);
 }
 
 // The pure plan of the identified path at full speed, exact model, with the PVC settings of an
 // outside check (2026-12-18) that took joints past their rated speed: a 20 ms period (1.096,
 // joint 6), 13 ms (1.038), a torque reserve of 0.3 (1.021). Every logged period's mean speed
-// must keep to the rated limit within the planner's 1e-3.
+// must keep to the rated limit (to rounding; measured 0.9833, 0.9808, 0.9986).
 struct PvcSetting {
   const char* name;
   double period_s, reserve;
@@ -275,7 +276,8 @@ TEST_P(IdentifiedPathPvcSettings, TrackedJointSpeedsKeepToTheRatedLimits) {
       worst = std::max(worst, std::abs(log[k].q[i] - log[k - 1].q[i]) / h / f.robot.joints[i].limits.velocity);
     }
   }
-  EXPECT_LE(worst, 1.0 + 1e-3);
+  std::printf("  period-mean speeds at most %.6f of the rated limit\n", worst);
+  EXPECT_LE(worst, 1.0 + 1e-9);
   EXPECT_NEAR(r.tracking.max_velocity_ratio, worst, 1e-9);
   EXPECT_EQ(r.tracking.velocity_excess_periods, 0);
   EXPECT_EQ(r.tracking.torque_violations, 0);

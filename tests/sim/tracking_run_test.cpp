@@ -762,7 +762,7 @@ double max_torque_share(const Run& r) {
 // Defect 1 of the check: where the torque rows crossed, the torques were clamped at the hard
 // limits and the inertia coupling drove another joint past its rated speed (1.0229 on this
 // path, joint 3, with 0.71 then 0.22 of its torque; 1.0201 on irb_rand6). The period-mean speeds from the logged
-// positions stay within the limits (1e-3: the planner's own tolerance, docs/method.md §2.7).
+// positions stay within the limits (to rounding).
 TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
   // irb_rand8 and irb_rand2, where the torque had to be clamped, have their own test below.
   for (const char* name : {"trk_irb_rand6.json", "trk_irb_rand14.json"}) {
@@ -771,7 +771,7 @@ TEST(TrackingRunLimits, ExactModelKeepsEveryJointWithinItsSpeedLimit) {
     ASSERT_EQ(r.result.status, TrackingRunStatus::kReachedEnd) << r.result.message;
     const double worst = limits::max_speed_ratio(r);
     std::printf("  %s: period-mean joint speed at most %.5f of its limit\n", name, worst);
-    EXPECT_LE(worst, 1.0 + 1e-3) << name;
+    EXPECT_LE(worst, 1.0 + 1e-9) << name;
     EXPECT_NEAR(r.result.tracking.max_velocity_ratio, worst, 1e-9);
     EXPECT_EQ(r.result.tracking.torque_violations, 0);
   }
@@ -844,7 +844,7 @@ TEST(TrackingRunLimits, TorqueReserveIsKeptOnAPlanMadeWithTheFullLimits) {
   const double worst = limits::max_torque_share(r);
   std::printf("  commanded torque at most %.6f of the half range (bound %.3f)\n", worst, 1.0 - o.torque_reserve);
   EXPECT_LE(worst, 1.0 - o.torque_reserve + 1e-9);
-  EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-3);
+  EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-9);
 }
 
 // Defect 3: crossed bounds on an exact model forced the path speed up (+115 1/s^2 where the
@@ -871,7 +871,7 @@ TEST(TrackingRunLimits, CrossedBoundsOnAnExactModelBrakeAlongThePath) {
     EXPECT_LE(t.tracking_deviation_max_m, 4e-3);
     EXPECT_LE(t.traverse_time_s, 1.06 * t.planned_time_s);
     EXPECT_LE(limits::max_torque_share(r), 1.0 + 1e-9);
-    EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-3);
+    EXPECT_LE(limits::max_speed_ratio(r), 1.0 + 1e-9);
   }
 }
 

@@ -1385,71 +1385,148 @@ double row_violation(const NodeRow& r, double u, double x, double w, double& sla
   return violation;
 }
 
-// Excess of the worst row over its limits at rest (u = 0, x = 0) at node i: > 0 means a static
-// torque outside its limits (e.g. gravity above a torque limit). Row index in `row`, or -1.
-double rest_excess(const NodalGrid& g, int i, int& row) {
-  row = -1;
-  double worst = 0.0;
-  for (int k = 0; k < g.rows(); ++k) {
-    const NodeRow& r = g.row(i, k);
-    const double excess = std::max(r.lo, -r.hi);
-    if (excess > worst) {
-      worst = excess;
-      row = k;
-    }
-  }
-  return worst;
-}
+// Whether the path cannot leave rest at its start (node 0, x = 0) or come to rest at its end:
+// no path acceleration there keeps the limits (with the rows at rest) and sets the path moving
+// (u > 0 at the start) or brings it to rest (u < 0 at the end).
+struct BoundaryRest {
+  bool start_impossible = false;
+  bool end_impossible = false;
+};
 
 // Reason for an infeasibility found at node `from`: no profile gets from there to the end,
-// so the obstacle lies at or after `from`. The usual obstacle is a stretch where rest is not
-// admissible (static torque outside the limits) that cannot be passed with momentum either;
-// name its joint and its extent in s.
+// so the obstacle lies at or after `from` (or, found scanning back, before it). The usual
+// obstacle is a stretch where rest is not admissible (the static torque of the model at zero
+// joint velocity, where Coulomb friction vanishes, outside the limits) that cannot be passed
+// with momentum either: its joint, its whole extent in s (extended both ways from the node
+// found, so a stretch from s = 0 is named from s = 0), its worst point and, where it holds the
+// path's start or end at rest, that. Without such a stretch, a stretch where the joint can be
+// held at rest but not move slowly (x -> 0+: Coulomb friction, sign(0) = 0 at rest, is there as
+// soon as it moves) is named with the friction that makes the difference. end_only: only a
+// stretch that contains the last node (a failure at the end node). docs/method.md §2.2.
 std::string explain_infeasible(const Problem& problem, const NodalGrid& g, int from,
-                               const std::string& fallback) {
+                               const std::string& fallback, const BoundaryRest& boundary,
+                               bool end_only = false) {
   const PathConstraints& constraints = g.constraints();
   const int n = g.nodes();
+  const int m = g.rows();
   const auto& s = g.s();
-  int first = -1, row = -1;
-  for (int i = std::max(from, 0); i < n && first < 0; ++i) {
-    if (rest_excess(g, i, row) > 0.0) first = i;
+  // Excess of each row at rest (u = 0, x = 0), with the rows at rest and with the moving rows
+  // at x -> 0+ (the grid's, Coulomb friction in the direction of motion).
+  std::vector<double> still(static_cast<std::size_t>(n) * m), moving(still.size());
+  ConstraintRows ev;
+  for (int i = 0; i < n; ++i) {
+    constraints.evaluate_at_rest(s[i], ev);
+    for (int k = 0; k < m; ++k) {
+      still[static_cast<std::size_t>(i) * m + k] = std::max(ev.lower[k], -ev.upper[k]);
+      const NodeRow& r = g.row(i, k);
+      moving[static_cast<std::size_t>(i) * m + k] = std::max(r.lo, -r.hi);
+    }
   }
-  for (int i = std::min(from, n) - 1; i >= 0 && first < 0; --i) {
-    if (rest_excess(g, i, row) > 0.0) first = i;
-  }
-  if (first < 0) return fallback;
-  const int joint = constraints.joint(row);
-  const RowKind kind = constraints.kind(row);
-  int last = first;
-  for (int i = first + 1; i < n; ++i) {
-    int r = -1;
-    if (rest_excess(g, i, r) <= 0.0 || constraints.joint(r) != joint) break;
-    last = i;
-  }
-  std::string msg = "infeasible: joint " + std::to_string(joint) +
-                    " (0-based) cannot be held at rest within its " + to_string(kind) +
-                    " limits on s in [" + format_double(s[first]) + ", " +
-                    format_double(s[last]) + "]";
-  if (kind == RowKind::kTorque) {
-    double c_worst = 0.0, excess_worst = -1.0;
-    ConstraintRows ev;
-    for (int i = first; i <= last; ++i) {
-      constraints.evaluate(s[i], ev);
-      const double ex = std::max(ev.lower[row], -ev.upper[row]);
-      if (ex > excess_worst) {
-        excess_worst = ex;
-        c_worst = ev.torque.c[joint];
+  const auto worst_row = [&](const std::vector<double>& ex, int i) {
+    int row = -1;
+    double worst = 0.0;
+    for (int k = 0; k < m; ++k) {
+      if (ex[static_cast<std::size_t>(i) * m + k] > worst) {
+        worst = ex[static_cast<std::size_t>(i) * m + k];
+        row = k;
       }
     }
-    const auto& lim = problem.limits;
-    msg += " (static torque up to " + format_double(c_worst) + " N m";
-    if (lim.torque_max && c_worst > (*lim.torque_max)[joint]) {
-      msg += ", torque_max " + format_double((*lim.torque_max)[joint]) + " N m)";
-    } else if (lim.torque_min && c_worst < (*lim.torque_min)[joint]) {
-      msg += ", torque_min " + format_double((*lim.torque_min)[joint]) + " N m)";
-    } else {
-      msg += ")";
+    return row;
+  };
+  // The node nearest `from` (at or after it first) with a row outside its limits, and that row.
+  const auto find = [&](const std::vector<double>& ex, int& node, int& row) {
+    node = row = -1;
+    if (end_only) {
+      row = worst_row(ex, n - 1);
+      if (row >= 0) node = n - 1;
+      return node >= 0;
     }
+    for (int i = std::max(from, 0); i < n && node < 0; ++i) {
+      row = worst_row(ex, i);
+      if (row >= 0) node = i;
+    }
+    for (int i = std::min(from, n) - 1; i >= 0 && node < 0; --i) {
+      row = worst_row(ex, i);
+      if (row >= 0) node = i;
+    }
+    return node >= 0;
+  };
+  int node = -1, row = -1;
+  bool at_rest = find(still, node, row);
+  const std::vector<double>& ex = at_rest ? still : moving;
+  if (!at_rest && !find(moving, node, row)) return fallback;
+  int first = node, last = node, worst = node;
+  const auto excess = [&](int i) { return ex[static_cast<std::size_t>(i) * m + row]; };
+  while (first > 0 && excess(first - 1) > 0.0) --first;
+  while (last + 1 < n && excess(last + 1) > 0.0) ++last;
+  for (int i = first; i <= last; ++i) {
+    if (excess(i) > excess(worst)) worst = i;
+  }
+  const int joint = constraints.joint(row);
+  const RowKind kind = constraints.kind(row);
+  const std::string stretch = "s in [" + format_double(s[first]) + ", " + format_double(s[last]) + "]";
+  // The static torque (zero joint velocity) and the torque as soon as the joint moves, at s.
+  const auto torques = [&](double at, double& c_rest, double& c_moving) {
+    constraints.evaluate(at, ev);
+    c_moving = ev.torque.c[joint];
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(problem.path.dof());
+    c_rest = problem.model->inverse_dynamics(ev.point.q, zero, zero)[joint];
+  };
+  const auto& lim = problem.limits;
+  // ", torque_max 5 N m" for the limit a torque c is beyond (empty if neither).
+  const auto limit_of = [&](double c) -> std::string {
+    if (lim.torque_max && c > (*lim.torque_max)[joint]) {
+      return ", torque_max " + format_double((*lim.torque_max)[joint]) + " N m";
+    }
+    if (lim.torque_min && c < (*lim.torque_min)[joint]) {
+      return ", torque_min " + format_double((*lim.torque_min)[joint]) + " N m";
+    }
+    return "";
+  };
+  const bool torque = kind == RowKind::kTorque && problem.model != nullptr;
+  const bool has_start = first == 0 && problem.sdot_start == 0.0;
+  const bool has_end = last == n - 1 && problem.sdot_end == 0.0;
+  std::string msg = "infeasible: joint " + std::to_string(joint) + " (0-based) ";
+  if (at_rest) {
+    msg += "cannot be held at rest within its " + std::string(to_string(kind)) + " limits on " + stretch;
+    if (torque) {
+      double c_rest = 0.0, c_moving = 0.0;
+      torques(s[worst], c_rest, c_moving);
+      msg += " (static torque up to " + format_double(c_rest) + " N m at s = " +
+             format_double(s[worst]) + limit_of(c_rest) + ")";
+      double c0 = 0.0, c1 = 0.0;
+      if (has_start) {
+        torques(s[0], c0, c1);
+        msg += boundary.start_impossible
+                   ? "; starting at rest (sdot_start = 0) is itself impossible: at s = " + format_double(s[0]) +
+                         " the static torque is " + format_double(c0) + " N m and no path acceleration there keeps "
+                     "the limits and sets the path moving"
+                   : "; the path starts at rest (sdot_start = 0) in this stretch (static torque " +
+                         format_double(c0) + " N m at s = " + format_double(s[0]) + ")";
+      }
+      if (has_end) {
+        torques(s[n - 1], c0, c1);
+        msg += boundary.end_impossible
+                   ? "; ending at rest (sdot_end = 0) is itself impossible: at s = " + format_double(s[n - 1]) +
+                         " the static torque is " + format_double(c0) + " N m and no path acceleration there keeps "
+                     "the limits and brings the path to rest"
+                   : "; the path ends at rest (sdot_end = 0) in this stretch (static torque " +
+                         format_double(c0) + " N m at s = " + format_double(s[n - 1]) + ")";
+      }
+    }
+  } else {
+    msg += "can be held at rest but cannot move slowly within its " + std::string(to_string(kind)) +
+           " limits on " + stretch;
+    if (torque) {
+      double c_rest = 0.0, c_moving = 0.0;
+      torques(s[worst], c_rest, c_moving);
+      msg += ": at s = " + format_double(s[worst]) + " the static torque " + format_double(c_rest) +
+             " N m is within them, but as soon as the joint moves Coulomb friction adds " +
+             format_double(c_moving - c_rest) + " N m (" + format_double(c_moving) + " N m" +
+             limit_of(c_moving) + "; Coulomb friction is zero only at rest, sign(0) = 0)";
+    }
+    if (has_start) msg += "; so the path cannot start moving from rest (sdot_start = 0) at s = " + format_double(s[0]);
+    if (has_end) msg += "; so the path cannot come to rest (sdot_end = 0) at s = " + format_double(s[n - 1]);
   }
   msg += ", and no speed profile from the boundary conditions gets through";
   return msg;
@@ -1466,19 +1543,31 @@ NodalOutcome failure(SolveStatus status, std::string message) {
 std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
   const NodalGrid& g = p.g;
   const auto& s = g.s();
+  // For the messages only: whether the path can leave rest at s = 0 / come to rest at s = 1.
+  const auto boundary_rest = [&p, &g]() {
+    BoundaryRest b;
+    double lo = 0.0, hi = 0.0;
+    if (g.x_start() == 0.0) b.start_impossible = !p.boundary_u(0, 0.0, lo, hi) || !(hi > 0.0);
+    if (g.x_end() == 0.0) b.end_impossible = !p.boundary_u(p.n, 0.0, lo, hi) || !(lo < 0.0);
+    return b;
+  };
   if (!p.backward()) {
+    const BoundaryRest boundary = boundary_rest();
     if (p.failed_stage == p.n) {
       return failure(SolveStatus::kInfeasible,
-                     "infeasible: sdot_end = " + format_double(problem.sdot_end) +
-                         " is outside the limits at s = 1 or cannot be reached from the "
-                         "node before it");
+                     explain_infeasible(problem, g, g.nodes() - 1,
+                                        "infeasible: sdot_end = " + format_double(problem.sdot_end) +
+                                            " is outside the limits at s = 1 or cannot be reached "
+                                            "from the node before it",
+                                        boundary, true));
     }
     return failure(SolveStatus::kInfeasible,
                    explain_infeasible(problem, g, p.failed_stage,
                                       "infeasible: no admissible speed at s = " +
                                           format_double(s[p.failed_stage]) +
                                           " that can still reach the end of the path within "
-                                          "the limits"));
+                                          "the limits",
+                                      boundary));
   }
   double start_excess = 0.0;
   bool unbounded = false;
@@ -1502,7 +1591,8 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
                                         "infeasible: sdot_start = " + format_double(problem.sdot_start) +
                                             " is too slow: no path acceleration within the limits at "
                                             "s = 0 reaches a speed from which the end of the path "
-                                            "can be reached"));
+                                            "can be reached",
+                                        boundary_rest()));
     }
     // The start state itself breaks the limits at s = 0: above the joints' velocity limits
     // (too fast, outside check oc12 was told "too slow" of sdot_start = 100), or, within them,
@@ -1519,7 +1609,8 @@ std::optional<NodalOutcome> run_passes(const Problem& problem, Passes& p) {
                                       "infeasible: sdot_start = " +
                                           format_double(problem.sdot_start) +
                                           " is outside the limits at s = 0: no path acceleration "
-                                          "there keeps them"));
+                                          "there keeps them",
+                                      boundary_rest()));
   }
   return std::nullopt;
 }

@@ -199,6 +199,7 @@ struct WarmStart {
   std::vector<double> s, x, u;  // a profile to interpolate (empty: use the slow fallback)
   SolveStatus reachability_status = SolveStatus::kNumericalError;
   double reachability_time_s = 0.0;
+  std::string reachability_message;  // its reason when it is not optimal
 };
 
 // progress: only its cancellation (the fraction stays at the start, 0).
@@ -213,6 +214,7 @@ WarmStart reachability_warm_start(const Problem& problem, const SolveOptions& op
   SolveResult r = solve_reachability(problem, ro, progress ? at_start : ProgressFn{});
   ws.reachability_status = r.status;
   ws.reachability_time_s = r.traverse_time_s;
+  ws.reachability_message = r.message;
   if (r.status == SolveStatus::kOptimal) {
     ws.s = std::move(r.profile.s);
     ws.x = std::move(r.profile.x);
@@ -570,6 +572,20 @@ SolveResult solve_collocation(const Problem& problem, const SolveOptions& option
   if (ws.reachability_status == SolveStatus::kCancelled) {
     result.status = SolveStatus::kCancelled;
     result.message = "collocation: cancelled during reachability's warm start";
+    result.stats.detail = "not solved";
+    return result;
+  }
+  if (ws.reachability_status == SolveStatus::kInfeasible) {
+    // Reachability's passes prove infeasibility on their grid (no speed at some node can reach
+    // the end within the limits, docs/method.md §2.2); Ipopt, started from the slow fallback,
+    // only iterates to its limit on such a problem (an outside check: grav_over_limit,
+    // Maximum_Iterations_Exceeded after 3000 iterations with no word of why). Its reason is
+    // the answer.
+    result.status = SolveStatus::kInfeasible;
+    const std::string reason = ws.reachability_message.rfind("infeasible: ", 0) == 0
+                                   ? ws.reachability_message.substr(12)
+                                   : ws.reachability_message;
+    result.message = "infeasible (found by reachability, the warm start; collocation not run): " + reason;
     result.stats.detail = "not solved";
     return result;
   }

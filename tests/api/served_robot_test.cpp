@@ -405,3 +405,57 @@ TEST(ServedProfile, ResultsStoredBeforeTheRepresentationAreReadWithXLinear) {
 
 }  // namespace
 
+
+// Problems without a solution must say what goes wrong (outside check 15, defect D2;
+// tests/data/infeasible_*.json, the check's problems with a "description"). The 3-joint arm's
+// shoulder (joint 1) cannot be held at rest (static torque -23.335 N m at q2 = 0 against
+// torque_min -15 N m) on s in [0, 0.592] of grav_over_start, [0.408, 1] of grav_over_end and all
+// of grav_over_limit: the message names the joint, the whole stretch (from s = 0 where it
+// starts there, it once began at the node where the backward pass failed, 0.240704), the
+// static torque at its worst point without Coulomb friction (zero at rest), and a start or end
+// at rest in the stretch (it once said only "sdot_end = 0 is outside the limits at s = 1 or
+// cannot be reached"). Collocation answers `infeasible` with reachability's reason (it iterated
+// to Maximum_Iterations_Exceeded on grav_over_limit). coulomb1g's joint can be held at rest
+// (4.905 N m, torque_max 5) but not move: Coulomb friction adds 2 N m as soon as it moves (it
+// was told "cannot be held at rest ... static torque up to 6.90478 N m").
+TEST(ServedRobot, InfeasibleProblemsSayWhatGoesWrong) {
+  struct Case {
+    const char* file;
+    std::vector<std::string> facts;
+  };
+  const std::vector<Case> cases = {
+      {"tests/data/infeasible_grav_over_start.json",
+       {"joint 1 (0-based) cannot be held at rest", "s in [0, 0.6", "static torque up to -23.3",
+        "torque_min -15 N m", "starting at rest (sdot_start = 0) is itself impossible",
+        "at s = 0 the static torque is -23.33"}},
+      {"tests/data/infeasible_grav_over_end.json",
+       {"joint 1 (0-based) cannot be held at rest", "s in [0.39", ", 1]", "static torque up to -23.3",
+        "torque_min -15 N m", "ending at rest (sdot_end = 0) is itself impossible",
+        "at s = 1 the static torque is -23.33"}},
+      {"tests/data/infeasible_grav_over_limit.json",
+       {"joint 1 (0-based) cannot be held at rest", "s in [0, 1]", "static torque up to -23.33",
+        "torque_min -15 N m", "sdot_start = 0", "sdot_end = 0"}},
+      {"tests/data/infeasible_coulomb1g.json",
+       {"joint 0 (0-based) can be held at rest but cannot move slowly", "the static torque 4.90",
+        "Coulomb friction adds 2", "torque_max 5 N m", "cannot start moving from rest (sdot_start = 0)"}},
+  };
+  for (const Case& c : cases) {
+    const optrack::api::ProblemRequest req = optrack::api::parse_problem(read_json(c.file));
+    for (auto m : {eng::Method::kReachability, eng::Method::kCollocation}) {
+      SCOPED_TRACE(std::string(c.file) + " / " + eng::to_string(m));
+      eng::SolveOptions o = req.options;
+      o.method = m;
+      const eng::SolveResult r = eng::solve(req.problem, o);
+      EXPECT_EQ(r.status, eng::SolveStatus::kInfeasible) << r.message;
+      if (m == eng::Method::kCollocation) {
+        EXPECT_NE(r.message.find("found by reachability"), std::string::npos) << r.message;
+      }
+      for (const std::string& fact : c.facts) {
+        EXPECT_NE(r.message.find(fact), std::string::npos) << "\"" << fact << "\" not in: " << r.message;
+      }
+      if (std::string(c.file).find("coulomb") != std::string::npos) {
+        EXPECT_EQ(r.message.find("cannot be held at rest"), std::string::npos) << r.message;
+      }
+    }
+  }
+}

@@ -198,15 +198,15 @@ class Evaluator {
     if constexpr (kDof > 0) {
       if (nt_ + nc_ == 0 && (nv_ == 0 || nv_ == kDof) && (na_ == 0 || na_ == kDof)) {
         // kinematic rows only (no model to hand q̇ and q̈ to)
-        if (nv_ > 0 && na_ > 0) return kinematic_many<kDof, true, true>(st, count, e, value, e0);
-        if (nv_ > 0) return kinematic_many<kDof, true, false>(st, count, e, value, e0);
-        if (na_ > 0) return kinematic_many<kDof, false, true>(st, count, e, value, e0);
+        if (nv_ > 0 && na_ > 0) return fast_many<kDof, true, true, false>(st, count, e, value, e0);
+        if (nv_ > 0) return fast_many<kDof, true, false, false>(st, count, e, value, e0);
+        if (na_ > 0) return fast_many<kDof, false, true, false>(st, count, e, value, e0);
       }
       if (!diagonal_inertia_.empty() && (nv_ == 0 || nv_ == kDof) && (na_ == 0 || na_ == kDof)) {
-        if (nv_ > 0 && na_ > 0) return diagonal_many<kDof, true, true>(st, count, e, value, e0);
-        if (nv_ > 0) return diagonal_many<kDof, true, false>(st, count, e, value, e0);
-        if (na_ > 0) return diagonal_many<kDof, false, true>(st, count, e, value, e0);
-        return diagonal_many<kDof, false, false>(st, count, e, value, e0);
+        if (nv_ > 0 && na_ > 0) return fast_many<kDof, true, true, true>(st, count, e, value, e0);
+        if (nv_ > 0) return fast_many<kDof, true, false, true>(st, count, e, value, e0);
+        if (na_ > 0) return fast_many<kDof, false, true, true>(st, count, e, value, e0);
+        return fast_many<kDof, false, false, true>(st, count, e, value, e0);
       }
     }
     for (int k = 0; k < count; ++k) {
@@ -217,64 +217,14 @@ class Evaluator {
     }
   }
 
-  // rows_many() without a model: each point's velocity and acceleration rows (kV, kA: which
+  // rows_many() for the fast cases: each point's velocity and acceleration rows (kV, kA: which
   // are present, for every joint) and their maximum, the operations of rows_at() in its order,
-  // without q̇ and q̈ kept for a model and with the loop's invariants out of it.
-  template <int kDof, bool kV, bool kA>
-  void kinematic_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
-    constexpr int n = kDof;
-    constexpr int ma = (kV ? n : 0) + (kA ? n : 0);
-    const double* __restrict iv = inv_velocity_.data();
-    const double* __restrict ia = inv_acceleration_.data();
-    const double* d1_all = d1_.data();
-    const double* d2_all = d2_.data();
-    const V2 one = {1.0, 1.0};
-    const M2 mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
-    const auto abs2 = [&](V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & mask); };
-    for (int k = 0; k < count; ++k) {
-      const double* d1 = d1_all + static_cast<std::size_t>(k) * n;
-      const double* d2 = d2_all + static_cast<std::size_t>(k) * n;
-      double* const ek = e0 && k == 0 ? e0 : e + static_cast<std::size_t>(k) * ma;
-      double* const ev = ek;
-      double* const ea = ek + (kV ? n : 0);
-      const double sdot = st[k].sdot, sddot = st[k].sddot, x = sdot * sdot;
-      const V2 sd = {sdot, sdot}, sdd = {sddot, sddot}, xx = {x, x};
-      V2 acc = {-kInf, -kInf};
-      int j = 0;
-      for (; j + 2 <= n; j += 2) {
-        const V2 a = load2(d1 + j);
-        if constexpr (kV) {
-          const V2 r = abs2(a * sd) * load2(iv + j) - one;
-          store2(ev + j, r);
-          acc = max2(acc, r);
-        }
-        if constexpr (kA) {
-          const V2 r = abs2(a * sdd + load2(d2 + j) * xx) * load2(ia + j) - one;
-          store2(ea + j, r);
-          acc = max2(acc, r);
-        }
-      }
-      double worst = acc[1] > acc[0] ? acc[1] : acc[0];
-      for (; j < n; ++j) {
-        if constexpr (kV) {
-          ev[j] = std::abs(d1[j] * sdot) * iv[j] - 1.0;
-          if (ev[j] > worst) worst = ev[j];
-        }
-        if constexpr (kA) {
-          ea[j] = std::abs(d1[j] * sddot + d2[j] * x) * ia[j] - 1.0;
-          if (ea[j] > worst) worst = ea[j];
-        }
-      }
-      value[k] = worst;
-    }
-  }
-
-  // rows_many() with a constant diagonal inertia (diagonal_inertia_) and no control model:
-  // the kinematic rows as kinematic_many() computes them, then the torque rows from
-  // τ_j = 0 + M_jj q̈_j, what rows_at() gets from the model, with the same maxima in the same
-  // order.
-  template <int kDof, bool kV, bool kA>
-  void diagonal_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
+  // with the loop's invariants out of it; without a model (kDiagonal false) no q̇ and q̈ kept
+  // for one; with a constant diagonal inertia and no control model (kDiagonal, in
+  // diagonal_inertia_) then the torque rows from τ_j = 0 + M_jj q̈_j, what rows_at() gets from
+  // the model, with the same maxima in the same order.
+  template <int kDof, bool kV, bool kA, bool kDiagonal>
+  void fast_many(const SegmentState* st, int count, double* e, double* value, double* e0) {
     constexpr int n = kDof;
     const int m = rows();
     const double* __restrict iv = inv_velocity_.data();
@@ -298,23 +248,25 @@ class Evaluator {
       int j = 0;
       for (; j + 2 <= n; j += 2) {
         const V2 a = load2(d1 + j);
-        const V2 vdd = a * sdd + load2(d2 + j) * xx;
-        store2(tau + j, V2{0.0, 0.0} + load2(mjj + j) * vdd);
         if constexpr (kV) {
           const V2 r = abs2(a * sd) * load2(iv + j) - one;
           store2(ev + j, r);
           acc = max2(acc, r);
         }
-        if constexpr (kA) {
-          const V2 r = abs2(vdd) * load2(ia + j) - one;
-          store2(ea + j, r);
-          acc = max2(acc, r);
+        if constexpr (kA || kDiagonal) {
+          const V2 vdd = a * sdd + load2(d2 + j) * xx;
+          if constexpr (kDiagonal) store2(tau + j, V2{0.0, 0.0} + load2(mjj + j) * vdd);
+          if constexpr (kA) {
+            const V2 r = abs2(vdd) * load2(ia + j) - one;
+            store2(ea + j, r);
+            acc = max2(acc, r);
+          }
         }
       }
       double worst = acc[1] > acc[0] ? acc[1] : acc[0];
       for (; j < n; ++j) {
         const double qdd = d1[j] * sddot + d2[j] * x;
-        tau[j] = 0.0 + mjj[j] * qdd;
+        if constexpr (kDiagonal) tau[j] = 0.0 + mjj[j] * qdd;
         if constexpr (kV) {
           ev[j] = std::abs(d1[j] * sdot) * iv[j] - 1.0;
           if (ev[j] > worst) worst = ev[j];
@@ -324,10 +276,12 @@ class Evaluator {
           if (ea[j] > worst) worst = ea[j];
         }
       }
-      V2 model_acc = {-kInf, -kInf};
-      torque_.excess_of<kDof>(tau, ek + (kV ? n : 0) + (kA ? n : 0), model_acc);
-      const double w = model_acc[1] > model_acc[0] ? model_acc[1] : model_acc[0];
-      if (w > worst) worst = w;
+      if constexpr (kDiagonal) {
+        V2 model_acc = {-kInf, -kInf};
+        torque_.excess_of<kDof>(tau, ek + (kV ? n : 0) + (kA ? n : 0), model_acc);
+        const double w = model_acc[1] > model_acc[0] ? model_acc[1] : model_acc[0];
+        if (w > worst) worst = w;
+      }
       value[k] = worst;
     }
   }

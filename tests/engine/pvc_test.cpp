@@ -706,6 +706,23 @@ TEST(Pvc2Link, PdFeedForwardVariantTracks) {
   EXPECT_LE(r.max_deviation_m, 1e-3);
 }
 
+// Steps pvc to its end (at most 10000 periods) with perfect tracking, the "measurement" the
+// reference at the new path state, and expects no heap allocation over the steps.
+void expect_no_allocation_with_perfect_tracking(PathVelocityController& pvc, const JointPath& path) {
+  PathPoint p = path.evaluate(0.0);
+  Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(p.q.size());
+  const long before = g_allocations.load();
+  long steps = 0;
+  while (!pvc.finished() && steps < 10000) {
+    pvc.step(q, qd);
+    path.evaluate(pvc.sigma(), p);
+    q = p.q;
+    qd = p.d1 * pvc.sigma_dot();
+    ++steps;
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0) << "over " << steps << " steps";
+}
+
 TEST(Pvc, StepDoesNotAllocateWithARigidBodyModel) {
 #ifdef OPTRACK_TSAN
   GTEST_SKIP() << "allocations are not counted under ThreadSanitizer";
@@ -716,18 +733,7 @@ TEST(Pvc, StepDoesNotAllocateWithARigidBodyModel) {
   PathVelocityController pvc(c.path, NominalProfile::from_profile(plan_result.profile), model,
                              two_link_options(c).pvc);
   // Perfect tracking: the "measurement" is the reference at the new path state.
-  PathPoint p = c.path.evaluate(0.0);
-  Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(2);
-  const long before = g_allocations.load();
-  long steps = 0;
-  while (!pvc.finished() && steps < 10000) {
-    pvc.step(q, qd);
-    c.path.evaluate(pvc.sigma(), p);
-    q = p.q;
-    qd = p.d1 * pvc.sigma_dot();
-    ++steps;
-  }
-  EXPECT_EQ(g_allocations.load() - before, 0) << "over " << steps << " steps";
+  expect_no_allocation_with_perfect_tracking(pvc, c.path);
   EXPECT_TRUE(pvc.reached_end());
 }
 
@@ -746,18 +752,7 @@ TEST(Pvc, StepDoesNotAllocateWhenItMustClampTheTorque) {
   o.torque_max *= 0.45;
   o.velocity_limit = Eigen::Vector2d(2.0, 2.0);
   PathVelocityController pvc(c.path, NominalProfile::from_profile(plan_result.profile), model, o);
-  PathPoint p = c.path.evaluate(0.0);
-  Eigen::VectorXd q = p.q, qd = Eigen::VectorXd::Zero(2);
-  const long before = g_allocations.load();
-  long steps = 0;
-  while (!pvc.finished() && steps < 10000) {
-    pvc.step(q, qd);
-    c.path.evaluate(pvc.sigma(), p);
-    q = p.q;
-    qd = p.d1 * pvc.sigma_dot();
-    ++steps;
-  }
-  EXPECT_EQ(g_allocations.load() - before, 0) << "over " << steps << " steps";
+  expect_no_allocation_with_perfect_tracking(pvc, c.path);
   EXPECT_GT(pvc.counters().torque_clamped, 0) << "the case this covers";
 }
 
